@@ -1,0 +1,1 @@
+"""Passenger accelerations against EN 13814 (thesis §2.7, App. I)."""

@@ -1,0 +1,101 @@
+"""The ``coaster-mj`` command: a thin typer layer, one sub-command (group) per stage (SPEC §1).
+
+Every command is a call into the library; the stage modules' ``commands.py`` hold the typer
+wrappers. Bad input raises :class:`coaster_mj.errors.CoasterError`; here it becomes one line
+on stderr and exit status 2, with the traceback only under ``--debug``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+import typer
+
+from coaster_mj import __version__
+from coaster_mj.errors import CoasterError
+
+app = typer.Typer(
+    name="coaster-mj",
+    help="Dynamic loads of spinning roller-coaster cars: NoLimits 2 track -> MuJoCo ride -> "
+    "EN 13814 -> loadcases -> scikit-fem beam analysis -> fatigue -> report.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+_state = {"debug": False}
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"coaster-mj {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    _state["debug"] = debug
+
+
+def _register() -> None:
+    # Imported here so that `coaster-mj --help` stays fast and a broken stage cannot break
+    # the others' commands at import time.
+    from coaster_mj.accel import commands as accel_cmd
+    from coaster_mj.fem import commands as fem_cmd
+    from coaster_mj.loads import commands as loads_cmd
+    from coaster_mj.report import commands as report_cmd
+    from coaster_mj.sim import commands as sim_cmd
+    from coaster_mj.track import commands as track_cmd
+    from coaster_mj.vehicle import commands as vehicle_cmd
+    from coaster_mj.viz import commands as viz_cmd
+
+    app.add_typer(track_cmd.app, name="track", help="Track layer: NoLimits 2 CSV, rails, splines, sections, layout builder.")
+    app.add_typer(vehicle_cmd.app, name="model", help="Vehicle definition and generated MJCF model.")
+    app.command("simulate", help="Ride simulation in MuJoCo for the occupancy configurations.")(sim_cmd.simulate)
+    app.command("accel", help="Passenger accelerations against EN 13814 (time-duration limits).")(accel_cmd.accel)
+    app.command("loadcases", help="Joint-load validation, sampling, conventional and optimized loadcases.")(loads_cmd.loadcases)
+    app.add_typer(fem_cmd.app, name="fem", help="Chassis-beam finite elements: static, modal, transient, fatigue.")
+    app.command("pipeline", help="The whole analysis on the shipped defaults, one report and one replay.")(report_cmd.pipeline)
+    app.command("replay", help="Write or open a rerun recording of a ride or a pipeline run.")(viz_cmd.replay)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the CLI, turning bad input into one clear line and exit status 2."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args
+    try:
+        app(args=args, prog_name="coaster-mj", standalone_mode=False)
+    except CoasterError as exc:
+        if debug:
+            raise
+        typer.echo(f"error: {exc}", err=True)
+        return 2
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.exceptions.Abort:
+        typer.echo("aborted", err=True)
+        return 130
+    except click.ClickException as exc:
+        exc.show()
+        return exc.exit_code
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - last resort: one line unless --debug
+        if debug:
+            raise
+        typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Pipeline orchestration and the HTML/Markdown report (issue: the main job)."""

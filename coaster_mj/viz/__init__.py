@@ -1,0 +1,1 @@
+"""Plots and rerun replay of rides and beam results."""

@@ -1,0 +1,19 @@
+"""The CLI frame: every stage is listed, errors are one line with exit status 2."""
+
+import subprocess
+import sys
+
+from coaster_mj.cli import main
+
+
+def test_help_lists_every_stage(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name in ["track", "model", "simulate", "accel", "loadcases", "fem", "pipeline", "replay"]:
+        assert name in out
+
+
+def test_console_script_version():
+    r = subprocess.run([sys.executable, "-m", "coaster_mj.cli", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0
+    assert r.stdout.startswith("coaster-mj ")
