@@ -1,12 +1,13 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""``coaster-mj fem ...``: the beam FE commands.
+
+Static analysis and the CalculiX export live in ``static_commands``; modal, transient and
+fatigue in ``dynamics_commands``. Each module adds its commands to this group.
+"""
 
 import typer
 
-from coaster_mj.errors import CoasterError
+from coaster_mj.fem import dynamics_commands, static_commands
 
 app = typer.Typer(no_args_is_help=True)
-
-
-@app.command("todo", hidden=True)
-def _todo() -> None:
-    raise CoasterError("this stage is not implemented yet")
+static_commands.register(app)
+dynamics_commands.register(app)
