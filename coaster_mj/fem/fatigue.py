@@ -1,0 +1,285 @@
+"""Fatigue of the chassis beam's hot spot: rainflow counting and Palmgren-Miner damage.
+
+The thesis (§3.5-§3.6) computes the stress history of the ride "as input for a subsequent
+fatigue analysis" but stops there; this module makes that analysis:
+
+- stress measure of the hot-spot tensor history: signed von Mises (the sign of the principal
+  stress of largest magnitude, so that tension and compression halves of a cycle count as a
+  range) or the maximum principal stress;
+- rainflow counting per ASTM E1049-85 (2017) §5.4.4 (three-point algorithm with half cycles)
+  and §5.4.5 (simplified counting for a repeating history: full cycles only);
+- S-N curve of EN 1993-1-9:2005 Fig. 7.1 (detail category, slopes m1 = 3 / m2 = 5, constant-
+  amplitude limit at 5e6 cycles, cut-off at 1e8) or IIW (knee at 1e7, m2 = 22), from
+  ``models/fatigue.toml``, with the partial factors gamma_Ff and gamma_Mf of EN 1993-1-9 §3;
+- Palmgren-Miner sum D = sum n_i / N_i per ride cycle, per year, and the number of ride
+  cycles to D = 1.
+
+Stress tensors are (n, 6) arrays in the component order ``xx, yy, zz, xy, yz, zx`` [Pa].
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+
+DEFAULT_FATIGUE_FILE = Path(__file__).resolve().parents[2] / "models" / "fatigue.toml"
+STRESS_MEASURES = ("signed_von_mises", "max_principal")
+
+
+# --------------------------------------------------------------------------- stress measures
+def _tensor_matrices(s: np.ndarray) -> np.ndarray:
+    s = np.asarray(s, dtype=float).reshape(-1, 6)
+    m = np.empty((s.shape[0], 3, 3))
+    m[:, 0, 0], m[:, 1, 1], m[:, 2, 2] = s[:, 0], s[:, 1], s[:, 2]
+    m[:, 0, 1] = m[:, 1, 0] = s[:, 3]
+    m[:, 1, 2] = m[:, 2, 1] = s[:, 4]
+    m[:, 2, 0] = m[:, 0, 2] = s[:, 5]
+    return m
+
+
+def von_mises(s: np.ndarray) -> np.ndarray:
+    """Von Mises equivalent stress of (..., 6) tensors (order xx, yy, zz, xy, yz, zx)."""
+    s = np.asarray(s, dtype=float)
+    xx, yy, zz, xy, yz, zx = (s[..., k] for k in range(6))
+    return np.sqrt(0.5 * ((xx - yy) ** 2 + (yy - zz) ** 2 + (zz - xx) ** 2)
+                   + 3.0 * (xy ** 2 + yz ** 2 + zx ** 2))
+
+
+def principal_stresses(s: np.ndarray) -> np.ndarray:
+    """Principal stresses (n, 3), ascending, of (n, 6) tensors."""
+    return np.linalg.eigvalsh(_tensor_matrices(s))
+
+
+def stress_measure(s: np.ndarray, kind: str = "signed_von_mises") -> np.ndarray:
+    """Scalar fatigue stress history of a tensor history (n, 6) [Pa].
+
+    ``signed_von_mises``: von Mises with the sign of the principal stress of largest magnitude
+    (the usual convention of fatigue post-processors: a fully reversed uniaxial stress gives a
+    range of twice its amplitude, which plain von Mises would fold to a double-frequency
+    pulsation). ``max_principal``: the algebraically largest principal stress.
+    """
+    if kind not in STRESS_MEASURES:
+        raise CoasterError(f"fatigue: stress_measure '{kind}' is not one of {', '.join(STRESS_MEASURES)}")
+    p = principal_stresses(s)
+    if kind == "max_principal":
+        return p[:, 2]
+    dominant = np.where(np.abs(p[:, 2]) >= np.abs(p[:, 0]), p[:, 2], p[:, 0])
+    return np.where(dominant < 0.0, -1.0, 1.0) * von_mises(np.asarray(s).reshape(-1, 6))
+
+
+# --------------------------------------------------------------------------- rainflow
+def reversals(x: np.ndarray) -> np.ndarray:
+    """Peaks and valleys of a history (ASTM E1049 §3.2), first and last point included."""
+    x = np.asarray(x, dtype=float).ravel()
+    if x.size == 0:
+        return x
+    keep = np.concatenate([[True], np.diff(x) != 0.0])
+    x = x[keep]                                    # plateaus count once
+    if x.size < 3:
+        return x
+    d = np.diff(x)
+    turn = np.sign(d[1:]) != np.sign(d[:-1])
+    return np.concatenate([x[:1], x[1:-1][turn], x[-1:]])
+
+
+def _count(points: np.ndarray, half_cycles: bool) -> list[tuple[float, float, float]]:
+    """ASTM E1049 §5.4.4 three-point rainflow; with half_cycles=False every range is a cycle."""
+    cycles: list[tuple[float, float, float]] = []
+    stack: list[float] = []
+    for p in points:
+        stack.append(float(p))
+        while len(stack) >= 3:
+            x = abs(stack[-1] - stack[-2])
+            y = abs(stack[-2] - stack[-3])
+            if x < y:
+                break
+            a, b = stack[-3], stack[-2]
+            if half_cycles and len(stack) == 3:     # Y contains the starting point S
+                cycles.append((y, 0.5 * (a + b), 0.5))
+                stack.pop(0)
+            else:
+                cycles.append((y, 0.5 * (a + b), 1.0))
+                del stack[-3:-1]
+    for a, b in zip(stack[:-1], stack[1:], strict=False):   # §5.4.4 step 6: residue
+        cycles.append((abs(b - a), 0.5 * (a + b), 0.5 if half_cycles else 1.0))
+    return cycles
+
+
+def rainflow(x: np.ndarray, repeating: bool = False) -> np.ndarray:
+    """Rainflow cycles of a history: array (k, 3) of (range, mean, count).
+
+    ``repeating=False``: ASTM E1049 §5.4.4, residual ranges counted as half cycles.
+    ``repeating=True``: §5.4.5, the history repeats (one ride after the other): it is
+    rearranged to start and end at its largest-magnitude extremum, so every range closes
+    into a full cycle.
+    """
+    r = reversals(x)
+    if r.size < 2:
+        return np.zeros((0, 3))
+    if repeating:
+        k = int(np.argmax(np.abs(r - 0.5 * (r.max() + r.min()))))
+        r = reversals(np.concatenate([r[k:], r[:k], r[k:k + 1]]))
+        cyc = _count(r, half_cycles=False)
+        cyc = [c for c in cyc if c[0] > 0.0]
+    else:
+        cyc = _count(r, half_cycles=True)
+    return np.array(cyc, dtype=float).reshape(-1, 3)
+
+
+# --------------------------------------------------------------------------- S-N curve
+@dataclass(frozen=True)
+class SNCurve:
+    """Two-slope S-N curve with constant-amplitude limit and cut-off (EN 1993-1-9 Fig. 7.1).
+
+    N = N_C (dsC/ds)^m1 for ds >= dsD; N = N_D (dsD/ds)^m2 for dsL <= ds < dsD; infinite
+    below dsL (if N_L is given). ds is the design range gamma_Ff * gamma_Mf * range (§3, §8).
+    """
+
+    name: str
+    delta_sigma_C: float
+    N_C: float = 2.0e6
+    m1: float = 3.0
+    N_D: float = 5.0e6
+    m2: float = 5.0
+    N_L: float | None = 1.0e8
+    constant_amplitude_limit: bool = True
+    gamma_Ff: float = 1.0
+    gamma_Mf: float = 1.0
+    source: str = ""
+
+    @property
+    def delta_sigma_D(self) -> float:
+        """Constant-amplitude fatigue limit [Pa] (EN 1993-1-9 eq. 7.1 with N_D)."""
+        return self.delta_sigma_C * (self.N_C / self.N_D) ** (1.0 / self.m1)
+
+    @property
+    def delta_sigma_L(self) -> float:
+        """Cut-off limit [Pa] (0 when there is none)."""
+        if self.N_L is None:
+            return 0.0
+        return self.delta_sigma_D * (self.N_D / self.N_L) ** (1.0 / self.m2)
+
+    def design_range(self, ranges: np.ndarray) -> np.ndarray:
+        return self.gamma_Ff * self.gamma_Mf * np.asarray(ranges, dtype=float)
+
+    def cycles_to_failure(self, ranges: np.ndarray) -> np.ndarray:
+        """Endurance N of each stress range [Pa] (inf below the cut-off)."""
+        ds = self.design_range(ranges)
+        n = np.full(ds.shape, np.inf)
+        hi = ds >= self.delta_sigma_D
+        mid = (~hi) & (ds >= self.delta_sigma_L) & (ds > 0.0)
+        n[hi] = self.N_C * (self.delta_sigma_C / ds[hi]) ** self.m1
+        n[mid] = self.N_D * (self.delta_sigma_D / ds[mid]) ** self.m2
+        return n
+
+
+def load_sn_curve(path: str | Path | None = None, name: str | None = None) -> SNCurve:
+    """Read an S-N curve (and the partial factors) from a fatigue TOML file."""
+    path = Path(path) if path else DEFAULT_FATIGUE_FILE
+    data = _read_toml(path)
+    d = data.get("defaults", {})
+    name = name or d.get("curve")
+    curves = data.get("curves", {})
+    if name not in curves:
+        raise CoasterError(f"{path}: [curves.{name}] not found (have: {', '.join(curves) or 'none'})")
+    c = dict(curves[name])
+    fields = {"delta_sigma_C", "N_C", "m1", "N_D", "m2", "N_L", "constant_amplitude_limit", "source"}
+    unknown = set(c) - fields
+    if unknown:
+        raise CoasterError(f"{path}: [curves.{name}] unknown field(s) {', '.join(sorted(unknown))}")
+    if "delta_sigma_C" not in c:
+        raise CoasterError(f"{path}: [curves.{name}] needs delta_sigma_C [Pa]")
+    curve = SNCurve(name=name, gamma_Ff=float(d.get("gamma_Ff", 1.0)),
+                    gamma_Mf=float(d.get("gamma_Mf", 1.0)), **c)
+    for field in ("delta_sigma_C", "N_C", "m1", "N_D", "m2", "gamma_Ff", "gamma_Mf"):
+        if not getattr(curve, field) > 0:
+            raise CoasterError(f"{path}: [curves.{name}] {field} must be > 0")
+    if curve.N_L is not None and curve.N_L <= curve.N_D:
+        raise CoasterError(f"{path}: [curves.{name}] N_L must exceed N_D")
+    return curve
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CoasterError(f"{path}: fatigue data file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CoasterError(f"{path}: {exc}") from None
+
+
+def fatigue_defaults(path: str | Path | None = None) -> dict:
+    """The [defaults] table of a fatigue TOML file."""
+    path = Path(path) if path else DEFAULT_FATIGUE_FILE
+    return dict(_read_toml(path).get("defaults", {}))
+
+
+# --------------------------------------------------------------------------- Miner
+def miner_damage(cycles: np.ndarray, curve: SNCurve) -> float:
+    """Palmgren-Miner damage sum D = sum n_i / N_i of rainflow cycles (range, mean, count)."""
+    cycles = np.asarray(cycles, dtype=float).reshape(-1, 3)
+    if cycles.shape[0] == 0:
+        return 0.0
+    if curve.constant_amplitude_limit and curve.design_range(cycles[:, 0]).max() < curve.delta_sigma_D:
+        return 0.0       # every range below the constant-amplitude fatigue limit: infinite life
+    return float(np.sum(cycles[:, 2] / curve.cycles_to_failure(cycles[:, 0])))
+
+
+@dataclass
+class FatigueResult:
+    """Damage of one stress history (one ride cycle)."""
+
+    curve: str
+    stress_measure: str
+    cycles: np.ndarray              # (k, 3) range, mean, count
+    damage_per_cycle: float
+    rides_per_year: float
+
+    @property
+    def damage_per_year(self) -> float:
+        return self.damage_per_cycle * self.rides_per_year
+
+    @property
+    def cycles_to_failure(self) -> float:
+        """Ride cycles to D = 1 (inf when no damage)."""
+        return math.inf if self.damage_per_cycle <= 0 else 1.0 / self.damage_per_cycle
+
+    @property
+    def years_to_failure(self) -> float:
+        return self.cycles_to_failure / self.rides_per_year if self.rides_per_year > 0 else math.inf
+
+    def summary(self) -> dict:
+        rng = self.cycles[:, 0] if self.cycles.size else np.zeros(1)
+        return {
+            "curve": self.curve,
+            "stress_measure": self.stress_measure,
+            "n_cycles": float(self.cycles[:, 2].sum()) if self.cycles.size else 0.0,
+            "max_range_pa": float(rng.max()),
+            "damage_per_cycle": self.damage_per_cycle,
+            "damage_per_year": self.damage_per_year,
+            "rides_per_year": self.rides_per_year,
+            "cycles_to_failure": self.cycles_to_failure,
+            "years_to_failure": self.years_to_failure,
+        }
+
+
+def assess(stress: np.ndarray, curve: SNCurve, rides_per_year: float,
+           measure: str = "signed_von_mises") -> FatigueResult:
+    """Fatigue damage of one ride cycle's hot-spot stress history.
+
+    ``stress``: (n, 6) tensor history or (n,) scalar history [Pa]. The ride repeats, so the
+    cycles are counted as a repeating history (ASTM E1049 §5.4.5).
+    """
+    s = np.asarray(stress, dtype=float)
+    scalar = s if s.ndim == 1 else stress_measure(s, measure)
+    if not np.all(np.isfinite(scalar)):
+        raise CoasterError("fatigue: the stress history holds NaN or inf values")
+    cycles = rainflow(scalar, repeating=True)
+    return FatigueResult(curve.name, measure if s.ndim > 1 else "scalar", cycles,
+                         miner_damage(cycles, curve), float(rides_per_year))
