@@ -1,9 +1,45 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""``coaster-mj pipeline``: the whole analysis on the shipped defaults (a thin typer layer)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from coaster_mj.report.pipeline import DEFAULT_TRACK, DEFAULT_VEHICLE, Reporter, Settings, run_pipeline
 
 
-from coaster_mj.errors import CoasterError
+def _ints(text: str, name: str) -> tuple[int, ...]:
+    from coaster_mj.errors import CoasterError
+
+    try:
+        return tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise CoasterError(f"{name}: expected comma-separated integers, got '{text}'") from None
 
 
-def pipeline() -> None:
-    """Not implemented yet."""
-    raise CoasterError("'pipeline' is not implemented yet")
+def pipeline(
+    track: Path = typer.Option(DEFAULT_TRACK, "--track", help="Track directory (track.csv + sections.toml) or NL2 CSV."),
+    vehicle: Path = typer.Option(DEFAULT_VEHICLE, "--vehicle", help="Vehicle definition TOML."),
+    out: Path = typer.Option(Path("out"), "--out", help="Pipeline directory: one sub-directory per stage."),
+    force: bool = typer.Option(False, "--force", help="Rerun every stage even if its inputs are unchanged."),
+    quiet: bool = typer.Option(False, "--quiet", help="Plain log lines instead of the live progress display."),
+    until: str = typer.Option(None, "--until", help="Run only up to this stage (and what it needs)."),
+    configs: str = typer.Option("1,2,3,4", "--configs", help="Occupancy configurations to ride."),
+    mesh_size: float = typer.Option(None, "--mesh-size", help="FE element size [m]; default: the vehicle file's."),
+    no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
+) -> None:
+    """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report."""
+    settings = Settings(configs=_ints(configs, "--configs"), mesh_size=mesh_size, replay=not no_replay)
+    if quiet:
+        reporter = Reporter()
+    else:
+        from coaster_mj.report import stages
+        from coaster_mj.report.display import RichReporter
+        from coaster_mj.report.pipeline import select
+
+        shown = select(stages.STAGES, until) + [stages.REPORT]
+        reporter = RichReporter(shown)
+    with reporter:
+        summary = run_pipeline(track, vehicle, out, settings, force, until, reporter)
+    typer.echo(f"pipeline complete in {summary['wall_s']:.1f} s: {out / 'report.html'}")

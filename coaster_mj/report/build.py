@@ -1,0 +1,151 @@
+"""Assemble the report from the stage directories, in the order of the thesis.
+
+Each stage has a section: its own figures and tables (``sections.py`` where the stage's
+outputs are known in detail) and always its ``summary.json`` headline numbers and every PNG
+the stage wrote, so no stage's result is left out of the report. Stages that did not finish
+in this run are named with their state, never filled from an older directory.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from coaster_mj.report import html, markdown, sections
+from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt
+from coaster_mj.report.pipeline import RECORD, read_summary
+
+TITLE = "coaster-mj pipeline report"
+
+# Thesis times for the run-time table (SPEC §9); None: the thesis gives no time.
+THESIS_TIME = {
+    "ride": "265 s CPU per configuration (Simulink, 100 s ride, Δs = 1 m; Table 2.3)",
+    "static": "≈ 15 min for the 39 optimized loadcases (Ansys; §3.4)",
+    "transient": "≈ 110 min per configuration, > 8 h for all 1604 steps (Ansys; §3.5, Table 3.8)",
+    "msup": "12 / 18 / 19 / 22 min per configuration for 3 / 7 / 10 / 13 modes (Ansys; Table 3.8)",
+}
+
+# The thesis's order (§2.1 … §3.6, then fatigue — the analysis it prepared but did not make).
+ORDER = [
+    ("track", "Track", "§2.1, App. C–D"),
+    ("model", "Vehicle model", "§2.2–2.3, Tables 2.1–2.2"),
+    ("ride", "Ride: velocity, gondola angle, friction and drag", "§2.4–2.6, Figs. 2.5–2.13"),
+    ("accel", "Passenger accelerations (EN 13814)", "§2.7, Figs. 2.16–2.17, App. I"),
+    ("loadcases", "Load validation and loadcases", "§2.8, §3.1, Figs. 2.18–2.22, 3.1–3.3, Tables 3.1, K.1–K.3"),
+    ("static", "Static analysis of the loadcases", "§3.3–3.4, Tables 3.2–3.3, M.1, eq. 3.4"),
+    ("transient", "Full transient analysis", "§3.5, Fig. 3.6, Tables 3.4–3.6"),
+    ("modal", "Modal analysis", "§3.6.1, Fig. 3.8"),
+    ("msup", "Mode superposition and mode acceleration", "§3.6.2, Tables 3.7–3.8, O.1–O.2"),
+    ("fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
+    ("replay", "Replay recording", "rerun"),
+]
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_")
+
+
+def _flatten(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
+    """Scalar leaves of a summary as (dotted.key, value); short lists of numbers kept whole."""
+    out: list[tuple[str, Any]] = []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if k in ("input_hashes", "coaster_mj_version"):
+                continue
+            out += _flatten(v, f"{prefix}{k}.")
+    elif isinstance(obj, list):
+        if len(obj) <= 6 and all(isinstance(v, (int, float, str, bool)) or v is None for v in obj):
+            out.append((prefix[:-1], ", ".join(fmt(v) for v in obj)))
+        elif len(obj) <= 12:
+            for i, v in enumerate(obj):
+                out += _flatten(v, f"{prefix}{i}.")
+    else:
+        out.append((prefix[:-1], obj))
+    return out
+
+
+def summary_table(stage: str, summary: dict[str, Any], limit: int = 60) -> Table:
+    items = _flatten(summary)
+    rows = [[k, fmt(v)] for k, v in items[:limit]]
+    if len(items) > limit:
+        rows.append([f"… {len(items) - limit} more", f"see {stage}/summary.json"])
+    return Table(f"{stage}: headline numbers (summary.json)", ["key", "value"], rows,
+                 [f"{stage}/summary.json"])
+
+
+def stage_figures(out: Path, stage: str, used: set[str]) -> list[Figure]:
+    """Every PNG the stage wrote that a specific section has not shown yet."""
+    figs = []
+    sdir = out / stage
+    for png in sorted(sdir.rglob("*.png")):
+        rel = png.relative_to(out).as_posix()
+        if rel in used:
+            continue
+        name = _slug(png.relative_to(sdir).with_suffix("").as_posix())
+        figs.append(Figure(f"{stage}_{name}.png", f"{stage}: {png.stem.replace('_', ' ')}",
+                           png.read_bytes(), [rel]))
+    return figs
+
+
+def runtime_table(out: Path, stages: list[str]) -> Table:
+    rows = []
+    for name in stages:
+        try:
+            rec = json.loads((out / name / RECORD).read_text())
+            wall = fmt(float(rec["wall_s"]), 3)
+        except (OSError, ValueError, KeyError):
+            wall = "not run"
+        rows.append([name, wall, THESIS_TIME.get(name, "—")])
+    return Table("Run time per stage (wall, this machine) beside the thesis's times (SPEC §9)",
+                 ["stage", "wall [s]", "thesis"], rows, [f"{s}/{RECORD}" for s in stages])
+
+
+def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
+    blocks: list[Block] = [Para("The whole analysis of the spinning roller-coaster car on one track and "
+                                "one vehicle definition: each section names the thesis sections it "
+                                "mirrors and every table and figure the files it was made from "
+                                "(paths relative to the pipeline directory).")]
+    blocks += sections.overview(out, available)
+    for stage, title, ref in ORDER:
+        blocks.append(Heading(f"{title} ({stage})", 2, stage))
+        blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
+        summary = read_summary(out / stage) if stage in available else None
+        if summary is None:
+            blocks.append(Para(f"Stage {stage} did not finish in this run; see the pipeline log and "
+                               "summary.json of the pipeline directory. Nothing of an older run is shown."))
+            continue
+        specific = sections.SECTIONS.get(stage)
+        used: set[str] = set()
+        if specific is not None:
+            made = specific(out, summary)
+            blocks += made
+            used = {i for b in made if isinstance(b, Figure) for i in b.inputs}
+        blocks.append(summary_table(stage, summary))
+        blocks += stage_figures(out, stage, used)
+    blocks.append(Heading("Run times", 2, "runtimes"))
+    blocks.append(runtime_table(out, [s for s, _, _ in ORDER]))
+    return blocks
+
+
+def write_report(out: Path, work: Path, available: tuple[str, ...]) -> dict[str, Any]:
+    """Write ``work/report.html`` (self-contained), ``work/report.md`` and ``work/figures/``."""
+    blocks = build_blocks(out, available)
+    (work / "report.html").write_text(html.render(blocks, TITLE))
+    markdown.write_figures(blocks, work / "figures")
+    (work / "report.md").write_text(markdown.render(blocks, TITLE, "figures/"))
+    return {"n_figures": sum(isinstance(b, Figure) for b in blocks),
+            "n_tables": sum(isinstance(b, Table) for b in blocks),
+            "stages_reported": [s for s, _, _ in ORDER if s in available],
+            "stages_missing": [s for s, _, _ in ORDER if s not in available]}
+
+
+def publish(out: Path) -> None:
+    """Copy the report to ``out/report.html`` and ``out/report.md`` (figures in report/figures/)."""
+    src = out / "report"
+    for name, text in (("report.html", (src / "report.html").read_text()),
+                       ("report.md", (src / "report.md").read_text().replace("](figures/", "](report/figures/"))):
+        tmp = out / f".{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(out / name)

@@ -1,0 +1,56 @@
+"""Self-contained HTML report: one file, figures embedded as base64 PNG, no external assets."""
+
+from __future__ import annotations
+
+import base64
+import html as _html
+
+from coaster_mj.report.doc import Block, Figure, Heading, Para, Table
+
+_CSS = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1{border-bottom:2px solid #444}h2{border-bottom:1px solid #bbb;margin-top:2em}
+table{border-collapse:collapse;margin:.5em 0;font-size:90%}
+td,th{border:1px solid #bbb;padding:2px 8px;text-align:right}th{background:#eee}
+td:first-child,th:first-child{text-align:left}
+caption{caption-side:top;text-align:left;font-weight:bold;padding:4px 0}
+figure{margin:1em 0}img{max-width:100%}figcaption{font-weight:bold}
+.inputs{font-size:80%;color:#666;margin:0 0 1em 0}
+nav li{display:inline;margin-right:1em}
+"""
+
+
+def _esc(text: str) -> str:
+    return _html.escape(str(text))
+
+
+def _inputs(inputs: list[str]) -> str:
+    return f'<p class="inputs">Inputs: {_esc("; ".join(inputs))}</p>' if inputs else ""
+
+
+def render_block(b: Block) -> str:
+    if isinstance(b, Heading):
+        anchor = f' id="{_esc(b.anchor)}"' if b.anchor else ""
+        return f"<h{b.level}{anchor}>{_esc(b.text)}</h{b.level}>"
+    if isinstance(b, Para):
+        return f"<p>{_esc(b.text)}</p>"
+    if isinstance(b, Table):
+        head = "".join(f"<th>{_esc(h)}</th>" for h in b.header)
+        body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" for c in row) + "</tr>" for row in b.rows)
+        return (f"<table><caption>{_esc(b.caption)}</caption><tr>{head}</tr>{body}</table>"
+                + _inputs(b.inputs))
+    if isinstance(b, Figure):
+        data = base64.b64encode(b.png).decode("ascii")
+        return (f'<figure><img alt="{_esc(b.caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{_esc(b.caption)}</figcaption></figure>" + _inputs(b.inputs))
+    raise TypeError(f"unknown report block {type(b).__name__}")
+
+
+def render(blocks: list[Block], title: str) -> str:
+    """The whole report as one HTML document."""
+    toc = "".join(f'<li><a href="#{_esc(b.anchor)}">{_esc(b.text)}</a></li>'
+                  for b in blocks if isinstance(b, Heading) and b.level == 2 and b.anchor)
+    body = "\n".join(render_block(b) for b in blocks)
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{_esc(title)}</title>"
+            f"<style>{_CSS}</style></head><body><h1>{_esc(title)}</h1>"
+            f"<nav><ul>{toc}</ul></nav>\n{body}\n</body></html>\n")

@@ -1,0 +1,351 @@
+"""The main job: the whole analysis of SPEC §1 as a graph of cached, resumable stages.
+
+Each stage is one library call of its own package (see ``stages.py``) writing its own
+directory ``OUT/<stage>/`` with ``summary.json``. The directory is written atomically
+(:func:`coaster_mj.io.atomic_output_dir`), and after the call the pipeline stores a record
+``OUT/<stage>/.stage.json`` holding
+
+- ``key``: SHA-256 of the stage's settings, the content hashes of its external input files
+  (track directory, vehicle TOML), the output hashes of the stages it reads, and the source
+  of the packages it calls (a code change reruns the stage: an engineer who edits a friction
+  law expects the rides to be rerun);
+- ``output_hash``: the content hash of the stage directory as written.
+
+A stage is skipped when the key is unchanged and the directory still hashes to its
+``output_hash`` (nothing deleted or edited by hand); ``force=True`` reruns all. A failing or
+interrupted stage leaves every finished stage's directory intact, so the next run resumes.
+File hashes are cached by (size, mtime) in ``OUT/.pipeline/hash_cache.json`` so a run with
+nothing changed costs well under a second of hashing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from coaster_mj import __version__
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import atomic_output_dir, to_json
+
+RECORD = ".stage.json"
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclasses.dataclass
+class Settings:
+    """Run settings of the pipeline; defaults follow the thesis (reason next to each)."""
+
+    configs: tuple[int, ...] = (1, 2, 3, 4)    # the four occupancies of §2.7.1
+    sample_dt: float = 0.25                    # loadcase and transient sampling, §3.1 / §3.5
+    modes: tuple[int, ...] = (3, 7, 10, 13)    # mode counts of Tables 3.7-3.8
+    n_modal: int = 13                          # 13 modes below 1000 Hz, §3.6.1
+    mesh_size: float | None = None             # None: the vehicle file's default mesh
+    workers: int = 0                           # 0: one process per core, at most one per ride
+    replay: bool = True                        # write OUT/ride.rrd
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+
+
+@dataclasses.dataclass
+class Context:
+    """What an adapter gets: where its inputs are and where it writes (``work``)."""
+
+    track: Path
+    vehicle: Path
+    out: Path
+    settings: Settings
+    work: Path                                  # the stage's temporary directory
+    progress: Callable[[float | None, str], None] = lambda frac, text: None
+    deps: tuple[str, ...] = ()                  # stages it may read (finished in this run)
+
+    def stage_dir(self, name: str) -> Path:
+        """The finished directory of an earlier stage."""
+        return self.out / name
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One node of the graph."""
+
+    name: str                       # directory name under OUT
+    title: str                      # what the report and the progress display call it
+    run: Callable[[Context], None]  # adapter: writes ctx.work (incl. summary.json)
+    deps: tuple[str, ...] = ()      # stages whose directories it reads
+    externals: tuple[str, ...] = ("track", "vehicle")   # external inputs it reads
+    settings: tuple[str, ...] = ()  # Settings fields that change its result
+    code: tuple[str, ...] = ()      # coaster_mj sub-packages whose source enters the key
+    needs_all: bool = True          # False: runs on the deps that finished (the report)
+
+
+class HashCache:
+    """SHA-256 of files, remembered by (size, mtime_ns) between runs."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            self.data: dict[str, list] = json.loads(path.read_text())
+        except (OSError, ValueError):
+            self.data = {}
+        self.dirty = False
+
+    def file(self, p: Path) -> str:
+        st = p.stat()
+        key = str(p.resolve())
+        hit = self.data.get(key)
+        if hit and hit[0] == st.st_size and hit[1] == st.st_mtime_ns:
+            return hit[2]
+        h = hashlib.sha256()
+        with open(p, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+        digest = h.hexdigest()
+        self.data[key] = [st.st_size, st.st_mtime_ns, digest]
+        self.dirty = True
+        return digest
+
+    def tree(self, root: Path, skip: tuple[str, ...] = (RECORD,), suffix: str | None = None) -> str:
+        """Hash of every file under ``root`` (relative names and contents), or of one file."""
+        h = hashlib.sha256()
+        if root.is_file():
+            return self.file(root)
+        files = sorted(q for q in root.rglob("*") if q.is_file() and q.name not in skip
+                       and not any(part.startswith(".") for part in q.relative_to(root).parts)
+                       and (suffix is None or q.suffix == suffix)
+                       and "__pycache__" not in q.parts)
+        for f in files:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(self.file(f).encode())
+        return h.hexdigest()
+
+    def save(self) -> None:
+        if self.dirty:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(self.data))
+            os.replace(tmp, self.path)
+
+
+@dataclasses.dataclass
+class StageResult:
+    name: str
+    status: str            # "done", "skipped", "failed", "blocked", "interrupted"
+    wall_s: float | None   # wall time of the run that produced the directory
+    message: str = ""
+
+
+def stage_key(stage: Stage, ctx_track: Path, ctx_vehicle: Path, settings: Settings,
+              dep_hashes: dict[str, str], cache: HashCache) -> str:
+    """The content hash that decides whether ``stage`` must run."""
+    ext = {"track": ctx_track, "vehicle": ctx_vehicle}
+    payload = {
+        "stage": stage.name,
+        "version": __version__,
+        "settings": {k: settings.as_dict()[k] for k in stage.settings},
+        "externals": {k: cache.tree(ext[k]) for k in stage.externals},
+        "deps": dep_hashes,
+        "code": {pkg: cache.tree(PACKAGE_ROOT / pkg, suffix=".py") for pkg in stage.code}
+        | {"io": cache.file(PACKAGE_ROOT / "io.py")},
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def read_record(stage_dir: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((stage_dir / RECORD).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_summary(stage_dir: Path) -> dict[str, Any] | None:
+    """A stage's summary.json, or None when the stage has not (completely) run."""
+    try:
+        return json.loads((stage_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _check_graph(stages: list[Stage]) -> None:
+    seen: set[str] = set()
+    for st in stages:
+        missing = [d for d in st.deps if d not in seen]
+        if missing:
+            raise CoasterError(f"pipeline stage '{st.name}' depends on {missing}, which do not run before it")
+        seen.add(st.name)
+
+
+def select(stages: list[Stage], until: str | None) -> list[Stage]:
+    """The stages up to and including ``until`` together with what they need."""
+    if until is None:
+        return stages
+    names = [s.name for s in stages]
+    if until not in names:
+        raise CoasterError(f"--until: unknown stage '{until}' (stages: {', '.join(names)})")
+    by_name = {s.name: s for s in stages}
+    need: set[str] = set()
+    todo = [until]
+    while todo:
+        n = todo.pop()
+        if n not in need:
+            need.add(n)
+            todo.extend(by_name[n].deps)
+    return [s for s in stages if s.name in need]
+
+
+class Reporter:
+    """Progress sink: plain log lines (``quiet``) or a rich live display (``display.py``)."""
+
+    def __init__(self, log: Callable[[str], None] | None = None):
+        self._log = log or (lambda line: print(line, flush=True))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def start(self, stage: Stage) -> Callable[[float | None, str], None]:
+        self._log(f"[pipeline] {stage.name}: running")
+        return lambda frac, text: None
+
+    def finish(self, stage: Stage, result: StageResult) -> None:
+        wall = f" in {result.wall_s:.1f} s" if result.wall_s is not None and result.status == "done" else ""
+        msg = f": {result.message}" if result.message else ""
+        self._log(f"[pipeline] {stage.name}: {result.status}{wall}{msg}")
+
+
+def run_stages(stages: list[Stage], track: Path, vehicle: Path, out: Path, settings: Settings,
+               force: bool = False, reporter: Reporter | None = None) -> list[StageResult]:
+    """Run the graph in order; return one result per stage.
+
+    A stage whose dependency failed is ``blocked``; independent stages still run, so one
+    broken stage costs as little of the report as possible. KeyboardInterrupt propagates
+    after the finished stages' records are safe on disk.
+    """
+    _check_graph(stages)
+    out.mkdir(parents=True, exist_ok=True)
+    cache = HashCache(out / ".pipeline" / "hash_cache.json")
+    reporter = reporter or Reporter()
+    results: dict[str, StageResult] = {}
+    out_hashes: dict[str, str] = {}
+    try:
+        for st in stages:
+            bad = [d for d in st.deps if results[d].status not in ("done", "skipped")]
+            if bad and not st.needs_all:
+                st = dataclasses.replace(st, deps=tuple(d for d in st.deps if d not in bad))
+                bad = []
+            if bad:
+                res = StageResult(st.name, "blocked", None, f"needs {', '.join(bad)}")
+                results[st.name] = res
+                reporter.finish(st, res)
+                continue
+            key = stage_key(st, track, vehicle, settings, {d: out_hashes[d] for d in st.deps}, cache)
+            sdir = out / st.name
+            rec = read_record(sdir)
+            if (not force and rec and rec.get("key") == key
+                    and rec.get("output_hash") == cache.tree(sdir)):
+                out_hashes[st.name] = rec["output_hash"]
+                res = StageResult(st.name, "skipped", rec.get("wall_s"), "unchanged")
+                results[st.name] = res
+                reporter.finish(st, res)
+                continue
+            res = _run_one(st, key, track, vehicle, out, settings, cache, reporter)
+            results[st.name] = res
+            if res.status == "done":
+                out_hashes[st.name] = read_record(sdir)["output_hash"]
+            reporter.finish(st, res)
+    except KeyboardInterrupt:
+        for st in stages:
+            if st.name not in results:
+                results[st.name] = StageResult(st.name, "interrupted", None)
+        raise
+    finally:
+        cache.save()
+    return [results[s.name] for s in stages]
+
+
+def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, settings: Settings,
+             cache: HashCache, reporter: Reporter) -> StageResult:
+    progress = reporter.start(st)
+    t0 = time.perf_counter()
+    try:
+        with atomic_output_dir(out / st.name) as tmp:
+            ctx = Context(track, vehicle, out, settings, tmp, progress, st.deps)
+            st.run(ctx)
+            os.chmod(tmp, 0o755)  # mkdtemp makes it 0700; results are for everyone to read
+            if not (tmp / "summary.json").is_file():
+                raise CoasterError(f"stage '{st.name}' wrote no summary.json")
+            wall = time.perf_counter() - t0
+            record = {"stage": st.name, "key": key, "wall_s": wall,
+                      "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                      "output_hash": cache.tree(tmp)}
+            (tmp / RECORD).write_text(to_json(record) + "\n")
+    except CoasterError as exc:
+        return StageResult(st.name, "failed", None, str(exc))
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a stage's bug must not take the finished stages down
+        return StageResult(st.name, "failed", None, f"{type(exc).__name__}: {exc}")
+    # the directory was renamed into place: cache entries keyed by tmp paths are stale
+    return StageResult(st.name, "done", wall)
+
+
+def remove_stale(out: Path, names: list[str]) -> None:
+    """Delete leftovers of interrupted runs (``.<stage>.partial-*``) in ``out``."""
+    for p in out.glob(".*.partial-*"):
+        if p.is_dir() and any(p.name.startswith(f".{n}.partial-") for n in names):
+            shutil.rmtree(p, ignore_errors=True)
+
+
+DEFAULT_TRACK = Path("tracks/spinner")
+DEFAULT_VEHICLE = Path("models/spinning_car.toml")
+
+
+def _check_inputs(track: Path, vehicle: Path) -> None:
+    if not track.exists():
+        raise CoasterError(f"--track {track}: no such track directory or CSV file")
+    if not vehicle.is_file():
+        raise CoasterError(f"--vehicle {vehicle}: no such vehicle file")
+
+
+def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, out: Path = Path("out"),
+                 settings: Settings | None = None, force: bool = False, until: str | None = None,
+                 reporter: Reporter | None = None) -> dict[str, Any]:
+    """Run every stage (or those up to ``until``), the report, and write ``out/summary.json``.
+
+    Returns the pipeline summary. Raises :class:`CoasterError` naming the failed stages
+    after the report of what did finish has been written.
+    """
+    from coaster_mj.report import build
+    from coaster_mj.report import stages as stage_defs
+    from coaster_mj.report.summary import pipeline_summary
+
+    track, vehicle, out = Path(track), Path(vehicle), Path(out)
+    _check_inputs(track, vehicle)
+    settings = settings or Settings()
+    graph = select(stage_defs.STAGES, until)
+    report = dataclasses.replace(stage_defs.REPORT, deps=tuple(s.name for s in graph))
+    graph = graph + [report]
+    remove_stale(out, [s.name for s in graph])
+    t0 = time.perf_counter()
+    results = run_stages(graph, track, vehicle, out, settings, force, reporter)
+    status = {r.name: r for r in results}
+    if status["report"].status in ("done", "skipped"):
+        build.publish(out)
+    summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings)
+    tmp = out / ".summary.json.tmp"
+    tmp.write_text(to_json(summary) + "\n")
+    tmp.replace(out / "summary.json")
+    failed = [r for r in results if r.status == "failed"]
+    if failed:
+        msgs = "; ".join(f"{r.name}: {r.message}" for r in failed)
+        raise CoasterError(f"pipeline incomplete, {len(failed)} stage(s) failed ({msgs}); "
+                           f"finished stages are kept in {out}, rerun to resume")
+    return summary

@@ -1,0 +1,108 @@
+"""The stage list of SPEC §1 and one small adapter per stage.
+
+Each adapter calls its stage's own library (never a re-implementation) and writes into
+``ctx.work``; the pipeline makes the directory atomic and cached (``pipeline.py``). A stage
+whose library is not there yet fails with a clear "not available yet" error — the pipeline
+never invents a result.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import write_summary
+from coaster_mj.report.pipeline import Context, Stage
+
+
+def _require(stage: str, module: str, *names: str) -> Any:
+    """Import ``module`` and return its ``names``; a clear error if the stage has not landed."""
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise CoasterError(f"stage {stage} is not available yet: cannot import {module} ({exc})") from None
+    missing = [n for n in names if not hasattr(mod, n)]
+    if missing:
+        raise CoasterError(f"stage {stage} is not available yet: {module} has no {', '.join(missing)}")
+    got = [getattr(mod, n) for n in names]
+    return got[0] if len(got) == 1 else got
+
+
+def run_track(ctx: Context) -> None:
+    """Track layer (issue 2): `track info` summary and the `track plot` figure."""
+    _require("track", "coaster_mj.track", "load_track")
+    raise CoasterError("stage track is not available yet: coaster_mj.track has no summary/plot API")
+
+
+def run_model(ctx: Context) -> None:
+    raise CoasterError("stage model is not available yet: coaster_mj.vehicle has no MJCF builder")
+
+
+def run_ride(ctx: Context) -> None:
+    raise CoasterError("stage ride is not available yet: coaster_mj.sim has no ride simulation")
+
+
+def run_accel(ctx: Context) -> None:
+    raise CoasterError("stage accel is not available yet: coaster_mj.accel has no EN 13814 assessment")
+
+
+def run_loadcases(ctx: Context) -> None:
+    raise CoasterError("stage loadcases is not available yet: coaster_mj.loads has no loadcase builder")
+
+
+def run_static(ctx: Context) -> None:
+    raise CoasterError("stage static is not available yet: coaster_mj.fem has no static analysis")
+
+
+def run_modal(ctx: Context) -> None:
+    raise CoasterError("stage modal is not available yet: coaster_mj.fem has no modal analysis")
+
+
+def run_transient(ctx: Context) -> None:
+    raise CoasterError("stage transient is not available yet: coaster_mj.fem has no transient analysis")
+
+
+def run_msup(ctx: Context) -> None:
+    raise CoasterError("stage msup is not available yet: coaster_mj.fem has no mode superposition")
+
+
+def run_fatigue(ctx: Context) -> None:
+    raise CoasterError("stage fatigue is not available yet: coaster_mj.fem has no fatigue assessment")
+
+
+def run_replay(ctx: Context) -> None:
+    raise CoasterError("stage replay is not available yet: coaster_mj.viz has no recording writer")
+
+
+def run_report(ctx: Context) -> None:
+    """The report (this package): HTML and Markdown from every stage's directory."""
+    from coaster_mj.report.build import write_report
+
+    info = write_report(ctx.out, ctx.work, ctx.deps)
+    write_summary(ctx.work, info)
+
+
+STAGES: list[Stage] = [
+    Stage("track", "Track (NL2 import, rails, sections)", run_track, (), ("track",), (), ("track",)),
+    Stage("model", "Vehicle model (generated MJCF)", run_model, ("track",), ("track", "vehicle"),
+          ("configs",), ("track", "vehicle")),
+    Stage("ride", "Ride simulation x configurations", run_ride, ("model",), ("track", "vehicle"),
+          ("configs",), ("track", "vehicle", "sim")),
+    Stage("accel", "EN 13814 passenger accelerations", run_accel, ("ride",), (), (), ("accel",)),
+    Stage("loadcases", "Load validation and loadcases", run_loadcases, ("ride",), (),
+          ("sample_dt",), ("loads",)),
+    Stage("static", "FE static (conventional, optimized)", run_static, ("loadcases",), ("vehicle",),
+          ("mesh_size",), ("fem",)),
+    Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal"), ("fem",)),
+    Stage("transient", "FE full transient per configuration", run_transient, ("ride",), ("vehicle",),
+          ("mesh_size", "sample_dt", "configs"), ("fem",)),
+    Stage("msup", "Mode superposition (+ mode acceleration)", run_msup, ("ride", "modal", "transient"),
+          ("vehicle",), ("mesh_size", "sample_dt", "modes"), ("fem",)),
+    Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), (), (), ("fem",)),
+    Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle"),
+          ("replay",), ("viz",)),
+]
+
+REPORT = Stage("report", "Report (HTML, Markdown)", run_report,
+               tuple(s.name for s in STAGES), (), (), ("report",), needs_all=False)

@@ -1,0 +1,46 @@
+"""``OUT/summary.json`` of the pipeline: the headline numbers of every stage in one object."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from coaster_mj import __version__
+from coaster_mj.report.pipeline import Settings, StageResult, read_summary
+
+
+def _get(summary: dict[str, Any] | None, *path: str) -> Any:
+    cur: Any = summary
+    for key in path:
+        if not isinstance(cur, dict) or key not in cur:
+            return None
+        cur = cur[key]
+    return cur
+
+
+def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track: Path, vehicle: Path,
+                     settings: Settings) -> dict[str, Any]:
+    ok = {r.name for r in results if r.status in ("done", "skipped")}
+
+    def stage(name: str) -> dict[str, Any] | None:
+        return read_summary(out / name) if name in ok else None
+
+    accel, loads, static = stage("accel"), stage("loadcases"), stage("static")
+    transient, msup, fatigue = stage("transient"), stage("msup"), stage("fatigue")
+    return {
+        "coaster_mj_version": __version__,
+        "complete": all(r.status in ("done", "skipped") for r in results),
+        "track": str(track), "vehicle": str(vehicle), "settings": settings.as_dict(),
+        "stages": {r.name: {"status": r.status, "message": r.message} for r in results},
+        "accel_passed": _get(accel, "passed"),
+        "n_conventional": _get(loads, "n_conventional"),
+        "n_optimized": _get(loads, "n_optimized"),
+        "sigma_vm_max_conventional_pa": _get(static, "conventional", "sigma_vm_max_pa"),
+        "sigma_vm_max_optimized_pa": _get(static, "optimized", "sigma_vm_max_pa"),
+        "sigma_vm_max_transient_pa": _get(transient, "sigma_vm_max_pa"),
+        "msup_sigma_error": _get(msup, "sigma_error"),
+        "fatigue_damage_per_cycle": _get(fatigue, "damage_per_cycle"),
+        "stage_wall_s": {r.name: r.wall_s for r in results},
+        "stage_status": {r.name: r.status for r in results},
+        "wall_s": wall_s,
+    }

@@ -1,0 +1,175 @@
+"""The pipeline frame: stage graph, content-hash caching, --force, resume, report, summary.json.
+
+These run the real orchestration and the real report writer on the stages as they are; a
+stage whose package has not landed must fail with a clear message and never fake a result.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from coaster_mj.cli import main
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import write_summary
+from coaster_mj.report import stages as stage_defs
+from coaster_mj.report.build import ORDER
+from coaster_mj.report.pipeline import (
+    RECORD,
+    Reporter,
+    Settings,
+    Stage,
+    run_pipeline,
+    run_stages,
+    select,
+)
+
+
+def _inputs(tmp_path: Path) -> tuple[Path, Path]:
+    track = tmp_path / "trk"
+    track.mkdir()
+    (track / "track.csv").write_text("placeholder\n")
+    vehicle = tmp_path / "car.toml"
+    vehicle.write_text("# vehicle\n")
+    return track, vehicle
+
+
+class Log(Reporter):
+    def __init__(self):
+        self.lines: list[str] = []
+        super().__init__(self.lines.append)
+
+
+def _counting_stage(name, calls, deps=(), fail=None, settings=()):
+    """A stage of this test's own making: writes one number it computes, counts its calls."""
+
+    def run(ctx):
+        calls.append(name)
+        if fail and fail[0]:
+            raise CoasterError(f"{name}: deliberate failure")
+        value = sum(json.loads((ctx.stage_dir(d) / "summary.json").read_text())["value"] for d in deps) + 1
+        write_summary(ctx.work, {"value": value})
+
+    return Stage(name, name, run, tuple(deps), ("track",), settings, ())
+
+
+def test_cache_force_and_resume(tmp_path):
+    track, vehicle = _inputs(tmp_path)
+    out = tmp_path / "out"
+    calls: list[str] = []
+    fail = [True]
+    graph = [_counting_stage("a", calls), _counting_stage("b", calls, ["a"], fail),
+             _counting_stage("c", calls, ["b"]), _counting_stage("d", calls, ["a"], settings=("sample_dt",))]
+    s = Settings()
+    res = {r.name: r.status for r in run_stages(graph, track, vehicle, out, s, reporter=Log())}
+    # b fails: c is blocked, d (independent of b) still runs; a and d are kept on disk
+    assert res == {"a": "done", "b": "failed", "c": "blocked", "d": "done"}
+    assert not (out / "b").exists() and not list(out.glob(".b.partial-*"))
+    assert (out / "a" / RECORD).is_file()
+
+    calls.clear()
+    fail[0] = False
+    res = {r.name: r.status for r in run_stages(graph, track, vehicle, out, s, reporter=Log())}
+    assert res == {"a": "skipped", "b": "done", "c": "done", "d": "skipped"}  # resumes at b
+    assert calls == ["b", "c"]
+    assert json.loads((out / "c" / "summary.json").read_text())["value"] == 3
+
+    calls.clear()
+    res = {r.name: r.status for r in run_stages(graph, track, vehicle, out, s, reporter=Log())}
+    assert set(res.values()) == {"skipped"} and calls == []
+
+    # a setting only d depends on reruns d alone
+    res = {r.name: r.status for r in run_stages(graph, track, vehicle, out, Settings(sample_dt=0.5),
+                                                reporter=Log())}
+    assert calls == ["d"] and res["d"] == "done" and res["c"] == "skipped"
+
+    # an edited input file reruns everything that reads it
+    calls.clear()
+    (track / "track.csv").write_text("changed\n")
+    run_stages(graph, track, vehicle, out, Settings(sample_dt=0.5), reporter=Log())
+    assert calls == ["a", "b", "c", "d"]
+
+    # a hand-edited result is detected and recomputed; --force reruns all
+    calls.clear()
+    (out / "b" / "summary.json").write_text('{"value": 99}')
+    run_stages(graph, track, vehicle, out, Settings(sample_dt=0.5), reporter=Log())
+    # b is recomputed; its output is the same as before the edit, so c's inputs are unchanged
+    assert calls == ["b"]
+    assert json.loads((out / "b" / "summary.json").read_text())["value"] == 2
+    calls.clear()
+    run_stages(graph, track, vehicle, out, Settings(sample_dt=0.5), force=True, reporter=Log())
+    assert calls == ["a", "b", "c", "d"]
+
+
+def test_interrupt_keeps_finished_stages(tmp_path):
+    track, vehicle = _inputs(tmp_path)
+    out = tmp_path / "out"
+    calls: list[str] = []
+
+    def interrupted(ctx):
+        (ctx.work / "half.txt").write_text("half")
+        raise KeyboardInterrupt
+
+    graph = [_counting_stage("a", calls), Stage("b", "b", interrupted, ("a",))]
+    with pytest.raises(KeyboardInterrupt):
+        run_stages(graph, track, vehicle, out, Settings(), reporter=Log())
+    assert (out / "a" / "summary.json").is_file()
+    assert not (out / "b").exists() and not list(out.glob(".b.partial-*"))
+    res = run_stages(graph[:1], track, vehicle, out, Settings(), reporter=Log())
+    assert res[0].status == "skipped"
+
+
+def test_until_selects_dependencies():
+    names = [s.name for s in select(stage_defs.STAGES, "msup")]
+    assert names == ["track", "model", "ride", "modal", "transient", "msup"]
+    with pytest.raises(CoasterError, match="unknown stage 'nope'"):
+        select(stage_defs.STAGES, "nope")
+
+
+def test_graph_covers_the_thesis_order():
+    # every analysis of SPEC §1 is a stage, and the report has a section for each
+    names = [s.name for s in stage_defs.STAGES]
+    assert names == ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient",
+                     "msup", "fatigue", "replay"]
+    assert sorted(s for s, _, _ in ORDER) == sorted(names)
+
+
+def test_report_and_summary_name_every_stage(tmp_path):
+    """With whatever stages exist, the report is written and names every stage and its state."""
+    track, vehicle = _inputs(tmp_path)
+    out = tmp_path / "out"
+    log = Log()
+    try:
+        run_pipeline(track, vehicle, out, reporter=log)
+    except CoasterError as exc:
+        assert "pipeline incomplete" in str(exc)
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ["accel_passed", "n_conventional", "n_optimized", "sigma_vm_max_conventional_pa",
+                "sigma_vm_max_optimized_pa", "sigma_vm_max_transient_pa", "msup_sigma_error",
+                "fatigue_damage_per_cycle", "stage_wall_s"]:
+        assert key in summary
+    html = (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    for stage, _, _ in ORDER:
+        assert f"({stage})" in html and f"({stage})" in md
+    assert "src=\"http" not in html  # self-contained
+    for st in summary["stages"].values():
+        if st["status"] == "failed":
+            assert st["message"]  # a failure always says why
+    # nothing changed: the second run skips every finished stage and is fast
+    t0 = time.perf_counter()
+    log2 = Log()
+    try:
+        run_pipeline(track, vehicle, out, reporter=log2)
+    except CoasterError:
+        pass
+    assert time.perf_counter() - t0 < 10
+    assert "[pipeline] report: skipped: unchanged" in log2.lines
+
+
+def test_cli_bad_track_is_one_clear_error(tmp_path, capsys):
+    rc = main(["pipeline", "--track", str(tmp_path / "missing"), "--out", str(tmp_path / "o"), "--quiet"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--track" in err and "missing" in err and "Traceback" not in err
