@@ -20,6 +20,7 @@ nothing changed costs well under a second of hashing.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -297,10 +298,14 @@ def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, setting
     return StageResult(st.name, "done", wall)
 
 
-def remove_stale(out: Path, names: list[str]) -> None:
-    """Delete leftovers of interrupted runs (``.<stage>.partial-*``) in ``out``."""
-    for p in out.glob(".*.partial-*"):
-        if p.is_dir() and any(p.name.startswith(f".{n}.partial-") for n in names):
+def remove_stale(out: Path) -> None:
+    """Delete leftovers of interrupted runs in ``out`` (``.<name>.partial-*``, ``.<name>.old-*``).
+
+    ``out`` belongs to the pipeline, so every such hidden directory is a temporary of an
+    :func:`atomic_output_dir` that never completed.
+    """
+    for p in list(out.glob(".*.partial-*")) + list(out.glob(".*.old-*")):
+        if p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
 
 
@@ -313,6 +318,25 @@ def _check_inputs(track: Path, vehicle: Path) -> None:
         raise CoasterError(f"--track {track}: no such track directory or CSV file")
     if not vehicle.is_file():
         raise CoasterError(f"--vehicle {vehicle}: no such vehicle file")
+
+
+@contextlib.contextmanager
+def _lock(out: Path):
+    """One pipeline at a time per directory: a second one would race on the stage dirs."""
+    lock = out / ".pipeline" / "lock"
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        pid = int(lock.read_text())
+        os.kill(pid, 0)
+        if pid != os.getpid():
+            raise CoasterError(f"{out}: another pipeline (pid {pid}) is running in this directory")
+    except (OSError, ValueError):
+        pass  # no lock, or its process is gone
+    lock.write_text(str(os.getpid()))
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
 
 
 def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, out: Path = Path("out"),
@@ -333,9 +357,10 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
     graph = select(stage_defs.STAGES, until)
     report = dataclasses.replace(stage_defs.REPORT, deps=tuple(s.name for s in graph))
     graph = graph + [report]
-    remove_stale(out, [s.name for s in graph])
     t0 = time.perf_counter()
-    results = run_stages(graph, track, vehicle, out, settings, force, reporter)
+    with _lock(out):
+        remove_stale(out)
+        results = run_stages(graph, track, vehicle, out, settings, force, reporter)
     status = {r.name: r for r in results}
     if status["report"].status in ("done", "skipped"):
         build.publish(out)

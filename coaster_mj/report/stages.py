@@ -44,7 +44,11 @@ def run_ride(ctx: Context) -> None:
 
 
 def run_accel(ctx: Context) -> None:
-    raise CoasterError("stage accel is not available yet: coaster_mj.accel has no EN 13814 assessment")
+    """EN 13814 (issue 3): every passenger of every ride, with the Figs. 2.16-2.17 plots."""
+    check_runs, write_results, load_limits, default_limits = _require(
+        "accel", "coaster_mj.accel", "check_runs", "write_results", "load_limits", "DEFAULT_LIMITS")
+    result = check_runs([ctx.stage_dir("ride")], load_limits(default_limits))
+    write_results(result, ctx.work)
 
 
 def run_loadcases(ctx: Context) -> None:
