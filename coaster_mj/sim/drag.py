@@ -1,0 +1,119 @@
+"""Air drag on the chassis and the spinning gondola (thesis §2.5, App. G, SPEC §4).
+
+F_D = 1/2 rho C_D v^2 A (eq. 2.6, G.1), against the direction of travel (no wind, App. G.1).
+
+- Chassis, pivot axle, bogies and wheels: C_D = 0.8, A = 0.386 m^2 (§2.5.1, Table G.1).
+- Gondola: C_D(v, alpha) from Table 2.4 and A(alpha) from Table G.1, alpha the gondola angle
+  relative to the direction of travel. C_D(v) at alpha = 0 and 90 deg: cubic interpolation
+  splines through the Table 2.4 points (App. G.6, spline of App. G.2: MATLAB ``spline``,
+  i.e. not-a-knot). Between the two orientations: a cubic with zero slope at 0 and 180 deg
+  through the 90 deg value (§2.5.3); by the symmetry of that spline it also has zero slope
+  at 90 deg, so on [0, 90] it is C_0 + (C_90 - C_0)(3t^2 - 2t^3), t = alpha/90 deg.
+- A(alpha): not-a-knot cubic spline through the seven Table G.1 values on [0, 90] deg,
+  mirrored about 90 deg (two symmetry planes, §2.5.1); period 180 deg.
+- Beyond the tabulated 20 m/s the coefficient is held at its 20 m/s value (a spline
+  extrapolated past its last point is not data; the ride stays below ~20 m/s, App. G.5).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from coaster_mj.errors import CoasterError
+
+
+class PiecewiseCubic:
+    """A scipy CubicSpline evaluated fast on scalars (per step) and on arrays, clamped to its range."""
+
+    def __init__(self, x, y, bc_type="not-a-knot"):
+        self.spline = CubicSpline(np.asarray(x, float), np.asarray(y, float), bc_type=bc_type)
+        self.x = [float(v) for v in self.spline.x]
+        self.c = self.spline.c.T.tolist()        # per interval: [c3, c2, c1, c0]
+
+    def __call__(self, x):
+        if np.ndim(x):
+            return self.spline(np.clip(x, self.x[0], self.x[-1]))
+        x = min(max(float(x), self.x[0]), self.x[-1])
+        i = min(max(bisect.bisect_right(self.x, x) - 1, 0), len(self.x) - 2)
+        h = x - self.x[i]
+        c3, c2, c1, c0 = self.c[i]
+        return ((c3 * h + c2) * h + c1) * h + c0
+
+
+@dataclass
+class DragModel:
+    """Drag of chassis and gondola; parameters from models/drag.toml."""
+
+    rho: float
+    cd_chassis: float
+    area_chassis: float
+    cd_0: PiecewiseCubic
+    cd_90: PiecewiseCubic
+    area: PiecewiseCubic
+
+    @classmethod
+    def from_tables(cls, rho, cd_chassis, area_chassis, v, cd_0, cd_90, alpha_deg, area):
+        return cls(float(rho), float(cd_chassis), float(area_chassis),
+                   PiecewiseCubic(v, cd_0), PiecewiseCubic(v, cd_90), PiecewiseCubic(alpha_deg, area))
+
+    def gondola_cd(self, v, alpha):
+        """C_D(v, alpha), alpha [rad] the gondola angle to the direction of travel."""
+        t = folded_angle(alpha) / 90.0
+        w = t * t * (3.0 - 2.0 * t)
+        c0, c90 = self.cd_0(np.abs(v)), self.cd_90(np.abs(v))
+        return c0 + (c90 - c0) * w
+
+    def gondola_area(self, alpha):
+        """Frontal area A(alpha) [m^2] (Table G.1, mirrored about 90 deg, period 180 deg)."""
+        return self.area(folded_angle(alpha))
+
+    def gondola_force(self, v, alpha):
+        """Gondola drag magnitude [N] (eq. 2.6)."""
+        return drag_force(v, self.gondola_cd(v, alpha), self.gondola_area(alpha), self.rho)
+
+    def chassis_force(self, v):
+        """Chassis + bogies drag magnitude [N] (eq. 2.6, constant C_D and A)."""
+        return drag_force(v, self.cd_chassis, self.area_chassis, self.rho)
+
+
+def drag_force(v, cd, area, rho=1.2):
+    """F_D = 1/2 rho C_D v^2 A [N] (eq. 2.6), a magnitude; it acts against the travel."""
+    return 0.5 * rho * cd * np.square(v) * area
+
+
+def folded_angle(alpha):
+    """Angle in [0, 90] deg equivalent to alpha [rad] under the gondola's two symmetry planes."""
+    if np.ndim(alpha):
+        a = np.mod(np.degrees(alpha), 180.0)
+        return np.where(a > 90.0, 180.0 - a, a)
+    a = math.degrees(alpha) % 180.0
+    return 180.0 - a if a > 90.0 else a
+
+
+def load_drag_model(path: str | Path) -> DragModel:
+    """Read models/drag.toml; a missing or inconsistent field is a CoasterError naming it."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CoasterError(f"{path}: drag parameter file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    try:
+        g = raw["gondola"]
+        for key, ref in (("cd_0", "v"), ("cd_90", "v"), ("area", "alpha_deg")):
+            if len(g[key]) != len(g[ref]):
+                raise CoasterError(f"{path}: [gondola] {key} has {len(g[key])} values, {ref} has {len(g[ref])}")
+        return DragModel.from_tables(raw["rho"], raw["chassis"]["cd"], raw["chassis"]["area"],
+                                     g["v"], g["cd_0"], g["cd_90"], g["alpha_deg"], g["area"])
+    except KeyError as exc:
+        raise CoasterError(f"{path}: missing field {exc}") from None
+    except ValueError as exc:
+        raise CoasterError(f"{path}: bad table: {exc}") from None

@@ -1,0 +1,318 @@
+"""Wheel rolling friction (Hertz elliptic contact with hysteresis) and SKF bearing friction.
+
+Rolling friction, thesis §2.4.1 and App. E: the wheel-rail contact is a Hertz ellipse
+(eq. E.1-E.7); the hysteresis loss factor alpha_r (eq. E.10-E.11) turns the deformation
+work into a resistance P = alpha_r * 3/16 * N/R * b = mu * N (eq. 2.3-2.4, E.8-E.9).
+
+Bearing friction, thesis §2.4.2 and App. F: SKF model M = M_rr + M_sl (eq. 2.5, F.1-F.12)
+of tapered roller bearings (Tables F.1-F.2), M_seal = 0 (no contact seals) and M_drag
+neglected (App. F.3). The SKF formulas are in SKF's units (N*mm, mm, r/min, mm^2/s); the
+functions here take and return SI and convert inside.
+
+All functions are vectorised over the loads and speeds. :class:`WheelFrictionModel` is the
+per-step evaluator of the ride: the same formulas with the load-independent factors
+computed once (tests check it against the plain functions).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import ellipe, ellipk
+
+from coaster_mj.errors import CoasterError
+
+WHEEL_TYPES = ("running", "guide", "upstop")
+
+
+# --------------------------------------------------------------------------------------
+# Hertz elliptic contact (App. E)
+# --------------------------------------------------------------------------------------
+
+def effective_modulus(E1: float, nu1: float, E2: float, nu2: float) -> float:
+    """E_ef of eq. E.1: 1/E_ef = (1-nu1^2)/(2 E1) + (1-nu2^2)/(2 E2) [Pa]."""
+    return 1.0 / ((1.0 - nu1**2) / (2.0 * E1) + (1.0 - nu2**2) / (2.0 * E2))
+
+
+def effective_radius(Rx: float, Rz: float) -> float:
+    """R_ef of eq. E.2: 1/R_ef = 1/R_x + 1/R_z [m] (flat tyre, straight rail, eq. E.3-E.4)."""
+    return 1.0 / (1.0 / Rx + 1.0 / Rz)
+
+
+def ellipticity(Rx: float, Rz: float) -> float:
+    """kappa = a/b of the contact ellipse, approximation of eq. E.7 (lambda = min ratio)."""
+    lam = min(Rx / Rz, Rz / Rx)
+    inv = 1.0 + math.sqrt(math.log(16.0 / lam) / (2.0 * lam)) - math.sqrt(math.log(4.0) + 0.16 * math.log(lam))
+    return 1.0 / inv
+
+
+def semi_axis_factors(Rx: float, Rz: float) -> tuple[float, float]:
+    """(a*, b*) of eq. E.5-E.6 for the ellipticity of eq. E.7."""
+    k = ellipticity(Rx, Rz)
+    a_star = k * math.cbrt(1.0 + 2.0 * (1.0 - k**2) / (math.pi * k**2) - 0.25 * math.log(k))
+    return a_star, a_star / k
+
+
+def hertz_semi_axes(N, Rx: float, Rz: float, E_ef: float):
+    """Semi-axes (a, b) [m] of the contact ellipse, b the longest, eq. E.5-E.7 (thesis).
+
+    a = a* (3 N R_ef / E_ef)^(1/3), b = b* (3 N R_ef / E_ef)^(1/3). N [N] >= 0.
+    """
+    a_star, b_star = semi_axis_factors(Rx, Rz)
+    c = np.cbrt(3.0 * np.asarray(N, dtype=float) * effective_radius(Rx, Rz) / E_ef)
+    return a_star * c, b_star * c
+
+
+def hertz_semi_axes_exact(N, Rx: float, Rz: float, E_ef: float):
+    """Semi-axes (a, b) [m], b the longest, of the exact Hertz solution (elliptic integrals).
+
+    Johnson, Contact Mechanics (1985) §4.2: gap h = A x^2 + B y^2 with A = 1/(2 R_max),
+    B = 1/(2 R_min); with e^2 = 1 - (a/b)^2, B/A = ((b/a)^2 E(e) - K(e)) / (K(e) - E(e)) and
+    b^3 = 3 N (K - E) / (2 pi E* A e^2), E* = E_ef/2 (eq. E.1 carries the factor 2).
+    Reference for the approximation of eq. E.5-E.7 used by the ride.
+    """
+    A, B = 1.0 / (2.0 * max(Rx, Rz)), 1.0 / (2.0 * min(Rx, Rz))
+    if math.isclose(A, B):
+        a = np.cbrt(3.0 * np.asarray(N, float) * effective_radius(Rx, Rz) / E_ef)
+        return a, a
+
+    def ratio(m):  # m = e^2 (scipy's parameter convention)
+        K, E = ellipk(m), ellipe(m)
+        return (E / (1.0 - m) - K) / (K - E) - B / A
+
+    m = brentq(ratio, 1e-12, 1.0 - 1e-14, xtol=1e-15, rtol=1e-14)
+    K, E = ellipk(m), ellipe(m)
+    b = np.cbrt(3.0 * np.asarray(N, float) * (K - E) / (2.0 * math.pi * (E_ef / 2.0) * A * m))
+    return b * math.sqrt(1.0 - m), b
+
+
+def log_decrement(tan_delta: float) -> float:
+    """Logarithmic decrement lambda_s from the loss factor tan(delta), solving eq. E.11."""
+    return brentq(lambda lam: lam / math.pi / (1.0 - lam**2 / (4.0 * math.pi**2)) - tan_delta,
+                  0.0, math.pi, xtol=1e-16, rtol=1e-15)
+
+
+def hysteresis_loss_factor(lambda_s: float, f_rs: float) -> float:
+    """alpha_r = f_rs * alpha_s, alpha_s = (1 - e^-lambda_s) / (1 + e^-lambda_s) (eq. E.10)."""
+    return f_rs * (1.0 - math.exp(-lambda_s)) / (1.0 + math.exp(-lambda_s))
+
+
+@dataclass(frozen=True)
+class Tyre:
+    """Tyre and rail properties of Table E.1 (polyurethane PPDI on a steel tube)."""
+
+    E1: float = 55.0e6
+    nu1: float = 0.48
+    E2: float = 200.0e9
+    nu2: float = 0.30
+    tan_delta: float = 0.045
+    f_rs: float = 2.5
+    rail_radius: float = 0.0675
+    contact_model: str = "thesis"
+
+    @property
+    def E_ef(self) -> float:
+        return effective_modulus(self.E1, self.nu1, self.E2, self.nu2)
+
+    @property
+    def alpha_r(self) -> float:
+        return hysteresis_loss_factor(log_decrement(self.tan_delta), self.f_rs)
+
+
+def rolling_friction_coeff(N, Rx: float, tyre: Tyre = Tyre()):
+    """Rolling friction coefficient mu = alpha_r * 3/16 * b / R_x (eq. 2.4, E.9); 0 where N <= 0."""
+    N = np.maximum(np.asarray(N, dtype=float), 0.0)
+    semi = hertz_semi_axes_exact if tyre.contact_model == "exact" else hertz_semi_axes
+    _, b = semi(N, Rx, tyre.rail_radius, tyre.E_ef)
+    return tyre.alpha_r * 3.0 / 16.0 * b / Rx
+
+
+def rolling_friction(N, Rx: float, tyre: Tyre = Tyre()):
+    """Rolling resistance P = mu N [N] of one wheel under normal load N [N] (eq. 2.4)."""
+    N = np.maximum(np.asarray(N, dtype=float), 0.0)
+    return rolling_friction_coeff(N, Rx, tyre) * N
+
+
+# --------------------------------------------------------------------------------------
+# SKF bearing friction (App. F)
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Bearing:
+    """Tapered roller bearing, Tables F.1-F.2 (d, D in mm; SKF constants)."""
+
+    name: str
+    d: float
+    D: float
+    R1: float
+    R2: float
+    S1: float
+    S2: float
+    Y: float
+
+    @property
+    def dm(self) -> float:
+        """Mean diameter d_m = 0.5 (d + D) [mm] (eq. F.5)."""
+        return 0.5 * (self.d + self.D)
+
+
+@dataclass(frozen=True)
+class Lubrication:
+    """Lubricant and SKF model constants of App. F."""
+
+    viscosity: float = 30.0     # mm^2/s
+    K_rs: float = 3.0e-8
+    K_Z: float = 6.0
+    mu_bl: float = 0.12
+    mu_EHL: float = 0.002
+
+
+def wheel_speed_rpm(v, Rx: float):
+    """Rotational speed n [r/min] of a wheel of radius R_x rolling at v [m/s] (eq. F.4)."""
+    return 60.0 * np.abs(np.asarray(v, dtype=float)) / (2.0 * math.pi * Rx)
+
+
+def _speed_factors(n, brg: Bearing, lub: Lubrication):
+    """Load-independent SKF factors at speed n [r/min]: (M_rr / G_rr [-], mu_sl [-])."""
+    n = np.abs(np.asarray(n, dtype=float))
+    nu, dm = lub.viscosity, brg.dm
+    phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)                        # eq. F.3
+    phi_rs = np.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))  # F.6
+    phi_bl = np.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)                                     # eq. F.11
+    mu_sl = phi_bl * lub.mu_bl + (1.0 - phi_bl) * lub.mu_EHL                            # eq. F.10
+    return phi_ish * phi_rs * (nu * n) ** 0.6, mu_sl
+
+
+def bearing_moment(Fr, Fa, n, brg: Bearing, lub: Lubrication = Lubrication()):
+    """Frictional moment M = M_rr + M_sl [N*m] of one tapered roller bearing (eq. 2.5, F.12).
+
+    Fr, Fa: radial and axial load [N]; n: speed [r/min].
+    M_rr = phi_ish phi_rs G_rr (nu n)^0.6, G_rr = R1 dm^2.38 (Fr + R2 Y Fa)^0.31 (F.2, F.7);
+    M_sl = G_sl mu_sl, G_sl = S1 dm^0.82 (Fr + S2 Y Fa) (F.8, F.9). SKF gives N*mm.
+    """
+    Fr = np.abs(np.asarray(Fr, dtype=float))
+    Fa = np.abs(np.asarray(Fa, dtype=float))
+    rr_speed, mu_sl = _speed_factors(n, brg, lub)
+    G_rr = brg.R1 * brg.dm**2.38 * (Fr + brg.R2 * brg.Y * Fa) ** 0.31
+    G_sl = brg.S1 * brg.dm**0.82 * (Fr + brg.S2 * brg.Y * Fa)
+    return 1e-3 * (rr_speed * G_rr + G_sl * mu_sl)
+
+
+def wheel_bearing_force(N, v, Rx: float, brg: Bearing, lub: Lubrication = Lubrication(),
+                        n_bearings: int = 2):
+    """Bearing resistance at the tyre [N]: total moment of the wheel's bearings / R_x.
+
+    The wheel load N is radial to the wheel axle and shared equally by its n_bearings
+    bearings (App. F: two tapered roller bearings per wheel); no axial load.
+    """
+    N = np.maximum(np.asarray(N, dtype=float), 0.0)
+    M = n_bearings * bearing_moment(N / n_bearings, 0.0, wheel_speed_rpm(v, Rx), brg, lub)
+    return M / Rx
+
+
+def pivot_bearing_moment(F_radial, F_axial, omega, brg: Bearing, lub: Lubrication = Lubrication(),
+                         n_bearings: int = 2):
+    """Frictional moment at the gondola pivot [N*m] (SKF 32922 pair, App. F).
+
+    The radial load is shared equally by the n_bearings bearings; the axial load (along the
+    spin axis) is carried by one of them, as in a face-to-face tapered pair where each
+    bearing takes the thrust of one direction. omega: spin rate [rad/s].
+    """
+    n = 60.0 * np.abs(np.asarray(omega, dtype=float)) / (2.0 * math.pi)
+    Fr = np.abs(np.asarray(F_radial, dtype=float)) / n_bearings
+    loaded = bearing_moment(Fr, F_axial, n, brg, lub)
+    others = (n_bearings - 1) * bearing_moment(Fr, 0.0, n, brg, lub)
+    return loaded + others
+
+
+# --------------------------------------------------------------------------------------
+# Parameters and the per-step evaluator
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Everything in models/friction.toml."""
+
+    tyre: Tyre
+    lubrication: Lubrication
+    wheel_radius: dict[str, float]
+    wheel_bearing: dict[str, Bearing]
+    bearings_per_wheel: int
+    pivot_bearing: Bearing
+    bearings_at_pivot: int
+    v_reg: float
+    omega_reg: float
+
+
+def load_friction_params(path: str | Path) -> FrictionParams:
+    """Read models/friction.toml; a missing or bad field is a CoasterError naming it."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CoasterError(f"{path}: friction parameter file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    try:
+        bearings = {name: Bearing(name=name, **{k: float(v) for k, v in b.items()})
+                    for name, b in raw["bearing"].items()}
+        tyre = Tyre(**raw["tyre"])
+        lub = Lubrication(**{k: float(v) for k, v in raw["lubrication"].items()})
+        radius = {w: float(raw["wheel"][w]["radius"]) for w in WHEEL_TYPES}
+        wheel_brg = {w: bearings[raw["wheel"][w]["bearing"]] for w in WHEEL_TYPES}
+        mnt = raw["mounting"]
+        return FrictionParams(tyre, lub, radius, wheel_brg, int(mnt["bearings_per_wheel"]),
+                              bearings[mnt["pivot_bearing"]], int(mnt["bearings_at_pivot"]),
+                              float(mnt["v_reg"]), float(mnt["omega_reg"]))
+    except KeyError as exc:
+        raise CoasterError(f"{path}: missing field or unknown bearing {exc}") from None
+    except TypeError as exc:
+        raise CoasterError(f"{path}: bad field: {exc}") from None
+
+
+class WheelFrictionModel:
+    """Rolling and bearing resistance of a set of wheels, evaluated every step.
+
+    Same physics as :func:`rolling_friction` and :func:`wheel_bearing_force`, rearranged:
+    with b proportional to N^(1/3) (eq. E.5-E.6), P = k_rr N^(4/3); the SKF moment of the
+    wheel is A(n) N^0.31 + B(n) N (eq. F.7, F.9 with F_a = 0), A and B depending on the
+    speed only. ``wheel_types`` is a sequence of "running" / "guide" / "upstop".
+    """
+
+    def __init__(self, wheel_types, params: FrictionParams):
+        self.params = params
+        self.types = tuple(wheel_types)
+        tyre = params.tyre
+        self.radius = np.array([params.wheel_radius[t] for t in self.types])
+        # mu at N = 1 N, so that mu(N) = mu1 * N^(1/3)
+        self.mu1 = np.array([float(rolling_friction_coeff(1.0, params.wheel_radius[t], tyre))
+                             for t in self.types])
+        self._groups = {t: np.array([i for i, w in enumerate(self.types) if w == t], dtype=int)
+                        for t in WHEEL_TYPES}
+
+    def rolling(self, N):
+        """(mu, P) per wheel for normal loads N (n_wheels,)."""
+        N = np.maximum(N, 0.0)
+        mu = self.mu1 * np.cbrt(N)
+        return mu, mu * N
+
+    def bearing(self, N, v: float):
+        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
+        p, lub, nb = self.params, self.params.lubrication, self.params.bearings_per_wheel
+        N = np.maximum(N, 0.0)
+        out = np.empty_like(N)
+        for t, idx in self._groups.items():
+            if idx.size == 0:
+                continue
+            brg, Rx = p.wheel_bearing[t], p.wheel_radius[t]
+            rr_speed, mu_sl = _speed_factors(60.0 * abs(v) / (2.0 * math.pi * Rx), brg, lub)
+            A = rr_speed * brg.R1 * brg.dm**2.38 * nb ** (1.0 - 0.31)   # n_b bearings at N/n_b each
+            B = brg.S1 * brg.dm**0.82 * mu_sl
+            Fr = N[idx]
+            out[idx] = 1e-3 * (A * Fr**0.31 + B * Fr) / Rx
+        return out
