@@ -122,7 +122,8 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
             made = specific(out, summary)
             blocks += made
             used = {i for b in made if isinstance(b, Figure) for i in b.inputs}
-        blocks.append(summary_table(stage, summary))
+        else:
+            blocks.append(summary_table(stage, summary))
         blocks += stage_figures(out, stage, used)
     blocks.append(Heading("Run times", 2, "runtimes"))
     blocks.append(runtime_table(out, [s for s, _, _ in ORDER]))

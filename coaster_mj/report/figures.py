@@ -1,0 +1,29 @@
+"""Figures the report draws itself from stage data (matplotlib, Agg, PNG bytes)."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+DPI = 100
+
+
+@contextmanager
+def figure(nrows: int = 1, ncols: int = 1, size=(9.0, 4.0), **kw) -> Iterator[tuple]:
+    """A figure and its axes; the PNG bytes land in ``holder[0]`` when the block ends."""
+    fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False, **kw)
+    holder: list[bytes] = []
+    try:
+        yield fig, axes, holder
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=DPI)
+        holder.append(buf.getvalue())
+    finally:
+        plt.close(fig)
