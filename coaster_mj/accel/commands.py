@@ -1,9 +1,53 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""CLI wrapper of the EN 13814 stage: ``coaster-mj accel RUN_DIR...`` (thesis §2.7, App. I)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from coaster_mj.accel.check import CheckResult, check_runs, write_results
+from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
 
 
-from coaster_mj.errors import CoasterError
+def accel(
+    run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR...",
+                                          help="Ride results: a config directory with timeseries.parquet, "
+                                               "or a parent holding config_* directories."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
+    out: Path | None = typer.Option(None, "--out", help="Write plots and summary.json into this directory."),
+    fail_on_violation: bool = typer.Option(False, "--fail-on-violation",
+                                           help="Exit with status 1 when any criterion fails."),
+    limits: Path = typer.Option(DEFAULT_LIMITS, "--limits", help="Limits file (TOML tables)."),
+) -> None:
+    """Check every passenger's PMP accelerations against the EN 13814 time-duration limits."""
+    from coaster_mj.io import to_json
+
+    result = check_runs(run_dirs, load_limits(limits))
+    if out is not None:
+        write_results(result, out)
+    if json_out:
+        typer.echo(to_json(result.summary()))
+    else:
+        typer.echo(render_text(result))
+        if out is not None:
+            typer.echo(f"wrote {out}/summary.json and plots")
+    if fail_on_violation and not result.passed:
+        raise typer.Exit(1)
 
 
-def accel() -> None:
-    """Not implemented yet."""
-    raise CoasterError("'accel' is not implemented yet")
+def render_text(result: CheckResult) -> str:
+    """A short human-readable verdict per configuration and passenger."""
+    lines = [f"EN 13814 check ({result.limits.name}): {'PASS' if result.passed else 'FAIL'}"]
+    for key, cfg in result.configurations.items():
+        for name, p in cfg.passengers.items():
+            s = p.summary()
+            u = " ".join(f"{ax}={v:.2f}" for ax, v in s["max_utilisation"].items())
+            c = " ".join(f"{k}={v:.2f}" for k, v in s["max_combined"].items())
+            failed = [k for k, v in s["criteria"].items() if v == "fail"]
+            w = s["worst"]
+            at = f"t={w['t']:.2f} s" + ("" if w["s"] is None else f", s={w['s']:.1f} m")
+            verdict = "pass" if p.passed else "FAIL " + ",".join(failed)
+            lines.append(f"  {key} {name}: {verdict}; utilisation {u}; combined {c}; "
+                         f"worst {w['criterion']} {w['value']:.2f} at {at}")
+    return "\n".join(lines)

@@ -1,0 +1,140 @@
+"""Read ride results for the EN 13814 check (docs/interfaces.md, "Ride results").
+
+``RUN_DIR/config_N/timeseries.parquet`` holds ``t`` [s], ``s`` [m] and, for every occupied
+seat k, ``pmp{k}_x``, ``pmp{k}_y``, ``pmp{k}_z``: the specific force a - g at the PMP in the
+passenger frame [m/s²]. A RUN_DIR is either one such configuration directory or a parent of
+``config_*`` directories.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from coaster_mj.errors import CoasterError
+
+G0 = 9.80665  # standard gravity [m/s²], the g of EN 13814 output (SPEC §2) — a definition
+TIMESERIES = "timeseries.parquet"
+_PMP = re.compile(r"^pmp(\d+)_([xyz])$")
+# Relative deviation of a time step from the median step that still counts as uniform: far
+# above float rounding of t = k*dt (1e-12), far below one dropped or doubled sample (1.0).
+_DT_RTOL = 1e-4
+
+
+@dataclass
+class RideAccelerations:
+    """PMP accelerations of one configuration, in g."""
+
+    name: str                        # e.g. "config_1"
+    path: Path                       # the timeseries file
+    config: int | str
+    t: np.ndarray
+    s: np.ndarray | None
+    passengers: dict[str, np.ndarray]  # "pmp1" -> (n, 3) x, y, z [g]
+
+
+def config_dirs(run_dir: str | Path) -> list[Path]:
+    """The configuration directories of a RUN_DIR (itself, or its ``config_*`` children)."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise CoasterError(f"{run_dir}: not a directory")
+    if (run_dir / TIMESERIES).is_file():
+        return [run_dir]
+    subs = sorted((d for d in run_dir.glob("config_*") if (d / TIMESERIES).is_file()),
+                  key=lambda d: (_config_number(d.name) is None, _config_number(d.name) or 0, d.name))
+    if not subs:
+        raise CoasterError(f"{run_dir}: no {TIMESERIES} here and no config_*/{TIMESERIES} below")
+    return subs
+
+
+def _config_number(name: str) -> int | None:
+    m = re.fullmatch(r"config_(\d+)", name)
+    return int(m.group(1)) if m else None
+
+
+def _config_id(cdir: Path) -> int | str:
+    summary = cdir / "summary.json"
+    if summary.is_file():
+        try:
+            cfg = json.loads(summary.read_text()).get("config")
+        except (json.JSONDecodeError, AttributeError):
+            raise CoasterError(f"{summary}: not a JSON object") from None
+        if cfg is not None:
+            return cfg
+    num = _config_number(cdir.name)
+    return num if num is not None else cdir.name
+
+
+def _pmp_columns(path: Path, names: list[str]) -> dict[str, list[str]]:
+    seats: dict[int, set[str]] = {}
+    for n in names:
+        m = _PMP.match(n)
+        if m:
+            seats.setdefault(int(m.group(1)), set()).add(m.group(2))
+    if not seats:
+        raise CoasterError(f"{path}: no passenger columns pmp{{k}}_x/_y/_z (columns: {', '.join(names[:12])}"
+                           f"{', ...' if len(names) > 12 else ''})")
+    for k, comps in sorted(seats.items()):
+        missing = [f"pmp{k}_{c}" for c in "xyz" if c not in comps]
+        if missing:
+            raise CoasterError(f"{path}: column {missing[0]} is missing (pmp{k} needs x, y and z)")
+    return {f"pmp{k}": [f"pmp{k}_{c}" for c in "xyz"] for k in sorted(seats)}
+
+
+def _check_finite(path: Path, column: str, x: np.ndarray, t: np.ndarray | None) -> None:
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        i = int(bad[0])
+        when = f" at t = {t[i]:.6g} s" if t is not None and np.isfinite(t[i]) else ""
+        raise CoasterError(f"{path}: column {column} has a {x[i]} sample{when} (row {i}); "
+                           f"{bad.size} non-finite sample(s) in all")
+
+
+def check_time_base(path: Path | str, t: np.ndarray) -> None:
+    """Raise unless ``t`` is finite, strictly increasing and uniformly sampled."""
+    if t.size < 2:
+        raise CoasterError(f"{path}: column t has {t.size} sample(s); need at least 2")
+    _check_finite(Path(path), "t", t, None)
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0.0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise CoasterError(f"{path}: column t is not increasing at row {i}: t = {t[i]:.6g} s after "
+                           f"{t[i - 1]:.6g} s")
+    step = float(np.median(dt))
+    bad = np.flatnonzero(np.abs(dt - step) > _DT_RTOL * step)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise CoasterError(f"{path}: column t is not uniformly sampled at t = {t[i]:.6g} s (row {i}): "
+                           f"step {dt[i - 1]:.6g} s, the median step is {step:.6g} s")
+
+
+def read_ride(config_dir: str | Path) -> RideAccelerations:
+    """Read and check one configuration's PMP accelerations (converted to g)."""
+    cdir = Path(config_dir)
+    path = cdir / TIMESERIES
+    try:
+        schema = pq.read_schema(path)
+    except FileNotFoundError:
+        raise CoasterError(f"{path}: file not found") from None
+    except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a bad file
+        raise CoasterError(f"{path}: not a readable parquet file ({exc})") from None
+    names = list(schema.names)
+    if "t" not in names:
+        raise CoasterError(f"{path}: column t (time) is missing")
+    seats = _pmp_columns(path, names)
+    cols = ["t"] + (["s"] if "s" in names else []) + [c for cs in seats.values() for c in cs]
+    table = pq.read_table(path, columns=cols)
+    data = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in cols}
+    t = data["t"]
+    check_time_base(path, t)
+    for c in cols[1:]:
+        _check_finite(path, c, data[c], t)
+    passengers = {p: np.column_stack([data[c] for c in cs]) / G0 for p, cs in seats.items()}
+    return RideAccelerations(name=cdir.resolve().name, path=path, config=_config_id(cdir), t=t,
+                             s=data.get("s"), passengers=passengers)
