@@ -1,0 +1,175 @@
+#!/usr/bin/env python3
+"""Side-by-side benchmark of the whole job (issue 7, item 5), all measured in this one run.
+
+1. the pipeline on the shipped defaults with ``force`` (every stage really runs): total and
+   per-stage wall time;
+2. the ride's real-time factor (from the ride stage) and its ratio to a bare ``mj_step``
+   loop of the same generated model, timed here;
+3. FE static: time per loadcase and the factorisation's share (from the static stage's
+   timing breakdown);
+4. full transient against its floor, one factorisation + N solves, the floor taken from
+   the static stage's factorisation and per-right-hand-side solve time on the same mesh;
+5. mode superposition (and mode acceleration) against the full transient.
+
+Prints a table and writes ``bench.json`` (``--json PATH``). The machine is shared: the
+load average is printed beside the figures.
+
+    python scripts/bench.py [--out out-bench] [--json bench.json] [--reuse]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from coaster_mj.io import to_json
+from coaster_mj.report.pipeline import (
+    DEFAULT_TRACK,
+    DEFAULT_VEHICLE,
+    Reporter,
+    Settings,
+    read_summary,
+    run_pipeline,
+)
+
+
+def _get(d: Any, *path: str) -> Any:
+    for k in path:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def bare_step_rate(model_xml: Path, n_steps: int = 5000) -> dict[str, float]:
+    """Wall seconds per simulated second of a bare ``mj_step`` loop of the generated model."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_path(str(model_xml))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for _ in range(200):  # warm-up
+        mujoco.mj_step(m, d)
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_step(m, d)
+    wall = time.perf_counter() - t0
+    return {"timestep_s": m.opt.timestep, "steps": n_steps, "wall_s": wall,
+            "wall_per_sim_s": wall / (n_steps * m.opt.timestep)}
+
+
+def ride_figures(out: Path) -> dict[str, Any]:
+    rides = {}
+    for cdir in sorted((out / "ride").glob("config_*")):
+        s = read_summary(cdir) or {}
+        rides[cdir.name] = {"wall_s": s.get("wall_s"), "duration_s": s.get("duration_s"),
+                            "real_time_factor": s.get("real_time_factor")}
+    first = next(iter(sorted((out / "ride").glob("config_*/model.xml"))), None)
+    res: dict[str, Any] = {"configs": rides}
+    if first is not None:
+        bare = bare_step_rate(first)
+        res["bare_mj_step"] = bare
+        c1 = rides.get(first.parent.name, {})
+        if c1.get("wall_s") and c1.get("duration_s"):
+            per = c1["wall_s"] / c1["duration_s"]
+            res["ride_wall_per_sim_s"] = per
+            res["ratio_to_bare_step"] = per / bare["wall_per_sim_s"]
+    return res
+
+
+def fem_figures(out: Path) -> dict[str, Any]:
+    st = read_summary(out / "static") or {}
+    res: dict[str, Any] = {}
+    for name in ("conventional", "optimized"):
+        s = st.get(name) or {}
+        n = s.get("n_loadcases")
+        fac, sol, asm = s.get("factorization_s"), s.get("solve_s"), s.get("assembly_s")
+        if n and fac is not None and sol is not None:
+            total = (asm or 0.0) + fac + sol
+            res[f"static_{name}"] = {"n_loadcases": n, "n_dofs": s.get("n_dofs"), "assembly_s": asm,
+                                     "factorization_s": fac, "solve_s": sol, "total_s": total,
+                                     "per_loadcase_s": total / n, "factorization_share": fac / total,
+                                     "solve_per_rhs_s": sol / n}
+    floor_src = res.get("static_optimized") or res.get("static_conventional")
+    tr = read_summary(out / "transient") or {}
+    trans = {}
+    for cname, c in (tr.get("configurations") or {}).items():
+        steps, wall = c.get("n_steps"), c.get("wall_s")
+        row = {"n_steps": steps, "wall_s": wall}
+        if floor_src and steps:
+            row["floor_s"] = floor_src["factorization_s"] + steps * floor_src["solve_per_rhs_s"]
+            if wall:
+                row["ratio_to_floor"] = wall / row["floor_s"]
+        trans[cname] = row
+    res["transient"] = trans
+    ms = read_summary(out / "msup") or {}
+    res["msup"] = ms.get("timing") or {k: v for k, v in ms.items() if k.endswith("wall_s")}
+    return res
+
+
+def table(b: dict[str, Any]) -> str:
+    lines = [f"load average {b['loadavg']}, {b['cpus']} CPUs", "",
+             f"{'figure':<52} {'value':>14}  reference"]
+
+    def row(label, value, ref=""):
+        v = "—" if value is None else (f"{value:.4g}" if isinstance(value, float) else str(value))
+        lines.append(f"{label:<52} {v:>14}  {ref}")
+
+    row("pipeline total wall [s]", b["pipeline"]["wall_s"], "target ≤ 600 s")
+    for name, w in (b["pipeline"]["stage_wall_s"] or {}).items():
+        row(f"  stage {name} [s]", w)
+    r = b["ride"]
+    for cname, c in r["configs"].items():
+        row(f"ride {cname} real-time factor", c.get("real_time_factor"), "thesis 265 s CPU / 100 s")
+    row("ride wall per simulated second [s]", r.get("ride_wall_per_sim_s"))
+    row("bare mj_step wall per simulated second [s]", _get(r, "bare_mj_step", "wall_per_sim_s"))
+    row("ride / bare mj_step", r.get("ratio_to_bare_step"), "target ≤ 3")
+    f = b["fem"]
+    for name in ("conventional", "optimized"):
+        s = f.get(f"static_{name}")
+        if s:
+            row(f"static {name}: per loadcase [s] ({s['n_loadcases']} lc)", s["per_loadcase_s"],
+                "thesis ≈ 23 s (15 min / 39)")
+            row(f"static {name}: factorisation share", s["factorization_share"])
+    for cname, c in f.get("transient", {}).items():
+        row(f"transient {cname}: wall [s] ({c.get('n_steps')} steps)", c.get("wall_s"), "thesis ≈ 110 min")
+        row(f"transient {cname}: floor 1 fact. + N solves [s]", c.get("floor_s"))
+        row(f"transient {cname}: wall / floor", c.get("ratio_to_floor"))
+    for k, v in (f.get("msup") or {}).items():
+        row(f"msup {k}", v if isinstance(v, (int, float)) else json.dumps(v))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("out-bench"))
+    ap.add_argument("--json", type=Path, default=Path("bench.json"))
+    ap.add_argument("--track", type=Path, default=DEFAULT_TRACK)
+    ap.add_argument("--vehicle", type=Path, default=DEFAULT_VEHICLE)
+    ap.add_argument("--reuse", action="store_true", help="do not force: time only what changed")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        summary = run_pipeline(args.track, args.vehicle, args.out, Settings(), force=not args.reuse,
+                               reporter=Reporter(lambda line: print(line, file=sys.stderr, flush=True)))
+    except Exception as exc:  # noqa: BLE001 - still report what ran
+        print(f"pipeline did not complete: {exc}", file=sys.stderr)
+        summary = json.loads((args.out / "summary.json").read_text()) if (args.out / "summary.json").is_file() else {}
+    bench = {"loadavg": os.getloadavg(), "cpus": os.cpu_count(),
+             "pipeline": {"wall_s": time.perf_counter() - t0, "complete": summary.get("complete"),
+                          "stage_wall_s": summary.get("stage_wall_s")},
+             "ride": ride_figures(args.out), "fem": fem_figures(args.out)}
+    print(table(bench))
+    args.json.write_text(to_json(bench) + "\n")
+    print(json.dumps({"pipeline_wall_s": bench["pipeline"]["wall_s"],
+                      "ratio_to_bare_step": bench["ride"].get("ratio_to_bare_step")}))
+    return 0 if summary.get("complete") else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
