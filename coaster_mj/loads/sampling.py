@@ -1,0 +1,244 @@
+"""Read ride results and sample the joint loads every ``dt`` seconds (thesis §3.1).
+
+The thesis solves its kinematic model at a fixed 0.01 s step and samples the load data every
+0.25 s: a 100 s ride gives 401 samples per occupancy configuration, 1604 for all four (§3.1).
+Every sample keeps what a loadcase needs (pivot forces and torques, beam-CoM accelerations,
+the rear-axle angle θ of eq. 2.13 and the applied rear torque of eq. 3.1) and the simulated
+front and rear joint reactions for the FE reaction check (§3.3).
+
+Ride results layout (docs/interfaces.md): ``RUN_DIR/config_N/timeseries.parquet`` with schema
+metadata ``units``, ``config``, ``vehicle_hash``, ``track_hash``.
+
+Acceleration convention of the loadcases. The thesis's Tables 3.1 and K.2 list the beam-CoM
+"acceleration" as the body-force acceleration ``a = g − a_kin`` (at rest a = g, i.e. −9.8 m/s²
+along the vertical axis; the pivot force is ≈ m_rot·a, e.g. Table 3.1: F_y = −14602 N with
+a_y = −17.63 m/s²; Ansys gets ACEL = −a, App. L). The ride writes the kinematic acceleration
+``beam_a*`` (no gravity), so the gravity vector in the beam frame is needed:
+``beam_gx, beam_gy, beam_gz`` columns when the ride writes them, otherwise it is recovered
+from Newton's law for the beam (see :func:`gravity_in_beam_frame`).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from coaster_mj.errors import CoasterError
+
+AXES = ("x", "y", "z")
+LOAD_COMPONENTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+
+#: Columns every ride results file must hold for the loadcases (docs/interfaces.md).
+REQUIRED_COLUMNS = (
+    ["t", "s"]
+    + [f"pivot_{c}" for c in LOAD_COMPONENTS]
+    + [f"front_{c}" for c in LOAD_COMPONENTS]
+    + [f"rear_{c}" for c in LOAD_COMPONENTS]
+    + ["beam_ax", "beam_ay", "beam_az", "beam_alx", "beam_aly", "beam_alz", "theta_rear"]
+)
+GRAVITY_COLUMNS = ("beam_gx", "beam_gy", "beam_gz")
+
+#: Loadcase table columns (docs/interfaces.md, "Loadcase files"), then the reactions.
+LOADCASE_COLUMNS = (
+    ["id", "config", "t", "s"]
+    + [f"F_{a}" for a in AXES] + [f"T_{a}" for a in AXES]
+    + [f"a_{a}" for a in AXES] + [f"alpha_{a}" for a in AXES]
+    + ["T_rear", "theta"]
+)
+REACTION_COLUMNS = [f"R_{j}_{c}" for j in ("front", "rear") for c in LOAD_COMPONENTS]
+
+G0 = 9.80665  # standard gravity [m/s^2] (SPEC §2)
+
+
+@dataclass
+class Ride:
+    """One configuration's ride results as read from ``timeseries.parquet``."""
+
+    path: Path
+    config: int
+    vehicle_hash: str
+    track_hash: str
+    columns: dict[str, np.ndarray]
+    units: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        t = self.columns["t"]
+        return float(t[-1] - t[0])
+
+
+def _meta(md: dict[bytes, bytes], key: str) -> str | None:
+    v = md.get(key.encode())
+    return None if v is None else v.decode()
+
+
+def find_timeseries(paths: list[str | Path]) -> list[Path]:
+    """Timeseries files under each path: a ``config_N`` dir, a run dir or a parquet file."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_file() and p.suffix == ".parquet":
+            found.append(p)
+        elif (p / "timeseries.parquet").is_file():
+            found.append(p / "timeseries.parquet")
+        elif p.is_dir():
+            sub = sorted(p.glob("config_*/timeseries.parquet"))
+            if not sub:
+                raise CoasterError(f"{p}: no config_N/timeseries.parquet found (is it a ride results dir?)")
+            found.extend(sub)
+        else:
+            raise CoasterError(f"{p}: no such ride results directory or file")
+    return found
+
+
+def read_ride(path: str | Path) -> Ride:
+    """Read one ``timeseries.parquet``; checks columns, metadata and values."""
+    path = Path(path)
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises several types for a broken file
+        raise CoasterError(f"{path}: not a readable parquet file ({exc})") from exc
+    md = table.schema.metadata or {}
+    names = set(table.column_names)
+    missing = [c for c in REQUIRED_COLUMNS if c not in names]
+    if missing:
+        raise CoasterError(f"{path}: missing column(s) {', '.join(missing)}")
+    for key in ("vehicle_hash", "track_hash"):
+        if _meta(md, key) is None:
+            raise CoasterError(f"{path}: schema metadata lacks '{key}'")
+    config = _meta(md, "config")
+    if config is None:
+        m = re.search(r"config_(\d+)", str(path))
+        if m is None:
+            raise CoasterError(f"{path}: schema metadata lacks 'config'")
+        config = m.group(1)
+    try:
+        config_n = int(config)
+    except ValueError:
+        raise CoasterError(f"{path}: metadata 'config' = {config!r} is not an integer") from None
+    wanted = list(REQUIRED_COLUMNS) + [c for c in GRAVITY_COLUMNS if c in names]
+    cols = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in wanted}
+    for c, v in cols.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise CoasterError(f"{path}: column '{c}' has a non-finite value at row {bad[0]}")
+    t = cols["t"]
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise CoasterError(f"{path}: column 't' must hold at least two strictly increasing times")
+    units = json.loads(_meta(md, "units") or "{}")
+    return Ride(path, config_n, _meta(md, "vehicle_hash"), _meta(md, "track_hash"), cols, units)
+
+
+def check_consistent(rides: list[Ride]) -> None:
+    """All rides of one loadcase set must share the vehicle and the track; configs unique."""
+    if not rides:
+        raise CoasterError("no ride results given")
+    ref = rides[0]
+    for r in rides[1:]:
+        for key in ("vehicle_hash", "track_hash"):
+            if getattr(r, key) != getattr(ref, key):
+                raise CoasterError(
+                    f"{r.path}: {key} {getattr(r, key)[:12]} differs from {getattr(ref, key)[:12]} "
+                    f"of {ref.path}: runs from different {key.split('_')[0]}s cannot be mixed")
+    seen: dict[int, Path] = {}
+    for r in rides:
+        if r.config in seen:
+            raise CoasterError(f"{r.path}: configuration {r.config} given twice (also {seen[r.config]})")
+        seen[r.config] = r.path
+
+
+def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> np.ndarray:
+    """Gravity vector in the beam frame per output row, (n, 3) [m/s²].
+
+    Taken from the ride's ``beam_g*`` columns when present. Otherwise from Newton's law for
+    the beam (thesis eq. 2.12 rearranged): m·a_kin = F_pivot + F_front + F_rear + m·g, so
+    g = a_kin − (F_pivot + F_front + F_rear)/m. External forces acting on the beam itself
+    (drive, lift, chassis drag: the x-terms of eq. 2.12) are not in the joint loads; the
+    recovered "gravity" then holds them as well, which is exactly the body load that the FE's
+    supports must balance to reproduce the simulated joint reactions (§3.3).
+    """
+    c = ride.columns
+    if all(k in c for k in GRAVITY_COLUMNS):
+        return np.column_stack([c[k] for k in GRAVITY_COLUMNS])
+    if beam_mass is None:
+        raise CoasterError(f"{ride.path}: no beam_gx/beam_gy/beam_gz columns and no beam mass "
+                           "given to recover gravity from the beam's force balance")
+    a_kin = np.column_stack([c[f"beam_a{a}"] for a in AXES])
+    f = sum(np.column_stack([c[f"{j}_F{a}"] for a in AXES]) for j in ("pivot", "front", "rear"))
+    return a_kin - f / beam_mass
+
+
+def sample_times(t: np.ndarray, dt: float, path: Path | str = "") -> np.ndarray:
+    """Sample times t0, t0+dt, … ≤ t_end: 401 for a 100 s ride at 0.25 s (§3.1)."""
+    if not np.isfinite(dt) or dt <= 0:
+        raise CoasterError(f"sample time {dt} s must be positive")
+    duration = float(t[-1] - t[0])
+    if dt > duration:
+        raise CoasterError(f"{path}: sample time {dt} s is longer than the ride ({duration:.3f} s)")
+    n = int(np.floor(duration / dt + 1e-9)) + 1
+    return t[0] + dt * np.arange(n)
+
+
+def _interp_rows(t: np.ndarray, ts: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Linear interpolation of v (n, k) at times ts: exact where ts hits output times."""
+    i = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, t.size - 2)
+    w = (ts - t[i]) / (t[i + 1] - t[i])
+    # snap round-off so that a sample on an output time takes that row's value exactly
+    w = np.where(np.abs(w) < 1e-9, 0.0, np.where(np.abs(w - 1.0) < 1e-9, 1.0, w))[:, None]
+    return v[i] * (1.0 - w) + v[i + 1] * w
+
+
+def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) -> dict[str, np.ndarray]:
+    """Samples of one ride as loadcase-table columns (LOADCASE_COLUMNS + REACTION_COLUMNS).
+
+    ``a_*`` is the body-force acceleration g − a_kin (module docstring), ``alpha_*`` the
+    beam's angular acceleration, ``T_rear = −T_x,pivot·sin θ`` (eq. 3.1) with the sample's θ.
+    """
+    c = ride.columns
+    ts = sample_times(c["t"], dt, ride.path)
+    g = gravity_in_beam_frame(ride, beam_mass)
+    names = ["s"] + [f"pivot_{k}" for k in LOAD_COMPONENTS] + [f"beam_al{a}" for a in AXES] \
+        + ["theta_rear"] + [f"{j}_{k}" for j in ("front", "rear") for k in LOAD_COMPONENTS]
+    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES])])
+    v = _interp_rows(c["t"], ts, raw)
+    col = dict(zip(names + ["a_x", "a_y", "a_z"], v.T, strict=True))
+    out: dict[str, np.ndarray] = {"config": np.full(ts.size, float(ride.config)), "t": ts, "s": col["s"]}
+    for k, a in zip(("F", "T"), ("F", "T"), strict=True):
+        for ax in AXES:
+            out[f"{k}_{ax}"] = col[f"pivot_{a}{ax}"]
+    for ax in AXES:
+        out[f"a_{ax}"] = col[f"a_{ax}"]
+    for ax in AXES:
+        out[f"alpha_{ax}"] = col[f"beam_al{ax}"]
+    out["theta"] = col["theta_rear"]
+    out["T_rear"] = rear_torque(out["T_x"], out["theta"])
+    for j in ("front", "rear"):
+        for k in LOAD_COMPONENTS:
+            out[f"R_{j}_{k}"] = col[f"{j}_{k}"]
+    return out
+
+
+def rear_torque(t_x_pivot: np.ndarray, theta: np.ndarray | float) -> np.ndarray:
+    """Applied torque at the rear pilot node, eq. 3.1: T = −T_x,pivot·sin θ."""
+    return -np.asarray(t_x_pivot) * np.sin(theta)
+
+
+def concat(tables: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Stack several column tables and number the rows 1..n in the ``id`` column."""
+    keys = list(tables[0])
+    out = {k: np.concatenate([t[k] for t in tables]) for k in keys}
+    n = out[keys[0]].size
+    return {"id": np.arange(1, n + 1, dtype=float), **out}
+
+
+def load_samples(paths: list[str | Path], dt: float = 0.25,
+                 beam_mass: float | None = None) -> tuple[dict[str, np.ndarray], list[Ride]]:
+    """Read every configuration's ride under ``paths``, check them, sample every ``dt``."""
+    rides = [read_ride(p) for p in find_timeseries(paths)]
+    check_consistent(rides)
+    rides.sort(key=lambda r: r.config)
+    return concat([sample_ride(r, dt, beam_mass) for r in rides]), rides
