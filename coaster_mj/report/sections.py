@@ -147,7 +147,120 @@ def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                   ["accel/summary.json"])]
 
 
+def per_item(summary: dict[str, Any] | None, key: str) -> np.ndarray:
+    """Values of ``key`` over a stage's per-item list (per loadcase / per step), wherever the
+    stage keeps that list: a list of dicts, or a dict of dicts, at the top level."""
+    if not summary:
+        return np.array([])
+    for v in summary.values():
+        items = v.values() if isinstance(v, dict) else v if isinstance(v, list) else None
+        if items is None:
+            continue
+        items = list(items)
+        if items and all(isinstance(i, dict) and key in i for i in items):
+            return np.array([np.nan if i[key] is None else float(i[key]) for i in items])
+    return np.array([])
+
+
+def _stats(x: np.ndarray, scale: float) -> list[str]:
+    if x.size == 0:
+        return ["—"] * 3
+    return [fmt(float(np.nanmin(x)) * scale), fmt(float(np.nanmean(x)) * scale), fmt(float(np.nanmax(x)) * scale)]
+
+
+def read_loadcase_csv(path: Path) -> tuple[list[str], list[list[str]], dict[str, str]]:
+    """Header, rows and ``# key: value`` comments of a loadcase file (docs/interfaces.md)."""
+    import csv
+
+    meta: dict[str, str] = {}
+    lines = []
+    for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            key, _, val = line[1:].partition(":")
+            meta[key.strip()] = val.strip()
+        elif line.strip():
+            lines.append(line)
+    rows = list(csv.reader(lines))
+    return rows[0], rows[1:], meta
+
+
+def loadcase_table(out: Path, rel: str, caption: str) -> Table | None:
+    """The loadcases of one set in kN and kN·m (Tables 3.1, K.1-K.3 style)."""
+    path = out / rel
+    if not path.is_file():
+        return None
+    header, rows, meta = read_loadcase_csv(path)
+    cols = [c for c in ["id", "config", "t", "s", "F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
+                        "a_x", "a_y", "a_z", "theta"] if c in header]
+    idx = [header.index(c) for c in cols]
+    scale = {c: 1e-3 for c in ["F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear"]}
+
+    def cell(c: str, v: str) -> str:
+        if c in scale and v not in ("", None):
+            return fmt(float(v) * scale[c], 4)
+        try:
+            return fmt(float(v), 4) if c not in ("id", "config") else v
+        except ValueError:
+            return v
+
+    body = [[cell(c, r[i]) for c, i in zip(cols, idx, strict=True)] for r in rows]
+    head = [c + (" [kN]" if c.startswith("F_") else " [kN·m]" if c.startswith("T_") else "") for c in cols]
+    return Table(f"{caption} ({len(rows)} loadcases, frame: {meta.get('frame', '?')})", head, body, [rel])
+
+
+def loadcases_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    blocks: list[Block] = [Table("Loadcase sets", ["key", "value"],
+                                 [[k, fmt(summary.get(k))] for k in
+                                  ["n_samples", "n_conventional", "n_optimized", "sample_dt"]] +
+                                 [["thesis", "1604 samples, 12 conventional, 39 optimized (§3.1)"]],
+                                 ["loadcases/summary.json"])]
+    for name, cap in (("conventional", "Conventional loadcases (Table 3.1 rule)"),
+                      ("optimized", "Optimized loadcases: boundary of the load clouds (Tables K.1-K.3)")):
+        for rel in (f"loadcases/{name}.csv", f"loadcases/{name}_vehicle.csv"):
+            t = loadcase_table(out, rel, cap)
+            if t is not None:
+                blocks.append(t)
+                break
+    rest = {k: v for k, v in summary.items() if k not in ("n_samples", "n_conventional", "n_optimized",
+                                                          "sample_dt", "input_hashes", "coaster_mj_version")}
+    if rest:
+        from coaster_mj.report.build import summary_table
+
+        blocks.append(summary_table("loadcases", rest))
+    return blocks
+
+
+def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Table 3.3 (min/average/max of σ_max and d_max per set) and eq. 3.4, beside the thesis."""
+    conv, opt = summary.get("conventional") or {}, summary.get("optimized") or {}
+    thesis = {"sigma": {"Minimum": ("24.78", "3.16"), "Average": ("27.61", "13.11"), "Maximum": ("30.21", "27.22")},
+              "disp": {"Minimum": ("0.188", "0.025"), "Average": ("0.211", "0.113"), "Maximum": ("0.238", "0.217")}}
+    sc, so = _stats(per_item(conv, "sigma_vm_max_pa"), 1e-6), _stats(per_item(opt, "sigma_vm_max_pa"), 1e-6)
+    dc, do = _stats(per_item(conv, "disp_max_m"), 1e3), _stats(per_item(opt, "disp_max_m"), 1e3)
+    rows = []
+    for i, name in enumerate(["Minimum", "Average", "Maximum"]):
+        rows.append([name, sc[i], so[i], dc[i], do[i], *thesis["sigma"][name], *thesis["disp"][name]])
+    blocks: list[Block] = [Table(
+        f"Maximum von Mises stress and displacement over the loadcases ({conv.get('n_loadcases', '?')} "
+        f"conventional, {opt.get('n_loadcases', '?')} optimized) beside the thesis (Table 3.3)",
+        ["", "σ_max conv. [MPa]", "σ_max opt. [MPa]", "d_max conv. [mm]", "d_max opt. [mm]",
+         "thesis σ conv.", "thesis σ opt.", "thesis d conv.", "thesis d opt."], rows,
+        ["static/conventional/summary.json", "static/optimized/summary.json"])]
+    rows = [["σ_max", fmt(summary.get("sigma_diff_pct"), 3), "−9.90"],
+            ["d_max", fmt(summary.get("disp_diff_pct"), 3), "−8.82"]]
+    blocks.append(Table("Proportional difference optimized vs conventional, (O − C) / C [%] (eq. 3.4)",
+                        ["", "ours [%]", "thesis [%]"], rows, ["static/summary.json"]))
+    for name, s in (("conventional", conv), ("optimized", opt)):
+        keys = ["n_loadcases", "n_dofs", "beam_mass_kg", "sigma_vm_max_pa", "disp_max_m",
+                "assembly_s", "factorization_s", "solve_s"]
+        blocks.append(Table(f"Static analysis, {name} set: headline numbers", ["key", "value"],
+                            [[k, fmt(s.get(k))] for k in keys], [f"static/{name}/summary.json"]))
+    return blocks
+
+
 SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
     "ride": ride_section,
     "accel": accel_section,
+    "static": static_section,
+    "loadcases": loadcases_section,
 }
