@@ -154,8 +154,11 @@ class PassengerAssessment:
                 "peaks": peaks}
 
     def _worst(self, axes: dict, comb: dict, rev: dict) -> dict:
+        """The criterion closest to (or furthest beyond) its limit, on the utilisation scale:
+        a combined factor f = u_i² + u_j² enters as sqrt(f), its radial utilisation of the
+        eq. 2.8-2.10 ellipse, so it compares with the single-axis u = |a|/|a_adm|."""
         cands = [(v["max_utilisation"], ax, v) for ax, v in axes.items()]
-        cands += [(v["max"], p, v) for p, v in comb.items()]
+        cands += [(float(np.sqrt(v["max"] / self.limits.combined_limit)), p, v) for p, v in comb.items()]
         cands += [(v["peaks"][0]["utilisation"], f"reversal_{ax}", v["peaks"][0])
                   for ax, v in rev.items() if v["peaks"]]
         value, name, v = max(cands, key=lambda c: c[0])

@@ -33,7 +33,9 @@ def accel(
         if out is not None:
             typer.echo(f"wrote {out}/summary.json and plots")
     if fail_on_violation and not result.passed:
-        raise typer.Exit(1)
+        # SystemExit, not typer.Exit: cli.main runs the app with standalone_mode=False, where
+        # click turns typer.Exit(1) into a return value that main() does not pass on.
+        raise SystemExit(1)
 
 
 def render_text(result: CheckResult) -> str:
