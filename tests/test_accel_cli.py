@@ -165,3 +165,13 @@ def test_nan_sample(tmp_path, capsys):
 def test_no_results_here(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     _bad(capsys, tmp_path, tmp_path / "empty", "no timeseries.parquet")
+
+
+def test_several_run_dirs_and_config_id(run_dir, tmp_path, capsys):
+    """A parent and a config dir together; the same config name twice is keyed by its path;
+    without summary.json the config id comes from the directory name."""
+    other = write_config(tmp_path / "other" / "config_7", {2: seated})
+    rc, out, _ = run(capsys, run_dir, run_dir / "config_1", other, "--json")
+    s = json.loads(out)["configurations"]
+    assert list(s) == ["config_1", "config_2", str(run_dir / "config_1"), "config_7"]
+    assert s["config_7"]["config"] == 7 and list(s["config_7"]["passengers"]) == ["pmp2"]

@@ -2,7 +2,7 @@
 
 Fig. 2.17: actual (blue) and admissible accelerations per axis, the admissible value red
 during sustained events and green during non-sustained ones; critical reversal peaks and
-their halved limits purple. Fig. 2.16: the combined factors of eq. 2.8-2.10 against 1.
+their halved limits purple; samples beyond the limit black crosses. Fig. 2.16: the combined factors of eq. 2.8-2.10 against 1.
 """
 
 from __future__ import annotations
@@ -27,20 +27,26 @@ def plot_axes(p: PassengerAssessment, path: Path, title: str) -> Path:
     for ax, name in zip(axs, AXES, strict=True):
         r = p.axes[name]
         ax.plot(p.t, r.a, color="tab:blue", lw=0.8, label="actual")
-        ax.plot(p.t, np.where(r.sustained, r.admissible, np.nan), color="red", lw=1.0,
-                label="admissible, sustained")
-        ax.plot(p.t, np.where(r.sustained, np.nan, r.admissible), color="green", lw=1.0,
-                label="admissible, non-sustained")
+        # One line per sign and kind, broken (NaN) elsewhere: no vertical jumps at crossings.
+        for sign in (r.a >= 0.0, r.a < 0.0):
+            ax.plot(p.t, np.where(sign & r.sustained, r.admissible, np.nan), color="red", lw=1.0,
+                    label="admissible, sustained")
+            ax.plot(p.t, np.where(sign & ~r.sustained, r.admissible, np.nan), color="green", lw=1.0,
+                    label="admissible, non-sustained")
         rv = r.reversals
         if rv.peak.size:
             ax.plot(p.t[rv.peak], r.a[rv.peak], "o", color="purple", ms=4, label="reversal peak")
             ax.plot(p.t[rv.peak], rv.held_limit, "_", color="purple", ms=12, mew=2,
                     label="halved limit")
+        bad = np.flatnonzero(r.assessed > 1.0 + 1e-9)
+        if bad.size:
+            ax.plot(p.t[bad], r.a[bad], "x", color="black", ms=4, label="beyond the limit")
         ax.axhline(0.0, color="0.6", lw=0.5)
         ax.set_ylabel(f"a_{name} [g]")
-        ax.legend(loc="upper right", fontsize=7, ncol=5)
+    handles = {h.get_label(): h for ax in axs for h in ax.get_lines() if not h.get_label().startswith("_")}
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=6, fontsize=8)
     axs[-1].set_xlabel("t [s]")
-    axs[0].set_title(title)
+    fig.suptitle(title)
     fig.savefig(path, dpi=110)
     return path
 
@@ -61,6 +67,6 @@ def plot_combined(p: PassengerAssessment, path: Path, title: str) -> Path:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("combined factor [-]")
     ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper left", fontsize=8, ncol=4)
     fig.savefig(path, dpi=110)
     return path
