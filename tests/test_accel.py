@@ -245,3 +245,11 @@ def test_worst_reports_time_and_track_position(limits):
     assert w["t"] == pytest.approx(2.00)
     assert w["s"] == pytest.approx(20.0)
     assert s["axes"]["y"]["s"] == pytest.approx(20.0)
+
+
+def test_z_reversal_not_applicable_for_short_negative_dip(limits):
+    """z = 1 g with a 0.1 s dip to -0.5 g: the dip is non-sustained (outside the norm), so z
+    never goes negative in the norm's sense: the z reversal check is not applicable."""
+    t, a = signal(3, z=lambda t: np.where((t > 1 - 1e-9) & (t < 1.1 - 1e-9), -0.5, 1.0))
+    _, s = assess(limits, t, a)
+    assert s["criteria"]["reversal_z"] == "not_applicable" and s["passed"]

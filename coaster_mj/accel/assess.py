@@ -7,8 +7,8 @@ Criteria, each pass / fail (reversals also "not_applicable"):
   running duration of the sample's sign event (thesis §2.7, App. I.3-I.5).
 - ``xy``, ``xz``, ``zy`` combined factors, eq. 2.8, eq. 2.9, eq. 2.10:
   (a_i/a_adm,i)^2 + (a_j/a_adm,j)^2 = u_i^2 + u_j^2 <= 1.
-- ``reversal_x``, ``reversal_y`` (and ``reversal_z`` when z goes negative): the reversal
-  rule of thesis §2.7.3.
+- ``reversal_x``, ``reversal_y`` (and ``reversal_z`` when z goes negative, i.e. has a
+  sustained negative event; else "not_applicable"): the reversal rule of thesis §2.7.3.
 
 Interpretation (where thesis §2.7.2-2.7.3 leave room; the thesis script App. I.6 agrees):
 
@@ -183,15 +183,17 @@ def assess_axis(axis: str, t: np.ndarray, a: np.ndarray, limits: Limits) -> Axis
 def _reversals(axis: str, t: np.ndarray, a: np.ndarray, ev: Events, adm: np.ndarray,
                limits: Limits) -> Reversals:
     """Reversal rule, thesis §2.7.3 (interpretation 4 of the module docstring)."""
+    # An event that is exactly 0 throughout has no sign and no peak: it takes no part.
+    sus = np.flatnonzero(ev.sustained & (np.abs(a[ev.peak]) > 0.0))
     if axis in limits.reversal_axes:
         pass
     elif axis in limits.reversal_axes_if_negative:
-        if not np.any(a < 0.0):
+        # "Goes negative" in the norm's sense: a sustained negative event; dips shorter than
+        # 0.2 s are outside the norm (§2.7.3), so they do not make the check applicable.
+        if not np.any(ev.sign[sus] < 0):
             return Reversals(status=NOT_APPLICABLE)
     else:
         return Reversals(status="")
-    # An event that is exactly 0 throughout has no sign and no peak: it takes no part.
-    sus = np.flatnonzero(ev.sustained & (np.abs(a[ev.peak]) > 0.0))
     first, second = sus[:-1], sus[1:]
     # Transition time from the earlier peak to the later one; on a flat top (several samples
     # at the peak value) the nearest two peak samples count.
