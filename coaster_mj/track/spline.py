@@ -159,12 +159,14 @@ class RailSpline:
         u0 = np.cross(t, l0)
         return np.arctan2(np.sum(left * u0, axis=-1), np.sum(left * l0, axis=-1))
 
-    def project(self, points, s0=None, tol: float = 1e-7, max_iter: int = 30):
+    def project(self, points, s0=None, tol: float = 1e-5, max_iter: int = 30):
         """Closest point of this curve to each point: returns (s, dist).
 
         Newton on f(s) = (r(s) − p)·r'(s) = 0, f' = |r'|² + (r − p)·r'', step limited to one
-        knot interval. With a warm start ``s0`` (the previous step's s) two or three
-        iterations reach machine precision; without, the nearest knots seed the search.
+        knot interval. Near the root the error after a step δ is ≈ C δ² with
+        C = |f''/2f'| ≲ |κ| (< 0.2 1/m on a coaster), so stopping once every |δ| < tol = 1e-5 m
+        leaves < 1e-10 m. With a warm start ``s0`` (the previous step's s) that takes two
+        iterations; without, the nearest knots seed the search.
         """
         p = np.asarray(points, dtype=float)
         shape = p.shape[:-1]
@@ -172,7 +174,8 @@ class RailSpline:
         if s0 is None:
             s = self._seed(p)
         else:
-            s = self._c.wrap(np.array(s0, dtype=float).reshape(-1) * np.ones(len(p)))
+            s = np.asarray(s0, dtype=float).reshape(-1)
+            s = self._c.wrap(s if len(s) == len(p) else np.full(len(p), s[0]))
         return self._newton(p, s, tol, max_iter, shape)
 
     def _newton(self, p, s, tol, max_iter, shape):
