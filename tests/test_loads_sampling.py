@@ -39,7 +39,7 @@ def test_samples_keep_the_ride_values_at_the_sample_times(run_dir):
     assert s["t"][sel] == pytest.approx(c["t"][row])
     assert s["F_y"][sel] == c["pivot_Fy"][row]
     assert s["T_x"][sel] == c["pivot_Tx"][row]
-    assert s["alpha_z"][sel] == c["beam_alz"][row]
+    assert s["alpha_z"][sel] == -c["beam_alz"][row]     # body-force sign, as App. L's DCGOMG
     assert s["theta"][sel] == c["theta_rear"][row]
     assert s["R_front_Fz"][sel] == c["front_Fz"][row]
     assert s["R_rear_Ty"][sel] == c["rear_Ty"][row]

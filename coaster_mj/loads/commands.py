@@ -1,9 +1,52 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""CLI wrapper of the loads stage: ``coaster-mj loadcases RUN_DIR... --out DIR`` (thesis §2.8, §3.1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+DEFAULT_VEHICLE = Path(__file__).resolve().parents[2] / "models" / "spinning_car.toml"
 
 
-from coaster_mj.errors import CoasterError
+def _beam_mass(vehicle: Path | None) -> float | None:
+    """Beam mass for recovering gravity when the ride lacks beam_g* columns (sampling.py)."""
+    path = vehicle or (DEFAULT_VEHICLE if DEFAULT_VEHICLE.is_file() else None)
+    if path is None:
+        return None
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    return load_vehicle(path).bodies["beam"].mass
 
 
-def loadcases() -> None:
-    """Not implemented yet."""
-    raise CoasterError("'loadcases' is not implemented yet")
+def loadcases(
+    run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR...",
+                                          help="Ride results: a run dir with config_N/ directories, "
+                                               "a config_N directory, or a timeseries.parquet."),
+    out: Path = typer.Option(..., "--out", help="Output directory (written atomically)."),
+    sample_dt: float = typer.Option(0.25, "--sample-dt", help="Sample time [s] (thesis §3.1: 0.25 s)."),
+    roll_minmax: bool = typer.Option(False, "--roll-minmax",
+                                     help="Conventional roll torque from min to max as Table 3.1 lists it "
+                                          "(default: symmetric at the largest magnitude, as §3.1's text)."),
+    alpha: float | None = typer.Option(None, "--alpha",
+                                       help="Alpha-shape radius (dimensionless, cloud range = 1); "
+                                            "default: the critical alpha enclosing every sample."),
+    vehicle: Path | None = typer.Option(None, "--vehicle", help="Vehicle TOML (beam mass, only needed "
+                                        "when the rides carry no beam_g* gravity columns)."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Write the load-cloud plots."),
+    json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout."),
+) -> None:
+    """Validate joint loads, sample every --sample-dt, write conventional and optimized loadcases."""
+    from coaster_mj.io import atomic_output_dir, to_json
+    from coaster_mj.loads.build import make_loadcases, write_results
+
+    res = make_loadcases(run_dirs, sample_dt, roll_symmetric=not roll_minmax, alpha=alpha,
+                         beam_mass=_beam_mass(vehicle))
+    with atomic_output_dir(out) as tmp:
+        summary = write_results(res, tmp, plots=plots, vehicle=vehicle)
+    if json_out:
+        typer.echo(to_json(summary))
+    else:
+        typer.echo(f"{summary['n_samples']} samples, {summary['n_conventional']} conventional, "
+                   f"{summary['n_optimized']} optimized loadcases "
+                   f"({summary['n_optimized_alpha']} on the alpha shape); wrote {out}")

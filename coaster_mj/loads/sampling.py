@@ -15,7 +15,10 @@ along the vertical axis; the pivot force is ≈ m_rot·a, e.g. Table 3.1: F_y = 
 a_y = −17.63 m/s²; Ansys gets ACEL = −a, App. L). The ride writes the kinematic acceleration
 ``beam_a*`` (no gravity), so the gravity vector in the beam frame is needed:
 ``beam_gx, beam_gy, beam_gz`` columns when the ride writes them, otherwise it is recovered
-from Newton's law for the beam (see :func:`gravity_in_beam_frame`).
+from Newton's law for the beam (see :func:`gravity_in_beam_frame`). The angular acceleration
+follows the same body-force sign, ``alpha = −α_kin``: App. L applies ``DCGOMG = −alpha`` just
+as ``ACEL = −a``, so the body force per unit mass at r from the CoM is ``a + alpha × r`` (the
+centripetal term ω×(ω×r) of the slowly rotating beam left out, as in the thesis).
 """
 
 from __future__ import annotations
@@ -195,8 +198,8 @@ def _interp_rows(t: np.ndarray, ts: np.ndarray, v: np.ndarray) -> np.ndarray:
 def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) -> dict[str, np.ndarray]:
     """Samples of one ride as loadcase-table columns (LOADCASE_COLUMNS + REACTION_COLUMNS).
 
-    ``a_*`` is the body-force acceleration g − a_kin (module docstring), ``alpha_*`` the
-    beam's angular acceleration, ``T_rear = −T_x,pivot·sin θ`` (eq. 3.1) with the sample's θ.
+    ``a_*`` is the body-force acceleration g − a_kin, ``alpha_*`` = −α_kin (module docstring),
+    ``T_rear = −T_x,pivot·sin θ`` (eq. 3.1) with the sample's θ.
     """
     c = ride.columns
     ts = sample_times(c["t"], dt, ride.path)
@@ -213,7 +216,7 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     for ax in AXES:
         out[f"a_{ax}"] = col[f"a_{ax}"]
     for ax in AXES:
-        out[f"alpha_{ax}"] = col[f"beam_al{ax}"]
+        out[f"alpha_{ax}"] = -col[f"beam_al{ax}"]     # body-force sign (module docstring)
     out["theta"] = col["theta_rear"]
     out["T_rear"] = rear_torque(out["T_x"], out["theta"])
     for j in ("front", "rear"):

@@ -1,0 +1,181 @@
+"""Ansys Mechanical APDL command file for a loadcase set, the way thesis App. L builds it.
+
+App. L (MATLAB writing APDL): pilot nodes 200000 (front spherical joint), 200001 (rear
+revolute joint), 200002 (pivot) at the joint centres, each a TARGE170 pilot of a rigid
+(bonded) CONTA174 contact surface on the joint's interface nodes; constraints of §3.2
+(front UY = UZ = 0; rear UX = UY = UZ = ROTX = 0, MZ applied = T_z of eq. 3.1; pivot free
+spin MY = 0); then per loadcase ``F`` on the pilots, ``ACEL = −a``, ``CGLOC`` at the beam CoM,
+``DCGOMG = −alpha``, ``/SOLU``, ``ANTYPE,0``, ``SOLVE`` and ``/POST1`` printouts (PRRSOL
+reactions, FLIST applied loads, PRNSOL stresses and displacements) into one file per loadcase.
+
+Everything is in the thesis/Ansys frame (x longitudinal, y vertical = pivot axis, z lateral),
+metres; App. L's coordinates are the defaults. The beam geometry is not part of the file: the
+interface-surface nodes must exist as node components FRONT_IF, REAR_IF, PIVOT_IF (App. L
+selects them by node number ranges of its CAD mesh).
+
+:func:`parse_apdl` reads a written file back (loadcases and their values) for the tests.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+
+#: App. L joint centres and beam CoM, thesis/Ansys frame [m].
+APP_L_POINTS = {
+    "front": (2.74095, 0.1395, 0.13425),
+    "rear": (0.40695, 0.13275, 0.13425),
+    "pivot": (1.29375, 0.13275, 0.13425),
+    "com": (1.68895, 0.13275, 0.13575),
+}
+NODES = {"front": 200000, "rear": 200001, "pivot": 200002}
+
+
+def _f(v: float) -> str:
+    v = float(v)
+    if not np.isfinite(v):
+        raise CoasterError(f"APDL export: non-finite load value {v}")
+    return f"{v:.10g}"
+
+
+def _preamble(set_name: str, points: dict) -> list[str]:
+    out = [
+        f"! coaster-mj loadcases: set {set_name}, thesis/Ansys frame (x longitudinal, y vertical, z lateral)",
+        "! units: N, N*m, m/s^2, rad/s^2, m. Structure after thesis App. L.",
+        "! Requires the meshed beam (SOLID186, mat 1) and node components FRONT_IF, REAR_IF, PIVOT_IF",
+        "! holding the interface-surface nodes of the three joints.",
+        "/PREP7",
+        "ET,2,TARGE170",
+        "ET,3,CONTA174",
+        "KEYOPT,3,1,0",
+        "KEYOPT,3,2,2",     # MPC contact algorithm (rigid bonded coupling)
+        "KEYOPT,3,4,2",     # rigid surface constraint
+        "KEYOPT,3,12,5",    # always bonded
+    ]
+    for real, joint in enumerate(("front", "rear", "pivot"), start=1):
+        x, y, z = points[joint]
+        n = NODES[joint]
+        out += [f"! pilot node of the {joint} joint",
+                f"CMSEL,S,{joint.upper()}_IF", "ESLN,S,0", f"REAL,{real}", "TYPE,3", "TSHAP,QUA8",
+                "ESURF", f"N,{n},{_f(x)},{_f(y)},{_f(z)}", "TYPE,2", "TSHAP,PILO", f"E,{n}", "ALLSEL,ALL"]
+    f, r, p = NODES["front"], NODES["rear"], NODES["pivot"]
+    out += [
+        "! front spherical joint: lateral and vertical translation fixed (§3.2)",
+        f"D,{f},UY,0", f"D,{f},UZ,0",
+        "! rear revolute joint: translations and rotation about x fixed, rotation about z by T_z (eq. 3.1)",
+        f"D,{r},UX,0", f"D,{r},UY,0", f"D,{r},UZ,0", f"D,{r},ROTX,0",
+        "! pivot: loads of the loadcase, spin about y free",
+        f"F,{p},MY,0",
+    ]
+    return out
+
+
+def loadcase_block(table: dict[str, np.ndarray], i: int, set_name: str, points: dict) -> list[str]:
+    """APDL lines of loadcase row ``i`` (thesis frame table)."""
+    lc = int(table["id"][i])
+    r, p = NODES["rear"], NODES["pivot"]
+    cg = points["com"]
+    info = [f"{k}={table[k][i]:.6g}" for k in ("config", "t", "s") if np.isfinite(table[k][i])]
+    tag = f"{set_name}_LC{lc}"
+    return [
+        f"! ---- loadcase {lc} ({set_name}{', ' + ', '.join(info) if info else ''})",
+        "/PREP7",
+        f"F,{r},MZ,{_f(table['T_rear'][i])}",
+        f"F,{p},FX,{_f(table['F_x'][i])}",
+        f"F,{p},FY,{_f(table['F_y'][i])}",
+        f"F,{p},FZ,{_f(table['F_z'][i])}",
+        f"F,{p},MX,{_f(table['T_x'][i])}",
+        f"F,{p},MZ,{_f(table['T_z'][i])}",
+        f"ACEL,{_f(-table['a_x'][i])},{_f(-table['a_y'][i])},{_f(-table['a_z'][i])}",
+        f"CGLOC,{_f(cg[0])},{_f(cg[1])},{_f(cg[2])}",
+        f"DCGOMG,{_f(-table['alpha_x'][i])},{_f(-table['alpha_y'][i])},{_f(-table['alpha_z'][i])}",
+        "FINISH", "/SOLU", "ANTYPE,0", "ALLSEL,ALL", "SOLVE", "FINISH", "/POST1", "SET,LAST",
+        f"/OUTPUT,{tag}_ReactionF,TXT", "PRRSOL,F", "PRRSOL,M", "/OUT",
+        f"/OUTPUT,{tag}_AppliedF,TXT", *(f"FLIST,{n}" for n in NODES.values()), "/OUT",
+        f"/OUTPUT,{tag}_NodalS,TXT", "PRNSOL,S,PRIN", "/OUT",
+        f"/OUTPUT,{tag}_NodalU,TXT", "PRNSOL,U,COMP", "/OUT",
+        "FINISH",
+    ]
+
+
+def write_apdl(path: str | Path, table: dict[str, np.ndarray], set_name: str,
+               points: dict | None = None) -> Path:
+    """Write the APDL command file of a loadcase set given in the THESIS frame."""
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", set_name):
+        raise CoasterError(f"APDL export: set name {set_name!r} must be letters, digits, underscores")
+    pts = {**APP_L_POINTS, **(points or {})}
+    lines = _preamble(set_name, pts)
+    for i in range(table["id"].size):
+        lines += loadcase_block(table, i, set_name, pts)
+    path = Path(path)
+    path.write_text("\r\n".join(lines) + "\r\n")     # CRLF like App. L's files
+    return path
+
+
+_LC = re.compile(r"^! ---- loadcase (\d+)")
+
+
+def parse_apdl(path: str | Path) -> dict[int, dict[str, float]]:
+    """Read a command file back: per loadcase the applied values (thesis frame, loadcase signs).
+
+    Checks the structure: every loadcase has one F per pilot load, ACEL, CGLOC, DCGOMG and
+    exactly one SOLVE; every /OUTPUT is closed by /OUT. Raises CoasterError otherwise.
+    """
+    cases: dict[int, dict[str, float]] = {}
+    cur: dict[str, float] | None = None
+    solves = 0
+    open_out = False
+    keys = {("F", NODES["rear"], "MZ"): "T_rear", ("F", NODES["pivot"], "FX"): "F_x",
+            ("F", NODES["pivot"], "FY"): "F_y", ("F", NODES["pivot"], "FZ"): "F_z",
+            ("F", NODES["pivot"], "MX"): "T_x", ("F", NODES["pivot"], "MZ"): "T_z"}
+    text = Path(path).read_text()
+    for n, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        m = _LC.match(line)
+        if m:
+            if cur is not None and solves != 1:
+                raise CoasterError(f"{path}:{n}: previous loadcase has {solves} SOLVE commands")
+            cur, solves = {}, 0
+            cases[int(m.group(1))] = cur
+            continue
+        if not line or line.startswith("!"):
+            continue
+        parts = [q.strip() for q in line.split(",")]
+        cmd = parts[0].upper()
+        if cmd == "/OUTPUT":
+            if open_out:
+                raise CoasterError(f"{path}:{n}: /OUTPUT before the previous one was closed")
+            open_out = True
+        elif cmd == "/OUT":
+            open_out = False
+        if cur is None:
+            continue
+        if cmd == "SOLVE":
+            solves += 1
+        elif cmd == "F" and len(parts) == 4:
+            k = keys.get(("F", int(parts[1]), parts[2].upper()))
+            if k is None:
+                raise CoasterError(f"{path}:{n}: unexpected load {line!r}")
+            cur[k] = float(parts[3])
+        elif cmd in ("ACEL", "DCGOMG", "CGLOC"):
+            if len(parts) != 4:
+                raise CoasterError(f"{path}:{n}: {cmd} needs three values: {line!r}")
+            v = [float(q) for q in parts[1:]]
+            names = {"ACEL": ("a_x", "a_y", "a_z"), "DCGOMG": ("alpha_x", "alpha_y", "alpha_z"),
+                     "CGLOC": ("cg_x", "cg_y", "cg_z")}[cmd]
+            sign = 1.0 if cmd == "CGLOC" else -1.0     # ACEL = -a, DCGOMG = -alpha
+            cur.update({k: sign * x for k, x in zip(names, v, strict=True)})
+    if cur is not None and solves != 1:
+        raise CoasterError(f"{path}: last loadcase has {solves} SOLVE commands")
+    if open_out:
+        raise CoasterError(f"{path}: an /OUTPUT is never closed")
+    need = {"T_rear", "F_x", "F_y", "F_z", "T_x", "T_z", "a_x", "a_y", "a_z",
+            "alpha_x", "alpha_y", "alpha_z", "cg_x"}
+    for lc, v in cases.items():
+        if need - set(v):
+            raise CoasterError(f"{path}: loadcase {lc} lacks {', '.join(sorted(need - set(v)))}")
+    return cases

@@ -1,0 +1,179 @@
+"""The loadcases stage as library calls: rides → samples → loadcase sets → files (thesis §3.1).
+
+``make_loadcases(paths, dt)`` returns a :class:`LoadcaseResult`; ``write_results(result, out)``
+writes the CSVs (vehicle and thesis frames), the APDL and CalculiX files, the plots, the
+validation report and ``summary.json`` into an output directory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import file_hash
+from coaster_mj.loads import conventional as cv
+from coaster_mj.loads.sampling import LOADCASE_COLUMNS, REACTION_COLUMNS, Ride, load_samples
+
+# vehicle (x fwd, y left, z up) -> thesis/Ansys (x longitudinal, y vertical, z lateral = right):
+# x_t = x_v, y_t = z_v, z_t = -y_v, a proper rotation (models/spinning_car.toml, App. L mapping)
+_ROT = {"x": ("x", 1.0), "y": ("z", 1.0), "z": ("y", -1.0)}
+
+
+def to_thesis(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A vehicle-frame loadcase table in the thesis/Ansys frame.
+
+    Vectors (F, T, a, alpha, reactions) rotate; the rear torque is about the lateral axis,
+    which flips (z_t = −y_v), and θ flips with it so that eq. 3.1 T_rear = −T_x·sin θ holds in
+    both frames (T_x is common to both).
+    """
+    out = dict(table)
+    for pre in ("F_", "T_", "a_", "alpha_"):
+        for t_ax, (v_ax, sign) in _ROT.items():
+            out[f"{pre}{t_ax}"] = sign * np.asarray(table[f"{pre}{v_ax}"])
+    for j in ("front", "rear"):
+        for q in ("F", "T"):
+            for t_ax, (v_ax, sign) in _ROT.items():
+                k = f"R_{j}_{q}{v_ax}"
+                if k in table:
+                    out[f"R_{j}_{q}{t_ax}"] = sign * np.asarray(table[k])
+    out["T_rear"] = -np.asarray(table["T_rear"])
+    out["theta"] = -np.asarray(table["theta"])
+    return out
+
+
+@dataclass
+class LoadcaseResult:
+    """Samples and the loadcase sets of one stage run (all tables in the vehicle frame)."""
+
+    samples: dict[str, np.ndarray]
+    rides: list[Ride]
+    conventional: dict[str, np.ndarray]
+    optimized: dict[str, np.ndarray]
+    optimized_alpha: dict[str, np.ndarray]
+    boundary: dict
+    boundary_alpha: dict
+    sample_dt: float
+    roll_symmetric: bool
+    validation: dict = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.samples["t"].size)
+
+
+def make_loadcases(paths: list[str | Path], sample_dt: float = 0.25, roll_symmetric: bool = True,
+                   alpha: float | None = None, beam_mass: float | None = None) -> LoadcaseResult:
+    """Read and check the rides, sample them, build the conventional and optimized sets."""
+    samples, rides = load_samples(paths, sample_dt, beam_mass)
+    if samples["t"].size < 4:
+        raise CoasterError(f"only {samples['t'].size} samples: too few for a load envelope "
+                           f"(sample time {sample_dt} s)")
+    conv = cv.conventional_loadcases(samples, cv.VEHICLE, roll_symmetric)
+    opt, b = cv.optimized_loadcases(samples, cv.VEHICLE, "convex")
+    opt_a, ba = cv.optimized_loadcases(samples, cv.VEHICLE, "alpha", alpha)
+    return LoadcaseResult(samples, rides, conv, opt, opt_a, b, ba, sample_dt, roll_symmetric)
+
+
+def _loadcase_io():
+    try:
+        from coaster_mj.loads import loadcase_io
+    except ImportError:
+        return None
+    return loadcase_io
+
+
+def write_csv(path: Path, table: dict[str, np.ndarray], frame: str, set_name: str) -> Path:
+    """Loadcase CSV of docs/interfaces.md ("coaster-mj loadcases v1"), table in the vehicle frame.
+
+    Written by ``coaster_mj.loads.loadcase_io`` when that module is present (the FE engineer's
+    reader/writer), otherwise by the same format here.
+    """
+    lio = _loadcase_io()
+    if lio is not None and hasattr(lio, "write_loadcases") and hasattr(lio, "LoadcaseSet"):
+        return _write_with_loadcase_io(lio, path, table, frame, set_name)
+    t = to_thesis(table) if frame == "thesis" else table
+    frame_line = "thesis — x longitudinal, y vertical, z lateral" if frame == "thesis" else "vehicle"
+    cols = list(LOADCASE_COLUMNS) + [c for c in REACTION_COLUMNS if c in t]
+    lines = ["# coaster-mj loadcases v1", f"# frame: {frame_line}",
+             "# units: N, N*m, m/s^2, rad/s^2, rad, s, m", f"# set: {set_name}", ",".join(cols)]
+    for i in range(t["id"].size):
+        vals = []
+        for c in cols:
+            v = float(t[c][i])
+            vals.append(str(int(v)) if c in ("id", "config") and np.isfinite(v)
+                        else "" if not np.isfinite(v) else f"{v:.10g}")
+        lines.append(",".join(vals))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _write_with_loadcase_io(lio, path, table, frame, set_name):  # pragma: no cover - adapter
+    lcs = lio.LoadcaseSet.from_columns(table, set_name=set_name) \
+        if hasattr(lio.LoadcaseSet, "from_columns") else lio.LoadcaseSet(table, set_name)
+    lio.write_loadcases(path, lcs, frame=frame)
+    return Path(path)
+
+
+def summary_dict(res: LoadcaseResult) -> dict:
+    """summary.json of the stage (keys documented in the README block <!-- stage:loadcases -->)."""
+    conv_ext = cv.envelope_extremes(res.samples, cv.VEHICLE, res.roll_symmetric)
+    return {
+        "n_samples": res.n_samples,
+        "n_conventional": int(res.conventional["id"].size),
+        "n_optimized": int(res.optimized["id"].size),
+        "n_optimized_alpha": int(res.optimized_alpha["id"].size),
+        "n_force_hull_vertices": int(res.boundary["force"].size),
+        "n_torque_hull_vertices": int(res.boundary["torque"].size),
+        "alpha_force": res.boundary_alpha.get("alpha_force"),
+        "alpha_torque": res.boundary_alpha.get("alpha_torque"),
+        "sample_dt": res.sample_dt,
+        "configs": [r.config for r in res.rides],
+        "n_samples_per_config": {str(c): int(np.sum(res.samples["config"] == c))
+                                 for c in sorted({r.config for r in res.rides})},
+        "frame": "vehicle (x forward, y left, z up); *_thesis.csv in the thesis/Ansys frame",
+        "roll_symmetric": res.roll_symmetric,
+        "theta_max_rad": float(res.conventional["theta"][0]),
+        "conventional_envelope": {k: list(v) for k, v in conv_ext.items()},
+        "max_force_abs_n": {"conventional": cv.load_magnitude_max(res.conventional),
+                            "optimized": cv.load_magnitude_max(res.optimized),
+                            "samples": cv.load_magnitude_max(res.samples)},
+        "conventional": cv.set_extremes(res.conventional),
+        "optimized": cv.set_extremes(res.optimized),
+        "optimized_alpha": cv.set_extremes(res.optimized_alpha),
+        "vehicle_hash": res.rides[0].vehicle_hash,
+        "track_hash": res.rides[0].track_hash,
+        "validation": res.validation,
+    }
+
+
+def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle: Path | None = None) -> dict:
+    """Write every output file of the stage into ``out`` (an existing, empty directory).
+
+    ``vehicle``: the vehicle TOML for the Newton–Euler validation report (§2.8).
+    """
+    from coaster_mj.io import write_summary
+    from coaster_mj.loads import apdl, ccx_steps
+    from coaster_mj.loads import plots as pl
+
+    out = Path(out)
+    sets = {"conventional": res.conventional, "optimized": res.optimized,
+            "optimized_alpha": res.optimized_alpha}
+    for name, t in sets.items():
+        write_csv(out / f"{name}.csv", t, "vehicle", name)
+        write_csv(out / f"{name}_thesis.csv", t, "thesis", name)
+    write_csv(out / "samples.csv", res.samples, "vehicle", "samples")
+    for name in ("conventional", "optimized"):
+        apdl.write_apdl(out / f"{name}.mac", to_thesis(sets[name]), name)
+        ccx_steps.write_ccx_steps(out / f"{name}_steps.inp", sets[name], name, "vehicle")
+    if plots:
+        s = res.samples
+        pl.plot_force_cloud(out / "force_cloud.png", s, res.conventional, res.boundary["union"])
+        pl.plot_torque_cloud(out / "torque_cloud.png", s, res.conventional, res.boundary["union"])
+        pl.plot_accel_cloud(out / "accel_cloud.png", s, res.conventional, res.boundary["union"])
+    summary = summary_dict(res)
+    inputs = {f"config_{r.config}": file_hash(r.path) for r in res.rides}
+    write_summary(out, summary, inputs)
+    return summary

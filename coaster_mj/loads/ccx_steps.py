@@ -1,0 +1,121 @@
+"""CalculiX ``*STEP`` blocks of a loadcase set, for a beam deck with pilot nodes (§3.2).
+
+Self-contained steps to be included (``*INCLUDE``) after the model definition of a CalculiX
+deck in which each joint's interface surface is tied to a pilot by ``*RIGID BODY, NSET=…,
+REF NODE=…, ROT NODE=…``. CalculiX carries the pilot's translations on the reference node and
+its rotations on the rotation node (dofs 1–3 of that node are rotations), so:
+
+* pivot forces → ``*CLOAD`` on node set ``PIVOT_REF`` dofs 1–3, pivot torques → on
+  ``PIVOT_ROT`` dofs 1–3 (the spin-axis torque too, normally ≈ 0: the pivot's spin must be
+  held by the deck's boundary conditions or left out, App. L applies MY = 0);
+* rear torque T_rear of eq. 3.1 → ``*CLOAD`` on ``REAR_ROT`` about the lateral axis;
+* linear inertial load → ``*DLOAD, EALL, GRAV, |a|, a/|a|`` (CalculiX: body force ρ·|a|·n, so
+  the direction is that of the body-force acceleration a = g − a_kin of the loadcase);
+* angular acceleration: CalculiX has no body load for it (``CENTRIF`` is ω² only). Its
+  inertial load ρ·(alpha × r) is written, when the deck's node coordinates and lumped nodal
+  masses are given, as ``*CLOAD`` nodal forces on node set ``ALPHA_LOAD``'s nodes; otherwise
+  only as a comment with the values (the thesis calls its effect minor, §3.1).
+
+``OP=NEW`` resets the loads of the previous step. Each step requests the reactions of the
+front and rear pilot nodes (``*NODE PRINT … RF``) and stresses and displacements to the .frd.
+The steps are written in the frame of the table given (the deck's frame: vehicle by default).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+
+LATERAL_DOF = {"vehicle": 2, "thesis": 3}    # rear torque about the lateral axis
+
+
+def _g(v: float) -> str:
+    v = float(v)
+    if not np.isfinite(v):
+        raise CoasterError(f"CalculiX export: non-finite load value {v}")
+    return f"{v:.10g}"
+
+
+def step_lines(table: dict[str, np.ndarray], i: int, set_name: str, frame: str = "vehicle",
+               nodes: np.ndarray | None = None, nodal_mass: np.ndarray | None = None,
+               com: np.ndarray | None = None) -> list[str]:
+    """The ``*STEP`` … ``*END STEP`` lines of loadcase row ``i``."""
+    lc = int(table["id"][i])
+    a = np.array([table[f"a_{k}"][i] for k in "xyz"])
+    al = np.array([table[f"alpha_{k}"][i] for k in "xyz"])
+    out = [f"** loadcase {lc} ({set_name}, frame {frame})", "*STEP", "*STATIC", "*CLOAD, OP=NEW"]
+    for d, k in enumerate("xyz", start=1):
+        out.append(f"PIVOT_REF, {d}, {_g(table[f'F_{k}'][i])}")
+    for d, k in enumerate("xyz", start=1):
+        out.append(f"PIVOT_ROT, {d}, {_g(table[f'T_{k}'][i])}")
+    out.append(f"REAR_ROT, {LATERAL_DOF[frame]}, {_g(table['T_rear'][i])}")
+    if nodes is not None and nodal_mass is not None and com is not None and np.any(al):
+        f = nodal_mass[:, None] * np.cross(al, nodes[:, 1:4] - com)
+        out += [f"{int(n)}, {d + 1}, {_g(f[j, d])}" for j, n in enumerate(nodes[:, 0]) for d in range(3)
+                if f[j, d] != 0.0]
+    else:
+        out.append(f"** angular acceleration alpha = ({_g(al[0])}, {_g(al[1])}, {_g(al[2])}) rad/s^2 "
+                   "not applied (no nodal masses given)")
+    out.append("*DLOAD, OP=NEW")
+    na = float(np.linalg.norm(a))
+    if na > 0:
+        n = a / na
+        out.append(f"EALL, GRAV, {_g(na)}, {_g(n[0])}, {_g(n[1])}, {_g(n[2])}")
+    out += ["*NODE PRINT, NSET=FRONT_REF, TOTALS=YES", "RF",
+            "*NODE PRINT, NSET=REAR_REF, TOTALS=YES", "RF",
+            "*NODE PRINT, NSET=REAR_ROT, TOTALS=YES", "RF",
+            "*NODE FILE", "U", "*EL FILE", "S", "*END STEP"]
+    return out
+
+
+def write_ccx_steps(path: str | Path, table: dict[str, np.ndarray], set_name: str,
+                    frame: str = "vehicle", **kw) -> Path:
+    """Write one ``*STEP`` per loadcase (see module docstring) to ``path``."""
+    if frame not in LATERAL_DOF:
+        raise CoasterError(f"CalculiX export: unknown frame {frame!r} (vehicle or thesis)")
+    lines = [f"** coaster-mj loadcases: set {set_name}, frame {frame}; units N, N*m, m/s^2, rad/s^2",
+             "** node sets expected in the deck: PIVOT_REF, PIVOT_ROT, REAR_REF, REAR_ROT, FRONT_REF;",
+             "** element set EALL (the beam's solid elements)"]
+    for i in range(table["id"].size):
+        lines += step_lines(table, i, set_name, frame, **kw)
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def parse_ccx_steps(path: str | Path) -> list[dict[str, float]]:
+    """Read the steps back: per step the pivot loads, rear torque and the GRAV body load."""
+    steps: list[dict[str, float]] = []
+    cur: dict[str, float] | None = None
+    mode = ""
+    for n, raw in enumerate(Path(path).read_text().splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("**"):
+            continue
+        up = line.upper()
+        if up.startswith("*STEP"):
+            if cur is not None:
+                raise CoasterError(f"{path}:{n}: *STEP inside a step")
+            cur = {}
+        elif up.startswith("*END STEP"):
+            if cur is None:
+                raise CoasterError(f"{path}:{n}: *END STEP without *STEP")
+            steps.append(cur)
+            cur = None
+        elif up.startswith("*"):
+            mode = up.split(",")[0]
+        elif cur is not None and mode in ("*CLOAD", "*DLOAD"):
+            p = [q.strip() for q in line.split(",")]
+            if mode == "*DLOAD" and p[1].upper() == "GRAV":
+                m, d = float(p[2]), np.array([float(q) for q in p[3:6]])
+                cur.update({f"a_{k}": m * d[j] for j, k in enumerate("xyz")})
+            elif mode == "*CLOAD" and p[0] in ("PIVOT_REF", "PIVOT_ROT", "REAR_ROT"):
+                k = {"PIVOT_REF": "F_{}", "PIVOT_ROT": "T_{}", "REAR_ROT": "T_rear{}"}[p[0]]
+                ax = "xyz"[int(p[1]) - 1]
+                cur[k.format(ax) if p[0] != "REAR_ROT" else "T_rear"] = float(p[2])
+    if cur is not None:
+        raise CoasterError(f"{path}: last *STEP is not closed by *END STEP")
+    return steps
