@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from coaster_mj.accel import assess_passenger, load_limits
+from coaster_mj.errors import CoasterError
 
 FS = 100.0
 
@@ -253,3 +254,15 @@ def test_z_reversal_not_applicable_for_short_negative_dip(limits):
     t, a = signal(3, z=lambda t: np.where((t > 1 - 1e-9) & (t < 1.1 - 1e-9), -0.5, 1.0))
     _, s = assess(limits, t, a)
     assert s["criteria"]["reversal_z"] == "not_applicable" and s["passed"]
+
+
+def test_library_rejects_nan_and_bad_time(limits):
+    """A NaN would compare as "within the limit": the library itself refuses it."""
+    t, a = signal(2, z=held(1.0, 2))
+    a[150, 0] = np.nan
+    with pytest.raises(CoasterError, match=r"pmp_x has a nan sample at t = 1.5 s"):
+        assess_passenger(t, a, limits)
+    t2 = t.copy()
+    t2[100:] += 0.5
+    with pytest.raises(CoasterError, match=r"column t is not uniformly sampled at t = 1.5 s"):
+        assess_passenger(t2, np.zeros_like(a), limits)

@@ -43,6 +43,8 @@ import numpy as np
 
 from coaster_mj.accel.events import Events, segment_argmax, sign_events
 from coaster_mj.accel.limits import AXES, Limits
+from coaster_mj.accel.signals import check_finite, check_time_base
+from coaster_mj.errors import CoasterError
 
 PASS, FAIL, NOT_APPLICABLE = "pass", "fail", "not_applicable"
 _SLACK = 1e-9   # rounding slack on "<= 1" (interpretation 5)
@@ -222,6 +224,7 @@ def assess_passenger(t: np.ndarray, acc_g: np.ndarray, limits: Limits, s: np.nda
     """Assess one passenger: ``acc_g`` (n, 3) = PMP specific force x, y, z in g at times ``t``."""
     t = np.asarray(t, dtype=float)
     acc_g = np.asarray(acc_g, dtype=float)
+    _check_inputs(name, t, acc_g, s)
     axes = {ax: assess_axis(ax, t, acc_g[:, k], limits) for k, ax in enumerate(AXES)}
     combined, combined_all = {}, {}
     for pair in limits.combined_pairs:
@@ -230,3 +233,15 @@ def assess_passenger(t: np.ndarray, acc_g: np.ndarray, limits: Limits, s: np.nda
         combined_all[pair] = i.utilisation ** 2 + j.utilisation ** 2
     return PassengerAssessment(name=name, t=t, s=s, axes=axes, combined=combined,
                                combined_all=combined_all, limits=limits)
+
+
+def _check_inputs(name: str, t: np.ndarray, acc_g: np.ndarray, s: np.ndarray | None) -> None:
+    """Bad input raises one clear error (a NaN would otherwise pass every "<= 1" test)."""
+    if t.ndim != 1 or acc_g.shape != (t.size, 3):
+        raise CoasterError(f"passenger {name}: accelerations must be (n, 3) for x, y, z with n = "
+                           f"len(t) = {t.size}; got shape {acc_g.shape}")
+    if s is not None and np.shape(s) != t.shape:
+        raise CoasterError(f"passenger {name}: s has shape {np.shape(s)}, t has {t.shape}")
+    check_time_base(f"passenger {name}", t)
+    for k, ax in enumerate(AXES):
+        check_finite(f"passenger {name}", f"{name}_{ax}", acc_g[:, k], t)

@@ -16,14 +16,12 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from coaster_mj.accel.signals import check_finite, check_time_base
 from coaster_mj.errors import CoasterError
 
 G0 = 9.80665  # standard gravity [m/s²], the g of EN 13814 output (SPEC §2) — a definition
 TIMESERIES = "timeseries.parquet"
 _PMP = re.compile(r"^pmp(\d+)_([xyz])$")
-# Relative deviation of a time step from the median step that still counts as uniform: far
-# above float rounding of t = k*dt (1e-12), far below one dropped or doubled sample (1.0).
-_DT_RTOL = 1e-4
 
 
 @dataclass
@@ -86,34 +84,6 @@ def _pmp_columns(path: Path, names: list[str]) -> dict[str, list[str]]:
     return {f"pmp{k}": [f"pmp{k}_{c}" for c in "xyz"] for k in sorted(seats)}
 
 
-def _check_finite(path: Path, column: str, x: np.ndarray, t: np.ndarray | None) -> None:
-    bad = np.flatnonzero(~np.isfinite(x))
-    if bad.size:
-        i = int(bad[0])
-        when = f" at t = {t[i]:.6g} s" if t is not None and np.isfinite(t[i]) else ""
-        raise CoasterError(f"{path}: column {column} has a {x[i]} sample{when} (row {i}); "
-                           f"{bad.size} non-finite sample(s) in all")
-
-
-def check_time_base(path: Path | str, t: np.ndarray) -> None:
-    """Raise unless ``t`` is finite, strictly increasing and uniformly sampled."""
-    if t.size < 2:
-        raise CoasterError(f"{path}: column t has {t.size} sample(s); need at least 2")
-    _check_finite(Path(path), "t", t, None)
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0.0)
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise CoasterError(f"{path}: column t is not increasing at row {i}: t = {t[i]:.6g} s after "
-                           f"{t[i - 1]:.6g} s")
-    step = float(np.median(dt))
-    bad = np.flatnonzero(np.abs(dt - step) > _DT_RTOL * step)
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise CoasterError(f"{path}: column t is not uniformly sampled at t = {t[i]:.6g} s (row {i}): "
-                           f"step {dt[i - 1]:.6g} s, the median step is {step:.6g} s")
-
-
 def read_ride(config_dir: str | Path) -> RideAccelerations:
     """Read and check one configuration's PMP accelerations (converted to g)."""
     cdir = Path(config_dir)
@@ -134,7 +104,7 @@ def read_ride(config_dir: str | Path) -> RideAccelerations:
     t = data["t"]
     check_time_base(path, t)
     for c in cols[1:]:
-        _check_finite(path, c, data[c], t)
+        check_finite(path, c, data[c], t)
     passengers = {p: np.column_stack([data[c] for c in cs]) / G0 for p, cs in seats.items()}
     return RideAccelerations(name=cdir.resolve().name, path=path, config=_config_id(cdir), t=t,
                              s=data.get("s"), passengers=passengers)
