@@ -175,3 +175,19 @@ def test_several_run_dirs_and_config_id(run_dir, tmp_path, capsys):
     s = json.loads(out)["configurations"]
     assert list(s) == ["config_1", "config_2", str(run_dir / "config_1"), "config_7"]
     assert s["config_7"]["config"] == 7 and list(s["config_7"]["passengers"]) == ["pmp2"]
+
+
+def test_pmp_units_must_be_si(tmp_path, capsys):
+    """A file declaring its PMP columns in g (schema metadata, as the ride writer does) is
+    refused: the check divides m/s² by 9.80665 and would under-read by that factor."""
+    cdir = write_config(tmp_path / "config_4", {1: seated})
+    table = pq.read_table(cdir / "timeseries.parquet")
+    units = {c: ("g" if c == "pmp1_z" else "m/s^2") for c in table.column_names}
+    pq.write_table(table.replace_schema_metadata({"units": json.dumps(units), "config": "4"}),
+                   cdir / "timeseries.parquet")
+    _bad(capsys, tmp_path, cdir, "column pmp1_z has unit 'g'")
+    units["pmp1_z"] = "m/s^2"
+    pq.write_table(table.replace_schema_metadata({"units": json.dumps(units), "config": "4"}),
+                   cdir / "timeseries.parquet")
+    rc, out, _ = run(capsys, cdir, "--json")
+    assert rc == 0 and json.loads(out)["configurations"]["config_4"]["config"] == 4

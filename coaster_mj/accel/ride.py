@@ -21,6 +21,7 @@ from coaster_mj.errors import CoasterError
 
 G0 = 9.80665  # standard gravity [m/s²], the g of EN 13814 output (SPEC §2) — a definition
 TIMESERIES = "timeseries.parquet"
+_MS2 = ("m/s^2", "m/s²", "m/s2", "m s-2")
 _PMP = re.compile(r"^pmp(\d+)_([xyz])$")
 
 
@@ -55,7 +56,21 @@ def _config_number(name: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def _config_id(cdir: Path) -> int | str:
+def _check_units(path: Path, meta: dict[str, str], columns: list[str]) -> None:
+    """Where the file declares units (schema metadata ``units``), PMP columns must be m/s²."""
+    if "units" not in meta:
+        return
+    try:
+        units = json.loads(meta["units"])
+    except json.JSONDecodeError:
+        raise CoasterError(f"{path}: schema metadata 'units' is not JSON") from None
+    for c in columns:
+        u = units.get(c) if isinstance(units, dict) else None
+        if u is not None and u not in _MS2:
+            raise CoasterError(f"{path}: column {c} has unit {u!r}; the PMP specific force must be m/s^2")
+
+
+def _config_id(cdir: Path, meta: dict[str, str]) -> int | str:
     summary = cdir / "summary.json"
     if summary.is_file():
         try:
@@ -64,6 +79,8 @@ def _config_id(cdir: Path) -> int | str:
             raise CoasterError(f"{summary}: not a JSON object") from None
         if cfg is not None:
             return cfg
+    if "config" in meta:
+        return int(meta["config"]) if meta["config"].isdigit() else meta["config"]
     num = _config_number(cdir.name)
     return num if num is not None else cdir.name
 
@@ -95,9 +112,11 @@ def read_ride(config_dir: str | Path) -> RideAccelerations:
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a bad file
         raise CoasterError(f"{path}: not a readable parquet file ({exc})") from None
     names = list(schema.names)
+    meta = {k.decode(): v.decode() for k, v in (schema.metadata or {}).items()}
     if "t" not in names:
         raise CoasterError(f"{path}: column t (time) is missing")
     seats = _pmp_columns(path, names)
+    _check_units(path, meta, [c for cs in seats.values() for c in cs])
     cols = ["t"] + (["s"] if "s" in names else []) + [c for cs in seats.values() for c in cs]
     table = pq.read_table(path, columns=cols)
     data = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in cols}
@@ -106,5 +125,5 @@ def read_ride(config_dir: str | Path) -> RideAccelerations:
     for c in cols[1:]:
         check_finite(path, c, data[c], t)
     passengers = {p: np.column_stack([data[c] for c in cs]) / G0 for p, cs in seats.items()}
-    return RideAccelerations(name=cdir.resolve().name, path=path, config=_config_id(cdir), t=t,
+    return RideAccelerations(name=cdir.resolve().name, path=path, config=_config_id(cdir, meta), t=t,
                              s=data.get("s"), passengers=passengers)
