@@ -266,3 +266,48 @@ def test_library_rejects_nan_and_bad_time(limits):
     t2[100:] += 0.5
     with pytest.raises(CoasterError, match=r"column t is not uniformly sampled at t = 1.5 s"):
         assess_passenger(t2, np.zeros_like(a), limits)
+
+
+def reference_axis(t, a, table_pos, table_neg, min_sus=0.2):
+    """Sample-by-sample loop of the same definitions (a peer of the vectorised code):
+    running duration since the interpolated zero crossing, limit at max(d, 0.2 s), events
+    from crossing to crossing, sustained when >= 0.2 s."""
+    n = a.size
+    t_open = np.empty(n)
+    start = t[0]
+    for i in range(n):
+        if i and (a[i] >= 0) != (a[i - 1] >= 0):
+            start = t[i - 1] + (t[i] - t[i - 1]) * a[i - 1] / (a[i - 1] - a[i])
+        t_open[i] = start
+    t_close = np.empty(n)
+    end = t[-1]
+    for i in range(n - 1, -1, -1):
+        if i < n - 1 and (a[i] >= 0) != (a[i + 1] >= 0):
+            end = t[i] + (t[i + 1] - t[i]) * a[i] / (a[i] - a[i + 1])
+        t_close[i] = end
+    d = t - t_open
+    adm = np.array([np.interp(max(x, 0.2), *(table_pos if ai >= 0 else table_neg)) for x, ai in zip(d, a, strict=True)])
+    sustained = (t_close - t_open) >= min_sus - 1e-9
+    return np.abs(a) / np.abs(adm), sustained
+
+
+def test_vectorised_matches_sample_loop(limits):
+    """A seeded random ride-like signal (many crossings, short and long events): the
+    vectorised utilisation, sustained flags and combined factors equal a plain loop's."""
+    rng = np.random.default_rng(3)
+    t = np.arange(3001) / FS
+    acc = np.column_stack([np.convolve(rng.normal(0, 1, t.size + 60), np.ones(61) / 61 * 4, "valid")
+                           for _ in range(3)])
+    acc[:, 2] += 1.0
+    p = assess_passenger(t, acc, limits)
+    ref = {}
+    for k, ax in enumerate("xyz"):
+        tp = (limits.positive[ax].t, limits.positive[ax].a)
+        tn = (limits.negative[ax].t, limits.negative[ax].a)
+        u, sus = reference_axis(t, acc[:, k], tp, tn)
+        np.testing.assert_allclose(p.axes[ax].utilisation, u, rtol=1e-12)
+        np.testing.assert_array_equal(p.axes[ax].sustained, sus)
+        ref[ax] = np.where(sus, u, 0.0)
+        assert 20 < p.axes[ax].events.start.size and not sus.all()     # a non-trivial signal
+    for pair in ("xy", "xz", "zy"):
+        np.testing.assert_allclose(p.combined[pair], ref[pair[0]] ** 2 + ref[pair[1]] ** 2, rtol=1e-12)
