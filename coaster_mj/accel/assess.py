@@ -10,28 +10,34 @@ Criteria, each pass / fail (reversals also "not_applicable"):
 - ``reversal_x``, ``reversal_y`` (and ``reversal_z`` when z goes negative, i.e. has a
   sustained negative event; else "not_applicable"): the reversal rule of thesis §2.7.3.
 
-Interpretation (where thesis §2.7.2-2.7.3 leave room; the thesis script App. I.6 agrees):
+Interpretation (where thesis §2.7.2-2.7.3 leave room; the script of App. I.6 is cited where
+it decides, and where we depart from it we say so):
 
 1. Each axis's admissible value is taken at *that axis's own* running duration: the x term of
    eq. 2.9 uses the x limit at the time since x last changed sign, the z term the z limit at
-   the time since z last changed sign (App. I.6 keeps one duration counter per axis).
+   the time since z last changed sign (App. I.6 keeps one duration counter per axis, lines
+   88-137). Evaluated at every sample, not resampled at 5 Hz as App. I.6 does.
 2. Combined factors use the regular time-duration limits, not the halved reversal limits
    (§2.7.2: "the admissible accelerations for selected durations ... from the figures in
-   Appendix I"; App. I.6 line 140-143 uses AdmissibleX/Y/Z).
+   Appendix I"; App. I.6 lines 140-143 use AdmissibleX/Y/Z).
 3. Non-sustained events (< 0.2 s zero crossing to zero crossing) are outside the norm (§2.7,
    §2.7.3: "a violation of the time duration limits or the reversal norms by a non-sustained
    event can be ignored"): their samples never fail a time-duration criterion, and in a
-   combined factor an axis contributes its term only while it is in a sustained event.
-   The full values (all events) are still computed, plotted and reported as ``*_all_events``.
-4. Reversal rule: among the sustained events of an axis, in time order, two consecutive ones
-   of opposite sign whose peaks (largest |a| of each event; on a flat top the two nearest
-   peak samples) are less than 0.2 s apart form a reversal; both peaks are held against half
-   the admissible value at the peak's own running duration (< 0.2 s uses the 0.2 s value; on
-   a flat top the peak sample with the smallest admissible value). An event that is exactly
-   0 g throughout (a ≥ 0 counts as positive) has no peak and takes no part. Non-sustained chatter between two sustained
-   events neither hides nor creates a reversal, since only sustained events take part. The
-   thesis script takes the nearest local extrema around each zero crossing instead of the
-   events' peaks; with the events' peaks a ripple at a crossing cannot stand for the peak.
+   combined factor an axis contributes its term only while it is in a sustained event
+   (App. I.6 combines all samples; we carry §2.7.3's reading over to eq. 2.8-2.10). The
+   full values (all events) are still computed, plotted and reported as ``*_all_events``.
+4. Reversal rule and the sustained rule together: "this regulation only applies to so-called
+   sustained events" (§2.7.3), so a reversal needs two sustained events. Among the sustained
+   events of an axis, in time order, two consecutive ones of opposite sign whose peaks
+   (largest |a| of each event; on a flat top the two nearest peak samples) are less than
+   0.2 s apart form a reversal; both peaks are held against half the admissible value at the
+   peak's own running duration (< 0.2 s uses the 0.2 s value; on a flat top the peak sample
+   with the smallest admissible value). Non-sustained chatter between two sustained events
+   neither hides nor creates a reversal, since only sustained events take part. An event
+   that is exactly 0 g throughout (a >= 0 counts as positive) has no peak and takes no part.
+   App. I.6 takes the nearest local extrema on either side of each zero crossing instead of
+   the events' peaks; with the events' peaks a ripple next to a crossing cannot stand in for
+   the peak of the event.
 5. At exactly the limit a criterion passes (u <= 1); a slack of 1e-9 absorbs rounding.
 """
 
