@@ -1,0 +1,103 @@
+"""Ride results files: the timeseries.parquet schema of docs/interfaces.md, streamed to disk.
+
+Columns (beam/vehicle frame unless stated) and their units are fixed in docs/interfaces.md
+("Ride results"); the schema metadata carries ``units`` (JSON {column: unit}), ``config``,
+``vehicle_hash`` and ``track_hash``. Extra columns beyond the contract (energy bookkeeping,
+pivot bearing moment, follower drift, section index) are listed in :data:`EXTRA_UNITS`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from coaster_mj.errors import CoasterError
+
+JOINTS = ("pivot", "front", "rear")
+HINGES = ("fl", "fr", "rl", "rr")
+COMPONENTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+
+EXTRA_UNITS = {
+    "section": "-",            # index into summary.json "sections" (0 = station_exit ...)
+    "pivot_Mbr": "N*m",        # pivot bearing frictional moment (SKF 32922 pair)
+    "E_mech": "J",             # kinetic + potential energy of the car
+    "W_rolling": "J",          # cumulative work of the rolling resistance (<= 0)
+    "W_bearing": "J",          # cumulative work of wheel and pivot bearing friction (<= 0)
+    "W_drag": "J",             # cumulative work of the air drag (<= 0)
+    "W_control": "J",          # cumulative work of drives, brakes and the gondola torque
+    "follower_drift": "m",     # largest follower distance from its rail heartline
+}
+
+
+def ride_columns(wheel_names, seats) -> dict[str, str]:
+    """Ordered {column: unit} of a ride of a car with these wheels and occupied seats."""
+    cols = {"t": "s", "s": "m", "v": "m/s", "gondola_angle": "rad", "gondola_rate": "rad/s"}
+    for j in JOINTS:
+        for c in COMPONENTS:
+            cols[f"{j}_{c}"] = "N" if c[0] == "F" else "N*m"
+    for h in HINGES:
+        for c in COMPONENTS:
+            cols[f"hinge_{h}_{c}"] = "N" if c[0] == "F" else "N*m"
+    cols.update({"beam_ax": "m/s^2", "beam_ay": "m/s^2", "beam_az": "m/s^2",
+                 "beam_alx": "rad/s^2", "beam_aly": "rad/s^2", "beam_alz": "rad/s^2",
+                 "theta_rear": "rad"})
+    for w in wheel_names:
+        for q in ("N", "Frr", "Fbr"):
+            cols[f"wheel_{w}_{q}"] = "N"
+    cols.update({"drag_gondola": "N", "drag_chassis": "N", "ctrl_F": "N", "ctrl_T": "N*m"})
+    for k in seats:
+        for a in "xyz":
+            cols[f"pmp{k}_{a}"] = "m/s^2"
+    cols.update(EXTRA_UNITS)
+    return cols
+
+
+class TimeseriesWriter:
+    """Rows of float64 buffered and written to parquet a row group at a time (streaming)."""
+
+    def __init__(self, path: str | Path, units: dict[str, str], metadata: dict[str, str],
+                 rows_per_group: int = 2000):
+        self.path = Path(path)
+        self.names = list(units)
+        self.index = {n: i for i, n in enumerate(self.names)}
+        meta = {"units": json.dumps(units), **{k: str(v) for k, v in metadata.items()}}
+        self.schema = pa.schema([(n, pa.float64()) for n in self.names], metadata=meta)
+        self.writer = pq.ParquetWriter(self.path, self.schema, compression="zstd")
+        self.buf = np.empty((rows_per_group, len(self.names)))
+        self.n = 0
+        self.rows = 0
+
+    def row(self) -> np.ndarray:
+        """The next row to fill in place (a view); committed by :meth:`commit`."""
+        return self.buf[self.n]
+
+    def commit(self) -> None:
+        self.n += 1
+        self.rows += 1
+        if self.n == len(self.buf):
+            self.flush()
+
+    def flush(self) -> None:
+        if self.n:
+            cols = [pa.array(self.buf[: self.n, i]) for i in range(len(self.names))]
+            self.writer.write_table(pa.Table.from_arrays(cols, schema=self.schema))
+            self.n = 0
+
+    def close(self) -> None:
+        self.flush()
+        self.writer.close()
+
+
+def read_timeseries(path: str | Path):
+    """(pyarrow Table, units dict, metadata dict) of a timeseries.parquet."""
+    path = Path(path)
+    if not path.is_file():
+        raise CoasterError(f"{path}: ride timeseries not found (run `coaster-mj simulate` first)")
+    table = pq.read_table(path)
+    meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    units = json.loads(meta.pop("units", "{}"))
+    return table, units, meta
