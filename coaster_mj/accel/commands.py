@@ -11,7 +11,7 @@ from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
 
 
 def accel(
-    run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR...",
+    run_dirs: list[Path] = typer.Argument(..., metavar="RUN_DIR",
                                           help="Ride results: a config directory with timeseries.parquet, "
                                                "or a parent holding config_* directories."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON on stdout."),
