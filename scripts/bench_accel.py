@@ -1,7 +1,7 @@
 """Benchmark of the EN 13814 evaluator (issue 3): 100 s at 100 Hz for 4 passengers < 0.5 s.
 
 Synthetic ride-like signals (seeded): z around 1 g with valleys and airtime, x and y swinging
-through zero as a spinning gondola does, plus sensor-like noise, so there are thousands of
+through zero as a spinning gondola does, a fast lateral reversal every 10 s, plus noise, so there are thousands of
 zero crossings, events and reversal candidates. Prints the timings; the last line is JSON.
 
     python3 scripts/bench_accel.py [--repeat 5]
@@ -34,6 +34,8 @@ def ride_signals(seed: int = 0) -> tuple[np.ndarray, list[np.ndarray]]:
         x = 0.8 * np.sin(2 * np.pi * 0.13 * t + ph[0]) + 0.3 * np.sin(2 * np.pi * 0.9 * t + ph[1])
         y = 1.0 * np.sin(2 * np.pi * 0.21 * t + ph[2]) + 0.2 * np.sin(2 * np.pi * 1.7 * t + ph[3])
         z = 1.0 + 1.2 * np.sin(2 * np.pi * 0.07 * t + ph[4]) + 0.3 * np.sin(2 * np.pi * 0.6 * t + ph[5])
+        for t0 in np.arange(5.0, T, 10.0):   # a fast lateral reversal every 10 s
+            y += np.interp(t, t0 + np.array([0, 0.28, 0.32, 0.6]), [0, 1.5, -1.5, 0], left=0, right=0)
         acc = np.column_stack([x, y, z]) + rng.normal(0.0, 0.05, (t.size, 3))
         out.append(acc)
     return t, out
