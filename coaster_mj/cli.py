@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     try:
-        app(args=args, prog_name="coaster-mj", standalone_mode=False)
+        # Under standalone_mode=False click returns the exit code of typer.Exit(code).
+        rc = app(args=args, prog_name="coaster-mj", standalone_mode=False)
     except CoasterError as exc:
         if debug:
             raise
@@ -94,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
         return 1
-    return 0
+    return rc if isinstance(rc, int) else 0
 
 
 if __name__ == "__main__":

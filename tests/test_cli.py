@@ -17,3 +17,18 @@ def test_console_script_version():
     r = subprocess.run([sys.executable, "-m", "coaster_mj.cli", "--version"], capture_output=True, text=True)
     assert r.returncode == 0
     assert r.stdout.startswith("coaster-mj ")
+
+
+def test_typer_exit_code_is_returned():
+    import typer
+
+    from coaster_mj import cli
+
+    @cli.app.command("exit-probe", hidden=True)
+    def _probe() -> None:
+        raise typer.Exit(3)
+
+    try:
+        assert main(["exit-probe"]) == 3
+    finally:
+        cli.app.registered_commands = [c for c in cli.app.registered_commands if c.name != "exit-probe"]
