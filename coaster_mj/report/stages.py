@@ -52,7 +52,13 @@ def run_accel(ctx: Context) -> None:
 
 
 def run_loadcases(ctx: Context) -> None:
-    raise CoasterError("stage loadcases is not available yet: coaster_mj.loads has no loadcase builder")
+    """Validation of the joint loads (§2.8) and the conventional and optimized loadcases (§3.1)."""
+    make_loadcases, write_results = _require("loadcases", "coaster_mj.loads.build", "make_loadcases",
+                                             "write_results")
+    load_vehicle = _require("loadcases", "coaster_mj.vehicle.definition", "load_vehicle")
+    veh = load_vehicle(ctx.vehicle)
+    res = make_loadcases([ctx.stage_dir("ride")], ctx.settings.sample_dt, beam_mass=veh.bodies["beam"].mass)
+    write_results(res, ctx.work, plots=True, vehicle=veh)
 
 
 def run_static(ctx: Context) -> None:
@@ -94,8 +100,8 @@ STAGES: list[Stage] = [
     Stage("ride", "Ride simulation x configurations", run_ride, ("model",), ("track", "vehicle"),
           ("configs",), ("track", "vehicle", "sim")),
     Stage("accel", "EN 13814 passenger accelerations", run_accel, ("ride",), (), (), ("accel",)),
-    Stage("loadcases", "Load validation and loadcases", run_loadcases, ("ride",), (),
-          ("sample_dt",), ("loads",)),
+    Stage("loadcases", "Load validation and loadcases", run_loadcases, ("ride",), ("vehicle",),
+          ("sample_dt",), ("loads", "vehicle")),
     Stage("static", "FE static (conventional, optimized)", run_static, ("loadcases",), ("vehicle",),
           ("mesh_size",), ("fem",)),
     Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal"), ("fem",)),
