@@ -149,10 +149,29 @@ def summary_dict(res: LoadcaseResult) -> dict:
     }
 
 
-def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle: Path | None = None) -> dict:
+def run_validation(res: LoadcaseResult, out: Path, vehicle=None, masses: dict | None = None) -> dict:
+    """The §2.8 validation report into ``out``; ``vehicle`` a Vehicle or a TOML path."""
+    from coaster_mj.loads import validation
+
+    if vehicle is None and masses is None:
+        return {"skipped": "no vehicle definition given"}
+    if vehicle is not None and not hasattr(vehicle, "rotating_part"):
+        from coaster_mj.vehicle.definition import load_vehicle
+        vehicle = load_vehicle(vehicle)
+    table = validation.validate_rides(res.rides, vehicle, masses)
+    rep = validation.write_report(table, res.rides, out)
+    if vehicle is not None:
+        rep["vehicle_matches_rides"] = all(r.vehicle_hash == vehicle.sha256 for r in res.rides)
+    return rep
+
+
+def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=None,
+                  masses: dict | None = None) -> dict:
     """Write every output file of the stage into ``out`` (an existing, empty directory).
 
-    ``vehicle``: the vehicle TOML for the Newton–Euler validation report (§2.8).
+    ``vehicle`` (Vehicle or TOML path) or ``masses`` ({config: (m_rot, r0), "beam": m_b}) feed
+    the Newton–Euler validation report of §2.8; without either it is skipped (said so in
+    summary.json).
     """
     from coaster_mj.io import write_summary
     from coaster_mj.loads import apdl, ccx_steps
@@ -173,6 +192,7 @@ def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle: P
         pl.plot_force_cloud(out / "force_cloud.png", s, res.conventional, res.boundary["union"])
         pl.plot_torque_cloud(out / "torque_cloud.png", s, res.conventional, res.boundary["union"])
         pl.plot_accel_cloud(out / "accel_cloud.png", s, res.conventional, res.boundary["union"])
+    res.validation = run_validation(res, out, vehicle, masses)
     summary = summary_dict(res)
     inputs = {f"config_{r.config}": file_hash(r.path) for r in res.rides}
     write_summary(out, summary, inputs)

@@ -9,14 +9,15 @@ import typer
 DEFAULT_VEHICLE = Path(__file__).resolve().parents[2] / "models" / "spinning_car.toml"
 
 
-def _beam_mass(vehicle: Path | None) -> float | None:
-    """Beam mass for recovering gravity when the ride lacks beam_g* columns (sampling.py)."""
+def _vehicle(vehicle: Path | None):
+    """The vehicle definition: beam mass (gravity recovery, sampling.py) and the masses and
+    lever arms of the §2.8 validation. Default: the shipped models/spinning_car.toml."""
     path = vehicle or (DEFAULT_VEHICLE if DEFAULT_VEHICLE.is_file() else None)
     if path is None:
         return None
     from coaster_mj.vehicle.definition import load_vehicle
 
-    return load_vehicle(path).bodies["beam"].mass
+    return load_vehicle(path)
 
 
 def loadcases(
@@ -31,8 +32,9 @@ def loadcases(
     alpha: float | None = typer.Option(None, "--alpha",
                                        help="Alpha-shape radius (dimensionless, cloud range = 1); "
                                             "default: the critical alpha enclosing every sample."),
-    vehicle: Path | None = typer.Option(None, "--vehicle", help="Vehicle TOML (beam mass, only needed "
-                                        "when the rides carry no beam_g* gravity columns)."),
+    vehicle: Path | None = typer.Option(None, "--vehicle", help="Vehicle TOML for the validation's "
+                                        "masses and lever arms and the beam mass (default: "
+                                        "models/spinning_car.toml)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write the load-cloud plots."),
     json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout."),
 ) -> None:
@@ -40,10 +42,11 @@ def loadcases(
     from coaster_mj.io import atomic_output_dir, to_json
     from coaster_mj.loads.build import make_loadcases, write_results
 
+    veh = _vehicle(vehicle)
     res = make_loadcases(run_dirs, sample_dt, roll_symmetric=not roll_minmax, alpha=alpha,
-                         beam_mass=_beam_mass(vehicle))
+                         beam_mass=None if veh is None else veh.bodies["beam"].mass)
     with atomic_output_dir(out) as tmp:
-        summary = write_results(res, tmp, plots=plots, vehicle=vehicle)
+        summary = write_results(res, tmp, plots=plots, vehicle=veh)
     if json_out:
         typer.echo(to_json(summary))
     else:

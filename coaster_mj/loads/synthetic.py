@@ -4,8 +4,9 @@ Writes ``RUN_DIR/config_N/timeseries.parquet`` with the columns and schema metad
 docs/interfaces.md. The signals are smooth random motions made consistent with rigid-body
 mechanics, so that the §2.8 relations hold exactly:
 
-* rotating part (gondola + passengers) of mass m_rot, centre of mass r from the pivot:
-  pivot force on the beam F = m_rot·(g − a_rot) (Fig. 2.18), torque T = −r × F (eq. 2.11);
+* rotating part (gondola + passengers) of mass m_rot, centre of mass r from the pivot
+  (turning with the gondola angle): pivot force on the beam F = m_rot·(g − a_rot) (Fig. 2.18),
+  torque T = r × F (eq. 2.11, the rotating part's own rotational inertia left out);
 * beam of mass m_b: F_front + F_rear = m_b·(a_b − g) − F (eq. 2.12, no drive force);
 * rear torques T_x = −T_x,pivot·cos θ, T_y = −T_x,pivot·sin θ (eq. 2.13).
 
@@ -40,13 +41,22 @@ def _smooth(rng: np.random.Generator, t: np.ndarray, n_modes: int = 8, scale: fl
     return scale * out / np.sqrt(n_modes)
 
 
+def lever_arm(config: int) -> np.ndarray:
+    """Assumed rotating-part CoM offset from the pivot at gondola angle 0 [m] (synthetic only)."""
+    return np.array([0.02 * (config - 2), 0.03 * (config % 3), 0.30])
+
+
+def rotating_mass(config: int) -> float:
+    return M_GONDOLA + M_PASSENGER * SEATS.get(config, 4)
+
+
 def ride_columns(config: int, duration: float = 100.0, dt_out: float = 0.01, seed: int = 0) -> dict:
     """Column arrays of one synthetic ride (see module docstring)."""
     rng = np.random.default_rng(seed * 100 + config)
     t = np.round(np.arange(0.0, duration + dt_out / 2, dt_out), 10)
     n = t.size
-    m_rot = M_GONDOLA + M_PASSENGER * SEATS.get(config, 4)
-    r = np.array([0.02 * (config - 2), 0.03 * (config % 3), 0.30])     # assumed lever arm [m]
+    m_rot = rotating_mass(config)
+    r = lever_arm(config)
     # beam attitude: pitch and roll angles -> gravity in the beam frame
     pitch = _smooth(rng, t, scale=0.35)
     roll = _smooth(rng, t, scale=0.5)
@@ -54,14 +64,18 @@ def ride_columns(config: int, duration: float = 100.0, dt_out: float = 0.01, see
     a_b = np.column_stack([_smooth(rng, t, scale=2.0), _smooth(rng, t, scale=4.0), _smooth(rng, t, scale=5.0)])
     a_rot = a_b + np.column_stack([_smooth(rng, t, scale=0.3) for _ in range(3)])
     f_piv = m_rot * (g - a_rot)
-    t_piv = -np.cross(r, f_piv)
+    rate = _smooth(rng, t)                                    # gondola spin rate [rad/s]
+    angle = np.cumsum(rate) * dt_out                          # gondola spin angle [rad]
+    c, sn = np.cos(angle), np.sin(angle)
+    r_t = np.column_stack([c * r[0] - sn * r[1], sn * r[0] + c * r[1], np.full(n, r[2])])
+    t_piv = np.cross(r_t, f_piv)                              # eq. 2.11: T = r x F
     t_piv[:, 2] = _smooth(rng, t, scale=5.0)                # small bearing friction torque
     axles = M_BEAM * (a_b - g) - f_piv
     share = 0.55 + 0.05 * np.sin(0.3 * t)[:, None]          # front share of the axle force
     theta = 0.15 * np.tanh(roll / 0.3)
     cols: dict[str, np.ndarray] = {"t": t, "s": 7.5 * t, "v": np.full(n, 7.5),
-                                   "gondola_angle": np.cumsum(_smooth(rng, t)) * dt_out,
-                                   "gondola_rate": _smooth(rng, t)}
+                                   "gondola_angle": angle,
+                                   "gondola_rate": rate}
     front = np.column_stack([share * axles, np.zeros((n, 3))])
     rear = np.column_stack([(1 - share) * axles, -t_piv[:, 0] * np.cos(theta),
                             -t_piv[:, 0] * np.sin(theta), np.zeros(n)])
@@ -72,7 +86,7 @@ def ride_columns(config: int, duration: float = 100.0, dt_out: float = 0.01, see
         cols[f"beam_a{a}"] = a_b[:, k]
         cols[f"beam_al{a}"] = _smooth(rng, t, scale=0.5)
         cols[f"beam_g{a}"] = g[:, k]
-        cols[f"rot_a{a}"] = a_rot[:, k]
+        cols[f"rot_a{a}"] = a_rot[:, k] - g[:, k]         # specific force a - g (StepLoads.rot_com_acc)
     cols["theta_rear"] = theta
     return cols
 
