@@ -127,3 +127,14 @@ def test_nan_and_missing_dir_are_errors(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(CoasterError, match="no config_N/timeseries.parquet"):
         load_samples([tmp_path / "empty"])
+
+
+def test_s_wraps_on_a_closed_track(tmp_path):
+    cols = ride_columns(1, duration=10.0, dt_out=0.1)
+    cols["s"] = np.mod(cols["t"] * 7.0, 30.0)            # 30 m lap: wraps at t = 30/7 s
+    r = read_ride(write_ride(tmp_path, cols, 1))
+    from coaster_mj.loads.sampling import sample_ride
+    s = sample_ride(r, dt=0.05)["s"]
+    assert np.all((s >= 0) & (s < 30.0))
+    assert np.count_nonzero(np.abs(np.diff(s)) > 1.0) == 1    # only the wrap itself jumps
+    assert s[85] == pytest.approx(29.4)                      # t = 4.25 s: the row before the wrap

@@ -195,6 +195,15 @@ def _interp_rows(t: np.ndarray, ts: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v[i] * (1.0 - w) + v[i + 1] * w
 
 
+def _sample_s(t: np.ndarray, s: np.ndarray, ts: np.ndarray) -> np.ndarray:
+    """s at the sample times; where s wraps (closed track: a jump back to 0) between two
+    output rows, the earlier row's s is taken instead of an interpolation across the lap."""
+    i = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, t.size - 2)
+    lin = _interp_rows(t, ts, s[:, None])[:, 0]
+    jump = np.abs(s[i + 1] - s[i]) > 0.5 * max(np.ptp(s), 1e-9)
+    return np.where(jump, s[i], lin)
+
+
 def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) -> dict[str, np.ndarray]:
     """Samples of one ride as loadcase-table columns (LOADCASE_COLUMNS + REACTION_COLUMNS).
 
@@ -209,6 +218,7 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES])])
     v = _interp_rows(c["t"], ts, raw)
     col = dict(zip(names + ["a_x", "a_y", "a_z"], v.T, strict=True))
+    col["s"] = _sample_s(c["t"], c["s"], ts)
     out: dict[str, np.ndarray] = {"config": np.full(ts.size, float(ride.config)), "t": ts, "s": col["s"]}
     for k, a in zip(("F", "T"), ("F", "T"), strict=True):
         for ax in AXES:
