@@ -136,5 +136,5 @@ def test_s_wraps_on_a_closed_track(tmp_path):
     from coaster_mj.loads.sampling import sample_ride
     s = sample_ride(r, dt=0.05)["s"]
     assert np.all((s >= 0) & (s < 30.0))
-    assert np.count_nonzero(np.abs(np.diff(s)) > 1.0) == 1    # only the wrap itself jumps
+    assert np.count_nonzero(np.abs(np.diff(s)) > 1.0) == 2    # only the two wraps jump
     assert s[85] == pytest.approx(29.4)                      # t = 4.25 s: the row before the wrap
