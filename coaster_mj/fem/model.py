@@ -1,0 +1,211 @@
+"""The beam FE model: mesh, K, consistent M, rigid pilot coupling, supports and load matrix.
+
+Thesis §3.2 (constraints, pilot nodes), §3.4 and App. L (loads: pivot F and T, rear T_z of
+eq. 3.1, ACEL and DCGOMG inertial loads about CGLOC). Everything downstream (static here,
+modal/transient/MSUP in the dynamics modules) works on the reduced coordinates ``q``
+(``u = T q``) restricted to the free DOFs ``model.free``:
+
+    Kff q_f = Bf @ L          L = (13, m) load parameters (LOAD_PARAMS) per loadcase / time step
+
+Load parameters, vehicle frame: pivot force ``F_*`` [N] and torque ``T_*`` [N·m] on the beam,
+rear torque ``T_rear`` [N·m] about the lateral axis (+y) on the rear pilot, and the inertial
+load in the loadcase files' body-force convention (docs/interfaces.md): ``a_*`` = g − a_CoM
+[m/s²] (thesis Tables 3.1/K.2; Ansys ACEL = −a) and ``alpha_*`` = −α [rad/s²] (DCGOMG = −alpha)
+about ``accel_ref_point`` (CGLOC): body force density ρ (a + alpha × (x − x_ref)), consistent
+with the mass matrix (f = M Φ [a; alpha], Φ the rigid acceleration field).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem import assembly
+from coaster_mj.fem.beam import PILOT_DOFS, BeamParams, load_beam_params
+from coaster_mj.fem.coupling import check_supports, coupling_matrix, fixed_dofs, rigid_body_modes
+from coaster_mj.fem.mesh import BeamMesh, build_beam_mesh, write_vtu
+from coaster_mj.fem.stress import StressRecovery, von_mises
+
+LOAD_PARAMS = ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
+               "a_x", "a_y", "a_z", "alpha_x", "alpha_y", "alpha_z")
+
+
+@dataclass
+class PilotSpec:
+    """Input of one pilot node: name, point (3,), driven mesh nodes, fixed DOF names."""
+
+    name: str
+    point: tuple[float, float, float]
+    nodes: np.ndarray
+    fixed: tuple[str, ...] = ()
+
+
+@dataclass
+class BeamModel:
+    """Assembled model; build it with :func:`build_beam_model` or :meth:`BeamModel.assemble`."""
+
+    mesh: BeamMesh
+    E: float
+    nu: float
+    rho: float
+    K: sp.csr_matrix                  # full stiffness (3n x 3n), DOF 3*node + comp
+    M: sp.csr_matrix                  # full consistent mass
+    T: sp.csr_matrix                  # u = T q
+    pilots: list                      # coupling.Pilot (name, point, nodes, fixed, q_index)
+    fixed: np.ndarray                 # q indices held at zero
+    free: np.ndarray                  # q indices solved for
+    Kq: sp.csr_matrix                 # T^T K T
+    Mq: sp.csr_matrix                 # T^T M T
+    B: np.ndarray                     # (n_q, 13) load vector per unit load parameter
+    accel_ref_point: np.ndarray
+    recovery: StressRecovery
+    load_pilot: str = "pivot"
+    rear_pilot: str = "rear"
+    params: BeamParams | None = None
+    timings: dict = field(default_factory=dict)
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def assemble(cls, bm: BeamMesh, E: float, nu: float, rho: float, pilots: list[PilotSpec],
+                 accel_ref_point=(0.0, 0.0, 0.0), load_pilot: str = "pivot", rear_pilot: str = "rear",
+                 intorder: int = assembly.REDUCED, params: BeamParams | None = None) -> BeamModel:
+        t0 = time.perf_counter()
+        q = assembly.quadrature(bm, intorder)
+        K = assembly.stiffness(bm, E, nu, q)
+        M = assembly.mass(bm, rho)
+        T, plist, qmap = coupling_matrix(bm.nodes, [(p.name, np.asarray(p.point, float), np.asarray(p.nodes),
+                                                     tuple(p.fixed)) for p in pilots])
+        Tt = T.T.tocsr()
+        Kq = (Tt @ K @ T).tocsr()
+        Mq = (Tt @ M @ T).tocsr()
+        n_q = T.shape[1]
+        fixed = fixed_dofs(plist)
+        check_supports(rigid_body_modes(plist, n_q, bm.nodes, qmap), fixed)
+        free = np.setdiff1d(np.arange(n_q), fixed)
+        ref = np.asarray(accel_ref_point, float)
+        B = _load_matrix(bm.nodes, M, Tt, plist, n_q, ref, load_pilot, rear_pilot)
+        rec = StressRecovery(q, E, nu, bm.n_nodes) if q.points.shape[1] == 8 else None
+        model = cls(mesh=bm, E=E, nu=nu, rho=rho, K=K, M=M, T=T, pilots=plist, fixed=fixed, free=free,
+                    Kq=Kq, Mq=Mq, B=B, accel_ref_point=ref, recovery=rec, load_pilot=load_pilot,
+                    rear_pilot=rear_pilot, params=params)
+        model.timings["assembly_s"] = time.perf_counter() - t0
+        return model
+
+    # -- properties ---------------------------------------------------------------------
+    @property
+    def n_dofs(self) -> int:
+        """Number of equations solved (free reduced DOFs)."""
+        return len(self.free)
+
+    @cached_property
+    def Kff(self) -> sp.csr_matrix:
+        return self.Kq[self.free][:, self.free].tocsr()
+
+    @cached_property
+    def Mff(self) -> sp.csr_matrix:
+        return self.Mq[self.free][:, self.free].tocsr()
+
+    @property
+    def Bf(self) -> np.ndarray:
+        return self.B[self.free]
+
+    @property
+    def beam_mass(self) -> float:
+        e = np.zeros(self.M.shape[0])
+        e[0::3] = 1.0
+        return float(e @ (self.M @ e))
+
+    @property
+    def center_of_mass(self) -> np.ndarray:
+        diag_mass = self.M[0::3][:, 0::3] @ np.ones(self.mesh.n_nodes)   # lumped by rows: exact sums
+        return diag_mass @ self.mesh.nodes / diag_mass.sum()
+
+    def pilot(self, name: str):
+        for p in self.pilots:
+            if p.name == name:
+                return p
+        raise CoasterError(f"the beam model has no pilot '{name}'")
+
+    # -- operations ---------------------------------------------------------------------
+    def expand(self, q_free: np.ndarray) -> np.ndarray:
+        """Full nodal displacements (3n,) / (3n, m) from free reduced DOFs."""
+        qf = np.asarray(q_free)
+        Q = np.zeros((self.T.shape[1],) + qf.shape[1:])
+        Q[self.free] = qf
+        return self.T @ Q
+
+    def nodal_stress(self, U: np.ndarray) -> np.ndarray:
+        """Element-averaged nodal stresses (n_nodes, 6[, m]) of full displacements U."""
+        if self.recovery is None:
+            raise CoasterError("stress recovery needs the 2x2x2 (reduced) integration model")
+        return self.recovery.nodal(U)
+
+    def inertial_field(self, a, alpha) -> np.ndarray:
+        """Nodal rigid acceleration field a + alpha x (x - x_ref), (3n,)."""
+        r = self.mesh.nodes - self.accel_ref_point
+        return (np.asarray(a, float) + np.cross(np.asarray(alpha, float), r)).ravel()
+
+    def reactions(self, Q: np.ndarray, L: np.ndarray) -> dict[str, np.ndarray]:
+        """Support reactions on the beam per pilot, (6, m) each: ux..rz components, 0 where not fixed."""
+        F = self.B @ L
+        r = self.Kq[self.fixed] @ Q - F[self.fixed]
+        out = {}
+        pos = {int(d): k for k, d in enumerate(self.fixed)}
+        for p in self.pilots:
+            R = np.zeros((6, Q.shape[1]))
+            for j in range(6):
+                k = pos.get(int(p.q_index[j]))
+                if k is not None:
+                    R[j] = r[k]
+            out[p.name] = R
+        return out
+
+    def write_vtu(self, path, fields: dict[str, np.ndarray]) -> None:
+        write_vtu(path, self.mesh, fields)
+
+
+def _load_matrix(nodes, M, Tt, pilots, n_q, ref, load_pilot, rear_pilot) -> np.ndarray:
+    """(n_q, 13): reduced load vectors of unit pivot loads, rear torque, a and alpha."""
+    B = np.zeros((n_q, len(LOAD_PARAMS)))
+    names = {p.name: p for p in pilots}
+    if load_pilot in names:
+        B[names[load_pilot].q_index, np.arange(6)] = 1.0
+    if rear_pilot in names:
+        B[names[rear_pilot].q_index[PILOT_DOFS.index("ry")], 6] = 1.0
+    r = nodes - ref
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1.0
+        phi_t = np.tile(e, (len(nodes), 1)).ravel()
+        phi_r = np.cross(e, r).ravel()
+        B[:, 7 + i] = Tt @ (M @ phi_t)
+        B[:, 10 + i] = Tt @ (M @ phi_r)
+    return B
+
+
+def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml",
+                     mesh_size: float | None = None, variant: str | None = None,
+                     intorder: int = assembly.REDUCED) -> BeamModel:
+    """The chassis-beam model of ``[beam_section]``: mesh, K, M, pilots (App. L), supports (SPEC §8)."""
+    p = params if isinstance(params, BeamParams) else load_beam_params(params, variant=variant)
+    if mesh_size is not None:
+        p = p.with_(mesh_size=mesh_size)
+    bm = build_beam_mesh(p, p.mesh_size)
+    pilots = [PilotSpec(j.name, j.point, bm.node_sets[j.name], j.fixed) for j in p.joints]
+    return BeamModel.assemble(bm, p.E, p.nu, p.rho, pilots, accel_ref_point=p.accel_ref_point,
+                              intorder=intorder, params=p)
+
+
+def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:
+    """(13, m) load-parameter matrix from vehicle-frame loadcase columns (missing ones are zero)."""
+    m = len(next(iter(columns.values())))
+    return np.array([np.asarray(columns.get(k, np.zeros(m)), float) for k in LOAD_PARAMS])
+
+
+__all__ = ["LOAD_PARAMS", "BeamModel", "PilotSpec", "build_beam_model", "loads_matrix", "von_mises"]

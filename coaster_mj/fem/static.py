@@ -1,0 +1,77 @@
+"""Static analysis of many loadcases: one factorisation, all right-hand sides at once (thesis §3.4).
+
+Per loadcase: maximum nodal (element-averaged) von Mises stress and its node, maximum nodal
+displacement magnitude and its node, pilot reactions (thesis Table M.1, K.4–K.6). A residual
+check after the solve turns a singular stiffness into a clear error instead of garbage.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem.model import BeamModel
+from coaster_mj.fem.solver import SINGULAR_MSG, Factorization
+from coaster_mj.fem.stress import von_mises
+
+
+@dataclass
+class StaticResult:
+    """Results of the static solve of m loadcases (arrays over loadcases)."""
+
+    sigma_vm_max: np.ndarray        # (m,) [Pa]
+    sigma_vm_node: np.ndarray       # (m,) node id of the maximum
+    disp_max: np.ndarray            # (m,) [m]
+    disp_node: np.ndarray           # (m,)
+    reactions: dict[str, np.ndarray]  # pilot -> (6, m): Fx, Fy, Fz, Tx, Ty, Tz on the beam
+    Q: np.ndarray                   # (n_q, m) reduced solution
+    timings: dict = field(default_factory=dict)
+    U: np.ndarray | None = None     # (3n, m) if kept
+    vm: np.ndarray | None = None    # (n_nodes, m) if kept
+
+
+def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fields: bool = False,
+                 factorization: Factorization | None = None, chunk: int = 8) -> StaticResult:
+    """Solve K q = B L for every column of L (13, m) and post-process each loadcase."""
+    L = np.atleast_2d(np.asarray(L, float))
+    if L.shape[0] != model.B.shape[1]:
+        raise CoasterError(f"load matrix has {L.shape[0]} rows, expected {model.B.shape[1]}")
+    if not np.all(np.isfinite(L)):
+        raise CoasterError("loadcase values contain NaN or infinity")
+    m = L.shape[1]
+    t0 = time.perf_counter()
+    fac = factorization or Factorization(model.Kff, method)
+    t1 = time.perf_counter()
+    F = model.Bf @ L
+    qf = fac.solve(F).reshape(F.shape)
+    t2 = time.perf_counter()
+    Kff = model.Kff
+    res = np.linalg.norm(Kff @ qf - F, axis=0)
+    scale = np.maximum(np.linalg.norm(F, axis=0), 1e-300)
+    if not np.all(np.isfinite(qf)) or np.any(res > 1e-6 * scale):
+        raise CoasterError(f"{SINGULAR_MSG} (relative residual {float(np.nanmax(res / scale)):.2e})")
+    Q = np.zeros((model.T.shape[1], m))
+    Q[model.free] = qf
+    out = dict(vm_max=np.zeros(m), vm_node=np.zeros(m, int), d_max=np.zeros(m), d_node=np.zeros(m, int))
+    U_all = np.zeros((model.T.shape[0], m)) if keep_fields else None
+    vm_all = np.zeros((model.mesh.n_nodes, m)) if keep_fields else None
+    for s in range(0, m, chunk):
+        U = model.T @ Q[:, s:s + chunk]
+        d = np.linalg.norm(U.reshape(model.mesh.n_nodes, 3, -1), axis=1)
+        vm = von_mises(model.nodal_stress(U))
+        out["d_node"][s:s + chunk] = np.argmax(d, axis=0)
+        out["d_max"][s:s + chunk] = d.max(axis=0)
+        out["vm_node"][s:s + chunk] = np.argmax(vm, axis=0)
+        out["vm_max"][s:s + chunk] = vm.max(axis=0)
+        if keep_fields:
+            U_all[:, s:s + chunk] = U
+            vm_all[:, s:s + chunk] = vm
+    t3 = time.perf_counter()
+    timings = {"factorization_s": t1 - t0, "solve_s": t2 - t1, "postprocess_s": t3 - t2,
+               "solver": fac.method}
+    return StaticResult(sigma_vm_max=out["vm_max"], sigma_vm_node=out["vm_node"], disp_max=out["d_max"],
+                        disp_node=out["d_node"], reactions=model.reactions(Q, L), Q=Q, timings=timings,
+                        U=U_all, vm=vm_all)
