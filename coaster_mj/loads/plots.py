@@ -66,7 +66,7 @@ def plot_force_cloud(path, samples, conv, opt_idx, axes=("x", "y", "z"), unit=1e
     return Path(path)
 
 
-def _plot_2d(ax, samples, cols, conv_lo, conv_hi, conv_pts, opt_idx, unit):
+def _plot_2d(ax, samples, cols, conv_lo, conv_hi, conv_pts, opt_idx, unit, hull=True):
     x, y = (np.asarray(samples[c]) / unit for c in cols)
     for c in np.unique(samples["config"]):
         sel = samples["config"] == c
@@ -77,14 +77,15 @@ def _plot_2d(ax, samples, cols, conv_lo, conv_hi, conv_pts, opt_idx, unit):
     if conv_pts is not None:
         ax.scatter(*(np.asarray(conv_pts) / unit).T, color="red", s=25)
     pts = np.column_stack([x, y])
-    try:
-        hull = ConvexHull(pts)
-        ring = np.r_[hull.vertices, hull.vertices[:1]]
-        ax.plot(pts[ring, 0], pts[ring, 1], color="blue", lw=1.2, label="optimized boundary")
-    except QhullError:
-        pass
+    if hull:
+        try:
+            h = ConvexHull(pts)
+            ring = np.r_[h.vertices, h.vertices[:1]]
+            ax.plot(pts[ring, 0], pts[ring, 1], color="blue", lw=1.2, label="optimized boundary")
+        except QhullError:
+            pass  # degenerate cloud: no polygon
     if opt_idx is not None:
-        ax.scatter(pts[opt_idx, 0], pts[opt_idx, 1], color="blue", s=16)
+        ax.scatter(pts[opt_idx, 0], pts[opt_idx, 1], color="blue", s=16, label="optimized loadcases")
     ax.grid(alpha=0.3)
 
 
@@ -113,7 +114,9 @@ def plot_accel_cloud(path, samples, conv, opt_idx, axes=("x", "y", "z")):
         cols = (f"a_{p}", f"a_{q}")
         lo = [conv[c].min() for c in cols]
         hi = [conv[c].max() for c in cols]
-        _plot_2d(ax, samples, cols, lo, hi, np.column_stack([conv[c] for c in cols]), opt_idx, 1.0)
+        # the optimized set is defined on the loads: its samples' accelerations, no hull here
+        _plot_2d(ax, samples, cols, lo, hi, np.column_stack([conv[c] for c in cols]), opt_idx, 1.0,
+                 hull=False)
         ax.set_xlabel(f"{cols[0]} [m/s²]")
         ax.set_ylabel(f"{cols[1]} [m/s²]")
     axs[0].legend(fontsize=7)
