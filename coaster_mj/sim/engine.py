@@ -1,0 +1,306 @@
+"""The ride simulation core: own RK4 driver over MuJoCo, rail re-anchoring, per-step callbacks.
+
+Why an own RK4 driver (SPEC §11, measured here): Euler and implicitfast dissipate energy at
+first order in dt through the rail rows, so RK4 it is; but after MuJoCo's RK4 ``mj_step`` the
+``efc_force`` in ``mjData`` belongs to the last stage, not to the step. Four ``mj_forward``
+stages driven from Python with the classical weights (1, 2, 2, 1)/6 give the same integration
+as MuJoCo's RK4 and let the stage constraint forces and accelerations be averaged with the
+same weights: those averages are what the step applied (Newton's law holds for them exactly,
+since it holds per stage and is linear). See docs/interfaces.md, section Simulation.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.sim.constraints import RailAnchors, assemble, consistent_velocity
+from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, wheel_normals
+from coaster_mj.vehicle.mjcf import build_model
+
+_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0     # RK4 weights
+_C = (0.5, 0.5, 1.0)                          # RK4 stage offsets
+
+
+class SimulationError(CoasterError):
+    """The run went unstable (NaN, follower drift); names time and s."""
+
+
+class StepContext:
+    """What a per-step callback sees and how it applies forces (docs/interfaces.md)."""
+
+    def __init__(self, sim: Simulation):
+        self._sim = sim
+        self.model = sim.model
+        self.data = sim.data
+        self.dt = sim.dt
+
+    # -- state (start of the step) --------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self._sim.t
+
+    @property
+    def s(self) -> float:
+        return self._sim.s
+
+    @property
+    def v(self) -> float:
+        return self._sim.v
+
+    @property
+    def gondola_angle(self) -> float:
+        return float(self.data.qpos[self._sim._q_pivot])
+
+    @property
+    def gondola_rate(self) -> float:
+        return float(self.data.qvel[self._sim._d_pivot])
+
+    @property
+    def follower_s(self) -> np.ndarray:
+        return self._sim.anchors.s
+
+    @property
+    def follower_forces(self) -> np.ndarray:
+        return self._sim.follower_forces
+
+    @property
+    def wheel_normals(self) -> dict:
+        return wheel_normals(self._sim.follower_forces, self._sim.index.follower_names,
+                             self._sim.index.follower_side)
+
+    @property
+    def loads(self) -> StepLoads | None:
+        return self._sim.last
+
+    def body_id(self, name: str) -> int:
+        return self._sim.index.body[name]
+
+    def dof(self, joint: str) -> int:
+        return self._sim.index.joint_dof[joint]
+
+    # -- applying forces (held over the whole step) ---------------------------------------
+    def apply_force(self, body: str, force, point=None, torque=None) -> None:
+        b = self._sim.index.body[body]
+        f = np.asarray(force, dtype=float)
+        xf = self.data.xfrc_applied[b]
+        xf[:3] += f
+        if point is not None:
+            xf[3:] += np.cross(np.asarray(point, dtype=float) - self.data.xipos[b], f)
+        if torque is not None:
+            xf[3:] += np.asarray(torque, dtype=float)
+        self._sim._applied = True
+
+    def apply_joint(self, joint: str, value: float) -> None:
+        self.data.qfrc_applied[self._sim.index.joint_dof[joint]] += float(value)
+        self._sim._applied = True
+
+    def apply_tangential(self, force: float) -> None:
+        b = self._sim._b_beam
+        self.data.xfrc_applied[b, :3] += float(force) * self.data.xmat[b].reshape(3, 3)[:, 0]
+        self._sim._applied = True
+
+
+class Simulation:
+    """A vehicle on a track in MuJoCo, stepped by an own RK4 driver with exact rail rows.
+
+    ``s0``: heartline arc length where the beam's reference point (below the pivot) starts;
+    ``v0``: initial speed along the track; ``spin``/``spin_rate``: gondola angle and rate
+    relative to the beam. ``loads_every``: full loads (joint reactions, accelerations, PMP)
+    every n-th step (follower forces every step).
+    """
+
+    def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,
+                 spin: float = 0.0, spin_rate: float = 0.0, loads_every: int = 1, built=None,
+                 reanchor_every: int | None = None):
+        if track.gauge != vehicle.gauge and abs(track.gauge - vehicle.gauge) > 1e-9:
+            raise CoasterError(f"{vehicle.source}: track_interface.gauge = {vehicle.gauge} m does not match "
+                               f"the track gauge {track.gauge} m ({track.source})")
+        self.vehicle, self.track, self.config = vehicle, track, config
+        self.built = built or build_model(vehicle, track, config)
+        self.model = self.built.model
+        self.data = mujoco.MjData(self.model)
+        self.index = self.built.index
+        self.dt = float(self.model.opt.timestep)
+        self.loads_every = max(int(loads_every), 0)
+        self.max_drift = vehicle.constraints.max_drift
+        self.reanchor_every = int(reanchor_every or vehicle.constraints.reanchor_every)
+        self.anchors = RailAnchors(self.model, self.index, track, vehicle.constraints.anchor_distance)
+        self.extractor = LoadExtractor(self.model, self.index, vehicle)
+        self.callbacks = []
+        self._b_beam = self.index.body["beam"]
+        self._q_pivot = self.index.joint_qpos["pivot"]
+        self._d_pivot = self.index.joint_dof["pivot"]
+        nv, nq = self.model.nv, self.model.nq
+        self._acc = np.zeros((4, nv))
+        self._vel = np.zeros((4, nv))
+        self._efc = np.zeros((4, 16))
+        d = self.data
+        # Cached views into mjData (valid for its lifetime): no per-step attribute wrapping.
+        self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._q0 = np.zeros(nq)
+        self._v0 = np.zeros(nv)
+        self._vsum = np.zeros(nv)
+        self.follower_forces = np.zeros((8, 2))
+        self.last: StepLoads | None = None
+        self._force_loads = False
+        self._applied = False
+        self.steps = 0
+        self._ctx = StepContext(self)
+        self._beam_com_x = float(vehicle.bodies["beam"].com[0])
+        self._follower_x = np.array([f.point[0] for f in vehicle.followers()])
+        self.place(s0, v0, spin, spin_rate)
+
+    # ---------------------------------------------------------------------------------------
+    def place(self, s0: float, v0: float, spin: float = 0.0, spin_rate: float = 0.0) -> None:
+        """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        hl = self.track.heartline
+        r = hl.position(s0)
+        frame = hl.frame(s0)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, frame.reshape(-1))
+        qa = self.index.joint_qpos["base"]
+        d.qpos[qa:qa + 3] = r
+        d.qpos[qa + 3:qa + 7] = quat
+        d.qpos[self._q_pivot] = spin
+        assemble(m, d, self.anchors, self.track, keep_dofs=[self._d_pivot])
+        # Velocity: beam reference point moving along the track tangent at v0, gondola at spin_rate.
+        rows = np.zeros((2, m.nv))
+        da = self.index.joint_dof["base"]
+        rows[0, da:da + 3] = frame[:, 0]
+        rows[1, self._d_pivot] = 1.0
+        d.qvel[:] = consistent_velocity(m, d, rows, np.array([v0, spin_rate]))
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        self.anchors.update(d, iters=2)
+        mujoco.mj_forward(m, d)
+        self.follower_forces[:] = -d.efc_force[:16].reshape(8, 2) * self.anchors.sign
+        self._fresh = True
+        self._since = 1
+
+    @property
+    def t(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def s(self) -> float:
+        """Heartline s of the beam CoM: the followers' mean s at the last re-anchoring, plus
+        the distance run since, plus the beam CoM's x offset from the followers' mean."""
+        s = float(np.mean(self.anchors.s) + self._beam_com_x - self._follower_x.mean()
+                  + self.v * self.dt * (self._since - 1))
+        return s % self.track.length if self.track.closed else s
+
+    @property
+    def v(self) -> float:
+        d = self.data
+        da = self.index.joint_dof["base"]
+        return float(d.xmat[self._b_beam].reshape(3, 3)[:, 0] @ d.qvel[da:da + 3])
+
+    def add_callback(self, fn) -> None:
+        self.callbacks.append(fn)
+
+    def compute_loads_next_step(self) -> None:
+        self._force_loads = True
+
+    # ---------------------------------------------------------------------------------------
+    def step(self) -> None:
+        """One RK4 step of dt with re-anchored rails, callbacks and averaged reactions."""
+        m, d = self.model, self.data
+        # Re-anchor from the follower positions of the last stage (within ~1e-5 m of the
+        # step's end state, far below what matters for the row directions), then stage 1.
+        if self._fresh:
+            mujoco.mj_kinematics(m, d)
+            self._fresh = False
+            self._since = self.reanchor_every
+        if self._since >= self.reanchor_every:
+            self.anchors.update(d)
+            self._since = 0
+        self._since += 1
+        d.xfrc_applied[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+        self._applied = False
+        mujoco.mj_forward(m, d)
+        self._check()
+        if self.callbacks:
+            for cb in self.callbacks:
+                cb(self._ctx)
+            if self._applied:
+                mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        want_loads = self._force_loads or (self.loads_every and self.steps % self.loads_every == 0)
+        ext = self.extractor
+        if want_loads:
+            ext.begin()
+        q0, v0, acc, vel, efc = self._q0, self._v0, self._acc, self._vel, self._efc
+        qpos, qvel, qacc = self._qpos, self._qvel, self._qacc
+        q0[:] = qpos
+        v0[:] = qvel
+        dt = self.dt
+        t0 = d.time
+        integrate, forward = mujoco.mj_integratePos, mujoco.mj_forward
+        for i in range(4):
+            if i:
+                c = _C[i - 1] * dt
+                qpos[:] = q0
+                integrate(m, qpos, vel[i - 1], c)
+                np.multiply(acc[i - 1], c, out=qvel)
+                qvel += v0
+                forward(m, d)
+            vel[i] = qvel
+            acc[i] = qacc
+            efc[i] = d.efc_force   # efc arrays live in the per-step arena: fetch each stage
+            if want_loads:
+                ext.stage(d, _W[i])
+        np.dot(_W, vel, out=self._vsum)
+        qpos[:] = q0
+        integrate(m, qpos, self._vsum, dt)
+        np.dot(_W, acc, out=qvel)
+        qvel *= dt
+        qvel += v0
+        d.time = t0 + dt
+        # Row force f acts along d(length)/dq: on the follower it is -f along the unit vector
+        # to the anchor, i.e. -sign * f along the rail normal.
+        self.follower_forces[:] = -(_W @ efc).reshape(8, 2) * self.anchors.sign
+        if want_loads:
+            self.last = ext.finish(t0, self.follower_forces)
+            self._force_loads = False
+        self.steps += 1
+
+    def _check(self) -> None:
+        """Stop on NaN or a follower off its rail by more than max_drift (stage-1 violation)."""
+        viol = np.abs(self.data.efc_pos[:16]).max()
+        if not viol < self.max_drift:
+            what = "NaN in the state" if not np.isfinite(viol) else f"follower {viol * 1e3:.2f} mm off its rail"
+            raise SimulationError(f"simulation unstable at t = {self.t:.4f} s, s = {self.s:.3f} m: {what} "
+                                  f"(limit {self.max_drift * 1e3:.1f} mm)")
+
+    def run(self, t_end: float, stop=None, every=None) -> None:
+        """Step until t >= t_end (or ``stop(ctx)`` is true); ``every(sim)`` after each step."""
+        n = int(round((t_end - self.t) / self.dt))
+        for _ in range(max(n, 0)):
+            self.step()
+            if every is not None:
+                every(self)
+            if stop is not None and stop(self._ctx):
+                break
+
+    # -- diagnostics -------------------------------------------------------------------------
+    def forward(self) -> None:
+        """Make every derived quantity of ``data`` consistent with the current state."""
+        mujoco.mj_forward(self.model, self.data)
+
+    def energy(self) -> float:
+        """Total mechanical energy (kinetic + gravitational potential) [J]."""
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        return float(d.energy[0] + d.energy[1])
+
+    def follower_offsets(self) -> np.ndarray:
+        """(8, 2) follower offsets from the rail along [left, up] normals at the current state [m]."""
+        mujoco.mj_kinematics(self.model, self.data)
+        self.anchors.update(self.data, iters=2)
+        return self.anchors.offsets(self.data)

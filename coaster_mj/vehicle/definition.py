@@ -1,0 +1,431 @@
+"""Vehicle definition: typed, validated objects loaded from ``models/spinning_car.toml``.
+
+Bodies and masses are thesis Table 2.1, joints Table 2.2, wheel radii Table E.1, joint centres
+App. L, passengers and occupancy §2.7/Fig. 2.15, rotating-part inertia App. H.4 (SPEC §3).
+Every point is given in the vehicle (beam) frame at the nominal pose (straight level track,
+gondola angle 0): x forward, y left, z up, origin on the heartline below the pivot axis.
+Bad input raises :class:`CoasterError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import file_hash
+
+JOINT_TYPES = ("free", "revolute", "spherical", "prismatic")
+# Table 2.2 body topology the MJCF generator and the loads extraction rely on.
+REQUIRED_BODIES = ("gondola", "beam", "front_axle", "rear_axle")
+REQUIRED_JOINTS = {"pivot": ("beam", "gondola"), "front": ("beam", "front_axle"),
+                   "rear": ("beam", "rear_axle")}
+BOGIE_KEYS = ("fl", "fr", "rl", "rr")
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body: mass [kg], CoM and inertia about the CoM (vehicle axes, nominal pose)."""
+    name: str
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray          # (3, 3) symmetric positive definite
+    notes: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    type: str                    # free | revolute | spherical | prismatic
+    parent: str
+    child: str
+    anchor: np.ndarray           # joint centre (vehicle frame)
+    axis: np.ndarray | None      # unit axis for revolute / prismatic
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Bogie:
+    """A wheel carrier (§2.3.1): two wheel stations, each with running, guide and upstop wheel."""
+    key: str                     # fl, fr, rl, rr
+    body: str
+    side: int                    # +1 left rail, -1 right rail
+    wheel_x: tuple[float, float]
+    running_wheel_bodies: tuple[str, ...]   # () when the running wheels are fixed to the bogie
+
+
+@dataclass(frozen=True)
+class Wheels:
+    running_radius: float
+    guide_radius: float
+    upstop_radius: float
+    rail_tube_radius: float
+    width: float
+
+
+@dataclass(frozen=True)
+class Passenger:
+    mass: float
+    com: np.ndarray              # passenger frame (x facing, y left, z up), from the seat point
+    inertia: np.ndarray          # (3, 3) about its CoM, passenger frame
+    pmp: np.ndarray              # passenger measurement point, passenger frame
+
+
+@dataclass(frozen=True)
+class Seat:
+    index: int
+    position: np.ndarray         # seat reference point, vehicle frame, gondola angle 0
+    facing: float                # yaw of the passenger x axis about vehicle z [rad]
+
+    def rotation(self) -> np.ndarray:
+        """Passenger-frame axes as columns in vehicle (gondola) axes."""
+        c, s = math.cos(self.facing), math.sin(self.facing)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Follower:
+    """A follower point (§2.3.1): running-wheel contact projected onto the rail heartline."""
+    name: str                    # e.g. follower_fl_1
+    bogie: str                   # fl, fr, rl, rr
+    body: str                    # body carrying it (bogie or sliding running wheel)
+    side: int                    # +1 left rail, -1 right rail
+    point: np.ndarray            # vehicle frame, nominal pose (on the rail centre line)
+
+
+@dataclass(frozen=True)
+class ConstraintParams:
+    timestep: float
+    timeconst: float
+    dampratio: float
+    impedance: float
+    anchor_distance: float
+    max_drift: float
+    reanchor_every: int = 1
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """The whole vehicle definition (thesis §2.2, Tables 2.1-2.2)."""
+    name: str
+    source: str
+    sha256: str
+    joint_height: float
+    gauge: float
+    wheels: Wheels
+    bodies: dict[str, Body]
+    joints: dict[str, Joint]
+    bogies: dict[str, Bogie]
+    passenger: Passenger
+    seats: dict[int, Seat]
+    occupancy: dict[int, tuple[int, ...]]
+    constraints: ConstraintParams
+
+    # ---- derived geometry -----------------------------------------------------------------
+    @property
+    def empty_mass(self) -> float:
+        return sum(b.mass for b in self.bodies.values())
+
+    def followers(self) -> list[Follower]:
+        """Eight follower points, two per bogie, in bogie order fl, fr, rl, rr."""
+        out = []
+        for key in BOGIE_KEYS:
+            b = self.bogies[key]
+            for i, x in enumerate(b.wheel_x):
+                body = b.running_wheel_bodies[i] if b.running_wheel_bodies else b.body
+                out.append(Follower(f"follower_{key}_{i + 1}", key, body, b.side,
+                                    np.array([x, b.side * 0.5 * self.gauge, 0.0])))
+        return out
+
+    def wheel_centres(self, bogie: str) -> dict[str, np.ndarray]:
+        """Wheel centres of a bogie (vehicle frame): running on top of the rail tube, guide on
+        its outer side, upstop underneath (radii Table E.1)."""
+        b, w = self.bogies[bogie], self.wheels
+        y = b.side * 0.5 * self.gauge
+        out = {}
+        for i, x in enumerate(b.wheel_x):
+            out[f"running_{bogie}_{i + 1}"] = np.array([x, y, w.rail_tube_radius + w.running_radius])
+            out[f"guide_{bogie}_{i + 1}"] = np.array([x, y + b.side * (w.rail_tube_radius + w.guide_radius), 0.0])
+            out[f"upstop_{bogie}_{i + 1}"] = np.array([x, y, -(w.rail_tube_radius + w.upstop_radius)])
+        return out
+
+    def passenger_com(self, seat: int) -> np.ndarray:
+        st = self.seats[seat]
+        return st.position + st.rotation() @ self.passenger.com
+
+    def pmp_point(self, seat: int) -> np.ndarray:
+        st = self.seats[seat]
+        return st.position + st.rotation() @ self.passenger.pmp
+
+    def occupied(self, config: int) -> tuple[int, ...]:
+        if config not in self.occupancy:
+            raise CoasterError(f"{self.source}: occupancy configuration {config} is not defined "
+                               f"(known: {sorted(self.occupancy)})")
+        return self.occupancy[config]
+
+    def rotating_part(self, config: int) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, CoM (vehicle frame) and inertia about that CoM of gondola + passengers (§2.8.1)."""
+        g, p = self.bodies["gondola"], self.passenger
+        parts = [(g.mass, g.com, g.inertia)]
+        for k in self.occupied(config):
+            r = self.seats[k].rotation()
+            parts.append((p.mass, self.passenger_com(k), r @ p.inertia @ r.T))
+        m = sum(q[0] for q in parts)
+        c = sum(q[0] * q[1] for q in parts) / m
+        inertia = np.zeros((3, 3))
+        for mi, ci, ii in parts:
+            d = ci - c
+            inertia += ii + mi * (d @ d * np.eye(3) - np.outer(d, d))
+        return m, c, inertia
+
+    def spin_inertia(self, config: int) -> float:
+        """Rotating-part moment of inertia about the pivot axis (vehicle z through the pivot)."""
+        m, c, inertia = self.rotating_part(config)
+        d = c - self.joints["pivot"].anchor
+        return float(inertia[2, 2] + m * (d[0] ** 2 + d[1] ** 2))
+
+
+# ---- loading and validation ---------------------------------------------------------------
+
+class _Reader:
+    """Field access with one clear error naming the file and the dotted field."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, where: str, what: str):
+        raise CoasterError(f"{self.source}: {where}: {what}")
+
+    def table(self, d: dict, key: str, where: str) -> dict:
+        v = d.get(key)
+        if not isinstance(v, dict):
+            self.fail(f"{where}.{key}" if where else key, "missing table" if v is None else "must be a table")
+        return v
+
+    def number(self, d: dict, key: str, where: str, positive: bool = False, default=None) -> float:
+        if key not in d:
+            if default is not None:
+                return float(default)
+            self.fail(f"{where}.{key}", "missing value")
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(f"{where}.{key}", f"must be a finite number, got {v!r}")
+        if positive and v <= 0:
+            self.fail(f"{where}.{key}", f"must be positive, got {v!r}")
+        return float(v)
+
+    def vector(self, d: dict, key: str, where: str, n: int = 3) -> np.ndarray:
+        v = d.get(key)
+        if v is None:
+            self.fail(f"{where}.{key}", "missing value")
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            self.fail(f"{where}.{key}", f"must be a list of {n} numbers, got {v!r}")
+        if a.shape != (n,) or not np.all(np.isfinite(a)):
+            self.fail(f"{where}.{key}", f"must be a list of {n} finite numbers, got {v!r}")
+        return a
+
+    def inertia(self, d: dict, key: str, where: str) -> np.ndarray:
+        v = d.get(key)
+        if v is None:
+            self.fail(f"{where}.{key}", "missing value")
+        a = np.asarray(v, dtype=float) if isinstance(v, list) else np.array([])
+        if a.shape == (3,):
+            full = np.diag(a)
+        elif a.shape == (6,):
+            xx, yy, zz, xy, xz, yz = a
+            full = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        else:
+            self.fail(f"{where}.{key}", f"must be [Ixx, Iyy, Izz] or [Ixx, Iyy, Izz, Ixy, Ixz, Iyz], got {v!r}")
+        ev = np.linalg.eigvalsh(full) if np.all(np.isfinite(full)) else np.array([-1.0])
+        if ev.min() <= 0:
+            self.fail(f"{where}.{key}", f"inertia must be positive definite (eigenvalues {np.round(ev, 6).tolist()})")
+        a1, a2, a3 = np.sort(ev)
+        if a1 + a2 < a3 * (1 - 1e-9):
+            self.fail(f"{where}.{key}", f"principal moments {np.round(ev, 6).tolist()} violate the triangle "
+                      "inequality (no physical body has them)")
+        return full
+
+
+def load_vehicle(path: str | Path) -> Vehicle:
+    """Load and validate a vehicle TOML (see models/spinning_car.toml for the layout)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CoasterError(f"{path}: vehicle file not found")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    r = _Reader(str(path))
+    veh = r.table(raw, "vehicle", "")
+    ti = r.table(raw, "track_interface", "")
+    gauge = r.number(ti, "gauge", "track_interface", positive=True)
+    jh = r.number(veh, "joint_height", "vehicle", positive=True)
+    wheels = _wheels(r, r.table(raw, "wheels", ""))
+    bodies = _bodies(r, r.table(raw, "bodies", ""))
+    joints = _joints(r, r.table(raw, "joints", ""), bodies)
+    bogies = _bogies(r, r.table(raw, "bogies", ""), bodies, joints)
+    passenger = _passenger(r, r.table(raw, "passenger", ""))
+    seats = _seats(r, r.table(raw, "seats", ""))
+    occupancy = _occupancy(r, r.table(raw, "occupancy", ""), seats)
+    cons = _constraints(r, r.table(raw, "constraints", ""))
+    v = Vehicle(str(veh.get("name", path.stem)), str(path), file_hash(path), jh, gauge, wheels, bodies,
+                joints, bogies, passenger, seats, occupancy, cons)
+    _check_wheel_geometry(r, v)
+    return v
+
+
+def _wheels(r: _Reader, d: dict) -> Wheels:
+    keys = ("running_radius", "guide_radius", "upstop_radius", "rail_tube_radius")
+    vals = [r.number(d, k, "wheels", positive=True) for k in keys]
+    return Wheels(*vals, width=r.number(d, "width", "wheels", positive=True, default=0.1))
+
+
+def _bodies(r: _Reader, d: dict) -> dict[str, Body]:
+    out = {}
+    for name, b in d.items():
+        where = f"bodies.{name}"
+        if not isinstance(b, dict):
+            r.fail(where, "must be a table")
+        out[name] = Body(name, r.number(b, "mass", where, positive=True), r.vector(b, "com", where),
+                         r.inertia(b, "inertia", where),
+                         {k: v for k, v in b.items() if k.endswith("note")})
+    for name in REQUIRED_BODIES:
+        if name not in out:
+            r.fail(f"bodies.{name}", "missing body (Table 2.1)")
+    return out
+
+
+def _joints(r: _Reader, d: dict, bodies: dict) -> dict[str, Joint]:
+    out = {}
+    children = set()
+    for name, j in d.items():
+        where = f"joints.{name}"
+        if not isinstance(j, dict):
+            r.fail(where, "must be a table")
+        jt = j.get("type")
+        if jt not in JOINT_TYPES:
+            r.fail(f"{where}.type", f"unknown joint type {jt!r} (known: {', '.join(JOINT_TYPES)})")
+        parent, child = j.get("parent"), j.get("child")
+        if parent != "world" and parent not in bodies:
+            r.fail(f"{where}.parent", f"unknown body {parent!r}")
+        if child not in bodies:
+            r.fail(f"{where}.child", f"unknown body {child!r}")
+        if child in children:
+            r.fail(f"{where}.child", f"body {child!r} already has a joint to its parent (tree topology)")
+        children.add(child)
+        axis = None
+        if jt in ("revolute", "prismatic"):
+            axis = r.vector(j, "axis", where)
+            n = np.linalg.norm(axis)
+            if n < 1e-12:
+                r.fail(f"{where}.axis", "must be a non-zero vector")
+            axis = axis / n
+        if (jt == "free") != (parent == "world"):
+            r.fail(f"{where}.type", "only the floating base (parent 'world') has a free joint")
+        out[name] = Joint(name, jt, parent, child, r.vector(j, "anchor", where), axis, str(j.get("note", "")))
+    for name, (parent, child) in REQUIRED_JOINTS.items():
+        if name not in out or (out[name].parent, out[name].child) != (parent, child):
+            r.fail(f"joints.{name}", f"Table 2.2 needs a joint '{name}' from {parent} to {child}")
+    missing = [b for b in bodies if b not in children]
+    if missing:
+        r.fail("joints", f"bodies without a joint to a parent: {', '.join(missing)}")
+    roots = [j for j in out.values() if j.parent == "world"]
+    if len(roots) != 1 or roots[0].child != "beam":
+        r.fail("joints", "exactly one free joint from 'world' to 'beam' (the floating base) is required")
+    return out
+
+
+def _bogies(r: _Reader, d: dict, bodies: dict, joints: dict) -> dict[str, Bogie]:
+    out = {}
+    for key in BOGIE_KEYS:
+        where = f"bogies.{key}"
+        b = r.table(d, key, "bogies")
+        body = b.get("body")
+        if body not in bodies:
+            r.fail(f"{where}.body", f"unknown body {body!r}")
+        side = {"left": 1, "right": -1}.get(b.get("side"))
+        if side is None:
+            r.fail(f"{where}.side", f"must be 'left' or 'right', got {b.get('side')!r}")
+        wx = r.vector(b, "wheel_x", where, n=2)
+        rw = tuple(b.get("running_wheel_bodies", []))
+        if len(rw) not in (0, 2):
+            r.fail(f"{where}.running_wheel_bodies", "must list 0 or 2 bodies")
+        for w in rw:
+            if w not in bodies:
+                r.fail(f"{where}.running_wheel_bodies", f"unknown body {w!r}")
+            j = next((q for q in joints.values() if q.child == w), None)
+            if j is None or j.type != "prismatic" or j.parent != body:
+                r.fail(f"{where}.running_wheel_bodies", f"{w!r} must hang on a prismatic joint from {body!r}")
+        out[key] = Bogie(key, body, side, (float(wx[0]), float(wx[1])), rw)
+    return out
+
+
+def _passenger(r: _Reader, d: dict) -> Passenger:
+    w = "passenger"
+    return Passenger(r.number(d, "mass", w, positive=True), r.vector(d, "com", w), r.inertia(d, "inertia", w),
+                     r.vector(d, "pmp", w))
+
+
+def _seats(r: _Reader, d: dict) -> dict[int, Seat]:
+    out = {}
+    for k, s in d.items():
+        where = f"seats.{k}"
+        if not str(k).isdigit():
+            r.fail(where, "seat keys must be integers 1, 2, ...")
+        out[int(k)] = Seat(int(k), r.vector(s, "position", where),
+                           math.radians(r.number(s, "facing_deg", where)))
+    if not out:
+        r.fail("seats", "no seats defined")
+    return out
+
+
+def _occupancy(r: _Reader, d: dict, seats: dict) -> dict[int, tuple[int, ...]]:
+    out = {}
+    for k, o in d.items():
+        where = f"occupancy.{k}"
+        if not str(k).isdigit():
+            r.fail(where, "configuration keys must be integers 1, 2, ...")
+        lst = o.get("seats") if isinstance(o, dict) else None
+        if not isinstance(lst, list) or not lst:
+            r.fail(f"{where}.seats", "must be a non-empty list of seat numbers")
+        for s in lst:
+            if s not in seats:
+                r.fail(f"{where}.seats", f"unknown seat {s!r} (seats: {sorted(seats)})")
+        if len(set(lst)) != len(lst):
+            r.fail(f"{where}.seats", "a seat is listed twice")
+        out[int(k)] = tuple(int(s) for s in lst)
+    return out
+
+
+def _constraints(r: _Reader, d: dict) -> ConstraintParams:
+    w = "constraints"
+    p = ConstraintParams(*(r.number(d, k, w, positive=True) for k in
+                           ("timestep", "timeconst", "dampratio", "impedance", "anchor_distance", "max_drift")),
+                         reanchor_every=int(r.number(d, "reanchor_every", w, positive=True, default=1)))
+    if p.timestep > 1e-3:
+        r.fail(f"{w}.timestep", f"must be <= 0.001 s (issue 9 validated range), got {p.timestep}")
+    if not p.impedance < 1.0:
+        r.fail(f"{w}.impedance", f"must lie in (0, 1), got {p.impedance}")
+    return p
+
+
+def _check_wheel_geometry(r: _Reader, v: Vehicle, tol: float = 1e-3) -> None:
+    """Running wheels must sit on the rail tubes at +/- gauge/2 (Table E.1 radii, App. C)."""
+    for key, b in v.bogies.items():
+        centres = v.wheel_centres(key)
+        for i, w in enumerate(b.running_wheel_bodies):
+            c = centres[f"running_{key}_{i + 1}"]
+            if np.linalg.norm(v.bodies[w].com - c) > tol:
+                r.fail(f"bodies.{w}.com", f"running-wheel centre {v.bodies[w].com.tolist()} is not on the rail: "
+                       f"expected {np.round(c, 5).tolist()} from track_interface.gauge = {v.gauge} and "
+                       "wheels.running_radius + rail_tube_radius")
+        hinge = next((j for j in v.joints.values() if j.child == b.body), None)
+        if hinge is not None and abs(hinge.anchor[1] - b.side * 0.5 * v.gauge) > 0.25 * v.gauge:
+            r.fail(f"joints.{hinge.name}.anchor", f"bogie {key} hinge y = {hinge.anchor[1]} is not above its "
+                   f"rail at y = {b.side * 0.5 * v.gauge} (gauge {v.gauge})")

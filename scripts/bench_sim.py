@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Speed of the simulation core (issue 9): wall time per simulated second, full step vs bare mj_step.
+
+Runs, interleaved and repeated (best of --repeat, since the machine is shared), on one core:
+  bare:  ``mj_step`` of the same compiled model (MuJoCo's RK4, anchors frozen) in a Python loop;
+  full:  ``Simulation.step`` (own RK4 driver, rail re-anchoring, averaged reactions), with
+         the full loads extraction every ``--loads-every`` steps (0: follower forces only).
+Track: tracks/spinner when it exists (gravity run from s = 60 m), else a flat R = 20 m circle
+at 15 m/s. Last output line: JSON with real_time_factor and ratio_to_bare_step.
+
+    python scripts/bench_sim.py [--steps 3000] [--repeat 3] [--loads-every 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from coaster_mj.sim.engine import Simulation  # noqa: E402
+from coaster_mj.track import Track, load_track  # noqa: E402
+from coaster_mj.vehicle import load_vehicle  # noqa: E402
+
+
+def circle_track(radius: float = 20.0, n: int = 400) -> Track:
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    z = np.zeros_like(th)
+    pos = np.stack([radius * np.cos(th), radius * np.sin(th), z], 1)
+    front = np.stack([-np.sin(th), np.cos(th), z], 1)
+    left = np.stack([-np.cos(th), -np.sin(th), z], 1)
+    up = np.tile([0.0, 0.0, 1.0], (n, 1))
+    return Track.from_frames(pos, front, left, up, gauge=0.9, ds=1.0, closed=True, source="circle R=20")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--loads-every", type=int, default=10)
+    ap.add_argument("--config", type=int, default=1)
+    args = ap.parse_args()
+
+    veh = load_vehicle(ROOT / "models" / "spinning_car.toml")
+    spinner = ROOT / "tracks" / "spinner"
+    if (spinner / "track.csv").exists():
+        track, s0, v0, name = load_track(spinner), 60.0, 5.0, "tracks/spinner"
+    else:
+        track, s0, v0, name = circle_track(), 5.0, 15.0, "flat circle R = 20 m"
+
+    def fresh(loads_every):
+        return Simulation(veh, track, args.config, s0=s0, v0=v0, loads_every=loads_every)
+
+    n = args.steps
+    res = {"bare": [], "full": [], "full_loads": []}
+    for _ in range(args.repeat):
+        sim = fresh(0)
+        m, d = sim.model, mujoco.MjData(sim.model)
+        d.qpos[:], d.qvel[:], d.mocap_pos[:] = sim.data.qpos, sim.data.qvel, sim.data.mocap_pos
+        t = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        res["bare"].append((time.perf_counter() - t) / n)
+        t = time.perf_counter()
+        for _ in range(n):
+            sim.step()
+        res["full"].append((time.perf_counter() - t) / n)
+        sim = fresh(args.loads_every)
+        t = time.perf_counter()
+        for _ in range(n):
+            sim.step()
+        res["full_loads"].append((time.perf_counter() - t) / n)
+    best = {k: min(v) for k, v in res.items()}
+    dt = sim.dt
+    print(f"track: {name}; dt = {dt * 1e3:.3g} ms; re-anchor every {sim.reanchor_every} step(s); "
+          f"{n} steps x {args.repeat}; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    for k, v in best.items():
+        print(f"  {k:11s} {v * 1e6:8.1f} us/step   {v / dt:6.3f} s wall per simulated s   "
+              f"real-time x{dt / v:6.1f}")
+    full = best["full_loads"]
+    out = {
+        "real_time_factor": dt / full,
+        "ratio_to_bare_step": full / best["bare"],
+        "ratio_to_bare_step_no_loads": best["full"] / best["bare"],
+        "us_per_step": full * 1e6, "us_per_step_no_loads": best["full"] * 1e6,
+        "us_bare_step": best["bare"] * 1e6, "dt": dt, "loads_every": args.loads_every,
+        "reanchor_every": sim.reanchor_every, "track": name, "load_average": os.getloadavg()[0],
+        "wall_per_100s_ride_s": 100.0 * full / dt,
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
