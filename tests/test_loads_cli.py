@@ -143,3 +143,43 @@ def test_bad_input_one_line_exit_2_and_no_output(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and "longer than the ride" in err[0]
     assert not out.exists() and not list(tmp_path.glob(".out.partial-*"))
+
+
+def test_csv_reads_back_into_the_fe_loader_unchanged(tmp_path):
+    """Both frames' files read back (loadcase_io.read_loadcases) into the vehicle-frame tables."""
+    from coaster_mj.loads.build import make_loadcases, write_results
+    from coaster_mj.loads.loadcase_io import read_loadcases
+
+    run = write_run(tmp_path / "r", configs=(1, 2), duration=20.0)
+    res = make_loadcases([run], 0.25)
+    out = tmp_path / "o"
+    out.mkdir()
+    write_results(res, out, plots=False)
+    for name, table in (("conventional", res.conventional), ("optimized", res.optimized),
+                        ("samples", res.samples)):
+        for suffix in ("", "_thesis"):
+            if name == "samples" and suffix:
+                continue
+            lcs = read_loadcases(out / f"{name}{suffix}.csv")
+            assert lcs.set_name == name and len(lcs) == table["id"].size
+            for c, v in lcs.columns.items():
+                np.testing.assert_array_equal(v, np.asarray(table[c], float), err_msg=f"{name}{suffix} {c}")
+            assert {f"R_{j}_{q}" for j in ("front", "rear") for q in ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")} \
+                <= set(lcs.columns) or name == "conventional"
+
+
+def test_conventional_from_the_fe_fixtures_in_the_vehicle_frame():
+    """Table K.1 (FE fixture, read into the vehicle frame) -> our conventional rule in the vehicle
+    frame -> exactly the FE fixture of Table 3.1, row by row, after both frame conversions."""
+    from pathlib import Path
+
+    from coaster_mj.loads.conventional import conventional_loadcases
+    from coaster_mj.loads.loadcase_io import read_loadcases
+
+    fix = Path(__file__).parent / "fixtures"
+    opt = read_loadcases(fix / "thesis_optimized.csv").columns
+    ref = read_loadcases(fix / "thesis_conventional.csv").columns
+    conv = conventional_loadcases(opt, roll_symmetric=False, theta_max=float(ref["theta"][0]))
+    for c in ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z"):
+        np.testing.assert_allclose(conv[c], ref[c], atol=1e-9, err_msg=c)
+    np.testing.assert_allclose(conv["T_rear"], ref["T_rear"], atol=0.01)

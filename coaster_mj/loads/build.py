@@ -15,33 +15,14 @@ import numpy as np
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash
 from coaster_mj.loads import conventional as cv
-from coaster_mj.loads.sampling import LOADCASE_COLUMNS, REACTION_COLUMNS, Ride, load_samples
-
-# vehicle (x fwd, y left, z up) -> thesis/Ansys (x longitudinal, y vertical, z lateral = right):
-# x_t = x_v, y_t = z_v, z_t = -y_v, a proper rotation (models/spinning_car.toml, App. L mapping)
-_ROT = {"x": ("x", 1.0), "y": ("z", 1.0), "z": ("y", -1.0)}
+from coaster_mj.loads.loadcase_io import LoadcaseSet, convert, write_loadcases
+from coaster_mj.loads.sampling import Ride, load_samples
 
 
 def to_thesis(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """A vehicle-frame loadcase table in the thesis/Ansys frame.
-
-    Vectors (F, T, a, alpha, reactions) rotate; the rear torque is about the lateral axis,
-    which flips (z_t = −y_v), and θ flips with it so that eq. 3.1 T_rear = −T_x·sin θ holds in
-    both frames (T_x is common to both).
-    """
-    out = dict(table)
-    for pre in ("F_", "T_", "a_", "alpha_"):
-        for t_ax, (v_ax, sign) in _ROT.items():
-            out[f"{pre}{t_ax}"] = sign * np.asarray(table[f"{pre}{v_ax}"])
-    for j in ("front", "rear"):
-        for q in ("F", "T"):
-            for t_ax, (v_ax, sign) in _ROT.items():
-                k = f"R_{j}_{q}{v_ax}"
-                if k in table:
-                    out[f"R_{j}_{q}{t_ax}"] = sign * np.asarray(table[k])
-    out["T_rear"] = -np.asarray(table["T_rear"])
-    out["theta"] = -np.asarray(table["theta"])
-    return out
+    """A vehicle-frame loadcase table in the thesis/Ansys frame (loadcase_io's conversion:
+    vectors rotate x_t = x_v, y_t = z_v, z_t = −y_v; T_rear and θ flip with the lateral axis)."""
+    return convert({k: np.asarray(v, float) for k, v in table.items()}, "vehicle", "thesis")
 
 
 @dataclass
@@ -77,44 +58,9 @@ def make_loadcases(paths: list[str | Path], sample_dt: float = 0.25, roll_symmet
     return LoadcaseResult(samples, rides, conv, opt, opt_a, b, ba, sample_dt, roll_symmetric)
 
 
-def _loadcase_io():
-    try:
-        from coaster_mj.loads import loadcase_io
-    except ImportError:
-        return None
-    return loadcase_io
-
-
 def write_csv(path: Path, table: dict[str, np.ndarray], frame: str, set_name: str) -> Path:
-    """Loadcase CSV of docs/interfaces.md ("coaster-mj loadcases v1"), table in the vehicle frame.
-
-    Written by ``coaster_mj.loads.loadcase_io`` when that module is present (the FE engineer's
-    reader/writer), otherwise by the same format here.
-    """
-    lio = _loadcase_io()
-    if lio is not None and hasattr(lio, "write_loadcases") and hasattr(lio, "LoadcaseSet"):
-        return _write_with_loadcase_io(lio, path, table, frame, set_name)
-    t = to_thesis(table) if frame == "thesis" else table
-    frame_line = "thesis — x longitudinal, y vertical, z lateral" if frame == "thesis" else "vehicle"
-    cols = list(LOADCASE_COLUMNS) + [c for c in REACTION_COLUMNS if c in t]
-    lines = ["# coaster-mj loadcases v1", f"# frame: {frame_line}",
-             "# units: N, N*m, m/s^2, rad/s^2, rad, s, m", f"# set: {set_name}", ",".join(cols)]
-    for i in range(t["id"].size):
-        vals = []
-        for c in cols:
-            v = float(t[c][i])
-            vals.append(str(int(v)) if c in ("id", "config") and np.isfinite(v)
-                        else "" if not np.isfinite(v) else f"{v:.10g}")
-        lines.append(",".join(vals))
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def _write_with_loadcase_io(lio, path, table, frame, set_name):  # pragma: no cover - adapter
-    lcs = lio.LoadcaseSet.from_columns(table, set_name=set_name) \
-        if hasattr(lio.LoadcaseSet, "from_columns") else lio.LoadcaseSet(table, set_name)
-    lio.write_loadcases(path, lcs, frame=frame)
-    return Path(path)
+    """Loadcase CSV (docs/interfaces.md) of a vehicle-frame table, in ``frame``, by loadcase_io."""
+    return write_loadcases(path, LoadcaseSet.from_columns(table, set_name=set_name), frame=frame)
 
 
 def summary_dict(res: LoadcaseResult) -> dict:

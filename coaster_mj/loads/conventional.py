@@ -18,8 +18,9 @@ Conventional method (§3.1, Figs. 3.1–3.3, Table 3.1):
   pitch, applied to every force corner). Where the two coincide one loadcase results: with
   Table 3.1's data the four corners at F_x,min get one loadcase each, the four at F_x,max two,
   4 + 8 = 12. The signs of the two couplings are read from the cloud (correlation), so the rule
-  holds in any frame and sign convention. Row order as Table 3.1: pitch (min, max), lateral
-  (min, max), vertical (max, min), longitudinal (max, min).
+  holds in any frame and sign convention. Row order as Table 3.1, by physical direction so that
+  it is the same in either frame: pitch (the other corner, then the governing one), lateral
+  (left, right), vertical (up, down), longitudinal (forward, backward).
 * Accelerations: the corner of the beam-CoM acceleration box (built like the force box) that
   matches the force corner, "since it is presumed that the chassis beam accelerates in the same
   direction as the direction in which the force is applied" — the matching side per axis is
@@ -56,10 +57,11 @@ class Axes:
     vertical: str = "z"
     roll: str = "x"
     pitch: str = "y"
+    left_positive: bool = True      # the lateral axis points left (vehicle y) or right (thesis z)
 
 
 VEHICLE = Axes()
-THESIS = Axes(longitudinal="x", lateral="z", vertical="y", roll="x", pitch="z")
+THESIS = Axes(longitudinal="x", lateral="z", vertical="y", roll="x", pitch="z", left_positive=False)
 
 
 def _corr_sign(a: np.ndarray, b: np.ndarray) -> float:
@@ -113,10 +115,10 @@ def conventional_loadcases(table: dict[str, np.ndarray], ax: Axes = VEHICLE,
     if theta_max is None:
         theta_max = theta_extreme(table["theta"])
     rows = []
-    for ip in (0, 1):                       # pitch: min, max
-        for ilat in (0, 1):                 # lateral: min, max
-            for iv in (1, 0):               # vertical: max, min
-                for il in (1, 0):           # longitudinal: max, min
+    for ip in (1 - governing, governing):   # pitch: the other corner, then the governing one
+        for ilat in ((1, 0) if ax.left_positive else (0, 1)):   # lateral: left, right
+            for iv in (1, 0):               # vertical: up (max), down (min)
+                for il in (1, 0):           # longitudinal: forward (max), backward (min)
                     coupled_pitch = il if s_pitch > 0 else 1 - il
                     if ip != coupled_pitch and ip != governing:
                         continue
