@@ -16,6 +16,12 @@ its rotations on the rotation node (dofs 1–3 of that node are rotations), so:
   masses are given, as ``*CLOAD`` nodal forces on node set ``ALPHA_LOAD``'s nodes; otherwise
   only as a comment with the values (the thesis calls its effect minor, §3.1).
 
+Measured with CalculiX 2.20 (tests/test_loads_ccx.py): the ``GRAV`` body force is not applied
+on the dependent nodes of a ``*RIGID BODY`` (the interface-surface nodes): on a uniform
+12-element box beam with both end faces tied, 1/12 of the inertial load is missing. A deck
+comparing inertial loads with another code must add those nodes' share as ``*CLOAD`` on the
+reference nodes or account for it.
+
 ``OP=NEW`` resets the loads of the previous step. Each step requests the reactions of the
 front and rear pilot nodes (``*NODE PRINT … RF``) and stresses and displacements to the .frd.
 The steps are written in the frame of the table given (the deck's frame: vehicle by default).

@@ -25,7 +25,7 @@ def loadcases(
                                           help="Ride results: a run dir with config_N/ directories, "
                                                "a config_N directory, or a timeseries.parquet."),
     out: Path = typer.Option(..., "--out", help="Output directory (written atomically)."),
-    sample_dt: float = typer.Option(0.25, "--sample-dt", help="Sample time [s] (thesis §3.1: 0.25 s)."),
+    sample_dt: float = typer.Option(0.25, "--sample-dt", help="Sample time in s (thesis §3.1: 0.25 s)."),
     roll_minmax: bool = typer.Option(False, "--roll-minmax",
                                      help="Conventional roll torque from min to max as Table 3.1 lists it "
                                           "(default: symmetric at the largest magnitude, as §3.1's text)."),
