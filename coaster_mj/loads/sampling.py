@@ -102,11 +102,11 @@ def read_ride(path: str | Path) -> Ride:
     """Read one ``timeseries.parquet``; checks columns, metadata and values."""
     path = Path(path)
     try:
-        table = pq.read_table(path)
+        schema = pq.read_schema(path)
     except Exception as exc:  # pyarrow raises several types for a broken file
         raise CoasterError(f"{path}: not a readable parquet file ({exc})") from exc
-    md = table.schema.metadata or {}
-    names = set(table.column_names)
+    md = schema.metadata or {}
+    names = set(schema.names)
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise CoasterError(f"{path}: missing column(s) {', '.join(missing)}")
@@ -124,6 +124,7 @@ def read_ride(path: str | Path) -> Ride:
     except ValueError:
         raise CoasterError(f"{path}: metadata 'config' = {config!r} is not an integer") from None
     wanted = list(REQUIRED_COLUMNS) + [c for c in GRAVITY_COLUMNS if c in names]
+    table = pq.read_table(path, columns=wanted)      # only what the loadcases need
     cols = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in wanted}
     for c, v in cols.items():
         bad = np.flatnonzero(~np.isfinite(v))
