@@ -138,3 +138,11 @@ def test_s_wraps_on_a_closed_track(tmp_path):
     assert np.all((s >= 0) & (s < 30.0))
     assert np.count_nonzero(np.abs(np.diff(s)) > 1.0) == 2    # only the two wraps jump
     assert s[85] == pytest.approx(29.4)                      # t = 4.25 s: the row before the wrap
+
+
+def test_broken_parquet_is_an_error(tmp_path):
+    d = tmp_path / "config_1"
+    d.mkdir()
+    (d / "timeseries.parquet").write_bytes(b"not parquet at all")
+    with pytest.raises(CoasterError, match="timeseries.parquet: not a readable parquet file"):
+        load_samples([tmp_path])
