@@ -173,3 +173,42 @@ def test_cli_bad_track_is_one_clear_error(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert "--track" in err and "missing" in err and "Traceback" not in err
+
+
+FIXTURE = Path(__file__).parent / "fixtures" / "pipeline_track"
+VEHICLE = Path(__file__).parents[1] / "models" / "spinning_car.toml"
+
+
+def test_real_track_stage_resumes_after_bad_input(tmp_path):
+    """The real track stage: a broken CSV fails the stage with its clear message, the report
+    still names it; the repaired file makes the next run resume and finish."""
+    import shutil
+
+    track = tmp_path / "trk"
+    shutil.copytree(FIXTURE, track)
+    good = (track / "track.csv").read_text()
+    lines = good.splitlines()
+    lines[5] = lines[5].replace("\t", "\tx", 1)          # a non-numeric field on line 6
+    (track / "track.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    with pytest.raises(CoasterError, match="track.csv"):
+        run_pipeline(track, VEHICLE, out, until="track", reporter=Log())
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stage_status"] == {"track": "failed", "report": "done"}
+    assert "line 6" in summary["stages"]["track"]["message"]
+    assert "Stage track did not finish" in (out / "report.html").read_text()
+
+    (track / "track.csv").write_text(good)
+    summary = run_pipeline(track, VEHICLE, out, until="track", reporter=Log())
+    assert summary["complete"] and summary["stage_status"]["track"] == "done"
+    ts = json.loads((out / "track" / "summary.json").read_text())
+    assert ts["closed"] and 140 < ts["length_m"] < 160
+    assert {s["type"] for s in ts["sections"]} == {"station_exit", "lift", "gravity", "brake",
+                                                    "turnaround", "station_entry"}
+    html = (out / "report.html").read_text()
+    assert "track/track.png" in html and html.count("data:image/png;base64,") >= 1
+    assert (out / "report" / "figures" / "track_track.png").is_file()
+    assert "](report/figures/track_track.png)" in (out / "report.md").read_text()
+
+    again = run_pipeline(track, VEHICLE, out, until="track", reporter=Log())
+    assert again["stage_status"] == {"track": "skipped", "report": "skipped"}

@@ -12,7 +12,7 @@ import importlib
 from typing import Any
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import write_summary
+from coaster_mj.io import file_hash, write_summary
 from coaster_mj.report.pipeline import Context, Stage
 
 
@@ -30,9 +30,22 @@ def _require(stage: str, module: str, *names: str) -> Any:
 
 
 def run_track(ctx: Context) -> None:
-    """Track layer (issue 2): `track info` summary and the `track plot` figure."""
-    _require("track", "coaster_mj.track", "load_track")
-    raise CoasterError("stage track is not available yet: coaster_mj.track has no summary/plot API")
+    """Track layer (issue 2): the `track info` summary and the `track plot` figure."""
+    load_track = _require("track", "coaster_mj.track", "load_track")
+    track_summary = _require("track", "coaster_mj.track.inspect", "track_summary")
+    plot_track = _require("track", "coaster_mj.track.plot", "plot_track")
+    track = load_track(ctx.track)
+    summary = track_summary(track)
+    plot_track(track, ctx.work / "track.png")
+    write_summary(ctx.work, summary, inputs=_track_inputs(ctx.track))
+
+
+def _track_inputs(track) -> dict[str, str]:
+    from pathlib import Path
+
+    p = Path(track)
+    files = [p / "track.csv", p / "sections.toml"] if p.is_dir() else [p, p.parent / "sections.toml"]
+    return {str(f): file_hash(f) for f in files if f.is_file()}
 
 
 def run_model(ctx: Context) -> None:
