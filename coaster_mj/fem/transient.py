@@ -1,0 +1,352 @@
+"""Full transient analysis of the chassis beam and the per-step result stream (thesis §3.5, App. N).
+
+Direct time integration of M u'' + C u' + K u = f0 + B q(t) by the HHT-alpha method
+(Hilber, Hughes & Taylor 1977; alpha = 0 is Newmark's average acceleration, beta = 1/4,
+gamma = 1/2, unconditionally stable, no numerical damping; -1/3 <= alpha < 0 damps the
+high modes), in the total form of Chopra, Dynamics of Structures, Table 16.3.1:
+
+    Khat u_{n+1} = (1+a) f_{n+1} - a f_n + M(...) + K(...),
+    Khat = c0 M + (1+a) c1 C + (1+a) K,  c0 = 1/(beta dt^2), c1 = gamma/(beta dt),
+
+with one factorisation of Khat for every step of a constant step size. Damping is Rayleigh
+C = a_M M + b_K K (default none, as the thesis). The ride starts from the static equilibrium
+of its first load (the car standing in the station), or from rest.
+
+Results are not held as fields: every block of steps is reduced at once to the per-step
+maximum von Mises stress (and its node), the maximum displacement magnitude (thesis
+"nodal displacement sum", and its node) and the stress tensor at the hot-spot node, which are
+streamed to a parquet file (:class:`StepRecorder`). The hot-spot node is chosen before the
+run as the node of the largest quasi-static von Mises stress of the whole history, so all
+methods (full, MSUP, mode acceleration) record the same point for the fatigue assessment.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem.modal import STRESS_COMPONENTS, DynamicSystem, SparseFactor
+
+BLOCK = 32          # steps reduced together (one sparse x dense product instead of 32 matvecs)
+
+
+# --------------------------------------------------------------------------- damping
+@dataclass(frozen=True)
+class Damping:
+    """Rayleigh damping C = alpha_m M + beta_k K; modal ratio zeta(w) = alpha_m/(2w) + beta_k w/2."""
+
+    alpha_m: float = 0.0
+    beta_k: float = 0.0
+
+    @classmethod
+    def from_ratio(cls, zeta: float, f1_hz: float, f2_hz: float) -> Damping:
+        """Rayleigh coefficients giving the ratio ``zeta`` at two frequencies."""
+        w1, w2 = 2 * np.pi * f1_hz, 2 * np.pi * f2_hz
+        return cls(2 * zeta * w1 * w2 / (w1 + w2), 2 * zeta / (w1 + w2))
+
+    def zeta(self, omega: np.ndarray) -> np.ndarray:
+        omega = np.asarray(omega, dtype=float)
+        return self.alpha_m / (2 * omega) + self.beta_k * omega / 2
+
+    @property
+    def none(self) -> bool:
+        return self.alpha_m == 0.0 and self.beta_k == 0.0
+
+
+def hht_parameters(alpha: float) -> tuple[float, float]:
+    """(beta, gamma) of HHT-alpha; alpha = 0: average acceleration (1/4, 1/2)."""
+    if not -1.0 / 3.0 - 1e-12 <= alpha <= 0.0:
+        raise CoasterError(f"transient: HHT alpha must lie in [-1/3, 0] (got {alpha})")
+    return (1 - alpha) ** 2 / 4, 0.5 - alpha
+
+
+# --------------------------------------------------------------------------- measures
+_SQ2 = np.sqrt(2.0)
+
+
+def vm_space(s: np.ndarray) -> np.ndarray:
+    """Map stress rows (..., 6, k) to a space where von Mises is the Euclidean norm.
+
+    vm^2 = 3/2 s:s with s the deviator: w = sqrt(3/2) (s_xx, s_yy, s_zz, sqrt2 xy, sqrt2 yz,
+    sqrt2 zx), a linear map, so vm(sum y_j sigma_j) <= sum |y_j| vm(sigma_j).
+    """
+    m = (s[..., 0, :] + s[..., 1, :] + s[..., 2, :]) / 3.0
+    w = np.empty_like(s)
+    w[..., 0, :], w[..., 1, :], w[..., 2, :] = s[..., 0, :] - m, s[..., 1, :] - m, s[..., 2, :] - m
+    w[..., 3:, :] = _SQ2 * s[..., 3:, :]
+    return np.sqrt(1.5) * w
+
+
+def _block_max(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column max and argmax of a (N, L) array of nodal values."""
+    i = np.argmax(v, axis=0)
+    return v[i, np.arange(v.shape[1])], i
+
+
+class ReducedField:
+    """A nodal field spanned by few shapes: value(node, t) = shapes[node] @ y(t).
+
+    Per-step maxima over all nodes are computed exactly without forming the field at every
+    node: with column bounds c_nj = |shape_nj| (norm of the node's vector per column), the
+    triangle inequality |field(node, t)| <= sum_j c_nj |y_j(t)| bounds every node in a block of
+    steps; only nodes whose bound reaches the block's smallest exact maximum at a few seed
+    nodes are evaluated.
+    """
+
+    def __init__(self, shapes: np.ndarray, ncomp: int, von_mises: bool):
+        n_rows, r = shapes.shape
+        self.raw = shapes.reshape(n_rows // ncomp, ncomp, r)
+        self.norm_shapes = vm_space(self.raw) if von_mises else self.raw
+        self.col_bound = np.sqrt(np.einsum("ncr,ncr->nr", self.norm_shapes, self.norm_shapes))
+        self._last = np.zeros(0, dtype=int)
+
+    def block_max(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ub = self.col_bound @ np.abs(Y).max(axis=1)                 # (N,) bound for the block
+        seeds = np.unique(np.concatenate([np.argpartition(-ub, min(16, ub.size - 1))[:16], self._last]))
+        lb = np.linalg.norm(np.einsum("ncr,rl->ncl", self.norm_shapes[seeds], Y), axis=1).max(axis=0)
+        cand = np.nonzero(ub >= lb.min() * (1 - 1e-12))[0]
+        val = np.linalg.norm(np.einsum("ncr,rl->ncl", self.norm_shapes[cand], Y), axis=1)
+        vmax, i = _block_max(val)
+        node = cand[i]
+        self._last = np.unique(node)
+        return vmax, node
+
+    def at(self, node: int, Y: np.ndarray) -> np.ndarray:
+        """The raw field vector at one node for each step: (L, ncomp)."""
+        return (self.raw[node] @ Y).T
+
+
+# --------------------------------------------------------------------------- the stream
+STEP_COLUMNS = ["step", "t", "sigma_vm_max_pa", "vm_node", "disp_max_m", "disp_node"] + \
+    [f"hotspot_s{c}" for c in STRESS_COMPONENTS]
+
+
+class StepRecorder:
+    """Per-step results, streamed to ``path`` (parquet) block by block; small arrays kept."""
+
+    def __init__(self, n_steps: int, hotspot: int, path: Path | None = None, meta: dict | None = None):
+        self.hotspot = int(hotspot)
+        self.path = Path(path) if path else None
+        self.vm = np.full(n_steps, np.nan)
+        self.vm_node = np.zeros(n_steps, dtype=np.int64)
+        self.disp = np.full(n_steps, np.nan)
+        self.disp_node = np.zeros(n_steps, dtype=np.int64)
+        self.tensor = np.full((n_steps, 6), np.nan)
+        self._writer = None
+        self._meta = meta or {}
+
+    def add(self, idx: np.ndarray, t: np.ndarray, vm, vm_node, disp, disp_node, tensor) -> None:
+        self.vm[idx], self.vm_node[idx] = vm, vm_node
+        self.disp[idx], self.disp_node[idx] = disp, disp_node
+        self.tensor[idx] = tensor
+        if self.path is not None:
+            self._write(idx, t)
+
+    def _write(self, idx, t) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        cols = {"step": idx.astype(np.int64), "t": np.asarray(t, dtype=float),
+                "sigma_vm_max_pa": self.vm[idx], "vm_node": self.vm_node[idx],
+                "disp_max_m": self.disp[idx], "disp_node": self.disp_node[idx]}
+        for k, c in enumerate(STRESS_COMPONENTS):
+            cols[f"hotspot_s{c}"] = self.tensor[idx, k]
+        table = pa.table(cols)
+        if self._writer is None:
+            import json
+            meta = {b"hotspot_node": str(self.hotspot).encode(),
+                    b"units": json.dumps({"t": "s", "sigma_vm_max_pa": "Pa", "disp_max_m": "m",
+                                          **{f"hotspot_s{c}": "Pa" for c in STRESS_COMPONENTS}}).encode()}
+            meta.update({k.encode(): str(v).encode() for k, v in self._meta.items()})
+            self._writer = pq.ParquetWriter(self.path, table.schema.with_metadata(meta))
+        self._writer.write_table(table)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+@dataclass
+class TransientResult:
+    """Per-step maxima of one analysis (full, MSUP or mode acceleration)."""
+
+    method: str
+    n_modes: int | None
+    t: np.ndarray
+    sigma_vm_max: np.ndarray
+    vm_node: np.ndarray
+    disp_max: np.ndarray
+    disp_node: np.ndarray
+    hotspot_node: int
+    hotspot_stress: np.ndarray        # (n_steps, 6)
+    wall_s: float
+    info: dict = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.method if self.n_modes is None else f"{self.method}-{self.n_modes}"
+
+    def summary(self) -> dict:
+        i = int(np.argmax(self.sigma_vm_max))
+        j = int(np.argmax(self.disp_max))
+        return {"method": self.method, "n_modes": self.n_modes, "n_steps": int(self.t.size),
+                "sigma_vm_max_pa": float(self.sigma_vm_max[i]), "t_sigma_vm_max_s": float(self.t[i]),
+                "node_sigma_vm_max": int(self.vm_node[i]),
+                "disp_max_m": float(self.disp_max[j]), "t_disp_max_s": float(self.t[j]),
+                "hotspot_node": self.hotspot_node, "wall_s": self.wall_s, **self.info}
+
+
+# --------------------------------------------------------------------------- helpers
+def load_vectors(system: DynamicSystem, q: np.ndarray) -> np.ndarray:
+    """f = f0 + B q for rows of q (k, nb): (n, k)."""
+    f = system.loads @ np.atleast_2d(q).T
+    if system.f0 is not None:
+        f = f + system.f0[:, None]
+    return f
+
+
+def augmented(system: DynamicSystem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Load basis with f0 as an extra column of coefficient 1: (B~ (n, nb+1), q~ (ns, nb+1))."""
+    f0 = system.f0 if system.f0 is not None else np.zeros(system.n)
+    return np.column_stack([system.loads, f0]), np.column_stack([q, np.ones(q.shape[0])])
+
+
+def static_solutions(system: DynamicSystem, rhs: np.ndarray, factor: SparseFactor | None = None,
+                     precond: SparseFactor | None = None) -> np.ndarray:
+    """K^-1 rhs (n, k): with a factor of K, or by CG preconditioned with a factor of Khat.
+
+    Khat = K + c0 M differs from K only by the mass term, which the stiff modes of the beam
+    barely see (c0 << w1^2 at the ride's step sizes), so CG converges in a few iterations.
+    """
+    rhs = np.asarray(rhs, dtype=float).reshape(system.n, -1)
+    if factor is not None:
+        return factor.solve(rhs).reshape(rhs.shape)
+    if precond is None:
+        return SparseFactor(system.K).solve(rhs).reshape(rhs.shape)
+    op = spla.LinearOperator(system.K.shape, matvec=precond.solve, dtype=float)
+    out = np.zeros_like(rhs)
+    for j in range(rhs.shape[1]):
+        nb = np.linalg.norm(rhs[:, j])
+        if nb == 0.0:
+            continue
+        x, info = spla.cg(system.K, rhs[:, j], M=op, rtol=1e-12, atol=0.0, maxiter=500)
+        if info != 0:
+            raise CoasterError("transient: static solution did not converge (CG preconditioned by Khat)")
+        out[:, j] = x
+    return out
+
+
+def hotspot_node(system: DynamicSystem, R: np.ndarray, q_aug: np.ndarray) -> int:
+    """Node of the largest quasi-static von Mises stress over the history.
+
+    R: static solutions K^-1 B~ (n, nb+1); q_aug: (ns, nb+1) coefficients.
+    """
+    field_ = ReducedField(system.stress(R), 6, von_mises=True)
+    best, node = -1.0, 0
+    for s in range(0, q_aug.shape[0], BLOCK):
+        v, nodes = field_.block_max(q_aug[s:s + BLOCK].T)
+        k = int(np.argmax(v))
+        if v[k] > best:
+            best, node = float(v[k]), int(nodes[k])
+    return node
+
+
+def check_times(t: np.ndarray) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise CoasterError("transient: the load history needs at least two time points")
+    bad = np.nonzero(np.diff(t) <= 0.0)[0]
+    if bad.size:
+        i = int(bad[0])
+        raise CoasterError(f"transient: time steps must increase (t[{i}] = {t[i]:.9g} s, "
+                           f"t[{i + 1}] = {t[i + 1]:.9g} s)")
+    return t
+
+
+def step_sizes(t: np.ndarray) -> np.ndarray:
+    """Step sizes, snapped to a common value when they differ only by rounding (1e-9 relative)."""
+    dt = np.diff(t)
+    d0 = np.median(dt)
+    return np.where(np.abs(dt - d0) <= 1e-9 * d0, d0, dt)
+
+
+# --------------------------------------------------------------------------- full transient
+def full_transient(system: DynamicSystem, t: np.ndarray, q: np.ndarray, damping: Damping | None = None,
+                   alpha: float = 0.0, initial: str = "static", recorder_path: Path | None = None,
+                   hotspot: int | None = None, meta: dict | None = None,
+                   max_step_sizes: int = 4) -> TransientResult:
+    """Direct HHT-alpha / Newmark integration of the full system, streamed per step."""
+    t0_wall = time.perf_counter()
+    t = check_times(t)
+    q = np.asarray(q, dtype=float).reshape(t.size, -1)
+    if initial not in ("static", "rest"):
+        raise CoasterError(f"transient: initial condition '{initial}' is not 'static' or 'rest'")
+    damping = damping or Damping()
+    beta, gamma = hht_parameters(alpha)
+    dts = step_sizes(t)
+    uniq = np.unique(dts)
+    if uniq.size > max_step_sizes:
+        raise CoasterError(f"transient: {uniq.size} different step sizes; resample the history "
+                           "to a constant step (--dt)")
+    K, M = system.K, system.M
+    am, bk = damping.alpha_m, damping.beta_k
+    factors = {}
+    for d in uniq:
+        c0, c1 = 1 / (beta * d * d), gamma / (beta * d)
+        khat = (c0 + (1 + alpha) * c1 * am) * M + (1 + alpha) * (1 + c1 * bk) * K
+        factors[d] = SparseFactor(khat.tocsr())
+    t_factor = time.perf_counter() - t0_wall
+    B_aug, q_aug = augmented(system, q)
+    R = static_solutions(system, B_aug, precond=factors[uniq[0]])            # quasi-static shapes
+    hs = hotspot_node(system, R, q_aug) if hotspot is None else int(hotspot)
+    u = R @ q_aug[0] if initial == "static" else np.zeros(system.n)
+    v = np.zeros(system.n)
+    f_prev = B_aug @ q_aug[0]
+    a = np.zeros(system.n) if initial == "static" else SparseFactor(M).solve(f_prev - K @ u)
+    rec = StepRecorder(t.size, hs, recorder_path, meta)
+    Ublock, idx_block = [u.copy()], [0]
+    for n in range(t.size - 1):
+        d = dts[n]
+        c0, c1, c2, c3 = 1 / (beta * d * d), gamma / (beta * d), 1 / (beta * d), 1 / (2 * beta) - 1
+        g1, g2 = 1 - gamma / beta, d * (1 - gamma / (2 * beta))
+        f_next = B_aug @ q_aug[n + 1]
+        rhs = (1 + alpha) * f_next - alpha * f_prev
+        mvec = c0 * u + c2 * v + c3 * a
+        if am:
+            mvec += (1 + alpha) * am * (c1 * u - g1 * v - g2 * a) + alpha * am * v
+        kvec = alpha * u
+        if bk:
+            kvec = kvec + (1 + alpha) * bk * (c1 * u - g1 * v - g2 * a) + alpha * bk * v
+        rhs += M @ mvec
+        if alpha or bk:
+            rhs += K @ kvec
+        u_new = factors[d].solve(rhs)
+        a_new = c0 * (u_new - u) - c2 * v - c3 * a
+        v = v + d * ((1 - gamma) * a + gamma * a_new)
+        u, a, f_prev = u_new, a_new, f_next
+        Ublock.append(u.copy())
+        idx_block.append(n + 1)
+        if len(Ublock) == BLOCK or n == t.size - 2:
+            _reduce_full(system, rec, np.array(idx_block), t, np.column_stack(Ublock))
+            Ublock, idx_block = [], []
+    rec.close()
+    wall = time.perf_counter() - t0_wall
+    return TransientResult("full", None, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
+                           rec.tensor, wall, {"hht_alpha": alpha, "factor_s": t_factor,
+                                              "n_dof": system.n})
+
+
+def _reduce_full(system: DynamicSystem, rec: StepRecorder, idx: np.ndarray, t: np.ndarray,
+                 U: np.ndarray) -> None:
+    s = system.stress(U)                                         # (6N, L)
+    L = U.shape[1]
+    s3 = s.reshape(-1, 6, L)
+    vm, vm_node = _block_max(np.linalg.norm(vm_space(s3), axis=1))
+    d = np.linalg.norm(system.disp(U).reshape(-1, 3, L), axis=1)
+    dmax, dnode = _block_max(d)
+    rec.add(idx, t[idx], vm, vm_node, dmax, dnode, s3[rec.hotspot].T)

@@ -1,0 +1,108 @@
+"""Full transient (HHT-alpha / Newmark): textbook responses, the static limit, streaming, errors
+(thesis §3.5)."""
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from test_fem_modal_support import box_beam, cantilever, spring_chain
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem.modal import SparseFactor, modal_analysis
+from coaster_mj.fem.transient import Damping, full_transient, vm_space
+
+
+@pytest.fixture(scope="module")
+def beam():
+    bb = box_beam(length=1.2, b=0.1, h=0.1, t=0.02, nx=6, nwall=1, ncore=1, fixed=cantilever())
+    return bb.system, modal_analysis(bb.system, 4)
+
+
+def test_suddenly_applied_load_sdof_overshoots_twice_the_static():
+    s = spring_chain([4.0e6], [10.0])                 # f = 100.7 Hz
+    T1 = 2 * np.pi / np.sqrt(4.0e5)
+    t = np.arange(0, 3 * T1, T1 / 400)
+    q = np.full((t.size, 1), 1.0e4)                   # constant from t = 0, the mass at rest
+    r = full_transient(s, t, q, initial="rest")
+    u_static = 1.0e4 / 4.0e6
+    assert r.disp_max.max() / u_static == pytest.approx(2.0, rel=1e-4)
+    # the response is u_st (1 - cos wt), up to Newmark's period elongation (w dt)^2/12
+    w_num = np.sqrt(4.0e5) / (1 + (np.sqrt(4.0e5) * T1 / 400) ** 2 / 12) ** 0.5
+    assert np.allclose(r.disp_max, u_static * np.abs(1 - np.cos(w_num * t)), atol=2e-4 * u_static)
+
+
+def test_suddenly_applied_load_on_a_beam_mode_overshoots_twice(beam):
+    s, m = beam
+    f = s.M @ m.shapes[:, 0]                          # excites the first mode only
+    s1 = type(s)(K=s.K, M=s.M, loads=f[:, None], load_names=["p"], stress_matrix=s.stress_matrix,
+                 disp_matrix=s.disp_matrix, points=s.points)
+    T1 = 1 / m.freq_hz[0]
+    t = np.arange(0, 2 * T1, T1 / 200)
+    r = full_transient(s1, t, np.ones((t.size, 1)), initial="rest")
+    u_st = SparseFactor(s.K).solve(f)
+    d_st = np.linalg.norm(s.disp(u_st).reshape(-1, 3), axis=1).max()
+    assert r.disp_max.max() / d_st == pytest.approx(2.0, rel=2e-3)
+    assert r.sigma_vm_max.max() / r.sigma_vm_max[0 + 1:].min() > 10      # starts from zero
+
+
+def test_slow_load_gives_the_static_solution_every_step(beam):
+    s, m = beam
+    T1 = 1 / m.freq_hz[0]
+    t = np.arange(0, 100 * T1, T1 / 4)               # load period 100 T1, dt = T1 / 4
+    w = 2 * np.pi / (100 * T1)
+    q = np.zeros((t.size, 6))
+    q[:, 2] = -9.81 * (1 + 0.5 * np.cos(w * t))      # vertical acceleration (starts at rest: cos)
+    q[:, 1] = 3.0 * np.cos(w * t)                     # lateral, changing sign
+    r = full_transient(s, t, q)
+    U = SparseFactor(s.K).solve(s.loads @ q.T)        # static solution of every step
+    vm_st = np.linalg.norm(vm_space(s.stress(U).reshape(-1, 6, t.size)), axis=1).max(axis=0)
+    d_st = np.linalg.norm(s.disp(U).reshape(-1, 3, t.size), axis=1).max(axis=0)
+    assert np.max(np.abs(r.sigma_vm_max / vm_st - 1)) < 0.005
+    assert np.max(np.abs(r.disp_max / d_st - 1)) < 0.005
+
+
+def test_damped_sdof_free_decay_and_hht_dissipation():
+    k, mass = 4.0e6, 10.0
+    s = spring_chain([k], [mass])
+    w = np.sqrt(k / mass)
+    zeta = 0.05
+    d = Damping(alpha_m=2 * zeta * w, beta_k=0.0)    # C = 2 zeta w m
+    T1 = 2 * np.pi / w
+    t = np.arange(0, 10 * T1, T1 / 500)
+    q = np.full((t.size, 1), 1.0e4)
+    r = full_transient(s, t, q, damping=d, initial="rest")
+    u_st = 1.0e4 / k
+    wd = w * np.sqrt(1 - zeta ** 2)
+    exact = u_st * (1 - np.exp(-zeta * w * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta ** 2) * np.sin(wd * t)))
+    assert np.allclose(r.disp_max, np.abs(exact), atol=2e-3 * u_st)
+    # HHT alpha = -0.3 damps a mode sampled coarsely (w dt = 3); Newmark alpha = 0 does not
+    t2 = np.arange(0, 200) * 3.0 / w
+    q2 = np.full((t2.size, 1), 1.0e4)
+    amp = [np.ptp(full_transient(s, t2, q2, alpha=a, initial="rest").disp_max[-40:]) for a in (0.0, -0.3)]
+    assert amp[0] > 1.9 * u_st and amp[1] < 1e-3 * u_st
+
+
+def test_streamed_parquet_holds_every_step(tmp_path, beam):
+    s, _ = beam
+    t = np.linspace(0, 1.0, 101)
+    q = np.zeros((t.size, 6))
+    q[:, 2] = -9.81 + np.sin(6 * t)
+    r = full_transient(s, t, q, recorder_path=tmp_path / "steps.parquet", meta={"config": 1})
+    tab = pq.read_table(tmp_path / "steps.parquet")
+    assert tab.num_rows == t.size
+    assert np.allclose(tab.column("sigma_vm_max_pa").to_numpy(), r.sigma_vm_max)
+    assert tab.schema.metadata[b"hotspot_node"] == str(r.hotspot_node).encode()
+    # the hot-spot tensor is the stress of that node, and its von Mises is below the step maximum
+    hs_vm = np.linalg.norm(vm_space(r.hotspot_stress.T[None]), axis=1)[0]
+    assert np.all(hs_vm <= r.sigma_vm_max * (1 + 1e-12))
+    assert hs_vm.max() == pytest.approx(r.sigma_vm_max.max(), rel=0.02)
+
+
+def test_bad_input(beam):
+    s, _ = beam
+    q = np.zeros((3, 6))
+    with pytest.raises(CoasterError, match=r"time steps must increase \(t\[1\]"):
+        full_transient(s, np.array([0.0, 0.2, 0.2]), q)
+    with pytest.raises(CoasterError, match="HHT alpha"):
+        full_transient(s, np.array([0.0, 0.1, 0.2]), q, alpha=0.5)
+    with pytest.raises(CoasterError, match="initial condition"):
+        full_transient(s, np.array([0.0, 0.1, 0.2]), q, initial="moving")
