@@ -27,6 +27,34 @@ def overview(out: Path, available: tuple[str, ...]) -> list[Block]:
                   [f"{s}/summary.json" for s, _, _ in ORDER])]
 
 
+def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Track headline numbers with the gauge deviation beside Table 2.3, and the sections
+    beside Table 2.5; the 3-D view, profile and banking figure follows (track/track.png)."""
+    rows = [["length [m]", fmt(summary.get("length_m")), "≈ 746 (Table 2.5)"],
+            ["closed circuit", fmt(summary.get("closed")), "yes"],
+            ["min radius [m]", f"{fmt(summary.get('min_radius_m'))} at s = {fmt(summary.get('min_radius_s_m'))}", "—"],
+            ["max bank [deg]", fmt(summary.get("max_bank_deg")), "—"],
+            ["max roll rate [deg/m]", fmt(summary.get("max_roll_rate_deg_per_m")), "—"],
+            ["rail-gauge deviation max [mm]", fmt((summary.get("gauge_deviation_max_m") or 0) * 1e3),
+             "0.13–0.31 (track oscillation, Table 2.3)"],
+            ["height range [m]", f"{fmt(summary.get('z_min_m'))} … {fmt(summary.get('z_max_m'))}", "—"]]
+    blocks: list[Block] = [Table("Track geometry", ["quantity", "ours", "thesis"], rows, ["track/summary.json"])]
+    secs = summary.get("sections") or []
+    blocks.append(Table("Track sections and their motion control (cf. Table 2.5)", ["type", "s start [m]",
+                        "s end [m]", "parameters"],
+                        [[x.get("type"), fmt(x.get("s_start")), fmt(x.get("s_end")),
+                          ", ".join(f"{k} = {v}" for k, v in x.items() if k not in ("type", "s_start", "s_end"))]
+                         for x in secs], ["track/summary.json"]))
+    coast = summary.get("coast")
+    if coast:
+        from coaster_mj.report.build import summary_table
+
+        t = summary_table("track", {"coast": coast})
+        t.caption = "Coast check of the gravity run (track layer's own estimate, before the ride)"
+        blocks.append(t)
+    return blocks
+
+
 def _columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
     """The columns of a parquet file that exist among ``wanted`` (others are simply absent)."""
     import pyarrow.parquet as pq
@@ -259,6 +287,7 @@ def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
 
 
 SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
+    "track": track_section,
     "ride": ride_section,
     "accel": accel_section,
     "static": static_section,
