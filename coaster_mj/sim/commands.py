@@ -1,9 +1,60 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""CLI wrapper of the ride stage: ``coaster-mj simulate`` (thesis §2.3-§2.6, SPEC §4-§5).
 
+A thin typer layer over :func:`coaster_mj.sim.ride.simulate_configs`; bad input raises
+CoasterError (one line, exit status 2 from cli.main).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
 
 from coaster_mj.errors import CoasterError
 
 
-def simulate() -> None:
-    """Not implemented yet."""
-    raise CoasterError("'simulate' is not implemented yet")
+def parse_configs(value: str, known=(1, 2, 3, 4)) -> list[int]:
+    """'1'..'4' or 'all' -> list of configuration numbers; anything else is a CoasterError."""
+    v = value.strip().lower()
+    if v == "all":
+        return list(known)
+    try:
+        n = int(v)
+    except ValueError:
+        n = None
+    if n not in known:
+        raise CoasterError(f"--config: unknown occupancy configuration {value!r} "
+                           f"(use one of {', '.join(map(str, known))} or all)")
+    return [n]
+
+
+def simulate(
+    track: Path = typer.Option(Path("tracks/spinner"), "--track", metavar="DIR",
+                               help="Track directory (track.csv + sections.toml) or NL2 CSV."),
+    vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehicle", metavar="TOML",
+                                 help="Vehicle definition."),
+    config: str = typer.Option("all", "--config", metavar="{1,2,3,4,all}",
+                               help="Occupancy configuration (thesis Fig. 2.15), or all four in parallel."),
+    out: Path = typer.Option(..., "--out", metavar="DIR", help="Results directory (config_N/ per configuration)."),
+    dt_out: float = typer.Option(0.01, "--dt-out", help="Output interval of timeseries.parquet [s]."),
+    workers: int = typer.Option(0, "--workers", help="Parallel processes for several configurations "
+                                                     "(0: one per configuration)."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Simulate the full ride cycle and write timeseries.parquet, model.xml, summary.json per configuration."""
+    from coaster_mj.sim.ride import simulate_configs
+
+    configs = parse_configs(config)
+    if not dt_out > 0:
+        raise CoasterError(f"--dt-out must be positive, got {dt_out}")
+    summary = simulate_configs(track, vehicle, configs, out, dt_out=dt_out, workers=workers or None,
+                               progress=not quiet)
+    rows = []
+    for key, s in summary["configurations"].items():
+        rows.append(f"  {key}: {'completed' if s['completed_cycle'] else 'NOT completed'} in {s['duration_s']:.1f} s, "
+                    f"stop {s['stop_offset_m']:+.3f} m from start, gondola {s['final_gondola_angle_rad']:+.4f} rad, "
+                    f"v_max {s['v_max_mps']:.2f} m/s, mu running/guide {s['mean_rolling_friction_coeff_running']:.4f}/"
+                    f"{s['mean_rolling_friction_coeff_guide']:.4f}, wall {s['wall_s']:.1f} s")
+    typer.echo("\n".join([f"ride on {track} -> {out}", *rows]))
+    if summary.get("wall_s") is not None:
+        typer.echo(f"total wall {summary['wall_s']:.1f} s")

@@ -188,7 +188,7 @@ class RideController:
 
     def __init__(self, sections, track_length: float, s_start: float, mass: float,
                  spin_inertia: float, settings: ControlSettings = ControlSettings(),
-                 theta_start: float = 0.0):
+                 theta_start: float = 0.0, moving_start: bool = False):
         self.sections = sorted(sections, key=lambda x: x.s_start)
         self.length, self.s0, self.mass = track_length, s_start, mass
         self.cfg = settings
@@ -196,7 +196,7 @@ class RideController:
         self.spin = SpinHold(settings.spin, spin_inertia)
         self.s_stop = s_start + track_length
         first = self.section_at(s_start)
-        if first.type != "station_exit":
+        if first.type != "station_exit" and not moving_start:   # a car placed moving may start anywhere
             raise CoasterError(f"sections.toml: the car starts at s = {s_start:.2f} m in a {first.type!r} "
                                "section; it must start in the station_exit section")
         self.current = None

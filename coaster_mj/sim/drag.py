@@ -67,7 +67,8 @@ class DragModel:
         """C_D(v, alpha), alpha [rad] the gondola angle to the direction of travel."""
         t = folded_angle(alpha) / 90.0
         w = t * t * (3.0 - 2.0 * t)
-        c0, c90 = self.cd_0(np.abs(v)), self.cd_90(np.abs(v))
+        va = abs(v) if isinstance(v, float) else np.abs(v)
+        c0, c90 = self.cd_0(va), self.cd_90(va)
         return c0 + (c90 - c0) * w
 
     def gondola_area(self, alpha):
@@ -85,7 +86,7 @@ class DragModel:
 
 def drag_force(v, cd, area, rho=1.2):
     """F_D = 1/2 rho C_D v^2 A [N] (eq. 2.6), a magnitude; it acts against the travel."""
-    return 0.5 * rho * cd * np.square(v) * area
+    return 0.5 * rho * cd * v * v * area
 
 
 def folded_angle(alpha):

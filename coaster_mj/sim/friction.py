@@ -179,8 +179,14 @@ def wheel_speed_rpm(v, Rx: float):
 
 def _speed_factors(n, brg: Bearing, lub: Lubrication):
     """Load-independent SKF factors at speed n [r/min]: (M_rr / G_rr [-], mu_sl [-])."""
-    n = np.abs(np.asarray(n, dtype=float))
     nu, dm = lub.viscosity, brg.dm
+    if isinstance(n, float):      # per-step scalar path, same formulas in plain floats
+        n = abs(n)
+        phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)
+        phi_rs = math.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))
+        phi_bl = math.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)
+        return phi_ish * phi_rs * (nu * n) ** 0.6, phi_bl * lub.mu_bl + (1.0 - phi_bl) * lub.mu_EHL
+    n = np.abs(np.asarray(n, dtype=float))
     phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)                        # eq. F.3
     phi_rs = np.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))  # F.6
     phi_bl = np.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)                                     # eq. F.11
@@ -195,8 +201,11 @@ def bearing_moment(Fr, Fa, n, brg: Bearing, lub: Lubrication = Lubrication()):
     M_rr = phi_ish phi_rs G_rr (nu n)^0.6, G_rr = R1 dm^2.38 (Fr + R2 Y Fa)^0.31 (F.2, F.7);
     M_sl = G_sl mu_sl, G_sl = S1 dm^0.82 (Fr + S2 Y Fa) (F.8, F.9). SKF gives N*mm.
     """
-    Fr = np.abs(np.asarray(Fr, dtype=float))
-    Fa = np.abs(np.asarray(Fa, dtype=float))
+    if isinstance(Fr, float) and isinstance(Fa, float) and isinstance(n, float):   # per-step scalars
+        Fr, Fa = abs(Fr), abs(Fa)
+    else:
+        Fr = np.abs(np.asarray(Fr, dtype=float))
+        Fa = np.abs(np.asarray(Fa, dtype=float))
     rr_speed, mu_sl = _speed_factors(n, brg, lub)
     G_rr = brg.R1 * brg.dm**2.38 * (Fr + brg.R2 * brg.Y * Fa) ** 0.31
     G_sl = brg.S1 * brg.dm**0.82 * (Fr + brg.S2 * brg.Y * Fa)
@@ -223,8 +232,12 @@ def pivot_bearing_moment(F_radial, F_axial, omega, brg: Bearing, lub: Lubricatio
     spin axis) is carried by one of them, as in a face-to-face tapered pair where each
     bearing takes the thrust of one direction. omega: spin rate [rad/s].
     """
-    n = 60.0 * np.abs(np.asarray(omega, dtype=float)) / (2.0 * math.pi)
-    Fr = np.abs(np.asarray(F_radial, dtype=float)) / n_bearings
+    if isinstance(omega, float) and isinstance(F_radial, float):
+        n, Fr = 60.0 * abs(omega) / (2.0 * math.pi), abs(F_radial) / n_bearings
+        F_axial = float(F_axial)
+    else:
+        n = 60.0 * np.abs(np.asarray(omega, dtype=float)) / (2.0 * math.pi)
+        Fr = np.abs(np.asarray(F_radial, dtype=float)) / n_bearings
     loaded = bearing_moment(Fr, F_axial, n, brg, lub)
     others = (n_bearings - 1) * bearing_moment(Fr, 0.0, n, brg, lub)
     return loaded + others
@@ -292,8 +305,9 @@ class WheelFrictionModel:
         # mu at N = 1 N, so that mu(N) = mu1 * N^(1/3)
         self.mu1 = np.array([float(rolling_friction_coeff(1.0, params.wheel_radius[t], tyre))
                              for t in self.types])
-        self._groups = {t: np.array([i for i, w in enumerate(self.types) if w == t], dtype=int)
-                        for t in WHEEL_TYPES}
+        self._tidx = np.array([WHEEL_TYPES.index(t) for t in self.types])
+        self._A = np.zeros(len(WHEEL_TYPES))
+        self._B = np.zeros(len(WHEEL_TYPES))
 
     def rolling(self, N):
         """(mu, P) per wheel for normal loads N (n_wheels,)."""
@@ -305,14 +319,11 @@ class WheelFrictionModel:
         """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
         p, lub, nb = self.params, self.params.lubrication, self.params.bearings_per_wheel
         N = np.maximum(N, 0.0)
-        out = np.empty_like(N)
-        for t, idx in self._groups.items():
-            if idx.size == 0:
-                continue
+        A, B = self._A, self._B
+        for j, t in enumerate(WHEEL_TYPES):
             brg, Rx = p.wheel_bearing[t], p.wheel_radius[t]
             rr_speed, mu_sl = _speed_factors(60.0 * abs(v) / (2.0 * math.pi * Rx), brg, lub)
-            A = rr_speed * brg.R1 * brg.dm**2.38 * nb ** (1.0 - 0.31)   # n_b bearings at N/n_b each
-            B = brg.S1 * brg.dm**0.82 * mu_sl
-            Fr = N[idx]
-            out[idx] = 1e-3 * (A * Fr**0.31 + B * Fr) / Rx
-        return out
+            # n_b bearings at N/n_b each: sum of G_rr ~ n_b^(1-0.31) N^0.31, of G_sl ~ N
+            A[j] = 1e-3 * rr_speed * brg.R1 * brg.dm**2.38 * nb ** (1.0 - 0.31) / Rx
+            B[j] = 1e-3 * brg.S1 * brg.dm**0.82 * mu_sl / Rx
+        return A[self._tidx] * N**0.31 + B[self._tidx] * N

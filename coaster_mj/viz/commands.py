@@ -1,9 +1,21 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""CLI wrapper of the replay: ``coaster-mj replay RUN_DIR [--rrd FILE] [--spawn]`` (rerun)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
 
 
-from coaster_mj.errors import CoasterError
+def replay(
+    run_dir: Path = typer.Argument(..., metavar="RUN_DIR",
+                                   help="Ride results: a config directory or a parent with config_* directories."),
+    rrd: Path | None = typer.Option(None, "--rrd", metavar="FILE", help="Recording to write (default RUN_DIR/ride.rrd)."),
+    spawn: bool = typer.Option(False, "--spawn", help="Open the rerun viewer on the recording."),
+    every: int = typer.Option(1, "--every", help="Use every n-th recorded row."),
+) -> None:
+    """Write a rerun recording of a ride: track, car bodies, force arrows, time series."""
+    from coaster_mj.viz.replay import write_replay
 
-
-def replay() -> None:
-    """Not implemented yet."""
-    raise CoasterError("'replay' is not implemented yet")
+    path = write_replay(run_dir, rrd, every=every, spawn=spawn)
+    typer.echo(f"wrote {path}")

@@ -1,0 +1,623 @@
+"""The full ride cycle: friction, drag and control on the MuJoCo car, recorded to results files.
+
+Per step (a callback of :class:`coaster_mj.sim.engine.Simulation`, forces held over the step):
+
+1. wheel normal forces by wheel type from the follower reactions of the PREVIOUS step
+   (thesis §2.4: friction uses the previous step's normal force; eq. J.3-J.5, wheels.py);
+2. per wheel the rolling resistance (eq. 2.3-2.4, App. E) and the bearing resistance
+   (eq. 2.5, App. F), applied at the wheel's contact point on the body that carries it,
+   against that point's velocity (along the rail), regularised by tanh(|v|/v_reg) at rest;
+3. the pivot bearing moment (SKF 32922 pair, App. F) from the last pivot load, on the spin;
+4. air drag (§2.5, App. G): the gondola's on the gondola at its spin axis (the thesis put it
+   on the beam for convenience, §2.5.4: here it loads the pivot as it does in reality), the
+   chassis' and bogies' on the beam at its CoM, both against the air-relative velocity;
+5. motion control per section (control.py): the drive/chain/brake force along the track at
+   the beam CoM and the gondola torque on the pivot.
+
+The work of each force family is integrated with the trapezoidal rule (force of the step
+times the mean of the start- and end-of-step velocities of its point), so the energy
+bookkeeping E(t) - E(0) = W_friction + W_drag + W_control can be checked on the results.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.sim.control import ControlSettings, RideController, load_control_settings
+from coaster_mj.sim.drag import DragModel, load_drag_model
+from coaster_mj.sim.friction import (
+    FrictionParams,
+    WheelFrictionModel,
+    load_friction_params,
+    pivot_bearing_moment,
+)
+from coaster_mj.sim.results import TimeseriesWriter, ride_columns
+from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
+
+G = 9.80665
+PARAM_FILES = ("friction.toml", "drag.toml", "control.toml")
+GUIDE_CONTACT_N = 1.0   # N: a guide wheel counts as touching above this load (mean mu "while in contact")
+
+
+def shipped_models_dir() -> Path:
+    """The models/ directory shipped with the package (repository root)."""
+    return Path(__file__).resolve().parents[2] / "models"
+
+
+@dataclass(frozen=True)
+class RideParams:
+    """Friction, drag and control parameters (models/friction.toml, drag.toml, control.toml)."""
+
+    friction: FrictionParams
+    drag: DragModel
+    control: ControlSettings
+    files: dict = field(default_factory=dict)     # name -> Path (for the input hashes)
+
+
+def load_ride_params(search_dirs=()) -> RideParams:
+    """Load the three parameter files from the first directory holding each (else shipped)."""
+    dirs = [Path(d) for d in search_dirs] + [shipped_models_dir()]
+    files = {}
+    for name in PARAM_FILES:
+        files[name] = next((d / name for d in dirs if (d / name).is_file()), dirs[-1] / name)
+    return RideParams(load_friction_params(files["friction.toml"]), load_drag_model(files["drag.toml"]),
+                      load_control_settings(files["control.toml"]), files)
+
+
+@dataclass
+class RideOptions:
+    friction: bool = True          # rolling + bearing friction (wheels and pivot)
+    drag: bool = True
+    dt_out: float = 0.01           # s between recorded rows (the thesis's fixed step)
+    s0: float | None = None        # start s of the beam's reference point; default: in station_exit
+    v0: float = 0.0                # start speed (> 0: a car placed moving, e.g. a piece of the ride)
+    progress: object = None        # callable(t, s) every ~0.1 s of simulated time
+
+
+class RideForces:
+    """The per-step callback: friction, drag, control, work integrals and row recording."""
+
+    def __init__(self, sim, params: RideParams, options: RideOptions, controller, writer, s_start: float):
+        m, d = sim.model, sim.data
+        self.sim, self.m, self.d, self.p, self.opt = sim, m, d, params, options
+        self.ctl, self.writer = controller, writer
+        veh = sim.vehicle
+        self.ws = wheel_set()
+        self.csite = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"contact_{w}") for w in self.ws.names])
+        if np.any(self.csite < 0):
+            raise CoasterError(f"{veh.source}: the model lacks contact sites for some wheels")
+        self.cbody = m.site_bodyid[self.csite].copy()
+        hold, inv = np.unique(self.cbody, return_inverse=True)
+        self.holder_ids = hold
+        self.A = np.zeros((len(hold), len(self.cbody)))   # sums wheel forces per holder body
+        self.A[inv, np.arange(len(self.cbody))] = 1.0
+        side = {f.bogie: f.side for f in veh.followers()}
+        self.G = assignment_matrix(self.ws, follower_names(), side)
+        self.fm = WheelFrictionModel(self.ws.types, params.friction)
+        self.inv_vreg = 1.0 / params.friction.v_reg
+        self.zeros24 = np.zeros(len(self.ws.names))
+        self.is_run = np.array([t == "running" for t in self.ws.types])
+        self.is_guide = np.array([t == "guide" for t in self.ws.types])
+        self.b_beam = sim.index.body["beam"]
+        self.b_gond = sim.index.body["gondola"]
+        self.root = int(m.body_rootid[self.b_beam])
+        self.pbody = np.concatenate([self.cbody, [self.b_beam, self.b_beam]])  # the axis point moves with the beam
+        self.dbody = np.array([self.b_gond, self.b_beam])                     # drag: gondola, chassis
+        self.P = np.zeros((len(self.pbody), 3))
+        self.site_pivot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")
+        self.gondola_h = float(veh.bodies["gondola"].com[2] - veh.joints["pivot"].anchor[2])
+        self.dof_pivot = sim.index.joint_dof["pivot"]
+        self.mass = float(m.body_subtreemass[self.b_beam])
+        m_rot = veh.rotating_part(sim.config)[0]
+        self.pivot_load = (0.0, m_rot * G)            # (radial, axial) until the first loads
+        self.L = sim.track.length
+        self.closed = sim.track.closed
+        self.s_offset = beam_offset(veh)
+        self.s_prev = None
+        self.laps = 0
+        self.s_start = s_start
+        self.n_out = max(int(round(options.dt_out / sim.dt)), 1)
+        self.k = 0
+        self.done = False
+        # work integrals (J) and the previous step's forces for the trapezoidal rule
+        self.W = {"rolling": 0.0, "bearing": 0.0, "drag": 0.0, "control": 0.0}
+        self.prev = None
+        # running summaries
+        self.stats = {"v_max": 0.0, "mu_run_sum": 0.0, "mu_run_n": 0, "mu_guide_sum": 0.0, "mu_guide_n": 0,
+                      "drift_max": 0.0}
+        self.pending = None
+        self.cols = writer.index if writer is not None else None
+        self.body_writer = None
+        self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
+        seats = sim.index.passengers
+        self.seats = tuple(seats)
+
+    # -- helpers -----------------------------------------------------------------------------
+    def beam_s(self, follower_s) -> float:
+        """Heartline s of the beam CoM from the followers' s, safe across the wrap of a closed
+        track (a plain mean of wrapped values jumps by L/2 while the car straddles s = 0)."""
+        return beam_s(follower_s, self.L, self.closed, self.s_offset)
+
+    def unwrap(self, s: float) -> float:
+        if self.closed and self.s_prev is not None and s - self.s_prev < -0.5 * self.L:
+            self.laps += 1
+        self.s_prev = s
+        return s + self.laps * self.L
+
+    # -- the step ------------------------------------------------------------------------------
+    def __call__(self, ctx) -> None:
+        d, p, opt = self.d, self.p, self.opt
+        t, dt = ctx.t, ctx.dt
+        s = self.unwrap(self.beam_s(ctx.follower_s))
+        v, th, om = ctx.v, ctx.gondola_angle, ctx.gondola_rate
+        xb = d.xmat[self.b_beam].reshape(3, 3)
+
+        # points the forces act at: 24 wheel contacts, the gondola axis point, the beam CoM;
+        # their velocities from the com-based body velocities (cvel about the root subtree CoM)
+        P = self.P
+        P[:24] = d.site_xpos[self.csite]
+        P[24] = d.site_xpos[self.site_pivot] + self.gondola_h * xb[:, 2]
+        P[25] = d.xipos[self.b_beam]
+        cv = d.cvel[self.pbody]
+        vel = cv[:, 3:] + _cross(cv[:, :3], P - d.subtree_com[self.root])
+        self._accumulate_work(vel, om, dt)
+
+        # wheels: normal forces of the previous step -> rolling and bearing resistance
+        N = np.maximum(self.G @ ctx.follower_forces.reshape(-1), 0.0)
+        vw = vel[:24]
+        spd = np.sqrt(np.einsum("ij,ij->i", vw, vw))
+        if opt.friction:
+            mu = self.fm.mu1 * np.cbrt(N)
+            reg = np.tanh(spd * self.inv_vreg)
+            Frr = mu * N * reg
+            Fbr = self.fm.bearing(N, v) * reg
+            inv = 1.0 / np.maximum(spd, 1e-12)
+            c_rr, c_br = -Frr * inv, -Fbr * inv          # force = c * point velocity
+            f = (c_rr + c_br)[:, None] * vw
+            tq = _cross(P[:24] - d.xipos[self.cbody], f)
+            # = ctx.apply_force(body, F, torque=T) per holder body: the documented accumulation
+            # into xfrc_applied, done as one write (apply_joint below marks the step as loaded)
+            xf = d.xfrc_applied
+            xf[self.holder_ids] += self.A @ np.hstack([f, tq])
+            loads = ctx.loads
+            if loads is not None:
+                pf = loads.joint_force["pivot"]
+                self.pivot_load = (math.hypot(pf[0], pf[1]), abs(pf[2]))
+            fp = p.friction
+            M = float(pivot_bearing_moment(self.pivot_load[0], self.pivot_load[1], om, fp.pivot_bearing,
+                                           fp.lubrication, fp.bearings_at_pivot))
+            T_br = -M * math.tanh(om / fp.omega_reg)
+        else:
+            mu = Frr = Fbr = c_rr = c_br = self.zeros24
+            M = T_br = 0.0
+
+        # air drag on the gondola (at its spin axis) and on chassis + bogies (beam CoM)
+        if opt.drag:
+            vg, vc = vel[24], vel[25]
+            sg, sc = math.sqrt(float(vg @ vg)), math.sqrt(float(vc @ vc))
+            Dg = float(p.drag.gondola_force(sg, th))
+            Dc = float(p.drag.chassis_force(sc))
+            c_g, c_c = -Dg / max(sg, 1e-12), -Dc / max(sc, 1e-12)
+            fd = np.array([c_g, c_c])[:, None] * vel[24:]
+            # = ctx.apply_force(body, f, point=P): force and its moment about the body CoM
+            tq = _cross(P[24:] - d.xipos[self.dbody], fd)
+            d.xfrc_applied[self.dbody] += np.hstack([fd, tq])
+        else:
+            Dg = Dc = c_g = c_c = 0.0
+
+        # motion control
+        out = self.ctl.update(t, dt, s, v, -G * float(xb[2, 0]), th, om)
+        if out.force:
+            ctx.apply_tangential(out.force)
+        ctx.apply_joint("pivot", out.torque + T_br)   # always called: marks the step as loaded
+        self.done = out.done
+
+        self.prev = (vel, c_rr, c_br, c_g, c_c, out.force * xb[:, 0], out.torque, T_br, om)
+        # rows: the loads of a staged step arrive with the next step
+        if self.pending is not None and ctx.loads is not None and ctx.loads.t == self.pending[0]:
+            if self.writer is not None:
+                self._write_row(ctx.loads)
+            self.pending = None
+        if self.k % self.n_out == 0:
+            self._stage_row(ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M)
+        if abs(v) > self.stats["v_max"]:
+            self.stats["v_max"] = abs(v)
+        if opt.progress is not None and self.k % 100 == 0:
+            opt.progress(t, s % self.L if self.closed else s)
+        self.k += 1
+
+    def _accumulate_work(self, vel, om, dt) -> None:
+        """Trapezoid: the previous step's forces times the mean of its start/end velocities."""
+        if self.prev is None:
+            return
+        vel0, c_rr, c_br, c_g, c_c, f_ctl, T_ctl, T_br, om0 = self.prev
+        vs = vel0 + vel
+        pw = np.einsum("ij,ij->i", vel0, vs)          # 2 (force / c) . mean velocity per point
+        h, omm = 0.5 * dt, 0.5 * (om0 + om)
+        W = self.W
+        W["rolling"] += h * float(c_rr @ pw[:24])
+        W["bearing"] += h * float(c_br @ pw[:24]) + dt * T_br * omm
+        W["drag"] += h * float(c_g * pw[24] + c_c * pw[25])
+        # the tangential control force acts at the beam CoM (point 25)
+        W["control"] += h * float(f_ctl @ vs[25]) + dt * T_ctl * omm
+
+    def _stage_row(self, ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M) -> None:
+        m, d = self.m, self.d
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        drift = float(np.max(np.hypot(d.efc_pos[0:16:2], d.efc_pos[1:16:2])))
+        st = self.stats
+        st["drift_max"] = max(st["drift_max"], drift)
+        run = self.is_run & (N > 0.0)
+        st["mu_run_sum"] += float(mu[run].sum())
+        st["mu_run_n"] += int(run.sum())
+        gd = self.is_guide & (N > GUIDE_CONTACT_N)
+        st["mu_guide_sum"] += float(mu[gd].sum())
+        st["mu_guide_n"] += int(gd.sum())
+        self.pending = (t,)
+        self.sim.compute_loads_next_step()     # pivot load for the bearing, and the row's loads
+        if self.writer is None:
+            return
+        row = self.writer.row()
+        row[:] = np.nan
+        c = self.cols
+        row[c["t"]], row[c["s"]], row[c["v"]] = t, s, v
+        row[c["gondola_angle"]], row[c["gondola_rate"]] = th, om
+        for i, w in enumerate(self.ws.names):
+            row[c[f"wheel_{w}_N"]], row[c[f"wheel_{w}_Frr"]], row[c[f"wheel_{w}_Fbr"]] = N[i], Frr[i], Fbr[i]
+        row[c["drag_gondola"]], row[c["drag_chassis"]] = Dg, Dc
+        row[c["ctrl_F"]], row[c["ctrl_T"]] = out.force, out.torque
+        row[c["section"]] = SECTION_INDEX.get(out.section, -1)
+        row[c["pivot_Mbr"]] = M
+        row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
+        for k in ("rolling", "bearing", "drag", "control"):
+            row[c[f"W_{k}"]] = self.W[k]
+        row[c["follower_drift"]] = drift
+        if self.body_writer is not None:
+            pr = self.body_writer.row()
+            pr[0] = t
+            pr[1:] = np.concatenate([d.xpos[self.pose_ids].ravel(), d.xquat[self.pose_ids].ravel()])
+            self.body_writer.commit()
+
+    def _write_row(self, loads) -> None:
+        row, c = self.writer.row(), self.cols
+        for j in ("pivot", "front", "rear"):
+            F, T = loads.joint_force[j], loads.joint_torque[j]
+            row[c[f"{j}_Fx"]:c[f"{j}_Fx"] + 3] = F
+            row[c[f"{j}_Tx"]:c[f"{j}_Tx"] + 3] = T
+        for h in ("fl", "fr", "rl", "rr"):
+            F, T = loads.joint_force[f"hinge_{h}"], loads.joint_torque[f"hinge_{h}"]
+            row[c[f"hinge_{h}_Fx"]:c[f"hinge_{h}_Fx"] + 3] = F
+            row[c[f"hinge_{h}_Tx"]:c[f"hinge_{h}_Tx"] + 3] = T
+        row[c["beam_ax"]:c["beam_ax"] + 3] = loads.com_acc_beam
+        row[c["beam_alx"]:c["beam_alx"] + 3] = loads.beam_alpha
+        row[c["theta_rear"]] = loads.theta_rear
+        for k in self.seats:
+            row[c[f"pmp{k}_x"]:c[f"pmp{k}_x"] + 3] = loads.pmp[k]
+        self.writer.commit()
+        self.pending = None
+
+    def finish(self) -> None:
+        """Write the last staged row (its loads are those of the last step)."""
+        if self.pending is not None and self.sim.last is not None and self.sim.last.t == self.pending[0]:
+            self._write_row(self.sim.last)
+        self.pending = None
+
+
+_I1 = np.array([1, 2, 0])
+_I2 = np.array([2, 0, 1])
+
+
+def _cross(a, b):
+    """Row-wise cross product of (n, 3) arrays (np.cross is ~10x slower on small arrays)."""
+    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+
+
+SECTION_TYPES = ("station_exit", "lift", "gravity", "brake", "turnaround", "station_entry")
+SECTION_INDEX = {t: i for i, t in enumerate(SECTION_TYPES)}
+
+
+def body_pose_units(model, ids) -> dict:
+    """Columns of bodies.parquet: t, then per body <name>_{x,y,z} [m] and <name>_{qw,qx,qy,qz}.
+
+    World pose of each moving body's frame (MuJoCo xpos / xquat) at the rows of
+    timeseries.parquet, for the replay.
+    """
+    cols = {"t": "s"}
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) for b in ids]
+    for n in names:
+        cols.update({f"{n}_x": "m", f"{n}_y": "m", f"{n}_z": "m"})
+    for n in names:
+        cols.update({f"{n}_qw": "-", f"{n}_qx": "-", f"{n}_qy": "-", f"{n}_qz": "-"})
+    return cols
+
+
+def beam_offset(vehicle) -> float:
+    """Beam CoM x minus the mean follower x (vehicle frame) [m]."""
+    return float(vehicle.bodies["beam"].com[0] - np.mean([f.point[0] for f in vehicle.followers()]))
+
+
+def beam_s(follower_s, length: float, closed: bool, offset: float) -> float:
+    """Beam-CoM heartline s: circular mean of the follower s plus the CoM's offset."""
+    fs = np.asarray(follower_s, dtype=float)
+    if not closed:
+        return float(fs.mean() + offset)
+    ref = fs[0]
+    rel = np.remainder(fs - ref + 0.5 * length, length) - 0.5 * length
+    return float((ref + rel.mean() + offset) % length)
+
+
+def default_start(vehicle, track) -> float:
+    """Start s of the beam's reference point: the whole car inside the station_exit section,
+    its rearmost follower at the section start."""
+    rear = -min(f.point[0] for f in vehicle.followers())
+    for sec in track.sections or []:
+        if sec.type == "station_exit":
+            return float(sec.s_start) + rear
+    raise CoasterError(f"{track.source}: sections.toml has no station_exit section: the ride cycle needs one")
+
+
+def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Path | None,
+             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "") -> dict:
+    """Simulate one configuration's full cycle; write timeseries.parquet + model.xml into out_dir.
+
+    Returns the summary dict (without hashes). ``t_end`` stops early (tests of pieces of the
+    ride); the cycle is then reported as not completed.
+    """
+    from coaster_mj.sim.engine import Simulation
+
+    options = options or RideOptions()
+    if not track.sections:
+        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
+    s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
+    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=0.0, spin_rate=0.0, loads_every=0)
+    s_start = beam_s(sim.anchors.s, track.length, track.closed, beam_offset(vehicle))
+    ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
+                         vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
+    writer = None
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        (out_dir / "model.xml").write_text(sim.built.spec.to_xml())
+        units = ride_columns(wheel_set().names, sim.index.passengers)
+        meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
+                "dt_out": options.dt_out}
+        writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
+    cb = RideForces(sim, params, options, ctl, writer, s_start)
+    if out_dir is not None:
+        cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
+    sim.add_callback(cb)
+    wall0 = time.perf_counter()
+    t_stop = params.control.ride.t_max if t_end is None else t_end
+    try:
+        sim.run(t_stop, stop=lambda ctx: cb.done)
+        cb.finish()
+    finally:
+        for w in (writer, cb.body_writer):
+            if w is not None:
+                w.close()
+    wall = time.perf_counter() - wall0
+    if t_end is None and not cb.done:
+        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s (models/control.toml [ride]): "
+                           f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    st = cb.stats
+    s_final = cb.unwrap(cb.beam_s(sim.anchors.s))
+    th = float(sim.data.qpos[sim.index.joint_qpos["pivot"]])
+    return {
+        "config": config,
+        "occupied_seats": list(sim.index.passengers),
+        "completed_cycle": bool(cb.done),
+        "duration_s": sim.t,
+        "track_length_m": track.length,
+        "start_s_m": s_start,
+        "final_s_m": s_final % track.length if track.closed else s_final,
+        "stop_offset_m": s_final - track.length - s_start if cb.done else None,
+        "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
+        "v_max_mps": st["v_max"],
+        "max_follower_drift_m": st["drift_max"],
+        "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
+        "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
+        "thesis_rolling_friction_coeff_running": 0.0066,
+        "thesis_rolling_friction_coeff_guide": 0.0039,
+        "mass_kg": cb.mass,
+        "spin_inertia_kgm2": vehicle.spin_inertia(config),
+        "work_J": dict(cb.W),
+        "wall_s": wall,
+        "real_time_factor": sim.t / wall if wall > 0 else None,
+        "steps": sim.steps,
+        "dt_s": sim.dt,
+        "dt_out_s": options.dt_out,
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Several configurations, results directories
+# --------------------------------------------------------------------------------------------
+
+def track_files(track_path: str | Path) -> list[Path]:
+    """The files a track is read from (for its hash): track.csv and sections.toml if present."""
+    p = Path(track_path)
+    csv = p / "track.csv" if p.is_dir() else p
+    files = [csv]
+    if (csv.parent / "sections.toml").is_file():
+        files.append(csv.parent / "sections.toml")
+    return files
+
+
+def gravity_run_energy(table) -> dict:
+    """Energy bookkeeping over the gravity run from a timeseries table (rows of section 2).
+
+    Returns the change of mechanical energy, the work of friction + drag (+ control, zero
+    there) and their relative mismatch |dE - W| / |W|.
+    """
+    sec = table["section"].to_numpy()
+    idx = np.nonzero(sec == SECTION_INDEX["gravity"])[0]
+    if len(idx) < 2:
+        return {"delta_E_J": None, "work_nonconservative_J": None, "mismatch_rel": None}
+    i0, i1 = idx[0], idx[-1]
+    E = table["E_mech"].to_numpy()
+    W = sum(table[f"W_{k}"].to_numpy() for k in ("rolling", "bearing", "drag", "control"))
+    dE, dW = float(E[i1] - E[i0]), float(W[i1] - W[i0])
+    return {"delta_E_J": dE, "work_nonconservative_J": dW,
+            "mismatch_rel": abs(dE - dW) / abs(dW) if dW else None,
+            "drift_rel_of_E": abs(dE - dW) / abs(E[i0]) if E[i0] else None}
+
+
+def ride_metrics(table, sections) -> dict:
+    """Lift speed and brake exit speed of a recorded ride."""
+    sec = table["section"].to_numpy()
+    v = table["v"].to_numpy()
+    out = {}
+    lift = np.nonzero(sec == SECTION_INDEX["lift"])[0]
+    chain = next((float(s.params.get("chain_speed", 4.0)) for s in sections if s.type == "lift"), None)
+    if len(lift) and chain:
+        caught = lift[np.argmax(np.abs(v[lift] - chain) < 0.005 * chain)]   # chain has caught the car
+        on = lift[lift >= caught]
+        out.update(chain_speed_mps=chain, lift_speed_min_mps=float(v[on].min()), lift_speed_max_mps=float(v[on].max()),
+                   lift_speed_max_dev_rel=float(np.max(np.abs(v[on] - chain)) / chain),
+                   lift_catch_time_s=float(table["t"].to_numpy()[caught] - table["t"].to_numpy()[lift[0]]))
+    brake = np.nonzero(sec == SECTION_INDEX["brake"])[0]
+    if len(brake):
+        out.update(brake_entry_speed_mps=float(v[brake[0]]), brake_exit_speed_mps=float(v[brake[-1]]))
+    return out
+
+
+def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
+                    progress=None, params_dirs=()) -> dict:
+    """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json."""
+    from coaster_mj.io import atomic_output_dir, file_hash, tree_hash, write_summary
+    from coaster_mj.sim.results import read_timeseries
+    from coaster_mj.track import load_track
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    veh = load_vehicle(vehicle_path)
+    veh.occupied(config)                    # unknown configuration: one clear error
+    track = load_track(track_path)
+    params = load_ride_params([Path(vehicle_path).parent, *params_dirs])
+    thash = tree_hash(track_files(track_path))
+    with atomic_output_dir(out_dir) as tmp:
+        summary = run_ride(veh, track, config, params, tmp,
+                           RideOptions(dt_out=dt_out, progress=progress), track_hash=thash)
+        table, _, _ = read_timeseries(tmp / "timeseries.parquet")
+        summary.update(ride_metrics(table, track.sections))
+        summary["energy_gravity_run"] = gravity_run_energy(table)
+        summary.update(vehicle_hash=veh.sha256, track_hash=thash, rows=table.num_rows)
+        inputs = {"vehicle": veh.sha256, "track": thash,
+                  **{name: file_hash(p) for name, p in params.files.items()}}
+        write_summary(tmp, summary, inputs=inputs)
+    return summary
+
+
+def _worker(args):
+    """Process-pool entry: one configuration, progress messages through a queue."""
+    track_path, vehicle_path, config, out_dir, dt_out, queue = args
+    last = [0.0]
+
+    def progress(t, s):
+        if queue is not None and t - last[0] >= 0.2:
+            last[0] = t
+            queue.put((config, t, s))
+
+    return config, simulate_config(track_path, vehicle_path, config, out_dir, dt_out, progress)
+
+
+def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
+                     workers: int | None = None, progress: bool = True) -> dict:
+    """Run the given configurations (in parallel processes when several) into out_dir/config_N.
+
+    Each config_N directory is written atomically; ``out_dir/summary.json`` (all configurations
+    of this run, with the input hashes) is written last, so an interrupted run leaves neither
+    a half-written configuration nor a summary claiming one.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import os
+
+    from coaster_mj.io import file_hash, tree_hash, write_summary
+    from coaster_mj.track import load_track
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    # validate everything once here, so bad input is one clear message before any process starts
+    veh = load_vehicle(vehicle_path)
+    for c in configs:
+        veh.occupied(c)
+    track = load_track(track_path)
+    default_start(veh, track)
+    params = load_ride_params([Path(vehicle_path).parent])
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
+    results = {}
+    bar = _Progress(configs, track.length) if progress else None
+    try:
+        if len(configs) == 1 or n_workers == 1:
+            for c in configs:
+                cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
+                results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb)
+                if bar:
+                    bar.finish(c)
+        else:
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+            with ctx.Manager() as manager:
+                queue = manager.Queue() if bar else None
+                with cf.ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
+                    futs = [pool.submit(_worker, (track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, queue))
+                            for c in configs]
+                    pending = set(futs)
+                    while pending:
+                        done, pending = cf.wait(pending, timeout=0.2)
+                        while queue is not None and not queue.empty():
+                            bar.update(*queue.get_nowait())
+                        for f in done:
+                            c, summ = f.result()      # re-raises a worker's CoasterError here
+                            results[c] = summ
+                            if bar:
+                                bar.finish(c)
+    finally:
+        if bar:
+            bar.stop()
+    wall = time.perf_counter() - wall0
+    top = {"configurations": {f"config_{c}": results[c] for c in sorted(results)},
+           "completed_all": all(r["completed_cycle"] for r in results.values()),
+           "track": str(track_path), "vehicle": str(vehicle_path), "wall_s": wall}
+    inputs = {"vehicle": veh.sha256, "track": tree_hash(track_files(track_path)),
+              **{name: file_hash(p) for name, p in params.files.items()}}
+    tmp = out_dir / ".summary.json.partial"
+    tmp.mkdir(exist_ok=True)
+    write_summary(tmp, top, inputs=inputs)
+    os.replace(tmp / "summary.json", out_dir / "summary.json")
+    tmp.rmdir()
+    return top
+
+
+class _Progress:
+    """A rich progress bar per configuration: simulated time and s along the track."""
+
+    def __init__(self, configs, length: float):
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.p = Progress(TextColumn("config {task.fields[config]}"), BarColumn(),
+                          TextColumn("t = {task.fields[t]:6.1f} s  s = {task.fields[s]:6.1f} m"),
+                          TimeElapsedColumn(), transient=False)
+        self.length = length
+        self.tasks = {c: self.p.add_task("", total=length, config=c, t=0.0, s=0.0) for c in configs}
+        self.start_s = {}
+        self.p.start()
+
+    def update(self, config, t, s):
+        s0 = self.start_s.setdefault(config, s)
+        done = (s - s0) % self.length if t > 1.0 else max(s - s0, 0.0)
+        self.p.update(self.tasks[config], completed=done, t=t, s=s)
+
+    def finish(self, config):
+        self.p.update(self.tasks[config], completed=self.length)
+
+    def stop(self):
+        self.p.stop()
