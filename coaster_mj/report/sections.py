@@ -55,6 +55,19 @@ def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     return blocks
 
 
+def model_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Generated models per configuration beside Tables 2.1-2.2 and App. H.4."""
+    keys = ["occupied_seats", "tree_dofs", "rail_rows", "dof", "empty_mass_kg", "total_mass_kg",
+            "rotating_mass_kg", "spin_inertia_kg_m2", "timestep_s"]
+    cfgs = summary.get("configurations") or {}
+    rows = [[name] + [fmt(c.get(k)) if not isinstance(c.get(k), list) else ", ".join(map(str, c[k]))
+                      for k in keys] for name, c in cfgs.items()]
+    rows.append(["thesis", "4/3/2/1 seats (§2.7.1)", "72 coord.", "69 constr.", "3 (§2.3.1)", "2231.5 (Table 2.1)",
+                 "—", "—", "≈ 240 average (App. H.4)", "0.01 fixed step"])
+    return [Table("Vehicle model per configuration (generated MJCF model.xml, loads stand-alone in MuJoCo)",
+                  ["config"] + keys, rows, [f"model/{n}/summary.json" for n in cfgs])]
+
+
 def _columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
     """The columns of a parquet file that exist among ``wanted`` (others are simply absent)."""
     import pyarrow.parquet as pq
@@ -288,6 +301,7 @@ def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
 
 SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
     "track": track_section,
+    "model": model_section,
     "ride": ride_section,
     "accel": accel_section,
     "static": static_section,

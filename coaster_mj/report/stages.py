@@ -48,8 +48,24 @@ def _track_inputs(track) -> dict[str, str]:
     return {str(f): file_hash(f) for f in files if f.is_file()}
 
 
+def _start_s(track) -> float:
+    """Where the car stands: the start of the station_exit section (SPEC §5), else s = 0."""
+    return next((float(sec.s_start) for sec in track.sections if sec.type == "station_exit"), 0.0)
+
+
 def run_model(ctx: Context) -> None:
-    raise CoasterError("stage model is not available yet: coaster_mj.vehicle has no MJCF builder")
+    """Vehicle model (issue 9): the generated MJCF of every configuration, loadable stand-alone."""
+    load_vehicle = _require("model", "coaster_mj.vehicle.definition", "load_vehicle")
+    write_model = _require("model", "coaster_mj.vehicle.mjcf", "write_model")
+    load_track = _require("model", "coaster_mj.track", "load_track")
+    veh, track = load_vehicle(ctx.vehicle), load_track(ctx.track)
+    per = {}
+    for k, cfg in enumerate(ctx.settings.configs):
+        ctx.progress(k / len(ctx.settings.configs), f"config {cfg}")
+        per[f"config_{cfg}"] = write_model(veh, track, cfg, ctx.work / f"config_{cfg}", s0=_start_s(track),
+                                           track_source=str(ctx.track))
+    write_summary(ctx.work, {"configurations": per}, inputs={"vehicle": file_hash(ctx.vehicle),
+                                                              **_track_inputs(ctx.track)})
 
 
 def run_ride(ctx: Context) -> None:
