@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.sim.constraints import RailAnchors, assemble, consistent_velocity
+from coaster_mj.sim.constraints import RailAnchors, place_car
 from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, wheel_normals
 from coaster_mj.vehicle.mjcf import build_model
 
@@ -155,29 +155,8 @@ class Simulation:
     # ---------------------------------------------------------------------------------------
     def place(self, s0: float, v0: float, spin: float = 0.0, spin_rate: float = 0.0) -> None:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        hl = self.track.heartline
-        r = hl.position(s0)
-        frame = hl.frame(s0)
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, frame.reshape(-1))
-        qa = self.index.joint_qpos["base"]
-        d.qpos[qa:qa + 3] = r
-        d.qpos[qa + 3:qa + 7] = quat
-        d.qpos[self._q_pivot] = spin
-        assemble(m, d, self.anchors, self.track, keep_dofs=[self._d_pivot])
-        # Velocity: beam reference point moving along the track tangent at v0, gondola at spin_rate.
-        rows = np.zeros((2, m.nv))
-        da = self.index.joint_dof["base"]
-        rows[0, da:da + 3] = frame[:, 0]
-        rows[1, self._d_pivot] = 1.0
-        d.qvel[:] = consistent_velocity(m, d, rows, np.array([v0, spin_rate]))
-        d.time = 0.0
-        mujoco.mj_forward(m, d)
-        self.anchors.update(d, iters=2)
-        mujoco.mj_forward(m, d)
-        self.follower_forces[:] = -d.efc_force[:16].reshape(8, 2) * self.anchors.sign
+        place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
+        self.follower_forces[:] = -self.data.efc_force[:16].reshape(8, 2) * self.anchors.sign
         self._fresh = True
         self._since = 1
 

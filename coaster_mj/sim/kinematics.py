@@ -27,6 +27,7 @@ class StepLoads:
     joint_torque: dict
     com_acc: dict                        # body -> (3,) kinematic CoM acceleration, world
     com_acc_beam: np.ndarray             # beam CoM kinematic acceleration, beam frame
+    beam_spec_acc: np.ndarray            # beam CoM specific force a - g, beam frame
     beam_alpha: np.ndarray               # beam angular acceleration, beam frame
     beam_omega: np.ndarray               # beam angular velocity, beam frame
     rot_com_acc: np.ndarray              # rotating-part CoM specific force a - g, beam frame
@@ -34,114 +35,131 @@ class StepLoads:
     rot_euler: np.ndarray                # d/dt of the rotating part's spin-free angular momentum
     #                                      about its CoM (sum I alpha + w x I w), beam frame
     beam_euler: np.ndarray               # I alpha + w x I w of the beam about its CoM, beam frame
-    applied_beam: np.ndarray             # (6,) applied force, torque on the beam (world, about CoM)
+    applied_beam: np.ndarray             # (6,) applied force, torque on the beam (beam frame, about its CoM)
     pmp: dict                            # seat -> (3,) specific force a - g, passenger frame
     theta_rear: float
 
 
-from coaster_mj.sim.constraints import cross as _cross  # noqa: E402
+from coaster_mj.vehicle.rails import cross as _cross  # noqa: E402
 
 
 class LoadExtractor:
-    """Accumulates the stage quantities of one step with the RK4 weights."""
+    """Collects the raw stage arrays of one step; ``finish`` does the maths once for all four.
+
+    Per stage only plain copies of mjData arrays (cheap); the geometry (moving wrenches to
+    joint centres, CoM and PMP accelerations, frame rotations) is vectorised over the stage
+    axis and then averaged with the RK4 weights.
+    """
 
     def __init__(self, model: mujoco.MjModel, index, vehicle):
         self.m = model
         self.index = index
         ob = mujoco.mjtObj.mjOBJ_BODY
-        self.tree = np.array([i for i in range(1, model.nbody) if model.body_rootid[i] == index.body["beam"]])
+        self.beam = index.body["beam"]
+        self.tree = np.array([i for i in range(1, model.nbody) if model.body_rootid[i] == self.beam])
+        self.tree_names = [mujoco.mj_id2name(model, ob, int(i)) for i in self.tree]
         self.joints = [j for j in vehicle.joints.values() if j.type != "free"]
+        self.names = [j.name for j in self.joints]
         self.j_child = np.array([index.body[j.child] for j in self.joints])
         self.j_parent = np.array([index.body[j.parent] for j in self.joints])
-        rot = [index.body["gondola"]] + [mujoco.mj_name2id(model, ob, f"passenger{k}") for k in index.passengers]
-        self.rot = np.array(rot)
+        self.rot = np.array([index.body["gondola"]] +
+                            [mujoco.mj_name2id(model, ob, f"passenger{k}") for k in index.passengers])
         self.rot_mass = model.body_mass[self.rot]
-        self.beam = index.body["beam"]
-        self.pmp_sites = {k: index.pmp_site[k] for k in index.passengers}
+        self.seats = list(index.passengers)
+        self.sites = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")] +
+                              [index.pmp_site[k] for k in self.seats])
         self.q_rear = index.joint_qpos["rear"]
-        self.pivot_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")
-        self.names = [j.name for j in self.joints]
-        self.tree_names = [mujoco.mj_id2name(model, ob, int(i)) for i in self.tree]
-        self._acc = {}
+        nb, ns = model.nbody, len(self.sites)
+        self.buf = {k: np.zeros((4,) + shp) for k, shp in {
+            "cacc": (nb, 6), "cfrc": (nb, 6), "cvel": (nb, 6), "xipos": (nb, 3), "xpos": (nb, 3),
+            "xmat": (nb, 9), "ximat": (nb, 9), "com": (3,), "sx": (ns, 3), "smat": (ns, 9),
+            "theta": (), "xfrc": (6,)}.items()}
+        self.i = 0
 
     def begin(self) -> None:
-        self._acc = {}
-
-    def _add(self, key, w, val):
-        a = self._acc.get(key)
-        if a is None:
-            self._acc[key] = w * val
-        else:
-            a += w * val
+        self.i = 0
 
     def stage(self, d: mujoco.MjData, w: float) -> None:
-        m = self.m
-        mujoco.mj_rnePostConstraint(m, d)
-        c = d.subtree_com[self.beam]
-        # Joint reactions: child on parent at the joint centre (= child body origin), parent frame.
-        f = d.cfrc_int[self.j_child, 3:]
-        tq = d.cfrc_int[self.j_child, :3] + _cross(c - d.xpos[self.j_child], f)
-        rp = d.xmat[self.j_parent].reshape(-1, 3, 3)
-        self._add("jf", w, -np.einsum("kji,kj->ki", rp, f))
-        self._add("jt", w, -np.einsum("kji,kj->ki", rp, tq))
-        # CoM specific forces (a - g) of every tree body, world frame.
-        b = self.tree
-        rc = d.xipos[b] - c
-        om = d.cvel[b, :3]
-        al = d.cacc[b, :3]
-        vel = d.cvel[b, 3:] + _cross(om, rc)
-        spec = d.cacc[b, 3:] + _cross(al, rc) + _cross(om, vel)
-        self._add("spec", w, spec)
-        rb = d.xmat[self.beam].reshape(3, 3)
-        ib = np.searchsorted(b, self.beam)
-        self._add("beam_alpha", w, rb.T @ al[ib])
-        self._add("beam_acc", w, rb.T @ (spec[ib] + GRAVITY))
-        self._add("beam_omega", w, rb.T @ om[ib])
-        # Euler terms I alpha + w x I w (world inertia R I R^T) for the beam and rotating part.
-        sel = np.searchsorted(b, self.rot)
-        eul = self._euler(d, b, om, al)
-        self._add("beam_euler", w, rb.T @ eul[ib])
-        ms = self.rot_mass
-        mtot = ms.sum()
-        crot = (ms[:, None] * d.xipos[self.rot]).sum(0) / mtot
-        arot = (ms[:, None] * spec[sel]).sum(0) / mtot
-        # d/dt H about the moving CoM: own Euler terms plus the parts' relative motion.
-        rr = d.xipos[self.rot] - crot
-        hrot = eul[sel].sum(0) + (ms[:, None] * _cross(rr, spec[sel] - arot)).sum(0)
-        self._add("rot_acc", w, rb.T @ arot)
-        self._add("rot_euler", w, rb.T @ hrot)
-        self._add("rot_lever", w, rb.T @ (crot - d.site_xpos[self.pivot_site]))
-        self._add("applied_beam", w, d.xfrc_applied[self.beam].copy())
-        for k, sid in self.pmp_sites.items():
-            p = d.site_xpos[sid] - c
-            g = self.rot[0]
-            gi = sel[0]
-            vp = d.cvel[g, 3:] + _cross(om[gi], p)
-            ap = d.cacc[g, 3:] + _cross(al[gi], p) + _cross(om[gi], vp)
-            self._add(f"pmp{k}", w, d.site_xmat[sid].reshape(3, 3).T @ ap)
-        self._add("theta", w, float(d.qpos[self.q_rear]))
-
-    def _euler(self, d, b, om, al):
-        r = d.ximat[b].reshape(-1, 3, 3)
-        inertia = self.m.body_inertia[b]
-        wl = np.einsum("kji,kj->ki", r, om)
-        alp = np.einsum("kji,kj->ki", r, al)
-        local = inertia * alp + _cross(wl, inertia * wl)
-        return np.einsum("kij,kj->ki", r, local)
+        mujoco.mj_rnePostConstraint(self.m, d)
+        b, i = self.buf, self.i
+        b["cacc"][i] = d.cacc
+        b["cfrc"][i] = d.cfrc_int
+        b["cvel"][i] = d.cvel
+        b["xipos"][i] = d.xipos
+        b["xpos"][i] = d.xpos
+        b["xmat"][i] = d.xmat
+        b["ximat"][i] = d.ximat
+        b["com"][i] = d.subtree_com[self.beam]
+        b["sx"][i] = d.site_xpos[self.sites]
+        b["smat"][i] = d.site_xmat[self.sites]
+        b["theta"][i] = d.qpos[self.q_rear]
+        b["xfrc"][i] = d.xfrc_applied[self.beam]
+        self.i += 1
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
-        a = self._acc
-        spec = a["spec"]
-        com_acc = {n: spec[i] + GRAVITY for i, n in enumerate(self.tree_names)}
+        b = self.buf
+        w = _RK4_W
+        c = b["com"][:, None, :]                                     # (4, 1, 3)
+        rb = b["xmat"][:, self.beam].reshape(4, 3, 3)                # beam rotation per stage
+
+        def avg(x):   # RK4-weighted stage average (tensordot costs 15 us, this ~1)
+            return (w @ x.reshape(4, -1)).reshape(x.shape[1:])
+
+        def to_beam(vec):                                            # (4, ..., 3) world -> beam
+            return np.einsum("sji,s...j->s...i", rb, vec)
+
+        # Joint reactions: child ON parent at the joint centre (= child origin), parent frame.
+        f = b["cfrc"][:, self.j_child, 3:]
+        tq = b["cfrc"][:, self.j_child, :3] + _cross(c - b["xpos"][:, self.j_child], f)
+        rp = b["xmat"][:, self.j_parent].reshape(4, -1, 3, 3)
+        jf = -avg(np.einsum("skji,skj->ski", rp, f))
+        jt = -avg(np.einsum("skji,skj->ski", rp, tq))
+        # Specific force a - g at every tree CoM (world): cacc is the spatial acceleration
+        # (gravity offset included) about the tree CoM; add w x v for the classical one.
+        tr = self.tree
+        rc = b["xipos"][:, tr] - c
+        om, al = b["cvel"][:, tr, :3], b["cacc"][:, tr, :3]
+        vel = b["cvel"][:, tr, 3:] + _cross(om, rc)
+        spec = b["cacc"][:, tr, 3:] + _cross(al, rc) + _cross(om, vel)          # (4, nt, 3)
+        # Euler terms I alpha + w x I w per body (world), from the body inertia frames.
+        ri = b["ximat"][:, tr].reshape(4, -1, 3, 3)
+        inertia = self.m.body_inertia[tr]
+        wl = np.einsum("skji,skj->ski", ri, om)
+        alp = np.einsum("skji,skj->ski", ri, al)
+        eul = np.einsum("skij,skj->ski", ri, inertia * alp + _cross(wl, inertia * wl))
+        ib = int(np.searchsorted(tr, self.beam))
+        sel = np.searchsorted(tr, self.rot)
+        ms = self.rot_mass[:, None]
+        mtot = ms.sum()
+        crot = (ms * b["xipos"][:, self.rot]).sum(1) / mtot                    # (4, 3)
+        arot = (ms * spec[:, sel]).sum(1) / mtot
+        rr = b["xipos"][:, self.rot] - crot[:, None]
+        hrot = eul[:, sel].sum(1) + (ms * _cross(rr, spec[:, sel] - arot[:, None])).sum(1)
+        # PMP specific forces, passenger frame (sites on the gondola: gondola angular motion).
+        gi = sel[0]
+        p = b["sx"][:, 1:] - c
+        og, ag = om[:, gi][:, None], al[:, gi][:, None]
+        g = self.rot[0]
+        vp = b["cvel"][:, g, None, 3:] + _cross(og, p)
+        ap = b["cacc"][:, g, None, 3:] + _cross(ag, p) + _cross(og, vp)
+        pmp = avg(np.einsum("skji,skj->ski", b["smat"][:, 1:].reshape(4, -1, 3, 3), ap))
+        g_beam = to_beam(np.broadcast_to(GRAVITY, (4, 3)))
+        spec_beam = to_beam(spec[:, ib])
+        xf = b["xfrc"]
         return StepLoads(
             t=t, follower_forces=follower_forces.copy(),
-            joint_force={n: a["jf"][i].copy() for i, n in enumerate(self.names)},
-            joint_torque={n: a["jt"][i].copy() for i, n in enumerate(self.names)},
-            com_acc=com_acc, com_acc_beam=a["beam_acc"],
-            beam_alpha=a["beam_alpha"], beam_omega=a["beam_omega"], rot_com_acc=a["rot_acc"],
-            rot_lever=a["rot_lever"], rot_euler=a["rot_euler"], beam_euler=a["beam_euler"],
-            applied_beam=a["applied_beam"],
-            pmp={k: a[f"pmp{k}"] for k in self.pmp_sites}, theta_rear=float(a["theta"]))
+            joint_force={n: jf[i] for i, n in enumerate(self.names)},
+            joint_torque={n: jt[i] for i, n in enumerate(self.names)},
+            com_acc={n: a for n, a in zip(self.tree_names, avg(spec) + GRAVITY, strict=True)},
+            com_acc_beam=avg(spec_beam + g_beam), beam_spec_acc=avg(spec_beam),
+            beam_alpha=avg(to_beam(al[:, ib])), beam_omega=avg(to_beam(om[:, ib])),
+            rot_com_acc=avg(to_beam(arot)), rot_lever=avg(to_beam(crot - b["sx"][:, 0])),
+            rot_euler=avg(to_beam(hrot)), beam_euler=avg(to_beam(eul[:, ib])),
+            applied_beam=np.concatenate([avg(to_beam(xf[:, :3])), avg(to_beam(xf[:, 3:]))]),
+            pmp={k: pmp[i] for i, k in enumerate(self.seats)}, theta_rear=float(w @ b["theta"]))
+
+
+_RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 
 
 def wheel_normals(follower_forces: np.ndarray, names: list, sides: np.ndarray) -> dict:

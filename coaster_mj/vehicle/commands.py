@@ -1,12 +1,54 @@
-"""CLI wrappers of this stage (placeholder until the stage's issue lands)."""
+"""``coaster-mj model ...``: the vehicle definition and the generated MJCF (thin typer layer)."""
+
+from __future__ import annotations
+
+from pathlib import Path
 
 import typer
 
-from coaster_mj.errors import CoasterError
+from coaster_mj.io import to_json
 
 app = typer.Typer(no_args_is_help=True)
 
 
-@app.command("todo", hidden=True)
-def _todo() -> None:
-    raise CoasterError("this stage is not implemented yet")
+@app.command("build")
+def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehicle", help="Vehicle TOML."),
+          track: Path = typer.Option(Path("tracks/spinner"), "--track", help="Track directory or NL2 CSV."),
+          config: int = typer.Option(1, "--config", help="Occupancy configuration 1-4 (SPEC §3)."),
+          out: Path = typer.Option(..., "--out", help="Output directory (model.xml, summary.json)."),
+          s0: float = typer.Option(0.0, "--s0", help="Heartline s where the car is placed in keyframe 'start' [m]."),
+          json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
+    """Generate the MJCF of the vehicle on a track (loads stand-alone in any MuJoCo tool)."""
+    from coaster_mj.track import load_track
+    from coaster_mj.vehicle.definition import load_vehicle
+    from coaster_mj.vehicle.mjcf import write_model
+
+    veh = load_vehicle(vehicle)
+    trk = load_track(track)
+    summary = write_model(veh, trk, config, out, s0=s0, track_source=str(track))
+    if json_out:
+        typer.echo(to_json(summary))
+    else:
+        typer.echo(f"wrote {out}/model.xml: config {config} (seats {summary['occupied_seats']}), "
+                   f"{summary['tree_dofs']} tree DOFs - {summary['rail_rows']} rail rows = {summary['dof']} DOF, "
+                   f"mass {summary['total_mass_kg']:.1f} kg")
+
+
+@app.command("info")
+def info(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehicle", help="Vehicle TOML."),
+         json_out: bool = typer.Option(False, "--json", help="Print as JSON.")) -> None:
+    """Masses, rotating part and spin inertia per occupancy configuration."""
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    v = load_vehicle(vehicle)
+    d = {"vehicle": str(vehicle), "empty_mass_kg": v.empty_mass, "configs": {
+        c: {"seats": list(v.occupied(c)), "rotating_mass_kg": v.rotating_part(c)[0],
+            "rotating_com_m": v.rotating_part(c)[1], "spin_inertia_kg_m2": v.spin_inertia(c)}
+        for c in sorted(v.occupancy)}}
+    if json_out:
+        typer.echo(to_json(d))
+        return
+    typer.echo(f"{vehicle}: empty mass {v.empty_mass:.1f} kg")
+    for c, e in d["configs"].items():
+        typer.echo(f"  config {c}: seats {e['seats']}, rotating part {e['rotating_mass_kg']:.1f} kg, "
+                   f"spin inertia {e['spin_inertia_kg_m2']:.1f} kg m^2")

@@ -26,6 +26,7 @@ import numpy as np
 
 from coaster_mj.vehicle.definition import Vehicle
 
+FILE_ANCHOR_DISTANCE = 10.0   # [m] anchors of the written model.xml (see write_model)
 _VIS = {"contype": 0, "conaffinity": 0, "group": 1}
 ROW_NORMALS = ("lat", "up")   # row 0: rail left normal, row 1: rail up normal
 
@@ -89,7 +90,8 @@ def _wheel_geoms(v: Vehicle, key: str, bogie_body, wheel_bodies: dict, origins: 
                         size=[0.01, 0, 0])
 
 
-def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_step: float = 1.0) -> mujoco.MjSpec:
+def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_step: float = 1.0,
+               anchor_distance: float | None = None) -> mujoco.MjSpec:
     """MjSpec of the vehicle in occupancy configuration ``config`` (nominal pose at the origin).
 
     ``rails=True`` adds the track's rail tubes as visual capsules (for the stand-alone file;
@@ -161,7 +163,7 @@ def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_st
         _wheel_geoms(v, key, bodies[v.bogies[key].body], bodies, origins)
 
     # Followers and their anchors (nominal pose: rail normals = world y and z).
-    L = cp.anchor_distance
+    L = cp.anchor_distance if anchor_distance is None else anchor_distance
     normals = {"lat": np.array([0.0, 1.0, 0.0]), "up": np.array([0.0, 0.0, 1.0])}
     for f in v.followers():
         bodies[f.body].add_site(name=f.name, pos=(f.point - origins[f.body]).tolist(), size=[0.015, 0, 0],
@@ -258,3 +260,57 @@ def build_model(v: Vehicle, track=None, config: int = 1, rails: bool = False) ->
     spec = build_spec(v, config, track=track, rails=rails)
     model = compile_spec(spec, v.constraints.anchor_distance)
     return BuiltModel(spec, model, model_index(model, v, config), config)
+
+
+def write_model(v: Vehicle, track, config: int, out_dir, s0: float = 0.0, v0: float = 0.0,
+                track_source: str | None = None) -> dict:
+    """Write ``out_dir/model.xml`` (vehicle + rails, loads stand-alone) and ``summary.json``.
+
+    ``qpos0`` is the nominal pose at the origin (rows consistent: the anchors sit at their
+    nominal places); keyframe ``start`` holds the car assembled on the track at s0 with the
+    anchors at distance L along the rail normals (straight rows, consistent with the file's
+    reference lengths). Generated file: never edit it by hand.
+    """
+    from pathlib import Path
+
+    from coaster_mj.io import atomic_output_dir, file_hash, tree_hash, write_summary
+    from coaster_mj.vehicle.rails import RailAnchors, place_car
+
+    if abs(track.gauge - v.gauge) > 1e-9:
+        from coaster_mj.errors import CoasterError
+        raise CoasterError(f"{v.source}: track_interface.gauge = {v.gauge} m does not match the track "
+                           f"gauge {track.gauge} m ({track.source})")
+    built = build_model(v, track, config)
+    m, idx = built.model, built.index
+    d = mujoco.MjData(m)
+    anchors = RailAnchors(m, idx, track, v.constraints.anchor_distance)
+    place_car(m, d, idx, anchors, track, s0, v0)
+    # MJCF text carries 6 significant digits: anchors 1e5 m away would lose ~0.5 m, so the
+    # file uses short anchors (straight rows of FILE_ANCHOR_DISTANCE); the simulation builds its
+    # own model in memory with the [constraints] anchor distance.
+    L = FILE_ANCHOR_DISTANCE
+    mpos = (anchors.point[:, None, :] + L * anchors.normals).reshape(16, 3)
+    spec = build_spec(v, config, track=track, rails=True, anchor_distance=L)
+    spec.add_key(name="start", qpos=d.qpos.tolist(), qvel=d.qvel.tolist(), mpos=mpos.reshape(-1).tolist(),
+                 time=0.0)
+    spec.stat.extent = 6.0
+    spec.stat.center = d.xpos[idx.body["beam"]].tolist()
+    xml = spec.to_xml()
+    nrows = 16
+    summary = {
+        "config": config, "occupied_seats": list(v.occupied(config)), "model_file": "model.xml",
+        "tree_dofs": int(m.nv), "rail_rows": nrows, "dof": int(m.nv - nrows), "n_bodies": int(m.nbody - 1 - 16),
+        "total_mass_kg": float(sum(m.body_mass[i] for i in range(1, m.nbody) if not m.body_mocapid[i] >= 0)),
+        "empty_mass_kg": v.empty_mass, "rotating_mass_kg": v.rotating_part(config)[0],
+        "spin_inertia_kg_m2": v.spin_inertia(config), "timestep_s": float(m.opt.timestep), "s0_m": s0,
+        "file_anchor_distance_m": L,
+        "vehicle_hash": v.sha256, "track_hash": tree_hash([track_source]) if track_source else None,
+    }
+    with atomic_output_dir(out_dir) as tmp:
+        Path(tmp, "model.xml").write_text(xml)
+        mujoco.MjModel.from_xml_path(str(Path(tmp, "model.xml")))   # loads stand-alone, or fail here
+        inputs = {"vehicle": file_hash(v.source)}
+        if track_source:
+            inputs["track"] = summary["track_hash"]
+        write_summary(tmp, summary, inputs=inputs)
+    return summary
