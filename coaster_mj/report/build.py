@@ -142,6 +142,25 @@ def write_report(out: Path, work: Path, available: tuple[str, ...]) -> dict[str,
             "stages_missing": [s for s, _, _ in ORDER if s not in available]}
 
 
+def publish_replay(out: Path) -> None:
+    """``out/ride.rrd``: a hard link to (or copy of) the replay stage's recording."""
+    import os
+    import shutil
+
+    src = out / "replay" / "ride.rrd"
+    dst = out / "ride.rrd"
+    if not src.is_file():
+        dst.unlink(missing_ok=True)
+        return
+    tmp = out / ".ride.rrd.tmp"
+    tmp.unlink(missing_ok=True)
+    try:
+        os.link(src, tmp)
+    except OSError:
+        shutil.copyfile(src, tmp)
+    tmp.replace(dst)
+
+
 def publish(out: Path) -> None:
     """Copy the report to ``out/report.html`` and ``out/report.md`` (figures in report/figures/)."""
     src = out / "report"

@@ -364,6 +364,8 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
     status = {r.name: r for r in results}
     if status["report"].status in ("done", "skipped"):
         build.publish(out)
+    if "replay" in status and status["replay"].status in ("done", "skipped"):
+        build.publish_replay(out)
     summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings)
     tmp = out / ".summary.json.tmp"
     tmp.write_text(to_json(summary) + "\n")

@@ -69,7 +69,15 @@ def run_model(ctx: Context) -> None:
 
 
 def run_ride(ctx: Context) -> None:
-    raise CoasterError("stage ride is not available yet: coaster_mj.sim has no ride simulation")
+    """Ride simulation (issue 8): every configuration in its own process, config_N/ each."""
+    simulate_configs = _require("ride", "coaster_mj.sim.ride", "simulate_configs")
+    ctx.progress(None, f"{len(ctx.settings.configs)} configurations")
+    summary = simulate_configs(ctx.track.resolve(), ctx.vehicle.resolve(), list(ctx.settings.configs), ctx.work,
+                               workers=ctx.settings.workers or None, progress=False)
+    bad = [k for k, v in summary["configurations"].items() if not v.get("completed_cycle")]
+    if bad:
+        raise CoasterError(f"stage ride: {', '.join(bad)} did not complete the ride cycle "
+                           f"(see {ctx.stage_dir('ride')}/config_N/summary.json)")
 
 
 def run_accel(ctx: Context) -> None:
@@ -111,7 +119,14 @@ def run_fatigue(ctx: Context) -> None:
 
 
 def run_replay(ctx: Context) -> None:
-    raise CoasterError("stage replay is not available yet: coaster_mj.viz has no recording writer")
+    """Rerun recording of every configuration's ride (coaster_mj.viz), published as OUT/ride.rrd."""
+    write_replay = _require("replay", "coaster_mj.viz.replay", "write_replay")
+    if not ctx.settings.replay:
+        write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
+        return
+    path = write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd")
+    write_summary(ctx.work, {"written": True, "rrd": "ride.rrd", "bytes": path.stat().st_size,
+                             "configurations": sorted(p.name for p in ctx.stage_dir("ride").glob("config_*"))})
 
 
 def run_report(ctx: Context) -> None:
@@ -139,7 +154,7 @@ STAGES: list[Stage] = [
     Stage("msup", "Mode superposition (+ mode acceleration)", run_msup, ("ride", "modal", "transient"),
           ("vehicle",), ("mesh_size", "sample_dt", "modes"), ("fem",)),
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), (), (), ("fem",)),
-    Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle"),
+    Stage("replay", "Replay recording (rerun)", run_replay, ("ride",), ("track", "vehicle"),
           ("replay",), ("viz",)),
 ]
 
