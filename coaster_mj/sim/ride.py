@@ -507,7 +507,8 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
         table, _, _ = read_timeseries(tmp / "timeseries.parquet")
         summary.update(ride_metrics(table, track.sections))
         summary["energy_gravity_run"] = gravity_run_energy(table)
-        summary.update(vehicle_hash=veh.sha256, track_hash=thash, rows=table.num_rows)
+        summary.update(vehicle_hash=veh.sha256, track_hash=thash, rows=table.num_rows,
+                       track=str(track_path), vehicle=str(vehicle_path))
         inputs = {"vehicle": veh.sha256, "track": thash,
                   **{name: file_hash(p) for name, p in params.files.items()}}
         write_summary(tmp, summary, inputs=inputs)

@@ -31,11 +31,20 @@ G = 9.80665
 TIMELINE = "ride"
 
 
+def rides_dir(run_dir: str | Path) -> Path:
+    """Where the rides of ``run_dir`` are: itself, or ``run_dir/ride`` for a pipeline directory."""
+    run_dir = Path(run_dir)
+    if not list(run_dir.glob("config_*")) and (run_dir / "ride").is_dir():
+        return run_dir / "ride"
+    return run_dir
+
+
 def config_dirs(run_dir: str | Path) -> list[Path]:
     """The config directories of a run: run_dir itself if it holds a timeseries, else its config_*."""
     run_dir = Path(run_dir)
     if (run_dir / "timeseries.parquet").is_file():
         return [run_dir]
+    run_dir = rides_dir(run_dir)
     found = sorted(p for p in run_dir.glob("config_*") if (p / "timeseries.parquet").is_file())
     if not run_dir.exists():
         raise CoasterError(f"{run_dir}: no such directory")
@@ -63,14 +72,16 @@ def _geom_archetype(rr, m: mujoco.MjModel, g: int):
     return None
 
 
-def _log_track(rr, rec, track_path: str | None, step: float = 0.5) -> None:
-    if not track_path:
+def _log_track(rr, rec, track, step: float = 0.5) -> None:
+    """Track lines; ``track`` a Track or a path (a missing file is skipped: the car still shows)."""
+    if not track:
         return
-    from coaster_mj.track import load_track
-    try:
-        track = load_track(track_path)
-    except CoasterError:
-        return          # the track moved since the ride: the replay still shows the car
+    if isinstance(track, (str, Path)):
+        from coaster_mj.track import load_track
+        try:
+            track = load_track(track)
+        except CoasterError:
+            return
     n = max(int(np.ceil(track.length / step)), 2)
     s = np.linspace(0.0, track.length, n + 1)
     if track.closed:
@@ -103,7 +114,7 @@ def _log_config(rr, rec, cdir: Path, every: int) -> dict:
         m = mujoco.MjModel.from_xml_path(str(cdir / "model.xml"))
         bidx = np.arange(0, bt.num_rows, every)
         btc = rr.TimeColumn(TIMELINE, duration=bt["t"].to_numpy()[bidx])
-        names = [c[:-2] for c in bt.column_names if c.endswith("_qw")]
+        names = [c[:-3] for c in bt.column_names if c.endswith("_qw")]
         for name in names:
             pos = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in "xyz"])
             q = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in ("qx", "qy", "qz", "qw")])  # xyzw
@@ -124,8 +135,9 @@ def _log_config(rr, rec, cdir: Path, every: int) -> dict:
             sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"joint_{j}")
             if sid < 0 or f"{j}_Fx" not in cols:
                 continue
-            beam = m.site_bodyid[sid]
-            origin = m.site_pos[sid] if m.body_parentid[beam] == 0 or m.body(beam).name == "beam" else np.zeros(3)
+            # the joint site sits at the child body's origin; the child's pos is in the beam frame
+            child = m.site_bodyid[sid]
+            origin = m.body_pos[child] + m.site_pos[sid]
             F = np.column_stack([col(f"{j}_F{a}") for a in "xyz"])
             F = np.nan_to_num(F) / FORCE_SCALE
             rec.send_columns(f"{key}/car/beam/forces/{j}", indexes=[tcol],
@@ -149,10 +161,15 @@ def _log_config(rr, rec, cdir: Path, every: int) -> dict:
     return info
 
 
-def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int = 1, spawn: bool = False) -> Path:
+def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int = 1, spawn: bool = False,
+                 track=None, recording_id: str | None = None) -> Path:
     """Write the rerun recording of a ride run (default ``RUN_DIR/ride.rrd``); returns its path.
 
-    ``every``: use every n-th row (1 = all). The file appears only when complete.
+    ``run_dir``: a config directory, a directory of config_* (``simulate --out``) or a
+    pipeline directory (rides under ``ride/``). ``every``: use every n-th row (1 = all).
+    ``track``: a Track or track path (default: the one named in the run's summary.json).
+    ``recording_id``: rerun recording id (default ``ride-<dir name>``), so other writers can
+    add entities to the same recording. The file appears only when complete.
     """
     import rerun as rr
 
@@ -161,14 +178,14 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
     rrd = Path(rrd) if rrd is not None else run_dir / "ride.rrd"
     rrd.parent.mkdir(parents=True, exist_ok=True)
     tmp = rrd.with_name(f".{rrd.name}.partial-{os.getpid()}")
-    track_path = None
+    track_path = track
     for cdir in dirs:
         summ = cdir / "summary.json"
         if summ.is_file():
             track_path = track_path or json.loads(summ.read_text()).get("track")
     if track_path is None and (run_dir / "summary.json").is_file():
         track_path = json.loads((run_dir / "summary.json").read_text()).get("track")
-    rec = rr.RecordingStream("coaster-mj", recording_id=f"ride-{run_dir.name}")
+    rec = rr.RecordingStream("coaster-mj", recording_id=recording_id or f"ride-{run_dir.name}")
     try:
         rec.save(str(tmp))
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -182,8 +199,13 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
         tmp.unlink(missing_ok=True)
         raise
     if spawn:
-        rr.spawn(connect=False)
-        rec2 = rr.RecordingStream("coaster-mj")
-        rec2.spawn()
-        rec2.log_file_from_path(rrd)
+        open_viewer(rrd)
     return rrd
+
+
+def open_viewer(rrd: str | Path) -> None:
+    """Open the rerun viewer on a recording (a separate process; returns at once)."""
+    import subprocess
+    import sys
+
+    subprocess.Popen([sys.executable, "-m", "rerun", str(rrd)])
