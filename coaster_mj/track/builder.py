@@ -293,6 +293,10 @@ def _close(lay: Layout, nodes, k_end, phi_end):
     if chord < 1.0:
         raise CoasterError(f"{lay.source}: the last element ends {chord:.2f} m from the start; leave at "
                            "least 1 m for the closing piece")
+    if float((p1 - p0) @ t0) < 0.5 * chord or float((p1 - p0) @ t1) < 0.5 * chord:
+        raise CoasterError(f"{lay.source}: the last element ends at {np.round(p0, 2).tolist()}, not heading "
+                           f"towards the start {np.round(p1, 2).tolist()} (past it or sideways); the closing "
+                           "piece must run forwards into the start")
     lam = chord
     m = max(int(math.ceil(chord / NODE)), 4)
     u = np.arange(1, m) / m

@@ -22,6 +22,8 @@ def _fmt_summary(d: dict) -> str:
         f"max roll rate    {d['max_roll_rate_deg_per_m']:.2f} deg/m at s = {d['max_roll_rate_s_m']:.1f} m"
         + (f"; {d['max_roll_rate_deg_s']:.1f} deg/s at coasting speed" if "max_roll_rate_deg_s" in d else ""),
         f"gauge deviation  {d['gauge_deviation_max_m'] * 1e3:.4f} mm max at s = {d['gauge_deviation_s_m']:.1f} m",
+        f"min clearance    {d['min_clearance_m']:.2f} m between s = {d['min_clearance_s_m'][0]:.0f} and "
+        f"{d['min_clearance_s_m'][1]:.0f} m (heartlines of non-adjacent track)",
         "sections:",
     ]
     for sec in d["sections"]:

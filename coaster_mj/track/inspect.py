@@ -29,6 +29,22 @@ def gauge_deviation(track, s: np.ndarray | None = None) -> tuple[np.ndarray, np.
     return s, dist - track.gauge
 
 
+def min_clearance(track, separation: float = 30.0, step: float = 1.0) -> tuple[float, float, float]:
+    """Smallest heartline distance between two points more than ``separation`` apart along the
+    track (crossings, stacked helix turns): (distance, s1, s2). A buildable layout keeps the
+    car envelope (~2.5 m above the rails) clear: a few metres."""
+    n = max(int(track.length / step), 8)
+    s = np.linspace(0.0, track.length, n, endpoint=not track.closed)
+    p = track.heartline.position(s)
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    gap = np.abs(s[:, None] - s[None, :])
+    if track.closed:
+        gap = np.minimum(gap, track.length - gap)
+    d[gap <= separation] = np.inf
+    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    return float(d[i, j]), float(s[min(i, j)]), float(s[max(i, j)])
+
+
 def track_summary(track, coast_params: CoastParams | None = None) -> dict:
     """Headline numbers of a track (SI units; angles in degrees), JSON-ready."""
     s = _samples(track)
@@ -42,6 +58,7 @@ def track_summary(track, coast_params: CoastParams | None = None) -> dict:
     _, dev = gauge_deviation(track, s)
     i_g = int(np.argmax(np.abs(dev)))
     z = hl.position(s)[:, 2]
+    clear = min_clearance(track)
     out = {
         "source": track.source,
         "length_m": float(track.length),
@@ -57,6 +74,8 @@ def track_summary(track, coast_params: CoastParams | None = None) -> dict:
         "max_roll_rate_s_m": float(s[i_r]),
         "gauge_deviation_max_m": float(abs(dev[i_g])),
         "gauge_deviation_s_m": float(s[i_g]),
+        "min_clearance_m": clear[0],
+        "min_clearance_s_m": [clear[1], clear[2]],
         "z_min_m": float(z.min()),
         "z_max_m": float(z.max()),
     }
