@@ -1,0 +1,57 @@
+"""`coaster-mj simulate`: bad input is one clear line (exit 2); an interrupted run leaves nothing."""
+
+from pathlib import Path
+
+import pytest
+
+from coaster_mj.cli import main
+from coaster_mj.errors import CoasterError
+from coaster_mj.sim.commands import parse_configs
+from coaster_mj.sim.ride import simulate_config
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACK = ROOT / "tests" / "fixtures" / "pipeline_track"
+VEHICLE = ROOT / "models" / "spinning_car.toml"
+
+
+def run_cli(capsys, *args):
+    rc = main(["simulate", *map(str, args)])
+    err = capsys.readouterr().err.strip().splitlines()
+    return rc, err
+
+
+def test_unknown_configuration(capsys, tmp_path):
+    rc, err = run_cli(capsys, "--track", TRACK, "--vehicle", VEHICLE, "--config", "5", "--out", tmp_path / "r")
+    assert rc == 2 and len(err) == 1 and "--config" in err[0] and "'5'" in err[0]
+    assert not (tmp_path / "r").exists()
+    assert parse_configs("all") == [1, 2, 3, 4] and parse_configs(" 3 ") == [3]
+    with pytest.raises(CoasterError):
+        parse_configs("one")
+
+
+def test_missing_track_and_bad_vehicle(capsys, tmp_path):
+    rc, err = run_cli(capsys, "--track", tmp_path / "nope", "--vehicle", VEHICLE, "--config", "1", "--out", tmp_path / "r")
+    assert rc == 2 and len(err) == 1 and "nope" in err[0]
+    bad = tmp_path / "car.toml"
+    bad.write_text(VEHICLE.read_text().replace("mass = 955.3", 'mass = "heavy"', 1))
+    rc, err = run_cli(capsys, "--track", TRACK, "--vehicle", bad, "--config", "1", "--out", tmp_path / "r")
+    assert rc == 2 and len(err) == 1 and "car.toml" in err[0]
+    assert not (tmp_path / "r").exists() or not list((tmp_path / "r").iterdir())
+
+
+def test_track_without_station_is_rejected(capsys, tmp_path):
+    t = tmp_path / "t"
+    t.mkdir()
+    (t / "track.csv").write_text((TRACK / "track.csv").read_text())     # no sections.toml: all gravity
+    rc, err = run_cli(capsys, "--track", t, "--vehicle", VEHICLE, "--config", "1", "--out", tmp_path / "r")
+    assert rc == 2 and len(err) == 1 and "station_exit" in err[0]
+
+
+def test_interrupted_run_leaves_no_results_dir(tmp_path):
+    def interrupt(t, s):
+        if t > 0.05:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        simulate_config(TRACK, VEHICLE, 1, tmp_path / "config_1", progress=interrupt)
+    assert list(tmp_path.iterdir()) == []
