@@ -194,3 +194,18 @@ def test_sections_and_section_at(tmp_path):
         Track.from_frames(*shapes.circle(20.0), sections=[secs[0], Section("gravity", 6, L, {})])
     with pytest.raises(CoasterError, match="cover the whole track"):
         Track.from_frames(*shapes.circle(20.0), sections=[secs[0], Section("gravity", 5, L - 3, {})])
+
+
+def test_projection_clips_at_open_ends():
+    n, a = 12, np.radians(10)
+    s = np.arange(n) * 1.0
+    pos = np.c_[s * np.cos(a), np.zeros(n), s * np.sin(a)]
+    f, l, u = shapes.frames_from_tangent(np.tile([np.cos(a), 0, np.sin(a)], (n, 1)))
+    tr = Track.from_frames(pos, f, l, u)
+    assert not tr.closed and tr.length == pytest.approx(11.0, abs=1e-9)
+    pts = np.array([[-1.0, 0.45, 0.0], [20.0, 0.45, 3.0], [5.0, 0.6, 1.0]])
+    for s0 in (None, np.array([0.5, 10.5, 5.0])):
+        sp, dp = tr.left_rail.project(pts, s0=s0)
+        assert sp[0] == 0.0 and sp[1] == pytest.approx(11.0)
+        assert np.allclose(dp, np.linalg.norm(tr.left_rail.position(sp) - pts, axis=1), atol=1e-12)
+        assert dp[0] == pytest.approx(1.0, abs=1e-9)

@@ -194,14 +194,18 @@ class RailSpline:
             g = gram[:, 1, 1]
             fp = np.maximum(g + gram[:, 0, 2], 0.2 * g)    # f' = |r'|² + d·r'' (gradient step if not convex)
             step = np.minimum(np.maximum(gram[:, 0, 1] / fp, -h), h)  # f/f', at most one knot interval
-            s = s - step
             if closed:
-                s = np.mod(s, length)
+                s = np.mod(s - step, length)
             else:
-                s = np.minimum(np.maximum(s, 0.0), length)
+                s_new = np.minimum(np.maximum(s - step, 0.0), length)
+                step = s - s_new          # the step actually taken (clipped at an open end)
+                s = s_new
             if np.abs(step).max() < tol:
                 break
-        # Distance at the final s: r(s − step) ≈ r − step·r' (error step²|r''|/2, negligible).
+        # Distance at the final s: r(s − step) ≈ r − step·r' (error step²|r''|/2 < 1e-10 m once
+        # converged; exact at a clipped end, where the last step is 0).
+        if np.abs(step).max() >= tol:     # not converged within max_iter: evaluate exactly
+            return s.reshape(shape), np.linalg.norm(self._derivs(s)[0] - p, axis=1).reshape(shape)
         d = m[:, 0] - step[:, None] * m[:, 1]
         dist = np.sqrt(np.einsum("ij,ij->i", d, d))
         return s.reshape(shape), dist.reshape(shape)
