@@ -94,10 +94,15 @@ class RideForces:
         if np.any(self.csite < 0):
             raise CoasterError(f"{veh.source}: the model lacks contact sites for some wheels")
         self.cbody = m.site_bodyid[self.csite].copy()
-        hold, inv = np.unique(self.cbody, return_inverse=True)
+        b_beam, b_gond = sim.index.body["beam"], sim.index.body["gondola"]
+        # bodies the 26 forces act on: 24 wheel holders, the gondola (its drag), the beam (chassis drag)
+        self.pbody_force = np.concatenate([self.cbody, [b_gond, b_beam]])
+        hold, inv = np.unique(self.pbody_force, return_inverse=True)
         self.holder_ids = hold
-        self.A = np.zeros((len(hold), len(self.cbody)))   # sums wheel forces per holder body
-        self.A[inv, np.arange(len(self.cbody))] = 1.0
+        self.A = np.zeros((len(hold), len(self.pbody_force)))   # sums point forces per body
+        self.A[inv, np.arange(len(self.pbody_force))] = 1.0
+        self.F = np.zeros((len(self.pbody_force), 3))
+        self.FT = np.zeros((len(self.pbody_force), 6))
         side = {f.bogie: f.side for f in veh.followers()}
         self.G = assignment_matrix(self.ws, follower_names(), side)
         self.fm = WheelFrictionModel(self.ws.types, params.friction)
@@ -109,7 +114,6 @@ class RideForces:
         self.b_gond = sim.index.body["gondola"]
         self.root = int(m.body_rootid[self.b_beam])
         self.pbody = np.concatenate([self.cbody, [self.b_beam, self.b_beam]])  # the axis point moves with the beam
-        self.dbody = np.array([self.b_gond, self.b_beam])                     # drag: gondola, chassis
         self.P = np.zeros((len(self.pbody), 3))
         self.site_pivot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")
         self.gondola_h = float(veh.bodies["gondola"].com[2] - veh.joints["pivot"].anchor[2])
@@ -171,21 +175,17 @@ class RideForces:
 
         # wheels: normal forces of the previous step -> rolling and bearing resistance
         N = np.maximum(self.G @ ctx.follower_forces.reshape(-1), 0.0)
-        vw = vel[:24]
-        spd = np.sqrt(np.einsum("ij,ij->i", vw, vw))
+        F = self.F                                   # force per point (26, 3), this step
         if opt.friction:
+            vw = vel[:24]
+            spd = np.sqrt(np.einsum("ij,ij->i", vw, vw))
             mu = self.fm.mu1 * np.cbrt(N)
             reg = np.tanh(spd * self.inv_vreg)
             Frr = mu * N * reg
             Fbr = self.fm.bearing(N, v) * reg
             inv = 1.0 / np.maximum(spd, 1e-12)
             c_rr, c_br = -Frr * inv, -Fbr * inv          # force = c * point velocity
-            f = (c_rr + c_br)[:, None] * vw
-            tq = _cross(P[:24] - d.xipos[self.cbody], f)
-            # = ctx.apply_force(body, F, torque=T) per holder body: the documented accumulation
-            # into xfrc_applied, done as one write (apply_joint below marks the step as loaded)
-            xf = d.xfrc_applied
-            xf[self.holder_ids] += self.A @ np.hstack([f, tq])
+            F[:24] = (c_rr + c_br)[:, None] * vw
             loads = ctx.loads
             if loads is not None:
                 pf = loads.joint_force["pivot"]
@@ -196,6 +196,7 @@ class RideForces:
             T_br = -M * math.tanh(om / fp.omega_reg)
         else:
             mu = Frr = Fbr = c_rr = c_br = self.zeros24
+            F[:24] = 0.0
             M = T_br = 0.0
 
         # air drag on the gondola (at its spin axis) and on chassis + bogies (beam CoM)
@@ -205,12 +206,19 @@ class RideForces:
             Dg = float(p.drag.gondola_force(sg, th))
             Dc = float(p.drag.chassis_force(sc))
             c_g, c_c = -Dg / max(sg, 1e-12), -Dc / max(sc, 1e-12)
-            fd = np.array([c_g, c_c])[:, None] * vel[24:]
-            # = ctx.apply_force(body, f, point=P): force and its moment about the body CoM
-            tq = _cross(P[24:] - d.xipos[self.dbody], fd)
-            d.xfrc_applied[self.dbody] += np.hstack([fd, tq])
+            F[24] = c_g * vg
+            F[25] = c_c * vc
         else:
             Dg = Dc = c_g = c_c = 0.0
+            F[24:] = 0.0
+        if opt.friction or opt.drag:
+            # = ctx.apply_force(body, f, point=P) for every point: the documented accumulation
+            # into xfrc_applied (force, and its moment about the body CoM), done as one write;
+            # apply_joint below marks the step as loaded
+            FT = self.FT
+            FT[:, :3] = F
+            FT[:, 3:] = _cross(P - d.xipos[self.pbody_force], F)
+            d.xfrc_applied[self.holder_ids] += self.A @ FT
 
         # motion control
         out = self.ctl.update(t, dt, s, v, -G * float(xb[2, 0]), th, om)
