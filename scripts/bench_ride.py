@@ -1,0 +1,80 @@
+#!/usr/bin/env python3
+"""Ride acceptance figures and timings (issue 8), printed beside the targets.
+
+    python scripts/bench_ride.py [--track tracks/spinner] [--out /tmp/bench_ride] [--skip-single]
+
+1. one configuration alone (config 1, one process): wall time of the full cycle (target <= 15 s);
+2. `--config all`: the four configurations in parallel processes (target <= 40 s on 2 cores);
+3. per configuration: stop offset (<= 1 m), final gondola angle (<= 2 deg), lift speed
+   deviation (<= 2 %), brake exit speed (<= 1 m/s), gravity-run energy mismatch (<= 1 %),
+   mean rolling-friction coefficients vs the thesis (0.0066 running, 0.0039 guide).
+Timings on the shared 2-core machine are noisy: the load average is printed with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from coaster_mj.sim.ride import simulate_configs  # noqa: E402
+
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def report(summary: dict) -> bool:
+    ok_all = True
+    print(f"{'config':8} {'done':5} {'t[s]':>6} {'stop[m]':>8} {'gond[deg]':>9} {'lift dev':>8} {'brake out':>9} "
+          f"{'E mismatch':>10} {'mu run':>7} {'mu guide':>8} {'drift[mm]':>9} {'wall[s]':>7} {'RTF':>5}")
+    for key, s in summary["configurations"].items():
+        e = s.get("energy_gravity_run", {}) or {}
+        checks = [s["completed_cycle"], s["stop_offset_m"] is not None and abs(s["stop_offset_m"]) <= 1.0,
+                  abs(math.degrees(s["final_gondola_angle_rad"])) <= 2.0,
+                  s.get("lift_speed_max_dev_rel", 1.0) <= 0.02, s.get("brake_exit_speed_mps", 9.0) <= 1.0,
+                  (e.get("mismatch_rel") or 1.0) <= 0.01]
+        ok_all &= all(checks)
+        print(f"{key:8} {str(s['completed_cycle']):5} {s['duration_s']:6.1f} {s['stop_offset_m'] or float('nan'):8.3f} "
+              f"{math.degrees(s['final_gondola_angle_rad']):9.3f} {s.get('lift_speed_max_dev_rel', float('nan')):8.4f} "
+              f"{s.get('brake_exit_speed_mps', float('nan')):9.3f} {e.get('mismatch_rel') or float('nan'):10.5f} "
+              f"{s['mean_rolling_friction_coeff_running']:7.4f} {s['mean_rolling_friction_coeff_guide']:8.4f} "
+              f"{s['max_follower_drift_m'] * 1e3:9.3f} {s['wall_s']:7.1f} {s['real_time_factor']:5.2f}"
+              f"  {'ok' if all(checks) else 'FAIL'}")
+    print("targets: stop <= 1 m, gondola <= 2 deg, lift dev <= 0.02, brake out <= 1 m/s, E mismatch <= 0.01; "
+          "thesis mu 0.0066 running / 0.0039 guide")
+    return ok_all
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--track", default=str(ROOT / "tracks" / "spinner"))
+    ap.add_argument("--vehicle", default=str(ROOT / "models" / "spinning_car.toml"))
+    ap.add_argument("--out", default="/tmp/bench_ride")
+    ap.add_argument("--skip-single", action="store_true")
+    ap.add_argument("--workers", type=int, default=4)
+    a = ap.parse_args()
+    out = Path(a.out)
+    if not a.skip_single:
+        print(f"one configuration, one process (load {load()})")
+        t0 = time.perf_counter()
+        s1 = simulate_configs(a.track, a.vehicle, [1], out / "single", progress=False)
+        w = time.perf_counter() - t0
+        c = s1["configurations"]["config_1"]
+        print(f"  config 1: {c['duration_s']:.1f} s simulated in {c['wall_s']:.1f} s ride wall, {w:.1f} s with I/O "
+              f"(target <= 15 s); {c['steps']} steps, {1e6 * c['wall_s'] / c['steps']:.0f} us/step")
+    print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
+    t0 = time.perf_counter()
+    s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
+    print(f"  all four: {time.perf_counter() - t0:.1f} s wall (target <= 40 s on 2 cores)")
+    return 0 if report(s) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
