@@ -4,8 +4,9 @@
 A car runs along the track at ``--speed`` with time step ``--dt``; each step its eight
 follower points (four per rail, 0.6 m apart along the bogies, 1 mm off the rail as a
 constraint drift would put them) are projected onto their rail with the previous step's
-s as warm start, as the simulation does. Prints the amortised cost of one projection;
-the last line is a JSON object with ``projection_us`` (per point) and the per-step cost.
+s as warm start, as the simulation does. Prints the amortised cost of one projection,
+for two RailSpline.project calls (4 points each) and for one Track.project_rails call (8);
+the last line is a JSON object with ``projection_us`` (per point, one-call path) and the rest.
 Acceptance: projection_us <= 20. Benchmarks on a shared machine are noisy: the load
 average is printed with the result.
 """
@@ -49,6 +50,13 @@ def main() -> None:
         for j, rail in enumerate(rails):
             s_prev[j], d = rail.project(pts[k][j], s0=s_prev[j])
     t_proj = time.perf_counter() - t0
+    # the same with Track.project_rails: all eight in one call
+    rail_of = np.repeat([0, 1], 4)
+    s_all = np.concatenate([np.mod(s_car + offsets, track.length)] * 2)
+    t0 = time.perf_counter()
+    for k in range(args.steps):
+        s_all, _ = track.project_rails(np.vstack(pts[k]), rail_of, s_all)
+    t_one = time.perf_counter() - t0
     # accuracy check of the last step against a cold (seeded) projection
     for j, rail in enumerate(rails):
         s_cold, d_cold = rail.project(pts[-1][j])
@@ -61,8 +69,14 @@ def main() -> None:
     print(f"track {track.source}: {track.length:.1f} m, {int(track.length / track.ds)} knots, load {t_load * 1e3:.1f} ms")
     print(f"{args.steps} steps x 8 follower points (2 calls of 4), warm start: "
           f"{per_step:.1f} us per step, {per_point:.2f} us per projection (load average {load:.2f})")
+    one_call = t_one / args.steps * 1e6
+    print(f"Track.project_rails, all 8 in one call: {one_call:.1f} us per step, {one_call / 8:.2f} us per projection")
     print(f"warm vs cold projection distance difference: {err:.2e} m")
-    print(json.dumps({"projection_us": round(per_point, 3), "step_8_points_us": round(per_step, 2),
+    # projection_us: the amortised cost of one projection on the simulation's path (all eight
+    # followers in one Track.project_rails call); the per-rail RailSpline.project figure beside it.
+    print(json.dumps({"projection_us": round(one_call / 8, 3), "step_8_points_us": round(one_call, 2),
+                      "per_rail_calls_projection_us": round(per_point, 3),
+                      "per_rail_calls_step_us": round(per_step, 2),
                       "track_load_ms": round(t_load * 1e3, 2), "warm_cold_diff_m": err,
                       "load_average": load, "track_length_m": track.length}))
 

@@ -209,3 +209,17 @@ def test_projection_clips_at_open_ends():
         assert sp[0] == 0.0 and sp[1] == pytest.approx(11.0)
         assert np.allclose(dp, np.linalg.norm(tr.left_rail.position(sp) - pts, axis=1), atol=1e-12)
         assert dp[0] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_project_rails_in_one_call_matches_per_rail():
+    rng = np.random.default_rng(3)
+    tr = Track.from_frames(*shapes.helix(12.0, 4.0, 1.5, n=250, bank=0.4))
+    s_true = rng.uniform(2, tr.length - 2, 8)
+    rail = np.array([0, 0, 1, 1, 0, 0, 1, 1])
+    pts = np.where(rail[:, None] == 0, tr.left_rail.position(s_true), tr.right_rail.position(s_true))
+    pts = pts + rng.normal(scale=2e-3, size=(8, 3))
+    s0 = s_true + 0.015
+    s, d = tr.project_rails(pts, rail, s0)
+    for j, spl in enumerate((tr.left_rail, tr.right_rail)):
+        sj, dj = spl.project(pts[rail == j], s0=s0[rail == j])
+        assert np.allclose(s[rail == j], sj, atol=1e-10) and np.allclose(d[rail == j], dj, atol=1e-12)

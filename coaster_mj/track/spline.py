@@ -85,6 +85,54 @@ class UniformCubic:
         return np.matmul((t[:, None] ** self._pow)[:, None, :], self._d[k])[:, 0, :]
 
 
+def _eval_rows(c: UniformCubic, dmat, s, offset):
+    """Rows r, r', r'' of the curve(s) at s, (n, 3, 3); ``offset`` selects a stacked curve."""
+    k = (s * c._inv_h).astype(np.intp)
+    t = s - k * c.h
+    return np.matmul((t[:, None] ** c._pow)[:, None, :], dmat[k + offset]).reshape(len(s), 3, 3)
+
+
+def newton_project(c: UniformCubic, p, s, offset=0, tol=1e-5, max_iter=30, dmat=None):
+    """Closest point by Newton on f(s) = (r(s) − p)·r'(s), vectorised: returns (s, dist).
+
+    The hot path of the simulation (8 follower points per step): ~15 numpy calls per
+    iteration whatever n. ``dmat``/``offset`` let several curves on the same knots (both rails)
+    be projected in one call: ``dmat`` their stacked segment matrices, ``offset`` (n,) the
+    first segment of each point's curve.
+    """
+    h, length, closed = c.h, c.length, c.closed
+    dmat = c._d if dmat is None else dmat
+    m = None
+    step = np.zeros(len(p))
+    for _ in range(max_iter):
+        m = _eval_rows(c, dmat, s, offset)                  # rows r, r', r''
+        m[:, 0] -= p                                       # rows d = r − p, r', r''
+        gram = np.matmul(m, m.transpose(0, 2, 1))          # all their dot products
+        g = gram[:, 1, 1]
+        fp = np.maximum(g + gram[:, 0, 2], 0.2 * g)        # f' = |r'|² + d·r'' (gradient step if not convex)
+        step = gram[:, 0, 1] / fp                          # f / f'
+        amax = np.abs(step).max()
+        if amax > h:                                       # at most one knot interval
+            step = np.clip(step, -h, h)
+        if closed:
+            s = np.mod(s - step, length)
+        else:
+            s_new = np.minimum(np.maximum(s - step, 0.0), length)
+            step = s - s_new                               # the step taken (clipped at an open end)
+            s = s_new
+            amax = np.abs(step).max()
+        if amax < tol:
+            break
+    else:  # not converged within max_iter: evaluate the distance exactly
+        m = _eval_rows(c, dmat, s, offset)
+        m[:, 0] -= p
+        step[:] = 0.0
+    # Distance at the final s: r(s − step) ≈ r − step·r' (error step²|r''|/2 < 1e-10 m once
+    # converged; exact at a clipped end, where the last step is 0).
+    d = m[:, 0] - step[:, None] * m[:, 1]
+    return s, np.sqrt(np.einsum("ij,ij->i", d, d))
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
@@ -179,35 +227,7 @@ class RailSpline:
         return self._newton(p, s, tol, max_iter, shape)
 
     def _newton(self, p, s, tol, max_iter, shape):
-        # Hot path (8 follower points per simulation step): everything inline, ~10 numpy
-        # calls per iteration on (n, 3) arrays.
-        c = self._c
-        h, inv_h, dmat, pw = c.h, c._inv_h, c._d, c._pow
-        closed, length = self.closed, self.length
-        n = len(p)
-        for _ in range(max_iter):
-            k = (s * inv_h).astype(np.intp)
-            t = s - k * h
-            m = np.matmul((t[:, None] ** pw)[:, None, :], dmat[k]).reshape(n, 3, 3)  # rows r, r', r''
-            m[:, 0] -= p                                   # rows d = r − p, r', r''
-            gram = np.matmul(m, m.transpose(0, 2, 1))      # all their dot products
-            g = gram[:, 1, 1]
-            fp = np.maximum(g + gram[:, 0, 2], 0.2 * g)    # f' = |r'|² + d·r'' (gradient step if not convex)
-            step = np.minimum(np.maximum(gram[:, 0, 1] / fp, -h), h)  # f/f', at most one knot interval
-            if closed:
-                s = np.mod(s - step, length)
-            else:
-                s_new = np.minimum(np.maximum(s - step, 0.0), length)
-                step = s - s_new          # the step actually taken (clipped at an open end)
-                s = s_new
-            if np.abs(step).max() < tol:
-                break
-        # Distance at the final s: r(s − step) ≈ r − step·r' (error step²|r''|/2 < 1e-10 m once
-        # converged; exact at a clipped end, where the last step is 0).
-        if np.abs(step).max() >= tol:     # not converged within max_iter: evaluate exactly
-            return s.reshape(shape), np.linalg.norm(self._derivs(s)[0] - p, axis=1).reshape(shape)
-        d = m[:, 0] - step[:, None] * m[:, 1]
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        s, dist = newton_project(self._c, p, s, 0, tol, max_iter)
         return s.reshape(shape), dist.reshape(shape)
 
     def _seed(self, p: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from scipy.interpolate import CubicSpline
 from coaster_mj.errors import CoasterError
 from coaster_mj.track.nl2 import TrackNodes, read_nl2_csv, validate_nodes
 from coaster_mj.track.sections import Section, read_sections_file, section_index, validate_sections
-from coaster_mj.track.spline import RailSpline, UniformCubic
+from coaster_mj.track.spline import RailSpline, UniformCubic, newton_project
 
 DEFAULT_GAUGE = 0.9   # m, rail spacing of the spinning coaster (thesis App. C)
 DEFAULT_DS = 1.0      # m, control-point increment (thesis §2.3.2, Table 2.3)
@@ -142,6 +142,19 @@ class Track:
         s = self.knots()
         f = self.heartline.frame(s)
         return TrackNodes(self.heartline.position(s), f[..., 0], f[..., 1], f[..., 2], source=self.source)
+
+    def project_rails(self, points, rail, s0):
+        """Project points onto their rails in ONE vectorised call (the simulation's 8 followers):
+        ``rail`` (n,) 0 = left, 1 = right; warm start ``s0`` (n,). Returns (s, dist) like
+        :meth:`RailSpline.project`; half the cost of one call per rail."""
+        c = self.left_rail._c
+        if not hasattr(self, "_rails_d"):
+            self._rails_d = np.concatenate([self.left_rail._c._d, self.right_rail._c._d])
+            self._rails_m = self.left_rail._c._d.shape[0]
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        s = c.wrap(np.asarray(s0, dtype=float).reshape(-1) * np.ones(len(p)))
+        off = np.asarray(rail, dtype=np.intp).reshape(-1) * self._rails_m
+        return newton_project(c, p, s, off, dmat=self._rails_d)
 
     def rail(self, side: str) -> RailSpline:
         if side not in ("left", "right"):
