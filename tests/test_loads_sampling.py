@@ -65,7 +65,8 @@ def test_gravity_recovered_from_beam_force_balance(tmp_path):
     cols = ride_columns(2, duration=5.0)
     p = write_ride(tmp_path, cols, 2, drop=("beam_gx", "beam_gy", "beam_gz"))
     r = read_ride(p)
-    g = gravity_in_beam_frame(r, M_BEAM)
+    g, src = gravity_in_beam_frame(r, M_BEAM)
+    assert src == "force balance"
     np.testing.assert_allclose(g, np.column_stack([cols["beam_gx"], cols["beam_gy"], cols["beam_gz"]]),
                                atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(g, axis=1), 9.80665, rtol=1e-12)
@@ -146,3 +147,27 @@ def test_broken_parquet_is_an_error(tmp_path):
     (d / "timeseries.parquet").write_bytes(b"not parquet at all")
     with pytest.raises(CoasterError, match="timeseries.parquet: not a readable parquet file"):
         load_samples([tmp_path])
+
+
+def test_gravity_from_bodies_parquet(tmp_path):
+    """The beam's world orientation (bodies.parquet) gives gravity in the beam frame."""
+    cols = ride_columns(3, duration=5.0)
+    p = write_ride(tmp_path, cols, 3, drop=("beam_gx", "beam_gy", "beam_gz"), bodies=True)
+    g, src = gravity_in_beam_frame(read_ride(p), None)
+    assert src == "bodies.parquet"
+    np.testing.assert_allclose(g, np.column_stack([cols["beam_gx"], cols["beam_gy"], cols["beam_gz"]]),
+                               atol=1e-9)
+    # a rest pose check by hand: identity quaternion -> g = (0, 0, -g0) in the beam frame
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from coaster_mj.loads.sampling import gravity_from_bodies
+    n = cols["t"].size
+    pq.write_table(pa.table({"t": cols["t"], "beam_qw": np.ones(n), "beam_qx": np.zeros(n),
+                             "beam_qy": np.zeros(n), "beam_qz": np.zeros(n)}), p.parent / "bodies.parquet")
+    np.testing.assert_allclose(gravity_from_bodies(read_ride(p)), np.tile([0, 0, -9.80665], (n, 1)))
+    # 90 deg nose-down pitch about y (q = cos45 + sin45 j): gravity along +x of the beam
+    s2 = np.sqrt(0.5)
+    pq.write_table(pa.table({"t": cols["t"], "beam_qw": np.full(n, s2), "beam_qx": np.zeros(n),
+                             "beam_qy": np.full(n, s2), "beam_qz": np.zeros(n)}), p.parent / "bodies.parquet")
+    np.testing.assert_allclose(gravity_from_bodies(read_ride(p))[0], [9.80665, 0, 0], atol=1e-12)

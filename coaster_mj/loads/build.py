@@ -79,6 +79,7 @@ def summary_dict(res: LoadcaseResult) -> dict:
         "configs": [r.config for r in res.rides],
         "n_samples_per_config": {str(c): int(np.sum(res.samples["config"] == c))
                                  for c in sorted({r.config for r in res.rides})},
+        "gravity_source": {str(r.config): r.gravity_source for r in res.rides},
         "frame": "vehicle (x forward, y left, z up); *_thesis.csv in the thesis/Ansys frame",
         "roll_symmetric": res.roll_symmetric,
         "theta_max_rad": float(res.conventional["theta"][0]),

@@ -13,9 +13,9 @@ Acceleration convention of the loadcases. The thesis's Tables 3.1 and K.2 list t
 "acceleration" as the body-force acceleration ``a = g − a_kin`` (at rest a = g, i.e. −9.8 m/s²
 along the vertical axis; the pivot force is ≈ m_rot·a, e.g. Table 3.1: F_y = −14602 N with
 a_y = −17.63 m/s²; Ansys gets ACEL = −a, App. L). The ride writes the kinematic acceleration
-``beam_a*`` (no gravity), so the gravity vector in the beam frame is needed:
-``beam_gx, beam_gy, beam_gz`` columns when the ride writes them, otherwise it is recovered
-from Newton's law for the beam (see :func:`gravity_in_beam_frame`). The angular acceleration
+``beam_a*`` (no gravity), so the gravity vector in the beam frame is needed: from
+``beam_gx, beam_gy, beam_gz`` columns when the ride writes them, from the beam's orientation
+in ``bodies.parquet``, or else from Newton's law for the beam (:func:`gravity_in_beam_frame`). The angular acceleration
 follows the same body-force sign, ``alpha = −α_kin``: App. L applies ``DCGOMG = −alpha`` just
 as ``ACEL = −a``, so the body force per unit mass at r from the CoM is ``a + alpha × r`` (the
 centripetal term ω×(ω×r) of the slowly rotating beam left out, as in the thesis).
@@ -68,6 +68,7 @@ class Ride:
     track_hash: str
     columns: dict[str, np.ndarray]
     units: dict[str, str] = field(default_factory=dict)
+    gravity_source: str = ""
 
     @property
     def duration(self) -> float:
@@ -155,25 +156,59 @@ def check_consistent(rides: list[Ride]) -> None:
         seen[r.config] = r.path
 
 
-def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> np.ndarray:
-    """Gravity vector in the beam frame per output row, (n, 3) [m/s²].
+def gravity_from_bodies(ride: Ride) -> np.ndarray | None:
+    """Gravity in the beam frame from the beam's world orientation in ``bodies.parquet``.
 
-    Taken from the ride's ``beam_g*`` columns when present. Otherwise from Newton's law for
-    the beam (thesis eq. 2.12 rearranged): m·a_kin = F_pivot + F_front + F_rear + m·g, so
-    g = a_kin − (F_pivot + F_front + F_rear)/m. External forces acting on the beam itself
-    (drive, lift, chassis drag: the x-terms of eq. 2.12) are not in the joint loads; the
-    recovered "gravity" then holds them as well, which is exactly the body load that the FE's
+    The ride writes the world pose of every body beside the timeseries (docs/interfaces.md,
+    MuJoCo ``xquat`` = (w, x, y, z), body → world); the beam's body frame has the vehicle axes.
+    g_beam = Rᵀ·(0, 0, −g0), i.e. −g0 times the third row of R. ``None`` when absent.
+    """
+    p = ride.path.parent / "bodies.parquet"
+    if not p.is_file():
+        return None
+    names = ["t", "beam_qw", "beam_qx", "beam_qy", "beam_qz"]
+    try:
+        if not set(names) <= set(pq.read_schema(p).names):
+            return None
+        tab = pq.read_table(p, columns=names)
+    except Exception as exc:  # pyarrow raises several types for a broken file
+        raise CoasterError(f"{p}: not a readable parquet file ({exc})") from exc
+    v = {n: tab.column(n).to_numpy(zero_copy_only=False).astype(float) for n in names}
+    t = ride.columns["t"]
+    if v["t"].size != t.size or np.max(np.abs(v["t"] - t)) > 1e-9:
+        raise CoasterError(f"{p}: its rows do not match the times of {ride.path.name}")
+    w, x, y, z = (v[f"beam_q{k}"] for k in "wxyz")
+    nrm = np.sqrt(w * w + x * x + y * y + z * z)
+    if np.any(~np.isfinite(nrm)) or np.any(np.abs(nrm - 1.0) > 1e-3):
+        raise CoasterError(f"{p}: beam quaternion not of unit length")
+    w, x, y, z = w / nrm, x / nrm, y / nrm, z / nrm
+    row3 = np.column_stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    return -G0 * row3
+
+
+def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> tuple[np.ndarray, str]:
+    """Gravity vector in the beam frame per output row, (n, 3) [m/s²], and its source.
+
+    In this order: the ride's ``beam_g*`` columns; the beam orientation of ``bodies.parquet``
+    (:func:`gravity_from_bodies`); Newton's law for the beam (thesis eq. 2.12 rearranged):
+    m·a_kin = F_pivot + F_front + F_rear + F_applied + m·g, so
+    g + F_applied/m = a_kin − (F_pivot + F_front + F_rear)/m. The forces applied to the beam
+    itself (drive, brake, friction resultants, chassis drag: the x-terms of eq. 2.12) are not in
+    the joint loads; this "gravity" then holds them as well, which is the body load the FE's
     supports must balance to reproduce the simulated joint reactions (§3.3).
     """
     c = ride.columns
     if all(k in c for k in GRAVITY_COLUMNS):
-        return np.column_stack([c[k] for k in GRAVITY_COLUMNS])
+        return np.column_stack([c[k] for k in GRAVITY_COLUMNS]), "columns"
+    g = gravity_from_bodies(ride)
+    if g is not None:
+        return g, "bodies.parquet"
     if beam_mass is None:
-        raise CoasterError(f"{ride.path}: no beam_gx/beam_gy/beam_gz columns and no beam mass "
-                           "given to recover gravity from the beam's force balance")
+        raise CoasterError(f"{ride.path}: no beam_gx/beam_gy/beam_gz columns, no bodies.parquet "
+                           "and no beam mass given to recover gravity from the beam's force balance")
     a_kin = np.column_stack([c[f"beam_a{a}"] for a in AXES])
     f = sum(np.column_stack([c[f"{j}_F{a}"] for a in AXES]) for j in ("pivot", "front", "rear"))
-    return a_kin - f / beam_mass
+    return a_kin - f / beam_mass, "force balance"
 
 
 def sample_times(t: np.ndarray, dt: float, path: Path | str = "") -> np.ndarray:
@@ -213,7 +248,7 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     """
     c = ride.columns
     ts = sample_times(c["t"], dt, ride.path)
-    g = gravity_in_beam_frame(ride, beam_mass)
+    g, ride.gravity_source = gravity_in_beam_frame(ride, beam_mass)
     names = ["s"] + [f"pivot_{k}" for k in LOAD_COMPONENTS] + [f"beam_al{a}" for a in AXES] \
         + ["theta_rear"] + [f"{j}_{k}" for j in ("front", "rear") for k in LOAD_COMPONENTS]
     raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES])])

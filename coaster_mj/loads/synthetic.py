@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+from scipy.spatial.transform import Rotation
 
 from coaster_mj.loads.sampling import G0, LOAD_COMPONENTS
 
@@ -88,15 +89,24 @@ def ride_columns(config: int, duration: float = 100.0, dt_out: float = 0.01, see
         cols[f"beam_g{a}"] = g[:, k]
         cols[f"rot_a{a}"] = a_rot[:, k] - g[:, k]         # specific force a - g (StepLoads.rot_com_acc)
     cols["theta_rear"] = theta
+    # beam attitude as MuJoCo xquat (w, x, y, z) for bodies.parquet: R = Rx(roll) then Ry(pitch)
+    # (extrinsic), so that g_beam = R^T (0, 0, -g0) is the g above
+    q = Rotation.from_euler("xy", np.column_stack([roll, pitch])).as_quat()      # (x, y, z, w)
+    for k, a in enumerate("wxyz"):
+        cols[f"beam_q{a}"] = q[:, (3, 0, 1, 2)[k]]
     return cols
 
 
 def write_ride(path: str | Path, columns: dict, config: int, vehicle_hash: str = "veh0",
-               track_hash: str = "trk0", drop: tuple[str, ...] = ()) -> Path:
-    """Write one ``config_N/timeseries.parquet`` (optionally without some columns)."""
+               track_hash: str = "trk0", drop: tuple[str, ...] = (), bodies: bool = False) -> Path:
+    """Write one ``config_N/timeseries.parquet`` (optionally without some columns) and, with
+    ``bodies``, a ``bodies.parquet`` holding the beam's world orientation (t, beam_q*)."""
     d = Path(path) / f"config_{config}"
     d.mkdir(parents=True, exist_ok=True)
-    keep = {k: v for k, v in columns.items() if k not in drop}
+    quat = [f"beam_q{a}" for a in "wxyz"]
+    if bodies:
+        pq.write_table(pa.table({"t": columns["t"], **{k: columns[k] for k in quat}}), d / "bodies.parquet")
+    keep = {k: v for k, v in columns.items() if k not in drop and k not in quat}
     units = {k: ("s" if k == "t" else "m" if k == "s" else "N" if "_F" in k else "N*m" if "_T" in k
                  else "rad" if k == "theta_rear" else "m/s^2") for k in keep}
     table = pa.table(keep).replace_schema_metadata({

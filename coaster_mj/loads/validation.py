@@ -5,17 +5,18 @@ lever arms and accelerations give:
 
 * pivot forces (Fig. 2.18): F_pivot = −m_rot·(a_rot − g), the rotating part's CoM specific
   force ``rot_a*`` (needs those ride columns);
-* pivot torques eq. 2.11: T = r × F_pivot with r the rotating part's CoM from the pivot,
-  turned by the gondola angle; T_z = 0 by the nature of the joint (not compared: our pivot
-  carries the bearing friction moment and the spin control torque);
-* sum of axle forces eq. 2.12: F_front + F_rear = m_b·(a_b − g) − F_pivot − F_ext (needs the
-  ride's gravity columns ``beam_g*``; F_ext, the drive/brake/friction resultants applied at the
-  beam CoM, is taken from ``ctrl_F`` along x when present);
+* pivot torques eq. 2.11: T = −r × m_rot·(a_rot − g) with r the rotating part's CoM from the
+  pivot, turned by the gondola angle (without ``rot_a*``: with the measured pivot force, as
+  §2.8.2 does); the rotating part's own dH/dt is left out as in eq. 2.11; T_z = 0 by the
+  nature of the joint (not compared: our pivot carries bearing friction and spin control);
+* sum of axle forces eq. 2.12: F_front + F_rear = m_b·(a_b − g) − F_pivot − F_applied, with
+  gravity from an independent source (``beam_g*`` columns or the beam orientation in
+  ``bodies.parquet``) and F_applied = ``ctrl_F`` along x (drives and brakes; friction
+  resultants applied at the beam, if any, are not in the files and show in x);
 * rear torques eq. 2.13: T_x = −T_x,pivot·cos θ, T_y = −T_x,pivot·sin θ.
 
-The Newton–Euler functions of the vehicle issue (``coaster_mj.sim.newton_euler``) are used
-when that module provides them; the relations above are otherwise evaluated here on the ride
-columns. Metrics: RMS error in % of the signal's RMS (the vehicle issue's ≤ 1 % criterion)
+The relations are evaluated with the vehicle issue's functions (``coaster_mj.sim.newton_euler``:
+``pivot_force``, ``pivot_torque``, ``axle_forces``, ``rear_torque_thesis``, ``rms_error``). Metrics: RMS error in % of the signal's RMS (the vehicle issue's ≤ 1 % criterion)
 and the relative percentage difference RPD of eq. 3.2 with the eq.-3.3 condition
 (|S| + |A|)/2 > 5, as Table 3.2 reports them (minimum, average of all, average > 5, maximum).
 """
@@ -26,17 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
-from coaster_mj.loads.sampling import AXES, Ride
+from coaster_mj.loads.sampling import AXES, Ride, gravity_in_beam_frame
+from coaster_mj.sim import newton_euler as ne
 
 
 def rms_error_pct(measured: np.ndarray, calculated: np.ndarray) -> float:
-    """RMS(measured − calculated) in % of RMS(measured) (0 for a zero signal matched exactly)."""
+    """RMS(measured − calculated) in % of RMS(measured): the vehicle issue's
+    ``newton_euler.rms_error`` in percent (0 for a zero signal matched exactly)."""
     m, c = np.asarray(measured, float), np.asarray(calculated, float)
-    den = np.sqrt(np.mean(m * m))
-    num = np.sqrt(np.mean((m - c) ** 2))
-    if den == 0:
-        return 0.0 if num == 0 else float("inf")
-    return float(100.0 * num / den)
+    if not np.any(m):
+        return 0.0 if not np.any(c) else float("inf")
+    return 100.0 * ne.rms_error(c, m)
 
 
 def rpd(s: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -68,29 +69,41 @@ def lever_arm_series(r0: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def relations(ride: Ride, m_rot: float, r0: np.ndarray, m_beam: float,
-              extra: dict[str, np.ndarray] | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{quantity: (measured, calculated)} of the §2.8 relations computable from the ride."""
+              extra: dict[str, np.ndarray] | None = None,
+              gravity: np.ndarray | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{quantity: (measured, calculated)} of the §2.8 relations computable from the ride,
+    evaluated with the vehicle issue's Newton–Euler functions (coaster_mj.sim.newton_euler).
+
+    ``gravity``: gravity in the beam frame (n, 3) from an independent source (columns or the
+    beam orientation); without it eq. 2.12 is not checked (the force-balance fallback of the
+    sampling would make it circular).
+    """
     c = {**ride.columns, **(extra or {})}
     f_piv = _vec(c, "pivot_F")
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if all(f"rot_a{a}" in c for a in AXES):                  # Fig. 2.18
-        calc = -m_rot * _vec(c, "rot_a")
+        a_rot = _vec(c, "rot_a")
+        calc = ne.pivot_force(m_rot, a_rot)
         for k, a in enumerate(AXES):
             out[f"pivot_F{a}"] = (f_piv[:, k], calc[:, k])
+    else:                                                    # eq. 2.11 on the measured force
+        a_rot = -f_piv / m_rot
     if "gondola_angle" in c:                                 # eq. 2.11
-        t_calc = np.cross(lever_arm_series(np.asarray(r0, float), c["gondola_angle"]), f_piv)
+        lever = lever_arm_series(np.asarray(r0, float), c["gondola_angle"])
+        t_calc = ne.pivot_torque(m_rot, a_rot, lever)
         for k, a in enumerate(AXES[:2]):
             out[f"pivot_T{a}"] = (c[f"pivot_T{a}"], t_calc[:, k])
-    if all(f"beam_g{a}" in c for a in AXES):                 # eq. 2.12
-        axles = _vec(c, "front_F") + _vec(c, "rear_F")
-        calc = m_beam * (_vec(c, "beam_a") - _vec(c, "beam_g")) - f_piv
+    if gravity is not None:                                  # eq. 2.12
+        applied = np.zeros_like(f_piv)
         if "ctrl_F" in c:
-            calc[:, 0] -= c["ctrl_F"]
+            applied[:, 0] = c["ctrl_F"]                      # drive/brake along the track ≈ beam x
+        calc = ne.axle_forces(m_beam, _vec(c, "beam_a") - gravity, f_piv, applied)
+        axles = _vec(c, "front_F") + _vec(c, "rear_F")
         for k, a in enumerate(AXES):
             out[f"axles_F{a}"] = (axles[:, k], calc[:, k])
-    th = c["theta_rear"]                                     # eq. 2.13
-    out["rear_Tx"] = (c["rear_Tx"], -c["pivot_Tx"] * np.cos(th))
-    out["rear_Ty"] = (c["rear_Ty"], -c["pivot_Tx"] * np.sin(th))
+    rt = ne.rear_torque_thesis(c["pivot_Tx"], c["theta_rear"])   # eq. 2.13
+    out["rear_Tx"] = (c["rear_Tx"], rt[:, 0])
+    out["rear_Ty"] = (c["rear_Ty"], rt[:, 1])
     return out
 
 
@@ -121,7 +134,9 @@ def validate_rides(rides: list[Ride], vehicle=None, masses: dict | None = None) 
             m_rot, com, _ = vehicle.rotating_part(r.config)
             r0 = com - vehicle.joints["pivot"].anchor
             m_beam = vehicle.bodies["beam"].mass
-        rel = relations(r, m_rot, r0, m_beam, _full_columns(r))
+        g, source = gravity_in_beam_frame(r, m_beam)
+        rel = relations(r, m_rot, r0, m_beam, _full_columns(r),
+                        gravity=None if source == "force balance" else g)
         table[str(r.config)] = {q: {"rms_error_pct": rms_error_pct(m, c), **rpd_stats(m, c)}
                                 for q, (m, c) in rel.items()}
         table[str(r.config)]["_series"] = rel
