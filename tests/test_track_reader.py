@@ -159,3 +159,14 @@ def test_bad_toml_syntax_and_gauge(good_lines, tmp_path, capsys):
     (tmp_path / "sections.toml").write_text("[track]\ngauge = -1.0\n" + text)
     assert main(["track", "info", str(tmp_path)]) == 2
     assert "gauge" in capsys.readouterr().err
+
+
+def test_nl2_export_style_crlf_bom_six_decimals(good_lines, tmp_path):
+    """A file as NoLimits writes it: BOM, CRLF, vectors with 6 decimals, trailing tab."""
+    rows = [good_lines[0]]
+    for line in good_lines[1:]:
+        f = line.split("\t")
+        rows.append("\t".join([f[0]] + [f"{float(x):.6f}" for x in f[1:]]) + "\t")
+    p = tmp_path / "export.csv"
+    p.write_bytes(("\ufeff" + "\r\n".join(rows) + "\r\n").encode("utf-8"))
+    assert main(["track", "info", str(p)]) == 0
