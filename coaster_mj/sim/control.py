@@ -254,7 +254,9 @@ class RideController:
             aim = max(float(sec.params.get("exit_speed", 1.0)) - self.cfg.speed.brake_exit_margin, 0.0)
             length = self.cfg.speed.brake_length_use * (sec.s_end - sec.s_start)
             need = (v * v - aim * aim) / (2.0 * length) if v > aim else 0.0
-            self.entry.update(aim=aim, decel=max(a_b, need))
+            # s of this lap where the aim speed is reached (s is unwrapped)
+            s_aim = s + (sec.s_start + length - (s % self.length))
+            self.entry.update(aim=aim, decel=max(a_b, need), s_aim=s_aim)
 
     def _force(self, sec, t, dt, s, v, g_t, lap_done) -> float:
         m, sp, typ = self.mass, self.cfg.speed, sec.type
@@ -272,9 +274,11 @@ class RideController:
             a_ff = sp.chain_catch_accel if v_ref < chain else 0.0
             return self.speed.force(m, v, v_ref, a_ff, g_t, 0.0, m * sp.chain_accel_max, dt)
         if typ == "brake":
+            # distance profile: decelerate at a_b so as to reach the aim speed at s_aim and hold
+            # it to the end; a car slower than the profile rolls free (never stalls on the brake)
             aim, a_b = self.entry["aim"], self.entry["decel"]
-            v_ref = max(aim, self.entry["v"] - a_b * tau)
-            a_ff = -a_b if v_ref > aim else 0.0
+            v_ref = math.sqrt(aim * aim + 2.0 * a_b * max(self.entry["s_aim"] - s, 0.0))
+            a_ff = -a_b if (v_ref > aim and v >= v_ref) else 0.0
             return self.speed.force(m, v, v_ref, a_ff, g_t, -m * sp.brake_decel_max, 0.0, dt)
         if typ == "station_entry" or (typ == "station_exit" and lap_done):
             return self._station_stop(sec, dt, s, v, g_t)
@@ -308,7 +312,7 @@ class RideController:
             raise CoasterError(f"the lift cannot carry the car to the crest: the car stalled at {where}; "
                                f"the chain force limit is {self.mass * sp.chain_accel_max:.0f} N")
         prev = self.last_control
-        if prev is not None and prev.type == "lift" and not self.crest_passed:
+        if sec.type == "gravity" and prev is not None and prev.type == "lift" and not self.crest_passed:
             raise CoasterError(f"the lift does not carry the car over the crest: the car stopped at {where}, "
                                f"after the lift section ended at s = {prev.s_end:g} m")
         raise CoasterError(f"the car stalled at {where}")
