@@ -23,6 +23,7 @@ class StepLoads:
     """RK4-averaged loads of one step (start time ``t``); frames as in docs/interfaces.md."""
     t: float
     follower_forces: np.ndarray          # (8, 2) [lat, up] rail frame, on the follower
+    follower_world: np.ndarray           # (8, 3) the same reactions as world vectors (stage rows)
     joint_force: dict                    # joint -> (3,) child ON parent at the centre, parent frame
     joint_torque: dict
     com_acc: dict                        # body -> (3,) kinematic CoM acceleration, world
@@ -73,7 +74,8 @@ class LoadExtractor:
         self.buf = {k: np.zeros((4,) + shp) for k, shp in {
             "cacc": (nb, 6), "cfrc": (nb, 6), "cvel": (nb, 6), "xipos": (nb, 3), "xpos": (nb, 3),
             "xmat": (nb, 9), "ximat": (nb, 9), "com": (3,), "sx": (ns, 3), "smat": (ns, 9),
-            "theta": (), "xfrc": (6,)}.items()}
+            "theta": (), "xfrc": (6,), "fp": (8, 3), "anc": (16, 3), "efc": (16,)}.items()}
+        self.followers = index.follower_site
         self.i = 0
 
     def begin(self) -> None:
@@ -94,6 +96,9 @@ class LoadExtractor:
         b["smat"][i] = d.site_xmat[self.sites]
         b["theta"][i] = d.qpos[self.q_rear]
         b["xfrc"][i] = d.xfrc_applied[self.beam]
+        b["fp"][i] = d.site_xpos[self.followers]
+        b["anc"][i] = d.mocap_pos[:16]
+        b["efc"][i] = d.efc_force[:16]
         self.i += 1
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
@@ -146,8 +151,12 @@ class LoadExtractor:
         g_beam = to_beam(np.broadcast_to(GRAVITY, (4, 3)))
         spec_beam = to_beam(spec[:, ib])
         xf = b["xfrc"]
+        # Row force f acts on the follower along d(length)/dp = (p - anchor) / length.
+        dvec = b["fp"][:, :, None, :] - b["anc"].reshape(4, 8, 2, 3)
+        dvec /= np.sqrt((dvec * dvec).sum(-1))[..., None]
+        fworld = avg((b["efc"].reshape(4, 8, 2)[..., None] * dvec).sum(2))
         return StepLoads(
-            t=t, follower_forces=follower_forces.copy(),
+            t=t, follower_forces=follower_forces.copy(), follower_world=fworld,
             joint_force={n: jf[i] for i, n in enumerate(self.names)},
             joint_torque={n: jt[i] for i, n in enumerate(self.names)},
             com_acc={n: a for n, a in zip(self.tree_names, avg(spec) + GRAVITY, strict=True)},

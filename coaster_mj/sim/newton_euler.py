@@ -37,13 +37,15 @@ def pivot_torque(m_rot: float, a_spec_rot, lever, euler=None) -> np.ndarray:
     T = -(r x m (a - g)) - dH/dt, i.e. T_x = -(m a_z r_y - m a_y r_z), T_y = -(m a_x r_z -
     m a_z r_x) as in eq. 2.11 (thesis sign convention: torque of the inertial force), plus the
     rate of the rotating part's angular momentum about its CoM (``euler``: sum I alpha +
-    w x I w, beam frame) that eq. 2.11 leaves out. ``euler=None`` gives eq. 2.11 as printed.
+    w x I w, beam frame) that eq. 2.11 leaves out. ``euler=None`` gives eq. 2.11 as printed
+    (T_z = 0).
     T_z is zero only with the spin free (no control torque, no bearing friction).
     """
     m = float(m_rot)
     t = -np.cross(np.asarray(lever, float), m * np.asarray(a_spec_rot, float))
     if euler is not None:
-        t = t - np.asarray(euler, float)
+        return t - np.asarray(euler, float)
+    t[..., 2] = 0.0        # eq. 2.11: T_z = 0 (the revolute pivot transmits no spin torque)
     return t
 
 

@@ -89,14 +89,22 @@ class RailSet:
 
         Returns (s, r, left, up, kappa) at the corrected s: point, the rail frame's two unit
         normals and the curvature components (n, 2) along them [1/m]. The normals are taken
-        at the warm start (a warm start within 1e-4 m turns them by < 1e-5 rad).
+        at the warm start (a warm start within 1e-4 m turns them by < 1e-5 rad), made exactly
+        orthonormal to the tangent.
         """
         e = self.eval(rail, s)
         r, r1 = e[:, 0:3], e[:, 3:6]
-        ds = ((p - r) * r1).sum(1) / (r1 * r1).sum(1)
+        g = (r1 * r1).sum(1)[:, None]
+        ds = ((p - r) * r1).sum(1) / g[:, 0]
         s = self.wrap(s + ds)
         r = r + ds[:, None] * r1
-        return s, r, e[:, 9:12], e[:, 12:15], e[:, 15:17]
+        # Exact orthonormal normals (Gram-Schmidt on the fitted left, up = t x left): with the
+        # anchors up to 1e5 m away a normal 1e-6 off unit length moves an anchor by 0.1 m,
+        # which shows up as a spurious row violation (measured on the spinner crest).
+        t = r1 / np.sqrt(g)
+        left = e[:, 9:12] - (e[:, 9:12] * t).sum(1)[:, None] * t
+        left /= np.sqrt((left * left).sum(1))[:, None]
+        return s, r, left, cross(t, left), e[:, 15:17]
 
 
 def _segment_coeffs_n(f, s0: np.ndarray, h: float, ncol: int) -> np.ndarray:
