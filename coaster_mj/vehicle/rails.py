@@ -142,6 +142,7 @@ class RailAnchors:
     def __init__(self, model: mujoco.MjModel, index, track, anchor_distance: float):
         self.rails = RailSet(track)
         self.L = float(anchor_distance)
+        self._kmin = 1.0 / self.L
         self.rail = np.where(index.follower_side > 0, 0, 1)
         self.site = index.follower_site
         ids = index.anchor_mocap
@@ -172,11 +173,12 @@ class RailAnchors:
         n = self.normals
         n[:, 0] = left
         n[:, 1] = up
-        big = self.L
-        dist = np.where(np.abs(kappa) * big > 1.0, 1.0 / np.where(kappa == 0, 1.0, kappa), big)
-        self.sign = np.sign(dist)
+        # Signed distance to the osculating centre, 1/kappa, or +L on a (nearly) straight rail.
+        kc = np.where(np.abs(kappa) < self._kmin, self._kmin, kappa)
+        dist = 1.0 / kc
+        self.sign = np.sign(kc)
         data.mocap_pos[:16] = (r[:, None, :] + dist[:, :, None] * n).reshape(16, 3)
-        self.model.eq_data[:16, 0] = np.abs(dist).reshape(16) - self.len0
+        self.model.eq_data[:16, 0] = (dist * self.sign).reshape(16) - self.len0
 
     def seed(self, data: mujoco.MjData, track) -> None:
         """Cold start: global projection with the track API, then local Newton refinement."""
