@@ -43,6 +43,7 @@ from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
 
 G = 9.80665
 PARAM_FILES = ("friction.toml", "drag.toml", "control.toml")
+START_MARGIN = 0.5      # m: the rearmost follower starts this far into station_exit (clear of s = 0)
 GUIDE_CONTACT_N = 1.0   # N: a guide wheel counts as touching above this load (mean mu "while in contact")
 
 
@@ -364,11 +365,11 @@ def beam_s(follower_s, length: float, closed: bool, offset: float) -> float:
 
 def default_start(vehicle, track) -> float:
     """Start s of the beam's reference point: the whole car inside the station_exit section,
-    its rearmost follower at the section start."""
+    its rearmost follower START_MARGIN past the section start."""
     rear = -min(f.point[0] for f in vehicle.followers())
     for sec in track.sections or []:
         if sec.type == "station_exit":
-            return float(sec.s_start) + rear
+            return float(sec.s_start) + rear + START_MARGIN
     raise CoasterError(f"{track.source}: sections.toml has no station_exit section: the ride cycle needs one")
 
 
