@@ -40,6 +40,8 @@ def simulate(
     workers: int = typer.Option(0, "--workers", help="Parallel processes for several configurations "
                                                      "(0: one per configuration)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    no_friction: bool = typer.Option(False, "--no-friction", help="Study: no rolling or bearing friction."),
+    no_drag: bool = typer.Option(False, "--no-drag", help="Study: no air drag."),
 ) -> None:
     """Simulate the full ride cycle and write timeseries.parquet, model.xml, summary.json per configuration."""
     from coaster_mj.sim.ride import simulate_configs
@@ -48,7 +50,7 @@ def simulate(
     if not dt_out > 0:
         raise CoasterError(f"--dt-out must be positive, got {dt_out}")
     summary = simulate_configs(track, vehicle, configs, out, dt_out=dt_out, workers=workers or None,
-                               progress=not quiet)
+                               progress=not quiet, friction=not no_friction, drag=not no_drag)
     rows = []
     for key, s in summary["configurations"].items():
         rows.append(f"  {key}: {'completed' if s['completed_cycle'] else 'NOT completed'} in {s['duration_s']:.1f} s, "

@@ -25,6 +25,7 @@ EXTRA_UNITS = {
     "section": "-",            # index into summary.json "sections" (0 = station_exit ...)
     "pivot_Mbr": "N*m",        # pivot bearing frictional moment (SKF 32922 pair)
     "E_mech": "J",             # kinetic + potential energy of the car
+    "E_kin": "J",              # kinetic energy of the car
     "W_rolling": "J",          # cumulative work of the rolling resistance (<= 0)
     "W_bearing": "J",          # cumulative work of wheel and pivot bearing friction (<= 0)
     "W_drag": "J",             # cumulative work of the air drag (<= 0)

@@ -286,6 +286,7 @@ class RideForces:
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
         row[c["pivot_Mbr"]] = M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
+        row[c["E_kin"]] = float(d.energy[1])
         for k in ("rolling", "bearing", "drag", "control"):
             row[c[f"W_{k}"]] = self.W[k]
         row[c["follower_drift"]] = drift
@@ -473,9 +474,11 @@ def gravity_run_energy(table) -> dict:
     E = table["E_mech"].to_numpy()
     W = sum(table[f"W_{k}"].to_numpy() for k in ("rolling", "bearing", "drag", "control"))
     dE, dW = float(E[i1] - E[i0]), float(W[i1] - W[i0])
+    ke_max = float(table["E_kin"].to_numpy()[i0:i1 + 1].max()) if "E_kin" in table.column_names else None
     return {"delta_E_J": dE, "work_nonconservative_J": dW,
             "mismatch_rel": abs(dE - dW) / abs(dW) if dW else None,
-            "drift_rel_of_E": abs(dE - dW) / abs(E[i0]) if E[i0] else None}
+            # integration error |dE - W| against the largest kinetic energy of the run (datum-free)
+            "drift_rel_of_max_kinetic": abs(dE - dW) / ke_max if ke_max else None}
 
 
 def ride_metrics(table, sections) -> dict:
@@ -498,7 +501,7 @@ def ride_metrics(table, sections) -> dict:
 
 
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
-                    progress=None, params_dirs=()) -> dict:
+                    progress=None, params_dirs=(), friction: bool = True, drag: bool = True) -> dict:
     """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json."""
     from coaster_mj.io import atomic_output_dir, file_hash, tree_hash, write_summary
     from coaster_mj.sim.results import read_timeseries
@@ -512,7 +515,8 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     thash = tree_hash(track_files(track_path))
     with atomic_output_dir(out_dir) as tmp:
         summary = run_ride(veh, track, config, params, tmp,
-                           RideOptions(dt_out=dt_out, progress=progress), track_hash=thash)
+                           RideOptions(dt_out=dt_out, progress=progress, friction=friction, drag=drag),
+                           track_hash=thash)
         table, _, _ = read_timeseries(tmp / "timeseries.parquet")
         summary.update(ride_metrics(table, track.sections))
         summary["energy_gravity_run"] = gravity_run_energy(table)
@@ -526,7 +530,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 
 def _worker(args):
     """Process-pool entry: one configuration, progress messages through a queue."""
-    track_path, vehicle_path, config, out_dir, dt_out, queue = args
+    track_path, vehicle_path, config, out_dir, dt_out, queue, physics = args
     last = [0.0]
 
     def progress(t, s):
@@ -534,11 +538,12 @@ def _worker(args):
             last[0] = t
             queue.put((config, t, s))
 
-    return config, simulate_config(track_path, vehicle_path, config, out_dir, dt_out, progress)
+    return config, simulate_config(track_path, vehicle_path, config, out_dir, dt_out, progress, **physics)
 
 
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
-                     workers: int | None = None, progress: bool = True) -> dict:
+                     workers: int | None = None, progress: bool = True, friction: bool = True,
+                     drag: bool = True) -> dict:
     """Run the given configurations (in parallel processes when several) into out_dir/config_N.
 
     Each config_N directory is written atomically; ``out_dir/summary.json`` (all configurations
@@ -565,12 +570,14 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     wall0 = time.perf_counter()
     n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
     results = {}
+    physics = {"friction": friction, "drag": drag}
     bar = _Progress(configs, track.length) if progress else None
     try:
         if len(configs) == 1 or n_workers == 1:
             for c in configs:
                 cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
-                results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb)
+                results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb,
+                                             **physics)
                 if bar:
                     bar.finish(c)
         else:
@@ -578,7 +585,8 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
             with ctx.Manager() as manager:
                 queue = manager.Queue() if bar else None
                 with cf.ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
-                    futs = [pool.submit(_worker, (track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, queue))
+                    futs = [pool.submit(_worker, (track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, queue,
+                                                  physics))
                             for c in configs]
                     pending = set(futs)
                     while pending:
@@ -596,7 +604,8 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     wall = time.perf_counter() - wall0
     top = {"configurations": {f"config_{c}": results[c] for c in sorted(results)},
            "completed_all": all(r["completed_cycle"] for r in results.values()),
-           "track": str(track_path), "vehicle": str(vehicle_path), "wall_s": wall}
+           "track": str(track_path), "vehicle": str(vehicle_path), "friction": friction, "drag": drag,
+           "wall_s": wall}
     inputs = {"vehicle": veh.sha256, "track": tree_hash(track_files(track_path)),
               **{name: file_hash(p) for name, p in params.files.items()}}
     tmp = out_dir / ".summary.json.partial"
