@@ -118,7 +118,7 @@ class Simulation:
             raise CoasterError(f"{vehicle.source}: track_interface.gauge = {vehicle.gauge} m does not match "
                                f"the track gauge {track.gauge} m ({track.source})")
         self.vehicle, self.track, self.config = vehicle, track, config
-        self.built = built or build_model(vehicle, track, config)
+        self.built = built or build_model(vehicle, track, config, visual=False)
         self.model = self.built.model
         self.data = mujoco.MjData(self.model)
         self.index = self.built.index
@@ -198,9 +198,10 @@ class Simulation:
             self.anchors.update(d)
             self._since = 0
         self._since += 1
-        d.xfrc_applied[:] = 0.0
-        d.qfrc_applied[:] = 0.0
-        self._applied = False
+        if self._applied:          # clear last step's applied forces (only if any were set)
+            d.xfrc_applied[:] = 0.0
+            d.qfrc_applied[:] = 0.0
+            self._applied = False
         mujoco.mj_forward(m, d)
         self._check()
         if self.callbacks:

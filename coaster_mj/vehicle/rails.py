@@ -94,16 +94,17 @@ class RailSet:
         """
         e = self.eval(rail, s)
         r, r1 = e[:, 0:3], e[:, 3:6]
-        g = (r1 * r1).sum(1)[:, None]
-        ds = ((p - r) * r1).sum(1) / g[:, 0]
-        s = self.wrap(s + ds)
-        r = r + ds[:, None] * r1
+        g = np.einsum("ij,ij->i", r1, r1)[:, None]
+        ds = np.einsum("ij,ij->i", p - r, r1)[:, None] / g
+        s = self.wrap(s + ds[:, 0])
+        r = r + ds * r1
         # Exact orthonormal normals (Gram-Schmidt on the fitted left, up = t x left): with the
         # anchors up to 1e5 m away a normal 1e-6 off unit length moves an anchor by 0.1 m,
         # which shows up as a spurious row violation (measured on the spinner crest).
         t = r1 / np.sqrt(g)
-        left = e[:, 9:12] - (e[:, 9:12] * t).sum(1)[:, None] * t
-        left /= np.sqrt((left * left).sum(1))[:, None]
+        lf = e[:, 9:12]
+        left = lf - np.einsum("ij,ij->i", lf, t)[:, None] * t
+        left /= np.sqrt(np.einsum("ij,ij->i", left, left))[:, None]
         return s, r, left, cross(t, left), e[:, 15:17]
 
 
