@@ -299,15 +299,25 @@ def test_loads_match_the_integrated_motion(veh):
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, sim.index.body[name], out, 0)
         return out[3:].copy()
 
+    def ang_vel(name):
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, sim.index.body[name], out, 0)
+        return out[:3].copy()
+
     sim.run(0.3)
-    worst = 0.0
+    worst = worst_ang = 0.0
+    names = ("beam", "gondola", "bogie_fl", "wheel_rl_1")
     for _ in range(20):
-        v_before = {n: com_vel(n) for n in ("beam", "gondola", "bogie_fl", "wheel_rl_1")}
+        v_before = {n: com_vel(n) for n in names}
+        w_before = {n: ang_vel(n) for n in names}
         sim.step()
         for n, vb in v_before.items():
             dv = (com_vel(n) - vb) / sim.dt
             a = sim.last.com_acc[n]
             worst = max(worst, np.linalg.norm(dv - a) / np.linalg.norm(a))
+            dw = (ang_vel(n) - w_before[n]) / sim.dt
+            worst_ang = max(worst_ang, np.linalg.norm(dw - sim.last.com_alpha[n]) / max(np.linalg.norm(dw), 1e-3))
     # Measured 1e-11: the RK4 velocity update is exactly the weighted mean of the stage
     # accelerations, and the CoM velocity is linear in qvel at the step's end points.
     assert worst < 1e-8
+    print(f"\nintegrated motion: CoM accel {worst:.1e}, angular accel {worst_ang:.1e} (relative)")
+    assert worst_ang < 1e-6

@@ -27,6 +27,7 @@ class StepLoads:
     joint_force: dict                    # joint -> (3,) child ON parent at the centre, parent frame
     joint_torque: dict
     com_acc: dict                        # body -> (3,) kinematic CoM acceleration, world
+    com_alpha: dict                      # body -> (3,) angular acceleration, world
     com_acc_beam: np.ndarray             # beam CoM kinematic acceleration, beam frame
     beam_spec_acc: np.ndarray            # beam CoM specific force a - g, beam frame
     beam_alpha: np.ndarray               # beam angular acceleration, beam frame
@@ -160,6 +161,7 @@ class LoadExtractor:
             joint_force={n: jf[i] for i, n in enumerate(self.names)},
             joint_torque={n: jt[i] for i, n in enumerate(self.names)},
             com_acc={n: a for n, a in zip(self.tree_names, avg(spec) + GRAVITY, strict=True)},
+            com_alpha={n: a for n, a in zip(self.tree_names, avg(al), strict=True)},
             com_acc_beam=avg(spec_beam + g_beam), beam_spec_acc=avg(spec_beam),
             beam_alpha=avg(to_beam(al[:, ib])), beam_omega=avg(to_beam(om[:, ib])),
             rot_com_acc=avg(to_beam(arot)), rot_lever=avg(to_beam(crot - b["sx"][:, 0])),
