@@ -125,7 +125,11 @@ def test_flat_circle_centripetal_force_drift_and_speed(veh):
                                                    for k in (1, 2, 3, 4))
             newton.append(np.linalg.norm(f_world - ma) / np.linalg.norm(ma))
 
-    sim.run(20.0, every=every)
+    s_seen = []
+    sim.run(20.0, every=lambda sim: (every(sim), s_seen.append(sim.s)))
+    # 20 s at 15 m/s = 2.4 laps of the 125.7 m circle: s wraps and stays continuous.
+    jumps = np.mod(np.diff(s_seen) + tr.length / 2, tr.length) - tr.length / 2
+    assert np.all(np.abs(jumps - 15.0 * sim.dt) < 2e-3) and np.ptp(s_seen) > 120.0
     lat = np.array(lat)[500:]                      # after the first 0.5 s (constraint settling)
     expected = mass * 15.0 ** 2 / 20.0
     print(f"\nflat circle: sum lateral / (m v^2/R) - 1 = {lat.mean() / expected - 1:+.4%}; "

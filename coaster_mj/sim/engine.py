@@ -168,8 +168,13 @@ class Simulation:
     def s(self) -> float:
         """Heartline s of the beam CoM: the followers' mean s at the last re-anchoring, plus
         the distance run since, plus the beam CoM's x offset from the followers' mean."""
-        s = float(np.mean(self.anchors.s) + self._beam_com_x - self._follower_x.mean()
-                  + self.v * self.dt * (self._since - 1))
+        fs = self.anchors.s
+        if self.track.closed:       # followers may straddle the lap's end: mean of the offsets
+            half = 0.5 * self.track.length
+            mean = fs[0] + float(np.mean(np.mod(fs - fs[0] + half, 2 * half) - half))
+        else:
+            mean = float(np.mean(fs))
+        s = mean + self._beam_com_x - self._follower_x.mean() + self.v * self.dt * (self._since - 1)
         return s % self.track.length if self.track.closed else s
 
     @property

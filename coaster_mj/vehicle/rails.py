@@ -168,7 +168,11 @@ class RailAnchors:
         for _ in range(iters):
             s, r, left, up, kappa = self.rails.project(self.rail, p, s)
         if iters == 1:
-            self._ds = s - self.s
+            ds = s - self.s
+            if self.rails.closed:     # an increment across the lap's end is small, not ~ -length
+                half = 0.5 * self.rails.length
+                ds = np.mod(ds + half, 2 * half) - half
+            self._ds = ds
         self.s = s
         self.point = r
         n = self.normals
