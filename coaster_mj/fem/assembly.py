@@ -82,7 +82,7 @@ def stiffness(bm: BeamMesh, E: float, nu: float, q: Quadrature | None = None,
 def mass(bm: BeamMesh, rho: float) -> sp.csr_matrix:
     """Consistent mass M (3n x 3n), 3x3x3 Gauss points."""
     basis = CellBasis(bm.mesh, ElementHexS2(), intorder=FULL)
-    N = np.stack([basis.basis[a][0].value for a in range(20)])       # (20, n_el, n_q)
+    N = np.stack([np.asarray(basis.basis[a][0]) for a in range(20)])    # (20, n_el, n_q)
     Me = rho * np.einsum("aeq,beq,eq->eab", N, N, basis.dx)
     Ms = _scatter(basis.element_dofs.T.astype(np.int64), Me, bm.n_nodes)
     return sp.kron(Ms, sp.eye(3), format="csr")

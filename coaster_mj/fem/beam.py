@@ -44,6 +44,7 @@ class BeamParams:
     pad_length: float = 0.2
     pad_thickness: float = 0.02
     interface_size: float = 0.11
+    stress_exclusion: float = 0.04
     mesh_size: float = 0.025
     refine_factor: int = 2
     refine_radius: float = 0.15
@@ -66,7 +67,7 @@ class BeamParams:
 
 
 _FLOAT_KEYS = ("length", "height", "width", "wall_thickness", "end_plate_thickness",
-               "diaphragm_thickness", "pad_length", "pad_thickness", "interface_size", "mesh_size",
+               "diaphragm_thickness", "pad_length", "pad_thickness", "interface_size", "stress_exclusion", "mesh_size",
                "refine_radius", "E", "nu", "rho")
 
 

@@ -69,6 +69,7 @@ class BeamModel:
     rear_pilot: str = "rear"
     params: BeamParams | None = None
     timings: dict = field(default_factory=dict)
+    stress_exclusion: float = 0.0     # [m] see stress_mask
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -125,6 +126,17 @@ class BeamModel:
     def center_of_mass(self) -> np.ndarray:
         diag_mass = self.M[0::3][:, 0::3] @ np.ones(self.mesh.n_nodes)   # lumped by rows: exact sums
         return diag_mass @ self.mesh.nodes / diag_mass.sum()
+
+    @cached_property
+    def stress_mask(self) -> np.ndarray:
+        """Nodes farther than ``stress_exclusion`` from every rigid interface patch node (bool, n)."""
+        from scipy.spatial import cKDTree
+
+        patch = np.concatenate([p.nodes for p in self.pilots]) if self.pilots else np.zeros(0, int)
+        if self.stress_exclusion <= 0 or len(patch) == 0:
+            return np.ones(self.mesh.n_nodes, bool)
+        d, _ = cKDTree(self.mesh.nodes[patch]).query(self.mesh.nodes)
+        return d > self.stress_exclusion
 
     def pilot(self, name: str):
         for p in self.pilots:
@@ -198,8 +210,10 @@ def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml
         p = p.with_(mesh_size=mesh_size)
     bm = build_beam_mesh(p, p.mesh_size)
     pilots = [PilotSpec(j.name, j.point, bm.node_sets[j.name], j.fixed) for j in p.joints]
-    return BeamModel.assemble(bm, p.E, p.nu, p.rho, pilots, accel_ref_point=p.accel_ref_point,
-                              intorder=intorder, params=p)
+    model = BeamModel.assemble(bm, p.E, p.nu, p.rho, pilots, accel_ref_point=p.accel_ref_point,
+                               intorder=intorder, params=p)
+    model.stress_exclusion = p.stress_exclusion
+    return model
 
 
 def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:

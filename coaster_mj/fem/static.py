@@ -1,7 +1,11 @@
 """Static analysis of many loadcases: one factorisation, all right-hand sides at once (thesis §3.4).
 
 Per loadcase: maximum nodal (element-averaged) von Mises stress and its node, maximum nodal
-displacement magnitude and its node, pilot reactions (thesis Table M.1, K.4–K.6). A residual
+displacement magnitude and its node, pilot reactions (thesis Table M.1, K.4–K.6). The stress
+maximum is reported twice: over every node, and outside the coupling zones (nodes farther than
+``stress_exclusion`` from a rigid interface patch), where the rigid-patch idealisation of the
+joints (a stress singularity at the patch edge, growing without bound under mesh refinement)
+does not act — the converged, mesh-independent figure (scripts/fem_convergence.py). A residual
 check after the solve turns a singular stiffness into a clear error instead of garbage.
 """
 
@@ -22,8 +26,10 @@ from coaster_mj.fem.stress import von_mises
 class StaticResult:
     """Results of the static solve of m loadcases (arrays over loadcases)."""
 
-    sigma_vm_max: np.ndarray        # (m,) [Pa]
+    sigma_vm_max: np.ndarray        # (m,) [Pa] outside the coupling zones (model.stress_mask)
     sigma_vm_node: np.ndarray       # (m,) node id of the maximum
+    sigma_vm_max_all: np.ndarray    # (m,) [Pa] over every node, rigid-patch edges included
+    sigma_vm_node_all: np.ndarray   # (m,)
     disp_max: np.ndarray            # (m,) [m]
     disp_node: np.ndarray           # (m,)
     reactions: dict[str, np.ndarray]  # pilot -> (6, m): Fx, Fy, Fz, Tx, Ty, Tz on the beam
@@ -55,7 +61,10 @@ def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fie
         raise CoasterError(f"{SINGULAR_MSG} (relative residual {float(np.nanmax(res / scale)):.2e})")
     Q = np.zeros((model.T.shape[1], m))
     Q[model.free] = qf
-    out = dict(vm_max=np.zeros(m), vm_node=np.zeros(m, int), d_max=np.zeros(m), d_node=np.zeros(m, int))
+    out = {k: np.zeros(m, int if k.endswith("node") else float)
+           for k in ("vm_max", "vm_node", "vm_all", "vm_all_node", "d_max", "d_node")}
+    mask = model.stress_mask
+    idx = np.nonzero(mask)[0]
     U_all = np.zeros((model.T.shape[0], m)) if keep_fields else None
     vm_all = np.zeros((model.mesh.n_nodes, m)) if keep_fields else None
     for s in range(0, m, chunk):
@@ -64,14 +73,17 @@ def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fie
         vm = von_mises(model.nodal_stress(U))
         out["d_node"][s:s + chunk] = np.argmax(d, axis=0)
         out["d_max"][s:s + chunk] = d.max(axis=0)
-        out["vm_node"][s:s + chunk] = np.argmax(vm, axis=0)
-        out["vm_max"][s:s + chunk] = vm.max(axis=0)
+        out["vm_all_node"][s:s + chunk] = np.argmax(vm, axis=0)
+        out["vm_all"][s:s + chunk] = vm.max(axis=0)
+        out["vm_node"][s:s + chunk] = idx[np.argmax(vm[idx], axis=0)]
+        out["vm_max"][s:s + chunk] = vm[idx].max(axis=0)
         if keep_fields:
             U_all[:, s:s + chunk] = U
             vm_all[:, s:s + chunk] = vm
     t3 = time.perf_counter()
     timings = {"factorization_s": t1 - t0, "solve_s": t2 - t1, "postprocess_s": t3 - t2,
                "solver": fac.method}
-    return StaticResult(sigma_vm_max=out["vm_max"], sigma_vm_node=out["vm_node"], disp_max=out["d_max"],
+    return StaticResult(sigma_vm_max=out["vm_max"], sigma_vm_node=out["vm_node"],
+                        sigma_vm_max_all=out["vm_all"], sigma_vm_node_all=out["vm_all_node"], disp_max=out["d_max"],
                         disp_node=out["d_node"], reactions=model.reactions(Q, L), Q=Q, timings=timings,
                         U=U_all, vm=vm_all)

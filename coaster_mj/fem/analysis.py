@@ -1,0 +1,149 @@
+"""``coaster-mj fem static`` as a library call: loadcase files -> one model, one solve -> result files.
+
+Thesis §3.3–§3.4: all loadcases of all given files are solved with one assembly and one
+factorisation; the summary holds per loadcase σ_max and d_max (Table M.1), per set the maxima
+(Table 3.3), the optimized-vs-conventional differences (eq. 3.4) and the reaction check
+(Table 3.2) where the files carry simulated reactions.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem.model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
+from coaster_mj.fem.reactions import reaction_check
+from coaster_mj.fem.static import StaticResult, solve_static
+from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+from coaster_mj.loads.loadcase_io import LoadcaseSet, read_loadcases
+
+COMP = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+
+
+def run_static(loadcase_files: list[str | Path], model_file: str | Path = "models/spinning_car.toml",
+               mesh_size: float | None = None, variant: str | None = None, solver: str = "auto",
+               vtu: bool = False, out: str | Path | None = None) -> dict:
+    """Solve every loadcase of the files; write ``out`` (summary.json, CSVs, VTU) if given."""
+    if not loadcase_files:
+        raise CoasterError("no loadcase file given (--loadcases FILE)")
+    t_start = time.perf_counter()
+    sets = [read_loadcases(f) for f in loadcase_files]
+    model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
+    L = np.hstack([loads_matrix(s.columns) for s in sets])
+    res = solve_static(model, L, method=solver, keep_fields=vtu)
+    summary = summarize(model, sets, res)
+    summary["wall_s"] = time.perf_counter() - t_start
+    if out is not None:
+        inputs = {str(f): file_hash(f) for f in loadcase_files}
+        inputs[str(model_file)] = file_hash(model_file)
+        with atomic_output_dir(out) as tmp:
+            write_tables(tmp, model, sets, res)
+            if vtu:
+                write_fields(tmp, model, sets, res)
+            write_summary(tmp, summary, inputs=inputs)
+    return summary
+
+
+def _labels(sets: list[LoadcaseSet]) -> list[tuple[str, int]]:
+    out = []
+    for k, s in enumerate(sets):
+        name = s.set_name or f"set{k + 1}"
+        out += [(name, int(i)) for i in s.ids]
+    return out
+
+
+def summarize(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> dict:
+    """summary.json content (keys documented in the README block stage:fem)."""
+    nodes = model.mesh.nodes
+    labels = _labels(sets)
+    per = []
+    for k, (name, i) in enumerate(labels):
+        per.append({"set": name, "id": i, "sigma_vm_max_pa": float(res.sigma_vm_max[k]),
+                    "sigma_vm_node": int(res.sigma_vm_node[k]),
+                    "sigma_vm_xyz_m": nodes[res.sigma_vm_node[k]].tolist(),
+                    "sigma_vm_max_all_pa": float(res.sigma_vm_max_all[k]),
+                    "disp_max_m": float(res.disp_max[k]), "disp_node": int(res.disp_node[k]),
+                    "disp_xyz_m": nodes[res.disp_node[k]].tolist(),
+                    "reactions": {p: dict(zip(COMP, R[:, k].tolist(), strict=True))
+                                  for p, R in res.reactions.items()}})
+    by_set: dict[str, dict] = {}
+    start = 0
+    for k, s in enumerate(sets):
+        name = s.set_name or f"set{k + 1}"
+        sl = slice(start, start + len(s))
+        start += len(s)
+        entry = {"n_loadcases": len(s), "sigma_vm_max_pa": float(res.sigma_vm_max[sl].max()),
+                 "sigma_vm_mean_pa": float(res.sigma_vm_max[sl].mean()),
+                 "sigma_vm_min_pa": float(res.sigma_vm_max[sl].min()),
+                 "disp_max_m": float(res.disp_max[sl].max()), "disp_mean_m": float(res.disp_max[sl].mean()),
+                 "disp_min_m": float(res.disp_max[sl].min())}
+        checks = reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()})
+        if checks:
+            entry["reaction_check"] = {c["reaction"]: {key: c[key] for key in
+                                                       ("min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd", "n_counted")}
+                                       for c in checks}
+        by_set[name] = entry
+    summary = {
+        "n_loadcases": len(labels), "n_dofs": model.n_dofs, "n_nodes": model.mesh.n_nodes,
+        "n_elements": model.mesh.n_elements, "mesh_size_m": model.mesh.size,
+        "beam_mass_kg": model.beam_mass, "beam_com_m": model.center_of_mass.tolist(),
+        "sigma_vm_max_pa": float(res.sigma_vm_max.max()),
+        "sigma_vm_max_all_pa": float(res.sigma_vm_max_all.max()),
+        "stress_exclusion_m": model.stress_exclusion,
+        "disp_max_m": float(res.disp_max.max()),
+        "assembly_s": model.timings.get("assembly_s"), "factorization_s": res.timings["factorization_s"],
+        "solve_s": res.timings["solve_s"], "postprocess_s": res.timings["postprocess_s"],
+        "solver": res.timings["solver"], "frame": "vehicle", "sets": by_set, "loadcases": per,
+    }
+    if "conventional" in by_set and "optimized" in by_set:
+        c, o = by_set["conventional"], by_set["optimized"]
+        summary["optimized_vs_conventional"] = {       # eq. 3.4
+            "sigma_vm_max_pct": 100 * (o["sigma_vm_max_pa"] - c["sigma_vm_max_pa"]) / c["sigma_vm_max_pa"],
+            "disp_max_pct": 100 * (o["disp_max_m"] - c["disp_max_m"]) / c["disp_max_m"],
+            "thesis_sigma_vm_max_pct": -9.90, "thesis_disp_max_pct": -8.82}
+    return summary
+
+
+def write_tables(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> None:
+    """results.csv (per loadcase maxima and reactions) and reaction_check.csv (eq. 3.2 per loadcase)."""
+    labels = _labels(sets)
+    with open(out / "results.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        rcols = [f"R_{p}_{c}" for p in res.reactions for c in COMP]
+        w.writerow(["set", "id", "sigma_vm_max_pa", "sigma_vm_node", "sigma_vm_max_all_pa", "disp_max_m",
+                    "disp_node", *rcols])
+        for k, (name, i) in enumerate(labels):
+            r = [f"{res.reactions[p][j, k]:.6g}" for p in res.reactions for j in range(6)]
+            w.writerow([name, i, f"{res.sigma_vm_max[k]:.6g}", res.sigma_vm_node[k],
+                        f"{res.sigma_vm_max_all[k]:.6g}", f"{res.disp_max[k]:.6g}", res.disp_node[k], *r])
+    rows = []
+    start = 0
+    for k, s in enumerate(sets):
+        sl = slice(start, start + len(s))
+        start += len(s)
+        for c in reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()}):
+            for n, i in enumerate(s.ids):
+                rows.append([s.set_name or f"set{k + 1}", int(i), c["reaction"], f"{c['S'][n]:.6g}",
+                             f"{c['A'][n]:.6g}", f"{100 * c['rpd'][n]:.3f}", int(c["counted"][n])])
+    if rows:
+        with open(out / "reaction_check.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["set", "id", "reaction", "S", "A", "rpd_pct", "counted_eq_3_3"])
+            w.writerows(rows)
+
+
+def write_fields(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> None:
+    """One VTU per loadcase: displacement vector and von Mises stress at the nodes."""
+    d = out / "vtu"
+    d.mkdir()
+    n = model.mesh.n_nodes
+    for k, (name, i) in enumerate(_labels(sets)):
+        model.write_vtu(d / f"{name}_{i:03d}.vtu", {"displacement": res.U[:, k].reshape(n, 3),
+                                                    "von_mises": res.vm[:, k]})
+
+
+__all__ = ["LOAD_PARAMS", "run_static", "summarize"]
