@@ -221,6 +221,7 @@ def compare_with_ccx(model: BeamModel, L: np.ndarray, deck: Path) -> dict:
     ours = solve_static(model, L)
     d_ccx = np.array([np.linalg.norm(u, axis=1).max() for u in disp])
     s_ccx = np.array([von_mises(s).max() for s in stress])
+    s_ccx_out = np.array([von_mises(s)[model.stress_mask].max() for s in stress])   # outside the coupling zones
     r_err = []
     for k, rk in enumerate(reac):
         for p in model.pilots:
@@ -234,5 +235,7 @@ def compare_with_ccx(model: BeamModel, L: np.ndarray, deck: Path) -> dict:
             "sigma_vm_max_ccx_pa": s_ccx.tolist(), "sigma_vm_max_all_ours_pa": ours.sigma_vm_max_all.tolist(),
             "disp_rel_diff": (np.abs(d_ccx - ours.disp_max) / ours.disp_max).tolist(),
             "sigma_rel_diff": (np.abs(s_ccx - ours.sigma_vm_max_all) / ours.sigma_vm_max_all).tolist(),
+            "sigma_vm_max_ccx_outside_pa": s_ccx_out.tolist(), "sigma_vm_max_ours_pa": ours.sigma_vm_max.tolist(),
+            "sigma_outside_rel_diff": (np.abs(s_ccx_out - ours.sigma_vm_max) / ours.sigma_vm_max).tolist(),
             "reaction_rel_diff_max": float(max(r_err, default=0.0)),
             "ccx_reactions": [{p: v.tolist() for p, v in rk.items()} for rk in reac]}
