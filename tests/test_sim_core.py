@@ -325,3 +325,26 @@ def test_loads_match_the_integrated_motion(veh):
     assert worst < 1e-8
     print(f"\nintegrated motion: CoM accel {worst:.1e}, angular accel {worst_ang:.1e} (relative)")
     assert worst_ang < 1e-6
+
+
+def test_pmp_specific_force_in_the_passenger_frame(veh):
+    """SPEC §6: f = a - g at the PMP in the passenger's own frame: at rest +1 g up for every
+    seat; in a steady left turn the forward-facing seats read +v^2/r to their left (towards
+    the centre), the backward-facing seats the same force on their right (-y)."""
+    s = np.arange(0.0, 80.0, 0.5)
+    level = from_profile(s, np.zeros_like(s), np.zeros_like(s))
+    sim = Simulation(centred(veh), level, 1, s0=30.0, v0=0.0, loads_every=1)
+    sim.run(0.05)
+    for k in (1, 2, 3, 4):
+        np.testing.assert_allclose(sim.last.pmp[k], [0.0, 0.0, G], atol=1e-6)
+    sim = Simulation(centred(veh), flat_circle(), 1, s0=5.0, v0=12.0, loads_every=1)
+    sim.run(1.0)
+    d = sim.data
+    for k, sign in ((1, 1.0), (2, 1.0), (3, -1.0), (4, -1.0)):
+        # Expected: centripetal acceleration of the PMP point itself (radius from the centre).
+        r = np.hypot(*d.site_xpos[sim.index.pmp_site[k]][:2])
+        omega = sim.data.qvel[5]                   # beam yaw rate (free joint, local z = world z)
+        f = sim.last.pmp[k]
+        # The passenger's y axis is off the radial direction by atan(x_pmp / r) < 1.1 deg.
+        assert f[1] == pytest.approx(sign * omega ** 2 * r, rel=2e-3), k
+        assert f[2] == pytest.approx(G, rel=1e-3)
