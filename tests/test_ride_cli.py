@@ -55,3 +55,25 @@ def test_interrupted_run_leaves_no_results_dir(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         simulate_config(TRACK, VEHICLE, 1, tmp_path / "config_1", progress=interrupt)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_lift_ending_before_the_crest_names_s(capsys, tmp_path):
+    from coaster_mj.track import Section, read_sections_file, write_sections_file
+
+    # cut the fixture's lift at 60 % of its length, halfway up the slope: the car leaves the
+    # chain at 4 m/s and rolls back after a few metres
+    secs, _ = read_sections_file(TRACK / "sections.toml")
+    i = next(k for k, x in enumerate(secs) if x.type == "lift")
+    cut = round(secs[i].s_start + 0.6 * (secs[i].s_end - secs[i].s_start), 3)
+    secs[i] = Section("lift", secs[i].s_start, cut, secs[i].params)
+    secs[i + 1] = Section(secs[i + 1].type, cut, secs[i + 1].s_end, secs[i + 1].params)
+    t = tmp_path / "t"
+    t.mkdir()
+    (t / "track.csv").write_text((TRACK / "track.csv").read_text())
+    write_sections_file(t / "sections.toml", secs, gauge=0.9)
+    rc, err = run_cli(capsys, "--track", t, "--vehicle", VEHICLE, "--config", "4", "--out", tmp_path / "r", "--quiet")
+    assert rc == 2 and len(err) == 1
+    assert "does not carry the car over the crest" in err[0] and "gravity section" in err[0]
+    s = float(err[0].split("stopped at s = ")[1].split(" m")[0])
+    assert cut < s < cut + 6.0             # 4 m/s against ~2 m/s^2 of slope: ~4 m past the lift end
+    assert not (tmp_path / "r" / "config_4").exists()
