@@ -7,8 +7,16 @@ import pytest
 
 from coaster_mj.loads.build import make_loadcases, write_results
 from coaster_mj.loads.sampling import read_ride
-from coaster_mj.loads.synthetic import M_BEAM, lever_arm, ride_columns, rotating_mass, write_ride, write_run
-from coaster_mj.loads.validation import relations, rms_error_pct, rpd, rpd_stats, validate_rides
+from coaster_mj.loads.synthetic import (
+    I_ROT,
+    M_BEAM,
+    lever_arm,
+    ride_columns,
+    rotating_mass,
+    write_ride,
+    write_run,
+)
+from coaster_mj.loads.validation import Inertias, relations, rms_error_pct, rpd, rpd_stats, validate_rides
 
 FIX = Path(__file__).parent / "fixtures"
 
@@ -64,8 +72,8 @@ def synthetic_rides(tmp_path_factory):
     return [read_ride(d / f"config_{c}" / "timeseries.parquet") for c in (1, 3)]
 
 
-def masses(configs=(1, 3)):
-    return {**{c: (rotating_mass(c), lever_arm(c)) for c in configs}, "beam": M_BEAM}
+def masses(configs=(1, 3), inertia=I_ROT):
+    return {**{c: Inertias(rotating_mass(c), lever_arm(c), M_BEAM, inertia) for c in configs}, "beam": M_BEAM}
 
 
 def test_relations_hold_on_consistent_rides(synthetic_rides):
@@ -83,14 +91,20 @@ def test_relations_detect_wrong_loads(tmp_path):
     cols["rear_Ty"] = cols["rear_Ty"] * 1.03             # 3 % too large rear torque
     cols["pivot_Fz"] = cols["pivot_Fz"] + 200.0          # pivot force offset
     ride = read_ride(write_ride(tmp_path, cols, 2))
-    extra = {k: cols[k] for k in ("gondola_angle", "rot_ax", "rot_ay", "rot_az")}
-    rel = relations(ride, rotating_mass(2), lever_arm(2), M_BEAM, extra)
+    extra = {k: cols[k] for k in ("gondola_angle", "gondola_rate", "rot_ax", "rot_ay", "rot_az")}
+    md = Inertias(rotating_mass(2), lever_arm(2), M_BEAM, I_ROT)
+    rel = relations(ride, md, extra)
     assert rms_error_pct(*rel["rear_Ty"]) == pytest.approx(100 * 0.03 / 1.03, rel=1e-6)
     assert rms_error_pct(*rel["rear_Tx"]) < 1e-9
     assert rms_error_pct(*rel["pivot_Fz"]) > 1.0
     # a wrong lever arm shows in the eq. 2.11 torques
-    rel2 = relations(ride, rotating_mass(2), lever_arm(2) * [1, 1, 1.05], M_BEAM, extra)
-    assert rms_error_pct(*rel2["pivot_Tx"]) > 1.0
+    md2 = Inertias(rotating_mass(2), lever_arm(2) * [1, 1, 1.05], M_BEAM, I_ROT)
+    assert rms_error_pct(*relations(ride, md2, extra)["pivot_Tx"]) > 1.0
+    # eq. 2.11 as printed (no dH/dt of the rotating part) misses the gondola's inertia torque
+    md3 = Inertias(rotating_mass(2), lever_arm(2), M_BEAM)
+    rel3 = relations(ride, md3, extra)
+    assert rms_error_pct(*rel3["pivot_Tx"]) > 1.0 and rms_error_pct(*rel3["pivot_Ty"]) > 1.0
+    assert rms_error_pct(*rel["pivot_Tx"]) < 1e-9 and rms_error_pct(*rel["pivot_Ty"]) < 1e-9
 
 
 def test_report_files_and_summary(tmp_path):

@@ -47,6 +47,25 @@ def lever_arm(config: int) -> np.ndarray:
     return np.array([0.02 * (config - 2), 0.03 * (config % 3), 0.30])
 
 
+#: Assumed rotating-part inertia about its CoM at angle 0 [kg m^2] (synthetic only; the spin
+#: value is near App. H.4's ~240 kg m^2 about the pivot).
+I_ROT = np.diag([180.0, 260.0, 230.0])
+
+
+def spin_euler(angle: np.ndarray, rate: np.ndarray, t: np.ndarray, alpha_beam: np.ndarray) -> np.ndarray:
+    """I·α_g + ω_g × I·ω_g of the rotating part with ω_g = (0, 0, rate), α_g = α_beam + (0, 0, rate')."""
+    c, s = np.cos(angle), np.sin(angle)
+    rz = np.zeros((angle.size, 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
+    inertia = np.einsum("nij,jk,nlk->nil", rz, I_ROT, rz)
+    w = np.zeros((angle.size, 3))
+    w[:, 2] = rate
+    al = alpha_beam.copy()
+    al[:, 2] += np.gradient(rate, t)
+    iw = np.einsum("nij,nj->ni", inertia, w)
+    return np.einsum("nij,nj->ni", inertia, al) + np.cross(w, iw)
+
+
 def rotating_mass(config: int) -> float:
     return M_GONDOLA + M_PASSENGER * SEATS.get(config, 4)
 
@@ -63,13 +82,16 @@ def ride_columns(config: int, duration: float = 100.0, dt_out: float = 0.01, see
     roll = _smooth(rng, t, scale=0.5)
     g = G0 * np.column_stack([np.sin(pitch), -np.cos(pitch) * np.sin(roll), -np.cos(pitch) * np.cos(roll)])
     a_b = np.column_stack([_smooth(rng, t, scale=2.0), _smooth(rng, t, scale=4.0), _smooth(rng, t, scale=5.0)])
+    alpha_beam = np.column_stack([_smooth(rng, t, scale=0.5) for _ in range(3)])
     a_rot = a_b + np.column_stack([_smooth(rng, t, scale=0.3) for _ in range(3)])
     f_piv = m_rot * (g - a_rot)
     rate = _smooth(rng, t)                                    # gondola spin rate [rad/s]
     angle = np.cumsum(rate) * dt_out                          # gondola spin angle [rad]
     c, sn = np.cos(angle), np.sin(angle)
     r_t = np.column_stack([c * r[0] - sn * r[1], sn * r[0] + c * r[1], np.full(n, r[2])])
-    t_piv = np.cross(r_t, f_piv)                              # eq. 2.11: T = r x F
+    # eq. 2.11 with the gondola's own dH/dt (spin part; the beam's slow omega left out here):
+    # T = r x F - (I alpha_g + w_g x I w_g), I turned by the spin angle
+    t_piv = np.cross(r_t, f_piv) - spin_euler(angle, rate, t, alpha_beam)
     t_piv[:, 2] = _smooth(rng, t, scale=5.0)                # small bearing friction torque
     axles = M_BEAM * (a_b - g) - f_piv
     share = 0.55 + 0.05 * np.sin(0.3 * t)[:, None]          # front share of the axle force
@@ -85,7 +107,7 @@ def ride_columns(config: int, duration: float = 100.0, dt_out: float = 0.01, see
             cols[f"{j}_{c}"] = v[:, k]
     for k, a in enumerate("xyz"):
         cols[f"beam_a{a}"] = a_b[:, k]
-        cols[f"beam_al{a}"] = _smooth(rng, t, scale=0.5)
+        cols[f"beam_al{a}"] = alpha_beam[:, k]
         cols[f"beam_g{a}"] = g[:, k]
         cols[f"rot_a{a}"] = a_rot[:, k] - g[:, k]         # specific force a - g (StepLoads.rot_com_acc)
     cols["theta_rear"] = theta

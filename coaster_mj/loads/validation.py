@@ -7,13 +7,21 @@ lever arms and accelerations give:
   force ``rot_a*`` (needs those ride columns);
 * pivot torques eq. 2.11: T = −r × m_rot·(a_rot − g) with r the rotating part's CoM from the
   pivot, turned by the gondola angle (without ``rot_a*``: with the measured pivot force, as
-  §2.8.2 does); the rotating part's own dH/dt is left out as in eq. 2.11; T_z = 0 by the
-  nature of the joint (not compared: our pivot carries bearing friction and spin control);
+  §2.8.2 does), minus the rotating part's own dH/dt (below); T_z = 0 by the nature of the
+  joint (not compared: our pivot carries bearing friction and spin control);
 * sum of axle forces eq. 2.12: F_front + F_rear = m_b·(a_b − g) − F_pivot − F_applied, with
   gravity from an independent source (``beam_g*`` columns or the beam orientation in
   ``bodies.parquet``) and F_applied = ``ctrl_F`` along x (drives and brakes; friction
   resultants applied at the beam, if any, are not in the files and show in x);
-* rear torques eq. 2.13: T_x = −T_x,pivot·cos θ, T_y = −T_x,pivot·sin θ.
+* rear torques eq. 2.13: T_x = −T_x,pivot·cos θ, T_y = −T_x,pivot·sin θ as printed, and the
+  full moment balance of the beam about the rear joint (``rear_T*_full``: beam dH/dt, CoM
+  and joint lever arms, pivot and front loads; needs the beam's mass data and gravity).
+
+The pivot torque includes the rotating part's rate of angular momentum about its CoM,
+I·α + ω × I·ω (the gondola's inertia turned by its angle; ω = beam ω + spin rate, the beam's
+ω from its orientation in bodies.parquet): eq. 2.11 as printed leaves it out, and on our rides
+it is a third of the pivot torque (measured: 35–53 % RMS error without it, < 0.6 % with it,
+pipeline fixture track, configurations 3 and 4).
 
 The relations are evaluated with the vehicle issue's functions (``coaster_mj.sim.newton_euler``:
 ``pivot_force``, ``pivot_torque``, ``axle_forces``, ``rear_torque_thesis``, ``rms_error``). Metrics: RMS error in % of the signal's RMS (the vehicle issue's ≤ 1 % criterion)
@@ -23,6 +31,7 @@ and the relative percentage difference RPD of eq. 3.2 with the eq.-3.3 condition
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -62,46 +71,120 @@ def _vec(c: dict, pre: str) -> np.ndarray:
     return np.column_stack([c[f"{pre}{a}"] for a in AXES])
 
 
-def lever_arm_series(r0: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """The rotating part's CoM offset from the pivot, turned about z by the gondola angle."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.column_stack([c * r0[0] - s * r0[1], s * r0[0] + c * r0[1], np.full(angle.size, r0[2])])
+@dataclass
+class Inertias:
+    """Mass data of one configuration for the §2.8 relations (vehicle frame, angle 0).
+
+    ``I_rot``: rotating part's inertia about its CoM (zero: eq. 2.11 as printed); the beam
+    data (``beam_com``, ``I_beam``, ``points``) enable the full rear-torque balance.
+    """
+
+    m_rot: float
+    r0: np.ndarray
+    m_beam: float
+    I_rot: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    beam_com: np.ndarray | None = None
+    I_beam: np.ndarray | None = None
+    points: dict | None = None
+
+    @classmethod
+    def from_vehicle(cls, vehicle, config: int) -> Inertias:
+        m, com, inertia = vehicle.rotating_part(config)
+        pts = {k: np.asarray(vehicle.joints[k].anchor, float) for k in ("pivot", "front", "rear")}
+        beam = vehicle.bodies["beam"]
+        return cls(m, com - pts["pivot"], beam.mass, inertia, np.asarray(beam.com, float),
+                   np.asarray(beam.inertia, float), pts)
 
 
-def relations(ride: Ride, m_rot: float, r0: np.ndarray, m_beam: float,
-              extra: dict[str, np.ndarray] | None = None,
-              gravity: np.ndarray | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _rotz(phi: np.ndarray) -> np.ndarray:
+    c, s = np.cos(phi), np.sin(phi)
+    r = np.zeros((phi.size, 3, 3))
+    r[:, 0, 0], r[:, 0, 1], r[:, 1, 0], r[:, 1, 1], r[:, 2, 2] = c, -s, s, c, 1.0
+    return r
+
+
+def beam_omega_from_bodies(ride: Ride) -> np.ndarray | None:
+    """Beam angular velocity in the beam frame [rad/s] from its orientation in bodies.parquet:
+    [ω]× = Rᵀ·dR/dt by central differences of the output rows (None when absent)."""
+    import pyarrow.parquet as pq
+    from scipy.spatial.transform import Rotation
+
+    p = ride.path.parent / "bodies.parquet"
+    names = ["t", "beam_qw", "beam_qx", "beam_qy", "beam_qz"]
+    if not p.is_file() or not set(names) <= set(pq.read_schema(p).names):
+        return None
+    b = pq.read_table(p, columns=names)
+    q = np.column_stack([b.column(f"beam_q{k}").to_numpy() for k in "xyzw"])
+    t = b.column("t").to_numpy()
+    if t.size != ride.columns["t"].size:
+        return None
+    rm = Rotation.from_quat(q).as_matrix()
+    w = np.einsum("nji,njk->nik", rm, np.gradient(rm, t, axis=0))
+    return np.column_stack([w[:, 2, 1], w[:, 0, 2], w[:, 1, 0]])
+
+
+def euler_terms(inertia: np.ndarray, omega: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """I·α + ω × (I·ω) per row (beam frame; inertia (3, 3) or (n, 3, 3))."""
+    if inertia.ndim == 2:
+        inertia = np.broadcast_to(inertia, (omega.shape[0], 3, 3))
+    return np.einsum("nij,nj->ni", inertia, alpha) + np.cross(omega, np.einsum("nij,nj->ni", inertia, omega))
+
+
+def relations(ride: Ride, md: Inertias, extra: dict[str, np.ndarray] | None = None,
+              gravity: np.ndarray | None = None,
+              omega_beam: np.ndarray | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{quantity: (measured, calculated)} of the §2.8 relations computable from the ride,
     evaluated with the vehicle issue's Newton–Euler functions (coaster_mj.sim.newton_euler).
 
     ``gravity``: gravity in the beam frame (n, 3) from an independent source (columns or the
     beam orientation); without it eq. 2.12 is not checked (the force-balance fallback of the
-    sampling would make it circular).
+    sampling would make it circular). ``omega_beam``: the beam's angular velocity for the
+    rotating part's and the beam's dH/dt (taken as zero when not known).
     """
     c = {**ride.columns, **(extra or {})}
+    n = c["t"].size
     f_piv = _vec(c, "pivot_F")
+    alpha_b = _vec(c, "beam_al")
+    w_b = np.zeros((n, 3)) if omega_beam is None else omega_beam
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if all(f"rot_a{a}" in c for a in AXES):                  # Fig. 2.18
         a_rot = _vec(c, "rot_a")
-        calc = ne.pivot_force(m_rot, a_rot)
+        calc = ne.pivot_force(md.m_rot, a_rot)
         for k, a in enumerate(AXES):
             out[f"pivot_F{a}"] = (f_piv[:, k], calc[:, k])
     else:                                                    # eq. 2.11 on the measured force
-        a_rot = -f_piv / m_rot
-    if "gondola_angle" in c:                                 # eq. 2.11
-        lever = lever_arm_series(np.asarray(r0, float), c["gondola_angle"])
-        t_calc = ne.pivot_torque(m_rot, a_rot, lever)
+        a_rot = -f_piv / md.m_rot
+    if "gondola_angle" in c:                                 # eq. 2.11 (+ dH/dt of the gondola)
+        rz = _rotz(c["gondola_angle"])
+        lever = np.einsum("nij,j->ni", rz, np.asarray(md.r0, float))
+        euler = None
+        if np.any(md.I_rot) and "gondola_rate" in c:
+            spin = np.zeros((n, 3))
+            spin[:, 2] = c["gondola_rate"]
+            d_spin = np.zeros((n, 3))
+            d_spin[:, 2] = np.gradient(c["gondola_rate"], c["t"])
+            inertia = np.einsum("nij,jk,nlk->nil", rz, md.I_rot, rz)
+            euler = euler_terms(inertia, w_b + spin, alpha_b + d_spin + np.cross(w_b, spin))
+        t_calc = ne.pivot_torque(md.m_rot, a_rot, lever, euler)
         for k, a in enumerate(AXES[:2]):
             out[f"pivot_T{a}"] = (c[f"pivot_T{a}"], t_calc[:, k])
+    applied = np.zeros_like(f_piv)
+    if "ctrl_F" in c:
+        applied[:, 0] = c["ctrl_F"]                          # drive/brake along the track ≈ beam x
     if gravity is not None:                                  # eq. 2.12
-        applied = np.zeros_like(f_piv)
-        if "ctrl_F" in c:
-            applied[:, 0] = c["ctrl_F"]                      # drive/brake along the track ≈ beam x
-        calc = ne.axle_forces(m_beam, _vec(c, "beam_a") - gravity, f_piv, applied)
+        a_spec_b = _vec(c, "beam_a") - gravity
+        calc = ne.axle_forces(md.m_beam, a_spec_b, f_piv, applied)
         axles = _vec(c, "front_F") + _vec(c, "rear_F")
         for k, a in enumerate(AXES):
             out[f"axles_F{a}"] = (axles[:, k], calc[:, k])
-    rt = ne.rear_torque_thesis(c["pivot_Tx"], c["theta_rear"])   # eq. 2.13
+        if md.I_beam is not None and md.points is not None:  # eq. 2.13 in full (moment balance)
+            forces = {j: _vec(c, f"{j}_F") for j in ("pivot", "front")}
+            torques = {j: _vec(c, f"{j}_T") for j in ("pivot", "front")}
+            full = ne.rear_torque(md.m_beam, md.beam_com, a_spec_b, euler_terms(md.I_beam, w_b, alpha_b),
+                                  md.points, forces, torques, f_applied=applied)
+            for k, a in enumerate(AXES):
+                out[f"rear_T{a}_full"] = (c[f"rear_T{a}"], full[:, k])
+    rt = ne.rear_torque_thesis(c["pivot_Tx"], c["theta_rear"])   # eq. 2.13 as printed
     out["rear_Tx"] = (c["rear_Tx"], rt[:, 0])
     out["rear_Ty"] = (c["rear_Ty"], rt[:, 1])
     return out
@@ -112,7 +195,8 @@ def _full_columns(ride: Ride) -> dict[str, np.ndarray]:
     import pyarrow.parquet as pq
 
     names = set(pq.read_schema(ride.path).names)
-    want = [n for n in ("gondola_angle", "ctrl_F", "rot_ax", "rot_ay", "rot_az") if n in names]
+    want = [n for n in ("gondola_angle", "gondola_rate", "ctrl_F", "rot_ax", "rot_ay", "rot_az")
+            if n in names]
     if not want:
         return {}
     t = pq.read_table(ride.path, columns=want)
@@ -122,21 +206,20 @@ def _full_columns(ride: Ride) -> dict[str, np.ndarray]:
 def validate_rides(rides: list[Ride], vehicle=None, masses: dict | None = None) -> dict:
     """Validation tables per configuration: RMS error [%] and RPD statistics per quantity.
 
-    Rotating-part mass and lever arm come from the vehicle definition (``rotating_part``),
-    or from ``masses = {config: (m_rot, r0), "beam": m_beam}`` (tests, other vehicles).
+    Mass data from the vehicle definition (:meth:`Inertias.from_vehicle`) or from
+    ``masses = {config: Inertias | (m_rot, r0), "beam": m_beam}`` (tests, other vehicles).
     """
     table: dict = {}
     for r in rides:
         if masses is not None:
-            m_rot, r0 = masses[r.config]
-            m_beam = masses["beam"]
+            md = masses[r.config]
+            if not isinstance(md, Inertias):
+                md = Inertias(md[0], np.asarray(md[1], float), masses["beam"])
         else:
-            m_rot, com, _ = vehicle.rotating_part(r.config)
-            r0 = com - vehicle.joints["pivot"].anchor
-            m_beam = vehicle.bodies["beam"].mass
-        g, source = gravity_in_beam_frame(r, m_beam)
-        rel = relations(r, m_rot, r0, m_beam, _full_columns(r),
-                        gravity=None if source == "force balance" else g)
+            md = Inertias.from_vehicle(vehicle, r.config)
+        g, source = gravity_in_beam_frame(r, md.m_beam)
+        rel = relations(r, md, _full_columns(r), gravity=None if source == "force balance" else g,
+                        omega_beam=beam_omega_from_bodies(r))
         table[str(r.config)] = {q: {"rms_error_pct": rms_error_pct(m, c), **rpd_stats(m, c)}
                                 for q, (m, c) in rel.items()}
         table[str(r.config)]["_series"] = rel
