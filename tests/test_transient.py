@@ -106,3 +106,22 @@ def test_bad_input(beam):
         full_transient(s, np.array([0.0, 0.1, 0.2]), q, alpha=0.5)
     with pytest.raises(CoasterError, match="initial condition"):
         full_transient(s, np.array([0.0, 0.1, 0.2]), q, initial="moving")
+
+
+@pytest.mark.parametrize("step,alpha,damping", [(20.0, 0.0, None), (2.0, 0.0, None), (2.0, -0.1, Damping(5.0, 2e-6))])
+def test_krylov_solver_equals_step_by_step_substitution(beam, step, alpha, damping):
+    """The Krylov-space solution of the full step equations = one back-substitution per step."""
+    from coaster_mj.fem.transient import full_transient_krylov
+    s, m = beam
+    T1 = 1 / m.freq_hz[0]
+    t = np.arange(200) * step * T1
+    q = np.zeros((t.size, 6))
+    q[:, 2] = -9.81 + 2.0 * np.sin(2 * np.pi * t / (60 * T1 * step))
+    q[:, 1] = 1.0 * np.cos(2 * np.pi * t / (37 * T1 * step))
+    q[:, 4] = 0.5 * np.sin(2 * np.pi * t / (23 * T1 * step))
+    a = full_transient(s, t, q, alpha=alpha, damping=damping)
+    b = full_transient_krylov(s, t, q, alpha=alpha, damping=damping, hotspot=a.hotspot_node)
+    assert b.info["residual_max"] <= 1e-8
+    assert np.max(np.abs(b.sigma_vm_max / a.sigma_vm_max - 1)) < 1e-6
+    assert np.max(np.abs(b.disp_max / a.disp_max - 1)) < 1e-6
+    assert np.max(np.abs(b.hotspot_stress - a.hotspot_stress)) < 1e-6 * np.abs(a.hotspot_stress).max()

@@ -357,3 +357,24 @@ def write_modes(out: Path, system: DynamicSystem, modal: ModalResult, vtu: bool 
 
 def _fmt(v) -> str:
     return f"{v:.9g}" if isinstance(v, float) else str(v)
+
+
+def beam_system(model) -> DynamicSystem:
+    """The :class:`DynamicSystem` of a :class:`coaster_mj.fem.model.BeamModel` (docs/interfaces.md).
+
+    Reduced free DOFs (pilot couplings and supports eliminated), consistent mass, the 13 load
+    parameters of LOAD_PARAMS as load channels, displacements of every mesh node through the
+    coupling matrix and the element-averaged nodal stresses of the static analysis.
+    """
+    from coaster_mj.fem.model import LOAD_PARAMS
+
+    Tf = model.T[:, model.free].tocsr()
+    n_nodes = model.mesh.n_nodes
+
+    def stress_fn(U: np.ndarray) -> np.ndarray:
+        return model.nodal_stress(Tf @ U).reshape(n_nodes * 6, -1)
+
+    return DynamicSystem(K=model.Kff, M=model.Mff, loads=np.asarray(model.Bf), load_names=list(LOAD_PARAMS),
+                         disp_matrix=Tf, points=model.mesh.nodes, stress_fn=stress_fn,
+                         cells=[("hexahedron20", model.mesh.elements)], total_mass=model.beam_mass,
+                         meta={"n_nodes": n_nodes, "n_elements": model.mesh.n_elements})

@@ -20,6 +20,7 @@ Stresses and displacements are recovered from modal stress and displacement shap
 
 from __future__ import annotations
 
+import hashlib
 import time
 
 import numpy as np
@@ -27,15 +28,13 @@ import numpy as np
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.modal import DynamicSystem, ModalResult, SparseFactor
 from coaster_mj.fem.transient import (
-    BLOCK,
     Damping,
-    ReducedField,
-    StepRecorder,
     TransientResult,
     augmented,
     check_times,
-    hht_parameters,
     hotspot_node,
+    integrate_hht,
+    record_reduced,
     static_solutions,
     step_sizes,
 )
@@ -81,43 +80,18 @@ def integrate_exact(omega: np.ndarray, zeta: np.ndarray, t: np.ndarray, P: np.nd
     return X
 
 
-def integrate_hht(omega: np.ndarray, zeta: np.ndarray, t: np.ndarray, P: np.ndarray,
-                  x0: np.ndarray, v0: np.ndarray, a0: np.ndarray, alpha: float = 0.0) -> np.ndarray:
-    """HHT-alpha / Newmark on the modal equations: the same algebra as the full integration."""
-    beta, gamma = hht_parameters(alpha)
-    omega = np.asarray(omega, dtype=float)
-    cdamp = 2 * np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape) * omega
-    k = omega ** 2
-    dts = step_sizes(t)
-    X = np.empty_like(P, dtype=float)
-    x, v, a = (np.array(z, dtype=float) for z in (x0, v0, a0))
-    X[0] = x
-    for n in range(P.shape[0] - 1):
-        d = dts[n]
-        c0, c1, c2, c3 = 1 / (beta * d * d), gamma / (beta * d), 1 / (beta * d), 1 / (2 * beta) - 1
-        g1, g2 = 1 - gamma / beta, d * (1 - gamma / (2 * beta))
-        khat = c0 + (1 + alpha) * c1 * cdamp + (1 + alpha) * k
-        rhs = ((1 + alpha) * P[n + 1] - alpha * P[n] + alpha * (k * x + cdamp * v)
-               + c0 * x + c2 * v + c3 * a + (1 + alpha) * cdamp * (c1 * x - g1 * v - g2 * a))
-        x_new = rhs / khat
-        a_new = c0 * (x_new - x) - c2 * v - c3 * a
-        v = v + d * ((1 - gamma) * a + gamma * a_new)
-        x, a = x_new, a_new
-        X[n + 1] = x
-    return X
-
-
 # --------------------------------------------------------------------------- the analysis
 def mode_superposition(system: DynamicSystem, modal: ModalResult, t: np.ndarray, q: np.ndarray,
                        n_modes: int, variant: str = "msup", damping: Damping | None = None,
                        integrator: str = "exact", alpha: float = 0.0, initial: str = "static",
                        hotspot: int | None = None, recorder_path=None, meta: dict | None = None,
                        static_factor: SparseFactor | None = None,
-                       static_shapes: np.ndarray | None = None) -> TransientResult:
+                       shapes: RecoveryShapes | None = None) -> TransientResult:
     """Mode superposition (``msup``) or mode acceleration (``msup-ma``) of a load history.
 
-    ``static_shapes``: K^-1 B~ (n, nb+1) if already known (they select the hot spot and form
-    the mode-acceleration residual); else computed with ``static_factor`` or a new factor of K.
+    ``shapes``: the :class:`RecoveryShapes` of this system, modal result and load basis, to share
+    between several mode counts and variants (built here otherwise, with ``static_factor`` or
+    the modal analysis's factor of K for the static shapes).
     """
     t_start = time.perf_counter()
     if variant not in VARIANTS:
@@ -134,6 +108,8 @@ def mode_superposition(system: DynamicSystem, modal: ModalResult, t: np.ndarray,
                            f"{modal.n_modes} (run it with at least {n_modes} modes)")
     if n_modes < 1:
         raise CoasterError(f"msup: number of modes must be >= 1 (got {n_modes})")
+    if variant == "msup-ma" and initial == "rest":
+        raise CoasterError("msup: the mode-acceleration method assumes the static start (initial='static')")
     t = check_times(t)
     q = np.asarray(q, dtype=float).reshape(t.size, -1)
     damping = damping or Damping()
@@ -149,31 +125,67 @@ def mode_superposition(system: DynamicSystem, modal: ModalResult, t: np.ndarray,
     X = (integrate_exact(omega, zeta, t, P, x0, v0) if integrator == "exact"
          else integrate_hht(omega, zeta, t, P, x0, v0, a0, alpha))
     t_integrate = time.perf_counter() - t_start
-    need_static = variant == "msup-ma" or hotspot is None
-    if need_static and static_shapes is None:
-        static_shapes = static_solutions(system, B_aug, factor=static_factor or getattr(modal, "factor", None))
-    hs = hotspot_node(system, static_shapes, q_aug) if hotspot is None else int(hotspot)
-    shapes_u, Y = phi, X.T
+    if shapes is None:
+        shapes = RecoveryShapes(system, modal, B_aug, static_factor)
+    hs = shapes.hotspot(q_aug) if hotspot is None else int(hotspot)
     if variant == "msup-ma":
-        residual = static_shapes - phi @ (Pb / omega[:, None] ** 2)
-        shapes_u = np.column_stack([phi, residual])
-        Y = np.vstack([X.T, q_aug.T])
-        if initial == "rest":
-            raise CoasterError("msup: the mode-acceleration method assumes the static start (initial='static')")
-    fs = ReducedField(system.stress(shapes_u), 6, von_mises=True)
-    fd = ReducedField(system.disp(shapes_u), 3, von_mises=False)
-    rec = StepRecorder(t.size, hs, recorder_path, meta)
-    for s in range(0, t.size, BLOCK):
-        idx = np.arange(s, min(s + BLOCK, t.size))
-        Yb = Y[:, idx]
-        vm, vm_node = fs.block_max(Yb)
-        dmax, dnode = fd.block_max(Yb)
-        rec.add(idx, t[idx], vm, vm_node, dmax, dnode, fs.at(hs, Yb))
-    rec.close()
+        # u = Phi eta + (R - Phi W^-2 Phi^T B~) q~ = R q~ + Phi (eta - W^-2 Phi^T B~ q~): the static
+        # solution plus the modal dynamic deviation (same field, tighter bounds for the maxima)
+        stress_u = np.column_stack([shapes.stress_R, shapes.stress_phi[:, :n_modes]])
+        disp_u = np.column_stack([shapes.disp_R, shapes.disp_phi[:, :n_modes]])
+        Y = np.vstack([q_aug.T, (X - P / omega ** 2).T])
+    else:
+        stress_u, disp_u, Y = shapes.stress_phi[:, :n_modes], shapes.disp_phi[:, :n_modes], X.T
+    rec = record_reduced(system, stress_u, disp_u, Y, t, hs, recorder_path, meta)
     wall = time.perf_counter() - t_start
     return TransientResult(variant, n_modes, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
                            rec.tensor, wall, {"integrator": integrator, "integrate_s": t_integrate,
                                               "f_max_hz": float(omega[-1] / (2 * np.pi))})
+
+
+class RecoveryShapes:
+    """Stress and displacement shapes of the modes and of the static load shapes, computed once.
+
+    Static shapes R = K^-1 B~ (one per load channel, with the factor of the modal analysis)
+    serve the hot-spot choice and the mode-acceleration correction; the modal stress shapes
+    are what every mode count slices. Built lazily, so plain MSUP with a given hot spot never
+    pays for R.
+    """
+
+    def __init__(self, system: DynamicSystem, modal: ModalResult, B_aug: np.ndarray,
+                 factor: SparseFactor | None = None):
+        self.system, self.modal, self.B_aug = system, modal, B_aug
+        self.factor = factor or getattr(modal, "factor", None)
+        self._cache: dict = {}
+
+    def _get(self, key, fn):
+        if key not in self._cache:
+            self._cache[key] = fn()
+        return self._cache[key]
+
+    @property
+    def R(self) -> np.ndarray:
+        return self._get("R", lambda: static_solutions(self.system, self.B_aug, factor=self.factor))
+
+    @property
+    def stress_R(self) -> np.ndarray:
+        return self._get("sR", lambda: self.system.stress(self.R))
+
+    @property
+    def disp_R(self) -> np.ndarray:
+        return self._get("dR", lambda: self.system.disp(self.R))
+
+    @property
+    def stress_phi(self) -> np.ndarray:
+        return self._get("sP", lambda: self.system.stress(self.modal.shapes))
+
+    @property
+    def disp_phi(self) -> np.ndarray:
+        return self._get("dP", lambda: self.system.disp(self.modal.shapes))
+
+    def hotspot(self, q_aug: np.ndarray) -> int:
+        key = ("hs", hashlib.sha1(np.ascontiguousarray(q_aug)).hexdigest())     # one per history
+        return self._get(key, lambda: hotspot_node(self.system, self.R, q_aug, self.stress_R))
 
 
 # --------------------------------------------------------------------------- deviation tables

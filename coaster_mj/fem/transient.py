@@ -241,12 +241,13 @@ def static_solutions(system: DynamicSystem, rhs: np.ndarray, factor: SparseFacto
     return out
 
 
-def hotspot_node(system: DynamicSystem, R: np.ndarray, q_aug: np.ndarray) -> int:
+def hotspot_node(system: DynamicSystem, R: np.ndarray, q_aug: np.ndarray,
+                 stress_R: np.ndarray | None = None) -> int:
     """Node of the largest quasi-static von Mises stress over the history.
 
-    R: static solutions K^-1 B~ (n, nb+1); q_aug: (ns, nb+1) coefficients.
+    R: static solutions K^-1 B~ (n, nb+1) (or their stresses ``stress_R``); q_aug: (ns, nb+1).
     """
-    field_ = ReducedField(system.stress(R), 6, von_mises=True)
+    field_ = ReducedField(system.stress(R) if stress_R is None else stress_R, 6, von_mises=True)
     best, node = -1.0, 0
     for s in range(0, q_aug.shape[0], BLOCK):
         v, nodes = field_.block_max(q_aug[s:s + BLOCK].T)
@@ -350,3 +351,197 @@ def _reduce_full(system: DynamicSystem, rec: StepRecorder, idx: np.ndarray, t: n
     d = np.linalg.norm(system.disp(U).reshape(-1, 3, L), axis=1)
     dmax, dnode = _block_max(d)
     rec.add(idx, t[idx], vm, vm_node, dmax, dnode, s3[rec.hotspot].T)
+
+
+# --------------------------------------------------------------------------- reduced coordinates
+def integrate_hht(omega: np.ndarray, zeta: np.ndarray, t: np.ndarray, P: np.ndarray,
+                  x0: np.ndarray, v0: np.ndarray, a0: np.ndarray, alpha: float = 0.0,
+                  states: bool = False):
+    """HHT-alpha / Newmark on uncoupled unit-mass equations: the algebra of :func:`full_transient`.
+
+    Returns X (ns, m), or (X, V, A) with ``states``.
+    """
+    beta, gamma = hht_parameters(alpha)
+    omega = np.asarray(omega, dtype=float)
+    cdamp = 2 * np.broadcast_to(np.asarray(zeta, dtype=float), omega.shape) * omega
+    k = omega ** 2
+    dts = step_sizes(t)
+    X, V, A = (np.empty_like(P, dtype=float) for _ in range(3))
+    x, v, a = (np.array(z, dtype=float) for z in (x0, v0, a0))
+    X[0], V[0], A[0] = x, v, a
+    for n in range(P.shape[0] - 1):
+        d = dts[n]
+        c0, c1, c2, c3 = 1 / (beta * d * d), gamma / (beta * d), 1 / (beta * d), 1 / (2 * beta) - 1
+        g1, g2 = 1 - gamma / beta, d * (1 - gamma / (2 * beta))
+        khat = c0 + (1 + alpha) * c1 * cdamp + (1 + alpha) * k
+        rhs = ((1 + alpha) * P[n + 1] - alpha * P[n] + alpha * (k * x + cdamp * v)
+               + c0 * x + c2 * v + c3 * a + (1 + alpha) * cdamp * (c1 * x - g1 * v - g2 * a))
+        x_new = rhs / khat
+        a_new = c0 * (x_new - x) - c2 * v - c3 * a
+        v = v + d * ((1 - gamma) * a + gamma * a_new)
+        x, a = x_new, a_new
+        X[n + 1], V[n + 1], A[n + 1] = x, v, a
+    return (X, V, A) if states else X
+
+
+def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray, disp_shapes: np.ndarray,
+                   Y: np.ndarray, t: np.ndarray, hotspot: int, path=None, meta=None) -> StepRecorder:
+    """Per-step maxima of the fields stress_shapes @ Y and disp_shapes @ Y, streamed."""
+    fs = ReducedField(stress_shapes, 6, von_mises=True)
+    fd = ReducedField(disp_shapes, 3, von_mises=False)
+    rec = StepRecorder(t.size, hotspot, path, meta)
+    for s in range(0, t.size, BLOCK):
+        idx = np.arange(s, min(s + BLOCK, t.size))
+        Yb = Y[:, idx]
+        vm, vm_node = fs.block_max(Yb)
+        dmax, dnode = fd.block_max(Yb)
+        rec.add(idx, t[idx], vm, vm_node, dmax, dnode, fs.at(hotspot, Yb))
+    rec.close()
+    return rec
+
+
+# --------------------------------------------------------------------------- Krylov solver
+def krylov_basis(system: DynamicSystem, factor: SparseFactor, B_aug: np.ndarray, c0: float,
+                 tol: float = 1e-12, max_blocks: int = 60) -> tuple[np.ndarray, np.ndarray, dict]:
+    """M-orthonormal block Krylov basis V of (A = c0 K^-1 M, K^-1 B~) and the static shapes K^-1 B~.
+
+    Every Newmark/HHT iterate of a static start lies in span{A^j K^-1 B~}: the step operator is
+    Khat^-1 = (K + c0 M)^-1 = sum_j (-A)^j K^-1 (c0 = 1/(beta dt^2)), a series that converges
+    like (c0/w_1^2)^j when the step is long compared with the first period over pi, as the
+    ride's 0.25 s and 0.01 s steps are for this beam. The powers A^j R (R = K^-1 B~, columns
+    M-normalised) are generated and their part outside the space is added (M-orthonormalised)
+    until it is below ``tol``: the space then holds every term of the series that matters.
+    """
+    R = factor.solve(B_aug).reshape(system.n, -1)
+    M = system.M
+    norms = np.sqrt(np.einsum("ij,ij->j", R, M @ R))
+    W = R[:, norms > 0] / norms[norms > 0]
+    V = np.zeros((system.n, 0))
+    MV = np.zeros((system.n, 0))
+    defect, blocks = np.inf, 0
+    for blocks in range(1, max_blocks + 1):  # noqa: B007 - the count is reported
+        X = _m_orthogonalize(W, V, MV)
+        MX = M @ X
+        lam, Q = np.linalg.eigh(0.5 * (X.T @ MX + (X.T @ MX).T))
+        defect = float(np.sqrt(max(lam.max(), 0.0)))
+        if defect < tol:
+            break
+        keep = lam > max(tol ** 2, 1e-26 * lam.max())
+        Xn = _m_orthogonalize((X @ Q[:, keep]) / np.sqrt(lam[keep]), V, MV)   # again: round-off
+        Xn = np.linalg.solve(np.linalg.cholesky(Xn.T @ (M @ Xn)), Xn.T).T      # M-orthonormal
+        V = np.column_stack([V, Xn])
+        MV = np.column_stack([MV, M @ Xn])
+        if V.shape[1] >= system.n:                                           # the whole space
+            defect = 0.0
+            break
+        W = c0 * factor.solve(M @ W).reshape(system.n, -1)                   # next power A^j R
+    else:
+        raise CoasterError(f"transient: the Krylov basis did not converge in {max_blocks} blocks "
+                           f"(defect {defect:.2e}): the step is too short for it; use solver='direct'")
+    return V, R, {"krylov_dim": int(V.shape[1]), "krylov_blocks": blocks, "krylov_defect": defect}
+
+
+def _m_orthogonalize(X: np.ndarray, V: np.ndarray, MV: np.ndarray) -> np.ndarray:
+    """X minus its M-projection on the M-orthonormal V, twice (Kahan-Parlett: twice is enough)."""
+    for _ in range(2):
+        X = X - V @ (MV.T @ X)
+    return X
+
+
+def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
+                          damping: Damping | None = None, alpha: float = 0.0,
+                          recorder_path: Path | None = None, hotspot: int | None = None,
+                          meta: dict | None = None, factor: SparseFactor | None = None,
+                          tol: float = 1e-12, res_tol: float = 1e-8, n_checks: int = 12,
+                          max_rounds: int = 8) -> TransientResult:
+    """The full HHT/Newmark transient from the static start, every step solved in a Krylov space.
+
+    The step equations of all DOFs are those of :func:`full_transient`; instead of one
+    forward/backward substitution per step they are solved by Galerkin projection on a block
+    Krylov space of the factorisation of K (:func:`krylov_basis`), on which the HHT recursion
+    runs in the eigen-coordinates of the projected pencil (the same algebra). The error of the
+    steps is then measured on the full system: at ``n_checks`` steps spread over the history
+    and the last one, the residual r of the full step equation gives the energy-norm error
+    |e| = sqrt(r^T K^-1 r) (an upper bound of the Khat-norm error) relative to |u| = sqrt(u^T rhs); while it exceeds ``res_tol`` the space is
+    enriched with these e and the recursion rerun. ``info['residual_max']`` is the final error.
+    """
+    t_start = time.perf_counter()
+    t = check_times(t)
+    q = np.asarray(q, dtype=float).reshape(t.size, -1)
+    damping = damping or Damping()
+    beta, gamma = hht_parameters(alpha)
+    dts = step_sizes(t)
+    c0 = 1 / (beta * dts.min() ** 2)
+    own_factor = factor is None
+    factor = factor or SparseFactor(system.K)
+    t_factor = time.perf_counter() - t_start if own_factor else 0.0
+    B_aug, q_aug = augmented(system, q)
+    V, R, info = krylov_basis(system, factor, B_aug, c0, tol)
+    checks = np.unique(np.linspace(1, t.size - 1, min(n_checks, t.size - 1)).astype(int))
+    for rounds in range(1, max_rounds + 1):  # noqa: B007 - the count is reported
+        KV = system.K @ V
+        w2, Z = np.linalg.eigh(0.5 * (V.T @ KV + (V.T @ KV).T))         # V^T M V = I
+        omega = np.sqrt(np.clip(w2, 0.0, None))
+        psi = V @ Z                                                       # Ritz vectors
+        Pb = psi.T @ B_aug
+        P = q_aug @ Pb.T
+        X, Xd, Xdd = integrate_hht(omega, damping.zeta(omega), t, P, P[0] / w2, np.zeros(w2.size),
+                                   np.zeros(w2.size), alpha, states=True)
+        r, rhs = (np.column_stack(x) for x in zip(*[
+            _step_residual(system, psi, X, Xd, Xdd, B_aug, q_aug, dts, n, alpha, beta, gamma, damping)
+            for n in checks], strict=True))
+        E = factor.solve(r).reshape(system.n, -1)           # error estimate K^-1 r >= Khat^-1 r
+        U = psi @ X[checks].T
+        # energy norms: |e|^2 = r^T Khat^-1 r <= r^T K^-1 r (conservative); |u|^2 = u^T Khat u = u^T rhs
+        err = np.sqrt(np.abs(np.einsum("ij,ij->j", r, E))
+                      / np.maximum(np.abs(np.einsum("ij,ij->j", U, rhs)), 1e-300))
+        res = float(err.max())
+        if res <= res_tol:
+            break
+        V = _enrich(system, V, E[:, err > res_tol])
+    else:
+        raise CoasterError(f"transient: Krylov solution error {res:.1e} above {res_tol:g} after "
+                           f"{max_rounds} enrichments; use solver='direct'")
+    t_steps = time.perf_counter() - t_start - t_factor
+    # fields: u = R q~ + psi d, d = x - (psi^T M R) q~ = deviation from the quasi-static solution
+    CR = Pb / w2[:, None]                                             # psi^T M R = W^-2 psi^T B~
+    stress_V = system.stress(V)
+    stress_R = stress_V @ (V.T @ (system.M @ R))
+    hs = hotspot_node(system, R, q_aug, stress_R) if hotspot is None else int(hotspot)
+    shapes_stress = np.column_stack([stress_R, stress_V @ Z])
+    shapes_disp = np.column_stack([system.disp(R), system.disp(psi)])
+    Y = np.vstack([q_aug.T, (X - q_aug @ CR.T).T])
+    rec = record_reduced(system, shapes_stress, shapes_disp, Y, t, hs, recorder_path, meta)
+    wall = time.perf_counter() - t_start
+    info.update({"solver": "krylov", "hht_alpha": alpha, "factor_s": t_factor, "steps_s": t_steps,
+                 "residual_max": res, "residual_checks": int(checks.size), "krylov_rounds": rounds,
+                 "krylov_dim": int(V.shape[1]), "n_dof": system.n})
+    return TransientResult("full", None, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
+                           rec.tensor, wall, info)
+
+
+def _enrich(system: DynamicSystem, V: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """V with the M-orthonormalised new directions E appended."""
+    MV = system.M @ V
+    X = _m_orthogonalize(E, V, MV)
+    lam, Q = np.linalg.eigh(X.T @ (system.M @ X))
+    keep = lam > 1e-24 * max(lam.max(), 1e-300)
+    X = _m_orthogonalize((X @ Q[:, keep]) / np.sqrt(lam[keep]), V, MV)
+    X = np.linalg.solve(np.linalg.cholesky(X.T @ (system.M @ X)), X.T).T
+    return np.column_stack([V, X])
+
+
+def _step_residual(system, psi, X, Xd, Xdd, B_aug, q_aug, dts, n, alpha, beta, gamma, damping):
+    """Residual and right-hand side of the full HHT step equation n-1 -> n (Khat u_n = rhs)."""
+    d = dts[n - 1]
+    c0, c1, c2, c3 = 1 / (beta * d * d), gamma / (beta * d), 1 / (beta * d), 1 / (2 * beta) - 1
+    g1, g2 = 1 - gamma / beta, d * (1 - gamma / (2 * beta))
+    am, bk = damping.alpha_m, damping.beta_k
+    u_new = psi @ X[n]
+    u, v, a = psi @ X[n - 1], psi @ Xd[n - 1], psi @ Xdd[n - 1]
+    M, K = system.M, system.K
+    lhs = (c0 + (1 + alpha) * c1 * am) * (M @ u_new) + (1 + alpha) * (1 + c1 * bk) * (K @ u_new)
+    mvec = c0 * u + c2 * v + c3 * a + (1 + alpha) * am * (c1 * u - g1 * v - g2 * a) + alpha * am * v
+    kvec = alpha * u + (1 + alpha) * bk * (c1 * u - g1 * v - g2 * a) + alpha * bk * v
+    rhs = (1 + alpha) * (B_aug @ q_aug[n]) - alpha * (B_aug @ q_aug[n - 1]) + M @ mvec + K @ kvec
+    return lhs - rhs, rhs

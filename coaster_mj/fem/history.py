@@ -1,0 +1,114 @@
+"""Load histories of the beam from ride results (thesis §3.5: the loads of every instant in order).
+
+A ride results directory holds ``config_N/timeseries.parquet`` (docs/interfaces.md). Each is
+read and sampled with the loads stage's own reader (:mod:`coaster_mj.loads.sampling`), so the
+transient sees exactly the loadcase conventions of the static analysis: pivot force and
+torque on the beam, body-force accelerations a = g - a_kin and alpha = -alpha_kin about the
+beam CoM, and the rear torque. Rear torque: by default eq. 3.1, T_rear = -T_x,pivot sin(theta)
+with the sample's theta_rear, as the static loadcases (Table K.3) and the thesis's transient
+use it; ``rear_torque="simulated"`` takes the ride's own rear-joint torque about the lateral
+axis (column ``rear_Ty``) instead, which eq. 2.13 says is the same torque.
+
+Sampling: every 0.25 s as the thesis (401 steps for 100 s) or at the ride's own output step
+("native", 0.01 s: the "shorter sample time" of §5); between samples the loads are linear,
+which is what the modal integration assumes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem.model import LOAD_PARAMS, loads_matrix
+
+DEFAULT_VEHICLE = Path(__file__).resolve().parents[2] / "models" / "spinning_car.toml"
+
+
+@dataclass
+class LoadHistory:
+    """One configuration's load parameters (LOAD_PARAMS order) at increasing times."""
+
+    t: np.ndarray                 # (ns,) [s]
+    q: np.ndarray                 # (ns, 13)
+    config: int
+    source: Path
+    vehicle_hash: str = ""
+    track_hash: str = ""
+    dt: float = 0.0
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return LOAD_PARAMS
+
+    @property
+    def n_steps(self) -> int:
+        return self.t.size
+
+
+def parse_dt(dt: str | float) -> float | None:
+    """``--dt``: a step in seconds, or 'native' (None: the ride's own output step)."""
+    if isinstance(dt, (int, float)):
+        value = float(dt)
+    elif str(dt).strip().lower() == "native":
+        return None
+    else:
+        try:
+            value = float(dt)
+        except ValueError:
+            raise CoasterError(f"--dt: '{dt}' is neither a step in seconds nor 'native'") from None
+    if not np.isfinite(value) or value <= 0:
+        raise CoasterError(f"--dt: the step must be positive (got {dt})")
+    return value
+
+
+def vehicle_sha(vehicle: str | Path | None) -> tuple[str, Path]:
+    """SHA-256 of the vehicle definition the beam model belongs to (what rides record)."""
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    path = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    v = load_vehicle(path)
+    return v.sha256, path
+
+
+def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | Path | None = None,
+                   rear_torque: str = "eq3.1", check_vehicle: bool = True,
+                   configs: list[int] | None = None) -> list[LoadHistory]:
+    """The load history of every configuration under ``run_dir`` (or of one config dir/file)."""
+    from coaster_mj.loads.sampling import find_timeseries, read_ride, sample_ride
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    if rear_torque not in ("eq3.1", "simulated"):
+        raise CoasterError(f"--rear-torque: '{rear_torque}' is not 'eq3.1' or 'simulated'")
+    step = parse_dt(dt)
+    vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    veh = load_vehicle(vpath)
+    out = []
+    for path in find_timeseries([run_dir]):
+        ride = read_ride(path)
+        if configs and ride.config not in configs:
+            continue
+        if check_vehicle and ride.vehicle_hash != veh.sha256:
+            raise CoasterError(
+                f"{path}: vehicle_hash {ride.vehicle_hash[:12]} differs from {vpath} "
+                f"({veh.sha256[:12]}): the load history comes from a different vehicle than the beam model")
+        t = ride.columns["t"]
+        native = float(np.median(np.diff(t)))
+        cols = sample_ride(ride, native if step is None else step, veh.bodies["beam"].mass)
+        if rear_torque == "simulated":
+            from coaster_mj.loads.sampling import sample_times
+            ts = sample_times(t, native if step is None else step, path)
+            cols["T_rear"] = np.interp(ts, t, _rear_ty(path))
+        q = loads_matrix(cols).T
+        out.append(LoadHistory(np.asarray(cols["t"], float), q, ride.config, path, ride.vehicle_hash,
+                               ride.track_hash, native if step is None else step))
+    if not out:
+        raise CoasterError(f"{run_dir}: no configuration {configs} in the ride results")
+    return sorted(out, key=lambda h: h.config)
+
+
+def _rear_ty(path: Path) -> np.ndarray:
+    import pyarrow.parquet as pq
+    return pq.read_table(path, columns=["rear_Ty"]).column("rear_Ty").to_numpy().astype(float)
