@@ -188,27 +188,6 @@ def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                   ["accel/summary.json"])]
 
 
-def per_item(summary: dict[str, Any] | None, key: str) -> np.ndarray:
-    """Values of ``key`` over a stage's per-item list (per loadcase / per step), wherever the
-    stage keeps that list: a list of dicts, or a dict of dicts, at the top level."""
-    if not summary:
-        return np.array([])
-    for v in summary.values():
-        items = v.values() if isinstance(v, dict) else v if isinstance(v, list) else None
-        if items is None:
-            continue
-        items = list(items)
-        if items and all(isinstance(i, dict) and key in i for i in items):
-            return np.array([np.nan if i[key] is None else float(i[key]) for i in items])
-    return np.array([])
-
-
-def _stats(x: np.ndarray, scale: float) -> list[str]:
-    if x.size == 0:
-        return ["—"] * 3
-    return [fmt(float(np.nanmin(x)) * scale), fmt(float(np.nanmean(x)) * scale), fmt(float(np.nanmax(x)) * scale)]
-
-
 def read_loadcase_csv(path: Path) -> tuple[list[str], list[list[str]], dict[str, str]]:
     """Header, rows and ``# key: value`` comments of a loadcase file (docs/interfaces.md)."""
     import csv
@@ -271,31 +250,52 @@ def loadcases_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     return blocks
 
 
+def _pct(fraction) -> str:
+    return "—" if fraction is None else fmt(100.0 * fraction, 3)
+
+
 def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
-    """Table 3.3 (min/average/max of σ_max and d_max per set) and eq. 3.4, beside the thesis."""
-    conv, opt = summary.get("conventional") or {}, summary.get("optimized") or {}
-    thesis = {"sigma": {"Minimum": ("24.78", "3.16"), "Average": ("27.61", "13.11"), "Maximum": ("30.21", "27.22")},
-              "disp": {"Minimum": ("0.188", "0.025"), "Average": ("0.211", "0.113"), "Maximum": ("0.238", "0.217")}}
-    sc, so = _stats(per_item(conv, "sigma_vm_max_pa"), 1e-6), _stats(per_item(opt, "sigma_vm_max_pa"), 1e-6)
-    dc, do = _stats(per_item(conv, "disp_max_m"), 1e3), _stats(per_item(opt, "disp_max_m"), 1e3)
+    """Table 3.3 (min/average/max of σ_max and d_max per set), eq. 3.4 and the reaction check
+    of Table 3.2, each beside the thesis."""
+    sets = summary.get("sets") or {}
+    conv, opt = sets.get("conventional") or {}, sets.get("optimized") or {}
+    thesis = {"Minimum": ("24.78", "3.16", "0.188", "0.025"), "Average": ("27.61", "13.11", "0.211", "0.113"),
+              "Maximum": ("30.21", "27.22", "0.238", "0.217")}
     rows = []
-    for i, name in enumerate(["Minimum", "Average", "Maximum"]):
-        rows.append([name, sc[i], so[i], dc[i], do[i], *thesis["sigma"][name], *thesis["disp"][name]])
+    for name, suf in (("Minimum", "min"), ("Average", "mean"), ("Maximum", "max")):
+        sig = [conv.get(f"sigma_vm_{suf}_pa"), opt.get(f"sigma_vm_{suf}_pa")]
+        dis = [conv.get(f"disp_{suf}_m"), opt.get(f"disp_{suf}_m")]
+        rows.append([name] + [fmt(None if v is None else v * 1e-6) for v in sig]
+                    + [fmt(None if v is None else v * 1e3) for v in dis] + list(thesis[name]))
     blocks: list[Block] = [Table(
         f"Maximum von Mises stress and displacement over the loadcases ({conv.get('n_loadcases', '?')} "
-        f"conventional, {opt.get('n_loadcases', '?')} optimized) beside the thesis (Table 3.3)",
+        f"conventional, {opt.get('n_loadcases', '?')} optimized; {summary.get('n_dofs', '?')} DOFs, "
+        f"mesh size {fmt(summary.get('mesh_size_m'))} m) beside the thesis (Table 3.3)",
         ["", "σ_max conv. [MPa]", "σ_max opt. [MPa]", "d_max conv. [mm]", "d_max opt. [mm]",
-         "thesis σ conv.", "thesis σ opt.", "thesis d conv.", "thesis d opt."], rows,
-        ["static/conventional/summary.json", "static/optimized/summary.json"])]
-    rows = [["σ_max", fmt(summary.get("sigma_diff_pct"), 3), "−9.90"],
-            ["d_max", fmt(summary.get("disp_diff_pct"), 3), "−8.82"]]
+         "thesis σ conv.", "thesis σ opt.", "thesis d conv.", "thesis d opt."], rows, ["static/summary.json"])]
+    c = summary.get("optimized_vs_conventional") or {}
     blocks.append(Table("Proportional difference optimized vs conventional, (O − C) / C [%] (eq. 3.4)",
-                        ["", "ours [%]", "thesis [%]"], rows, ["static/summary.json"]))
-    for name, s in (("conventional", conv), ("optimized", opt)):
-        keys = ["n_loadcases", "n_dofs", "beam_mass_kg", "sigma_vm_max_pa", "disp_max_m",
-                "assembly_s", "factorization_s", "solve_s"]
-        blocks.append(Table(f"Static analysis, {name} set: headline numbers", ["key", "value"],
-                            [[k, fmt(s.get(k))] for k in keys], [f"static/{name}/summary.json"]))
+                        ["", "ours [%]", "thesis [%]"],
+                        [["σ_max", fmt(c.get("sigma_vm_max_pct"), 3), "−9.90"],
+                         ["d_max", fmt(c.get("disp_max_pct"), 3), "−8.82"]], ["static/summary.json"]))
+    for name, st in (("conventional", conv), ("optimized", opt)):
+        rc = st.get("reaction_check") or {}
+        if rc:
+            blocks.append(Table(f"Reaction check, {name} set: RPD [%] between the FE pilot reactions and the "
+                                "simulated joint loads (eq. 3.2-3.3, cf. Table 3.2)",
+                                ["reaction", "min", "average (all)", "average (mean > 5)", "max", "counted"],
+                                [[k] + [_pct(v.get(q)) for q in ("min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd")]
+                                 + [fmt(v.get("n_counted"))] for k, v in rc.items()], ["static/summary.json"]))
+    keys = ["n_loadcases", "n_dofs", "n_elements", "mesh_size_m", "beam_mass_kg", "sigma_vm_max_pa",
+            "disp_max_m", "assembly_s", "factorization_s", "solve_s", "solver", "wall_s"]
+    blocks.append(Table("Static analysis: model and timing (thesis beam 955.3 kg, Table 2.1; "
+                        "Ansys ≈ 15 min for 39 loadcases)", ["key", "value"],
+                        [[k, fmt(summary.get(k))] for k in keys], ["static/summary.json"]))
+    per = summary.get("loadcases") or []
+    if per:
+        blocks.append(Table("Per loadcase (cf. Table M.1)", ["set", "id", "σ_max [MPa]", "d_max [mm]"],
+                            [[p.get("set"), fmt(p.get("id")), fmt((p.get("sigma_vm_max_pa") or 0) * 1e-6),
+                              fmt((p.get("disp_max_m") or 0) * 1e3)] for p in per], ["static/summary.json"]))
     return blocks
 
 

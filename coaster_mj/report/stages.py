@@ -99,7 +99,11 @@ def run_loadcases(ctx: Context) -> None:
 
 
 def run_static(ctx: Context) -> None:
-    raise CoasterError("stage static is not available yet: coaster_mj.fem has no static analysis")
+    """FE static (issue 4): both loadcase sets in one call, one factorisation of the stiffness."""
+    run_static_fe = _require("static", "coaster_mj.fem.analysis", "run_static")
+    lc = ctx.stage_dir("loadcases")
+    run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
+                  out=ctx.work)
 
 
 def run_modal(ctx: Context) -> None:
