@@ -115,7 +115,7 @@ def test_report_files_and_summary(tmp_path):
     s = write_results(res, out, plots=False, masses=masses())
     v = s["validation"]
     assert max(v["max_rms_error_pct"].values()) < 1e-9
-    assert v["quantities_not_checked"] == []
+    assert v["quantities_not_checked"] == ["rear_Tx_full", "rear_Ty_full"]   # no beam inertia data given
     assert (out / "validation.md").read_text().count("| 3 |") == 10
     for name in ("pivot_forces", "pivot_torques", "axle_forces", "rear_torques"):
         assert (out / f"validation_{name}_config1.png").is_file()

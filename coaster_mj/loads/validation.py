@@ -7,12 +7,15 @@ lever arms and accelerations give:
   force ``rot_a*`` (needs those ride columns);
 * pivot torques eq. 2.11: T = −r × m_rot·(a_rot − g) with r the rotating part's CoM from the
   pivot, turned by the gondola angle (without ``rot_a*``: with the measured pivot force, as
-  §2.8.2 does), minus the rotating part's own dH/dt (below); T_z = 0 by the nature of the
-  joint (not compared: our pivot carries bearing friction and spin control);
+  §2.8.2 does), minus the rotating part's own dH/dt (below), plus the moment of the gondola's
+  air drag about the pivot (``drag_gondola``, on the spin axis at the gondola CoM height, as the
+  ride applies it); T_z = 0 by the nature of the joint (not compared: bearing friction, spin
+  control);
 * sum of axle forces eq. 2.12: F_front + F_rear = m_b·(a_b − g) − F_pivot − F_applied, with
   gravity from an independent source (``beam_g*`` columns or the beam orientation in
-  ``bodies.parquet``) and F_applied = ``ctrl_F`` along x (drives and brakes; friction
-  resultants applied at the beam, if any, are not in the files and show in x);
+  ``bodies.parquet``) and F_applied = ``ctrl_F`` − ``drag_chassis`` along x (drive/brake and
+  the chassis drag at the beam CoM, as the ride applies them; the wheels' friction acts at the
+  wheels and reaches the beam through the axles);
 * rear torques eq. 2.13: T_x = −T_x,pivot·cos θ, T_y = −T_x,pivot·sin θ as printed, and the
   full moment balance of the beam about the rear joint (``rear_T*_full``: beam dH/dt, CoM
   and joint lever arms, pivot and front loads; needs the beam's mass data and gravity).
@@ -20,8 +23,10 @@ lever arms and accelerations give:
 The pivot torque includes the rotating part's rate of angular momentum about its CoM,
 I·α + ω × I·ω (the gondola's inertia turned by its angle; ω = beam ω + spin rate, the beam's
 ω from its orientation in bodies.parquet): eq. 2.11 as printed leaves it out, and on our rides
-it is a third of the pivot torque (measured: 35–53 % RMS error without it, < 0.6 % with it,
-pipeline fixture track, configurations 3 and 4).
+it is a large part of the pivot torque (measured on whole rides of the pipeline fixture track,
+configurations 3 and 4: 35–53 % RMS error without it, < 0.6 % with it; on the 10 s gravity-run
+fixture tests/fixtures/loads_real_ride: 2.3 % / 22 % (T_x / T_y) as printed, 0.008 % / 0.05 %
+with the inertia and drag terms).
 
 The relations are evaluated with the vehicle issue's functions (``coaster_mj.sim.newton_euler``:
 ``pivot_force``, ``pivot_torque``, ``axle_forces``, ``rear_torque_thesis``, ``rms_error``). Metrics: RMS error in % of the signal's RMS (the vehicle issue's ≤ 1 % criterion)
@@ -86,14 +91,18 @@ class Inertias:
     beam_com: np.ndarray | None = None
     I_beam: np.ndarray | None = None
     points: dict | None = None
+    drag_point: np.ndarray | None = None    # gondola drag point from the pivot (on the spin axis)
 
     @classmethod
     def from_vehicle(cls, vehicle, config: int) -> Inertias:
         m, com, inertia = vehicle.rotating_part(config)
         pts = {k: np.asarray(vehicle.joints[k].anchor, float) for k in ("pivot", "front", "rear")}
         beam = vehicle.bodies["beam"]
+        # the ride applies the gondola's drag on its spin axis at the gondola CoM height
+        # (coaster_mj/sim/ride.py, ``gondola_h``)
+        h = float(vehicle.bodies["gondola"].com[2] - pts["pivot"][2])
         return cls(m, com - pts["pivot"], beam.mass, inertia, np.asarray(beam.com, float),
-                   np.asarray(beam.inertia, float), pts)
+                   np.asarray(beam.inertia, float), pts, np.array([0.0, 0.0, h]))
 
 
 def _rotz(phi: np.ndarray) -> np.ndarray:
@@ -166,11 +175,21 @@ def relations(ride: Ride, md: Inertias, extra: dict[str, np.ndarray] | None = No
             inertia = np.einsum("nij,jk,nlk->nil", rz, md.I_rot, rz)
             euler = euler_terms(inertia, w_b + spin, alpha_b + d_spin + np.cross(w_b, spin))
         t_calc = ne.pivot_torque(md.m_rot, a_rot, lever, euler)
+        if "drag_gondola" in c and md.drag_point is not None:
+            # gondola drag (magnitude, against the travel ≈ −x) at its own point: F_pivot holds
+            # it, so its moment is (p_drag − r) × F_drag beyond r × F_pivot (without rot_a*);
+            # with rot_a* (inertial force only) it is p_drag × F_drag
+            f_d = np.zeros((n, 3))
+            f_d[:, 0] = -c["drag_gondola"]
+            arm = md.drag_point - (lever if "rot_ax" not in c else 0.0)
+            t_calc = t_calc + np.cross(arm, f_d)
         for k, a in enumerate(AXES[:2]):
             out[f"pivot_T{a}"] = (c[f"pivot_T{a}"], t_calc[:, k])
-    applied = np.zeros_like(f_piv)
+    applied = np.zeros_like(f_piv)                          # applied ON the beam, at its CoM:
     if "ctrl_F" in c:
-        applied[:, 0] = c["ctrl_F"]                          # drive/brake along the track ≈ beam x
+        applied[:, 0] += c["ctrl_F"]                         # drive/brake along the track ≈ beam x
+    if "drag_chassis" in c:
+        applied[:, 0] -= c["drag_chassis"]                   # chassis drag against the travel
     if gravity is not None:                                  # eq. 2.12
         a_spec_b = _vec(c, "beam_a") - gravity
         calc = ne.axle_forces(md.m_beam, a_spec_b, f_piv, applied)
@@ -182,7 +201,7 @@ def relations(ride: Ride, md: Inertias, extra: dict[str, np.ndarray] | None = No
             torques = {j: _vec(c, f"{j}_T") for j in ("pivot", "front")}
             full = ne.rear_torque(md.m_beam, md.beam_com, a_spec_b, euler_terms(md.I_beam, w_b, alpha_b),
                                   md.points, forces, torques, f_applied=applied)
-            for k, a in enumerate(AXES):
+            for k, a in enumerate(AXES[:2]):      # T_z: zero by the revolute joint (eq. 2.13)
                 out[f"rear_T{a}_full"] = (c[f"rear_T{a}"], full[:, k])
     rt = ne.rear_torque_thesis(c["pivot_Tx"], c["theta_rear"])   # eq. 2.13 as printed
     out["rear_Tx"] = (c["rear_Tx"], rt[:, 0])
@@ -195,8 +214,8 @@ def _full_columns(ride: Ride) -> dict[str, np.ndarray]:
     import pyarrow.parquet as pq
 
     names = set(pq.read_schema(ride.path).names)
-    want = [n for n in ("gondola_angle", "gondola_rate", "ctrl_F", "rot_ax", "rot_ay", "rot_az")
-            if n in names]
+    want = [n for n in ("gondola_angle", "gondola_rate", "ctrl_F", "drag_gondola", "drag_chassis",
+                        "rot_ax", "rot_ay", "rot_az") if n in names]
     if not want:
         return {}
     t = pq.read_table(ride.path, columns=want)
@@ -263,7 +282,10 @@ def write_report(table: dict, rides: list[Ride], out: Path) -> dict:
         groups = {"pivot_forces": ("Fig. 2.18", [q for q in series if q.startswith("pivot_F")]),
                   "pivot_torques": ("Fig. 2.19, eq. 2.11", [q for q in series if q.startswith("pivot_T")]),
                   "axle_forces": ("Fig. 2.21, eq. 2.12", [q for q in series if q.startswith("axles_")]),
-                  "rear_torques": ("Fig. 2.22, eq. 2.13", [q for q in series if q.startswith("rear_T")])}
+                  "rear_torques": ("Fig. 2.22, eq. 2.13", [q for q in series if q.startswith("rear_T")
+                                                              and not q.endswith("_full")]),
+                  "rear_torques_full": ("moment balance about the rear joint",
+                                        [q for q in series if q.startswith("rear_T") and q.endswith("_full")])}
         for name, (fig, qs) in groups.items():
             if qs:
                 plot_overlay(out / f"validation_{name}_config{cfg}.png", t,
@@ -276,5 +298,5 @@ def write_report(table: dict, rides: list[Ride], out: Path) -> dict:
 def _not_checked(table: dict) -> list[str]:
     have = {q for cfg in table.values() for q in cfg if not q.startswith("_")}
     want = [f"pivot_F{a}" for a in AXES] + ["pivot_Tx", "pivot_Ty"] + [f"axles_F{a}" for a in AXES] \
-        + ["rear_Tx", "rear_Ty"]
+        + ["rear_Tx_full", "rear_Ty_full", "rear_Tx", "rear_Ty"]
     return [q for q in want if q not in have]
