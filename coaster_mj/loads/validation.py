@@ -289,7 +289,8 @@ def write_report(table: dict, rides: list[Ride], out: Path) -> dict:
         for name, (fig, qs) in groups.items():
             if qs:
                 plot_overlay(out / f"validation_{name}_config{cfg}.png", t,
-                             [(q, *series[q]) for q in qs], f"Configuration {cfg}: {name.replace('_', ' ')} ({fig})")
+                             [(f"{q} [{'N' if '_F' in q else 'N·m'}]", *series[q]) for q in qs],
+                             f"Configuration {cfg}: {name.replace('_', ' ')} ({fig})")
     (out / "validation.md").write_text("\n".join(lines) + "\n")
     return {"per_config": summary, "max_rms_error_pct": max_rms_error(table),
             "quantities_not_checked": _not_checked(table)}
