@@ -1,7 +1,109 @@
-"""Placeholder: this module's commands are added by its issue."""
+"""``coaster-mj fem modal | transient | fatigue``: thin typer wrappers (thesis §3.5-§3.6, App. N, O).
+
+The library functions are :func:`coaster_mj.fem.history.run_modal`, ``run_transient`` and
+``run_fatigue``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
 
 import typer
+
+from coaster_mj.io import to_json
+
+MODEL = Path("models/spinning_car.toml")
+
+
+def modal(
+    out: Path = typer.Option(..., "--out", help="Result directory (summary.json, modes.csv, mode_NN.vtu)."),
+    modes: int = typer.Option(13, "--modes", help="Number of modes (thesis: 13, all below 1000 Hz)."),
+    f_max: float = typer.Option(None, "--f-max", help="Instead: all modes below this frequency [Hz]."),
+    mesh_size: float = typer.Option(None, "--mesh-size", help="Element size h [m] (default: [beam_section].mesh_size)."),
+    model: Path = typer.Option(MODEL, "--model", help="Vehicle TOML with [beam_section]."),
+    variant: str = typer.Option(None, "--variant", help="Beam variant, e.g. less_robust."),
+    vtu: bool = typer.Option(True, "--vtu/--no-vtu", help="Write one VTU per mode shape."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Modal analysis of the beam with the static pilot constraints: frequencies, labels, effective masses."""
+    from coaster_mj.fem.history import run_modal
+
+    s = run_modal(out, model, modes if f_max is None else max(modes, 13), f_max, mesh_size, variant, vtu)
+    if json_out:
+        typer.echo(to_json(s))
+        return
+    typer.echo(f"{s['n_modes']} modes, {s['n_dof']} DOFs, {s['wall_s']:.1f} s -> {out}")
+    for k, (f, lab) in enumerate(zip(s["frequencies_hz"], s["labels"], strict=True), 1):
+        typer.echo(f"  {k:2d}  {f:9.2f} Hz  {lab}")
+
+
+def transient(
+    run_dir: Path = typer.Argument(..., help="Ride results directory (config_N/timeseries.parquet) or one config_N."),
+    out: Path = typer.Option(..., "--out", help="Result directory (summary.json, config_N/steps_*.parquet, deviations.md)."),
+    dt: str = typer.Option("0.25", "--dt", help="Load sampling step [s] (thesis 0.25) or 'native' (the ride's output step)."),
+    method: str = typer.Option("full,msup,msup-ma", "--method", help="Comma list of full | msup | msup-ma."),
+    modes: str = typer.Option("3,7,10,13", "--modes", help="Mode counts for msup / msup-ma (thesis 3,7,10,13)."),
+    solver: str = typer.Option("krylov", "--solver", help="Full transient: krylov (one factor of K) | direct (Khat, one substitution per step)."),
+    alpha: float = typer.Option(0.0, "--hht-alpha", help="HHT alpha in [-1/3, 0]; 0 = Newmark average acceleration."),
+    zeta: float = typer.Option(0.0, "--zeta", help="Rayleigh damping ratio at --zeta-f1/--zeta-f2 (default none, as the thesis)."),
+    zeta_f1: float = typer.Option(100.0, "--zeta-f1", help="First Rayleigh frequency [Hz]."),
+    zeta_f2: float = typer.Option(1000.0, "--zeta-f2", help="Second Rayleigh frequency [Hz]."),
+    rear_torque: str = typer.Option("eq3.1", "--rear-torque", help="eq3.1 (T = -T_x,pivot sin theta) | simulated (rear_Ty)."),
+    config: str = typer.Option(None, "--config", help="Comma list of configurations (default: all)."),
+    mesh_size: float = typer.Option(None, "--mesh-size", help="Element size h [m]."),
+    model: Path = typer.Option(MODEL, "--model", help="Vehicle TOML with [beam_section]; must be the rides' vehicle."),
+    variant: str = typer.Option(None, "--variant", help="Beam variant, e.g. less_robust."),
+    fatigue_file: Path = typer.Option(None, "--sn-file", help="Fatigue data TOML (default models/fatigue.toml)."),
+    plots: bool = typer.Option(True, "--plots/--no-plots", help="Write stress_history.png per configuration."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Full transient, mode superposition and mode acceleration of a ride's load history."""
+    from coaster_mj.fem.history import parse_list, run_transient
+    from coaster_mj.fem.transient import Damping
+
+    damping = Damping.from_ratio(zeta, zeta_f1, zeta_f2) if zeta > 0 else None
+    configs = parse_list(config, int, "--config") if config else None
+    s = run_transient(run_dir, out, dt, method, modes, model, mesh_size, variant, damping, alpha, solver,
+                      rear_torque, configs, fatigue_file, plots)
+    if json_out:
+        typer.echo(to_json(s))
+        return
+    typer.echo(f"{len(s['configs'])} configuration(s), {s['n_dof']} DOFs, {s['wall_s']:.1f} s: "
+               f"sigma_vm_max {s['sigma_vm_max_pa'] / 1e6:.2f} MPa, d_max {s['disp_max_m'] * 1e3:.4f} mm -> {out}")
+    for c, r in s["configs"].items():
+        typer.echo(f"  config {c}: {r['n_steps']} steps, sigma_vm_max {r['sigma_vm_max_pa'] / 1e6:.2f} MPa, "
+                   f"fatigue damage per ride {r['fatigue_damage_per_cycle']:.3e}")
+        for d in r.get("deviations", []):
+            typer.echo(f"    {d['method']:8s} {d['n_modes']:3d} modes: sigma_max {d['sigma_vm_max_dev_pct']:+7.2f} %, "
+                       f"d_max {d['disp_max_dev_pct']:+6.2f} %, {d['wall_s']:.1f} s")
+
+
+def fatigue(
+    transient_dir: Path = typer.Argument(..., help="Result directory of 'coaster-mj fem transient'."),
+    out: Path = typer.Option(..., "--out", help="Result directory (summary.json, cycles_config_N.csv)."),
+    method: str = typer.Option("full", "--method", help="Which stress history: full, msup-10, msup-ma-3, ..."),
+    measure: str = typer.Option(None, "--measure", help="signed_von_mises | max_principal (default from the S-N file)."),
+    curve: str = typer.Option(None, "--curve", help="S-N curve name in the file, e.g. EC3_71, EC3_90, IIW_FAT71."),
+    fatigue_file: Path = typer.Option(None, "--sn-file", help="Fatigue data TOML (default models/fatigue.toml)."),
+    rides_per_year: float = typer.Option(None, "--rides-per-year", help="Ride cycles per year (default from the S-N file)."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Rainflow counting and Palmgren-Miner damage of the hot-spot stress history per configuration."""
+    from coaster_mj.fem.history import run_fatigue
+
+    s = run_fatigue(transient_dir, out, method, measure, curve, fatigue_file, rides_per_year)
+    if json_out:
+        typer.echo(to_json(s))
+        return
+    typer.echo(f"{s['curve']} ({s['stress_measure']}, gamma_Mf {s['gamma_Mf']}), {s['rides_per_year']:.0f} rides/year -> {out}")
+    for c, r in s["configs"].items():
+        typer.echo(f"  config {c}: {r['n_cycles']:.0f} cycles, max range {r['max_range_pa'] / 1e6:.2f} MPa, "
+                   f"D per ride {r['damage_per_cycle']:.3e}, per year {r['damage_per_year']:.3e}, "
+                   f"rides to D = 1: {r['cycles_to_failure']:.3e}")
 
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the ``fem`` group."""
+    app.command("modal", help="Modal analysis of the chassis beam (frequencies, labels, effective masses, VTU).")(modal)
+    app.command("transient", help="Full transient, mode superposition and mode acceleration of a ride.")(transient)
+    app.command("fatigue", help="Rainflow + Palmgren-Miner fatigue of the hot-spot stress history.")(fatigue)

@@ -153,10 +153,10 @@ class RecoveryShapes:
     """
 
     def __init__(self, system: DynamicSystem, modal: ModalResult, B_aug: np.ndarray,
-                 factor: SparseFactor | None = None):
+                 factor: SparseFactor | None = None, R: np.ndarray | None = None):
         self.system, self.modal, self.B_aug = system, modal, B_aug
         self.factor = factor or getattr(modal, "factor", None)
-        self._cache: dict = {}
+        self._cache: dict = {} if R is None else {"R": R}
 
     def _get(self, key, fn):
         if key not in self._cache:

@@ -402,7 +402,8 @@ def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray, disp_shapes
 
 # --------------------------------------------------------------------------- Krylov solver
 def krylov_basis(system: DynamicSystem, factor: SparseFactor, B_aug: np.ndarray, c0: float,
-                 tol: float = 1e-12, max_blocks: int = 60) -> tuple[np.ndarray, np.ndarray, dict]:
+                 tol: float = 1e-12, max_blocks: int = 60,
+                 R: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """M-orthonormal block Krylov basis V of (A = c0 K^-1 M, K^-1 B~) and the static shapes K^-1 B~.
 
     Every Newmark/HHT iterate of a static start lies in span{A^j K^-1 B~}: the step operator is
@@ -412,7 +413,7 @@ def krylov_basis(system: DynamicSystem, factor: SparseFactor, B_aug: np.ndarray,
     M-normalised) are generated and their part outside the space is added (M-orthonormalised)
     until it is below ``tol``: the space then holds every term of the series that matters.
     """
-    R = factor.solve(B_aug).reshape(system.n, -1)
+    R = factor.solve(B_aug).reshape(system.n, -1) if R is None else R
     M = system.M
     norms = np.sqrt(np.einsum("ij,ij->j", R, M @ R))
     W = R[:, norms > 0] / norms[norms > 0]
@@ -448,10 +449,43 @@ def _m_orthogonalize(X: np.ndarray, V: np.ndarray, MV: np.ndarray) -> np.ndarray
     return X
 
 
+class KrylovSpace:
+    """The Krylov space of one model, load basis and step size, reused for every configuration.
+
+    It depends on K, M, the load channels and c0 only (not on the history), so the four
+    configurations share it and its stress shapes; enrichments made for one history stay.
+    """
+
+    def __init__(self, system: DynamicSystem, factor: SparseFactor, B_aug: np.ndarray, c0: float,
+                 tol: float = 1e-12, R: np.ndarray | None = None):
+        self.system, self.factor, self.B_aug, self.c0 = system, factor, B_aug, c0
+        self.V, self.R, self.info = krylov_basis(system, factor, B_aug, c0, tol, R=R)
+        self._stress = np.zeros((0, 0))
+        self._disp = np.zeros((0, 0))
+
+    @property
+    def dim(self) -> int:
+        return self.V.shape[1]
+
+    def enrich(self, E: np.ndarray) -> None:
+        self.V = _enrich(self.system, self.V, E)
+
+    def shapes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Stress (6N, r) and displacement (3N, r) shapes of V, computed once per column."""
+        k = self._stress.shape[1] if self._stress.size else 0
+        if k < self.dim:
+            new = self.V[:, k:]
+            s, d = self.system.stress(new), self.system.disp(new)
+            self._stress = s if k == 0 else np.column_stack([self._stress, s])
+            self._disp = d if k == 0 else np.column_stack([self._disp, d])
+        return self._stress, self._disp
+
+
 def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
                           damping: Damping | None = None, alpha: float = 0.0,
                           recorder_path: Path | None = None, hotspot: int | None = None,
                           meta: dict | None = None, factor: SparseFactor | None = None,
+                          space: KrylovSpace | None = None, static_shapes: np.ndarray | None = None,
                           tol: float = 1e-12, res_tol: float = 1e-8, n_checks: int = 12,
                           max_rounds: int = 8) -> TransientResult:
     """The full HHT/Newmark transient from the static start, every step solved in a Krylov space.
@@ -462,8 +496,10 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
     runs in the eigen-coordinates of the projected pencil (the same algebra). The error of the
     steps is then measured on the full system: at ``n_checks`` steps spread over the history
     and the last one, the residual r of the full step equation gives the energy-norm error
-    |e| = sqrt(r^T K^-1 r) (an upper bound of the Khat-norm error) relative to |u| = sqrt(u^T rhs); while it exceeds ``res_tol`` the space is
-    enriched with these e and the recursion rerun. ``info['residual_max']`` is the final error.
+    |e| = sqrt(r^T K^-1 r) (an upper bound of the Khat-norm error) relative to |u| = sqrt(u^T rhs);
+    while it exceeds ``res_tol`` the space is enriched with these e and the recursion rerun.
+    ``info['residual_max']`` is the final error. ``space``: a :class:`KrylovSpace` to reuse;
+    ``static_shapes``: K^-1 B~ when already known.
     """
     t_start = time.perf_counter()
     t = check_times(t)
@@ -472,13 +508,17 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
     beta, gamma = hht_parameters(alpha)
     dts = step_sizes(t)
     c0 = 1 / (beta * dts.min() ** 2)
-    own_factor = factor is None
-    factor = factor or SparseFactor(system.K)
-    t_factor = time.perf_counter() - t_start if own_factor else 0.0
     B_aug, q_aug = augmented(system, q)
-    V, R, info = krylov_basis(system, factor, B_aug, c0, tol)
+    t_factor = 0.0
+    if space is None or space.c0 < c0 or space.B_aug.shape != B_aug.shape:
+        if factor is None:
+            factor = SparseFactor(system.K)
+            t_factor = time.perf_counter() - t_start
+        space = KrylovSpace(system, factor, B_aug, c0, tol, R=static_shapes)
+    factor = space.factor
     checks = np.unique(np.linspace(1, t.size - 1, min(n_checks, t.size - 1)).astype(int))
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - the count is reported
+        V = space.V
         KV = system.K @ V
         w2, Z = np.linalg.eigh(0.5 * (V.T @ KV + (V.T @ KV).T))         # V^T M V = I
         omega = np.sqrt(np.clip(w2, 0.0, None))
@@ -498,26 +538,30 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
         res = float(err.max())
         if res <= res_tol:
             break
-        V = _enrich(system, V, E[:, err > res_tol])
+        space.enrich(E[:, err > res_tol])
     else:
         raise CoasterError(f"transient: Krylov solution error {res:.1e} above {res_tol:g} after "
                            f"{max_rounds} enrichments; use solver='direct'")
     t_steps = time.perf_counter() - t_start - t_factor
     # fields: u = R q~ + psi d, d = x - (psi^T M R) q~ = deviation from the quasi-static solution
     CR = Pb / w2[:, None]                                             # psi^T M R = W^-2 psi^T B~
-    stress_V = system.stress(V)
-    stress_R = stress_V @ (V.T @ (system.M @ R))
-    hs = hotspot_node(system, R, q_aug, stress_R) if hotspot is None else int(hotspot)
+    stress_V, disp_V = space.shapes()
+    C = V.T @ (system.M @ space.R)                                    # R = V C
+    stress_R, disp_R = stress_V @ C, disp_V @ C
+    hs = hotspot_node(system, space.R, q_aug, stress_R) if hotspot is None else int(hotspot)
     shapes_stress = np.column_stack([stress_R, stress_V @ Z])
-    shapes_disp = np.column_stack([system.disp(R), system.disp(psi)])
+    shapes_disp = np.column_stack([disp_R, disp_V @ Z])
     Y = np.vstack([q_aug.T, (X - q_aug @ CR.T).T])
     rec = record_reduced(system, shapes_stress, shapes_disp, Y, t, hs, recorder_path, meta)
     wall = time.perf_counter() - t_start
+    info = dict(space.info)
     info.update({"solver": "krylov", "hht_alpha": alpha, "factor_s": t_factor, "steps_s": t_steps,
                  "residual_max": res, "residual_checks": int(checks.size), "krylov_rounds": rounds,
-                 "krylov_dim": int(V.shape[1]), "n_dof": system.n})
-    return TransientResult("full", None, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
-                           rec.tensor, wall, info)
+                 "krylov_dim": space.dim, "n_dof": system.n})
+    result = TransientResult("full", None, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
+                             rec.tensor, wall, info)
+    result.space = space
+    return result
 
 
 def _enrich(system: DynamicSystem, V: np.ndarray, E: np.ndarray) -> np.ndarray:

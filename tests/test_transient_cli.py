@@ -1,0 +1,119 @@
+"""`coaster-mj fem transient | fatigue | modal` on synthetic rides of the shipped vehicle: outputs,
+summary keys, the thesis trend on a coarse default beam, and one clear error per bad input."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from coaster_mj.cli import main
+from coaster_mj.fem.history import read_histories, vehicle_sha
+from coaster_mj.loads.synthetic import ride_columns, write_ride, write_run
+
+MESH = "0.1"          # coarse default beam (21 k DOFs) to keep the suite fast
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ride")
+    sha, _ = vehicle_sha(None)
+    write_run(d, configs=(1, 3), duration=10.0, vehicle_hash=sha)
+    return d
+
+
+@pytest.fixture(scope="module")
+def transient_out(run_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tr") / "out"
+    rc = main(["fem", "transient", str(run_dir), "--out", str(out), "--mesh-size", MESH, "--modes", "3,10"])
+    assert rc == 0
+    return out
+
+
+def test_history_sampling_and_rear_torque(run_dir):
+    h = read_histories(run_dir, dt="0.25")[0]
+    assert h.n_steps == 41 and np.allclose(np.diff(h.t), 0.25)
+    i = h.names.index
+    assert np.allclose(h.q[:, i("T_rear")], -h.q[:, i("T_x")] * np.sin(_theta(run_dir, h.t)))   # eq. 3.1
+    sim = read_histories(run_dir, dt="0.25", rear_torque="simulated")[0]
+    # synthetic rides obey eq. 2.13: rear T_y = -T_x,pivot sin(theta) = eq. 3.1
+    assert np.allclose(sim.q[:, i("T_rear")], h.q[:, i("T_rear")], rtol=1e-9, atol=1e-9)
+    native = read_histories(run_dir, dt="native")[0]
+    assert native.n_steps == 1001 and native.dt == pytest.approx(0.01)
+
+
+def _theta(run_dir, t):
+    tab = pq.read_table(run_dir / "config_1" / "timeseries.parquet", columns=["t", "theta_rear"])
+    return np.interp(t, tab.column("t").to_numpy(), tab.column("theta_rear").to_numpy())
+
+
+def test_transient_outputs_and_summary(transient_out):
+    s = json.loads((transient_out / "summary.json").read_text())
+    for key in ("sigma_vm_max_pa", "disp_max_m", "wall_s", "fatigue_damage_per_cycle", "modal", "configs"):
+        assert key in s
+    c1 = s["configs"]["1"]
+    assert set(c1["methods"]) == {"full", "msup-3", "msup-10", "msup-ma-3", "msup-ma-10"}
+    assert c1["methods"]["full"]["residual_max"] < 1e-8
+    dev = {(d["method"], d["n_modes"]): d for d in c1["deviations"]}
+    # the thesis trend (§3.6.2, Table 3.8): 3 plain modes clearly wrong on stress, more modes
+    # better; mode acceleration with 3 modes within 2 % of the full transient's sigma_max
+    assert dev[("msup", 3)]["sigma_vm_max_dev_pct"] < -10.0
+    assert abs(dev[("msup", 10)]["sigma_vm_max_dev_pct"]) < abs(dev[("msup", 3)]["sigma_vm_max_dev_pct"])
+    assert abs(dev[("msup-ma", 3)]["sigma_vm_max_dev_pct"]) < 2.0
+    assert dev[("msup-ma", 3)]["dsigma_mean_pa"] < 0.1 * dev[("msup", 3)]["dsigma_mean_pa"]
+    tab = pq.read_table(transient_out / "config_1" / "steps_full.parquet")
+    assert tab.num_rows == 41 and "hotspot_sxx" in tab.column_names
+    assert np.isclose(tab.column("sigma_vm_max_pa").to_numpy().max(), c1["sigma_vm_max_pa"])
+    assert (transient_out / "config_3" / "stress_history.png").stat().st_size > 10_000
+    assert "| msup-ma | 3 |" in (transient_out / "deviations.md").read_text()
+    # no full fields per step: the largest file is small
+    assert max(p.stat().st_size for p in transient_out.rglob("*") if p.is_file()) < 2_000_000
+
+
+def test_fatigue_command(transient_out, tmp_path):
+    out = tmp_path / "fat"
+    assert main(["fem", "fatigue", str(transient_out), "--out", str(out), "--rides-per-year", "1000"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["configs"]) == {"1", "3"} and s["curve"] == "EC3_71"
+    cyc = np.loadtxt(out / "cycles_config_1.csv", delimiter=",", skiprows=1)
+    assert s["configs"]["1"]["n_cycles"] == pytest.approx(cyc[:, 2].sum())
+    # this robust beam's ranges stay below the constant-amplitude limit (71 * 0.737 / 1.15 MPa)
+    assert s["configs"]["1"]["max_range_pa"] < s["delta_sigma_D_pa"] / s["gamma_Mf"]
+    assert s["damage_per_cycle"]["1"] == 0.0
+
+
+def test_modal_command(tmp_path):
+    out = tmp_path / "modal"
+    assert main(["fem", "modal", "--out", str(out), "--mesh-size", MESH, "--modes", "6"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert len(s["frequencies_hz"]) == 6 and all(np.diff(s["frequencies_hz"]) >= 0)
+    # thesis §3.6.1: the first modes are the beam's bending and torsion modes
+    assert set(s["labels"][:3]) == {"lateral bending", "vertical bending", "torsion"}
+    assert (out / "mode_06.vtu").exists()
+
+
+def _err(capsys, argv):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    return rc, err
+
+
+def test_bad_inputs(capsys, tmp_path, run_dir):
+    other = tmp_path / "other"
+    write_run(other, configs=(1,), duration=5.0, vehicle_hash="0123456789abcdef")
+    rc, err = _err(capsys, ["fem", "transient", str(other), "--out", str(tmp_path / "o1")])
+    assert rc == 2 and len(err) == 1 and "different vehicle" in err[0] and "config_1" in err[0]
+    cols = ride_columns(2, duration=5.0)
+    cols["t"][10] = cols["t"][9]                                   # a repeated time
+    sha, _ = vehicle_sha(None)
+    bad_t = tmp_path / "bad_t"
+    write_ride(bad_t, cols, 2, vehicle_hash=sha)
+    rc, err = _err(capsys, ["fem", "transient", str(bad_t), "--out", str(tmp_path / "o2")])
+    assert rc == 2 and len(err) == 1 and "strictly increasing" in err[0] and "timeseries.parquet" in err[0]
+    rc, err = _err(capsys, ["fem", "transient", str(run_dir), "--out", str(tmp_path / "o3"), "--dt", "fast"])
+    assert rc == 2 and "--dt" in err[0]
+    rc, err = _err(capsys, ["fem", "transient", str(run_dir), "--out", str(tmp_path / "o4"),
+                            "--mesh-size", MESH, "--modes", "3,99999999", "--config", "1"])
+    assert rc == 2 and "degrees of freedom" in err[0]
+    for o in ("o1", "o2", "o3", "o4"):
+        assert not (tmp_path / o).exists()                          # nothing half-written
