@@ -46,6 +46,7 @@ class RichReporter(Reporter):
 
     def finish(self, stage: Stage, result: StageResult) -> None:
         task = self.tasks[stage.name]
+        self.progress.start_task(task)  # a skipped or blocked stage was never started
         style = _STYLE.get(result.status, "white")
         state = f"[{style}]{result.status}"
         if result.status == "done" and result.wall_s is not None:
