@@ -85,17 +85,15 @@ def ride_figures(out: Path) -> dict[str, Any]:
 def fem_figures(out: Path) -> dict[str, Any]:
     st = read_summary(out / "static") or {}
     res: dict[str, Any] = {}
-    for name in ("conventional", "optimized"):
-        s = st.get(name) or {}
-        n = s.get("n_loadcases")
-        fac, sol, asm = s.get("factorization_s"), s.get("solve_s"), s.get("assembly_s")
-        if n and fac is not None and sol is not None:
-            total = (asm or 0.0) + fac + sol
-            res[f"static_{name}"] = {"n_loadcases": n, "n_dofs": s.get("n_dofs"), "assembly_s": asm,
-                                     "factorization_s": fac, "solve_s": sol, "total_s": total,
-                                     "per_loadcase_s": total / n, "factorization_share": fac / total,
-                                     "solve_per_rhs_s": sol / n}
-    floor_src = res.get("static_optimized") or res.get("static_conventional")
+    n = st.get("n_loadcases")
+    fac, sol, asm = st.get("factorization_s"), st.get("solve_s"), st.get("assembly_s")
+    if n and fac is not None and sol is not None:
+        total = (asm or 0.0) + fac + sol + (st.get("postprocess_s") or 0.0)
+        res["static"] = {"n_loadcases": n, "n_dofs": st.get("n_dofs"), "assembly_s": asm,
+                         "factorization_s": fac, "solve_s": sol, "postprocess_s": st.get("postprocess_s"),
+                         "total_s": total, "per_loadcase_s": total / n, "factorization_share": fac / total,
+                         "solve_per_rhs_s": sol / n, "solver": st.get("solver")}
+    floor_src = res.get("static")
     tr = read_summary(out / "transient") or {}
     trans = {}
     for cname, c in (tr.get("configurations") or {}).items():
@@ -130,12 +128,11 @@ def table(b: dict[str, Any]) -> str:
     row("bare mj_step wall per simulated second [s]", _get(r, "bare_mj_step", "wall_per_sim_s"))
     row("ride / bare mj_step", r.get("ratio_to_bare_step"), "target ≤ 3")
     f = b["fem"]
-    for name in ("conventional", "optimized"):
-        s = f.get(f"static_{name}")
-        if s:
-            row(f"static {name}: per loadcase [s] ({s['n_loadcases']} lc)", s["per_loadcase_s"],
-                "thesis ≈ 23 s (15 min / 39)")
-            row(f"static {name}: factorisation share", s["factorization_share"])
+    s = f.get("static")
+    if s:
+        row(f"static: per loadcase [s] ({s['n_loadcases']} loadcases, {s['n_dofs']} DOFs)", s["per_loadcase_s"],
+            "thesis ≈ 23 s (15 min / 39)")
+        row("static: factorisation share of the static time", s["factorization_share"])
     for cname, c in f.get("transient", {}).items():
         row(f"transient {cname}: wall [s] ({c.get('n_steps')} steps)", c.get("wall_s"), "thesis ≈ 110 min")
         row(f"transient {cname}: floor 1 fact. + N solves [s]", c.get("floor_s"))
