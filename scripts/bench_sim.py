@@ -60,38 +60,49 @@ def main() -> None:
         return Simulation(veh, track, args.config, s0=s0, v0=v0, loads_every=loads_every)
 
     n = args.steps
-    res = {"bare": [], "full": [], "full_loads": []}
+    clocks = {"wall": time.perf_counter, "cpu": time.process_time}
+    res = {(c, k): [] for c in clocks for k in ("bare", "full", "full_loads")}
+
+    def timed(fn):
+        t0 = {c: f() for c, f in clocks.items()}
+        for _ in range(n):
+            fn()
+        return {c: (f() - t0[c]) / n for c, f in clocks.items()}
+
     for _ in range(args.repeat):
         sim = fresh(0)
+        # Bare baseline: the same compiled model (RK4, 16 rail rows) stepped by mj_step with
+        # the anchors left where they are; the car is held at rest on the rails so that the
+        # frozen anchors stay valid for every step (a moving car would leave them behind).
         m, d = sim.model, mujoco.MjData(sim.model)
-        d.qpos[:], d.qvel[:], d.mocap_pos[:] = sim.data.qpos, sim.data.qvel, sim.data.mocap_pos
-        t = time.perf_counter()
-        for _ in range(n):
-            mujoco.mj_step(m, d)
-        res["bare"].append((time.perf_counter() - t) / n)
-        t = time.perf_counter()
-        for _ in range(n):
-            sim.step()
-        res["full"].append((time.perf_counter() - t) / n)
+        d.qpos[:], d.mocap_pos[:] = sim.data.qpos, sim.data.mocap_pos
+        for c, v in timed(lambda m=m, d=d: mujoco.mj_step(m, d)).items():
+            res[(c, "bare")].append(v)
+        assert np.all(np.isfinite(d.qpos)) and np.abs(d.efc_pos[:16]).max() < 1e-3, "bare loop went astray"
+        for c, v in timed(sim.step).items():
+            res[(c, "full")].append(v)
         sim = fresh(args.loads_every)
-        t = time.perf_counter()
-        for _ in range(n):
-            sim.step()
-        res["full_loads"].append((time.perf_counter() - t) / n)
-    best = {k: min(v) for k, v in res.items()}
+        for c, v in timed(sim.step).items():
+            res[(c, "full_loads")].append(v)
+    best = {key: min(v) for key, v in res.items()}
     dt = sim.dt
-    print(f"track: {name}; dt = {dt * 1e3:.3g} ms; re-anchor every {sim.reanchor_every} step(s); "
-          f"{n} steps x {args.repeat}; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    for k, v in best.items():
-        print(f"  {k:11s} {v * 1e6:8.1f} us/step   {v / dt:6.3f} s wall per simulated s   "
-              f"real-time x{dt / v:6.1f}")
-    full = best["full_loads"]
+    print(f"track: {name}; dt = {dt * 1e3:.3g} ms; re-anchor every {sim.reanchor_every} step(s); loads every "
+          f"{args.loads_every} steps; {n} steps x {args.repeat}; load average {os.getloadavg()[0]:.2f} on "
+          f"{os.cpu_count()} cores (wall times suffer from the load, process CPU times less)")
+    for k in ("bare", "full", "full_loads"):
+        w, c = best[("wall", k)], best[("cpu", k)]
+        print(f"  {k:11s} wall {w * 1e6:7.1f} us/step (real-time x{dt / w:5.1f})   "
+              f"cpu {c * 1e6:7.1f} us/step (real-time x{dt / c:5.1f})")
+    full = best[("wall", "full_loads")]
     out = {
         "real_time_factor": dt / full,
-        "ratio_to_bare_step": full / best["bare"],
-        "ratio_to_bare_step_no_loads": best["full"] / best["bare"],
-        "us_per_step": full * 1e6, "us_per_step_no_loads": best["full"] * 1e6,
-        "us_bare_step": best["bare"] * 1e6, "dt": dt, "loads_every": args.loads_every,
+        "ratio_to_bare_step": full / best[("wall", "bare")],
+        "real_time_factor_cpu": dt / best[("cpu", "full_loads")],
+        "ratio_to_bare_step_cpu": best[("cpu", "full_loads")] / best[("cpu", "bare")],
+        "ratio_to_bare_step_no_loads": best[("wall", "full")] / best[("wall", "bare")],
+        "us_per_step": full * 1e6, "us_per_step_no_loads": best[("wall", "full")] * 1e6,
+        "us_bare_step": best[("wall", "bare")] * 1e6, "us_per_step_cpu": best[("cpu", "full_loads")] * 1e6,
+        "us_bare_step_cpu": best[("cpu", "bare")] * 1e6, "dt": dt, "loads_every": args.loads_every,
         "reanchor_every": sim.reanchor_every, "track": name, "load_average": os.getloadavg()[0],
         "wall_per_100s_ride_s": 100.0 * full / dt,
     }

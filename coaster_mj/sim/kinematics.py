@@ -71,6 +71,9 @@ class LoadExtractor:
         self.sites = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")] +
                               [index.pmp_site[k] for k in self.seats])
         self.q_rear = index.joint_qpos["rear"]
+        self._ib = int(np.searchsorted(self.tree, self.beam))
+        self._sel = np.searchsorted(self.tree, self.rot)
+        self._mrot = float(self.rot_mass.sum())
         nb, ns = model.nbody, len(self.sites)
         self.buf = {k: np.zeros((4,) + shp) for k, shp in {
             "cacc": (nb, 6), "cfrc": (nb, 6), "cvel": (nb, 6), "xipos": (nb, 3), "xpos": (nb, 3),
@@ -96,78 +99,83 @@ class LoadExtractor:
         b["sx"][i] = d.site_xpos[self.sites]
         b["smat"][i] = d.site_xmat[self.sites]
         b["theta"][i] = d.qpos[self.q_rear]
-        b["xfrc"][i] = d.xfrc_applied[self.beam]
         b["fp"][i] = d.site_xpos[self.followers]
-        b["anc"][i] = d.mocap_pos[:16]
         b["efc"][i] = d.efc_force[:16]
+        if i == 0:     # constant over the step: applied forces (zero-order hold), anchors
+            b["xfrc"][:] = d.xfrc_applied[self.beam]
+            b["anc"][:] = d.mocap_pos[:16]
         self.i += 1
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
         b = self.buf
-        w = _RK4_W
         c = b["com"][:, None, :]                                     # (4, 1, 3)
         rb = b["xmat"][:, self.beam].reshape(4, 3, 3)                # beam rotation per stage
-
-        def avg(x):   # RK4-weighted stage average (tensordot costs 15 us, this ~1)
-            return (w @ x.reshape(4, -1)).reshape(x.shape[1:])
-
-        def to_beam(vec):                                            # (4, ..., 3) world -> beam
-            return np.einsum("sji,s...j->s...i", rb, vec)
-
         # Joint reactions: child ON parent at the joint centre (= child origin), parent frame.
-        f = b["cfrc"][:, self.j_child, 3:]
-        tq = b["cfrc"][:, self.j_child, :3] + _cross(c - b["xpos"][:, self.j_child], f)
-        rp = b["xmat"][:, self.j_parent].reshape(4, -1, 3, 3)
-        jf = -avg(np.einsum("skji,skj->ski", rp, f))
-        jt = -avg(np.einsum("skji,skj->ski", rp, tq))
-        # Specific force a - g at every tree CoM (world): cacc is the spatial acceleration
-        # (gravity offset included) about the tree CoM; add w x v for the classical one.
-        tr = self.tree
+        jc, tr, nj, nt = self.j_child, self.tree, len(self.j_child), len(self.tree)
+        g, ib, sel = self.rot[0], self._ib, self._sel
+        f = b["cfrc"][:, jc, 3:]
         rc = b["xipos"][:, tr] - c
         om, al = b["cvel"][:, tr, :3], b["cacc"][:, tr, :3]
-        vel = b["cvel"][:, tr, 3:] + _cross(om, rc)
-        spec = b["cacc"][:, tr, 3:] + _cross(al, rc) + _cross(om, vel)          # (4, nt, 3)
-        # Euler terms I alpha + w x I w per body (world), from the body inertia frames.
         ri = b["ximat"][:, tr].reshape(4, -1, 3, 3)
         inertia = self.m.body_inertia[tr]
-        wl = np.einsum("skji,skj->ski", ri, om)
-        alp = np.einsum("skji,skj->ski", ri, al)
-        eul = np.einsum("skij,skj->ski", ri, inertia * alp + _cross(wl, inertia * wl))
-        ib = int(np.searchsorted(tr, self.beam))
-        sel = np.searchsorted(tr, self.rot)
+        wa = np.matmul(np.stack([om, al], axis=2), ri)                          # local w, alpha
+        iw = inertia * wa[:, :, 0]
+        p = b["sx"][:, 1:] - c
+        npm = p.shape[1]
+        og = np.broadcast_to(om[:, sel[0]][:, None], p.shape)
+        # Round 1 of cross products, one call (moment transfer to the joint centres, w x r,
+        # alpha x r, the Euler term w x I w, and the PMP lever arms).
+        x1 = _cross(np.concatenate([c - b["xpos"][:, jc], om, al, wa[:, :, 0], og,
+                                    np.broadcast_to(al[:, sel[0]][:, None], p.shape)], axis=1),
+                    np.concatenate([f, rc, rc, iw, p, p], axis=1))
+        k = np.cumsum([0, nj, nt, nt, nt, npm, npm])
+        tq = b["cfrc"][:, jc, :3] + x1[:, k[0]:k[1]]
+        rp = b["xmat"][:, self.j_parent].reshape(4, -1, 3, 3)
+        jft = -np.matmul(np.stack([f, tq], axis=2), rp)         # R^T v per joint: (4, nj, 2, 3)
+        # Specific force a - g at every tree CoM (world): cacc is the spatial acceleration
+        # (gravity offset included) about the tree CoM; add w x v for the classical one.
+        vel = b["cvel"][:, tr, 3:] + x1[:, k[1]:k[2]]
+        vp = b["cvel"][:, g, None, 3:] + x1[:, k[4]:k[5]]
+        x2 = _cross(np.concatenate([om, og], axis=1), np.concatenate([vel, vp], axis=1))
+        spec = b["cacc"][:, tr, 3:] + x1[:, k[2]:k[3]] + x2[:, :nt]               # (4, nt, 3)
+        ap = b["cacc"][:, g, None, 3:] + x1[:, k[5]:k[6]] + x2[:, nt:]
+        # Euler terms I alpha + w x I w per body (world), from the body inertia frames.
+        eul = np.matmul(ri, (inertia * wa[:, :, 1] + x1[:, k[3]:k[4]])[..., None])[..., 0]
         ms = self.rot_mass[:, None]
-        mtot = ms.sum()
-        crot = (ms * b["xipos"][:, self.rot]).sum(1) / mtot                    # (4, 3)
-        arot = (ms * spec[:, sel]).sum(1) / mtot
+        crot = (ms * b["xipos"][:, self.rot]).sum(1) / self._mrot               # (4, 3)
+        arot = (ms * spec[:, sel]).sum(1) / self._mrot
         rr = b["xipos"][:, self.rot] - crot[:, None]
         hrot = eul[:, sel].sum(1) + (ms * _cross(rr, spec[:, sel] - arot[:, None])).sum(1)
         # PMP specific forces, passenger frame (sites on the gondola: gondola angular motion).
-        gi = sel[0]
-        p = b["sx"][:, 1:] - c
-        og, ag = om[:, gi][:, None], al[:, gi][:, None]
-        g = self.rot[0]
-        vp = b["cvel"][:, g, None, 3:] + _cross(og, p)
-        ap = b["cacc"][:, g, None, 3:] + _cross(ag, p) + _cross(og, vp)
-        pmp = avg(np.einsum("skji,skj->ski", b["smat"][:, 1:].reshape(4, -1, 3, 3), ap))
-        g_beam = to_beam(np.broadcast_to(GRAVITY, (4, 3)))
-        spec_beam = to_beam(spec[:, ib])
+        pmp = np.matmul(ap[:, :, None, :], b["smat"][:, 1:].reshape(4, -1, 3, 3))[:, :, 0]
+        # Everything reported in the beam frame: one rotation for all of it.
         xf = b["xfrc"]
+        world = np.stack([spec[:, ib] + GRAVITY, spec[:, ib], al[:, ib], om[:, ib], arot,
+                          crot - b["sx"][:, 0], hrot, eul[:, ib], xf[:, :3], xf[:, 3:]], axis=1)
+        beam = np.matmul(world, rb)                                             # (4, 10, 3)
         # Row force f acts on the follower along d(length)/dp = (p - anchor) / length.
         dvec = b["fp"][:, :, None, :] - b["anc"].reshape(4, 8, 2, 3)
         dvec /= np.sqrt((dvec * dvec).sum(-1))[..., None]
-        fworld = avg((b["efc"].reshape(4, 8, 2)[..., None] * dvec).sum(2))
+        fworld = np.matmul(b["efc"].reshape(4, 8, 1, 2), dvec)[:, :, 0]
+        # One RK4-weighted average over the stages for every reported quantity.
+        parts = (jft, spec, al, pmp, beam, fworld, b["theta"][:, None])
+        flat = _RK4_W @ np.concatenate([x.reshape(4, -1) for x in parts], axis=1)
+        out, k = [], 0
+        for x in parts:
+            n = x[0].size
+            out.append(flat[k:k + n].reshape(x.shape[1:]))
+            k += n
+        jft, spec_a, al_a, pmp_a, beam_a, fworld_a, theta = out
         return StepLoads(
-            t=t, follower_forces=follower_forces.copy(), follower_world=fworld,
-            joint_force={n: jf[i] for i, n in enumerate(self.names)},
-            joint_torque={n: jt[i] for i, n in enumerate(self.names)},
-            com_acc={n: a for n, a in zip(self.tree_names, avg(spec) + GRAVITY, strict=True)},
-            com_alpha={n: a for n, a in zip(self.tree_names, avg(al), strict=True)},
-            com_acc_beam=avg(spec_beam + g_beam), beam_spec_acc=avg(spec_beam),
-            beam_alpha=avg(to_beam(al[:, ib])), beam_omega=avg(to_beam(om[:, ib])),
-            rot_com_acc=avg(to_beam(arot)), rot_lever=avg(to_beam(crot - b["sx"][:, 0])),
-            rot_euler=avg(to_beam(hrot)), beam_euler=avg(to_beam(eul[:, ib])),
-            applied_beam=np.concatenate([avg(to_beam(xf[:, :3])), avg(to_beam(xf[:, 3:]))]),
-            pmp={k: pmp[i] for i, k in enumerate(self.seats)}, theta_rear=float(w @ b["theta"]))
+            t=t, follower_forces=follower_forces.copy(), follower_world=fworld_a,
+            joint_force=dict(zip(self.names, jft[:, 0], strict=True)),
+            joint_torque=dict(zip(self.names, jft[:, 1], strict=True)),
+            com_acc=dict(zip(self.tree_names, spec_a + GRAVITY, strict=True)),
+            com_alpha=dict(zip(self.tree_names, al_a, strict=True)),
+            com_acc_beam=beam_a[0], beam_spec_acc=beam_a[1], beam_alpha=beam_a[2], beam_omega=beam_a[3],
+            rot_com_acc=beam_a[4], rot_lever=beam_a[5], rot_euler=beam_a[6], beam_euler=beam_a[7],
+            applied_beam=np.concatenate([beam_a[8], beam_a[9]]),
+            pmp=dict(zip(self.seats, pmp_a, strict=True)), theta_rear=float(theta[0]))
 
 
 _RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
