@@ -6,6 +6,7 @@ are known in closed form (weight on the running wheels, m v^2/R on the guide whe
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -16,7 +17,7 @@ from coaster_mj.track import Section, Track
 from coaster_mj.track.shapes import circle
 from coaster_mj.vehicle.definition import load_vehicle
 
-MODELS = __import__("pathlib").Path(__file__).resolve().parents[1] / "models"
+MODELS = Path(__file__).resolve().parents[1] / "models"
 R, V0, T = 20.0, 10.0, 2.0
 
 
@@ -110,3 +111,20 @@ def test_results_columns_units_and_rows(ride):
     assert (out / "model.xml").read_text().startswith("<mujoco")
     bodies = pq.read_table(out / "bodies.parquet")
     assert bodies.num_rows == ts.num_rows and "gondola_qw" in bodies.column_names
+
+
+def test_frictionless_gravity_run_conserves_energy(tmp_path, vehicle):
+    """Vehicle issue bound on a real gravity run (drop, valley, curve): |dE| < 0.1 % (of the largest KE)."""
+    from coaster_mj.sim.ride import gravity_run_energy
+    from coaster_mj.track import load_track
+
+    track = load_track(Path(__file__).resolve().parent / "fixtures" / "pipeline_track")
+    grav = next(s for s in track.sections if s.type == "gravity")
+    run_ride(vehicle, track, 1, load_ride_params(), tmp_path,
+             RideOptions(s0=grav.s_start + 1.2, v0=4.0, friction=False, drag=False), t_end=5.0)
+    ts = pq.read_table(tmp_path / "timeseries.parquet")
+    sec = ts["section"].to_numpy()
+    assert np.count_nonzero(sec == 2) > 300 and ts["v"].to_numpy().max() > 8.0   # it went down the drop
+    e = gravity_run_energy(ts)
+    assert e["work_nonconservative_J"] == 0.0
+    assert e["drift_rel_of_max_kinetic"] < 1e-3
