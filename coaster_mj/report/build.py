@@ -122,7 +122,7 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
             made = specific(out, summary)
             blocks += made
             used = {i for b in made if isinstance(b, Figure) for i in b.inputs}
-        else:
+        if specific is None or not any(isinstance(b, Table) for b in made):
             blocks.append(summary_table(stage, summary))
         blocks += stage_figures(out, stage, used)
     blocks.append(Heading("Run times", 2, "runtimes"))

@@ -299,6 +299,105 @@ def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     return blocks
 
 
+def find_rows(obj: Any, keys: tuple[str, ...], path: str = "") -> list[tuple[str, list[dict]]]:
+    """Every list of dicts holding ``keys`` inside a summary, with its dotted path."""
+    found = []
+    if isinstance(obj, list) and obj and all(isinstance(i, dict) and all(k in i for k in keys) for i in obj):
+        found.append((path, obj))
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            found += find_rows(v, keys, f"{path}.{k}" if path else str(k))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            found += find_rows(v, keys, f"{path}.{i}")
+    return found
+
+
+def step_streams(stage_dir: Path) -> list[Path]:
+    """The per-step parquet streams of a transient stage (columns t, sigma_vm_max_pa, disp_max_m)."""
+    import pyarrow.parquet as pq
+
+    found = []
+    for p in sorted(stage_dir.rglob("*.parquet")):
+        names = set(pq.read_schema(p).names)
+        if {"t", "sigma_vm_max_pa", "disp_max_m"} <= names:
+            found.append(p)
+    return found
+
+
+THESIS_TRANSIENT = {"sigma": {"Minimum": [3.53, 3.47, 2.80, 3.03], "Average": [8.89, 8.15, 7.50, 6.85],
+                              "Maximum": [27.23, 24.80, 25.45, 18.27]},
+                    "disp": {"Minimum": [0.032, 0.033, 0.029, 0.028], "Average": [0.088, 0.083, 0.076, 0.070],
+                             "Maximum": [0.217, 0.197, 0.199, 0.160]}}
+
+
+def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Fig. 3.6 (σ_max and d_max against time per configuration) and Tables 3.5-3.6."""
+    streams = step_streams(out / "transient")
+    blocks: list[Block] = []
+    if not streams:
+        return [Para("The transient stage wrote no per-step stream (t, sigma_vm_max_pa, disp_max_m).")]
+    data = {}
+    for p in streams:
+        label = p.relative_to(out / "transient").with_suffix("").as_posix()
+        data[label] = _columns(p, ["t", "sigma_vm_max_pa", "disp_max_m"])
+    inputs = [p.relative_to(out).as_posix() for p in streams]
+    with figures.figure(2, 1, (9, 6), sharex=True) as (fig, ax, png):
+        for label, d in data.items():
+            ax[0, 0].plot(d["t"], d["sigma_vm_max_pa"] * 1e-6, lw=0.8, label=label)
+            ax[1, 0].plot(d["t"], d["disp_max_m"] * 1e3, lw=0.8, label=label)
+        ax[0, 0].set_ylabel("max von Mises [MPa]")
+        ax[1, 0].set_ylabel("max displacement [mm]")
+        ax[1, 0].set_xlabel("t [s]")
+        ax[0, 0].legend(fontsize=7)
+    blocks.append(Figure("transient_sigma_disp.png", "Maximum von Mises stress and displacement of the beam "
+                         "against time, full transient (cf. Fig. 3.6)", png[0], inputs))
+    for key, col, scale, unit, num in (("sigma", "sigma_vm_max_pa", 1e-6, "MPa", "3.5"),
+                                       ("disp", "disp_max_m", 1e3, "mm", "3.6")):
+        rows = []
+        for stat, fn in (("Minimum", np.nanmin), ("Average", np.nanmean), ("Maximum", np.nanmax)):
+            rows.append([stat] + [fmt(float(fn(d[col])) * scale) for d in data.values()]
+                        + [", ".join(f"{v:g}" for v in THESIS_TRANSIENT[key][stat])])
+        blocks.append(Table(f"Per-step maximum {'von Mises stress' if key == 'sigma' else 'displacement'} "
+                            f"[{unit}] over the ride (cf. Table {num})",
+                            ["", *data.keys(), "thesis config 1-4"], rows, inputs))
+    return blocks
+
+
+def msup_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Tables 3.7-3.8 / O.1-O.2: deviation of mode superposition (and mode acceleration) from
+    the full transient per mode count."""
+    thesis = {3: "1.84 / 9.08; −29.67 %; 12 min", 7: "0.67 / 4.12; −6.32 %; 18 min",
+              10: "0.37 / 2.97; −0.70 %; 19 min", 13: "0.38 / 2.14; +2.46 %; 22 min"}
+    blocks: list[Block] = []
+    for path, rows in find_rows(summary, ("n_modes", "dsigma_mean_pa", "sigma_vm_max_dev_pct")):
+        body = [[r.get("method"), fmt(r.get("n_modes")), fmt((r.get("dsigma_mean_pa") or 0) * 1e-6, 3),
+                 fmt((r.get("dsigma_max_pa") or 0) * 1e-6, 3), fmt((r.get("ddisp_mean_m") or 0) * 1e3, 3),
+                 fmt((r.get("ddisp_max_m") or 0) * 1e3, 3), fmt(r.get("sigma_vm_max_dev_pct"), 3),
+                 fmt(r.get("disp_max_dev_pct"), 3), fmt(r.get("wall_s"), 3),
+                 thesis.get(r.get("n_modes"), "—") if r.get("method") == "msup" else "—"] for r in rows]
+        blocks.append(Table(f"Deviation from the full transient ({path}; cf. Tables 3.7-3.8, O.1-O.2)",
+                            ["method", "modes", "mean Δσ [MPa]", "max Δσ [MPa]", "mean Δd [mm]", "max Δd [mm]",
+                             "σ_max dev. [%]", "d_max dev. [%]", "wall [s]",
+                             "thesis config 1: mean/max Δσ [MPa]; σ_max dev.; CPU"], body, ["msup/summary.json"]))
+    if not blocks:
+        blocks.append(Para("The msup stage's summary holds no deviation rows."))
+    return blocks
+
+
+def modal_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Modal table (§3.6.1): frequency, automatic label and effective masses per mode."""
+    blocks: list[Block] = []
+    for path, rows in find_rows(summary, ("mode", "f_hz"))[:1]:
+        extra = [k for k in rows[0] if k not in ("mode", "f_hz", "label")]
+        blocks.append(Table(f"Modes of the beam with the static pilot constraints ({path}); thesis: 13 modes "
+                            "below 1000 Hz, modes 1-3 lateral bending, vertical bending, torsion",
+                            ["mode", "f [Hz]", "label", *extra],
+                            [[fmt(r.get("mode")), fmt(r.get("f_hz")), r.get("label", "")]
+                             + [fmt(r.get(k)) for k in extra] for r in rows], ["modal/summary.json"]))
+    return blocks
+
+
 SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
     "track": track_section,
     "model": model_section,
@@ -306,4 +405,7 @@ SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
     "accel": accel_section,
     "static": static_section,
     "loadcases": loadcases_section,
+    "transient": transient_section,
+    "msup": msup_section,
+    "modal": modal_section,
 }
