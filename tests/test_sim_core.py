@@ -139,6 +139,14 @@ def test_flat_circle_centripetal_force_drift_and_speed(veh):
     assert rec.max_dist < 1.0e-3 and rec.rms < 0.3e-3
     assert sim.v / v_start - 1 > -0.001
     assert len(newton) >= 15 and max(newton) < 1e-6
+    # Eq. J.3-J.5: in this left turn the rails push the car left; only guide wheels on the
+    # left of their rail (outside the left rail, fl and rl bogies) can do that.
+    from coaster_mj.sim.kinematics import wheel_normals
+    w = wheel_normals(sim.follower_forces, sim.index.follower_names, sim.index.follower_side)
+    left_guides = sum(v for k, v in w.items() if k.startswith(("guide_fl", "guide_rl")))
+    right_guides = sum(v for k, v in w.items() if k.startswith(("guide_fr", "guide_rr")))
+    assert left_guides == pytest.approx(sim.follower_forces[:, 0].sum(), rel=1e-9)
+    assert right_guides == 0.0
 
 
 def test_incline_valley_speed_and_energy(veh):
@@ -186,6 +194,9 @@ def test_newton_euler_validations_gravity_run(veh):
         tr, s0, v0, label = gravity_run_track(), 5.0, 6.0, "representative gravity run"
     config = 3
     sim = Simulation(veh, tr, config, s0=s0, v0=v0, loads_every=10)
+    slides = [sim.index.joint_qpos[k] for k in ("slide_fr_1", "slide_fr_2", "slide_rl_1", "slide_rl_2")]
+    q_slide = []
+    sim.add_callback(lambda ctx: q_slide.append(ctx.data.qpos[slides].copy()) if sim.steps % 10 == 0 else None)
     rec = []
     sim.run(30.0, every=lambda sim: rec.append(sim.last) if sim.last is not None and (not rec or rec[-1] is not sim.last) else None)
     assert len(rec) >= 2900
@@ -219,6 +230,9 @@ def test_newton_euler_validations_gravity_run(veh):
           f"s {s0:.0f} -> {sim.s:.0f} m, beam angular rate up to {gyr:.2f} rad/s):")
     for k, e in {**err, **thesis}.items():
         print(f"  {k:40s} RMS error {e:.3%}")
+    q_slide = np.array(q_slide)
+    print(f"  lateral travel of the prismatic running wheels (cf. Table 2.3: 0.13-0.31 mm): "
+          f"{np.abs(q_slide).max() * 1e3:.3f} mm max")
     for k, e in err.items():
         assert e <= 0.01, k
     # Joints that transmit no torque about their free axes (frictionless): pivot z, front ball.
