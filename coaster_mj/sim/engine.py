@@ -108,7 +108,9 @@ class Simulation:
     ``s0``: heartline arc length where the beam's reference point (below the pivot) starts;
     ``v0``: initial speed along the track; ``spin``/``spin_rate``: gondola angle and rate
     relative to the beam. ``loads_every``: full loads (joint reactions, accelerations, PMP)
-    every n-th step (follower forces every step).
+    every n-th step (follower forces every step). ``built``: a BuiltModel to use; one per
+    Simulation, since the rail rows' reference lengths (``model.eq_data``) change every
+    re-placement. ``reanchor_every``: override of ``[constraints] reanchor_every``.
     """
 
     def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,
