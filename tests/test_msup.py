@@ -134,3 +134,43 @@ def test_bad_requests(beam):
         mode_superposition(s, m4, t, q, 3, variant="guyan")
     with pytest.raises(CoasterError, match="time steps must increase"):
         mode_superposition(s, m4, t[::-1], q, 3)
+
+
+def test_stress_mask_leaves_nodes_out_of_the_maxima(beam):
+    """Maxima over the allowed nodes only (the beam leaves out its rigid coupling zones)."""
+    from coaster_mj.fem.transient import vm_space
+    s, m = beam
+    t, q = _history(1 / m.freq_hz[0], n=40)
+    full = full_transient(s, t, q)
+    mask = np.ones(s.n_nodes, bool)
+    mask[np.unique(full.vm_node)] = False                  # forbid every node that was a maximum
+    sm = DynamicSystem(K=s.K, M=s.M, loads=s.loads, load_names=s.load_names, f0=s.f0,
+                       stress_matrix=s.stress_matrix, disp_matrix=s.disp_matrix, points=s.points,
+                       stress_mask=mask)
+    fm = full_transient(sm, t, q)
+    ma = mode_superposition(sm, m, t, q, m.n_modes, variant="msup-ma", integrator="hht")
+    U = _states(sm, t, q)
+    vm = np.linalg.norm(vm_space(s.stress(U).reshape(-1, 6, t.size)), axis=1)[mask]
+    assert np.allclose(fm.sigma_vm_max, vm.max(axis=0), rtol=1e-9)
+    assert np.allclose(ma.sigma_vm_max, vm.max(axis=0), rtol=1e-6)
+    assert mask[fm.vm_node].all() and mask[ma.vm_node].all() and mask[fm.hotspot_node]
+
+
+def _states(s, t, q):
+    """Displacements of every step by the direct integration (a fresh, plain implementation)."""
+    from coaster_mj.fem.modal import SparseFactor
+    B = np.column_stack([s.loads, s.f0])
+    F = B @ np.column_stack([q, np.ones(t.size)]).T
+    dt = t[1] - t[0]
+    c0 = 4 / dt ** 2
+    fac = SparseFactor((s.K + c0 * s.M).tocsr())
+    u = SparseFactor(s.K).solve(F[:, 0])
+    v, a = np.zeros_like(u), np.zeros_like(u)
+    U = [u]
+    for n in range(t.size - 1):                           # Newmark average acceleration
+        u_new = fac.solve(F[:, n + 1] + s.M @ (c0 * u + 4 / dt * v + a))
+        a_new = c0 * (u_new - u) - 4 / dt * v - a
+        v = v + dt / 2 * (a + a_new)
+        u, a = u_new, a_new
+        U.append(u)
+    return np.column_stack(U)

@@ -261,6 +261,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                     hotspot = r.hotspot_node
             ref = runs.get("full") or next(iter(runs.values()))
             res = {"n_steps": h.n_steps, "dt_s": h.dt, "reference": ref.name,
+                   "wall_s": float(sum(r.wall_s for r in runs.values())),
                    "sigma_vm_max_pa": float(ref.sigma_vm_max.max()), "disp_max_m": float(ref.disp_max.max()),
                    "hotspot_node": ref.hotspot_node,
                    "hotspot_point_m": system.points[ref.hotspot_node].tolist(),

@@ -46,7 +46,9 @@ class DynamicSystem:
     (3N x n, rows node-major x,y,z) map the reduced DOFs to the N recovery nodes at
     ``points`` (N, 3) in the vehicle frame (x forward, y left, z up). Instead of a matrix a
     callable ``U (n, k) -> (N*6, k)`` may be given as ``stress_fn``. ``cells`` (meshio cell
-    blocks over ``points``) are used for VTU output only.
+    blocks over ``points``) are used for VTU output only. ``stress_mask`` (bool, N): the nodes
+    over which stress maxima and the hot spot are taken (default all; the beam leaves out the
+    rigid coupling zones, whose patch edges are stress singularities, as its static analysis).
     """
 
     K: sp.csr_matrix
@@ -60,6 +62,7 @@ class DynamicSystem:
     stress_fn: Callable[[np.ndarray], np.ndarray] | None = None
     cells: list | None = None
     total_mass: float | None = None
+    stress_mask: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     @property
@@ -377,4 +380,6 @@ def beam_system(model) -> DynamicSystem:
     return DynamicSystem(K=model.Kff, M=model.Mff, loads=np.asarray(model.Bf), load_names=list(LOAD_PARAMS),
                          disp_matrix=Tf, points=model.mesh.nodes, stress_fn=stress_fn,
                          cells=[("hexahedron20", model.mesh.elements)], total_mass=model.beam_mass,
-                         meta={"n_nodes": n_nodes, "n_elements": model.mesh.n_elements})
+                         stress_mask=np.asarray(model.stress_mask, bool),
+                         meta={"n_nodes": n_nodes, "n_elements": model.mesh.n_elements,
+                               "stress_exclusion_m": float(getattr(model, "stress_exclusion", 0.0))})

@@ -98,15 +98,18 @@ class ReducedField:
     nodes are evaluated.
     """
 
-    def __init__(self, shapes: np.ndarray, ncomp: int, von_mises: bool):
+    def __init__(self, shapes: np.ndarray, ncomp: int, von_mises: bool, mask: np.ndarray | None = None):
         n_rows, r = shapes.shape
         self.raw = shapes.reshape(n_rows // ncomp, ncomp, r)
         self.norm_shapes = vm_space(self.raw) if von_mises else self.raw
         self.col_bound = np.sqrt(np.einsum("ncr,ncr->nr", self.norm_shapes, self.norm_shapes))
+        self.excluded = None if mask is None else ~np.asarray(mask, bool)   # never candidates
         self._last = np.zeros(0, dtype=int)
 
     def block_max(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         ub = self.col_bound @ np.abs(Y).max(axis=1)                 # (N,) bound for the block
+        if self.excluded is not None:
+            ub[self.excluded] = -np.inf
         seeds = np.unique(np.concatenate([np.argpartition(-ub, min(16, ub.size - 1))[:16], self._last]))
         lb = np.linalg.norm(np.einsum("ncr,rl->ncl", self.norm_shapes[seeds], Y), axis=1).max(axis=0)
         cand = np.nonzero(ub >= lb.min() * (1 - 1e-12))[0]
@@ -247,7 +250,8 @@ def hotspot_node(system: DynamicSystem, R: np.ndarray, q_aug: np.ndarray,
 
     R: static solutions K^-1 B~ (n, nb+1) (or their stresses ``stress_R``); q_aug: (ns, nb+1).
     """
-    field_ = ReducedField(system.stress(R) if stress_R is None else stress_R, 6, von_mises=True)
+    field_ = ReducedField(system.stress(R) if stress_R is None else stress_R, 6, von_mises=True,
+                          mask=system.stress_mask)
     best, node = -1.0, 0
     for s in range(0, q_aug.shape[0], BLOCK):
         v, nodes = field_.block_max(q_aug[s:s + BLOCK].T)
@@ -347,7 +351,10 @@ def _reduce_full(system: DynamicSystem, rec: StepRecorder, idx: np.ndarray, t: n
     s = system.stress(U)                                         # (6N, L)
     L = U.shape[1]
     s3 = s.reshape(-1, 6, L)
-    vm, vm_node = _block_max(np.linalg.norm(vm_space(s3), axis=1))
+    vm_all = np.linalg.norm(vm_space(s3), axis=1)
+    if system.stress_mask is not None:
+        vm_all[~system.stress_mask] = -np.inf
+    vm, vm_node = _block_max(vm_all)
     d = np.linalg.norm(system.disp(U).reshape(-1, 3, L), axis=1)
     dmax, dnode = _block_max(d)
     rec.add(idx, t[idx], vm, vm_node, dmax, dnode, s3[rec.hotspot].T)
@@ -387,7 +394,7 @@ def integrate_hht(omega: np.ndarray, zeta: np.ndarray, t: np.ndarray, P: np.ndar
 def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray, disp_shapes: np.ndarray,
                    Y: np.ndarray, t: np.ndarray, hotspot: int, path=None, meta=None) -> StepRecorder:
     """Per-step maxima of the fields stress_shapes @ Y and disp_shapes @ Y, streamed."""
-    fs = ReducedField(stress_shapes, 6, von_mises=True)
+    fs = ReducedField(stress_shapes, 6, von_mises=True, mask=system.stress_mask)
     fd = ReducedField(disp_shapes, 3, von_mises=False)
     rec = StepRecorder(t.size, hotspot, path, meta)
     for s in range(0, t.size, BLOCK):
