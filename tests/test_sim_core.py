@@ -282,6 +282,17 @@ def test_instability_stops_with_time_and_s(veh):
     assert issubclass(SimulationError, CoasterError)
 
 
+def test_model_xml_of_a_simulation_loads_standalone(veh):
+    sim = Simulation(veh, flat_circle(), 2, s0=5.0, v0=5.0, loads_every=0)
+    sim.run(0.2)
+    m = mujoco.MjModel.from_xml_string(sim.model_xml())
+    assert m.nv == 19 and m.ngeom > 100          # vehicle visuals and the rails
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    assert np.abs(d.efc_pos).max() < 2e-4        # rows hold at the keyframe (6-digit text)
+
+
 def test_callback_forces_and_wheel_normals(veh):
     """A tangential force F on a level straight accelerates the car by F / m; the wheel
     normals of a car at rest carry its weight on the running wheels."""

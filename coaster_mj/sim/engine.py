@@ -273,6 +273,13 @@ class Simulation:
             if stop is not None and stop(self._ctx):
                 break
 
+    def model_xml(self, s0: float | None = None) -> str:
+        """Stand-alone MJCF text of this vehicle and track (geoms, rails, keyframe ``start`` at
+        s0, default the current s) for ``model.xml``: the simulation's own model has no geoms
+        and anchors 1e5 m away that 6-digit MJCF text cannot carry (vehicle.mjcf.model_xml)."""
+        from coaster_mj.vehicle.mjcf import model_xml
+        return model_xml(self.vehicle, self.track, self.config, self.s if s0 is None else s0)
+
     # -- diagnostics -------------------------------------------------------------------------
     def forward(self) -> None:
         """Make every derived quantity of ``data`` consistent with the current state."""
