@@ -63,6 +63,7 @@ class SpinSettings:
 class RideSettings:
     t_max: float = 400.0
     settle_time: float = 0.5
+    force_interval: float = 0.005
 
 
 @dataclass(frozen=True)

@@ -129,11 +129,16 @@ class RideForces:
         self.laps = 0
         self.s_start = s_start
         self.n_out = max(int(round(options.dt_out / sim.dt)), 1)
+        # friction and drag are refreshed every n_force steps and held in between (the thesis
+        # updated them every 10 ms step, §2.4.3); the control runs every step
+        self.n_force = math.gcd(max(int(round(params.control.ride.force_interval / sim.dt)), 1), self.n_out)
+        # (a divisor of the row interval: rows then see the work integrals up to date)
         self.k = 0
         self.done = False
         # work integrals (J) and the previous step's forces for the trapezoidal rule
         self.W = {"rolling": 0.0, "bearing": 0.0, "drag": 0.0, "control": 0.0}
-        self.prev = None
+        self.held = None          # (point velocities, spin rate, t) at the last force refresh
+        self.prev_ctl = None      # last step's control force (world), beam CoM velocity, torque, rate
         # running summaries
         self.stats = {"v_max": 0.0, "mu_run_sum": 0.0, "mu_run_n": 0, "mu_guide_sum": 0.0, "mu_guide_n": 0,
                       "drift_max": 0.0}
@@ -158,22 +163,54 @@ class RideForces:
 
     # -- the step ------------------------------------------------------------------------------
     def __call__(self, ctx) -> None:
-        d, p, opt = self.d, self.p, self.opt
+        d, opt = self.d, self.opt
         t, dt = ctx.t, ctx.dt
         s = self.unwrap(self.beam_s(ctx.follower_s))
         v, th, om = ctx.v, ctx.gondola_angle, ctx.gondola_rate
         xb = d.xmat[self.b_beam].reshape(3, 3)
 
-        # points the forces act at: 24 wheel contacts, the gondola axis point, the beam CoM;
-        # their velocities from the com-based body velocities (cvel about the root subtree CoM)
-        P = self.P
-        P[:24] = d.site_xpos[self.csite]
-        P[24] = d.site_xpos[self.site_pivot] + self.gondola_h * xb[:, 2]
-        P[25] = d.xipos[self.b_beam]
-        cv = d.cvel[self.pbody]
-        vel = cv[:, 3:] + _cross(cv[:, :3], P - d.subtree_com[self.root])
-        self._accumulate_work(vel, om, dt)
+        self._control_work(xb, om, dt)
+        if self.k % self.n_force == 0:
+            # points the forces act at: 24 wheel contacts, the gondola axis point, the beam CoM;
+            # their velocities from the com-based body velocities (cvel about the root subtree CoM)
+            P = self.P
+            P[:24] = d.site_xpos[self.csite]
+            P[24] = d.site_xpos[self.site_pivot] + self.gondola_h * xb[:, 2]
+            P[25] = d.xipos[self.b_beam]
+            cv = d.cvel[self.pbody]
+            vel = cv[:, 3:] + _cross(cv[:, :3], P - d.subtree_com[self.root])
+            self._held_work(vel, om, t)
+            self._update_forces(ctx, vel, P, v, th, om)
+            self.held = (vel, om, t)
+        # the applied point forces (held between refreshes) and the pivot bearing moment
+        d.xfrc_applied[self.holder_ids] += self.AFT
+        T_br = self.T_br
 
+        # motion control
+        out = self.ctl.update(t, dt, s, v, -G * float(xb[2, 0]), th, om)
+        if out.force:
+            ctx.apply_tangential(out.force)
+        ctx.apply_joint("pivot", out.torque + T_br)   # always called: marks the step as loaded
+        self.done = out.done
+
+        N, mu, Frr, Fbr, Dg, Dc, M = self.cache[:7]
+        self.prev_ctl = ((out.force * xb[:, 0]).tolist(), self.vc, out.torque, om)
+        # rows: the loads of a staged step arrive with the next step
+        if self.pending is not None and ctx.loads is not None and ctx.loads.t == self.pending[0]:
+            if self.writer is not None:
+                self._write_row(ctx.loads)
+            self.pending = None
+        if self.k % self.n_out == 0:
+            self._stage_row(ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M)
+        if abs(v) > self.stats["v_max"]:
+            self.stats["v_max"] = abs(v)
+        if opt.progress is not None and self.k % 100 == 0:
+            opt.progress(t, s % self.L if self.closed else s)
+        self.k += 1
+
+    def _update_forces(self, ctx, vel, P, v, th, om) -> None:
+        """Friction and drag of this step from the previous step's loads (held n_force steps)."""
+        d, p, opt = self.d, self.p, self.opt
         # wheels: normal forces of the previous step -> rolling and bearing resistance
         N = np.maximum(self.G @ ctx.follower_forces.reshape(-1), 0.0)
         F = self.F                                   # force per point (26, 3), this step
@@ -219,43 +256,41 @@ class RideForces:
             FT = self.FT
             FT[:, :3] = F
             FT[:, 3:] = _cross(P - d.xipos[self.pbody_force], F)
-            d.xfrc_applied[self.holder_ids] += self.A @ FT
 
-        # motion control
-        out = self.ctl.update(t, dt, s, v, -G * float(xb[2, 0]), th, om)
-        if out.force:
-            ctx.apply_tangential(out.force)
-        ctx.apply_joint("pivot", out.torque + T_br)   # always called: marks the step as loaded
-        self.done = out.done
+        self.T_br = T_br
+        self.AFT = self.A @ self.FT if (opt.friction or opt.drag) else 0.0
+        self.cache = (N, mu, Frr, Fbr, Dg, Dc, M, c_rr, c_br, c_g, c_c)
 
-        self.prev = (vel, c_rr, c_br, c_g, c_c, out.force * xb[:, 0], out.torque, T_br, om)
-        # rows: the loads of a staged step arrive with the next step
-        if self.pending is not None and ctx.loads is not None and ctx.loads.t == self.pending[0]:
-            if self.writer is not None:
-                self._write_row(ctx.loads)
-            self.pending = None
-        if self.k % self.n_out == 0:
-            self._stage_row(ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M)
-        if abs(v) > self.stats["v_max"]:
-            self.stats["v_max"] = abs(v)
-        if opt.progress is not None and self.k % 100 == 0:
-            opt.progress(t, s % self.L if self.closed else s)
-        self.k += 1
+    def _held_work(self, vel, om, t) -> None:
+        """Work of the forces held since the last refresh, trapezoidal over that interval.
 
-    def _accumulate_work(self, vel, om, dt) -> None:
-        """Trapezoid: the previous step's forces times the mean of its start/end velocities."""
-        if self.prev is None:
+        A held force is f = c v_ref (v_ref: its point's velocity at the refresh), so its power
+        is c v_ref . v; the pivot bearing moment T_br does T_br omega.
+        """
+        if self.held is None:
             return
-        vel0, c_rr, c_br, c_g, c_c, f_ctl, T_ctl, T_br, om0 = self.prev
-        vs = vel0 + vel
-        pw = np.einsum("ij,ij->i", vel0, vs)          # 2 (force / c) . mean velocity per point
-        h, omm = 0.5 * dt, 0.5 * (om0 + om)
+        v_ref, om0, t0 = self.held
+        _, _, _, _, _, _, _, c_rr, c_br, c_g, c_c = self.cache
+        pw = np.einsum("ij,ij->i", v_ref, v_ref + vel)     # 2 (force / c) . mean velocity
+        h = 0.5 * (t - t0)
         W = self.W
         W["rolling"] += h * float(c_rr @ pw[:24])
-        W["bearing"] += h * float(c_br @ pw[:24]) + dt * T_br * omm
+        W["bearing"] += h * (float(c_br @ pw[:24]) + self.T_br * (om0 + om))
         W["drag"] += h * float(c_g * pw[24] + c_c * pw[25])
-        # the tangential control force acts at the beam CoM (point 25)
-        W["control"] += h * float(f_ctl @ vs[25]) + dt * T_ctl * omm
+
+    def _control_work(self, xb, om, dt) -> None:
+        """Work of last step's control force (along the beam x at its CoM) and gondola torque."""
+        d = self.d
+        cv = d.cvel[self.b_beam]
+        r = d.xipos[self.b_beam] - d.subtree_com[self.root]
+        w0, w1, w2, l0, l1, l2 = cv.tolist()
+        r0, r1, r2 = r.tolist()
+        vc = (l0 + w1 * r2 - w2 * r1, l1 + w2 * r0 - w0 * r2, l2 + w0 * r1 - w1 * r0)
+        if self.prev_ctl is not None:
+            f, vc0, T, om0 = self.prev_ctl
+            self.W["control"] += 0.5 * dt * (f[0] * (vc0[0] + vc[0]) + f[1] * (vc0[1] + vc[1])
+                                             + f[2] * (vc0[2] + vc[2]) + T * (om0 + om))
+        self.vc = vc
 
     def _stage_row(self, ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M) -> None:
         m, d = self.m, self.d
