@@ -121,8 +121,8 @@ def test_interrupt_keeps_finished_stages(tmp_path):
 
 
 def test_until_selects_dependencies():
-    names = [s.name for s in select(stage_defs.STAGES, "msup")]
-    assert names == ["track", "model", "ride", "modal", "transient", "msup"]
+    names = [s.name for s in select(stage_defs.STAGES, "fatigue")]
+    assert names == ["track", "model", "ride", "transient", "fatigue"]
     with pytest.raises(CoasterError, match="unknown stage 'nope'"):
         select(stage_defs.STAGES, "nope")
 
@@ -131,8 +131,9 @@ def test_graph_covers_the_thesis_order():
     # every analysis of SPEC §1 is a stage, and the report has a section for each
     names = [s.name for s in stage_defs.STAGES]
     assert names == ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient",
-                     "msup", "fatigue", "replay"]
-    assert sorted(s for s, _, _ in ORDER) == sorted(names)
+                     "fatigue", "replay"]
+    assert sorted({stage for _, stage, _, _ in ORDER}) == sorted(names)
+    assert "msup" in [key for key, _, _, _ in ORDER]   # Tables 3.7-3.8 have their own section
 
 
 def test_report_and_summary_name_every_stage(tmp_path):
@@ -151,8 +152,8 @@ def test_report_and_summary_name_every_stage(tmp_path):
         assert key in summary
     html = (out / "report.html").read_text()
     md = (out / "report.md").read_text()
-    for stage, _, _ in ORDER:
-        assert f"({stage})" in html and f"({stage})" in md
+    for key, _, _, _ in ORDER:
+        assert f"({key})" in html and f"({key})" in md
     assert "src=\"http" not in html  # self-contained
     for st in summary["stages"].values():
         if st["status"] == "failed":

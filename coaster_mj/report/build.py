@@ -23,24 +23,29 @@ TITLE = "coaster-mj pipeline report"
 THESIS_TIME = {
     "ride": "265 s CPU per configuration (Simulink, 100 s ride, Δs = 1 m; Table 2.3)",
     "static": "≈ 15 min for the 39 optimized loadcases (Ansys; §3.4)",
-    "transient": "≈ 110 min per configuration, > 8 h for all 1604 steps (Ansys; §3.5, Table 3.8)",
-    "msup": "12 / 18 / 19 / 22 min per configuration for 3 / 7 / 10 / 13 modes (Ansys; Table 3.8)",
+    "transient": "full: ≈ 110 min per configuration, > 8 h for all 1604 steps; MSUP 3 / 7 / 10 / 13 modes: "
+                 "12 / 18 / 19 / 22 min per configuration (Ansys; §3.5, Table 3.8)",
 }
 
-# The thesis's order (§2.1 … §3.6, then fatigue — the analysis it prepared but did not make).
+# Report sections in the thesis's order (§2.1 … §3.6, then fatigue — the analysis it prepared
+# but did not make): (section, stage directory it reads, title, thesis reference).
 ORDER = [
-    ("track", "Track", "§2.1, App. C–D"),
-    ("model", "Vehicle model", "§2.2–2.3, Tables 2.1–2.2"),
-    ("ride", "Ride: velocity, gondola angle, friction and drag", "§2.4–2.6, Figs. 2.5–2.13"),
-    ("accel", "Passenger accelerations (EN 13814)", "§2.7, Figs. 2.16–2.17, App. I"),
-    ("loadcases", "Load validation and loadcases", "§2.8, §3.1, Figs. 2.18–2.22, 3.1–3.3, Tables 3.1, K.1–K.3"),
-    ("static", "Static analysis of the loadcases", "§3.3–3.4, Tables 3.2–3.3, M.1, eq. 3.4"),
-    ("transient", "Full transient analysis", "§3.5, Fig. 3.6, Tables 3.4–3.6"),
-    ("modal", "Modal analysis", "§3.6.1, Fig. 3.8"),
-    ("msup", "Mode superposition and mode acceleration", "§3.6.2, Tables 3.7–3.8, O.1–O.2"),
-    ("fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
-    ("replay", "Replay recording", "rerun"),
+    ("track", "track", "Track", "§2.1, App. C–D"),
+    ("model", "model", "Vehicle model", "§2.2–2.3, Tables 2.1–2.2"),
+    ("ride", "ride", "Ride: velocity, gondola angle, friction and drag", "§2.4–2.6, Figs. 2.5–2.13"),
+    ("accel", "accel", "Passenger accelerations (EN 13814)", "§2.7, Figs. 2.16–2.17, App. I"),
+    ("loadcases", "loadcases", "Load validation and loadcases",
+     "§2.8, §3.1, Figs. 2.18–2.22, 3.1–3.3, Tables 3.1, K.1–K.3"),
+    ("static", "static", "Static analysis of the loadcases", "§3.3–3.4, Tables 3.2–3.3, M.1, eq. 3.4"),
+    ("transient", "transient", "Full transient analysis", "§3.5, Fig. 3.6, Tables 3.4–3.6"),
+    ("modal", "modal", "Modal analysis", "§3.6.1, Fig. 3.8"),
+    ("msup", "transient", "Mode superposition and mode acceleration",
+     "§3.6.2, Tables 3.7–3.8, O.1–O.2 (computed in the transient stage's call: shared factorisation, hot spot)"),
+    ("fatigue", "fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
+    ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
 ]
+STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue",
+               "replay"]
 
 
 def _slug(text: str) -> str:
@@ -108,15 +113,15 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
                                 "mirrors and every table and figure the files it was made from "
                                 "(paths relative to the pipeline directory).")]
     blocks += sections.overview(out, available)
-    for stage, title, ref in ORDER:
-        blocks.append(Heading(f"{title} ({stage})", 2, stage))
+    for key, stage, title, ref in ORDER:
+        blocks.append(Heading(f"{title} ({key})", 2, key))
         blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
         summary = read_summary(out / stage) if stage in available else None
         if summary is None:
             blocks.append(Para(f"Stage {stage} did not finish in this run; see the pipeline log and "
                                "summary.json of the pipeline directory. Nothing of an older run is shown."))
             continue
-        specific = sections.SECTIONS.get(stage)
+        specific = sections.SECTIONS.get(key)
         used: set[str] = set()
         if specific is not None:
             made = specific(out, summary)
@@ -124,9 +129,10 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
             used = {i for b in made if isinstance(b, Figure) for i in b.inputs}
         if specific is None or not any(isinstance(b, Table) for b in made):
             blocks.append(summary_table(stage, summary))
-        blocks += stage_figures(out, stage, used)
+        if key == stage:
+            blocks += stage_figures(out, stage, used)
     blocks.append(Heading("Run times", 2, "runtimes"))
-    blocks.append(runtime_table(out, [s for s, _, _ in ORDER]))
+    blocks.append(runtime_table(out, STAGE_NAMES + ["report"]))
     return blocks
 
 
@@ -138,8 +144,8 @@ def write_report(out: Path, work: Path, available: tuple[str, ...]) -> dict[str,
     (work / "report.md").write_text(markdown.render(blocks, TITLE, "figures/"))
     return {"n_figures": sum(isinstance(b, Figure) for b in blocks),
             "n_tables": sum(isinstance(b, Table) for b in blocks),
-            "stages_reported": [s for s, _, _ in ORDER if s in available],
-            "stages_missing": [s for s, _, _ in ORDER if s not in available]}
+            "stages_reported": [s for s in STAGE_NAMES if s in available],
+            "stages_missing": [s for s in STAGE_NAMES if s not in available]}
 
 
 def publish_replay(out: Path) -> None:

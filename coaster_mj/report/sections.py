@@ -20,11 +20,12 @@ from coaster_mj.report.pipeline import read_summary
 def overview(out: Path, available: tuple[str, ...]) -> list[Block]:
     from coaster_mj.report.build import ORDER
 
-    rows = [[stage, title, "finished" if stage in available else "did not finish"]
-            for stage, title, _ in ORDER]
+    rows = [[key, f"{stage}/", title, "finished" if stage in available else "did not finish"]
+            for key, stage, title, _ in ORDER]
     return [Heading("Stages", 2, "stages"),
-            Table("Stages of this run", ["stage", "content", "state"], rows,
-                  [f"{s}/summary.json" for s, _, _ in ORDER])]
+            Table("Report sections and the stage directories they read", ["section", "stage dir", "content",
+                                                                          "state"], rows,
+                  sorted({f"{stage}/summary.json" for _, stage, _, _ in ORDER}))]
 
 
 def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
@@ -333,13 +334,14 @@ THESIS_TRANSIENT = {"sigma": {"Minimum": [3.53, 3.47, 2.80, 3.03], "Average": [8
 
 def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """Fig. 3.6 (σ_max and d_max against time per configuration) and Tables 3.5-3.6."""
-    streams = step_streams(out / "transient")
+    streams = [p for p in step_streams(out / "transient") if p.stem == "steps_full"] \
+        or step_streams(out / "transient")
     blocks: list[Block] = []
     if not streams:
         return [Para("The transient stage wrote no per-step stream (t, sigma_vm_max_pa, disp_max_m).")]
     data = {}
     for p in streams:
-        label = p.relative_to(out / "transient").with_suffix("").as_posix()
+        label = p.parent.name if p.stem == "steps_full" else p.relative_to(out / "transient").with_suffix("").as_posix()
         data[label] = _columns(p, ["t", "sigma_vm_max_pa", "disp_max_m"])
     inputs = [p.relative_to(out).as_posix() for p in streams]
     with figures.figure(2, 1, (9, 6), sharex=True) as (fig, ax, png):
@@ -386,16 +388,36 @@ def msup_section(out: Path, summary: dict[str, Any]) -> list[Block]:
 
 
 def modal_section(out: Path, summary: dict[str, Any]) -> list[Block]:
-    """Modal table (§3.6.1): frequency, automatic label and effective masses per mode."""
-    blocks: list[Block] = []
-    for path, rows in find_rows(summary, ("mode", "f_hz"))[:1]:
-        extra = [k for k in rows[0] if k not in ("mode", "f_hz", "label")]
-        blocks.append(Table(f"Modes of the beam with the static pilot constraints ({path}); thesis: 13 modes "
-                            "below 1000 Hz, modes 1-3 lateral bending, vertical bending, torsion",
-                            ["mode", "f [Hz]", "label", *extra],
-                            [[fmt(r.get("mode")), fmt(r.get("f_hz")), r.get("label", "")]
-                             + [fmt(r.get(k)) for k in extra] for r in rows], ["modal/summary.json"]))
+    """Modal table (§3.6.1): frequency and automatic label per mode."""
+    f, labels = summary.get("frequencies_hz") or [], summary.get("labels") or []
+    thesis = {1: "lateral bending", 2: "vertical bending", 3: "torsion"}
+    rows = [[str(k), fmt(fk), lab, thesis.get(k, "—")]
+            for k, (fk, lab) in enumerate(zip(f, labels + [""] * (len(f) - len(labels)), strict=True), 1)]
+    blocks: list[Block] = [Table(f"Modes of the beam with the static pilot constraints ({summary.get('n_dof', '?')} "
+                                 f"DOFs, mesh size {fmt(summary.get('mesh_size_m'))} m, {fmt(summary.get('wall_s'))} s); "
+                                 "thesis: 13 modes below 1000 Hz (§3.6.1, Fig. 3.8)",
+                                 ["mode", "f [Hz]", "label (ours)", "thesis"], rows, ["modal/summary.json"])]
+    eff = summary.get("effective_mass_fraction_cumulative")
+    if eff:
+        blocks.append(Table("Cumulative effective-mass fraction of the retained modes per acceleration direction",
+                            ["direction", "fraction"], [[k, fmt(v)] for k, v in eff.items()], ["modal/summary.json"]))
     return blocks
+
+
+def fatigue_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """Rainflow + Palmgren-Miner damage of the hot-spot stress history per configuration."""
+    cfgs = summary.get("configs") or {}
+    keys = ["n_cycles", "max_range_pa", "damage_per_cycle", "damage_per_year", "cycles_to_failure",
+            "years_to_failure", "hotspot_node"]
+    rows = [[f"config_{c}"] + [fmt(r.get(k)) for k in keys] for c, r in cfgs.items()]
+    head = (f"S-N curve {summary.get('curve')} ({summary.get('curve_source', '')}), stress measure "
+            f"{summary.get('stress_measure')}, γ_Ff {summary.get('gamma_Ff')}, γ_Mf {summary.get('gamma_Mf')}, "
+            f"{fmt(summary.get('rides_per_year'))} rides per year; history: {summary.get('method')} transient")
+    return [Para(head),
+            Table("Fatigue damage per ride cycle and per year at the hot spot (not made in the thesis; §5 "
+                  "recommends it)", ["config"] + keys, rows,
+                  ["fatigue/summary.json"] + [f"transient/config_{c}/steps_{summary.get('method')}.parquet"
+                                              for c in cfgs])]
 
 
 SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
@@ -408,4 +430,5 @@ SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
     "transient": transient_section,
     "msup": msup_section,
     "modal": modal_section,
+    "fatigue": fatigue_section,
 }

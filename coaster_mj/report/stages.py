@@ -107,19 +107,25 @@ def run_static(ctx: Context) -> None:
 
 
 def run_modal(ctx: Context) -> None:
-    raise CoasterError("stage modal is not available yet: coaster_mj.fem has no modal analysis")
+    """FE modal analysis (issue 6): modes with the static pilot constraints, mode-shape VTUs."""
+    run_modal_fe = _require("modal", "coaster_mj.fem.history", "run_modal")
+    run_modal_fe(ctx.work, ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size)
 
 
 def run_transient(ctx: Context) -> None:
-    raise CoasterError("stage transient is not available yet: coaster_mj.fem has no transient analysis")
-
-
-def run_msup(ctx: Context) -> None:
-    raise CoasterError("stage msup is not available yet: coaster_mj.fem has no mode superposition")
+    """FE dynamics (issue 6) in the library's one call per ride: full transient of every
+    configuration at the loadcase sampling step, mode superposition and mode acceleration with
+    each mode count, their deviations from the full transient (Tables 3.7-3.8)."""
+    run_transient_fe = _require("transient", "coaster_mj.fem.history", "run_transient")
+    run_transient_fe(ctx.stage_dir("ride"), ctx.work, dt=ctx.settings.sample_dt,
+                     methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
+                     mesh_size=ctx.settings.mesh_size, plots=True)
 
 
 def run_fatigue(ctx: Context) -> None:
-    raise CoasterError("stage fatigue is not available yet: coaster_mj.fem has no fatigue assessment")
+    """Fatigue (issue 6): rainflow and Palmgren-Miner of each configuration's hot-spot history."""
+    run_fatigue_fe = _require("fatigue", "coaster_mj.fem.history", "run_fatigue")
+    run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full")
 
 
 def run_replay(ctx: Context) -> None:
@@ -153,10 +159,8 @@ STAGES: list[Stage] = [
     Stage("static", "FE static (conventional, optimized)", run_static, ("loadcases",), ("vehicle",),
           ("mesh_size",), ("fem",)),
     Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal"), ("fem",)),
-    Stage("transient", "FE full transient per configuration", run_transient, ("ride",), ("vehicle",),
-          ("mesh_size", "sample_dt", "configs"), ("fem",)),
-    Stage("msup", "Mode superposition (+ mode acceleration)", run_msup, ("ride", "modal", "transient"),
-          ("vehicle",), ("mesh_size", "sample_dt", "modes"), ("fem",)),
+    Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",), ("vehicle",),
+          ("mesh_size", "sample_dt", "modes"), ("fem",)),
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), (), (), ("fem",)),
     Stage("replay", "Replay recording (rerun)", run_replay, ("ride",), ("track", "vehicle"),
           ("replay",), ("viz",)),

@@ -18,6 +18,34 @@ def _get(summary: dict[str, Any] | None, *path: str) -> Any:
     return cur
 
 
+def _config_keys(d: dict[str, Any] | None) -> dict[str, Any] | None:
+    """{"1": x} -> {"config_1": x} (the stages key configurations by number)."""
+    if not isinstance(d, dict):
+        return None
+    return {(k if str(k).startswith("config_") else f"config_{k}"): v for k, v in d.items()}
+
+
+def _per_config(transient: dict[str, Any] | None, key: str) -> dict[str, Any] | None:
+    cfgs = _get(transient, "configs")
+    if not isinstance(cfgs, dict):
+        return None
+    return _config_keys({c: r.get(key) for c, r in cfgs.items()})
+
+
+def msup_errors(transient: dict[str, Any] | None) -> dict[str, Any] | None:
+    """σ_max deviation from the full transient [%] per variant, mode count and configuration:
+    ``{"msup": {"3": {"config_1": -29.7, ...}, ...}, "msup-ma": {...}}`` (thesis Table 3.8)."""
+    cfgs = _get(transient, "configs")
+    if not isinstance(cfgs, dict):
+        return None
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for c, r in cfgs.items():
+        for d in r.get("deviations") or []:
+            out.setdefault(d["method"], {}).setdefault(str(d["n_modes"]), {})[f"config_{c}"] = \
+                d["sigma_vm_max_dev_pct"]
+    return out
+
+
 def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track: Path, vehicle: Path,
                      settings: Settings) -> dict[str, Any]:
     ok = {r.name for r in results if r.status in ("done", "skipped")}
@@ -26,7 +54,7 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
         return read_summary(out / name) if name in ok else None
 
     accel, loads, static = stage("accel"), stage("loadcases"), stage("static")
-    transient, msup, fatigue = stage("transient"), stage("msup"), stage("fatigue")
+    transient, fatigue = stage("transient"), stage("fatigue")
     return {
         "coaster_mj_version": __version__,
         "complete": all(r.status in ("done", "skipped") for r in results),
@@ -35,14 +63,16 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
         "accel_passed": _get(accel, "passed"),
         "n_conventional": _get(loads, "n_conventional"),
         "n_optimized": _get(loads, "n_optimized"),
+        "n_samples": _get(loads, "n_samples"),
         "sigma_vm_max_conventional_pa": _get(static, "sets", "conventional", "sigma_vm_max_pa"),
         "sigma_vm_max_optimized_pa": _get(static, "sets", "optimized", "sigma_vm_max_pa"),
         "disp_max_conventional_m": _get(static, "sets", "conventional", "disp_max_m"),
         "disp_max_optimized_m": _get(static, "sets", "optimized", "disp_max_m"),
         "optimized_vs_conventional_pct": _get(static, "optimized_vs_conventional"),
-        "sigma_vm_max_transient_pa": _get(transient, "sigma_vm_max_pa"),
-        "msup_sigma_error": _get(msup, "sigma_error"),
-        "fatigue_damage_per_cycle": _get(fatigue, "damage_per_cycle"),
+        "sigma_vm_max_transient_pa": _per_config(transient, "sigma_vm_max_pa"),
+        "disp_max_transient_m": _per_config(transient, "disp_max_m"),
+        "msup_sigma_error": msup_errors(transient),
+        "fatigue_damage_per_cycle": _config_keys(_get(fatigue, "damage_per_cycle")),
         "stage_wall_s": {r.name: r.wall_s for r in results},
         "stage_status": {r.name: r.status for r in results},
         "wall_s": wall_s,
