@@ -31,6 +31,20 @@ class Quadrature:
     dx: np.ndarray       # (n_el, n_q) weight * det J
     dofs: np.ndarray     # (n_el, 20) node ids in skfem local order
     points: np.ndarray   # (3, n_q) reference coordinates in [0, 1]^3
+    _pattern: BlockPattern | None = None
+    _classes: tuple | None = None
+
+    def pattern(self, n_nodes: int) -> BlockPattern:
+        """The 3 x 3-block assembly plan (cached)."""
+        if self._pattern is None:
+            rep, inv = self.classes()
+            self._pattern = block_pattern(self.dofs, n_nodes, inv, len(rep), 3)
+        return self._pattern
+
+    def classes(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._classes is None:
+            self._classes = shape_classes(self)
+        return self._classes
 
 
 def lame(E: float, nu: float) -> tuple[float, float]:
@@ -47,42 +61,104 @@ def quadrature(bm: BeamMesh, intorder: int = REDUCED) -> Quadrature:
                       dofs=basis.element_dofs.T.astype(np.int64), points=basis.X)
 
 
-def _scatter(dofs_e: np.ndarray, vals: np.ndarray, n: int) -> sp.csr_matrix:
-    """Sum element matrices vals (n_el, m, m) at global indices dofs_e (n_el, m)."""
-    m = dofs_e.shape[1]
-    rows = np.repeat(dofs_e, m, axis=1).ravel()
-    cols = np.tile(dofs_e, (1, m)).ravel()
-    return sp.csr_matrix((vals.ravel(), (rows, cols)), shape=(n, n))
+def shape_classes(q: Quadrature) -> tuple[np.ndarray, np.ndarray]:
+    """Group elements with identical geometry (gradients and weights at every quadrature point).
+
+    A structured mesh has only a few hundred distinct element shapes: their element matrices are
+    computed once each. Returns (representative element per class, class of every element).
+    """
+    ne = len(q.dofs)
+    g = q.grad.reshape(ne, -1)
+    sig = np.hstack([np.round(g / np.abs(g).max(), 9), np.round(q.dx / np.abs(q.dx).max(), 9)])
+    _, rep, inv = np.unique(sig, axis=0, return_index=True, return_inverse=True)
+    return rep, inv.ravel()
 
 
-def stiffness(bm: BeamMesh, E: float, nu: float, q: Quadrature | None = None,
-              chunk: int = 1500) -> sp.csr_matrix:
+def _element_stiffness(G: np.ndarray, w: np.ndarray, lam: float, mu: float) -> np.ndarray:
+    """(c, 60, 60) element stiffness of c elements from gradients (c, n_q, 20, 3), weights (c, n_q)."""
+    Ke = np.zeros((len(G), 20, 3, 20, 3))
+    eye3 = np.eye(3)
+    for k in range(G.shape[1]):
+        g = G[:, k]                                          # (c, 20, 3)
+        wk = w[:, k, None, None, None, None]
+        outer = np.einsum("cai,cbj->caibj", g, g)            # G_ai G_bj
+        gram = np.einsum("cak,cbk->cab", g, g)               # G_a . G_b
+        Ke += wk * (lam * outer + mu * outer.transpose(0, 1, 4, 3, 2))
+        Ke += wk * mu * gram[:, :, None, :, None] * eye3[None, None, :, None, :]
+    return Ke.reshape(len(G), 60, 60)
+
+
+@dataclass
+class BlockPattern:
+    """Assembly plan of a mesh's element shape classes into a CSR matrix with bs x bs node blocks.
+
+    Computed once per mesh and block size, reused for K and M: ``S`` sums the class blocks into
+    the distinct node-pair blocks (one sparse product), ``dest`` places the block entries at their
+    CSR positions (rows sorted, columns sorted within a row).
+    """
+
+    S: sp.csr_matrix        # (n_pairs, n_classes * m * m)
+    dest: np.ndarray        # (n_pairs * bs * bs,) CSR position of every block entry
+    indices: np.ndarray
+    indptr: np.ndarray
+    n: int                  # matrix size bs * n_nodes
+
+
+def block_pattern(node_ids: np.ndarray, n_nodes: int, inv: np.ndarray, n_classes: int, bs: int) -> BlockPattern:
+    ne, m = node_ids.shape
+    key = (node_ids[:, :, None].astype(np.int64) * n_nodes + node_ids[:, None, :]).ravel()
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    new = np.concatenate([[True], ks[1:] != ks[:-1]])
+    pair = np.cumsum(new) - 1                                   # pair index of every sorted entry
+    uk = ks[new]
+    n_pairs = len(uk)
+    mm = m * m
+    src = inv[order // mm] * mm + order % mm                    # class-block entry of every sorted entry
+    S = sp.csr_matrix((np.ones(len(order)), (pair, src)), shape=(n_pairs, n_classes * mm))
+    rows, cols = uk // n_nodes, uk % n_nodes
+    n_r = np.bincount(rows, minlength=n_nodes)
+    a_r = np.concatenate([[0], np.cumsum(n_r)[:-1]])            # first pair of every node row
+    p = np.arange(n_pairs)
+    i = np.arange(bs)[None, :, None]
+    j = np.arange(bs)[None, None, :]
+    r = rows[:, None, None]
+    dest = bs * bs * a_r[r] + i * bs * n_r[r] + (p[:, None, None] - a_r[r]) * bs + j
+    indices = np.empty(n_pairs * bs * bs, np.int32)
+    indices[dest.ravel()] = (bs * cols[:, None, None] + j + 0 * i).ravel()
+    row_start = (bs * bs * a_r[:, None] + np.arange(bs)[None, :] * bs * n_r[:, None]).ravel()
+    indptr = np.concatenate([row_start, [n_pairs * bs * bs]]).astype(np.int64)
+    return BlockPattern(S, dest.ravel().astype(np.int64), indices, indptr, bs * n_nodes)
+
+
+def block_assemble(pat: BlockPattern, blocks: np.ndarray) -> sp.csr_matrix:
+    """Sum the class element matrices ``blocks`` (k, m, m, bs, bs) into the global CSR matrix."""
+    k, m, _, bs, _ = blocks.shape
+    data = pat.S @ blocks.reshape(k * m * m, bs * bs)           # (n_pairs, bs*bs) summed blocks
+    vals = np.empty(data.size)
+    vals[pat.dest] = data.ravel()
+    A = sp.csr_matrix((vals, pat.indices, pat.indptr), shape=(pat.n, pat.n))
+    A.has_sorted_indices = True
+    return A
+
+
+def stiffness(bm: BeamMesh, E: float, nu: float, q: Quadrature | None = None) -> sp.csr_matrix:
     """Global stiffness K (3n x 3n) of isotropic linear elasticity."""
     q = q or quadrature(bm)
     lam, mu = lame(E, nu)
-    n_el = len(q.dofs)
-    eye3 = np.eye(3)
-    K = sp.csr_matrix((3 * bm.n_nodes, 3 * bm.n_nodes))
-    for s in range(0, n_el, chunk):
-        G = q.grad[s:s + chunk]                                  # (c, n_q, 20, 3)
-        w = q.dx[s:s + chunk]                                    # (c, n_q)
-        Ke = np.zeros((len(G), 20, 3, 20, 3))
-        for k in range(G.shape[1]):
-            g = G[:, k]                                          # (c, 20, 3)
-            wk = w[:, k, None, None, None, None]
-            outer = np.einsum("cai,cbj->caibj", g, g)            # G_ai G_bj
-            gram = np.einsum("cak,cbk->cab", g, g)               # G_a . G_b
-            Ke += wk * (lam * outer + mu * outer.transpose(0, 1, 4, 3, 2))
-            Ke += wk * mu * gram[:, :, None, :, None] * eye3[None, None, :, None, :]
-        dofs = (3 * q.dofs[s:s + chunk, :, None] + np.arange(3)).reshape(len(G), 60)
-        K = K + _scatter(dofs, Ke.reshape(len(G), 60, 60), 3 * bm.n_nodes)
-    return K
+    rep, inv = q.classes()
+    Ke = _element_stiffness(q.grad[rep], q.dx[rep], lam, mu)          # (k, 60, 60)
+    blocks = Ke.reshape(len(rep), 20, 3, 20, 3).transpose(0, 1, 3, 2, 4)
+    return block_assemble(q.pattern(bm.n_nodes), np.ascontiguousarray(blocks))
 
 
-def mass(bm: BeamMesh, rho: float) -> sp.csr_matrix:
-    """Consistent mass M (3n x 3n), 3x3x3 Gauss points."""
-    basis = CellBasis(bm.mesh, ElementHexS2(), intorder=FULL)
-    N = np.stack([np.asarray(basis.basis[a][0]) for a in range(20)])    # (20, n_el, n_q)
+def mass(bm: BeamMesh, rho: float, q: Quadrature | None = None) -> sp.csr_matrix:
+    """Consistent mass M (3n x 3n), 3x3x3 Gauss points, computed once per element shape class."""
+    q = q or quadrature(bm)
+    rep, inv = q.classes()
+    basis = CellBasis(bm.mesh, ElementHexS2(), intorder=FULL, elements=rep)
+    N = np.stack([np.asarray(basis.basis[a][0]) for a in range(20)])    # (20, k, n_q)
     Me = rho * np.einsum("aeq,beq,eq->eab", N, N, basis.dx)
-    Ms = _scatter(basis.element_dofs.T.astype(np.int64), Me, bm.n_nodes)
-    return sp.kron(Ms, sp.eye(3), format="csr")
+    if not np.array_equal(basis.element_dofs.T, q.dofs[rep]):
+        raise RuntimeError("skfem element DOFs of the mass basis differ")  # internal invariant
+    return block_assemble(q.pattern(bm.n_nodes), Me[:, :, :, None, None] * np.eye(3))

@@ -60,8 +60,8 @@ class BeamModel:
     pilots: list                      # coupling.Pilot (name, point, nodes, fixed, q_index)
     fixed: np.ndarray                 # q indices held at zero
     free: np.ndarray                  # q indices solved for
-    Kq: sp.csr_matrix                 # T^T K T
-    Mq: sp.csr_matrix                 # T^T M T
+    Kff: sp.csr_matrix                # T_f^T K T_f (free reduced DOFs): the system solved
+    K_fixed: sp.csr_matrix            # rows of T^T K T at the fixed DOFs (reactions)
     B: np.ndarray                     # (n_q, 13) load vector per unit load parameter
     accel_ref_point: np.ndarray
     recovery: StressRecovery
@@ -79,21 +79,23 @@ class BeamModel:
         t0 = time.perf_counter()
         q = assembly.quadrature(bm, intorder)
         K = assembly.stiffness(bm, E, nu, q)
-        M = assembly.mass(bm, rho)
+        M = assembly.mass(bm, rho, q)
         T, plist, qmap = coupling_matrix(bm.nodes, [(p.name, np.asarray(p.point, float), np.asarray(p.nodes),
                                                      tuple(p.fixed)) for p in pilots])
         Tt = T.T.tocsr()
-        Kq = (Tt @ K @ T).tocsr()
-        Mq = (Tt @ M @ T).tocsr()
         n_q = T.shape[1]
         fixed = fixed_dofs(plist)
         check_supports(rigid_body_modes(plist, n_q, bm.nodes, qmap), fixed)
         free = np.setdiff1d(np.arange(n_q), fixed)
+        Tc = T.tocsc()
+        Tf = Tc[:, free]
+        Kff = (Tf.T.tocsr() @ (K @ Tf)).tocsr()
+        K_fixed = ((Tc[:, fixed].T.tocsr() @ K) @ T).tocsr()
         ref = np.asarray(accel_ref_point, float)
         B = _load_matrix(bm.nodes, M, Tt, plist, n_q, ref, load_pilot, rear_pilot)
         rec = StressRecovery(q, E, nu, bm.n_nodes) if q.points.shape[1] == 8 else None
         model = cls(mesh=bm, E=E, nu=nu, rho=rho, K=K, M=M, T=T, pilots=plist, fixed=fixed, free=free,
-                    Kq=Kq, Mq=Mq, B=B, accel_ref_point=ref, recovery=rec, load_pilot=load_pilot,
+                    Kff=Kff, K_fixed=K_fixed, B=B, accel_ref_point=ref, recovery=rec, load_pilot=load_pilot,
                     rear_pilot=rear_pilot, params=params)
         model.timings["assembly_s"] = time.perf_counter() - t0
         return model
@@ -105,12 +107,20 @@ class BeamModel:
         return len(self.free)
 
     @cached_property
-    def Kff(self) -> sp.csr_matrix:
-        return self.Kq[self.free][:, self.free].tocsr()
+    def Mff(self) -> sp.csr_matrix:
+        """T_f^T M T_f: the consistent mass on the free reduced DOFs (built on first use)."""
+        Tf = self.T.tocsc()[:, self.free]
+        return (Tf.T.tocsr() @ (self.M @ Tf)).tocsr()
 
     @cached_property
-    def Mff(self) -> sp.csr_matrix:
-        return self.Mq[self.free][:, self.free].tocsr()
+    def Kq(self) -> sp.csr_matrix:
+        """T^T K T on all reduced DOFs (built on first use)."""
+        return (self.T.T.tocsr() @ self.K @ self.T).tocsr()
+
+    @cached_property
+    def Mq(self) -> sp.csr_matrix:
+        """T^T M T on all reduced DOFs (built on first use)."""
+        return (self.T.T.tocsr() @ self.M @ self.T).tocsr()
 
     @property
     def Bf(self) -> np.ndarray:
@@ -166,7 +176,7 @@ class BeamModel:
     def reactions(self, Q: np.ndarray, L: np.ndarray) -> dict[str, np.ndarray]:
         """Support reactions on the beam per pilot, (6, m) each: ux..rz components, 0 where not fixed."""
         F = self.B @ L
-        r = self.Kq[self.fixed] @ Q - F[self.fixed]
+        r = self.K_fixed @ Q - F[self.fixed]
         out = {}
         pos = {int(d): k for k, d in enumerate(self.fixed)}
         for p in self.pilots:

@@ -3,8 +3,8 @@
 Measured on this machine (scripts/bench_fem.py; issue 4 quotes SuperLU 24 s for 85 k DOFs and
 PARDISO 13 s): PARDISO (Intel MKL through pypardiso) is the default. We call it with matrix
 type 2 (real symmetric positive definite: Cholesky on the upper triangle), which halves the
-work of the pypardiso default (type 11, general LU), and detects a non-positive pivot, i.e. a
-singular or indefinite stiffness. SuperLU (scipy) is the portable fallback.
+work of the pypardiso default (type 11, general LU). A singular stiffness is caught by the
+residual check of the static solve. SuperLU (scipy) is the portable fallback.
 """
 
 from __future__ import annotations
@@ -34,6 +34,11 @@ class Factorization:
             self._A = sp.triu(K, format="csr")
             self._A.sort_indices()
             self._solver = pypardiso.PyPardisoSolver(mtype=2)
+            # own iparm set with METIS nested dissection and no iterative refinement: the default
+            # set (iparm(1) = 0) solves 51 right-hand sides 5x slower at the same residual (1e-11,
+            # measured by scripts/bench_fem.py's solver comparison)
+            self._solver.set_iparm(1, 1)
+            self._solver.set_iparm(2, 2)
             try:
                 self._solver.factorize(self._A)
             except pypardiso.pardiso_wrapper.PyPardisoError as exc:

@@ -41,7 +41,11 @@ def averaging_operator(q: Quadrature, n_nodes: int) -> sp.csr_matrix:
 
 
 class StressRecovery:
-    """``StressRecovery(q, E, nu, n_nodes).nodal(U)`` -> (n_nodes, 6, m) averaged nodal stresses."""
+    """``StressRecovery(q, E, nu, n_nodes).nodal(U)`` -> (n_nodes, 6, m) averaged nodal stresses.
+
+    The element-node stress operator (20·6 x 60) is formed once per element shape class
+    (``Quadrature.classes``) and applied to the elements of the class with one matrix product.
+    """
 
     def __init__(self, q: Quadrature, E: float, nu: float, n_nodes: int):
         self.q = q
@@ -49,6 +53,10 @@ class StressRecovery:
         self.E = extrapolation_matrix(q)
         self.avg = averaging_operator(q, n_nodes)
         self.n_nodes = n_nodes
+        rep, inv = q.classes()
+        eye = np.eye(60).reshape(60, 20, 3).transpose(1, 2, 0)         # unit element displacements
+        self.ops = [self._element_nodal(q.grad[r][None], eye[None]).reshape(120, 60) for r in rep]
+        self.members = [np.nonzero(inv == c)[0] for c in range(len(rep))]
 
     def nodal(self, U: np.ndarray, chunk: int = 8) -> np.ndarray:
         """U: full displacement (3n,) or (3n, m). Returns (n_nodes, 6) or (n_nodes, 6, m)."""
@@ -61,17 +69,23 @@ class StressRecovery:
 
     def _nodal(self, U: np.ndarray) -> np.ndarray:
         m = U.shape[2]
-        ue = U[self.q.dofs]                                             # (e, 20, 3, m)
-        H = np.einsum("eaim,eqaj->eqijm", ue, self.q.grad, optimize=True)  # du_i/dx_j at Gauss points
+        se = np.empty((len(self.q.dofs), 120, m))
+        for op, e in zip(self.ops, self.members, strict=True):
+            ue = U[self.q.dofs[e]].reshape(len(e), 60, m)
+            se[e] = np.matmul(op, ue)
+        return (self.avg @ se.reshape(-1, 6 * m)).reshape(self.n_nodes, 6, m)
+
+    def _element_nodal(self, grad: np.ndarray, ue: np.ndarray) -> np.ndarray:
+        """Nodal stresses (e, 20, 6, m) of element displacements ue (e, 20, 3, m), gradients (e, q, 20, 3)."""
+        H = np.einsum("eaim,eqaj->eqijm", ue, grad, optimize=True)        # du_i/dx_j at Gauss points
         eps = 0.5 * (H + H.transpose(0, 1, 3, 2, 4))
         tr = eps[:, :, 0, 0] + eps[:, :, 1, 1] + eps[:, :, 2, 2]
         s = np.stack([self.lam * tr + 2 * self.mu * eps[:, :, 0, 0],
                       self.lam * tr + 2 * self.mu * eps[:, :, 1, 1],
                       self.lam * tr + 2 * self.mu * eps[:, :, 2, 2],
                       2 * self.mu * eps[:, :, 0, 1], 2 * self.mu * eps[:, :, 1, 2],
-                      2 * self.mu * eps[:, :, 2, 0]], axis=2)          # (e, q, 6, m)
-        se = np.einsum("nq,eqkm->enkm", self.E, s, optimize=True)      # (e, 20, 6, m)
-        return (self.avg @ se.reshape(-1, 6 * m)).reshape(self.n_nodes, 6, m)
+                      2 * self.mu * eps[:, :, 2, 0]], axis=2)              # (e, q, 6, m)
+        return np.einsum("nq,eqkm->enkm", self.E, s, optimize=True)       # (e, 20, 6, m)
 
 
 def von_mises(s: np.ndarray) -> np.ndarray:
