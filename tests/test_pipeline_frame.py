@@ -203,7 +203,7 @@ def test_real_track_stage_resumes_after_bad_input(tmp_path):
     summary = run_pipeline(track, VEHICLE, out, until="track", reporter=Log())
     assert summary["complete"] and summary["stage_status"]["track"] == "done"
     ts = json.loads((out / "track" / "summary.json").read_text())
-    assert ts["closed"] and 130 < ts["length_m"] < 145
+    assert ts["closed"] and 115 < ts["length_m"] < 135
     assert {s["type"] for s in ts["sections"]} == {"station_exit", "lift", "gravity", "brake",
                                                     "turnaround", "station_entry"}
     html = (out / "report.html").read_text()

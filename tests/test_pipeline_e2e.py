@@ -1,0 +1,54 @@
+"""End-to-end: the whole pipeline on the short fixture circuit with a coarse beam mesh.
+
+Every stage runs for real (MuJoCo rides, EN 13814, loadcases, scikit-fem static, modal,
+transient, mode superposition, fatigue, replay, report); the test checks each stage's
+summary.json, the report naming every stage, the pipeline summary's keys, and that a second
+run with nothing changed skips everything.
+"""
+
+import json
+import time
+from pathlib import Path
+
+from coaster_mj.report.build import ORDER
+from coaster_mj.report.pipeline import Reporter, Settings, run_pipeline
+from coaster_mj.report.stages import STAGES
+
+FIXTURE = Path(__file__).parent / "fixtures" / "pipeline_track"
+VEHICLE = Path(__file__).parents[1] / "models" / "spinning_car.toml"
+COARSE = 0.06   # m, FE element size: a coarse mesh keeps the FE stages to seconds
+
+
+def test_pipeline_end_to_end(tmp_path):
+    out = tmp_path / "run"
+    lines: list[str] = []
+    t0 = time.perf_counter()
+    summary = run_pipeline(FIXTURE, VEHICLE, out, Settings(mesh_size=COARSE), reporter=Reporter(lines.append))
+    wall = time.perf_counter() - t0
+    assert summary["complete"], lines
+    for st in STAGES:
+        s = json.loads((out / st.name / "summary.json").read_text())
+        assert s["coaster_mj_version"]
+    for cfg in (1, 2, 3, 4):
+        assert (out / "ride" / f"config_{cfg}" / "timeseries.parquet").is_file()
+    html = (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    for key, stage, _, _ in ORDER:
+        assert f"({key})" in html and f"({key})" in md
+        assert f"Stage {stage} did not finish" not in html
+    assert (out / "ride.rrd").stat().st_size > 0
+    top = json.loads((out / "summary.json").read_text())
+    assert isinstance(top["accel_passed"], bool)
+    assert top["n_conventional"] == 12 and top["n_optimized"] >= 4
+    assert top["sigma_vm_max_optimized_pa"] <= top["sigma_vm_max_conventional_pa"]
+    assert set(top["sigma_vm_max_transient_pa"]) == {"config_1", "config_2", "config_3", "config_4"}
+    assert top["fatigue_damage_per_cycle"] is not None
+    assert set(top["stage_wall_s"]) >= {s.name for s in STAGES}
+    print(f"end-to-end pipeline: {wall:.1f} s;", {k: round(v or 0, 1) for k, v in top["stage_wall_s"].items()})
+
+    # nothing changed: everything is skipped, and fast
+    lines.clear()
+    t0 = time.perf_counter()
+    again = run_pipeline(FIXTURE, VEHICLE, out, Settings(mesh_size=COARSE), reporter=Reporter(lines.append))
+    assert time.perf_counter() - t0 < 10
+    assert all(v == "skipped" for v in again["stage_status"].values()), lines
