@@ -82,6 +82,10 @@ def test_wheel_forces_carry_weight_and_centripetal_force(ride):
             assert np.all(ts[c].to_numpy() >= 0.0), c
     assert 0.004 < summ["mean_rolling_friction_coeff_running"] < 0.006
     assert 0.004 < summ["mean_rolling_friction_coeff_guide"] < 0.007
+    # at the summed load of a wheel pair (the thesis's eq. J.3 reading) mu is 2^(1/3) larger
+    # when the two wheels carry about the same
+    ratio = summ["mean_rolling_friction_coeff_running_pair_load"] / summ["mean_rolling_friction_coeff_running"]
+    assert ratio == pytest.approx(2 ** (1 / 3), rel=0.02)
 
 
 def test_drag_columns_match_eq_2_6(ride):

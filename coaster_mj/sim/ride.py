@@ -110,6 +110,11 @@ class RideForces:
         self.inv_vreg = 1.0 / params.friction.v_reg
         self.zeros24 = np.zeros(len(self.ws.names))
         self.is_run = np.array([t == "running" for t in self.ws.types])
+        # the other wheel of the same type on the same bogie (its pair), for the thesis-style mu
+        self.pair = np.array([next(j for j, (t2, b2, i2) in enumerate(zip(self.ws.types, self.ws.bogie, self.ws.station,
+                                                                           strict=True))
+                                   if t2 == t and b2 == b and i2 != i)
+                              for t, b, i in zip(self.ws.types, self.ws.bogie, self.ws.station, strict=True)])
         self.is_guide = np.array([t == "guide" for t in self.ws.types])
         self.b_beam = sim.index.body["beam"]
         self.b_gond = sim.index.body["gondola"]
@@ -141,7 +146,7 @@ class RideForces:
         self.prev_ctl = None      # last step's control force (world), beam CoM velocity, torque, rate
         # running summaries
         self.stats = {"v_max": 0.0, "mu_run_sum": 0.0, "mu_run_n": 0, "mu_guide_sum": 0.0, "mu_guide_n": 0,
-                      "drift_max": 0.0}
+                      "drift_max": 0.0, "mu_run_pair_sum": 0.0, "mu_guide_pair_sum": 0.0}
         self.pending = None
         self.cols = writer.index if writer is not None else None
         self.body_writer = None
@@ -305,6 +310,10 @@ class RideForces:
         gd = self.is_guide & (N > GUIDE_CONTACT_N)
         st["mu_guide_sum"] += float(mu[gd].sum())
         st["mu_guide_n"] += int(gd.sum())
+        # mu at the load of the wheel pair (eq. J.3 gives "the running wheels" the bogie's sum)
+        mu_pair = self.fm.mu1 * np.cbrt(N + N[self.pair])
+        st["mu_run_pair_sum"] += float(mu_pair[run].sum())
+        st["mu_guide_pair_sum"] += float(mu_pair[gd].sum())
         self.pending = (t,)
         self.sim.compute_loads_next_step()     # pivot load for the bearing, and the row's loads
         if self.writer is None:
@@ -468,6 +477,8 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         "max_follower_drift_m": st["drift_max"],
         "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
         "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
+        "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
+        "mean_rolling_friction_coeff_guide_pair_load": st["mu_guide_pair_sum"] / max(st["mu_guide_n"], 1),
         "thesis_rolling_friction_coeff_running": 0.0066,
         "thesis_rolling_friction_coeff_guide": 0.0039,
         "mass_kg": cb.mass,
