@@ -1,6 +1,8 @@
 """The full ride cycle: friction, drag and control on the MuJoCo car, recorded to results files.
 
-Per step (a callback of :class:`coaster_mj.sim.engine.Simulation`, forces held over the step):
+A callback of :class:`coaster_mj.sim.engine.Simulation`; items 1-4 are refreshed every
+``[ride] force_interval`` (5 ms, the thesis used its 10 ms step) and held in between, item 5
+runs every step:
 
 1. wheel normal forces by wheel type from the follower reactions of the PREVIOUS step
    (thesis §2.4: friction uses the previous step's normal force; eq. J.3-J.5, wheels.py);
@@ -14,9 +16,10 @@ Per step (a callback of :class:`coaster_mj.sim.engine.Simulation`, forces held o
 5. motion control per section (control.py): the drive/chain/brake force along the track at
    the beam CoM and the gondola torque on the pivot.
 
-The work of each force family is integrated with the trapezoidal rule (force of the step
-times the mean of the start- and end-of-step velocities of its point), so the energy
-bookkeeping E(t) - E(0) = W_friction + W_drag + W_control can be checked on the results.
+The work of each force family is integrated with the trapezoidal rule (the held force times
+the mean of its point's velocities at the start and end of the hold; the control per step),
+so the energy bookkeeping E(t) - E(0) = W_friction + W_drag + W_control can be checked on
+the results.
 """
 
 from __future__ import annotations
