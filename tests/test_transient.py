@@ -120,7 +120,7 @@ def test_krylov_solver_equals_step_by_step_substitution(beam, step, alpha, dampi
     q[:, 1] = 1.0 * np.cos(2 * np.pi * t / (37 * T1 * step))
     q[:, 4] = 0.5 * np.sin(2 * np.pi * t / (23 * T1 * step))
     a = full_transient(s, t, q, alpha=alpha, damping=damping)
-    b = full_transient_krylov(s, t, q, alpha=alpha, damping=damping, hotspot=a.hotspot_node)
+    b = full_transient_krylov(s, t, q, alpha=alpha, damping=damping, hotspot=a.hotspot_node, res_tol=1e-9)
     assert b.info["residual_max"] <= 1e-8
     assert np.max(np.abs(b.sigma_vm_max / a.sigma_vm_max - 1)) < 1e-6
     assert np.max(np.abs(b.disp_max / a.disp_max - 1)) < 1e-6

@@ -3,6 +3,7 @@ summary keys, the thesis trend on a coarse default beam, and one clear error per
 
 import json
 
+import meshio
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -25,7 +26,8 @@ def run_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def transient_out(run_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("tr") / "out"
-    rc = main(["fem", "transient", str(run_dir), "--out", str(out), "--mesh-size", MESH, "--modes", "3,10"])
+    rc = main(["fem", "transient", str(run_dir), "--out", str(out), "--mesh-size", MESH, "--modes", "3,10",
+               "--fields-every", "20"])
     assert rc == 0
     return out
 
@@ -66,8 +68,13 @@ def test_transient_outputs_and_summary(transient_out):
     assert np.isclose(tab.column("sigma_vm_max_pa").to_numpy().max(), c1["sigma_vm_max_pa"])
     assert (transient_out / "config_3" / "stress_history.png").stat().st_size > 10_000
     assert "| msup-ma | 3 |" in (transient_out / "deviations.md").read_text()
-    # no full fields per step: the largest file is small
-    assert max(p.stat().st_size for p in transient_out.rglob("*") if p.is_file()) < 2_000_000
+    # full fields only where asked (--fields-every 20: steps 0, 20, 40), consistent with the stream
+    vtus = sorted((transient_out / "config_1").glob("field_full_*.vtu"))
+    assert [p.name for p in vtus] == ["field_full_00000.vtu", "field_full_00020.vtu", "field_full_00040.vtu"]
+    from coaster_mj.fem.history import build_system
+    _, system = build_system(mesh_size=float(MESH))
+    vm = meshio.read(vtus[1]).point_data["von_mises"]
+    assert vm[system.stress_mask].max() == pytest.approx(tab.column("sigma_vm_max_pa").to_numpy()[20], rel=1e-9)
 
 
 def test_fatigue_command(transient_out, tmp_path):

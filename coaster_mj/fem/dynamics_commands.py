@@ -55,6 +55,7 @@ def transient(
     variant: str = typer.Option(None, "--variant", help="Beam variant, e.g. less_robust."),
     fatigue_file: Path = typer.Option(None, "--sn-file", help="Fatigue data TOML (default models/fatigue.toml)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write stress_history.png per configuration."),
+    fields_every: int = typer.Option(0, "--fields-every", help="Also write full VTU fields of every N-th step (default none)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Full transient, mode superposition and mode acceleration of a ride's load history."""
@@ -64,7 +65,7 @@ def transient(
     damping = Damping.from_ratio(zeta, zeta_f1, zeta_f2) if zeta > 0 else None
     configs = parse_list(config, int, "--config") if config else None
     s = run_transient(run_dir, out, dt, method, modes, model, mesh_size, variant, damping, alpha, solver,
-                      rear_torque, configs, fatigue_file, plots)
+                      rear_torque, configs, fatigue_file, plots, fields_every=fields_every)
     if json_out:
         typer.echo(to_json(s))
         return

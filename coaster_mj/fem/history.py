@@ -188,9 +188,12 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                   mesh_size: float | None = None, variant: str | None = None, damping=None,
                   alpha: float = 0.0, solver: str = "krylov", rear_torque: str = "eq3.1",
                   configs: list[int] | None = None, fatigue_file=None, plots: bool = True,
-                  check_vehicle: bool = True) -> dict:
+                  check_vehicle: bool = True, fields_every: int = 0) -> dict:
     """``coaster-mj fem transient``: full transient, MSUP and mode acceleration of every
-    configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2) and the hot spot's fatigue."""
+    configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2) and the hot spot's fatigue.
+
+    ``fields_every`` > 0: also VTU fields of every that-many-th step of the reference method.
+    """
     import time
 
     from coaster_mj.fem import fatigue as fat
@@ -279,6 +282,9 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
             res["fatigue_damage_per_cycle"] = fr.damage_per_cycle
             if plots:
                 plot_history(cdir / "stress_history.png", runs, h.config)
+            if fields_every:
+                from coaster_mj.fem.transient import write_fields
+                write_fields(cdir, system, ref, fields_every)
             results[str(h.config)] = res
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))

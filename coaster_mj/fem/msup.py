@@ -138,9 +138,12 @@ def mode_superposition(system: DynamicSystem, modal: ModalResult, t: np.ndarray,
         stress_u, disp_u, Y = shapes.stress_phi[:, :n_modes], shapes.disp_phi[:, :n_modes], X.T
     rec = record_reduced(system, stress_u, disp_u, Y, t, hs, recorder_path, meta)
     wall = time.perf_counter() - t_start
-    return TransientResult(variant, n_modes, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
-                           rec.tensor, wall, {"integrator": integrator, "integrate_s": t_integrate,
-                                              "f_max_hz": float(omega[-1] / (2 * np.pi))})
+    res = TransientResult(variant, n_modes, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
+                          rec.tensor, wall, {"integrator": integrator, "integrate_s": t_integrate,
+                                             "f_max_hz": float(omega[-1] / (2 * np.pi))})
+    phi_k = phi
+    res.basis = ((np.column_stack([shapes.R, phi_k]) if variant == "msup-ma" else phi_k), Y)
+    return res
 
 
 class RecoveryShapes:

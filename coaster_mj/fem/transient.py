@@ -32,6 +32,7 @@ import scipy.sparse.linalg as spla
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.modal import STRESS_COMPONENTS, DynamicSystem, SparseFactor
 
+_VERBOSE = False    # print the Krylov enrichment rounds (benchmarks)
 BLOCK = 32          # steps reduced together (one sparse x dense product instead of 32 matvecs)
 
 
@@ -346,6 +347,29 @@ def full_transient(system: DynamicSystem, t: np.ndarray, q: np.ndarray, damping:
                                               "n_dof": system.n})
 
 
+def write_fields(out_dir: Path, system: DynamicSystem, result: TransientResult, every: int) -> list[Path]:
+    """Full fields (displacement, von Mises) of every ``every``-th step as VTU, only when asked.
+
+    Needs a result in reduced coordinates (Krylov full transient, MSUP, mode acceleration).
+    """
+    import meshio
+
+    basis = getattr(result, "basis", None)
+    if basis is None or system.cells is None:
+        raise CoasterError("transient: full fields need the Krylov or modal solution and a mesh")
+    Ub, Y = basis
+    out = []
+    for k in range(0, result.t.size, max(1, int(every))):
+        u = Ub @ Y[:, k]
+        vm = np.linalg.norm(vm_space(system.stress(u).reshape(-1, 6, 1)), axis=1)[:, 0]
+        p = Path(out_dir) / f"field_{result.name}_{k:05d}.vtu"
+        meshio.write(p, meshio.Mesh(system.points, system.cells,
+                                    point_data={"u": system.disp(u).reshape(-1, 3), "von_mises": vm},
+                                    field_data={"t": np.array([result.t[k]])}))
+        out.append(p)
+    return out
+
+
 def _reduce_full(system: DynamicSystem, rec: StepRecorder, idx: np.ndarray, t: np.ndarray,
                  U: np.ndarray) -> None:
     s = system.stress(U)                                         # (6N, L)
@@ -493,8 +517,8 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
                           recorder_path: Path | None = None, hotspot: int | None = None,
                           meta: dict | None = None, factor: SparseFactor | None = None,
                           space: KrylovSpace | None = None, static_shapes: np.ndarray | None = None,
-                          tol: float = 1e-12, res_tol: float = 1e-8, n_checks: int = 12,
-                          max_rounds: int = 8) -> TransientResult:
+                          tol: float = 1e-12, res_tol: float = 1e-5, res_target: float = 1e-9,
+                          n_checks: int | None = None, max_rounds: int = 8) -> TransientResult:
     """The full HHT/Newmark transient from the static start, every step solved in a Krylov space.
 
     The step equations of all DOFs are those of :func:`full_transient`; instead of one
@@ -504,8 +528,12 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
     steps is then measured on the full system: at ``n_checks`` steps spread over the history
     and the last one, the residual r of the full step equation gives the energy-norm error
     |e| = sqrt(r^T K^-1 r) (an upper bound of the Khat-norm error) relative to |u| = sqrt(u^T rhs);
-    while it exceeds ``res_tol`` the space is enriched with these e and the recursion rerun.
-    ``info['residual_max']`` is the final error. ``space``: a :class:`KrylovSpace` to reuse;
+    while it exceeds ``res_target`` the space is enriched with these e and the recursion rerun
+    (at most ``max_rounds`` times, or until two rounds gain less than a factor 2); an error
+    above ``res_tol`` then is refused.
+    ``info['residual_max']`` is the final error (measured on the default beam: ~1e-10 at the
+    thesis's 0.25 s steps, a few 1e-6 at 0.01 s, where the Newmark response of the many modes
+    with w dt ~ 10 is not quite in any small space; ``res_tol`` 1e-5 accepts that). ``space``: a :class:`KrylovSpace` to reuse;
     ``static_shapes``: K^-1 B~ when already known.
     """
     t_start = time.perf_counter()
@@ -523,7 +551,10 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
             t_factor = time.perf_counter() - t_start
         space = KrylovSpace(system, factor, B_aug, c0, tol, R=static_shapes)
     factor = space.factor
+    if n_checks is None:                     # 12 for the thesis's 401 steps, up to 32 for 0.01 s
+        n_checks = int(np.clip(t.size // 300, 12, 32))
     checks = np.unique(np.linspace(1, t.size - 1, min(n_checks, t.size - 1)).astype(int))
+    history: list[float] = []
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - the count is reported
         V = space.V
         KV = system.K @ V
@@ -543,12 +574,16 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
         err = np.sqrt(np.abs(np.einsum("ij,ij->j", r, E))
                       / np.maximum(np.abs(np.einsum("ij,ij->j", U, rhs)), 1e-300))
         res = float(err.max())
-        if res <= res_tol:
+        history.append(res)
+        if _VERBOSE:
+            print(f"krylov round {rounds}: dim {space.dim}, error {res:.2e}", flush=True)
+        stalled = len(history) >= 3 and res > 0.5 * history[-3]       # no gain in two rounds
+        if res <= res_target or rounds == max_rounds or (stalled and res <= res_tol):
             break
-        space.enrich(E[:, err > res_tol])
-    else:
+        space.enrich(E[:, err > res_target])
+    if res > res_tol:
         raise CoasterError(f"transient: Krylov solution error {res:.1e} above {res_tol:g} after "
-                           f"{max_rounds} enrichments; use solver='direct'")
+                           f"{rounds} rounds; use solver='direct'")
     t_steps = time.perf_counter() - t_start - t_factor
     # fields: u = R q~ + psi d, d = x - (psi^T M R) q~ = deviation from the quasi-static solution
     CR = Pb / w2[:, None]                                             # psi^T M R = W^-2 psi^T B~
@@ -568,6 +603,7 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
     result = TransientResult("full", None, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
                              rec.tensor, wall, info)
     result.space = space
+    result.basis = (np.column_stack([space.R, psi]), Y)        # u_k = basis @ Y[:, k]
     return result
 
 
