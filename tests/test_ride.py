@@ -132,3 +132,12 @@ def test_frictionless_gravity_run_conserves_energy(tmp_path, vehicle):
     e = gravity_run_energy(ts)
     assert e["work_nonconservative_J"] == 0.0
     assert e["drift_rel_of_max_kinetic"] < 1e-3
+
+
+def test_beam_s_is_continuous_across_the_seam():
+    from coaster_mj.sim.ride import beam_s
+
+    # followers straddling s = 0 of a 746 m circuit: circular mean, not the plain mean (~373 m)
+    fs = np.array([745.5, 745.9, 0.2, 0.6, 3.1, 3.5, 2.0, 2.4])
+    assert beam_s(fs, 746.0, True, 0.3) == pytest.approx(1.7)
+    assert beam_s(fs + 10.0, 746.0, True, 0.3) == pytest.approx(11.7)

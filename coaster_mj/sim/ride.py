@@ -403,12 +403,13 @@ def beam_offset(vehicle) -> float:
 
 def beam_s(follower_s, length: float, closed: bool, offset: float) -> float:
     """Beam-CoM heartline s: circular mean of the follower s plus the CoM's offset."""
-    fs = np.asarray(follower_s, dtype=float)
+    fs = follower_s.tolist() if hasattr(follower_s, "tolist") else list(follower_s)
+    n = len(fs)
     if not closed:
-        return float(fs.mean() + offset)
-    ref = fs[0]
-    rel = np.remainder(fs - ref + 0.5 * length, length) - 0.5 * length
-    return float((ref + rel.mean() + offset) % length)
+        return sum(fs) / n + offset
+    ref, half = fs[0], 0.5 * length          # plain floats: this runs every step
+    rel = sum((x - ref + half) % length - half for x in fs) / n
+    return (ref + rel + offset) % length
 
 
 def default_start(vehicle, track) -> float:
