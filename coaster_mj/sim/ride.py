@@ -152,6 +152,9 @@ class RideForces:
                       "drift_max": 0.0, "mu_run_pair_sum": 0.0, "mu_guide_pair_sum": 0.0}
         self.pending = None
         self.cols = writer.index if writer is not None else None
+        if writer is not None:
+            self.col_N, self.col_Frr, self.col_Fbr = (np.array([writer.index[f"wheel_{w}_{q}"] for w in self.ws.names])
+                                                      for q in ("N", "Frr", "Fbr"))
         self.body_writer = None
         self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
         seats = sim.index.passengers
@@ -326,8 +329,7 @@ class RideForces:
         c = self.cols
         row[c["t"]], row[c["s"]], row[c["v"]] = t, s, v
         row[c["gondola_angle"]], row[c["gondola_rate"]] = th, om
-        for i, w in enumerate(self.ws.names):
-            row[c[f"wheel_{w}_N"]], row[c[f"wheel_{w}_Frr"]], row[c[f"wheel_{w}_Fbr"]] = N[i], Frr[i], Fbr[i]
+        row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = N, Frr, Fbr
         row[c["drag_gondola"]], row[c["drag_chassis"]] = Dg, Dc
         row[c["ctrl_F"]], row[c["ctrl_T"]] = out.force, out.torque
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
