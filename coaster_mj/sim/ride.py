@@ -619,6 +619,8 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     params = load_ride_params([Path(vehicle_path).parent])
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    # a summary of an earlier run must not vouch for this one while it is incomplete
+    (out_dir / "summary.json").unlink(missing_ok=True)
     wall0 = time.perf_counter()
     n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
     results = {}
