@@ -63,12 +63,13 @@ def main() -> int:
     out = Path(a.out)
     if not a.skip_single:
         print(f"one configuration, one process (load {load()})")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         s1 = simulate_configs(a.track, a.vehicle, [1], out / "single", progress=False)
-        w = time.perf_counter() - t0
+        w, cpu = time.perf_counter() - t0, time.process_time() - c0
         c = s1["configurations"]["config_1"]
         print(f"  config 1: {c['duration_s']:.1f} s simulated in {c['wall_s']:.1f} s ride wall, {w:.1f} s with I/O "
-              f"(target <= 15 s); {c['steps']} steps, {1e6 * c['wall_s'] / c['steps']:.0f} us/step")
+              f"(target <= 15 s); {c['steps']} steps, {1e6 * c['wall_s'] / c['steps']:.0f} us/step wall, "
+              f"{cpu:.1f} s CPU = {100.0 * cpu / c['duration_s']:.1f} s CPU per 100 s of ride")
     print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
     t0 = time.perf_counter()
     s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
