@@ -44,7 +44,7 @@ class BeamParams:
     pad_length: float = 0.2
     pad_thickness: float = 0.02
     interface_size: float = 0.11
-    stress_exclusion: float = 0.04
+    stress_exclusion: float = 0.03
     mesh_size: float = 0.025
     refine_factor: int = 2
     refine_radius: float = 0.15

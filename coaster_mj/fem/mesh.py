@@ -134,7 +134,18 @@ def structured_hex20(xs, ys, zs, solid) -> BeamMesh:
     elements = np.vstack([corners, np.array(mids)]).T.astype(np.int64)
     nodes = np.vstack([p.T, 0.5 * (p[:, edges[0]] + p[:, edges[1]]).T])
     h = float(max(np.diff(xs).max(), np.diff(ys).max(), np.diff(zs).max()))
-    return BeamMesh(mesh=mesh, nodes=nodes, elements=elements, size=h)
+    # re-entrant (concave) edges and corners: grid vertices with 5 to 7 of their 8 cells solid
+    # (a flat face has 4, a convex edge 2); their stresses are singular in a sharp-cornered solid
+    count = _vertex_cell_count(np.pad(keep, 1))                     # (nx + 1, ny + 1, nz + 1)
+    concave = ((count >= 5) & (count <= 7)).ravel()[used]
+    return BeamMesh(mesh=mesh, nodes=nodes, elements=elements, size=h,
+                    node_sets={"concave": np.nonzero(concave)[0]})
+
+
+def _vertex_cell_count(pad: np.ndarray) -> np.ndarray:
+    """Number of solid cells around every grid vertex (pad: cell occupancy padded by one)."""
+    return sum(pad[i:pad.shape[0] - 1 + i, j:pad.shape[1] - 1 + j, k:pad.shape[2] - 1 + k].astype(int)
+               for i in (0, 1) for j in (0, 1) for k in (0, 1))
 
 
 def build_beam_mesh(p: BeamParams, h: float | None = None) -> BeamMesh:
@@ -148,12 +159,14 @@ def build_beam_mesh(p: BeamParams, h: float | None = None) -> BeamMesh:
     xs, ys, zs = beam_grid(p, h)
     bm = structured_hex20(xs, ys, zs, lambda x, y, z: beam_solid(p, x, y, z))
     bm.size = h
+    concave = bm.node_sets["concave"]
     for j in p.joints:
         ids = interface_nodes(bm.nodes, p, j)
         if len(ids) < 3:
             raise CoasterError(f"{p.source}: joint '{j.name}': its interface patch holds no mesh nodes "
                                f"(patch outside the beam faces?)")
         bm.node_sets[j.name] = ids
+    bm.node_sets["concave"] = concave
     return bm
 
 

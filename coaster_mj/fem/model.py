@@ -139,13 +139,19 @@ class BeamModel:
 
     @cached_property
     def stress_mask(self) -> np.ndarray:
-        """Nodes farther than ``stress_exclusion`` from every rigid interface patch node (bool, n)."""
+        """Nodes farther than ``stress_exclusion`` from every singular point (bool, n).
+
+        Singular points: the rigid interface patches (their edges) and the re-entrant edges and
+        corners of the sharp-cornered plate junctions (``mesh.node_sets['concave']``). Their
+        nodal stresses grow without bound under refinement; outside a fixed distance they converge.
+        """
         from scipy.spatial import cKDTree
 
-        patch = np.concatenate([p.nodes for p in self.pilots]) if self.pilots else np.zeros(0, int)
-        if self.stress_exclusion <= 0 or len(patch) == 0:
+        parts = [p.nodes for p in self.pilots] + [self.mesh.node_sets.get("concave", np.zeros(0, int))]
+        sing = np.concatenate(parts).astype(int)
+        if self.stress_exclusion <= 0 or len(sing) == 0:
             return np.ones(self.mesh.n_nodes, bool)
-        d, _ = cKDTree(self.mesh.nodes[patch]).query(self.mesh.nodes)
+        d, _ = cKDTree(self.mesh.nodes[sing]).query(self.mesh.nodes)
         return d > self.stress_exclusion
 
     def pilot(self, name: str):

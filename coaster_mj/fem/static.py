@@ -2,10 +2,10 @@
 
 Per loadcase: maximum nodal (element-averaged) von Mises stress and its node, maximum nodal
 displacement magnitude and its node, pilot reactions (thesis Table M.1, K.4–K.6). The stress
-maximum is reported twice: over every node, and outside the coupling zones (nodes farther than
-``stress_exclusion`` from a rigid interface patch), where the rigid-patch idealisation of the
-joints (a stress singularity at the patch edge, growing without bound under mesh refinement)
-does not act — the converged, mesh-independent figure (scripts/fem_convergence.py). A residual
+maximum is reported twice: over every node, and outside the singular zones (nodes farther than
+``stress_exclusion`` from a rigid interface patch or a sharp re-entrant plate junction), where
+the idealisation (rigid patches, sharp corners: stresses that grow without bound under mesh
+refinement) does not act — the converged, mesh-independent figure (scripts/fem_convergence.py). A residual
 check after the solve turns a singular stiffness into a clear error instead of garbage.
 """
 
