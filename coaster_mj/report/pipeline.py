@@ -50,6 +50,8 @@ class Settings:
     mesh_size: float | None = None             # None: the vehicle file's default mesh
     workers: int = 0                           # 0: one process per core, at most one per ride
     replay: bool = True                        # write OUT/ride.rrd
+    replay_frame_s: float = 1.0                # beam stress frames in the replay: one per second
+                                               # keeps the recording small (surface x frames colours)
 
     def as_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}

@@ -129,14 +129,33 @@ def run_fatigue(ctx: Context) -> None:
 
 
 def run_replay(ctx: Context) -> None:
-    """Rerun recording of every configuration's ride (coaster_mj.viz), published as OUT/ride.rrd."""
+    """Rerun recording (published as OUT/ride.rrd): every configuration's ride on its timeline
+    (coaster_mj.viz), plus the beam mesh coloured by von Mises stress along the ride
+    (``beam_replay.py``: the FE stage's model and loads, quasi-static field per frame)."""
     write_replay = _require("replay", "coaster_mj.viz.replay", "write_replay")
     if not ctx.settings.replay:
         write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
         return
-    path = write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd")
-    write_summary(ctx.work, {"written": True, "rrd": "ride.rrd", "bytes": path.stat().st_size,
-                             "configurations": sorted(p.name for p in ctx.stage_dir("ride").glob("config_*"))})
+    from coaster_mj.report import beam_replay as br
+
+    ride_rrd, beam_rrd = ctx.work / "ride_only.rrd", ctx.work / "beam_only.rrd"
+    write_replay(ctx.stage_dir("ride"), ride_rrd)
+    frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
+                                   list(ctx.settings.configs), ctx.settings.replay_frame_s)
+    # same application and recording id as the ride part, so the viewer shows one recording
+    br.write_beam_recording(beam_rrd, frames, "coaster-mj", f"ride-{ctx.stage_dir('ride').name}", "ride")
+    br.merge_rrd([ride_rrd, beam_rrd], ctx.work / "ride.rrd")
+    ride_rrd.unlink()
+    beam_rrd.unlink()
+    diff = {f"config_{f['config']}": br.compare_to_transient(
+        f, ctx.stage_dir("transient") / f"config_{f['config']}" / "steps_full.parquet") for f in frames}
+    write_summary(ctx.work, {
+        "written": True, "rrd": "ride.rrd", "bytes": (ctx.work / "ride.rrd").stat().st_size,
+        "configurations": [f"config_{f['config']}" for f in frames],
+        "beam_frames_per_config": {f"config_{f['config']}": int(f["t"].size) for f in frames},
+        "beam_frame_s": ctx.settings.replay_frame_s, "beam_surface_nodes": int(frames[0]["points"].shape[0]),
+        "beam_field": "quasi-static u = K^-1 f(t) of the sampled loads (no fields are kept by the transient)",
+        "max_rel_diff_to_transient": diff})
 
 
 def run_report(ctx: Context) -> None:
@@ -162,8 +181,8 @@ STAGES: list[Stage] = [
     Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",), ("vehicle",),
           ("mesh_size", "sample_dt", "modes"), ("fem",)),
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), (), (), ("fem",)),
-    Stage("replay", "Replay recording (rerun)", run_replay, ("ride",), ("track", "vehicle"),
-          ("replay",), ("viz",)),
+    Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle"),
+          ("replay", "replay_frame_s", "mesh_size", "configs"), ("viz", "fem", "report")),
 ]
 
 REPORT = Stage("report", "Report (HTML, Markdown)", run_report,

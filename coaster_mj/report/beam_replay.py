@@ -1,0 +1,109 @@
+"""The beam mesh coloured by von Mises stress along the ride, added to the pipeline's recording.
+
+The transient stage keeps no stress fields (per step only the maxima and the hot-spot tensor,
+by design: the thesis's 40 GB per configuration is the anti-goal). For the replay, the field of
+each displayed instant is recomputed with the stage's own model and load history
+(``coaster_mj.fem.history``): one factorisation of K and one solve per frame, i.e. the
+quasi-static response u = K⁻¹ f(t). The loads vary slowly against the beam's first period
+(hundreds of Hz against the ride's seconds, thesis §5), so this field is the transient's up to
+the small dynamic part; the recording states the measured difference between the frames'
+maxima and the full transient's per-step maximum (``max_rel_diff_to_transient``).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from coaster_mj.errors import CoasterError
+
+# corner faces of a hexahedron (VTK / C3D20 order: the 8 corners come first), outward normals
+HEX_FACES = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
+
+
+def surface_triangles(elements: np.ndarray) -> np.ndarray:
+    """Triangles (k, 3) of the outer surface of a hexahedral mesh: faces used by one element."""
+    quads = elements[:, :8][:, HEX_FACES].reshape(-1, 4)
+    key = np.sort(quads, axis=1)
+    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    outer = quads[counts[inv.ravel()] == 1]
+    return np.vstack([outer[:, [0, 1, 2]], outer[:, [0, 2, 3]]])
+
+
+def beam_stress_frames(ride_dir: Path, vehicle: Path, mesh_size: float | None, configs: list[int],
+                       every_s: float, chunk: int = 25) -> list[dict]:
+    """Surface mesh and nodal von Mises stress of every frame (every ``every_s`` seconds) of
+    each configuration: one model, one factorisation, right-hand sides in chunks (memory)."""
+    from coaster_mj.fem.history import build_system, read_histories
+    from coaster_mj.fem.modal import SparseFactor
+    from coaster_mj.fem.stress import von_mises
+    from coaster_mj.fem.transient import load_vectors
+
+    model, system = build_system(vehicle, mesh_size)
+    factor = SparseFactor(system.K)
+    tri = surface_triangles(model.mesh.elements)
+    used = np.unique(tri)
+    remap = np.full(system.n_nodes, -1)
+    remap[used] = np.arange(used.size)
+    mask = system.stress_mask if system.stress_mask is not None else np.ones(system.n_nodes, bool)
+    frames = []
+    for hist in read_histories(ride_dir, dt=every_s, vehicle=vehicle, configs=configs):
+        vm_used, vm_max = [], []
+        for a in range(0, hist.t.size, chunk):
+            U = factor.solve(load_vectors(system, hist.q[a:a + chunk]))
+            vm = von_mises(system.stress(U).reshape(system.n_nodes, 6, -1))   # (N, k)
+            vm_used.append(vm[used])
+            vm_max.append(vm[mask].max(axis=0))
+        frames.append({"t": hist.t, "points": system.points[used], "triangles": remap[tri],
+                       "vm": np.hstack(vm_used).astype(np.float32), "vm_max": np.concatenate(vm_max),
+                       "config": hist.config})
+    return frames
+
+
+def compare_to_transient(frames: dict, steps_parquet: Path) -> float | None:
+    """Largest |frame maximum − full transient's per-step maximum| / the transient's maximum."""
+    import pyarrow.parquet as pq
+
+    if not steps_parquet.is_file():
+        return None
+    tab = pq.read_table(steps_parquet, columns=["t", "sigma_vm_max_pa"])
+    t, s = tab.column("t").to_numpy(), tab.column("sigma_vm_max_pa").to_numpy()
+    ref = np.interp(frames["t"], t, s)
+    return float(np.max(np.abs(frames["vm_max"] - ref)) / np.max(s))
+
+
+def write_beam_recording(path: Path, frames: list[dict], application_id: str, recording_id: str,
+                         timeline: str) -> None:
+    """Per configuration: the surface mesh once, its vertex colours and maximum per frame."""
+    import matplotlib
+    import rerun as rr
+
+    cmap = matplotlib.colormaps["viridis"]
+    top = max(float(f["vm_max"].max()) for f in frames) or 1.0   # one colour scale for all
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
+    rec.save(str(path))
+    for f in frames:
+        ent = f"config_{f['config']}/beam_stress"
+        # the FE mesh is in the vehicle frame; shown 3 m above the world origin, beside the ride
+        rec.log(ent, rr.Transform3D(translation=[0.0, 0.0, 3.0]), static=True)
+        rec.log(ent, rr.Mesh3D(vertex_positions=f["points"], triangle_indices=f["triangles"]), static=True)
+        for k, t in enumerate(f["t"]):
+            rec.set_time(timeline, duration=float(t))
+            rgb = (cmap(np.clip(f["vm"][:, k] / top, 0.0, 1.0))[:, :3] * 255).astype(np.uint8)
+            rec.log(ent, rr.Mesh3D.from_fields(vertex_colors=rgb))
+            rec.log(f"{ent}/sigma_vm_max_MPa", rr.Scalars(float(f["vm_max"][k]) / 1e6))
+    rec.flush()
+    rec.disconnect()
+
+
+def merge_rrd(inputs: list[Path], out: Path) -> None:
+    """One .rrd of several recordings' files (the rerun CLI's own merge)."""
+    exe = shutil.which("rerun")
+    cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
+    r = subprocess.run([*cmd, "rrd", "merge", *map(str, inputs), "-o", str(out)], capture_output=True, text=True)
+    if r.returncode != 0 or not out.is_file():
+        raise CoasterError(f"rerun rrd merge failed: {r.stderr.strip()[-300:]}")
