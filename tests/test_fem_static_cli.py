@@ -47,3 +47,20 @@ def test_export_ccx_writes_a_deck(tmp_path, capsys):
     assert deck.count("*STEP") == 12 and "*RIGID BODY" in deck and "C3D20R" in deck
     assert deck.count("EALL,GRAV,") == 12
     assert json.loads((out / "summary.json").read_text())["n_loadcases"] == 12
+
+
+def test_vtu_fields_read_back(tmp_path):
+    import meshio
+    import numpy as np
+
+    out = tmp_path / "v"
+    one = tmp_path / "one.csv"
+    lines = Path(CONV).read_text().splitlines()
+    one.write_text("\n".join(lines[:7]) + "\n")                    # header + Table 3.1 LC 1
+    assert main(["fem", "static", "--loadcases", str(one), "--mesh-size", "0.1", "--model", TOML,
+                 "--out", str(out), "--vtu"]) == 0
+    m = meshio.read(out / "vtu" / "conventional_001.vtu")
+    s = json.loads((out / "summary.json").read_text())
+    assert m.cells[0].type == "hexahedron20" and len(m.points) == s["n_nodes"]
+    assert np.linalg.norm(m.point_data["displacement"], axis=1).max() == s["disp_max_m"]
+    assert m.point_data["von_mises"].max() == s["sigma_vm_max_all_pa"]
