@@ -93,21 +93,38 @@ def fem_figures(out: Path) -> dict[str, Any]:
                          "factorization_s": fac, "solve_s": sol, "postprocess_s": st.get("postprocess_s"),
                          "total_s": total, "per_loadcase_s": total / n, "factorization_share": fac / total,
                          "solve_per_rhs_s": sol / n, "solver": st.get("solver")}
-    floor_src = res.get("static")
     tr = read_summary(out / "transient") or {}
     trans = {}
-    for cname, c in (tr.get("configurations") or {}).items():
-        steps, wall = c.get("n_steps"), c.get("wall_s")
-        row = {"n_steps": steps, "wall_s": wall}
-        if floor_src and steps:
-            row["floor_s"] = floor_src["factorization_s"] + steps * floor_src["solve_per_rhs_s"]
-            if wall:
-                row["ratio_to_floor"] = wall / row["floor_s"]
-        trans[cname] = row
+    for cname, c in (tr.get("configs") or {}).items():
+        methods = c.get("methods") or {}
+        full = methods.get("full") or {}
+        row = {"n_steps": c.get("n_steps"), "full_wall_s": full.get("wall_s"),
+               "msup_wall_s": {k: v.get("wall_s") for k, v in methods.items() if k != "full"}}
+        if full.get("wall_s"):
+            row["msup_over_full"] = {k: w / full["wall_s"] for k, w in row["msup_wall_s"].items() if w}
+        trans[f"config_{cname}"] = row
     res["transient"] = trans
-    ms = read_summary(out / "msup") or {}
-    res["msup"] = ms.get("timing") or {k: v for k, v in ms.items() if k.endswith("wall_s")}
+    res["transient_timings"] = tr.get("timings")
     return res
+
+
+def transient_floor(out: Path, vehicle: Path, mesh_size: float | None) -> dict[str, Any]:
+    """One factorisation of K and N solves of the first configuration's load history, timed
+    here on the transient stage's own model: the floor of a one-factorisation method."""
+    from coaster_mj.fem.history import build_system, read_histories
+    from coaster_mj.fem.modal import SparseFactor
+    from coaster_mj.fem.transient import load_vectors
+
+    hist = read_histories(out / "ride", dt=0.25, vehicle=vehicle)[0]
+    _, system = build_system(vehicle, mesh_size)
+    f = load_vectors(system, hist.q)
+    t0 = time.perf_counter()
+    factor = SparseFactor(system.K)
+    t1 = time.perf_counter()
+    factor.solve(f)
+    t2 = time.perf_counter()
+    return {"config": hist.config, "n_steps": int(hist.t.size), "n_dof": system.n,
+            "factorization_s": t1 - t0, "solves_s": t2 - t1, "floor_s": t2 - t0}
 
 
 def table(b: dict[str, Any]) -> str:
@@ -118,7 +135,8 @@ def table(b: dict[str, Any]) -> str:
         v = "—" if value is None else (f"{value:.4g}" if isinstance(value, float) else str(value))
         lines.append(f"{label:<52} {v:>14}  {ref}")
 
-    row("pipeline total wall [s]", b["pipeline"]["wall_s"], "target ≤ 600 s")
+    row("pipeline total wall, this run [s]", b["pipeline"]["wall_s"], "target ≤ 600 s (≤ 10 s unchanged)")
+    row("sum of the stage wall times [s]", sum(v or 0.0 for v in (b["pipeline"]["stage_wall_s"] or {}).values()))
     for name, w in (b["pipeline"]["stage_wall_s"] or {}).items():
         row(f"  stage {name} [s]", w)
     r = b["ride"]
@@ -133,12 +151,15 @@ def table(b: dict[str, Any]) -> str:
         row(f"static: per loadcase [s] ({s['n_loadcases']} loadcases, {s['n_dofs']} DOFs)", s["per_loadcase_s"],
             "thesis ≈ 23 s (15 min / 39)")
         row("static: factorisation share of the static time", s["factorization_share"])
+    fl = b.get("transient_floor") or {}
     for cname, c in f.get("transient", {}).items():
-        row(f"transient {cname}: wall [s] ({c.get('n_steps')} steps)", c.get("wall_s"), "thesis ≈ 110 min")
-        row(f"transient {cname}: floor 1 fact. + N solves [s]", c.get("floor_s"))
-        row(f"transient {cname}: wall / floor", c.get("ratio_to_floor"))
-    for k, v in (f.get("msup") or {}).items():
-        row(f"msup {k}", v if isinstance(v, (int, float)) else json.dumps(v))
+        row(f"transient {cname}: full [s] ({c.get('n_steps')} steps)", c.get("full_wall_s"), "thesis ≈ 110 min")
+        if cname == f"config_{fl.get('config')}":
+            row(f"transient {cname}: floor 1 fact. + {fl['n_steps']} solves [s]", fl.get("floor_s"))
+            if c.get("full_wall_s") and fl.get("floor_s"):
+                row(f"transient {cname}: full / floor", c["full_wall_s"] / fl["floor_s"])
+        for k, w in (c.get("msup_wall_s") or {}).items():
+            row(f"  {k} [s] (/ full)", w, f"{(c.get('msup_over_full') or {}).get(k, float('nan')):.3f}")
     return "\n".join(lines)
 
 
@@ -148,11 +169,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=Path("bench.json"))
     ap.add_argument("--track", type=Path, default=DEFAULT_TRACK)
     ap.add_argument("--vehicle", type=Path, default=DEFAULT_VEHICLE)
-    ap.add_argument("--reuse", action="store_true", help="do not force: time only what changed")
+    ap.add_argument("--reuse", action="store_true",
+                    help="do not force: reuse the stages of an earlier run in --out (their recorded wall "
+                         "times are reported) and time only what changed and the side-by-side floors")
+    ap.add_argument("--configs", default="1,2,3,4")
+    ap.add_argument("--mesh-size", type=float, default=None)
     args = ap.parse_args(argv)
+    settings = Settings(configs=tuple(int(c) for c in args.configs.split(",")), mesh_size=args.mesh_size)
     t0 = time.perf_counter()
     try:
-        summary = run_pipeline(args.track, args.vehicle, args.out, Settings(), force=not args.reuse,
+        summary = run_pipeline(args.track, args.vehicle, args.out, settings, force=not args.reuse,
                                reporter=Reporter(lambda line: print(line, file=sys.stderr, flush=True)))
     except Exception as exc:  # noqa: BLE001 - still report what ran
         print(f"pipeline did not complete: {exc}", file=sys.stderr)
@@ -161,6 +187,10 @@ def main(argv: list[str] | None = None) -> int:
              "pipeline": {"wall_s": time.perf_counter() - t0, "complete": summary.get("complete"),
                           "stage_wall_s": summary.get("stage_wall_s")},
              "ride": ride_figures(args.out), "fem": fem_figures(args.out)}
+    try:
+        bench["transient_floor"] = transient_floor(args.out, args.vehicle, args.mesh_size)
+    except Exception as exc:  # noqa: BLE001 - the rest of the table is still worth printing
+        bench["transient_floor"] = {"error": str(exc)}
     print(table(bench))
     args.json.write_text(to_json(bench) + "\n")
     print(json.dumps({"pipeline_wall_s": bench["pipeline"]["wall_s"],
