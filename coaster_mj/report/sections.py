@@ -397,11 +397,54 @@ def modal_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                                  f"DOFs, mesh size {fmt(summary.get('mesh_size_m'))} m, {fmt(summary.get('wall_s'))} s); "
                                  "thesis: 13 modes below 1000 Hz (§3.6.1, Fig. 3.8)",
                                  ["mode", "f [Hz]", "label (ours)", "thesis"], rows, ["modal/summary.json"])]
+    shapes = mode_shape_figure(out, labels, f)
+    if shapes is not None:
+        blocks.append(shapes)
     eff = summary.get("effective_mass_fraction_cumulative")
     if eff:
         blocks.append(Table("Cumulative effective-mass fraction of the retained modes per acceleration direction",
                             ["direction", "fraction"], [[k, fmt(v)] for k, v in eff.items()], ["modal/summary.json"]))
     return blocks
+
+
+def mode_shape_figure(out: Path, labels: list[str], freqs: list[float], n: int = 3) -> Figure | None:
+    """The first mode shapes (cf. Fig. 3.8): the beam's outer surface, deformed by the
+    mass-normalised shape scaled to 10 % of the beam length, coloured by |shape|."""
+    import meshio
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from coaster_mj.report.beam_replay import surface_triangles
+
+    files = sorted((out / "modal").glob("mode_*.vtu"))[:n]
+    if not files:
+        return None
+    with figures.figure(1, len(files), (4.2 * len(files), 3.6), subplot_kw={"projection": "3d"}) as (fig, ax, png):
+        for k, path in enumerate(files):
+            m = meshio.read(path)
+            phi = np.asarray(next(iter(m.point_data.values())))[:, :3]
+            cells = next(c.data for c in m.cells if c.type.startswith("hexahedron"))
+            tri = surface_triangles(cells)
+            span = np.ptp(m.points, axis=0).max()
+            pts = m.points + phi * (0.1 * span / max(np.abs(phi).max(), 1e-30))
+            mag = np.linalg.norm(phi, axis=1)[tri].mean(axis=1)
+            a = ax[0, k]
+            a.add_collection3d(Poly3DCollection(pts[tri], facecolors=matplotlib_colors(mag / mag.max()),
+                                                linewidths=0))
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            c, r = (lo + hi) / 2, (hi - lo).max() / 2
+            a.set_xlim(c[0] - r, c[0] + r)
+            a.set_ylim(c[1] - r, c[1] + r)
+            a.set_zlim(c[2] - r, c[2] + r)
+            a.set_title(f"mode {k + 1}: {freqs[k]:.0f} Hz, {labels[k] if k < len(labels) else ''}", fontsize=9)
+            a.set_axis_off()
+    return Figure("modal_shapes.png", f"The first {len(files)} mode shapes, vehicle frame, deformation "
+                  "exaggerated (cf. Fig. 3.8)", png[0], [p.relative_to(out).as_posix() for p in files])
+
+
+def matplotlib_colors(x: np.ndarray) -> np.ndarray:
+    import matplotlib
+
+    return matplotlib.colormaps["viridis"](np.clip(x, 0.0, 1.0))
 
 
 def fatigue_section(out: Path, summary: dict[str, Any]) -> list[Block]:
