@@ -26,7 +26,7 @@ def pipeline(
     quiet: bool = typer.Option(False, "--quiet", help="Plain log lines instead of the live progress display."),
     until: str = typer.Option(None, "--until", help="Run only up to this stage (and what it needs)."),
     configs: str = typer.Option("1,2,3,4", "--configs", help="Occupancy configurations to ride."),
-    mesh_size: float = typer.Option(None, "--mesh-size", help="FE element size [m]; default: the vehicle file's."),
+    mesh_size: float = typer.Option(None, "--mesh-size", help="FE element size in metres (default: the vehicle file's)."),
     no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
 ) -> None:
     """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report."""
