@@ -184,3 +184,32 @@ def test_joint_outside_the_beam_and_bad_dimensions(tmp_path):
         p.with_(wall_thickness=0.2)
     with pytest.raises(CoasterError, match="mesh size"):
         build_beam_model(p, mesh_size=0.5)
+
+
+def test_default_beam_has_13_modes_below_1000_hz(chassis):
+    """Deliver 1: first modes in the thesis range (§3.6.1: 13 modes below 1000 Hz, f13 = 986.7 Hz;
+    modes 1-3 lateral bending, vertical bending, torsion)."""
+    import scipy.sparse.linalg as spla
+
+    from coaster_mj.fem.solver import Factorization
+
+    fac = Factorization(chassis.Kff)
+    op = spla.LinearOperator(chassis.Kff.shape, matvec=fac.solve, dtype=float)
+    w, v = spla.eigsh(chassis.Kff, k=15, M=chassis.Mff, sigma=0.0, OPinv=op)
+    order = np.argsort(w)
+    f = np.sqrt(w[order]) / (2 * np.pi)
+    assert int(np.sum(f < 1000.0)) == 13, f
+    X = chassis.mesh.nodes
+    sl = np.unique(np.round(X[:, 0], 6), return_inverse=True)[1]       # cross-section slices
+    n_sl = np.bincount(sl)
+    kinds = []
+    for k in order[:3]:
+        U = chassis.expand(v[:, k]).reshape(-1, 3)
+        c = np.stack([np.bincount(sl, X[:, i]) / n_sl for i in (1, 2)], 1)[sl]   # slice centres
+        y, z = (X[:, 1:] - c).T
+        ty, tz = (np.bincount(sl, U[:, i]) / n_sl for i in (1, 2))               # section translations
+        th = np.bincount(sl, y * U[:, 2] - z * U[:, 1]) / np.bincount(sl, y**2 + z**2)   # section rotation
+        r = np.sqrt(np.bincount(sl, y**2 + z**2) / n_sl)
+        e = {"lateral": np.sum(n_sl * ty**2), "vertical": np.sum(n_sl * tz**2), "torsion": np.sum(n_sl * (th * r) ** 2)}
+        kinds.append(max(e, key=e.get))
+    assert kinds[2] == "torsion" and sorted(kinds[:2]) == ["lateral", "vertical"], (kinds, f[:3])

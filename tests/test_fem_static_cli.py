@@ -26,6 +26,7 @@ def test_fem_static_writes_the_summary(tmp_path, capsys):
     assert s["sets"]["optimized"]["reaction_check"]["rear_Tx"]["avg_rpd_gt5"] < 0.005
     assert (out / "results.csv").read_text().count("\n") == 52
     assert "rpd_pct" in (out / "reaction_check.csv").read_text().splitlines()[0]
+    assert "| rear_Tx |" in (out / "reaction_check.md").read_text()
 
 
 def test_bad_loadcase_file_is_one_line_exit_2(tmp_path, capsys):

@@ -134,6 +134,28 @@ def write_tables(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: Stat
             w = csv.writer(fh)
             w.writerow(["set", "id", "reaction", "S", "A", "rpd_pct", "counted_eq_3_3"])
             w.writerows(rows)
+        (out / "reaction_check.md").write_text(reaction_table(sets, res))
+
+
+def reaction_table(sets: list[LoadcaseSet], res: StaticResult) -> str:
+    """Markdown table like thesis Table 3.2 (RPD of eq. 3.2; average (> 5) per eq. 3.3), vehicle frame."""
+    lines = []
+    start = 0
+    for k, s in enumerate(sets):
+        sl = slice(start, start + len(s))
+        start += len(s)
+        checks = reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()})
+        if not checks:
+            continue
+        lines += [f"### {s.set_name or f'set{k + 1}'}: FE reactions (A) vs the loadcase file's (S)", "",
+                  "| reaction (vehicle frame) | minimum RPD | average RPD (all) | average RPD (> 5) | maximum RPD |",
+                  "|---|---|---|---|---|"]
+        for c in checks:
+            avg5 = "–" if c["avg_rpd_gt5"] is None else f"{100 * c['avg_rpd_gt5']:.2f} %"
+            lines.append(f"| {c['reaction']} | {100 * c['min_rpd']:.2f} % | {100 * c['avg_rpd_all']:.2f} % | "
+                         f"{avg5} | {100 * c['max_rpd']:.2f} % |")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def write_fields(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> None:
