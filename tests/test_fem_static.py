@@ -213,3 +213,18 @@ def test_default_beam_has_13_modes_below_1000_hz(chassis):
         e = {"lateral": np.sum(n_sl * ty**2), "vertical": np.sum(n_sl * tz**2), "torsion": np.sum(n_sl * (th * r) ** 2)}
         kinds.append(max(e, key=e.get))
     assert kinds[2] == "torsion" and sorted(kinds[:2]) == ["lateral", "vertical"], (kinds, f[:3])
+
+
+def test_reaction_rpd_of_eq_3_2_and_the_synthesised_total():
+    """RPD of eq. 3.2 by hand (Table K.4 LC 1: S = -2520.2, A = -2663.6 -> 5.53 %) and F_x,total from
+    per-joint S columns."""
+    from coaster_mj.fem.reactions import reaction_check, rpd
+
+    assert 100 * rpd(-2520.2, -2663.6) == pytest.approx(5.53, abs=0.005)
+    assert rpd(1.0, -1.0) == pytest.approx(2.0)
+    cols = {"R_front_Fx": np.array([100.0, 2.0]), "R_rear_Fx": np.array([-300.0, 1.0])}
+    R = {"front": np.zeros((6, 2)), "rear": np.zeros((6, 2))}
+    R["rear"][0] = [-200.0, 3.2]
+    rows = {r["reaction"]: r for r in reaction_check(cols, R)}
+    assert np.allclose(rows["total_Fx"]["S"], [-200.0, 3.0])
+    assert rows["total_Fx"]["rpd"][0] == 0.0 and rows["total_Fx"]["n_counted"] == 1   # eq. 3.3: 3.1 < 5

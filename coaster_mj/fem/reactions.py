@@ -38,6 +38,11 @@ def fe_reaction(reactions: dict[str, np.ndarray], joint: str, comp: str) -> np.n
 def reaction_check(columns: dict[str, np.ndarray], reactions: dict[str, np.ndarray]) -> list[dict]:
     """One row per R_* column: component, S and A per loadcase, RPD per loadcase and its statistics."""
     rows = []
+    columns = dict(columns)
+    for q in COMPONENTS:   # the FE splits F_x between its supports differently (§3.2): compare the total too
+        parts = [f"R_{j}_{q}" for j in reactions if f"R_{j}_{q}" in columns]
+        if len(parts) >= 2 and f"R_total_{q}" not in columns and q == "Fx":
+            columns[f"R_total_{q}"] = sum(columns[p] for p in parts)
     for name in sorted(c for c in columns if REACTION_RE.match(c)):
         joint, q, ax = REACTION_RE.match(name).groups()
         A = fe_reaction(reactions, joint, f"{q}{ax}")
