@@ -33,6 +33,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.fem.modal import STRESS_COMPONENTS, DynamicSystem, SparseFactor
 
 _VERBOSE = False    # print the Krylov enrichment rounds (benchmarks)
+REDUCED_BLOCK = 32  # steps per bound of the reduced-field maxima (ReducedField)
 BLOCK = 32          # steps reduced together (one sparse x dense product instead of 32 matvecs)
 
 
@@ -92,33 +93,45 @@ def _block_max(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class ReducedField:
     """A nodal field spanned by few shapes: value(node, t) = shapes[node] @ y(t).
 
-    Per-step maxima over all nodes are computed exactly without forming the field at every
-    node: with column bounds c_nj = |shape_nj| (norm of the node's vector per column), the
-    triangle inequality |field(node, t)| <= sum_j c_nj |y_j(t)| bounds every node in a block of
-    steps; only nodes whose bound reaches the block's smallest exact maximum at a few seed
-    nodes are evaluated.
+    Per-step maxima over all (allowed) nodes, exact, without forming the field of every node at
+    every step. The values are norms (von Mises is the Euclidean norm of a linear map of the
+    stress, :func:`vm_space`), so within a block of steps around its middle step m
+    |value(n, t) - value(n, m)| <= delta_n = sum_j c_nj max_t |y_j(t) - y_j(m)|  (c_nj = |shape_nj|),
+    a small bound because the loads change little from step to step. Only the nodes whose
+    value(n, m) + delta_n reaches the largest value(n, m) - delta_n can hold a step's maximum;
+    those few are evaluated at every step of the block.
     """
 
     def __init__(self, shapes: np.ndarray, ncomp: int, von_mises: bool, mask: np.ndarray | None = None):
         n_rows, r = shapes.shape
+        self.ncomp = ncomp
         self.raw = shapes.reshape(n_rows // ncomp, ncomp, r)
-        self.norm_shapes = vm_space(self.raw) if von_mises else self.raw
-        self.col_bound = np.sqrt(np.einsum("ncr,ncr->nr", self.norm_shapes, self.norm_shapes))
-        self.excluded = None if mask is None else ~np.asarray(mask, bool)   # never candidates
-        self._last = np.zeros(0, dtype=int)
+        norm = vm_space(self.raw) if von_mises else self.raw
+        keep = np.arange(n_rows // ncomp) if mask is None else np.nonzero(np.asarray(mask, bool))[0]
+        self.keep = keep                                            # nodes that may hold a maximum
+        self.norm2d = np.ascontiguousarray(norm[keep].reshape(keep.size * ncomp, r))
+        self.col_bound = np.sqrt(np.einsum("ncr,ncr->nr", norm[keep], norm[keep]))
+
+    def _exact(self, local: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """Values (n, L) at the kept nodes ``local`` (indices into keep)."""
+        if local.size == self.keep.size:
+            z = self.norm2d @ Y
+        else:
+            rows = (local[:, None] * self.ncomp + np.arange(self.ncomp)).ravel()
+            z = self.norm2d[rows] @ Y
+        z = z.reshape(local.size, self.ncomp, -1)
+        return np.sqrt(np.einsum("ncl,ncl->nl", z, z))
 
     def block_max(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ub = self.col_bound @ np.abs(Y).max(axis=1)                 # (N,) bound for the block
-        if self.excluded is not None:
-            ub[self.excluded] = -np.inf
-        seeds = np.unique(np.concatenate([np.argpartition(-ub, min(16, ub.size - 1))[:16], self._last]))
-        lb = np.linalg.norm(np.einsum("ncr,rl->ncl", self.norm_shapes[seeds], Y), axis=1).max(axis=0)
-        cand = np.nonzero(ub >= lb.min() * (1 - 1e-12))[0]
-        val = np.linalg.norm(np.einsum("ncr,rl->ncl", self.norm_shapes[cand], Y), axis=1)
+        mid = Y.shape[1] // 2
+        all_nodes = np.arange(self.keep.size)
+        v_mid = self._exact(all_nodes, Y[:, mid:mid + 1])[:, 0]
+        delta = self.col_bound @ np.abs(Y - Y[:, mid:mid + 1]).max(axis=1)
+        lower = (v_mid - delta).max()                               # below every step's maximum
+        cand = np.nonzero(v_mid + delta >= lower * (1 - 1e-12))[0]
+        val = self._exact(cand, Y)
         vmax, i = _block_max(val)
-        node = cand[i]
-        self._last = np.unique(node)
-        return vmax, node
+        return vmax, self.keep[cand[i]]
 
     def at(self, node: int, Y: np.ndarray) -> np.ndarray:
         """The raw field vector at one node for each step: (L, ncomp)."""
@@ -421,8 +434,8 @@ def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray, disp_shapes
     fs = ReducedField(stress_shapes, 6, von_mises=True, mask=system.stress_mask)
     fd = ReducedField(disp_shapes, 3, von_mises=False)
     rec = StepRecorder(t.size, hotspot, path, meta)
-    for s in range(0, t.size, BLOCK):
-        idx = np.arange(s, min(s + BLOCK, t.size))
+    for s in range(0, t.size, REDUCED_BLOCK):
+        idx = np.arange(s, min(s + REDUCED_BLOCK, t.size))
         Yb = Y[:, idx]
         vm, vm_node = fs.block_max(Yb)
         dmax, dnode = fd.block_max(Yb)
