@@ -6,7 +6,10 @@ Runs, interleaved and repeated (best of --repeat, since the machine is shared), 
   full:  ``Simulation.step`` (own RK4 driver, rail re-anchoring, averaged reactions), with
          the full loads extraction every ``--loads-every`` steps (0: follower forces only).
 Track: tracks/spinner when it exists (gravity run from s = 60 m), else a flat R = 20 m circle
-at 15 m/s. Last output line: JSON with real_time_factor and ratio_to_bare_step.
+at 15 m/s. Both at issue 9's step ([constraints] timestep, 1 ms) and at the ride's step
+([constraints] ride_timestep, see scripts/timestep_study.py). Last output line: JSON with
+real_time_factor and ratio_to_bare_step at the 1 ms step, and the same keys under
+``at_ride_timestep`` at the ride's step.
 
     python scripts/bench_sim.py [--steps 3000] [--repeat 3] [--loads-every 10]
 """
@@ -41,27 +44,17 @@ def circle_track(radius: float = 20.0, n: int = 400) -> Track:
     return Track.from_frames(pos, front, left, up, gauge=0.9, ds=1.0, closed=True, source="circle R=20")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=3000)
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--loads-every", type=int, default=10)
-    ap.add_argument("--config", type=int, default=1)
-    args = ap.parse_args()
-
-    veh = load_vehicle(ROOT / "models" / "spinning_car.toml")
-    spinner = ROOT / "tracks" / "spinner"
-    if (spinner / "track.csv").exists():
-        track, s0, v0, name = load_track(spinner), 60.0, 5.0, "tracks/spinner"
-    else:
-        track, s0, v0, name = circle_track(), 5.0, 15.0, "flat circle R = 20 m"
-
+def bench_at(veh, track, s0, v0, name, args, dt, reanchor) -> dict:
+    """Bare vs full step timings at one RK4 step dt (best of args.repeat, interleaved)."""
     def fresh(loads_every):
-        return Simulation(veh, track, args.config, s0=s0, v0=v0, loads_every=loads_every)
+        return Simulation(veh, track, args.config, s0=s0, v0=v0, loads_every=loads_every, timestep=dt,
+                          reanchor_every=reanchor)
 
     n = args.steps
     clocks = {"wall": time.perf_counter, "cpu": time.process_time}
     res = {(c, k): [] for c in clocks for k in ("bare", "full", "full_loads")}
+    # full loads at the ride's 100 Hz output rate whatever the step (--loads-every at 1 ms)
+    loads_every = max(int(round(args.loads_every * 1e-3 / dt)), 1) if args.loads_every else 0
 
     def timed(fn):
         t0 = {c: f() for c, f in clocks.items()}
@@ -81,20 +74,19 @@ def main() -> None:
         assert np.all(np.isfinite(d.qpos)) and np.abs(d.efc_pos[:16]).max() < 1e-3, "bare loop went astray"
         for c, v in timed(sim.step).items():
             res[(c, "full")].append(v)
-        sim = fresh(args.loads_every)
+        sim = fresh(loads_every)
         for c, v in timed(sim.step).items():
             res[(c, "full_loads")].append(v)
     best = {key: min(v) for key, v in res.items()}
-    dt = sim.dt
     print(f"track: {name}; dt = {dt * 1e3:.3g} ms; re-anchor every {sim.reanchor_every} step(s); loads every "
-          f"{args.loads_every} steps; {n} steps x {args.repeat}; load average {os.getloadavg()[0]:.2f} on "
+          f"{loads_every} steps; {n} steps x {args.repeat}; load average {os.getloadavg()[0]:.2f} on "
           f"{os.cpu_count()} cores (wall times suffer from the load, process CPU times less)")
     for k in ("bare", "full", "full_loads"):
         w, c = best[("wall", k)], best[("cpu", k)]
         print(f"  {k:11s} wall {w * 1e6:7.1f} us/step (real-time x{dt / w:5.1f})   "
               f"cpu {c * 1e6:7.1f} us/step (real-time x{dt / c:5.1f})")
     full = best[("wall", "full_loads")]
-    out = {
+    return {
         "real_time_factor": dt / full,
         "ratio_to_bare_step": full / best[("wall", "bare")],
         "real_time_factor_cpu": dt / best[("cpu", "full_loads")],
@@ -102,10 +94,36 @@ def main() -> None:
         "ratio_to_bare_step_no_loads": best[("wall", "full")] / best[("wall", "bare")],
         "us_per_step": full * 1e6, "us_per_step_no_loads": best[("wall", "full")] * 1e6,
         "us_bare_step": best[("wall", "bare")] * 1e6, "us_per_step_cpu": best[("cpu", "full_loads")] * 1e6,
-        "us_bare_step_cpu": best[("cpu", "bare")] * 1e6, "dt": dt, "loads_every": args.loads_every,
+        "us_bare_step_cpu": best[("cpu", "bare")] * 1e6, "dt": dt, "loads_every": loads_every,
         "reanchor_every": sim.reanchor_every, "track": name, "load_average": os.getloadavg()[0],
-        "wall_per_100s_ride_s": 100.0 * full / dt,
+        "wall_per_100s_ride_s": 100.0 * full / dt, "cpu_per_100s_ride_s": 100.0 * best[("cpu", "full_loads")] / dt,
     }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--loads-every", type=int, default=10,
+                    help="full loads every n steps at 1 ms (scaled to the same rate at other steps)")
+    ap.add_argument("--config", type=int, default=1)
+    args = ap.parse_args()
+
+    veh = load_vehicle(ROOT / "models" / "spinning_car.toml")
+    spinner = ROOT / "tracks" / "spinner"
+    if (spinner / "track.csv").exists():
+        track, s0, v0, name = load_track(spinner), 60.0, 5.0, "tracks/spinner"
+    else:
+        track, s0, v0, name = circle_track(), 5.0, 15.0, "flat circle R = 20 m"
+
+    cp = veh.constraints
+    # issue 9's step ([constraints] timestep, 1 ms) and the ride's ([constraints] ride_timestep)
+    steps = [(cp.timestep, cp.reanchor_every)]
+    if (cp.ride_dt, cp.ride_reanchor) != steps[0]:
+        steps.append((cp.ride_dt, cp.ride_reanchor))
+    outs = [bench_at(veh, track, s0, v0, name, args, dt, re) for dt, re in steps]
+    out = dict(outs[0])
+    out["at_ride_timestep"] = outs[-1]
     print(json.dumps(out))
 
 

@@ -110,18 +110,23 @@ class Simulation:
     relative to the beam. ``loads_every``: full loads (joint reactions, accelerations, PMP)
     every n-th step (follower forces every step). ``built``: a BuiltModel to use; one per
     Simulation, since the rail rows' reference lengths (``model.eq_data``) change every
-    re-placement. ``reanchor_every``: override of ``[constraints] reanchor_every``.
+    re-placement. ``reanchor_every``: override of ``[constraints] reanchor_every``;
+    ``timestep``: override of ``[constraints] timestep`` (the ride passes ``ride_timestep``).
     """
 
     def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,
                  spin: float = 0.0, spin_rate: float = 0.0, loads_every: int = 1, built=None,
-                 reanchor_every: int | None = None):
+                 reanchor_every: int | None = None, timestep: float | None = None):
         if track.gauge != vehicle.gauge and abs(track.gauge - vehicle.gauge) > 1e-9:
             raise CoasterError(f"{vehicle.source}: track_interface.gauge = {vehicle.gauge} m does not match "
                                f"the track gauge {track.gauge} m ({track.source})")
         self.vehicle, self.track, self.config = vehicle, track, config
         self.built = built or build_model(vehicle, track, config, visual=False)
         self.model = self.built.model
+        if timestep is not None:
+            # MuJoCo keeps the rail rows' solref time constant >= 2 dt by itself (refsafe):
+            # SPEC §11's (2 dt, 1) then holds at any step.
+            self.model.opt.timestep = float(timestep)
         self.data = mujoco.MjData(self.model)
         self.index = self.built.index
         self.dt = float(self.model.opt.timestep)
@@ -209,13 +214,19 @@ class Simulation:
             d.xfrc_applied[:] = 0.0
             d.qfrc_applied[:] = 0.0
             self._applied = False
-        mujoco.mj_forward(m, d)
-        self._check()
         if self.callbacks:
+            # Position and velocity stages only, then the callbacks, then acceleration and
+            # constraint solve once with their forces (instead of a full mj_forward that the
+            # callbacks' forces would make stale): same numbers, one acceleration stage less.
+            mujoco.mj_fwdPosition(m, d)
+            mujoco.mj_fwdVelocity(m, d)
+            self._check()
             for cb in self.callbacks:
                 cb(self._ctx)
-            if self._applied:
-                mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        else:
+            mujoco.mj_forward(m, d)
+            self._check()
         want_loads = self._force_loads or (self.loads_every and self.steps % self.loads_every == 0)
         ext = self.extractor
         if want_loads:

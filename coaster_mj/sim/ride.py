@@ -83,6 +83,8 @@ class RideOptions:
     s0: float | None = None        # start s of the beam's reference point; default: in station_exit
     v0: float = 0.0                # start speed (> 0: a car placed moving, e.g. a piece of the ride)
     progress: object = None        # callable(t, s) every ~0.1 s of simulated time
+    timestep: float | None = None  # RK4 step [s]; default [constraints] ride_timestep of the vehicle
+    reanchor_every: int | None = None  # default [constraints] ride_reanchor_every
 
 
 class RideForces:
@@ -437,7 +439,9 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     if not track.sections:
         raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
     s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
-    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=0.0, spin_rate=0.0, loads_every=0)
+    cp = vehicle.constraints
+    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=0.0, spin_rate=0.0, loads_every=0,
+                     timestep=options.timestep or cp.ride_dt, reanchor_every=options.reanchor_every or cp.ride_reanchor)
     s_start = beam_s(sim.anchors.s, track.length, track.closed, beam_offset(vehicle))
     ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
                          vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
@@ -494,6 +498,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         "real_time_factor": sim.t / wall if wall > 0 else None,
         "steps": sim.steps,
         "dt_s": sim.dt,
+        "reanchor_every": sim.reanchor_every,
         "dt_out_s": options.dt_out,
     }
 
@@ -553,7 +558,8 @@ def ride_metrics(table, sections) -> dict:
 
 
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
-                    progress=None, params_dirs=(), friction: bool = True, drag: bool = True) -> dict:
+                    progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
+                    timestep: float | None = None) -> dict:
     """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json."""
     from coaster_mj.io import atomic_output_dir, file_hash, tree_hash, write_summary
     from coaster_mj.sim.results import read_timeseries
@@ -567,7 +573,8 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     thash = tree_hash(track_files(track_path))
     with atomic_output_dir(out_dir) as tmp:
         summary = run_ride(veh, track, config, params, tmp,
-                           RideOptions(dt_out=dt_out, progress=progress, friction=friction, drag=drag),
+                           RideOptions(dt_out=dt_out, progress=progress, friction=friction, drag=drag,
+                                       timestep=timestep),
                            track_hash=thash)
         table, _, _ = read_timeseries(tmp / "timeseries.parquet")
         summary.update(ride_metrics(table, track.sections))
@@ -595,7 +602,7 @@ def _worker(args):
 
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
                      workers: int | None = None, progress: bool = True, friction: bool = True,
-                     drag: bool = True) -> dict:
+                     drag: bool = True, timestep: float | None = None) -> dict:
     """Run the given configurations (in parallel processes when several) into out_dir/config_N.
 
     Each config_N directory is written atomically; ``out_dir/summary.json`` (all configurations
@@ -624,7 +631,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     wall0 = time.perf_counter()
     n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
     results = {}
-    physics = {"friction": friction, "drag": drag}
+    physics = {"friction": friction, "drag": drag, "timestep": timestep}
     bar = _Progress(configs, track.length) if progress else None
     try:
         if len(configs) == 1 or n_workers == 1:
@@ -659,6 +666,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     top = {"configurations": {f"config_{c}": results[c] for c in sorted(results)},
            "completed_all": all(r["completed_cycle"] for r in results.values()),
            "track": str(track_path), "vehicle": str(vehicle_path), "friction": friction, "drag": drag,
+           "dt_s": timestep or veh.constraints.ride_dt,
            "wall_s": wall}
     inputs = {"vehicle": veh.sha256, "track": tree_hash(track_files(track_path)),
               **{name: file_hash(p) for name, p in params.files.items()}}
