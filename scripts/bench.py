@@ -46,40 +46,52 @@ def _get(d: Any, *path: str) -> Any:
     return d
 
 
-def bare_step_rate(model_xml: Path, n_steps: int = 5000) -> dict[str, float]:
-    """Wall seconds per simulated second of a bare ``mj_step`` loop of the generated model."""
+def step_ratio(track: Path, vehicle: Path, config: int = 1, n: int = 2000, repeat: int = 3) -> dict[str, float]:
+    """The ride's simulation step (coaster_mj.sim.engine.Simulation: own RK4, rail re-anchoring,
+    reactions) against a bare ``mj_step`` loop of the same compiled model, interleaved, best of
+    ``repeat`` (shared machine). The bare loop holds the car at rest so that its frozen rail
+    anchors stay valid (as scripts/bench_sim.py does)."""
     import mujoco
+    import numpy as np
 
-    m = mujoco.MjModel.from_xml_path(str(model_xml))
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
-    for _ in range(200):  # warm-up
-        mujoco.mj_step(m, d)
-    t0 = time.perf_counter()
-    for _ in range(n_steps):
-        mujoco.mj_step(m, d)
-    wall = time.perf_counter() - t0
-    return {"timestep_s": m.opt.timestep, "steps": n_steps, "wall_s": wall,
-            "wall_per_sim_s": wall / (n_steps * m.opt.timestep)}
+    from coaster_mj.sim.engine import Simulation
+    from coaster_mj.track import load_track
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    veh, trk = load_vehicle(vehicle), load_track(track)
+    grav = next((sec for sec in trk.sections if sec.type == "gravity"), trk.sections[0])
+    s0, v0 = grav.s_start + 5.0, 6.0
+    best = {"bare": np.inf, "full": np.inf}
+    dt = Simulation(veh, trk, config, s0=s0, v0=v0).dt
+    every = max(int(round(0.01 / dt)), 1)      # full loads at the ride's 100 Hz output rate
+    for _ in range(repeat):
+        sim = Simulation(veh, trk, config, s0=s0, v0=v0, loads_every=every)
+        m, d = sim.model, mujoco.MjData(sim.model)
+        d.qpos[:], d.mocap_pos[:] = sim.data.qpos, sim.data.mocap_pos
+        t0 = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        best["bare"] = min(best["bare"], (time.perf_counter() - t0) / n)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            sim.step()
+        best["full"] = min(best["full"], (time.perf_counter() - t0) / n)
+    return {"dt_s": dt, "us_bare_step": best["bare"] * 1e6, "us_sim_step": best["full"] * 1e6,
+            "ratio_to_bare_step": best["full"] / best["bare"], "sim_real_time_factor": dt / best["full"],
+            "loads_every": every, "config": config, "steps": n, "repeat": repeat,
+            "note": "friction, drag and control callbacks of the ride not included (see the ride stage's "
+                    "real_time_factor for whole cycles)"}
 
 
 def ride_figures(out: Path) -> dict[str, Any]:
+    """The ride stage's own figures: whole cycles with friction, drag and control, the
+    configurations in parallel processes."""
     rides = {}
     for cdir in sorted((out / "ride").glob("config_*")):
         s = read_summary(cdir) or {}
         rides[cdir.name] = {"wall_s": s.get("wall_s"), "duration_s": s.get("duration_s"),
                             "real_time_factor": s.get("real_time_factor")}
-    first = next(iter(sorted((out / "ride").glob("config_*/model.xml"))), None)
-    res: dict[str, Any] = {"configs": rides}
-    if first is not None:
-        bare = bare_step_rate(first)
-        res["bare_mj_step"] = bare
-        c1 = rides.get(first.parent.name, {})
-        if c1.get("wall_s") and c1.get("duration_s"):
-            per = c1["wall_s"] / c1["duration_s"]
-            res["ride_wall_per_sim_s"] = per
-            res["ratio_to_bare_step"] = per / bare["wall_per_sim_s"]
-    return res
+    return {"configs": rides}
 
 
 def fem_figures(out: Path) -> dict[str, Any]:
@@ -127,6 +139,12 @@ def transient_floor(out: Path, vehicle: Path, mesh_size: float | None) -> dict[s
             "factorization_s": t1 - t0, "solves_s": t2 - t1, "floor_s": t2 - t0}
 
 
+def _full_over_floor(b: dict[str, Any]) -> float | None:
+    fl = b.get("transient_floor") or {}
+    c = (b["fem"].get("transient") or {}).get(f"config_{fl.get('config')}") or {}
+    return c["full_wall_s"] / fl["floor_s"] if c.get("full_wall_s") and fl.get("floor_s") else None
+
+
 def table(b: dict[str, Any]) -> str:
     lines = [f"load average {b['loadavg']}, {b['cpus']} CPUs", "",
              f"{'figure':<52} {'value':>14}  reference"]
@@ -142,9 +160,11 @@ def table(b: dict[str, Any]) -> str:
     r = b["ride"]
     for cname, c in r["configs"].items():
         row(f"ride {cname} real-time factor", c.get("real_time_factor"), "thesis 265 s CPU / 100 s")
-    row("ride wall per simulated second [s]", r.get("ride_wall_per_sim_s"))
-    row("bare mj_step wall per simulated second [s]", _get(r, "bare_mj_step", "wall_per_sim_s"))
-    row("ride / bare mj_step", r.get("ratio_to_bare_step"), "target ≤ 3")
+    st = b.get("step") or {}
+    row("simulation step [us] (same model, one process)", st.get("us_sim_step"))
+    row("bare mj_step [us] (same model, one process)", st.get("us_bare_step"))
+    row("simulation step / bare mj_step", st.get("ratio_to_bare_step"), "target ≤ 3")
+    row("simulation alone: real-time factor", st.get("sim_real_time_factor"), "≥ 10 on one core")
     f = b["fem"]
     s = f.get("static")
     if s:
@@ -188,13 +208,18 @@ def main(argv: list[str] | None = None) -> int:
                           "stage_wall_s": summary.get("stage_wall_s")},
              "ride": ride_figures(args.out), "fem": fem_figures(args.out)}
     try:
+        bench["step"] = step_ratio(args.track, args.vehicle)
+    except Exception as exc:  # noqa: BLE001
+        bench["step"] = {"error": str(exc)}
+    try:
         bench["transient_floor"] = transient_floor(args.out, args.vehicle, args.mesh_size)
     except Exception as exc:  # noqa: BLE001 - the rest of the table is still worth printing
         bench["transient_floor"] = {"error": str(exc)}
     print(table(bench))
     args.json.write_text(to_json(bench) + "\n")
     print(json.dumps({"pipeline_wall_s": bench["pipeline"]["wall_s"],
-                      "ratio_to_bare_step": bench["ride"].get("ratio_to_bare_step")}))
+                      "ratio_to_bare_step": bench["step"].get("ratio_to_bare_step"),
+                      "transient_full_over_floor": _full_over_floor(bench)}))
     return 0 if summary.get("complete") else 1
 
 
