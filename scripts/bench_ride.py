@@ -3,9 +3,8 @@
 
     python scripts/bench_ride.py [--track tracks/spinner] [--out /tmp/bench_ride] [--skip-single]
 
-1. one configuration alone (config 1, one process): wall time of the full cycle (target <= 15 s),
-   at the ride's step ([constraints] ride_timestep) and, for comparison, at the 1 ms step;
-2. `--config all` (ride's step): the four configurations in parallel processes (target <= 40 s on 2 cores);
+1. one configuration alone (config 1, one process): wall time of the full cycle (target <= 15 s);
+2. `--config all`: the four configurations in parallel processes (target <= 40 s on 2 cores);
 3. per configuration: stop offset (<= 1 m), final gondola angle (<= 2 deg), lift speed
    deviation (<= 2 %), brake exit speed (<= 1 m/s), gravity-run energy mismatch (<= 1 %),
    mean rolling-friction coefficients vs the thesis (0.0066 running, 0.0039 guide).
@@ -25,7 +24,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from coaster_mj.sim.ride import simulate_configs  # noqa: E402
-from coaster_mj.vehicle import load_vehicle  # noqa: E402
 
 
 def load() -> str:
@@ -61,23 +59,18 @@ def main() -> int:
     ap.add_argument("--out", default="/tmp/bench_ride")
     ap.add_argument("--skip-single", action="store_true")
     ap.add_argument("--workers", type=int, default=4)
-    ap.add_argument("--ride-step-only", action="store_true", help="skip the single run at the 1 ms step")
     a = ap.parse_args()
     out = Path(a.out)
-    cp = load_vehicle(a.vehicle).constraints
-    # the ride's step ([constraints] ride_timestep) and issue 9's 1 ms step, for comparison
-    single = [cp.ride_dt] + ([cp.timestep] if cp.timestep != cp.ride_dt and not a.ride_step_only else [])
-    for dt in [] if a.skip_single else single:
-        print(f"one configuration, one process, dt = {dt * 1e3:g} ms (load {load()})")
+    if not a.skip_single:
+        print(f"one configuration, one process (load {load()})")
         t0, c0 = time.perf_counter(), time.process_time()
-        s1 = simulate_configs(a.track, a.vehicle, [1], out / f"single_dt{dt * 1e3:g}", progress=False, timestep=dt)
+        s1 = simulate_configs(a.track, a.vehicle, [1], out / "single", progress=False)
         w, cpu = time.perf_counter() - t0, time.process_time() - c0
         c = s1["configurations"]["config_1"]
         print(f"  config 1: {c['duration_s']:.1f} s simulated in {c['wall_s']:.1f} s ride wall, {w:.1f} s with I/O "
               f"(target <= 15 s); {c['steps']} steps, {1e6 * c['wall_s'] / c['steps']:.0f} us/step wall, "
               f"{cpu:.1f} s CPU = {100.0 * cpu / c['duration_s']:.1f} s CPU per 100 s of ride")
-    print(f"--config all at dt = {cp.ride_dt * 1e3:g} ms, {a.workers} processes on {os.cpu_count()} cores "
-          f"(load {load()})")
+    print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
     t0 = time.perf_counter()
     s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
     print(f"  all four: {time.perf_counter() - t0:.1f} s wall (target <= 40 s on 2 cores)")

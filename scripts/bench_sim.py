@@ -6,10 +6,9 @@ Runs, interleaved and repeated (best of --repeat, since the machine is shared), 
   full:  ``Simulation.step`` (own RK4 driver, rail re-anchoring, averaged reactions), with
          the full loads extraction every ``--loads-every`` steps (0: follower forces only).
 Track: tracks/spinner when it exists (gravity run from s = 60 m), else a flat R = 20 m circle
-at 15 m/s. Both at issue 9's step ([constraints] timestep, 1 ms) and at the ride's step
-([constraints] ride_timestep, see scripts/timestep_study.py). Last output line: JSON with
-real_time_factor and ratio_to_bare_step at the 1 ms step, and the same keys under
-``at_ride_timestep`` at the ride's step.
+at 15 m/s. At [constraints] timestep (1 ms) or the steps given by --dt (full loads at the same
+100 Hz rate whatever the step). Last output line: JSON with real_time_factor and
+ratio_to_bare_step (first step; further steps under ``other_steps``).
 
     python scripts/bench_sim.py [--steps 3000] [--repeat 3] [--loads-every 10]
 """
@@ -107,6 +106,9 @@ def main() -> None:
     ap.add_argument("--loads-every", type=int, default=10,
                     help="full loads every n steps at 1 ms (scaled to the same rate at other steps)")
     ap.add_argument("--config", type=int, default=1)
+    ap.add_argument("--dt", type=float, nargs="+", default=None,
+                    help="RK4 steps [ms] to time (default [constraints] timestep); the JSON's top-level keys "
+                         "are the first, the others under other_steps")
     args = ap.parse_args()
 
     veh = load_vehicle(ROOT / "models" / "spinning_car.toml")
@@ -117,13 +119,11 @@ def main() -> None:
         track, s0, v0, name = circle_track(), 5.0, 15.0, "flat circle R = 20 m"
 
     cp = veh.constraints
-    # issue 9's step ([constraints] timestep, 1 ms) and the ride's ([constraints] ride_timestep)
-    steps = [(cp.timestep, cp.reanchor_every)]
-    if (cp.ride_dt, cp.ride_reanchor) != steps[0]:
-        steps.append((cp.ride_dt, cp.ride_reanchor))
+    steps = [(dt * 1e-3, cp.reanchor_every) for dt in args.dt] if args.dt else [(cp.timestep, cp.reanchor_every)]
     outs = [bench_at(veh, track, s0, v0, name, args, dt, re) for dt, re in steps]
     out = dict(outs[0])
-    out["at_ride_timestep"] = outs[-1]
+    if len(outs) > 1:
+        out["other_steps"] = outs[1:]
     print(json.dumps(out))
 
 

@@ -146,6 +146,8 @@ def section_rows(ta, sa, tb, sb):
 def diff_stats(x, y) -> dict:
     ok = np.all(np.isfinite(x) & np.isfinite(y), axis=1)
     x, y = x[ok], y[ok]
+    if not len(x):
+        return {"rms_diff_rel": float("nan"), "max_diff_rel": float("nan")}
     peak = np.abs(x).max(0)     # per component; relative to the group's largest (a near-zero
     # component, e.g. the lateral pivot force on the straight station, would blow up alone)
     return {"rms_diff_rel": float(np.sqrt(np.mean((y - x) ** 2)) / np.sqrt(np.mean(x ** 2))),
@@ -169,6 +171,9 @@ def compare(ref_dir: Path, run_dir: Path, seats) -> dict:
         y = np.stack([b[c].to_numpy()[ib] for c in cols], 1)
         out["ride"][g] = diff_stats(x, y)
         out["gravity"][g] = diff_stats(x[grav], y[grav])
+    # the gondola's spin history: where it parts, every pivot load parts with it
+    dth = b["gondola_angle"].to_numpy()[ib] - a["gondola_angle"].to_numpy()[ia]
+    out["gondola_angle_diff_max_rad"] = float(np.nanmax(np.abs(dth)))
     out["rows_compared"] = int(len(ia))
     return out
 
@@ -189,8 +194,9 @@ def criteria(s: dict) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", type=int, nargs="+", default=[1, 3])
-    ap.add_argument("--variants", nargs="+", default=["1:2", "2:2", "2:1"],
-                    help="dt_ms:reanchor_every; the first is the reference")
+    ap.add_argument("--variants", nargs="+", default=["1:2", "1:1", "2:2", "2:1"],
+                    help="dt_ms:reanchor_every; the first is the reference (1:1 changes only the re-anchoring: "
+                         "the sensitivity floor of the comparison)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None, help="keep the rides here (default: a temporary directory)")
     ap.add_argument("--t-end", type=float, default=None, help="stop the rides early (smoke test only)")
@@ -231,12 +237,12 @@ def main() -> None:
     print(f"time-step study on {TRACK.name}: reference dt = {ref[0] * 1e3:g} ms, re-anchor every {ref[1]}; "
           f"load average {load0:.2f} -> {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; rides in {out}")
     print(f"{'cfg':>3} {'dt':>4} {'re':>2} {'CPU/100s':>8} {'wall':>6} {'drift max/rms mm':>16} {'stop m':>7} "
-          f"{'gond deg':>8} {'brake':>6} {'lift':>6} {'E mism':>8} ok | RMS diff / max diff [%]: "
+          f"{'gond deg':>8} {'brake':>6} {'lift':>6} {'E mism':>8} ok | dtheta max [rad]; RMS diff / peak diff [%], whole ride | gravity run: "
           + " ".join(list(GROUPS) + ["pmp"]))
     for r in rows:
         k = r["criteria"]
         d = r["diff_to_reference"]
-        dtxt = "reference" if d is None else "  ".join(
+        dtxt = "reference" if d is None else f"{d['gondola_angle_diff_max_rad']:.3g}; " + "  | ".join(
             part + " " + " ".join(f"{100 * d[part][g]['rms_diff_rel']:.2f}/{100 * d[part][g]['max_diff_rel']:.2f}"
                                   for g in [*GROUPS, "pmp"]) for part in ("ride", "gravity"))
         print(f"{r['config']:3d} {r['dt_ms']:4g} {r['reanchor_every']:2d} {r['cpu_per_100s_ride_s']:8.2f} "
@@ -248,7 +254,7 @@ def main() -> None:
               + ", ".join(f"{k} {v:.2f}" for k, v in r["cpu_per_section_s"].items()))
     for (dt, re), e in sorted(ne_res.items()):
         print(f"  Newton-Euler, {a.ne_seconds:g} s gravity run, config 3, dt {dt * 1e3:g} ms re {re}: "
-              + ", ".join(f"{k} {100 * v:.3f} %" for k, v in e.items() if k != "samples") + " (<= 1 % each)")
+              + ", ".join(f"{k} {100 * v:.1e} %" for k, v in e.items() if k != "samples") + " (<= 1 % each)")
     print(json.dumps({"reference": {"dt_ms": ref[0] * 1e3, "reanchor_every": ref[1]}, "rows": rows,
                       "load_average": [load0, os.getloadavg()[0]]}))
 

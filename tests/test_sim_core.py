@@ -282,6 +282,23 @@ def test_instability_stops_with_time_and_s(veh):
     assert issubclass(SimulationError, CoasterError)
 
 
+def test_timestep_override_integrates_at_that_step(veh):
+    """``Simulation(timestep=...)`` (scripts/timestep_study.py's hook) integrates at that step:
+    callbacks see it, 1 s takes 1 / dt steps, and on the R = 20 m circle at 15 m/s the speed
+    is kept (frictionless) and the followers stay on the rails; 1 ms and 2 ms put the beam CoM
+    at the same place (1 mm)."""
+    sims = {dt: Simulation(veh, flat_circle(), 1, s0=5.0, v0=15.0, loads_every=0, timestep=dt) for dt in (1e-3, 2e-3)}
+    for dt, sim in sims.items():
+        seen = set()
+        sim.add_callback(lambda ctx, seen=seen: seen.add(ctx.dt))
+        sim.run(1.0)
+        assert sim.model.opt.timestep == dt and seen == {dt} and sim.steps == round(1.0 / dt)
+        assert abs(sim.v - 15.0) < 15.0 * 1e-3
+        assert np.abs(sim.follower_offsets()).max() < 1e-3
+    pos = [sim.data.xipos[sim.index.body["beam"]] for sim in sims.values()]     # after follower_offsets
+    assert np.linalg.norm(pos[0] - pos[1]) < 1e-3
+
+
 def test_model_xml_of_a_simulation_loads_standalone(veh):
     sim = Simulation(veh, flat_circle(), 2, s0=5.0, v0=5.0, loads_every=0)
     sim.run(0.2)

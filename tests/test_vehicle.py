@@ -110,6 +110,7 @@ def _edit(tmp_path, pattern, repl, count=1):
     (r"^com = \[1\.6972, -0\.45, 0\.19375\]$", "com = [1.6972, -0.50, 0.19375]", "bodies.wheel_fr_1.com"),
     (r"^gauge = 0\.9$", "gauge = 1.0", "bodies.wheel_fr_1.com"),
     (r"^seats = \[1, 2\]$", "seats = [1, 7]", "occupancy.3.seats"),
+    (r"^timestep = 0\.001$", "timestep = 0.002", "constraints.timestep"),   # issue 9: dt <= 1 ms
 ])
 def test_bad_definition_names_the_field(tmp_path, pattern, repl, field):
     p = _edit(tmp_path, pattern, repl)

@@ -111,7 +111,7 @@ class Simulation:
     every n-th step (follower forces every step). ``built``: a BuiltModel to use; one per
     Simulation, since the rail rows' reference lengths (``model.eq_data``) change every
     re-placement. ``reanchor_every``: override of ``[constraints] reanchor_every``;
-    ``timestep``: override of ``[constraints] timestep`` (the ride passes ``ride_timestep``).
+    ``timestep``: override of ``[constraints] timestep`` (scripts/timestep_study.py).
     """
 
     def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,

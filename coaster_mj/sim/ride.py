@@ -83,8 +83,9 @@ class RideOptions:
     s0: float | None = None        # start s of the beam's reference point; default: in station_exit
     v0: float = 0.0                # start speed (> 0: a car placed moving, e.g. a piece of the ride)
     progress: object = None        # callable(t, s) every ~0.1 s of simulated time
-    timestep: float | None = None  # RK4 step [s]; default [constraints] ride_timestep of the vehicle
-    reanchor_every: int | None = None  # default [constraints] ride_reanchor_every
+    timestep: float | None = None  # RK4 step [s]; default [constraints] timestep (1 ms: see
+    #                                scripts/timestep_study.py for why the ride keeps it)
+    reanchor_every: int | None = None  # default [constraints] reanchor_every
 
 
 class RideForces:
@@ -441,7 +442,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
     cp = vehicle.constraints
     sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=0.0, spin_rate=0.0, loads_every=0,
-                     timestep=options.timestep or cp.ride_dt, reanchor_every=options.reanchor_every or cp.ride_reanchor)
+                     timestep=options.timestep or cp.timestep, reanchor_every=options.reanchor_every or cp.reanchor_every)
     s_start = beam_s(sim.anchors.s, track.length, track.closed, beam_offset(vehicle))
     ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
                          vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
@@ -666,7 +667,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     top = {"configurations": {f"config_{c}": results[c] for c in sorted(results)},
            "completed_all": all(r["completed_cycle"] for r in results.values()),
            "track": str(track_path), "vehicle": str(vehicle_path), "friction": friction, "drag": drag,
-           "dt_s": timestep or veh.constraints.ride_dt,
+           "dt_s": timestep or veh.constraints.timestep,
            "wall_s": wall}
     inputs = {"vehicle": veh.sha256, "track": tree_hash(track_files(track_path)),
               **{name: file_hash(p) for name, p in params.files.items()}}

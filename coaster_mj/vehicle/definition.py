@@ -97,11 +97,6 @@ class Follower:
     point: np.ndarray            # vehicle frame, nominal pose (on the rail centre line)
 
 
-# Largest RK4 step the ride cycle may use: the step validated by scripts/timestep_study.py
-# (loads, accelerations and the issue-8/9 correctness figures against the 1 ms ride).
-RIDE_TIMESTEP_MAX = 0.002
-
-
 @dataclass(frozen=True)
 class ConstraintParams:
     timestep: float
@@ -111,16 +106,6 @@ class ConstraintParams:
     anchor_distance: float
     max_drift: float
     reanchor_every: int = 1
-    ride_timestep: float = 0.0        # RK4 step of the ride cycle (issue 8); 0: ``timestep``
-    ride_reanchor_every: int = 0      # re-anchoring interval at ride_timestep; 0: ``reanchor_every``
-
-    @property
-    def ride_dt(self) -> float:
-        return self.ride_timestep or self.timestep
-
-    @property
-    def ride_reanchor(self) -> int:
-        return self.ride_reanchor_every or self.reanchor_every
 
 
 @dataclass(frozen=True)
@@ -422,16 +407,9 @@ def _constraints(r: _Reader, d: dict) -> ConstraintParams:
     w = "constraints"
     p = ConstraintParams(*(r.number(d, k, w, positive=True) for k in
                            ("timestep", "timeconst", "dampratio", "impedance", "anchor_distance", "max_drift")),
-                         reanchor_every=int(r.number(d, "reanchor_every", w, positive=True, default=1)),
-                         ride_timestep=r.number(d, "ride_timestep", w, positive=True, default=0.0) if "ride_timestep" in d
-                         else 0.0,
-                         ride_reanchor_every=int(r.number(d, "ride_reanchor_every", w, positive=True))
-                         if "ride_reanchor_every" in d else 0)
+                         reanchor_every=int(r.number(d, "reanchor_every", w, positive=True, default=1)))
     if p.timestep > 1e-3:
         r.fail(f"{w}.timestep", f"must be <= 0.001 s (issue 9 validated range), got {p.timestep}")
-    if p.ride_timestep > RIDE_TIMESTEP_MAX:
-        r.fail(f"{w}.ride_timestep", f"must be <= {RIDE_TIMESTEP_MAX} s (the largest step checked by "
-               f"scripts/timestep_study.py against the 1 ms ride), got {p.ride_timestep}")
     if not p.impedance < 1.0:
         r.fail(f"{w}.impedance", f"must lie in (0, 1), got {p.impedance}")
     return p
