@@ -36,7 +36,15 @@ def test_pipeline_end_to_end(tmp_path):
     for key, stage, _, _ in ORDER:
         assert f"({key})" in html and f"({key})" in md
         assert f"Stage {stage} did not finish" not in html
-    assert (out / "ride.rrd").stat().st_size > 0
+    # the replay: rides and the beam's stress mesh in one recording, read back with rerun's reader
+    import rerun.chunk as rc
+
+    ents = {ch.entity_path for ch in rc.RrdReader(str(out / "ride.rrd")).store().stream()}
+    for cfg in (1, 2, 3, 4):
+        assert f"/config_{cfg}/car/beam" in ents and f"/config_{cfg}/beam_stress" in ents
+    rep = json.loads((out / "replay" / "summary.json").read_text())
+    # the quasi-static field shown per frame follows the full transient's per-step maximum
+    assert max(rep["max_rel_diff_to_transient"].values()) < 0.02
     top = json.loads((out / "summary.json").read_text())
     assert isinstance(top["accel_passed"], bool)
     assert top["n_conventional"] == 12 and top["n_optimized"] >= 4

@@ -139,11 +139,12 @@ def run_replay(ctx: Context) -> None:
     from coaster_mj.report import beam_replay as br
 
     ride_rrd, beam_rrd = ctx.work / "ride_only.rrd", ctx.work / "beam_only.rrd"
-    write_replay(ctx.stage_dir("ride"), ride_rrd)
+    rid = f"ride-{ctx.stage_dir('ride').name}"   # one recording id for both writers
+    write_replay(ctx.stage_dir("ride"), ride_rrd, recording_id=rid)
     frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
                                    list(ctx.settings.configs), ctx.settings.replay_frame_s)
     # same application and recording id as the ride part, so the viewer shows one recording
-    br.write_beam_recording(beam_rrd, frames, "coaster-mj", f"ride-{ctx.stage_dir('ride').name}", "ride")
+    br.write_beam_recording(beam_rrd, frames, "coaster-mj", rid, "ride")
     br.merge_rrd([ride_rrd, beam_rrd], ctx.work / "ride.rrd")
     ride_rrd.unlink()
     beam_rrd.unlink()
