@@ -95,16 +95,23 @@ def stage_figures(out: Path, stage: str, used: set[str]) -> list[Figure]:
 
 
 def runtime_table(out: Path, stages: list[str]) -> Table:
-    rows = []
+    import os
+
+    rows, total = [], 0.0
     for name in stages:
         try:
             rec = json.loads((out / name / RECORD).read_text())
             wall = fmt(float(rec["wall_s"]), 3)
+            total += float(rec["wall_s"])
         except (OSError, ValueError, KeyError):
-            wall = "not run"
+            wall = "this report" if name == "report" else "not run"
         rows.append([name, wall, THESIS_TIME.get(name, "—")])
-    return Table("Run time per stage (wall, this machine) beside the thesis's times (SPEC §9)",
-                 ["stage", "wall [s]", "thesis"], rows, [f"{s}/{RECORD}" for s in stages])
+    rows.append(["total (stages before the report)", fmt(total, 4), "—"])
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return Table("Run time per stage (wall, this machine: "
+                 f"{os.cpu_count()} CPUs, load average {load} when the report was written) beside the thesis's "
+                 "times (SPEC §9); ride and transient cover all configurations of the run, the rides in "
+                 "parallel processes", ["stage", "wall [s]", "thesis"], rows, [f"{s}/{RECORD}" for s in stages])
 
 
 def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
