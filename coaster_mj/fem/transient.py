@@ -122,11 +122,22 @@ class ReducedField:
         z = z.reshape(local.size, self.ncomp, -1)
         return np.sqrt(np.einsum("ncl,ncl->nl", z, z))
 
+    def set_scale(self, Y: np.ndarray) -> None:
+        """Column scales of the history (RMS step increments) for the spectral-norm bound."""
+        inc = np.sqrt(np.mean(np.diff(Y, axis=1) ** 2, axis=1)) if Y.shape[1] > 1 else np.ones(Y.shape[0])
+        self.scale = np.where(inc > 0, inc, 1.0)
+        A = self.norm2d.reshape(self.keep.size, self.ncomp, -1) * self.scale
+        G = np.einsum("ncr,ndr->ncd", A, A)                        # (n, c, c)
+        self.spec = np.sqrt(np.clip(np.linalg.eigvalsh(G)[:, -1], 0.0, None))   # |A_n diag(s)|_2
+
     def block_max(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         mid = Y.shape[1] // 2
         all_nodes = np.arange(self.keep.size)
         v_mid = self._exact(all_nodes, Y[:, mid:mid + 1])[:, 0]
-        delta = self.col_bound @ np.abs(Y - Y[:, mid:mid + 1]).max(axis=1)
+        dY = Y - Y[:, mid:mid + 1]
+        delta = self.col_bound @ np.abs(dY).max(axis=1)            # triangle inequality
+        if getattr(self, "spec", None) is not None:                # |A dy| <= |A D|_2 |D^-1 dy|
+            delta = np.minimum(delta, self.spec * np.linalg.norm(dY / self.scale[:, None], axis=0).max())
         lower = (v_mid - delta).max()                               # below every step's maximum
         cand = np.nonzero(v_mid + delta >= lower * (1 - 1e-12))[0]
         val = self._exact(cand, Y)
@@ -433,6 +444,8 @@ def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray, disp_shapes
     """Per-step maxima of the fields stress_shapes @ Y and disp_shapes @ Y, streamed."""
     fs = ReducedField(stress_shapes, 6, von_mises=True, mask=system.stress_mask)
     fd = ReducedField(disp_shapes, 3, von_mises=False)
+    fs.set_scale(Y)
+    fd.set_scale(Y)
     rec = StepRecorder(t.size, hotspot, path, meta)
     for s in range(0, t.size, REDUCED_BLOCK):
         idx = np.arange(s, min(s + REDUCED_BLOCK, t.size))
