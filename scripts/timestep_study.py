@@ -19,6 +19,20 @@ first one (the reference, default dt = 1 ms) at the common 0.01 s output rows:
     python scripts/timestep_study.py [--configs 1 3] [--variants 1:2 2:2 2:1] [--workers 2]
 
 A variant is ``dt_ms:reanchor_every``. Prints a table; the last line is a JSON object.
+
+Result (tracks/spinner at ffec77f, 140-145 s cycles, load 2.5-8 on 2 cores): every issue-8/9
+correctness figure holds at 2 ms (stop <= 1.1 mm, gondola 0.094 deg, brake exit 0.43-0.44 m/s,
+lift 0.23 %, energy mismatch <= 3.8e-6, Newton-Euler <= 3e-6, drift 0.17 mm max vs 0.04 mm).
+The load series differ from the 1 ms run by 0.02-0.74 % RMS on the gravity run and 0.3-4 % over
+the whole ride, but so does the 1 ms run with re-anchoring every step (1:1, the comparison's
+own floor: 0.02-0.79 % and 0.2-3.8 %): the brake and station controllers chatter (beam x
+acceleration jumps > 0.5 m/s^2 between rows on the brake: 2 in the reference, 16-44 in every
+other variant, 1 ms included) and config 1's near-balanced gondola parts its spin history. The
+CPU saving is 10-30 % only (23.5-28.8 -> 18.4-21.2 s per 100 s): friction/drag are refreshed
+every step at 2 ms (the 5 ms force interval is no multiple of 2 ms inside the 10 ms row), and the
+100 Hz loads, the re-anchoring per distance and the ride callback do not shrink with the step.
+The ride therefore keeps dt = 1 ms ([constraints] timestep); ``RideOptions(timestep=...)`` and
+``simulate_configs(..., timestep=...)`` take another step explicitly.
 """
 
 from __future__ import annotations
