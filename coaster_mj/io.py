@@ -13,6 +13,7 @@ import json
 import os
 import shutil
 import tempfile
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,18 @@ from typing import Any
 import numpy as np
 
 from coaster_mj import __version__
+from coaster_mj.errors import CoasterError
+
+
+def read_toml(path: str | os.PathLike, what: str = "file") -> dict[str, Any]:
+    """Parse a TOML input file; a missing file or bad TOML is one CoasterError naming the file."""
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text())
+    except (FileNotFoundError, IsADirectoryError):
+        raise CoasterError(f"{p}: {what} not found (no such file)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CoasterError(f"{p}: not valid TOML: {exc}") from None
 
 
 def file_hash(path: str | os.PathLike) -> str:

@@ -7,13 +7,13 @@ file with the same layout, read by the same code. See that file for the layout.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 AXES = ("x", "y", "z")
 DEFAULT_LIMITS = Path(__file__).resolve().parents[2] / "models" / "limits" / "en13814_base_case.toml"
@@ -94,12 +94,7 @@ def _axes(values, field: str, path: Path) -> tuple[str, ...]:
 def load_limits(path: str | Path = DEFAULT_LIMITS) -> Limits:
     """Read a limits TOML file (layout of ``models/limits/en13814_base_case.toml``)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{path}: limits file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, "limits file")
     tables = _need(data, "limits", "", path)
     pos, neg = {}, {}
     for axis in AXES:

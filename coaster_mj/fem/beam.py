@@ -9,13 +9,13 @@ the beam occupying x in [0, length], y in [-width, 0], z in [0, height].
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 PILOT_DOFS = ("ux", "uy", "uz", "rx", "ry", "rz")
 FACES = ("top", "bottom", "left", "right")
@@ -75,12 +75,7 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
                      **overrides) -> BeamParams:
     """Read ``[beam_section]`` of a vehicle TOML; ``variant`` applies ``[beam_section.variants.X]``."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{path}: file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: invalid TOML: {exc}") from None
+    data = read_toml(path, "vehicle file")
     sec = data.get("beam_section")
     if not isinstance(sec, dict):
         raise CoasterError(f"{path}: no [beam_section] table")

@@ -20,13 +20,13 @@ Stress tensors are (n, 6) arrays in the component order ``xx, yy, zz, xy, yz, zx
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 DEFAULT_FATIGUE_FILE = Path(__file__).resolve().parents[2] / "models" / "fatigue.toml"
 STRESS_MEASURES = ("signed_von_mises", "max_principal")
@@ -206,12 +206,7 @@ def load_sn_curve(path: str | Path | None = None, name: str | None = None) -> SN
 
 
 def _read_toml(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{path}: fatigue data file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: {exc}") from None
+    return read_toml(path, "fatigue data file")
 
 
 def fatigue_defaults(path: str | Path | None = None) -> dict:

@@ -24,11 +24,11 @@ no occupancy is tuned separately.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 
 @dataclass(frozen=True)
@@ -76,12 +76,7 @@ class ControlSettings:
 def load_control_settings(path: str | Path) -> ControlSettings:
     """Read models/control.toml; unknown or non-numeric keys are a CoasterError naming them."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{path}: control settings file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "control settings file")
     parts = {}
     for name, cls in (("speed", SpeedSettings), ("spin", SpinSettings), ("ride", RideSettings)):
         table = raw.get(name, {})

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import bisect
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 
 class PiecewiseCubic:
@@ -101,12 +101,7 @@ def folded_angle(alpha):
 def load_drag_model(path: str | Path) -> DragModel:
     """Read models/drag.toml; a missing or inconsistent field is a CoasterError naming it."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{path}: drag parameter file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "drag parameter file")
     try:
         g = raw["gondola"]
         for key, ref in (("cd_0", "v"), ("cd_90", "v"), ("area", "alpha_deg")):

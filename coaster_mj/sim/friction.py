@@ -17,7 +17,6 @@ computed once (tests check it against the plain functions).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 WHEEL_TYPES = ("running", "guide", "upstop")
 
@@ -265,12 +265,7 @@ class FrictionParams:
 def load_friction_params(path: str | Path) -> FrictionParams:
     """Read models/friction.toml; a missing or bad field is a CoasterError naming it."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{path}: friction parameter file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "friction parameter file")
     try:
         bearings = {name: Bearing(name=name, **{k: float(v) for k, v in b.items()})
                     for name, b in raw["bearing"].items()}

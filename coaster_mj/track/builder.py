@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,7 +51,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, file_hash, read_toml, write_summary
 from coaster_mj.track.energy import CoastParams
 from coaster_mj.track.sections import Section, parse_section, validate_sections, write_sections_file
 from coaster_mj.track.track import Track, load_track
@@ -183,12 +182,7 @@ def _drop(e, where, tr, lab):
 
 def read_layout(path: str | os.PathLike) -> Layout:
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{p}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{p}: not valid TOML: {exc}") from None
+    data = read_toml(p, "layout file")
     t = data.get("track", {})
     where = f"{p}: [track]"
     start = t.get("start", [0.0, 0.0, 0.0])

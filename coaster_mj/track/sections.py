@@ -21,11 +21,11 @@ from __future__ import annotations
 import bisect
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
 
 # Parameters each type needs (SPEC §5; Table 2.5 and App. H of the thesis), with units.
 PARAMS: dict[str, dict[str, str]] = {
@@ -132,12 +132,7 @@ def validate_sections(sections: list[Section], length: float, source: str = "sec
 def read_sections_file(path: str | os.PathLike) -> tuple[list[Section], dict]:
     """Parse sections.toml: (sections in file order, the optional [track] table)."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise CoasterError(f"{p}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{p}: not valid TOML: {exc}") from None
+    data = read_toml(p, "sections file")
     unknown = set(data) - {"section", "track"}
     if unknown:
         raise CoasterError(f"{p}: unknown top-level key(s) {', '.join(sorted(unknown))} (expected [track], [[section]])")
