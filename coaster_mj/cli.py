@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
+
+try:  # typer >= 0.22 vendors click; its exceptions are the ones the app raises
+    from typer._click import exceptions as click_exc
+except ImportError:  # older typer runs on the click package
+    from click import exceptions as click_exc
 
 from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
@@ -79,12 +83,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         typer.echo(f"error: {exc}", err=True)
         return 2
-    except click.exceptions.Exit as exc:
+    except typer.Exit as exc:
         return exc.exit_code
-    except click.exceptions.Abort:
+    except typer.Abort:
         typer.echo("aborted", err=True)
         return 130
-    except click.ClickException as exc:
+    except click_exc.ClickException as exc:
         exc.show()
         return exc.exit_code
     except KeyboardInterrupt:

@@ -32,3 +32,11 @@ def test_typer_exit_code_is_returned():
         assert main(["exit-probe"]) == 3
     finally:
         cli.app.registered_commands = [c for c in cli.app.registered_commands if c.name != "exit-probe"]
+
+
+def test_usage_error_is_one_line_not_an_internal_error(capsys):
+    rc = main(["track", "info", "--no-such-option"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "internal error" not in err
+    assert "No such option" in err
