@@ -80,3 +80,16 @@ def test_controllers_push_their_own_way_and_hold_the_gondola(cycle):
     assert v[brake[0]] > 2.0 and v[brake[-1]] <= 1.0
     # the car never rolls backwards and ends at rest
     assert np.all(v > -1e-3) and abs(v[-1]) < 0.01
+
+
+def test_fig_2_18_pivot_force_check_on_the_ride(cycle):
+    """The ride writes the rotating part's specific force (rot_a*): pivot force = −m_rot (a − g)
+    + gondola drag (Fig. 2.18, §2.8.1) within 1 % RMS, as issue 5 asks of the validations."""
+    from coaster_mj.loads.sampling import find_timeseries, read_ride
+    from coaster_mj.loads.validation import max_rms_error, validate_rides
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    rides = [read_ride(p) for p in find_timeseries([cycle])]
+    worst = max_rms_error(validate_rides(rides, load_vehicle(VEHICLE)))
+    for a in "xyz":
+        assert worst[f"pivot_F{a}"] <= 1.0, worst

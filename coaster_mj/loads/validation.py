@@ -156,9 +156,13 @@ def relations(ride: Ride, md: Inertias, extra: dict[str, np.ndarray] | None = No
     alpha_b = _vec(c, "beam_al")
     w_b = np.zeros((n, 3)) if omega_beam is None else omega_beam
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    f_drag = np.zeros((n, 3))                                # gondola drag, against the travel ≈ −x
+    if "drag_gondola" in c:
+        f_drag[:, 0] = -c["drag_gondola"]
     if all(f"rot_a{a}" in c for a in AXES):                  # Fig. 2.18
         a_rot = _vec(c, "rot_a")
-        calc = ne.pivot_force(md.m_rot, a_rot)
+        # the pivot also carries the drag the air puts on the gondola: F = −m_rot (a − g) + F_drag
+        calc = ne.pivot_force(md.m_rot, a_rot) + f_drag
         for k, a in enumerate(AXES):
             out[f"pivot_F{a}"] = (f_piv[:, k], calc[:, k])
     else:                                                    # eq. 2.11 on the measured force
@@ -179,10 +183,8 @@ def relations(ride: Ride, md: Inertias, extra: dict[str, np.ndarray] | None = No
             # gondola drag (magnitude, against the travel ≈ −x) at its own point: F_pivot holds
             # it, so its moment is (p_drag − r) × F_drag beyond r × F_pivot (without rot_a*);
             # with rot_a* (inertial force only) it is p_drag × F_drag
-            f_d = np.zeros((n, 3))
-            f_d[:, 0] = -c["drag_gondola"]
             arm = md.drag_point - (lever if "rot_ax" not in c else 0.0)
-            t_calc = t_calc + np.cross(arm, f_d)
+            t_calc = t_calc + np.cross(arm, f_drag)
         for k, a in enumerate(AXES[:2]):
             out[f"pivot_T{a}"] = (c[f"pivot_T{a}"], t_calc[:, k])
     applied = np.zeros_like(f_piv)                          # applied ON the beam, at its CoM:

@@ -45,7 +45,9 @@ def ride_columns(wheel_names, seats) -> dict[str, str]:
             cols[f"hinge_{h}_{c}"] = "N" if c[0] == "F" else "N*m"
     cols.update({"beam_ax": "m/s^2", "beam_ay": "m/s^2", "beam_az": "m/s^2",
                  "beam_alx": "rad/s^2", "beam_aly": "rad/s^2", "beam_alz": "rad/s^2",
-                 "theta_rear": "rad"})
+                 "theta_rear": "rad",
+                 # rotating-part CoM specific force a - g, beam frame: the Fig. 2.18 check
+                 "rot_ax": "m/s^2", "rot_ay": "m/s^2", "rot_az": "m/s^2"})
     for w in wheel_names:
         for q in ("N", "Frr", "Fbr"):
             cols[f"wheel_{w}_{q}"] = "N"

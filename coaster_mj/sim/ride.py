@@ -361,6 +361,7 @@ class RideForces:
         row[c["beam_ax"]:c["beam_ax"] + 3] = loads.com_acc_beam
         row[c["beam_alx"]:c["beam_alx"] + 3] = loads.beam_alpha
         row[c["theta_rear"]] = loads.theta_rear
+        row[c["rot_ax"]:c["rot_ax"] + 3] = loads.rot_com_acc
         for k in self.seats:
             row[c[f"pmp{k}_x"]:c[f"pmp{k}_x"] + 3] = loads.pmp[k]
         self.writer.commit()
