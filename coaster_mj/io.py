@@ -23,6 +23,18 @@ import numpy as np
 from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
 
+PROJECT_ROOT = Path(__file__).resolve().parents[1]   # holds models/ and tracks/ (editable install)
+
+
+def shipped_path(path: str | os.PathLike) -> Path:
+    """A default input path as given if it exists here, else the shipped copy beside the package
+    (so ``models/spinning_car.toml`` and ``tracks/spinner`` work from any directory)."""
+    p = Path(path)
+    if p.exists() or p.is_absolute():
+        return p
+    shipped = PROJECT_ROOT / p
+    return shipped if shipped.exists() else p
+
 
 def read_toml(path: str | os.PathLike, what: str = "file") -> dict[str, Any]:
     """Parse a TOML input file; a missing file or bad TOML is one CoasterError naming the file."""

@@ -40,3 +40,14 @@ def test_usage_error_is_one_line_not_an_internal_error(capsys):
     assert rc == 2
     assert "internal error" not in err
     assert "No such option" in err
+
+
+def test_shipped_defaults_resolve_from_any_directory(tmp_path, monkeypatch):
+    from coaster_mj.io import shipped_path
+
+    monkeypatch.chdir(tmp_path)
+    p = shipped_path("models/spinning_car.toml")
+    assert p.is_absolute() and p.is_file()
+    assert shipped_path("tracks/spinner").is_dir()
+    assert shipped_path("no/such/file.toml") == shipped_path("no/such/file.toml")  # unchanged
+    assert not shipped_path("no/such/file.toml").is_absolute()

@@ -1,9 +1,9 @@
 """Load-cloud boundaries: convex hull (incl. degenerate clouds) and alpha shape (thesis §3.1)."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
+from fixture_tables import read_fixture
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.loads.conventional import (
@@ -13,15 +13,6 @@ from coaster_mj.loads.conventional import (
     load_magnitude_max,
 )
 from coaster_mj.loads.envelopes import affine_reduce, alpha_shape_vertices, hull_vertices
-
-FIX = Path(__file__).parent / "fixtures"
-
-
-def read_fixture(name):
-    lines = [ln for ln in (FIX / name).read_text().splitlines() if ln and not ln.startswith("#")]
-    names = lines[0].split(",")
-    a = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
-    return {n: a[:, i] for i, n in enumerate(names)}
 
 
 def cube_cloud(n_inside=500, seed=1):

@@ -1,9 +1,9 @@
 """Validation metrics and the §2.8 relations: RMS error, RPD (eq. 3.2–3.3) against Table 3.2."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
+from fixture_tables import read_fixture
 
 from coaster_mj.loads.build import make_loadcases, write_results
 from coaster_mj.loads.sampling import read_ride
@@ -17,15 +17,6 @@ from coaster_mj.loads.synthetic import (
     write_run,
 )
 from coaster_mj.loads.validation import Inertias, relations, rms_error_pct, rpd, rpd_stats, validate_rides
-
-FIX = Path(__file__).parent / "fixtures"
-
-
-def read_fixture(name):
-    lines = [ln for ln in (FIX / name).read_text().splitlines() if ln and not ln.startswith("#")]
-    names = lines[0].split(",")
-    a = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
-    return {n: a[:, i] for i, n in enumerate(names)}
 
 # Table 3.2 of the thesis: min, average (all), average (> 5), max RPD [%]
 TABLE_3_2 = {"Fx_total": (0.54, 30.23, 30.23, 115.90), "Fy_front": (1.02, 5.70, 5.70, 28.67),

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import typer
 
-from coaster_mj.io import to_json
+from coaster_mj.io import shipped_path, to_json
 
 MODEL = Path("models/spinning_car.toml")
 
@@ -28,7 +28,7 @@ def modal(
     """Modal analysis of the beam with the static pilot constraints: frequencies, labels, effective masses."""
     from coaster_mj.fem.history import run_modal
 
-    s = run_modal(out, model, modes if f_max is None else max(modes, 13), f_max, mesh_size, variant, vtu)
+    s = run_modal(out, shipped_path(model), modes if f_max is None else max(modes, 13), f_max, mesh_size, variant, vtu)
     if json_out:
         typer.echo(to_json(s))
         return
@@ -64,7 +64,7 @@ def transient(
 
     damping = Damping.from_ratio(zeta, zeta_f1, zeta_f2) if zeta > 0 else None
     configs = parse_list(config, int, "--config") if config else None
-    s = run_transient(run_dir, out, dt, method, modes, model, mesh_size, variant, damping, alpha, solver,
+    s = run_transient(run_dir, out, dt, method, modes, shipped_path(model), mesh_size, variant, damping, alpha, solver,
                       rear_torque, configs, fatigue_file, plots, fields_every=fields_every)
     if json_out:
         typer.echo(to_json(s))

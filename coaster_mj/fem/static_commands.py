@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from coaster_mj.io import to_json
+from coaster_mj.io import shipped_path, to_json
 
 
 def static(
@@ -22,7 +22,7 @@ def static(
     """Static analysis of every loadcase with one factorisation of the beam stiffness."""
     from coaster_mj.fem.analysis import run_static
 
-    s = run_static(loadcases, model, mesh_size=mesh_size, variant=variant, solver=solver, vtu=vtu, out=out)
+    s = run_static(loadcases, shipped_path(model), mesh_size=mesh_size, variant=variant, solver=solver, vtu=vtu, out=out)
     if json_out:
         typer.echo(to_json({k: v for k, v in s.items() if k != "loadcases"}))
         return
@@ -47,7 +47,7 @@ def export_ccx(
     """Write the same mesh (C3D20R), pilot coupling (*EQUATION), supports and loads as a CalculiX deck."""
     from coaster_mj.fem.ccx import export_ccx_deck
 
-    s = export_ccx_deck(loadcases, out, model_file=model, mesh_size=mesh_size, variant=variant, run=run)
+    s = export_ccx_deck(loadcases, out, model_file=shipped_path(model), mesh_size=mesh_size, variant=variant, run=run)
     typer.echo(f"CalculiX deck {s['deck']}: {s['n_loadcases']} steps, {s['n_nodes']} nodes, "
                f"{s['n_elements']} C3D20R elements" + (f"; {s['comparison']}" if "comparison" in s else ""))
 

@@ -33,7 +33,7 @@ from typing import Any
 
 from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, to_json
+from coaster_mj.io import atomic_output_dir, shipped_path, to_json
 
 RECORD = ".stage.json"
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
@@ -315,15 +315,6 @@ DEFAULT_TRACK = Path("tracks/spinner")
 DEFAULT_VEHICLE = Path("models/spinning_car.toml")
 
 
-def default_path(p: Path) -> Path:
-    """A default input path: as given if it exists here, else the copy in the source tree
-    (``coaster-mj pipeline`` works from any directory after ``pip install -e .``)."""
-    if p.exists() or p.is_absolute():
-        return p
-    repo = PACKAGE_ROOT.parent / p
-    return repo if repo.exists() else p
-
-
 def _check_inputs(track: Path, vehicle: Path) -> None:
     if not track.exists():
         raise CoasterError(f"--track {track}: no such track directory or CSV file")
@@ -362,7 +353,7 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
     from coaster_mj.report import stages as stage_defs
     from coaster_mj.report.summary import pipeline_summary
 
-    track, vehicle, out = default_path(Path(track)), default_path(Path(vehicle)), Path(out)
+    track, vehicle, out = shipped_path(track), shipped_path(vehicle), Path(out)
     _check_inputs(track, vehicle)
     settings = settings or Settings()
     graph = select(stage_defs.STAGES, until)

@@ -11,6 +11,7 @@ from pathlib import Path
 import typer
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import shipped_path
 
 
 def parse_configs(value: str, known=(1, 2, 3, 4)) -> list[int]:
@@ -44,14 +45,10 @@ def simulate(
     no_drag: bool = typer.Option(False, "--no-drag", help="Study: no air drag."),
 ) -> None:
     """Simulate the full ride cycle and write timeseries.parquet, model.xml, summary.json per configuration."""
-    from coaster_mj.sim.ride import shipped_models_dir, simulate_configs
+    from coaster_mj.sim.ride import simulate_configs
 
     # the defaults are relative to the source tree when the current directory lacks them
-    root = shipped_models_dir().parent
-    if track == Path("tracks/spinner") and not track.exists():
-        track = root / "tracks" / "spinner"
-    if vehicle == Path("models/spinning_car.toml") and not vehicle.exists():
-        vehicle = root / "models" / "spinning_car.toml"
+    track, vehicle = shipped_path(track), shipped_path(vehicle)
     configs = parse_configs(config)
     if not dt_out > 0:
         raise CoasterError(f"--dt-out must be positive, got {dt_out}")

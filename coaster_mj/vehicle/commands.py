@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from coaster_mj.io import to_json
+from coaster_mj.io import shipped_path, to_json
 
 app = typer.Typer(no_args_is_help=True)
 
@@ -23,6 +23,7 @@ def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehi
     from coaster_mj.vehicle.definition import load_vehicle
     from coaster_mj.vehicle.mjcf import write_model
 
+    vehicle, track = shipped_path(vehicle), shipped_path(track)
     veh = load_vehicle(vehicle)
     trk = load_track(track)
     summary = write_model(veh, trk, config, out, s0=s0, track_source=str(track))
@@ -40,6 +41,7 @@ def info(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehic
     """Masses, rotating part and spin inertia per occupancy configuration."""
     from coaster_mj.vehicle.definition import load_vehicle
 
+    vehicle = shipped_path(vehicle)
     v = load_vehicle(vehicle)
     d = {"vehicle": str(vehicle), "empty_mass_kg": v.empty_mass, "configs": {
         c: {"seats": list(v.occupied(c)), "rotating_mass_kg": v.rotating_part(c)[0],
