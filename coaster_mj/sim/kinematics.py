@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from coaster_mj.jit import njit
+
 GRAVITY = np.array([0.0, 0.0, -9.80665])
 
 
@@ -42,15 +44,12 @@ class StepLoads:
     theta_rear: float
 
 
-from coaster_mj.vehicle.rails import cross as _cross  # noqa: E402
-
-
 class LoadExtractor:
-    """Collects the raw stage arrays of one step; ``finish`` does the maths once for all four.
+    """Accumulates the loads of one step over its four RK4 stages (kernel :func:`accumulate_stage`).
 
-    Per stage only plain copies of mjData arrays (cheap); the geometry (moving wrenches to
-    joint centres, CoM and PMP accelerations, frame rotations) is vectorised over the stage
-    axis and then averaged with the RK4 weights.
+    Per stage MuJoCo's ``mj_rnePostConstraint``, then the geometry (moving wrenches to the
+    joint centres, CoM and PMP accelerations, frame rotations) of that stage, added with its
+    RK4 weight into the step's arrays; ``finish`` hands them out as a :class:`StepLoads`.
     """
 
     def __init__(self, model: mujoco.MjModel, index, vehicle):
@@ -66,106 +65,44 @@ class LoadExtractor:
         self.j_parent = np.array([index.body[j.parent] for j in self.joints])
         self.rot = np.array([index.body["gondola"]] +
                             [mujoco.mj_name2id(model, ob, f"passenger{k}") for k in index.passengers])
-        self.rot_mass = model.body_mass[self.rot]
+        self.rot_mass = model.body_mass[self.rot].copy()
         self.seats = list(index.passengers)
         self.sites = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")] +
                               [index.pmp_site[k] for k in self.seats])
-        self.q_rear = index.joint_qpos["rear"]
+        self.q_rear = int(index.joint_qpos["rear"])
+        self._sel = np.searchsorted(self.tree, self.rot)          # tree index of the rotating bodies
         self._ib = int(np.searchsorted(self.tree, self.beam))
-        self._sel = np.searchsorted(self.tree, self.rot)
-        self._mrot = float(self.rot_mass.sum())
-        nb, ns = model.nbody, len(self.sites)
-        self.buf = {k: np.zeros((4,) + shp) for k, shp in {
-            "cacc": (nb, 6), "cfrc": (nb, 6), "cvel": (nb, 6), "xipos": (nb, 3), "xpos": (nb, 3),
-            "xmat": (nb, 9), "ximat": (nb, 9), "com": (3,), "sx": (ns, 3), "smat": (ns, 9),
-            "theta": (), "xfrc": (6,), "fp": (8, 3), "anc": (16, 3), "efc": (16,)}.items()}
-        self.followers = index.follower_site
-        self.i = 0
+        self.inertia = model.body_inertia[self.tree].copy()
+        self.followers = np.asarray(index.follower_site)
+        nj, nt, npm = len(self.j_child), len(self.tree), len(self.sites) - 1
+        self._shapes = ((nj, 2, 3), (nt, 3), (nt, 3), (npm, 3), (10, 3), (8, 3), (1,))
+        self._size = sum(int(np.prod(s)) for s in self._shapes)
+        self._out = None
+        self._first = True
 
     def begin(self) -> None:
-        self.i = 0
+        """Fresh arrays for a step (a StepLoads handed out keeps its own)."""
+        flat = np.empty(self._size)
+        self._out, k = [], 0
+        for shp in self._shapes:
+            n = int(np.prod(shp))
+            self._out.append(flat[k:k + n].reshape(shp))
+            k += n
+        self._first = True
 
     def stage(self, d: mujoco.MjData, w: float) -> None:
+        """Add one RK4 stage with weight w (mjData at that stage, after its constraint solve)."""
         mujoco.mj_rnePostConstraint(self.m, d)
-        b, i = self.buf, self.i
-        b["cacc"][i] = d.cacc
-        b["cfrc"][i] = d.cfrc_int
-        b["cvel"][i] = d.cvel
-        b["xipos"][i] = d.xipos
-        b["xpos"][i] = d.xpos
-        b["xmat"][i] = d.xmat
-        b["ximat"][i] = d.ximat
-        b["com"][i] = d.subtree_com[self.beam]
-        b["sx"][i] = d.site_xpos[self.sites]
-        b["smat"][i] = d.site_xmat[self.sites]
-        b["theta"][i] = d.qpos[self.q_rear]
-        b["fp"][i] = d.site_xpos[self.followers]
-        b["efc"][i] = d.efc_force[:16]
-        if i == 0:     # constant over the step: applied forces (zero-order hold), anchors
-            b["xfrc"][:] = d.xfrc_applied[self.beam]
-            b["anc"][:] = d.mocap_pos[:16]
-        self.i += 1
+        jft, spec, al, pmp, beam, fw, th = self._out
+        accumulate_stage(w, self._first, d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat,
+                         d.subtree_com, d.site_xpos, d.site_xmat, d.qpos, d.efc_force, d.mocap_pos,
+                         d.xfrc_applied, self.beam, self.tree, self.j_child, self.j_parent, self.rot,
+                         self.rot_mass, self._sel, self._ib, self.sites, self.followers, self.q_rear,
+                         self.inertia, GRAVITY, jft, spec, al, pmp, beam, fw, th)
+        self._first = False
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
-        b = self.buf
-        c = b["com"][:, None, :]                                     # (4, 1, 3)
-        rb = b["xmat"][:, self.beam].reshape(4, 3, 3)                # beam rotation per stage
-        # Joint reactions: child ON parent at the joint centre (= child origin), parent frame.
-        jc, tr, nj, nt = self.j_child, self.tree, len(self.j_child), len(self.tree)
-        g, ib, sel = self.rot[0], self._ib, self._sel
-        f = b["cfrc"][:, jc, 3:]
-        rc = b["xipos"][:, tr] - c
-        om, al = b["cvel"][:, tr, :3], b["cacc"][:, tr, :3]
-        ri = b["ximat"][:, tr].reshape(4, -1, 3, 3)
-        inertia = self.m.body_inertia[tr]
-        wa = np.matmul(np.stack([om, al], axis=2), ri)                          # local w, alpha
-        iw = inertia * wa[:, :, 0]
-        p = b["sx"][:, 1:] - c
-        npm = p.shape[1]
-        og = np.broadcast_to(om[:, sel[0]][:, None], p.shape)
-        # Round 1 of cross products, one call (moment transfer to the joint centres, w x r,
-        # alpha x r, the Euler term w x I w, and the PMP lever arms).
-        x1 = _cross(np.concatenate([c - b["xpos"][:, jc], om, al, wa[:, :, 0], og,
-                                    np.broadcast_to(al[:, sel[0]][:, None], p.shape)], axis=1),
-                    np.concatenate([f, rc, rc, iw, p, p], axis=1))
-        k = np.cumsum([0, nj, nt, nt, nt, npm, npm])
-        tq = b["cfrc"][:, jc, :3] + x1[:, k[0]:k[1]]
-        rp = b["xmat"][:, self.j_parent].reshape(4, -1, 3, 3)
-        jft = -np.matmul(np.stack([f, tq], axis=2), rp)         # R^T v per joint: (4, nj, 2, 3)
-        # Specific force a - g at every tree CoM (world): cacc is the spatial acceleration
-        # (gravity offset included) about the tree CoM; add w x v for the classical one.
-        vel = b["cvel"][:, tr, 3:] + x1[:, k[1]:k[2]]
-        vp = b["cvel"][:, g, None, 3:] + x1[:, k[4]:k[5]]
-        x2 = _cross(np.concatenate([om, og], axis=1), np.concatenate([vel, vp], axis=1))
-        spec = b["cacc"][:, tr, 3:] + x1[:, k[2]:k[3]] + x2[:, :nt]               # (4, nt, 3)
-        ap = b["cacc"][:, g, None, 3:] + x1[:, k[5]:k[6]] + x2[:, nt:]
-        # Euler terms I alpha + w x I w per body (world), from the body inertia frames.
-        eul = np.matmul(ri, (inertia * wa[:, :, 1] + x1[:, k[3]:k[4]])[..., None])[..., 0]
-        ms = self.rot_mass[:, None]
-        crot = (ms * b["xipos"][:, self.rot]).sum(1) / self._mrot               # (4, 3)
-        arot = (ms * spec[:, sel]).sum(1) / self._mrot
-        rr = b["xipos"][:, self.rot] - crot[:, None]
-        hrot = eul[:, sel].sum(1) + (ms * _cross(rr, spec[:, sel] - arot[:, None])).sum(1)
-        # PMP specific forces, passenger frame (sites on the gondola: gondola angular motion).
-        pmp = np.matmul(ap[:, :, None, :], b["smat"][:, 1:].reshape(4, -1, 3, 3))[:, :, 0]
-        # Everything reported in the beam frame: one rotation for all of it.
-        xf = b["xfrc"]
-        world = np.stack([spec[:, ib] + GRAVITY, spec[:, ib], al[:, ib], om[:, ib], arot,
-                          crot - b["sx"][:, 0], hrot, eul[:, ib], xf[:, :3], xf[:, 3:]], axis=1)
-        beam = np.matmul(world, rb)                                             # (4, 10, 3)
-        # Row force f acts on the follower along d(length)/dp = (p - anchor) / length.
-        dvec = b["fp"][:, :, None, :] - b["anc"].reshape(4, 8, 2, 3)
-        dvec /= np.sqrt((dvec * dvec).sum(-1))[..., None]
-        fworld = np.matmul(b["efc"].reshape(4, 8, 1, 2), dvec)[:, :, 0]
-        # One RK4-weighted average over the stages for every reported quantity.
-        parts = (jft, spec, al, pmp, beam, fworld, b["theta"][:, None])
-        flat = _RK4_W @ np.concatenate([x.reshape(4, -1) for x in parts], axis=1)
-        out, k = [], 0
-        for x in parts:
-            n = x[0].size
-            out.append(flat[k:k + n].reshape(x.shape[1:]))
-            k += n
-        jft, spec_a, al_a, pmp_a, beam_a, fworld_a, theta = out
+        jft, spec_a, al_a, pmp_a, beam_a, fworld_a, theta = self._out
         return StepLoads(
             t=t, follower_forces=follower_forces.copy(), follower_world=fworld_a,
             joint_force=dict(zip(self.names, jft[:, 0], strict=True)),
@@ -178,7 +115,138 @@ class LoadExtractor:
             pmp=dict(zip(self.seats, pmp_a, strict=True)), theta_rear=float(theta[0]))
 
 
-_RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
+@njit
+def _cross_add(a0, a1, a2, b0, b1, b2, out, scale):
+    """out += scale * (a x b)."""
+    out[0] += scale * (a1 * b2 - a2 * b1)
+    out[1] += scale * (a2 * b0 - a0 * b2)
+    out[2] += scale * (a0 * b1 - a1 * b0)
+
+
+@njit
+def _rot_t_add(R, v, out, scale):
+    """out += scale * R^T v, R a row-major 3x3 of 9 values (MuJoCo's xmat)."""
+    for a in range(3):
+        out[a] += scale * (R[a] * v[0] + R[3 + a] * v[1] + R[6 + a] * v[2])
+
+
+@njit
+def accumulate_stage(w, first, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos,
+                     site_xmat, qpos, efc, mocap, xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib,
+                     sites, followers, q_rear, inertia, gravity,
+                     out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
+    """Loads of one RK4 stage added with weight w (``first``: the outputs start from zero).
+
+    MuJoCo's ``cacc`` and ``cfrc_int`` are spatial (rotation first) about the subtree CoM c of
+    the root; ``cacc`` carries the gravity offset, so its linear part is a specific force.
+    - joint j (child ON parent at the child origin, parent frame): f = -cfrc[3:],
+      torque -(cfrc[:3] + (c - x_j) x cfrc[3:]) moved from c to the joint centre;
+    - CoM specific force a - g: cacc[3:] + alpha x r + w x (v_c + w x r), r = x_com - c
+      (the spatial acceleration plus w x v for the classical one);
+    - Euler term I alpha + w x I w per body (world), from the inertia frame;
+    - the rotating part (gondola + passengers): CoM, mean specific force and d/dt of its
+      angular momentum about its CoM (Fig. 2.18, eq. 2.11 checks);
+    - PMP specific force in the seat frame (site on the gondola);
+    - follower reactions as world vectors: row force along (p - anchor) / |p - anchor|.
+    """
+    if first:
+        out_j[:] = 0.0
+        out_spec[:] = 0.0
+        out_al[:] = 0.0
+        out_pmp[:] = 0.0
+        out_beam[:] = 0.0
+        out_fw[:] = 0.0
+        out_theta[:] = 0.0
+    c = subtree_com[beam]
+    v = np.empty(3)
+    for j in range(len(jc)):
+        b = jc[j]
+        f = cfrc[b, 3:6]
+        v[:] = cfrc[b, 0:3]
+        _cross_add(c[0] - xpos[b, 0], c[1] - xpos[b, 1], c[2] - xpos[b, 2], f[0], f[1], f[2], v, 1.0)
+        _rot_t_add(xmat[jp[j]], f, out_j[j, 0], -w)
+        _rot_t_add(xmat[jp[j]], v, out_j[j, 1], -w)
+    nt = len(tree)
+    spec = np.zeros((nt, 3))
+    eul = np.zeros((nt, 3))
+    om_l = np.zeros(3)
+    al_l = np.zeros(3)
+    vel = np.empty(3)
+    iw = np.empty(3)
+    t3 = np.empty(3)
+    for i in range(nt):
+        b = tree[i]
+        om, al, RI = cvel[b, 0:3], cacc[b, 0:3], ximat[b]
+        r0, r1, r2 = xipos[b, 0] - c[0], xipos[b, 1] - c[1], xipos[b, 2] - c[2]
+        vel[:] = cvel[b, 3:6]
+        _cross_add(om[0], om[1], om[2], r0, r1, r2, vel, 1.0)
+        spec[i] = cacc[b, 3:6]
+        _cross_add(al[0], al[1], al[2], r0, r1, r2, spec[i], 1.0)
+        _cross_add(om[0], om[1], om[2], vel[0], vel[1], vel[2], spec[i], 1.0)
+        om_l[:] = 0.0
+        al_l[:] = 0.0
+        _rot_t_add(RI, om, om_l, 1.0)
+        _rot_t_add(RI, al, al_l, 1.0)
+        for a in range(3):
+            iw[a] = inertia[i, a] * om_l[a]
+            t3[a] = inertia[i, a] * al_l[a]
+        _cross_add(om_l[0], om_l[1], om_l[2], iw[0], iw[1], iw[2], t3, 1.0)
+        for a in range(3):          # eul = RI t3
+            eul[i, a] = RI[3 * a] * t3[0] + RI[3 * a + 1] * t3[1] + RI[3 * a + 2] * t3[2]
+            out_spec[i, a] += w * spec[i, a]
+            out_al[i, a] += w * al[a]
+    # PMP specific forces: points on the gondola g
+    g = rot[0]
+    og, ag = cvel[g, 0:3], cacc[g, 0:3]
+    for k in range(1, len(sites)):
+        sx = site_xpos[sites[k]]
+        p0, p1, p2 = sx[0] - c[0], sx[1] - c[1], sx[2] - c[2]
+        vel[:] = cvel[g, 3:6]
+        _cross_add(og[0], og[1], og[2], p0, p1, p2, vel, 1.0)
+        t3[:] = cacc[g, 3:6]
+        _cross_add(ag[0], ag[1], ag[2], p0, p1, p2, t3, 1.0)
+        _cross_add(og[0], og[1], og[2], vel[0], vel[1], vel[2], t3, 1.0)
+        _rot_t_add(site_xmat[sites[k]], t3, out_pmp[k - 1], w)
+    # rotating part: CoM, mean specific force, angular momentum rate about its CoM
+    mrot = 0.0
+    crot = np.zeros(3)
+    arot = np.zeros(3)
+    for q in range(len(rot)):
+        mrot += rot_mass[q]
+        for a in range(3):
+            crot[a] += rot_mass[q] * xipos[rot[q], a]
+            arot[a] += rot_mass[q] * spec[sel[q], a]
+    crot /= mrot
+    arot /= mrot
+    hrot = np.zeros(3)
+    for q in range(len(rot)):
+        i = sel[q]
+        hrot += eul[i]
+        _cross_add(xipos[rot[q], 0] - crot[0], xipos[rot[q], 1] - crot[1], xipos[rot[q], 2] - crot[2],
+                   spec[i, 0] - arot[0], spec[i, 1] - arot[1], spec[i, 2] - arot[2], hrot, rot_mass[q])
+    # everything reported in the beam frame
+    rb = xmat[beam]
+    _rot_t_add(rb, spec[ib] + gravity, out_beam[0], w)
+    _rot_t_add(rb, spec[ib], out_beam[1], w)
+    _rot_t_add(rb, cacc[beam, 0:3], out_beam[2], w)
+    _rot_t_add(rb, cvel[beam, 0:3], out_beam[3], w)
+    _rot_t_add(rb, arot, out_beam[4], w)
+    _rot_t_add(rb, crot - site_xpos[sites[0]], out_beam[5], w)
+    _rot_t_add(rb, hrot, out_beam[6], w)
+    _rot_t_add(rb, eul[ib], out_beam[7], w)
+    _rot_t_add(rb, xfrc[beam, 0:3], out_beam[8], w)
+    _rot_t_add(rb, xfrc[beam, 3:6], out_beam[9], w)
+    # follower reactions (world): row force f on the follower along (p - anchor) / length
+    for k in range(len(followers)):
+        fp = site_xpos[followers[k]]
+        for r in range(2):
+            row = 2 * k + r
+            d0, d1, d2 = fp[0] - mocap[row, 0], fp[1] - mocap[row, 1], fp[2] - mocap[row, 2]
+            s = w * efc[row] / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            out_fw[k, 0] += s * d0
+            out_fw[k, 1] += s * d1
+            out_fw[k, 2] += s * d2
+    out_theta[0] += w * qpos[q_rear]
 
 
 def wheel_normals(follower_forces: np.ndarray, names: list, sides: np.ndarray) -> dict:

@@ -8,7 +8,7 @@ anchors before every step keeps the rows exactly on the rail normals (first orde
 follower's offset); the reaction of a row is the normal force in the rail frame.
 
 Re-anchoring is the per-step Python cost, so the rails are evaluated here from per-segment
-cubic coefficients (one gather + one matmul for all 8 followers) rebuilt once from the track's
+cubic coefficients (evaluated by one compiled kernel for all 8 followers) rebuilt once from the track's
 public API: the track's splines are cubic in the heartline s on uniform knots (track layer,
 §2.3.2), so four samples per segment reproduce them exactly.
 """
@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.jit import njit
 
 # Cubic on t in [0, h]: values at t = 0, h/3, 2h/3, h -> coefficients of [1, t, t^2, t^3].
 _FRACS = np.array([0.0, 1 / 3, 2 / 3, 1.0])
@@ -53,7 +54,7 @@ class RailSet:
     holds per segment the cubics (in the local t = s - s_j) of: r, r', r'' (exact: the rails are
     cubic in s), and of the rail frame's left and up normals and the curvature components
     along them (fitted at four points per segment from the exact values; smooth, so the fit
-    error is far below the micrometre). One gather and one matmul then give everything.
+    error is far below the micrometre). One compiled kernel (:func:`project_rails`) then gives everything.
     """
 
     def __init__(self, track):
@@ -74,42 +75,67 @@ class RailSet:
                                       s0, self.h, 8)
             tabs.append(np.concatenate([pos, d1, d2, frame], axis=-1))                  # (m, 4, 17)
         self._c = np.stack(tabs)
-        self._inv_h = 1.0 / self.h
-        self._pow = np.arange(4.0)
 
     def wrap(self, s: np.ndarray) -> np.ndarray:
         if self.closed:
             return np.mod(s, self.length)
         return np.clip(s, 0.0, self.length * (1 - 1e-12))
 
-    def eval(self, rail: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """(n, 17) columns r 0:3, r' 3:6, r'' 6:9, left 9:12, up 12:15, kappa [left, up] 15:17."""
-        k = np.minimum((s * self._inv_h).astype(np.intp), self.m - 1)
-        tp = (s - k * self.h)[:, None] ** self._pow
-        return np.matmul(tp[:, None, :], self._c[rail, k])[:, 0]
-
-    def project(self, rail: np.ndarray, p: np.ndarray, s: np.ndarray):
-        """One Newton step of the closest-point condition from the warm start s.
+    def project(self, rail: np.ndarray, p: np.ndarray, s: np.ndarray, iters: int = 1):
+        """``iters`` Newton steps of the closest-point condition from the warm start s.
 
         Returns (s, r, left, up, kappa) at the corrected s: point, the rail frame's two unit
         normals and the curvature components (n, 2) along them [1/m]. The normals are taken
-        at the warm start (a warm start within 1e-4 m turns them by < 1e-5 rad), made exactly
-        orthonormal to the tangent.
+        at the last warm start (a warm start within 1e-4 m turns them by < 1e-5 rad), made
+        exactly orthonormal to the tangent (kernel :func:`project_rails`).
         """
-        e = self.eval(rail, s)
-        r, r1 = e[:, 0:3], e[:, 3:6]
-        g = np.einsum("ij,ij->i", r1, r1)[:, None]
-        ds = np.einsum("ij,ij->i", p - r, r1)[:, None] / g
-        s = self.wrap(s + ds[:, 0])
-        r = r + ds * r1
-        # Exact orthonormal normals (Gram-Schmidt on the fitted left, up = t x left): with the
-        # anchors up to 1e5 m away a normal 1e-6 off unit length moves an anchor by 0.1 m,
-        # which shows up as a spurious row violation (measured on the spinner crest).
-        t = r1 / np.sqrt(g)
-        lf = e[:, 9:12]
-        left = lf - np.einsum("ij,ij->i", lf, t)[:, None] * t
-        left /= np.sqrt(np.einsum("ij,ij->i", left, left))[:, None]
-        return s, r, left, cross(t, left), e[:, 15:17]
+        n = len(p)
+        s = np.array(s, dtype=float)
+        r, left, up, kappa = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2))
+        project_rails(self._c, self.h, self.length, self.closed, np.asarray(rail, dtype=np.intp),
+                      np.ascontiguousarray(p, dtype=float), s, iters, r, left, up, kappa)
+        return s, r, left, up, kappa
+
+
+@njit
+def project_rails(c, h, length, closed, rail, p, s, iters, r, left, up, kappa):
+    """Closest points of p (n, 3) on their rails by Newton from the warm start s (in place).
+
+    One step per iteration: ds = (p - r).r' / |r'|^2, the new point r + ds r' (first order in
+    ds). The normals: the fitted left made exactly orthonormal to the tangent t (Gram-Schmidt:
+    with the anchors up to 1e5 m away a normal 1e-6 off unit length moves an anchor by 0.1 m,
+    a spurious row violation, measured on the spinner crest), up = t x left. ``c``: the
+    (2, m, 4, 17) segment table of :class:`RailSet`; the row k of segment j is the t^k term.
+    """
+    m = c.shape[1]
+    e = np.empty(17)
+    for i in range(p.shape[0]):
+        for _ in range(iters):
+            si = s[i]
+            k = min(int(si / h), m - 1)
+            t = si - k * h
+            seg = c[rail[i], k]
+            for col in range(17):
+                e[col] = seg[0, col] + t * (seg[1, col] + t * (seg[2, col] + t * seg[3, col]))
+            g = e[3] * e[3] + e[4] * e[4] + e[5] * e[5]
+            ds = ((p[i, 0] - e[0]) * e[3] + (p[i, 1] - e[1]) * e[4] + (p[i, 2] - e[2]) * e[5]) / g
+            snew = si + ds
+            if closed:
+                snew = snew % length
+            else:
+                snew = min(max(snew, 0.0), length * (1 - 1e-12))
+            s[i] = snew
+        for j in range(3):
+            r[i, j] = e[j] + ds * e[3 + j]
+        inv = 1.0 / np.sqrt(g)
+        t0, t1, t2 = e[3] * inv, e[4] * inv, e[5] * inv
+        dot = e[9] * t0 + e[10] * t1 + e[11] * t2
+        l0, l1, l2 = e[9] - dot * t0, e[10] - dot * t1, e[11] - dot * t2
+        nl = 1.0 / np.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        l0, l1, l2 = l0 * nl, l1 * nl, l2 * nl
+        left[i, 0], left[i, 1], left[i, 2] = l0, l1, l2
+        up[i, 0], up[i, 1], up[i, 2] = t1 * l2 - t2 * l1, t2 * l0 - t0 * l2, t0 * l1 - t1 * l0
+        kappa[i, 0], kappa[i, 1] = e[15], e[16]
 
 
 def _segment_coeffs_n(f, s0: np.ndarray, h: float, ncol: int) -> np.ndarray:
@@ -163,31 +189,16 @@ class RailAnchors:
         self.normals = np.zeros((len(self.site), 2, 3))
         self.point = np.zeros((len(self.site), 3))
         self.sign = np.ones((len(self.site), 2))     # +1: anchor on the +n side of the rail
-        self._ds = None                              # last advance of s: warm-start predictor
+        self._ds = np.zeros(len(self.site))          # last advance of s: warm-start predictor ...
+        self._warm = False                           # ... valid after a one-iteration update
 
     def update(self, data: mujoco.MjData, iters: int = 1) -> None:
         """Project the followers (from ``data.site_xpos``) and move the anchors there."""
-        p = data.site_xpos[self.site]
-        s = self.s + self._ds if self._ds is not None else self.s
-        for _ in range(iters):
-            s, r, left, up, kappa = self.rails.project(self.rail, p, s)
+        place_anchors(self.rails._c, self.rails.h, self.rails.length, self.rails.closed, self.rail,
+                      data.site_xpos, self.site, self.s, self._ds, self._warm, iters, self._kmin, self.len0,
+                      self.point, self.normals, self.sign, data.mocap_pos, self.model.eq_data)
         if iters == 1:
-            ds = s - self.s
-            if self.rails.closed:     # an increment across the lap's end is small, not ~ -length
-                half = 0.5 * self.rails.length
-                ds = np.mod(ds + half, 2 * half) - half
-            self._ds = ds
-        self.s = s
-        self.point = r
-        n = self.normals
-        n[:, 0] = left
-        n[:, 1] = up
-        # Signed distance to the osculating centre, 1/kappa, or +L on a (nearly) straight rail.
-        kc = np.where(np.abs(kappa) < self._kmin, self._kmin, kappa)
-        dist = 1.0 / kc
-        self.sign = np.sign(kc)
-        data.mocap_pos[:16] = (r[:, None, :] + dist[:, :, None] * n).reshape(16, 3)
-        self.model.eq_data[:16, 0] = (dist * self.sign).reshape(16) - self.len0
+            self._warm = True
 
     def seed(self, data: mujoco.MjData, track) -> None:
         """Cold start: global projection with the track API, then local Newton refinement."""
@@ -197,13 +208,57 @@ class RailAnchors:
             sel = self.rail == rail_i
             s[sel] = spl.project(p[sel])[0]
         self.s = s
-        self._ds = None
+        self._warm = False
         self.update(data, iters=4)
 
     def offsets(self, data: mujoco.MjData) -> np.ndarray:
         """(8, 2) follower offsets from the rail point along [left, up] normals [m]."""
         d = data.site_xpos[self.site] - self.point
         return np.einsum("kj,knj->kn", d, self.normals)
+
+
+
+@njit
+def place_anchors(c, h, length, closed, rail, site_xpos, site, s, ds, warm, iters, kmin, len0,
+                  point, normals, sign, mocap_pos, eq_data):
+    """The anchor re-placement of :meth:`RailAnchors.update`, in place.
+
+    Followers at ``site_xpos[site]`` projected from s + ds (``warm``: ds the last advance,
+    a predictor) with ``iters`` Newton steps; after a one-step update ds becomes this advance
+    (across the lap's end of a closed track: the small increment, not ~ -length). Each row's
+    anchor goes to the osculating centre r + n / kappa_n, or +L along n where |kappa_n| < 1/L,
+    and the row's length target to that distance (``eq_data[:, 0]`` minus the tendon's length0).
+    """
+    n = len(site)
+    p = np.empty((n, 3))
+    s1 = np.empty(n)
+    for i in range(n):
+        p[i] = site_xpos[site[i]]
+        s1[i] = s[i] + ds[i] if warm else s[i]
+    kappa = np.empty((n, 2))
+    left, up = np.empty((n, 3)), np.empty((n, 3))
+    project_rails(c, h, length, closed, rail, p, s1, iters, point, left, up, kappa)
+    half = 0.5 * length
+    for i in range(n):
+        if iters == 1:
+            d = s1[i] - s[i]
+            if closed:
+                d = (d + half) % length - half
+            ds[i] = d
+        s[i] = s1[i]
+        normals[i, 0] = left[i]
+        normals[i, 1] = up[i]
+        for a in range(2):
+            kc = kappa[i, a]
+            if abs(kc) < kmin:
+                kc = kmin
+            dist = 1.0 / kc
+            sg = 1.0 if kc > 0 else (-1.0 if kc < 0 else 0.0)
+            sign[i, a] = sg
+            row = 2 * i + a
+            for j in range(3):
+                mocap_pos[row, j] = point[i, j] + dist * normals[i, a, j]
+            eq_data[row, 0] = dist * sg - len0[row]
 
 
 def assemble(model: mujoco.MjModel, data: mujoco.MjData, anchors: RailAnchors, track, keep_dofs,

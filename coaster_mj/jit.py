@@ -1,0 +1,23 @@
+"""Compiled per-step kernels: ``njit`` is numba's, cached on disk.
+
+Why numba (added to the design card's libraries, issues 8 and 9): the simulation's per-step
+work outside MuJoCo is geometry on arrays of 8 to 30 rows (rail projection of the followers,
+the loads of a step, the wheel forces). In numpy that is dozens of calls whose ~1 us fixed
+cost each, not the arithmetic, set the step time: the re-anchoring alone took 42 us and the
+loads of one step 190 us against MuJoCo's 11 us per ``mj_forward`` (measured on this
+machine). Compiled loops do the same arithmetic in a few microseconds. Numba compiles plain
+Python functions, so the kernels stay readable, testable and callable from Python.
+
+Kernels are compiled on their first call and cached beside the source (``__pycache__``), or
+under ``NUMBA_CACHE_DIR``; the first run on a new install pays the compilation once.
+"""
+
+from __future__ import annotations
+
+import numba
+
+
+def njit(fn):
+    """numba.njit with the project's settings: on-disk cache, no GIL, IEEE division (a / 0 is
+    inf or nan as in numpy, not an exception)."""
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
