@@ -15,12 +15,14 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.jit import njit
+from coaster_mj.sim import mjc
 from coaster_mj.sim.constraints import RailAnchors, place_car
-from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, wheel_normals
+from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, accumulate_stage, wheel_normals
 from coaster_mj.vehicle.mjcf import build_model
 
-_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0     # RK4 weights
-_C = (0.5, 0.5, 1.0)                          # RK4 stage offsets
+_W = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)     # RK4 weights
+_C = (0.0, 0.5, 0.5, 1.0)                            # RK4 stage offsets
 
 
 class SimulationError(CoasterError):
@@ -135,6 +137,8 @@ class Simulation:
         self.reanchor_every = int(reanchor_every or vehicle.constraints.reanchor_every)
         self.anchors = RailAnchors(self.model, self.index, track, vehicle.constraints.anchor_distance)
         self.extractor = LoadExtractor(self.model, self.index, vehicle)
+        self.extractor.bind(self.data)
+        self._m_addr, self._d_addr = self.model._address, self.data._address
         self.callbacks = []
         self._b_beam = self.index.body["beam"]
         self._q_pivot = self.index.joint_qpos["pivot"]
@@ -227,40 +231,20 @@ class Simulation:
         else:
             mujoco.mj_forward(m, d)
             self._check()
-        want_loads = self._force_loads or (self.loads_every and self.steps % self.loads_every == 0)
+        want_loads = bool(self._force_loads or (self.loads_every and self.steps % self.loads_every == 0))
         ext = self.extractor
         if want_loads:
             ext.begin()
-        q0, v0, acc, vel, efc = self._q0, self._v0, self._acc, self._vel, self._efc
-        qpos, qvel, qacc = self._qpos, self._qvel, self._qacc
-        q0[:] = qpos
-        v0[:] = qvel
-        dt = self.dt
         t0 = d.time
-        integrate, forward = mujoco.mj_integratePos, mujoco.mj_forward
-        for i in range(4):
-            if i:
-                c = _C[i - 1] * dt
-                qpos[:] = q0
-                integrate(m, qpos, vel[i - 1], c)
-                np.multiply(acc[i - 1], c, out=qvel)
-                qvel += v0
-                forward(m, d)
-            vel[i] = qvel
-            acc[i] = qacc
-            efc[i] = d.efc_force   # efc arrays live in the per-step arena: fetch each stage
-            if want_loads:
-                ext.stage(d, _W[i])
-        np.dot(_W, vel, out=self._vsum)
-        qpos[:] = q0
-        integrate(m, qpos, self._vsum, dt)
-        np.dot(_W, acc, out=qvel)
-        qvel *= dt
-        qvel += v0
-        d.time = t0 + dt
-        # Row force f acts along d(length)/dq: on the follower it is -f along the unit vector
-        # to the anchor, i.e. -sign * f along the rail normal.
-        self.follower_forces[:] = -(_W @ efc).reshape(8, 2) * self.anchors.sign
+        # The three further stages, the RK4 update and the averaged follower forces in one
+        # compiled kernel calling MuJoCo's C functions (mjc.py); ``efc_force`` keeps its place
+        # in the arena over the step: the model has no contacts, limits or friction loss, so
+        # every stage makes the same 16 rows (checked in _check).
+        rk4_step(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr, self._d_addr,
+                 self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0, self._v0, self._acc,
+                 self._vel, self._efc, self._vsum, self.anchors.sign, self.follower_forces, want_loads,
+                 *ext.args, *ext.out)
+        d.time = t0 + self.dt
         if want_loads:
             self.last = ext.finish(t0, self.follower_forces)
             self._force_loads = False
@@ -268,7 +252,11 @@ class Simulation:
 
     def _check(self) -> None:
         """Stop on NaN or a follower off its rail by more than max_drift (stage-1 violation)."""
-        viol = np.abs(self.data.efc_pos[:16]).max()
+        d = self.data
+        if d.nefc != 16:
+            raise SimulationError(f"t = {self.t:.4f} s: {d.nefc} constraint rows instead of the 16 rail rows "
+                                  "(the model must have no contacts, joint limits or friction loss)")
+        viol = np.abs(d.efc_pos[:16]).max()
         if not viol < self.max_drift:
             what = "NaN in the state" if not np.isfinite(viol) else f"follower {viol * 1e3:.2f} mm off its rail"
             raise SimulationError(f"simulation unstable at t = {self.t:.4f} s, s = {self.s:.3f} m: {what} "
@@ -309,3 +297,51 @@ class Simulation:
         mujoco.mj_kinematics(self.model, self.data)
         self.anchors.update(self.data, iters=2)
         return self.anchors.offsets(self.data)
+
+
+@njit
+def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, qvel, qacc, efc, q0, v0,
+             acc, vel, efcs, vsum, sign, ff, loads,
+             cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos, site_xmat, qpos_l, mocap,
+             xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib, sites, followers, q_rear, inertia, gravity,
+             out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
+    """Stages 2-4 of the classical RK4 step and its update, stage 1 being in mjData already.
+
+    Stage i starts from q0 (+) c_i dt vel[i-1], v0 + c_i dt acc[i-1] (c = 0, 1/2, 1/2, 1;
+    positions through ``mj_integratePos``, quaternions included), as MuJoCo's own RK4; the
+    step applies the weighted means (1, 2, 2, 1)/6 of the stage velocities, accelerations and
+    row forces. The follower reactions ``ff`` (8, 2): row force f acts along d(length)/dq,
+    i.e. on the follower -sign f along the rail normal. ``loads``: add every stage's loads
+    (``mj_rnePostConstraint`` + :func:`accumulate_stage` with the arguments from ``cacc`` on;
+    explicit, not ``*args``: numba's dispatcher types a star-argument tuple in Python, 0.3 ms).
+    """
+    nv = qvel.shape[0]
+    nr = efcs.shape[1]
+    q0[:] = qpos
+    v0[:] = qvel
+    for i in range(4):
+        if i > 0:
+            c = _C[i] * dt
+            qpos[:] = q0
+            mjc.call_mppd(integrate_pos, m, qpos.ctypes.data, vel[i - 1].ctypes.data, c)
+            for k in range(nv):
+                qvel[k] = v0[k] + c * acc[i - 1, k]
+            mjc.call_mdii(forward_skip, m, d, mjc.STAGE_NONE, 0)
+        vel[i] = qvel
+        acc[i] = qacc
+        efcs[i] = efc[:nr]
+        if loads:
+            mjc.call_md(rne_post_constraint, m, d)
+            accumulate_stage(_W[i], i == 0, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com,
+                             site_xpos, site_xmat, qpos_l, mocap, xfrc, beam, tree, jc, jp, rot, rot_mass, sel,
+                             ib, sites, followers, q_rear, inertia, gravity, out_j, out_spec, out_al, out_pmp,
+                             out_beam, out_fw, out_theta)
+    for k in range(nv):
+        vsum[k] = _W[0] * vel[0, k] + _W[1] * vel[1, k] + _W[2] * vel[2, k] + _W[3] * vel[3, k]
+    qpos[:] = q0
+    mjc.call_mppd(integrate_pos, m, qpos.ctypes.data, vsum.ctypes.data, dt)
+    for k in range(nv):
+        qvel[k] = v0[k] + dt * (_W[0] * acc[0, k] + _W[1] * acc[1, k] + _W[2] * acc[2, k] + _W[3] * acc[3, k])
+    for j in range(nr):
+        f = _W[0] * efcs[0, j] + _W[1] * efcs[1, j] + _W[2] * efcs[2, j] + _W[3] * efcs[3, j]
+        ff[j // 2, j % 2] = -f * sign[j // 2, j % 2]

@@ -47,9 +47,10 @@ class StepLoads:
 class LoadExtractor:
     """Accumulates the loads of one step over its four RK4 stages (kernel :func:`accumulate_stage`).
 
-    Per stage MuJoCo's ``mj_rnePostConstraint``, then the geometry (moving wrenches to the
-    joint centres, CoM and PMP accelerations, frame rotations) of that stage, added with its
-    RK4 weight into the step's arrays; ``finish`` hands them out as a :class:`StepLoads`.
+    Per stage (inside the engine's RK4 kernel) MuJoCo's ``mj_rnePostConstraint``, then the
+    geometry (moving wrenches to the joint centres, CoM and PMP accelerations, frame
+    rotations) of that stage, added with its RK4 weight into the step's arrays ``out``
+    (fresh from :meth:`begin`); ``finish`` hands them out as a :class:`StepLoads`.
     """
 
     def __init__(self, model: mujoco.MjModel, index, vehicle):
@@ -76,33 +77,27 @@ class LoadExtractor:
         self.followers = np.asarray(index.follower_site)
         nj, nt, npm = len(self.j_child), len(self.tree), len(self.sites) - 1
         self._shapes = ((nj, 2, 3), (nt, 3), (nt, 3), (npm, 3), (10, 3), (8, 3), (1,))
-        self._size = sum(int(np.prod(s)) for s in self._shapes)
-        self._out = None
-        self._first = True
+        self._sizes = [int(np.prod(s)) for s in self._shapes]
+        self._size = sum(self._sizes)
+
+    def bind(self, d: mujoco.MjData) -> None:
+        """The kernel's fixed arguments: views into d (fixed for its lifetime) and the indices."""
+        self.args = (d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat, d.subtree_com,
+                     d.site_xpos, d.site_xmat, d.qpos, d.mocap_pos, d.xfrc_applied, self.beam, self.tree,
+                     self.j_child, self.j_parent, self.rot, self.rot_mass, self._sel, self._ib, self.sites,
+                     self.followers, self.q_rear, self.inertia, GRAVITY)
+        self.begin()
 
     def begin(self) -> None:
         """Fresh arrays for a step (a StepLoads handed out keeps its own)."""
         flat = np.empty(self._size)
-        self._out, k = [], 0
-        for shp in self._shapes:
-            n = int(np.prod(shp))
-            self._out.append(flat[k:k + n].reshape(shp))
+        self.out, k = [], 0
+        for shp, n in zip(self._shapes, self._sizes, strict=True):
+            self.out.append(flat[k:k + n].reshape(shp))
             k += n
-        self._first = True
-
-    def stage(self, d: mujoco.MjData, w: float) -> None:
-        """Add one RK4 stage with weight w (mjData at that stage, after its constraint solve)."""
-        mujoco.mj_rnePostConstraint(self.m, d)
-        jft, spec, al, pmp, beam, fw, th = self._out
-        accumulate_stage(w, self._first, d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat,
-                         d.subtree_com, d.site_xpos, d.site_xmat, d.qpos, d.efc_force, d.mocap_pos,
-                         d.xfrc_applied, self.beam, self.tree, self.j_child, self.j_parent, self.rot,
-                         self.rot_mass, self._sel, self._ib, self.sites, self.followers, self.q_rear,
-                         self.inertia, GRAVITY, jft, spec, al, pmp, beam, fw, th)
-        self._first = False
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
-        jft, spec_a, al_a, pmp_a, beam_a, fworld_a, theta = self._out
+        jft, spec_a, al_a, pmp_a, beam_a, fworld_a, theta = self.out
         return StepLoads(
             t=t, follower_forces=follower_forces.copy(), follower_world=fworld_a,
             joint_force=dict(zip(self.names, jft[:, 0], strict=True)),
@@ -131,8 +126,8 @@ def _rot_t_add(R, v, out, scale):
 
 
 @njit
-def accumulate_stage(w, first, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos,
-                     site_xmat, qpos, efc, mocap, xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib,
+def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos,
+                     site_xmat, qpos, mocap, xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib,
                      sites, followers, q_rear, inertia, gravity,
                      out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
     """Loads of one RK4 stage added with weight w (``first``: the outputs start from zero).
