@@ -21,3 +21,10 @@ def njit(fn):
     """numba.njit with the project's settings: on-disk cache, no GIL, IEEE division (a / 0 is
     inf or nan as in numpy, not an exception)."""
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+def vectorize(fn):
+    """numba.vectorize over float64 arguments, cached: one scalar formula that numpy calls on
+    arrays (a ufunc) and the kernels call on scalars."""
+    sig = "float64({})".format(", ".join(["float64"] * fn.__code__.co_argcount))
+    return numba.vectorize([sig], cache=True, nopython=True)(fn)

@@ -98,6 +98,11 @@ class StepContext:
         self.data.qfrc_applied[self._sim.index.joint_dof[joint]] += float(value)
         self._sim._applied = True
 
+    def mark_applied(self) -> None:
+        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly (a compiled
+        callback): they are cleared before the next step like those of the methods here."""
+        self._sim._applied = True
+
     def apply_tangential(self, force: float) -> None:
         b = self._sim._b_beam
         self.data.xfrc_applied[b, :3] += float(force) * self.data.xmat[b].reshape(3, 3)[:, 0]

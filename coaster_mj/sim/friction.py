@@ -26,6 +26,7 @@ from scipy.special import ellipe, ellipk
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.jit import vectorize
 
 WHEEL_TYPES = ("running", "guide", "upstop")
 
@@ -307,13 +308,12 @@ class WheelFrictionModel:
     def rolling(self, N):
         """(mu, P) per wheel for normal loads N (n_wheels,)."""
         N = np.maximum(N, 0.0)
-        mu = self.mu1 * np.cbrt(N)
+        mu = wheel_rolling_coeff(self.mu1, N)
         return mu, mu * N
 
-    def bearing(self, N, v: float):
-        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
+    def bearing_coeffs(self, v: float):
+        """(A, B) per wheel at car speed v [m/s]: bearing resistance A N^0.31 + B N [N]."""
         p, lub, nb = self.params, self.params.lubrication, self.params.bearings_per_wheel
-        N = np.maximum(N, 0.0)
         A, B = self._A, self._B
         for j, t in enumerate(WHEEL_TYPES):
             brg, Rx = p.wheel_bearing[t], p.wheel_radius[t]
@@ -321,4 +321,21 @@ class WheelFrictionModel:
             # n_b bearings at N/n_b each: sum of G_rr ~ n_b^(1-0.31) N^0.31, of G_sl ~ N
             A[j] = 1e-3 * rr_speed * brg.R1 * brg.dm**2.38 * nb ** (1.0 - 0.31) / Rx
             B[j] = 1e-3 * brg.S1 * brg.dm**0.82 * mu_sl / Rx
-        return A[self._tidx] * N**0.31 + B[self._tidx] * N
+        return A[self._tidx], B[self._tidx]
+
+    def bearing(self, N, v: float):
+        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
+        A, B = self.bearing_coeffs(v)
+        return wheel_bearing_resistance(A, B, np.maximum(N, 0.0))
+
+
+@vectorize
+def wheel_rolling_coeff(mu1, N):
+    """mu = mu1 N^(1/3) (eq. 2.4 with b ~ N^(1/3), eq. E.5-E.6); mu1: mu at N = 1 N; 0 for N <= 0."""
+    return mu1 * np.cbrt(N) if N > 0.0 else 0.0
+
+
+@vectorize
+def wheel_bearing_resistance(A, B, N):
+    """A N^0.31 + B N [N] (eq. F.7, F.9 with F_a = 0: SKF moment of the wheel's bearings / R_x)."""
+    return A * N**0.31 + B * N if N > 0.0 else 0.0

@@ -10,8 +10,6 @@ stage (§2.8 validations).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 
@@ -20,28 +18,67 @@ from coaster_mj.jit import njit
 GRAVITY = np.array([0.0, 0.0, -9.80665])
 
 
-@dataclass
 class StepLoads:
-    """RK4-averaged loads of one step (start time ``t``); frames as in docs/interfaces.md."""
-    t: float
-    follower_forces: np.ndarray          # (8, 2) [lat, up] rail frame, on the follower
-    follower_world: np.ndarray           # (8, 3) the same reactions as world vectors (stage rows)
-    joint_force: dict                    # joint -> (3,) child ON parent at the centre, parent frame
-    joint_torque: dict
-    com_acc: dict                        # body -> (3,) kinematic CoM acceleration, world
-    com_alpha: dict                      # body -> (3,) angular acceleration, world
-    com_acc_beam: np.ndarray             # beam CoM kinematic acceleration, beam frame
-    beam_spec_acc: np.ndarray            # beam CoM specific force a - g, beam frame
-    beam_alpha: np.ndarray               # beam angular acceleration, beam frame
-    beam_omega: np.ndarray               # beam angular velocity, beam frame
-    rot_com_acc: np.ndarray              # rotating-part CoM specific force a - g, beam frame
-    rot_lever: np.ndarray                # rotating-part CoM minus pivot centre, beam frame
-    rot_euler: np.ndarray                # d/dt of the rotating part's spin-free angular momentum
-    #                                      about its CoM (sum I alpha + w x I w), beam frame
-    beam_euler: np.ndarray               # I alpha + w x I w of the beam about its CoM, beam frame
-    applied_beam: np.ndarray             # (6,) applied force, torque on the beam (beam frame, about its CoM)
-    pmp: dict                            # seat -> (3,) specific force a - g, passenger frame
-    theta_rear: float
+    """RK4-averaged loads of one step (start time ``t``); frames as in docs/interfaces.md.
+
+    A view over the step's one flat array ``flat`` (laid out by :class:`LoadExtractor`,
+    ``layout``: block name -> slice, shape); the fields are made on first access:
+
+    - ``follower_forces`` (8, 2) [lat, up] rail frame, on the follower;
+      ``follower_world`` (8, 3) the same reactions as world vectors (stage rows);
+    - ``joint_force`` / ``joint_torque``: joint -> (3,) child ON parent at the centre, parent frame;
+    - ``com_acc`` / ``com_alpha``: body -> (3,) kinematic CoM acceleration / angular acceleration, world;
+    - beam frame: ``com_acc_beam`` (kinematic), ``beam_spec_acc`` (a - g), ``beam_alpha``,
+      ``beam_omega``, ``rot_com_acc`` (rotating-part CoM a - g), ``rot_lever`` (rotating-part CoM
+      minus pivot centre), ``rot_euler`` (d/dt of the rotating part's spin-free angular momentum
+      about its CoM, sum I alpha + w x I w), ``beam_euler`` (I alpha + w x I w of the beam about
+      its CoM), ``applied_beam`` (6,) applied force, torque on the beam (about its CoM);
+    - ``pmp``: seat -> (3,) specific force a - g, passenger frame; ``theta_rear`` [rad].
+    """
+
+    _BEAM = ("com_acc_beam", "beam_spec_acc", "beam_alpha", "beam_omega", "rot_com_acc", "rot_lever",
+             "rot_euler", "beam_euler")
+
+    def __init__(self, t: float, follower_forces: np.ndarray, flat: np.ndarray, ext: LoadExtractor):
+        self.t = t
+        self.follower_forces = follower_forces
+        self.flat = flat
+        self._ext = ext
+        self._cache = {}
+
+    def block(self, name: str) -> np.ndarray:
+        """One block of ``flat`` (names of LoadExtractor.layout) in its shape (a view)."""
+        sl, shape = self._ext.layout[name]
+        return self.flat[sl].reshape(shape)
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        cache = self.__dict__["_cache"]
+        if name not in cache:
+            cache[name] = self._field(name)
+        return cache[name]
+
+    def _field(self, name):
+        ext = self._ext
+        if name == "follower_world":
+            return self.block("follower_world")
+        if name in ("joint_force", "joint_torque"):
+            j = self.block("joint")
+            return dict(zip(ext.names, j[:, 0 if name == "joint_force" else 1], strict=True))
+        if name == "com_acc":
+            return dict(zip(ext.tree_names, self.block("spec_acc") + GRAVITY, strict=True))
+        if name == "com_alpha":
+            return dict(zip(ext.tree_names, self.block("alpha"), strict=True))
+        if name in self._BEAM:
+            return self.block("beam")[self._BEAM.index(name)]
+        if name == "applied_beam":
+            return self.block("beam")[8:10].reshape(6).copy()
+        if name == "pmp":
+            return dict(zip(ext.seats, self.block("pmp"), strict=True))
+        if name == "theta_rear":
+            return float(self.block("theta")[0])
+        raise AttributeError(name)
 
 
 class LoadExtractor:
@@ -79,6 +116,11 @@ class LoadExtractor:
         self._shapes = ((nj, 2, 3), (nt, 3), (nt, 3), (npm, 3), (10, 3), (8, 3), (1,))
         self._sizes = [int(np.prod(s)) for s in self._shapes]
         self._size = sum(self._sizes)
+        # block name -> (slice of the flat array, shape), in the kernel's output order
+        names = ("joint", "spec_acc", "alpha", "pmp", "beam", "follower_world", "theta")
+        ends = np.cumsum([0, *self._sizes])
+        self.layout = {n: (slice(int(ends[i]), int(ends[i + 1])), shp)
+                       for i, (n, shp) in enumerate(zip(names, self._shapes, strict=True))}
 
     def bind(self, d: mujoco.MjData) -> None:
         """The kernel's fixed arguments: views into d (fixed for its lifetime) and the indices."""
@@ -90,24 +132,14 @@ class LoadExtractor:
 
     def begin(self) -> None:
         """Fresh arrays for a step (a StepLoads handed out keeps its own)."""
-        flat = np.empty(self._size)
+        self.flat = flat = np.empty(self._size)
         self.out, k = [], 0
         for shp, n in zip(self._shapes, self._sizes, strict=True):
             self.out.append(flat[k:k + n].reshape(shp))
             k += n
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
-        jft, spec_a, al_a, pmp_a, beam_a, fworld_a, theta = self.out
-        return StepLoads(
-            t=t, follower_forces=follower_forces.copy(), follower_world=fworld_a,
-            joint_force=dict(zip(self.names, jft[:, 0], strict=True)),
-            joint_torque=dict(zip(self.names, jft[:, 1], strict=True)),
-            com_acc=dict(zip(self.tree_names, spec_a + GRAVITY, strict=True)),
-            com_alpha=dict(zip(self.tree_names, al_a, strict=True)),
-            com_acc_beam=beam_a[0], beam_spec_acc=beam_a[1], beam_alpha=beam_a[2], beam_omega=beam_a[3],
-            rot_com_acc=beam_a[4], rot_lever=beam_a[5], rot_euler=beam_a[6], beam_euler=beam_a[7],
-            applied_beam=np.concatenate([beam_a[8], beam_a[9]]),
-            pmp=dict(zip(self.seats, pmp_a, strict=True)), theta_rear=float(theta[0]))
+        return StepLoads(t, follower_forces.copy(), self.flat, self)
 
 
 @njit

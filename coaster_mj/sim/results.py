@@ -69,7 +69,9 @@ class TimeseriesWriter:
         self.index = {n: i for i, n in enumerate(self.names)}
         meta = {"units": json.dumps(units), **{k: str(v) for k, v in metadata.items()}}
         self.schema = pa.schema([(n, pa.float64()) for n in self.names], metadata=meta)
-        self.writer = pq.ParquetWriter(self.path, self.schema, compression="zstd")
+        # no dictionary encoding: float columns of a simulation hardly repeat, and it doubled the
+        # write time (10.5 vs 24 ms per 2000 rows of 150 columns, smaller files; measured)
+        self.writer = pq.ParquetWriter(self.path, self.schema, compression="zstd", use_dictionary=False)
         self.buf = np.empty((rows_per_group, len(self.names)))
         self.n = 0
         self.rows = 0

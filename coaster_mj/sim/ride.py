@@ -42,6 +42,15 @@ from coaster_mj.sim.friction import (
     pivot_bearing_moment,
 )
 from coaster_mj.sim.results import TimeseriesWriter, ride_columns
+from coaster_mj.sim.ride_kernels import (
+    apply_forces,
+    friction_stats,
+    held_work,
+    max_drift,
+    point_velocities,
+    ride_state,
+    wheel_forces,
+)
 from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
 
 G = 9.80665
@@ -105,16 +114,14 @@ class RideForces:
         # bodies the 26 forces act on: 24 wheel holders, the gondola (its drag), the beam (chassis drag)
         self.pbody_force = np.concatenate([self.cbody, [b_gond, b_beam]])
         hold, inv = np.unique(self.pbody_force, return_inverse=True)
-        self.holder_ids = hold
-        self.A = np.zeros((len(hold), len(self.pbody_force)))   # sums point forces per body
-        self.A[inv, np.arange(len(self.pbody_force))] = 1.0
-        self.F = np.zeros((len(self.pbody_force), 3))
-        self.FT = np.zeros((len(self.pbody_force), 6))
+        self.holder_ids = hold                       # bodies that get point forces ...
+        self.hold = inv.astype(np.intp)              # ... and each point's body among them
+        self.AFT = np.zeros((len(hold), 6))          # held wrench per body (xfrc_applied convention)
         side = {f.bogie: f.side for f in veh.followers()}
         self.G = assignment_matrix(self.ws, follower_names(), side)
         self.fm = WheelFrictionModel(self.ws.types, params.friction)
         self.inv_vreg = 1.0 / params.friction.v_reg
-        self.zeros24 = np.zeros(len(self.ws.names))
+        self.j_pivot = sim.extractor.names.index("pivot")
         self.is_run = np.array([t == "running" for t in self.ws.types])
         # the other wheel of the same type on the same bogie (its pair), for the thesis-style mu
         self.pair = np.array([next(j for j, (t2, b2, i2) in enumerate(zip(self.ws.types, self.ws.bogie, self.ws.station,
@@ -127,6 +134,15 @@ class RideForces:
         self.root = int(m.body_rootid[self.b_beam])
         self.pbody = np.concatenate([self.cbody, [self.b_beam, self.b_beam]])  # the axis point moves with the beam
         self.P = np.zeros((len(self.pbody), 3))
+        self.vel = np.zeros((len(self.pbody), 3))
+        self.vel_ref = np.zeros((len(self.pbody), 3))    # point velocities at the last refresh
+        nw = len(self.ws.names)
+        self.N, self.mu, self.Frr, self.Fbr, self.c_rr, self.c_br = (np.zeros(nw) for _ in range(6))
+        self.state = np.zeros(11)
+        self.fstats = np.zeros(6)
+        self._dof_base = sim.index.joint_dof["base"]
+        self._q_pivot = sim.index.joint_qpos["pivot"]
+        self._xfrc, self._qfrc = d.xfrc_applied, d.qfrc_applied
         self.site_pivot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")
         self.gondola_h = float(veh.bodies["gondola"].com[2] - veh.joints["pivot"].anchor[2])
         self.dof_pivot = sim.index.joint_dof["pivot"]
@@ -151,13 +167,15 @@ class RideForces:
         self.held = None          # (point velocities, spin rate, t) at the last force refresh
         self.prev_ctl = None      # last step's control force (world), beam CoM velocity, torque, rate
         # running summaries
-        self.stats = {"v_max": 0.0, "mu_run_sum": 0.0, "mu_run_n": 0, "mu_guide_sum": 0.0, "mu_guide_n": 0,
-                      "drift_max": 0.0, "mu_run_pair_sum": 0.0, "mu_guide_pair_sum": 0.0}
+        self.v_max = 0.0
+        self.drift_max = 0.0
+        self.Dg = self.Dc = self.M = self.T_br = self.c_g = self.c_c = 0.0
         self.pending = None
         self.cols = writer.index if writer is not None else None
         if writer is not None:
             self.col_N, self.col_Frr, self.col_Fbr = (np.array([writer.index[f"wheel_{w}_{q}"] for w in self.ws.names])
                                                       for q in ("N", "Frr", "Fbr"))
+            self.load_cols, self.load_src = load_columns(writer.index, sim.extractor, sim.index.passengers)
         self.body_writer = None
         self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
         seats = sim.index.passengers
@@ -177,105 +195,82 @@ class RideForces:
 
     # -- the step ------------------------------------------------------------------------------
     def __call__(self, ctx) -> None:
-        d, opt = self.d, self.opt
-        t, dt = ctx.t, ctx.dt
-        s = self.unwrap(self.beam_s(ctx.follower_s))
-        v, th, om = ctx.v, ctx.gondola_angle, ctx.gondola_rate
-        xb = d.xmat[self.b_beam].reshape(3, 3)
+        d, opt, sim = self.d, self.opt, self.sim
+        t, dt = float(d.time), sim.dt
+        st = self.state
+        ride_state(sim.anchors.s, self.L, self.closed, self.s_offset, d.xmat, d.qpos, d.qvel, d.cvel, d.xipos,
+                   d.subtree_com, self.b_beam, self.root, self._dof_base, self._q_pivot, self.dof_pivot, st)
+        s_raw, v, th, om, g_t, vc0, vc1, vc2, x0, x1, x2 = st.tolist()
+        s = self.unwrap(s_raw)
+        vc = (vc0, vc1, vc2)
+        if self.prev_ctl is not None:     # work of last step's control force and gondola torque
+            f, w0, T, om0 = self.prev_ctl
+            self.W["control"] += 0.5 * dt * (f[0] * (w0[0] + vc0) + f[1] * (w0[1] + vc1) + f[2] * (w0[2] + vc2)
+                                             + T * (om0 + om))
 
-        self._control_work(xb, om, dt)
         if self.k % self.n_force == 0:
             # points the forces act at: 24 wheel contacts, the gondola axis point, the beam CoM;
             # their velocities from the com-based body velocities (cvel about the root subtree CoM)
-            P = self.P
-            P[:24] = d.site_xpos[self.csite]
-            P[24] = d.site_xpos[self.site_pivot] + self.gondola_h * xb[:, 2]
-            P[25] = d.xipos[self.b_beam]
-            cv = d.cvel[self.pbody]
-            vel = cv[:, 3:] + _cross(cv[:, :3], P - d.subtree_com[self.root])
-            self._held_work(vel, om, t)
-            self._update_forces(ctx, vel, P, v, th, om)
-            self.held = (vel, om, t)
-        # the applied point forces (held between refreshes) and the pivot bearing moment
-        d.xfrc_applied[self.holder_ids] += self.AFT
-        T_br = self.T_br
+            point_velocities(d.site_xpos, d.xipos, d.cvel, d.subtree_com, d.xmat, self.csite, self.site_pivot,
+                             self.gondola_h, self.b_beam, self.root, self.pbody, self.P, self.vel)
+            self._held_work(om, t)
+            self._update_forces(ctx, v, th, om)
+            self.vel_ref, self.vel = self.vel, self.vel_ref
+            self.held = (om, t)
 
-        # motion control
-        out = self.ctl.update(t, dt, s, v, -G * float(xb[2, 0]), th, om)
-        if out.force:
-            ctx.apply_tangential(out.force)
-        ctx.apply_joint("pivot", out.torque + T_br)   # always called: marks the step as loaded
+        # motion control; then the held point forces, the control force and the pivot torque
+        # (control + bearing moment) into MuJoCo's applied forces
+        out = self.ctl.update(t, dt, s, v, g_t, th, om)
+        apply_forces(self._xfrc, self._qfrc, self.holder_ids, self.AFT, self.b_beam, out.force, x0, x1, x2,
+                     self.dof_pivot, out.torque + self.T_br)
+        ctx.mark_applied()
         self.done = out.done
-
-        N, mu, Frr, Fbr, Dg, Dc, M = self.cache[:7]
-        self.prev_ctl = ((out.force * xb[:, 0]).tolist(), self.vc, out.torque, om)
+        self.prev_ctl = ((out.force * x0, out.force * x1, out.force * x2), vc, out.torque, om)
         # rows: the loads of a staged step arrive with the next step
-        if self.pending is not None and ctx.loads is not None and ctx.loads.t == self.pending[0]:
+        if self.pending is not None and ctx.loads is not None and ctx.loads.t == self.pending:
             if self.writer is not None:
                 self._write_row(ctx.loads)
             self.pending = None
         if self.k % self.n_out == 0:
-            self._stage_row(ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M)
-        if abs(v) > self.stats["v_max"]:
-            self.stats["v_max"] = abs(v)
+            self._stage_row(t, s, v, th, om, out)
+        if abs(v) > self.v_max:
+            self.v_max = abs(v)
         if opt.progress is not None and self.k % 100 == 0:
             opt.progress(t, s % self.L if self.closed else s)
         self.k += 1
 
-    def _update_forces(self, ctx, vel, P, v, th, om) -> None:
+    def _update_forces(self, ctx, v, th, om) -> None:
         """Friction and drag of this step from the previous step's loads (held n_force steps)."""
-        d, p, opt = self.d, self.p, self.opt
-        # wheels: normal forces of the previous step -> rolling and bearing resistance
-        N = np.maximum(self.G @ ctx.follower_forces.reshape(-1), 0.0)
-        F = self.F                                   # force per point (26, 3), this step
+        p, opt = self.p, self.opt
+        vel = self.vel
         if opt.friction:
-            vw = vel[:24]
-            spd = np.sqrt(np.einsum("ij,ij->i", vw, vw))
-            mu = self.fm.mu1 * np.cbrt(N)
-            reg = np.tanh(spd * self.inv_vreg)
-            Frr = mu * N * reg
-            Fbr = self.fm.bearing(N, v) * reg
-            inv = 1.0 / np.maximum(spd, 1e-12)
-            c_rr, c_br = -Frr * inv, -Fbr * inv          # force = c * point velocity
-            F[:24] = (c_rr + c_br)[:, None] * vw
+            A, B = self.fm.bearing_coeffs(v)
             loads = ctx.loads
             if loads is not None:
-                pf = loads.joint_force["pivot"]
+                pf = loads.block("joint")[self.j_pivot, 0]
                 self.pivot_load = (math.hypot(pf[0], pf[1]), abs(pf[2]))
             fp = p.friction
-            M = float(pivot_bearing_moment(self.pivot_load[0], self.pivot_load[1], om, fp.pivot_bearing,
-                                           fp.lubrication, fp.bearings_at_pivot))
-            T_br = -M * math.tanh(om / fp.omega_reg)
+            self.M = float(pivot_bearing_moment(self.pivot_load[0], self.pivot_load[1], om, fp.pivot_bearing,
+                                                fp.lubrication, fp.bearings_at_pivot))
+            self.T_br = -self.M * math.tanh(om / fp.omega_reg)
         else:
-            mu = Frr = Fbr = c_rr = c_br = self.zeros24
-            F[:24] = 0.0
-            M = T_br = 0.0
-
+            A = B = self.N
+            self.M = self.T_br = 0.0
         # air drag on the gondola (at its spin axis) and on chassis + bogies (beam CoM)
         if opt.drag:
-            vg, vc = vel[24], vel[25]
-            sg, sc = math.sqrt(float(vg @ vg)), math.sqrt(float(vc @ vc))
-            Dg = float(p.drag.gondola_force(sg, th))
-            Dc = float(p.drag.chassis_force(sc))
-            c_g, c_c = -Dg / max(sg, 1e-12), -Dc / max(sc, 1e-12)
-            F[24] = c_g * vg
-            F[25] = c_c * vc
+            sg, sc = math.hypot(*vel[24]), math.hypot(*vel[25])
+            self.Dg = float(p.drag.gondola_force(sg, th))
+            self.Dc = float(p.drag.chassis_force(sc))
+            self.c_g, self.c_c = -self.Dg / max(sg, 1e-12), -self.Dc / max(sc, 1e-12)
         else:
-            Dg = Dc = c_g = c_c = 0.0
-            F[24:] = 0.0
-        if opt.friction or opt.drag:
-            # = ctx.apply_force(body, f, point=P) for every point: the documented accumulation
-            # into xfrc_applied (force, and its moment about the body CoM), done as one write;
-            # apply_joint below marks the step as loaded
-            FT = self.FT
-            FT[:, :3] = F
-            FT[:, 3:] = _cross(P - d.xipos[self.pbody_force], F)
+            self.Dg = self.Dc = self.c_g = self.c_c = 0.0
+        # = ctx.apply_force(body, f, point=P) for every point: the documented accumulation into
+        # xfrc_applied (force, and its moment about the body CoM), summed per body once
+        wheel_forces(self.G, ctx.follower_forces, vel, self.P, self.d.xipos, self.pbody_force, self.hold,
+                     self.fm.mu1, A, B, self.inv_vreg, opt.friction, self.c_g, self.c_c, self.N, self.mu,
+                     self.Frr, self.Fbr, self.c_rr, self.c_br, self.AFT)
 
-        self.T_br = T_br
-        self.AFT = self.A @ self.FT if (opt.friction or opt.drag) else 0.0
-        self.cache = (N, mu, Frr, Fbr, Dg, Dc, M, c_rr, c_br, c_g, c_c)
-
-    def _held_work(self, vel, om, t) -> None:
+    def _held_work(self, om, t) -> None:
         """Work of the forces held since the last refresh, trapezoidal over that interval.
 
         A held force is f = c v_ref (v_ref: its point's velocity at the refresh), so its power
@@ -283,47 +278,23 @@ class RideForces:
         """
         if self.held is None:
             return
-        v_ref, om0, t0 = self.held
-        _, _, _, _, _, _, _, c_rr, c_br, c_g, c_c = self.cache
-        pw = np.einsum("ij,ij->i", v_ref, v_ref + vel)     # 2 (force / c) . mean velocity
+        om0, t0 = self.held
+        w_rr, w_br, w_dr = held_work(self.vel_ref, self.vel, self.c_rr, self.c_br, self.c_g, self.c_c)
         h = 0.5 * (t - t0)
         W = self.W
-        W["rolling"] += h * float(c_rr @ pw[:24])
-        W["bearing"] += h * (float(c_br @ pw[:24]) + self.T_br * (om0 + om))
-        W["drag"] += h * float(c_g * pw[24] + c_c * pw[25])
+        W["rolling"] += h * w_rr
+        W["bearing"] += h * (w_br + self.T_br * (om0 + om))
+        W["drag"] += h * w_dr
 
-    def _control_work(self, xb, om, dt) -> None:
-        """Work of last step's control force (along the beam x at its CoM) and gondola torque."""
-        d = self.d
-        cv = d.cvel[self.b_beam]
-        r = d.xipos[self.b_beam] - d.subtree_com[self.root]
-        w0, w1, w2, l0, l1, l2 = cv.tolist()
-        r0, r1, r2 = r.tolist()
-        vc = (l0 + w1 * r2 - w2 * r1, l1 + w2 * r0 - w0 * r2, l2 + w0 * r1 - w1 * r0)
-        if self.prev_ctl is not None:
-            f, vc0, T, om0 = self.prev_ctl
-            self.W["control"] += 0.5 * dt * (f[0] * (vc0[0] + vc[0]) + f[1] * (vc0[1] + vc[1])
-                                             + f[2] * (vc0[2] + vc[2]) + T * (om0 + om))
-        self.vc = vc
-
-    def _stage_row(self, ctx, t, s, v, th, om, N, mu, Frr, Fbr, Dg, Dc, out, M) -> None:
+    def _stage_row(self, t, s, v, th, om, out) -> None:
         m, d = self.m, self.d
         mujoco.mj_energyPos(m, d)
         mujoco.mj_energyVel(m, d)
-        drift = float(np.max(np.hypot(d.efc_pos[0:16:2], d.efc_pos[1:16:2])))
-        st = self.stats
-        st["drift_max"] = max(st["drift_max"], drift)
-        run = self.is_run & (N > 0.0)
-        st["mu_run_sum"] += float(mu[run].sum())
-        st["mu_run_n"] += int(run.sum())
-        gd = self.is_guide & (N > GUIDE_CONTACT_N)
-        st["mu_guide_sum"] += float(mu[gd].sum())
-        st["mu_guide_n"] += int(gd.sum())
-        # mu at the load of the wheel pair (eq. J.3 gives "the running wheels" the bogie's sum)
-        mu_pair = self.fm.mu1 * np.cbrt(N + N[self.pair])
-        st["mu_run_pair_sum"] += float(mu_pair[run].sum())
-        st["mu_guide_pair_sum"] += float(mu_pair[gd].sum())
-        self.pending = (t,)
+        drift = max_drift(d.efc_pos)
+        self.drift_max = max(self.drift_max, drift)
+        friction_stats(self.N, self.mu, self.fm.mu1, self.is_run, self.is_guide, self.pair, GUIDE_CONTACT_N,
+                       self.fstats)
+        self.pending = t
         self.sim.compute_loads_next_step()     # pivot load for the bearing, and the row's loads
         if self.writer is None:
             return
@@ -332,11 +303,11 @@ class RideForces:
         c = self.cols
         row[c["t"]], row[c["s"]], row[c["v"]] = t, s, v
         row[c["gondola_angle"]], row[c["gondola_rate"]] = th, om
-        row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = N, Frr, Fbr
-        row[c["drag_gondola"]], row[c["drag_chassis"]] = Dg, Dc
+        row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = self.N, self.Frr, self.Fbr
+        row[c["drag_gondola"]], row[c["drag_chassis"]] = self.Dg, self.Dc
         row[c["ctrl_F"]], row[c["ctrl_T"]] = out.force, out.torque
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
-        row[c["pivot_Mbr"]] = M
+        row[c["pivot_Mbr"]] = self.M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
         row[c["E_kin"]] = float(d.energy[1])
         for k in ("rolling", "bearing", "drag", "control"):
@@ -345,42 +316,54 @@ class RideForces:
         if self.body_writer is not None:
             pr = self.body_writer.row()
             pr[0] = t
-            pr[1:] = np.concatenate([d.xpos[self.pose_ids].ravel(), d.xquat[self.pose_ids].ravel()])
+            n = 3 * len(self.pose_ids)
+            pr[1:1 + n] = d.xpos[self.pose_ids].ravel()
+            pr[1 + n:] = d.xquat[self.pose_ids].ravel()
             self.body_writer.commit()
 
     def _write_row(self, loads) -> None:
-        row, c = self.writer.row(), self.cols
-        for j in ("pivot", "front", "rear"):
-            F, T = loads.joint_force[j], loads.joint_torque[j]
-            row[c[f"{j}_Fx"]:c[f"{j}_Fx"] + 3] = F
-            row[c[f"{j}_Tx"]:c[f"{j}_Tx"] + 3] = T
-        for h in ("fl", "fr", "rl", "rr"):
-            F, T = loads.joint_force[f"hinge_{h}"], loads.joint_torque[f"hinge_{h}"]
-            row[c[f"hinge_{h}_Fx"]:c[f"hinge_{h}_Fx"] + 3] = F
-            row[c[f"hinge_{h}_Tx"]:c[f"hinge_{h}_Tx"] + 3] = T
-        row[c["beam_ax"]:c["beam_ax"] + 3] = loads.com_acc_beam
-        row[c["beam_alx"]:c["beam_alx"] + 3] = loads.beam_alpha
-        row[c["theta_rear"]] = loads.theta_rear
-        row[c["rot_ax"]:c["rot_ax"] + 3] = loads.rot_com_acc
-        for k in self.seats:
-            row[c[f"pmp{k}_x"]:c[f"pmp{k}_x"] + 3] = loads.pmp[k]
+        """The staged row's joint loads, accelerations and PMP values from that step's loads."""
+        self.writer.row()[self.load_cols] = loads.flat[self.load_src]
         self.writer.commit()
         self.pending = None
 
+    @property
+    def stats(self) -> dict:
+        f = self.fstats
+        return {"v_max": self.v_max, "drift_max": self.drift_max, "mu_run_sum": f[0], "mu_run_n": int(f[1]),
+                "mu_guide_sum": f[2], "mu_guide_n": int(f[3]), "mu_run_pair_sum": f[4], "mu_guide_pair_sum": f[5]}
+
     def finish(self) -> None:
         """Write the last staged row (its loads are those of the last step)."""
-        if self.pending is not None and self.sim.last is not None and self.sim.last.t == self.pending[0]:
+        if self.pending is not None and self.sim.last is not None and self.sim.last.t == self.pending:
             self._write_row(self.sim.last)
         self.pending = None
 
 
-_I1 = np.array([1, 2, 0])
-_I2 = np.array([2, 0, 1])
+def load_columns(index: dict, ext, seats) -> tuple[np.ndarray, np.ndarray]:
+    """(columns, flat indices): where each loads column of timeseries.parquet comes from in a
+    step's flat loads array (:class:`coaster_mj.sim.kinematics.StepLoads`, ``ext.layout``)."""
+    cols, src = [], []
 
+    def take(col0: str, block: str, offset: int) -> None:
+        sl, _ = ext.layout[block]
+        cols.extend(range(index[col0], index[col0] + 3))
+        src.extend(range(sl.start + offset, sl.start + offset + 3))
 
-def _cross(a, b):
-    """Row-wise cross product of (n, 3) arrays (np.cross is ~10x slower on small arrays)."""
-    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
+    for j, name in enumerate(ext.names):            # joint block (nj, 2, 3): force, torque
+        if f"{name}_Fx" in index:                   # pivot, front, rear, hinge_fl ... (not the sliders)
+            take(f"{name}_Fx", "joint", 6 * j)
+            take(f"{name}_Tx", "joint", 6 * j + 3)
+    take("beam_ax", "beam", 0)                          # beam block rows: see StepLoads._BEAM
+    take("beam_alx", "beam", 3 * 2)
+    take("rot_ax", "beam", 3 * 4)
+    for i, k in enumerate(ext.seats):
+        take(f"pmp{k}_x", "pmp", 3 * i)
+    cols.append(index["theta_rear"])
+    src.append(ext.layout["theta"][0].start)
+    if list(seats) != list(ext.seats):
+        raise CoasterError("ride: the occupied seats of the model and of the loads differ")
+    return np.array(cols), np.array(src)
 
 
 SECTION_TYPES = ("station_exit", "lift", "gravity", "brake", "turnaround", "station_entry")

@@ -1,0 +1,181 @@
+"""Compiled per-step arithmetic of the ride callback (ride.py, :class:`RideForces`).
+
+Gather, combine, scatter; the physics stays where it is documented and tested: wheel
+resistances from :func:`coaster_mj.sim.friction.wheel_rolling_coeff` (eq. 2.3-2.4) and
+:func:`~coaster_mj.sim.friction.wheel_bearing_resistance` (eq. 2.5, App. F), the assignment of
+the follower reactions to the wheels from the matrix of :func:`coaster_mj.sim.wheels.assignment_matrix`
+(eq. J.3-J.5), drag magnitudes from drag.py. In numpy the callback cost 55 us per 1 ms step,
+more than MuJoCo's RK4 (measured on this machine, issue 8).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coaster_mj.jit import njit
+from coaster_mj.sim.friction import wheel_bearing_resistance, wheel_rolling_coeff
+
+G = 9.80665
+
+
+@njit
+def ride_state(fs, length, closed, s_offset, xmat, qpos, qvel, cvel, xipos, subtree_com, beam, root,
+               dof_base, q_pivot, dof_pivot, out):
+    """The state the ride reads every step, into ``out`` (11,).
+
+    0: beam-CoM heartline s (circular mean of the follower s on a closed track, plus the
+    CoM's offset); 1: v along the beam x; 2, 3: gondola angle and rate; 4: grade
+    acceleration -g x_z (along the track, > 0 downhill); 5-7: beam CoM velocity (world, from
+    MuJoCo's com-based cvel); 8-10: the beam x axis (world).
+    """
+    n = len(fs)
+    if closed:
+        ref, half = fs[0], 0.5 * length
+        rel = 0.0
+        for x in fs:
+            rel += (x - ref + half) % length - half
+        s = (ref + rel / n + s_offset) % length
+    else:
+        s = fs.sum() / n + s_offset
+    R = xmat[beam]
+    w = cvel[beam]
+    r0, r1, r2 = (xipos[beam, 0] - subtree_com[root, 0], xipos[beam, 1] - subtree_com[root, 1],
+                  xipos[beam, 2] - subtree_com[root, 2])
+    out[0] = s
+    out[1] = R[0] * qvel[dof_base] + R[3] * qvel[dof_base + 1] + R[6] * qvel[dof_base + 2]
+    out[2] = qpos[q_pivot]
+    out[3] = qvel[dof_pivot]
+    out[4] = -G * R[6]
+    out[5] = w[3] + w[1] * r2 - w[2] * r1
+    out[6] = w[4] + w[2] * r0 - w[0] * r2
+    out[7] = w[5] + w[0] * r1 - w[1] * r0
+    out[8], out[9], out[10] = R[0], R[3], R[6]
+
+
+@njit
+def point_velocities(site_xpos, xipos, cvel, subtree_com, xmat, csite, site_pivot, gondola_h, beam, root,
+                     pbody, P, vel):
+    """Points the ride's forces act at and their velocities (world).
+
+    P: the wheel contact sites, the gondola's spin-axis point at the gondola CoM height
+    (the drag's point), the beam CoM. v = v_c + w x (p - c) from the body's com-based cvel.
+    """
+    n = len(csite)
+    for i in range(n):
+        P[i] = site_xpos[csite[i]]
+    R = xmat[beam]
+    for a in range(3):
+        P[n, a] = site_xpos[site_pivot, a] + gondola_h * R[3 * a + 2]
+    P[n + 1] = xipos[beam]
+    c = subtree_com[root]
+    for i in range(n + 2):
+        w = cvel[pbody[i]]
+        r0, r1, r2 = P[i, 0] - c[0], P[i, 1] - c[1], P[i, 2] - c[2]
+        vel[i, 0] = w[3] + w[1] * r2 - w[2] * r1
+        vel[i, 1] = w[4] + w[2] * r0 - w[0] * r2
+        vel[i, 2] = w[5] + w[0] * r1 - w[1] * r0
+
+
+@njit
+def held_work(v_ref, vel, c_rr, c_br, c_g, c_c):
+    """Work of forces f = c v_ref held since the last refresh, over 2h: the trapezoid's
+    sum of c v_ref . (v_ref + v) per family (rolling, wheel bearings, drag)."""
+    n = len(c_rr)
+    w_rr = w_br = w_dg = w_dc = 0.0
+    for i in range(n + 2):
+        pw = 0.0
+        for a in range(3):
+            pw += v_ref[i, a] * (v_ref[i, a] + vel[i, a])
+        if i < n:
+            w_rr += c_rr[i] * pw
+            w_br += c_br[i] * pw
+        elif i == n:
+            w_dg = c_g * pw
+        else:
+            w_dc = c_c * pw
+    return w_rr, w_br, w_dg + w_dc
+
+
+@njit
+def wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, inv_vreg, friction, c_g, c_c,
+                 N, mu, Frr, Fbr, c_rr, c_br, AFT):
+    """Wheel loads and resistances, and every point force's wrench summed per body.
+
+    N = max(0, G r) from the follower reactions r (eq. J.3-J.5); rolling resistance
+    mu(N) N and bearing resistance A N^0.31 + B N, both against the contact point's velocity
+    and regularised by tanh(|v| / v_reg) at rest; the drag forces c_g v, c_c v at the
+    gondola axis point and the beam CoM. AFT (bodies, 6): force and its moment about the
+    body CoM (``xfrc_applied`` convention), body k = ``hold[point]``.
+    """
+    nw, nr = Gm.shape
+    AFT[:] = 0.0
+    for w in range(nw + 2):
+        if w < nw:
+            x = 0.0
+            for j in range(nr):
+                x += Gm[w, j] * ff[j // 2, j % 2]
+            N[w] = max(x, 0.0)
+            if friction:
+                spd = np.sqrt(vel[w, 0] ** 2 + vel[w, 1] ** 2 + vel[w, 2] ** 2)
+                reg = np.tanh(spd * inv_vreg)
+                mu[w] = wheel_rolling_coeff(mu1[w], N[w])
+                Frr[w] = mu[w] * N[w] * reg
+                Fbr[w] = wheel_bearing_resistance(A[w], B[w], N[w]) * reg
+                inv = 1.0 / max(spd, 1e-12)
+                c_rr[w], c_br[w] = -Frr[w] * inv, -Fbr[w] * inv
+            else:
+                mu[w] = Frr[w] = Fbr[w] = c_rr[w] = c_br[w] = 0.0
+            c = c_rr[w] + c_br[w]
+        else:
+            c = c_g if w == nw else c_c
+        if c == 0.0:
+            continue
+        f0, f1, f2 = c * vel[w, 0], c * vel[w, 1], c * vel[w, 2]
+        b = pbody_force[w]
+        r0, r1, r2 = P[w, 0] - xipos[b, 0], P[w, 1] - xipos[b, 1], P[w, 2] - xipos[b, 2]
+        k = hold[w]
+        AFT[k, 0] += f0
+        AFT[k, 1] += f1
+        AFT[k, 2] += f2
+        AFT[k, 3] += r1 * f2 - r2 * f1
+        AFT[k, 4] += r2 * f0 - r0 * f2
+        AFT[k, 5] += r0 * f1 - r1 * f0
+
+
+@njit
+def apply_forces(xfrc, qfrc, holder_ids, AFT, beam, force, x0, x1, x2, dof_pivot, torque):
+    """Add the held wrenches, the control force along the beam x axis (at the beam CoM) and
+    the pivot torque to MuJoCo's applied-force arrays."""
+    for k in range(len(holder_ids)):
+        for a in range(6):
+            xfrc[holder_ids[k], a] += AFT[k, a]
+    xfrc[beam, 0] += force * x0
+    xfrc[beam, 1] += force * x1
+    xfrc[beam, 2] += force * x2
+    qfrc[dof_pivot] += torque
+
+
+@njit
+def friction_stats(N, mu, mu1, is_run, is_guide, pair, guide_contact, stats):
+    """Running sums for the mean rolling-friction coefficients of summary.json: per wheel in
+    contact (running: N > 0; guide: N > guide_contact) its mu, and mu at the load of its wheel
+    pair (eq. J.3 gives "the running wheels" the bogie's sum). stats: [run sum, run n, guide
+    sum, guide n, run pair sum, guide pair sum]."""
+    for w in range(len(N)):
+        if is_run[w] and N[w] > 0.0:
+            stats[0] += mu[w]
+            stats[1] += 1.0
+            stats[4] += wheel_rolling_coeff(mu1[w], N[w] + N[pair[w]])
+        elif is_guide[w] and N[w] > guide_contact:
+            stats[2] += mu[w]
+            stats[3] += 1.0
+            stats[5] += wheel_rolling_coeff(mu1[w], N[w] + N[pair[w]])
+
+
+@njit
+def max_drift(efc_pos):
+    """Largest follower distance from its rail: |(lateral, up) row violations| per follower."""
+    m = 0.0
+    for k in range(len(efc_pos) // 2):
+        m = max(m, np.sqrt(efc_pos[2 * k] ** 2 + efc_pos[2 * k + 1] ** 2))
+    return m
