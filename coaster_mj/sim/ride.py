@@ -572,6 +572,13 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     return summary
 
 
+def warm_up(vehicle, track, config: int, params: RideParams) -> None:
+    """Compile (or load from numba's on-disk cache) the step kernels in this process by a few
+    steps of the ride, so that forked workers inherit them instead of each compiling them
+    (about 9 s of CPU on a new install, measured)."""
+    run_ride(vehicle, track, config, params, None, RideOptions(), t_end=0.02)
+
+
 def _worker(args):
     """Process-pool entry: one configuration, progress messages through a queue."""
     track_path, vehicle_path, config, out_dir, dt_out, queue, physics = args
@@ -627,6 +634,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
                 if bar:
                     bar.finish(c)
         else:
+            warm_up(veh, track, configs[0], params)
             ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
             with ctx.Manager() as manager:
                 queue = manager.Queue() if bar else None
