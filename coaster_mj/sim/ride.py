@@ -44,6 +44,7 @@ from coaster_mj.sim.friction import (
 from coaster_mj.sim.results import TimeseriesWriter, ride_columns
 from coaster_mj.sim.ride_kernels import (
     apply_forces,
+    circular_mean_s,
     friction_stats,
     held_work,
     max_drift,
@@ -392,13 +393,7 @@ def beam_offset(vehicle) -> float:
 
 def beam_s(follower_s, length: float, closed: bool, offset: float) -> float:
     """Beam-CoM heartline s: circular mean of the follower s plus the CoM's offset."""
-    fs = follower_s.tolist() if hasattr(follower_s, "tolist") else list(follower_s)
-    n = len(fs)
-    if not closed:
-        return sum(fs) / n + offset
-    ref, half = fs[0], 0.5 * length          # plain floats: this runs every step
-    rel = sum((x - ref + half) % length - half for x in fs) / n
-    return (ref + rel + offset) % length
+    return float(circular_mean_s(np.asarray(follower_s, dtype=float), float(length), bool(closed), float(offset)))
 
 
 def default_start(vehicle, track) -> float:

@@ -19,24 +19,30 @@ G = 9.80665
 
 
 @njit
+def circular_mean_s(fs, length, closed, offset):
+    """Beam-CoM heartline s from the follower s: their mean plus the CoM's offset; on a closed
+    track the circular mean (a plain mean of wrapped values jumps by L/2 while the car
+    straddles s = 0), wrapped to [0, L)."""
+    n = len(fs)
+    if not closed:
+        return fs.sum() / n + offset
+    ref, half = fs[0], 0.5 * length
+    rel = 0.0
+    for x in fs:
+        rel += (x - ref + half) % length - half
+    return (ref + rel / n + offset) % length
+
+
+@njit
 def ride_state(fs, length, closed, s_offset, xmat, qpos, qvel, cvel, xipos, subtree_com, beam, root,
                dof_base, q_pivot, dof_pivot, out):
     """The state the ride reads every step, into ``out`` (11,).
 
-    0: beam-CoM heartline s (circular mean of the follower s on a closed track, plus the
-    CoM's offset); 1: v along the beam x; 2, 3: gondola angle and rate; 4: grade
+    0: beam-CoM heartline s (:func:`circular_mean_s`); 1: v along the beam x; 2, 3: gondola angle and rate; 4: grade
     acceleration -g x_z (along the track, > 0 downhill); 5-7: beam CoM velocity (world, from
     MuJoCo's com-based cvel); 8-10: the beam x axis (world).
     """
-    n = len(fs)
-    if closed:
-        ref, half = fs[0], 0.5 * length
-        rel = 0.0
-        for x in fs:
-            rel += (x - ref + half) % length - half
-        s = (ref + rel / n + s_offset) % length
-    else:
-        s = fs.sum() / n + s_offset
+    s = circular_mean_s(fs, length, closed, s_offset)
     R = xmat[beam]
     w = cvel[beam]
     r0, r1, r2 = (xipos[beam, 0] - subtree_com[root, 0], xipos[beam, 1] - subtree_com[root, 1],
