@@ -34,19 +34,6 @@ def _segment_coeffs(f, s0: np.ndarray, h: float) -> np.ndarray:
     return np.einsum("ij,mjk->mik", vand_inv, vals)
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis as two matmuls (np.cross: ~17 us on (8, 3), fancy
-    indexing ~8 us, this ~4; measured on this machine)."""
-    m = (a @ _EPS).reshape(a.shape[:-1] + (3, 3))
-    return (m @ b[..., None])[..., 0]
-
-
-# _EPS[j, 3 i + k] = Levi-Civita e_ijk, so (a @ _EPS) is the matrix of a x (.)
-_EPS = np.zeros((3, 9))
-for _i, _j, _k, _s in ((0, 1, 2, 1), (1, 2, 0, 1), (2, 0, 1, 1), (0, 2, 1, -1), (2, 1, 0, -1), (1, 0, 2, -1)):
-    _EPS[_j, 3 * _i + _k] = _s
-
-
 class RailSet:
     """Fast evaluation of the left/right rails for many points (the per-step hot path).
 
