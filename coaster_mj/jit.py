@@ -28,3 +28,12 @@ def vectorize(fn):
     arrays (a ufunc) and the kernels call on scalars."""
     sig = "float64({})".format(", ".join(["float64"] * fn.__code__.co_argcount))
     return numba.vectorize([sig], cache=True, nopython=True)(fn)
+
+
+@njit
+def copy_into(dst, src):
+    """dst[k] = src[k] over a 1-D view. A loop, not slice assignment: numba's array-to-array
+    setitem brings its broadcasting and error-message code, which doubles a kernel's compile
+    time (measured here)."""
+    for k in range(len(dst)):
+        dst[k] = src[k]

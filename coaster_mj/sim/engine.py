@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.jit import njit
+from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim import mjc
 from coaster_mj.sim.constraints import RailAnchors, place_car
 from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, accumulate_stage, wheel_normals
@@ -322,19 +322,19 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
     """
     nv = qvel.shape[0]
     nr = efcs.shape[1]
-    q0[:] = qpos
-    v0[:] = qvel
+    copy_into(q0, qpos)
+    copy_into(v0, qvel)
     for i in range(4):
         if i > 0:
             c = _C[i] * dt
-            qpos[:] = q0
+            copy_into(qpos, q0)
             mjc.call_mppd(integrate_pos, m, qpos.ctypes.data, vel[i - 1].ctypes.data, c)
             for k in range(nv):
                 qvel[k] = v0[k] + c * acc[i - 1, k]
             mjc.call_mdii(forward_skip, m, d, mjc.STAGE_NONE, 0)
-        vel[i] = qvel
-        acc[i] = qacc
-        efcs[i] = efc[:nr]
+        copy_into(vel[i], qvel)
+        copy_into(acc[i], qacc)
+        copy_into(efcs[i], efc)
         if loads:
             mjc.call_md(rne_post_constraint, m, d)
             accumulate_stage(_W[i], i == 0, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com,
@@ -343,7 +343,7 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
                              out_beam, out_fw, out_theta)
     for k in range(nv):
         vsum[k] = _W[0] * vel[0, k] + _W[1] * vel[1, k] + _W[2] * vel[2, k] + _W[3] * vel[3, k]
-    qpos[:] = q0
+    copy_into(qpos, q0)
     mjc.call_mppd(integrate_pos, m, qpos.ctypes.data, vsum.ctypes.data, dt)
     for k in range(nv):
         qvel[k] = v0[k] + dt * (_W[0] * acc[0, k] + _W[1] * acc[1, k] + _W[2] * acc[2, k] + _W[3] * acc[3, k])

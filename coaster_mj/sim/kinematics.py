@@ -13,7 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from coaster_mj.jit import njit
+from coaster_mj.jit import copy_into, njit
 
 GRAVITY = np.array([0.0, 0.0, -9.80665])
 
@@ -177,19 +177,19 @@ def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, 
     - follower reactions as world vectors: row force along (p - anchor) / |p - anchor|.
     """
     if first:
-        out_j[:] = 0.0
-        out_spec[:] = 0.0
-        out_al[:] = 0.0
-        out_pmp[:] = 0.0
-        out_beam[:] = 0.0
-        out_fw[:] = 0.0
-        out_theta[:] = 0.0
+        out_j.fill(0.0)
+        out_spec.fill(0.0)
+        out_al.fill(0.0)
+        out_pmp.fill(0.0)
+        out_beam.fill(0.0)
+        out_fw.fill(0.0)
+        out_theta.fill(0.0)
     c = subtree_com[beam]
     v = np.empty(3)
     for j in range(len(jc)):
         b = jc[j]
         f = cfrc[b, 3:6]
-        v[:] = cfrc[b, 0:3]
+        copy_into(v, cfrc[b, 0:3])
         _cross_add(c[0] - xpos[b, 0], c[1] - xpos[b, 1], c[2] - xpos[b, 2], f[0], f[1], f[2], v, 1.0)
         _rot_t_add(xmat[jp[j]], f, out_j[j, 0], -w)
         _rot_t_add(xmat[jp[j]], v, out_j[j, 1], -w)
@@ -205,13 +205,13 @@ def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, 
         b = tree[i]
         om, al, RI = cvel[b, 0:3], cacc[b, 0:3], ximat[b]
         r0, r1, r2 = xipos[b, 0] - c[0], xipos[b, 1] - c[1], xipos[b, 2] - c[2]
-        vel[:] = cvel[b, 3:6]
+        copy_into(vel, cvel[b, 3:6])
         _cross_add(om[0], om[1], om[2], r0, r1, r2, vel, 1.0)
-        spec[i] = cacc[b, 3:6]
+        copy_into(spec[i], cacc[b, 3:6])
         _cross_add(al[0], al[1], al[2], r0, r1, r2, spec[i], 1.0)
         _cross_add(om[0], om[1], om[2], vel[0], vel[1], vel[2], spec[i], 1.0)
-        om_l[:] = 0.0
-        al_l[:] = 0.0
+        om_l.fill(0.0)
+        al_l.fill(0.0)
         _rot_t_add(RI, om, om_l, 1.0)
         _rot_t_add(RI, al, al_l, 1.0)
         for a in range(3):
@@ -228,9 +228,9 @@ def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, 
     for k in range(1, len(sites)):
         sx = site_xpos[sites[k]]
         p0, p1, p2 = sx[0] - c[0], sx[1] - c[1], sx[2] - c[2]
-        vel[:] = cvel[g, 3:6]
+        copy_into(vel, cvel[g, 3:6])
         _cross_add(og[0], og[1], og[2], p0, p1, p2, vel, 1.0)
-        t3[:] = cacc[g, 3:6]
+        copy_into(t3, cacc[g, 3:6])
         _cross_add(ag[0], ag[1], ag[2], p0, p1, p2, t3, 1.0)
         _cross_add(og[0], og[1], og[2], vel[0], vel[1], vel[2], t3, 1.0)
         _rot_t_add(site_xmat[sites[k]], t3, out_pmp[k - 1], w)
@@ -243,22 +243,27 @@ def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, 
         for a in range(3):
             crot[a] += rot_mass[q] * xipos[rot[q], a]
             arot[a] += rot_mass[q] * spec[sel[q], a]
-    crot /= mrot
-    arot /= mrot
+    for a in range(3):
+        crot[a] /= mrot
+        arot[a] /= mrot
     hrot = np.zeros(3)
     for q in range(len(rot)):
         i = sel[q]
-        hrot += eul[i]
+        for a in range(3):
+            hrot[a] += eul[i, a]
         _cross_add(xipos[rot[q], 0] - crot[0], xipos[rot[q], 1] - crot[1], xipos[rot[q], 2] - crot[2],
                    spec[i, 0] - arot[0], spec[i, 1] - arot[1], spec[i, 2] - arot[2], hrot, rot_mass[q])
     # everything reported in the beam frame
     rb = xmat[beam]
-    _rot_t_add(rb, spec[ib] + gravity, out_beam[0], w)
+    for a in range(3):
+        t3[a] = spec[ib, a] + gravity[a]
+        vel[a] = crot[a] - site_xpos[sites[0], a]
+    _rot_t_add(rb, t3, out_beam[0], w)
     _rot_t_add(rb, spec[ib], out_beam[1], w)
     _rot_t_add(rb, cacc[beam, 0:3], out_beam[2], w)
     _rot_t_add(rb, cvel[beam, 0:3], out_beam[3], w)
     _rot_t_add(rb, arot, out_beam[4], w)
-    _rot_t_add(rb, crot - site_xpos[sites[0]], out_beam[5], w)
+    _rot_t_add(rb, vel, out_beam[5], w)
     _rot_t_add(rb, hrot, out_beam[6], w)
     _rot_t_add(rb, eul[ib], out_beam[7], w)
     _rot_t_add(rb, xfrc[beam, 0:3], out_beam[8], w)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coaster_mj.jit import njit
+from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim.friction import wheel_bearing_resistance, wheel_rolling_coeff
 
 G = 9.80665
@@ -68,11 +68,11 @@ def point_velocities(site_xpos, xipos, cvel, subtree_com, xmat, csite, site_pivo
     """
     n = len(csite)
     for i in range(n):
-        P[i] = site_xpos[csite[i]]
+        copy_into(P[i], site_xpos[csite[i]])
     R = xmat[beam]
     for a in range(3):
         P[n, a] = site_xpos[site_pivot, a] + gondola_h * R[3 * a + 2]
-    P[n + 1] = xipos[beam]
+    copy_into(P[n + 1], xipos[beam])
     c = subtree_com[root]
     for i in range(n + 2):
         w = cvel[pbody[i]]
@@ -114,7 +114,7 @@ def wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, inv_vreg, 
     body CoM (``xfrc_applied`` convention), body k = ``hold[point]``.
     """
     nw, nr = Gm.shape
-    AFT[:] = 0.0
+    AFT.fill(0.0)
     for w in range(nw + 2):
         if w < nw:
             x = 0.0

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.jit import njit
+from coaster_mj.jit import copy_into, njit
 
 # Cubic on t in [0, h]: values at t = 0, h/3, 2h/3, h -> coefficients of [1, t, t^2, t^3].
 _FRACS = np.array([0.0, 1 / 3, 2 / 3, 1.0])
@@ -220,7 +220,7 @@ def place_anchors(c, h, length, closed, rail, site_xpos, site, s, ds, warm, iter
     p = np.empty((n, 3))
     s1 = np.empty(n)
     for i in range(n):
-        p[i] = site_xpos[site[i]]
+        copy_into(p[i], site_xpos[site[i]])
         s1[i] = s[i] + ds[i] if warm else s[i]
     kappa = np.empty((n, 2))
     left, up = np.empty((n, 3)), np.empty((n, 3))
@@ -233,8 +233,8 @@ def place_anchors(c, h, length, closed, rail, site_xpos, site, s, ds, warm, iter
                 d = (d + half) % length - half
             ds[i] = d
         s[i] = s1[i]
-        normals[i, 0] = left[i]
-        normals[i, 1] = up[i]
+        copy_into(normals[i, 0], left[i])
+        copy_into(normals[i, 1], up[i])
         for a in range(2):
             kc = kappa[i, a]
             if abs(kc) < kmin:
