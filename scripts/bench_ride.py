@@ -9,6 +9,9 @@
    deviation (<= 2 %), brake exit speed (<= 1 m/s), gravity-run energy mismatch (<= 1 %),
    mean rolling-friction coefficients vs the thesis (0.0066 running, 0.0039 guide).
 Timings on the shared 2-core machine are noisy: the load average is printed with them.
+The step kernels are compiled on first use and cached (coaster_mj/jit.py); for the timings of
+a new install, give numba an empty cache: ``NUMBA_CACHE_DIR=$(mktemp -d) python scripts/bench_ride.py``
+(with --skip-single for the cold ``--config all`` figure).
 """
 
 from __future__ import annotations
