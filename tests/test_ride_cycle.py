@@ -80,6 +80,12 @@ def test_controllers_push_their_own_way_and_hold_the_gondola(cycle):
     assert v[brake[0]] > 2.0 and v[brake[-1]] <= 1.0
     # the car never rolls backwards and ends at rest
     assert np.all(v > -1e-3) and abs(v[-1]) < 0.01
+    # the reference speed of the drives and brakes: the chain's on the lift, none on the free run
+    v_ref = ts["v_ref"].to_numpy()
+    lift = sec == 1
+    assert np.all(np.isnan(v_ref[sec == 2])) and np.all(v_ref[lift] <= 4.0 + 1e-12)
+    assert np.allclose(v_ref[lift][-20:], 4.0) and np.all(np.abs(v[lift][-20:] - 4.0) < 0.08)
+    assert np.all(v_ref[brake] >= 0.85 - 1e-9) and v_ref[-1] == 0.0     # brake aim 1 - 0.15 m/s; parked
 
 
 def test_fig_2_18_pivot_force_check_on_the_ride(cycle):

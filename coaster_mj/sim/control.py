@@ -172,6 +172,7 @@ class ControlOutput:
     torque: float         # N*m on the gondola spin (reaction on the beam)
     section: str
     done: bool = False
+    v_ref: float = math.nan   # m/s: the speed the drives/brakes track; nan where the car rolls free
 
 
 class RideController:
@@ -222,12 +223,13 @@ class RideController:
         elif g_t > 0.5:            # going downhill: past a crest
             self.crest_passed = True
         self._check_stall(sec, t, s, v, lap_done)
+        self.v_ref = math.nan
         f = self._force(sec, t, dt, s, v, g_t, lap_done)
         if sec.type == "gravity":
             self.spin.release()
         tq = self.spin.torque(theta, omega, dt)
         done = self._finished(t, sec, lap_done, v, theta, omega)
-        return ControlOutput(f, tq, sec.type, done)
+        return ControlOutput(f, tq, sec.type, done, self.v_ref)
 
     def _enter(self, sec, t, s, v, theta, omega) -> None:
         prev = self.current
@@ -262,12 +264,14 @@ class RideController:
             acc = float(sec.params.get("accel", 2.0))
             v_ref = min(target, max(self.entry["v"], 0.0) + acc * tau)
             a_ff = acc if v_ref < target else 0.0
+            self.v_ref = v_ref
             return self.speed.force(m, v, v_ref, a_ff, g_t, 0.0, m * sp.drive_accel_max, dt)
         if typ == "lift":
             chain = float(sec.params.get("chain_speed", 4.0))
             # bumpless catch: a car slower than the chain is brought up to it along a ramp
             v_ref = min(chain, max(self.entry["v"], 0.0) + sp.chain_catch_accel * tau)
             a_ff = sp.chain_catch_accel if v_ref < chain else 0.0
+            self.v_ref = v_ref
             return self.speed.force(m, v, v_ref, a_ff, g_t, 0.0, m * sp.chain_accel_max, dt)
         if typ == "brake":
             # distance profile: decelerate at a_b so as to reach the aim speed at s_aim and hold
@@ -275,6 +279,7 @@ class RideController:
             aim, a_b = self.entry["aim"], self.entry["decel"]
             v_ref = math.sqrt(aim * aim + 2.0 * a_b * max(self.entry["s_aim"] - s, 0.0))
             a_ff = -a_b if (v_ref > aim and v >= v_ref) else 0.0
+            self.v_ref = v_ref        # an upper bound: a slower car rolls free
             return self.speed.force(m, v, v_ref, a_ff, g_t, -m * sp.brake_decel_max, 0.0, dt)
         if typ == "station_entry" or (typ == "station_exit" and lap_done):
             return self._station_stop(sec, dt, s, v, g_t)
@@ -287,13 +292,16 @@ class RideController:
         if not self.holding and (d <= 0.0 or (abs(v) < sp.stop_speed and d < 0.05)):
             self.holding = True
         if self.holding:   # parking brake: opposes motion and the pull of gravity
+            self.v_ref = 0.0
             return _clip(-m * (sp.hold_gain * v + g_t), -m * sp.brake_decel_max, m * sp.brake_decel_max)
         a_b = float(sec.params.get("decel", 2.0))
         v_prof = math.sqrt(2.0 * a_b * max(d, 0.0))
+        self.v_ref = v_prof
         if v > v_prof:
             return self.speed.force(m, v, v_prof, -a_b, g_t, -m * sp.brake_decel_max, 0.0, dt, integrate=False)
         v_creep = min(v_prof, sp.station_creep_speed)
         if v < v_creep:
+            self.v_ref = v_creep
             return self.speed.force(m, v, v_creep, 0.0, g_t, 0.0, m * sp.drive_accel_max, dt, integrate=False)
         return 0.0
 

@@ -23,6 +23,7 @@ COMPONENTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 
 EXTRA_UNITS = {
     "section": "-",            # index into summary.json "sections" (0 = station_exit ...)
+    "v_ref": "m/s",            # speed the drives/brakes track (brake: the profile's upper bound); nan: rolling free
     "pivot_Mbr": "N*m",        # pivot bearing frictional moment (SKF 32922 pair)
     "E_mech": "J",             # kinetic + potential energy of the car
     "E_kin": "J",              # kinetic energy of the car

@@ -306,7 +306,7 @@ class RideForces:
         row[c["gondola_angle"]], row[c["gondola_rate"]] = th, om
         row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = self.N, self.Frr, self.Fbr
         row[c["drag_gondola"]], row[c["drag_chassis"]] = self.Dg, self.Dc
-        row[c["ctrl_F"]], row[c["ctrl_T"]] = out.force, out.torque
+        row[c["ctrl_F"]], row[c["ctrl_T"]], row[c["v_ref"]] = out.force, out.torque, out.v_ref
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
         row[c["pivot_Mbr"]] = self.M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
