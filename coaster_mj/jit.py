@@ -14,20 +14,34 @@ under ``NUMBA_CACHE_DIR``; the first run on a new install pays the compilation o
 
 from __future__ import annotations
 
+import warnings
+
 import numba
+
+
+def _cached(make):
+    """make(cache=True), or make(cache=False) where numba finds no writable cache directory
+    (a read-only install without a home directory): compiled anew in every process then."""
+    try:
+        return make(True)
+    except RuntimeError as exc:          # numba: "cannot cache function ...: no locator available"
+        if "cache" not in str(exc):
+            raise
+        warnings.warn(f"coaster-mj: compiled kernels are not cached ({exc}); set NUMBA_CACHE_DIR", stacklevel=3)
+        return make(False)
 
 
 def njit(fn):
     """numba.njit with the project's settings: on-disk cache, no GIL, IEEE division (a / 0 is
     inf or nan as in numpy, not an exception)."""
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    return _cached(lambda cache: numba.njit(cache=cache, nogil=True, error_model="numpy")(fn))
 
 
 def vectorize(fn):
     """numba.vectorize over float64 arguments, cached: one scalar formula that numpy calls on
     arrays (a ufunc) and the kernels call on scalars."""
     sig = "float64({})".format(", ".join(["float64"] * fn.__code__.co_argcount))
-    return numba.vectorize([sig], cache=True, nopython=True)(fn)
+    return _cached(lambda cache: numba.vectorize([sig], cache=cache, nopython=True)(fn))
 
 
 @njit

@@ -167,3 +167,19 @@ def test_ride_state_matches_the_simulation(veh, spinner):
     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)      # at the body CoM, world
     np.testing.assert_allclose(out[5:8], vel[3:], atol=1e-12)
     np.testing.assert_allclose(out[8:11], x, atol=0)
+
+
+def test_kernels_compile_without_a_cache_directory(monkeypatch):
+    """Where numba finds no writable cache directory (its 'no locator available' error), the
+    kernels are compiled uncached, with a warning, instead of failing at import."""
+    from numba.core.dispatcher import Dispatcher
+
+    from coaster_mj import jit
+
+    def no_locator(self):
+        raise RuntimeError("cannot cache function 'f': no locator available for file '/ro/f.py'")
+
+    monkeypatch.setattr(Dispatcher, "enable_caching", no_locator)
+    with pytest.warns(UserWarning, match="not cached"):
+        f = jit.njit(lambda x: 2.0 * x)
+    assert f(1.5) == 3.0
