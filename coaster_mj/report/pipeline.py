@@ -155,7 +155,7 @@ def stage_key(stage: Stage, ctx_track: Path, ctx_vehicle: Path, settings: Settin
         "externals": {k: cache.tree(ext[k]) for k in stage.externals},
         "deps": dep_hashes,
         "code": {pkg: cache.tree(PACKAGE_ROOT / pkg, suffix=".py") for pkg in stage.code}
-        | {"io": cache.file(PACKAGE_ROOT / "io.py")},
+        | {"io": cache.file(PACKAGE_ROOT / "io.py"), "jit": cache.file(PACKAGE_ROOT / "jit.py")},
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
