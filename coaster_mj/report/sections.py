@@ -97,11 +97,12 @@ def ride_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                                                         "drag_gondola", "drag_chassis", "ctrl_F"])
             for c in cdirs}
     with figures.figure(2, 1, (9, 6.5), sharex=True) as (fig, ax, png):
-        for name, d in data.items():
-            ax[0, 0].plot(d["t"], d["v"], label=f"{name} v")
+        for i, (name, d) in enumerate(data.items()):
+            col = f"C{i}"           # one colour per configuration in both panels
+            ax[0, 0].plot(d["t"], d["v"], color=col, label=f"{name} v")
             if "v_ref" in d:
-                ax[0, 0].plot(d["t"], d["v_ref"], "--", lw=0.8, label=f"{name} reference")
-            ax[1, 0].plot(d["t"], d["gondola_angle"], label=name)
+                ax[0, 0].plot(d["t"], d["v_ref"], "--", color=col, lw=0.8, label=f"{name} reference")
+            ax[1, 0].plot(d["t"], d["gondola_angle"], color=col, label=name)
         ax[0, 0].set_ylabel("speed [m/s]")
         ax[1, 0].set_ylabel("gondola angle [rad]")
         ax[1, 0].set_xlabel("t [s]")
