@@ -2,11 +2,13 @@
 
 Why an own RK4 driver (SPEC §11, measured here): Euler and implicitfast dissipate energy at
 first order in dt through the rail rows, so RK4 it is; but after MuJoCo's RK4 ``mj_step`` the
-``efc_force`` in ``mjData`` belongs to the last stage, not to the step. Four ``mj_forward``
-stages driven from Python with the classical weights (1, 2, 2, 1)/6 give the same integration
-as MuJoCo's RK4 and let the stage constraint forces and accelerations be averaged with the
-same weights: those averages are what the step applied (Newton's law holds for them exactly,
-since it holds per stage and is linear). See docs/interfaces.md, section Simulation.
+``efc_force`` in ``mjData`` belongs to the last stage, not to the step. Four forward stages
+with the classical weights (1, 2, 2, 1)/6 give the same integration as MuJoCo's RK4 (to
+2.5e-11 m per step, tests/test_step_kernels.py) and let the stage constraint forces and
+accelerations be averaged with the same weights: those averages are what the step applied
+(Newton's law holds for them exactly, since it holds per stage and is linear). Stage 1 and
+the callbacks run in Python; stages 2-4, the update and the loads in the compiled kernel
+:func:`rk4_step`. See docs/interfaces.md, section Simulation.
 """
 
 from __future__ import annotations
