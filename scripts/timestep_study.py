@@ -116,24 +116,8 @@ def newton_euler(args):
     rec = []
     sim.run(t_seg, every=lambda sim: rec.append(sim.last) if sim.last is not None and (not rec or rec[-1] is not sim.last)
             else None)
-    m_rot, m_beam = veh.rotating_part(config)[0], veh.bodies["beam"].mass
-    pts = {n: veh.joints[n].anchor for n in ("pivot", "front", "rear")}
-
-    def col(fn):
-        return np.array([fn(x) for x in rec])
-
-    f_piv, t_piv = col(lambda x: x.joint_force["pivot"]), col(lambda x: x.joint_torque["pivot"])
-    f_front, t_front = col(lambda x: x.joint_force["front"]), col(lambda x: x.joint_torque["front"])
-    f_rear, t_rear = col(lambda x: x.joint_force["rear"]), col(lambda x: x.joint_torque["rear"])
-    a_rot, lever, h_rot = col(lambda x: x.rot_com_acc), col(lambda x: x.rot_lever), col(lambda x: x.rot_euler)
-    a_beam, h_beam = col(lambda x: x.beam_spec_acc), col(lambda x: x.beam_euler)
     return dt, reanchor, {
-        "pivot_force": ne.rms_error(ne.pivot_force(m_rot, a_rot), f_piv),
-        "pivot_torque": ne.rms_error(ne.pivot_torque(m_rot, a_rot, lever, h_rot), t_piv),
-        "axle_forces": ne.rms_error(ne.axle_forces(m_beam, a_beam, f_piv), f_front + f_rear),
-        "rear_torque": ne.rms_error(ne.rear_torque(m_beam, veh.bodies["beam"].com, a_beam, h_beam, pts,
-                                                   {"pivot": f_piv, "front": f_front},
-                                                   {"pivot": t_piv, "front": t_front}), t_rear),
+        **ne.validations(veh, config, ne.step_series(rec)),
         "samples": len(rec),
     }
 

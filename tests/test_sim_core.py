@@ -201,31 +201,17 @@ def test_newton_euler_validations_gravity_run(veh):
     sim.run(30.0, every=lambda sim: rec.append(sim.last) if sim.last is not None and (not rec or rec[-1] is not sim.last) else None)
     assert len(rec) >= 2900
     m_rot = veh.rotating_part(config)[0]
-    m_beam = veh.bodies["beam"].mass
-    pts = {n: veh.joints[n].anchor for n in ("pivot", "front", "rear")}
-
-    def col(fn):
-        return np.array([fn(x) for x in rec])
-
-    f_piv, t_piv = col(lambda x: x.joint_force["pivot"]), col(lambda x: x.joint_torque["pivot"])
-    f_front, t_front = col(lambda x: x.joint_force["front"]), col(lambda x: x.joint_torque["front"])
-    f_rear, t_rear = col(lambda x: x.joint_force["rear"]), col(lambda x: x.joint_torque["rear"])
-    a_rot, lever, h_rot = col(lambda x: x.rot_com_acc), col(lambda x: x.rot_lever), col(lambda x: x.rot_euler)
-    a_beam, h_beam = col(lambda x: x.beam_spec_acc), col(lambda x: x.beam_euler)
-    theta = col(lambda x: x.theta_rear)
-    err = {
-        "pivot force (Fig. 2.18)": ne.rms_error(ne.pivot_force(m_rot, a_rot), f_piv),
-        "pivot torque (eq. 2.11 + dH/dt)": ne.rms_error(ne.pivot_torque(m_rot, a_rot, lever, h_rot), t_piv),
-        "axle forces (eq. 2.12)": ne.rms_error(ne.axle_forces(m_beam, a_beam, f_piv), f_front + f_rear),
-        "rear torque (eq. 2.13, full balance)": ne.rms_error(
-            ne.rear_torque(m_beam, veh.bodies["beam"].com, a_beam, h_beam, pts, {"pivot": f_piv, "front": f_front},
-                           {"pivot": t_piv, "front": t_front}), t_rear),
-    }
+    ser = ne.step_series(rec)
+    t_piv, t_front, t_rear = ser["t_pivot"], ser["t_front"], ser["t_rear"]
+    a_rot, lever, theta = ser["rot_com_acc"], ser["rot_lever"], ser["theta_rear"]
+    names = {"pivot_force": "pivot force (Fig. 2.18)", "pivot_torque": "pivot torque (eq. 2.11 + dH/dt)",
+             "axle_forces": "axle forces (eq. 2.12)", "rear_torque": "rear torque (eq. 2.13, full balance)"}
+    err = {names[k]: e for k, e in ne.validations(veh, config, ser).items()}
     thesis = {
         "eq. 2.11 as printed": ne.rms_error(ne.pivot_torque(m_rot, a_rot, lever), t_piv),
         "eq. 2.13 as printed": ne.rms_error(ne.rear_torque_thesis(t_piv[:, 0], theta), t_rear),
     }
-    gyr = np.abs(col(lambda x: x.beam_omega)).max()
+    gyr = np.abs(ser["beam_omega"]).max()
     print(f"\nNewton-Euler over 30 s ({label}, config {config}, {len(rec)} samples, "
           f"s {s0:.0f} -> {sim.s:.0f} m, beam angular rate up to {gyr:.2f} rad/s):")
     for k, e in {**err, **thesis}.items():

@@ -100,3 +100,34 @@ def hinge_forces(m_axle: float, a_spec_axle, f_joint_on_axle) -> np.ndarray:
     """Eq. J.1: sum of the two hinge forces ON an axle from its bogies,
     F_hinges = m (a - g) - F_joint (the beam's force on the axle), one frame throughout."""
     return float(m_axle) * np.asarray(a_spec_axle, float) - np.asarray(f_joint_on_axle, float)
+
+
+def step_series(steps) -> dict:
+    """Beam-frame time series (n, 3) of a list of StepLoads: joint forces / torques of pivot,
+    front and rear, rotating-part and beam accelerations and Euler terms, theta_rear."""
+    def col(fn):
+        return np.array([fn(x) for x in steps])
+
+    out = {f"{k}_{j}": col(lambda x, j=j, k=k: getattr(x, "joint_force" if k == "f" else "joint_torque")[j])
+           for j in ("pivot", "front", "rear") for k in ("f", "t")}
+    for name in ("rot_com_acc", "rot_lever", "rot_euler", "beam_spec_acc", "beam_euler", "beam_omega"):
+        out[name] = col(lambda x, name=name: getattr(x, name))
+    out["theta_rear"] = col(lambda x: x.theta_rear)
+    return out
+
+
+def validations(vehicle, config: int, series: dict) -> dict:
+    """RMS errors of the four §2.8 relations (issue 9: <= 1 % each) on :func:`step_series`:
+    pivot force (Fig. 2.18), pivot torque (eq. 2.11 with the Euler term), sum of axle forces
+    (eq. 2.12), rear torque (eq. 2.13 as the beam's full moment balance)."""
+    s = series
+    m_rot, beam = vehicle.rotating_part(config)[0], vehicle.bodies["beam"]
+    pts = {n: vehicle.joints[n].anchor for n in ("pivot", "front", "rear")}
+    return {
+        "pivot_force": rms_error(pivot_force(m_rot, s["rot_com_acc"]), s["f_pivot"]),
+        "pivot_torque": rms_error(pivot_torque(m_rot, s["rot_com_acc"], s["rot_lever"], s["rot_euler"]), s["t_pivot"]),
+        "axle_forces": rms_error(axle_forces(beam.mass, s["beam_spec_acc"], s["f_pivot"]), s["f_front"] + s["f_rear"]),
+        "rear_torque": rms_error(rear_torque(beam.mass, beam.com, s["beam_spec_acc"], s["beam_euler"], pts,
+                                             {"pivot": s["f_pivot"], "front": s["f_front"]},
+                                             {"pivot": s["t_pivot"], "front": s["t_front"]}), s["t_rear"]),
+    }
