@@ -25,7 +25,10 @@ app = typer.Typer(
     "EN 13814 -> loadcases -> scikit-fem beam analysis -> fatigue -> report.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    add_completion=False,
+    # plain click help: rich markup would swallow every bracketed word of the help texts
+    # ("[m]", "[beam_section]", "(default: [...])")
+    rich_markup_mode=None,
+    add_completion=True,
 )
 
 _state = {"debug": False}
@@ -71,13 +74,56 @@ def _register() -> None:
 _register()
 
 
+def _plain_help(t: typer.Typer) -> None:
+    """Plain (non-rich) help for every sub-app: the stage modules build their own Typer."""
+    t.rich_markup_mode = None
+    for g in t.registered_groups:
+        if g.typer_instance is not None:
+            _plain_help(g.typer_instance)
+
+
+_plain_help(app)
+
+# One metavar style for every option that does not name its own (DIR, TOML, ...): click's
+# upper-case type names, a list option shown by its item type (it is repeated).
+_METAVAR = {"path": "PATH", "float": "FLOAT", "int": "INT", "str": "TEXT", "bool": "BOOL"}
+
+
+def _metavars(cmd, ctx) -> None:
+    from typer import core
+
+    for param in cmd.params:
+        if param.param_type_name == "argument":
+            # an argument is shown by its name (RUN_DIR); typer appends "<list[Path]>" to it
+            param.display_type_rich = lambda ctx=None: None
+            continue
+        if param.metavar is not None or getattr(param, "is_flag", False) or not hasattr(param, "display_type"):
+            continue
+        label = param.display_type(ctx).strip("<>")
+        if label.startswith("list[") and label.endswith("]"):
+            label = label[5:-1]
+        param.metavar = _METAVAR.get(label.lower(), label.upper() if label.isidentifier() else label)
+    for sub in getattr(cmd, "commands", {}).values():
+        _metavars(sub, core._click.Context(sub, parent=ctx))
+
+
+def command():
+    """The click command of the app with consistent metavars (built per call: commands may be
+    registered after import)."""
+    from typer import core
+
+    cmd = typer.main.get_command(app)
+    _metavars(cmd, core._click.Context(cmd))
+    return cmd
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI, turning bad input into one clear line and exit status 2."""
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     try:
         # Under standalone_mode=False click returns the exit code of typer.Exit(code).
-        rc = app(args=args, prog_name="coaster-mj", standalone_mode=False)
+        rc = command()(args=args, prog_name="coaster-mj", standalone_mode=False)
     except CoasterError as exc:
         if debug:
             raise

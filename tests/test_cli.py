@@ -51,3 +51,28 @@ def test_shipped_defaults_resolve_from_any_directory(tmp_path, monkeypatch):
     assert shipped_path("tracks/spinner").is_dir()
     assert shipped_path("no/such/file.toml") == shipped_path("no/such/file.toml")  # unchanged
     assert not shipped_path("no/such/file.toml").is_absolute()
+
+
+def test_help_keeps_brackets_and_units(capsys):
+    # plain help: rich markup used to swallow "[m]" and "[beam_section]" ("Element size h .")
+    assert main(["fem", "static", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "[m]" in out and "[beam_section]" in out
+    assert "<bool>" not in out and "--vtu " in out      # a boolean is a bare flag
+    assert "--mesh-size FLOAT" in out and "--out PATH" in out
+
+
+def test_shell_completion_is_offered(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--install-completion" in out and "--show-completion" in out
+
+
+def test_no_help_shows_rich_metavars(capsys):
+    from coaster_mj.cli import app
+
+    names = [c.name for c in app.registered_commands] + [g.name for g in app.registered_groups]
+    for name in names:
+        assert main([name, "--help"]) == 0
+        out = capsys.readouterr().out
+        assert "<bool>" not in out and "<float>" not in out and "<path>" not in out, name

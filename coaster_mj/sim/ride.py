@@ -670,11 +670,14 @@ class _Progress:
     """A rich progress bar per configuration: simulated time and s along the track."""
 
     def __init__(self, configs, length: float):
+        from rich.console import Console
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+        # stderr: stdout carries the command's result (and --json); rich draws no live bar
+        # where stderr is not a terminal, only the final state
         self.p = Progress(TextColumn("config {task.fields[config]}"), BarColumn(),
                           TextColumn("t = {task.fields[t]:6.1f} s  s = {task.fields[s]:6.1f} m"),
-                          TimeElapsedColumn(), transient=False)
+                          TimeElapsedColumn(), transient=False, console=Console(stderr=True))
         self.length = length
         self.tasks = {c: self.p.add_task("", total=length, config=c, t=0.0, s=0.0) for c in configs}
         self.start_s = {}
