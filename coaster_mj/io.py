@@ -126,3 +126,47 @@ def atomic_output_dir(out_dir: str | os.PathLike) -> Iterator[Path]:
         shutil.rmtree(old, ignore_errors=True)
     else:
         tmp.rename(out)
+
+
+# --------------------------------------------------------------------------- parquet conventions
+def parquet_schema(fields: list[tuple[str, Any]], units: dict[str, str], metadata: dict[str, Any],
+                   base: str | os.PathLike | None = None):
+    """A pyarrow schema whose units every reader sees (docs/interfaces.md).
+
+    - per field: ``field.metadata[b"unit"]`` (pyarrow, polars, DuckDB show field metadata);
+    - schema ``units``: JSON {column: unit} (the original contract, kept);
+    - schema ``PANDAS_ATTRS``: JSON {"units": {...}, **metadata}: pandas >= 2.1 restores it as
+      ``df.attrs`` on ``read_parquet``, so units survive a plain pandas read.
+    Metadata values that are absolute paths are written relative to ``base`` (the directory
+    of the file), so no path of the machine that ran it lands in a shared file.
+    """
+    import pyarrow as pa
+
+    meta = {k: portable_path(v, base) for k, v in metadata.items()}
+    schema = pa.schema([pa.field(n, t, metadata={"unit": units[n]} if n in units else None) for n, t in fields])
+    attrs = {"units": {n: units[n] for n, _ in fields if n in units}, **meta}
+    return schema.with_metadata({"units": json.dumps(attrs["units"]), **{k: str(v) for k, v in meta.items()},
+                                 "PANDAS_ATTRS": json.dumps(attrs)})
+
+
+def portable_path(value: Any, base: str | os.PathLike | None) -> Any:
+    """An absolute path as a path relative to ``base`` (POSIX separators); other values as given."""
+    if not isinstance(value, (str, Path)) or base is None or not os.path.isabs(str(value)):
+        return value
+    return Path(os.path.relpath(Path(value).resolve(), Path(base).resolve())).as_posix()
+
+
+def on_time_grid(t: np.ndarray, step: float, rel: float = 1e-6) -> np.ndarray:
+    """Times written as step index x step: ``k * step`` with ``k = round(t / step)``.
+
+    A time accumulated in floating point drifts off the grid (140.120000000305 after 14 000
+    additions of 0.01), so a join on ``t`` across files fails; ``k * step`` is the same float
+    in every file. A time farther than ``rel * step`` from the grid (the rows are not on it)
+    is kept as recorded rather than moved.
+    """
+    t = np.asarray(t, dtype=float)
+    if not (step and step > 0):
+        return t
+    k = np.round(t / step)
+    grid = k * step
+    return np.where(np.abs(t - grid) <= rel * step, grid, t)

@@ -125,3 +125,32 @@ def test_krylov_solver_equals_step_by_step_substitution(beam, step, alpha, dampi
     assert np.max(np.abs(b.sigma_vm_max / a.sigma_vm_max - 1)) < 1e-6
     assert np.max(np.abs(b.disp_max / a.disp_max - 1)) < 1e-6
     assert np.max(np.abs(b.hotspot_stress - a.hotspot_stress)) < 1e-6 * np.abs(a.hotspot_stress).max()
+
+
+def test_streamed_parquet_units_per_field_and_exact_times(tmp_path, beam):
+    """Every column's unit as field metadata and in pandas' df.attrs; t == step * dt_s exactly,
+    whatever float error the input times carry; the source path written relative."""
+    import pandas as pd
+
+    from coaster_mj.fem.transient import STEP_UNITS
+
+    s, _ = beam
+    dt = 0.25
+    t = np.cumsum(np.r_[0.0, np.full(40, dt / 3)]) * 3     # 0, 0.25000000000000006, ...
+    assert not np.array_equal(t, np.arange(t.size) * dt)
+    q = np.zeros((t.size, 6))
+    q[:, 2] = -9.81
+    (tmp_path / "ride").mkdir()
+    meta = {"config": 1, "dt_s": dt, "source": str(tmp_path / "ride" / "timeseries.parquet")}
+    (tmp_path / "out").mkdir()
+    full_transient(s, t, q, recorder_path=tmp_path / "out" / "steps.parquet", meta=meta)
+    path = tmp_path / "out" / "steps.parquet"
+    schema = pq.read_schema(path)
+    df = pd.read_parquet(path)
+    for name in df.columns:
+        assert schema.field(name).metadata[b"unit"] == STEP_UNITS[name].encode()
+        assert df.attrs["units"][name] == STEP_UNITS[name]
+    assert df.attrs["units"]["sigma_vm_max_pa"] == "Pa" and df.attrs["units"]["t"] == "s"
+    assert np.array_equal(df["t"].to_numpy(), df["step"].to_numpy() * dt)
+    assert df.attrs["source"] == "../ride/timeseries.parquet"
+    assert str(tmp_path).encode() not in b"".join(schema.metadata.values())

@@ -152,6 +152,9 @@ class ReducedField:
 # --------------------------------------------------------------------------- the stream
 STEP_COLUMNS = ["step", "t", "sigma_vm_max_pa", "vm_node", "disp_max_m", "disp_node"] + \
     [f"hotspot_s{c}" for c in STRESS_COMPONENTS]
+# "-": a count or index (node numbers of the mesh, step index)
+STEP_UNITS = {"step": "-", "t": "s", "sigma_vm_max_pa": "Pa", "vm_node": "-", "disp_max_m": "m", "disp_node": "-",
+              **{f"hotspot_s{c}": "Pa" for c in STRESS_COMPONENTS}}
 
 
 class StepRecorder:
@@ -178,20 +181,22 @@ class StepRecorder:
     def _write(self, idx, t) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
-        cols = {"step": idx.astype(np.int64), "t": np.asarray(t, dtype=float),
+
+        from coaster_mj.io import on_time_grid, parquet_schema
+
+        # t as step index x dt_s where the steps are on that grid (exact, joinable on t)
+        t = on_time_grid(np.asarray(t, dtype=float), float(self._meta.get("dt_s") or 0.0))
+        cols = {"step": idx.astype(np.int64), "t": t,
                 "sigma_vm_max_pa": self.vm[idx], "vm_node": self.vm_node[idx],
                 "disp_max_m": self.disp[idx], "disp_node": self.disp_node[idx]}
         for k, c in enumerate(STRESS_COMPONENTS):
             cols[f"hotspot_s{c}"] = self.tensor[idx, k]
-        table = pa.table(cols)
         if self._writer is None:
-            import json
-            meta = {b"hotspot_node": str(self.hotspot).encode(),
-                    b"units": json.dumps({"t": "s", "sigma_vm_max_pa": "Pa", "disp_max_m": "m",
-                                          **{f"hotspot_s{c}": "Pa" for c in STRESS_COMPONENTS}}).encode()}
-            meta.update({k.encode(): str(v).encode() for k, v in self._meta.items()})
-            self._writer = pq.ParquetWriter(self.path, table.schema.with_metadata(meta))
-        self._writer.write_table(table)
+            self._schema = parquet_schema(
+                [(k, pa.int64() if v.dtype.kind == "i" else pa.float64()) for k, v in cols.items()],
+                STEP_UNITS, {"hotspot_node": self.hotspot, **self._meta}, base=self.path.parent)
+            self._writer = pq.ParquetWriter(self.path, self._schema)
+        self._writer.write_table(pa.table(cols, schema=self._schema))
 
     def close(self) -> None:
         if self._writer is not None:

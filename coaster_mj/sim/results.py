@@ -1,8 +1,10 @@
 """Ride results files: the timeseries.parquet schema of docs/interfaces.md, streamed to disk.
 
 Columns (beam/vehicle frame unless stated) and their units are fixed in docs/interfaces.md
-("Ride results"); the schema metadata carries ``units`` (JSON {column: unit}), ``config``,
-``vehicle_hash`` and ``track_hash``. Extra columns beyond the contract (energy bookkeeping,
+("Ride results"); each field carries its unit (``field.metadata[b"unit"]``), the schema
+metadata ``units`` (JSON {column: unit}), ``config``, ``vehicle_hash``, ``track_hash`` and
+``dt_out``, and pandas' ``df.attrs`` gets the same (:func:`coaster_mj.io.parquet_schema`).
+``t`` is written as row step index x ``dt_out`` (exact on the output grid). Extra columns beyond the contract (energy bookkeeping,
 pivot bearing moment, follower drift, section index) are listed in :data:`EXTRA_UNITS`.
 """
 
@@ -16,6 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import on_time_grid, parquet_schema
 
 JOINTS = ("pivot", "front", "rear")
 HINGES = ("fl", "fr", "rl", "rr")
@@ -68,8 +71,12 @@ class TimeseriesWriter:
         self.path = Path(path)
         self.names = list(units)
         self.index = {n: i for i, n in enumerate(self.names)}
-        meta = {"units": json.dumps(units), **{k: str(v) for k, v in metadata.items()}}
-        self.schema = pa.schema([(n, pa.float64()) for n in self.names], metadata=meta)
+        self.schema = parquet_schema([(n, pa.float64()) for n in self.names], units, metadata,
+                                     base=self.path.parent)
+        # the rows are taken every dt_out: t is written as k * dt_out at flush (the ride's own
+        # time accumulates float error: 140.120000000305), so joins on t across files work
+        self.t_col = self.index.get("t")
+        self.t_step = float(metadata.get("dt_out") or 0.0)
         # no dictionary encoding: float columns of a simulation hardly repeat, and it doubled the
         # write time (10.5 vs 24 ms per 2000 rows of 150 columns, smaller files; measured)
         self.writer = pq.ParquetWriter(self.path, self.schema, compression="zstd", use_dictionary=False)
@@ -89,6 +96,8 @@ class TimeseriesWriter:
 
     def flush(self) -> None:
         if self.n:
+            if self.t_col is not None and self.t_step > 0:
+                self.buf[: self.n, self.t_col] = on_time_grid(self.buf[: self.n, self.t_col], self.t_step)
             cols = [pa.array(self.buf[: self.n, i]) for i in range(len(self.names))]
             self.writer.write_table(pa.Table.from_arrays(cols, schema=self.schema))
             self.n = 0
@@ -106,4 +115,5 @@ def read_timeseries(path: str | Path):
     table = pq.read_table(path)
     meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
     units = json.loads(meta.pop("units", "{}"))
+    meta.pop("PANDAS_ATTRS", None)     # the same units and metadata again, for pandas
     return table, units, meta
