@@ -18,20 +18,39 @@ def accel(
     out: Path | None = typer.Option(None, "--out", help="Write plots and summary.json into this directory."),
     fail_on_violation: bool = typer.Option(False, "--fail-on-violation",
                                            help="Exit with status 1 when any criterion fails."),
-    limits: Path = typer.Option(DEFAULT_LIMITS, "--limits", help="Limits file (TOML tables)."),
+    limits: Path = typer.Option(DEFAULT_LIMITS, "--limits", show_default="models/limits/en13814_base_case.toml",
+                                help="Limits file (TOML tables)."),
+    ride_sheet: bool = typer.Option(False, "--ride-sheet",
+                                    help="Also the ride sheet per configuration and seat: length, height, drop, "
+                                         "durations, top speed, airtime, g per axis, inversions, roll rate."),
+    track: Path | None = typer.Option(None, "--track", metavar="DIR",
+                                      help="Track of the ride sheet (default: the one the ride's summary.json names)."),
 ) -> None:
     """Check every passenger's PMP accelerations against the EN 13814 time-duration limits."""
     from coaster_mj.io import to_json
 
     result = check_runs(run_dirs, load_limits(limits))
+    sheets = None
+    if ride_sheet:
+        from coaster_mj.accel.ride_sheet import ride_sheets
+
+        sheets = ride_sheets(run_dirs, track)
     if out is not None:
         write_results(result, out)
+        if sheets is not None:
+            tmp = out / ".ride_sheet.json.tmp"
+            tmp.write_text(to_json(sheets) + "\n")
+            tmp.replace(out / "ride_sheet.json")
     if json_out:
-        typer.echo(to_json(result.summary()))
+        typer.echo(to_json({**result.summary(), **({"ride_sheet": sheets} if sheets is not None else {})}))
     else:
         typer.echo(render_text(result))
+        if sheets is not None:
+            from coaster_mj.accel.ride_sheet import render_text as sheet_text
+
+            typer.echo(sheet_text(sheets))
         if out is not None:
-            typer.echo(f"wrote {out}/summary.json and plots")
+            typer.echo(f"wrote {out}/summary.json{', ride_sheet.json' if sheets is not None else ''} and plots")
     if fail_on_violation and not result.passed:
         # SystemExit, not typer.Exit: cli.main runs the app with standalone_mode=False, where
         # click turns typer.Exit(1) into a return value that main() does not pass on.
