@@ -67,6 +67,7 @@ def plot_combined(p: PassengerAssessment, path: Path, title: str) -> Path:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("combined factor [-]")
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize=8, ncol=4)
+    # below the axes: inside, the legend sat on the limit line at 1
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", fontsize=8, ncol=4)
     fig.savefig(path, dpi=110)
     return path

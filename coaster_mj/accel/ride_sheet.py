@@ -190,7 +190,7 @@ RIDE_ROWS = [("track_length_m", "track length [m]", 4), ("max_height_m", "max he
              ("drop_m", "max drop [m]", 3), ("drop_angle_deg", "drop angle [deg]", 3),
              ("inversions", "inversions", 0), ("ride_duration_s", "ride duration [s]", 4),
              ("gravity_run_s", "gravity run [s]", 4), ("top_speed_mps", "top speed [m/s]", 3),
-             ("top_speed_s_m", "  at s [m]", 4), ("max_roll_rate_deg_s", "max roll rate [deg/s]", 3)]
+             ("top_speed_s_m", "top speed at s [m]", 4), ("max_roll_rate_deg_s", "max roll rate [deg/s]", 3)]
 SEAT_ROWS = [("airtime_negative_s", "airtime n_z < 0 [s]", 3),
              ("airtime_below_0p2g_s", "airtime n_z < 0.2 g [s]", 3),
              ("nx_min_g", "n_x min [g]", 3), ("nx_max_g", "n_x max [g]", 3),

@@ -143,9 +143,56 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
     return blocks
 
 
+_NUMBER = re.compile(r"^[-+−]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$", re.IGNORECASE)
+NOISE = 1e-9     # a value below 1e-9 of its column's largest is round-off of a zero (T_rear 1.267e-15)
+
+
+def tidy_table(t: Table) -> Table:
+    """Round-off zeros shown as 0: per column, a number below NOISE x the column's largest."""
+    if not t.rows:
+        return t
+    width = max(len(r) for r in t.rows)
+    for j in range(width):
+        vals = {}
+        for i, r in enumerate(t.rows):
+            if j < len(r) and isinstance(r[j], str) and _NUMBER.match(r[j].strip()):
+                vals[i] = float(r[j].strip().replace("−", "-"))
+        big = max((abs(v) for v in vals.values()), default=0.0)
+        for i, v in vals.items():
+            if v != 0.0 and abs(v) < NOISE * big:
+                t.rows[i][j] = "0"
+    return t
+
+
+def relative_paths(text: str, out: Path) -> str:
+    """Text without a path of the machine that wrote it: paths below the pipeline directory
+    or the project as relative paths, any other absolute path by its last two parts."""
+    from coaster_mj.io import PROJECT_ROOT
+
+    for root in sorted({str(out), str(out.resolve()), str(PROJECT_ROOT), str(Path.cwd())}, key=len, reverse=True):
+        text = text.replace(root.rstrip("/") + "/", "")
+    return re.sub(r"(?<![\w.~])/(?:[\w.+-]+/)+[\w.+-]+", lambda m: "/".join(m.group(0).split("/")[-2:]), text)
+
+
+def portable(blocks: list[Block], out: Path) -> list[Block]:
+    """Every text of the report relative (see :func:`relative_paths`), tables tidied."""
+    for b in blocks:
+        if isinstance(b, Para):
+            b.text = relative_paths(b.text, out)
+        elif isinstance(b, Table):
+            b.caption = relative_paths(b.caption, out)
+            b.rows = [[relative_paths(str(c), out) for c in r] for r in b.rows]
+            b.inputs = [relative_paths(i, out) for i in b.inputs]
+            tidy_table(b)
+        elif isinstance(b, Figure):
+            b.caption = relative_paths(b.caption, out)
+            b.inputs = [relative_paths(i, out) for i in b.inputs]
+    return blocks
+
+
 def write_report(out: Path, work: Path, available: tuple[str, ...]) -> dict[str, Any]:
     """Write ``work/report.html`` (self-contained), ``work/report.md`` and ``work/figures/``."""
-    blocks = build_blocks(out, available)
+    blocks = portable(build_blocks(out, available), out)
     (work / "report.html").write_text(html.render(blocks, TITLE))
     markdown.write_figures(blocks, work / "figures")
     (work / "report.md").write_text(markdown.render(blocks, TITLE, "figures/"))

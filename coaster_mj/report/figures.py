@@ -15,13 +15,16 @@ DPI = 100
 
 
 @contextmanager
-def figure(nrows: int = 1, ncols: int = 1, size=(9.0, 4.0), **kw) -> Iterator[tuple]:
-    """A figure and its axes; the PNG bytes land in ``holder[0]`` when the block ends."""
+def figure(nrows: int = 1, ncols: int = 1, size=(9.0, 4.0), rect=(0.0, 0.0, 1.0, 1.0), **kw) -> Iterator[tuple]:
+    """A figure and its axes; the PNG bytes land in ``holder[0]`` when the block ends.
+
+    ``rect``: the part of the figure the axes fill (left, bottom, right, top), leaving room for
+    a figure legend or colour bar outside them."""
     fig, axes = plt.subplots(nrows, ncols, figsize=size, squeeze=False, **kw)
     holder: list[bytes] = []
     try:
         yield fig, axes, holder
-        fig.tight_layout()
+        fig.tight_layout(rect=rect)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=DPI)
         holder.append(buf.getvalue())

@@ -8,14 +8,17 @@ import html as _html
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table
 
 _CSS = """
-body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}
 h1{border-bottom:2px solid #444}h2{border-bottom:1px solid #bbb;margin-top:2em}
-table{border-collapse:collapse;margin:.5em 0;font-size:90%}
-td,th{border:1px solid #bbb;padding:2px 8px;text-align:right}th{background:#eee}
+.table{overflow-x:auto;max-width:100%;margin:.5em 0}
+table{border-collapse:collapse;font-size:90%}
+td,th{border:1px solid #bbb;padding:2px 8px;text-align:right;vertical-align:top}th{background:#eee}
 td:first-child,th:first-child{text-align:left}
+td.num{white-space:nowrap;font-variant-numeric:tabular-nums}
 caption{caption-side:top;text-align:left;font-weight:bold;padding:4px 0}
-figure{margin:1em 0}img{max-width:100%}figcaption{font-weight:bold}
-.inputs{font-size:80%;color:#666;margin:0 0 1em 0}
+figure{margin:1em 0}img{max-width:100%;height:auto}figcaption{font-weight:bold}
+.inputs{font-size:80%;color:#666;margin:0 0 1em 0;overflow-wrap:anywhere}
+p{overflow-wrap:anywhere}
 nav li{display:inline;margin-right:1em}
 """
 
@@ -28,6 +31,18 @@ def _inputs(inputs: list[str]) -> str:
     return f'<p class="inputs">Inputs: {_esc("; ".join(inputs))}</p>' if inputs else ""
 
 
+def _head(text: str) -> str:
+    """A column header may break after an underscore (mean_rolling_friction_coeff_running)."""
+    return "_<wbr>".join(_esc(part) for part in str(text).split("_"))
+
+
+def _cell(text: str) -> str:
+    """A cell; one without spaces (a number, 1.267e-05, a key) never breaks inside."""
+    t = str(text)
+    cls = ' class="num"' if t and " " not in t.strip() and len(t) <= 24 else ""
+    return f"<td{cls}>{_esc(t)}</td>"
+
+
 def render_block(b: Block) -> str:
     if isinstance(b, Heading):
         anchor = f' id="{_esc(b.anchor)}"' if b.anchor else ""
@@ -35,10 +50,11 @@ def render_block(b: Block) -> str:
     if isinstance(b, Para):
         return f"<p>{_esc(b.text)}</p>"
     if isinstance(b, Table):
-        head = "".join(f"<th>{_esc(h)}</th>" for h in b.header)
-        body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" for c in row) + "</tr>" for row in b.rows)
-        return (f"<table><caption>{_esc(b.caption)}</caption><tr>{head}</tr>{body}</table>"
-                + _inputs(b.inputs))
+        head = "".join(f'<th scope="col">{_head(h)}</th>' for h in b.header)
+        body = "".join("<tr>" + "".join(_cell(c) for c in row) + "</tr>" for row in b.rows)
+        # a table wider than the page scrolls in its own box, never the page
+        return (f'<div class="table"><table><caption>{_esc(b.caption)}</caption><thead><tr>{head}</tr></thead>'
+                f"<tbody>{body}</tbody></table></div>" + _inputs(b.inputs))
     if isinstance(b, Figure):
         data = base64.b64encode(b.png).decode("ascii")
         return (f'<figure><img alt="{_esc(b.caption)}" src="data:image/png;base64,{data}">'
@@ -51,6 +67,8 @@ def render(blocks: list[Block], title: str) -> str:
     toc = "".join(f'<li><a href="#{_esc(b.anchor)}">{_esc(b.text)}</a></li>'
                   for b in blocks if isinstance(b, Heading) and b.level == 2 and b.anchor)
     body = "\n".join(render_block(b) for b in blocks)
-    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{_esc(title)}</title>"
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+            f"<title>{_esc(title)}</title>"
             f"<style>{_CSS}</style></head><body><h1>{_esc(title)}</h1>"
             f"<nav><ul>{toc}</ul></nav>\n{body}\n</body></html>\n")

@@ -61,12 +61,13 @@ def model_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     keys = ["occupied_seats", "tree_dofs", "rail_rows", "dof", "empty_mass_kg", "total_mass_kg",
             "rotating_mass_kg", "spin_inertia_kg_m2", "timestep_s"]
     cfgs = summary.get("configurations") or {}
-    rows = [[name] + [fmt(c.get(k)) if not isinstance(c.get(k), list) else ", ".join(map(str, c[k]))
-                      for k in keys] for name, c in cfgs.items()]
-    rows.append(["thesis", "4/3/2/1 seats (§2.7.1)", "72 coord.", "69 constr.", "3 (§2.3.1)", "2231.5 (Table 2.1)",
-                 "—", "—", "≈ 240 average (App. H.4)", "0.01 fixed step"])
+    thesis = ["4/3/2/1 seats (§2.7.1)", "72 coord.", "69 constr.", "3 (§2.3.1)", "2231.5 (Table 2.1)",
+              "—", "—", "≈ 240 average (App. H.4)", "0.01 fixed step"]
+    # transposed: one column per configuration keeps the table within the page
+    rows = [[k] + [fmt(c.get(k)) if not isinstance(c.get(k), list) else ", ".join(map(str, c[k]))
+                   for c in cfgs.values()] + [th] for k, th in zip(keys, thesis, strict=True)]
     return [Table("Vehicle model per configuration (generated MJCF model.xml, loads stand-alone in MuJoCo)",
-                  ["config"] + keys, rows, [f"model/{n}/summary.json" for n in cfgs])]
+                  ["quantity", *cfgs, "thesis"], rows, [f"model/{n}/summary.json" for n in cfgs])]
 
 
 def _columns(path: Path, wanted: list[str]) -> dict[str, np.ndarray]:
@@ -122,23 +123,10 @@ def ride_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     # wheel friction and drag of the first configuration (the thesis shows the full gondola)
     first = cdirs[0] / "timeseries.parquet"
     names = pq.read_schema(first).names
-    frr = [c for c in names if c.startswith("wheel_") and c.endswith("_Frr")]
-    fbr = [c for c in names if c.startswith("wheel_") and c.endswith("_Fbr")]
-    if frr or fbr:
-        d = _columns(first, ["t"] + frr + fbr)
-        with figures.figure(1, 2, (10, 3.8), sharey=True) as (fig, ax, png):
-            for c in frr:
-                ax[0, 0].plot(d["t"], d[c], lw=0.7, label=c[6:-4])
-            for c in fbr:
-                ax[0, 1].plot(d["t"], d[c], lw=0.7, label=c[6:-4])
-            ax[0, 0].set_title("rolling friction per wheel")
-            ax[0, 1].set_title("bearing friction per wheel")
-            for a in ax[0]:
-                a.set_xlabel("t [s]")
-            ax[0, 0].set_ylabel("force [N]")
-            ax[0, 0].legend(fontsize=6, ncol=2)
-        blocks.append(Figure("ride_friction.png", f"Rolling and bearing friction force per wheel, "
-                             f"{cdirs[0].name} (cf. Figs. 2.5-2.6)", png[0], [inputs[0]]))
+    fig_ = friction_figure(first, names)
+    if fig_ is not None:
+        blocks.append(Figure("ride_friction.png", f"Rolling and bearing friction force per wheel, one row per "
+                             f"wheel type, {cdirs[0].name} (cf. Figs. 2.5-2.6)", fig_, [inputs[0]]))
     d = data[cdirs[0].name]
     if "drag_gondola" in d:
         with figures.figure(1, 1, (9, 3.2)) as (fig, ax, png):
@@ -154,15 +142,50 @@ def ride_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     keys = ["completed_cycle", "duration_s", "v_max_mps", "final_s_m", "final_gondola_angle_rad",
             "max_follower_drift_m", "mean_rolling_friction_coeff_running",
             "mean_rolling_friction_coeff_guide", "wall_s", "real_time_factor"]
-    rows = []
-    for c in cdirs:
-        cs = read_summary(c) or {}
-        rows.append([c.name] + [fmt(cs.get(k)) for k in keys])
-    rows.append(["thesis"] + ["—"] * 6 + ["0.0066", "0.0039", "265 (CPU)", "—"])
+    thesis = ["—"] * 6 + ["0.0066", "0.0039", "265 (CPU)", "—"]
+    per = [read_summary(c) or {} for c in cdirs]
+    # transposed (one column per configuration): ten quantities side by side were 1740 px wide
+    rows = [[k] + [fmt(cs.get(k)) for cs in per] + [th] for k, th in zip(keys, thesis, strict=True)]
     blocks.append(Table("Ride per configuration; thesis mean friction coefficients §2.4.3, "
-                        "CPU time Table 2.3", ["config"] + keys, rows,
+                        "CPU time Table 2.3", ["quantity", *(c.name for c in cdirs), "thesis"], rows,
                         [f"ride/{c.name}/summary.json" for c in cdirs]))
     return blocks
+
+
+def friction_figure(path: Path, names: list[str]) -> bytes | None:
+    """Small multiples: one row per wheel type (running, guide, upstop), rolling and bearing
+    friction side by side, one colour per wheel position shared by all panels (8 legend
+    entries, not 24)."""
+    import re
+
+    wheels = {}
+    for c in names:
+        m = re.fullmatch(r"wheel_([a-z]+)_(\w+?)_(Frr|Fbr)", c)
+        if m:
+            wheels.setdefault(m.group(1), set()).add(m.group(2))
+    if not wheels:
+        return None
+    kinds = sorted(wheels, key=lambda k: ("running", "guide", "upstop").index(k)
+                   if k in ("running", "guide", "upstop") else 9)
+    positions = sorted(set().union(*wheels.values()))
+    d = _columns(path, ["t"] + [f"wheel_{k}_{p}_{q}" for k in kinds for p in wheels[k] for q in ("Frr", "Fbr")])
+    with figures.figure(len(kinds), 2, (10, 2.3 * len(kinds) + 0.8), rect=(0, 0.07, 1, 1),
+                        sharex=True) as (fig, ax, png):
+        for r, kind in enumerate(kinds):
+            for col, q, title in ((0, "Frr", "rolling friction"), (1, "Fbr", "bearing friction")):
+                a = ax[r, col]
+                for i, pos in enumerate(positions):
+                    key = f"wheel_{kind}_{pos}_{q}"
+                    if key in d:
+                        a.plot(d["t"], d[key], lw=0.7, color=f"C{i % 10}", label=pos)
+                a.set_title(f"{kind} wheels: {title}", fontsize=9)
+                a.set_ylabel("force [N]")
+        for a in ax[-1]:
+            a.set_xlabel("t [s]")
+        handles, labels = ax[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=len(positions), fontsize=8, title="wheel position",
+                   title_fontsize=8, bbox_to_anchor=(0.5, 0.0))
+    return png[0]
 
 
 def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
@@ -182,12 +205,38 @@ def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                   for cfg in (summary.get("configurations") or {}).values()
                   for p in (cfg.get("passengers") or {}).values()), [])
     lim = summary.get("limits") or {}
-    return [Para(f"Overall EN 13814 verdict: {'PASS' if summary.get('passed') else 'FAIL'} "
+    blocks: list[Block] = []
+    sheet = ride_sheet_table(out)
+    if sheet is not None:
+        blocks.append(sheet)
+    return [*blocks,
+            Para(f"Overall EN 13814 verdict: {'PASS' if summary.get('passed') else 'FAIL'} "
                  f"(limits: {lim.get('name', '?')}, {lim.get('file', '?')})."),
             Table("EN 13814 per passenger: maximum utilisation |a|/|a_adm| per axis (1 = limit), "
                   "combined factors of eq. 2.8-2.10, worst criterion",
                   ["config", "passenger", "verdict", "x", "y", "z"] + pairs + ["worst"], rows,
                   ["accel/summary.json"])]
+
+
+def ride_sheet_table(out: Path) -> Table | None:
+    """The ride sheet per configuration and seat (coaster_mj.accel.ride_sheet), from the rides
+    and the track they ran on (the one ride/summary.json names)."""
+    from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
+    from coaster_mj.errors import CoasterError
+
+    if not _configs(out / "ride"):
+        return None
+    try:
+        track = track_of_run(out / "ride")
+        sheets = ride_sheets([out / "ride"], track)
+    except CoasterError:
+        return None
+    header, rows = sheet_rows(sheets)
+    body = [[r[0]] + [fmt(v if d else int(v), d or 4) for v, d in r[1:]] for r in rows]
+    return Table("Ride sheet per configuration and seat: track, ride and passenger g (specific force at the "
+                 "PMP, passenger frame; airtime: time with n_z below 0 and below 0.2 g; roll rate about the "
+                 "track tangent)", header, body,
+                 [f"ride/{c.name}/timeseries.parquet" for c in _configs(out / "ride")] + ["track (ride/summary.json)"])
 
 
 def read_loadcase_csv(path: Path) -> tuple[list[str], list[list[str]], dict[str, str]]:
@@ -419,7 +468,8 @@ def mode_shape_figure(out: Path, labels: list[str], freqs: list[float], n: int =
     files = sorted((out / "modal").glob("mode_*.vtu"))[:n]
     if not files:
         return None
-    with figures.figure(1, len(files), (4.2 * len(files), 3.6), subplot_kw={"projection": "3d"}) as (fig, ax, png):
+    with figures.figure(1, len(files), (4.2 * len(files) + 0.8, 3.6), rect=(0, 0, 0.93, 1),
+                        subplot_kw={"projection": "3d"}) as (fig, ax, png):
         for k, path in enumerate(files):
             m = meshio.read(path)
             phi = np.asarray(next(iter(m.point_data.values())))[:, :3]
@@ -438,6 +488,12 @@ def mode_shape_figure(out: Path, labels: list[str], freqs: list[float], n: int =
             a.set_zlim(c[2] - r, c[2] + r)
             a.set_title(f"mode {k + 1}: {freqs[k]:.0f} Hz, {labels[k] if k < len(labels) else ''}", fontsize=9)
             a.set_axis_off()
+        # one colour scale for all panels: each shape is normalised to its own largest |φ|
+        import matplotlib as mpl
+
+        cax = fig.add_axes((0.94, 0.15, 0.015, 0.7))
+        fig.colorbar(mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(0.0, 1.0), cmap="viridis"), cax=cax,
+                     label="|φ| / max |φ| (mass-normalised shape)")
     return Figure("modal_shapes.png", f"The first {len(files)} mode shapes, vehicle frame, deformation "
                   "exaggerated (cf. Fig. 3.8)", png[0], [p.relative_to(out).as_posix() for p in files])
 
