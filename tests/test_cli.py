@@ -68,11 +68,23 @@ def test_shell_completion_is_offered(capsys):
     assert "--install-completion" in out and "--show-completion" in out
 
 
-def test_no_help_shows_rich_metavars(capsys):
-    from coaster_mj.cli import app
+def test_no_help_shows_rich_metavars_or_machine_paths(capsys):
+    """Every command's help: click metavars (PATH, FLOAT), no "<float>", no "<bool>" for a flag,
+    no default shown as an absolute path of this machine."""
+    from coaster_mj.cli import command
+    from coaster_mj.io import PROJECT_ROOT
 
-    names = [c.name for c in app.registered_commands] + [g.name for g in app.registered_groups]
-    for name in names:
-        assert main([name, "--help"]) == 0
+    def leaves(cmd, path):
+        subs = getattr(cmd, "commands", {})
+        if not subs:
+            yield path
+        for name, sub in subs.items():
+            yield from leaves(sub, path + [name])
+
+    paths = list(leaves(command(), []))
+    assert len(paths) >= 15
+    for path in paths:
+        assert main(path + ["--help"]) == 0
         out = capsys.readouterr().out
-        assert "<bool>" not in out and "<float>" not in out and "<path>" not in out, name
+        for token in ("<bool>", "<float>", "<path>", "<int>", "<str>", "<list[", str(PROJECT_ROOT)):
+            assert token not in out, (path, token)
