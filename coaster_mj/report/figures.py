@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -24,7 +25,10 @@ def figure(nrows: int = 1, ncols: int = 1, size=(9.0, 4.0), rect=(0.0, 0.0, 1.0,
     holder: list[bytes] = []
     try:
         yield fig, axes, holder
-        fig.tight_layout(rect=rect)
+        with warnings.catch_warnings():
+            # a colour bar placed by hand (fig.add_axes, outside rect) is not tight_layout's to move
+            warnings.filterwarnings("ignore", "This figure includes Axes that are not compatible")
+            fig.tight_layout(rect=rect)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=DPI)
         holder.append(buf.getvalue())
