@@ -96,7 +96,7 @@ def test_report_fits_1400px_and_every_image_decodes(browser, report, tmp_path):
         page.screenshot(path=str(tmp_path / "report_top.png"))
         page.screenshot(path=str(tmp_path / "report_full.png"), full_page=True)
         for i, sel in enumerate(["#ride", "#accel", "#modal"]):
-            page.locator(sel).scroll_into_view_if_needed()
+            page.evaluate(f"document.querySelector('{sel}').scrollIntoView()")
             page.screenshot(path=str(tmp_path / f"report_{i}_{sel[1:]}.png"))
     finally:
         ctx.close()

@@ -13,7 +13,7 @@ h1{border-bottom:2px solid #444}h2{border-bottom:1px solid #bbb;margin-top:2em}
 .table{overflow-x:auto;max-width:100%;margin:.5em 0}
 table{border-collapse:collapse;font-size:90%}
 td,th{border:1px solid #bbb;padding:2px 8px;text-align:right;vertical-align:top}th{background:#eee}
-td:first-child,th:first-child{text-align:left}
+td:first-child,th:first-child{text-align:left;white-space:nowrap}
 td.num{white-space:nowrap;font-variant-numeric:tabular-nums}
 caption{caption-side:top;text-align:left;font-weight:bold;padding:4px 0}
 figure{margin:1em 0}img{max-width:100%;height:auto}figcaption{font-weight:bold}
