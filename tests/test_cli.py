@@ -88,3 +88,15 @@ def test_no_help_shows_rich_metavars_or_machine_paths(capsys):
         out = capsys.readouterr().out
         for token in ("<bool>", "<float>", "<path>", "<int>", "<str>", "<list[", str(PROJECT_ROOT)):
             assert token not in out, (path, token)
+
+
+def test_ride_progress_bar_goes_to_stderr(capsys):
+    """stdout carries results (and --json); the ride's progress bar is drawn on stderr."""
+    from coaster_mj.sim.ride import _Progress
+
+    bar = _Progress([1], 100.0)
+    bar.update(1, 2.0, 10.0)
+    bar.finish(1)
+    bar.stop()
+    cap = capsys.readouterr()
+    assert cap.out == "" and "config 1" in cap.err
