@@ -1,7 +1,5 @@
 """Report rendering without a pipeline: round-off zeros, relative paths, the HTML frame."""
 
-
-
 from coaster_mj.io import PROJECT_ROOT
 from coaster_mj.report import html
 from coaster_mj.report.build import portable, relative_paths, tidy_table
