@@ -100,3 +100,14 @@ def test_ride_progress_bar_goes_to_stderr(capsys):
     bar.stop()
     cap = capsys.readouterr()
     assert cap.out == "" and "config 1" in cap.err
+
+
+def test_shell_completion_completes_commands():
+    """bash completion protocol (what --install-completion wires up): `coaster-mj fem st<TAB>`."""
+    import os
+
+    env = {**os.environ, "_COASTER_MJ_COMPLETE": "complete_bash", "COMP_WORDS": "coaster-mj fem st",
+           "COMP_CWORD": "2"}
+    r = subprocess.run([sys.executable, "-c", "import sys; from coaster_mj.cli import main; sys.exit(main())"],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0 and r.stdout.split() == ["static"], (r.stdout, r.stderr)
