@@ -12,7 +12,8 @@ runs every step:
 3. the pivot bearing moment (SKF 32922 pair, App. F) from the last pivot load, on the spin;
 4. air drag (§2.5, App. G): the gondola's on the gondola at its spin axis (the thesis put it
    on the beam for convenience, §2.5.4: here it loads the pivot as it does in reality), the
-   chassis' and bogies' on the beam at its CoM, both against the air-relative velocity;
+   chassis' and bogies' on the beam at its CoM, both against the air-relative velocity
+   (still air unless RideOptions.wind / head_wind say otherwise: operating-case sweeps);
 5. motion control per section (control.py): the drive/chain/brake force along the track at
    the beam CoM and the gondola torque on the pivot.
 
@@ -96,6 +97,12 @@ class RideOptions:
     timestep: float | None = None  # RK4 step [s]; default [constraints] timestep (1 ms: see
     #                                scripts/timestep_study.py for why the ride keeps it)
     reanchor_every: int | None = None  # default [constraints] reanchor_every
+    # operating factors (issue 18, SPEC §12); the defaults leave the ride as it was, bit for bit
+    wind: tuple = (0.0, 0.0, 0.0)  # m/s: uniform air velocity, world frame; drag acts on the air-relative velocity
+    head_wind: float = 0.0         # m/s: wind along the track against the car's x axis (+ head, - tail)
+    rolling_scale: dict = field(default_factory=dict)  # wheel type -> multiplier on its rolling resistance
+    bearing_scale: dict = field(default_factory=dict)  # wheel type or "pivot" -> multiplier on the bearing moment
+    spin0: float = 0.0             # rad: gondola angle at the start, held on the lift, the angle at release
 
 
 class RideForces:
@@ -121,6 +128,13 @@ class RideForces:
         side = {f.bogie: f.side for f in veh.followers()}
         self.G = assignment_matrix(self.ws, follower_names(), side)
         self.fm = WheelFrictionModel(self.ws.types, params.friction)
+        # operating-factor multipliers (1.0 = the physical model as calibrated: x * 1.0 == x exactly)
+        self.fm.mu1 = self.fm.mu1 * np.array([options.rolling_scale.get(t, 1.0) for t in self.ws.types])
+        self.k_bearing = np.array([options.bearing_scale.get(t, 1.0) for t in self.ws.types])
+        self.k_pivot = float(options.bearing_scale.get("pivot", 1.0))
+        self.wind = np.asarray(options.wind, float)
+        self.has_wind = bool(np.any(self.wind != 0.0) or options.head_wind != 0.0)
+        self.w_air = None                            # air velocity of the held drag (None: still air)
         self.inv_vreg = 1.0 / params.friction.v_reg
         self.j_pivot = sim.extractor.names.index("pivot")
         self.is_run = np.array([t == "running" for t in self.ws.types])
@@ -246,19 +260,23 @@ class RideForces:
         vel = self.vel
         if opt.friction:
             A, B = self.fm.bearing_coeffs(v)
+            A, B = A * self.k_bearing, B * self.k_bearing
             loads = ctx.loads
             if loads is not None:
                 pf = loads.block("joint")[self.j_pivot, 0]
                 self.pivot_load = (math.hypot(pf[0], pf[1]), abs(pf[2]))
             fp = p.friction
             self.M = float(pivot_bearing_moment(self.pivot_load[0], self.pivot_load[1], om, fp.pivot_bearing,
-                                                fp.lubrication, fp.bearings_at_pivot))
+                                                fp.lubrication, fp.bearings_at_pivot)) * self.k_pivot
             self.T_br = -self.M * math.tanh(om / fp.omega_reg)
         else:
             A = B = self.N
             self.M = self.T_br = 0.0
         # air drag on the gondola (at its spin axis) and on chassis + bogies (beam CoM)
-        if opt.drag:
+        self.w_air = None
+        if opt.drag and self.has_wind:
+            self._drag_in_wind(th)
+        elif opt.drag:
             sg, sc = math.hypot(*vel[24]), math.hypot(*vel[25])
             self.Dg = float(p.drag.gondola_force(sg, th))
             self.Dc = float(p.drag.chassis_force(sc))
@@ -270,6 +288,40 @@ class RideForces:
         wheel_forces(self.G, ctx.follower_forces, vel, self.P, self.d.xipos, self.pbody_force, self.hold,
                      self.fm.mu1, A, B, self.inv_vreg, opt.friction, self.c_g, self.c_c, self.N, self.mu,
                      self.Frr, self.Fbr, self.c_rr, self.c_br, self.AFT)
+        if self.w_air is not None:
+            self._add_wind_forces()
+
+    def air_velocity(self) -> np.ndarray:
+        """Wind (air velocity, world) at the car: the uniform vector plus the along-track part,
+        -head_wind along the beam x axis (a head wind blows against the travel)."""
+        x_beam = self.d.xmat[self.b_beam].reshape(3, 3)[:, 0]
+        return self.wind - self.opt.head_wind * x_beam
+
+    def _drag_in_wind(self, th) -> None:
+        """Drag on the air-relative velocity v - w (eq. 2.6 with the relative speed, §2.5):
+        the magnitude and C_D(v) from the relative speed, the gondola's angle taken to the
+        relative flow (its yaw in the beam's x-y plane), the force along -(v - w)."""
+        p, vel = self.p, self.vel
+        w = self.air_velocity()
+        rg, rc = vel[24] - w, vel[25] - w
+        sg, sc = float(np.linalg.norm(rg)), float(np.linalg.norm(rc))
+        R = self.d.xmat[self.b_beam].reshape(3, 3)
+        yaw = math.atan2(float(rg @ R[:, 1]), float(rg @ R[:, 0])) if sg > 1e-9 else 0.0
+        self.Dg = float(p.drag.gondola_force(sg, th - yaw))
+        self.Dc = float(p.drag.chassis_force(sc))
+        self.c_g, self.c_c = -self.Dg / max(sg, 1e-12), -self.Dc / max(sc, 1e-12)
+        self.w_air = w
+
+    def _add_wind_forces(self) -> None:
+        """The kernel applies c v at the drag points; the drag is c (v - w): add -c w there
+        (force, and its moment about the body's CoM, as wheel_forces accumulates them)."""
+        for i, c in ((24, self.c_g), (25, self.c_c)):
+            f = -c * self.w_air
+            b = self.pbody_force[i]
+            r = self.P[i] - self.d.xipos[b]
+            k = self.hold[i]
+            self.AFT[k, :3] += f
+            self.AFT[k, 3:] += np.cross(r, f)
 
     def _held_work(self, om, t) -> None:
         """Work of the forces held since the last refresh, trapezoidal over that interval.
@@ -286,6 +338,10 @@ class RideForces:
         W["rolling"] += h * w_rr
         W["bearing"] += h * (w_br + self.T_br * (om0 + om))
         W["drag"] += h * w_dr
+        if self.w_air is not None:     # the held drag is c (v_ref - w): its -c w part's work
+            w = self.w_air
+            W["drag"] -= h * (self.c_g * float(w @ (self.vel_ref[24] + self.vel[24]))
+                              + self.c_c * float(w @ (self.vel_ref[25] + self.vel[25])))
 
     def _stage_row(self, t, s, v, th, om, out) -> None:
         m, d = self.m, self.d
@@ -420,11 +476,13 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
     s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
     cp = vehicle.constraints
-    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=0.0, spin_rate=0.0, loads_every=0,
+    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=options.spin0, spin_rate=0.0, loads_every=0,
                      timestep=options.timestep or cp.timestep, reanchor_every=options.reanchor_every or cp.reanchor_every)
     s_start = beam_s(sim.anchors.s, track.length, track.closed, beam_offset(vehicle))
     ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
                          vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
+    if options.spin0:      # hold the gondola at its start angle (not the nearest full turn) until release
+        ctl.spin.set_target(float(options.spin0), 0.0, reset_integral=True)
     writer = None
     if out_dir is not None:
         out_dir = Path(out_dir)

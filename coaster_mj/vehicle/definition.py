@@ -124,6 +124,9 @@ class Vehicle:
     seats: dict[int, Seat]
     occupancy: dict[int, tuple[int, ...]]
     constraints: ConstraintParams
+    # seat -> passenger mass [kg] where it differs from [passenger] mass (operating-case sweeps,
+    # SPEC §12); the passenger's inertia scales with its mass (same body shape, other density)
+    seat_mass: dict[int, float] = field(default_factory=dict)
 
     # ---- derived geometry -----------------------------------------------------------------
     @property
@@ -161,6 +164,15 @@ class Vehicle:
         st = self.seats[seat]
         return st.position + st.rotation() @ self.passenger.pmp
 
+    def passenger_mass(self, seat: int) -> float:
+        return float(self.seat_mass.get(seat, self.passenger.mass))
+
+    def passenger_inertia(self, seat: int) -> np.ndarray:
+        """Inertia about the passenger CoM, passenger frame, scaled with the seat's mass."""
+        if seat not in self.seat_mass:
+            return self.passenger.inertia
+        return self.passenger.inertia * (self.seat_mass[seat] / self.passenger.mass)
+
     def occupied(self, config: int) -> tuple[int, ...]:
         if config not in self.occupancy:
             raise CoasterError(f"{self.source}: occupancy configuration {config} is not defined "
@@ -169,11 +181,11 @@ class Vehicle:
 
     def rotating_part(self, config: int) -> tuple[float, np.ndarray, np.ndarray]:
         """Mass, CoM (vehicle frame) and inertia about that CoM of gondola + passengers (§2.8.1)."""
-        g, p = self.bodies["gondola"], self.passenger
+        g = self.bodies["gondola"]
         parts = [(g.mass, g.com, g.inertia)]
         for k in self.occupied(config):
             r = self.seats[k].rotation()
-            parts.append((p.mass, self.passenger_com(k), r @ p.inertia @ r.T))
+            parts.append((self.passenger_mass(k), self.passenger_com(k), r @ self.passenger_inertia(k) @ r.T))
         m = sum(q[0] for q in parts)
         c = sum(q[0] * q[1] for q in parts) / m
         inertia = np.zeros((3, 3))

@@ -157,7 +157,7 @@ def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_st
         bodies["gondola"].add_site(name=f"seat{k}", pos=(seat.position - g_org).tolist(), quat=q, size=[0.02, 0, 0])
         if k in seats:
             pb = bodies["gondola"].add_body(name=f"passenger{k}", pos=(seat.position - g_org).tolist(), quat=q)
-            _set_inertial(pb, v.passenger.mass, v.passenger.com, rot.T @ v.passenger.inertia @ rot, rot=rot)
+            _set_inertial(pb, v.passenger_mass(k), v.passenger.com, rot.T @ v.passenger_inertia(k) @ rot, rot=rot)
             pb.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0.1, 0, 0.15, 0.1, 0, 0.7], size=[0.15, 0, 0],
                         rgba=[0.2, 0.4, 0.9, 0.8], **_VIS)
 

@@ -1,0 +1,260 @@
+"""The sweep on Dask distributed: one task per case, results streamed to Parquet (issue 18).
+
+Engine (SPEC §12): an embedded ``distributed.LocalCluster`` (worker processes, one thread
+each: a ride is single-threaded MuJoCo + numba) or, with ``scheduler``, any running Dask
+scheduler (dask-jobqueue on Slurm/PBS, dask-kubernetes, ``dask scheduler`` by hand) through
+``distributed.Client(address)``. Results come back with ``as_completed`` and are written at
+once, one part file per case, so the client holds one case's result at a time:
+
+    OUT/cases/<key>.parquet                    one row: factors, status, reason, headlines
+    OUT/samples/case=<id>/<key>.parquet        the case's load samples (loadcase columns)
+    OUT/cases.parquet                          all rows of this sweep, written at the end
+
+A part file appears complete or not at all (written beside, then renamed). A case whose key
+(case.py: factors, settings, input files, code) already has a part with status ok or failed
+is not run again: rerunning the command resumes an interrupted sweep. Worker deaths are
+Dask's to handle (it reschedules the lost tasks); a task that keeps killing workers ends as
+status "error" and is retried by the next run.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.sweep import case as cs
+from coaster_mj.sweep.design import generate_cases
+from coaster_mj.sweep.spec import SweepSpec, load_sweep
+
+FINISHED = ("ok", "failed")
+
+
+@dataclass
+class SweepRun:
+    """What one invocation did."""
+
+    out: Path
+    n_cases: int            # cases selected (after --limit)
+    n_run: int              # tasks executed by this invocation
+    n_skipped: int          # already finished (resume)
+    n_ok: int
+    n_failed: int
+    n_error: int
+    wall_s: float
+    dashboard: str | None
+
+
+def _atomic_parquet(table: pa.Table, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.partial")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def case_row_table(row: dict, factors: dict) -> pa.Table:
+    """The one-row cases table of a result; factor columns carry the factor's name."""
+    data = {**{k: [v] for k, v in factors.items()}, **{k: [v] for k, v in row.items()}}
+    return pa.table(data)
+
+
+def finished_keys(out: Path) -> dict[str, str]:
+    """key -> status of the case parts already written (status ok or failed only)."""
+    done = {}
+    for p in (out / "cases").glob("*.parquet"):
+        try:
+            st = pq.read_table(p, columns=["status"]).column("status")[0].as_py()
+        except Exception:           # a foreign or broken file: run the case again
+            continue
+        if st in FINISHED:
+            done[p.stem] = st
+    return done
+
+
+def plan(spec: SweepSpec, limit: int | None = None) -> list[dict]:
+    """The tasks of the sweep (first ``limit`` cases of the design), each with its key."""
+    cases = generate_cases(spec)
+    if limit is not None:
+        cases = cases[:limit]
+    st = cs.settings(spec)
+    inputs = cs.input_hashes(spec)
+    code = cs.code_hash()
+    return [{"case": c["case"], "factors": c["factors"], "settings": st, "inputs": inputs, "code": code,
+             "key": cs.case_key(c["factors"], st, inputs, code)} for c in cases]
+
+
+class Progress:
+    """Cases done / running / failed and the ETA on stderr (one line per finished case, or a
+    line rewritten in place on a terminal)."""
+
+    def __init__(self, total: int, slots: int, enabled: bool = True, stream=None):
+        self.total, self.slots, self.enabled = total, slots, enabled
+        self.stream = stream or sys.stderr
+        self.done = self.failed = self.error = 0
+        self.t0 = time.perf_counter()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def update(self, status: str) -> None:
+        self.done += 1
+        self.failed += status == "failed"
+        self.error += status == "error"
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        left = self.total - self.done
+        eta = el / self.done * left
+        running = min(left, self.slots)
+        msg = (f"sweep: {self.done}/{self.total} done, {running} running, {self.failed} failed"
+               f"{f', {self.error} error' if self.error else ''}, {el:.0f} s elapsed, ETA {eta:.0f} s")
+        self.stream.write(("\r" + msg) if self.tty else msg + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """A client of the given scheduler, or of a new LocalCluster (one process per worker)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError) as exc:
+            raise CoasterError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    n = workers or max(os.cpu_count() or 1, 1)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    return Client(cluster), cluster
+
+
+def _slots(client) -> int:
+    try:
+        return max(sum(client.nthreads().values()), 1)
+    except Exception:
+        return 1
+
+
+def write_result(out: Path, res: dict, task: dict) -> str:
+    """The case's row and samples as part files; returns the status."""
+    row = res["row"]
+    if res["samples"] is not None:
+        s = {k: np.asarray(v) for k, v in res["samples"].items()}
+        s["key"] = np.array([task["key"]] * len(s["t"]))
+        _atomic_parquet(pa.table(s), out / "samples" / f"case={task['case']:05d}" / f"{task['key']}.parquet")
+    _atomic_parquet(case_row_table(row, task["factors"]), out / "cases" / f"{task['key']}.parquet")
+    return row["status"]
+
+
+def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_result=None) -> dict:
+    """Submit every task, write each result as it completes; counts of the statuses."""
+    from distributed import as_completed
+
+    by_key = {}
+    futures = []
+    for t in tasks:
+        fut = client.submit(cs.run_case, t, key=f"coaster-case-{t['key'][:24]}", pure=False)
+        by_key[fut.key] = t
+        futures.append(fut)
+    counts = {"ok": 0, "failed": 0, "error": 0}
+    for fut in as_completed(futures):
+        t = by_key[fut.key]
+        try:
+            res = fut.result()
+        except Exception as exc:        # KilledWorker and the like: the infrastructure, not physics
+            res = {"row": {"case": t["case"], "key": t["key"], "status": "error",
+                           "reason": f"{type(exc).__name__}: {exc}"}, "samples": None}
+        fut.release()
+        status = write_result(out, res, t)
+        counts[status] += 1
+        progress.update(status)
+        if on_result is not None:
+            on_result(res["row"])
+        del res
+    return counts
+
+
+def consolidate(out: Path, tasks: list[dict]) -> pa.Table:
+    """cases.parquet: the rows of this sweep's cases, in case order (atomic)."""
+    parts = []
+    for t in tasks:
+        p = out / "cases" / f"{t['key']}.parquet"
+        if p.is_file():
+            parts.append(pq.read_table(p))
+    if not parts:
+        raise CoasterError(f"{out}: no case finished")
+    table = pa.concat_tables(parts, promote_options="default")
+    _atomic_parquet(table, out / "cases.parquet")
+    return table
+
+
+def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = None, workers: int | None = None,
+              limit: int | None = None, client=None, progress: bool = True, on_result=None,
+              on_start=None, envelopes: bool = True) -> SweepRun:
+    """Run (or resume) a sweep into ``out``; then write cases.parquet.
+
+    ``client``: an existing distributed.Client (tests, notebooks); else one is made from
+    ``scheduler`` or a LocalCluster of ``workers`` processes. ``on_result(row)`` is called
+    after each case is written, ``on_start(client)`` once before the first submission.
+    """
+    spec = load_sweep(sweep_file)
+    if limit is not None and limit < 1:
+        raise CoasterError(f"--limit must be >= 1, got {limit}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    tasks = plan(spec, limit)
+    done = finished_keys(out)
+    todo = [t for t in tasks if t["key"] not in done]
+    own = None
+    dash = None
+    if todo:
+        own_cluster = None
+        if client is None:
+            client, own_cluster = _client(scheduler, workers)
+            own = client
+        try:
+            dash = client.dashboard_link
+            if progress:
+                print(f"sweep: {len(tasks)} cases, {len(todo)} to run ({len(tasks) - len(todo)} finished before); "
+                      f"dashboard {dash}", file=sys.stderr, flush=True)
+            if on_start is not None:
+                on_start(client)
+            bar = Progress(len(todo), _slots(client), progress)
+            run_tasks(todo, out, client, bar, on_result)
+            bar.close()
+        finally:
+            if own is not None:
+                own.close()
+            if own_cluster is not None:
+                own_cluster.close()
+    table = consolidate(out, tasks)
+    if envelopes:
+        from coaster_mj.io import file_hash
+        from coaster_mj.sweep.report import finish
+
+        finish(out, table, spec.factor_names(),
+               {"name": spec.name, "sweep_file": str(spec.path), "sweep_hash": file_hash(spec.path),
+                "input_hashes": {**tasks[0]["inputs"], "code": tasks[0]["code"]} if tasks else {}})
+    st = table.column("status").to_pylist()
+    return SweepRun(out, len(tasks), len(todo), len(tasks) - len(todo), st.count("ok"), st.count("failed"),
+                    st.count("error"), time.perf_counter() - wall0, dash)
+
+
+def serial_run(sweep_file, out, limit=None):
+    """The same sweep without Dask, in this process (reference for the tests and benchmarks)."""
+    spec = load_sweep(sweep_file)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = plan(spec, limit)
+    for t in tasks:
+        write_result(out, cs.run_case(t), t)
+    return consolidate(out, tasks)

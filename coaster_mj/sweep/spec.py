@@ -1,0 +1,254 @@
+"""The sweep file ``SWEEP.toml``: parsing and validation (issue 18, SPEC §12).
+
+All the field checks of the sweep stage live in this one module (the project's field-validator
+style: every error is one CoasterError naming the file and the dotted field), so that they
+can move onto the shared validator (coaster_mj/params.py) later without touching the rest.
+
+Layout::
+
+    [sweep]
+    name = "spinner operating cases"
+    track = "../../tracks/spinner"        # paths relative to the sweep file
+    vehicle = "../spinning_car.toml"
+    design = "lhs"                        # "factorial" | "lhs" (Latin hypercube)
+    samples = 200                         # lhs: number of cases
+    seed = 1                              # lhs: the generator's seed
+    sample_dt = 0.25                      # s, load sampling (thesis §3.1)
+
+    [factors]
+    occupancy = ["1111", "1100"]          # 4-char seat strings, or "all" (the 2^4 - 1 occupied ones)
+    passenger_mass = { min = 40, max = 110, levels = 3 }
+    rolling_friction = [0.7, 1.0, 1.5]
+    head_wind = { distribution = "normal", mean = 0, std = 5, min = -15, max = 15 }
+
+A factor is a fixed number, a list of values, a range ``{min, max}`` (``levels`` for the full
+factorial; uniform in the Latin hypercube) or a distribution (``uniform`` or ``normal``,
+Latin hypercube only). Factors not given keep the base model's value.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import read_toml
+
+SEATS = 4
+WHEEL_TYPES = ("running", "guide", "upstop")
+
+#: factor name -> (unit, what it does, lower bound, upper bound) of admissible values
+FACTORS: dict[str, tuple[str, str, float, float]] = {
+    "passenger_mass": ("kg", "mass of every seated passenger", 0.0, 500.0),
+    **{f"mass_seat{k}": ("kg", f"mass of the passenger in seat {k}", 0.0, 500.0) for k in range(1, SEATS + 1)},
+    "rolling_friction": ("-", "multiplier on the rolling resistance of every wheel", 0.0, 10.0),
+    **{f"rolling_friction_{t}": ("-", f"multiplier on the rolling resistance of the {t} wheels", 0.0, 10.0)
+       for t in WHEEL_TYPES},
+    "bearing_friction": ("-", "multiplier on every bearing moment (wheels and pivot)", 0.0, 10.0),
+    **{f"bearing_friction_{t}": ("-", f"multiplier on the bearing moment of the {t} wheels", 0.0, 10.0)
+       for t in (*WHEEL_TYPES, "pivot")},
+    "wind_x": ("m/s", "uniform wind, world x component (air velocity)", -60.0, 60.0),
+    "wind_y": ("m/s", "uniform wind, world y component", -60.0, 60.0),
+    "wind_z": ("m/s", "uniform wind, world z component", -60.0, 60.0),
+    "head_wind": ("m/s", "wind along the track against the travel (negative: tail wind)", -60.0, 60.0),
+    "chain_speed": ("m/s", "chain speed of every lift section", 0.0, 30.0),
+    "brake_decel": ("m/s^2", "deceleration of every brake section", 0.0, 20.0),
+    "release_angle": ("rad", "gondola angle held on the lift, the angle at release", -20.0, 20.0),
+}
+SWEEP_KEYS = {"name", "track", "vehicle", "models", "limits", "design", "samples", "seed", "sample_dt",
+              "dt_out", "t_end", "timestep"}
+DISTRIBUTIONS = ("uniform", "normal")
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One factor: listed ``values``, or a range/distribution sampled by the design."""
+
+    name: str
+    values: tuple = ()               # listed (or levels of a range, factorial)
+    low: float | None = None         # range / clip bounds
+    high: float | None = None
+    distribution: str | None = None  # "uniform" | "normal" (lhs)
+    mean: float | None = None
+    std: float | None = None
+
+    @property
+    def listed(self) -> bool:
+        return bool(self.values)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    path: Path
+    name: str
+    track: Path
+    vehicle: Path
+    models: Path | None
+    limits: Path | None
+    design: str
+    samples: int | None
+    seed: int
+    sample_dt: float
+    dt_out: float
+    t_end: float | None
+    timestep: float | None
+    factors: tuple[Factor, ...] = field(default_factory=tuple)
+
+    def factor_names(self) -> list[str]:
+        return [f.name for f in self.factors]
+
+
+def _fail(path: Path, where: str, what: str):
+    raise CoasterError(f"{path}: {where}: {what}")
+
+
+def _number(path: Path, where: str, v, lo: float | None = None, hi: float | None = None,
+            positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        _fail(path, where, f"must be a finite number, got {v!r}")
+    v = float(v)
+    if positive and v <= 0.0:
+        _fail(path, where, f"must be > 0, got {v:g}")
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        _fail(path, where, f"{v:g} is outside [{lo:g}, {hi:g}]")
+    return v
+
+
+def _integer(path: Path, where: str, v, lo: int = 0) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        _fail(path, where, f"must be an integer >= {lo}, got {v!r}")
+    return int(v)
+
+
+def _path(base: Path, path: Path, where: str, v, must_exist: bool = True) -> Path:
+    if not isinstance(v, str) or not v:
+        _fail(path, where, f"must be a path string, got {v!r}")
+    p = Path(v)
+    p = p if p.is_absolute() else (base / p)
+    if must_exist and not p.exists():
+        _fail(path, where, f"{p} does not exist")
+    return p.resolve()
+
+
+def occupancy_patterns(path: Path, v) -> tuple[str, ...]:
+    """Seat strings like ``1100`` (seat k occupied where character k is 1); ``"all"``: every
+    pattern with at least one passenger (2^4 - 1)."""
+    where = "factors.occupancy"
+    if v == "all":
+        return tuple("".join(b) for b in itertools.product("10", repeat=SEATS) if "1" in b)
+    items = [v] if isinstance(v, str) else v
+    if not isinstance(items, list) or not items:
+        _fail(path, where, 'must be "all" or a list of 4-character seat strings like "1100"')
+    out = []
+    for i, x in enumerate(items):
+        if not isinstance(x, str) or len(x) != SEATS or set(x) - {"0", "1"}:
+            _fail(path, f"{where}[{i}]", f"{x!r} is not a {SEATS}-character string of 0 and 1 (e.g. \"1100\")")
+        out.append(x)
+    if len(set(out)) != len(out):
+        _fail(path, where, "lists a pattern twice")
+    return tuple(out)
+
+
+def parse_factor(path: Path, name: str, v, design: str) -> Factor:
+    """One [factors] entry (see the module docstring)."""
+    where = f"factors.{name}"
+    if name == "occupancy":
+        return Factor(name, occupancy_patterns(path, v))
+    if name not in FACTORS:
+        _fail(path, where, f"unknown factor (known: occupancy, {', '.join(FACTORS)})")
+    _, _, lo, hi = FACTORS[name]
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return Factor(name, (_number(path, where, v, lo, hi),))
+    if isinstance(v, list):
+        if not v:
+            _fail(path, where, "an empty list")
+        return Factor(name, tuple(_number(path, f"{where}[{i}]", x, lo, hi) for i, x in enumerate(v)))
+    if not isinstance(v, dict):
+        _fail(path, where, f"must be a number, a list, or a table {{min, max[, levels]}} / {{distribution, ...}}, got {v!r}")
+    unknown = set(v) - {"min", "max", "levels", "distribution", "mean", "std", "values"}
+    if unknown:
+        _fail(path, f"{where}.{sorted(unknown)[0]}", "unknown key (known: values, min, max, levels, distribution, "
+              "mean, std)")
+    if "values" in v:
+        return parse_factor(path, name, v["values"], design)
+    dist = v.get("distribution", "uniform")
+    if dist not in DISTRIBUTIONS:
+        _fail(path, f"{where}.distribution", f"{dist!r} is not one of {', '.join(DISTRIBUTIONS)}")
+    low = _number(path, f"{where}.min", v["min"], lo, hi) if "min" in v else None
+    high = _number(path, f"{where}.max", v["max"], lo, hi) if "max" in v else None
+    if dist == "uniform":
+        if low is None or high is None:
+            _fail(path, where, "a range needs both min and max")
+        if high <= low:
+            _fail(path, f"{where}.max", f"must be > min ({low:g}), got {high:g}")
+        if design == "factorial":
+            if "levels" not in v:
+                _fail(path, f"{where}.levels", "the full factorial needs the number of levels of a range")
+            n = _integer(path, f"{where}.levels", v["levels"], lo=2)
+            return Factor(name, tuple(low + (high - low) * i / (n - 1) for i in range(n)), low, high)
+        return Factor(name, (), low, high, "uniform")
+    if design == "factorial":
+        _fail(path, f"{where}.distribution", "a distribution needs design = \"lhs\" (the full factorial takes "
+              "listed values or ranges with levels)")
+    for key in ("mean", "std"):
+        if key not in v:
+            _fail(path, f"{where}.{key}", "a normal distribution needs mean and std")
+    mean = _number(path, f"{where}.mean", v["mean"], lo, hi)
+    std = _number(path, f"{where}.std", v["std"], positive=True)
+    return Factor(name, (), low, high, "normal", mean, std)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and check a sweep file; every error names the field."""
+    path = Path(path).resolve()
+    raw = read_toml(path, "sweep file")
+    base = path.parent
+    unknown = set(raw) - {"sweep", "factors"}
+    if unknown:
+        _fail(path, sorted(unknown)[0], "unknown table (known: [sweep], [factors])")
+    sw = raw.get("sweep")
+    if not isinstance(sw, dict):
+        _fail(path, "sweep", "missing table [sweep]")
+    bad = set(sw) - SWEEP_KEYS
+    if bad:
+        _fail(path, f"sweep.{sorted(bad)[0]}", f"unknown key (known: {', '.join(sorted(SWEEP_KEYS))})")
+    for key in ("track", "vehicle"):
+        if key not in sw:
+            _fail(path, f"sweep.{key}", "missing")
+    design = sw.get("design", "factorial")
+    if design not in ("factorial", "lhs"):
+        _fail(path, "sweep.design", f"{design!r} is not \"factorial\" or \"lhs\"")
+    samples = None
+    if design == "lhs":
+        if "samples" not in sw:
+            _fail(path, "sweep.samples", "the Latin hypercube needs the number of cases")
+        samples = _integer(path, "sweep.samples", sw["samples"], lo=1)
+    elif "samples" in sw:
+        _fail(path, "sweep.samples", "only for design = \"lhs\" (the factorial's size is the product of the levels)")
+    name = sw.get("name", path.stem)
+    if not isinstance(name, str):
+        _fail(path, "sweep.name", "must be a string")
+    opt = {k: (_number(path, f"sweep.{k}", sw[k], positive=True) if k in sw else None)
+           for k in ("sample_dt", "dt_out", "t_end", "timestep")}
+    facs = raw.get("factors", {})
+    if not isinstance(facs, dict):
+        _fail(path, "factors", "must be a table")
+    factors = tuple(parse_factor(path, k, v, design) for k, v in facs.items())
+    if "passenger_mass" in facs and any(k.startswith("mass_seat") for k in facs):
+        _fail(path, "factors.passenger_mass", "give either passenger_mass (every seat) or mass_seatK, not both")
+    if "rolling_friction" in facs and any(k.startswith("rolling_friction_") for k in facs):
+        _fail(path, "factors.rolling_friction", "give either rolling_friction or rolling_friction_<type>, not both")
+    if "bearing_friction" in facs and any(k.startswith("bearing_friction_") for k in facs):
+        _fail(path, "factors.bearing_friction", "give either bearing_friction or bearing_friction_<type>, not both")
+    return SweepSpec(
+        path=path, name=name,
+        track=_path(base, path, "sweep.track", sw["track"]),
+        vehicle=_path(base, path, "sweep.vehicle", sw["vehicle"]),
+        models=_path(base, path, "sweep.models", sw["models"]) if "models" in sw else None,
+        limits=_path(base, path, "sweep.limits", sw["limits"]) if "limits" in sw else None,
+        design=design, samples=samples,
+        seed=_integer(path, "sweep.seed", sw.get("seed", 0)),
+        sample_dt=opt["sample_dt"] or 0.25, dt_out=opt["dt_out"] or 0.01,
+        t_end=opt["t_end"], timestep=opt["timestep"], factors=factors)
