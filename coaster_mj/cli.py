@@ -54,6 +54,7 @@ def _register() -> None:
     from coaster_mj.loads import commands as loads_cmd
     from coaster_mj.report import commands as report_cmd
     from coaster_mj.sim import commands as sim_cmd
+    from coaster_mj.sweep import commands as sweep_cmd
     from coaster_mj.track import commands as track_cmd
     from coaster_mj.vehicle import commands as vehicle_cmd
     from coaster_mj.viz import commands as viz_cmd
@@ -64,6 +65,8 @@ def _register() -> None:
     app.command("accel", help="Passenger accelerations against EN 13814 (time-duration limits).")(accel_cmd.accel)
     app.command("loadcases", help="Joint-load validation, sampling, conventional and optimized loadcases.")(loads_cmd.loadcases)
     app.add_typer(fem_cmd.app, name="fem", help="Chassis-beam finite elements: static, modal, transient, fatigue.")
+    app.command("sweep", help="Operating-case sweep on Dask: every case's ride, EN 13814 and loads; envelopes.")(
+        sweep_cmd.sweep)
     app.command("pipeline", help="The whole analysis on the shipped defaults, one report and one replay.")(report_cmd.pipeline)
     app.command("replay", help="Write or open a rerun recording of a ride or a pipeline run.")(viz_cmd.replay)
 
