@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""Scale of the Dask sweep driver (issue 18); the last line printed is JSON.
+
+1. Throughput: the same sweep (N cases of T s rides on the short pipeline fixture circuit) on a
+   LocalCluster of 1 and of 2 worker processes, workers warmed up first (imports, numba cache,
+   model files), so the figure is the steady state of a long sweep; target 2 workers >= 1.8x.
+2. Dask's overhead per case, from the 1-worker run: (sweep wall - sum of the task walls) / N
+   as a fraction of the mean ride wall time (it covers scheduling, transfer of the result and
+   the client's parquet writes, which overlap the next task only when there are 2+ workers);
+   target <= 2 %.
+3. Client memory against the number of cases: peak of the client's Python allocations
+   (tracemalloc) during sweeps of n_small and n_large very short cases; flat = ratio ~ 1.
+
+    PYTHONPATH=. python3 scripts/bench_sweep.py [--cases 8] [--t-end 3] [--mem-cases 4 24]
+
+Timings depend on the machine's load: run it on a quiet machine for the acceptance figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+TRACK = ROOT / "tests" / "fixtures" / "pipeline_track"
+VEHICLE = ROOT / "models" / "spinning_car.toml"
+
+
+def sweep_file(d: Path, n: int, t_end: float, seed: int) -> Path:
+    p = d / f"bench_{n}_{seed}.toml"
+    p.write_text(f"""[sweep]
+track = "{TRACK}"
+vehicle = "{VEHICLE}"
+design = "lhs"
+samples = {n}
+seed = {seed}
+t_end = {t_end}
+[factors]
+occupancy = ["1111", "1110", "1100", "1000"]
+passenger_mass = {{ min = 40, max = 110 }}
+head_wind = {{ min = -15, max = 15 }}
+rolling_friction = {{ min = 0.7, max = 1.5 }}
+""")
+    return p
+
+
+def _warm(track, vehicle):
+    """Import and compile on the worker: a 0.05 s piece of a ride."""
+    from coaster_mj.sim.ride import RideOptions, run_ride
+    from coaster_mj.sweep.case import _base
+
+    tr, veh, params, _ = _base(track, vehicle, (str(Path(vehicle).parent),), None)
+    run_ride(veh, tr, 1, params, None, RideOptions(), t_end=0.05)
+    return os.getpid()
+
+
+def cluster(n):
+    from distributed import Client, LocalCluster
+
+    c = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = Client(c)
+    client.run(_warm, str(TRACK), str(VEHICLE))
+    return c, client
+
+
+def timed_sweep(client, path, out):
+    from coaster_mj.sweep.driver import run_sweep
+
+    t0 = time.perf_counter()
+    r = run_sweep(path, out, client=client, progress=False, envelopes=False)
+    wall = time.perf_counter() - t0
+    rows = pq.read_table(Path(out) / "cases.parquet").to_pylist()
+    assert r.n_run == len(rows), (r, len(rows))
+    return wall, rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cases", type=int, default=8)
+    ap.add_argument("--t-end", type=float, default=3.0)
+    ap.add_argument("--mem-cases", type=int, nargs=2, default=(4, 24))
+    ap.add_argument("--mem-t-end", type=float, default=0.3)
+    a = ap.parse_args()
+    res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
+           "cpu_count": os.cpu_count()}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        path = sweep_file(tmp, a.cases, a.t_end, 1)
+        walls = {}
+        for n in (1, 2):
+            c, client = cluster(n)
+            try:
+                walls[n], rows = timed_sweep(client, path, tmp / f"out{n}")
+            finally:
+                client.close()
+                c.close()
+            print(f"{n} worker(s): {a.cases} cases in {walls[n]:.2f} s", file=sys.stderr)
+            if n == 1:
+                task = sum(r["wall_s"] for r in rows)
+                ride = sum(r["ride_wall_s"] for r in rows)
+                res["overhead_per_case_s"] = (walls[1] - task) / a.cases
+                res["overhead_fraction_of_ride"] = (walls[1] - task) / ride
+                res["mean_ride_wall_s"] = ride / a.cases
+        res["wall_1_worker_s"], res["wall_2_workers_s"] = walls[1], walls[2]
+        res["speedup_2_vs_1"] = walls[1] / walls[2]
+        # client memory: one LocalCluster, sweeps of two sizes
+        c, client = cluster(2)
+        try:
+            peaks = {}
+            for n in a.mem_cases:
+                p = sweep_file(tmp, n, a.mem_t_end, 2)
+                tracemalloc.start()
+                tracemalloc.reset_peak()
+                timed_sweep(client, p, tmp / f"mem{n}")
+                peaks[n] = tracemalloc.get_traced_memory()[1] / 2**20
+                tracemalloc.stop()
+                print(f"client peak (tracemalloc) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
+        finally:
+            client.close()
+            c.close()
+        lo, hi = a.mem_cases
+        res["client_peak_MiB"] = {str(k): v for k, v in peaks.items()}
+        res["client_peak_ratio"] = peaks[hi] / peaks[lo]
+    res["targets"] = {"speedup_2_vs_1": ">= 1.8", "overhead_fraction_of_ride": "<= 0.02",
+                      "client_peak_ratio": "~1 (flat)"}
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
