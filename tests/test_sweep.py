@@ -6,6 +6,7 @@ that one LocalCluster of 2 worker processes serves every driver test in about a 
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import tempfile
@@ -264,3 +265,29 @@ def test_envelope_contains_the_four_thesis_configurations(serial):
             assert dist.max() <= 1e-9 * scale, (config, cols, dist.max())
         for c in ("F_x", "F_z", "T_y"):
             assert conv[c].min() <= s[c].min() + 1e-9 and s[c].max() <= conv[c].max() + 1e-9
+
+
+def test_envelope_loadcases_feed_the_fe_and_governing_rides_rerun_exactly(serial, tmp_path):
+    """The envelope files are what ``coaster-mj fem static`` reads (solved here on a coarse
+    mesh), and the governing cases rerun as ride results equal their sweep rows bit for bit."""
+    import shutil
+
+    from coaster_mj.fem.analysis import run_static
+    from coaster_mj.loads.sampling import find_timeseries, read_ride
+    from coaster_mj.sweep.governing import write_governing_rides
+
+    env = serial / "envelope"
+    res = run_static([env / "conventional.csv", env / "optimized.csv"], VEHICLE, mesh_size=0.08)
+    lc = json.loads((serial / "envelope.json").read_text())["loadcases"]
+    assert res["n_loadcases"] == lc["n_conventional"] + lc["n_optimized"] and res["sigma_vm_max_pa"] > 1e6
+    out = tmp_path / "sweep"
+    shutil.copytree(serial, out)
+    gov = write_governing_rides(plan(load_sweep(TINY)), out)
+    rows = {r["case"]: r for r in pq.read_table(out / "cases.parquet").to_pylist()}
+    n = gov["max_F_pivot_N"]
+    assert rows[n]["max_F_pivot_N"] == max(r["max_F_pivot_N"] for r in rows.values())
+    (ts,) = find_timeseries([out / "governing" / f"config_{n}"])
+    ride = read_ride(ts)
+    c = ride.columns
+    assert ride.config == n
+    assert float(np.sqrt(c["pivot_Fx"] ** 2 + c["pivot_Fy"] ** 2 + c["pivot_Fz"] ** 2).max()) == rows[n]["max_F_pivot_N"]

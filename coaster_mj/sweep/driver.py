@@ -51,6 +51,7 @@ class SweepRun:
     n_error: int
     wall_s: float
     dashboard: str | None
+    timings: dict           # s: plan (keys, hashes), run (submit to last result written), finish
 
 
 def _atomic_parquet(table: pa.Table, path: Path) -> None:
@@ -198,12 +199,13 @@ def consolidate(out: Path, tasks: list[dict]) -> pa.Table:
 
 def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = None, workers: int | None = None,
               limit: int | None = None, client=None, progress: bool = True, on_result=None,
-              on_start=None, envelopes: bool = True) -> SweepRun:
+              on_start=None, envelopes: bool = True, governing: bool = False) -> SweepRun:
     """Run (or resume) a sweep into ``out``; then write cases.parquet.
 
     ``client``: an existing distributed.Client (tests, notebooks); else one is made from
     ``scheduler`` or a LocalCluster of ``workers`` processes. ``on_result(row)`` is called
     after each case is written, ``on_start(client)`` once before the first submission.
+    ``governing``: also rerun the governing cases as full rides into OUT/governing/ (governing.py).
     """
     spec = load_sweep(sweep_file)
     if limit is not None and limit < 1:
@@ -212,6 +214,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     tasks = plan(spec, limit)
+    timings = {"plan_s": time.perf_counter() - wall0, "run_s": 0.0}
     done = finished_keys(out)
     todo = [t for t in tasks if t["key"] not in done]
     own = None
@@ -229,13 +232,16 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
             if on_start is not None:
                 on_start(client)
             bar = Progress(len(todo), _slots(client), progress)
+            t_run = time.perf_counter()
             run_tasks(todo, out, client, bar, on_result)
+            timings["run_s"] = time.perf_counter() - t_run
             bar.close()
         finally:
             if own is not None:
                 own.close()
             if own_cluster is not None:
                 own_cluster.close()
+    t_fin = time.perf_counter()
     table = consolidate(out, tasks)
     if envelopes:
         from coaster_mj.io import file_hash
@@ -244,9 +250,14 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
         finish(out, table, spec.factor_names(),
                {"name": spec.name, "sweep_file": str(spec.path), "sweep_hash": file_hash(spec.path),
                 "input_hashes": {**tasks[0]["inputs"], "code": tasks[0]["code"]} if tasks else {}})
+    if governing:
+        from coaster_mj.sweep.governing import write_governing_rides
+
+        write_governing_rides(tasks, out)
+    timings["finish_s"] = time.perf_counter() - t_fin
     st = table.column("status").to_pylist()
     return SweepRun(out, len(tasks), len(todo), len(tasks) - len(todo), st.count("ok"), st.count("failed"),
-                    st.count("error"), time.perf_counter() - wall0, dash)
+                    st.count("error"), time.perf_counter() - wall0, dash, timings)
 
 
 def serial_run(sweep_file, out, limit=None):
