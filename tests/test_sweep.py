@@ -291,3 +291,17 @@ def test_envelope_loadcases_feed_the_fe_and_governing_rides_rerun_exactly(serial
     c = ride.columns
     assert ride.config == n
     assert float(np.sqrt(c["pivot_Fx"] ** 2 + c["pivot_Fy"] ** 2 + c["pivot_Fz"] ** 2).max()) == rows[n]["max_F_pivot_N"]
+
+
+def test_cli_bad_input_is_one_error_line_and_no_output(tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'[sweep]\ntrack = "{FIX / "sweep"}"\nvehicle = "{VEHICLE}"\n[factors]\npassenger_mass = 80\n')
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    for args, msg in (([str(bad)], "has no track.csv"), ([str(TINY), "--limit", "0"], "--limit")):
+        p = subprocess.run([sys.executable, "-m", "coaster_mj.cli", "sweep", *args, "--out", str(tmp_path / "o")],
+                           capture_output=True, text=True, env=env)
+        assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "o").exists()

@@ -86,6 +86,11 @@ def plan(spec: SweepSpec, limit: int | None = None) -> list[dict]:
     if limit is not None:
         cases = cases[:limit]
     st = cs.settings(spec)
+    # bad input is one clear error here, before any task: the base models, read once
+    track, veh, _, _ = cs._base(st["track"], st["vehicle"], tuple(st["param_dirs"]), st["limits"])
+    from coaster_mj.sim.ride import default_start
+
+    default_start(veh, track)
     inputs = cs.input_hashes(spec)
     code = cs.code_hash()
     return [{"case": c["case"], "factors": c["factors"], "settings": st, "inputs": inputs, "code": code,
@@ -211,9 +216,9 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
     if limit is not None and limit < 1:
         raise CoasterError(f"--limit must be >= 1, got {limit}")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     tasks = plan(spec, limit)
+    out.mkdir(parents=True, exist_ok=True)      # after every input was read and checked
     timings = {"plan_s": time.perf_counter() - wall0, "run_s": 0.0}
     done = finished_keys(out)
     todo = [t for t in tasks if t["key"] not in done]
