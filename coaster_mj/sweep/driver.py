@@ -108,7 +108,7 @@ class Progress:
         self.t0 = time.perf_counter()
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
 
-    def update(self, status: str) -> None:
+    def update(self, status: str, running: int | None = None) -> None:
         self.done += 1
         self.failed += status == "failed"
         self.error += status == "error"
@@ -117,7 +117,7 @@ class Progress:
         el = time.perf_counter() - self.t0
         left = self.total - self.done
         eta = el / self.done * left
-        running = min(left, self.slots)
+        running = min(left, self.slots) if running is None else running
         msg = (f"sweep: {self.done}/{self.total} done, {running} running, {self.failed} failed"
                f"{f', {self.error} error' if self.error else ''}, {el:.0f} s elapsed, ETA {eta:.0f} s")
         self.stream.write(("\r" + msg) if self.tty else msg + "\n")
@@ -147,6 +147,14 @@ def _slots(client) -> int:
         return max(sum(client.nthreads().values()), 1)
     except Exception:
         return 1
+
+
+def _running(client) -> int | None:
+    """Tasks the scheduler has on workers now (None if it cannot say)."""
+    try:
+        return sum(len(v) for v in client.processing().values())
+    except Exception:
+        return None
 
 
 def write_result(out: Path, res: dict, task: dict) -> str:
@@ -181,7 +189,7 @@ def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_resul
         fut.release()
         status = write_result(out, res, t)
         counts[status] += 1
-        progress.update(status)
+        progress.update(status, _running(client) if progress.enabled else None)
         if on_result is not None:
             on_result(res["row"])
         del res
