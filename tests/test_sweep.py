@@ -305,3 +305,26 @@ def test_cli_bad_input_is_one_error_line_and_no_output(tmp_path):
                            capture_output=True, text=True, env=env)
         assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, p.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_worst_seat_and_sensitivity_match_the_case_table(serial):
+    """envelope.json against a hand computation from cases.parquet."""
+    from scipy.stats import spearmanr
+
+    rows = pq.read_table(serial / "cases.parquet").to_pylist()
+    e = json.loads((serial / "envelope.json").read_text())
+    for w in e["worst_per_seat"]:
+        k = w["seat"]
+        occ = [r for r in rows if r["occupancy"][k - 1] == "1"]
+        best = max(occ, key=lambda r: r[f"u_seat{k}"])
+        assert (w["case"], w["max_utilisation"], w["n_cases"]) == (best["case"], best[f"u_seat{k}"], len(occ))
+    sens = {(s["factor"], s["response"]): s for s in e["sensitivity"]}
+    F = np.array([r["max_F_pivot_N"] for r in rows])
+    m = np.array([r["passenger_mass"] for r in rows])
+    s = sens[("passenger_mass", "max_F_pivot_N")]
+    assert s["levels"] == [80.0, 100.0]
+    assert s["effect"] == pytest.approx(F[m == 100].mean() - F[m == 80].mean(), rel=1e-12)
+    assert s["spearman"] == pytest.approx(spearmanr(m, F).statistic, rel=1e-12) and s["spearman"] > 0
+    n_pass = np.array([r["occupancy"].count("1") for r in rows])
+    assert sens[("occupancy", "max_F_pivot_N")]["spearman"] == pytest.approx(spearmanr(n_pass, F).statistic)
+    assert sens[("occupancy", "max_F_pivot_N")]["spearman"] > 0.5     # more passengers, larger pivot force

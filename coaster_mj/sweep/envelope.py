@@ -9,7 +9,8 @@ of the whole load cloud, and the sensitivity of the governing quantities to each
   optimized (convex boundary, Tables K.1-K.3), written in the loadcase CSV format the FE stages
   read (docs/interfaces.md, loads/loadcase_io.py).
 - Sensitivity of max |F_pivot| and max utilisation: Spearman's rank correlation with each
-  numeric factor (scipy.stats.spearmanr; monotone, scale-free) and the main effect of every
+  numeric factor (scipy.stats.spearmanr; monotone, scale-free; occupancy ranked by its number
+  of passengers) and the main effect of every
   factor (mean response per level, or per quartile bin of a sampled factor, minus the mean;
   the effect's size is the spread max - min of those means, as in a main-effects plot).
 """
@@ -102,7 +103,8 @@ def sensitivity(cases: pa.Table, factors: list[str]) -> list[dict]:
         if f not in ok.column_names:
             continue
         x_raw = ok.column(f).to_pylist()
-        x = _numeric(x_raw)
+        # occupancy: ranked by the number of passengers (a seat string is no number)
+        x = np.array([p.count("1") for p in x_raw], float) if f == "occupancy" else _numeric(x_raw)
         for resp in RESPONSES:
             if resp not in ok.column_names:
                 continue
