@@ -175,7 +175,9 @@ def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_resul
     by_key = {}
     futures = []
     for t in tasks:
-        fut = client.submit(cs.run_case, t, key=f"coaster-case-{t['key'][:24]}", pure=False)
+        # a fresh task key per submission: a result the scheduler still remembers from an
+        # earlier run of this client must not stand in for running the case
+        fut = client.submit(cs.run_case, t, key=f"coaster-case-{t['case']}-{t['key'][:16]}-{uuid.uuid4().hex[:8]}")
         by_key[fut.key] = t
         futures.append(fut)
     counts = {"ok": 0, "failed": 0, "error": 0}
