@@ -1,0 +1,8 @@
+"""Operating-case sweeps on Dask distributed (issue 18, SPEC §12).
+
+A stage between loads and fem: it imports track, vehicle, sim, accel and loads; nothing
+earlier imports it. ``spec`` (sweep file and its validation), ``design`` (full factorial,
+Latin hypercube), ``case`` (one case as one task, case keys), ``driver`` (Dask, Parquet
+streaming, resume), ``envelope`` and ``report`` (worst seat, loadcases of the union,
+sensitivity, report.html), ``governing`` (the governing cases rerun as ride results).
+"""
