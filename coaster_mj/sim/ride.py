@@ -428,7 +428,9 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     writer = None
     if out_dir is not None:
         out_dir = Path(out_dir)
-        (out_dir / "model.xml").write_text(sim.built.spec.to_xml())
+        # the full model (geoms, rails, light, ground, keyframe `start` at s0) that loads stand-alone
+        # and that the replay draws; the simulation itself runs its geom-free model, unchanged
+        (out_dir / "model.xml").write_text(sim.model_xml(s0))
         units = ride_columns(wheel_set().names, sim.index.passengers)
         meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
                 "dt_out": options.dt_out}

@@ -114,7 +114,10 @@ def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_st
     o.tolerance = 1e-12
     o.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     o.jacobian = mujoco.mjtJacobian.mjJAC_DENSE   # nv = 19: dense rows, efc_J (16, nv) readable
+    # offscreen buffer for mujoco.Renderer at 1280x720 (both must be set: the default 480 high
+    # buffer refuses a 720 px frame)
     spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
 
     origins = {"beam": np.zeros(3)}
     bodies = {}
@@ -183,7 +186,9 @@ def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_st
 
     if rails and track is not None:
         _add_rails(spec, track, rail_step, v.wheels.rail_tube_radius)
-    if not visual:
+    if visual:
+        _add_scene(spec, track)
+    else:
         for g in list(spec.geoms):
             spec.delete(g)
         D = mujoco.mjtDisableBit
@@ -192,6 +197,21 @@ def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_st
                      "mjDSBL_MIDPHASE", "mjDSBL_ISLAND"):
             o.disableflags |= int(getattr(D, name))
     return spec
+
+
+def _add_scene(spec: mujoco.MjSpec, track=None) -> None:
+    """A lit scene for the viewer: a directional light from above and a ground plane under the
+    track. Visual only (contype = conaffinity = 0, and contacts are disabled anyway): the
+    simulation's model (``visual=False``) has neither, so the dynamics are unchanged."""
+    ground = 0.0
+    if track is not None:   # 0.5 m under the lowest rail point: the plane never cuts the track
+        s = np.linspace(0.0, track.length, max(int(np.ceil(track.length)), 2))
+        ground = float(min(track.rail(side).position(s)[:, 2].min() for side in ("left", "right"))) - 0.5
+    spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=[0, 0, ground],
+                            rgba=[0.45, 0.5, 0.45, 1], **_VIS)
+    spec.worldbody.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, 50], dir=[0.3, 0.2, -1],
+                             diffuse=[0.8, 0.8, 0.8], specular=[0.2, 0.2, 0.2], castshadow=0)
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
 
 
 def _add_rails(spec: mujoco.MjSpec, track, step: float, radius: float) -> None:
