@@ -86,7 +86,7 @@ def test_mode_shape_vtu(tmp_path, ss_modes):
     paths = write_modes(tmp_path, bb.system, m)
     assert (tmp_path / "modes.csv").read_text().splitlines()[0].startswith("mode,f_hz,label,m_eff_a_x")
     vt = meshio.read(paths[3])
-    d = vt.point_data["mode_shape"]
+    d = vt.point_data["mode_shape_per_sqrt_kg"]
     assert d.shape == (bb.system.n_nodes, 3)
     assert np.allclose(d, bb.system.disp(m.shapes[:, 2]).reshape(-1, 3))
 

@@ -63,5 +63,5 @@ def test_vtu_fields_read_back(tmp_path):
     m = meshio.read(out / "vtu" / "conventional_001.vtu")
     s = json.loads((out / "summary.json").read_text())
     assert m.cells[0].type == "hexahedron20" and len(m.points) == s["n_nodes"]
-    assert np.linalg.norm(m.point_data["displacement"], axis=1).max() == s["disp_max_m"]
-    assert m.point_data["von_mises"].max() == s["sigma_vm_max_all_pa"]
+    assert np.linalg.norm(m.point_data["displacement_m"], axis=1).max() == s["disp_max_m"]
+    assert m.point_data["von_mises_pa"].max() == s["sigma_vm_max_all_pa"]

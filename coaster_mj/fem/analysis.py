@@ -26,15 +26,21 @@ COMP = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 
 def run_static(loadcase_files: list[str | Path], model_file: str | Path = "models/spinning_car.toml",
                mesh_size: float | None = None, variant: str | None = None, solver: str = "auto",
-               vtu: bool = False, out: str | Path | None = None) -> dict:
-    """Solve every loadcase of the files; write ``out`` (summary.json, CSVs, VTU) if given."""
+               vtu: bool | str = False, out: str | Path | None = None) -> dict:
+    """Solve every loadcase of the files; write ``out`` (summary.json, CSVs, VTU) if given.
+
+    ``vtu``: False; True or "all" (a VTU per loadcase); "governing" (per set the loadcases of
+    the largest sigma_vm and the largest displacement, recovered from the kept reduced solution).
+    """
+    if vtu not in (False, True, "all", "governing"):
+        raise CoasterError(f"vtu: '{vtu}' is not one of False, True, 'all', 'governing'")
     if not loadcase_files:
         raise CoasterError("no loadcase file given (--loadcases FILE)")
     t_start = time.perf_counter()
     sets = [read_loadcases(f) for f in loadcase_files]
     model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
     L = np.hstack([loads_matrix(s.columns) for s in sets])
-    res = solve_static(model, L, method=solver, keep_fields=vtu)
+    res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"))
     summary = summarize(model, sets, res)
     summary["wall_s"] = time.perf_counter() - t_start
     if out is not None:
@@ -43,7 +49,7 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
         with atomic_output_dir(out) as tmp:
             write_tables(tmp, model, sets, res)
             if vtu:
-                write_fields(tmp, model, sets, res)
+                summary["vtu"] = write_fields(tmp, model, sets, res, governing=vtu == "governing")
             write_summary(tmp, summary, inputs=inputs)
     return summary
 
@@ -158,14 +164,54 @@ def reaction_table(sets: list[LoadcaseSet], res: StaticResult) -> str:
     return "\n".join(lines)
 
 
-def write_fields(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> None:
-    """One VTU per loadcase: displacement vector and von Mises stress at the nodes."""
+def governing_loadcases(sets: list[LoadcaseSet], res: StaticResult) -> dict[int, list[str]]:
+    """Column -> reasons ("sigma", "disp"): per set the loadcase of the largest sigma_vm (outside
+    the singular zones, as Table 3.3) and the one of the largest displacement."""
+    out: dict[int, list[str]] = {}
+    start = 0
+    for s in sets:
+        sl = np.arange(start, start + len(s))
+        start += len(s)
+        out.setdefault(int(sl[np.argmax(res.sigma_vm_max[sl])]), []).append("sigma")
+        out.setdefault(int(sl[np.argmax(res.disp_max[sl])]), []).append("disp")
+    return dict(sorted(out.items()))
+
+
+def write_fields(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: StaticResult,
+                 governing: bool = False) -> dict:
+    """VTU of every loadcase (or of the governing ones) and ``vtu/static.pvd`` stepping through
+    them in order: displacement_m, displacement_magnitude_m, von_mises_pa at the nodes; field
+    data loadcase_set_index (order of the files given), loadcase_id, the loadcase's maxima and
+    governs_sigma / governs_disp. Returns what was written (for the summary)."""
+    from coaster_mj.fem.stress import von_mises
+    from coaster_mj.fem.vtk_io import write_pvd, write_vtu
+
     d = out / "vtu"
     d.mkdir()
     n = model.mesh.n_nodes
-    for k, (name, i) in enumerate(_labels(sets)):
-        model.write_vtu(d / f"{name}_{i:03d}.vtu", {"displacement": res.U[:, k].reshape(n, 3),
-                                                    "von_mises": res.vm[:, k]})
+    labels = _labels(sets)
+    set_index = {name: k for k, name in enumerate(dict.fromkeys(name for name, _ in labels))}
+    cols = governing_loadcases(sets, res) if governing else {k: [] for k in range(len(labels))}
+    datasets = []
+    for step, (k, why) in enumerate(cols.items()):
+        name, i = labels[k]
+        if res.U is not None:
+            U, vm = res.U[:, k], res.vm[:, k]
+        else:   # recovered from the reduced solution, as solve_static post-processes it
+            U = model.T @ res.Q[:, k]
+            vm = von_mises(model.nodal_stress(U[:, None]))[:, 0]
+        u = U.reshape(n, 3)
+        f = f"{name}_{i:03d}.vtu"
+        write_vtu(d / f, model.mesh.nodes, [("hexahedron20", model.mesh.elements)],
+                  {"displacement_m": u, "displacement_magnitude_m": np.linalg.norm(u, axis=1), "von_mises_pa": vm},
+                  {"loadcase_set_index": set_index[name], "loadcase_id": i,
+                   "sigma_vm_max_pa": float(res.sigma_vm_max[k]), "disp_max_m": float(res.disp_max[k]),
+                   "governs_sigma": int("sigma" in why), "governs_disp": int("disp" in why)})
+        datasets.append({"file": f, "timestep": step, "group": name, "part": 0,
+                         "name": f"{name} loadcase {i}" + (f" (largest {', '.join(why)})" if why else "")})
+    write_pvd(d / "static.pvd", datasets)
+    return {"collection": "vtu/static.pvd", "which": "governing" if governing else "all",
+            "sets": list(set_index), "files": [x["file"] for x in datasets]}
 
 
 __all__ = ["LOAD_PARAMS", "run_static", "summarize"]

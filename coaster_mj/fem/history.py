@@ -188,11 +188,13 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                   mesh_size: float | None = None, variant: str | None = None, damping=None,
                   alpha: float = 0.0, solver: str = "krylov", rear_torque: str = "eq3.1",
                   configs: list[int] | None = None, fatigue_file=None, plots: bool = True,
-                  check_vehicle: bool = True, fields_every: int = 0) -> dict:
+                  check_vehicle: bool = True, fields_every: int = 0, worst_field: bool = False) -> dict:
     """``coaster-mj fem transient``: full transient, MSUP and mode acceleration of every
     configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2) and the hot spot's fatigue.
 
     ``fields_every`` > 0: also VTU fields of every that-many-th step of the reference method.
+    ``worst_field``: the reference method's field at its largest von Mises stress
+    (``config_N/field_worst_<step>.vtu`` and ``field_worst.pvd``; Krylov or modal solutions).
     """
     import time
 
@@ -284,7 +286,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                 plot_history(cdir / "stress_history.png", runs, h.config)
             if fields_every:
                 from coaster_mj.fem.transient import write_fields
-                write_fields(cdir, system, ref, fields_every)
+                write_fields(cdir, system, ref, fields_every, config=h.config)
+            if worst_field:
+                from coaster_mj.fem.transient import write_worst_field
+                res["worst_field"] = write_worst_field(cdir, system, ref, h.config)
             results[str(h.config)] = res
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))

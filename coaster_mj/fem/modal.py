@@ -339,7 +339,8 @@ def label_modes(system: DynamicSystem, phi: np.ndarray) -> tuple[list[str], np.n
 
 # --------------------------------------------------------------------------- output
 def write_modes(out: Path, system: DynamicSystem, modal: ModalResult, vtu: bool = True) -> list[Path]:
-    """modes.csv (frequency, label, effective masses) and one VTU per mode shape (meshio)."""
+    """modes.csv (frequency, label, effective masses), one VTU per mode shape and modes.pvd
+    (the modes as ParaView time steps 1..n; ``coaster_mj.fem.vtk_io``)."""
     out = Path(out)
     rows = modal.table()
     keys = list(rows[0])
@@ -347,14 +348,17 @@ def write_modes(out: Path, system: DynamicSystem, modal: ModalResult, vtu: bool 
     paths = [out / "modes.csv"]
     paths[0].write_text("\n".join(lines) + "\n")
     if vtu and system.points is not None and system.cells is not None:
-        import meshio
+        from coaster_mj.fem.vtk_io import write_pvd, write_vtu
         disp = system.disp(modal.shapes)
+        datasets = []
         for k in range(modal.n_modes):
-            p = out / f"mode_{k + 1:02d}.vtu"
-            meshio.write(p, meshio.Mesh(system.points, system.cells,
-                                        point_data={"mode_shape": disp[:, k].reshape(-1, 3)},
-                                        field_data={"frequency_hz": np.array([modal.freq_hz[k]])}))
+            p = write_vtu(out / f"mode_{k + 1:02d}.vtu", system.points, system.cells,
+                          {"mode_shape_per_sqrt_kg": disp[:, k].reshape(-1, 3)},   # mass-normalised
+                          {"mode_number": k + 1, "frequency_hz": float(modal.freq_hz[k])})
+            datasets.append({"file": p.name, "timestep": k + 1, "group": "modes",
+                             "name": f"mode {k + 1}: {modal.freq_hz[k]:.1f} Hz"})
             paths.append(p)
+        paths.append(write_pvd(out / "modes.pvd", datasets))
     return paths
 
 

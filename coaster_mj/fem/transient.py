@@ -371,27 +371,49 @@ def full_transient(system: DynamicSystem, t: np.ndarray, q: np.ndarray, damping:
                                               "n_dof": system.n})
 
 
-def write_fields(out_dir: Path, system: DynamicSystem, result: TransientResult, every: int) -> list[Path]:
-    """Full fields (displacement, von Mises) of every ``every``-th step as VTU, only when asked.
+def write_fields(out_dir: Path, system: DynamicSystem, result: TransientResult, every: int,
+                 steps=None, prefix: str | None = None, config: int | None = None) -> list[Path]:
+    """Full fields of every ``every``-th step (or of the given ``steps``) as VTU, only when
+    asked: displacement_m, displacement_magnitude_m, von_mises_pa at the nodes; field data
+    step, t_s (and config). ``prefix`` default ``field_<method>``; the file name ends in the
+    step index.
 
     Needs a result in reduced coordinates (Krylov full transient, MSUP, mode acceleration).
     """
-    import meshio
+    from coaster_mj.fem.vtk_io import write_vtu
 
     basis = getattr(result, "basis", None)
     if basis is None or system.cells is None:
         raise CoasterError("transient: full fields need the Krylov or modal solution and a mesh")
     Ub, Y = basis
     out = []
-    for k in range(0, result.t.size, max(1, int(every))):
+    steps = range(0, result.t.size, max(1, int(every))) if steps is None else steps
+    for k in steps:
         u = Ub @ Y[:, k]
         vm = np.linalg.norm(vm_space(system.stress(u).reshape(-1, 6, 1)), axis=1)[:, 0]
-        p = Path(out_dir) / f"field_{result.name}_{k:05d}.vtu"
-        meshio.write(p, meshio.Mesh(system.points, system.cells,
-                                    point_data={"u": system.disp(u).reshape(-1, 3), "von_mises": vm},
-                                    field_data={"t": np.array([result.t[k]])}))
-        out.append(p)
+        d = system.disp(u).reshape(-1, 3)
+        fd = {"step": int(k), "t_s": float(result.t[k])}
+        if config is not None:
+            fd["config"] = int(config)
+        p = Path(out_dir) / f"{prefix or f'field_{result.name}'}_{k:05d}.vtu"
+        out.append(write_vtu(p, system.points, system.cells,
+                             {"displacement_m": d, "displacement_magnitude_m": np.linalg.norm(d, axis=1),
+                              "von_mises_pa": vm}, fd))
     return out
+
+
+def write_worst_field(out_dir: Path, system: DynamicSystem, result: TransientResult, config: int) -> dict:
+    """The field at the step of the largest von Mises stress (the transient's worst instant):
+    ``field_worst_<step>.vtu`` and ``field_worst.pvd`` (one time step at t of that instant)."""
+    from coaster_mj.fem.vtk_io import write_pvd
+
+    k = int(np.argmax(result.sigma_vm_max))
+    p = write_fields(out_dir, system, result, 1, steps=[k], prefix="field_worst", config=config)[0]
+    write_pvd(Path(out_dir) / "field_worst.pvd",
+              [{"file": p.name, "timestep": float(result.t[k]), "group": f"config_{config}",
+                "name": f"config {config}, {result.name}, worst instant t = {result.t[k]:.2f} s"}])
+    return {"file": p.name, "collection": "field_worst.pvd", "step": k, "t_s": float(result.t[k]),
+            "sigma_vm_max_pa": float(result.sigma_vm_max[k])}
 
 
 def _reduce_full(system: DynamicSystem, rec: StepRecorder, idx: np.ndarray, t: np.ndarray,

@@ -1,4 +1,5 @@
-"""The beam mesh coloured by von Mises stress along the ride, added to the pipeline's recording.
+"""The beam mesh coloured by von Mises stress along the ride, for the pipeline's recording
+(drawn by ``coaster_mj.viz.replay.log_beam_stress`` on each configuration's beam body).
 
 The transient stage keeps no stress fields (per step only the maxima and the hot-spot tensor,
 by design: the thesis's 40 GB per configuration is the anti-goal). For the replay, the field of
@@ -12,14 +13,9 @@ maxima and the full transient's per-step maximum (``max_rel_diff_to_transient``)
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
-
-from coaster_mj.errors import CoasterError
 
 # corner faces of a hexahedron (VTK / C3D20 order: the 8 corners come first), outward normals
 HEX_FACES = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
@@ -74,36 +70,3 @@ def compare_to_transient(frames: dict, steps_parquet: Path) -> float | None:
     t, s = tab.column("t").to_numpy(), tab.column("sigma_vm_max_pa").to_numpy()
     ref = np.interp(frames["t"], t, s)
     return float(np.max(np.abs(frames["vm_max"] - ref)) / np.max(s))
-
-
-def write_beam_recording(path: Path, frames: list[dict], application_id: str, recording_id: str,
-                         timeline: str) -> None:
-    """Per configuration: the surface mesh once, its vertex colours and maximum per frame."""
-    import matplotlib
-    import rerun as rr
-
-    cmap = matplotlib.colormaps["viridis"]
-    top = max(float(f["vm_max"].max()) for f in frames) or 1.0   # one colour scale for all
-    rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    rec.save(str(path))
-    for f in frames:
-        ent = f"config_{f['config']}/beam_stress"
-        # the FE mesh is in the vehicle frame; shown 3 m above the world origin, beside the ride
-        rec.log(ent, rr.Transform3D(translation=[0.0, 0.0, 3.0]), static=True)
-        rec.log(ent, rr.Mesh3D(vertex_positions=f["points"], triangle_indices=f["triangles"]), static=True)
-        for k, t in enumerate(f["t"]):
-            rec.set_time(timeline, duration=float(t))
-            rgb = (cmap(np.clip(f["vm"][:, k] / top, 0.0, 1.0))[:, :3] * 255).astype(np.uint8)
-            rec.log(ent, rr.Mesh3D.from_fields(vertex_colors=rgb))
-            rec.log(f"{ent}/sigma_vm_max_MPa", rr.Scalars(float(f["vm_max"][k]) / 1e6))
-    rec.flush()
-    rec.disconnect()
-
-
-def merge_rrd(inputs: list[Path], out: Path) -> None:
-    """One .rrd of several recordings' files (the rerun CLI's own merge)."""
-    exe = shutil.which("rerun")
-    cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
-    r = subprocess.run([*cmd, "rrd", "merge", *map(str, inputs), "-o", str(out)], capture_output=True, text=True)
-    if r.returncode != 0 or not out.is_file():
-        raise CoasterError(f"rerun rrd merge failed: {r.stderr.strip()[-300:]}")

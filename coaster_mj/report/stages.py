@@ -102,8 +102,9 @@ def run_static(ctx: Context) -> None:
     """FE static (issue 4): both loadcase sets in one call, one factorisation of the stiffness."""
     run_static_fe = _require("static", "coaster_mj.fem.analysis", "run_static")
     lc = ctx.stage_dir("loadcases")
+    # the governing fields for ParaView: per set the loadcases of largest sigma and largest d
     run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
-                  out=ctx.work)
+                  out=ctx.work, vtu="governing")
 
 
 def run_modal(ctx: Context) -> None:
@@ -119,7 +120,7 @@ def run_transient(ctx: Context) -> None:
     run_transient_fe = _require("transient", "coaster_mj.fem.history", "run_transient")
     run_transient_fe(ctx.stage_dir("ride"), ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
-                     mesh_size=ctx.settings.mesh_size, plots=True)
+                     mesh_size=ctx.settings.mesh_size, plots=True, worst_field=True)
 
 
 def run_fatigue(ctx: Context) -> None:
@@ -130,24 +131,19 @@ def run_fatigue(ctx: Context) -> None:
 
 def run_replay(ctx: Context) -> None:
     """Rerun recording (published as OUT/ride.rrd): every configuration's ride on its timeline
-    (coaster_mj.viz), plus the beam mesh coloured by von Mises stress along the ride
-    (``beam_replay.py``: the FE stage's model and loads, quasi-static field per frame)."""
+    with the car's geometry (coaster_mj.viz), the beam's surface coloured by von Mises stress
+    riding on each configuration's beam (``beam_replay.py``: the FE stage's model and loads,
+    quasi-static field per frame) and the shipped blueprint, all in one recording."""
     write_replay = _require("replay", "coaster_mj.viz.replay", "write_replay")
     if not ctx.settings.replay:
         write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
         return
     from coaster_mj.report import beam_replay as br
 
-    ride_rrd, beam_rrd = ctx.work / "ride_only.rrd", ctx.work / "beam_only.rrd"
-    rid = f"ride-{ctx.stage_dir('ride').name}"   # one recording id for both writers
-    write_replay(ctx.stage_dir("ride"), ride_rrd, recording_id=rid)
     frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
                                    list(ctx.settings.configs), ctx.settings.replay_frame_s)
-    # same application and recording id as the ride part, so the viewer shows one recording
-    br.write_beam_recording(beam_rrd, frames, "coaster-mj", rid, "ride")
-    br.merge_rrd([ride_rrd, beam_rrd], ctx.work / "ride.rrd")
-    ride_rrd.unlink()
-    beam_rrd.unlink()
+    write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd", recording_id=f"ride-{ctx.stage_dir('ride').name}",
+                 beam_frames=frames)
     diff = {f"config_{f['config']}": br.compare_to_transient(
         f, ctx.stage_dir("transient") / f"config_{f['config']}" / "steps_full.parquet") for f in frames}
     write_summary(ctx.work, {
@@ -156,6 +152,7 @@ def run_replay(ctx: Context) -> None:
         "beam_frames_per_config": {f"config_{f['config']}": int(f["t"].size) for f in frames},
         "beam_frame_s": ctx.settings.replay_frame_s, "beam_surface_nodes": int(frames[0]["points"].shape[0]),
         "beam_field": "quasi-static u = K^-1 f(t) of the sampled loads (no fields are kept by the transient)",
+        "beam_colour_scale_top_pa": max(float(f["vm_max"].max()) for f in frames),
         "max_rel_diff_to_transient": diff})
 
 

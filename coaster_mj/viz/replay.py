@@ -1,17 +1,27 @@
-"""Rerun recording of a ride: track, moving bodies, force arrows and time-series panels.
+"""Rerun recording of a ride: track, moving car, beam stress, time series and a blueprint.
 
 ``write_replay(run_dir)`` reads the results of ``coaster-mj simulate`` (one config directory
 or a parent with config_* directories: timeseries.parquet, bodies.parquet, model.xml) and
-writes one .rrd file:
+writes one .rrd file (the ``ride`` timeline, durations in s):
 
 - ``track/heartline``, ``track/left_rail``, ``track/right_rail``: static line strips, and the
   section boundaries as labelled points;
-- ``config_N/car/<body>``: the world pose of every moving body on the ``ride`` timeline
-  (MuJoCo body frames from bodies.parquet) with its MJCF geoms as static shapes;
+- ``config_N/car/<body>``: the world pose (Transform3D per recorded row) of every moving body
+  of bodies.parquet, with the MJCF geoms of model.xml (the full generated model) drawn in it
+  as static shapes under ``config_N/car/<body>/geom_<id>``;
 - ``config_N/car/beam/forces/{pivot,front,rear}``: the load on the beam at the joint centres
   (beam frame, 1 m of arrow per ``FORCE_SCALE`` N);
+- ``config_N/car/beam/stress`` (when the pipeline passes ``beam_frames``): the beam's FE outer
+  surface in the beam body's own frame (the FE mesh is in the vehicle frame, which is the beam
+  body frame of the MJCF), so it rides with the car, vertex-coloured by von Mises stress, with
+  the colour scale as an image at ``legend/von_mises_MPa``;
 - ``config_N/plots/...``: speed, gondola angle, pivot forces and torques, passenger
-  accelerations (in g) as scalar series on the same timeline.
+  accelerations (in g) with the EN 13814 admissible value of the governing seat per axis
+  (``plots/limits/{x,y,z}_g``, thesis §2.7, App. I: at its running duration), beam maximum.
+
+Each configuration is one entity tree (``config_N``), toggled as a whole in the viewer. The
+file carries a default blueprint (:func:`replay_blueprint`): the 3-D view following the first
+configuration's beam, the colour bar and one time plot per quantity.
 """
 
 from __future__ import annotations
@@ -29,6 +39,7 @@ from coaster_mj.errors import CoasterError
 FORCE_SCALE = 10000.0          # N per metre of arrow
 G = 9.80665
 TIMELINE = "ride"
+COLORMAP = "viridis"           # beam stress colours (perceptually uniform)
 
 
 def rides_dir(run_dir: str | Path) -> Path:
@@ -96,82 +107,218 @@ def _log_track(rr, rec, track, step: float = 0.5) -> None:
                 static=True)
 
 
-def _log_config(rr, rec, cdir: Path, every: int) -> dict:
-    key = cdir.name if cdir.name.startswith("config_") else "config"
+def _log_bodies(rr, rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ...]) -> dict:
+    """Per body: its world pose on the timeline and its MJCF geoms (static, in the body frame)."""
+    bt = pq.read_table(cdir / "bodies.parquet")
+    m = mujoco.MjModel.from_xml_path(str(cdir / "model.xml"))
+    bidx = np.arange(0, bt.num_rows, every)
+    btc = rr.TimeColumn(TIMELINE, duration=bt["t"].to_numpy()[bidx])
+    names = [c[:-3] for c in bt.column_names if c.endswith("_qw")]
+    shapes = {}
+    for name in names:
+        pos = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in "xyz"])
+        q = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in ("qx", "qy", "qz", "qw")])  # xyzw
+        ent = f"{key}/car/{name}"
+        rec.send_columns(ent, indexes=[btc], columns=rr.Transform3D.columns(translation=pos, quaternion=q))
+        b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+        shapes[name] = 0
+        if name in skip_geoms:
+            continue
+        for g in np.nonzero(m.geom_bodyid == b)[0] if b >= 0 else []:
+            arch = _geom_archetype(rr, m, int(g))
+            if arch is None:
+                continue
+            gq = m.geom_quat[g]
+            rec.log(f"{ent}/geom_{g}", rr.Transform3D(translation=m.geom_pos[g], quaternion=[*gq[1:], gq[0]]),
+                    static=True)
+            rec.log(f"{ent}/geom_{g}", arch, static=True)
+            shapes[name] += 1
+    return {"bodies": names, "shapes": shapes, "model": m}
+
+
+def _log_forces(rr, rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
+    """Force arrows at the joint centres, in the beam frame."""
+    for j in ("pivot", "front", "rear"):
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"joint_{j}")
+        if sid < 0 or f"{j}_Fx" not in cols:
+            continue
+        # the joint site sits at the child body's origin; the child's pos is in the beam frame
+        child = m.site_bodyid[sid]
+        origin = m.body_pos[child] + m.site_pos[sid]
+        F = np.nan_to_num(np.column_stack([col(f"{j}_F{a}") for a in "xyz"])) / FORCE_SCALE
+        rec.send_columns(f"{key}/car/beam/forces/{j}", indexes=[tcol],
+                         columns=rr.Arrows3D.columns(vectors=F, origins=np.tile(origin, (len(F), 1))))
+
+
+def _series_style(rr, rec, ent: str, name: str, color=None, width: float = 1.5) -> None:
+    kw = {"colors": [color]} if color is not None else {}
+    rec.log(ent, rr.SeriesLines(names=[name], widths=[width], **kw), static=True)
+
+
+def _log_limits(rr, rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) -> list[str]:
+    """Per axis, the signed EN 13814 admissible value at its running duration of the seat that
+    uses its limit most (accel stage's own assessment, thesis §2.7, App. I)."""
+    from coaster_mj.accel.check import assess_ride
+    from coaster_mj.accel.ride import read_ride
+
+    ride = read_ride(cdir)
+    if not ride.passengers:
+        return []
+    conf = assess_ride(ride, limits)
+    logged = []
+    for a in "xyz":
+        worst = max(conf.passengers, key=lambda k: float(conf.passengers[k].axes[a].assessed.max()))
+        adm = conf.passengers[worst].axes[a].admissible[idx]
+        ent = f"{key}/plots/limits/{a}_g"
+        rec.send_columns(ent, indexes=[tcol], columns=rr.Scalars.columns(scalars=adm))
+        _series_style(rr, rec, ent, f"{key} EN 13814 limit a_{a} ({worst})", [220, 30, 30], 2.5)
+        logged.append(f"limits/{a}_g")
+    return logged
+
+
+SERIES = {"speed/v_mps": ("v", "v [m/s]"), "gondola/angle_rad": ("gondola_angle", "gondola angle [rad]"),
+          "gondola/rate_radps": ("gondola_rate", "gondola rate [rad/s]"), "s_m": ("s", "s [m]")}
+for _c in ("Fx", "Fy", "Fz"):
+    SERIES[f"pivot/{_c}"] = (f"pivot_{_c}", f"pivot {_c} [N]")
+for _c in ("Tx", "Ty", "Tz"):
+    SERIES[f"pivot/{_c}"] = (f"pivot_{_c}", f"pivot {_c} [N m]")
+for _k in range(1, 5):
+    for _a in "xyz":
+        SERIES[f"pmp{_k}/{_a}_g"] = (f"pmp{_k}_{_a}", f"pmp{_k} a_{_a} [g]")
+
+
+def _log_config(rr, rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), limits=None) -> dict:
+    key = config_key(cdir)
     ts = pq.read_table(cdir / "timeseries.parquet")
     cols = set(ts.column_names)
     t = ts["t"].to_numpy()
     idx = np.arange(0, len(t), every)
     tcol = rr.TimeColumn(TIMELINE, duration=t[idx])
-    info = {"rows": len(t), "frames": len(idx)}
+    info = {"key": key, "rows": len(t), "frames": len(idx), "bodies": [], "shapes": {}}
 
     def col(name):
         return ts[name].to_numpy()[idx]
 
-    # bodies: poses and shapes
     if (cdir / "bodies.parquet").is_file() and (cdir / "model.xml").is_file():
-        bt = pq.read_table(cdir / "bodies.parquet")
-        m = mujoco.MjModel.from_xml_path(str(cdir / "model.xml"))
-        bidx = np.arange(0, bt.num_rows, every)
-        btc = rr.TimeColumn(TIMELINE, duration=bt["t"].to_numpy()[bidx])
-        names = [c[:-3] for c in bt.column_names if c.endswith("_qw")]
-        for name in names:
-            pos = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in "xyz"])
-            q = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in ("qx", "qy", "qz", "qw")])  # xyzw
-            ent = f"{key}/car/{name}"
-            rec.send_columns(ent, indexes=[btc], columns=rr.Transform3D.columns(translation=pos, quaternion=q))
-            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
-            for g in np.nonzero(m.geom_bodyid == b)[0] if b >= 0 else []:
-                arch = _geom_archetype(rr, m, int(g))
-                if arch is None:
-                    continue
-                gq = m.geom_quat[g]
-                rec.log(f"{ent}/geom_{g}", rr.Transform3D(translation=m.geom_pos[g], quaternion=[*gq[1:], gq[0]]),
-                        static=True)
-                rec.log(f"{ent}/geom_{g}", arch, static=True)
-        info["bodies"] = names
-        # force arrows at the joint centres, in the beam frame
-        for j in ("pivot", "front", "rear"):
-            sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"joint_{j}")
-            if sid < 0 or f"{j}_Fx" not in cols:
-                continue
-            # the joint site sits at the child body's origin; the child's pos is in the beam frame
-            child = m.site_bodyid[sid]
-            origin = m.body_pos[child] + m.site_pos[sid]
-            F = np.column_stack([col(f"{j}_F{a}") for a in "xyz"])
-            F = np.nan_to_num(F) / FORCE_SCALE
-            rec.send_columns(f"{key}/car/beam/forces/{j}", indexes=[tcol],
-                             columns=rr.Arrows3D.columns(vectors=F, origins=np.tile(origin, (len(F), 1))))
-    # time series panels
-    series = {"speed/v_mps": "v", "gondola/angle_rad": "gondola_angle", "gondola/rate_radps": "gondola_rate",
-              "s_m": "s"}
-    for comp in ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz"):
-        series[f"pivot/{comp}"] = f"pivot_{comp}"
-    for k in range(1, 5):
-        for a in "xyz":
-            series[f"pmp{k}/{a}_g"] = f"pmp{k}_{a}"
+        b = _log_bodies(rr, rec, cdir, key, every, skip_geoms)
+        info["bodies"], info["shapes"] = b["bodies"], b["shapes"]
+        _log_forces(rr, rec, b["model"], key, col, cols, tcol)
     logged = []
-    for ent, c in series.items():
+    for ent, (c, label) in SERIES.items():
         if c not in cols:
             continue
         vals = col(c) / G if ent.endswith("_g") else col(c)
         rec.send_columns(f"{key}/plots/{ent}", indexes=[tcol], columns=rr.Scalars.columns(scalars=vals))
+        _series_style(rr, rec, f"{key}/plots/{ent}", f"{key} {label}")
         logged.append(ent)
+    if limits is not None:
+        logged += _log_limits(rr, rec, cdir, key, idx, tcol, limits)
     info["series"] = logged
     return info
 
 
+def config_key(cdir: Path) -> str:
+    """Entity root of a configuration: its directory name (config_N), or ``config``."""
+    return cdir.name if cdir.name.startswith("config_") else "config"
+
+
+def colour_bar_png(top_mpa: float, cmap_name: str = COLORMAP) -> bytes:
+    """A horizontal colour bar, 0 to ``top_mpa`` MPa, as PNG bytes (rerun has no colour bar for meshes)."""
+    import io
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.0, 0.9), dpi=100)
+    fig.subplots_adjust(left=0.05, right=0.95, bottom=0.5, top=0.75)
+    norm = matplotlib.colors.Normalize(0.0, top_mpa)
+    fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=matplotlib.colormaps[cmap_name]), cax=ax,
+                 orientation="horizontal")
+    ax.set_title("beam von Mises stress [MPa]", fontsize=9)
+    ax.tick_params(labelsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def log_beam_stress(rr, rec, frames: list[dict]) -> float:
+    """The beam's FE surface under each configuration's beam body, coloured per frame by von
+    Mises stress on one scale for all configurations; returns the scale's top [Pa]."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps[COLORMAP]
+    top = max(float(f["vm_max"].max()) for f in frames) or 1.0
+    rec.log("legend/von_mises_MPa", rr.EncodedImage(contents=colour_bar_png(top / 1e6), media_type="image/png"),
+            static=True)
+    for f in frames:
+        key = f"config_{f['config']}"
+        ent = f"{key}/car/beam/stress"
+        # FE mesh coordinates are the vehicle frame = the beam body frame: identity in its parent
+        rec.log(ent, rr.Transform3D(translation=[0.0, 0.0, 0.0]), static=True)
+        rec.log(ent, rr.Mesh3D(vertex_positions=f["points"], triangle_indices=f["triangles"]), static=True)
+        for k, t in enumerate(f["t"]):
+            rec.set_time(TIMELINE, duration=float(t))
+            rgb = (cmap(np.clip(f["vm"][:, k] / top, 0.0, 1.0))[:, :3] * 255).astype(np.uint8)
+            rec.log(ent, rr.Mesh3D.from_fields(vertex_colors=rgb))
+        sent = f"{key}/plots/beam/sigma_vm_max_MPa"
+        rec.send_columns(sent, indexes=[rr.TimeColumn(TIMELINE, duration=f["t"])],
+                         columns=rr.Scalars.columns(scalars=f["vm_max"] / 1e6))
+        _series_style(rr, rec, sent, f"{key} beam max von Mises [MPa]")
+    rec.reset_time()
+    return top
+
+
+def replay_blueprint(infos: list[dict], beam: bool):
+    """3-D view following the first configuration's beam (with the colour bar below it when the
+    beam stress is there), and one time plot per quantity over every configuration."""
+    import rerun.blueprint as rrb
+
+    keys = [i["key"] for i in infos]
+
+    def paths(*series):
+        return [f"+ /{i['key']}/plots/{s}" for i in infos for s in series if s in i["series"]]
+
+    follow = f"/{keys[0]}/car/beam"
+    view3d = rrb.Spatial3DView(
+        name=f"ride (eye follows {keys[0]})", origin="/",
+        contents=["+ /**", "- /legend/**", *[f"- /{k}/plots/**" for k in keys]],
+        eye_controls=rrb.EyeControls3D(tracking_entity=follow, eye_up=[0.0, 0.0, 1.0]))
+    left = rrb.Vertical(view3d, rrb.Spatial2DView(name="colour scale", origin="/legend"), row_shares=[6, 1]) \
+        if beam else view3d
+    plots = [rrb.TimeSeriesView(name="speed [m/s]", contents=paths("speed/v_mps"))]
+    for a, what in (("x", "forward"), ("y", "lateral"), ("z", "vertical")):
+        pmp = [f"pmp{k}/{a}_g" for k in range(1, 5)]
+        plots.append(rrb.TimeSeriesView(name=f"PMP a_{a} ({what}) [g], EN 13814 limit in red",
+                                        contents=paths(*pmp, f"limits/{a}_g")))
+    plots.append(rrb.TimeSeriesView(name="pivot force on the beam [N]",
+                                    contents=paths("pivot/Fx", "pivot/Fy", "pivot/Fz")))
+    plots.append(rrb.TimeSeriesView(name="pivot torque on the beam [N m]",
+                                    contents=paths("pivot/Tx", "pivot/Ty", "pivot/Tz")))
+    if beam:
+        plots.append(rrb.TimeSeriesView(name="beam max von Mises [MPa]",
+                                        contents=[f"+ /{k}/plots/beam/**" for k in keys]))
+    return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]),
+                         rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
+
+
 def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int = 1, spawn: bool = False,
-                 track=None, recording_id: str | None = None) -> Path:
+                 track=None, recording_id: str | None = None, beam_frames: list[dict] | None = None,
+                 limits=None) -> Path:
     """Write the rerun recording of a ride run (default ``RUN_DIR/ride.rrd``); returns its path.
 
     ``run_dir``: a config directory, a directory of config_* (``simulate --out``) or a
     pipeline directory (rides under ``ride/``). ``every``: use every n-th row (1 = all).
     ``track``: a Track or track path (default: the one named in the run's summary.json).
-    ``recording_id``: rerun recording id (default ``ride-<dir name>``), so other writers can
-    add entities to the same recording. The file appears only when complete.
+    ``recording_id``: rerun recording id (default ``ride-<dir name>``). ``beam_frames``: the
+    beam's surface and nodal von Mises stress per frame (``report.beam_replay``), drawn in
+    place of the beam's MJCF box. ``limits``: EN 13814 limits (default: the shipped base case).
+    The file appears only when complete, with its default blueprint.
     """
     import rerun as rr
+
+    from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
 
     run_dir = Path(run_dir)
     dirs = config_dirs(run_dir)
@@ -185,13 +332,17 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
             track_path = track_path or json.loads(summ.read_text()).get("track")
     if track_path is None and (run_dir / "summary.json").is_file():
         track_path = json.loads((run_dir / "summary.json").read_text()).get("track")
+    limits = limits if limits is not None else load_limits(DEFAULT_LIMITS)
     rec = rr.RecordingStream("coaster-mj", recording_id=recording_id or f"ride-{run_dir.name}")
     try:
         rec.save(str(tmp))
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         _log_track(rr, rec, track_path)
-        for cdir in dirs:
-            _log_config(rr, rec, cdir, max(int(every), 1))
+        skip = ("beam",) if beam_frames else ()
+        infos = [_log_config(rr, rec, cdir, max(int(every), 1), skip, limits) for cdir in dirs]
+        if beam_frames:
+            log_beam_stress(rr, rec, beam_frames)
+        rec.send_blueprint(replay_blueprint(infos, bool(beam_frames)), make_active=True, make_default=True)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, rrd)
