@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.errors import CoasterError
+
 # corner faces of a hexahedron (VTK / C3D20 order: the 8 corners come first), outward normals
 HEX_FACES = np.array([[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
 
@@ -30,16 +32,34 @@ def surface_triangles(elements: np.ndarray) -> np.ndarray:
     return np.vstack([outer[:, [0, 1, 2]], outer[:, [0, 2, 3]]])
 
 
+def fe_to_beam_offset(model, vehicle) -> np.ndarray:
+    """Translation from the FE mesh's coordinates to the MJCF beam body frame (3,).
+
+    Both use vehicle axes (x forward, y left, z up), but the FE mesh keeps the App. L origin
+    (rear end of the beam, models/spinning_car.toml [beam_section]) while the beam body's
+    origin is the vehicle origin under the pivot: the offset is that of the joints, each FE
+    pilot point against its joint anchor (pivot, front, rear); they must agree (1e-6 m)."""
+    d = np.array([np.asarray(vehicle.joints[p.name].anchor, float) - np.asarray(p.point, float)
+                  for p in model.pilots if p.name in vehicle.joints])
+    if d.size == 0 or np.ptp(d, axis=0).max() > 1e-6:
+        raise CoasterError(f"{vehicle.source}: the beam FE joints do not sit at the MJCF joint anchors "
+                           f"by one translation (offsets {d.round(6).tolist()})")
+    return d.mean(axis=0)
+
+
 def beam_stress_frames(ride_dir: Path, vehicle: Path, mesh_size: float | None, configs: list[int],
                        every_s: float, chunk: int = 25) -> list[dict]:
     """Surface mesh and nodal von Mises stress of every frame (every ``every_s`` seconds) of
-    each configuration: one model, one factorisation, right-hand sides in chunks (memory)."""
+    each configuration: one model, one factorisation, right-hand sides in chunks (memory).
+    ``points`` are FE coordinates; ``to_beam`` shifts them into the beam body frame."""
     from coaster_mj.fem.history import build_system, read_histories
     from coaster_mj.fem.modal import SparseFactor
     from coaster_mj.fem.stress import von_mises
     from coaster_mj.fem.transient import load_vectors
+    from coaster_mj.vehicle.definition import load_vehicle
 
     model, system = build_system(vehicle, mesh_size)
+    offset = fe_to_beam_offset(model, load_vehicle(vehicle))
     factor = SparseFactor(system.K)
     tri = surface_triangles(model.mesh.elements)
     used = np.unique(tri)
@@ -56,7 +76,7 @@ def beam_stress_frames(ride_dir: Path, vehicle: Path, mesh_size: float | None, c
             vm_max.append(vm[mask].max(axis=0))
         frames.append({"t": hist.t, "points": system.points[used], "triangles": remap[tri],
                        "vm": np.hstack(vm_used).astype(np.float32), "vm_max": np.concatenate(vm_max),
-                       "config": hist.config})
+                       "config": hist.config, "to_beam": offset})
     return frames
 
 

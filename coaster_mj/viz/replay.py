@@ -12,9 +12,9 @@ writes one .rrd file (the ``ride`` timeline, durations in s):
 - ``config_N/car/beam/forces/{pivot,front,rear}``: the load on the beam at the joint centres
   (beam frame, 1 m of arrow per ``FORCE_SCALE`` N);
 - ``config_N/car/beam/stress`` (when the pipeline passes ``beam_frames``): the beam's FE outer
-  surface in the beam body's own frame (the FE mesh is in the vehicle frame, which is the beam
-  body frame of the MJCF), so it rides with the car, vertex-coloured by von Mises stress, with
-  the colour scale as an image at ``legend/von_mises_MPa``;
+  surface as a child of the beam body (a static translation from the FE coordinates into the
+  beam body frame, ``beam_replay.fe_to_beam_offset``), so it rides with the car,
+  vertex-coloured by von Mises stress, the colour scale an image at ``legend/von_mises_MPa``;
 - ``config_N/plots/...``: speed, gondola angle, pivot forces and torques, passenger
   accelerations (in g) with the EN 13814 admissible value of the governing seat per axis
   (``plots/limits/{x,y,z}_g``, thesis §2.7, App. I: at its running duration), beam maximum.
@@ -66,20 +66,22 @@ def config_dirs(run_dir: str | Path) -> list[Path]:
 
 
 def _geom_archetype(rr, m: mujoco.MjModel, g: int):
-    """Rerun shape of a MuJoCo geom in its own frame, or None for types not drawn."""
+    """Rerun shape of a MuJoCo geom in its own frame (solid, the geom's colour), or None for
+    types not drawn (planes, meshes, height fields: the generator writes none on a body)."""
     t, size = m.geom_type[g], m.geom_size[g]
     gt = mujoco.mjtGeom
-    color = (np.clip(m.geom_rgba[g], 0, 1) * 255).astype(np.uint8)
+    kw = {"colors": [(np.clip(m.geom_rgba[g], 0, 1) * 255).astype(np.uint8)],
+          "fill_mode": rr.components.FillMode.Solid}
     if t == gt.mjGEOM_BOX:
-        return rr.Boxes3D(half_sizes=[size], colors=[color])
+        return rr.Boxes3D(half_sizes=[size], **kw)
     if t == gt.mjGEOM_ELLIPSOID:
-        return rr.Ellipsoids3D(half_sizes=[size], colors=[color])
+        return rr.Ellipsoids3D(half_sizes=[size], **kw)
     if t == gt.mjGEOM_SPHERE:
-        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color])
-    if t == gt.mjGEOM_CAPSULE:   # MuJoCo capsule: axis z, half length size[1]
-        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[color])
-    if t == gt.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[color])
+        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], **kw)
+    if t == gt.mjGEOM_CAPSULE:   # MuJoCo capsule: axis z, centred, half length size[1]
+        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], **kw)
+    if t == gt.mjGEOM_CYLINDER:  # centred on its axis z in both
+        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], **kw)
     return None
 
 
@@ -255,8 +257,8 @@ def log_beam_stress(rr, rec, frames: list[dict]) -> float:
     for f in frames:
         key = f"config_{f['config']}"
         ent = f"{key}/car/beam/stress"
-        # FE mesh coordinates are the vehicle frame = the beam body frame: identity in its parent
-        rec.log(ent, rr.Transform3D(translation=[0.0, 0.0, 0.0]), static=True)
+        # FE coordinates: vehicle axes, App. L origin; ``to_beam`` shifts them into the beam body frame
+        rec.log(ent, rr.Transform3D(translation=np.asarray(f.get("to_beam", np.zeros(3)), float)), static=True)
         rec.log(ent, rr.Mesh3D(vertex_positions=f["points"], triangle_indices=f["triangles"]), static=True)
         for k, t in enumerate(f["t"]):
             rec.set_time(TIMELINE, duration=float(t))
@@ -270,37 +272,61 @@ def log_beam_stress(rr, rec, frames: list[dict]) -> float:
     return top
 
 
-def replay_blueprint(infos: list[dict], beam: bool):
-    """3-D view following the first configuration's beam (with the colour bar below it when the
-    beam stress is there), and one time plot per quantity over every configuration."""
+def replay_blueprint(infos: list[dict], beam: bool, eyes: dict | None = None):
+    """The default layout: one tab per configuration and one comparing them.
+
+    A configuration's tab: left its 3-D view (track and that car only), the eye following its
+    beam from a close start view (``eyes[key]``: position, look target), the colour scale of the
+    beam stress below; right a grid of its time plots: speed, PMP acceleration per axis with the
+    EN 13814 limit, pivot force, pivot torque, beam maximum stress (one panel per quantity).
+    The last tab: speed and beam maximum stress of every configuration."""
     import rerun.blueprint as rrb
 
-    keys = [i["key"] for i in infos]
+    eyes = eyes or {}
 
-    def paths(*series):
-        return [f"+ /{i['key']}/plots/{s}" for i in infos for s in series if s in i["series"]]
+    def paths(info, *series):
+        return [f"+ /{info['key']}/plots/{s}" for s in series if s in info["series"]]
 
-    follow = f"/{keys[0]}/car/beam"
-    view3d = rrb.Spatial3DView(
-        name=f"ride (eye follows {keys[0]})", origin="/",
-        contents=["+ /**", "- /legend/**", *[f"- /{k}/plots/**" for k in keys]],
-        eye_controls=rrb.EyeControls3D(tracking_entity=follow, eye_up=[0.0, 0.0, 1.0]))
-    left = rrb.Vertical(view3d, rrb.Spatial2DView(name="colour scale", origin="/legend"), row_shares=[6, 1]) \
-        if beam else view3d
-    plots = [rrb.TimeSeriesView(name="speed [m/s]", contents=paths("speed/v_mps"))]
-    for a, what in (("x", "forward"), ("y", "lateral"), ("z", "vertical")):
-        pmp = [f"pmp{k}/{a}_g" for k in range(1, 5)]
-        plots.append(rrb.TimeSeriesView(name=f"PMP a_{a} ({what}) [g], EN 13814 limit in red",
-                                        contents=paths(*pmp, f"limits/{a}_g")))
-    plots.append(rrb.TimeSeriesView(name="pivot force on the beam [N]",
-                                    contents=paths("pivot/Fx", "pivot/Fy", "pivot/Fz")))
-    plots.append(rrb.TimeSeriesView(name="pivot torque on the beam [N m]",
-                                    contents=paths("pivot/Tx", "pivot/Ty", "pivot/Tz")))
+    tabs = []
+    for info in infos:
+        key = info["key"]
+        eye = eyes.get(key)
+        pos = {} if eye is None else {"position": list(eye[0]), "look_target": list(eye[1])}
+        view3d = rrb.Spatial3DView(
+            name=f"{key}: the car (eye follows its beam)", origin="/", contents=["+ /track/**", f"+ /{key}/car/**"],
+            eye_controls=rrb.EyeControls3D(tracking_entity=f"/{key}/car/beam", eye_up=[0.0, 0.0, 1.0], **pos))
+        left = rrb.Vertical(view3d, rrb.Spatial2DView(name="beam stress colour scale", origin="/legend"),
+                            row_shares=[7, 1]) if beam else view3d
+        plots = [rrb.TimeSeriesView(name="speed [m/s]", contents=paths(info, "speed/v_mps"))]
+        for a, what in (("x", "forward"), ("y", "lateral"), ("z", "vertical")):
+            pmp = [f"pmp{k}/{a}_g" for k in range(1, 5)]
+            plots.append(rrb.TimeSeriesView(name=f"PMP a_{a} ({what}) [g], EN 13814 limit red",
+                                            contents=paths(info, *pmp, f"limits/{a}_g")))
+        plots.append(rrb.TimeSeriesView(name="pivot force on the beam [N]",
+                                        contents=paths(info, "pivot/Fx", "pivot/Fy", "pivot/Fz")))
+        plots.append(rrb.TimeSeriesView(name="pivot torque on the beam [N m]",
+                                        contents=paths(info, "pivot/Tx", "pivot/Ty", "pivot/Tz")))
+        if beam:
+            plots.append(rrb.TimeSeriesView(name="beam max von Mises [MPa]", contents=[f"+ /{key}/plots/beam/**"]))
+        tabs.append(rrb.Horizontal(left, rrb.Grid(*plots, grid_columns=2), column_shares=[5, 4], name=key))
+    compare = [rrb.TimeSeriesView(name="speed [m/s], every configuration",
+                                  contents=[c for i in infos for c in paths(i, "speed/v_mps")])]
     if beam:
-        plots.append(rrb.TimeSeriesView(name="beam max von Mises [MPa]",
-                                        contents=[f"+ /{k}/plots/beam/**" for k in keys]))
-    return rrb.Blueprint(rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]),
-                         rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
+        compare.append(rrb.TimeSeriesView(name="beam max von Mises [MPa], every configuration",
+                                          contents=[f"+ /{i['key']}/plots/beam/**" for i in infos]))
+    tabs.append(rrb.Vertical(*compare, name="all configurations"))
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(timeline=TIMELINE, state="collapsed"))
+
+
+def _start_eye(cdir: Path) -> tuple | None:
+    """A close view of the car at the first recorded row: 9 m behind-left and 4 m above the beam."""
+    f = cdir / "bodies.parquet"
+    if not f.is_file():
+        return None
+    bt = pq.read_table(f, columns=["beam_x", "beam_y", "beam_z"]).slice(0, 1)
+    p = np.array([bt[f"beam_{a}"][0].as_py() for a in "xyz"])
+    return (p + np.array([-6.0, 6.0, 4.0])).tolist(), p.tolist()
 
 
 def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int = 1, spawn: bool = False,
@@ -342,7 +368,8 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
         infos = [_log_config(rr, rec, cdir, max(int(every), 1), skip, limits) for cdir in dirs]
         if beam_frames:
             log_beam_stress(rr, rec, beam_frames)
-        rec.send_blueprint(replay_blueprint(infos, bool(beam_frames)), make_active=True, make_default=True)
+        eyes = {config_key(c): _start_eye(c) for c in dirs}
+        rec.send_blueprint(replay_blueprint(infos, bool(beam_frames), eyes), make_active=True, make_default=True)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, rrd)
@@ -360,3 +387,27 @@ def open_viewer(rrd: str | Path) -> None:
     import sys
 
     subprocess.Popen([sys.executable, "-m", "rerun", str(rrd)])
+
+
+def screenshot(rrd: str | Path, png: str | Path, size: tuple[int, int] = (1400, 900), timeout: float = 180) -> Path:
+    """Render the recording's default view headless to ``png``: the rerun viewer under a virtual
+    X server (``xvfb-run rerun --renderer vulkan --screenshot-to``; Debian: xvfb,
+    mesa-vulkan-drivers). A CoasterError says why where that is not available."""
+    import shutil
+    import subprocess
+    import sys
+
+    png = Path(png)
+    if shutil.which("xvfb-run") is None:
+        raise CoasterError("screenshot: xvfb-run not found (apt-get install xvfb mesa-vulkan-drivers)")
+    exe = shutil.which("rerun")
+    cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
+    png.unlink(missing_ok=True)
+    try:
+        r = subprocess.run(["xvfb-run", "-a", "-s", f"-screen 0 {size[0]}x{size[1]}x24", *cmd, "--renderer", "vulkan", "--window-size", f"{size[0]}x{size[1]}",
+                            "--screenshot-to", str(png), str(rrd)], capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise CoasterError(f"screenshot: the viewer did not finish within {timeout:g} s") from None
+    if r.returncode != 0 or not png.is_file():
+        raise CoasterError(f"screenshot: rerun exited {r.returncode}: {(r.stderr or r.stdout).strip()[-300:]}")
+    return png
