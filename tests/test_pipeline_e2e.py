@@ -41,7 +41,16 @@ def test_pipeline_end_to_end(tmp_path):
 
     ents = {ch.entity_path for ch in rc.RrdReader(str(out / "ride.rrd")).store().stream()}
     for cfg in (1, 2, 3, 4):
-        assert f"/config_{cfg}/car/beam" in ents and f"/config_{cfg}/beam_stress" in ents
+        assert f"/config_{cfg}/car/beam" in ents and f"/config_{cfg}/car/beam/stress" in ents
+    # ParaView: the governing static fields (largest sigma and d per set) and the transient's worst instant
+    from coaster_mj.fem.vtk_io import read_pvd
+
+    static = read_pvd(out / "static" / "vtu" / "static.pvd")
+    assert {e["group"] for e in static} == {"conventional", "optimized"} and 2 <= len(static) <= 4
+    assert all(e["path"].is_file() for e in static)
+    for cfg in (1, 2, 3, 4):
+        worst = read_pvd(out / "transient" / f"config_{cfg}" / "field_worst.pvd")
+        assert len(worst) == 1 and worst[0]["path"].is_file()
     rep = json.loads((out / "replay" / "summary.json").read_text())
     # the quasi-static field shown per frame follows the full transient's per-step maximum
     assert max(rep["max_rel_diff_to_transient"].values()) < 0.02

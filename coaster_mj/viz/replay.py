@@ -163,10 +163,13 @@ def _log_limits(rr, rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) ->
     from coaster_mj.accel.check import assess_ride
     from coaster_mj.accel.ride import read_ride
 
-    ride = read_ride(cdir)
-    if not ride.passengers:
+    try:
+        ride = read_ride(cdir)
+        conf = assess_ride(ride, limits) if ride.passengers else None
+    except CoasterError:   # no PMP columns (or unusable ones): the replay shows the ride without limits
         return []
-    conf = assess_ride(ride, limits)
+    if conf is None:
+        return []
     logged = []
     for a in "xyz":
         worst = max(conf.passengers, key=lambda k: float(conf.passengers[k].axes[a].assessed.max()))
