@@ -97,3 +97,28 @@ def test_mode_collection(tmp_path):
         assert m.field_data["frequency_hz"][0] == pytest.approx(f_csv[k - 1], rel=1e-8)
         phi = m.point_data["mode_shape_per_sqrt_kg"]
         assert phi.shape == (len(m.points), 3) and np.abs(phi).max() > 0
+
+
+def test_vtk_reads_the_collections(static_runs, tmp_path):
+    """VTK's own XML reader (ParaView's), where the vtk package is installed (it is not a
+    dependency: ~750 MB): every file of the collections, named arrays and field data."""
+    vtk = pytest.importorskip("vtk", reason="the vtk package is not installed (pip install vtk to run this check)")
+    run_modal(tmp_path / "modal", TOML, n_modes=2, mesh_size=MESH)
+    for pvd, point, field in ((static_runs["governing"] / "vtu" / "static.pvd",
+                               {"displacement_m", "displacement_magnitude_m", "von_mises_pa"},
+                               {"loadcase_set_index", "loadcase_id", "governs_sigma", "governs_disp"}),
+                              (tmp_path / "modal" / "modes.pvd", {"mode_shape_per_sqrt_kg"},
+                               {"mode_number", "frequency_hz"})):
+        for entry, m in open_collection(pvd):
+            r = vtk.vtkXMLUnstructuredGridReader()
+            r.SetFileName(str(entry["path"]))
+            r.Update()
+            assert r.GetErrorCode() == 0
+            g = r.GetOutput()
+            assert g.GetNumberOfPoints() == len(m.points) and g.GetCellType(0) == vtk.VTK_QUADRATIC_HEXAHEDRON
+            pd, fd = g.GetPointData(), g.GetFieldData()
+            assert {pd.GetArrayName(k) for k in range(pd.GetNumberOfArrays())} == point
+            got = {fd.GetArrayName(k): fd.GetArray(k).GetValue(0) for k in range(fd.GetNumberOfArrays())}
+            assert field <= set(got)
+            for k in field:
+                assert got[k] == pytest.approx(float(m.field_data[k][0]))
