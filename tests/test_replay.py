@@ -190,6 +190,12 @@ def test_the_recording_ships_its_blueprint(run, tmp_path):
         if "ViewBlueprint:display_name" in b.column_names:
             views += [(c[0], n[0]) for c, n in zip(b.column("ViewBlueprint:class_identifier").to_pylist(),
                                                    b.column("ViewBlueprint:display_name").to_pylist(), strict=True)]
+    # the 3-D eye tracks an entity's own bounding box: the followed entity must carry a shape
+    tracked = [v[0] for ch in reader.stream(store=reader.blueprints()[0])
+               for b in [ch.to_record_batch()] if "EyeControls3D:tracking_entity" in b.column_names
+               for v in b.column("EyeControls3D:tracking_entity").to_pylist() if v]
+    assert tracked and all(shapes_of(read_chunks(rrd), t) for t in tracked), tracked
+    assert tracked[0].startswith("/config_2/car/beam/geom_")
     names = [n for _, n in views]
     assert len(names) == len(set(names))            # no duplicate panels
     assert ("3D", "config_2: the car (eye follows its beam)") in views

@@ -116,7 +116,7 @@ def _log_bodies(rr, rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str
     bidx = np.arange(0, bt.num_rows, every)
     btc = rr.TimeColumn(TIMELINE, duration=bt["t"].to_numpy()[bidx])
     names = [c[:-3] for c in bt.column_names if c.endswith("_qw")]
-    shapes = {}
+    shapes, first = {}, {}
     for name in names:
         pos = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in "xyz"])
         q = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in ("qx", "qy", "qz", "qw")])  # xyzw
@@ -135,7 +135,8 @@ def _log_bodies(rr, rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str
                     static=True)
             rec.log(f"{ent}/geom_{g}", arch, static=True)
             shapes[name] += 1
-    return {"bodies": names, "shapes": shapes, "model": m}
+            first.setdefault(name, f"/{ent}/geom_{g}")
+    return {"bodies": names, "shapes": shapes, "model": m, "first_shape": first}
 
 
 def _log_forces(rr, rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
@@ -207,6 +208,8 @@ def _log_config(rr, rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (
     if (cdir / "bodies.parquet").is_file() and (cdir / "model.xml").is_file():
         b = _log_bodies(rr, rec, cdir, key, every, skip_geoms)
         info["bodies"], info["shapes"] = b["bodies"], b["shapes"]
+        # the eye tracks an entity's own bounding box, so it needs a shape, not the bare body frame
+        info["follow"] = f"/{key}/car/beam/stress" if "beam" in skip_geoms else b["first_shape"].get("beam")
         _log_forces(rr, rec, b["model"], key, col, cols, tcol)
     logged = []
     for ent, (c, label) in SERIES.items():
@@ -297,7 +300,8 @@ def replay_blueprint(infos: list[dict], beam: bool, eyes: dict | None = None):
         pos = {} if eye is None else {"position": list(eye[0]), "look_target": list(eye[1])}
         view3d = rrb.Spatial3DView(
             name=f"{key}: the car (eye follows its beam)", origin="/", contents=["+ /track/**", f"+ /{key}/car/**"],
-            eye_controls=rrb.EyeControls3D(tracking_entity=f"/{key}/car/beam", eye_up=[0.0, 0.0, 1.0], **pos))
+            eye_controls=rrb.EyeControls3D(tracking_entity=info.get("follow") or f"/{key}/car/beam",
+                                           eye_up=[0.0, 0.0, 1.0], **pos))
         left = rrb.Vertical(view3d, rrb.Spatial2DView(name="beam stress colour scale", origin="/legend"),
                             row_shares=[7, 1]) if beam else view3d
         plots = [rrb.TimeSeriesView(name="speed [m/s]", contents=paths(info, "speed/v_mps"))]
