@@ -60,3 +60,17 @@ def test_model_renders_at_1280x720(tmp_path):
     # the car's wheels (rgba 0.9 0.8 0.1) are in the picture
     yellow = (img[..., 0] > 180) & (img[..., 1] > 150) & (img[..., 2] < 90)
     assert yellow.sum() > 500
+
+
+def test_the_simulation_model_has_no_scene_elements():
+    """The light and ground are for viewers only: the simulation's model (visual=False) has no
+    geom and no light, so ride results are those of the model before they were added (a short
+    ride on tracks/spinner gave bitwise-identical timeseries and bodies before and after)."""
+    from coaster_mj.vehicle.mjcf import build_model
+
+    veh, track = load_vehicle(ROOT / "models" / "spinning_car.toml"), load_track(ROOT / "tracks" / "spinner")
+    sim = build_model(veh, track, 2, visual=False).model
+    assert sim.ngeom == 0 and sim.nlight == 0
+    full = build_model(veh, track, 2).model
+    assert full.nlight == 1 and mujoco.mj_name2id(full, mujoco.mjtObj.mjOBJ_GEOM, "ground") >= 0
+    np.testing.assert_array_equal(sim.body_mass, full.body_mass)   # scene elements add no mass
