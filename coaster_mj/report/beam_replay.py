@@ -1,4 +1,5 @@
-"""The beam mesh coloured by von Mises stress along the ride, added to the pipeline's recording.
+"""The beam mesh coloured by von Mises stress along the ride, for the pipeline's recording
+(drawn by ``coaster_mj.viz.replay.log_beam_stress`` on each configuration's beam body).
 
 The transient stage keeps no stress fields (per step only the maxima and the hot-spot tensor,
 by design: the thesis's 40 GB per configuration is the anti-goal). For the replay, the field of
@@ -12,9 +13,6 @@ maxima and the full transient's per-step maximum (``max_rel_diff_to_transient``)
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,16 +32,34 @@ def surface_triangles(elements: np.ndarray) -> np.ndarray:
     return np.vstack([outer[:, [0, 1, 2]], outer[:, [0, 2, 3]]])
 
 
+def fe_to_beam_offset(model, vehicle) -> np.ndarray:
+    """Translation from the FE mesh's coordinates to the MJCF beam body frame (3,).
+
+    Both use vehicle axes (x forward, y left, z up), but the FE mesh keeps the App. L origin
+    (rear end of the beam, models/spinning_car.toml [beam_section]) while the beam body's
+    origin is the vehicle origin under the pivot: the offset is that of the joints, each FE
+    pilot point against its joint anchor (pivot, front, rear); they must agree (1e-6 m)."""
+    d = np.array([np.asarray(vehicle.joints[p.name].anchor, float) - np.asarray(p.point, float)
+                  for p in model.pilots if p.name in vehicle.joints])
+    if d.size == 0 or np.ptp(d, axis=0).max() > 1e-6:
+        raise CoasterError(f"{vehicle.source}: the beam FE joints do not sit at the MJCF joint anchors "
+                           f"by one translation (offsets {d.round(6).tolist()})")
+    return d.mean(axis=0)
+
+
 def beam_stress_frames(ride_dir: Path, vehicle: Path, mesh_size: float | None, configs: list[int],
                        every_s: float, chunk: int = 25) -> list[dict]:
     """Surface mesh and nodal von Mises stress of every frame (every ``every_s`` seconds) of
-    each configuration: one model, one factorisation, right-hand sides in chunks (memory)."""
+    each configuration: one model, one factorisation, right-hand sides in chunks (memory).
+    ``points`` are FE coordinates; ``to_beam`` shifts them into the beam body frame."""
     from coaster_mj.fem.history import build_system, read_histories
     from coaster_mj.fem.modal import SparseFactor
     from coaster_mj.fem.stress import von_mises
     from coaster_mj.fem.transient import load_vectors
+    from coaster_mj.vehicle.definition import load_vehicle
 
     model, system = build_system(vehicle, mesh_size)
+    offset = fe_to_beam_offset(model, load_vehicle(vehicle))
     factor = SparseFactor(system.K)
     tri = surface_triangles(model.mesh.elements)
     used = np.unique(tri)
@@ -60,7 +76,7 @@ def beam_stress_frames(ride_dir: Path, vehicle: Path, mesh_size: float | None, c
             vm_max.append(vm[mask].max(axis=0))
         frames.append({"t": hist.t, "points": system.points[used], "triangles": remap[tri],
                        "vm": np.hstack(vm_used).astype(np.float32), "vm_max": np.concatenate(vm_max),
-                       "config": hist.config})
+                       "config": hist.config, "to_beam": offset})
     return frames
 
 
@@ -74,36 +90,3 @@ def compare_to_transient(frames: dict, steps_parquet: Path) -> float | None:
     t, s = tab.column("t").to_numpy(), tab.column("sigma_vm_max_pa").to_numpy()
     ref = np.interp(frames["t"], t, s)
     return float(np.max(np.abs(frames["vm_max"] - ref)) / np.max(s))
-
-
-def write_beam_recording(path: Path, frames: list[dict], application_id: str, recording_id: str,
-                         timeline: str) -> None:
-    """Per configuration: the surface mesh once, its vertex colours and maximum per frame."""
-    import matplotlib
-    import rerun as rr
-
-    cmap = matplotlib.colormaps["viridis"]
-    top = max(float(f["vm_max"].max()) for f in frames) or 1.0   # one colour scale for all
-    rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    rec.save(str(path))
-    for f in frames:
-        ent = f"config_{f['config']}/beam_stress"
-        # the FE mesh is in the vehicle frame; shown 3 m above the world origin, beside the ride
-        rec.log(ent, rr.Transform3D(translation=[0.0, 0.0, 3.0]), static=True)
-        rec.log(ent, rr.Mesh3D(vertex_positions=f["points"], triangle_indices=f["triangles"]), static=True)
-        for k, t in enumerate(f["t"]):
-            rec.set_time(timeline, duration=float(t))
-            rgb = (cmap(np.clip(f["vm"][:, k] / top, 0.0, 1.0))[:, :3] * 255).astype(np.uint8)
-            rec.log(ent, rr.Mesh3D.from_fields(vertex_colors=rgb))
-            rec.log(f"{ent}/sigma_vm_max_MPa", rr.Scalars(float(f["vm_max"][k]) / 1e6))
-    rec.flush()
-    rec.disconnect()
-
-
-def merge_rrd(inputs: list[Path], out: Path) -> None:
-    """One .rrd of several recordings' files (the rerun CLI's own merge)."""
-    exe = shutil.which("rerun")
-    cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
-    r = subprocess.run([*cmd, "rrd", "merge", *map(str, inputs), "-o", str(out)], capture_output=True, text=True)
-    if r.returncode != 0 or not out.is_file():
-        raise CoasterError(f"rerun rrd merge failed: {r.stderr.strip()[-300:]}")
