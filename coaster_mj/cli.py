@@ -94,6 +94,16 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         return 130
+    except OSError as exc:
+        # a path the system refused (unwritable --out, a file where a directory is needed, a
+        # full disk): the user's environment, not a bug, so one error line and exit status 2
+        if debug or not exc.filename:
+            if debug:
+                raise
+            typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+            return 1
+        typer.echo(f"error: {exc.filename}: {exc.strerror or exc}", err=True)
+        return 2
     except Exception as exc:  # noqa: BLE001 - last resort: one line unless --debug
         if debug:
             raise

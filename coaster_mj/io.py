@@ -3,14 +3,23 @@
 Every stage that writes files writes them into a temporary sibling directory and renames it
 into place only when complete, so an interrupted or failed run never leaves a half-written
 result directory that a later stage could mistake for a finished one.
+
+Nothing a user owns is replaced: a stage writes into ``--out`` only when it is absent, empty,
+or a previous output of the same stage, recognised by the marker file :data:`MARKER` that
+every output holds (:func:`claim_output_dir`).
+
+The shipped defaults (``models/``, ``tracks/``) are package data: ``coaster_mj/_shipped/``
+in an installed wheel, found with :mod:`importlib.resources` (:func:`shipped_dir`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib.resources
 import json
 import os
+import re
 import shutil
 import tempfile
 import tomllib
@@ -23,16 +32,43 @@ import numpy as np
 from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]   # holds models/ and tracks/ (editable install)
+MARKER = ".coaster-mj-stage"   # inside every output directory: the name of the stage that wrote it
+SHIPPED = ("models", "tracks")  # the top-level data directories of the repository
+
+
+def shipped_dir(name: str) -> Path:
+    """The shipped ``models/`` or ``tracks/`` directory.
+
+    In an installed wheel these are package data ``coaster_mj/_shipped/<name>`` (pyproject.toml
+    maps the repository's top-level directories there), found with ``importlib.resources``. In
+    a source checkout (editable install, ``PYTHONPATH``) the package data directory holds no
+    copy, and the repository's own top-level directory is the data: setuptools' editable
+    finder does not map data-only directories, so this is the one place that looks there.
+    """
+    if name not in SHIPPED:
+        raise ValueError(f"no shipped directory {name!r} (have {SHIPPED})")
+    data = importlib.resources.files("coaster_mj._shipped") / name
+    if data.is_dir():
+        return Path(str(data))
+    checkout = Path(__file__).resolve().parents[1]
+    if (checkout / "pyproject.toml").is_file() and (checkout / name).is_dir():
+        return checkout / name
+    return Path(str(data))   # a broken installation: lookups below it name this missing path
+
+
+def shipped_file(relative: str | os.PathLike) -> Path:
+    """A shipped default by its repository path, e.g. ``models/fatigue.toml``."""
+    parts = Path(relative).parts
+    return shipped_dir(parts[0]).joinpath(*parts[1:])
 
 
 def shipped_path(path: str | os.PathLike) -> Path:
-    """A default input path as given if it exists here, else the shipped copy beside the package
+    """A default input path as given if it exists here, else the shipped copy
     (so ``models/spinning_car.toml`` and ``tracks/spinner`` work from any directory)."""
     p = Path(path)
-    if p.exists() or p.is_absolute():
+    if p.exists() or p.is_absolute() or not p.parts or p.parts[0] not in SHIPPED:
         return p
-    shipped = PROJECT_ROOT / p
+    shipped = shipped_file(p)
     return shipped if shipped.exists() else p
 
 
@@ -104,22 +140,123 @@ def write_summary(out_dir: str | os.PathLike, summary: dict[str, Any],
     return path
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True       # someone else's live process
+    return True
+
+
+def _is_within(inner: Path, outer: Path) -> bool:
+    return inner == outer or outer in inner.parents
+
+
+def marker_stage(path: Path) -> str | None:
+    """The stage named by ``path``'s marker file, or None when it has none."""
+    try:
+        return (path / MARKER).read_text().strip() or None
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def claim_output_dir(out_dir: str | os.PathLike, stage: str,
+                     inputs: tuple[str | os.PathLike, ...] | list = ()) -> Path:
+    """Check that ``stage`` may write ``out_dir``; return it resolved, or raise CoasterError.
+
+    Allowed: an absent path, an empty directory, or a previous output of the same ``stage``
+    (its :data:`MARKER` file names the stage). Refused: a regular file (or anything else that
+    is not a directory), the working directory or a directory above it, a directory that is or
+    holds one of ``inputs``, and any other non-empty directory. The message is one line naming
+    the path and why, so the CLI prints it as ``error:`` with exit status 2.
+    """
+    raw = Path(out_dir)
+    out = raw.resolve()
+    if _is_within(Path.cwd().resolve(), out):
+        raise CoasterError(f"--out {raw}: is the working directory or a directory above it; "
+                           f"a stage never writes there (name a new or empty directory)")
+    for inp in inputs:
+        if _is_within(Path(inp).resolve(), out):
+            raise CoasterError(f"--out {raw}: is (or holds) the input {inp}; a stage never replaces its "
+                               f"own input (name a new or empty directory)")
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise CoasterError(f"--out {raw}: exists and is not a directory; a stage writes a directory "
+                           f"and never replaces a file")
+    if out.is_dir():
+        try:
+            empty = not any(out.iterdir())
+        except OSError as exc:
+            raise CoasterError(f"--out {raw}: cannot read the directory ({exc.strerror})") from None
+        owner = marker_stage(out)
+        if not empty and owner != stage:
+            what = (f"a previous output of '{owner}'" if owner else
+                    f"files that are not a coaster-mj '{stage}' output (no {MARKER} marker)")
+            raise CoasterError(f"--out {raw}: holds {what}; {stage} writes only into a new or empty directory "
+                               f"or its own previous output, and never deletes anything else")
+    return out
+
+
+_PARTIAL = re.compile(r"^\.(?P<name>.+)\.partial-(?P<pid>\d+)-[^/]+$")
+_OLD = re.compile(r"^\.(?P<name>.+)\.old-(?P<pid>\d+)$")
+
+
+def clean_stale_partials(parent: str | os.PathLike, name: str | None = None) -> None:
+    """Remove what killed runs left in ``parent``: the ``.NAME.partial-PID-*`` temporaries and
+    ``.NAME.old-PID`` copies of :func:`atomic_output_dir` whose process is gone (only for
+    ``NAME == name`` if given). An old copy whose new output never arrived is put back."""
+    parent = Path(parent)
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
+        return
+    for p in entries:
+        m = _PARTIAL.match(p.name) or _OLD.match(p.name)
+        if (not m or (name is not None and m["name"] != name) or _pid_alive(int(m["pid"]))
+                or p.is_symlink() or not p.is_dir()):
+            continue
+        target = parent / m["name"]
+        if m.re is _OLD and not target.exists():
+            p.rename(target)          # killed between the two renames: the previous output returns
+        else:
+            shutil.rmtree(p, ignore_errors=True)
+
+
 @contextlib.contextmanager
-def atomic_output_dir(out_dir: str | os.PathLike) -> Iterator[Path]:
+def atomic_output_dir(out_dir: str | os.PathLike, stage: str,
+                      inputs: tuple[str | os.PathLike, ...] | list = (), owned: bool = False) -> Iterator[Path]:
     """Yield a temporary directory that replaces ``out_dir`` only if the block succeeds.
 
-    On any exception (including KeyboardInterrupt) the temporary directory is removed and an
-    existing ``out_dir`` is left untouched.
+    ``out_dir`` must pass :func:`claim_output_dir` for ``stage`` (``owned=True``: a directory
+    inside an output that the caller has claimed, e.g. a pipeline's stage directory). The
+    result holds the :data:`MARKER` file naming ``stage``. On any exception (including
+    KeyboardInterrupt) the temporary directory is removed and an existing ``out_dir`` is left
+    untouched; stale temporaries of killed runs are removed by the next run.
     """
-    out = Path(out_dir).resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    out = Path(out_dir).resolve() if owned else claim_output_dir(out_dir, stage, inputs)
     try:
-        yield tmp
+        out.parent.mkdir(parents=True, exist_ok=True)
+        clean_stale_partials(out.parent, out.name)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-{os.getpid()}-", dir=out.parent))
+    except OSError as exc:
+        raise CoasterError(f"--out {out_dir}: cannot create the output directory there "
+                           f"({exc.strerror or exc})") from None
+    try:
+        yield tmp          # empty: a library call inside may claim it as its own output
+        (tmp / MARKER).write_text(stage + "\n")
+        if not owned:
+            claim_output_dir(out_dir, stage, inputs)   # still ours after the (long) block
+        _replace(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    if out.exists():
+
+
+def _replace(tmp: Path, out: Path) -> None:
+    if out.is_dir() and not any(out.iterdir()):
+        os.replace(tmp, out)        # an empty directory is replaced in one step
+    elif out.exists():
         old = out.with_name(f".{out.name}.old-{os.getpid()}")
         out.rename(old)
         tmp.rename(out)

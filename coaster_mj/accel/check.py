@@ -74,7 +74,8 @@ def write_results(result: CheckResult, out_dir: str | Path, plots: bool = True) 
     summary = result.summary()
     inputs = {str(result.limits.path): file_hash(result.limits.path)}
     inputs.update({str(c.ride.path): file_hash(c.ride.path) for c in result.configurations.values()})
-    with atomic_output_dir(out_dir) as tmp:
+    rides = [c.ride.path for c in result.configurations.values()]
+    with atomic_output_dir(out_dir, "accel", [result.limits.path, *rides]) as tmp:
         files = []
         for key, cfg in result.configurations.items():
             stem = key.replace("/", "_").replace("\\", "_").strip("_.") or "config"

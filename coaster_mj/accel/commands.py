@@ -21,8 +21,10 @@ def accel(
     limits: Path = typer.Option(DEFAULT_LIMITS, "--limits", help="Limits file (TOML tables)."),
 ) -> None:
     """Check every passenger's PMP accelerations against the EN 13814 time-duration limits."""
-    from coaster_mj.io import to_json
+    from coaster_mj.io import claim_output_dir, to_json
 
+    if out is not None:   # refuse a location it may not write before any work
+        claim_output_dir(out, "accel", [*run_dirs, limits])
     result = check_runs(run_dirs, load_limits(limits))
     if out is not None:
         write_results(result, out)

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import read_toml
+from coaster_mj.io import read_toml, shipped_file
 
 AXES = ("x", "y", "z")
-DEFAULT_LIMITS = Path(__file__).resolve().parents[2] / "models" / "limits" / "en13814_base_case.toml"
+DEFAULT_LIMITS = shipped_file("models/limits/en13814_base_case.toml")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.fem.model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
 from coaster_mj.fem.reactions import reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
-from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 from coaster_mj.loads.loadcase_io import LoadcaseSet, read_loadcases
 
 COMP = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -30,6 +30,8 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     """Solve every loadcase of the files; write ``out`` (summary.json, CSVs, VTU) if given."""
     if not loadcase_files:
         raise CoasterError("no loadcase file given (--loadcases FILE)")
+    if out is not None:   # refuse a location it may not write before any work
+        claim_output_dir(out, "fem static", [*loadcase_files, model_file])
     t_start = time.perf_counter()
     sets = [read_loadcases(f) for f in loadcase_files]
     model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
@@ -40,7 +42,7 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     if out is not None:
         inputs = {str(f): file_hash(f) for f in loadcase_files}
         inputs[str(model_file)] = file_hash(model_file)
-        with atomic_output_dir(out) as tmp:
+        with atomic_output_dir(out, "fem static", [*loadcase_files, model_file]) as tmp:
             write_tables(tmp, model, sets, res)
             if vtu:
                 write_fields(tmp, model, sets, res)

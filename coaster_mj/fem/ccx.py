@@ -24,7 +24,7 @@ import numpy as np
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam import PILOT_DOFS
 from coaster_mj.fem.model import BeamModel, build_beam_model, loads_matrix
-from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 from coaster_mj.loads.loadcase_io import read_loadcases
 
 _EQ_TERMS = [  # (component i, rotation j, lever k, sign): (theta x r)_i = sign * theta_j * r_k
@@ -192,12 +192,13 @@ def read_dat_reactions(dat: Path, ids: dict[str, tuple[int, int]]) -> list[dict[
 def export_ccx_deck(loadcase_files, out, model_file="models/spinning_car.toml", mesh_size=None, variant=None,
                     run: bool = False) -> dict:
     """``coaster-mj fem export-ccx``: deck (+ optional ccx run and comparison) into ``out``."""
+    claim_output_dir(out, "fem export-ccx", [*loadcase_files, model_file])   # before any work
     sets = [read_loadcases(f) for f in loadcase_files]
     model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
     L = np.hstack([loads_matrix(s.columns) for s in sets])
     names = [f"{s.set_name or 'set'}_{int(i)}" for s in sets for i in s.ids]
     inputs = {str(f): file_hash(f) for f in loadcase_files}
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, "fem export-ccx", [*loadcase_files, model_file]) as tmp:
         deck = write_deck(Path(tmp) / "beam.inp", model, L, names)
         summary = {"deck": str(Path(out) / "beam.inp"), "n_loadcases": L.shape[1], "n_nodes": model.mesh.n_nodes,
                    "n_elements": model.mesh.n_elements, "element": "C3D20R", "coupling": "*EQUATION (rigid)",

@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import read_toml
+from coaster_mj.io import read_toml, shipped_file
 
-DEFAULT_FATIGUE_FILE = Path(__file__).resolve().parents[2] / "models" / "fatigue.toml"
+DEFAULT_FATIGUE_FILE = shipped_file("models/fatigue.toml")
 STRESS_MEASURES = ("signed_von_mises", "max_principal")
 
 

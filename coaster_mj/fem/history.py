@@ -23,8 +23,9 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.model import LOAD_PARAMS, loads_matrix
+from coaster_mj.io import shipped_file
 
-DEFAULT_VEHICLE = Path(__file__).resolve().parents[2] / "models" / "spinning_car.toml"
+DEFAULT_VEHICLE = shipped_file("models/spinning_car.toml")
 
 
 @dataclass
@@ -168,16 +169,17 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
     import time
 
     from coaster_mj.fem.modal import modal_analysis, write_modes
-    from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+    from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    claim_output_dir(out, "fem modal", [vpath])   # before any work
     _, system = build_system(vpath, mesh_size, variant)
     t0 = time.perf_counter()
     modal = modal_analysis(system, n_modes, f_max_hz)
     wall = time.perf_counter() - t0
     summary = modal_summary(system, modal, wall)
     summary.update(build_s=system.meta["build_s"], mesh_size_m=system.meta["mesh_size_m"])
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, "fem modal", [vpath]) as tmp:
         write_modes(tmp, system, modal, vtu=vtu)
         write_summary(tmp, summary, inputs={vpath.name: file_hash(vpath)})
     return summary
@@ -200,7 +202,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     from coaster_mj.fem.modal import SparseFactor, modal_analysis
     from coaster_mj.fem.msup import RecoveryShapes, deviation_table_markdown, deviations, mode_superposition
     from coaster_mj.fem.transient import augmented, full_transient, full_transient_krylov
-    from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+    from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 
     t_all = time.perf_counter()
     methods = parse_list(methods, str, "--method")
@@ -211,6 +213,8 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     if solver not in ("krylov", "direct"):
         raise CoasterError(f"--solver: '{solver}' is not 'krylov' or 'direct'")
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    inputs = [run_dir, vpath, *([fatigue_file] if fatigue_file else [])]
+    claim_output_dir(out, "fem transient", inputs)   # before any work
     histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
     model, system = build_system(vpath, mesh_size, variant)
     curve = fat.load_sn_curve(fatigue_file)
@@ -228,7 +232,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     factor = modal.factor if modal is not None else None
     space = None
     results: dict = {}
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, "fem transient", inputs) as tmp:
         tables = []
         for h in histories:
             cdir = tmp / f"config_{h.config}"
@@ -334,9 +338,11 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
 
     from coaster_mj.fem import fatigue as fat
     from coaster_mj.fem.modal import STRESS_COMPONENTS
-    from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+    from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 
     tdir = Path(transient_dir)
+    inputs = [tdir, *([fatigue_file] if fatigue_file else [])]
+    claim_output_dir(out, "fem fatigue", inputs)   # before any work
     files = sorted(tdir.glob(f"config_*/steps_{method}.parquet"))
     if not files:
         raise CoasterError(f"{tdir}: no config_N/steps_{method}.parquet (run 'coaster-mj fem transient' "
@@ -348,7 +354,7 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     if rpy < 0:
         raise CoasterError(f"--rides-per-year must be >= 0 (got {rpy})")
     results = {}
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, "fem fatigue", inputs) as tmp:
         for f in files:
             tab = pq.read_table(f)
             cfg = f.parent.name.split("_")[-1]

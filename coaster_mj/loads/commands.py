@@ -6,7 +6,9 @@ from pathlib import Path
 
 import typer
 
-DEFAULT_VEHICLE = Path(__file__).resolve().parents[2] / "models" / "spinning_car.toml"
+from coaster_mj.io import shipped_file
+
+DEFAULT_VEHICLE = shipped_file("models/spinning_car.toml")
 
 
 def _vehicle(vehicle: Path | None):
@@ -39,13 +41,15 @@ def loadcases(
     json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout."),
 ) -> None:
     """Validate joint loads, sample every --sample-dt, write conventional and optimized loadcases."""
-    from coaster_mj.io import atomic_output_dir, to_json
+    from coaster_mj.io import atomic_output_dir, claim_output_dir, to_json
     from coaster_mj.loads.build import make_loadcases, write_results
 
+    inputs = [*run_dirs, *([vehicle] if vehicle else [])]
+    claim_output_dir(out, "loadcases", inputs)   # before any work
     veh = _vehicle(vehicle)
     res = make_loadcases(run_dirs, sample_dt, roll_symmetric=not roll_minmax, alpha=alpha,
                          beam_mass=None if veh is None else veh.bodies["beam"].mass)
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, "loadcases", inputs) as tmp:
         summary = write_results(res, tmp, plots=plots, vehicle=veh)
     if json_out:
         typer.echo(to_json(summary))

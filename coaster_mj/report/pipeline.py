@@ -5,11 +5,18 @@ directory ``OUT/<stage>/`` with ``summary.json``. The directory is written atomi
 (:func:`coaster_mj.io.atomic_output_dir`), and after the call the pipeline stores a record
 ``OUT/<stage>/.stage.json`` holding
 
-- ``key``: SHA-256 of the stage's settings, the content hashes of its external input files
-  (track directory, vehicle TOML), the output hashes of the stages it reads, and the source
-  of the packages it calls (a code change reruns the stage: an engineer who edits a friction
-  law expects the rides to be rerun);
-- ``output_hash``: the content hash of the stage directory as written.
+- ``key``: SHA-256 of the stage's settings, the content of every external file it declares
+  it reads (``Stage.reads``: track files, vehicle TOML, friction/drag/control, limits, S-N
+  file), the output hashes of the stages it reads, and the source of its adapter and of every
+  coaster_mj module its adapter imports, transitively (a code change reruns the stage: an
+  engineer who edits a friction law expects the rides to be rerun). See ``keys.py``;
+- ``output_hash``: the content hash of the stage directory as written;
+- ``undeclared_reads``: files below the input directories that the stage opened although it
+  does not declare them (a bug of the declaration: its cache could go stale); normally empty.
+
+``OUT`` itself is claimed like every stage's ``--out`` (:func:`coaster_mj.io.claim_output_dir`):
+absent, empty, or a previous pipeline output (its marker file, or the ``.pipeline`` directory
+of an older version); anything else is refused before a stage runs.
 
 A stage is skipped when the key is unchanged and the directory still hashes to its
 ``output_hash`` (nothing deleted or edited by hand); ``force=True`` reruns all. A failing or
@@ -26,17 +33,19 @@ import hashlib
 import json
 import os
 import shutil
+import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, shipped_path, to_json
+from coaster_mj.io import MARKER, atomic_output_dir, claim_output_dir, marker_stage, shipped_path, to_json
+from coaster_mj.report import keys
 
 RECORD = ".stage.json"
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+PACKAGE_ROOT = keys.PACKAGE_ROOT
 
 
 @dataclasses.dataclass
@@ -73,6 +82,10 @@ class Context:
         """The finished directory of an earlier stage."""
         return self.out / name
 
+    def input(self, name: str) -> Path:
+        """The file a declared input name stands for (``keys.INPUTS``), e.g. ``"limits"``."""
+        return keys.input_file(name, self.track, self.vehicle)
+
 
 @dataclasses.dataclass(frozen=True)
 class Stage:
@@ -82,9 +95,10 @@ class Stage:
     title: str                      # what the report and the progress display call it
     run: Callable[[Context], None]  # adapter: writes ctx.work (incl. summary.json)
     deps: tuple[str, ...] = ()      # stages whose directories it reads
-    externals: tuple[str, ...] = ("track", "vehicle")   # external inputs it reads
+    reads: tuple[str, ...] = ("track", "vehicle")   # external inputs it reads (keys.INPUTS names)
     settings: tuple[str, ...] = ()  # Settings fields that change its result
-    code: tuple[str, ...] = ()      # coaster_mj sub-packages whose source enters the key
+    code: tuple[str, ...] = ()      # extra coaster_mj modules whose source enters the key (the
+    #                                 adapter's imports are found by keys.code_modules)
     needs_all: bool = True          # False: runs on the deps that finished (the report)
 
 
@@ -145,19 +159,61 @@ class StageResult:
 
 
 def stage_key(stage: Stage, ctx_track: Path, ctx_vehicle: Path, settings: Settings,
-              dep_hashes: dict[str, str], cache: HashCache) -> str:
-    """The content hash that decides whether ``stage`` must run."""
-    ext = {"track": ctx_track, "vehicle": ctx_vehicle}
-    payload = {
-        "stage": stage.name,
-        "version": __version__,
-        "settings": {k: settings.as_dict()[k] for k in stage.settings},
-        "externals": {k: cache.tree(ext[k]) for k in stage.externals},
-        "deps": dep_hashes,
-        "code": {pkg: cache.tree(PACKAGE_ROOT / pkg, suffix=".py") for pkg in stage.code}
-        | {"io": cache.file(PACKAGE_ROOT / "io.py"), "jit": cache.file(PACKAGE_ROOT / "jit.py")},
-    }
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+              dep_hashes: dict[str, str], cache: HashCache, root: Path = PACKAGE_ROOT) -> str:
+    """The content hash that decides whether ``stage`` must run (``keys.stage_key``)."""
+    return keys.stage_key(stage, ctx_track, ctx_vehicle, settings.as_dict(), dep_hashes, cache.file, root)
+
+
+class ReadAudit:
+    """The files a stage opens while it runs (Python's ``open`` audit event, PEP 578).
+
+    Only the calling process is seen (ride workers of several configurations are not, but the
+    parent reads the same parameter files to validate them). One hook for the process; it
+    records only while a stage is running.
+    """
+
+    _lock = threading.Lock()
+    _active: list[set[str]] | None = None
+    _installed = False
+
+    @classmethod
+    def _hook(cls, event: str, args: tuple) -> None:
+        if event == "open" and cls._active is not None:
+            path, mode = args[0], args[1]
+            if isinstance(path, (str, bytes, os.PathLike)) and (mode is None or "r" in str(mode)):
+                cls._active[0].add(os.fsdecode(path))
+
+    def __enter__(self) -> set[str]:
+        with self._lock:
+            if not ReadAudit._installed:
+                sys.addaudithook(ReadAudit._hook)
+                ReadAudit._installed = True
+        self.files: set[str] = set()
+        ReadAudit._active = [self.files]
+        return self.files
+
+    def __exit__(self, *exc) -> bool:
+        ReadAudit._active = None
+        return False
+
+
+def undeclared_reads(opened: set[str], stage: Stage, track: Path, vehicle: Path, out: Path) -> list[str]:
+    """Files below the input directories (the track's, the vehicle's, the shipped models/ and
+    tracks/) that a stage opened without declaring them; outputs under ``out`` excepted."""
+    from coaster_mj.io import shipped_dir
+
+    declared = {p.resolve() for ps in keys.declared_files(stage.reads, track, vehicle).values() for p in ps}
+    tdir = track if track.is_dir() else track.parent
+    roots = [r.resolve() for r in (tdir, vehicle.parent, shipped_dir("models"), shipped_dir("tracks"))]
+    out = out.resolve()
+    bad = []
+    for f in sorted(opened):
+        p = Path(f).resolve()
+        if p in declared or out == p or out in p.parents or p.suffix == ".py" or not p.is_file():
+            continue
+        if any(r in p.parents for r in roots):
+            bad.append(str(p))
+    return bad
 
 
 def read_record(stage_dir: Path) -> dict[str, Any] | None:
@@ -279,16 +335,19 @@ def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, setting
     progress = reporter.start(st)
     t0 = time.perf_counter()
     try:
-        with atomic_output_dir(out / st.name) as tmp:
+        # OUT is claimed by run_pipeline: its stage directories are the pipeline's own
+        with atomic_output_dir(out / st.name, f"pipeline {st.name}", owned=True) as tmp:
             ctx = Context(track, vehicle, out, settings, tmp, progress, st.deps)
-            st.run(ctx)
+            with ReadAudit() as opened:
+                st.run(ctx)
             os.chmod(tmp, 0o755)  # mkdtemp makes it 0700; results are for everyone to read
             if not (tmp / "summary.json").is_file():
                 raise CoasterError(f"stage '{st.name}' wrote no summary.json")
             wall = time.perf_counter() - t0
             record = {"stage": st.name, "key": key, "wall_s": wall,
                       "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                      "output_hash": cache.tree(tmp)}
+                      "output_hash": cache.tree(tmp),
+                      "undeclared_reads": undeclared_reads(opened, st, track, vehicle, out)}
             (tmp / RECORD).write_text(to_json(record) + "\n")
     except CoasterError as exc:
         return StageResult(st.name, "failed", None, str(exc))
@@ -320,6 +379,18 @@ def _check_inputs(track: Path, vehicle: Path) -> None:
         raise CoasterError(f"--track {track}: no such track directory or CSV file")
     if not vehicle.is_file():
         raise CoasterError(f"--vehicle {vehicle}: no such vehicle file")
+
+
+def _claim(out: Path, track: Path, vehicle: Path) -> None:
+    """Refuse an ``--out`` that is not ours (see the module docstring), then mark it ours."""
+    legacy = (out / ".pipeline").is_dir() and marker_stage(out) is None   # written before markers
+    if not legacy:
+        claim_output_dir(out, "pipeline", [track, vehicle])
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / MARKER).write_text("pipeline\n")
+    except OSError as exc:
+        raise CoasterError(f"--out {out}: cannot create the output directory there ({exc.strerror})") from None
 
 
 @contextlib.contextmanager
@@ -355,6 +426,7 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
 
     track, vehicle, out = shipped_path(track), shipped_path(vehicle), Path(out)
     _check_inputs(track, vehicle)
+    _claim(out, track, vehicle)
     settings = settings or Settings()
     graph = select(stage_defs.STAGES, until)
     report = dataclasses.replace(stage_defs.REPORT, deps=tuple(s.name for s in graph))

@@ -4,6 +4,11 @@ Each adapter calls its stage's own library (never a re-implementation) and write
 ``ctx.work``; the pipeline makes the directory atomic and cached (``pipeline.py``). A stage
 whose library is not there yet fails with a clear "not available yet" error — the pipeline
 never invents a result.
+
+Each stage declares the external files it reads (``reads``, names of ``keys.INPUTS``), and an
+adapter takes every such file from ``ctx.input(name)`` or ``ctx.track`` / ``ctx.vehicle``, so
+what the key hashes is what the stage reads (``tests/test_stage_keys.py`` edits every shipped
+file and checks which stages rerun; the pipeline's read audit records any undeclared read).
 """
 
 from __future__ import annotations
@@ -82,9 +87,9 @@ def run_ride(ctx: Context) -> None:
 
 def run_accel(ctx: Context) -> None:
     """EN 13814 (issue 3): every passenger of every ride, with the Figs. 2.16-2.17 plots."""
-    check_runs, write_results, load_limits, default_limits = _require(
-        "accel", "coaster_mj.accel", "check_runs", "write_results", "load_limits", "DEFAULT_LIMITS")
-    result = check_runs([ctx.stage_dir("ride")], load_limits(default_limits))
+    check_runs, write_results, load_limits = _require(
+        "accel", "coaster_mj.accel", "check_runs", "write_results", "load_limits")
+    result = check_runs([ctx.stage_dir("ride")], load_limits(ctx.input("limits")))
     write_results(result, ctx.work)
 
 
@@ -119,13 +124,13 @@ def run_transient(ctx: Context) -> None:
     run_transient_fe = _require("transient", "coaster_mj.fem.history", "run_transient")
     run_transient_fe(ctx.stage_dir("ride"), ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
-                     mesh_size=ctx.settings.mesh_size, plots=True)
+                     mesh_size=ctx.settings.mesh_size, fatigue_file=ctx.input("fatigue"), plots=True)
 
 
 def run_fatigue(ctx: Context) -> None:
     """Fatigue (issue 6): rainflow and Palmgren-Miner of each configuration's hot-spot history."""
     run_fatigue_fe = _require("fatigue", "coaster_mj.fem.history", "run_fatigue")
-    run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full")
+    run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full", fatigue_file=ctx.input("fatigue"))
 
 
 def run_replay(ctx: Context) -> None:
@@ -167,24 +172,24 @@ def run_report(ctx: Context) -> None:
     write_summary(ctx.work, info)
 
 
+# reads: the external inputs of keys.INPUTS each stage's library opens (the ride's parameter
+# files are looked up beside the vehicle file, else shipped: sim.ride.load_ride_params)
 STAGES: list[Stage] = [
-    Stage("track", "Track (NL2 import, rails, sections)", run_track, (), ("track",), (), ("track",)),
-    Stage("model", "Vehicle model (generated MJCF)", run_model, ("track",), ("track", "vehicle"),
-          ("configs",), ("track", "vehicle")),
-    Stage("ride", "Ride simulation x configurations", run_ride, ("model",), ("track", "vehicle"),
-          ("configs",), ("track", "vehicle", "sim")),
-    Stage("accel", "EN 13814 passenger accelerations", run_accel, ("ride",), (), (), ("accel",)),
-    Stage("loadcases", "Load validation and loadcases", run_loadcases, ("ride",), ("vehicle",),
-          ("sample_dt",), ("loads", "vehicle")),
+    Stage("track", "Track (NL2 import, rails, sections)", run_track, (), ("track",)),
+    Stage("model", "Vehicle model (generated MJCF)", run_model, ("track",), ("track", "vehicle"), ("configs",)),
+    Stage("ride", "Ride simulation x configurations", run_ride, ("model",),
+          ("track", "vehicle", "friction", "drag", "control"), ("configs",)),
+    Stage("accel", "EN 13814 passenger accelerations", run_accel, ("ride",), ("limits",)),
+    Stage("loadcases", "Load validation and loadcases", run_loadcases, ("ride",), ("vehicle",), ("sample_dt",)),
     Stage("static", "FE static (conventional, optimized)", run_static, ("loadcases",), ("vehicle",),
-          ("mesh_size",), ("fem",)),
-    Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal"), ("fem",)),
-    Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",), ("vehicle",),
-          ("mesh_size", "sample_dt", "modes"), ("fem",)),
-    Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), (), (), ("fem",)),
+          ("mesh_size",)),
+    Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal")),
+    Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",),
+          ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
+    Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), ("fatigue",)),
     Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle"),
-          ("replay", "replay_frame_s", "mesh_size", "configs"), ("viz", "fem", "report")),
+          ("replay", "replay_frame_s", "mesh_size", "configs")),
 ]
 
-REPORT = Stage("report", "Report (HTML, Markdown)", run_report,
-               tuple(s.name for s in STAGES), (), (), ("report",), needs_all=False)
+REPORT = Stage("report", "Report (HTML, Markdown)", run_report, tuple(s.name for s in STAGES), (), (),
+               needs_all=False)

@@ -61,8 +61,10 @@ GUIDE_CONTACT_N = 1.0   # N: a guide wheel counts as touching above this load (m
 
 
 def shipped_models_dir() -> Path:
-    """The models/ directory shipped with the package (repository root)."""
-    return Path(__file__).resolve().parents[2] / "models"
+    """The models/ directory shipped with the package (package data, :func:`coaster_mj.io.shipped_dir`)."""
+    from coaster_mj.io import shipped_dir
+
+    return shipped_dir("models")
 
 
 @dataclass(frozen=True)
@@ -539,8 +541,10 @@ def ride_metrics(table, sections) -> dict:
 
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
                     progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
-                    timestep: float | None = None) -> dict:
-    """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json."""
+                    timestep: float | None = None, owned: bool = False) -> dict:
+    """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json.
+
+    ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs)."""
     from coaster_mj.io import atomic_output_dir, file_hash, tree_hash, write_summary
     from coaster_mj.sim.results import read_timeseries
     from coaster_mj.track import load_track
@@ -551,7 +555,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     track = load_track(track_path)
     params = load_ride_params([Path(vehicle_path).parent, *params_dirs])
     thash = tree_hash(track_files(track_path))
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path], owned=owned) as tmp:
         summary = run_ride(veh, track, config, params, tmp,
                            RideOptions(dt_out=dt_out, progress=progress, friction=friction, drag=drag,
                                        timestep=timestep),
@@ -584,7 +588,8 @@ def _worker(args):
             last[0] = t
             queue.put((config, t, s))
 
-    return config, simulate_config(track_path, vehicle_path, config, out_dir, dt_out, progress, **physics)
+    return config, simulate_config(track_path, vehicle_path, config, out_dir, dt_out, progress, owned=True,
+                                   **physics)
 
 
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
@@ -600,10 +605,18 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     import multiprocessing as mp
     import os
 
-    from coaster_mj.io import file_hash, tree_hash, write_summary
+    from coaster_mj.io import (
+        MARKER,
+        claim_output_dir,
+        clean_stale_partials,
+        file_hash,
+        tree_hash,
+        write_summary,
+    )
     from coaster_mj.track import load_track
     from coaster_mj.vehicle.definition import load_vehicle
 
+    claim_output_dir(out_dir, "simulate", [track_path, vehicle_path])   # before any work
     # validate everything once here, so bad input is one clear message before any process starts
     veh = load_vehicle(vehicle_path)
     for c in configs:
@@ -612,7 +625,12 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     default_start(veh, track)
     params = load_ride_params([Path(vehicle_path).parent])
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / MARKER).write_text("simulate\n")   # from here on this directory is ours
+    except OSError as exc:
+        raise CoasterError(f"--out {out_dir}: cannot create the output directory there ({exc.strerror})") from None
+    clean_stale_partials(out_dir)   # what killed runs of this command left inside it
     # a summary of an earlier run must not vouch for this one while it is incomplete
     (out_dir / "summary.json").unlink(missing_ok=True)
     wall0 = time.perf_counter()
@@ -625,7 +643,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
             for c in configs:
                 cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
                 results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb,
-                                             **physics)
+                                             owned=True, **physics)
                 if bar:
                     bar.finish(c)
         else:

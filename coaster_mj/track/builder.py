@@ -51,7 +51,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, file_hash, read_toml, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, read_toml, write_summary
 from coaster_mj.track.energy import CoastParams
 from coaster_mj.track.sections import Section, parse_section, validate_sections, write_sections_file
 from coaster_mj.track.track import Track, load_track
@@ -366,9 +366,10 @@ def build_to_dir(layout: str | os.PathLike, out: str | os.PathLike, plot: bool =
     from coaster_mj.track.inspect import track_summary
     from coaster_mj.track.nl2 import write_nl2_csv
 
+    claim_output_dir(out, "track build", [layout])   # before any work
     lay = read_layout(layout)
     track, facts = build_track(lay)
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, "track build", [layout]) as tmp:
         write_nl2_csv(tmp / "track.csv", track)
         write_sections_file(tmp / "sections.toml", track.sections, gauge=lay.gauge, name=lay.name)
         shutil.copyfile(layout, tmp / "layout.toml")

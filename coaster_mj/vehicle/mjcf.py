@@ -307,8 +307,10 @@ def write_model(v: Vehicle, track, config: int, out_dir, s0: float = 0.0, v0: fl
     """Write ``out_dir/model.xml`` (vehicle + rails, see :func:`model_xml`) and ``summary.json``."""
     from pathlib import Path
 
-    from coaster_mj.io import atomic_output_dir, file_hash, tree_hash, write_summary
+    from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, tree_hash, write_summary
 
+    inputs = [v.source, *([track_source] if track_source else [])]
+    claim_output_dir(out_dir, "model build", inputs)   # before any work
     xml = model_xml(v, track, config, s0, v0)
     m = build_model(v, track, config).model
     nrows = 16
@@ -321,7 +323,7 @@ def write_model(v: Vehicle, track, config: int, out_dir, s0: float = 0.0, v0: fl
         "file_anchor_distance_m": FILE_ANCHOR_DISTANCE,
         "vehicle_hash": v.sha256, "track_hash": tree_hash([track_source]) if track_source else None,
     }
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, "model build", inputs) as tmp:
         Path(tmp, "model.xml").write_text(xml)
         mujoco.MjModel.from_xml_path(str(Path(tmp, "model.xml")))   # loads stand-alone, or fail here
         inputs = {"vehicle": file_hash(v.source)}

@@ -1,0 +1,220 @@
+"""What a pipeline stage reads, and the key derived from it (the cache of ``pipeline.py``).
+
+A stage declares the external files it reads by name (:data:`INPUTS`: ``track``, ``vehicle``,
+``friction``, ...); :func:`declared_files` resolves the names for a run's track and vehicle
+exactly as the stage's library resolves them, and :func:`stage_key` hashes
+
+- the stage's settings, the content of every declared file, the output hashes of the stages
+  it reads, the package version;
+- its code: the source of its adapter (``stages.py``) and of every ``coaster_mj`` module in
+  the transitive closure of the imports of that adapter (:func:`code_modules`, found by
+  parsing the source, function-local imports and ``importlib`` names included), so an edit of
+  any module a stage runs (e.g. ``loads/sampling.py`` for the transient) reruns it.
+
+The ride parameter files, the limits and the S-N file are looked up beside the vehicle file
+first and else in the shipped ``models/`` (the rule of :func:`coaster_mj.sim.ride.load_ride_params`),
+so a vehicle directory holding its own ``friction.toml`` or ``fatigue.toml`` is honoured.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import inspect
+import json
+import re
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from coaster_mj import __version__
+from coaster_mj.io import shipped_file
+
+PACKAGE = "coaster_mj"
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
+_MODULE_NAME = re.compile(r"^coaster_mj(\.[A-Za-z_]\w*)*$")
+# the orchestration: it runs a stage but computes none of its results (the adapters in
+# stages.py are hashed one by one instead); following its imports would tie every stage to all
+ORCHESTRATION = frozenset({"coaster_mj.report.pipeline", "coaster_mj.report.keys", "coaster_mj.report.stages",
+                           "coaster_mj.report.commands", "coaster_mj.report.display"})
+
+
+def track_files(track: Path) -> list[Path]:
+    """The files :func:`coaster_mj.track.load_track` reads: the CSV and the sections.toml beside it."""
+    csv = track / "track.csv" if track.is_dir() else track
+    return [csv, csv.parent / "sections.toml"]
+
+
+def model_file(vehicle: Path, relative: str) -> Path:
+    """A parameter file beside the vehicle file if there is one, else the shipped default."""
+    own = vehicle.parent / relative
+    return own if own.is_file() else shipped_file(f"models/{relative}")
+
+
+# name -> the files it stands for, given (track, vehicle); a stage lists the names it reads
+INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
+    "track": lambda track, vehicle: track_files(track),
+    "vehicle": lambda track, vehicle: [vehicle],
+    "friction": lambda track, vehicle: [model_file(vehicle, "friction.toml")],
+    "drag": lambda track, vehicle: [model_file(vehicle, "drag.toml")],
+    "control": lambda track, vehicle: [model_file(vehicle, "control.toml")],
+    "limits": lambda track, vehicle: [model_file(vehicle, "limits/en13814_base_case.toml")],
+    "fatigue": lambda track, vehicle: [model_file(vehicle, "fatigue.toml")],
+}
+
+
+def input_file(name: str, track: Path, vehicle: Path) -> Path:
+    """The one file a single-file input name stands for (what the adapter passes its library)."""
+    files = INPUTS[name](Path(track), Path(vehicle))
+    if len(files) != 1:
+        raise ValueError(f"input '{name}' is {len(files)} files")
+    return files[0]
+
+
+def declared_files(reads: tuple[str, ...], track: Path, vehicle: Path) -> dict[str, list[Path]]:
+    """Every declared input name of a stage with the files it resolves to."""
+    unknown = [r for r in reads if r not in INPUTS]
+    if unknown:
+        raise ValueError(f"unknown stage input(s) {unknown} (known: {', '.join(INPUTS)})")
+    return {r: INPUTS[r](Path(track), Path(vehicle)) for r in reads}
+
+
+# ------------------------------------------------------------------------------ code closure
+def module_path(name: str, root: Path = PACKAGE_ROOT) -> Path | None:
+    """The source file of module ``name`` (``coaster_mj.x.y``) below ``root``, if it exists."""
+    parts = name.split(".")[1:]
+    base = root.joinpath(*parts)
+    for cand in (base / "__init__.py", base.with_suffix(".py")) if parts else (root / "__init__.py",):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _names_in(tree: ast.AST, module: str, is_package: bool, root: Path) -> set[str]:
+    """The coaster_mj modules a piece of source imports (anywhere in it) or names as a string."""
+    found: set[str] = set()
+    package = module if is_package else module.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if _MODULE_NAME.match(a.name))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                anchor = package.split(".")
+                anchor = anchor[:len(anchor) - (node.level - 1)]
+                base = ".".join(anchor + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            if not _MODULE_NAME.match(base):
+                continue
+            found.add(base)
+            found.update(f"{base}.{a.name}" for a in node.names if module_path(f"{base}.{a.name}", root))
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _MODULE_NAME.match(node.value):
+            found.add(node.value)       # importlib.import_module("coaster_mj.x") and the like
+    return {m for m in found if module_path(m, root)}
+
+
+def _with_parents(name: str) -> set[str]:
+    parts = name.split(".")
+    return {".".join(parts[:k]) for k in range(1, len(parts) + 1)}
+
+
+def import_closure(modules: set[str], root: Path = PACKAGE_ROOT) -> set[str]:
+    """Every coaster_mj module that importing ``modules`` runs (packages' ``__init__`` included)."""
+    seen: set[str] = set()
+    todo = [p for m in modules for p in _with_parents(m)]
+    while todo:
+        m = todo.pop()
+        if m in seen or m in ORCHESTRATION:
+            continue
+        path = module_path(m, root)
+        if path is None:
+            continue
+        seen.add(m)
+        for dep in _module_deps(str(path), path.stat().st_mtime_ns, m, str(root)):
+            todo.extend(_with_parents(dep) - seen)
+    return seen
+
+
+@functools.lru_cache(maxsize=1024)
+def _module_deps(path: str, mtime_ns: int, module: str, root: str) -> frozenset[str]:
+    """The coaster_mj modules one source file imports (memoised by file and mtime)."""
+    tree = ast.parse(Path(path).read_text(encoding="utf-8"), path)
+    return frozenset(_names_in(tree, module, Path(path).name == "__init__.py", Path(root)))
+
+
+def _adapter_functions(fn: Callable) -> list[Callable]:
+    """``fn`` and the helper functions of its own module that it calls (``_track_inputs``, ...)."""
+    out, todo = [], [fn]
+    while todo:
+        f = todo.pop()
+        if f in out:
+            continue
+        out.append(f)
+        try:
+            tree = ast.parse(inspect.getsource(f).lstrip())
+        except (OSError, TypeError, SyntaxError):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name):
+                g = f.__globals__.get(node.id)
+                if inspect.isfunction(g) and g.__module__ == f.__module__ and g not in out:
+                    todo.append(g)
+    return out
+
+
+def adapter_sources(fn: Callable) -> list[str]:
+    """The source text of a stage's adapter and of the helpers it calls."""
+    srcs = []
+    for f in _adapter_functions(fn):
+        try:
+            srcs.append(inspect.getsource(f))
+        except (OSError, TypeError):
+            srcs.append(getattr(f, "__qualname__", repr(f)))
+    return srcs
+
+
+def code_modules(run: Callable, extra: tuple[str, ...] = (), root: Path = PACKAGE_ROOT) -> list[str]:
+    """The coaster_mj modules a stage's adapter runs: what its source imports or names (and the
+    modules of the package objects it uses, e.g. ``write_summary`` -> ``coaster_mj.io``), closed
+    over imports."""
+    start = set(extra)
+    for f in _adapter_functions(run):
+        mod = f.__module__ or ""
+        if _MODULE_NAME.match(mod):
+            start.add(mod)
+        try:
+            tree = ast.parse(inspect.getsource(f).lstrip())
+        except (OSError, TypeError, SyntaxError):
+            continue
+        start |= _names_in(tree, mod, False, root)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name):
+                g = f.__globals__.get(node.id)
+                gm = getattr(g, "__module__", None) if not inspect.ismodule(g) else getattr(g, "__name__", None)
+                if isinstance(gm, str) and _MODULE_NAME.match(gm):
+                    start.add(gm)
+    return sorted(import_closure(start, root))
+
+
+# ------------------------------------------------------------------------------ the key
+def stage_key(stage: Any, track: Path, vehicle: Path, settings: dict[str, Any], dep_hashes: dict[str, str],
+              file_hash: Callable[[Path], str], root: Path = PACKAGE_ROOT) -> str:
+    """The content hash that decides whether ``stage`` (a ``pipeline.Stage``) must run.
+
+    ``settings``: the run's settings as a dict; ``file_hash``: SHA-256 of a file (the pipeline
+    passes its (size, mtime) cache); a declared file that does not exist hashes as ``None``.
+    Paths do not enter the key (only names and contents), so a moved directory keeps its cache.
+    """
+    files = declared_files(stage.reads, track, vehicle)
+    payload = {
+        "stage": stage.name,
+        "version": __version__,
+        "settings": {k: settings[k] for k in stage.settings},
+        "inputs": {name: [[p.name, file_hash(p) if p.is_file() else None] for p in paths]
+                   for name, paths in files.items()},
+        "deps": dep_hashes,
+        "adapter": hashlib.sha256("\n".join(adapter_sources(stage.run)).encode()).hexdigest(),
+        "code": {m: file_hash(module_path(m, root)) for m in code_modules(stage.run, stage.code, root)},
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
