@@ -1,0 +1,166 @@
+"""Stage keys cover every file a stage reads and the code it runs (issue 13, item 4).
+
+The table names, for every file shipped under models/ and tracks/spinner/, the stages that
+read it. The test enumerates both directories, so a new file without a row fails here. Each
+case edits one file of a temporary copy and computes every stage's key with the pipeline's
+real key function and the stages' real declarations: exactly the stages of the row change
+(the stages after them rerun in a real run only if their inputs' outputs change, through the
+dependency hashes). A real short pipeline run then shows skip / rerun end to end, and that no
+stage opened an input file it does not declare.
+"""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from coaster_mj.report import keys
+from coaster_mj.report import stages as stage_defs
+from coaster_mj.report.pipeline import RECORD, HashCache, Reporter, Settings, run_pipeline, stage_key
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = Path(__file__).parent / "fixtures" / "pipeline_track"
+GRAPH = stage_defs.STAGES + [stage_defs.REPORT]
+
+# file (relative to the repository) -> the stages whose library opens it
+READERS = {
+    "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "replay"},
+    "models/friction.toml": {"ride"},
+    "models/drag.toml": {"ride"},
+    "models/control.toml": {"ride"},
+    "models/limits/en13814_base_case.toml": {"accel"},
+    "models/fatigue.toml": {"transient", "fatigue"},        # S-N curve: hot-spot damage, Miner
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},
+    "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
+    "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
+}
+
+
+def _shipped_files() -> set[str]:
+    return {str(p.relative_to(ROOT)) for d in ("models", "tracks/spinner") for p in (ROOT / d).rglob("*")
+            if p.is_file()}
+
+
+def test_the_table_covers_every_shipped_file():
+    assert _shipped_files() == set(READERS)
+
+
+def _copy(tmp_path: Path) -> tuple[Path, Path]:
+    shutil.copytree(ROOT / "models", tmp_path / "models")
+    shutil.copytree(ROOT / "tracks" / "spinner", tmp_path / "tracks" / "spinner")
+    return tmp_path / "tracks" / "spinner", tmp_path / "models" / "spinning_car.toml"
+
+
+def _keys(track: Path, vehicle: Path, cache: HashCache, root: Path = keys.PACKAGE_ROOT) -> dict[str, str]:
+    deps = {s.name: f"output-of-{s.name}" for s in GRAPH}      # outputs held fixed: direct reads only
+    return {s.name: stage_key(s, track, vehicle, Settings(), {d: deps[d] for d in s.deps}, cache, root)
+            for s in GRAPH}
+
+
+@pytest.mark.parametrize("rel", sorted(READERS))
+def test_editing_a_file_changes_the_keys_of_its_readers_only(tmp_path, rel):
+    track, vehicle = _copy(tmp_path)
+    cache = HashCache(tmp_path / "cache.json")
+    before = _keys(track, vehicle, cache)
+    assert _keys(track, vehicle, cache) == before            # unchanged: every stage would skip
+    path = tmp_path / rel
+    path.write_bytes(path.read_bytes() + b"\n# edited\n")
+    after = _keys(track, vehicle, cache)
+    assert {n for n in before if before[n] != after[n]} == READERS[rel]
+
+
+def test_declared_inputs_resolve_to_the_files_the_libraries_open(tmp_path):
+    """The names resolve as the libraries resolve them: ride parameter files beside the vehicle
+    (else shipped, sim.ride.load_ride_params), the track's CSV and sections.toml."""
+    from coaster_mj.sim.ride import load_ride_params, track_files
+
+    track, vehicle = _copy(tmp_path)
+    params = load_ride_params([vehicle.parent])
+    for name, p in params.files.items():
+        assert keys.input_file(name.removesuffix(".toml"), track, vehicle) == p
+    assert [p for p in keys.track_files(track) if p.is_file()] == track_files(track)
+    # a vehicle without its own parameter files gets the shipped ones, as the ride does
+    lone = tmp_path / "lone" / "car.toml"
+    lone.parent.mkdir()
+    shutil.copy(vehicle, lone)
+    params = load_ride_params([lone.parent])
+    assert keys.input_file("friction", track, lone) == params.files["friction.toml"]
+    assert keys.input_file("fatigue", track, lone) == ROOT / "models" / "fatigue.toml"
+
+
+def test_an_edit_of_any_imported_module_changes_the_key(tmp_path):
+    """The transient reads its loads through loads/sampling.py, which its adapter never names:
+    the import closure finds it. An edit reruns exactly the stages whose code imports it."""
+    root = tmp_path / "coaster_mj"
+    shutil.copytree(keys.PACKAGE_ROOT, root, ignore=shutil.ignore_patterns("__pycache__"))
+    cache = HashCache(tmp_path / "cache.json")
+    before = _keys(ROOT / "tracks" / "spinner", ROOT / "models" / "spinning_car.toml", cache, root)
+    sampling = root / "loads" / "sampling.py"
+    sampling.write_text(sampling.read_text() + "\n# edited\n")
+    after = _keys(ROOT / "tracks" / "spinner", ROOT / "models" / "spinning_car.toml", cache, root)
+    changed = {n for n in before if before[n] != after[n]}
+    assert {"transient", "loadcases", "fatigue"} <= changed
+    assert not changed & {"track", "model", "ride", "accel"}
+    assert "coaster_mj.loads.sampling" in keys.code_modules(stage_defs.run_transient)
+    # the ride's closure holds the friction law and the compiled step, not the FE
+    ride = keys.code_modules(stage_defs.run_ride)
+    assert {"coaster_mj.sim.friction", "coaster_mj.sim.mjc", "coaster_mj.jit"} <= set(ride)
+    assert not [m for m in ride if m.startswith(("coaster_mj.fem", "coaster_mj.report.build"))]
+
+
+def _statuses(out: Path) -> dict[str, str]:
+    return json.loads((out / "summary.json").read_text())["stage_status"]
+
+
+def test_short_real_pipeline_skips_and_reruns(tmp_path):
+    """Track, model, one ride on the short fixture circuit and the EN 13814 check, for real."""
+    shutil.copytree(ROOT / "models", tmp_path / "models")
+    shutil.copytree(FIXTURE, tmp_path / "trk", ignore=shutil.ignore_patterns("*.py"))
+    track, vehicle, out = tmp_path / "trk", tmp_path / "models" / "spinning_car.toml", tmp_path / "out"
+    s = Settings(configs=(1,), replay=False)
+
+    def run():
+        run_pipeline(track, vehicle, out, s, until="accel", reporter=Reporter(lambda line: None))
+        return _statuses(out)
+
+    assert run() == {"track": "done", "model": "done", "ride": "done", "accel": "done", "report": "done"}
+    for name in ("track", "model", "ride", "accel"):
+        assert json.loads((out / name / RECORD).read_text())["undeclared_reads"] == []
+    assert set(run().values()) == {"skipped"}                 # nothing changed: nothing runs
+
+    limits = tmp_path / "models" / "limits" / "en13814_base_case.toml"
+    limits.write_text(limits.read_text() + "\n# edited\n")
+    assert run() == {"track": "skipped", "model": "skipped", "ride": "skipped", "accel": "done",
+                     "report": "done"}
+
+    friction = tmp_path / "models" / "friction.toml"
+    friction.write_text(friction.read_text() + "\n# edited\n")
+    st = run()
+    assert st["track"] == st["model"] == "skipped" and st["ride"] == "done"
+
+
+def test_the_read_audit_names_an_undeclared_read(tmp_path):
+    """A stage that opens a file beside the vehicle without declaring it is caught."""
+    from coaster_mj.io import write_summary
+    from coaster_mj.report.pipeline import Stage, run_stages
+
+    track = tmp_path / "trk"
+    track.mkdir()
+    (track / "track.csv").write_text("x\n")
+    vehicle = tmp_path / "car" / "car.toml"
+    vehicle.parent.mkdir()
+    vehicle.write_text("# vehicle\n")
+    (vehicle.parent / "secret.toml").write_text("k = 1\n")
+
+    def sneaky(ctx):
+        value = len((ctx.vehicle.parent / "secret.toml").read_text()) + len(ctx.vehicle.read_text())
+        write_summary(ctx.work, {"value": value})
+
+    out = tmp_path / "out"
+    res = run_stages([Stage("a", "a", sneaky, (), ("vehicle",))], track, vehicle, out, Settings(),
+                     reporter=Reporter(lambda line: None))
+    assert res[0].status == "done"
+    record = json.loads((out / "a" / RECORD).read_text())
+    assert record["undeclared_reads"] == [str((vehicle.parent / "secret.toml").resolve())]
