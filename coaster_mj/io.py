@@ -184,6 +184,11 @@ def claim_output_dir(out_dir: str | os.PathLike, stage: str,
     if out.is_symlink() or (out.exists() and not out.is_dir()):
         raise CoasterError(f"--out {raw}: exists and is not a directory; a stage writes a directory "
                            f"and never replaces a file")
+    anchor = out if out.exists() else next(p for p in out.parents if p.exists() or p == p.parent)
+    if not anchor.is_dir():
+        raise CoasterError(f"--out {raw}: cannot be created: {anchor} is a file, not a directory")
+    if not os.access(anchor, os.W_OK | os.X_OK):
+        raise CoasterError(f"--out {raw}: {anchor} is not writable")
     if out.is_dir():
         try:
             empty = not any(out.iterdir())
