@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from coaster_mj.io import to_json
+from coaster_mj.io import shipped_path, to_json
 
 app = typer.Typer(no_args_is_help=True)
 
@@ -51,7 +51,7 @@ def info(path: Path = typer.Argument(..., help="Track directory (track.csv + sec
     from coaster_mj.track.inspect import track_summary
     from coaster_mj.track.track import load_track
 
-    d = track_summary(load_track(path, gauge=gauge, ds=ds))
+    d = track_summary(load_track(shipped_path(path), gauge=gauge, ds=ds))
     typer.echo(to_json(d) if json_out else _fmt_summary(d))
 
 
@@ -64,7 +64,7 @@ def plot(path: Path = typer.Argument(..., help="Track directory or NL2 CSV."),
     from coaster_mj.track.plot import plot_track
     from coaster_mj.track.track import load_track
 
-    out = plot_track(load_track(path, gauge=gauge, ds=ds), output)
+    out = plot_track(load_track(shipped_path(path), gauge=gauge, ds=ds), output)
     typer.echo(f"wrote {out}")
 
 
