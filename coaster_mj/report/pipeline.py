@@ -32,7 +32,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import shutil
 import sys
 import threading
 import time
@@ -41,7 +40,15 @@ from pathlib import Path
 from typing import Any
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import MARKER, atomic_output_dir, claim_output_dir, marker_stage, shipped_path, to_json
+from coaster_mj.io import (
+    MARKER,
+    atomic_output_dir,
+    claim_output_dir,
+    clean_stale_partials,
+    marker_stage,
+    shipped_path,
+    to_json,
+)
 from coaster_mj.report import keys
 
 RECORD = ".stage.json"
@@ -360,14 +367,13 @@ def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, setting
 
 
 def remove_stale(out: Path) -> None:
-    """Delete leftovers of interrupted runs in ``out`` (``.<name>.partial-*``, ``.<name>.old-*``).
+    """Delete leftovers of interrupted runs in ``out`` (``.<name>.partial-PID-*``,
+    ``.<name>.old-PID`` of dead processes: :func:`coaster_mj.io.clean_stale_partials`).
 
-    ``out`` belongs to the pipeline, so every such hidden directory is a temporary of an
-    :func:`atomic_output_dir` that never completed.
+    ``out`` belongs to the pipeline (claimed, and locked against a second pipeline), so every
+    such hidden directory is a temporary of an :func:`atomic_output_dir` that never completed.
     """
-    for p in list(out.glob(".*.partial-*")) + list(out.glob(".*.old-*")):
-        if p.is_dir():
-            shutil.rmtree(p, ignore_errors=True)
+    clean_stale_partials(out)
 
 
 DEFAULT_TRACK = Path("tracks/spinner")
