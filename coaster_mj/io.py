@@ -181,9 +181,9 @@ def claim_output_dir(out_dir: str | os.PathLike, stage: str,
         if _is_within(Path(inp).resolve(), out):
             raise CoasterError(f"--out {raw}: is (or holds) the input {inp}; a stage never replaces its "
                                f"own input (name a new or empty directory)")
-    if out.is_symlink() or (out.exists() and not out.is_dir()):
-        raise CoasterError(f"--out {raw}: exists and is not a directory; a stage writes a directory "
-                           f"and never replaces a file")
+    if Path(out_dir).is_symlink() or (out.exists() and not out.is_dir()):
+        raise CoasterError(f"--out {raw}: exists and is not a directory (or is a symbolic link); a stage "
+                           f"writes a directory and never replaces a file")
     anchor = out if out.exists() else next(p for p in out.parents if p.exists() or p == p.parent)
     if not anchor.is_dir():
         raise CoasterError(f"--out {raw}: cannot be created: {anchor} is a file, not a directory")
