@@ -138,9 +138,12 @@ def test_unwritable_out_is_an_error_line(work, tmp_path, capsys):
 
 
 def test_killed_simulate_leaves_nothing_the_next_run_keeps(work, tmp_path):
-    """SIGKILL mid-ride leaves a hidden .config_1.partial-PID-* directory; the next simulate into
-    the same --out (its own previous output) removes it and writes the result."""
+    """Into its own previous (complete) output: SIGKILL mid-ride leaves a hidden
+    .config_1.partial-PID-* directory beside the old config_1; the next simulate into the same
+    --out removes it and replaces the result."""
     out = tmp_path / "run"
+    shutil.copytree(work["run"], out)
+    old = (out / "config_1" / "summary.json").read_text()
     cmd = [sys.executable, "-m", "coaster_mj.cli", "simulate", "--track", str(work["track"]),
            "--vehicle", str(work["vehicle"]), "--config", "1", "--quiet", "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -155,6 +158,7 @@ def test_killed_simulate_leaves_nothing_the_next_run_keeps(work, tmp_path):
     done = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in out.iterdir()) == [MARKER, "config_1", "summary.json"]
+    assert (out / "config_1" / "summary.json").read_text() != old       # the new ride (its wall time)
 
 
 def test_stale_partials_of_live_processes_and_other_names_are_kept(tmp_path):
