@@ -31,6 +31,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import MARKER, claim_output_dir
 from coaster_mj.sweep import case as cs
 from coaster_mj.sweep.design import generate_cases
 from coaster_mj.sweep.spec import SweepSpec, load_sweep
@@ -228,7 +229,11 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
     out = Path(out)
     wall0 = time.perf_counter()
     tasks = plan(spec, limit)
+    # A sweep output is a resumable dataset written in place (not renamed into place): claim it
+    # like any stage output (absent, empty, or an earlier sweep's; never a user's directory).
+    claim_output_dir(out, "sweep", [sweep_file])
     out.mkdir(parents=True, exist_ok=True)      # after every input was read and checked
+    (out / MARKER).write_text("sweep\n")
     timings = {"plan_s": time.perf_counter() - wall0, "run_s": 0.0}
     done = finished_keys(out)
     todo = [t for t in tasks if t["key"] not in done]

@@ -50,7 +50,7 @@ def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
         track, veh, params, _ = cs._base(st["track"], st["vehicle"], tuple(st["param_dirs"]), st["limits"])
         v = cs.case_vehicle(veh, f)
         v = dataclasses.replace(v, occupancy={n: v.occupied(1)})     # the case number as configuration
-        with atomic_output_dir(out / "governing" / f"config_{n}") as tmp:
+        with atomic_output_dir(out / "governing" / f"config_{n}", "sweep governing", owned=True) as tmp:
             summary = run_ride(v, cs.case_track(track, f), n, params, tmp, cs.case_options(f, st),
                                t_end=st["t_end"], track_hash=t["inputs"]["track"])
             write_summary(tmp, {**summary, "case": n, "key": t["key"], "factors": f,
