@@ -34,6 +34,9 @@ from coaster_mj.errors import CoasterError
 
 MARKER = ".coaster-mj-stage"   # inside every output directory: the name of the stage that wrote it
 SHIPPED = ("models", "tracks")  # the top-level data directories of the repository
+# the directory above the package (the checkout in a source tree): the report writes paths
+# below it relative (report.build.relative_paths); not where the shipped data is (shipped_dir)
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def shipped_dir(name: str) -> Path:

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from coaster_mj.report import html, markdown, sections
+from coaster_mj.report import html, markdown, sections, sweep_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt
 from coaster_mj.report.pipeline import RECORD, read_summary
 
@@ -46,6 +46,24 @@ ORDER = [
 ]
 STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue",
                "replay"]
+# pipeline --sweep (issue 18): the sweep's section in place of the configurations' model, rides,
+# EN 13814 check and loadcases (and their replay); static, transient and fatigue read the sweep
+SWEEP_SECTION = ("sweep", "sweep", "Operating-case sweep: worst cases and envelope loadcases",
+                 "issue 18, SPEC §12 (beyond the thesis's four configurations, §2.7.1)")
+SWEEP_REPLACES = ("model", "ride", "accel", "loadcases", "replay")
+
+
+def report_order(sweep: bool = False) -> list[tuple[str, str, str, str]]:
+    """The sections of a run: the thesis's order, or with ``sweep`` the sweep's section in place
+    of those it replaces."""
+    if not sweep:
+        return ORDER
+    keep = [row for row in ORDER if row[1] not in SWEEP_REPLACES]
+    return keep[:1] + [SWEEP_SECTION] + keep[1:]
+
+
+def stage_names(sweep: bool = False) -> list[str]:
+    return list(dict.fromkeys(row[1] for row in report_order(True))) if sweep else STAGE_NAMES
 
 
 def _slug(text: str) -> str:
@@ -114,13 +132,19 @@ def runtime_table(out: Path, stages: list[str]) -> Table:
                  "parallel processes", ["stage", "wall [s]", "thesis"], rows, [f"{s}/{RECORD}" for s in stages])
 
 
-def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
+def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> list[Block]:
     blocks: list[Block] = [Para("The whole analysis of the spinning roller-coaster car on one track and "
                                 "one vehicle definition: each section names the thesis sections it "
                                 "mirrors and every table and figure the files it was made from "
                                 "(paths relative to the pipeline directory).")]
-    blocks += sections.overview(out, available)
-    for key, stage, title, ref in ORDER:
+    if sweep:
+        blocks.append(Para("This run swept the operating cases of a sweep file (pipeline --sweep) in place "
+                           "of the four configurations: the FE stages solve the sweep's envelope "
+                           "loadcases and its governing cases (section sweep)."))
+    order = report_order(sweep)
+    blocks += sections.overview(out, available, order)
+    specific_of = {**sections.SECTIONS, "sweep": sweep_section.sweep_section}
+    for key, stage, title, ref in order:
         blocks.append(Heading(f"{title} ({key})", 2, key))
         blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
         summary = read_summary(out / stage) if stage in available else None
@@ -128,7 +152,7 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
             blocks.append(Para(f"Stage {stage} did not finish in this run; see the pipeline log and "
                                "summary.json of the pipeline directory. Nothing of an older run is shown."))
             continue
-        specific = sections.SECTIONS.get(key)
+        specific = specific_of.get(key)
         used: set[str] = set()
         if specific is not None:
             made = specific(out, summary)
@@ -139,7 +163,7 @@ def build_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
         if key == stage:
             blocks += stage_figures(out, stage, used)
     blocks.append(Heading("Run times", 2, "runtimes"))
-    blocks.append(runtime_table(out, STAGE_NAMES + ["report"]))
+    blocks.append(runtime_table(out, stage_names(sweep) + ["report"]))
     return blocks
 
 
@@ -190,16 +214,17 @@ def portable(blocks: list[Block], out: Path) -> list[Block]:
     return blocks
 
 
-def write_report(out: Path, work: Path, available: tuple[str, ...]) -> dict[str, Any]:
-    """Write ``work/report.html`` (self-contained), ``work/report.md`` and ``work/figures/``."""
-    blocks = portable(build_blocks(out, available), out)
+def write_report(out: Path, work: Path, available: tuple[str, ...], sweep: bool = False) -> dict[str, Any]:
+    """Write ``work/report.html`` (self-contained), ``work/report.md`` and ``work/figures/``
+    (``sweep``: the report of a ``pipeline --sweep`` run)."""
+    blocks = portable(build_blocks(out, available, sweep), out)
     (work / "report.html").write_text(html.render(blocks, TITLE))
     markdown.write_figures(blocks, work / "figures")
     (work / "report.md").write_text(markdown.render(blocks, TITLE, "figures/"))
     return {"n_figures": sum(isinstance(b, Figure) for b in blocks),
             "n_tables": sum(isinstance(b, Table) for b in blocks),
-            "stages_reported": [s for s in STAGE_NAMES if s in available],
-            "stages_missing": [s for s in STAGE_NAMES if s not in available]}
+            "stages_reported": [s for s in stage_names(sweep) if s in available],
+            "stages_missing": [s for s in stage_names(sweep) if s not in available]}
 
 
 def publish_replay(out: Path) -> None:

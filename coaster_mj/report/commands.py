@@ -19,8 +19,16 @@ def _ints(text: str, name: str) -> tuple[int, ...]:
 
 
 def pipeline(
-    track: Path = typer.Option(DEFAULT_TRACK, "--track", help="Track directory (track.csv + sections.toml) or NL2 CSV."),
-    vehicle: Path = typer.Option(DEFAULT_VEHICLE, "--vehicle", help="Vehicle definition TOML."),
+    track: Path = typer.Option(None, "--track", show_default=False,
+                               help=f"Track directory (track.csv + sections.toml) or NL2 CSV [default: "
+                                    f"{DEFAULT_TRACK}; with --sweep: the sweep file's]."),
+    vehicle: Path = typer.Option(None, "--vehicle", show_default=False,
+                                 help=f"Vehicle definition TOML [default: {DEFAULT_VEHICLE}; with --sweep: the "
+                                      "sweep file's]."),
+    sweep: Path = typer.Option(None, "--sweep", metavar="SWEEP.toml",
+                               help="Run this operating-case sweep (see 'coaster-mj sweep') in place of the "
+                                    "configurations: its envelope loadcases go to static, its governing cases "
+                                    "to transient and fatigue. --configs does not apply."),
     out: Path = typer.Option(Path("out"), "--out", help="Pipeline directory: one sub-directory per stage."),
     force: bool = typer.Option(False, "--force", help="Rerun every stage even if its inputs are unchanged."),
     quiet: bool = typer.Option(False, "--quiet", help="Plain log lines instead of the live progress display."),
@@ -34,12 +42,10 @@ def pipeline(
     if quiet:
         reporter = Reporter()
     else:
-        from coaster_mj.report import stages
         from coaster_mj.report.display import RichReporter
-        from coaster_mj.report.pipeline import select
+        from coaster_mj.report.pipeline import stage_graph
 
-        shown = select(stages.STAGES, until) + [stages.REPORT]
-        reporter = RichReporter(shown)
+        reporter = RichReporter(stage_graph(sweep is not None, until))
     with reporter:
-        summary = run_pipeline(track, vehicle, out, settings, force, until, reporter)
+        summary = run_pipeline(track, vehicle, out, settings, force, until, reporter, sweep=sweep)
     typer.echo(f"pipeline complete in {summary['wall_s']:.1f} s: {out / 'report.html'}")

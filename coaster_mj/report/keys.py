@@ -64,6 +64,20 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
 }
 
 
+# the input of the sweep stages (``pipeline --sweep``): the sweep file and every file its cases
+# read, resolved from the sweep file itself (its [sweep] track, vehicle, models, limits)
+SWEEP_INPUT = "sweep"
+
+
+def sweep_files(sweep: Path) -> list[Path]:
+    """The sweep file and the files its cases read (:func:`coaster_mj.sweep.case.input_files`)."""
+    from coaster_mj.sweep.case import input_files
+    from coaster_mj.sweep.spec import load_sweep
+
+    spec = load_sweep(sweep)
+    return [spec.path, *(p for ps in input_files(spec).values() for p in ps)]
+
+
 def input_file(name: str, track: Path, vehicle: Path) -> Path:
     """The one file a single-file input name stands for (what the adapter passes its library)."""
     files = INPUTS[name](Path(track), Path(vehicle))
@@ -72,12 +86,17 @@ def input_file(name: str, track: Path, vehicle: Path) -> Path:
     return files[0]
 
 
-def declared_files(reads: tuple[str, ...], track: Path, vehicle: Path) -> dict[str, list[Path]]:
-    """Every declared input name of a stage with the files it resolves to."""
-    unknown = [r for r in reads if r not in INPUTS]
+def declared_files(reads: tuple[str, ...], track: Path, vehicle: Path,
+                   sweep: Path | None = None) -> dict[str, list[Path]]:
+    """Every declared input name of a stage with the files it resolves to (``sweep``: the
+    sweep file of the run, for the input name :data:`SWEEP_INPUT`)."""
+    unknown = [r for r in reads if r not in INPUTS and r != SWEEP_INPUT]
     if unknown:
-        raise ValueError(f"unknown stage input(s) {unknown} (known: {', '.join(INPUTS)})")
-    return {r: INPUTS[r](Path(track), Path(vehicle)) for r in reads}
+        raise ValueError(f"unknown stage input(s) {unknown} (known: {', '.join(INPUTS)}, {SWEEP_INPUT})")
+    if SWEEP_INPUT in reads and sweep is None:
+        raise ValueError(f"a stage reading '{SWEEP_INPUT}' needs the run's sweep file")
+    return {r: sweep_files(Path(sweep)) if r == SWEEP_INPUT else INPUTS[r](Path(track), Path(vehicle))
+            for r in reads}
 
 
 # ------------------------------------------------------------------------------ code closure
@@ -202,11 +221,11 @@ def stage_key(stage: Any, track: Path, vehicle: Path, settings: dict[str, Any], 
               file_hash: Callable[[Path], str], root: Path = PACKAGE_ROOT) -> str:
     """The content hash that decides whether ``stage`` (a ``pipeline.Stage``) must run.
 
-    ``settings``: the run's settings as a dict; ``file_hash``: SHA-256 of a file (the pipeline
+    ``settings``: the run's settings as a dict (its ``sweep``: the sweep file); ``file_hash``: SHA-256 of a file (the pipeline
     passes its (size, mtime) cache); a declared file that does not exist hashes as ``None``.
     Paths do not enter the key (only names and contents), so a moved directory keeps its cache.
     """
-    files = declared_files(stage.reads, track, vehicle)
+    files = declared_files(stage.reads, track, vehicle, settings.get("sweep"))
     payload = {
         "stage": stage.name,
         "version": __version__,

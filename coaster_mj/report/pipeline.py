@@ -68,6 +68,8 @@ class Settings:
     replay: bool = True                        # write OUT/ride.rrd
     replay_frame_s: float = 1.0                # beam stress frames in the replay: one per second
                                                # keeps the recording small (surface x frames colours)
+    sweep: str | None = None                   # --sweep: the sweep file run in place of the configurations
+                                               # (its content keys the sweep stage, not its path)
 
     def as_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
@@ -88,6 +90,12 @@ class Context:
     def stage_dir(self, name: str) -> Path:
         """The finished directory of an earlier stage."""
         return self.out / name
+
+    def input_sweep(self) -> Path:
+        """The sweep file of ``--sweep`` (the input name ``keys.SWEEP_INPUT``)."""
+        if self.settings.sweep is None:
+            raise CoasterError("this stage needs a sweep file (pipeline --sweep)")
+        return Path(self.settings.sweep)
 
     def input(self, name: str) -> Path:
         """The file a declared input name stands for (``keys.INPUTS``), e.g. ``"limits"``."""
@@ -204,12 +212,13 @@ class ReadAudit:
         return False
 
 
-def undeclared_reads(opened: set[str], stage: Stage, track: Path, vehicle: Path, out: Path) -> list[str]:
+def undeclared_reads(opened: set[str], stage: Stage, track: Path, vehicle: Path, out: Path,
+                     sweep: str | None = None) -> list[str]:
     """Files below the input directories (the track's, the vehicle's, the shipped models/ and
     tracks/) that a stage opened without declaring them; outputs under ``out`` excepted."""
     from coaster_mj.io import shipped_dir
 
-    declared = {p.resolve() for ps in keys.declared_files(stage.reads, track, vehicle).values() for p in ps}
+    declared = {p.resolve() for ps in keys.declared_files(stage.reads, track, vehicle, sweep).values() for p in ps}
     tdir = track if track.is_dir() else track.parent
     roots = [r.resolve() for r in (tdir, vehicle.parent, shipped_dir("models"), shipped_dir("tracks"))]
     out = out.resolve()
@@ -354,7 +363,7 @@ def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, setting
             record = {"stage": st.name, "key": key, "wall_s": wall,
                       "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                       "output_hash": cache.tree(tmp),
-                      "undeclared_reads": undeclared_reads(opened, st, track, vehicle, out)}
+                      "undeclared_reads": undeclared_reads(opened, st, track, vehicle, out, settings.sweep)}
             (tmp / RECORD).write_text(to_json(record) + "\n")
     except CoasterError as exc:
         return StageResult(st.name, "failed", None, str(exc))
@@ -387,11 +396,11 @@ def _check_inputs(track: Path, vehicle: Path) -> None:
         raise CoasterError(f"--vehicle {vehicle}: no such vehicle file")
 
 
-def _claim(out: Path, track: Path, vehicle: Path) -> None:
+def _claim(out: Path, track: Path, vehicle: Path, *more: Path) -> None:
     """Refuse an ``--out`` that is not ours (see the module docstring), then mark it ours."""
     legacy = (out / ".pipeline").is_dir() and marker_stage(out) is None   # written before markers
     if not legacy:
-        claim_output_dir(out, "pipeline", [track, vehicle])
+        claim_output_dir(out, "pipeline", [track, vehicle, *more])
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / MARKER).write_text("pipeline\n")
@@ -418,25 +427,59 @@ def _lock(out: Path):
         lock.unlink(missing_ok=True)
 
 
-def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, out: Path = Path("out"),
+def sweep_inputs(sweep: Path, track: Path | None, vehicle: Path | None) -> tuple[Path, Path, Path]:
+    """The sweep file (checked whole: one error naming its field) and the track and vehicle it
+    names, which the run's non-sweep stages (track, FE) use; a ``--track`` / ``--vehicle`` that
+    names another is refused rather than silently ignored."""
+    from coaster_mj.sweep.spec import load_sweep
+
+    spec = load_sweep(shipped_path(sweep))
+    for flag, given, own in (("--track", track, spec.track), ("--vehicle", vehicle, spec.vehicle)):
+        if given is not None and shipped_path(given).resolve() != own:
+            raise CoasterError(f"{flag} {given}: the sweep file {spec.path} names its own "
+                               f"{flag[2:]} ({own}); give one or the other")
+    return spec.path, spec.track, spec.vehicle
+
+
+def stage_graph(sweep: bool, until: str | None = None) -> list[Stage]:
+    """The stages of a run (``sweep``: ``pipeline --sweep``), up to ``until``, and the report."""
+    from coaster_mj.report import stages as stage_defs
+
+    stages, report = ((stage_defs.SWEEP_STAGES, stage_defs.SWEEP_REPORT) if sweep
+                      else (stage_defs.STAGES, stage_defs.REPORT))
+    graph = select(stages, until)
+    return graph + [dataclasses.replace(report, deps=tuple(s.name for s in graph))]
+
+
+def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Path = Path("out"),
                  settings: Settings | None = None, force: bool = False, until: str | None = None,
-                 reporter: Reporter | None = None) -> dict[str, Any]:
+                 reporter: Reporter | None = None, sweep: Path | None = None) -> dict[str, Any]:
     """Run every stage (or those up to ``until``), the report, and write ``out/summary.json``.
+
+    ``track`` / ``vehicle``: default the shipped spinner track and car. ``sweep``: a sweep file
+    (``--sweep``, issue 18) run in place of the configurations: its sweep stage replaces model,
+    ride, accel and loadcases, static solves its envelope loadcases, transient and fatigue its
+    governing cases; the track and vehicle are the sweep file's.
 
     Returns the pipeline summary. Raises :class:`CoasterError` naming the failed stages
     after the report of what did finish has been written.
     """
     from coaster_mj.report import build
-    from coaster_mj.report import stages as stage_defs
     from coaster_mj.report.summary import pipeline_summary
 
-    track, vehicle, out = shipped_path(track), shipped_path(vehicle), Path(out)
-    _check_inputs(track, vehicle)
-    _claim(out, track, vehicle)
     settings = settings or Settings()
-    graph = select(stage_defs.STAGES, until)
-    report = dataclasses.replace(stage_defs.REPORT, deps=tuple(s.name for s in graph))
-    graph = graph + [report]
+    sweep = sweep if sweep is not None else settings.sweep
+    more: tuple[Path, ...] = ()
+    if sweep is not None:
+        sweep, track, vehicle = sweep_inputs(Path(sweep), track, vehicle)
+        settings = dataclasses.replace(settings, sweep=str(sweep))
+        more = (sweep,)
+    track = shipped_path(track if track is not None else DEFAULT_TRACK)
+    vehicle = shipped_path(vehicle if vehicle is not None else DEFAULT_VEHICLE)
+    out = Path(out)
+    _check_inputs(track, vehicle)
+    _claim(out, track, vehicle, *more)
+    graph = stage_graph(sweep is not None, until)
     t0 = time.perf_counter()
     with _lock(out):
         remove_stale(out)

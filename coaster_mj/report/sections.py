@@ -17,15 +17,16 @@ from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt
 from coaster_mj.report.pipeline import read_summary
 
 
-def overview(out: Path, available: tuple[str, ...]) -> list[Block]:
+def overview(out: Path, available: tuple[str, ...], order: list | None = None) -> list[Block]:
     from coaster_mj.report.build import ORDER
 
+    order = order or ORDER      # the report's sections of this run (build.report_order)
     rows = [[key, f"{stage}/", title, "finished" if stage in available else "did not finish"]
-            for key, stage, title, _ in ORDER]
+            for key, stage, title, _ in order]
     return [Heading("Stages", 2, "stages"),
             Table("Report sections and the stage directories they read", ["section", "stage dir", "content",
                                                                           "state"], rows,
-                  sorted({f"{stage}/summary.json" for _, stage, _, _ in ORDER}))]
+                  sorted({f"{stage}/summary.json" for _, stage, _, _ in order}))]
 
 
 def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:

@@ -14,6 +14,7 @@ file and checks which stages rerun; the pipeline's read audit records any undecl
 from __future__ import annotations
 
 import importlib
+import json
 from typing import Any
 
 from coaster_mj.errors import CoasterError
@@ -170,6 +171,64 @@ def run_report(ctx: Context) -> None:
     write_summary(ctx.work, info)
 
 
+# ------------------------------------------------------------------ --sweep (issue 18, item 4)
+SWEEP_STORE = ".pipeline/sweep"   # under OUT: the resumable case store of the sweep stage
+
+
+def run_sweep_stage(ctx: Context) -> None:
+    """Operating-case sweep (issue 18) in place of the configurations' rides, EN 13814 check and
+    loadcases: every case of the sweep file as a Dask task (coaster_mj.sweep.driver), resumed
+    from the case store OUT/.pipeline/sweep (cases keyed by their inputs and code), the envelope
+    loadcases of the union of all cases' load samples, and the governing cases (max |F_pivot|,
+    max utilisation) rerun as full rides in governing/config_<case>/ for the transient stage."""
+    run_sweep = _require("sweep", "coaster_mj.sweep.driver", "run_sweep")
+    export_sweep = _require("sweep", "coaster_mj.sweep.export", "export_sweep")
+    store = ctx.out / SWEEP_STORE
+    done = []
+
+    def step(row: dict) -> None:
+        done.append(row["status"])
+        ctx.progress(None, f"{len(done)} cases run, {done.count('failed')} failed")
+
+    r = run_sweep(ctx.input_sweep(), store, workers=ctx.settings.workers or None, progress=False,
+                  on_result=step, governing=True)
+    gov = export_sweep(store, ctx.work)
+    env = json.loads((ctx.work / "envelope.json").read_text())
+    write_summary(ctx.work, {
+        "name": env.get("name"), "sweep_hash": env.get("sweep_hash"), "n_cases": r.n_cases,
+        "status": env["status"], "cases_run_now": r.n_run, "cases_from_store": r.n_skipped,
+        "worst_per_seat": env["worst_per_seat"], "loadcases": env.get("loadcases"),
+        "governing": gov, "store": SWEEP_STORE}, inputs=env.get("input_hashes"))
+
+
+def run_static_sweep(ctx: Context) -> None:
+    """FE static (issue 4) of the sweep's envelope loadcases (conventional and optimized of the
+    union of every case's load samples), as the pipeline's static stage solves the four
+    configurations' sets."""
+    run_static_fe = _require("static", "coaster_mj.fem.analysis", "run_static")
+    env = ctx.stage_dir("sweep") / "envelope"
+    run_static_fe([env / "conventional.csv", env / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
+                  out=ctx.work, vtu="governing")
+
+
+def run_transient_sweep(ctx: Context) -> None:
+    """FE dynamics (issue 6) of the sweep's governing cases: their full rides (sweep/governing/
+    config_<case>, a ride results directory) through the transient stage's own call."""
+    run_transient_fe = _require("transient", "coaster_mj.fem.history", "run_transient")
+    run_transient_fe(ctx.stage_dir("sweep") / "governing", ctx.work, dt=ctx.settings.sample_dt,
+                     methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
+                     mesh_size=ctx.settings.mesh_size, fatigue_file=ctx.input("fatigue"), plots=True,
+                     worst_field=True)
+
+
+def run_report_sweep(ctx: Context) -> None:
+    """The report of a sweep run: the sweep's envelope in place of the configurations' sections."""
+    from coaster_mj.report.build import write_report
+
+    info = write_report(ctx.out, ctx.work, ctx.deps, sweep=True)
+    write_summary(ctx.work, info)
+
+
 # reads: the external inputs of keys.INPUTS each stage's library opens (the ride's parameter
 # files are looked up beside the vehicle file, else shipped: sim.ride.load_ride_params)
 STAGES: list[Stage] = [
@@ -191,3 +250,23 @@ STAGES: list[Stage] = [
 
 REPORT = Stage("report", "Report (HTML, Markdown)", run_report, tuple(s.name for s in STAGES), (), (),
                needs_all=False)
+
+
+# --sweep: the sweep stage replaces model, ride, accel and loadcases (its cases build their own
+# models; it reads the sweep file and, through it, the track, vehicle, ride parameters and
+# limits: keys.sweep_files); static and transient read its envelope and governing rides, the
+# replay (of the four configurations) is not made
+_BY_NAME = {s.name: s for s in STAGES}
+SWEEP_STAGES: list[Stage] = [
+    _BY_NAME["track"],
+    Stage("sweep", "Operating-case sweep (Dask): cases, envelope, governing rides", run_sweep_stage, (),
+          ("sweep",)),
+    Stage("static", "FE static of the sweep's envelope loadcases", run_static_sweep, ("sweep",), ("vehicle",),
+          ("mesh_size",)),
+    _BY_NAME["modal"],
+    Stage("transient", "FE transient of the governing cases: full, MSUP, mode acceleration", run_transient_sweep,
+          ("sweep",), ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
+    _BY_NAME["fatigue"],
+]
+SWEEP_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_sweep, tuple(s.name for s in SWEEP_STAGES),
+                     (), (), needs_all=False)

@@ -54,12 +54,14 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
         return read_summary(out / name) if name in ok else None
 
     accel, loads, static = stage("accel"), stage("loadcases"), stage("static")
-    transient, fatigue = stage("transient"), stage("fatigue")
+    transient, fatigue, sweep = stage("transient"), stage("fatigue"), stage("sweep")
     return {
         "coaster_mj_version": __version__,
         "complete": all(r.status in ("done", "skipped") for r in results),
         "track": str(track), "vehicle": str(vehicle), "settings": settings.as_dict(),
         "stages": {r.name: {"status": r.status, "message": r.message} for r in results},
+        "sweep": None if sweep is None else {k: sweep.get(k) for k in (
+            "name", "n_cases", "status", "governing", "worst_per_seat", "loadcases")},
         "accel_passed": _get(accel, "passed"),
         "n_conventional": _get(loads, "n_conventional"),
         "n_optimized": _get(loads, "n_optimized"),

@@ -51,16 +51,25 @@ def code_hash() -> str:
     return h.hexdigest()
 
 
-def input_hashes(spec: SweepSpec) -> dict:
-    """Hashes of every file a case reads: track, vehicle, the ride parameters, the limits."""
+def input_files(spec: SweepSpec) -> dict[str, list[Path]]:
+    """Every file a case reads, by name: the track's files, the vehicle, the three ride
+    parameter files (``[sweep] models``, else beside the vehicle, else shipped:
+    sim.ride.load_ride_params), the EN 13814 limits (``[sweep] limits``, else shipped)."""
     from coaster_mj.accel.limits import DEFAULT_LIMITS
-    from coaster_mj.io import file_hash, tree_hash
     from coaster_mj.sim.ride import load_ride_params, track_files
 
     params = load_ride_params(_param_dirs(spec))
-    return {"track": tree_hash(track_files(spec.track)), "vehicle": file_hash(spec.vehicle),
-            **{name: file_hash(p) for name, p in params.files.items()},
-            "limits": file_hash(spec.limits or DEFAULT_LIMITS)}
+    return {"track": track_files(spec.track), "vehicle": [spec.vehicle],
+            **{name: [p] for name, p in params.files.items()},
+            "limits": [spec.limits or DEFAULT_LIMITS]}
+
+
+def input_hashes(spec: SweepSpec) -> dict:
+    """Hashes of every file a case reads (:func:`input_files`)."""
+    from coaster_mj.io import file_hash, tree_hash
+
+    files = input_files(spec)
+    return {name: tree_hash(ps) if name == "track" else file_hash(ps[0]) for name, ps in files.items()}
 
 
 def _param_dirs(spec: SweepSpec) -> list[Path]:

@@ -37,7 +37,8 @@ def governing_cases(cases_file: str | Path) -> dict[str, int]:
 
 
 def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
-    """Rerun the governing cases of ``out/cases.parquet`` into ``out/governing/config_<case>``."""
+    """Rerun the governing cases of ``out/cases.parquet`` into ``out/governing/config_<case>``
+    (a case already rerun there under the same key is kept: a resumed sweep does not ride it again)."""
     from coaster_mj.io import atomic_output_dir, write_summary
     from coaster_mj.sim.ride import run_ride
 
@@ -46,6 +47,8 @@ def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
     by_case = {t["case"]: t for t in tasks}
     for n in sorted(set(gov.values())):
         t = by_case[n]
+        if _written(out / "governing" / f"config_{n}", t["key"]):
+            continue        # the same case (same key: same inputs, code) was rerun before: resume
         st, f = t["settings"], t["factors"]
         track, veh, params, _ = cs._base(st["track"], st["vehicle"], tuple(st["param_dirs"]), st["limits"])
         v = cs.case_vehicle(veh, f)
@@ -57,3 +60,14 @@ def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
                                 "governs": [k for k, c in gov.items() if c == n]},
                           inputs={**t["inputs"], "code": t["code"]})
     return gov
+
+
+def _written(run_dir: Path, key: str) -> bool:
+    """Whether ``run_dir`` holds a finished rerun of the case ``key`` (summary.json is written last)."""
+    import json
+
+    try:
+        return json.loads((run_dir / "summary.json").read_text()).get("key") == key \
+            and (run_dir / "timeseries.parquet").is_file()
+    except (OSError, ValueError):
+        return False
