@@ -35,6 +35,26 @@ READERS = {
     "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
+    "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
+}
+
+# pipeline --sweep models/sweeps/spinner_operating_cases.toml: the sweep stage reads the sweep
+# file and, through it, the track, the vehicle, the ride parameters and the limits (the case
+# key's inputs, sweep/case.py); the FE stages read the vehicle (and the S-N file) as before
+SWEEP = "models/sweeps/spinner_operating_cases.toml"
+SWEEP_GRAPH = stage_defs.SWEEP_STAGES + [stage_defs.SWEEP_REPORT]
+SWEEP_READERS = {
+    "models/spinning_car.toml": {"sweep", "static", "modal", "transient"},
+    "models/friction.toml": {"sweep"},
+    "models/drag.toml": {"sweep"},
+    "models/control.toml": {"sweep"},
+    "models/limits/en13814_base_case.toml": {"sweep"},
+    "models/fatigue.toml": {"transient", "fatigue"},
+    "tracks/spinner/track.csv": {"track", "sweep"},
+    "tracks/spinner/sections.toml": {"track", "sweep"},
+    "tracks/spinner/layout.toml": set(),
+    "tracks/spinner/summary.json": set(),
+    SWEEP: {"sweep"},
 }
 
 
@@ -44,7 +64,7 @@ def _shipped_files() -> set[str]:
 
 
 def test_the_table_covers_every_shipped_file():
-    assert _shipped_files() == set(READERS)
+    assert _shipped_files() == set(READERS) == set(SWEEP_READERS)
 
 
 def _copy(tmp_path: Path) -> tuple[Path, Path]:
@@ -53,10 +73,13 @@ def _copy(tmp_path: Path) -> tuple[Path, Path]:
     return tmp_path / "tracks" / "spinner", tmp_path / "models" / "spinning_car.toml"
 
 
-def _keys(track: Path, vehicle: Path, cache: HashCache, root: Path = keys.PACKAGE_ROOT) -> dict[str, str]:
-    deps = {s.name: f"output-of-{s.name}" for s in GRAPH}      # outputs held fixed: direct reads only
-    return {s.name: stage_key(s, track, vehicle, Settings(), {d: deps[d] for d in s.deps}, cache, root)
-            for s in GRAPH}
+def _keys(track: Path, vehicle: Path, cache: HashCache, root: Path = keys.PACKAGE_ROOT,
+          sweep: Path | None = None) -> dict[str, str]:
+    graph = GRAPH if sweep is None else SWEEP_GRAPH
+    settings = Settings(sweep=None if sweep is None else str(sweep))
+    deps = {s.name: f"output-of-{s.name}" for s in graph}      # outputs held fixed: direct reads only
+    return {s.name: stage_key(s, track, vehicle, settings, {d: deps[d] for d in s.deps}, cache, root)
+            for s in graph}
 
 
 @pytest.mark.parametrize("rel", sorted(READERS))
@@ -69,6 +92,37 @@ def test_editing_a_file_changes_the_keys_of_its_readers_only(tmp_path, rel):
     path.write_bytes(path.read_bytes() + b"\n# edited\n")
     after = _keys(track, vehicle, cache)
     assert {n for n in before if before[n] != after[n]} == READERS[rel]
+
+
+@pytest.mark.parametrize("rel", sorted(SWEEP_READERS))
+def test_with_sweep_editing_a_file_changes_the_keys_of_its_readers_only(tmp_path, rel):
+    """The same with ``--sweep`` on the shipped example (its track and vehicle: the copies)."""
+    track, vehicle = _copy(tmp_path)
+    sweep = tmp_path / SWEEP
+    cache = HashCache(tmp_path / "cache.json")
+    before = _keys(track, vehicle, cache, sweep=sweep)
+    assert _keys(track, vehicle, cache, sweep=sweep) == before
+    path = tmp_path / rel
+    path.write_bytes(path.read_bytes() + b"\n# edited\n")
+    after = _keys(track, vehicle, cache, sweep=sweep)
+    assert {n for n in before if before[n] != after[n]} == SWEEP_READERS[rel]
+
+
+def test_the_sweep_inputs_are_the_files_its_cases_hash(tmp_path):
+    """What keys the sweep stage is what keys its cases (sweep.case.input_hashes), plus the file."""
+    from coaster_mj.io import file_hash
+    from coaster_mj.sweep.case import input_hashes
+    from coaster_mj.sweep.spec import load_sweep
+
+    _copy(tmp_path)
+    spec = load_sweep(tmp_path / SWEEP)
+    files = keys.sweep_files(tmp_path / SWEEP)
+    assert files[0] == spec.path and set(files[1:]) == {
+        tmp_path / "tracks/spinner/track.csv", tmp_path / "tracks/spinner/sections.toml",
+        tmp_path / "models/spinning_car.toml", tmp_path / "models/friction.toml", tmp_path / "models/drag.toml",
+        tmp_path / "models/control.toml", tmp_path / "models/limits/en13814_base_case.toml"}
+    h = input_hashes(spec)
+    assert {h["vehicle"], h["friction.toml"], h["limits"]} <= {file_hash(p) for p in files}
 
 
 def test_declared_inputs_resolve_to_the_files_the_libraries_open(tmp_path):

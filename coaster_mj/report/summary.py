@@ -46,6 +46,12 @@ def msup_errors(transient: dict[str, Any] | None) -> dict[str, Any] | None:
     return out
 
 
+def _static_set(static: dict[str, Any] | None, name: str) -> dict[str, Any] | None:
+    """One loadcase set of the static stage: ``conventional``, or the sweep's ``sweep conventional``."""
+    sets = _get(static, "sets") or {}
+    return sets.get(name) or sets.get(f"sweep {name}")
+
+
 def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track: Path, vehicle: Path,
                      settings: Settings) -> dict[str, Any]:
     ok = {r.name for r in results if r.status in ("done", "skipped")}
@@ -66,10 +72,10 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
         "n_conventional": _get(loads, "n_conventional"),
         "n_optimized": _get(loads, "n_optimized"),
         "n_samples": _get(loads, "n_samples"),
-        "sigma_vm_max_conventional_pa": _get(static, "sets", "conventional", "sigma_vm_max_pa"),
-        "sigma_vm_max_optimized_pa": _get(static, "sets", "optimized", "sigma_vm_max_pa"),
-        "disp_max_conventional_m": _get(static, "sets", "conventional", "disp_max_m"),
-        "disp_max_optimized_m": _get(static, "sets", "optimized", "disp_max_m"),
+        "sigma_vm_max_conventional_pa": _get(_static_set(static, "conventional"), "sigma_vm_max_pa"),
+        "sigma_vm_max_optimized_pa": _get(_static_set(static, "optimized"), "sigma_vm_max_pa"),
+        "disp_max_conventional_m": _get(_static_set(static, "conventional"), "disp_max_m"),
+        "disp_max_optimized_m": _get(_static_set(static, "optimized"), "disp_max_m"),
         "optimized_vs_conventional_pct": _get(static, "optimized_vs_conventional"),
         "sigma_vm_max_transient_pa": _per_config(transient, "sigma_vm_max_pa"),
         "disp_max_transient_m": _per_config(transient, "disp_max_m"),

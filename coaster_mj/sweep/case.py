@@ -54,14 +54,25 @@ def code_hash() -> str:
 def input_files(spec: SweepSpec) -> dict[str, list[Path]]:
     """Every file a case reads, by name: the track's files, the vehicle, the three ride
     parameter files (``[sweep] models``, else beside the vehicle, else shipped:
-    sim.ride.load_ride_params), the EN 13814 limits (``[sweep] limits``, else shipped)."""
-    from coaster_mj.accel.limits import DEFAULT_LIMITS
+    sim.ride.load_ride_params), the EN 13814 limits (:func:`limits_file`)."""
     from coaster_mj.sim.ride import load_ride_params, track_files
 
     params = load_ride_params(_param_dirs(spec))
     return {"track": track_files(spec.track), "vehicle": [spec.vehicle],
             **{name: [p] for name, p in params.files.items()},
-            "limits": [spec.limits or DEFAULT_LIMITS]}
+            "limits": [limits_file(spec)]}
+
+
+def limits_file(spec: SweepSpec) -> Path:
+    """The EN 13814 limits of the cases: ``[sweep] limits``, else ``limits/en13814_base_case.toml``
+    in the ``[sweep] models`` directory or beside the vehicle (the rule of the ride parameter
+    files, and of the pipeline's accel stage), else the shipped file."""
+    from coaster_mj.accel.limits import DEFAULT_LIMITS
+
+    if spec.limits is not None:
+        return spec.limits
+    rel = Path("limits") / "en13814_base_case.toml"
+    return next((d / rel for d in _param_dirs(spec) if (d / rel).is_file()), DEFAULT_LIMITS)
 
 
 def input_hashes(spec: SweepSpec) -> dict:
@@ -80,7 +91,7 @@ def settings(spec: SweepSpec) -> dict:
     """What a task needs besides its factors (plain data: it travels to remote workers)."""
     return {"track": str(spec.track), "vehicle": str(spec.vehicle),
             "param_dirs": [str(d) for d in _param_dirs(spec)],
-            "limits": str(spec.limits) if spec.limits else None,
+            "limits": str(limits_file(spec)),
             "sample_dt": spec.sample_dt, "dt_out": spec.dt_out, "t_end": spec.t_end, "timestep": spec.timestep}
 
 
