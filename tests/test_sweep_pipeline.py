@@ -62,7 +62,8 @@ def test_pipeline_sweep_carries_the_envelope_through_the_fe_and_reruns_by_its_ke
     static = _json(out / "static" / "summary.json")
     lc = sw["loadcases"]
     assert static["n_loadcases"] == lc["n_conventional"] + lc["n_optimized"] > 12
-    assert static["input_hashes"]["conventional.csv"] == file_hash(out / "sweep" / "envelope" / "conventional.csv")
+    assert {file_hash(out / "sweep" / "envelope" / f"{n}.csv") for n in ("conventional", "optimized")} <= \
+        set(static["input_hashes"].values())
     # the governing cases: the case of the largest |F_pivot| and of the largest utilisation ...
     gov = sw["governing"]
     assert rows[gov["max_F_pivot_N"]]["max_F_pivot_N"] == max(r["max_F_pivot_N"] for r in rows.values())
