@@ -29,7 +29,7 @@ READERS = {
     "models/friction.toml": {"ride"},
     "models/drag.toml": {"ride"},
     "models/control.toml": {"ride"},
-    "models/limits/en13814_base_case.toml": {"accel"},
+    "models/limits/en13814_base_case.toml": {"accel", "replay"},     # replay: the limit lines
     "models/fatigue.toml": {"transient", "fatigue"},        # S-N curve: hot-spot damage, Miner
     "tracks/spinner/track.csv": {"track", "model", "ride", "replay"},
     "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},

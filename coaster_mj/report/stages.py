@@ -149,8 +149,10 @@ def run_replay(ctx: Context) -> None:
 
     frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
                                    list(ctx.settings.configs), ctx.settings.replay_frame_s)
+    load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
+    # the EN 13814 limit lines of the recording: the limits the accel stage checks against
     write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd", recording_id=f"ride-{ctx.stage_dir('ride').name}",
-                 beam_frames=frames)
+                 beam_frames=frames, limits=load_limits(ctx.input("limits")))
     diff = {f"config_{f['config']}": br.compare_to_transient(
         f, ctx.stage_dir("transient") / f"config_{f['config']}" / "steps_full.parquet") for f in frames}
     write_summary(ctx.work, {
@@ -244,7 +246,7 @@ STAGES: list[Stage] = [
     Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",),
           ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), ("fatigue",)),
-    Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle"),
+    Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle", "limits"),
           ("replay", "replay_frame_s", "mesh_size", "configs")),
 ]
 
