@@ -204,5 +204,5 @@ def test_bad_control_file(tmp_path):
     with pytest.raises(CoasterError, match="unknown key 'gian'"):
         load_control_settings(p)
     p.write_text('[spin]\nrate_max = "fast"\n')
-    with pytest.raises(CoasterError, match="rate_max must be a finite number"):
+    with pytest.raises(CoasterError, match=r"spin\.rate_max: must be a finite number"):
         load_control_settings(p)

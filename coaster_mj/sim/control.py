@@ -29,6 +29,7 @@ from pathlib import Path
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import Fields
 
 
 @dataclass(frozen=True)
@@ -73,21 +74,50 @@ class ControlSettings:
     ride: RideSettings = RideSettings()
 
 
+# Allowed range of every setting (the unit is in models/control.toml): gains, limits, rates and
+# intervals are positive (a zero or negative one stops or reverses the loop); integral gains
+# may be 0 (plain P control); margins and the stall speed may be 0.
+RANGES = {
+    "speed": {"gain": {"gt": 0.0}, "integral_gain": {"ge": 0.0}, "drive_accel_max": {"gt": 0.0},
+              "chain_accel_max": {"gt": 0.0}, "chain_catch_accel": {"gt": 0.0}, "brake_decel_max": {"gt": 0.0},
+              "brake_exit_margin": {"ge": 0.0}, "brake_length_use": {"gt": 0.0, "le": 1.0},
+              "station_creep_speed": {"gt": 0.0}, "hold_gain": {"gt": 0.0}, "stop_speed": {"gt": 0.0},
+              "stall_speed": {"ge": 0.0}},
+    "spin": {"angle_gain": {"gt": 0.0}, "rate_gain": {"gt": 0.0}, "integral_gain": {"ge": 0.0},
+             "rate_max": {"gt": 0.0}, "decel_max": {"gt": 0.0}, "accel_max": {"gt": 0.0},
+             "settled_angle": {"gt": 0.0}, "settled_rate": {"gt": 0.0}},
+    "ride": {"t_max": {"gt": 0.0}, "settle_time": {"gt": 0.0}, "force_interval": {"gt": 0.0}},
+}
+# Gains that act every time step as a first-order loop x' = -k x: the explicit update is
+# stable only for k dt < 2; beyond 1 it overshoots every step. Refused above 1 (the shipped
+# gains give k dt <= 0.02 at dt = 1 ms).
+STEP_GAINS = (("speed", "gain"), ("speed", "hold_gain"), ("spin", "rate_gain"))
+
+
 def load_control_settings(path: str | Path) -> ControlSettings:
-    """Read models/control.toml; unknown or non-numeric keys are a CoasterError naming them."""
-    path = Path(path)
+    """Read and validate models/control.toml: known tables and keys only, every value a finite
+    number within RANGES; a bad one is a CoasterError naming the file and the dotted field."""
+    f = Fields(path)
     raw = read_toml(path, "control settings file")
+    f.only(raw, RANGES)
     parts = {}
     for name, cls in (("speed", SpeedSettings), ("spin", SpinSettings), ("ride", RideSettings)):
-        table = raw.get(name, {})
-        known = {f.name for f in fields(cls)}
-        for key, val in table.items():
-            if key not in known:
-                raise CoasterError(f"{path}: [{name}] unknown key {key!r}")
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise CoasterError(f"{path}: [{name}] {key} must be a finite number, got {val!r}")
-        parts[name] = cls(**{k: float(v) for k, v in table.items()})
+        table = f.table(raw, name, required=False)
+        f.only(table, [fl.name for fl in fields(cls)], name)
+        parts[name] = cls(**{k: f.number(table, k, name, **RANGES[name][k]) for k in table})
     return ControlSettings(**parts)
+
+
+def check_timestep(settings: ControlSettings, dt: float, source: str | Path) -> None:
+    """Refuse settings the ride cannot run at time step ``dt`` [s] (before it starts)."""
+    f = Fields(source)
+    for table, key in STEP_GAINS:
+        k = getattr(getattr(settings, table), key)
+        if k * dt > 1.0:
+            f.fail(f"{table}.{key}", f"{k:g} 1/s times the time step {dt:g} s is {k * dt:.3g} > 1: "
+                   "the loop, updated every step, would overshoot every step (unstable beyond 2)")
+    if settings.ride.force_interval > settings.ride.t_max:
+        f.fail("ride.force_interval", f"{settings.ride.force_interval:g} s is longer than ride.t_max")
 
 
 def _clip(x: float, lo: float, hi: float) -> float:

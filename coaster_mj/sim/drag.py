@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import Fields
 
 
 class PiecewiseCubic:
@@ -99,17 +99,26 @@ def folded_angle(alpha):
 
 
 def load_drag_model(path: str | Path) -> DragModel:
-    """Read models/drag.toml; a missing or inconsistent field is a CoasterError naming it."""
-    path = Path(path)
+    """Read and validate models/drag.toml (eq. 2.6 terms: rho > 0, every C_D and area >= 0, so
+    drag never turns into thrust; tables on strictly increasing v >= 0 and alpha in [0, 90] deg);
+    a bad field is a CoasterError naming the file and the dotted field."""
+    f = Fields(path)
     raw = read_toml(path, "drag parameter file")
-    try:
-        g = raw["gondola"]
-        for key, ref in (("cd_0", "v"), ("cd_90", "v"), ("area", "alpha_deg")):
-            if len(g[key]) != len(g[ref]):
-                raise CoasterError(f"{path}: [gondola] {key} has {len(g[key])} values, {ref} has {len(g[ref])}")
-        return DragModel.from_tables(raw["rho"], raw["chassis"]["cd"], raw["chassis"]["area"],
-                                     g["v"], g["cd_0"], g["cd_90"], g["alpha_deg"], g["area"])
-    except KeyError as exc:
-        raise CoasterError(f"{path}: missing field {exc}") from None
-    except ValueError as exc:
-        raise CoasterError(f"{path}: bad table: {exc}") from None
+    f.only(raw, ("rho", "chassis", "gondola"))
+    rho = f.number(raw, "rho", "", gt=0.0, unit="kg/m^3")
+    ch = f.table(raw, "chassis")
+    f.only(ch, ("cd", "area"), "chassis")
+    cd = f.number(ch, "cd", "chassis", ge=0.0)
+    area = f.number(ch, "area", "chassis", ge=0.0, unit="m^2")
+    g = f.table(raw, "gondola")
+    f.only(g, ("v", "cd_0", "cd_90", "alpha_deg", "area"), "gondola")
+    # a not-a-knot cubic (App. G.2) needs at least two points; speeds and angles increase
+    v = f.numbers(g, "v", "gondola", min_len=2, ge=0.0, increasing=True, unit="m/s")
+    alpha = f.numbers(g, "alpha_deg", "gondola", min_len=2, ge=0.0, le=90.0, increasing=True, unit="deg")
+    tables = {}
+    for key, ref, n in (("cd_0", "v", len(v)), ("cd_90", "v", len(v)), ("area", "alpha_deg", len(alpha))):
+        vals = f.numbers(g, key, "gondola", ge=0.0)
+        if len(vals) != n:
+            f.fail(f"gondola.{key}", f"has {len(vals)} values, gondola.{ref} has {n}")
+        tables[key] = vals
+    return DragModel.from_tables(rho, cd, area, v, tables["cd_0"], tables["cd_90"], alpha, tables["area"])

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
@@ -26,6 +27,7 @@ from scipy.special import ellipe, ellipk
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import Fields
 from coaster_mj.jit import vectorize
 
 WHEEL_TYPES = ("running", "guide", "upstop")
@@ -263,25 +265,88 @@ class FrictionParams:
     omega_reg: float
 
 
+TYRE_RANGES = {   # Table E.1 quantities and the range where eq. E.1-E.11 hold
+    "E1": {"gt": 0.0, "unit": "Pa"},           # moduli: eq. E.1 divides by them
+    "nu1": {"gt": 0.0, "lt": 0.5},              # Poisson ratio of an isotropic solid (compressible)
+    "E2": {"gt": 0.0, "unit": "Pa"},
+    "nu2": {"gt": 0.0, "lt": 0.5},
+    "tan_delta": {"ge": 0.0, "le": 4.0 / 3.0},  # eq. E.11 solved for lambda_s in [0, pi]
+    "f_rs": {"gt": 0.0},                        # empirical compensating factor (App. E), positive
+    "rail_radius": {"gt": 0.0, "unit": "m"},
+}
+CONTACT_MODELS = ("thesis", "exact")
+BEARING_KEYS = ("d", "D", "R1", "R2", "S1", "S2", "Y")
+LUBRICATION_RANGES = {
+    "viscosity": {"gt": 0.0, "unit": "mm^2/s"},
+    "K_rs": {"ge": 0.0}, "K_Z": {"gt": 0.0},     # eq. F.6: sqrt(K_Z / ...)
+    "mu_bl": {"ge": 0.0}, "mu_EHL": {"ge": 0.0},  # sliding coefficients (eq. F.10)
+}
+
+
 def load_friction_params(path: str | Path) -> FrictionParams:
-    """Read models/friction.toml; a missing or bad field is a CoasterError naming it."""
-    path = Path(path)
+    """Read and validate models/friction.toml: every table and key known, every value in the
+    range where its formula holds (thesis App. E, F); a bad one is a CoasterError naming the
+    file and the dotted field."""
+    f = Fields(path)
     raw = read_toml(path, "friction parameter file")
+    f.only(raw, ("tyre", "wheel", "lubrication", "bearing", "mounting"))
+    bearings = {name: _bearing(f, b, f"bearing.{name}", name)
+                for name, b in f.table(raw, "bearing").items()}
+    tyre = _tyre(f, f.table(raw, "tyre"))
+    lt = f.table(raw, "lubrication")
+    f.only(lt, LUBRICATION_RANGES, "lubrication")
+    lub = Lubrication(**{k: f.number(lt, k, "lubrication", **r) for k, r in LUBRICATION_RANGES.items()})
+    wheels = f.table(raw, "wheel")
+    f.only(wheels, WHEEL_TYPES, "wheel")
+    radius, wheel_brg = {}, {}
+    for w in WHEEL_TYPES:
+        where = f"wheel.{w}"
+        wt = f.table(wheels, w, "wheel")
+        f.only(wt, ("radius", "bearing"), where)
+        radius[w] = f.number(wt, "radius", where, gt=0.0, unit="m")
+        wheel_brg[w] = bearings[f.string(wt, "bearing", where, choices=bearings)]
+        _check_contact(f, f"{where}.radius", radius[w], tyre)
+    mnt = f.table(raw, "mounting")
+    f.only(mnt, ("bearings_per_wheel", "pivot_bearing", "bearings_at_pivot", "v_reg", "omega_reg"), "mounting")
+    return FrictionParams(tyre, lub, radius, wheel_brg,
+                          f.integer(mnt, "bearings_per_wheel", "mounting", ge=1),
+                          bearings[f.string(mnt, "pivot_bearing", "mounting", choices=bearings)],
+                          f.integer(mnt, "bearings_at_pivot", "mounting", ge=1),
+                          f.number(mnt, "v_reg", "mounting", gt=0.0, unit="m/s"),
+                          f.number(mnt, "omega_reg", "mounting", gt=0.0, unit="rad/s"))
+
+
+def _tyre(f: Fields, t: dict) -> Tyre:
+    f.only(t, (*TYRE_RANGES, "contact_model"), "tyre")
+    vals = {k: f.number(t, k, "tyre", **r) for k, r in TYRE_RANGES.items()}
+    tyre = Tyre(**vals, contact_model=f.string(t, "contact_model", "tyre", "thesis", choices=CONTACT_MODELS))
+    # alpha_r is the fraction of the deformation work not regained (App. E): at most 1
+    if not tyre.alpha_r <= 1.0:
+        f.fail("tyre.f_rs", f"f_rs x alpha_s = {tyre.alpha_r:.4g} > 1 with tan_delta = {tyre.tan_delta:g}: "
+               "the hysteresis loss factor alpha_r (eq. E.10) is a fraction of the work")
+    return tyre
+
+
+def _bearing(f: Fields, b: Any, where: str, name: str) -> Bearing:
+    if not isinstance(b, dict):
+        f.fail(where, "must be a table")
+    f.only(b, BEARING_KEYS, where)
+    v = {k: f.number(b, k, where, gt=0.0) for k in BEARING_KEYS}   # SKF constants and sizes are positive
+    if not v["D"] > v["d"]:
+        f.fail(f"{where}.D", f"outside diameter D = {v['D']:g} mm must exceed the bore d = {v['d']:g} mm")
+    return Bearing(name=name, **v)
+
+
+def _check_contact(f: Fields, field: str, Rx: float, tyre: Tyre) -> None:
+    """The ellipticity approximation of eq. E.7 holds only for radius ratios it can take."""
     try:
-        bearings = {name: Bearing(name=name, **{k: float(v) for k, v in b.items()})
-                    for name, b in raw["bearing"].items()}
-        tyre = Tyre(**raw["tyre"])
-        lub = Lubrication(**{k: float(v) for k, v in raw["lubrication"].items()})
-        radius = {w: float(raw["wheel"][w]["radius"]) for w in WHEEL_TYPES}
-        wheel_brg = {w: bearings[raw["wheel"][w]["bearing"]] for w in WHEEL_TYPES}
-        mnt = raw["mounting"]
-        return FrictionParams(tyre, lub, radius, wheel_brg, int(mnt["bearings_per_wheel"]),
-                              bearings[mnt["pivot_bearing"]], int(mnt["bearings_at_pivot"]),
-                              float(mnt["v_reg"]), float(mnt["omega_reg"]))
-    except KeyError as exc:
-        raise CoasterError(f"{path}: missing field or unknown bearing {exc}") from None
-    except TypeError as exc:
-        raise CoasterError(f"{path}: bad field: {exc}") from None
+        ab = semi_axis_factors(Rx, tyre.rail_radius)
+        ok = all(isinstance(x, float) and math.isfinite(x) and x > 0 for x in ab)
+    except (ValueError, ZeroDivisionError, OverflowError):
+        ok = False
+    if not ok:
+        f.fail(field, f"R_x = {Rx:g} m with rail_radius R_z = {tyre.rail_radius:g} m is outside the range "
+               "of the contact ellipse approximation of eq. E.5-E.7")
 
 
 class WheelFrictionModel:

@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.sim.control import ControlSettings, RideController, load_control_settings
+from coaster_mj.sim.control import ControlSettings, RideController, check_timestep, load_control_settings
 from coaster_mj.sim.drag import DragModel, load_drag_model
 from coaster_mj.sim.friction import (
     FrictionParams,
@@ -448,7 +448,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
                 w.close()
     wall = time.perf_counter() - wall0
     if t_end is None and not cb.done:
-        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s (models/control.toml [ride]): "
+        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
                            f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
     st = cb.stats
     s_final = cb.unwrap(cb.beam_s(sim.anchors.s))
@@ -550,6 +550,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     veh.occupied(config)                    # unknown configuration: one clear error
     track = load_track(track_path)
     params = load_ride_params([Path(vehicle_path).parent, *params_dirs])
+    check_timestep(params.control, timestep or veh.constraints.timestep, params.files["control.toml"])
     thash = tree_hash(track_files(track_path))
     with atomic_output_dir(out_dir) as tmp:
         summary = run_ride(veh, track, config, params, tmp,
@@ -611,6 +612,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     track = load_track(track_path)
     default_start(veh, track)
     params = load_ride_params([Path(vehicle_path).parent])
+    check_timestep(params.control, timestep or veh.constraints.timestep, params.files["control.toml"])
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     # a summary of an earlier run must not vouch for this one while it is incomplete
