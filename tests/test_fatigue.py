@@ -114,5 +114,5 @@ def test_bad_curve_name(tmp_path):
         load_sn_curve(name="nope")
     p = tmp_path / "f.toml"
     p.write_text("[curves.x]\ndelta_sigma_C = -1.0\n")
-    with pytest.raises(CoasterError, match="delta_sigma_C must be > 0"):
+    with pytest.raises(CoasterError, match=r"curves\.x\.delta_sigma_C: must be > 0"):
         load_sn_curve(p, "x")

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import Fields
 
 AXES = ("x", "y", "z")
 DEFAULT_LIMITS = Path(__file__).resolve().parents[2] / "models" / "limits" / "en13814_base_case.toml"
@@ -62,63 +62,62 @@ class Limits:
         return np.where(a >= 0.0, self.positive[axis](duration), self.negative[axis](duration))
 
 
-def _need(data: dict, key: str, where: str, path: Path):
-    if key not in data:
-        raise CoasterError(f"{path}: missing field '{where}{key}'")
-    return data[key]
+# Units the a-values of a limits file may carry, as the factor to g (the unit of the checks).
+# Standard gravity g_n = 9.80665 m/s^2 (ISO 80000-3); EN 13814 states its limits in g.
+UNITS = {"g": 1.0, "m/s^2": 1.0 / 9.80665}
+TOP_KEYS = ("name", "source", "unit", "events", "reversal", "combined", "limits")
 
 
-def _table(data: dict, field: str, sign: float, path: Path) -> Table:
-    t = np.asarray(_need(data, "t", field + ".", path), dtype=float)
-    a = np.asarray(_need(data, "a", field + ".", path), dtype=float)
-    if t.ndim != 1 or t.size == 0 or t.shape != a.shape:
-        raise CoasterError(f"{path}: field '{field}': 't' and 'a' must be equal-length non-empty lists")
-    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(a)):
-        raise CoasterError(f"{path}: field '{field}': values must be finite numbers")
-    if np.any(np.diff(t) <= 0.0) or t[0] < 0.0:
-        raise CoasterError(f"{path}: field '{field}.t' must be non-negative and strictly increasing")
+def _table(f: Fields, data: dict, field: str, sign: float, scale: float) -> Table:
+    f.only(data, ("t", "a"), field)
+    t = f.numbers(data, "t", field, ge=0.0, increasing=True, unit="s")
+    a = f.numbers(data, "a", field)
+    if t.shape != a.shape:
+        f.fail(field, f"'t' and 'a' must be equal-length lists (got {t.size} and {a.size})")
     if np.any(a * sign <= 0.0):
         word = "positive" if sign > 0 else "negative"
-        raise CoasterError(f"{path}: field '{field}.a' must be all {word} (signed admissible values in g)")
-    return Table(t=t, a=a)
-
-
-def _axes(values, field: str, path: Path) -> tuple[str, ...]:
-    values = tuple(values)
-    for v in values:
-        if v not in AXES:
-            raise CoasterError(f"{path}: field '{field}': unknown axis {v!r} (use x, y, z)")
-    return values
+        f.fail(f"{field}.a", f"must be all {word} (signed admissible values in g), got {a.tolist()}")
+    return Table(t=t, a=a * scale)
 
 
 def load_limits(path: str | Path = DEFAULT_LIMITS) -> Limits:
-    """Read a limits TOML file (layout of ``models/limits/en13814_base_case.toml``)."""
+    """Read and validate a limits TOML file (layout of ``models/limits/en13814_base_case.toml``);
+    a bad field is a CoasterError naming the file and the dotted field."""
     path = Path(path)
+    f = Fields(path)
     data = read_toml(path, "limits file")
-    tables = _need(data, "limits", "", path)
+    f.only(data, TOP_KEYS)
+    unit = f.string(data, "unit", "", "g", choices=UNITS)
+    tables = f.table(data, "limits")
+    f.only(tables, AXES, "limits")
     pos, neg = {}, {}
     for axis in AXES:
-        ax = _need(tables, axis, "limits.", path)
-        pos[axis] = _table(_need(ax, "positive", f"limits.{axis}.", path), f"limits.{axis}.positive", 1.0, path)
-        neg[axis] = _table(_need(ax, "negative", f"limits.{axis}.", path), f"limits.{axis}.negative", -1.0, path)
-    events = _need(data, "events", "", path)
-    rev = _need(data, "reversal", "", path)
-    comb = _need(data, "combined", "", path)
-    pairs = tuple(_need(comb, "pairs", "combined.", path))
+        ax = f.table(tables, axis, "limits")
+        where = f"limits.{axis}"
+        f.only(ax, ("positive", "negative"), where)
+        pos[axis] = _table(f, f.table(ax, "positive", where), f"{where}.positive", 1.0, UNITS[unit])
+        neg[axis] = _table(f, f.table(ax, "negative", where), f"{where}.negative", -1.0, UNITS[unit])
+    events, rev, comb = (f.table(data, k) for k in ("events", "reversal", "combined"))
+    f.only(events, ("min_sustained_s",), "events")
+    f.only(rev, ("max_peak_gap_s", "limit_factor", "axes", "axes_if_negative"), "reversal")
+    f.only(comb, ("pairs", "limit"), "combined")
+    pairs = f.strings(comb, "pairs", "combined")
     for p in pairs:
         if len(p) != 2 or p[0] not in AXES or p[1] not in AXES or p[0] == p[1]:
-            raise CoasterError(f"{path}: field 'combined.pairs': bad pair {p!r} (e.g. \"xz\")")
+            f.fail("combined.pairs", f"bad pair {p!r} (two different axes, e.g. \"xz\")")
     return Limits(
-        name=str(data.get("name", path.stem)),
-        source=str(data.get("source", "")),
+        name=f.string(data, "name", "", path.stem),
+        source=f.string(data, "source", "", ""),
         path=path,
         positive=pos,
         negative=neg,
-        min_sustained_s=float(_need(events, "min_sustained_s", "events.", path)),
-        reversal_gap_s=float(_need(rev, "max_peak_gap_s", "reversal.", path)),
-        reversal_factor=float(_need(rev, "limit_factor", "reversal.", path)),
-        reversal_axes=_axes(_need(rev, "axes", "reversal.", path), "reversal.axes", path),
-        reversal_axes_if_negative=_axes(rev.get("axes_if_negative", []), "reversal.axes_if_negative", path),
+        min_sustained_s=f.number(events, "min_sustained_s", "events", ge=0.0, unit="s"),
+        reversal_gap_s=f.number(rev, "max_peak_gap_s", "reversal", gt=0.0, unit="s"),
+        # a reversal is held against a reduced regular limit (thesis §2.7.3): 0 < factor <= 1
+        reversal_factor=f.number(rev, "limit_factor", "reversal", gt=0.0, le=1.0),
+        reversal_axes=f.strings(rev, "axes", "reversal", choices=AXES),
+        reversal_axes_if_negative=f.strings(rev, "axes_if_negative", "reversal", (), choices=AXES),
         combined_pairs=pairs,
-        combined_limit=float(_need(comb, "limit", "combined.", path)),
+        # eq. 2.8-2.10: the sum of squared utilisations is held against this bound
+        combined_limit=f.number(comb, "limit", "combined", gt=0.0),
     )

@@ -16,6 +16,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import Fields
 
 PILOT_DOFS = ("ux", "uy", "uz", "rx", "ry", "rz")
 FACES = ("top", "bottom", "left", "right")
@@ -79,6 +80,14 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
     sec = data.get("beam_section")
     if not isinstance(sec, dict):
         raise CoasterError(f"{path}: no [beam_section] table")
+    f = Fields(path)
+    f.only(sec, (*_FLOAT_KEYS, "refine_factor", "accel_ref_point", "variants", "joints"), "beam_section")
+    for name, j in f.table(sec, "joints", "beam_section", required=False).items():
+        if isinstance(j, dict):
+            f.only(j, ("point", "faces", "fixed"), f"beam_section.joints.{name}")
+    for name, var in f.table(sec, "variants", "beam_section", required=False).items():
+        if isinstance(var, dict):
+            f.only(var, _FLOAT_KEYS, f"beam_section.variants.{name}")
     values: dict = {}
     for key in _FLOAT_KEYS:
         if key in sec:

@@ -27,6 +27,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import REQUIRED, Fields
 
 DEFAULT_FATIGUE_FILE = Path(__file__).resolve().parents[2] / "models" / "fatigue.toml"
 STRESS_MEASURES = ("signed_von_mises", "max_principal")
@@ -179,30 +180,54 @@ class SNCurve:
         return n
 
 
+CURVE_RANGES = {   # EN 1993-1-9 Fig. 7.1 / IIW quantities: ranges, cycle counts and slopes are positive
+    "delta_sigma_C": {"gt": 0.0, "unit": "Pa"}, "N_C": {"gt": 0.0}, "m1": {"gt": 0.0},
+    "N_D": {"gt": 0.0}, "m2": {"gt": 0.0}, "N_L": {"gt": 0.0},
+}
+DEFAULT_KEYS = ("curve", "stress_measure", "rides_per_year", "gamma_Ff", "gamma_Mf")
+
+
+def load_fatigue_file(path: str | Path | None = None) -> tuple[dict, dict[str, SNCurve]]:
+    """Read and validate a whole fatigue TOML file: ([defaults] with its defaults filled in,
+    every curve of [curves]); a bad field is a CoasterError naming the file and the dotted field."""
+    path = Path(path) if path else DEFAULT_FATIGUE_FILE
+    f = Fields(path)
+    data = _read_toml(path)
+    f.only(data, ("defaults", "curves"))
+    d = f.table(data, "defaults", required=False)
+    f.only(d, DEFAULT_KEYS, "defaults")
+    raw_curves = f.table(data, "curves", required=False)
+    # partial factors of EN 1993-1-9 §3 (Table 3.1) multiply the range: positive
+    gamma = {k: f.number(d, k, "defaults", 1.0, gt=0.0) for k in ("gamma_Ff", "gamma_Mf")}
+    curves = {}
+    for name in raw_curves:
+        where = f"curves.{name}"
+        c = f.table(raw_curves, name, "curves")
+        f.only(c, (*CURVE_RANGES, "constant_amplitude_limit", "source"), where)
+        vals = {k: f.number(c, k, where, getattr(SNCurve, k, REQUIRED), **r) for k, r in CURVE_RANGES.items()}
+        curve = SNCurve(name=name, **vals, gamma_Ff=gamma["gamma_Ff"], gamma_Mf=gamma["gamma_Mf"],
+                        constant_amplitude_limit=f.boolean(c, "constant_amplitude_limit", where, True),
+                        source=f.string(c, "source", where, ""))
+        if curve.N_L is not None and curve.N_L <= curve.N_D:
+            f.fail(f"{where}.N_L", f"{curve.N_L:g} must exceed N_D = {curve.N_D:g}")
+        curves[name] = curve
+    defaults = {
+        "curve": f.string(d, "curve", "defaults", None, choices=curves),
+        "stress_measure": f.string(d, "stress_measure", "defaults", "signed_von_mises", choices=STRESS_MEASURES),
+        "rides_per_year": f.number(d, "rides_per_year", "defaults", 0.0, ge=0.0),
+        **gamma,
+    }
+    return defaults, curves
+
+
 def load_sn_curve(path: str | Path | None = None, name: str | None = None) -> SNCurve:
     """Read an S-N curve (and the partial factors) from a fatigue TOML file."""
     path = Path(path) if path else DEFAULT_FATIGUE_FILE
-    data = _read_toml(path)
-    d = data.get("defaults", {})
-    name = name or d.get("curve")
-    curves = data.get("curves", {})
+    defaults, curves = load_fatigue_file(path)
+    name = name or defaults["curve"]
     if name not in curves:
         raise CoasterError(f"{path}: [curves.{name}] not found (have: {', '.join(curves) or 'none'})")
-    c = dict(curves[name])
-    fields = {"delta_sigma_C", "N_C", "m1", "N_D", "m2", "N_L", "constant_amplitude_limit", "source"}
-    unknown = set(c) - fields
-    if unknown:
-        raise CoasterError(f"{path}: [curves.{name}] unknown field(s) {', '.join(sorted(unknown))}")
-    if "delta_sigma_C" not in c:
-        raise CoasterError(f"{path}: [curves.{name}] needs delta_sigma_C [Pa]")
-    curve = SNCurve(name=name, gamma_Ff=float(d.get("gamma_Ff", 1.0)),
-                    gamma_Mf=float(d.get("gamma_Mf", 1.0)), **c)
-    for field in ("delta_sigma_C", "N_C", "m1", "N_D", "m2", "gamma_Ff", "gamma_Mf"):
-        if not getattr(curve, field) > 0:
-            raise CoasterError(f"{path}: [curves.{name}] {field} must be > 0")
-    if curve.N_L is not None and curve.N_L <= curve.N_D:
-        raise CoasterError(f"{path}: [curves.{name}] N_L must exceed N_D")
-    return curve
+    return curves[name]
 
 
 def _read_toml(path: Path) -> dict:
@@ -210,9 +235,9 @@ def _read_toml(path: Path) -> dict:
 
 
 def fatigue_defaults(path: str | Path | None = None) -> dict:
-    """The [defaults] table of a fatigue TOML file."""
-    path = Path(path) if path else DEFAULT_FATIGUE_FILE
-    return dict(_read_toml(path).get("defaults", {}))
+    """The [defaults] table of a fatigue TOML file (validated; absent keys at their defaults)."""
+    defaults, _ = load_fatigue_file(path)
+    return {k: v for k, v in defaults.items() if v is not None}
 
 
 # --------------------------------------------------------------------------- Miner

@@ -351,10 +351,12 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
     """
     from coaster_mj.report import build
     from coaster_mj.report import stages as stage_defs
+    from coaster_mj.report.preflight import check_parameter_files
     from coaster_mj.report.summary import pipeline_summary
 
     track, vehicle, out = shipped_path(track), shipped_path(vehicle), Path(out)
     _check_inputs(track, vehicle)
+    check_parameter_files(track, vehicle)      # every bad parameter refused before any stage runs
     settings = settings or Settings()
     graph = select(stage_defs.STAGES, until)
     report = dataclasses.replace(stage_defs.REPORT, deps=tuple(s.name for s in graph))

@@ -25,10 +25,9 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
-from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
-from coaster_mj.params import Fields
 from coaster_mj.jit import vectorize
+from coaster_mj.params import Fields
 
 WHEEL_TYPES = ("running", "guide", "upstop")
 

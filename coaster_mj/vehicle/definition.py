@@ -10,14 +10,14 @@ Bad input raises :class:`CoasterError` naming the file and the field.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import file_hash
+from coaster_mj.io import file_hash, read_toml
+from coaster_mj.params import REQUIRED, Fields
 
 JOINT_TYPES = ("free", "revolute", "spherical", "prismatic")
 # Table 2.2 body topology the MJCF generator and the loads extraction rely on.
@@ -191,32 +191,13 @@ class Vehicle:
 
 # ---- loading and validation ---------------------------------------------------------------
 
-class _Reader:
-    """Field access with one clear error naming the file and the dotted field."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, where: str, what: str):
-        raise CoasterError(f"{self.source}: {where}: {what}")
-
-    def table(self, d: dict, key: str, where: str) -> dict:
-        v = d.get(key)
-        if not isinstance(v, dict):
-            self.fail(f"{where}.{key}" if where else key, "missing table" if v is None else "must be a table")
-        return v
+class _Reader(Fields):
+    """Field access with one clear error naming the file and the dotted field (params.Fields,
+    with the vehicle file's own vectors and inertias)."""
 
     def number(self, d: dict, key: str, where: str, positive: bool = False, default=None) -> float:
-        if key not in d:
-            if default is not None:
-                return float(default)
-            self.fail(f"{where}.{key}", "missing value")
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(f"{where}.{key}", f"must be a finite number, got {v!r}")
-        if positive and v <= 0:
-            self.fail(f"{where}.{key}", f"must be positive, got {v!r}")
-        return float(v)
+        return super().number(d, key, where, REQUIRED if default is None else float(default),
+                              gt=0.0 if positive else None)
 
     def vector(self, d: dict, key: str, where: str, n: int = 3) -> np.ndarray:
         v = d.get(key)
@@ -257,11 +238,9 @@ def load_vehicle(path: str | Path) -> Vehicle:
     path = Path(path)
     if not path.is_file():
         raise CoasterError(f"{path}: vehicle file not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "vehicle file")
     r = _Reader(str(path))
+    _check_keys(r, raw)
     veh = r.table(raw, "vehicle", "")
     ti = r.table(raw, "track_interface", "")
     gauge = r.number(ti, "gauge", "track_interface", positive=True)
@@ -278,6 +257,44 @@ def load_vehicle(path: str | Path) -> Vehicle:
                 joints, bogies, passenger, seats, occupancy, cons)
     _check_wheel_geometry(r, v)
     return v
+
+
+# Keys each table may hold (besides provenance notes: any key ending in "note"). A typo is
+# refused with the nearest name instead of silently keeping a default. [beam_section] belongs
+# to the beam FE model, which checks its own keys (coaster_mj.fem.beam).
+TOP_TABLES = ("vehicle", "track_interface", "wheels", "bodies", "joints", "bogies", "passenger", "seats",
+              "occupancy", "constraints", "beam_section")
+TABLE_KEYS = {
+    "vehicle": ("name", "joint_height"),
+    "track_interface": ("gauge",),
+    "wheels": ("running_radius", "guide_radius", "upstop_radius", "rail_tube_radius", "width"),
+    "passenger": ("mass", "com", "inertia", "pmp"),
+    "constraints": ("timestep", "timeconst", "dampratio", "impedance", "anchor_distance", "max_drift",
+                    "reanchor_every"),
+}
+ENTRY_KEYS = {   # tables of named entries: [bodies.X], [joints.X], ...
+    "bodies": ("mass", "com", "inertia"),
+    "joints": ("type", "parent", "child", "anchor", "axis"),
+    "bogies": ("body", "side", "wheel_x", "running_wheel_bodies"),
+    "seats": ("position", "facing_deg"),
+    "occupancy": ("seats",),
+}
+
+
+def _check_keys(r: _Reader, raw: dict) -> None:
+    r.only(raw, TOP_TABLES)
+    for name, keys in TABLE_KEYS.items():
+        if isinstance(raw.get(name), dict):
+            r.only(raw[name], keys, name, notes=True)
+    for name, keys in ENTRY_KEYS.items():
+        entries = raw.get(name)
+        if not isinstance(entries, dict):
+            continue
+        if name == "bogies":
+            r.only(entries, BOGIE_KEYS, name)
+        for key, entry in entries.items():
+            if isinstance(entry, dict):
+                r.only(entry, keys, f"{name}.{key}", notes=True)
 
 
 def _wheels(r: _Reader, d: dict) -> Wheels:
