@@ -52,6 +52,7 @@ from scipy.optimize import brentq
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import atomic_output_dir, file_hash, read_toml, write_summary
+from coaster_mj.params import Fields, suggest
 from coaster_mj.track.energy import CoastParams
 from coaster_mj.track.sections import Section, parse_section, validate_sections, write_sections_file
 from coaster_mj.track.track import Track, load_track
@@ -100,6 +101,7 @@ def _num(d: dict, key: str, where: str, default=None, positive=False) -> float:
     return float(v)
 
 
+TRACK_KEYS = ("name", "gauge", "ds", "start", "heading_deg", "closed", "transition", "max_roll_rate_deg_per_m")
 ELEMENT_KEYS = {
     "straight": {"length", "bank_deg"},
     "curve": {"radius", "angle_deg", "bank_deg", "pitch_deg"},
@@ -116,8 +118,8 @@ def _expand(e: dict, where: str, tr_default: float) -> list[Piece]:
         raise CoasterError(f"{where}: type {typ!r} is not one of {', '.join(ELEMENT_KEYS)}")
     extra = set(e) - ELEMENT_KEYS[typ] - {"type", "transition", "note"}
     if extra:
-        raise CoasterError(f"{where} ({typ}): unknown key(s) {', '.join(sorted(extra))}; "
-                           f"allowed: {', '.join(sorted(ELEMENT_KEYS[typ]))}, transition")
+        raise CoasterError(f"{where} ({typ}): unknown key(s) {', '.join(sorted(extra))}"
+                           f"{suggest(sorted(extra)[0], [*ELEMENT_KEYS[typ], 'transition', 'note'])}")
     tr = _num(e, "transition", where, tr_default)
     if tr < 0:
         raise CoasterError(f"{where}: transition must be >= 0")
@@ -183,7 +185,11 @@ def _drop(e, where, tr, lab):
 def read_layout(path: str | os.PathLike) -> Layout:
     p = Path(path)
     data = read_toml(p, "layout file")
-    t = data.get("track", {})
+    f = Fields(p)
+    f.only(data, ("track", "check", "element", "section"))
+    t = f.table(data, "track", required=False)
+    f.only(t, TRACK_KEYS, "track")
+    f.only(f.table(data, "check", required=False), ("mass", "mu_roll", "rho", "cd_area"), "check")
     where = f"{p}: [track]"
     start = t.get("start", [0.0, 0.0, 0.0])
     if not (isinstance(start, list) and len(start) == 3 and all(isinstance(x, (int, float)) for x in start)):
@@ -200,7 +206,7 @@ def read_layout(path: str | os.PathLike) -> Layout:
                            for k in ("mass", "mu_roll", "rho", "cd_area")})
     return Layout(name=str(t.get("name", p.stem)), gauge=_num(t, "gauge", where, 0.9, positive=True),
                   ds=_num(t, "ds", where, 1.0, positive=True), start=np.array(start, float),
-                  heading=math.radians(_num(t, "heading_deg", where, 0.0)), closed=bool(t.get("closed", True)),
+                  heading=math.radians(_num(t, "heading_deg", where, 0.0)), closed=f.boolean(t, "closed", "track", True),
                   max_roll_rate=math.radians(_num(t, "max_roll_rate_deg_per_m", where, 3.0, positive=True)),
                   pieces=pieces, sections=data.get("section", []), check=check, source=str(p))
 

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.params import suggest
 
 # Parameters each type needs (SPEC §5; Table 2.5 and App. H of the thesis), with units.
 PARAMS: dict[str, dict[str, str]] = {
@@ -71,7 +72,8 @@ def parse_section(entry: dict, where: str) -> Section:
         raise CoasterError(f"{where}: must be a table")
     typ = entry.get("type")
     if typ not in PARAMS:
-        raise CoasterError(f"{where}: type {typ!r} is not one of {', '.join(SECTION_TYPES)}")
+        raise CoasterError(f"{where}: type {typ!r} is not one of {', '.join(SECTION_TYPES)}"
+                           + (suggest(typ, SECTION_TYPES) if isinstance(typ, str) else ""))
     for key in ("s_start", "s_end"):
         if key not in entry:
             raise CoasterError(f"{where} ({typ}): missing {key}")
@@ -89,8 +91,8 @@ def parse_section(entry: dict, where: str) -> Section:
         params[key] = val
     extra = set(entry) - set(PARAMS[typ]) - {"type", "s_start", "s_end"} - OPTIONAL
     if extra:
-        raise CoasterError(f"{where} ({typ}): unknown key(s) {', '.join(sorted(extra))}; "
-                           f"allowed: {', '.join(PARAMS[typ]) or 'none'}")
+        raise CoasterError(f"{where} ({typ}): unknown key(s) {', '.join(sorted(extra))}"
+                           f"{suggest(sorted(extra)[0], [*PARAMS[typ], 'type', 's_start', 's_end', *OPTIONAL])}")
     if "note" in entry:
         params["note"] = str(entry["note"])
     return Section(typ, s0, s1, params)
@@ -135,7 +137,8 @@ def read_sections_file(path: str | os.PathLike) -> tuple[list[Section], dict]:
     data = read_toml(p, "sections file")
     unknown = set(data) - {"section", "track"}
     if unknown:
-        raise CoasterError(f"{p}: unknown top-level key(s) {', '.join(sorted(unknown))} (expected [track], [[section]])")
+        key = sorted(unknown)[0]
+        raise CoasterError(f"{p}: unknown top-level key {key!r}{suggest(key, ('section', 'track'))}")
     entries = data.get("section", [])
     if not isinstance(entries, list):
         raise CoasterError(f"{p}: 'section' must be an array of tables ([[section]])")
@@ -145,7 +148,8 @@ def read_sections_file(path: str | os.PathLike) -> tuple[list[Section], dict]:
         raise CoasterError(f"{p}: [track] must be a table")
     bad = set(meta) - {"gauge", "name", "note"}
     if bad:
-        raise CoasterError(f"{p}: [track]: unknown key(s) {', '.join(sorted(bad))} (allowed: gauge, name, note)")
+        key = sorted(bad)[0]
+        raise CoasterError(f"{p}: [track]: unknown key {key!r}{suggest(key, ('gauge', 'name', 'note'))}")
     if "gauge" in meta:
         g = _num(meta["gauge"], f"{p}: [track]", "gauge")
         if not 0.1 <= g <= 3.0:
