@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from coaster_mj.track.energy import CoastParams, coast
 
@@ -32,17 +33,31 @@ def gauge_deviation(track, s: np.ndarray | None = None) -> tuple[np.ndarray, np.
 def min_clearance(track, separation: float = 30.0, step: float = 1.0) -> tuple[float, float, float]:
     """Smallest heartline distance between two points more than ``separation`` apart along the
     track (crossings, stacked helix turns): (distance, s1, s2). A buildable layout keeps the
-    car envelope (~2.5 m above the rails) clear: a few metres."""
+    car envelope (~2.5 m above the rails) clear: a few metres.
+
+    Exact over the samples every ~``step`` m, in O(n k) memory with a k-d tree instead of the
+    n x n distance matrix: at most ``m = 2 floor(separation / h) + 1`` samples (spacing h) lie
+    within ``separation`` of a sample along the track, so among its ``m + 1`` nearest
+    neighbours in space at least one is farther along the track, and the first such one is
+    its closest non-adjacent sample. ``(inf, 0, 0)`` when no two samples are that far apart.
+    """
     n = max(int(track.length / step), 8)
     s = np.linspace(0.0, track.length, n, endpoint=not track.closed)
     p = track.heartline.position(s)
-    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-    gap = np.abs(s[:, None] - s[None, :])
+    h = s[1] - s[0]
+    k = min(2 * int(separation / h) + 4, n)    # m + 1, and 2 more against ties at the k-th distance
+    _, j = cKDTree(p).query(p, k=k)
+    i = np.broadcast_to(np.arange(n)[:, None], j.shape)
+    gap = np.abs(s[i] - s[j])
     if track.closed:
         gap = np.minimum(gap, track.length - gap)
-    d[gap <= separation] = np.inf
-    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
-    return float(d[i, j]), float(s[min(i, j)]), float(s[max(i, j)])
+    far = gap > separation
+    if not far.any():
+        return float("inf"), 0.0, 0.0
+    a, b = np.minimum(i[far], j[far]), np.maximum(i[far], j[far])
+    d = np.linalg.norm(p[a] - p[b], axis=1)     # the same arithmetic as the full matrix had
+    best = np.lexsort((b, a, d))[0]             # ties: the lowest (s1, s2), as argmin over the matrix
+    return float(d[best]), float(s[a[best]]), float(s[b[best]])
 
 
 def track_summary(track, coast_params: CoastParams | None = None) -> dict:

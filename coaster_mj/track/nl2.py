@@ -34,6 +34,17 @@ ORTHO_TOL = 1e-3        # |dot| between two of them
 MIN_SPACING = 1e-3      # m: closer nodes are repeated nodes
 JUMP_FACTOR = 10.0      # a spacing above 10x the median is a jump (a missing piece of track)
 MIN_NODES = 4           # a cubic spline needs at least 4 control points
+# Plausible geometry (issue 13 item 8); anything outside is refused before any arithmetic on it.
+MAX_COORD = 1.0e5       # m: |x|, |y|, |z| of a node. 100 km is beyond any site; at 1e5 m a float64
+                        # still resolves 1.5e-11 m, far below the CSV's 1e-9 m (an offset of 1e15 m
+                        # leaves 0.1 m resolution: radii and rails of such a file are rounding noise)
+MAX_COMPONENT = 2.0     # a component of a unit vector beyond this is not a rounding error
+MAX_SPACING = 10.0      # m between nodes: the cubic between two nodes must resolve the tightest
+                        # element (radii from ~5 m); NL2 exports and our CSVs use 0.25-2 m
+MAX_NODE_ROLL_DEG = 90.0   # roll of the frame about Front from one node to the next: a larger
+                           # one is a flipped frame (Left/Up reversed), not a roll
+MAX_ROLL_RATE_DEG_PER_M = 60.0   # heartline rolls of real rides reach ~25 deg/m (a 360 deg roll
+                                 # in 15 m); 60 deg/m is past any of them
 
 
 @dataclass
@@ -54,7 +65,17 @@ class TrackNodes:
 
 
 def validate_nodes(nodes: TrackNodes) -> None:
-    """Check a node set for the defects listed in issue 2 item 3; raise CoasterError."""
+    """Check a node set for the defects listed in issue 2 item 3 and for implausible geometry
+    (issue 13 item 8: extent, spacing, flipping frames); raise CoasterError.
+
+    Bounds come first, so no later arithmetic can overflow; numpy warnings are silenced
+    because every degenerate value is caught by an explicit check instead.
+    """
+    with np.errstate(all="ignore"):
+        _validate_nodes(nodes)
+
+
+def _validate_nodes(nodes: TrackNodes) -> None:
     n = len(nodes.pos)
     if n < MIN_NODES:
         raise CoasterError(f"{nodes.source}: {n} nodes, a track needs at least {MIN_NODES}")
@@ -64,7 +85,17 @@ def validate_nodes(nodes: TrackNodes) -> None:
         bad = ~np.isfinite(arr).all(axis=1)
         if bad.any():
             raise CoasterError(f"{nodes.where(int(np.argmax(bad)))}: {name} is NaN or infinite")
+    far = np.abs(nodes.pos).max(axis=1) > MAX_COORD
+    if far.any():
+        i = int(np.argmax(far))
+        raise CoasterError(f"{nodes.where(i)}: position {_fmt(nodes.pos[i])} m is farther than "
+                           f"{MAX_COORD:g} m from the origin in a coordinate (implausible extent; "
+                           "move the track near the origin)")
     for name, arr in (("Front", nodes.front), ("Left", nodes.left), ("Up", nodes.up)):
+        big = np.abs(arr).max(axis=1) > MAX_COMPONENT
+        if big.any():
+            i = int(np.argmax(big))
+            raise CoasterError(f"{nodes.where(i)}: {name} vector {_fmt(arr[i])} is not a unit vector")
         err = np.abs(np.linalg.norm(arr, axis=1) - 1.0)
         i = int(np.argmax(err))
         if err[i] > UNIT_TOL:
@@ -92,12 +123,44 @@ def validate_nodes(nodes: TrackNodes) -> None:
         i = int(np.argmax(seg > JUMP_FACTOR * med)) + 1
         raise CoasterError(f"{nodes.where(i)}: node spacing jumps to {seg[i - 1]:.4g} m "
                            f"(more than {JUMP_FACTOR:g} x the median {med:.4g} m)")
+    if (seg > MAX_SPACING).any():
+        i = int(np.argmax(seg > MAX_SPACING)) + 1
+        raise CoasterError(f"{nodes.where(i)}: node spacing {seg[i - 1]:.4g} m exceeds {MAX_SPACING:g} m "
+                           "(the spline between two nodes could not follow the track)")
+    _check_roll(nodes, seg)
     chord = np.diff(nodes.pos, axis=0) / seg[:, None]
     along = np.einsum("ij,ij->i", chord, nodes.front[:-1])
     if (along < 0.5).any():
         i = int(np.argmax(along < 0.5))
         raise CoasterError(f"{nodes.where(i)}: Front vector does not point along the track towards "
                            f"the next node (cos = {along[i]:.3g})")
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
+
+
+def node_roll(nodes: TrackNodes) -> np.ndarray:
+    """Roll [rad] of the frame about Front from each node to the next: the angle of the next
+    Left in the plane of this node's (Left, Up). Yaw (Left turning about Up) and pitch (Up
+    turning about Left) leave it at zero to first order."""
+    left1 = nodes.left[1:]
+    return np.arctan2(np.einsum("ij,ij->i", left1, nodes.up[:-1]), np.einsum("ij,ij->i", left1, nodes.left[:-1]))
+
+
+def _check_roll(nodes: TrackNodes, seg: np.ndarray) -> None:
+    roll = np.degrees(np.abs(node_roll(nodes)))
+    flip = roll > MAX_NODE_ROLL_DEG
+    if flip.any():
+        i = int(np.argmax(flip)) + 1
+        raise CoasterError(f"{nodes.where(i)}: the frame rolls {roll[i - 1]:.1f} deg about Front from the previous "
+                           f"node (more than {MAX_NODE_ROLL_DEG:g} deg: Left/Up flipped)")
+    rate = roll / seg
+    fast = rate > MAX_ROLL_RATE_DEG_PER_M
+    if fast.any():
+        i = int(np.argmax(fast)) + 1
+        raise CoasterError(f"{nodes.where(i)}: roll rate {rate[i - 1]:.1f} deg/m from the previous node exceeds "
+                           f"{MAX_ROLL_RATE_DEG_PER_M:g} deg/m (no ride rolls that fast)")
 
 
 def _parse_header(line: str, path: str) -> None:
