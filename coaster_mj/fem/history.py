@@ -211,10 +211,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     if solver not in ("krylov", "direct"):
         raise CoasterError(f"--solver: '{solver}' is not 'krylov' or 'direct'")
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    curve = fat.load_sn_curve(fatigue_file)        # every input file refused before any work
+    fdef = fat.fatigue_defaults(fatigue_file)
     histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
     model, system = build_system(vpath, mesh_size, variant)
-    curve = fat.load_sn_curve(fatigue_file)
-    fdef = fat.fatigue_defaults(fatigue_file)
     timings = {"build_s": system.meta["build_s"]}
     modal = None
     msup_methods = [m for m in methods if m != "full"]
@@ -336,13 +336,13 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     from coaster_mj.fem.modal import STRESS_COMPONENTS
     from coaster_mj.io import atomic_output_dir, file_hash, write_summary
 
+    fdef = fat.fatigue_defaults(fatigue_file)        # the S-N file refused before any work
+    curve = fat.load_sn_curve(fatigue_file, curve_name)
     tdir = Path(transient_dir)
     files = sorted(tdir.glob(f"config_*/steps_{method}.parquet"))
     if not files:
         raise CoasterError(f"{tdir}: no config_N/steps_{method}.parquet (run 'coaster-mj fem transient' "
                            f"with --method {method.split('-')[0]} first)")
-    fdef = fat.fatigue_defaults(fatigue_file)
-    curve = fat.load_sn_curve(fatigue_file, curve_name)
     measure = measure or fdef.get("stress_measure", "signed_von_mises")
     rpy = float(rides_per_year if rides_per_year is not None else fdef.get("rides_per_year", 0.0))
     if rpy < 0:
