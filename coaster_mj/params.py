@@ -23,6 +23,16 @@ from coaster_mj.errors import CoasterError
 REQUIRED = object()   # sentinel: the field has no default
 
 
+def finite_number(v: Any) -> bool:
+    """A TOML int or float (not a bool) that is finite as a float (a 400-digit integer is not)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 def dotted(where: str, key: str) -> str:
     """``where.key`` (or ``key`` at the top level)."""
     return f"{where}.{key}" if where else str(key)
@@ -46,6 +56,11 @@ def _bound_text(gt, ge, lt, le) -> str:
 def _in_range(v: float, gt, ge, lt, le) -> bool:
     return ((gt is None or v > gt) and (ge is None or v >= ge)
             and (lt is None or v < lt) and (le is None or v <= le))
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 class Fields:
@@ -96,14 +111,14 @@ class Fields:
         return self.check_number(d[key], dotted(where, key), gt=gt, ge=ge, lt=lt, le=le, unit=unit)
 
     def check_number(self, v: Any, field: str, *, gt=None, ge=None, lt=None, le=None, unit: str = "") -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(field, f"must be a finite number, got {v!r}")
+        if not finite_number(v):
+            self.fail(field, f"must be a finite number, got {_short(v)}")
         if not _in_range(v, gt, ge, lt, le):
             self.fail(field, f"must be {_bound_text(gt, ge, lt, le)}{' ' + unit if unit else ''}, got {v!r}")
         return float(v)
 
     def integer(self, d: dict, key: str, where: str = "", default: Any = REQUIRED, *,
-                ge: int | None = None) -> int:
+                ge: int | None = None, le: int | None = None) -> int:
         """An integer (a float or bool is refused: a count is not a measurement)."""
         if key not in d:
             if default is REQUIRED:
@@ -112,8 +127,8 @@ class Fields:
         v = d[key]
         if isinstance(v, bool) or not isinstance(v, int):
             self.fail(dotted(where, key), f"must be an integer, got {v!r}")
-        if ge is not None and v < ge:
-            self.fail(dotted(where, key), f"must be >= {ge}, got {v!r}")
+        if (ge is not None and v < ge) or (le is not None and v > le):
+            self.fail(dotted(where, key), f"must be {_bound_text(None, ge, None, le)}, got {_short(v)}")
         return int(v)
 
     def string(self, d: dict, key: str, where: str = "", default: Any = REQUIRED,

@@ -293,3 +293,47 @@ def test_non_utf8_through_cli(tmp_path, capsys):
     rc = main(["accel", str(tmp_path / "no_such_run"), "--limits", str(p)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "is not UTF-8" in err[0] and "internal error" not in err[0], err
+
+
+# ---- a sweep: every value of the small files replaced by every wrong type ---------------
+
+WRONG = ['"x"', "true", "[]", "{}", "9" * 400, "nan", "inf", "-inf"]
+
+
+def _value_lines(text: str):
+    """(index, prefix 'key = ', original value) of every 'key = value' line (no comments)."""
+    import re
+    for i, line in enumerate(text.splitlines()):
+        m = re.match(r"^(\s*[A-Za-z_0-9]+\s*=\s*)([^#]*?)\s*(#.*)?$", line)
+        if m and not line.lstrip().startswith("#"):
+            yield i, m.group(1), m.group(2)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+@pytest.mark.parametrize("name", ["friction", "drag", "control", "limits", "fatigue"])
+def test_every_wrong_type_is_refused_never_an_internal_error(tmp_path, name):
+    src, loader = FILES[name]
+    lines = src.read_text().splitlines()
+    p = tmp_path / src.name
+    checked = 0
+    for i, prefix, value in _value_lines(src.read_text()):
+        for bad in WRONG:
+            new = list(lines)
+            new[i] = prefix + bad
+            p.write_text("\n".join(new) + "\n")
+            try:
+                loader(p)
+            except CoasterError as exc:
+                assert str(exc).startswith(f"{p}: ")
+                continue
+            # accepted: only where the original value was no number (a name, a list, a flag)
+            assert not _is_number(value), f"{src.name} line {i + 1}: {prefix}{bad} accepted"
+        checked += 1
+    assert checked >= 8

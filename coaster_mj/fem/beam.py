@@ -16,7 +16,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
-from coaster_mj.params import Fields
+from coaster_mj.params import Fields, finite_number
 
 PILOT_DOFS = ("ux", "uy", "uz", "rx", "ry", "rz")
 FACES = ("top", "bottom", "left", "right")
@@ -82,12 +82,16 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
         raise CoasterError(f"{path}: no [beam_section] table")
     f = Fields(path)
     f.only(sec, (*_FLOAT_KEYS, "refine_factor", "accel_ref_point", "variants", "joints"), "beam_section")
-    for name, j in f.table(sec, "joints", "beam_section", required=False).items():
-        if isinstance(j, dict):
-            f.only(j, ("point", "faces", "fixed"), f"beam_section.joints.{name}")
-    for name, var in f.table(sec, "variants", "beam_section", required=False).items():
-        if isinstance(var, dict):
-            f.only(var, _FLOAT_KEYS, f"beam_section.variants.{name}")
+    joint_tables = f.table(sec, "joints", "beam_section", required=False)
+    for name in joint_tables:
+        f.only(f.table(joint_tables, name, "beam_section.joints"), ("point", "faces", "fixed"),
+               f"beam_section.joints.{name}")
+    variants = f.table(sec, "variants", "beam_section", required=False)
+    for name in variants:
+        var = f.table(variants, name, "beam_section.variants")
+        f.only(var, _FLOAT_KEYS, f"beam_section.variants.{name}")
+        for key in var:     # every variant checked now, not only when it is asked for
+            f.number(var, key, f"beam_section.variants.{name}", **({"gt": 0.0, "lt": 0.5} if key == "nu" else {"gt": 0.0}))
     values: dict = {}
     for key in _FLOAT_KEYS:
         if key in sec:
@@ -111,14 +115,15 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
         if "point" not in j:
             raise CoasterError(f"{path}: [beam_section.{where}] has no 'point'")
         joints.append(Joint(name, _point(j["point"], path, f"{where}.point"),
-                            tuple(j.get("faces", ("top", "bottom"))), tuple(j.get("fixed", ()))))
+                            f.strings(j, "faces", f"beam_section.{where}", ("top", "bottom"), choices=FACES),
+                            f.strings(j, "fixed", f"beam_section.{where}", (), choices=PILOT_DOFS)))
     values.update({k: v for k, v in overrides.items() if v is not None})
     return validate(BeamParams(joints=tuple(joints), source=f"{path} [beam_section]", **values))
 
 
 def _number(v, path, key) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-        raise CoasterError(f"{path}: [beam_section].{key} = {v!r} is not a finite number")
+    if not finite_number(v):
+        raise CoasterError(f"{path}: [beam_section].{key} = {str(v)[:40]} is not a finite number")
     return float(v)
 
 
@@ -139,8 +144,8 @@ def validate(p: BeamParams) -> BeamParams:
     for key in _FLOAT_KEYS:
         if getattr(p, key) <= 0 and key != "nu":
             raise CoasterError(f"{src}: {key} = {getattr(p, key)} must be > 0")
-    if not 0 <= p.nu < 0.5:
-        raise CoasterError(f"{src}: nu = {p.nu} must be in [0, 0.5)")
+    if not 0 < p.nu < 0.5:
+        raise CoasterError(f"{src}: nu = {p.nu} must be in (0, 0.5)")
     t = p.wall_thickness
     if 2 * (t + p.pad_thickness) >= min(p.height, p.width):
         raise CoasterError(f"{src}: wall_thickness + pad_thickness = {t + p.pad_thickness} m leaves no hollow "

@@ -308,9 +308,10 @@ def load_friction_params(path: str | Path) -> FrictionParams:
     mnt = f.table(raw, "mounting")
     f.only(mnt, ("bearings_per_wheel", "pivot_bearing", "bearings_at_pivot", "v_reg", "omega_reg"), "mounting")
     return FrictionParams(tyre, lub, radius, wheel_brg,
-                          f.integer(mnt, "bearings_per_wheel", "mounting", ge=1),
+                          # App. F: two tapered roller bearings per axle; beyond 8 is no wheel
+                          f.integer(mnt, "bearings_per_wheel", "mounting", ge=1, le=8),
                           bearings[f.string(mnt, "pivot_bearing", "mounting", choices=bearings)],
-                          f.integer(mnt, "bearings_at_pivot", "mounting", ge=1),
+                          f.integer(mnt, "bearings_at_pivot", "mounting", ge=1, le=8),
                           f.number(mnt, "v_reg", "mounting", gt=0.0, unit="m/s"),
                           f.number(mnt, "omega_reg", "mounting", gt=0.0, unit="rad/s"))
 

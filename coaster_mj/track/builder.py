@@ -52,7 +52,7 @@ from scipy.optimize import brentq
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import atomic_output_dir, file_hash, read_toml, write_summary
-from coaster_mj.params import Fields, suggest
+from coaster_mj.params import Fields, finite_number, suggest
 from coaster_mj.track.energy import CoastParams
 from coaster_mj.track.sections import Section, parse_section, validate_sections, write_sections_file
 from coaster_mj.track.track import Track, load_track
@@ -94,8 +94,8 @@ def _num(d: dict, key: str, where: str, default=None, positive=False) -> float:
             raise CoasterError(f"{where}: missing {key}")
         return float(default)
     v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise CoasterError(f"{where}: {key} must be a finite number, got {v!r}")
+    if not finite_number(v):
+        raise CoasterError(f"{where}: {key} must be a finite number, got {str(v)[:40]}")
     if positive and v <= 0:
         raise CoasterError(f"{where}: {key} must be positive, got {v!r}")
     return float(v)
@@ -113,8 +113,10 @@ ELEMENT_KEYS = {
 
 def _expand(e: dict, where: str, tr_default: float) -> list[Piece]:
     """One layout element -> primitive pieces (macros: helix, drop)."""
+    if not isinstance(e, dict):
+        raise CoasterError(f"{where}: must be a table")
     typ = e.get("type")
-    if typ not in ELEMENT_KEYS:
+    if not isinstance(typ, str) or typ not in ELEMENT_KEYS:
         raise CoasterError(f"{where}: type {typ!r} is not one of {', '.join(ELEMENT_KEYS)}")
     extra = set(e) - ELEMENT_KEYS[typ] - {"type", "transition", "note"}
     if extra:
@@ -162,7 +164,11 @@ def _helix(e, where, tr, lab):
         ramp = le * (1 - math.cos(th)) / th if abs(th) > 1e-12 else 0.0
         return 2 * ramp + lb * math.sin(th) - rise
 
-    th = brentq(height, -1.2, 1.2) if rise != 0 else 0.0
+    try:
+        th = brentq(height, -1.2, 1.2) if rise != 0 else 0.0
+    except ValueError:      # no pitch within +/- 1.2 rad reaches the rise
+        raise CoasterError(f"{where}: rise {rise:g} m cannot be reached in {math.degrees(ang):g} deg of turn "
+                           f"at radius {r:g} m (pitch beyond 69 deg)") from None
     return [Piece(le, ky, th / le, bank, tr, lab + " entry"), Piece(lb, ky, 0.0, bank, tr, lab),
             Piece(le, ky, -th / le, bank, tr, lab + " exit")]
 

@@ -19,14 +19,13 @@ length (within END_TOL, then snapped to it), so every s belongs to exactly one s
 from __future__ import annotations
 
 import bisect
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
-from coaster_mj.params import suggest
+from coaster_mj.params import finite_number, suggest
 
 # Parameters each type needs (SPEC §5; Table 2.5 and App. H of the thesis), with units.
 PARAMS: dict[str, dict[str, str]] = {
@@ -61,8 +60,8 @@ class Section:
 
 
 def _num(v, where: str, name: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise CoasterError(f"{where}: {name} must be a finite number, got {v!r}")
+    if not finite_number(v):
+        raise CoasterError(f"{where}: {name} must be a finite number, got {str(v)[:40]}")
     return float(v)
 
 
@@ -71,7 +70,7 @@ def parse_section(entry: dict, where: str) -> Section:
     if not isinstance(entry, dict):
         raise CoasterError(f"{where}: must be a table")
     typ = entry.get("type")
-    if typ not in PARAMS:
+    if not isinstance(typ, str) or typ not in PARAMS:
         raise CoasterError(f"{where}: type {typ!r} is not one of {', '.join(SECTION_TYPES)}"
                            + (suggest(typ, SECTION_TYPES) if isinstance(typ, str) else ""))
     for key in ("s_start", "s_end"):
@@ -150,6 +149,9 @@ def read_sections_file(path: str | os.PathLike) -> tuple[list[Section], dict]:
     if bad:
         key = sorted(bad)[0]
         raise CoasterError(f"{p}: [track]: unknown key {key!r}{suggest(key, ('gauge', 'name', 'note'))}")
+    for key in ("name", "note"):
+        if key in meta and not isinstance(meta[key], str):
+            raise CoasterError(f"{p}: [track]: {key} must be a string, got {str(meta[key])[:40]}")
     if "gauge" in meta:
         g = _num(meta["gauge"], f"{p}: [track]", "gauge")
         if not 0.1 <= g <= 3.0:

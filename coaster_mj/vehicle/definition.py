@@ -204,8 +204,9 @@ class _Reader(Fields):
         if v is None:
             self.fail(f"{where}.{key}", "missing value")
         try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
+            a = np.asarray(v, dtype=float) if isinstance(v, list) and not any(isinstance(x, bool) for x in v) \
+                else np.array([None])
+        except (TypeError, ValueError, OverflowError):
             self.fail(f"{where}.{key}", f"must be a list of {n} numbers, got {v!r}")
         if a.shape != (n,) or not np.all(np.isfinite(a)):
             self.fail(f"{where}.{key}", f"must be a list of {n} finite numbers, got {v!r}")
@@ -215,7 +216,10 @@ class _Reader(Fields):
         v = d.get(key)
         if v is None:
             self.fail(f"{where}.{key}", "missing value")
-        a = np.asarray(v, dtype=float) if isinstance(v, list) else np.array([])
+        try:
+            a = np.asarray(v, dtype=float) if isinstance(v, list) else np.array([])
+        except (TypeError, ValueError, OverflowError):
+            a = np.array([])
         if a.shape == (3,):
             full = np.diag(a)
         elif a.shape == (6,):
@@ -253,7 +257,7 @@ def load_vehicle(path: str | Path) -> Vehicle:
     seats = _seats(r, r.table(raw, "seats", ""))
     occupancy = _occupancy(r, r.table(raw, "occupancy", ""), seats)
     cons = _constraints(r, r.table(raw, "constraints", ""))
-    v = Vehicle(str(veh.get("name", path.stem)), str(path), file_hash(path), jh, gauge, wheels, bodies,
+    v = Vehicle(r.string(veh, "name", "vehicle", path.stem), str(path), file_hash(path), jh, gauge, wheels, bodies,
                 joints, bogies, passenger, seats, occupancy, cons)
     _check_wheel_geometry(r, v)
     return v
@@ -325,10 +329,8 @@ def _joints(r: _Reader, d: dict, bodies: dict) -> dict[str, Joint]:
         where = f"joints.{name}"
         if not isinstance(j, dict):
             r.fail(where, "must be a table")
-        jt = j.get("type")
-        if jt not in JOINT_TYPES:
-            r.fail(f"{where}.type", f"unknown joint type {jt!r} (known: {', '.join(JOINT_TYPES)})")
-        parent, child = j.get("parent"), j.get("child")
+        jt = r.string(j, "type", where, choices=JOINT_TYPES)
+        parent, child = r.string(j, "parent", where), r.string(j, "child", where)
         if parent != "world" and parent not in bodies:
             r.fail(f"{where}.parent", f"unknown body {parent!r}")
         if child not in bodies:
@@ -363,14 +365,12 @@ def _bogies(r: _Reader, d: dict, bodies: dict, joints: dict) -> dict[str, Bogie]
     for key in BOGIE_KEYS:
         where = f"bogies.{key}"
         b = r.table(d, key, "bogies")
-        body = b.get("body")
+        body = r.string(b, "body", where)
         if body not in bodies:
             r.fail(f"{where}.body", f"unknown body {body!r}")
-        side = {"left": 1, "right": -1}.get(b.get("side"))
-        if side is None:
-            r.fail(f"{where}.side", f"must be 'left' or 'right', got {b.get('side')!r}")
+        side = {"left": 1, "right": -1}[r.string(b, "side", where, choices=("left", "right"))]
         wx = r.vector(b, "wheel_x", where, n=2)
-        rw = tuple(b.get("running_wheel_bodies", []))
+        rw = r.strings(b, "running_wheel_bodies", where, ())
         if len(rw) not in (0, 2):
             r.fail(f"{where}.running_wheel_bodies", "must list 0 or 2 bodies")
         for w in rw:
@@ -395,6 +395,8 @@ def _seats(r: _Reader, d: dict) -> dict[int, Seat]:
         where = f"seats.{k}"
         if not str(k).isdigit():
             r.fail(where, "seat keys must be integers 1, 2, ...")
+        if not isinstance(s, dict):
+            r.fail(where, "must be a table")
         out[int(k)] = Seat(int(k), r.vector(s, "position", where),
                            math.radians(r.number(s, "facing_deg", where)))
     if not out:
@@ -412,7 +414,7 @@ def _occupancy(r: _Reader, d: dict, seats: dict) -> dict[int, tuple[int, ...]]:
         if not isinstance(lst, list) or not lst:
             r.fail(f"{where}.seats", "must be a non-empty list of seat numbers")
         for s in lst:
-            if s not in seats:
+            if isinstance(s, bool) or not isinstance(s, int) or s not in seats:
                 r.fail(f"{where}.seats", f"unknown seat {s!r} (seats: {sorted(seats)})")
         if len(set(lst)) != len(lst):
             r.fail(f"{where}.seats", "a seat is listed twice")
