@@ -166,3 +166,53 @@ def test_plausible_tracks_still_read(tmp_path, make):
     d.mkdir()
     write_nl2_csv(d / "track.csv", TrackNodes(*make(), source="x"))
     assert load_track(d).length > 0
+
+
+def _mutations():
+    """Degenerate edits of the shipped CSV (the kinds of the issue-13 fuzz): one field, a
+    whole column, few nodes, scaled or offset positions, flipped frames, sparse nodes."""
+    lines = (ROOT / "tracks" / "spinner" / "track.csv").read_text().splitlines()
+    rng = np.random.default_rng(13)
+    vals = ["0", "-0", "1e300", "-1e300", "1e-300", "1e15", "2e5", "1", "-1", "3", "1e8"]
+
+    def field(r, c, v):
+        f = out[r].split("\t")
+        f[c] = v
+        out[r] = "\t".join(f)
+
+    for k in range(24):
+        out = list(lines)
+        kind = k % 6
+        if kind == 0:
+            field(int(rng.integers(1, len(out))), int(rng.integers(1, 13)), str(rng.choice(vals)))
+        elif kind == 1:
+            c, v = int(rng.integers(1, 13)), str(rng.choice(vals))
+            for r in range(1, len(out)):
+                field(r, c, v)
+        elif kind == 2:
+            out = [out[0]] + out[1:int(rng.integers(2, 9))]
+        elif kind == 3:
+            s = float(rng.choice([1e-3, 0.01, 100.0, 1e6]))
+            for r in range(1, len(out)):
+                f = out[r].split("\t")
+                out[r] = "\t".join([f[0], *(repr(float(x) * s) for x in f[1:4]), *f[4:]])
+        elif kind == 4:
+            for r in range(1, len(out), 2):
+                f = out[r].split("\t")
+                out[r] = "\t".join([*f[:7], *(repr(-float(x)) for x in f[7:13])])
+        else:
+            out = [out[0]] + out[1::int(rng.choice([5, 20, 200]))]
+        yield k, out
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("k, lines", list(_mutations()), ids=lambda v: str(v) if isinstance(v, int) else "")
+def test_fuzzed_csv_is_read_or_refused_cleanly(tmp_path, capsys, k, lines):
+    d = tmp_path / "t"
+    d.mkdir()
+    (d / "track.csv").write_text("\n".join(lines) + "\n")
+    rc = main(["track", "info", str(d)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc in (0, 2), err
+    if rc == 2:
+        assert len(err) == 1 and err[0].startswith(f"error: {d / 'track.csv'}"), err
