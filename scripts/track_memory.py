@@ -5,7 +5,7 @@ Builds a helix (coaster_mj.track.shapes.helix: radius ``--radius``, ``--rise`` p
 every ``--spacing`` m) of ``--length`` m, writes it as a NoLimits 2 CSV into a temporary
 directory, runs ``python -m coaster_mj.cli track info DIR --json`` in a child process and reads
 that child's peak resident set size from ``os.wait4`` (ru_maxrss, KiB on Linux). The n x n
-clearance matrix of before would need ~n^2 x 32 bytes (12.8 GB at 20 km); the k-d tree needs
+clearance matrices of before needed over n^2 x 32 bytes (12.8 GB at 20 km); the k-d tree needs
 O(n). The helix's stacked turns also give a known closest approach: points one turn apart,
 P sqrt(1 - P^2 / (4 pi^2 R^2)) (P the rise per turn), printed beside the measured clearance.
 The last line is a JSON object with ``peak_rss_mb``. On a shared machine the wall time is

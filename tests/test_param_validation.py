@@ -268,17 +268,34 @@ def test_simulate_refuses_before_riding(tmp_path, capsys, case, name, edit, word
     assert not out.exists()                          # refused before any riding started
 
 
-@pytest.mark.parametrize("name", ["friction", "drag", "control", "vehicle"])
+@pytest.mark.parametrize("name", ["friction", "drag", "control"])
 def test_pipeline_refuses_before_the_first_stage(tmp_path, capsys, name):
+    """The ride files beside the vehicle file are checked before any stage runs."""
     edit = {"friction": ("E1 = 55.0e6", "E1 = -55e6"), "drag": ("cd = 0.8", "cd = -0.8"),
-            "control": ("gain = 4.0 ", "gain = -4.0 "), "vehicle": ("wall_thickness = 0.0225", "wall_thicknes = 1")}
+            "control": ("gain = 4.0 ", "gain = -4.0 ")}
     d = _ride_dir(tmp_path, name, edit[name])
     out = tmp_path / "out"
     rc = main(["pipeline", "--vehicle", str(d / "spinning_car.toml"), "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2, err
-    assert err[-1].startswith(f"error: {d / FILES[name][0].name}: "), err
+    assert len(err) == 1 and err[0].startswith(f"error: {d / FILES[name][0].name}: "), err
     assert not out.exists()                          # no stage ran, not even the lock was taken
+
+
+def test_pipeline_refuses_a_beam_section_typo_before_riding(tmp_path, capsys):
+    """The vehicle file is the model stage's input: its [beam_section] is refused there, the
+    ride is blocked and never starts, and the one error line names file and field."""
+    import json
+
+    d = _ride_dir(tmp_path, "vehicle", ("wall_thickness = 0.0225", "wall_thicknes = 0.0225"))
+    out = tmp_path / "out"
+    rc = main(["pipeline", "--vehicle", str(d / "spinning_car.toml"), "--out", str(out), "--configs", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2, err
+    assert err[-1].startswith("error: ") and "beam_section.wall_thicknes" in err[-1], err
+    status = json.loads((out / "summary.json").read_text())["stage_status"]
+    assert status["model"] == "failed" and status["ride"] == "blocked"
+    assert not (out / "ride").exists()
 
 
 def test_accel_refuses_bad_limits_first(tmp_path, capsys):

@@ -356,7 +356,7 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
 
     track, vehicle, out = shipped_path(track), shipped_path(vehicle), Path(out)
     _check_inputs(track, vehicle)
-    check_parameter_files(track, vehicle)      # every bad parameter refused before any stage runs
+    check_parameter_files(vehicle)             # the late stages' parameter files, before any stage runs
     settings = settings or Settings()
     graph = select(stage_defs.STAGES, until)
     report = dataclasses.replace(stage_defs.REPORT, deps=tuple(s.name for s in graph))

@@ -58,7 +58,9 @@ def run_model(ctx: Context) -> None:
     load_vehicle = _require("model", "coaster_mj.vehicle.definition", "load_vehicle")
     write_model = _require("model", "coaster_mj.vehicle.mjcf", "write_model")
     load_track = _require("model", "coaster_mj.track", "load_track")
+    load_beam_params = _require("model", "coaster_mj.fem.beam", "load_beam_params")
     veh, track = load_vehicle(ctx.vehicle), load_track(ctx.track)
+    load_beam_params(ctx.vehicle)       # its [beam_section] refused here, before any riding
     per = {}
     for k, cfg in enumerate(ctx.settings.configs):
         ctx.progress(k / len(ctx.settings.configs), f"config {cfg}")
