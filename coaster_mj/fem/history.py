@@ -215,12 +215,12 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     if solver not in ("krylov", "direct"):
         raise CoasterError(f"--solver: '{solver}' is not 'krylov' or 'direct'")
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    curve = fat.load_sn_curve(fatigue_file)        # every input file refused before any work
+    fdef = fat.fatigue_defaults(fatigue_file)
     inputs = [run_dir, vpath, *([fatigue_file] if fatigue_file else [])]
     claim_output_dir(out, "fem transient", inputs)   # before any work
     histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
     model, system = build_system(vpath, mesh_size, variant)
-    curve = fat.load_sn_curve(fatigue_file)
-    fdef = fat.fatigue_defaults(fatigue_file)
     timings = {"build_s": system.meta["build_s"]}
     modal = None
     msup_methods = [m for m in methods if m != "full"]
@@ -345,6 +345,8 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     from coaster_mj.fem.modal import STRESS_COMPONENTS
     from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 
+    fdef = fat.fatigue_defaults(fatigue_file)        # the S-N file refused before any work
+    curve = fat.load_sn_curve(fatigue_file, curve_name)
     tdir = Path(transient_dir)
     inputs = [tdir, *([fatigue_file] if fatigue_file else [])]
     claim_output_dir(out, "fem fatigue", inputs)   # before any work
@@ -352,8 +354,6 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     if not files:
         raise CoasterError(f"{tdir}: no config_N/steps_{method}.parquet (run 'coaster-mj fem transient' "
                            f"with --method {method.split('-')[0]} first)")
-    fdef = fat.fatigue_defaults(fatigue_file)
-    curve = fat.load_sn_curve(fatigue_file, curve_name)
     measure = measure or fdef.get("stress_measure", "signed_von_mises")
     rpy = float(rides_per_year if rides_per_year is not None else fdef.get("rides_per_year", 0.0))
     if rpy < 0:

@@ -428,10 +428,12 @@ def run_pipeline(track: Path = DEFAULT_TRACK, vehicle: Path = DEFAULT_VEHICLE, o
     """
     from coaster_mj.report import build
     from coaster_mj.report import stages as stage_defs
+    from coaster_mj.report.preflight import check_parameter_files
     from coaster_mj.report.summary import pipeline_summary
 
     track, vehicle, out = shipped_path(track), shipped_path(vehicle), Path(out)
     _check_inputs(track, vehicle)
+    check_parameter_files(vehicle)             # the late stages' parameter files, before any stage runs
     _claim(out, track, vehicle)
     settings = settings or Settings()
     graph = select(stage_defs.STAGES, until)

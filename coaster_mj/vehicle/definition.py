@@ -10,14 +10,14 @@ Bad input raises :class:`CoasterError` naming the file and the field.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import file_hash
+from coaster_mj.io import file_hash, read_toml
+from coaster_mj.params import REQUIRED, Fields
 
 JOINT_TYPES = ("free", "revolute", "spherical", "prismatic")
 # Table 2.2 body topology the MJCF generator and the loads extraction rely on.
@@ -203,40 +203,22 @@ class Vehicle:
 
 # ---- loading and validation ---------------------------------------------------------------
 
-class _Reader:
-    """Field access with one clear error naming the file and the dotted field."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, where: str, what: str):
-        raise CoasterError(f"{self.source}: {where}: {what}")
-
-    def table(self, d: dict, key: str, where: str) -> dict:
-        v = d.get(key)
-        if not isinstance(v, dict):
-            self.fail(f"{where}.{key}" if where else key, "missing table" if v is None else "must be a table")
-        return v
+class _Reader(Fields):
+    """Field access with one clear error naming the file and the dotted field (params.Fields,
+    with the vehicle file's own vectors and inertias)."""
 
     def number(self, d: dict, key: str, where: str, positive: bool = False, default=None) -> float:
-        if key not in d:
-            if default is not None:
-                return float(default)
-            self.fail(f"{where}.{key}", "missing value")
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(f"{where}.{key}", f"must be a finite number, got {v!r}")
-        if positive and v <= 0:
-            self.fail(f"{where}.{key}", f"must be positive, got {v!r}")
-        return float(v)
+        return super().number(d, key, where, REQUIRED if default is None else float(default),
+                              gt=0.0 if positive else None)
 
     def vector(self, d: dict, key: str, where: str, n: int = 3) -> np.ndarray:
         v = d.get(key)
         if v is None:
             self.fail(f"{where}.{key}", "missing value")
         try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
+            a = np.asarray(v, dtype=float) if isinstance(v, list) and not any(isinstance(x, bool) for x in v) \
+                else np.array([None])
+        except (TypeError, ValueError, OverflowError):
             self.fail(f"{where}.{key}", f"must be a list of {n} numbers, got {v!r}")
         if a.shape != (n,) or not np.all(np.isfinite(a)):
             self.fail(f"{where}.{key}", f"must be a list of {n} finite numbers, got {v!r}")
@@ -246,7 +228,10 @@ class _Reader:
         v = d.get(key)
         if v is None:
             self.fail(f"{where}.{key}", "missing value")
-        a = np.asarray(v, dtype=float) if isinstance(v, list) else np.array([])
+        try:
+            a = np.asarray(v, dtype=float) if isinstance(v, list) else np.array([])
+        except (TypeError, ValueError, OverflowError):
+            a = np.array([])
         if a.shape == (3,):
             full = np.diag(a)
         elif a.shape == (6,):
@@ -269,11 +254,9 @@ def load_vehicle(path: str | Path) -> Vehicle:
     path = Path(path)
     if not path.is_file():
         raise CoasterError(f"{path}: vehicle file not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CoasterError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "vehicle file")
     r = _Reader(str(path))
+    _check_keys(r, raw)
     veh = r.table(raw, "vehicle", "")
     ti = r.table(raw, "track_interface", "")
     gauge = r.number(ti, "gauge", "track_interface", positive=True)
@@ -286,10 +269,48 @@ def load_vehicle(path: str | Path) -> Vehicle:
     seats = _seats(r, r.table(raw, "seats", ""))
     occupancy = _occupancy(r, r.table(raw, "occupancy", ""), seats)
     cons = _constraints(r, r.table(raw, "constraints", ""))
-    v = Vehicle(str(veh.get("name", path.stem)), str(path), file_hash(path), jh, gauge, wheels, bodies,
+    v = Vehicle(r.string(veh, "name", "vehicle", path.stem), str(path), file_hash(path), jh, gauge, wheels, bodies,
                 joints, bogies, passenger, seats, occupancy, cons)
     _check_wheel_geometry(r, v)
     return v
+
+
+# Keys each table may hold (besides provenance notes: any key ending in "note"). A typo is
+# refused with the nearest name instead of silently keeping a default. [beam_section] belongs
+# to the beam FE model, which checks its own keys (coaster_mj.fem.beam).
+TOP_TABLES = ("vehicle", "track_interface", "wheels", "bodies", "joints", "bogies", "passenger", "seats",
+              "occupancy", "constraints", "beam_section")
+TABLE_KEYS = {
+    "vehicle": ("name", "joint_height"),
+    "track_interface": ("gauge",),
+    "wheels": ("running_radius", "guide_radius", "upstop_radius", "rail_tube_radius", "width"),
+    "passenger": ("mass", "com", "inertia", "pmp"),
+    "constraints": ("timestep", "timeconst", "dampratio", "impedance", "anchor_distance", "max_drift",
+                    "reanchor_every"),
+}
+ENTRY_KEYS = {   # tables of named entries: [bodies.X], [joints.X], ...
+    "bodies": ("mass", "com", "inertia"),
+    "joints": ("type", "parent", "child", "anchor", "axis"),
+    "bogies": ("body", "side", "wheel_x", "running_wheel_bodies"),
+    "seats": ("position", "facing_deg"),
+    "occupancy": ("seats",),
+}
+
+
+def _check_keys(r: _Reader, raw: dict) -> None:
+    r.only(raw, TOP_TABLES)
+    for name, keys in TABLE_KEYS.items():
+        if isinstance(raw.get(name), dict):
+            r.only(raw[name], keys, name, notes=True)
+    for name, keys in ENTRY_KEYS.items():
+        entries = raw.get(name)
+        if not isinstance(entries, dict):
+            continue
+        if name == "bogies":
+            r.only(entries, BOGIE_KEYS, name)
+        for key, entry in entries.items():
+            if isinstance(entry, dict):
+                r.only(entry, keys, f"{name}.{key}", notes=True)
 
 
 def _wheels(r: _Reader, d: dict) -> Wheels:
@@ -320,10 +341,8 @@ def _joints(r: _Reader, d: dict, bodies: dict) -> dict[str, Joint]:
         where = f"joints.{name}"
         if not isinstance(j, dict):
             r.fail(where, "must be a table")
-        jt = j.get("type")
-        if jt not in JOINT_TYPES:
-            r.fail(f"{where}.type", f"unknown joint type {jt!r} (known: {', '.join(JOINT_TYPES)})")
-        parent, child = j.get("parent"), j.get("child")
+        jt = r.string(j, "type", where, choices=JOINT_TYPES)
+        parent, child = r.string(j, "parent", where), r.string(j, "child", where)
         if parent != "world" and parent not in bodies:
             r.fail(f"{where}.parent", f"unknown body {parent!r}")
         if child not in bodies:
@@ -358,14 +377,12 @@ def _bogies(r: _Reader, d: dict, bodies: dict, joints: dict) -> dict[str, Bogie]
     for key in BOGIE_KEYS:
         where = f"bogies.{key}"
         b = r.table(d, key, "bogies")
-        body = b.get("body")
+        body = r.string(b, "body", where)
         if body not in bodies:
             r.fail(f"{where}.body", f"unknown body {body!r}")
-        side = {"left": 1, "right": -1}.get(b.get("side"))
-        if side is None:
-            r.fail(f"{where}.side", f"must be 'left' or 'right', got {b.get('side')!r}")
+        side = {"left": 1, "right": -1}[r.string(b, "side", where, choices=("left", "right"))]
         wx = r.vector(b, "wheel_x", where, n=2)
-        rw = tuple(b.get("running_wheel_bodies", []))
+        rw = r.strings(b, "running_wheel_bodies", where, ())
         if len(rw) not in (0, 2):
             r.fail(f"{where}.running_wheel_bodies", "must list 0 or 2 bodies")
         for w in rw:
@@ -390,6 +407,8 @@ def _seats(r: _Reader, d: dict) -> dict[int, Seat]:
         where = f"seats.{k}"
         if not str(k).isdigit():
             r.fail(where, "seat keys must be integers 1, 2, ...")
+        if not isinstance(s, dict):
+            r.fail(where, "must be a table")
         out[int(k)] = Seat(int(k), r.vector(s, "position", where),
                            math.radians(r.number(s, "facing_deg", where)))
     if not out:
@@ -407,7 +426,7 @@ def _occupancy(r: _Reader, d: dict, seats: dict) -> dict[int, tuple[int, ...]]:
         if not isinstance(lst, list) or not lst:
             r.fail(f"{where}.seats", "must be a non-empty list of seat numbers")
         for s in lst:
-            if s not in seats:
+            if isinstance(s, bool) or not isinstance(s, int) or s not in seats:
                 r.fail(f"{where}.seats", f"unknown seat {s!r} (seats: {sorted(seats)})")
         if len(set(lst)) != len(lst):
             r.fail(f"{where}.seats", "a seat is listed twice")
