@@ -27,8 +27,11 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+import numpy as np
+
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.jit import njit
 
 
 @dataclass(frozen=True)
@@ -90,8 +93,66 @@ def load_control_settings(path: str | Path) -> ControlSettings:
     return ControlSettings(**parts)
 
 
-def _clip(x: float, lo: float, hi: float) -> float:
+# The per-step laws are compiled (numba) so that the ride's compiled step loop
+# (coaster_mj/sim/ride_loop.py) runs them in place; the classes below are their Python face
+# and call the very same functions, so a Python-stepped and a compiled ride agree bit for bit.
+# Controller state: one float64 array (slots C_*); sections: one table (columns S_*); settings
+# and constants: one vector (K_*). None is NaN.
+SECTION_TYPES = ("station_exit", "lift", "gravity", "brake", "turnaround", "station_entry")
+EXIT, LIFT, GRAVITY, BRAKE, TURN, ENTRY = range(6)
+(C_CUR, C_SPEED_I, C_TARGET, C_SPIN_I, C_RATE_LIM, C_ET, C_ES, C_EV, C_AIM, C_DECEL, C_SAIM, C_HOLD,
+ C_SETTLED, C_LASTCTL, C_CREST, C_VREF, C_F, C_T, C_DONE) = range(19)
+N_STATE = 19
+S_TYPE, S_START, S_END, S_TARGET, S_ACCEL, S_CHAIN, S_DECEL, S_EXIT = range(8)
+(K_GAIN, K_IGAIN, K_DRIVE, K_CHAIN, K_CATCH, K_BRAKE, K_MARGIN, K_USE, K_CREEP, K_HOLD, K_STOP, K_STALL,
+ K_AG, K_RG, K_SIG, K_RMAX, K_DMAX, K_AMAX, K_SA, K_SR, K_SETTLE, K_MASS, K_INERTIA, K_LEN, K_S0,
+ K_SSTOP) = range(26)
+STALL_LIFT, STALL_CREST, STALL = 1, 2, 3        # codes of control_update
+
+
+@njit
+def _clip(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
+
+
+@njit
+def speed_force(st, i, kp, ki, mass, v, v_ref, a_ff, g_t, f_min, f_max, dt, integrate):
+    """Speed tracker force [N] (App. H.1-H.3), integral in st[i]; f_min <= F <= f_max."""
+    err = v_ref - v
+    f = mass * (a_ff + kp * err + ki * st[i] - g_t)
+    fc = _clip(f, f_min, f_max)
+    if integrate and (fc == f or (f > f_max and err < 0.0) or (f < f_min and err > 0.0)):
+        st[i] += err * dt   # conditional integration: no windup while saturated
+    return fc
+
+
+@njit
+def spin_set_target(st, j, rate_max, target, omega, reset_integral):
+    """Spin hold state st[j:j+3] = (target, integral, rate limit)."""
+    st[j] = target
+    # a gondola already spinning faster than the repositioning limit is slowed down along
+    # the sqrt profile instead of being snapped to the limit
+    st[j + 2] = max(rate_max, abs(omega))
+    if reset_integral:
+        st[j + 1] = 0.0
+
+
+@njit
+def spin_torque(st, j, ag, rg, ig, rmax, dmax, amax, inertia, theta, omega, dt):
+    """Gondola hold torque [N m] (App. H.4-H.7) from the state st[j:j+3]; 0 without a target."""
+    target = st[j]
+    if np.isnan(target):
+        return 0.0
+    e = target - theta
+    st[j + 2] = max(rmax, min(st[j + 2], abs(omega)))
+    wd = math.copysign(min(ag * abs(e), math.sqrt(2.0 * dmax * abs(e)), st[j + 2]), e)
+    ew = wd - omega
+    t_max = amax * inertia
+    t = inertia * rg * ew + st[j + 1]
+    tc = _clip(t, -t_max, t_max)
+    if tc == t:
+        st[j + 1] = _clip(st[j + 1] + inertia * ig * ew * dt, -t_max, t_max)
+    return tc
 
 
 class SpeedTracker:
@@ -99,62 +160,55 @@ class SpeedTracker:
 
     def __init__(self, s: SpeedSettings):
         self.kp, self.ki = s.gain, s.integral_gain
-        self.integral = 0.0
+        self._st = np.zeros(1)
+
+    @property
+    def integral(self) -> float:
+        return float(self._st[0])
 
     def reset(self) -> None:
-        self.integral = 0.0
+        self._st[0] = 0.0
 
     def force(self, mass: float, v: float, v_ref: float, a_ff: float, g_t: float,
               f_min: float, f_max: float, dt: float, integrate: bool = True) -> float:
         """Force along the track [N]; f_min <= F <= f_max (0 on the side it cannot push)."""
-        err = v_ref - v
-        f = mass * (a_ff + self.kp * err + self.ki * self.integral - g_t)
-        fc = _clip(f, f_min, f_max)
-        if integrate and (fc == f or (f > f_max and err < 0.0) or (f < f_min and err > 0.0)):
-            self.integral += err * dt   # conditional integration: no windup while saturated
-        return fc
+        return speed_force(self._st, 0, self.kp, self.ki, float(mass), float(v), float(v_ref), float(a_ff),
+                           float(g_t), float(f_min), float(f_max), float(dt), bool(integrate))
 
 
 class SpinHold:
     """Gondola angle hold / spin-down by a torque on the pivot (App. H.4-H.7, one law for all)."""
 
     def __init__(self, s: SpinSettings, inertia: float):
-        self.s, self.inertia = s, inertia
-        self.target: float | None = None
-        self.integral = 0.0
-        self.rate_limit = s.rate_max
+        self.s, self.inertia = s, float(inertia)
+        self._st = np.array([np.nan, 0.0, s.rate_max])
+
+    @property
+    def target(self) -> float | None:
+        return None if np.isnan(self._st[0]) else float(self._st[0])
+
+    @property
+    def integral(self) -> float:
+        return float(self._st[1])
 
     def set_target(self, target: float, omega: float, reset_integral: bool = False) -> None:
-        self.target = target
-        # a gondola already spinning faster than the repositioning limit is slowed down along
-        # the sqrt profile instead of being snapped to the limit
-        self.rate_limit = max(self.s.rate_max, abs(omega))
-        if reset_integral:
-            self.integral = 0.0
+        spin_set_target(self._st, 0, self.s.rate_max, float(target), float(omega), bool(reset_integral))
 
     def release(self) -> None:
-        self.target = None
-        self.integral = 0.0
+        self._st[0] = np.nan
+        self._st[1] = 0.0
 
     def error(self, theta: float) -> float:
         return 0.0 if self.target is None else self.target - theta
 
     def torque(self, theta: float, omega: float, dt: float) -> float:
-        if self.target is None:
-            return 0.0
-        s, e = self.s, self.target - theta
-        self.rate_limit = max(s.rate_max, min(self.rate_limit, abs(omega)))
-        wd = math.copysign(min(s.angle_gain * abs(e), math.sqrt(2.0 * s.decel_max * abs(e)), self.rate_limit), e)
-        ew = wd - omega
-        t_max = s.accel_max * self.inertia
-        t = self.inertia * s.rate_gain * ew + self.integral
-        tc = _clip(t, -t_max, t_max)
-        if tc == t:
-            self.integral = _clip(self.integral + self.inertia * s.integral_gain * ew * dt, -t_max, t_max)
-        return tc
+        s = self.s
+        return spin_torque(self._st, 0, s.angle_gain, s.rate_gain, s.integral_gain, s.rate_max, s.decel_max,
+                           s.accel_max, self.inertia, float(theta), float(omega), float(dt))
 
 
-def brake_target(theta: float, omega: float, decel: float) -> float:
+@njit
+def brake_target(theta, omega, decel):
     """Equilibrium orientation (multiple of pi) the spin-down ends at (App. H.4, AngleFunc).
 
     The next multiple of pi at or beyond the stopping angle theta + omega|omega|/(2 decel),
@@ -175,12 +229,189 @@ class ControlOutput:
     v_ref: float = math.nan   # m/s: the speed the drives/brakes track; nan where the car rolls free
 
 
+def section_table(sections) -> np.ndarray:
+    """(n, 8) table of the sorted sections: type code (-1: no controller), s range, parameters."""
+    tab = np.zeros((len(sections), 8))
+    for i, sec in enumerate(sections):
+        p = sec.params
+        tab[i] = (SECTION_TYPES.index(sec.type) if sec.type in SECTION_TYPES else -1, sec.s_start, sec.s_end,
+                  float(p.get("target_speed", 4.0)), float(p.get("accel", 2.0)), float(p.get("chain_speed", 4.0)),
+                  float(p.get("decel", 2.0)), float(p.get("exit_speed", 1.0)))
+    return tab
+
+
+def settings_vector(cfg: ControlSettings, mass, inertia, length, s0) -> np.ndarray:
+    sp, sn = cfg.speed, cfg.spin
+    return np.array([sp.gain, sp.integral_gain, sp.drive_accel_max, sp.chain_accel_max, sp.chain_catch_accel,
+                     sp.brake_decel_max, sp.brake_exit_margin, sp.brake_length_use, sp.station_creep_speed,
+                     sp.hold_gain, sp.stop_speed, sp.stall_speed, sn.angle_gain, sn.rate_gain, sn.integral_gain,
+                     sn.rate_max, sn.decel_max, sn.accel_max, sn.settled_angle, sn.settled_rate,
+                     cfg.ride.settle_time, mass, inertia, length, s0, s0 + length], dtype=float)
+
+
+@njit
+def section_at(sec, length, s):
+    sw = s % length
+    for i in range(sec.shape[0]):
+        if sec[i, S_START] <= sw < sec[i, S_END]:
+            return i
+    return sec.shape[0] - 1
+
+
+@njit
+def _set_spin(cs, k, target, omega, reset):
+    spin_set_target(cs, C_TARGET, k[K_RMAX], target, omega, reset)
+
+
+@njit
+def _enter(cs, sec, k, i, t, s, v, theta, omega):
+    prev = int(cs[C_CUR])
+    if prev >= 0 and sec[prev, S_TYPE] != GRAVITY:
+        cs[C_LASTCTL] = prev
+    cs[C_CUR] = i
+    cs[C_ET], cs[C_ES], cs[C_EV] = t, s, v
+    cs[C_SPEED_I] = 0.0
+    typ = sec[i, S_TYPE]
+    free = np.isnan(cs[C_TARGET])
+    if typ == BRAKE:
+        _set_spin(cs, k, brake_target(theta, omega, k[K_DMAX]), omega, True)
+    elif typ == TURN and free:
+        _set_spin(cs, k, brake_target(theta, omega, k[K_DMAX]), omega, True)
+    elif typ == ENTRY:
+        _set_spin(cs, k, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, False)
+    elif (typ == EXIT or typ == LIFT) and free:
+        _set_spin(cs, k, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, True)
+    a_b = sec[i, S_DECEL]
+    if typ == BRAKE:
+        aim = max(sec[i, S_EXIT] - k[K_MARGIN], 0.0)
+        length = k[K_USE] * (sec[i, S_END] - sec[i, S_START])
+        need = (v * v - aim * aim) / (2.0 * length) if v > aim else 0.0
+        # s of this lap where the aim speed is reached (s is unwrapped)
+        cs[C_AIM], cs[C_DECEL] = aim, max(a_b, need)
+        cs[C_SAIM] = s + (sec[i, S_START] + length - (s % k[K_LEN]))
+
+
+@njit
+def _speed(cs, k, m, v, v_ref, a_ff, g_t, f_min, f_max, dt, integrate):
+    return speed_force(cs, C_SPEED_I, k[K_GAIN], k[K_IGAIN], m, v, v_ref, a_ff, g_t, f_min, f_max, dt, integrate)
+
+
+@njit
+def _force(cs, sec, k, i, t, dt, s, v, g_t, lap_done):
+    m, typ = k[K_MASS], sec[i, S_TYPE]
+    tau = t - cs[C_ET]
+    if typ == EXIT and not lap_done:
+        target, acc = sec[i, S_TARGET], sec[i, S_ACCEL]
+        v_ref = min(target, max(cs[C_EV], 0.0) + acc * tau)
+        a_ff = acc if v_ref < target else 0.0
+        cs[C_VREF] = v_ref
+        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, m * k[K_DRIVE], dt, True)
+    if typ == LIFT:
+        chain = sec[i, S_CHAIN]
+        # bumpless catch: a car slower than the chain is brought up to it along a ramp
+        v_ref = min(chain, max(cs[C_EV], 0.0) + k[K_CATCH] * tau)
+        a_ff = k[K_CATCH] if v_ref < chain else 0.0
+        cs[C_VREF] = v_ref
+        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, m * k[K_CHAIN], dt, True)
+    if typ == BRAKE:
+        # distance profile: decelerate at a_b so as to reach the aim speed at s_aim and hold
+        # it to the end; a car slower than the profile rolls free (never stalls on the brake)
+        aim, a_b = cs[C_AIM], cs[C_DECEL]
+        v_ref = math.sqrt(aim * aim + 2.0 * a_b * max(cs[C_SAIM] - s, 0.0))
+        a_ff = -a_b if (v_ref > aim and v >= v_ref) else 0.0
+        cs[C_VREF] = v_ref        # an upper bound: a slower car rolls free
+        return _speed(cs, k, m, v, v_ref, a_ff, g_t, -m * k[K_BRAKE], 0.0, dt, True)
+    if typ == ENTRY or (typ == EXIT and lap_done):
+        return _station_stop(cs, sec, k, i, dt, s, v, g_t)
+    return 0.0
+
+
+@njit
+def _station_stop(cs, sec, k, i, dt, s, v, g_t):
+    """Station tyres: brake along sqrt(2 a d) to the stop at s_start, creep a slow car on."""
+    m = k[K_MASS]
+    d = k[K_SSTOP] - s
+    if cs[C_HOLD] == 0.0 and (d <= 0.0 or (abs(v) < k[K_STOP] and d < 0.05)):
+        cs[C_HOLD] = 1.0
+    if cs[C_HOLD] != 0.0:   # parking brake: opposes motion and the pull of gravity
+        cs[C_VREF] = 0.0
+        return _clip(-m * (k[K_HOLD] * v + g_t), -m * k[K_BRAKE], m * k[K_BRAKE])
+    a_b = sec[i, S_DECEL]
+    v_prof = math.sqrt(2.0 * a_b * max(d, 0.0))
+    cs[C_VREF] = v_prof
+    if v > v_prof:
+        return _speed(cs, k, m, v, v_prof, -a_b, g_t, -m * k[K_BRAKE], 0.0, dt, False)
+    v_creep = min(v_prof, k[K_CREEP])
+    if v < v_creep:
+        cs[C_VREF] = v_creep
+        return _speed(cs, k, m, v, v_creep, 0.0, g_t, 0.0, m * k[K_DRIVE], dt, False)
+    return 0.0
+
+
+@njit
+def _stall(cs, sec, k, i, t, v, lap_done):
+    typ = sec[i, S_TYPE]
+    if typ == ENTRY or (typ == EXIT and (lap_done or t - cs[C_ET] < 3.0)):
+        return 0
+    if v >= k[K_STALL]:
+        return 0
+    if typ == LIFT:
+        return STALL_LIFT
+    prev = int(cs[C_LASTCTL])
+    if typ == GRAVITY and prev >= 0 and sec[prev, S_TYPE] == LIFT and cs[C_CREST] == 0.0:
+        return STALL_CREST
+    return STALL
+
+
+@njit
+def _finished(cs, k, t, v, theta, omega):
+    err = 0.0 if np.isnan(cs[C_TARGET]) else cs[C_TARGET] - theta
+    settled = (cs[C_HOLD] != 0.0 and abs(v) < k[K_STOP] and abs(err) < k[K_SA] and abs(omega) < k[K_SR])
+    if not settled:
+        cs[C_SETTLED] = np.nan
+        return False
+    if np.isnan(cs[C_SETTLED]):
+        cs[C_SETTLED] = t
+    return t - cs[C_SETTLED] >= k[K_SETTLE]
+
+
+@njit
+def control_update(cs, sec, k, t, dt, s, v, g_t, theta, omega):
+    """One step of the whole-cycle controller (state cs in place): force, torque, v_ref, done
+    into cs[C_F], cs[C_T], cs[C_VREF], cs[C_DONE]. Returns 0, or a STALL_* code (the caller
+    raises the message: :meth:`RideController.stall_message`)."""
+    i = section_at(sec, k[K_LEN], s)
+    lap_done = s - k[K_S0] > 0.5 * k[K_LEN]
+    if i != int(cs[C_CUR]):
+        _enter(cs, sec, k, i, t, s, v, theta, omega)
+    typ = sec[i, S_TYPE]
+    if typ == LIFT:
+        cs[C_CREST] = 0.0
+    elif g_t > 0.5:            # going downhill: past a crest
+        cs[C_CREST] = 1.0
+    code = _stall(cs, sec, k, i, t, v, lap_done)
+    if code:
+        return code
+    cs[C_VREF] = np.nan
+    f = _force(cs, sec, k, i, t, dt, s, v, g_t, lap_done)
+    if typ == GRAVITY:
+        cs[C_TARGET] = np.nan
+        cs[C_SPIN_I] = 0.0
+    tq = spin_torque(cs, C_TARGET, k[K_AG], k[K_RG], k[K_SIG], k[K_RMAX], k[K_DMAX], k[K_AMAX], k[K_INERTIA],
+                     theta, omega, dt)
+    done = _finished(cs, k, t, v, theta, omega)
+    cs[C_F], cs[C_T], cs[C_DONE] = f, tq, 1.0 if done else 0.0
+    return 0
+
+
 class RideController:
     """The whole cycle: station exit, lift, gravity run, brake, turnaround, station entry.
 
     ``sections``: list of coaster_mj.track.Section over [0, track_length); ``s`` given to
     :meth:`update` is the unwrapped heartline arc length of the beam CoM projection (it
-    grows past the track length on the way back into the station).
+    grows past the track length on the way back into the station). The state lives in
+    ``state`` (slots C_*), the sections in ``table``, settings in ``k``: the compiled ride loop
+    steps them with the same :func:`control_update` as :meth:`update`.
     """
 
     def __init__(self, sections, track_length: float, s_start: float, mass: float,
@@ -189,145 +420,51 @@ class RideController:
         self.sections = sorted(sections, key=lambda x: x.s_start)
         self.length, self.s0, self.mass = track_length, s_start, mass
         self.cfg = settings
-        self.speed = SpeedTracker(settings.speed)
-        self.spin = SpinHold(settings.spin, spin_inertia)
         self.s_stop = s_start + track_length
+        self.table = section_table(self.sections)
+        self.k = settings_vector(settings, float(mass), float(spin_inertia), float(track_length), float(s_start))
         first = self.section_at(s_start)
         if first.type != "station_exit" and not moving_start:   # a car placed moving may start anywhere
             raise CoasterError(f"sections.toml: the car starts at s = {s_start:.2f} m in a {first.type!r} "
                                "section; it must start in the station_exit section")
-        self.current = None
-        self.entry = {}          # values at the entry of the current section
-        self.holding = False
-        self.settled_since: float | None = None
-        self.last_control = None  # the last controlled section passed (for messages)
-        self.crest_passed = False  # the car has gone downhill since the last lift
-        self.spin.set_target(2.0 * math.pi * round(theta_start / (2.0 * math.pi)), 0.0)
+        self.state = np.zeros(N_STATE)
+        self.state[[C_CUR, C_TARGET, C_SETTLED, C_LASTCTL, C_VREF]] = (-1.0, np.nan, np.nan, -1.0, np.nan)
+        self.state[C_RATE_LIM] = settings.spin.rate_max
+        spin_set_target(self.state, C_TARGET, settings.spin.rate_max,
+                        2.0 * math.pi * round(theta_start / (2.0 * math.pi)), 0.0, False)
 
     def section_at(self, s: float):
-        sw = s % self.length
-        for sec in self.sections:
-            if sec.s_start <= sw < sec.s_end:
-                return sec
-        return self.sections[-1]
+        return self.sections[section_at(self.table, float(self.length), float(s))]
+
+    @property
+    def holding(self) -> bool:
+        return bool(self.state[C_HOLD])
+
+    @property
+    def current(self):
+        i = int(self.state[C_CUR])
+        return self.sections[i] if i >= 0 else None
 
     # -- per step -------------------------------------------------------------------------
     def update(self, t: float, dt: float, s: float, v: float, g_t: float,
                theta: float, omega: float) -> ControlOutput:
-        sec = self.section_at(s)
-        lap_done = s - self.s0 > 0.5 * self.length
-        if sec is not self.current:
-            self._enter(sec, t, s, v, theta, omega)
-        if sec.type == "lift":
-            self.crest_passed = False
-        elif g_t > 0.5:            # going downhill: past a crest
-            self.crest_passed = True
-        self._check_stall(sec, t, s, v, lap_done)
-        self.v_ref = math.nan
-        f = self._force(sec, t, dt, s, v, g_t, lap_done)
-        if sec.type == "gravity":
-            self.spin.release()
-        tq = self.spin.torque(theta, omega, dt)
-        done = self._finished(t, sec, lap_done, v, theta, omega)
-        return ControlOutput(f, tq, sec.type, done, self.v_ref)
+        st = self.state
+        code = control_update(st, self.table, self.k, float(t), float(dt), float(s), float(v), float(g_t),
+                              float(theta), float(omega))
+        if code:
+            raise CoasterError(self.stall_message(code, t, s))
+        return ControlOutput(float(st[C_F]), float(st[C_T]), self.current.type, bool(st[C_DONE]),
+                             float(st[C_VREF]))
 
-    def _enter(self, sec, t, s, v, theta, omega) -> None:
-        prev = self.current
-        if prev is not None and prev.type != "gravity":
-            self.last_control = prev
-        self.current = sec
-        self.entry = {"t": t, "s": s, "v": v}
-        self.speed.reset()
-        sp = self.cfg.spin
-        if sec.type == "brake":
-            self.spin.set_target(brake_target(theta, omega, sp.decel_max), omega, reset_integral=True)
-        elif sec.type == "turnaround" and self.spin.target is None:
-            self.spin.set_target(brake_target(theta, omega, sp.decel_max), omega, reset_integral=True)
-        elif sec.type == "station_entry":
-            self.spin.set_target(2.0 * math.pi * round(theta / (2.0 * math.pi)), omega)
-        elif sec.type in ("station_exit", "lift") and self.spin.target is None:
-            self.spin.set_target(2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, reset_integral=True)
-        a_b = float(sec.params.get("decel", 2.0))
-        if sec.type == "brake":
-            aim = max(float(sec.params.get("exit_speed", 1.0)) - self.cfg.speed.brake_exit_margin, 0.0)
-            length = self.cfg.speed.brake_length_use * (sec.s_end - sec.s_start)
-            need = (v * v - aim * aim) / (2.0 * length) if v > aim else 0.0
-            # s of this lap where the aim speed is reached (s is unwrapped)
-            s_aim = s + (sec.s_start + length - (s % self.length))
-            self.entry.update(aim=aim, decel=max(a_b, need), s_aim=s_aim)
-
-    def _force(self, sec, t, dt, s, v, g_t, lap_done) -> float:
-        m, sp, typ = self.mass, self.cfg.speed, sec.type
-        tau = t - self.entry["t"]
-        if typ == "station_exit" and not lap_done:
-            target = float(sec.params.get("target_speed", 4.0))
-            acc = float(sec.params.get("accel", 2.0))
-            v_ref = min(target, max(self.entry["v"], 0.0) + acc * tau)
-            a_ff = acc if v_ref < target else 0.0
-            self.v_ref = v_ref
-            return self.speed.force(m, v, v_ref, a_ff, g_t, 0.0, m * sp.drive_accel_max, dt)
-        if typ == "lift":
-            chain = float(sec.params.get("chain_speed", 4.0))
-            # bumpless catch: a car slower than the chain is brought up to it along a ramp
-            v_ref = min(chain, max(self.entry["v"], 0.0) + sp.chain_catch_accel * tau)
-            a_ff = sp.chain_catch_accel if v_ref < chain else 0.0
-            self.v_ref = v_ref
-            return self.speed.force(m, v, v_ref, a_ff, g_t, 0.0, m * sp.chain_accel_max, dt)
-        if typ == "brake":
-            # distance profile: decelerate at a_b so as to reach the aim speed at s_aim and hold
-            # it to the end; a car slower than the profile rolls free (never stalls on the brake)
-            aim, a_b = self.entry["aim"], self.entry["decel"]
-            v_ref = math.sqrt(aim * aim + 2.0 * a_b * max(self.entry["s_aim"] - s, 0.0))
-            a_ff = -a_b if (v_ref > aim and v >= v_ref) else 0.0
-            self.v_ref = v_ref        # an upper bound: a slower car rolls free
-            return self.speed.force(m, v, v_ref, a_ff, g_t, -m * sp.brake_decel_max, 0.0, dt)
-        if typ == "station_entry" or (typ == "station_exit" and lap_done):
-            return self._station_stop(sec, dt, s, v, g_t)
-        return 0.0
-
-    def _station_stop(self, sec, dt, s, v, g_t) -> float:
-        """Station tyres: brake along sqrt(2 a d) to the stop at s_start, creep a slow car on."""
-        m, sp = self.mass, self.cfg.speed
-        d = self.s_stop - s
-        if not self.holding and (d <= 0.0 or (abs(v) < sp.stop_speed and d < 0.05)):
-            self.holding = True
-        if self.holding:   # parking brake: opposes motion and the pull of gravity
-            self.v_ref = 0.0
-            return _clip(-m * (sp.hold_gain * v + g_t), -m * sp.brake_decel_max, m * sp.brake_decel_max)
-        a_b = float(sec.params.get("decel", 2.0))
-        v_prof = math.sqrt(2.0 * a_b * max(d, 0.0))
-        self.v_ref = v_prof
-        if v > v_prof:
-            return self.speed.force(m, v, v_prof, -a_b, g_t, -m * sp.brake_decel_max, 0.0, dt, integrate=False)
-        v_creep = min(v_prof, sp.station_creep_speed)
-        if v < v_creep:
-            self.v_ref = v_creep
-            return self.speed.force(m, v, v_creep, 0.0, g_t, 0.0, m * sp.drive_accel_max, dt, integrate=False)
-        return 0.0
-
-    def _check_stall(self, sec, t, s, v, lap_done) -> None:
-        sp = self.cfg.speed
-        if sec.type == "station_entry" or (sec.type == "station_exit" and (lap_done or t - self.entry["t"] < 3.0)):
-            return
-        if v >= sp.stall_speed:
-            return
+    def stall_message(self, code: int, t: float, s: float) -> str:
+        """The error text of a STALL_* code of :func:`control_update` (state as it stopped)."""
+        sp, sec = self.cfg.speed, self.current
         where = f"s = {s % self.length:.2f} m ({sec.type} section {sec.s_start:g}-{sec.s_end:g} m, t = {t:.1f} s)"
-        if sec.type == "lift":
-            raise CoasterError(f"the lift cannot carry the car to the crest: the car stalled at {where}; "
-                               f"the chain force limit is {self.mass * sp.chain_accel_max:.0f} N")
-        prev = self.last_control
-        if sec.type == "gravity" and prev is not None and prev.type == "lift" and not self.crest_passed:
-            raise CoasterError(f"the lift does not carry the car over the crest: the car stopped at {where}, "
-                               f"after the lift section ended at s = {prev.s_end:g} m")
-        raise CoasterError(f"the car stalled at {where}")
-
-    def _finished(self, t, sec, lap_done, v, theta, omega) -> bool:
-        sp = self.cfg.spin
-        settled = (self.holding and abs(v) < self.cfg.speed.stop_speed
-                   and abs(self.spin.error(theta)) < sp.settled_angle and abs(omega) < sp.settled_rate)
-        if not settled:
-            self.settled_since = None
-            return False
-        if self.settled_since is None:
-            self.settled_since = t
-        return t - self.settled_since >= self.cfg.ride.settle_time
+        if code == STALL_LIFT:
+            return (f"the lift cannot carry the car to the crest: the car stalled at {where}; "
+                    f"the chain force limit is {self.mass * sp.chain_accel_max:.0f} N")
+        if code == STALL_CREST:
+            prev = self.sections[int(self.state[C_LASTCTL])]
+            return (f"the lift does not carry the car over the crest: the car stopped at {where}, "
+                    f"after the lift section ended at s = {prev.s_end:g} m")
+        return f"the car stalled at {where}"

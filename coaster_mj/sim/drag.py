@@ -27,6 +27,7 @@ from scipy.interpolate import CubicSpline
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.jit import njit
 
 
 class PiecewiseCubic:
@@ -36,6 +37,8 @@ class PiecewiseCubic:
         self.spline = CubicSpline(np.asarray(x, float), np.asarray(y, float), bc_type=bc_type)
         self.x = [float(v) for v in self.spline.x]
         self.c = self.spline.c.T.tolist()        # per interval: [c3, c2, c1, c0]
+        self.xa = np.array(self.x)               # the same as arrays, for the compiled ride loop
+        self.ca = np.array(self.c)
 
     def __call__(self, x):
         if np.ndim(x):
@@ -45,6 +48,41 @@ class PiecewiseCubic:
         h = x - self.x[i]
         c3, c2, c1, c0 = self.c[i]
         return ((c3 * h + c2) * h + c1) * h + c0
+
+
+@njit
+def cubic_at(xs, cs, x):
+    """:class:`PiecewiseCubic` at a scalar x (the same arithmetic), compiled."""
+    n = len(xs)
+    x = min(max(x, xs[0]), xs[n - 1])
+    i = 0
+    while i < n and xs[i] <= x:      # bisect_right
+        i += 1
+    i = min(max(i - 1, 0), n - 2)
+    h = x - xs[i]
+    return ((cs[i, 0] * h + cs[i, 1]) * h + cs[i, 2]) * h + cs[i, 3]
+
+
+@njit
+def folded_deg(alpha):
+    """:func:`folded_angle` of a scalar, compiled (math.degrees is x * (180 / pi) in CPython)."""
+    a = (alpha * (180.0 / math.pi)) % 180.0
+    return 180.0 - a if a > 90.0 else a
+
+
+@njit
+def drag_forces(x0, c0, x90, c90, xa, ca, rho, cd_chassis, area_chassis, v_g, alpha, v_c):
+    """(gondola, chassis) drag magnitudes [N] of :meth:`DragModel.gondola_force` and
+    :meth:`DragModel.chassis_force` (eq. 2.6, same arithmetic), for the compiled ride loop."""
+    a = folded_deg(alpha)
+    t = a / 90.0
+    w = t * t * (3.0 - 2.0 * t)
+    va = abs(v_g)
+    k0, k90 = cubic_at(x0, c0, va), cubic_at(x90, c90, va)
+    cd = k0 + (k90 - k0) * w
+    dg = 0.5 * rho * cd * v_g * v_g * cubic_at(xa, ca, a)
+    dc = 0.5 * rho * cd_chassis * v_c * v_c * area_chassis
+    return dg, dc
 
 
 @dataclass
@@ -82,6 +120,11 @@ class DragModel:
     def chassis_force(self, v):
         """Chassis + bogies drag magnitude [N] (eq. 2.6, constant C_D and A)."""
         return drag_force(v, self.cd_chassis, self.area_chassis, self.rho)
+
+    def kernel_args(self) -> tuple:
+        """The arguments of :func:`drag_forces` before the speeds and angle."""
+        return (self.cd_0.xa, self.cd_0.ca, self.cd_90.xa, self.cd_90.ca, self.area.xa, self.area.ca,
+                self.rho, self.cd_chassis, self.area_chassis)
 
 
 def drag_force(v, cd, area, rho=1.2):

@@ -26,7 +26,7 @@ from scipy.special import ellipe, ellipk
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
-from coaster_mj.jit import vectorize
+from coaster_mj.jit import njit, vectorize
 
 WHEEL_TYPES = ("running", "guide", "upstop")
 
@@ -181,18 +181,75 @@ def wheel_speed_rpm(v, Rx: float):
 def _speed_factors(n, brg: Bearing, lub: Lubrication):
     """Load-independent SKF factors at speed n [r/min]: (M_rr / G_rr [-], mu_sl [-])."""
     nu, dm = lub.viscosity, brg.dm
-    if isinstance(n, float):      # per-step scalar path, same formulas in plain floats
-        n = abs(n)
-        phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)
-        phi_rs = math.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))
-        phi_bl = math.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)
-        return phi_ish * phi_rs * (nu * n) ** 0.6, phi_bl * lub.mu_bl + (1.0 - phi_bl) * lub.mu_EHL
+    if isinstance(n, float):      # per-step scalar path, same formulas compiled
+        return speed_factors(n, brg.d, brg.D, nu, lub.K_rs, lub.K_Z, lub.mu_bl, lub.mu_EHL)
     n = np.abs(np.asarray(n, dtype=float))
     phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)                        # eq. F.3
     phi_rs = np.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))  # F.6
     phi_bl = np.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)                                     # eq. F.11
     mu_sl = phi_bl * lub.mu_bl + (1.0 - phi_bl) * lub.mu_EHL                            # eq. F.10
     return phi_ish * phi_rs * (nu * n) ** 0.6, mu_sl
+
+
+@njit
+def speed_factors(n, d, D, nu, K_rs, K_Z, mu_bl, mu_EHL):
+    """Scalar :func:`_speed_factors` (eq. F.3, F.6, F.10, F.11): (M_rr / G_rr, mu_sl) at n [r/min]."""
+    dm = 0.5 * (d + D)
+    n = abs(n)
+    phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)
+    phi_rs = math.exp(-K_rs * nu * n * (d + D) * math.sqrt(K_Z / (2.0 * (D - d))))
+    phi_bl = math.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)
+    return phi_ish * phi_rs * (nu * n) ** 0.6, phi_bl * mu_bl + (1.0 - phi_bl) * mu_EHL
+
+
+@njit
+def bearing_moment_scalar(Fr, Fa, n, brg, lub):
+    """Scalar :func:`bearing_moment` [N m]; brg = (d, D, R1, R2, S1, S2, Y), lub = (nu, K_rs,
+    K_Z, mu_bl, mu_EHL) as arrays (:func:`bearing_vector`, :func:`lubrication_vector`)."""
+    Fr, Fa = abs(Fr), abs(Fa)
+    d, D, R1, R2, S1, S2, Y = brg[0], brg[1], brg[2], brg[3], brg[4], brg[5], brg[6]
+    rr_speed, mu_sl = speed_factors(n, d, D, lub[0], lub[1], lub[2], lub[3], lub[4])
+    dm = 0.5 * (d + D)
+    G_rr = R1 * dm**2.38 * (Fr + R2 * Y * Fa) ** 0.31
+    G_sl = S1 * dm**0.82 * (Fr + S2 * Y * Fa)
+    return 1e-3 * (rr_speed * G_rr + G_sl * mu_sl)
+
+
+@njit
+def pivot_moment_scalar(F_radial, F_axial, omega, brg, lub, n_bearings):
+    """Scalar :func:`pivot_bearing_moment` [N m] (same arithmetic), for the compiled ride loop."""
+    n, Fr = 60.0 * abs(omega) / (2.0 * math.pi), abs(F_radial) / n_bearings
+    loaded = bearing_moment_scalar(Fr, F_axial, n, brg, lub)
+    others = (n_bearings - 1) * bearing_moment_scalar(Fr, 0.0, n, brg, lub)
+    return loaded + others
+
+
+@njit
+def wheel_bearing_coeffs(v, brgs, radius, lub, nb, tidx, A, B):
+    """:meth:`WheelFrictionModel.bearing_coeffs` into A, B (per wheel), compiled: brgs (3, 7)
+    the bearings of the three wheel types, radius (3,) their radii, tidx the wheel types."""
+    a3 = np.empty(3)
+    b3 = np.empty(3)
+    for j in range(3):
+        brg, Rx = brgs[j], radius[j]
+        d, D = brg[0], brg[1]
+        dm = 0.5 * (d + D)
+        rr_speed, mu_sl = speed_factors(60.0 * abs(v) / (2.0 * math.pi * Rx), d, D, lub[0], lub[1], lub[2],
+                                        lub[3], lub[4])
+        # n_b bearings at N/n_b each: sum of G_rr ~ n_b^(1-0.31) N^0.31, of G_sl ~ N
+        a3[j] = 1e-3 * rr_speed * brg[2] * dm**2.38 * nb ** (1.0 - 0.31) / Rx
+        b3[j] = 1e-3 * brg[4] * dm**0.82 * mu_sl / Rx
+    for w in range(len(tidx)):
+        A[w] = a3[tidx[w]]
+        B[w] = b3[tidx[w]]
+
+
+def bearing_vector(b: Bearing) -> np.ndarray:
+    return np.array([b.d, b.D, b.R1, b.R2, b.S1, b.S2, b.Y], dtype=float)
+
+
+def lubrication_vector(lub: Lubrication) -> np.ndarray:
+    return np.array([lub.viscosity, lub.K_rs, lub.K_Z, lub.mu_bl, lub.mu_EHL], dtype=float)
 
 
 def bearing_moment(Fr, Fa, n, brg: Bearing, lub: Lubrication = Lubrication()):

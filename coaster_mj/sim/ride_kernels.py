@@ -10,6 +10,8 @@ more than MuJoCo's RK4 (measured on this machine, issue 8).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from coaster_mj.jit import copy_into, njit
@@ -185,3 +187,55 @@ def max_drift(efc_pos):
     for k in range(len(efc_pos) // 2):
         m = max(m, np.sqrt(efc_pos[2 * k] ** 2 + efc_pos[2 * k + 1] ** 2))
     return m
+
+
+@njit
+def _split(x):
+    t = x * 134217729.0          # Veltkamp split: 2^27 + 1
+    hi = t - (t - x)
+    return hi, x - hi
+
+
+@njit
+def _two_prod(x, y):
+    xh, xl = _split(x)
+    yh, yl = _split(y)
+    p = xh * yh
+    q = xh * yl + xl * yh
+    z = p + q
+    return z, p - z + q + xl * yl
+
+
+@njit
+def norm3(a, b, c, n):
+    """math.hypot(a, b[, c]) (n = 2 or 3 arguments) with CPython 3.11's arithmetic (its
+    ``vector_norm``: scaled, compensated sum of squares and one differential correction), so the
+    compiled ride equals the Python-stepped one bit for bit; a plain sqrt(a^2 + b^2 + c^2)
+    differs in the last bit for ~19 % of vectors (measured)."""
+    v0, v1, v2 = abs(a), abs(b), abs(c) if n == 3 else 0.0
+    mx = max(v0, max(v1, v2))
+    if np.isinf(mx):
+        return mx
+    if np.isnan(v0) or np.isnan(v1) or np.isnan(v2):
+        return np.nan
+    if mx == 0.0:
+        return mx
+    e = math.frexp(mx)[1]
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for i in range(n):
+        x = (v0 if i == 0 else v1 if i == 1 else v2) * scale
+        hi, lo = _two_prod(x, x)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_prod(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    x = csum - 1.0 + (frac1 + frac2)
+    h += x / (2.0 * h)
+    return h / scale
