@@ -28,7 +28,66 @@ _C = (0.0, 0.5, 0.5, 1.0)                            # RK4 stage offsets
 
 
 class SimulationError(CoasterError):
-    """The run went unstable (NaN, follower drift); names time and s."""
+    """The run went unstable (NaN, follower drift, a MuJoCo warning); names time and s."""
+
+
+# -- step guards (shared by the Python step and the compiled ride loop) ------------------------
+# Codes of :func:`guard_stage` / :func:`guard_applied`; 100 + k: MuJoCo warning k counted.
+GUARD_OK, GUARD_NEFC, GUARD_NAN, GUARD_DRIFT, GUARD_APPLIED, GUARD_WARNING = 0, 1, 2, 3, 4, 100
+N_ROWS = 16          # the rail rows: the kernels rely on exactly these in the efc arena
+
+
+@njit
+def guard_stage(nefc, efc_pos, warnings, warn0, max_drift):
+    """Cheap checks after a forward stage: the constraint count (the kernels read the 16 rail
+    rows at fixed places in the efc arena: another count would move them), MuJoCo's warning
+    counters (compared with their values at the start, ``warn0``; MuJoCo 4.1 repairs a bad
+    acceleration itself, so a NaN shows only there or in the inputs), NaN and the followers'
+    distance from their rails (row violation >= max_drift). Returns a GUARD_* code."""
+    if nefc[0] != N_ROWS:
+        return GUARD_NEFC
+    for k in range(len(warnings)):
+        if warnings[k] != warn0[k]:
+            return GUARD_WARNING + k
+    viol = 0.0
+    for i in range(N_ROWS):
+        a = abs(efc_pos[i])
+        if not a == a:
+            return GUARD_NAN
+        viol = max(viol, a)
+    return GUARD_DRIFT if not viol < max_drift else GUARD_OK
+
+
+@njit
+def guard_applied(xfrc, qfrc):
+    """NaN or inf in the applied forces (a callback's): MuJoCo 4.1 would zero the acceleration
+    of such a step without a warning (measured), so they are caught before it."""
+    for i in range(xfrc.shape[0]):
+        for j in range(6):
+            if not np.isfinite(xfrc[i, j]):
+                return GUARD_APPLIED
+    for i in range(len(qfrc)):
+        if not np.isfinite(qfrc[i]):
+            return GUARD_APPLIED
+    return GUARD_OK
+
+
+def guard_error(code: int, sim) -> SimulationError:
+    """The SimulationError of a GUARD_* code, naming t and s of the step (state as it stopped)."""
+    d = sim.data
+    where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
+    if code == GUARD_NEFC:
+        return SimulationError(f"t = {sim.t:.4f} s: {d.nefc} constraint rows instead of the {N_ROWS} rail rows "
+                               "(the model must have no contacts, joint limits or friction loss)")
+    if code >= GUARD_WARNING:
+        name = mjc.WARNING_NAMES[code - GUARD_WARNING]
+        return SimulationError(f"{where}: MuJoCo warning {name} (info {d.warning.lastinfo[code - GUARD_WARNING]})"
+                               + (": NaN or inf in the state" if "BAD" in name else ""))
+    if code == GUARD_APPLIED:
+        return SimulationError(f"{where}: NaN or inf in the applied forces (a callback's)")
+    viol = float(np.abs(d.efc_pos[:N_ROWS]).max())
+    what = "NaN in the state" if not np.isfinite(viol) else f"follower {viol * 1e3:.2f} mm off its rail"
+    return SimulationError(f"{where}: {what} (limit {sim.max_drift * 1e3:.1f} mm)")
 
 
 class StepContext:
@@ -166,6 +225,8 @@ class Simulation:
         self._applied = False
         self.steps = 0
         self._ctx = StepContext(self)
+        self.views = mjc.data_views(d)
+        self.compiled_callback = None     # (address, params) of Simulation.add_compiled_callback
         self._beam_com_x = float(vehicle.bodies["beam"].com[0])
         self._follower_x = np.array([f.point[0] for f in vehicle.followers()])
         self.place(s0, v0, spin, spin_rate)
@@ -175,6 +236,7 @@ class Simulation:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
         place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
         self.follower_forces[:] = -self.data.efc_force[:16].reshape(8, 2) * self.anchors.sign
+        self.warn0 = self.data.warning.number.copy()      # counters at the start (guard_stage)
         self._fresh = True
         self._since = 1
 
@@ -202,7 +264,21 @@ class Simulation:
         return float(d.xmat[self._b_beam].reshape(3, 3)[:, 0] @ d.qvel[da:da + 3])
 
     def add_callback(self, fn) -> None:
+        """fn(ctx: StepContext) every step, in Python (the ride then steps one step per call)."""
         self.callbacks.append(fn)
+
+    def add_compiled_callback(self, fn, params=None) -> None:
+        """A compiled per-step callback for the compiled ride loop (and :meth:`step`): a numba
+        ``cfunc`` of signature :data:`COMPILED_CALLBACK_SIG`,
+        ``void(float64 t, float64* state, float64* xfrc_applied, float64* qfrc_applied, float64* params)``,
+        called every step after the ride's own forces, before the acceleration stage. ``state``:
+        the 11 values of :func:`coaster_mj.sim.ride_kernels.ride_state` (s, v, gondola angle and
+        rate, g_t, beam CoM velocity (3), beam x axis (3)); ``xfrc_applied`` (nbody x 6) and
+        ``qfrc_applied`` (nv) are MuJoCo's arrays (add to them; cleared before the next step);
+        ``params``: the float64 array given here (kept alive by the simulation). One only."""
+        self._cb_params = np.ascontiguousarray(np.zeros(1) if params is None else params, dtype=float)
+        self._cb_fn = fn
+        self.compiled_callback = (int(fn.address), self._cb_params)
 
     def compute_loads_next_step(self) -> None:
         self._force_loads = True
@@ -234,6 +310,8 @@ class Simulation:
             self._check()
             for cb in self.callbacks:
                 cb(self._ctx)
+            if self._applied:
+                self._check_applied()
             mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
         else:
             mujoco.mj_forward(m, d)
@@ -252,22 +330,25 @@ class Simulation:
                  self._vel, self._efc, self._vsum, self.anchors.sign, self.follower_forces, want_loads,
                  *ext.args, *ext.out)
         d.time = t0 + self.dt
+        code = guard_stage(self.views["nefc"], d.efc_pos, self.views["warnings"], self.warn0, np.inf)
+        if code:
+            raise guard_error(code, self)
         if want_loads:
             self.last = ext.finish(t0, self.follower_forces)
             self._force_loads = False
         self.steps += 1
 
     def _check(self) -> None:
-        """Stop on NaN or a follower off its rail by more than max_drift (stage-1 violation)."""
-        d = self.data
-        if d.nefc != 16:
-            raise SimulationError(f"t = {self.t:.4f} s: {d.nefc} constraint rows instead of the 16 rail rows "
-                                  "(the model must have no contacts, joint limits or friction loss)")
-        viol = np.abs(d.efc_pos[:16]).max()
-        if not viol < self.max_drift:
-            what = "NaN in the state" if not np.isfinite(viol) else f"follower {viol * 1e3:.2f} mm off its rail"
-            raise SimulationError(f"simulation unstable at t = {self.t:.4f} s, s = {self.s:.3f} m: {what} "
-                                  f"(limit {self.max_drift * 1e3:.1f} mm)")
+        """Stop on NaN, a MuJoCo warning or a follower off its rail by more than max_drift
+        (stage-1 violation): :func:`guard_stage`."""
+        code = guard_stage(self.views["nefc"], self.data.efc_pos, self.views["warnings"], self.warn0, self.max_drift)
+        if code:
+            raise guard_error(code, self)
+
+    def _check_applied(self) -> None:
+        code = guard_applied(self.data.xfrc_applied, self.data.qfrc_applied)
+        if code:
+            raise guard_error(code, self)
 
     def run(self, t_end: float, stop=None, every=None) -> None:
         """Step until t >= t_end (or ``stop(ctx)`` is true); ``every(sim)`` after each step."""

@@ -83,3 +83,44 @@ def call_mppd(typingctx, fn, m, p, q, x):
                          builder.inttoptr(args[3], _VP), context.cast(builder, args[4], sig.args[4], types.float64)])
         return context.get_dummy_value()
     return types.void(fn, m, p, q, x), codegen
+
+
+FWD_POSITION = _address(_LIB, "mj_fwdPosition")             # void (m, d)
+FWD_VELOCITY = _address(_LIB, "mj_fwdVelocity")             # void (m, d)
+ENERGY_POS = _address(_LIB, "mj_energyPos")                 # void (m, d)
+ENERGY_VEL = _address(_LIB, "mj_energyVel")                 # void (m, d)
+WARNING_NAMES = tuple(mujoco.mjtWarning(i).name for i in range(len(mujoco.MjData(mujoco.MjModel.from_xml_string(
+    "<mujoco/>")).warning.number)))
+
+
+def data_views(d: mujoco.MjData) -> dict:
+    """numpy views of mjData's header scalars the compiled loop reads and writes in place:
+    ``time`` (1,) float64, ``nefc`` (1,) int32, ``warnings`` (mjNWARNING,) int32 (the counters
+    ``warning[i].number``). The bindings expose ``warning`` and ``timer`` as views; ``nefc``
+    follows ``timer[mjNTIMER]`` and ``ncon, ne, nf, nl`` in mjData (mjdata.h), ``time`` comes
+    right before ``energy``. Checked against the bindings' values here."""
+    import ctypes
+
+    import numpy as np
+    warn = d.warning.number
+    tim = d.timer.duration
+    a_nefc = tim.ctypes.data + len(tim) * tim.strides[0] + 4 * 4
+    nefc = np.ctypeslib.as_array((ctypes.c_int32 * 1).from_address(a_nefc))
+    time = np.ctypeslib.as_array((ctypes.c_double * 1).from_address(d.energy.ctypes.data - 8))
+    if int(nefc[0]) != d.nefc or float(time[0]) != d.time:
+        raise RuntimeError("coaster-mj: mjData layout differs from mjdata.h of MuJoCo "
+                           f"{mujoco.__version__} (nefc/time not where expected)")
+    return {"time": time, "nefc": nefc, "warnings": warn}
+
+
+@intrinsic
+def call_dpppp(typingctx, fn, t, a, b, c, p):
+    """fn(t, a, b, c, p) for a C function void (double, double*, double*, double*, double*) at
+    address fn: a compiled user callback of the ride loop (engine.Simulation.add_compiled_callback)."""
+    def codegen(context, builder, sig, args):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.DoubleType(), _VP, _VP, _VP, _VP])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [context.cast(builder, args[1], sig.args[1], types.float64)]
+                     + [builder.inttoptr(x, _VP) for x in args[2:]])
+        return context.get_dummy_value()
+    return types.void(fn, t, a, b, c, p), codegen

@@ -42,6 +42,7 @@ from coaster_mj.sim.friction import (
     pivot_bearing_moment,
 )
 from coaster_mj.sim.results import TimeseriesWriter, ride_columns
+from coaster_mj.sim.ride_loop import RideLoop
 from coaster_mj.sim.ride_kernels import (
     apply_forces,
     circular_mean_s,
@@ -96,6 +97,10 @@ class RideOptions:
     timestep: float | None = None  # RK4 step [s]; default [constraints] timestep (1 ms: see
     #                                scripts/timestep_study.py for why the ride keeps it)
     reanchor_every: int | None = None  # default [constraints] reanchor_every
+    callbacks: tuple = ()          # Python fn(ctx) per step (Simulation.add_callback): one step per call
+    compiled_callback: tuple | None = None   # (numba cfunc, params array): Simulation.add_compiled_callback
+    python_step: bool = False      # the Python-stepped ride (RideForces as a Simulation callback): the
+    #                                peer of the compiled loop in the tests, same numbers
 
 
 class RideForces:
@@ -122,6 +127,7 @@ class RideForces:
         self.G = assignment_matrix(self.ws, follower_names(), side)
         self.fm = WheelFrictionModel(self.ws.types, params.friction)
         self.inv_vreg = 1.0 / params.friction.v_reg
+        self.guide_contact = GUIDE_CONTACT_N
         self.j_pivot = sim.extractor.names.index("pivot")
         self.is_run = np.array([t == "running" for t in self.ws.types])
         # the other wheel of the same type on the same bogie (its pair), for the thesis-style mu
@@ -436,12 +442,20 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     cb = RideForces(sim, params, options, ctl, writer, s_start)
     if out_dir is not None:
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
-    sim.add_callback(cb)
+    if options.python_step:
+        sim.add_callback(cb)
+    for fn in options.callbacks:
+        sim.add_callback(fn)
+    if options.compiled_callback is not None:
+        sim.add_compiled_callback(*options.compiled_callback)
     wall0 = time.perf_counter()
     t_stop = params.control.ride.t_max if t_end is None else t_end
     try:
-        sim.run(t_stop, stop=lambda ctx: cb.done)
-        cb.finish()
+        if options.python_step:
+            sim.run(t_stop, stop=lambda ctx: cb.done)
+            cb.finish()
+        else:
+            RideLoop(sim, cb).run(t_stop)
     finally:
         for w in (writer, cb.body_writer):
             if w is not None:
