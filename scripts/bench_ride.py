@@ -1,8 +1,13 @@
 #!/usr/bin/env python3
-"""Ride acceptance figures and timings (issue 8), printed beside the targets.
+"""Ride acceptance figures and timings (issues 8, 19), printed beside the targets.
 
-    python scripts/bench_ride.py [--track tracks/spinner] [--out /tmp/bench_ride] [--skip-single]
+    python scripts/bench_ride.py [--track tracks/spinner] [--out /tmp/bench_ride] [--skip-single] [--skip-all]
 
+0. the ride step against a bare MuJoCo RK4 step on the same model, interleaved in one run
+   (best of --repeat): ``mj_step`` of the ride's compiled model (RK4, the car at rest on its
+   16 rail rows) in a Python loop, and the ride step (compiled loop of coaster_mj/sim/ride_loop.py:
+   re-anchoring, four RK4 stages, friction, drag, control, work, rows and their loads at
+   100 Hz) over the first --piece seconds of the cycle (target ratio <= 1.3, moonshot 1.1);
 1. one configuration alone (config 1, one process): wall time of the full cycle (target <= 15 s);
 2. `--config all`: the four configurations in parallel processes (target <= 40 s on 2 cores);
 3. per configuration: stop offset (<= 1 m), final gondola angle (<= 2 deg), lift speed
@@ -17,6 +22,7 @@ a new install, give numba an empty cache: ``NUMBA_CACHE_DIR=$(mktemp -d) python 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -27,6 +33,42 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from coaster_mj.sim.ride import simulate_configs  # noqa: E402
+
+
+def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, out: Path) -> dict:
+    """Bare mj_step vs ride step [s per step], interleaved, best of ``repeat`` (section 0)."""
+    import mujoco
+    import numpy as np
+
+    from coaster_mj.sim.engine import Simulation
+    from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride
+    from coaster_mj.track import load_track
+    from coaster_mj.vehicle.definition import load_vehicle
+
+    veh, track = load_vehicle(vehicle_path), load_track(track_path)
+    params = load_ride_params([Path(vehicle_path).parent])
+    run_ride(veh, track, 1, params, None, RideOptions(), t_end=0.02)        # compiled kernels loaded
+    sim = Simulation(veh, track, 1, s0=default_start(veh, track), loads_every=0)
+    n = int(round(piece / sim.dt))
+    bare, ride = [], []
+    out.mkdir(parents=True, exist_ok=True)
+    for _ in range(repeat):
+        m, d = sim.model, mujoco.MjData(sim.model)
+        d.qpos[:], d.mocap_pos[:] = sim.data.qpos, sim.data.mocap_pos
+        t0 = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+        bare.append((time.perf_counter() - t0) / n)
+        assert np.all(np.isfinite(d.qpos)) and np.abs(d.efc_pos[:16]).max() < 1e-3, "bare loop went astray"
+        s = run_ride(veh, track, 1, params, out, RideOptions(), t_end=piece)   # wall_s: the stepping only
+        ride.append(s["wall_s"] / s["steps"])
+    b, r = min(bare), min(ride)
+    print(f"step cost, config 1, first {piece:g} s of the cycle, best of {repeat} (load {load()}):")
+    print(f"  bare mj_step (RK4)  {b * 1e6:7.1f} us/step")
+    print(f"  ride step           {r * 1e6:7.1f} us/step   ratio {r / b:.3f} (target <= 1.3, moonshot 1.1); "
+          f"real time x{sim.dt / r:.1f}")
+    return {"ratio_ride_to_bare_step": r / b, "us_per_ride_step": r * 1e6, "us_bare_step": b * 1e6,
+            "real_time_factor_step": sim.dt / r}
 
 
 def load() -> str:
@@ -62,8 +104,14 @@ def main() -> int:
     ap.add_argument("--out", default="/tmp/bench_ride")
     ap.add_argument("--skip-single", action="store_true")
     ap.add_argument("--workers", type=int, default=4)
+    ap.add_argument("--skip-all", action="store_true")
+    ap.add_argument("--piece", type=float, default=3.0, help="seconds of the cycle timed in section 0")
+    ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
     out = Path(a.out)
+    res = step_costs(a.track, a.vehicle, a.piece, a.repeat, out / "piece")
+    res["real_time_factor"] = res["real_time_factor_step"]
+    ok = True
     if not a.skip_single:
         print(f"one configuration, one process (load {load()})")
         t0, c0 = time.perf_counter(), time.process_time()
@@ -73,11 +121,18 @@ def main() -> int:
         print(f"  config 1: {c['duration_s']:.1f} s simulated in {c['wall_s']:.1f} s ride wall, {w:.1f} s with I/O "
               f"(target <= 15 s); {c['steps']} steps, {1e6 * c['wall_s'] / c['steps']:.0f} us/step wall, "
               f"{cpu:.1f} s CPU = {100.0 * cpu / c['duration_s']:.1f} s CPU per 100 s of ride")
-    print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
-    t0 = time.perf_counter()
-    s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
-    print(f"  all four: {time.perf_counter() - t0:.1f} s wall (target <= 40 s on 2 cores)")
-    return 0 if report(s) else 1
+        res.update(real_time_factor=c["real_time_factor"], single_wall_s=c["wall_s"],
+                   single_cpu_real_time_factor=c["duration_s"] / cpu)
+    if not a.skip_all:
+        print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
+        t0 = time.perf_counter()
+        s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
+        res["all_wall_s"] = time.perf_counter() - t0
+        print(f"  all four: {res['all_wall_s']:.1f} s wall (target <= 40 s on 2 cores)")
+        ok = report(s)
+    res["load_average"] = os.getloadavg()[0]
+    print(json.dumps(res))
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

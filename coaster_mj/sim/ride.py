@@ -42,7 +42,6 @@ from coaster_mj.sim.friction import (
     pivot_bearing_moment,
 )
 from coaster_mj.sim.results import TimeseriesWriter, ride_columns
-from coaster_mj.sim.ride_loop import RideLoop
 from coaster_mj.sim.ride_kernels import (
     apply_forces,
     circular_mean_s,
@@ -53,6 +52,7 @@ from coaster_mj.sim.ride_kernels import (
     ride_state,
     wheel_forces,
 )
+from coaster_mj.sim.ride_loop import RideLoop
 from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
 
 G = 9.80665
