@@ -50,25 +50,31 @@ def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, ou
     run_ride(veh, track, 1, params, None, RideOptions(), t_end=0.02)        # compiled kernels loaded
     sim = Simulation(veh, track, 1, s0=default_start(veh, track), loads_every=0)
     n = int(round(piece / sim.dt))
-    bare, ride = [], []
+    bare, ride, bare_cpu, ride_cpu = [], [], [], []
     out.mkdir(parents=True, exist_ok=True)
     for _ in range(repeat):
         m, d = sim.model, mujoco.MjData(sim.model)
         d.qpos[:], d.mocap_pos[:] = sim.data.qpos, sim.data.mocap_pos
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n):
             mujoco.mj_step(m, d)
         bare.append((time.perf_counter() - t0) / n)
+        bare_cpu.append((time.process_time() - c0) / n)
         assert np.all(np.isfinite(d.qpos)) and np.abs(d.efc_pos[:16]).max() < 1e-3, "bare loop went astray"
-        s = run_ride(veh, track, 1, params, out, RideOptions(), t_end=piece)   # wall_s: the stepping only
-        ride.append(s["wall_s"] / s["steps"])
-    b, r = min(bare), min(ride)
+        tm = {}
+        s = run_ride(veh, track, 1, params, out, RideOptions(), t_end=piece, timing=tm)   # the stepping only
+        ride.append(tm["wall_s"] / s["steps"])
+        ride_cpu.append(tm["cpu_s"] / s["steps"])
+    b, r, bc, rc = min(bare), min(ride), min(bare_cpu), min(ride_cpu)
     print(f"step cost, config 1, first {piece:g} s of the cycle, best of {repeat} (load {load()}):")
     print(f"  bare mj_step (RK4)  {b * 1e6:7.1f} us/step")
     print(f"  ride step           {r * 1e6:7.1f} us/step   ratio {r / b:.3f} (target <= 1.3, moonshot 1.1); "
           f"real time x{sim.dt / r:.1f}")
+    print(f"  process CPU time: bare {bc * 1e6:.1f}, ride {rc * 1e6:.1f} us/step, ratio {rc / bc:.3f} "
+          "(less affected by other processes)")
     return {"ratio_ride_to_bare_step": r / b, "us_per_ride_step": r * 1e6, "us_bare_step": b * 1e6,
-            "real_time_factor_step": sim.dt / r}
+            "real_time_factor_step": sim.dt / r, "ratio_ride_to_bare_step_cpu": rc / bc,
+            "us_per_ride_step_cpu": rc * 1e6, "us_bare_step_cpu": bc * 1e6}
 
 
 def load() -> str:

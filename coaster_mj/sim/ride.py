@@ -413,11 +413,13 @@ def default_start(vehicle, track) -> float:
 
 
 def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Path | None,
-             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "") -> dict:
+             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "",
+             timing: dict | None = None) -> dict:
     """Simulate one configuration's full cycle; write timeseries.parquet + model.xml into out_dir.
 
     Returns the summary dict (without hashes). ``t_end`` stops early (tests of pieces of the
-    ride); the cycle is then reported as not completed.
+    ride); the cycle is then reported as not completed. ``timing``: a dict that receives the
+    stepping's wall and process CPU seconds (``wall_s``, ``cpu_s``; scripts/bench_ride.py).
     """
     from coaster_mj.sim.engine import Simulation
 
@@ -448,7 +450,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         sim.add_callback(fn)
     if options.compiled_callback is not None:
         sim.add_compiled_callback(*options.compiled_callback)
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     t_stop = params.control.ride.t_max if t_end is None else t_end
     try:
         if options.python_step:
@@ -461,6 +463,8 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
             if w is not None:
                 w.close()
     wall = time.perf_counter() - wall0
+    if timing is not None:
+        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
     if t_end is None and not cb.done:
         raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s (models/control.toml [ride]): "
                            f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
