@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numba import types as nb_types
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.jit import copy_into, njit
@@ -35,6 +36,8 @@ class SimulationError(CoasterError):
 # Codes of :func:`guard_stage` / :func:`guard_applied`; 100 + k: MuJoCo warning k counted.
 GUARD_OK, GUARD_NEFC, GUARD_NAN, GUARD_DRIFT, GUARD_APPLIED, GUARD_WARNING = 0, 1, 2, 3, 4, 100
 N_ROWS = 16          # the rail rows: the kernels rely on exactly these in the efc arena
+# Signature of a compiled callback (Simulation.add_compiled_callback): numba.cfunc(COMPILED_CALLBACK_SIG)
+COMPILED_CALLBACK_SIG = nb_types.void(nb_types.float64, *[nb_types.CPointer(nb_types.float64)] * 4)
 
 
 @njit

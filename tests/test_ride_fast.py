@@ -1,0 +1,138 @@
+"""The compiled ride loop (coaster_mj/sim/ride_loop.py, issue 19) against its peers.
+
+- the Python-stepped ride (RideForces as a Simulation callback, ``RideOptions(python_step=True)``)
+  gives the same rows bit for bit over the start of the spinner cycle (drive, lift);
+- user extensions: a plain Python callback (``Simulation.add_callback``, the one-step path) and
+  a compiled one (numba cfunc, ``Simulation.add_compiled_callback``) that push the car with a
+  constant force F along a flat straight change its speed by F t / m (Newton's second law on
+  the whole car, no friction, drag or control there), and agree with each other;
+- the loop's guards: NaN from a callback, a follower torn off its rail, both with t and s.
+"""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from numba import cfunc
+
+from coaster_mj.sim.engine import COMPILED_CALLBACK_SIG, SimulationError
+from coaster_mj.sim.ride import RideOptions, load_ride_params, run_ride
+from coaster_mj.track import Section, Track, load_track
+from coaster_mj.track.shapes import frames_from_tangent
+from coaster_mj.vehicle.definition import load_vehicle
+
+ROOT = Path(__file__).resolve().parents[1]
+F, V0, T = 600.0, 3.0, 1.0      # N pushing along the track, start speed, duration
+
+
+@cfunc(COMPILED_CALLBACK_SIG)
+def push_along_track(t, state, xfrc, qfrc, params):
+    """params = [beam body id, force]: the force along the beam x axis (state[8:11]) at its CoM."""
+    b = int(params[0])
+    for a in range(3):
+        xfrc[6 * b + a] += params[1] * state[8 + a]
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return load_vehicle(ROOT / "models" / "spinning_car.toml")
+
+
+@pytest.fixture(scope="module")
+def straight():
+    n, length = 81, 80.0
+    s = np.linspace(0.0, length, n)
+    pos = np.c_[s, np.zeros(n), np.zeros(n)]
+    tan = np.tile([1.0, 0.0, 0.0], (n, 1))
+    return Track.from_frames(pos, *frames_from_tangent(tan), closed=False,
+                             sections=[Section("gravity", 0.0, length)])
+
+
+def _ride(vehicle, track, out, v0=V0, **kw):
+    out.mkdir(parents=True, exist_ok=True)
+    opt = RideOptions(s0=10.0, v0=v0, friction=False, drag=False, **kw)
+    summ = run_ride(vehicle, track, 1, load_ride_params(), out, opt, t_end=T)
+    return summ, pq.read_table(out / "timeseries.parquet")
+
+
+@pytest.fixture(scope="module")
+def free_run(tmp_path_factory, vehicle, straight):
+    return _ride(vehicle, straight, tmp_path_factory.mktemp("free"))
+
+
+def test_compiled_loop_equals_python_stepped_ride(tmp_path, vehicle):
+    track = load_track(ROOT / "tracks" / "spinner")
+    tabs = {}
+    for mode in (True, False):
+        out = tmp_path / str(mode)
+        out.mkdir()
+        summ = run_ride(vehicle, track, 1, load_ride_params(), out, RideOptions(python_step=mode), t_end=0.6)
+        tabs[mode] = (pq.read_table(out / "timeseries.parquet"), pq.read_table(out / "bodies.parquet"), summ)
+    for k in (0, 1):
+        a, b = tabs[True][k], tabs[False][k]
+        assert a.column_names == b.column_names and a.num_rows == b.num_rows == 60
+        for name in a.column_names:
+            np.testing.assert_array_equal(a[name].to_numpy(), b[name].to_numpy(), err_msg=name)
+    sa, sb = tabs[True][2], tabs[False][2]
+    assert {k: v for k, v in sa.items() if k not in ("wall_s", "real_time_factor")} == \
+           {k: v for k, v in sb.items() if k not in ("wall_s", "real_time_factor")}
+    assert sb["work_J"]["control"] > 0.0         # the station drive pushed: a real piece of ride
+
+
+def _speed_change(free, pushed):
+    t = pushed[1]["t"].to_numpy()
+    dv = pushed[1]["v"].to_numpy() - free[1]["v"].to_numpy()
+    return t, dv, free[0]["mass_kg"]
+
+
+def test_python_callback_force_changes_speed_by_F_t_over_m(tmp_path, vehicle, straight, free_run):
+    seen = []
+
+    def push(ctx):
+        seen.append(ctx.t)
+        ctx.apply_tangential(F)
+
+    pushed = _ride(vehicle, straight, tmp_path, callbacks=(push,))
+    assert len(seen) == pushed[0]["steps"] == 1000            # every step, in Python
+    t, dv, m = _speed_change(free_run, pushed)
+    # rolling free on a flat straight (no friction, drag, control): v stays V0 ...
+    assert np.abs(free_run[1]["v"].to_numpy() - V0).max() < 1e-6
+    # ... and the push adds F t / m (m = 2551.5 kg: the whole car, config 1); the beam's speed
+    # differs from the car's CoM speed only by the internal joints' small motions
+    assert m == pytest.approx(2551.5, rel=1e-3)
+    np.testing.assert_allclose(dv[10:], F * t[10:] / m, rtol=2e-3)
+    assert dv[-1] == pytest.approx(F * t[-1] / m, rel=1e-3)
+
+
+def test_compiled_callback_force_changes_speed_by_F_t_over_m(tmp_path, vehicle, straight, free_run):
+    from coaster_mj.vehicle.mjcf import build_model
+    beam = build_model(vehicle, straight, 1, visual=False).index.body["beam"]
+    params = np.array([beam, F])
+    fast = _ride(vehicle, straight, tmp_path / "c", compiled_callback=(push_along_track, params))
+    t, dv, m = _speed_change(free_run, fast)
+    np.testing.assert_allclose(dv[10:], F * t[10:] / m, rtol=2e-3)
+    assert dv[-1] == pytest.approx(F * t[-1] / m, rel=1e-3)
+
+    def push(ctx):
+        ctx.apply_tangential(F)
+
+    slow = _ride(vehicle, straight, tmp_path / "p", callbacks=(push,))
+    # the same force through either path: the same ride
+    np.testing.assert_array_equal(fast[1]["v"].to_numpy(), slow[1]["v"].to_numpy())
+    np.testing.assert_array_equal(fast[1]["s"].to_numpy(), slow[1]["s"].to_numpy())
+
+
+def test_loop_guards_stop_with_time_and_s(tmp_path, vehicle, straight):
+    from coaster_mj.vehicle.mjcf import build_model
+    beam = build_model(vehicle, straight, 1, visual=False).index.body["beam"]
+    with pytest.raises(SimulationError, match=r"unstable at t = 0\.0000 s, s = [\d.]+ m: NaN or inf in the applied"):
+        _ride(vehicle, straight, tmp_path / "nan", compiled_callback=(push_along_track, np.array([beam, math.nan])))
+
+    # a follower off its rail: with a drift limit of 1e-12 m the row violation of the second
+    # step (a fraction of a micrometre, after the first step's motion) stops the ride there
+    strict = dataclasses.replace(vehicle, constraints=dataclasses.replace(vehicle.constraints, max_drift=1e-12))
+    with pytest.raises(SimulationError, match=r"unstable at t = 0\.0010 s, s = 10\.\d+ m: follower [\d.]+ mm off"):
+        _ride(strict, straight, tmp_path / "drift")
