@@ -136,3 +136,18 @@ def test_loop_guards_stop_with_time_and_s(tmp_path, vehicle, straight):
     strict = dataclasses.replace(vehicle, constraints=dataclasses.replace(vehicle.constraints, max_drift=1e-12))
     with pytest.raises(SimulationError, match=r"unstable at t = 0\.0010 s, s = 10\.\d+ m: follower [\d.]+ mm off"):
         _ride(strict, straight, tmp_path / "drift")
+
+
+def test_compiled_callback_in_simulation_step(vehicle, straight):
+    """Simulation.step calls a registered cfunc too (from Python): the same push, F t / m."""
+    from coaster_mj.sim.engine import Simulation
+    speeds = {}
+    for push in (False, True):
+        sim = Simulation(vehicle, straight, 1, s0=10.0, v0=V0, loads_every=0)
+        if push:
+            sim.add_compiled_callback(push_along_track, np.array([sim.index.body["beam"], F]))
+        sim.run(0.5)
+        speeds[push] = sim.v
+    m = float(sim.model.body_subtreemass[sim.index.body["beam"]])
+    assert speeds[False] == pytest.approx(V0, abs=1e-6)
+    assert speeds[True] - speeds[False] == pytest.approx(F * 0.5 / m, rel=1e-3)

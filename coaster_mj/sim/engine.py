@@ -281,6 +281,7 @@ class Simulation:
         ``params``: the float64 array given here (kept alive by the simulation). One only."""
         self._cb_params = np.ascontiguousarray(np.zeros(1) if params is None else params, dtype=float)
         self._cb_fn = fn
+        self._cb_state = np.zeros(11)
         self.compiled_callback = (int(fn.address), self._cb_params)
 
     def compute_loads_next_step(self) -> None:
@@ -304,7 +305,7 @@ class Simulation:
             d.xfrc_applied[:] = 0.0
             d.qfrc_applied[:] = 0.0
             self._applied = False
-        if self.callbacks:
+        if self.callbacks or self.compiled_callback is not None:
             # Position and velocity stages only, then the callbacks, then acceleration and
             # constraint solve once with their forces (instead of a full mj_forward that the
             # callbacks' forces would make stale): same numbers, one acceleration stage less.
@@ -313,6 +314,8 @@ class Simulation:
             self._check()
             for cb in self.callbacks:
                 cb(self._ctx)
+            if self.compiled_callback is not None:
+                self._call_compiled()
             if self._applied:
                 self._check_applied()
             mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
@@ -347,6 +350,22 @@ class Simulation:
         code = guard_stage(self.views["nefc"], self.data.efc_pos, self.views["warnings"], self.warn0, self.max_drift)
         if code:
             raise guard_error(code, self)
+
+    def _call_compiled(self) -> None:
+        """The compiled callback from Python (the ride's loop calls it inside numba)."""
+        import ctypes
+
+        from coaster_mj.sim.ride_kernels import ride_state
+        d, ix = self.data, self.index
+        st = self._cb_state
+        offset = self._beam_com_x - float(self._follower_x.mean())
+        ride_state(self.anchors.s, self.track.length, self.track.closed, offset, d.xmat, d.qpos, d.qvel, d.cvel,
+                   d.xipos, d.subtree_com, self._b_beam, int(self.model.body_rootid[self._b_beam]),
+                   ix.joint_dof["base"], self._q_pivot, self._d_pivot, st)
+        ptr = ctypes.POINTER(ctypes.c_double)
+        self._cb_fn.ctypes(float(d.time), st.ctypes.data_as(ptr), d.xfrc_applied.ctypes.data_as(ptr),
+                           d.qfrc_applied.ctypes.data_as(ptr), self._cb_params.ctypes.data_as(ptr))
+        self._applied = True
 
     def _check_applied(self) -> None:
         code = guard_applied(self.data.xfrc_applied, self.data.qfrc_applied)
