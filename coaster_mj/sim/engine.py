@@ -6,9 +6,12 @@ first order in dt through the rail rows, so RK4 it is; but after MuJoCo's RK4 ``
 with the classical weights (1, 2, 2, 1)/6 give the same integration as MuJoCo's RK4 (to
 2.5e-11 m per step, tests/test_step_kernels.py) and let the stage constraint forces and
 accelerations be averaged with the same weights: those averages are what the step applied
-(Newton's law holds for them exactly, since it holds per stage and is linear). Stage 1 and
-the callbacks run in Python; stages 2-4, the update and the loads in the compiled kernel
-:func:`rk4_step`. See docs/interfaces.md, section Simulation.
+(Newton's law holds for them exactly, since it holds per stage and is linear). In
+:meth:`Simulation.step` stage 1 and the callbacks run in Python; stages 2-4, the update and the
+loads in the compiled kernel :func:`rk4_step`. The ride runs the whole step compiled, many steps
+per call (coaster_mj/sim/ride_loop.py), with the same kernels and the same guards
+(:func:`guard_stage`, :func:`guard_applied`: constraint count, MuJoCo's warning counters, NaN,
+follower drift). See docs/interfaces.md, section Simulation.
 """
 
 from __future__ import annotations

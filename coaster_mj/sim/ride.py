@@ -1,6 +1,9 @@
 """The full ride cycle: friction, drag and control on the MuJoCo car, recorded to results files.
 
-A callback of :class:`coaster_mj.sim.engine.Simulation`; items 1-4 are refreshed every
+:class:`RideForces` holds the ride's parameters and state; the ride runs compiled, many steps per
+call (coaster_mj/sim/ride_loop.py, the same arithmetic), and :meth:`RideForces.__call__` is the
+same per-step physics as a Python callback of :class:`coaster_mj.sim.engine.Simulation`
+(``RideOptions(python_step=True)``: the compiled loop's peer, equal bit for bit). Items 1-4 are refreshed every
 ``[ride] force_interval`` (5 ms, the thesis used its 10 ms step) and held in between, item 5
 runs every step:
 
