@@ -591,7 +591,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 def warm_up(vehicle, track, config: int, params: RideParams) -> None:
     """Compile (or load from numba's on-disk cache) the step kernels in this process by a few
     steps of the ride, so that forked workers inherit them instead of each compiling them
-    (about 7 s of CPU on a new install, measured)."""
+    (about 33 s of CPU on a new install with the compiled ride loop, measured)."""
     run_ride(vehicle, track, config, params, None, RideOptions(), t_end=0.02)
 
 
