@@ -1,6 +1,9 @@
 """The full ride cycle: friction, drag and control on the MuJoCo car, recorded to results files.
 
-A callback of :class:`coaster_mj.sim.engine.Simulation`; items 1-4 are refreshed every
+:class:`RideForces` holds the ride's parameters and state; the ride runs compiled, many steps per
+call (coaster_mj/sim/ride_loop.py, the same arithmetic), and :meth:`RideForces.__call__` is the
+same per-step physics as a Python callback of :class:`coaster_mj.sim.engine.Simulation`
+(``RideOptions(python_step=True)``: the compiled loop's peer, equal bit for bit). Items 1-4 are refreshed every
 ``[ride] force_interval`` (5 ms, the thesis used its 10 ms step) and held in between, item 5
 runs every step:
 
@@ -53,6 +56,7 @@ from coaster_mj.sim.ride_kernels import (
     ride_state,
     wheel_forces,
 )
+from coaster_mj.sim.ride_loop import RideLoop
 from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
 
 G = 9.80665
@@ -105,6 +109,10 @@ class RideOptions:
     rolling_scale: dict = field(default_factory=dict)  # wheel type -> multiplier on its rolling resistance
     bearing_scale: dict = field(default_factory=dict)  # wheel type or "pivot" -> multiplier on the bearing moment
     spin0: float = 0.0             # rad: gondola angle at the start, held on the lift, the angle at release
+    callbacks: tuple = ()          # Python fn(ctx) per step (Simulation.add_callback): one step per call
+    compiled_callback: tuple | None = None   # (numba cfunc, params array): Simulation.add_compiled_callback
+    python_step: bool = False      # the Python-stepped ride (RideForces as a Simulation callback): the
+    #                                peer of the compiled loop in the tests, same numbers
 
 
 class RideForces:
@@ -138,6 +146,7 @@ class RideForces:
         self.has_wind = bool(np.any(self.wind != 0.0) or options.head_wind != 0.0)
         self.w_air = None                            # air velocity of the held drag (None: still air)
         self.inv_vreg = 1.0 / params.friction.v_reg
+        self.guide_contact = GUIDE_CONTACT_N
         self.j_pivot = sim.extractor.names.index("pivot")
         self.is_run = np.array([t == "running" for t in self.ws.types])
         # the other wheel of the same type on the same bogie (its pair), for the thesis-style mu
@@ -465,11 +474,13 @@ def default_start(vehicle, track) -> float:
 
 
 def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Path | None,
-             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "") -> dict:
+             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "",
+             timing: dict | None = None) -> dict:
     """Simulate one configuration's full cycle; write timeseries.parquet + model.xml into out_dir.
 
     Returns the summary dict (without hashes). ``t_end`` stops early (tests of pieces of the
-    ride); the cycle is then reported as not completed.
+    ride); the cycle is then reported as not completed. ``timing``: a dict that receives the
+    stepping's wall and process CPU seconds (``wall_s``, ``cpu_s``; scripts/bench_ride.py).
     """
     from coaster_mj.sim.engine import Simulation
 
@@ -496,19 +507,32 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
                 "dt_out": options.dt_out}
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
     cb = RideForces(sim, params, options, ctl, writer, s_start)
+    # The compiled loop carries the rolling multipliers (in fm.mu1) but not yet wind or bearing
+    # multipliers: such operating cases ride the Python-stepped peer (same physics, slower).
+    python_step = options.python_step or cb.has_wind or bool(options.bearing_scale)
     if out_dir is not None:
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
-    sim.add_callback(cb)
-    wall0 = time.perf_counter()
+    if python_step:
+        sim.add_callback(cb)
+    for fn in options.callbacks:
+        sim.add_callback(fn)
+    if options.compiled_callback is not None:
+        sim.add_compiled_callback(*options.compiled_callback)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     t_stop = params.control.ride.t_max if t_end is None else t_end
     try:
-        sim.run(t_stop, stop=lambda ctx: cb.done)
-        cb.finish()
+        if python_step:
+            sim.run(t_stop, stop=lambda ctx: cb.done)
+            cb.finish()
+        else:
+            RideLoop(sim, cb).run(t_stop)
     finally:
         for w in (writer, cb.body_writer):
             if w is not None:
                 w.close()
     wall = time.perf_counter() - wall0
+    if timing is not None:
+        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
     if t_end is None and not cb.done:
         raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
                            f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
@@ -635,7 +659,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 def warm_up(vehicle, track, config: int, params: RideParams) -> None:
     """Compile (or load from numba's on-disk cache) the step kernels in this process by a few
     steps of the ride, so that forked workers inherit them instead of each compiling them
-    (about 7 s of CPU on a new install, measured)."""
+    (about 33 s of CPU on a new install with the compiled ride loop, measured)."""
     run_ride(vehicle, track, config, params, None, RideOptions(), t_end=0.02)
 
 
