@@ -30,7 +30,10 @@ def veh():
 
 
 def test_table_2_1_masses_and_notes(veh):
-    assert {k: b.mass for k, b in veh.bodies.items()} == TABLE_2_1
+    masses = {k: b.mass for k, b in veh.bodies.items()}
+    # the beam's mass is computed from [beam_section] (issue 14): Table 2.1 to round-off
+    assert masses.pop("beam") == pytest.approx(TABLE_2_1["beam"], rel=1e-9)
+    assert masses == {k: v for k, v in TABLE_2_1.items() if k != "beam"}
     # The table's entries sum to 2231.3 kg; the thesis text rounds the total to 2231.5 kg.
     assert veh.empty_mass == pytest.approx(2231.3, abs=1e-9)
     for b in veh.bodies.values():
@@ -54,7 +57,11 @@ def test_table_2_2_joints_and_app_l_geometry(veh):
     assert j["front"].anchor[0] == pytest.approx(2.74095 - 1.29375)
     assert j["front"].anchor[2] - j["rear"].anchor[2] == pytest.approx(0.1395 - 0.13275)
     assert j["front"].anchor[0] - j["rear"].anchor[0] == pytest.approx(2.334)     # axle spacing
-    np.testing.assert_allclose(veh.bodies["beam"].com, [1.68895 - 1.29375, -(0.13575 - 0.13425), 0.30])
+    # issue 14: the beam CoM is the [beam_section] box's (symmetric: on the centre plane), App. L
+    # CGLOC (1.68895, 0.13275, 0.13575) being 4.9 mm further forward and 1.5 mm to the right
+    np.testing.assert_allclose(veh.bodies["beam"].com, [1.684020219 - 1.29375, 0.0, 0.30], atol=1e-9)
+    app_l = np.array([1.68895 - 1.29375, -(0.13575 - 0.13425), 0.30])
+    assert np.linalg.norm(veh.bodies["beam"].com - app_l) < 5.2e-3
 
 
 def test_gondola_passengers_and_spin_inertia(veh):
@@ -101,11 +108,15 @@ def _edit(tmp_path, pattern, repl, count=1):
 
 
 @pytest.mark.parametrize("pattern, repl, field", [
-    (r"^mass = 955\.3$", "", "bodies.beam.mass"),
-    (r"^mass = 955\.3$", "mass = -955.3", "bodies.beam.mass"),
+    (r"^mass = 532\.2$", "", "bodies.gondola.mass"),
+    (r"^mass = 532\.2$", "mass = -532.2", "bodies.gondola.mass"),
+    (r'^mass_properties = "beam_section"$', "mass = 955.3", "bodies.beam"),
+    (r'^mass_properties = "beam_section"$', 'mass_properties = "beam_section"\nmass = 955.3', "bodies.beam.mass"),
+    (r'^mass_properties = "beam_section"$', 'mass_properties = "cad"', "bodies.beam.mass_properties"),
     (r"^mass = 88\.6$", "mass = 0", "bodies.front_axle.mass"),
-    (r"^inertia = \[12\.14, 543\.128, 545\.317\]$", "inertia = [12.14, -1.0, 545.317]", "bodies.beam.inertia"),
-    (r"^inertia = \[12\.14, 543\.128, 545\.317\]$", "inertia = [1.0, 1.0, 5.0]", "bodies.beam.inertia"),
+    (r"^inertia = \[98\.33, 176\.34, 202\.82\]$", "inertia = [98.33, -1.0, 202.82]", "bodies.gondola.inertia"),
+    (r"^inertia = \[98\.33, 176\.34, 202\.82\]$", "inertia = [1.0, 1.0, 5.0]", "bodies.gondola.inertia"),
+    (r"^point = \[2\.74095, -0\.13425, 0\.1395\]$", "point = [2.74, -0.13425, 0.1395]", "beam_section.joints.front.point"),
     (r'^type = "spherical"$', 'type = "ball_and_socket"', "joints.front.type"),
     (r"^com = \[1\.6972, -0\.45, 0\.19375\]$", "com = [1.6972, -0.50, 0.19375]", "bodies.wheel_fr_1.com"),
     (r"^gauge = 0\.9$", "gauge = 1.0", "bodies.wheel_fr_1.com"),

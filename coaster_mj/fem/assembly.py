@@ -152,13 +152,32 @@ def stiffness(bm: BeamMesh, E: float, nu: float, q: Quadrature | None = None) ->
     return block_assemble(q.pattern(bm.n_nodes), np.ascontiguousarray(blocks))
 
 
-def mass(bm: BeamMesh, rho: float, q: Quadrature | None = None) -> sp.csr_matrix:
-    """Consistent mass M (3n x 3n), 3x3x3 Gauss points, computed once per element shape class."""
+def mass(bm: BeamMesh, rho, q: Quadrature | None = None) -> sp.csr_matrix:
+    """Consistent mass M (3n x 3n), 3x3x3 Gauss points, computed once per element shape class.
+
+    ``rho``: one density, or one per element (non-structural mass smeared over the steel).
+    """
     q = q or quadrature(bm)
     rep, inv = q.classes()
     basis = CellBasis(bm.mesh, ElementHexS2(), intorder=FULL, elements=rep)
     N = np.stack([np.asarray(basis.basis[a][0]) for a in range(20)])    # (20, k, n_q)
-    Me = rho * np.einsum("aeq,beq,eq->eab", N, N, basis.dx)
+    Me0 = np.einsum("aeq,beq,eq->eab", N, N, basis.dx)                 # per shape class, unit density
+    rho_e = np.broadcast_to(np.asarray(rho, float), (len(bm.elements),))
+    if np.all(rho_e == rho_e[0]):
+        Me = rho_e[0] * Me0
+    else:                                                               # classes do not share a density
+        return _mass_per_element(bm, q, Me0, inv, rho_e)
     if not np.array_equal(basis.element_dofs.T, q.dofs[rep]):
         raise RuntimeError("skfem element DOFs of the mass basis differ")  # internal invariant
     return block_assemble(q.pattern(bm.n_nodes), Me[:, :, :, None, None] * np.eye(3))
+
+
+def _mass_per_element(bm, q, Me0, inv, rho_e) -> sp.csr_matrix:
+    """M with a density per element: the shape-class matrices scaled element by element."""
+    dofs = q.dofs                                                       # (n_el, 20) node ids
+    n = bm.n_nodes
+    Me = Me0[inv] * rho_e[:, None, None]                                # (n_el, 20, 20)
+    rows = np.repeat(dofs[:, :, None], 20, axis=2).ravel()
+    cols = np.repeat(dofs[:, None, :], 20, axis=1).ravel()
+    S = sp.csr_matrix((Me.ravel(), (rows, cols)), shape=(n, n))
+    return sp.kron(S, sp.eye(3), format="csr")

@@ -17,6 +17,7 @@ from skfem import MeshHex1
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam import BeamParams
+from coaster_mj.vehicle.beam_section import beam_solid, break_planes
 
 # skfem MeshHex1 local vertex order as (i, j, k) offsets in x, y, z (see MeshHex1 docstring).
 SKFEM_HEX_OFFSETS = np.array([(0, 0, 0), (0, 0, 1), (0, 1, 0), (1, 0, 0),
@@ -46,6 +47,10 @@ class BeamMesh:
     def n_elements(self) -> int:
         return len(self.elements)
 
+    def element_centres(self) -> np.ndarray:
+        """(n_el, 3) centres of the (box) elements: the mean of their 8 corners."""
+        return self.nodes[self.elements[:, :8]].mean(axis=1)
+
 
 def graded_lines(breaks, h: float, fine=(), factor: int = 1) -> np.ndarray:
     """Grid coordinates through every break, segments split into equal parts of length <= h.
@@ -63,38 +68,13 @@ def graded_lines(breaks, h: float, fine=(), factor: int = 1) -> np.ndarray:
 
 
 def beam_grid(p: BeamParams, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Grid planes of the chassis beam for element size h."""
-    L, W, H, t, tp = p.length, p.width, p.height, p.wall_thickness, p.pad_thickness
-    a = p.interface_size / 2
-    xb = [0, p.end_plate_thickness, L - p.end_plate_thickness, L]
-    yb = [-W, -W + t, -t, 0]
-    zb = [0, t, t + tp, H - t - tp, H - t, H]
-    fine = []
-    for j in p.joints:
-        x, y, z = j.point
-        xb += [x - p.diaphragm_thickness / 2, x + p.diaphragm_thickness / 2,
-               x - p.pad_length / 2, x + p.pad_length / 2, x - a, x + a]
-        if {"top", "bottom"} & set(j.faces):
-            yb += [y - a, y + a]
-        if {"left", "right"} & set(j.faces):
-            zb += [z - a, z + a]
-        fine.append((x - p.refine_radius, x + p.refine_radius))
-    xs = graded_lines(np.clip(xb, 0, L), h, fine, p.refine_factor)
-    ys = graded_lines(np.clip(yb, -W, 0), h)
-    zs = graded_lines(np.clip(zb, 0, H), h)
+    """Grid planes of the chassis beam for element size h (through every break of
+    :func:`coaster_mj.vehicle.beam_section.break_planes`, so each element has one density)."""
+    xb, yb, zb, fine = break_planes(p)
+    xs = graded_lines(xb, h, fine, p.refine_factor)
+    ys = graded_lines(yb, h)
+    zs = graded_lines(zb, h)
     return xs, ys, zs
-
-
-def beam_solid(p: BeamParams, xc, yc, zc) -> np.ndarray:
-    """True where a cell centre (broadcast arrays) is steel: walls, end plates, diaphragms, pads."""
-    L, W, H, t, tp = p.length, p.width, p.height, p.wall_thickness, p.pad_thickness
-    solid = (yc < -W + t) | (yc > -t) | (zc < t) | (zc > H - t)
-    solid = solid | (xc < p.end_plate_thickness) | (xc > L - p.end_plate_thickness)
-    for j in p.joints:
-        dx = np.abs(xc - j.point[0])
-        solid = solid | (dx < p.diaphragm_thickness / 2)
-        solid = solid | ((dx < p.pad_length / 2) & ((zc < t + tp) | (zc > H - t - tp)))
-    return solid
 
 
 def structured_hex20(xs, ys, zs, solid) -> BeamMesh:

@@ -7,7 +7,7 @@ modal/transient/MSUP in the dynamics modules) works on the reduced coordinates `
 
     Kff q_f = Bf @ L          L = (13, m) load parameters (LOAD_PARAMS) per loadcase / time step
 
-Load parameters, vehicle frame: pivot force ``F_*`` [N] and torque ``T_*`` [N·m] on the beam,
+Load parameters (``LOAD_PARAMS``), vehicle frame: pivot force ``F_*`` [N] and torque ``T_*`` [N·m] on the beam,
 rear torque ``T_rear`` [N·m] about the lateral axis (+y) on the rear pilot, and the inertial
 load in the loadcase files' body-force convention (docs/interfaces.md): ``a_*`` = g − a_CoM
 [m/s²] (thesis Tables 3.1/K.2; Ansys ACEL = −a) and ``alpha_*`` = −α [rad/s²] (DCGOMG = −alpha)
@@ -31,9 +31,19 @@ from coaster_mj.fem.beam import PILOT_DOFS, BeamParams, load_beam_params
 from coaster_mj.fem.coupling import check_supports, coupling_matrix, fixed_dofs, rigid_body_modes
 from coaster_mj.fem.mesh import BeamMesh, build_beam_mesh, write_vtu
 from coaster_mj.fem.stress import StressRecovery, von_mises
+from coaster_mj.vehicle.beam_section import density
 
 LOAD_PARAMS = ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
-               "a_x", "a_y", "a_z", "alpha_x", "alpha_y", "alpha_z")
+               "a_x", "a_y", "a_z", "alpha_x", "alpha_y", "alpha_z",
+               "F_front_x", "Fe_x", "Fe_y", "Fe_z", "Me_x", "Me_y", "Me_z")
+#: issue 14: the loads the ride applies to the beam outside the pivot. ``F_front_x``: the front
+#: joint's x force on the beam (the FE front pilot is free in x, so it enters as a load and the
+#: rear pilot reacts the x balance as in the ride). ``Fe_*``: force applied to the beam outside
+#: the joints (drive / chain / brake force, chassis drag: the ride applies them at the beam CoM),
+#: ``Me_*`` its moment about the beam CoM (r_ext x F_ext). The FE applies the external wrench as a
+#: mass-proportional body load with that resultant at the CoM (the ride's point of application is
+#: the CoM, inside the hollow box: there is no material to attach a point load to).
+EXTERNAL_PARAMS = LOAD_PARAMS[13:]
 
 
 @dataclass
@@ -67,13 +77,15 @@ class BeamModel:
     recovery: StressRecovery
     load_pilot: str = "pivot"
     rear_pilot: str = "rear"
+    front_pilot: str = "front"
     params: BeamParams | None = None
+    rho_elements: np.ndarray | None = None   # density per element (non-structural mass smeared)
     timings: dict = field(default_factory=dict)
     stress_exclusion: float = 0.0     # [m] see stress_mask
 
     # -- construction -------------------------------------------------------------------
     @classmethod
-    def assemble(cls, bm: BeamMesh, E: float, nu: float, rho: float, pilots: list[PilotSpec],
+    def assemble(cls, bm: BeamMesh, E: float, nu: float, rho, pilots: list[PilotSpec],
                  accel_ref_point=(0.0, 0.0, 0.0), load_pilot: str = "pivot", rear_pilot: str = "rear",
                  intorder: int = assembly.REDUCED, params: BeamParams | None = None) -> BeamModel:
         t0 = time.perf_counter()
@@ -93,10 +105,12 @@ class BeamModel:
         K_fixed = ((Tc[:, fixed].T.tocsr() @ K) @ T).tocsr()
         ref = np.asarray(accel_ref_point, float)
         B = _load_matrix(bm.nodes, M, Tt, plist, n_q, ref, load_pilot, rear_pilot)
+        rho_e = np.broadcast_to(np.asarray(rho, float), (bm.n_elements,)).copy()
         rec = StressRecovery(q, E, nu, bm.n_nodes) if q.points.shape[1] == 8 else None
-        model = cls(mesh=bm, E=E, nu=nu, rho=rho, K=K, M=M, T=T, pilots=plist, fixed=fixed, free=free,
+        model = cls(mesh=bm, E=E, nu=nu, rho=float(params.rho if params else rho_e.max()), K=K, M=M, T=T, pilots=plist, fixed=fixed, free=free,
                     Kff=Kff, K_fixed=K_fixed, B=B, accel_ref_point=ref, recovery=rec, load_pilot=load_pilot,
-                    rear_pilot=rear_pilot, params=params)
+                    rear_pilot=rear_pilot, params=params, rho_elements=rho_e)
+        model.B[:, 13:] = _external_columns(model)      # needs the assembled M and pilots
         model.timings["assembly_s"] = time.perf_counter() - t0
         return model
 
@@ -136,6 +150,23 @@ class BeamModel:
     def center_of_mass(self) -> np.ndarray:
         diag_mass = self.M[0::3][:, 0::3] @ np.ones(self.mesh.n_nodes)   # lumped by rows: exact sums
         return diag_mass @ self.mesh.nodes / diag_mass.sum()
+
+    @cached_property
+    def inertia_about_com(self) -> np.ndarray:
+        """(3, 3) inertia of the FE mass about its CoM: Phi_r^T M Phi_r (exact for the box elements:
+        the rigid rotation field is linear, the serendipity element interpolates it exactly)."""
+        r = self.mesh.nodes - self.center_of_mass
+        out = np.zeros((3, 3))
+        cols = []
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = 1.0
+            cols.append(np.cross(e, r).ravel())
+        for i in range(3):
+            Mi = self.M @ cols[i]
+            for j in range(3):
+                out[i, j] = cols[j] @ Mi
+        return out
 
     @cached_property
     def stress_mask(self) -> np.ndarray:
@@ -217,6 +248,20 @@ def _load_matrix(nodes, M, Tt, pilots, n_q, ref, load_pilot, rear_pilot) -> np.n
     return B
 
 
+def _external_columns(model: BeamModel) -> np.ndarray:
+    """(n_q, 7) load vectors of F_front_x, Fe_x..z, Me_x..z (see EXTERNAL_PARAMS)."""
+    n_q = model.B.shape[0]
+    out = np.zeros((n_q, 7))
+    names = {p.name: p for p in model.pilots}
+    if model.front_pilot in names:
+        out[names[model.front_pilot].q_index[0], 0] = 1.0
+    m = model.beam_mass
+    out[:, 1:4] = model.B[:, 7:10] / m                       # rho/m per unit force: resultant F at the CoM
+    Iinv = np.linalg.inv(model.inertia_about_com)            # rho (I^-1 M) x r: resultant moment M
+    out[:, 4:7] = model.B[:, 10:13] @ Iinv
+    return out
+
+
 def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml",
                      mesh_size: float | None = None, variant: str | None = None,
                      intorder: int = assembly.REDUCED) -> BeamModel:
@@ -226,16 +271,31 @@ def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml
         p = p.with_(mesh_size=mesh_size)
     bm = build_beam_mesh(p, p.mesh_size)
     pilots = [PilotSpec(j.name, j.point, bm.node_sets[j.name], j.fixed) for j in p.joints]
-    model = BeamModel.assemble(bm, p.E, p.nu, p.rho, pilots, accel_ref_point=p.accel_ref_point,
+    rho_e = density(p, bm.element_centres())                # steel + smeared non-structural mass
+    model = BeamModel.assemble(bm, p.E, p.nu, rho_e, pilots, accel_ref_point=p.accel_ref_point,
                                intorder=intorder, params=p)
     model.stress_exclusion = p.stress_exclusion
     return model
 
 
 def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:
-    """(13, m) load-parameter matrix from vehicle-frame loadcase columns (missing ones are zero)."""
+    """(20, m) load-parameter matrix from vehicle-frame loadcase columns (missing ones are zero).
+
+    The external force's moment about the beam CoM is ``Me = r_ext x F_ext`` from the loadcase
+    columns ``rext_*`` (point of application relative to the beam CoM), unless ``Me_*`` is given.
+    """
     m = len(next(iter(columns.values())))
-    return np.array([np.asarray(columns.get(k, np.zeros(m)), float) for k in LOAD_PARAMS])
+
+    def col(k):
+        v = np.asarray(columns.get(k, np.zeros(m)), float)
+        return np.where(np.isfinite(v), v, 0.0) if k in EXTERNAL_PARAMS else v
+
+    L = np.array([col(k) for k in LOAD_PARAMS])
+    if not any(f"Me_{a}" in columns for a in "xyz") and any(f"rext_{a}" in columns for a in "xyz"):
+        r = np.array([col(f"rext_{a}") if f"rext_{a}" in columns else np.zeros(m) for a in "xyz"])
+        r = np.where(np.isfinite(r), r, 0.0)
+        L[17:20] = np.cross(r.T, L[14:17].T).T
+    return L
 
 
 __all__ = ["LOAD_PARAMS", "BeamModel", "PilotSpec", "build_beam_model", "loads_matrix", "von_mises"]

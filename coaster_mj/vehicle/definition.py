@@ -124,6 +124,7 @@ class Vehicle:
     seats: dict[int, Seat]
     occupancy: dict[int, tuple[int, ...]]
     constraints: ConstraintParams
+    beam_source: str = ""        # where the beam body's mass properties come from (issue 14)
 
     # ---- derived geometry -----------------------------------------------------------------
     @property
@@ -269,13 +270,14 @@ def load_vehicle(path: str | Path) -> Vehicle:
     wheels = _wheels(r, r.table(raw, "wheels", ""))
     bodies = _bodies(r, r.table(raw, "bodies", ""))
     joints = _joints(r, r.table(raw, "joints", ""), bodies)
+    beam_source = _beam_from_section(r, raw, path, bodies, joints)
     bogies = _bogies(r, r.table(raw, "bogies", ""), bodies, joints)
     passenger = _passenger(r, r.table(raw, "passenger", ""))
     seats = _seats(r, r.table(raw, "seats", ""))
     occupancy = _occupancy(r, r.table(raw, "occupancy", ""), seats)
     cons = _constraints(r, r.table(raw, "constraints", ""))
     v = Vehicle(str(veh.get("name", path.stem)), str(path), file_hash(path), jh, gauge, wheels, bodies,
-                joints, bogies, passenger, seats, occupancy, cons)
+                joints, bogies, passenger, seats, occupancy, cons, beam_source)
     _check_wheel_geometry(r, v)
     return v
 
@@ -286,12 +288,24 @@ def _wheels(r: _Reader, d: dict) -> Wheels:
     return Wheels(*vals, width=r.number(d, "width", "wheels", positive=True, default=0.1))
 
 
+BEAM_FROM_SECTION = "beam_section"
+
+
 def _bodies(r: _Reader, d: dict) -> dict[str, Body]:
     out = {}
     for name, b in d.items():
         where = f"bodies.{name}"
         if not isinstance(b, dict):
             r.fail(where, "must be a table")
+        if "mass_properties" in b:
+            if name != "beam" or b["mass_properties"] != BEAM_FROM_SECTION:
+                r.fail(f"{where}.mass_properties", f"only bodies.beam takes mass_properties = '{BEAM_FROM_SECTION}'")
+            given = [k for k in ("mass", "com", "inertia") if k in b]
+            if given:
+                r.fail(f"{where}.{given[0]}", f"comes from [beam_section] (mass_properties = '{BEAM_FROM_SECTION}'): "
+                       "give no second value that could differ")
+            out[name] = Body(name, 1.0, np.zeros(3), np.eye(3), {k: v for k, v in b.items() if k.endswith("note")})
+            continue
         out[name] = Body(name, r.number(b, "mass", where, positive=True), r.vector(b, "com", where),
                          r.inertia(b, "inertia", where),
                          {k: v for k, v in b.items() if k.endswith("note")})
@@ -299,6 +313,49 @@ def _bodies(r: _Reader, d: dict) -> dict[str, Body]:
         if name not in out:
             r.fail(f"bodies.{name}", "missing body (Table 2.1)")
     return out
+
+
+def _beam_from_section(r: _Reader, raw: dict, path: Path, bodies: dict, joints: dict) -> str:
+    """Replace the beam body's mass properties by those of ``[beam_section]`` (issue 14: one beam).
+
+    The FE beam frame (App. L origin) and the vehicle frame share their axes; the offset is that
+    of the joint centres, which must agree for every joint both files name.
+    """
+    b = raw.get("bodies", {}).get("beam", {})
+    if b.get("mass_properties") != BEAM_FROM_SECTION:
+        if "beam_section" in raw:
+            r.fail("bodies.beam", f"with a [beam_section] the beam's mass properties must come from it: set "
+                   f"mass_properties = '{BEAM_FROM_SECTION}' instead of mass, com and inertia")
+        return "explicit [bodies.beam] values (no [beam_section])"
+    from coaster_mj.vehicle.beam_section import load_beam_params, mass_properties
+
+    if "beam_section" not in raw:
+        r.fail("bodies.beam.mass_properties", "no [beam_section] table to take them from")
+    p = load_beam_params(path)
+    offset = section_offset(p, joints, r)
+    mp = mass_properties(p)
+    old = bodies["beam"]
+    bodies["beam"] = Body("beam", mp.mass, mp.com + offset, mp.inertia.copy(), old.notes)
+    return mp.source
+
+
+def section_offset(p, joints: dict, r: _Reader | None = None) -> np.ndarray:
+    """Vehicle-frame position of the [beam_section] origin: joint anchor minus FE joint point."""
+    shared = [j for j in p.joints if j.name in joints]
+    if not shared:
+        (r.fail if r else _raise)("beam_section.joints", "names none of the vehicle's joints (pivot, front, rear)")
+    offs = np.array([joints[j.name].anchor - np.asarray(j.point) for j in shared])
+    for j, o in zip(shared, offs, strict=True):
+        if np.abs(o - offs[0]).max() > 1e-6:
+            msg = (f"joint '{j.name}' at {list(j.point)} does not map onto joints.{j.name}.anchor "
+                   f"{joints[j.name].anchor.tolist()} with the offset {np.round(offs[0], 6).tolist()} of "
+                   f"joint '{shared[0].name}' (the two frames differ by a translation only)")
+            (r.fail if r else _raise)(f"beam_section.joints.{j.name}.point", msg)
+    return offs[0]
+
+
+def _raise(where: str, what: str):
+    raise CoasterError(f"{where}: {what}")
 
 
 def _joints(r: _Reader, d: dict, bodies: dict) -> dict[str, Joint]:
