@@ -84,10 +84,16 @@ def test_apdl_file_parses_back_for_every_loadcase(result):
         cases = parse_apdl(result / f"{name}.mac")
         assert sorted(cases) == [int(i) for i in th["id"]]
         for i, lc in enumerate(th["id"].astype(int)):
-            for k in ("F_x", "F_y", "F_z", "T_x", "T_z", "T_rear", "a_x", "a_y", "a_z",
-                      "alpha_x", "alpha_y", "alpha_z"):
+            for k in ("F_x", "F_y", "F_z", "T_x", "T_z", "T_rear", "alpha_x", "alpha_y", "alpha_z"):
                 assert cases[lc][k] == pytest.approx(th[k][i], rel=1e-8, abs=1e-9), (name, lc, k)
-            assert cases[lc]["cg_x"] == 1.68895
+            # issue 14: ACEL holds the external force as Fe / m_beam; CGLOC is the beam's CoM
+            # (the [beam_section] box's, Ansys frame), which the loadcase accelerations refer to
+            fe = {k: th.get(f"Fe_{k[-1]}", np.zeros(len(th["id"])))[i] for k in ("a_x", "a_y", "a_z")}
+            for k in ("a_x", "a_y", "a_z"):
+                assert cases[lc][k] == pytest.approx(th[k][i] + fe[k] / 955.3, rel=1e-8, abs=1e-9), (name, lc, k)
+            assert cases[lc]["cg_x"] == pytest.approx(1.684020219, abs=1e-9)
+            if "F_front_x" in th:
+                assert cases[lc]["F_front_x"] == pytest.approx(th["F_front_x"][i], rel=1e-8, abs=1e-9)
 
 
 def test_apdl_structure_errors_are_caught(tmp_path, result):

@@ -16,7 +16,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
-from coaster_mj.fem.reactions import reaction_check
+from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES, applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
 from coaster_mj.io import atomic_output_dir, file_hash, write_summary
 from coaster_mj.loads.loadcase_io import LoadcaseSet, read_loadcases
@@ -81,10 +81,11 @@ def summarize(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> d
                  "sigma_vm_min_pa": float(res.sigma_vm_max[sl].min()),
                  "disp_max_m": float(res.disp_max[sl].max()), "disp_mean_m": float(res.disp_max[sl].mean()),
                  "disp_min_m": float(res.disp_max[sl].min())}
-        checks = reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()})
+        checks = set_checks(model, s, res, sl)
         if checks:
             entry["reaction_check"] = {c["reaction"]: {key: c[key] for key in
-                                                       ("min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd", "n_counted")}
+                                                       ("kind", "min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd",
+                                                        "n_counted")}
                                        for c in checks}
         by_set[name] = entry
     summary = {
@@ -108,6 +109,14 @@ def summarize(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> d
     return summary
 
 
+def set_checks(model: BeamModel, s: LoadcaseSet, res: StaticResult, sl: slice) -> list[dict]:
+    """Reaction check of one set: every constrained component, the front F_x load, the F_x sum."""
+    held, _ = model_constraints(model)
+    L = loads_matrix(s.columns) if res.L is None else res.L[:, sl]
+    return reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()}, held,
+                          applied_loads(model, L))
+
+
 def write_tables(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> None:
     """results.csv (per loadcase maxima and reactions) and reaction_check.csv (eq. 3.2 per loadcase)."""
     labels = _labels(sets)
@@ -125,7 +134,7 @@ def write_tables(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: Stat
     for k, s in enumerate(sets):
         sl = slice(start, start + len(s))
         start += len(s)
-        for c in reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()}):
+        for c in set_checks(model, s, res, sl):
             for n, i in enumerate(s.ids):
                 rows.append([s.set_name or f"set{k + 1}", int(i), c["reaction"], f"{c['S'][n]:.6g}",
                              f"{c['A'][n]:.6g}", f"{100 * c['rpd'][n]:.3f}", int(c["counted"][n])])
@@ -134,26 +143,34 @@ def write_tables(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: Stat
             w = csv.writer(fh)
             w.writerow(["set", "id", "reaction", "S", "A", "rpd_pct", "counted_eq_3_3"])
             w.writerows(rows)
-        (out / "reaction_check.md").write_text(reaction_table(sets, res))
+        (out / "reaction_check.md").write_text(reaction_table(model, sets, res))
 
 
-def reaction_table(sets: list[LoadcaseSet], res: StaticResult) -> str:
-    """Markdown table like thesis Table 3.2 (RPD of eq. 3.2; average (> 5) per eq. 3.3), vehicle frame."""
+def reaction_table(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> str:
+    """Markdown table like thesis Table 3.2 (RPD of eq. 3.2; average (> 5) per eq. 3.3), vehicle
+    frame: every component the FE constrains, the front F_x (applied: the pilot is free in x) and
+    the F_x sum, with the thesis's figures beside ours."""
     lines = []
     start = 0
     for k, s in enumerate(sets):
         sl = slice(start, start + len(s))
         start += len(s)
-        checks = reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()})
+        checks = set_checks(model, s, res, sl)
         if not checks:
             continue
-        lines += [f"### {s.set_name or f'set{k + 1}'}: FE reactions (A) vs the loadcase file's (S)", "",
-                  "| reaction (vehicle frame) | minimum RPD | average RPD (all) | average RPD (> 5) | maximum RPD |",
-                  "|---|---|---|---|---|"]
+        lines += [f"### {s.set_name or f'set{k + 1}'}: FE (A) vs the loadcase file's joint loads (S)", "",
+                  "| reaction (vehicle frame) | kind | minimum RPD | average RPD (all) | average RPD (> 5) | "
+                  "maximum RPD | thesis Table 3.2 (min / avg all / avg > 5 / max) |",
+                  "|---|---|---|---|---|---|---|"]
         for c in checks:
             avg5 = "–" if c["avg_rpd_gt5"] is None else f"{100 * c['avg_rpd_gt5']:.2f} %"
-            lines.append(f"| {c['reaction']} | {100 * c['min_rpd']:.2f} % | {100 * c['avg_rpd_all']:.2f} % | "
-                         f"{avg5} | {100 * c['max_rpd']:.2f} % |")
+            th = TABLE_3_2.get(c["reaction"])
+            ths = (f"{THESIS_NAMES[c['reaction']]}: " + " / ".join(f"{v:.2f} %" for v in th)) if th else \
+                THESIS_NAMES.get(c["reaction"], "–")
+            kind = {"applied": "applied at the pilot (= S)", "sum": "front load + rear reaction"}.get(c["kind"],
+                                                                                                    "reaction")
+            lines.append(f"| {c['reaction']} | {kind} | {100 * c['min_rpd']:.2f} % | {100 * c['avg_rpd_all']:.2f} % | "
+                         f"{avg5} | {100 * c['max_rpd']:.2f} % | {ths} |")
         lines.append("")
     return "\n".join(lines)
 

@@ -58,12 +58,18 @@ def write_deck(path: Path, model: BeamModel, L: np.ndarray, names: list[str], co
         r, t = ids[p.name]
         out += [f"{r},{_g(p.point[0])},{_g(p.point[1])},{_g(p.point[2])}",
                 f"{t},{_g(p.point[0])},{_g(p.point[1])},{_g(p.point[2])}"]
-    out.append("*ELEMENT, TYPE=C3D20R, ELSET=EALL")
-    for e, conn in enumerate(bm.elements + 1):
-        c = [str(e + 1)] + [str(v) for v in conn]
-        out += [",".join(c[:11]) + ",", ",".join(c[11:])]
-    out += ["*MATERIAL, NAME=STEEL", "*ELASTIC", f"{_g(model.E)},{_g(model.nu)}", "*DENSITY", _g(model.rho),
-            "*SOLID SECTION, ELSET=EALL, MATERIAL=STEEL"]
+    # one element set and material per density (steel + smeared non-structural mass, issue 14)
+    rho_e = model.rho_elements if model.rho_elements is not None else np.full(bm.n_elements, model.rho)
+    dens, group = np.unique(rho_e, return_inverse=True)
+    for g in range(len(dens)):
+        out.append(f"*ELEMENT, TYPE=C3D20R, ELSET=E{g}")
+        for e in np.nonzero(group == g)[0]:
+            c = [str(e + 1)] + [str(v) for v in bm.elements[e] + 1]
+            out += [",".join(c[:11]) + ",", ",".join(c[11:])]
+    out += ["*ELSET, ELSET=EALL", *(f"E{g}" for g in range(len(dens)))]
+    for g, rho in enumerate(dens):
+        out += [f"*MATERIAL, NAME=STEEL{g}", "*ELASTIC", f"{_g(model.E)},{_g(model.nu)}", "*DENSITY", _g(rho),
+                f"*SOLID SECTION, ELSET=E{g}, MATERIAL=STEEL{g}"]
     if coupling == "rigid":
         for p in model.pilots:
             out.append(f"*NSET, NSET=S{p.name.upper()}")
@@ -101,8 +107,15 @@ def _equations(model: BeamModel, ids) -> list[str]:
 
 def _step(model: BeamModel, ids, ell: np.ndarray, name: str) -> list[str]:
     F, T, T_rear, a, alpha = ell[0:3], ell[3:6], ell[6], ell[7:10], ell[10:13]
+    # the external wrench (EXTERNAL_PARAMS) as the body load with its resultant at the CoM:
+    # Fe / m into the uniform acceleration, I^-1 Me into the angular one
+    if len(ell) > 13:
+        a = a + ell[14:17] / model.beam_mass
+        alpha = alpha + np.linalg.solve(model.inertia_about_com, ell[17:20])
     out = ["*STEP", f"** loadcase {name}", "*STATIC", "*CLOAD, OP=NEW"]
     cl: dict[tuple[int, int], float] = {}
+    if len(ell) > 13 and model.front_pilot in ids and ell[13] != 0.0:
+        cl[(ids[model.front_pilot][0], 1)] = float(ell[13])
     if model.load_pilot in ids:
         ref, rot = ids[model.load_pilot]
         for i in range(3):

@@ -6,6 +6,12 @@ S: the simulated reaction carried by the loadcase file (``R_<joint>_<comp>`` col
 FE pilot reaction. ``total`` sums a component over every pilot (Table K.4 F_x,total: the FE
 splits F_x between front and rear differently from the kinematic model, §3.2).
 The table is that of Table 3.2: minimum, average of all, average where eq. 3.3 holds, maximum.
+
+Issue 14: given the components each pilot constrains (``constrained``) and the loads the FE
+applies at the pilots (``applied``: the front joint's F_x, the front pilot being free in x), the
+check covers every constrained component, the front F_x (applied: equal to S by construction,
+listed so the x load path is visible) and the F_x sum, whose A then holds the whole x path of
+the ride (front load + rear reaction, the external force balanced by the rear pilot).
 """
 
 from __future__ import annotations
@@ -16,6 +22,14 @@ from coaster_mj.loads.loadcase_io import REACTION_RE
 
 COMPONENTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 THRESHOLD = 5.0   # eq. 3.3 [N or N·m]
+#: thesis Table 3.2 (optimized loadcases), vehicle-frame names: (min, average all, average > 5, max) [%]
+#: thesis F_y (vertical) = vehicle F_z, thesis F_z (lateral) = vehicle F_y
+TABLE_3_2 = {"total_Fx": (0.54, 30.23, 30.23, 115.90), "front_Fz": (1.02, 5.70, 5.70, 28.67),
+             "front_Fy": (0.09, 22.64, 4.41, 200.00), "rear_Fz": (0.12, 2.80, 2.80, 9.47),
+             "rear_Fy": (0.14, 23.48, 1.44, 200.00), "rear_Tx": (0.00, 0.17, 0.03, 2.06)}
+THESIS_NAMES = {"total_Fx": "F_x,total", "front_Fz": "F_y,front", "front_Fy": "F_z,front",
+                "rear_Fz": "F_y,rear", "rear_Fy": "F_z,rear", "rear_Tx": "T_x,rear",
+                "front_Fx": "F_x,front (not in the thesis)", "rear_Fx": "F_x,rear (not in the thesis)"}
 
 
 def rpd(S: np.ndarray, A: np.ndarray) -> np.ndarray:
@@ -35,24 +49,63 @@ def fe_reaction(reactions: dict[str, np.ndarray], joint: str, comp: str) -> np.n
     return reactions[joint][k]
 
 
-def reaction_check(columns: dict[str, np.ndarray], reactions: dict[str, np.ndarray]) -> list[dict]:
-    """One row per R_* column: component, S and A per loadcase, RPD per loadcase and its statistics."""
-    rows = []
+def reaction_check(columns: dict[str, np.ndarray], reactions: dict[str, np.ndarray],
+                   constrained: dict[str, tuple[str, ...]] | None = None,
+                   applied: dict[str, dict[str, np.ndarray]] | None = None) -> list[dict]:
+    """One row per compared component: S and A per loadcase, RPD per loadcase and its statistics.
+
+    Without ``constrained`` every ``R_*`` column is compared with the pilot reaction (0 where the
+    FE does not constrain it) and F_x is summed over the pilots (the thesis's check). With it
+    (pilot -> components held, e.g. ``{"rear": ("Fx", "Fy", "Fz", "Tx"), ...}``) only constrained
+    components and the ``applied`` pilot loads are compared, plus the F_x sum of both.
+    """
     columns = dict(columns)
-    for q in COMPONENTS:   # the FE splits F_x between its supports differently (§3.2): compare the total too
-        parts = [f"R_{j}_{q}" for j in reactions if f"R_{j}_{q}" in columns]
-        if len(parts) >= 2 and f"R_total_{q}" not in columns and q == "Fx":
-            columns[f"R_total_{q}"] = sum(columns[p] for p in parts)
+    parts = [f"R_{j}_Fx" for j in reactions if f"R_{j}_Fx" in columns]
+    if len(parts) >= 2 and "R_total_Fx" not in columns:
+        columns["R_total_Fx"] = sum(columns[p] for p in parts)
+    applied = applied or {}
+    rows = []
     for name in sorted(c for c in columns if REACTION_RE.match(c)):
         joint, q, ax = REACTION_RE.match(name).groups()
-        A = fe_reaction(reactions, joint, f"{q}{ax}")
-        if A is None:
+        comp = f"{q}{ax}"
+        kind = "reaction"
+        if joint == "total":
+            A = fe_reaction(reactions, joint, comp)
+            if A is None:
+                continue
+            A = A + sum(applied.get(j, {}).get(comp, 0.0) for j in reactions)
+            kind = "sum"
+        elif comp in applied.get(joint, {}):
+            A, kind = np.asarray(applied[joint][comp], float), "applied"
+        elif constrained is not None and comp not in constrained.get(joint, ()):
             continue
+        else:
+            A = fe_reaction(reactions, joint, comp)
+            if A is None:
+                continue
         S = columns[name]
+        A = np.broadcast_to(np.asarray(A, float), np.shape(S))
         r = rpd(S, A)
         ok = (np.abs(S) + np.abs(A)) / 2 > THRESHOLD
-        rows.append({"reaction": name[2:], "S": S, "A": A, "rpd": r, "counted": ok,
+        rows.append({"reaction": name[2:], "kind": kind, "S": S, "A": A, "rpd": r, "counted": ok,
                      "min_rpd": float(r.min()), "avg_rpd_all": float(r.mean()),
                      "avg_rpd_gt5": float(r[ok].mean()) if ok.any() else None,
                      "max_rpd": float(r.max()), "n_counted": int(ok.sum())})
     return rows
+
+
+def model_constraints(model) -> tuple[dict[str, tuple[str, ...]], dict[str, int]]:
+    """Components each pilot holds (``COMPONENTS`` names) and the load-parameter rows applied at
+    pilots that the check compares (the front pilot's x force)."""
+    from coaster_mj.fem.beam import PILOT_DOFS
+    from coaster_mj.fem.model import LOAD_PARAMS
+
+    held = {p.name: tuple(COMPONENTS[PILOT_DOFS.index(d)] for d in p.fixed) for p in model.pilots}
+    loads = {model.front_pilot: LOAD_PARAMS.index("F_front_x")} if model.front_pilot in held else {}
+    return held, loads
+
+
+def applied_loads(model, L: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+    """The pilot loads of ``model_constraints`` for the load matrix L (n_params, m)."""
+    _, loads = model_constraints(model)
+    return {j: {"Fx": L[row]} for j, row in loads.items()}

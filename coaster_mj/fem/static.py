@@ -37,6 +37,7 @@ class StaticResult:
     timings: dict = field(default_factory=dict)
     U: np.ndarray | None = None     # (3n, m) if kept
     vm: np.ndarray | None = None    # (n_nodes, m) if kept
+    L: np.ndarray | None = None     # (n_params, m) the load parameters solved for
 
 
 def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fields: bool = False,
@@ -86,4 +87,4 @@ def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fie
     return StaticResult(sigma_vm_max=out["vm_max"], sigma_vm_node=out["vm_node"],
                         sigma_vm_max_all=out["vm_all"], sigma_vm_node_all=out["vm_all_node"], disp_max=out["d_max"],
                         disp_node=out["d_node"], reactions=model.reactions(Q, L), Q=Q, timings=timings,
-                        U=U_all, vm=vm_all)
+                        U=U_all, vm=vm_all, L=L)

@@ -8,6 +8,12 @@ spin MY = 0); then per loadcase ``F`` on the pilots, ``ACEL = −a``, ``CGLOC`` 
 ``DCGOMG = −alpha``, ``/SOLU``, ``ANTYPE,0``, ``SOLVE`` and ``/POST1`` printouts (PRRSOL
 reactions, FLIST applied loads, PRNSOL stresses and displacements) into one file per loadcase.
 
+Issue 14 (the thesis's "expansion of the finite element model"): the front joint's x force
+``F_front_x`` goes onto the front pilot (free in x) as ``F,200000,FX``, and the force the ride
+applies to the beam outside its joints (``Fe``: drive / chain / brake force, chassis drag, at the
+beam CoM) as the equivalent uniform body load ``Fe / m_beam`` inside ``ACEL`` (resultant ``Fe``
+at the CoM), given the beam mass; without it the force is written as a comment only.
+
 Everything is in the thesis/Ansys frame (x longitudinal, y vertical = pivot axis, z lateral),
 metres; App. L's coordinates are the defaults. The beam geometry is not part of the file: the
 interface-surface nodes must exist as node components FRONT_IF, REAR_IF, PIVOT_IF (App. L
@@ -74,23 +80,42 @@ def _preamble(set_name: str, points: dict) -> list[str]:
     return out
 
 
-def loadcase_block(table: dict[str, np.ndarray], i: int, set_name: str, points: dict) -> list[str]:
+def external_lines(table: dict[str, np.ndarray], i: int, beam_mass: float | None) -> tuple[list[str], np.ndarray]:
+    """Front-pilot F_x and the external force's equivalent body acceleration Fe / m (thesis frame)."""
+    out, extra = [], np.zeros(3)
+    if "F_front_x" in table:
+        out.append(f"F,{NODES['front']},FX,{_f(table['F_front_x'][i])}")
+    fe = np.array([table.get(f"Fe_{k}", np.zeros(i + 1))[i] for k in "xyz"])
+    if np.any(fe != 0):
+        note = f"! external force on the beam Fe = ({_f(fe[0])}, {_f(fe[1])}, {_f(fe[2])}) N at the beam CoM"
+        if beam_mass:
+            extra = fe / beam_mass
+            out.append(note + f": in ACEL as Fe / m_beam (m_beam = {_f(beam_mass)} kg)")
+        else:
+            out.append(note + ": NOT applied (no beam mass given)")
+    return out, extra
+
+
+def loadcase_block(table: dict[str, np.ndarray], i: int, set_name: str, points: dict,
+                   beam_mass: float | None = None) -> list[str]:
     """APDL lines of loadcase row ``i`` (thesis frame table)."""
     lc = int(table["id"][i])
     r, p = NODES["rear"], NODES["pivot"]
     cg = points["com"]
     info = [f"{k}={table[k][i]:.6g}" for k in ("config", "t", "s") if np.isfinite(table[k][i])]
     tag = f"{set_name}_LC{lc}"
+    ext, a_e = external_lines(table, i, beam_mass)
     return [
         f"! ---- loadcase {lc} ({set_name}{', ' + ', '.join(info) if info else ''})",
         "/PREP7",
+        *ext,
         f"F,{r},MZ,{_f(table['T_rear'][i])}",
         f"F,{p},FX,{_f(table['F_x'][i])}",
         f"F,{p},FY,{_f(table['F_y'][i])}",
         f"F,{p},FZ,{_f(table['F_z'][i])}",
         f"F,{p},MX,{_f(table['T_x'][i])}",
         f"F,{p},MZ,{_f(table['T_z'][i])}",
-        f"ACEL,{_f(-table['a_x'][i])},{_f(-table['a_y'][i])},{_f(-table['a_z'][i])}",
+        f"ACEL,{_f(-table['a_x'][i] - a_e[0])},{_f(-table['a_y'][i] - a_e[1])},{_f(-table['a_z'][i] - a_e[2])}",
         f"CGLOC,{_f(cg[0])},{_f(cg[1])},{_f(cg[2])}",
         f"DCGOMG,{_f(-table['alpha_x'][i])},{_f(-table['alpha_y'][i])},{_f(-table['alpha_z'][i])}",
         "FINISH", "/SOLU", "ANTYPE,0", "ALLSEL,ALL", "SOLVE", "FINISH", "/POST1", "SET,LAST",
@@ -103,14 +128,15 @@ def loadcase_block(table: dict[str, np.ndarray], i: int, set_name: str, points: 
 
 
 def write_apdl(path: str | Path, table: dict[str, np.ndarray], set_name: str,
-               points: dict | None = None) -> Path:
-    """Write the APDL command file of a loadcase set given in the THESIS frame."""
+               points: dict | None = None, beam_mass: float | None = None) -> Path:
+    """Write the APDL command file of a loadcase set given in the THESIS frame (``points['com']``:
+    the beam CoM the loadcase accelerations refer to; ``beam_mass`` for the external force)."""
     if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", set_name):
         raise CoasterError(f"APDL export: set name {set_name!r} must be letters, digits, underscores")
     pts = {**APP_L_POINTS, **(points or {})}
     lines = _preamble(set_name, pts)
     for i in range(table["id"].size):
-        lines += loadcase_block(table, i, set_name, pts)
+        lines += loadcase_block(table, i, set_name, pts, beam_mass)
     path = Path(path)
     path.write_text("\r\n".join(lines) + "\r\n")     # CRLF like App. L's files
     return path
@@ -131,7 +157,8 @@ def parse_apdl(path: str | Path) -> dict[int, dict[str, float]]:
     open_out = False
     keys = {("F", NODES["rear"], "MZ"): "T_rear", ("F", NODES["pivot"], "FX"): "F_x",
             ("F", NODES["pivot"], "FY"): "F_y", ("F", NODES["pivot"], "FZ"): "F_z",
-            ("F", NODES["pivot"], "MX"): "T_x", ("F", NODES["pivot"], "MZ"): "T_z"}
+            ("F", NODES["pivot"], "MX"): "T_x", ("F", NODES["pivot"], "MZ"): "T_z",
+            ("F", NODES["front"], "FX"): "F_front_x"}
     text = Path(path).read_text()
     for n, line in enumerate(text.splitlines(), start=1):
         line = line.strip()

@@ -14,6 +14,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash
+from coaster_mj.loads import apdl
 from coaster_mj.loads import conventional as cv
 from coaster_mj.loads.loadcase_io import LoadcaseSet, convert, write_loadcases
 from coaster_mj.loads.sampling import Ride, load_samples
@@ -80,6 +81,7 @@ def summary_dict(res: LoadcaseResult) -> dict:
         "n_samples_per_config": {str(c): int(np.sum(res.samples["config"] == c))
                                  for c in sorted({r.config for r in res.rides})},
         "gravity_source": {str(r.config): r.gravity_source for r in res.rides},
+        "external_force_source": {str(r.config): r.external_source for r in res.rides},
         "frame": "vehicle (x forward, y left, z up); *_thesis.csv in the thesis/Ansys frame",
         "roll_symmetric": res.roll_symmetric,
         "theta_max_rad": float(res.conventional["theta"][0]),
@@ -112,6 +114,21 @@ def run_validation(res: LoadcaseResult, out: Path, vehicle=None, masses: dict | 
     return rep
 
 
+def _beam_body(vehicle) -> dict | None:
+    """The beam's mass and CoM (App. L/Ansys frame) for the APDL and CalculiX exports, or None."""
+    if vehicle is None:
+        return None
+    if not hasattr(vehicle, "bodies"):
+        from coaster_mj.vehicle.definition import load_vehicle
+        vehicle = load_vehicle(vehicle)
+    b = vehicle.bodies["beam"]
+    pivot = vehicle.joints["pivot"].anchor
+    # vehicle -> App. L: x_a = x_v + 1.29375, y_a = 0.13275 + (z_v - z_pivot), z_a = 0.13425 - y_v
+    px, py, pz = apdl.APP_L_POINTS["pivot"]
+    com = (float(b.com[0] - pivot[0] + px), float(py + b.com[2] - pivot[2]), float(pz - (b.com[1] - pivot[1])))
+    return {"mass": float(b.mass), "com_thesis": com}
+
+
 def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=None,
                   masses: dict | None = None) -> dict:
     """Write every output file of the stage into ``out`` (an existing, empty directory).
@@ -121,7 +138,7 @@ def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=No
     summary.json).
     """
     from coaster_mj.io import write_summary
-    from coaster_mj.loads import apdl, ccx_steps
+    from coaster_mj.loads import ccx_steps
     from coaster_mj.loads import plots as pl
 
     out = Path(out)
@@ -131,9 +148,12 @@ def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=No
         write_csv(out / f"{name}.csv", t, "vehicle", name)
         write_csv(out / f"{name}_thesis.csv", t, "thesis", name)
     write_csv(out / "samples.csv", res.samples, "vehicle", "samples")
+    beam = _beam_body(vehicle)
     for name in ("conventional", "optimized"):
-        apdl.write_apdl(out / f"{name}.mac", to_thesis(sets[name]), name)
-        ccx_steps.write_ccx_steps(out / f"{name}_steps.inp", sets[name], name, "vehicle")
+        pts = {"com": beam["com_thesis"]} if beam else None
+        apdl.write_apdl(out / f"{name}.mac", to_thesis(sets[name]), name, pts, beam and beam["mass"])
+        ccx_steps.write_ccx_steps(out / f"{name}_steps.inp", sets[name], name, "vehicle",
+                                  beam_mass=beam and beam["mass"])
     if plots:
         s = res.samples
         pl.plot_force_cloud(out / "force_cloud.png", s, res.conventional, res.boundary["union"])

@@ -22,6 +22,11 @@ on the dependent nodes of a ``*RIGID BODY`` (the interface-surface nodes): on a 
 comparing inertial loads with another code must add those nodes' share as ``*CLOAD`` on the
 reference nodes or account for it.
 
+Issue 14: the front joint's x force ``F_front_x`` → ``*CLOAD`` on ``FRONT_REF`` dof 1 (the
+front pilot is free in x); the force applied to the beam outside its joints ``Fe`` (at the beam
+CoM) → the equivalent uniform body load ``Fe / m_beam`` added to the ``GRAV`` acceleration when
+the beam mass is given (else a comment with its values).
+
 ``OP=NEW`` resets the loads of the previous step. Each step requests the reactions of the
 front and rear pilot nodes (``*NODE PRINT … RF``) and stresses and displacements to the .frd.
 The steps are written in the frame of the table given (the deck's frame: vehicle by default).
@@ -47,10 +52,11 @@ def _g(v: float) -> str:
 
 def step_lines(table: dict[str, np.ndarray], i: int, set_name: str, frame: str = "vehicle",
                nodes: np.ndarray | None = None, nodal_mass: np.ndarray | None = None,
-               com: np.ndarray | None = None) -> list[str]:
+               com: np.ndarray | None = None, beam_mass: float | None = None) -> list[str]:
     """The ``*STEP`` … ``*END STEP`` lines of loadcase row ``i``."""
     lc = int(table["id"][i])
     a = np.array([table[f"a_{k}"][i] for k in "xyz"])
+    fe = np.array([table[f"Fe_{k}"][i] if f"Fe_{k}" in table else 0.0 for k in "xyz"])
     al = np.array([table[f"alpha_{k}"][i] for k in "xyz"])
     out = [f"** loadcase {lc} ({set_name}, frame {frame})", "*STEP", "*STATIC", "*CLOAD, OP=NEW"]
     for d, k in enumerate("xyz", start=1):
@@ -58,6 +64,15 @@ def step_lines(table: dict[str, np.ndarray], i: int, set_name: str, frame: str =
     for d, k in enumerate("xyz", start=1):
         out.append(f"PIVOT_ROT, {d}, {_g(table[f'T_{k}'][i])}")
     out.append(f"REAR_ROT, {LATERAL_DOF[frame]}, {_g(table['T_rear'][i])}")
+    if "F_front_x" in table:
+        out.append(f"FRONT_REF, 1, {_g(table['F_front_x'][i])}")
+    if np.any(fe != 0):
+        note = f"** external force Fe = ({_g(fe[0])}, {_g(fe[1])}, {_g(fe[2])}) N at the beam CoM"
+        if beam_mass:
+            a = a + fe / beam_mass
+            out.append(note + f": in GRAV as Fe / m_beam (m_beam = {_g(beam_mass)} kg)")
+        else:
+            out.append(note + ": NOT applied (no beam mass given)")
     if nodes is not None and nodal_mass is not None and com is not None and np.any(al):
         f = nodal_mass[:, None] * np.cross(al, nodes[:, 1:4] - com)
         out += [f"{int(n)}, {d + 1}, {_g(f[j, d])}" for j, n in enumerate(nodes[:, 0]) for d in range(3)
@@ -118,6 +133,8 @@ def parse_ccx_steps(path: str | Path) -> list[dict[str, float]]:
             if mode == "*DLOAD" and p[1].upper() == "GRAV":
                 m, d = float(p[2]), np.array([float(q) for q in p[3:6]])
                 cur.update({f"a_{k}": m * d[j] for j, k in enumerate("xyz")})
+            elif mode == "*CLOAD" and p[0] == "FRONT_REF" and p[1] == "1":
+                cur["F_front_x"] = float(p[2])
             elif mode == "*CLOAD" and p[0] in ("PIVOT_REF", "PIVOT_ROT", "REAR_ROT"):
                 k = {"PIVOT_REF": "F_{}", "PIVOT_ROT": "T_{}", "REAR_ROT": "T_rear{}"}[p[0]]
                 ax = "xyz"[int(p[1]) - 1]

@@ -8,6 +8,12 @@ and ``alpha = −α`` are the body-force accelerations (Ansys ACEL = −a, DCGOM
 ``T_rear`` is the applied rear torque about the frame's lateral axis (eq. 3.1);
 ``R_*`` are support reactions on the beam.
 
+Optional external-load columns (issue 14; absent = zero): ``F_front_x`` the front joint's x force
+on the beam (the FE's front pilot is free in x and takes it as a load), ``Fe_x..z`` the force the
+ride applies to the beam outside its joints (drive / chain / brake force and chassis drag) and
+``rext_x..z`` its point of application relative to the beam CoM (the ride applies it at the
+CoM: zeros). Vectors, so they rotate with the frame like ``F``.
+
 Frames: ``vehicle`` (x forward, y left, z up) and ``thesis`` (x longitudinal, y vertical, z
 lateral = right). Vectors rotate (x_t = x_v, y_t = z_v, z_t = −y_v); the lateral axis flips,
 so ``T_rear`` and ``theta`` change sign (eq. 3.1 T_rear = −T_x sin θ holds in both frames).
@@ -32,6 +38,7 @@ FRAMES = ("vehicle", "thesis")
 AXES = ("x", "y", "z")
 REQUIRED = (["id", "config", "t", "s"] + [f"F_{a}" for a in AXES] + [f"T_{a}" for a in AXES]
             + [f"a_{a}" for a in AXES] + [f"alpha_{a}" for a in AXES] + ["T_rear", "theta"])
+EXTERNAL = ("F_front_x", "Fe_x", "Fe_y", "Fe_z", "rext_x", "rext_y", "rext_z")
 OPTIONAL_EMPTY = ("config", "t", "s")          # may be empty (conventional corners are not samples)
 REACTION_RE = re.compile(r"^R_([A-Za-z0-9]+)_([FT])([xyz])$")
 # destination axis <- (source axis, sign). Thesis from vehicle: x_t = x_v, y_t = z_v, z_t = -y_v;
@@ -85,7 +92,7 @@ def convert(columns: dict[str, np.ndarray], src: str, dst: str) -> dict[str, np.
         return dict(columns)
     rot = _T2V if src == "thesis" else _V2T       # dst axis <- (src axis, sign)
     out = dict(columns)
-    for pre in ("F_", "T_", "a_", "alpha_"):
+    for pre in ("F_", "T_", "a_", "alpha_", "Fe_", "rext_"):
         for d_ax, (s_ax, sign) in rot.items():
             if f"{pre}{s_ax}" in columns:
                 out[f"{pre}{d_ax}"] = sign * columns[f"{pre}{s_ax}"]
@@ -179,7 +186,8 @@ def write_loadcases(path: str | Path, lcs: LoadcaseSet, frame: str = "vehicle") 
     if frame not in FRAMES:
         raise CoasterError(f"unknown frame '{frame}' (known: {', '.join(FRAMES)})")
     cols = convert(lcs.columns, "vehicle", frame)
-    names = list(REQUIRED) + sorted(c for c in cols if REACTION_RE.match(c))
+    names = (list(REQUIRED) + [c for c in EXTERNAL if c in cols]
+             + sorted(c for c in cols if REACTION_RE.match(c)))
     frame_line = "vehicle" if frame == "vehicle" else "thesis — x longitudinal, y vertical, z lateral"
     out = [FORMAT_LINE, f"# frame: {frame_line}", UNITS_LINE, f"# set: {lcs.set_name}", *lcs.extra_header,
            ",".join(names)]

@@ -45,6 +45,10 @@ REQUIRED_COLUMNS = (
     + ["beam_ax", "beam_ay", "beam_az", "beam_alx", "beam_aly", "beam_alz", "theta_rear"]
 )
 GRAVITY_COLUMNS = ("beam_gx", "beam_gy", "beam_gz")
+#: Optional ride columns of the force applied to the beam outside its joints (issue 14): the
+#: ride's own sum (beam frame, at the beam CoM), else its parts (control force along x, chassis drag).
+EXTERNAL_COLUMNS = ("beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz")
+EXTERNAL_PARTS = ("ctrl_F", "drag_chassis", "v")
 
 #: Loadcase table columns (docs/interfaces.md, "Loadcase files"), then the reactions.
 LOADCASE_COLUMNS = (
@@ -69,6 +73,7 @@ class Ride:
     columns: dict[str, np.ndarray]
     units: dict[str, str] = field(default_factory=dict)
     gravity_source: str = ""
+    external_source: str = ""
 
     @property
     def duration(self) -> float:
@@ -124,7 +129,8 @@ def read_ride(path: str | Path) -> Ride:
         config_n = int(config)
     except ValueError:
         raise CoasterError(f"{path}: metadata 'config' = {config!r} is not an integer") from None
-    wanted = list(REQUIRED_COLUMNS) + [c for c in GRAVITY_COLUMNS if c in names]
+    wanted = list(REQUIRED_COLUMNS) + [c for c in GRAVITY_COLUMNS + EXTERNAL_COLUMNS + EXTERNAL_PARTS
+                                       if c in names]
     table = pq.read_table(path, columns=wanted)      # only what the loadcases need
     cols = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in wanted}
     for c, v in cols.items():
@@ -211,6 +217,24 @@ def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> tuple[np.ndarr
     return a_kin - f / beam_mass, "force balance"
 
 
+def external_force(ride: Ride) -> tuple[np.ndarray, str]:
+    """Force on the beam outside its joints per output row, (n, 3), beam frame, at the beam CoM.
+
+    The ride's ``beam_ext_F*`` (drive / chain / brake force along the beam x axis plus the
+    chassis drag against the CoM's velocity, ride.py item 4-5); from rides written before them,
+    ``ctrl_F`` along x minus the chassis drag taken along −x·sign(v) (its small y, z parts
+    missing); zeros when the ride wrote neither.
+    """
+    c = ride.columns
+    n = c["t"].size
+    if all(k in c for k in EXTERNAL_COLUMNS):
+        return np.column_stack([c[k] for k in EXTERNAL_COLUMNS]), "beam_ext columns"
+    if "ctrl_F" in c:
+        drag = c.get("drag_chassis", np.zeros(n)) * np.sign(c.get("v", np.ones(n)))
+        return np.column_stack([c["ctrl_F"] - drag, np.zeros(n), np.zeros(n)]), "ctrl_F - drag_chassis along x"
+    return np.zeros((n, 3)), "none (the ride wrote no applied-force columns)"
+
+
 def sample_times(t: np.ndarray, dt: float, path: Path | str = "") -> np.ndarray:
     """Sample times t0, t0+dt, … ≤ t_end: 401 for a 100 s ride at 0.25 s (§3.1)."""
     if not np.isfinite(dt) or dt <= 0:
@@ -251,9 +275,12 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     g, ride.gravity_source = gravity_in_beam_frame(ride, beam_mass)
     names = ["s"] + [f"pivot_{k}" for k in LOAD_COMPONENTS] + [f"beam_al{a}" for a in AXES] \
         + ["theta_rear"] + [f"{j}_{k}" for j in ("front", "rear") for k in LOAD_COMPONENTS]
-    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES])])
+    fe, ride.external_source = external_force(ride)
+    if ride.gravity_source == "force balance":     # that "gravity" holds F_applied / m: take Fe out again
+        g = g - fe / beam_mass
+    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES]), fe])
     v = _interp_rows(c["t"], ts, raw)
-    col = dict(zip(names + ["a_x", "a_y", "a_z"], v.T, strict=True))
+    col = dict(zip(names + ["a_x", "a_y", "a_z", "Fe_x", "Fe_y", "Fe_z"], v.T, strict=True))
     col["s"] = _sample_s(c["t"], c["s"], ts)
     out: dict[str, np.ndarray] = {"config": np.full(ts.size, float(ride.config)), "t": ts, "s": col["s"]}
     for k, a in zip(("F", "T"), ("F", "T"), strict=True):
@@ -265,6 +292,13 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
         out[f"alpha_{ax}"] = -col[f"beam_al{ax}"]     # body-force sign (module docstring)
     out["theta"] = col["theta_rear"]
     out["T_rear"] = rear_torque(out["T_x"], out["theta"])
+    # issue 14: the loads the FE needs beyond the pivot: the front joint's x force (its pilot is
+    # free in x) and the external force at the beam CoM (point relative to the CoM: zero)
+    out["F_front_x"] = col["front_Fx"]
+    for ax in AXES:
+        out[f"Fe_{ax}"] = col[f"Fe_{ax}"]
+    for ax in AXES:
+        out[f"rext_{ax}"] = np.zeros(ts.size)
     for j in ("front", "rear"):
         for k in LOAD_COMPONENTS:
             out[f"R_{j}_{k}"] = col[f"{j}_{k}"]

@@ -35,8 +35,9 @@ EXTRA_UNITS = {
 }
 
 
-def ride_columns(wheel_names, seats) -> dict[str, str]:
-    """Ordered {column: unit} of a ride of a car with these wheels and occupied seats."""
+def ride_columns(wheel_names, seats, sliders=()) -> dict[str, str]:
+    """Ordered {column: unit} of a ride of a car with these wheels, occupied seats and prismatic
+    followers (``slide_<joint>``: the joint's travel from its nominal position)."""
     cols = {"t": "s", "s": "m", "v": "m/s", "gondola_angle": "rad", "gondola_rate": "rad/s"}
     for j in JOINTS:
         for c in COMPONENTS:
@@ -53,6 +54,11 @@ def ride_columns(wheel_names, seats) -> dict[str, str]:
         for q in ("N", "Frr", "Fbr"):
             cols[f"wheel_{w}_{q}"] = "N"
     cols.update({"drag_gondola": "N", "drag_chassis": "N", "ctrl_F": "N", "ctrl_T": "N*m"})
+    # issue 14: the force the ride applies to the beam outside its joints (drive / chain / brake
+    # force + chassis drag), beam frame, acting at the beam CoM; the loadcases carry it to the FE
+    cols.update({"beam_ext_Fx": "N", "beam_ext_Fy": "N", "beam_ext_Fz": "N"})
+    for j in sliders:
+        cols[f"slide_{j}"] = "m"
     for k in seats:
         for a in "xyz":
             cols[f"pmp{k}_{a}"] = "m/s^2"

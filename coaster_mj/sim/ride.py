@@ -181,6 +181,7 @@ class RideForces:
         self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
         seats = sim.index.passengers
         self.seats = tuple(seats)
+        self.slide_q = [(j, int(sim.index.joint_qpos[j])) for j in slider_joints(veh)]
 
     # -- helpers -----------------------------------------------------------------------------
     def beam_s(self, follower_s) -> float:
@@ -307,6 +308,13 @@ class RideForces:
         row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = self.N, self.Frr, self.Fbr
         row[c["drag_gondola"]], row[c["drag_chassis"]] = self.Dg, self.Dc
         row[c["ctrl_F"]], row[c["ctrl_T"]], row[c["v_ref"]] = out.force, out.torque, out.v_ref
+        # force on the beam outside its joints, beam frame: the control force along the beam x
+        # axis plus the held chassis drag c_c v (its point's velocity at the last refresh)
+        R = d.xmat[self.b_beam].reshape(3, 3)
+        ext = R.T @ (self.c_c * self.vel_ref[25]) + np.array([out.force, 0.0, 0.0])
+        row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = ext
+        for name, q in self.slide_q:
+            row[c[f"slide_{name}"]] = d.qpos[q]
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
         row[c["pivot_Mbr"]] = self.M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
@@ -339,6 +347,11 @@ class RideForces:
         if self.pending is not None and self.sim.last is not None and self.sim.last.t == self.pending:
             self._write_row(self.sim.last)
         self.pending = None
+
+
+def slider_joints(vehicle) -> list[str]:
+    """The prismatic (running-wheel follower) joints of the vehicle, in file order."""
+    return [n for n, j in vehicle.joints.items() if j.type == "prismatic"]
 
 
 def load_columns(index: dict, ext, seats) -> tuple[np.ndarray, np.ndarray]:
@@ -429,7 +442,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     if out_dir is not None:
         out_dir = Path(out_dir)
         (out_dir / "model.xml").write_text(sim.built.spec.to_xml())
-        units = ride_columns(wheel_set().names, sim.index.passengers)
+        units = ride_columns(wheel_set().names, sim.index.passengers, slider_joints(vehicle))
         meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
                 "dt_out": options.dt_out}
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
