@@ -227,6 +227,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
         timings["modal_s"] = time.perf_counter() - t0
     factor = modal.factor if modal is not None else None
     space = None
+    static_stress = None
     results: dict = {}
     with atomic_output_dir(out) as tmp:
         tables = []
@@ -280,6 +281,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                             fdef.get("stress_measure", "signed_von_mises"))
             res["fatigue"] = fr.summary()
             res["fatigue_damage_per_cycle"] = fr.damage_per_cycle
+            if static_stress is None:                     # quasi-static stress per load parameter
+                static_stress = system.stress(factor.solve(np.asarray(system.loads, float)))
+            res["fatigue_margin"] = fatigue_margin(system, static_stress, h, ref, curve, fdef, run_dir, vpath,
+                                                   rear_torque, check_vehicle)
             if plots:
                 plot_history(cdir / "stress_history.png", runs, h.config)
             if fields_every:
@@ -303,6 +308,36 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
         inputs = {vpath.name: file_hash(vpath), **{f"config_{h.config}": file_hash(h.source) for h in histories}}
         write_summary(tmp, summary, inputs=inputs)
     return summary
+
+
+def fatigue_margin(system, static_stress, h: LoadHistory, ref, curve, fdef: dict, run_dir, vpath,
+                   rear_torque: str, check_vehicle: bool) -> dict:
+    """Issue 14 item 6 (coaster_mj.fem.fatigue_margin): utilisation, reserve factor and damage
+    with and without the cut-off, at the transient's peak-stress hot spot and at the node of the
+    largest quasi-static range, on this history's steps and on the ride's native steps."""
+    from coaster_mj.fem import fatigue_margin as fm
+
+    measure = fdef.get("stress_measure", "signed_von_mises")
+    rpy = float(fdef.get("rides_per_year", 0.0))
+    Y = np.asarray(h.q, float).T
+    node, rng, peak_node = fm.range_hotspot(static_stress, Y, system.stress_mask, measure)
+    S = static_stress.reshape(-1, 6, static_stress.shape[1])
+    native = read_histories(run_dir, "native", vpath, rear_torque, check_vehicle, [h.config])[0]
+    Yn = np.asarray(native.q, float).T
+    out = {"stress_measure": measure, "curve": curve.name, "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
+           "range_hotspot_node": node, "range_hotspot_point_m": system.points[node].tolist(),
+           "peak_stress_node_quasi_static": peak_node, "transient_hotspot_node": int(ref.hotspot_node),
+           "dt_s": h.dt, "native_dt_s": native.dt,
+           "transient_hotspot": fm.assess_history(ref.hotspot_stress, curve, rpy, measure),
+           "range_hotspot": fm.assess_history((S[node] @ Y).T, curve, rpy, measure),
+           "range_hotspot_native": fm.assess_history((S[node] @ Yn).T, curve, rpy, measure),
+           "transient_hotspot_native_quasi_static":
+               fm.assess_history((S[int(ref.hotspot_node)] @ Yn).T, curve, rpy, measure)}
+    worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: out[k]["utilisation_D"])
+    out["governing"] = {k: out[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor",
+                                                   "damage_code", "damage_uncut")}
+    out["governing"]["history"] = worst
+    return out
 
 
 def plot_history(path: Path, runs: dict, config: int) -> None:

@@ -69,6 +69,8 @@ class BeamParams:
     height: float = 0.2655
     width: float = 0.2685
     wall_thickness: float = 0.034
+    web_thickness: float | None = None       # side walls (y faces); None: wall_thickness
+    flange_thickness: float | None = None    # top and bottom walls (z faces); None: wall_thickness
     end_plate_thickness: float = 0.025
     diaphragm_thickness: float = 0.03
     pad_length: float = 0.2
@@ -96,11 +98,20 @@ class BeamParams:
                 return j
         raise CoasterError(f"{self.source}: [beam_section.joints] has no joint '{name}'")
 
+    @property
+    def t_web(self) -> float:
+        return self.wall_thickness if self.web_thickness is None else self.web_thickness
+
+    @property
+    def t_flange(self) -> float:
+        return self.wall_thickness if self.flange_thickness is None else self.flange_thickness
+
     def with_(self, **changes) -> BeamParams:
         """A copy with some values changed, validated again (e.g. ``mesh_size``)."""
         return validate(replace(self, **{k: v for k, v in changes.items() if v is not None}))
 
 
+_SPLIT_KEYS = ("web_thickness", "flange_thickness")     # optional: a flange / web split of the walls
 _FLOAT_KEYS = ("length", "height", "width", "wall_thickness", "end_plate_thickness",
                "diaphragm_thickness", "pad_length", "pad_thickness", "interface_size", "stress_exclusion", "mesh_size",
                "refine_radius", "E", "nu", "rho")
@@ -116,6 +127,9 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
         raise CoasterError(f"{path}: no [beam_section] table")
     values: dict = {}
     for key in _FLOAT_KEYS:
+        if key in sec:
+            values[key] = _number(sec[key], path, key)
+    for key in _SPLIT_KEYS:
         if key in sec:
             values[key] = _number(sec[key], path, key)
     if "refine_factor" in sec:
@@ -135,7 +149,7 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
                 continue
             if key.endswith("note"):
                 continue
-            if key not in _FLOAT_KEYS:
+            if key not in _FLOAT_KEYS + _SPLIT_KEYS:
                 raise CoasterError(f"{path}: [beam_section.variants.{variant}].{key} is not a beam dimension")
             values[key] = _number(val, path, f"variants.{variant}.{key}")
     joints = []
@@ -192,10 +206,12 @@ def validate(p: BeamParams) -> BeamParams:
             raise CoasterError(f"{src}: {key} = {getattr(p, key)} must be > 0")
     if not 0 <= p.nu < 0.5:
         raise CoasterError(f"{src}: nu = {p.nu} must be in [0, 0.5)")
-    t = p.wall_thickness
-    if 2 * (t + p.pad_thickness) >= min(p.height, p.width):
-        raise CoasterError(f"{src}: wall_thickness + pad_thickness = {t + p.pad_thickness} m leaves no hollow "
-                           f"inside a {p.width} x {p.height} m section")
+    for key in _SPLIT_KEYS:
+        if getattr(p, key) is not None and not getattr(p, key) > 0:
+            raise CoasterError(f"{src}: {key} = {getattr(p, key)} must be > 0")
+    if 2 * (p.t_flange + p.pad_thickness) >= p.height or 2 * p.t_web >= p.width:
+        raise CoasterError(f"{src}: walls (web {p.t_web} m, flange {p.t_flange} m + pad_thickness "
+                           f"{p.pad_thickness} m) leave no hollow inside a {p.width} x {p.height} m section")
     if 2 * p.end_plate_thickness >= p.length:
         raise CoasterError(f"{src}: end_plate_thickness = {p.end_plate_thickness} m is too thick for length {p.length} m")
     if p.refine_factor < 1:
@@ -240,10 +256,10 @@ def validate(p: BeamParams) -> BeamParams:
 def break_planes(p: BeamParams) -> tuple[list, list, list, list]:
     """Every plane where the material changes (walls, pads, plates, diaphragms, interface
     patches, non-structural mass boxes): x, y, z breaks and the x intervals near the joints."""
-    L, W, H, t, tp = p.length, p.width, p.height, p.wall_thickness, p.pad_thickness
+    L, W, H, tw, t, tp = p.length, p.width, p.height, p.t_web, p.t_flange, p.pad_thickness
     a = p.interface_size / 2
     xb = [0, p.end_plate_thickness, L - p.end_plate_thickness, L]
-    yb = [-W, -W + t, -t, 0]
+    yb = [-W, -W + tw, -tw, 0]
     zb = [0, t, t + tp, H - t - tp, H - t, H]
     fine = []
     for j in p.joints:
@@ -265,8 +281,8 @@ def break_planes(p: BeamParams) -> tuple[list, list, list, list]:
 
 def beam_solid(p: BeamParams, xc, yc, zc) -> np.ndarray:
     """True where a cell centre (broadcast arrays) is steel: walls, end plates, diaphragms, pads."""
-    L, W, H, t, tp = p.length, p.width, p.height, p.wall_thickness, p.pad_thickness
-    solid = (yc < -W + t) | (yc > -t) | (zc < t) | (zc > H - t)
+    L, W, H, tw, t, tp = p.length, p.width, p.height, p.t_web, p.t_flange, p.pad_thickness
+    solid = (yc < -W + tw) | (yc > -tw) | (zc < t) | (zc > H - t)
     solid = solid | (xc < p.end_plate_thickness) | (xc > L - p.end_plate_thickness)
     for j in p.joints:
         dx = np.abs(xc - j.point[0])

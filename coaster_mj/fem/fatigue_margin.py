@@ -1,0 +1,145 @@
+"""How far the chassis beam is from fatigue failure (issue 14, item 6; EN 1993-1-9:2005 §7-8).
+
+A damage of zero under the code's cut-off says nothing about the margin. Per stress history
+this module reports, with the design range ``ds = gamma_Ff * gamma_Mf * range`` (§3, §8):
+
+- ``utilisation_D = ds_max / dsD`` and ``utilisation_L = ds_max / dsL``: the largest design
+  range against the constant-amplitude fatigue limit (5e6 cycles) and the cut-off (1e8); below
+  1 every cycle is harmless under §8(4) (all ranges below dsD) or Fig. 7.1 (below dsL);
+- ``reserve_factor = dsD / ds_max``: the factor on every stress of the history that would bring
+  its largest range to the constant-amplitude limit, where the code starts counting damage;
+- the Miner damage with the code's rules (``damage_code``: constant-amplitude limit and cut-off)
+  and without them (``damage_uncut``: slope m1 above dsD, m2 below it without any cut-off, as an
+  indicator of how much damage the curve's extrapolation would give);
+- the hot spot: the node of the largest damage-relevant range (the rainflow range of a repeating
+  history is at most max − min of the signed stress, reached by its largest cycle), chosen over
+  the quasi-static stress history (static stress shapes times the load parameters: the beam's
+  first mode lies two orders above the load frequencies, thesis §3.5-§3.6), besides the node of
+  the peak stress the transient analysis follows.
+
+Both the 0.25 s samples of the thesis (§3.1) and the ride's native 0.01 s history are assessed
+(thesis §5 recommends "a shorter sample time"): the finer history sees ranges the coarse misses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coaster_mj.fem.fatigue import SNCurve, miner_damage, rainflow, stress_measure
+
+BLOCK = 256
+
+
+def uncut_cycles_to_failure(ranges: np.ndarray, curve: SNCurve) -> np.ndarray:
+    """Endurance on the full curve: m1 above dsD, m2 below it, no cut-off (inf only at 0)."""
+    ds = curve.design_range(ranges)
+    n = np.full(ds.shape, np.inf)
+    hi = ds >= curve.delta_sigma_D
+    lo = (~hi) & (ds > 0.0)
+    n[hi] = curve.N_C * (curve.delta_sigma_C / ds[hi]) ** curve.m1
+    n[lo] = curve.N_D * (curve.delta_sigma_D / ds[lo]) ** curve.m2
+    return n
+
+
+def margins(cycles: np.ndarray, curve: SNCurve) -> dict:
+    """Utilisations, reserve factor and damage with and without the cut-off of rainflow cycles."""
+    cycles = np.asarray(cycles, float).reshape(-1, 3)
+    r_max = float(cycles[:, 0].max()) if cycles.size else 0.0
+    ds = float(curve.design_range(np.array([r_max]))[0])
+    d_uncut = float(np.sum(cycles[:, 2] / uncut_cycles_to_failure(cycles[:, 0], curve))) if cycles.size else 0.0
+    dsL = curve.delta_sigma_L
+    return {"max_range_pa": r_max, "design_range_max_pa": ds,
+            "delta_sigma_D_pa": curve.delta_sigma_D, "delta_sigma_L_pa": dsL,
+            "utilisation_D": ds / curve.delta_sigma_D,
+            "utilisation_L": ds / dsL if dsL > 0 else None,
+            "reserve_factor": curve.delta_sigma_D / ds if ds > 0 else None,
+            "damage_code": miner_damage(cycles, curve), "damage_uncut": d_uncut,
+            "n_cycles": float(cycles[:, 2].sum()) if cycles.size else 0.0}
+
+
+def assess_history(stress: np.ndarray, curve: SNCurve, rides_per_year: float,
+                   measure: str = "signed_von_mises") -> dict:
+    """``margins`` of one ride cycle's (n, 6) tensor history, counted as a repeating history."""
+    s = np.asarray(stress, float)
+    scalar = s if s.ndim == 1 else stress_measure(s, measure)
+    out = margins(rainflow(scalar, repeating=True), curve)
+    out["damage_uncut_per_year"] = out["damage_uncut"] * rides_per_year
+    out["rides_to_failure_uncut"] = 1.0 / out["damage_uncut"] if out["damage_uncut"] > 0 else None
+    return out
+
+
+def _vm(t: np.ndarray) -> np.ndarray:
+    """Von Mises of (..., 6, ns) tensors (xx, yy, zz, xy, yz, zx)."""
+    xx, yy, zz, xy, yz, zx = (t[..., k, :] for k in range(6))
+    return np.sqrt(0.5 * ((xx - yy) ** 2 + (yy - zz) ** 2 + (zz - xx) ** 2) + 3.0 * (xy ** 2 + yz ** 2 + zx ** 2))
+
+
+def range_hotspot(stress_shapes: np.ndarray, Y: np.ndarray, mask: np.ndarray | None = None,
+                  measure: str = "signed_von_mises") -> tuple[int, float, int]:
+    """Node of the largest range (max − min) of the signed stress over the history.
+
+    ``stress_shapes``: (6 n, r) nodal stress per load parameter; ``Y``: (r, ns) the history.
+    Cheap bound first: a node's range is at most twice its peak von Mises, so only nodes whose
+    2 max VM reaches the range of the peak-VM node are evaluated with principal stresses.
+    Returns (node, range [Pa], peak-von-Mises node).
+    """
+    n = stress_shapes.shape[0] // 6
+    S = stress_shapes.reshape(n, 6, -1)
+    keep = np.arange(n) if mask is None else np.nonzero(np.asarray(mask, bool))[0]
+    peak = np.zeros(keep.size)
+    for s in range(0, keep.size, 4096):
+        idx = keep[s:s + 4096]
+        for b in range(0, Y.shape[1], BLOCK):
+            peak[s:s + 4096] = np.maximum(peak[s:s + 4096], _vm(S[idx] @ Y[:, b:b + BLOCK]).max(axis=1))
+    order = np.argsort(peak)[::-1]
+
+    def node_range(k: int) -> float:
+        h = stress_measure((S[keep[k]] @ Y).T, measure)
+        return float(h.max() - h.min())
+
+    best_k, best = int(order[0]), node_range(int(order[0]))
+    peak_node = int(keep[order[0]])
+    for k in order[1:]:
+        if 2.0 * peak[k] < best:
+            break                                  # no later node can have a larger range
+        r = node_range(int(k))
+        if r > best:
+            best_k, best = int(k), r
+    return int(keep[best_k]), best, peak_node
+
+
+def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, variant: str | None = None,
+                         dt: float = 0.25, fatigue_file=None, configs: list[int] | None = None) -> dict:
+    """Fatigue margins of a beam (e.g. a variant) on a ride's loads, quasi-statically.
+
+    Per configuration: the node of the largest range on the ``dt`` history, its margins on that
+    history and on the native one. Used for the calibrated beam beside the default's transient.
+    """
+    from coaster_mj.fem import fatigue as fat
+    from coaster_mj.fem.history import build_system, read_histories
+    from coaster_mj.fem.modal import SparseFactor
+
+    model, system = build_system(vehicle, mesh_size, variant)
+    curve = fat.load_sn_curve(fatigue_file)
+    fdef = fat.fatigue_defaults(fatigue_file)
+    measure = fdef.get("stress_measure", "signed_von_mises")
+    rpy = float(fdef.get("rides_per_year", 0.0))
+    stress = system.stress(SparseFactor(system.K).solve(np.asarray(system.loads, float)))
+    S = stress.reshape(-1, 6, stress.shape[1])
+    out = {}
+    for h in read_histories(run_dir, dt, vehicle, configs=configs):
+        Y = np.asarray(h.q, float).T
+        node, rng, peak = range_hotspot(stress, Y, system.stress_mask, measure)
+        nat = read_histories(run_dir, "native", vehicle, configs=[h.config])[0]
+        res = {"range_hotspot_node": node, "range_hotspot_point_m": system.points[node].tolist(),
+               "peak_stress_node": peak, "dt_s": h.dt, "native_dt_s": nat.dt,
+               "range_hotspot": assess_history((S[node] @ Y).T, curve, rpy, measure),
+               "range_hotspot_native": assess_history((S[node] @ np.asarray(nat.q, float).T).T, curve, rpy,
+                                                      measure)}
+        worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: res[k]["utilisation_D"])
+        res["governing"] = {k: res[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor",
+                                                       "damage_code", "damage_uncut")}
+        res["governing"]["history"] = worst
+        out[str(h.config)] = res
+    return {"curve": curve.name, "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
+            "stress_measure": measure, "beam_mass_kg": model.beam_mass, "configs": out}
