@@ -64,35 +64,60 @@ def with_walls(base, t_flange: float, t_web: float):
     return p.with_(masses=(NonStructuralMass("ballast", ns, None, "Table 2.1 mass kept"),))
 
 
+def ballast_box(base, p):
+    """Non-structural mass that keeps the Table 2.1 mass AND the default beam's CoM (the point the
+    loadcase accelerations refer to): smeared over the steel from x0 to the beam's end, x0 by
+    bisection. Returns the params with it."""
+    target_x = mass_properties(base).com[0]
+    ns = TARGET_MASS - mass_properties(p).structural_mass
+    lo_c, hi_c = (-p.width - 1e-3, -1e-3, -1e-3), (p.length + 1e-3, 1e-3, p.height + 1e-3)
+
+    def with_x0(x0):
+        box = ((x0, lo_c[1] - p.width, lo_c[2]), hi_c)
+        return p.with_(masses=(NonStructuralMass("ballast", ns, box, "Table 2.1 mass and CoM kept"),))
+
+    a, b = 0.0, p.length - 0.1
+    for _ in range(60):
+        m = 0.5 * (a + b)
+        if mass_properties(with_x0(m)).com[0] < target_x:
+            a = m
+        else:
+            b = m
+    return with_x0(0.5 * (a + b))
+
+
 def evaluate(p, L, mesh):
     model = build_beam_model(p, mesh_size=mesh)
     res = solve_static(model, L)
     return res.disp_max * 1e3, res.sigma_vm_max * 1e-6, model
 
 
-def fit(mesh: float, x0=(0.0099, 0.0099), iters: int = 4, h: float = 3e-4) -> np.ndarray:
-    """Gauss-Newton least squares of the 51 d_max of Table M.1 over (t_flange, t_web)."""
+def fit(mesh: float, x0=(0.0099, 0.0099), max_evals: int = 16, h: float = 3e-4) -> np.ndarray:
+    """Bounded least squares (scipy trust-region reflective, forward-difference Jacobian with
+    step h) of the 51 d_max of Table M.1 over (t_flange, t_web), walls 6-16 mm."""
+    from scipy.optimize import least_squares
+
     base = load_beam_params(VEHICLE)
     L = thesis_loads()
     target = np.array(M1_CONV_D + M1_OPT_D)
+    cache = {}
 
     def d(x):
-        out, _, _ = evaluate(with_walls(base, *x), L, mesh)
-        r = out - target
-        print(f"  t_flange {1e3 * x[0]:.3f} mm, t_web {1e3 * x[1]:.3f} mm: S = {np.sum(r ** 2):.6f} mm^2, "
-              f"d_max conv/opt = {out[:12].max():.4f} / {out[12:].max():.4f} mm", flush=True)
-        return r
+        key = tuple(np.round(x, 9))
+        if key not in cache:
+            out, _, _ = evaluate(with_walls(base, *x), L, mesh)
+            cache[key] = out - target
+            print(f"  t_flange {1e3 * x[0]:.3f} mm, t_web {1e3 * x[1]:.3f} mm: S = {np.sum(cache[key] ** 2):.6f} "
+                  f"mm^2, d_max conv/opt = {out[:12].max():.4f} / {out[12:].max():.4f} mm", flush=True)
+        return cache[key]
 
-    x = np.array(x0, float)
-    r = d(x)
-    for _ in range(iters):
-        J = np.column_stack([(d(x + h * e) - r) / h for e in np.eye(2)])
-        step = np.linalg.lstsq(J, -r, rcond=None)[0]
-        x = x + step
+    def jac(x):
         r = d(x)
-        if np.abs(step).max() < 2e-5:
-            break
-    return x
+        return np.column_stack([(d(x + h * e) - r) / h for e in np.eye(2)])
+
+    sol = least_squares(d, np.array(x0, float), jac=jac, bounds=([0.006, 0.006], [0.016, 0.016]),
+                        x_scale=[1e-3, 1e-3], max_nfev=max_evals, xtol=1e-3)
+    return sol.x
 
 
 def check(mesh: float | None) -> dict:
@@ -122,6 +147,8 @@ def main() -> None:
         ns = TARGET_MASS - mass_properties(with_walls(base, *x).with_(masses=())).structural_mass
         print(f"least squares: flange_thickness {1e3 * x[0]:.3f} mm, web_thickness {1e3 * x[1]:.3f} mm; "
               f"non-structural mass {ns:.3f} kg")
+        q = ballast_box(base, base.with_(flange_thickness=x[0], web_thickness=x[1], masses=()))
+        print(f"  with the default beam's CoM kept: ballast box {q.masses[0].box} (x0 = {q.masses[0].box[0][0]:.6f} m)")
         return
     r = check(a.mesh)
     print(f"thesis_calibrated (flanges {1e3 * r['flange_thickness_m']:.2f} mm, webs "

@@ -182,6 +182,9 @@ class RideForces:
         seats = sim.index.passengers
         self.seats = tuple(seats)
         self.slide_q = [(j, int(sim.index.joint_qpos[j])) for j in slider_joints(veh)]
+        # range of each prismatic follower's travel over the rows (Table 2.3's "track oscillation")
+        self.slide_lo = np.full(len(self.slide_q), np.inf)
+        self.slide_hi = np.full(len(self.slide_q), -np.inf)
 
     # -- helpers -----------------------------------------------------------------------------
     def beam_s(self, follower_s) -> float:
@@ -297,6 +300,9 @@ class RideForces:
         friction_stats(self.N, self.mu, self.fm.mu1, self.is_run, self.is_guide, self.pair, GUIDE_CONTACT_N,
                        self.fstats)
         self.pending = t
+        for k, (_, q) in enumerate(self.slide_q):
+            self.slide_lo[k] = min(self.slide_lo[k], d.qpos[q])
+            self.slide_hi[k] = max(self.slide_hi[k], d.qpos[q])
         self.sim.compute_loads_next_step()     # pivot load for the bearing, and the row's loads
         if self.writer is None:
             return
@@ -478,6 +484,9 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
         "v_max_mps": st["v_max"],
         "max_follower_drift_m": st["drift_max"],
+        # Table 2.3 compares this: the travel of the running wheels' prismatic followers
+        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k])
+                                  for k, (name, _) in enumerate(cb.slide_q)},
         "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
         "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
         "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),

@@ -43,7 +43,9 @@ def info(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehic
 
     vehicle = shipped_path(vehicle)
     v = load_vehicle(vehicle)
-    d = {"vehicle": str(vehicle), "empty_mass_kg": v.empty_mass, "configs": {
+    b = v.bodies["beam"]
+    beam = {"mass_kg": b.mass, "com_m": b.com, "inertia_about_com_kg_m2": b.inertia, "source": v.beam_source}
+    d = {"vehicle": str(vehicle), "empty_mass_kg": v.empty_mass, "beam": beam, "configs": {
         c: {"seats": list(v.occupied(c)), "rotating_mass_kg": v.rotating_part(c)[0],
             "rotating_com_m": v.rotating_part(c)[1], "spin_inertia_kg_m2": v.spin_inertia(c)}
         for c in sorted(v.occupancy)}}
@@ -51,6 +53,9 @@ def info(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehic
         typer.echo(to_json(d))
         return
     typer.echo(f"{vehicle}: empty mass {v.empty_mass:.1f} kg")
+    typer.echo(f"  beam: {b.mass:.3f} kg, CoM ({', '.join(f'{x:.4f}' for x in b.com)}) m (vehicle frame), "
+               f"inertia about the CoM diag ({', '.join(f'{x:.2f}' for x in b.inertia.diagonal())}) kg m^2")
+    typer.echo(f"        from {v.beam_source}")
     for c, e in d["configs"].items():
         typer.echo(f"  config {c}: seats {e['seats']}, rotating part {e['rotating_mass_kg']:.1f} kg, "
                    f"spin inertia {e['spin_inertia_kg_m2']:.1f} kg m^2")
