@@ -42,9 +42,10 @@ ORDER = [
     ("msup", "transient", "Mode superposition and mode acceleration",
      "§3.6.2, Tables 3.7–3.8, O.1–O.2 (computed in the transient stage's call: shared factorisation, hot spot)"),
     ("fatigue", "fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
+    ("calibrated", "calibrated", "Beam calibrated to the thesis", "§3.3-3.6, Tables 3.3, M.1 (issue 14)"),
     ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
 ]
-STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue",
+STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue", "calibrated",
                "replay"]
 
 

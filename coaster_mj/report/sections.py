@@ -29,7 +29,7 @@ def overview(out: Path, available: tuple[str, ...]) -> list[Block]:
 
 
 def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
-    """Track headline numbers with the gauge deviation beside Table 2.3, and the sections
+    """Track headline numbers with the gauge deviation (its own row: not Table 2.3's quantity), and the sections
     beside Table 2.5; the 3-D view, profile and banking figure follows (track/track.png)."""
     rows = [["length [m]", fmt(summary.get("length_m")), "≈ 746 (Table 2.5)"],
             ["closed circuit", fmt(summary.get("closed")), "yes"],
@@ -37,7 +37,7 @@ def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
             ["max bank [deg]", fmt(summary.get("max_bank_deg")), "—"],
             ["max roll rate [deg/m]", fmt(summary.get("max_roll_rate_deg_per_m")), "—"],
             ["rail-gauge deviation max [mm]", fmt((summary.get("gauge_deviation_max_m") or 0) * 1e3),
-             "0.13–0.31 (track oscillation, Table 2.3)"],
+             "— (a property of our rails; Table 2.3's oscillation is the followers' travel: ride section)"],
             ["height range [m]", f"{fmt(summary.get('z_min_m'))} … {fmt(summary.get('z_max_m'))}", "—"]]
     blocks: list[Block] = [Table("Track geometry", ["quantity", "ours", "thesis"], rows, ["track/summary.json"])]
     secs = summary.get("sections") or []
@@ -162,7 +162,33 @@ def ride_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     blocks.append(Table("Ride per configuration; thesis mean friction coefficients §2.4.3, "
                         "CPU time Table 2.3", ["config"] + keys, rows,
                         [f"ride/{c.name}/summary.json" for c in cdirs]))
+    travel = prismatic_travel_table(cdirs)
+    if travel is not None:
+        blocks.append(travel)
     return blocks
+
+
+#: thesis Table 2.3, Δs = 1.00 m (the increment it chose): z-translation of the front-right (F-R)
+#: and rear-left (R-L) follower frames [mm]; over the four increments 0.13-0.31 mm
+TABLE_2_3 = {"slide_fr_1": 0.19532, "slide_fr_2": 0.13163, "slide_rl_1": 0.17653, "slide_rl_2": 0.13592}
+
+
+def prismatic_travel_table(cdirs: list[Path]) -> Table | None:
+    """Peak-to-peak travel of each prismatic follower (the running wheels' lateral slides) beside
+    thesis Table 2.3 ("track oscillation sensed at the follower frames")."""
+    rows = []
+    for c in cdirs:
+        tr = (read_summary(c) or {}).get("prismatic_travel_pp_m")
+        if tr:
+            rows.append([c.name] + [fmt(tr.get(k, float("nan")) * 1e3) for k in TABLE_2_3])
+    if not rows:
+        return None
+    rows.append(["thesis Table 2.3 (Δs = 1 m)"] + [fmt(v) for v in TABLE_2_3.values()])
+    rows.append(["thesis Table 2.3 (all Δs)"] + ["0.13–0.31"] * len(TABLE_2_3))
+    return Table("Travel of the prismatic followers, peak to peak [mm] (front-right / rear-left running "
+                 "wheels; cf. Table 2.3: the thesis's spline wiggles, ours the rails' width variation and the "
+                 "car's compliance in the follower constraints)", ["config"] + list(TABLE_2_3), rows,
+                 [f"ride/{c.name}/summary.json" for c in cdirs])
 
 
 def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
@@ -283,11 +309,22 @@ def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     for name, st in (("conventional", conv), ("optimized", opt)):
         rc = st.get("reaction_check") or {}
         if rc:
-            blocks.append(Table(f"Reaction check, {name} set: RPD [%] between the FE pilot reactions and the "
-                                "simulated joint loads (eq. 3.2-3.3, cf. Table 3.2)",
-                                ["reaction", "min", "average (all)", "average (mean > 5)", "max", "counted"],
-                                [[k] + [_pct(v.get(q)) for q in ("min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd")]
-                                 + [fmt(v.get("n_counted"))] for k, v in rc.items()], ["static/summary.json"]))
+            from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES
+
+            def thesis(k):
+                t = TABLE_3_2.get(k)
+                return f"{THESIS_NAMES[k]}: {t[2]:.2f} % (max {t[3]:.2f} %)" if t else THESIS_NAMES.get(k, "—")
+
+            blocks.append(Table(f"Reaction check, {name} set: RPD [%] between the FE pilots and the simulated "
+                                "joint loads (eq. 3.2-3.3) beside the thesis (Table 3.2, average (> 5)); every "
+                                "component the FE constrains, the front F_x (applied at the pilot, free in x) "
+                                "and the F_x sum",
+                                ["reaction", "kind", "min", "average (all)", "average (mean > 5)", "max", "counted",
+                                 "thesis"],
+                                [[k, v.get("kind", "reaction")]
+                                 + [_pct(v.get(q)) for q in ("min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd")]
+                                 + [fmt(v.get("n_counted")), thesis(k)] for k, v in rc.items()],
+                                ["static/summary.json"]))
     keys = ["n_loadcases", "n_dofs", "n_elements", "mesh_size_m", "beam_mass_kg", "sigma_vm_max_pa",
             "disp_max_m", "assembly_s", "factorization_s", "solve_s", "solver", "wall_s"]
     blocks.append(Table("Static analysis: model and timing (thesis beam 955.3 kg, Table 2.1; "
@@ -457,11 +494,83 @@ def fatigue_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     head = (f"S-N curve {summary.get('curve')} ({summary.get('curve_source', '')}), stress measure "
             f"{summary.get('stress_measure')}, γ_Ff {summary.get('gamma_Ff')}, γ_Mf {summary.get('gamma_Mf')}, "
             f"{fmt(summary.get('rides_per_year'))} rides per year; history: {summary.get('method')} transient")
-    return [Para(head),
-            Table("Fatigue damage per ride cycle and per year at the hot spot (not made in the thesis; §5 "
-                  "recommends it)", ["config"] + keys, rows,
-                  ["fatigue/summary.json"] + [f"transient/config_{c}/steps_{summary.get('method')}.parquet"
-                                              for c in cfgs])]
+    blocks: list[Block] = [
+        Para(head),
+        Table("Fatigue damage per ride cycle and per year at the hot spot (not made in the thesis; §5 "
+              "recommends it)", ["config"] + keys, rows,
+              ["fatigue/summary.json"] + [f"transient/config_{c}/steps_{summary.get('method')}.parquet"
+                                          for c in cfgs])]
+    margin = fatigue_margin_table(read_summary(out / "transient") or {})
+    if margin is not None:
+        blocks.append(margin)
+    return blocks
+
+
+MARGIN_KEYS = ["max_range_pa", "utilisation_D", "utilisation_L", "reserve_factor", "damage_code", "damage_uncut"]
+MARGIN_HISTORIES = [("transient_hotspot", "peak-stress node, transient"),
+                    ("range_hotspot", "largest-range node, sample step"),
+                    ("range_hotspot_native", "largest-range node, native step")]
+
+
+def margin_rows(configs: dict, label: str = "") -> list[list[str]]:
+    rows = []
+    for c, r in configs.items():
+        fm = r.get("fatigue_margin", r)
+        for key, what in MARGIN_HISTORIES:
+            m = fm.get(key)
+            if m:
+                rows.append([f"{label}config_{c}", what] + [fmt(m.get(k)) for k in MARGIN_KEYS])
+    return rows
+
+
+def fatigue_margin_table(transient: dict) -> Table | None:
+    """How far from failure (issue 14): utilisation γ·Δσ_max/Δσ_D and /Δσ_L, reserve factor Δσ_D/(γ·Δσ_max),
+    damage with the code's cut-off and on the full curve, at both hot spots and both time steps."""
+    rows = margin_rows(transient.get("configs") or {})
+    if not rows:
+        return None
+    return Table("Fatigue margin (EN 1993-1-9): utilisation of the constant-amplitude limit Δσ_D and the "
+                 "cut-off Δσ_L by the largest design range, reserve factor Δσ_D / (γ Δσ_max), Miner damage per "
+                 "ride with the code's limits and on the uncut curve (m1 = 3, then m2 = 5 without cut-off)",
+                 ["config", "hot spot, history"] + MARGIN_KEYS, rows, ["transient/summary.json"])
+
+
+def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    """The default beam and the beam calibrated to the thesis (issue 14) side by side."""
+    st = read_summary(out / "static") or {}
+    md = read_summary(out / "modal") or {}
+    tr = read_summary(out / "transient") or {}
+    sets = st.get("sets") or {}
+
+    def mpa(v):
+        return fmt(None if v is None else v * 1e-6)
+
+    def mm(v):
+        return fmt(None if v is None else v * 1e3)
+
+    cs, cd = summary.get("sigma_vm_max_pa") or {}, summary.get("disp_max_m") or {}
+    rows = [["beam mass [kg]", fmt(st.get("beam_mass_kg")), fmt(summary.get("beam_mass_kg")), "955.3 (Table 2.1)"]]
+    for k, (s_t, d_t) in {"conventional": ("30.21", "0.238"), "optimized": ("27.22", "0.217")}.items():
+        rows.append([f"σ_max {k} [MPa]", mpa((sets.get(k) or {}).get("sigma_vm_max_pa")), mpa(cs.get(k)),
+                     f"{s_t} (Table 3.3, its loads)"])
+        rows.append([f"d_max {k} [mm]", mm((sets.get(k) or {}).get("disp_max_m")), mm(cd.get(k)),
+                     f"{d_t} (Table 3.3, its loads)"])
+    f0, f1 = md.get("frequencies_hz") or [], summary.get("frequencies_hz") or []
+    for k in range(max(len(f0), len(f1))):
+        rows.append([f"mode {k + 1} [Hz]", fmt(f0[k] if k < len(f0) else None), fmt(f1[k] if k < len(f1) else None),
+                     {12: "885.5 (Fig. O.1)", 13: "986.7 (Fig. O.1)"}.get(k + 1, "—")])
+    blocks: list[Block] = [Table("Default beam and the beam calibrated to the thesis (Table M.1 fit, "
+                                 "scripts/calibrate_beam.py) on the same loads", ["", "default", "thesis_calibrated",
+                                                                                 "thesis"], rows,
+                                 ["static/summary.json", "modal/summary.json", "calibrated/summary.json"])]
+    fat = (summary.get("fatigue") or {}).get("configs") or {}
+    frows = margin_rows({c: r.get("fatigue_margin", {}) for c, r in (tr.get("configs") or {}).items()}, "default ")
+    frows += margin_rows(fat, "calibrated ")
+    if frows:
+        blocks.append(Table("Fatigue margin, default (transient stage) and calibrated beam (quasi-static)",
+                            ["beam, config", "hot spot, history"] + MARGIN_KEYS, frows,
+                            ["transient/summary.json", "calibrated/summary.json"]))
+    return blocks
 
 
 SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
@@ -475,4 +584,5 @@ SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
     "msup": msup_section,
     "modal": modal_section,
     "fatigue": fatigue_section,
+    "calibrated": calibrated_section,
 }

@@ -128,6 +128,34 @@ def run_fatigue(ctx: Context) -> None:
     run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full")
 
 
+CALIBRATED = "thesis_calibrated"
+
+
+def run_calibrated(ctx: Context) -> None:
+    """The beam calibrated to the thesis (issue 14: ``[beam_section.variants.thesis_calibrated]``)
+    on the same loads as the default beam: static (both loadcase sets), modal, and the fatigue
+    margins quasi-statically on the ride's histories, beside the default beam's figures."""
+    run_static_fe = _require("calibrated", "coaster_mj.fem.analysis", "run_static")
+    run_modal_fe = _require("calibrated", "coaster_mj.fem.history", "run_modal")
+    quasi_static_fatigue = _require("calibrated", "coaster_mj.fem.fatigue_margin", "quasi_static_fatigue")
+    lc = ctx.stage_dir("loadcases")
+    ctx.progress(0.0, "static")
+    st = run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
+                       variant=CALIBRATED, out=ctx.work / "static")
+    ctx.progress(0.4, "modal")
+    md = run_modal_fe(ctx.work / "modal", ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size,
+                      CALIBRATED, vtu=False)
+    ctx.progress(0.6, "fatigue")
+    fat = quasi_static_fatigue(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size, CALIBRATED,
+                               ctx.settings.sample_dt, configs=list(ctx.settings.configs))
+    sets = st.get("sets", {})
+    write_summary(ctx.work, {
+        "variant": CALIBRATED, "beam_mass_kg": st.get("beam_mass_kg"),
+        "sigma_vm_max_pa": {k: v.get("sigma_vm_max_pa") for k, v in sets.items()},
+        "disp_max_m": {k: v.get("disp_max_m") for k, v in sets.items()},
+        "frequencies_hz": md.get("frequencies_hz"), "fatigue": fat})
+
+
 def run_replay(ctx: Context) -> None:
     """Rerun recording (published as OUT/ride.rrd): every configuration's ride on its timeline
     (coaster_mj.viz), plus the beam mesh coloured by von Mises stress along the ride
@@ -182,6 +210,8 @@ STAGES: list[Stage] = [
     Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",), ("vehicle",),
           ("mesh_size", "sample_dt", "modes"), ("fem",)),
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), (), (), ("fem",)),
+    Stage("calibrated", "Beam calibrated to the thesis: static, modal, fatigue", run_calibrated,
+          ("loadcases", "ride"), ("vehicle",), ("mesh_size", "n_modal", "sample_dt", "configs"), ("fem", "vehicle")),
     Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle"),
           ("replay", "replay_frame_s", "mesh_size", "configs"), ("viz", "fem", "report")),
 ]
