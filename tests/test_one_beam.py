@@ -116,3 +116,20 @@ def test_reaction_check_on_a_ride_within_1_percent(ride):
         assert rows[k]["n_counted"] >= 0.8 * len(opt["id"])          # eq. 3.3 keeps most of them
     assert avg["front_Fx"] <= 2.0 and avg["rear_Fx"] <= 2.0
     assert rows["front_Fx"]["kind"] == "applied" and rows["total_Fx"]["kind"] == "sum"
+
+
+def test_thesis_calibrated_beam_reproduces_table_3_3_displacements():
+    """Issue 14 acceptance: on the thesis's own loadcases the calibrated beam's d_max is within
+    5 % of Table 3.3 (0.238 / 0.217 mm) and its mass 955.3 kg +- 0.5 % (scripts/calibrate_beam.py
+    prints the same at the fit's mesh)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import calibrate_beam as cb
+
+    r = cb.check(0.05)
+    print(r)
+    assert r["mass_kg"] == pytest.approx(955.3, rel=5e-3)
+    assert r["d_max_mm"]["conventional"] == pytest.approx(0.238, rel=0.05)
+    assert r["d_max_mm"]["optimized"] == pytest.approx(0.217, rel=0.05)
+    assert r["corr_d"] > 0.9                            # the loads are applied right, loadcase by loadcase
