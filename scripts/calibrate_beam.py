@@ -9,9 +9,16 @@ This script finds the flange and web thicknesses x = (t_flange, t_web) that mini
 
 with the rest of the geometry and the Table 2.1 mass (955.3 kg: the steel the thinner walls save
 becomes non-structural mass smeared over the beam) kept, by Gauss-Newton with forward-difference
-Jacobians (d_i is smooth and monotonic in both). One wall for both (the 1-D fit) cannot hold the
-thesis's conventional and optimized maxima together: 9.4 mm gives 0.262 / 0.218 mm, 10.3 mm
-0.245 / 0.204 mm (mesh 0.05 m) against 0.238 / 0.217 mm; the split can. With --check it only evaluates
+Jacobians (scipy least_squares, walls bounded to 6-16 mm). Results at mesh 0.05 m (2026-12-18):
+
+- one wall for both (1-D): S = 0.0440 mm^2 at 9.9 mm, d_max conv/opt 0.252 / 0.210 mm (+5.9 /
+  -3.0 %); our conv/opt ratio of the maxima is 1.20 at every wall, the thesis's 1.097;
+- flange/web split: S falls to 0.0309 mm^2 on the web's 6 mm bound at flanges 15.0 mm, where
+  d_max is 0.246 / 0.205 mm (+3.4 / -5.4 %): the optimized maximum just outside 5 %;
+- S decreases monotonically with the flange along that bound, so the least-squares minimum with
+  both Table 3.3 maxima held within 5 % is where the optimized one reaches its bound: flanges
+  14.6 mm, web 6.0 mm, S = 0.0311 mm^2 (0.7 % above the unconstrained bounded minimum),
+  d_max 0.249 / 0.207 mm (+4.5 / -4.4 %). That is the shipped variant. With --check it only evaluates
 the variant in the vehicle file (``[beam_section.variants.thesis_calibrated]``) and prints its
 d_max, sigma_max and mass beside the thesis.
 

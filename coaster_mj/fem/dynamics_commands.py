@@ -21,7 +21,7 @@ def modal(
     f_max: float = typer.Option(None, "--f-max", help="Instead: all modes below this frequency [Hz]."),
     mesh_size: float = typer.Option(None, "--mesh-size", help="Element size h [m] (default: [beam_section].mesh_size)."),
     model: Path = typer.Option(MODEL, "--model", help="Vehicle TOML with [beam_section]."),
-    variant: str = typer.Option(None, "--variant", help="Beam variant, e.g. less_robust."),
+    variant: str = typer.Option(None, "--variant", help="Beam variant: less_robust or thesis_calibrated."),
     vtu: bool = typer.Option(True, "--vtu/--no-vtu", help="Write one VTU per mode shape."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
@@ -52,7 +52,7 @@ def transient(
     config: str = typer.Option(None, "--config", help="Comma list of configurations (default: all)."),
     mesh_size: float = typer.Option(None, "--mesh-size", help="Element size h [m]."),
     model: Path = typer.Option(MODEL, "--model", help="Vehicle TOML with [beam_section]; must be the rides' vehicle."),
-    variant: str = typer.Option(None, "--variant", help="Beam variant, e.g. less_robust."),
+    variant: str = typer.Option(None, "--variant", help="Beam variant: less_robust or thesis_calibrated."),
     fatigue_file: Path = typer.Option(None, "--sn-file", help="Fatigue data TOML (default models/fatigue.toml)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write stress_history.png per configuration."),
     fields_every: int = typer.Option(0, "--fields-every", help="Also write full VTU fields of every N-th step (default none)."),
