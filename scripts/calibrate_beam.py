@@ -16,9 +16,11 @@ Jacobians (scipy least_squares, walls bounded to 6-16 mm). Results at mesh 0.05 
 - flange/web split: S falls to 0.0309 mm^2 on the web's 6 mm bound at flanges 15.0 mm, where
   d_max is 0.246 / 0.205 mm (+3.4 / -5.4 %): the optimized maximum just outside 5 %;
 - S decreases monotonically with the flange along that bound, so the least-squares minimum with
-  both Table 3.3 maxima held within 5 % is where the optimized one reaches its bound: flanges
-  14.6 mm, web 6.0 mm, S = 0.0311 mm^2 (0.7 % above the unconstrained bounded minimum),
-  d_max 0.249 / 0.207 mm (+4.5 / -4.4 %). That is the shipped variant. With --check it only evaluates
+  both Table 3.3 maxima held within 5 % is where the optimized one reaches -5 %;
+- the fit above smears the non-structural mass over the whole beam; the shipped variant puts it
+  where it keeps the default beam's CoM (``ballast_box``), which raises d_max by ~1.5 % (at
+  flanges 14.6 mm: 0.253 / 0.211 mm). With it the optimized maximum reaches -5 % near flanges
+  15.5 mm; the shipped 15.3 mm / 6.0 mm keeps 0.5 % of margin (``--check`` prints its figures). With --check it only evaluates
 the variant in the vehicle file (``[beam_section.variants.thesis_calibrated]``) and prints its
 d_max, sigma_max and mass beside the thesis.
 
@@ -65,7 +67,8 @@ def thesis_loads() -> np.ndarray:
 
 
 def with_walls(base, t_flange: float, t_web: float):
-    """The base beam with these walls and the Table 2.1 mass kept by smeared non-structural mass."""
+    """The base beam with these walls and the Table 2.1 mass kept by non-structural mass smeared
+    over the whole beam (the fit's model; the shipped variant uses ``ballast_box``)."""
     p = base.with_(flange_thickness=t_flange, web_thickness=t_web, masses=())
     ns = TARGET_MASS - mass_properties(p).structural_mass
     return p.with_(masses=(NonStructuralMass("ballast", ns, None, "Table 2.1 mass kept"),))

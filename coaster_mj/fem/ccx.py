@@ -124,8 +124,16 @@ def _step(model: BeamModel, ids, ell: np.ndarray, name: str) -> list[str]:
     if model.rear_pilot in ids:
         rot = ids[model.rear_pilot][1]
         cl[(rot, 2)] = cl.get((rot, 2), 0.0) + T_rear
-    if np.any(alpha != 0):
-        f = model.M @ (np.cross(alpha, model.mesh.nodes - model.accel_ref_point).ravel())
+    from coaster_mj.fem.model import W2_PAIRS, centrifugal_field
+
+    w2 = ell[20:26] if len(ell) >= 26 else np.zeros(6)
+    if np.any(alpha != 0) or np.any(w2 != 0):
+        r = model.mesh.nodes - model.accel_ref_point
+        field = np.cross(alpha, r).ravel()
+        for k, (i, j) in enumerate(W2_PAIRS):
+            if w2[k] != 0.0:
+                field = field + w2[k] * centrifugal_field(r, i, j)
+        f = model.M @ field
         for node in range(model.mesh.n_nodes):
             for i in range(3):
                 if f[3 * node + i] != 0.0:

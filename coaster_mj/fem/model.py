@@ -35,7 +35,8 @@ from coaster_mj.vehicle.beam_section import density
 
 LOAD_PARAMS = ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
                "a_x", "a_y", "a_z", "alpha_x", "alpha_y", "alpha_z",
-               "F_front_x", "Fe_x", "Fe_y", "Fe_z", "Me_x", "Me_y", "Me_z")
+               "F_front_x", "Fe_x", "Fe_y", "Fe_z", "Me_x", "Me_y", "Me_z",
+               "w2_xx", "w2_yy", "w2_zz", "w2_xy", "w2_xz", "w2_yz")
 #: issue 14: the loads the ride applies to the beam outside the pivot. ``F_front_x``: the front
 #: joint's x force on the beam (the FE front pilot is free in x, so it enters as a load and the
 #: rear pilot reacts the x balance as in the ride). ``Fe_*``: force applied to the beam outside
@@ -43,7 +44,11 @@ LOAD_PARAMS = ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
 #: ``Me_*`` its moment about the beam CoM (r_ext x F_ext). The FE applies the external wrench as a
 #: mass-proportional body load with that resultant at the CoM (the ride's point of application is
 #: the CoM, inside the hollow box: there is no material to attach a point load to).
+#: ``w2_ij``: products of the beam's angular velocity (loadcase ``omega_*``), the centrifugal body
+#: force rho (|w|^2 r - w (w . r)) about the CoM that the ride's beam carries (its resultant is
+#: zero, its moment w x I w the gyroscopic one; the thesis and App. L leave it out).
 EXTERNAL_PARAMS = LOAD_PARAMS[13:]
+W2_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 
 @dataclass
@@ -248,10 +253,23 @@ def _load_matrix(nodes, M, Tt, pilots, n_q, ref, load_pilot, rear_pilot) -> np.n
     return B
 
 
+def centrifugal_field(r: np.ndarray, i: int, j: int) -> np.ndarray:
+    """Nodal field (3n,) multiplying w_i w_j in the centrifugal acceleration |w|^2 r - w (w . r)
+    (i < j: both orders together)."""
+    f = np.zeros_like(r)
+    if i == j:
+        f[:, :] = r
+        f[:, i] -= r[:, i]
+    else:
+        f[:, i] -= r[:, j]
+        f[:, j] -= r[:, i]
+    return f.ravel()
+
+
 def _external_columns(model: BeamModel) -> np.ndarray:
-    """(n_q, 7) load vectors of F_front_x, Fe_x..z, Me_x..z (see EXTERNAL_PARAMS)."""
+    """(n_q, 13) load vectors of F_front_x, Fe_x..z, Me_x..z, w2_* (see EXTERNAL_PARAMS)."""
     n_q = model.B.shape[0]
-    out = np.zeros((n_q, 7))
+    out = np.zeros((n_q, len(EXTERNAL_PARAMS)))
     names = {p.name: p for p in model.pilots}
     if model.front_pilot in names:
         out[names[model.front_pilot].q_index[0], 0] = 1.0
@@ -259,6 +277,10 @@ def _external_columns(model: BeamModel) -> np.ndarray:
     out[:, 1:4] = model.B[:, 7:10] / m                       # rho/m per unit force: resultant F at the CoM
     Iinv = np.linalg.inv(model.inertia_about_com)            # rho (I^-1 M) x r: resultant moment M
     out[:, 4:7] = model.B[:, 10:13] @ Iinv
+    r = model.mesh.nodes - model.accel_ref_point
+    Tt = model.T.T.tocsr()
+    for k, (i, j) in enumerate(W2_PAIRS):
+        out[:, 7 + k] = Tt @ (model.M @ centrifugal_field(r, i, j))
     return out
 
 
@@ -279,7 +301,7 @@ def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml
 
 
 def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:
-    """(20, m) load-parameter matrix from vehicle-frame loadcase columns (missing ones are zero).
+    """(26, m) load-parameter matrix from vehicle-frame loadcase columns (missing ones are zero).
 
     The external force's moment about the beam CoM is ``Me = r_ext x F_ext`` from the loadcase
     columns ``rext_*`` (point of application relative to the beam CoM), unless ``Me_*`` is given.
@@ -290,7 +312,12 @@ def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:
         v = np.asarray(columns.get(k, np.zeros(m)), float)
         return np.where(np.isfinite(v), v, 0.0) if k in EXTERNAL_PARAMS else v
 
-    L = np.array([col(k) for k in LOAD_PARAMS])
+    L = np.array([col(k) for k in LOAD_PARAMS if not k.startswith("w2_")] + [np.zeros(m)] * len(W2_PAIRS))
+    if any(f"omega_{a}" in columns for a in "xyz"):
+        w = np.array([col(f"omega_{a}") if f"omega_{a}" in columns else np.zeros(m) for a in "xyz"])
+        w = np.where(np.isfinite(w), w, 0.0)
+        for k, (i, j) in enumerate(W2_PAIRS):
+            L[20 + k] = w[i] * w[j]
     if not any(f"Me_{a}" in columns for a in "xyz") and any(f"rext_{a}" in columns for a in "xyz"):
         r = np.array([col(f"rext_{a}") if f"rext_{a}" in columns else np.zeros(m) for a in "xyz"])
         r = np.where(np.isfinite(r), r, 0.0)

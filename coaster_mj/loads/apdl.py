@@ -12,7 +12,9 @@ Issue 14 (the thesis's "expansion of the finite element model"): the front joint
 ``F_front_x`` goes onto the front pilot (free in x) as ``F,200000,FX``, and the force the ride
 applies to the beam outside its joints (``Fe``: drive / chain / brake force, chassis drag, at the
 beam CoM) as the equivalent uniform body load ``Fe / m_beam`` inside ``ACEL`` (resultant ``Fe``
-at the CoM), given the beam mass; without it the force is written as a comment only.
+at the CoM), given the beam mass; without it the force is written as a comment only. The beam's
+angular velocity ``omega`` goes in as ``CGOMGA`` (rotation about CGLOC: Ansys then adds the
+centrifugal load the thesis left out).
 
 Everything is in the thesis/Ansys frame (x longitudinal, y vertical = pivot axis, z lateral),
 metres; App. L's coordinates are the defaults. The beam geometry is not part of the file: the
@@ -118,6 +120,8 @@ def loadcase_block(table: dict[str, np.ndarray], i: int, set_name: str, points: 
         f"ACEL,{_f(-table['a_x'][i] - a_e[0])},{_f(-table['a_y'][i] - a_e[1])},{_f(-table['a_z'][i] - a_e[2])}",
         f"CGLOC,{_f(cg[0])},{_f(cg[1])},{_f(cg[2])}",
         f"DCGOMG,{_f(-table['alpha_x'][i])},{_f(-table['alpha_y'][i])},{_f(-table['alpha_z'][i])}",
+        *([f"CGOMGA,{_f(table['omega_x'][i])},{_f(table['omega_y'][i])},{_f(table['omega_z'][i])}"]
+          if "omega_x" in table else []),
         "FINISH", "/SOLU", "ANTYPE,0", "ALLSEL,ALL", "SOLVE", "FINISH", "/POST1", "SET,LAST",
         f"/OUTPUT,{tag}_ReactionF,TXT", "PRRSOL,F", "PRRSOL,M", "/OUT",
         f"/OUTPUT,{tag}_AppliedF,TXT", *(f"FLIST,{n}" for n in NODES.values()), "/OUT",

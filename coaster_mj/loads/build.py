@@ -82,6 +82,7 @@ def summary_dict(res: LoadcaseResult) -> dict:
                                  for c in sorted({r.config for r in res.rides})},
         "gravity_source": {str(r.config): r.gravity_source for r in res.rides},
         "external_force_source": {str(r.config): r.external_source for r in res.rides},
+        "angular_velocity_source": {str(r.config): r.omega_source for r in res.rides},
         "frame": "vehicle (x forward, y left, z up); *_thesis.csv in the thesis/Ansys frame",
         "roll_symmetric": res.roll_symmetric,
         "theta_max_rad": float(res.conventional["theta"][0]),

@@ -73,13 +73,16 @@ def step_lines(table: dict[str, np.ndarray], i: int, set_name: str, frame: str =
             out.append(note + f": in GRAV as Fe / m_beam (m_beam = {_g(beam_mass)} kg)")
         else:
             out.append(note + ": NOT applied (no beam mass given)")
-    if nodes is not None and nodal_mass is not None and com is not None and np.any(al):
-        f = nodal_mass[:, None] * np.cross(al, nodes[:, 1:4] - com)
+    w = np.array([table[f"omega_{k}"][i] if f"omega_{k}" in table else 0.0 for k in "xyz"])
+    if nodes is not None and nodal_mass is not None and com is not None and (np.any(al) or np.any(w)):
+        r = nodes[:, 1:4] - com
+        f = nodal_mass[:, None] * (np.cross(al, r) + (w @ w) * r - np.outer(r @ w, w))
         out += [f"{int(n)}, {d + 1}, {_g(f[j, d])}" for j, n in enumerate(nodes[:, 0]) for d in range(3)
                 if f[j, d] != 0.0]
     else:
         out.append(f"** angular acceleration alpha = ({_g(al[0])}, {_g(al[1])}, {_g(al[2])}) rad/s^2 "
-                   "not applied (no nodal masses given)")
+                   f"and velocity omega = ({_g(w[0])}, {_g(w[1])}, {_g(w[2])}) rad/s not applied "
+                   "(no nodal masses given)")
     out.append("*DLOAD, OP=NEW")
     na = float(np.linalg.norm(a))
     if na > 0:

@@ -12,7 +12,9 @@ Optional external-load columns (issue 14; absent = zero): ``F_front_x`` the fron
 on the beam (the FE's front pilot is free in x and takes it as a load), ``Fe_x..z`` the force the
 ride applies to the beam outside its joints (drive / chain / brake force and chassis drag) and
 ``rext_x..z`` its point of application relative to the beam CoM (the ride applies it at the
-CoM: zeros). Vectors, so they rotate with the frame like ``F``.
+CoM: zeros), ``omega_x..z`` the beam's angular velocity (the FE adds the centrifugal body load
+ρ·(|ω|² r − ω(ω·r)) about the CoM, which the thesis left out). Vectors, so they rotate with the
+frame like ``F``.
 
 Frames: ``vehicle`` (x forward, y left, z up) and ``thesis`` (x longitudinal, y vertical, z
 lateral = right). Vectors rotate (x_t = x_v, y_t = z_v, z_t = −y_v); the lateral axis flips,
@@ -38,7 +40,7 @@ FRAMES = ("vehicle", "thesis")
 AXES = ("x", "y", "z")
 REQUIRED = (["id", "config", "t", "s"] + [f"F_{a}" for a in AXES] + [f"T_{a}" for a in AXES]
             + [f"a_{a}" for a in AXES] + [f"alpha_{a}" for a in AXES] + ["T_rear", "theta"])
-EXTERNAL = ("F_front_x", "Fe_x", "Fe_y", "Fe_z", "rext_x", "rext_y", "rext_z")
+EXTERNAL = ("F_front_x", "Fe_x", "Fe_y", "Fe_z", "rext_x", "rext_y", "rext_z", "omega_x", "omega_y", "omega_z")
 OPTIONAL_EMPTY = ("config", "t", "s")          # may be empty (conventional corners are not samples)
 REACTION_RE = re.compile(r"^R_([A-Za-z0-9]+)_([FT])([xyz])$")
 # destination axis <- (source axis, sign). Thesis from vehicle: x_t = x_v, y_t = z_v, z_t = -y_v;
@@ -92,7 +94,7 @@ def convert(columns: dict[str, np.ndarray], src: str, dst: str) -> dict[str, np.
         return dict(columns)
     rot = _T2V if src == "thesis" else _V2T       # dst axis <- (src axis, sign)
     out = dict(columns)
-    for pre in ("F_", "T_", "a_", "alpha_", "Fe_", "rext_"):
+    for pre in ("F_", "T_", "a_", "alpha_", "Fe_", "rext_", "omega_"):
         for d_ax, (s_ax, sign) in rot.items():
             if f"{pre}{s_ax}" in columns:
                 out[f"{pre}{d_ax}"] = sign * columns[f"{pre}{s_ax}"]

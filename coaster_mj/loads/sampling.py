@@ -49,6 +49,8 @@ GRAVITY_COLUMNS = ("beam_gx", "beam_gy", "beam_gz")
 #: ride's own sum (beam frame, at the beam CoM), else its parts (control force along x, chassis drag).
 EXTERNAL_COLUMNS = ("beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz")
 EXTERNAL_PARTS = ("ctrl_F", "drag_chassis", "v")
+#: Optional: the beam's angular velocity (beam frame) for the FE's centrifugal load (issue 14).
+OMEGA_COLUMNS = ("beam_wx", "beam_wy", "beam_wz")
 
 #: Loadcase table columns (docs/interfaces.md, "Loadcase files"), then the reactions.
 LOADCASE_COLUMNS = (
@@ -74,6 +76,7 @@ class Ride:
     units: dict[str, str] = field(default_factory=dict)
     gravity_source: str = ""
     external_source: str = ""
+    omega_source: str = ""
 
     @property
     def duration(self) -> float:
@@ -130,7 +133,7 @@ def read_ride(path: str | Path) -> Ride:
     except ValueError:
         raise CoasterError(f"{path}: metadata 'config' = {config!r} is not an integer") from None
     wanted = list(REQUIRED_COLUMNS) + [c for c in GRAVITY_COLUMNS + EXTERNAL_COLUMNS + EXTERNAL_PARTS
-                                       if c in names]
+                                       + OMEGA_COLUMNS if c in names]
     table = pq.read_table(path, columns=wanted)      # only what the loadcases need
     cols = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in wanted}
     for c, v in cols.items():
@@ -217,11 +220,41 @@ def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> tuple[np.ndarr
     return a_kin - f / beam_mass, "force balance"
 
 
+def angular_velocity(ride: Ride) -> tuple[np.ndarray, str]:
+    """Beam angular velocity per output row, (n, 3), beam frame [rad/s], and its source.
+
+    The ride's ``beam_w*`` columns; else from the beam quaternion of ``bodies.parquet``,
+    w = 2 Im(q* dq/dt) with central differences (second order in the output step); else zeros.
+    """
+    c = ride.columns
+    if all(k in c for k in OMEGA_COLUMNS):
+        return np.column_stack([c[k] for k in OMEGA_COLUMNS]), "columns"
+    p = ride.path.parent / "bodies.parquet"
+    names = ["t", "beam_qw", "beam_qx", "beam_qy", "beam_qz"]
+    if p.is_file() and set(names) <= set(pq.read_schema(p).names):
+        tab = pq.read_table(p, columns=names)
+        t = tab.column("t").to_numpy().astype(float)
+        q = np.column_stack([tab.column(k).to_numpy().astype(float) for k in names[1:]])
+        if t.size == c["t"].size and t.size >= 3:
+            q /= np.linalg.norm(q, axis=1)[:, None]
+            flip = np.concatenate([[1.0], np.sign(np.sum(q[1:] * q[:-1], axis=1))])
+            q *= np.cumprod(np.where(flip == 0, 1.0, flip))[:, None]      # one hemisphere
+            dq = np.gradient(q, t, axis=0)
+            w0, v = q[:, 0], -q[:, 1:]                                        # conjugate
+            dw, dv = dq[:, 0], dq[:, 1:]
+            # Im(q* x dq) = w0 dv + dw v + v x dv
+            om = 2.0 * (w0[:, None] * dv + dw[:, None] * v + np.cross(v, dv))
+            return om, "bodies.parquet (quaternion derivative)"
+    return np.zeros((c["t"].size, 3)), "none (no beam_w columns, no bodies.parquet)"
+
+
 def external_force(ride: Ride) -> tuple[np.ndarray, str]:
     """Force on the beam outside its joints per output row, (n, 3), beam frame, at the beam CoM.
 
     The ride's ``beam_ext_F*`` (drive / chain / brake force along the beam x axis plus the
-    chassis drag against the CoM's velocity, ride.py item 4-5); from rides written before them,
+    chassis drag against the CoM's velocity, ride.py item 4-5: the only forces the ride applies
+    to the beam body itself; the wheel friction acts on the bogies and wheels and reaches the
+    beam through the axle joints, the pivot bearing moment through the pivot); from rides written before them,
     ``ctrl_F`` along x minus the chassis drag taken along −x·sign(v) (its small y, z parts
     missing); zeros when the ride wrote neither.
     """
@@ -278,9 +311,11 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     fe, ride.external_source = external_force(ride)
     if ride.gravity_source == "force balance":     # that "gravity" holds F_applied / m: take Fe out again
         g = g - fe / beam_mass
-    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES]), fe])
+    w, ride.omega_source = angular_velocity(ride)
+    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES]), fe, w])
     v = _interp_rows(c["t"], ts, raw)
-    col = dict(zip(names + ["a_x", "a_y", "a_z", "Fe_x", "Fe_y", "Fe_z"], v.T, strict=True))
+    col = dict(zip(names + ["a_x", "a_y", "a_z", "Fe_x", "Fe_y", "Fe_z", "omega_x", "omega_y", "omega_z"], v.T,
+                   strict=True))
     col["s"] = _sample_s(c["t"], c["s"], ts)
     out: dict[str, np.ndarray] = {"config": np.full(ts.size, float(ride.config)), "t": ts, "s": col["s"]}
     for k, a in zip(("F", "T"), ("F", "T"), strict=True):
@@ -299,6 +334,8 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
         out[f"Fe_{ax}"] = col[f"Fe_{ax}"]
     for ax in AXES:
         out[f"rext_{ax}"] = np.zeros(ts.size)
+    for ax in AXES:      # the beam's angular velocity: centrifugal load rho w x (r x w) (0: not written)
+        out[f"omega_{ax}"] = col[f"omega_{ax}"]
     for j in ("front", "rear"):
         for k in LOAD_COMPONENTS:
             out[f"R_{j}_{k}"] = col[f"{j}_{k}"]

@@ -57,6 +57,8 @@ def ride_columns(wheel_names, seats, sliders=()) -> dict[str, str]:
     # issue 14: the force the ride applies to the beam outside its joints (drive / chain / brake
     # force + chassis drag), beam frame, acting at the beam CoM; the loadcases carry it to the FE
     cols.update({"beam_ext_Fx": "N", "beam_ext_Fy": "N", "beam_ext_Fz": "N"})
+    # the beam's angular velocity, beam frame: the FE's centrifugal body load (issue 14)
+    cols.update({"beam_wx": "rad/s", "beam_wy": "rad/s", "beam_wz": "rad/s"})
     for j in sliders:
         cols[f"slide_{j}"] = "m"
     for k in seats:

@@ -319,6 +319,8 @@ class RideForces:
         R = d.xmat[self.b_beam].reshape(3, 3)
         ext = R.T @ (self.c_c * self.vel_ref[25]) + np.array([out.force, 0.0, 0.0])
         row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = ext
+        w = R.T @ d.cvel[self.b_beam, :3]          # cvel: [angular; linear], world axes
+        row[c["beam_wx"]], row[c["beam_wy"]], row[c["beam_wz"]] = w
         for name, q in self.slide_q:
             row[c[f"slide_{name}"]] = d.qpos[q]
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
