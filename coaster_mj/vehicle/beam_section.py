@@ -210,8 +210,10 @@ def validate(p: BeamParams) -> BeamParams:
         if getattr(p, key) is not None and not getattr(p, key) > 0:
             raise CoasterError(f"{src}: {key} = {getattr(p, key)} must be > 0")
     if 2 * (p.t_flange + p.pad_thickness) >= p.height or 2 * p.t_web >= p.width:
-        raise CoasterError(f"{src}: walls (web {p.t_web} m, flange {p.t_flange} m + pad_thickness "
-                           f"{p.pad_thickness} m) leave no hollow inside a {p.width} x {p.height} m section")
+        names = "wall_thickness" if p.web_thickness is None and p.flange_thickness is None else \
+            "web_thickness / flange_thickness"
+        raise CoasterError(f"{src}: {names} (web {p.t_web} m, flange {p.t_flange} m) + pad_thickness "
+                           f"{p.pad_thickness} m leave no hollow inside a {p.width} x {p.height} m section")
     if 2 * p.end_plate_thickness >= p.length:
         raise CoasterError(f"{src}: end_plate_thickness = {p.end_plate_thickness} m is too thick for length {p.length} m")
     if p.refine_factor < 1:
