@@ -206,6 +206,10 @@ class RideForces:
         self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
         seats = sim.index.passengers
         self.seats = tuple(seats)
+        self.slide_q = [(j, int(sim.index.joint_qpos[j])) for j in slider_joints(veh)]
+        # range of each prismatic follower's travel over the rows (Table 2.3's "track oscillation")
+        self.slide_lo = np.full(len(self.slide_q), np.inf)
+        self.slide_hi = np.full(len(self.slide_q), -np.inf)
 
     # -- helpers -----------------------------------------------------------------------------
     def beam_s(self, follower_s) -> float:
@@ -363,6 +367,9 @@ class RideForces:
         friction_stats(self.N, self.mu, self.fm.mu1, self.is_run, self.is_guide, self.pair, GUIDE_CONTACT_N,
                        self.fstats)
         self.pending = t
+        for k, (_, q) in enumerate(self.slide_q):
+            self.slide_lo[k] = min(self.slide_lo[k], d.qpos[q])
+            self.slide_hi[k] = max(self.slide_hi[k], d.qpos[q])
         self.sim.compute_loads_next_step()     # pivot load for the bearing, and the row's loads
         if self.writer is None:
             return
@@ -374,6 +381,15 @@ class RideForces:
         row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = self.N, self.Frr, self.Fbr
         row[c["drag_gondola"]], row[c["drag_chassis"]] = self.Dg, self.Dc
         row[c["ctrl_F"]], row[c["ctrl_T"]], row[c["v_ref"]] = out.force, out.torque, out.v_ref
+        # force on the beam outside its joints, beam frame: the control force along the beam x
+        # axis plus the held chassis drag c_c v (its point's velocity at the last refresh)
+        R = d.xmat[self.b_beam].reshape(3, 3)
+        ext = R.T @ (self.c_c * self.vel_ref[25]) + np.array([out.force, 0.0, 0.0])
+        row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = ext
+        w = R.T @ d.cvel[self.b_beam, :3]          # cvel: [angular; linear], world axes
+        row[c["beam_wx"]], row[c["beam_wy"]], row[c["beam_wz"]] = w
+        for name, q in self.slide_q:
+            row[c[f"slide_{name}"]] = d.qpos[q]
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
         row[c["pivot_Mbr"]] = self.M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
@@ -406,6 +422,11 @@ class RideForces:
         if self.pending is not None and self.sim.last is not None and self.sim.last.t == self.pending:
             self._write_row(self.sim.last)
         self.pending = None
+
+
+def slider_joints(vehicle) -> list[str]:
+    """The prismatic (running-wheel follower) joints of the vehicle, in file order."""
+    return [n for n, j in vehicle.joints.items() if j.type == "prismatic"]
 
 
 def load_columns(index: dict, ext, seats) -> tuple[np.ndarray, np.ndarray]:
@@ -502,7 +523,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         # the full model (geoms, rails, light, ground, keyframe `start` at s0) that loads stand-alone
         # and that the replay draws; the simulation itself runs its geom-free model, unchanged
         (out_dir / "model.xml").write_text(sim.model_xml(s0))
-        units = ride_columns(wheel_set().names, sim.index.passengers)
+        units = ride_columns(wheel_set().names, sim.index.passengers, slider_joints(vehicle))
         meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
                 "dt_out": options.dt_out}
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
@@ -551,6 +572,9 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
         "v_max_mps": st["v_max"],
         "max_follower_drift_m": st["drift_max"],
+        # Table 2.3 compares this: the travel of the running wheels' prismatic followers
+        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k])
+                                  for k, (name, _) in enumerate(cb.slide_q)},
         "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
         "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
         "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
