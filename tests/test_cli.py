@@ -72,7 +72,8 @@ def test_no_help_shows_rich_metavars_or_machine_paths(capsys):
     """Every command's help: click metavars (PATH, FLOAT), no "<float>", no "<bool>" for a flag,
     no default shown as an absolute path of this machine."""
     from coaster_mj.cli import command
-    from coaster_mj.io import PROJECT_ROOT
+    from coaster_mj.io import shipped_dir
+    PROJECT_ROOT = shipped_dir("models").parent
 
     def leaves(cmd, path):
         subs = getattr(cmd, "commands", {})

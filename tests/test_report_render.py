@@ -1,9 +1,11 @@
 """Report rendering without a pipeline: round-off zeros, relative paths, the HTML frame."""
 
-from coaster_mj.io import PROJECT_ROOT
+from coaster_mj.io import shipped_dir
 from coaster_mj.report import html
 from coaster_mj.report.build import portable, relative_paths, tidy_table
 from coaster_mj.report.doc import Figure, Para, Table
+
+PROJECT_ROOT = shipped_dir("models").parent   # the checkout (editable) or the installed data
 
 
 def test_round_off_zeros_per_column_small_values_kept():

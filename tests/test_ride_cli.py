@@ -33,7 +33,9 @@ def test_missing_track_and_bad_vehicle(capsys, tmp_path):
     rc, err = run_cli(capsys, "--track", tmp_path / "nope", "--vehicle", VEHICLE, "--config", "1", "--out", tmp_path / "r")
     assert rc == 2 and len(err) == 1 and "nope" in err[0]
     bad = tmp_path / "car.toml"
-    bad.write_text(VEHICLE.read_text().replace("mass = 955.3", 'mass = "heavy"', 1))
+    text = VEHICLE.read_text()
+    assert "mass = 532.2" in text            # the gondola's (the beam's comes from [beam_section])
+    bad.write_text(text.replace("mass = 532.2", 'mass = "heavy"', 1))
     rc, err = run_cli(capsys, "--track", TRACK, "--vehicle", bad, "--config", "1", "--out", tmp_path / "r")
     assert rc == 2 and len(err) == 1 and "car.toml" in err[0]
     assert not (tmp_path / "r").exists() or not list((tmp_path / "r").iterdir())

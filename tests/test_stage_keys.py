@@ -25,12 +25,13 @@ GRAPH = stage_defs.STAGES + [stage_defs.REPORT]
 
 # file (relative to the repository) -> the stages whose library opens it
 READERS = {
-    "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "replay"},
+    "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "calibrated",
+                                 "replay"},
     "models/friction.toml": {"ride"},
     "models/drag.toml": {"ride"},
     "models/control.toml": {"ride"},
     "models/limits/en13814_base_case.toml": {"accel"},
-    "models/fatigue.toml": {"transient", "fatigue"},        # S-N curve: hot-spot damage, Miner
+    "models/fatigue.toml": {"transient", "fatigue", "calibrated"},   # S-N curve: damage, Miner, margins
     "tracks/spinner/track.csv": {"track", "model", "ride", "replay"},
     "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it

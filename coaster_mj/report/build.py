@@ -168,9 +168,10 @@ def tidy_table(t: Table) -> Table:
 def relative_paths(text: str, out: Path) -> str:
     """Text without a path of the machine that wrote it: paths below the pipeline directory
     or the project as relative paths, any other absolute path by its last two parts."""
-    from coaster_mj.io import PROJECT_ROOT
+    from coaster_mj.io import shipped_dir
 
-    for root in sorted({str(out), str(out.resolve()), str(PROJECT_ROOT), str(Path.cwd())}, key=len, reverse=True):
+    data_root = shipped_dir("models").parent     # the checkout, or coaster_mj/_shipped when installed
+    for root in sorted({str(out), str(out.resolve()), str(data_root), str(Path.cwd())}, key=len, reverse=True):
         text = text.replace(root.rstrip("/") + "/", "")
     return re.sub(r"(?<![\w.~])/(?:[\w.+-]+/)+[\w.+-]+", lambda m: "/".join(m.group(0).split("/")[-2:]), text)
 

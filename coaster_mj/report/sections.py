@@ -203,7 +203,7 @@ def prismatic_travel_table(cdirs: list[Path]) -> Table | None:
     for c in cdirs:
         tr = (read_summary(c) or {}).get("prismatic_travel_pp_m")
         if tr:
-            rows.append([c.name] + [fmt(tr.get(k, float("nan")) * 1e3) for k in TABLE_2_3])
+            rows.append([c.name] + [fmt(float("nan") if tr.get(k) is None else tr[k] * 1e3) for k in TABLE_2_3])
     if not rows:
         return None
     rows.append(["thesis Table 2.3 (Δs = 1 m)"] + [fmt(v) for v in TABLE_2_3.values()])
