@@ -34,9 +34,6 @@ from coaster_mj.errors import CoasterError
 
 MARKER = ".coaster-mj-stage"   # inside every output directory: the name of the stage that wrote it
 SHIPPED = ("models", "tracks")  # the top-level data directories of the repository
-# the directory above the package (the checkout in a source tree): the report writes paths
-# below it relative (report.build.relative_paths); not where the shipped data is (shipped_dir)
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
 
 def shipped_dir(name: str) -> Path:
@@ -79,9 +76,19 @@ def read_toml(path: str | os.PathLike, what: str = "file") -> dict[str, Any]:
     """Parse a TOML input file; a missing file or bad TOML is one CoasterError naming the file."""
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text())
-    except (FileNotFoundError, IsADirectoryError):
+        data = p.read_bytes()
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
         raise CoasterError(f"{p}: {what} not found (no such file)") from None
+    except OSError as exc:
+        raise CoasterError(f"{p}: cannot read the {what}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")          # TOML is UTF-8 (TOML 1.0 spec), whatever the locale
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise CoasterError(f"{p}: line {line}: byte 0x{data[exc.start]:02x} is not UTF-8 "
+                           "(TOML files must be UTF-8 text)") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CoasterError(f"{p}: not valid TOML: {exc}") from None
 

@@ -215,12 +215,12 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     if solver not in ("krylov", "direct"):
         raise CoasterError(f"--solver: '{solver}' is not 'krylov' or 'direct'")
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    curve = fat.load_sn_curve(fatigue_file)        # every input file refused before any work
+    fdef = fat.fatigue_defaults(fatigue_file)
     inputs = [run_dir, vpath, *([fatigue_file] if fatigue_file else [])]
     claim_output_dir(out, "fem transient", inputs)   # before any work
     histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
     model, system = build_system(vpath, mesh_size, variant)
-    curve = fat.load_sn_curve(fatigue_file)
-    fdef = fat.fatigue_defaults(fatigue_file)
     timings = {"build_s": system.meta["build_s"]}
     modal = None
     msup_methods = [m for m in methods if m != "full"]
@@ -233,6 +233,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
         timings["modal_s"] = time.perf_counter() - t0
     factor = modal.factor if modal is not None else None
     space = None
+    static_stress = None
     results: dict = {}
     with atomic_output_dir(out, "fem transient", inputs) as tmp:
         tables = []
@@ -286,6 +287,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                             fdef.get("stress_measure", "signed_von_mises"))
             res["fatigue"] = fr.summary()
             res["fatigue_damage_per_cycle"] = fr.damage_per_cycle
+            if static_stress is None:                     # quasi-static stress per load parameter
+                static_stress = system.stress(factor.solve(np.asarray(system.loads, float)))
+            res["fatigue_margin"] = fatigue_margin(system, static_stress, h, ref, curve, fdef, run_dir, vpath,
+                                                   rear_torque, check_vehicle)
             if plots:
                 plot_history(cdir / "stress_history.png", runs, h.config)
             if fields_every:
@@ -312,6 +317,36 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
         inputs = {vpath.name: file_hash(vpath), **{f"config_{h.config}": file_hash(h.source) for h in histories}}
         write_summary(tmp, summary, inputs=inputs)
     return summary
+
+
+def fatigue_margin(system, static_stress, h: LoadHistory, ref, curve, fdef: dict, run_dir, vpath,
+                   rear_torque: str, check_vehicle: bool) -> dict:
+    """Issue 14 item 6 (coaster_mj.fem.fatigue_margin): utilisation, reserve factor and damage
+    with and without the cut-off, at the transient's peak-stress hot spot and at the node of the
+    largest quasi-static range, on this history's steps and on the ride's native steps."""
+    from coaster_mj.fem import fatigue_margin as fm
+
+    measure = fdef.get("stress_measure", "signed_von_mises")
+    rpy = float(fdef.get("rides_per_year", 0.0))
+    Y = np.asarray(h.q, float).T
+    node, rng, peak_node = fm.range_hotspot(static_stress, Y, system.stress_mask, measure)
+    S = static_stress.reshape(-1, 6, static_stress.shape[1])
+    native = read_histories(run_dir, "native", vpath, rear_torque, check_vehicle, [h.config])[0]
+    Yn = np.asarray(native.q, float).T
+    out = {"stress_measure": measure, "curve": curve.name, "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
+           "range_hotspot_node": node, "range_hotspot_point_m": system.points[node].tolist(),
+           "peak_stress_node_quasi_static": peak_node, "transient_hotspot_node": int(ref.hotspot_node),
+           "dt_s": h.dt, "native_dt_s": native.dt,
+           "transient_hotspot": fm.assess_history(ref.hotspot_stress, curve, rpy, measure),
+           "range_hotspot": fm.assess_history((S[node] @ Y).T, curve, rpy, measure),
+           "range_hotspot_native": fm.assess_history((S[node] @ Yn).T, curve, rpy, measure),
+           "transient_hotspot_native_quasi_static":
+               fm.assess_history((S[int(ref.hotspot_node)] @ Yn).T, curve, rpy, measure)}
+    worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: out[k]["utilisation_D"])
+    out["governing"] = {k: out[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor",
+                                                   "damage_code", "damage_uncut")}
+    out["governing"]["history"] = worst
+    return out
 
 
 def plot_history(path: Path, runs: dict, config: int) -> None:
@@ -345,6 +380,8 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     from coaster_mj.fem.modal import STRESS_COMPONENTS
     from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 
+    fdef = fat.fatigue_defaults(fatigue_file)        # the S-N file refused before any work
+    curve = fat.load_sn_curve(fatigue_file, curve_name)
     tdir = Path(transient_dir)
     inputs = [tdir, *([fatigue_file] if fatigue_file else [])]
     claim_output_dir(out, "fem fatigue", inputs)   # before any work
@@ -352,8 +389,6 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     if not files:
         raise CoasterError(f"{tdir}: no config_N/steps_{method}.parquet (run 'coaster-mj fem transient' "
                            f"with --method {method.split('-')[0]} first)")
-    fdef = fat.fatigue_defaults(fatigue_file)
-    curve = fat.load_sn_curve(fatigue_file, curve_name)
     measure = measure or fdef.get("stress_measure", "signed_von_mises")
     rpy = float(rides_per_year if rides_per_year is not None else fdef.get("rides_per_year", 0.0))
     if rpy < 0:

@@ -42,9 +42,10 @@ ORDER = [
     ("msup", "transient", "Mode superposition and mode acceleration",
      "§3.6.2, Tables 3.7–3.8, O.1–O.2 (computed in the transient stage's call: shared factorisation, hot spot)"),
     ("fatigue", "fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
+    ("calibrated", "calibrated", "Beam calibrated to the thesis", "§3.3-3.6, Tables 3.3, M.1 (issue 14)"),
     ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
 ]
-STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue",
+STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue", "calibrated",
                "replay"]
 # pipeline --sweep (issue 18): the sweep's section in place of the configurations' model, rides,
 # EN 13814 check and loadcases (and their replay); static, transient and fatigue read the sweep
@@ -191,9 +192,10 @@ def tidy_table(t: Table) -> Table:
 def relative_paths(text: str, out: Path) -> str:
     """Text without a path of the machine that wrote it: paths below the pipeline directory
     or the project as relative paths, any other absolute path by its last two parts."""
-    from coaster_mj.io import PROJECT_ROOT
+    from coaster_mj.io import shipped_dir
 
-    for root in sorted({str(out), str(out.resolve()), str(PROJECT_ROOT), str(Path.cwd())}, key=len, reverse=True):
+    data_root = shipped_dir("models").parent     # the checkout, or coaster_mj/_shipped when installed
+    for root in sorted({str(out), str(out.resolve()), str(data_root), str(Path.cwd())}, key=len, reverse=True):
         text = text.replace(root.rstrip("/") + "/", "")
     return re.sub(r"(?<![\w.~])/(?:[\w.+-]+/)+[\w.+-]+", lambda m: "/".join(m.group(0).split("/")[-2:]), text)
 

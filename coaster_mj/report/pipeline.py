@@ -465,6 +465,7 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
     after the report of what did finish has been written.
     """
     from coaster_mj.report import build
+    from coaster_mj.report.preflight import check_parameter_files
     from coaster_mj.report.summary import pipeline_summary
 
     settings = settings or Settings()
@@ -478,6 +479,7 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
     vehicle = shipped_path(vehicle if vehicle is not None else DEFAULT_VEHICLE)
     out = Path(out)
     _check_inputs(track, vehicle)
+    check_parameter_files(vehicle)             # the late stages' parameter files, before any stage runs
     _claim(out, track, vehicle, *more)
     graph = stage_graph(sweep is not None, until)
     t0 = time.perf_counter()

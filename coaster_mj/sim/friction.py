@@ -19,14 +19,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
-from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
-from coaster_mj.jit import vectorize
+from coaster_mj.jit import njit, vectorize
+from coaster_mj.params import Fields
 
 WHEEL_TYPES = ("running", "guide", "upstop")
 
@@ -181,18 +182,75 @@ def wheel_speed_rpm(v, Rx: float):
 def _speed_factors(n, brg: Bearing, lub: Lubrication):
     """Load-independent SKF factors at speed n [r/min]: (M_rr / G_rr [-], mu_sl [-])."""
     nu, dm = lub.viscosity, brg.dm
-    if isinstance(n, float):      # per-step scalar path, same formulas in plain floats
-        n = abs(n)
-        phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)
-        phi_rs = math.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))
-        phi_bl = math.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)
-        return phi_ish * phi_rs * (nu * n) ** 0.6, phi_bl * lub.mu_bl + (1.0 - phi_bl) * lub.mu_EHL
+    if isinstance(n, float):      # per-step scalar path, same formulas compiled
+        return speed_factors(n, brg.d, brg.D, nu, lub.K_rs, lub.K_Z, lub.mu_bl, lub.mu_EHL)
     n = np.abs(np.asarray(n, dtype=float))
     phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)                        # eq. F.3
     phi_rs = np.exp(-lub.K_rs * nu * n * (brg.d + brg.D) * math.sqrt(lub.K_Z / (2.0 * (brg.D - brg.d))))  # F.6
     phi_bl = np.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)                                     # eq. F.11
     mu_sl = phi_bl * lub.mu_bl + (1.0 - phi_bl) * lub.mu_EHL                            # eq. F.10
     return phi_ish * phi_rs * (nu * n) ** 0.6, mu_sl
+
+
+@njit
+def speed_factors(n, d, D, nu, K_rs, K_Z, mu_bl, mu_EHL):
+    """Scalar :func:`_speed_factors` (eq. F.3, F.6, F.10, F.11): (M_rr / G_rr, mu_sl) at n [r/min]."""
+    dm = 0.5 * (d + D)
+    n = abs(n)
+    phi_ish = 1.0 / (1.0 + 1.84e-9 * (n * dm) ** 1.28 * nu**0.64)
+    phi_rs = math.exp(-K_rs * nu * n * (d + D) * math.sqrt(K_Z / (2.0 * (D - d))))
+    phi_bl = math.exp(-2.6e-8 * (n * nu) ** 1.4 * dm)
+    return phi_ish * phi_rs * (nu * n) ** 0.6, phi_bl * mu_bl + (1.0 - phi_bl) * mu_EHL
+
+
+@njit
+def bearing_moment_scalar(Fr, Fa, n, brg, lub):
+    """Scalar :func:`bearing_moment` [N m]; brg = (d, D, R1, R2, S1, S2, Y), lub = (nu, K_rs,
+    K_Z, mu_bl, mu_EHL) as arrays (:func:`bearing_vector`, :func:`lubrication_vector`)."""
+    Fr, Fa = abs(Fr), abs(Fa)
+    d, D, R1, R2, S1, S2, Y = brg[0], brg[1], brg[2], brg[3], brg[4], brg[5], brg[6]
+    rr_speed, mu_sl = speed_factors(n, d, D, lub[0], lub[1], lub[2], lub[3], lub[4])
+    dm = 0.5 * (d + D)
+    G_rr = R1 * dm**2.38 * (Fr + R2 * Y * Fa) ** 0.31
+    G_sl = S1 * dm**0.82 * (Fr + S2 * Y * Fa)
+    return 1e-3 * (rr_speed * G_rr + G_sl * mu_sl)
+
+
+@njit
+def pivot_moment_scalar(F_radial, F_axial, omega, brg, lub, n_bearings):
+    """Scalar :func:`pivot_bearing_moment` [N m] (same arithmetic), for the compiled ride loop."""
+    n, Fr = 60.0 * abs(omega) / (2.0 * math.pi), abs(F_radial) / n_bearings
+    loaded = bearing_moment_scalar(Fr, F_axial, n, brg, lub)
+    others = (n_bearings - 1) * bearing_moment_scalar(Fr, 0.0, n, brg, lub)
+    return loaded + others
+
+
+@njit
+def wheel_bearing_coeffs(v, brgs, radius, lub, nb, tidx, A, B):
+    """:meth:`WheelFrictionModel.bearing_coeffs` into A, B (per wheel), compiled: brgs (3, 7)
+    the bearings of the three wheel types, radius (3,) their radii, tidx the wheel types."""
+    a3 = np.empty(3)
+    b3 = np.empty(3)
+    for j in range(3):
+        brg, Rx = brgs[j], radius[j]
+        d, D = brg[0], brg[1]
+        dm = 0.5 * (d + D)
+        rr_speed, mu_sl = speed_factors(60.0 * abs(v) / (2.0 * math.pi * Rx), d, D, lub[0], lub[1], lub[2],
+                                        lub[3], lub[4])
+        # n_b bearings at N/n_b each: sum of G_rr ~ n_b^(1-0.31) N^0.31, of G_sl ~ N
+        a3[j] = 1e-3 * rr_speed * brg[2] * dm**2.38 * nb ** (1.0 - 0.31) / Rx
+        b3[j] = 1e-3 * brg[4] * dm**0.82 * mu_sl / Rx
+    for w in range(len(tidx)):
+        A[w] = a3[tidx[w]]
+        B[w] = b3[tidx[w]]
+
+
+def bearing_vector(b: Bearing) -> np.ndarray:
+    return np.array([b.d, b.D, b.R1, b.R2, b.S1, b.S2, b.Y], dtype=float)
+
+
+def lubrication_vector(lub: Lubrication) -> np.ndarray:
+    return np.array([lub.viscosity, lub.K_rs, lub.K_Z, lub.mu_bl, lub.mu_EHL], dtype=float)
 
 
 def bearing_moment(Fr, Fa, n, brg: Bearing, lub: Lubrication = Lubrication()):
@@ -263,25 +321,89 @@ class FrictionParams:
     omega_reg: float
 
 
+TYRE_RANGES = {   # Table E.1 quantities and the range where eq. E.1-E.11 hold
+    "E1": {"gt": 0.0, "unit": "Pa"},           # moduli: eq. E.1 divides by them
+    "nu1": {"gt": 0.0, "lt": 0.5},              # Poisson ratio of an isotropic solid (compressible)
+    "E2": {"gt": 0.0, "unit": "Pa"},
+    "nu2": {"gt": 0.0, "lt": 0.5},
+    "tan_delta": {"ge": 0.0, "le": 4.0 / 3.0},  # eq. E.11 solved for lambda_s in [0, pi]
+    "f_rs": {"gt": 0.0},                        # empirical compensating factor (App. E), positive
+    "rail_radius": {"gt": 0.0, "unit": "m"},
+}
+CONTACT_MODELS = ("thesis", "exact")
+BEARING_KEYS = ("d", "D", "R1", "R2", "S1", "S2", "Y")
+LUBRICATION_RANGES = {
+    "viscosity": {"gt": 0.0, "unit": "mm^2/s"},
+    "K_rs": {"ge": 0.0}, "K_Z": {"gt": 0.0},     # eq. F.6: sqrt(K_Z / ...)
+    "mu_bl": {"ge": 0.0}, "mu_EHL": {"ge": 0.0},  # sliding coefficients (eq. F.10)
+}
+
+
 def load_friction_params(path: str | Path) -> FrictionParams:
-    """Read models/friction.toml; a missing or bad field is a CoasterError naming it."""
-    path = Path(path)
+    """Read and validate models/friction.toml: every table and key known, every value in the
+    range where its formula holds (thesis App. E, F); a bad one is a CoasterError naming the
+    file and the dotted field."""
+    f = Fields(path)
     raw = read_toml(path, "friction parameter file")
+    f.only(raw, ("tyre", "wheel", "lubrication", "bearing", "mounting"))
+    bearings = {name: _bearing(f, b, f"bearing.{name}", name)
+                for name, b in f.table(raw, "bearing").items()}
+    tyre = _tyre(f, f.table(raw, "tyre"))
+    lt = f.table(raw, "lubrication")
+    f.only(lt, LUBRICATION_RANGES, "lubrication")
+    lub = Lubrication(**{k: f.number(lt, k, "lubrication", **r) for k, r in LUBRICATION_RANGES.items()})
+    wheels = f.table(raw, "wheel")
+    f.only(wheels, WHEEL_TYPES, "wheel")
+    radius, wheel_brg = {}, {}
+    for w in WHEEL_TYPES:
+        where = f"wheel.{w}"
+        wt = f.table(wheels, w, "wheel")
+        f.only(wt, ("radius", "bearing"), where)
+        radius[w] = f.number(wt, "radius", where, gt=0.0, unit="m")
+        wheel_brg[w] = bearings[f.string(wt, "bearing", where, choices=bearings)]
+        _check_contact(f, f"{where}.radius", radius[w], tyre)
+    mnt = f.table(raw, "mounting")
+    f.only(mnt, ("bearings_per_wheel", "pivot_bearing", "bearings_at_pivot", "v_reg", "omega_reg"), "mounting")
+    return FrictionParams(tyre, lub, radius, wheel_brg,
+                          # App. F: two tapered roller bearings per axle; beyond 8 is no wheel
+                          f.integer(mnt, "bearings_per_wheel", "mounting", ge=1, le=8),
+                          bearings[f.string(mnt, "pivot_bearing", "mounting", choices=bearings)],
+                          f.integer(mnt, "bearings_at_pivot", "mounting", ge=1, le=8),
+                          f.number(mnt, "v_reg", "mounting", gt=0.0, unit="m/s"),
+                          f.number(mnt, "omega_reg", "mounting", gt=0.0, unit="rad/s"))
+
+
+def _tyre(f: Fields, t: dict) -> Tyre:
+    f.only(t, (*TYRE_RANGES, "contact_model"), "tyre")
+    vals = {k: f.number(t, k, "tyre", **r) for k, r in TYRE_RANGES.items()}
+    tyre = Tyre(**vals, contact_model=f.string(t, "contact_model", "tyre", "thesis", choices=CONTACT_MODELS))
+    # alpha_r is the fraction of the deformation work not regained (App. E): at most 1
+    if not tyre.alpha_r <= 1.0:
+        f.fail("tyre.f_rs", f"f_rs x alpha_s = {tyre.alpha_r:.4g} > 1 with tan_delta = {tyre.tan_delta:g}: "
+               "the hysteresis loss factor alpha_r (eq. E.10) is a fraction of the work")
+    return tyre
+
+
+def _bearing(f: Fields, b: Any, where: str, name: str) -> Bearing:
+    if not isinstance(b, dict):
+        f.fail(where, "must be a table")
+    f.only(b, BEARING_KEYS, where)
+    v = {k: f.number(b, k, where, gt=0.0) for k in BEARING_KEYS}   # SKF constants and sizes are positive
+    if not v["D"] > v["d"]:
+        f.fail(f"{where}.D", f"outside diameter D = {v['D']:g} mm must exceed the bore d = {v['d']:g} mm")
+    return Bearing(name=name, **v)
+
+
+def _check_contact(f: Fields, field: str, Rx: float, tyre: Tyre) -> None:
+    """The ellipticity approximation of eq. E.7 holds only for radius ratios it can take."""
     try:
-        bearings = {name: Bearing(name=name, **{k: float(v) for k, v in b.items()})
-                    for name, b in raw["bearing"].items()}
-        tyre = Tyre(**raw["tyre"])
-        lub = Lubrication(**{k: float(v) for k, v in raw["lubrication"].items()})
-        radius = {w: float(raw["wheel"][w]["radius"]) for w in WHEEL_TYPES}
-        wheel_brg = {w: bearings[raw["wheel"][w]["bearing"]] for w in WHEEL_TYPES}
-        mnt = raw["mounting"]
-        return FrictionParams(tyre, lub, radius, wheel_brg, int(mnt["bearings_per_wheel"]),
-                              bearings[mnt["pivot_bearing"]], int(mnt["bearings_at_pivot"]),
-                              float(mnt["v_reg"]), float(mnt["omega_reg"]))
-    except KeyError as exc:
-        raise CoasterError(f"{path}: missing field or unknown bearing {exc}") from None
-    except TypeError as exc:
-        raise CoasterError(f"{path}: bad field: {exc}") from None
+        ab = semi_axis_factors(Rx, tyre.rail_radius)
+        ok = all(isinstance(x, float) and math.isfinite(x) and x > 0 for x in ab)
+    except (ValueError, ZeroDivisionError, OverflowError):
+        ok = False
+    if not ok:
+        f.fail(field, f"R_x = {Rx:g} m with rail_radius R_z = {tyre.rail_radius:g} m is outside the range "
+               "of the contact ellipse approximation of eq. E.5-E.7")
 
 
 class WheelFrictionModel:

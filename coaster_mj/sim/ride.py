@@ -1,6 +1,9 @@
 """The full ride cycle: friction, drag and control on the MuJoCo car, recorded to results files.
 
-A callback of :class:`coaster_mj.sim.engine.Simulation`; items 1-4 are refreshed every
+:class:`RideForces` holds the ride's parameters and state; the ride runs compiled, many steps per
+call (coaster_mj/sim/ride_loop.py, the same arithmetic), and :meth:`RideForces.__call__` is the
+same per-step physics as a Python callback of :class:`coaster_mj.sim.engine.Simulation`
+(``RideOptions(python_step=True)``: the compiled loop's peer, equal bit for bit). Items 1-4 are refreshed every
 ``[ride] force_interval`` (5 ms, the thesis used its 10 ms step) and held in between, item 5
 runs every step:
 
@@ -34,7 +37,7 @@ import mujoco
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.sim.control import ControlSettings, RideController, load_control_settings
+from coaster_mj.sim.control import ControlSettings, RideController, check_timestep, load_control_settings
 from coaster_mj.sim.drag import DragModel, load_drag_model
 from coaster_mj.sim.friction import (
     FrictionParams,
@@ -53,6 +56,7 @@ from coaster_mj.sim.ride_kernels import (
     ride_state,
     wheel_forces,
 )
+from coaster_mj.sim.ride_loop import RideLoop
 from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
 
 G = 9.80665
@@ -105,6 +109,10 @@ class RideOptions:
     rolling_scale: dict = field(default_factory=dict)  # wheel type -> multiplier on its rolling resistance
     bearing_scale: dict = field(default_factory=dict)  # wheel type or "pivot" -> multiplier on the bearing moment
     spin0: float = 0.0             # rad: gondola angle at the start, held on the lift, the angle at release
+    callbacks: tuple = ()          # Python fn(ctx) per step (Simulation.add_callback): one step per call
+    compiled_callback: tuple | None = None   # (numba cfunc, params array): Simulation.add_compiled_callback
+    python_step: bool = False      # the Python-stepped ride (RideForces as a Simulation callback): the
+    #                                peer of the compiled loop in the tests, same numbers
 
 
 class RideForces:
@@ -138,6 +146,7 @@ class RideForces:
         self.has_wind = bool(np.any(self.wind != 0.0) or options.head_wind != 0.0)
         self.w_air = None                            # air velocity of the held drag (None: still air)
         self.inv_vreg = 1.0 / params.friction.v_reg
+        self.guide_contact = GUIDE_CONTACT_N
         self.j_pivot = sim.extractor.names.index("pivot")
         self.is_run = np.array([t == "running" for t in self.ws.types])
         # the other wheel of the same type on the same bogie (its pair), for the thesis-style mu
@@ -197,6 +206,10 @@ class RideForces:
         self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
         seats = sim.index.passengers
         self.seats = tuple(seats)
+        self.slide_q = [(j, int(sim.index.joint_qpos[j])) for j in slider_joints(veh)]
+        # range of each prismatic follower's travel over the rows (Table 2.3's "track oscillation")
+        self.slide_lo = np.full(len(self.slide_q), np.inf)
+        self.slide_hi = np.full(len(self.slide_q), -np.inf)
 
     # -- helpers -----------------------------------------------------------------------------
     def beam_s(self, follower_s) -> float:
@@ -354,6 +367,9 @@ class RideForces:
         friction_stats(self.N, self.mu, self.fm.mu1, self.is_run, self.is_guide, self.pair, GUIDE_CONTACT_N,
                        self.fstats)
         self.pending = t
+        for k, (_, q) in enumerate(self.slide_q):
+            self.slide_lo[k] = min(self.slide_lo[k], d.qpos[q])
+            self.slide_hi[k] = max(self.slide_hi[k], d.qpos[q])
         self.sim.compute_loads_next_step()     # pivot load for the bearing, and the row's loads
         if self.writer is None:
             return
@@ -365,6 +381,15 @@ class RideForces:
         row[self.col_N], row[self.col_Frr], row[self.col_Fbr] = self.N, self.Frr, self.Fbr
         row[c["drag_gondola"]], row[c["drag_chassis"]] = self.Dg, self.Dc
         row[c["ctrl_F"]], row[c["ctrl_T"]], row[c["v_ref"]] = out.force, out.torque, out.v_ref
+        # force on the beam outside its joints, beam frame: the control force along the beam x
+        # axis plus the held chassis drag c_c v (its point's velocity at the last refresh)
+        R = d.xmat[self.b_beam].reshape(3, 3)
+        ext = R.T @ (self.c_c * self.vel_ref[25]) + np.array([out.force, 0.0, 0.0])
+        row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = ext
+        w = R.T @ d.cvel[self.b_beam, :3]          # cvel: [angular; linear], world axes
+        row[c["beam_wx"]], row[c["beam_wy"]], row[c["beam_wz"]] = w
+        for name, q in self.slide_q:
+            row[c[f"slide_{name}"]] = d.qpos[q]
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
         row[c["pivot_Mbr"]] = self.M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])
@@ -397,6 +422,11 @@ class RideForces:
         if self.pending is not None and self.sim.last is not None and self.sim.last.t == self.pending:
             self._write_row(self.sim.last)
         self.pending = None
+
+
+def slider_joints(vehicle) -> list[str]:
+    """The prismatic (running-wheel follower) joints of the vehicle, in file order."""
+    return [n for n, j in vehicle.joints.items() if j.type == "prismatic"]
 
 
 def load_columns(index: dict, ext, seats) -> tuple[np.ndarray, np.ndarray]:
@@ -465,11 +495,13 @@ def default_start(vehicle, track) -> float:
 
 
 def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Path | None,
-             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "") -> dict:
+             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "",
+             timing: dict | None = None) -> dict:
     """Simulate one configuration's full cycle; write timeseries.parquet + model.xml into out_dir.
 
     Returns the summary dict (without hashes). ``t_end`` stops early (tests of pieces of the
-    ride); the cycle is then reported as not completed.
+    ride); the cycle is then reported as not completed. ``timing``: a dict that receives the
+    stepping's wall and process CPU seconds (``wall_s``, ``cpu_s``; scripts/bench_ride.py).
     """
     from coaster_mj.sim.engine import Simulation
 
@@ -491,26 +523,39 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         # the full model (geoms, rails, light, ground, keyframe `start` at s0) that loads stand-alone
         # and that the replay draws; the simulation itself runs its geom-free model, unchanged
         (out_dir / "model.xml").write_text(sim.model_xml(s0))
-        units = ride_columns(wheel_set().names, sim.index.passengers)
+        units = ride_columns(wheel_set().names, sim.index.passengers, slider_joints(vehicle))
         meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
                 "dt_out": options.dt_out}
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
     cb = RideForces(sim, params, options, ctl, writer, s_start)
+    # The compiled loop carries the rolling multipliers (in fm.mu1) but not yet wind or bearing
+    # multipliers: such operating cases ride the Python-stepped peer (same physics, slower).
+    python_step = options.python_step or cb.has_wind or bool(options.bearing_scale)
     if out_dir is not None:
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
-    sim.add_callback(cb)
-    wall0 = time.perf_counter()
+    if python_step:
+        sim.add_callback(cb)
+    for fn in options.callbacks:
+        sim.add_callback(fn)
+    if options.compiled_callback is not None:
+        sim.add_compiled_callback(*options.compiled_callback)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     t_stop = params.control.ride.t_max if t_end is None else t_end
     try:
-        sim.run(t_stop, stop=lambda ctx: cb.done)
-        cb.finish()
+        if python_step:
+            sim.run(t_stop, stop=lambda ctx: cb.done)
+            cb.finish()
+        else:
+            RideLoop(sim, cb).run(t_stop)
     finally:
         for w in (writer, cb.body_writer):
             if w is not None:
                 w.close()
     wall = time.perf_counter() - wall0
+    if timing is not None:
+        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
     if t_end is None and not cb.done:
-        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s (models/control.toml [ride]): "
+        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
                            f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
     st = cb.stats
     s_final = cb.unwrap(cb.beam_s(sim.anchors.s))
@@ -527,6 +572,9 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
         "v_max_mps": st["v_max"],
         "max_follower_drift_m": st["drift_max"],
+        # Table 2.3 compares this: the travel of the running wheels' prismatic followers
+        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k])
+                                  for k, (name, _) in enumerate(cb.slide_q)},
         "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
         "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
         "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
@@ -614,6 +662,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     veh.occupied(config)                    # unknown configuration: one clear error
     track = load_track(track_path)
     params = load_ride_params([Path(vehicle_path).parent, *params_dirs])
+    check_timestep(params.control, timestep or veh.constraints.timestep, params.files["control.toml"])
     thash = tree_hash(track_files(track_path))
     with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path], owned=owned) as tmp:
         summary = run_ride(veh, track, config, params, tmp,
@@ -634,7 +683,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 def warm_up(vehicle, track, config: int, params: RideParams) -> None:
     """Compile (or load from numba's on-disk cache) the step kernels in this process by a few
     steps of the ride, so that forked workers inherit them instead of each compiling them
-    (about 7 s of CPU on a new install, measured)."""
+    (about 33 s of CPU on a new install with the compiled ride loop, measured)."""
     run_ride(vehicle, track, config, params, None, RideOptions(), t_end=0.02)
 
 
@@ -684,6 +733,7 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     track = load_track(track_path)
     default_start(veh, track)
     params = load_ride_params([Path(vehicle_path).parent])
+    check_timestep(params.control, timestep or veh.constraints.timestep, params.files["control.toml"])
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
