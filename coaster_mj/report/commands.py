@@ -38,11 +38,13 @@ def pipeline(
     no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
 ) -> None:
     """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report."""
-    from coaster_mj.io import shipped_path
+    from coaster_mj.report.pipeline import resolve_inputs
     from coaster_mj.report.preflight import check_parameter_files
 
     settings = Settings(configs=_ints(configs, "--configs"), mesh_size=mesh_size, replay=not no_replay)
-    check_parameter_files(shipped_path(vehicle))     # before the live display: one error line
+    # before the live display: one error line (a bad sweep file, or a late stage's parameter file)
+    track, vehicle, sweep = resolve_inputs(track, vehicle, sweep)
+    check_parameter_files(vehicle)
     if quiet:
         reporter = Reporter()
     else:

@@ -441,6 +441,17 @@ def sweep_inputs(sweep: Path, track: Path | None, vehicle: Path | None) -> tuple
     return spec.path, spec.track, spec.vehicle
 
 
+def resolve_inputs(track: Path | None, vehicle: Path | None,
+                   sweep: Path | str | None = None) -> tuple[Path, Path, Path | None]:
+    """The run's track, vehicle and sweep file: the shipped defaults, or with a sweep file the
+    sweep's own (:func:`sweep_inputs`)."""
+    if sweep is not None:
+        sweep, track, vehicle = sweep_inputs(Path(sweep), track, vehicle)
+    track = shipped_path(track if track is not None else DEFAULT_TRACK)
+    vehicle = shipped_path(vehicle if vehicle is not None else DEFAULT_VEHICLE)
+    return track, vehicle, sweep
+
+
 def stage_graph(sweep: bool, until: str | None = None) -> list[Stage]:
     """The stages of a run (``sweep``: ``pipeline --sweep``), up to ``until``, and the report."""
     from coaster_mj.report import stages as stage_defs
@@ -469,14 +480,11 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
     from coaster_mj.report.summary import pipeline_summary
 
     settings = settings or Settings()
-    sweep = sweep if sweep is not None else settings.sweep
+    track, vehicle, sweep = resolve_inputs(track, vehicle, sweep if sweep is not None else settings.sweep)
     more: tuple[Path, ...] = ()
     if sweep is not None:
-        sweep, track, vehicle = sweep_inputs(Path(sweep), track, vehicle)
         settings = dataclasses.replace(settings, sweep=str(sweep))
         more = (sweep,)
-    track = shipped_path(track if track is not None else DEFAULT_TRACK)
-    vehicle = shipped_path(vehicle if vehicle is not None else DEFAULT_VEHICLE)
     out = Path(out)
     _check_inputs(track, vehicle)
     check_parameter_files(vehicle)             # the late stages' parameter files, before any stage runs
