@@ -463,6 +463,12 @@ class RideController:
         spin_set_target(self.state, C_TARGET, settings.spin.rate_max,
                         2.0 * math.pi * round(theta_start / (2.0 * math.pi)), 0.0, False)
 
+    def hold_angle(self, target: float) -> None:
+        """Hold the gondola at ``target`` [rad] (not the nearest full turn) from the start until
+        a section releases it (the gravity run): the release angle of an operating case. The
+        target lives in ``state``, so the compiled ride loop holds it too."""
+        spin_set_target(self.state, C_TARGET, self.cfg.spin.rate_max, float(target), 0.0, True)
+
     def section_at(self, s: float):
         return self.sections[section_at(self.table, float(self.length), float(s))]
 

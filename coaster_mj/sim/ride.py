@@ -38,7 +38,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.sim.control import ControlSettings, RideController, check_timestep, load_control_settings
-from coaster_mj.sim.drag import DragModel, load_drag_model
+from coaster_mj.sim.drag import DragModel, drag_forces, load_drag_model
 from coaster_mj.sim.friction import (
     FrictionParams,
     WheelFrictionModel,
@@ -47,14 +47,19 @@ from coaster_mj.sim.friction import (
 )
 from coaster_mj.sim.results import TimeseriesWriter, ride_columns
 from coaster_mj.sim.ride_kernels import (
+    add_wind_forces,
+    air_velocity,
     apply_forces,
+    beam_row,
     circular_mean_s,
     friction_stats,
     held_work,
     max_drift,
     point_velocities,
+    relative_flow,
     ride_state,
     wheel_forces,
+    wind_work,
 )
 from coaster_mj.sim.ride_loop import RideLoop
 from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_set
@@ -145,6 +150,8 @@ class RideForces:
         self.wind = np.asarray(options.wind, float)
         self.has_wind = bool(np.any(self.wind != 0.0) or options.head_wind != 0.0)
         self.w_air = None                            # air velocity of the held drag (None: still air)
+        self._w = np.zeros(3)                        # its buffer (the kernels write into it)
+        self._beam_row = np.zeros(6)                 # beam_ext_F*, beam_w* of a row
         self.inv_vreg = 1.0 / params.friction.v_reg
         self.guide_contact = GUIDE_CONTACT_N
         self.j_pivot = sim.extractor.names.index("pivot")
@@ -309,34 +316,28 @@ class RideForces:
     def air_velocity(self) -> np.ndarray:
         """Wind (air velocity, world) at the car: the uniform vector plus the along-track part,
         -head_wind along the beam x axis (a head wind blows against the travel)."""
-        x_beam = self.d.xmat[self.b_beam].reshape(3, 3)[:, 0]
-        return self.wind - self.opt.head_wind * x_beam
+        w = np.zeros(3)
+        air_velocity(self.d.xmat, self.b_beam, self.wind, float(self.opt.head_wind), w)
+        return w
 
     def _drag_in_wind(self, th) -> None:
         """Drag on the air-relative velocity v - w (eq. 2.6 with the relative speed, §2.5):
         the magnitude and C_D(v) from the relative speed, the gondola's angle taken to the
         relative flow (its yaw in the beam's x-y plane), the force along -(v - w)."""
-        p, vel = self.p, self.vel
-        w = self.air_velocity()
-        rg, rc = vel[24] - w, vel[25] - w
-        sg, sc = float(np.linalg.norm(rg)), float(np.linalg.norm(rc))
-        R = self.d.xmat[self.b_beam].reshape(3, 3)
-        yaw = math.atan2(float(rg @ R[:, 1]), float(rg @ R[:, 0])) if sg > 1e-9 else 0.0
-        self.Dg = float(p.drag.gondola_force(sg, th - yaw))
-        self.Dc = float(p.drag.chassis_force(sc))
+        # the compiled loop's kernels (ride_loop.refresh_forces), so both paths agree bit for bit
+        w, d = self._w, self.d
+        air_velocity(d.xmat, self.b_beam, self.wind, float(self.opt.head_wind), w)
+        sg, sc, yaw = relative_flow(self.vel, len(self.N), d.xmat, self.b_beam, w)
+        dg, dc = drag_forces(*self.p.drag.kernel_args(), sg, th - yaw, sc)
+        self.Dg, self.Dc = float(dg), float(dc)
         self.c_g, self.c_c = -self.Dg / max(sg, 1e-12), -self.Dc / max(sc, 1e-12)
         self.w_air = w
 
     def _add_wind_forces(self) -> None:
         """The kernel applies c v at the drag points; the drag is c (v - w): add -c w there
         (force, and its moment about the body's CoM, as wheel_forces accumulates them)."""
-        for i, c in ((24, self.c_g), (25, self.c_c)):
-            f = -c * self.w_air
-            b = self.pbody_force[i]
-            r = self.P[i] - self.d.xipos[b]
-            k = self.hold[i]
-            self.AFT[k, :3] += f
-            self.AFT[k, 3:] += np.cross(r, f)
+        add_wind_forces(self.AFT, self.hold, self.pbody_force, self.P, self.d.xipos, len(self.N), self.c_g,
+                        self.c_c, self.w_air)
 
     def _held_work(self, om, t) -> None:
         """Work of the forces held since the last refresh, trapezoidal over that interval.
@@ -354,9 +355,7 @@ class RideForces:
         W["bearing"] += h * (w_br + self.T_br * (om0 + om))
         W["drag"] += h * w_dr
         if self.w_air is not None:     # the held drag is c (v_ref - w): its -c w part's work
-            w = self.w_air
-            W["drag"] -= h * (self.c_g * float(w @ (self.vel_ref[24] + self.vel[24]))
-                              + self.c_c * float(w @ (self.vel_ref[25] + self.vel[25])))
+            W["drag"] -= h * wind_work(self.w_air, self.vel_ref, self.vel, len(self.N), self.c_g, self.c_c)
 
     def _stage_row(self, t, s, v, th, om, out) -> None:
         m, d = self.m, self.d
@@ -382,12 +381,13 @@ class RideForces:
         row[c["drag_gondola"]], row[c["drag_chassis"]] = self.Dg, self.Dc
         row[c["ctrl_F"]], row[c["ctrl_T"]], row[c["v_ref"]] = out.force, out.torque, out.v_ref
         # force on the beam outside its joints, beam frame: the control force along the beam x
-        # axis plus the held chassis drag c_c v (its point's velocity at the last refresh)
-        R = d.xmat[self.b_beam].reshape(3, 3)
-        ext = R.T @ (self.c_c * self.vel_ref[25]) + np.array([out.force, 0.0, 0.0])
-        row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = ext
-        w = R.T @ d.cvel[self.b_beam, :3]          # cvel: [angular; linear], world axes
-        row[c["beam_wx"]], row[c["beam_wy"]], row[c["beam_wz"]] = w
+        # axis plus the held chassis drag c_c (v - w) (its point's velocity at the last refresh,
+        # relative to the air); the beam's angular velocity (cvel: [angular; linear], world axes)
+        bx = self._beam_row
+        w = self.w_air if self.w_air is not None else self._w     # still air: zeros
+        beam_row(d.xmat, d.cvel, self.b_beam, self.c_c, self.vel_ref, len(self.N), w, out.force, bx)
+        row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = bx[:3]
+        row[c["beam_wx"]], row[c["beam_wy"]], row[c["beam_wz"]] = bx[3:]
         for name, q in self.slide_q:
             row[c[f"slide_{name}"]] = d.qpos[q]
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
@@ -516,7 +516,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
                          vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
     if options.spin0:      # hold the gondola at its start angle (not the nearest full turn) until release
-        ctl.spin.set_target(float(options.spin0), 0.0, reset_integral=True)
+        ctl.hold_angle(float(options.spin0))
     writer = None
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -528,9 +528,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
                 "dt_out": options.dt_out}
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
     cb = RideForces(sim, params, options, ctl, writer, s_start)
-    # The compiled loop carries the rolling multipliers (in fm.mu1) but not yet wind or bearing
-    # multipliers: such operating cases ride the Python-stepped peer (same physics, slower).
-    python_step = options.python_step or cb.has_wind or bool(options.bearing_scale)
+    python_step = options.python_step
     if out_dir is not None:
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
     if python_step:

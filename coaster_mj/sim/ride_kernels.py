@@ -151,6 +151,74 @@ def wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, inv_vreg, 
 
 
 @njit
+def air_velocity(xmat, beam, wind, head_wind, w):
+    """Air velocity at the car (world) into ``w`` (3,): the uniform wind plus -head_wind along the
+    beam x axis (a head wind blows against the travel; operating cases, issue 18, SPEC §12)."""
+    R = xmat[beam]
+    w[0] = wind[0] - head_wind * R[0]
+    w[1] = wind[1] - head_wind * R[3]
+    w[2] = wind[2] - head_wind * R[6]
+
+
+@njit
+def relative_flow(vel, n, xmat, beam, w):
+    """Air-relative speeds of the gondola axis point (vel[n]) and the beam CoM (vel[n + 1]),
+    and the yaw of the gondola's relative flow in the beam's x-y plane [rad] (eq. 2.6 with the
+    relative speed, §2.5: the gondola's angle to the flow is its angle minus this yaw)."""
+    R = xmat[beam]
+    g0, g1, g2 = vel[n, 0] - w[0], vel[n, 1] - w[1], vel[n, 2] - w[2]
+    c0, c1, c2 = vel[n + 1, 0] - w[0], vel[n + 1, 1] - w[1], vel[n + 1, 2] - w[2]
+    sg, sc = norm3(g0, g1, g2, 3), norm3(c0, c1, c2, 3)
+    yaw = math.atan2(g0 * R[1] + g1 * R[4] + g2 * R[7], g0 * R[0] + g1 * R[3] + g2 * R[6]) if sg > 1e-9 else 0.0
+    return sg, sc, yaw
+
+
+@njit
+def add_wind_forces(AFT, hold, pbody_force, P, xipos, n, c_g, c_c, w):
+    """wheel_forces applied the drag as c v at the drag points; in wind it is c (v - w): add
+    -c w there (force, and its moment about the body CoM, as wheel_forces accumulates them)."""
+    for i in (n, n + 1):
+        c = c_g if i == n else c_c
+        f0, f1, f2 = -c * w[0], -c * w[1], -c * w[2]
+        b = pbody_force[i]
+        r0, r1, r2 = P[i, 0] - xipos[b, 0], P[i, 1] - xipos[b, 1], P[i, 2] - xipos[b, 2]
+        k = hold[i]
+        AFT[k, 0] += f0
+        AFT[k, 1] += f1
+        AFT[k, 2] += f2
+        AFT[k, 3] += r1 * f2 - r2 * f1
+        AFT[k, 4] += r2 * f0 - r0 * f2
+        AFT[k, 5] += r0 * f1 - r1 * f0
+
+
+@njit
+def wind_work(w, v_ref, vel, n, c_g, c_c):
+    """The held drag in wind is c (v_ref - w): the -c w part's power summed over the hold's
+    two ends (subtract h times this from the drag work, :func:`held_work`'s trapezoid)."""
+    pg = w[0] * (v_ref[n, 0] + vel[n, 0]) + w[1] * (v_ref[n, 1] + vel[n, 1]) + w[2] * (v_ref[n, 2] + vel[n, 2])
+    pc = (w[0] * (v_ref[n + 1, 0] + vel[n + 1, 0]) + w[1] * (v_ref[n + 1, 1] + vel[n + 1, 1])
+          + w[2] * (v_ref[n + 1, 2] + vel[n + 1, 2]))
+    return c_g * pg + c_c * pc
+
+
+@njit
+def beam_row(xmat, cvel, beam, c_c, v_ref, n, w, force, out):
+    """Row columns of the beam (issue 14) into ``out`` (6,), beam frame: the force on the beam
+    outside its joints, R^T c_c (v_ref - w) (the held chassis drag at its CoM, on the air-relative
+    velocity) plus the control force along x; and the beam's angular velocity R^T w_beam (cvel's
+    angular part, world axes)."""
+    R = xmat[beam]
+    e0, e1, e2 = c_c * (v_ref[n + 1, 0] - w[0]), c_c * (v_ref[n + 1, 1] - w[1]), c_c * (v_ref[n + 1, 2] - w[2])
+    out[0] = R[0] * e0 + R[3] * e1 + R[6] * e2 + force
+    out[1] = R[1] * e0 + R[4] * e1 + R[7] * e2
+    out[2] = R[2] * e0 + R[5] * e1 + R[8] * e2
+    om = cvel[beam]
+    out[3] = R[0] * om[0] + R[3] * om[1] + R[6] * om[2]
+    out[4] = R[1] * om[0] + R[4] * om[1] + R[7] * om[2]
+    out[5] = R[2] * om[0] + R[5] * om[1] + R[8] * om[2]
+
+
+@njit
 def apply_forces(xfrc, qfrc, holder_ids, AFT, beam, force, x0, x1, x2, dof_pivot, torque):
     """Add the held wrenches, the control force along the beam x axis (at the beam CoM) and
     the pivot torque to MuJoCo's applied-force arrays."""

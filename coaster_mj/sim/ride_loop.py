@@ -31,14 +31,19 @@ from coaster_mj.sim.engine import GUARD_OK, GUARD_WARNING, guard_applied, guard_
 from coaster_mj.sim.friction import pivot_moment_scalar, wheel_bearing_coeffs
 from coaster_mj.sim.kinematics import StepLoads
 from coaster_mj.sim.ride_kernels import (
+    add_wind_forces,
+    air_velocity,
     apply_forces,
+    beam_row,
     friction_stats,
     held_work,
     max_drift,
     norm3,
     point_velocities,
+    relative_flow,
     ride_state,
     wheel_forces,
+    wind_work,
 )
 from coaster_mj.vehicle.rails import place_anchors
 
@@ -48,22 +53,22 @@ STALL_BASE = 50                      # 50 + control.STALL_* code
 
 # integer settings / counters (iv: fixed, ic: counters in place)
 (I_BEAM, I_ROOT, I_DOF_BASE, I_Q_PIVOT, I_DOF_PIVOT, I_SITE_PIVOT, I_REANCHOR, I_NFORCE, I_NOUT, I_FRICTION,
- I_DRAG, I_WRITER, I_BODIES, I_J_PIVOT, I_CLOSED, I_USER_CB, I_LOADS_EVERY) = range(17)
-N_IV = 17
+ I_DRAG, I_WRITER, I_BODIES, I_J_PIVOT, I_CLOSED, I_USER_CB, I_LOADS_EVERY, I_WIND) = range(18)
+N_IV = 18
 (K_SINCE, K_STEPS, K_APPLIED, K_K, K_WARM, K_ROW, K_BODY_ROW, K_FORCE_LOADS, K_PREV_CTL, K_HELD, K_HAS_LOADS,
  K_LOADS_STEPS) = range(12)
 N_IC = 12
 # float settings (fv) and ride state (rs)
 (F_DT, F_MAX_DRIFT, F_LENGTH, F_S_OFFSET, F_GONDOLA_H, F_INV_VREG, F_OMEGA_REG, F_N_PIVOT, F_NB, F_GUIDE_N,
- F_RAIL_H, F_RAIL_L, F_KMIN) = range(13)
-N_FV = 13
+ F_RAIL_H, F_RAIL_L, F_KMIN, F_HEAD_WIND, F_K_PIVOT) = range(15)
+N_FV = 15
 (R_S_PREV, R_LAPS, R_W_ROLL, R_W_BEAR, R_W_DRAG, R_W_CTRL, R_PF0, R_PF1, R_PF2, R_PW0, R_PW1, R_PW2, R_PT, R_POM,
  R_HOM, R_HT, R_M, R_TBR, R_DG, R_DC, R_CG, R_CC, R_VMAX, R_DRIFT, R_PL_R, R_PL_A, R_LP0, R_LP1, R_LP2,
  R_LOADS_T) = range(30)
 N_RS = 30
 # row column slots (cols)
 (O_T, O_S, O_V, O_TH, O_OM, O_DG, O_DC, O_F, O_TQ, O_VREF, O_SEC, O_MBR, O_EMECH, O_EKIN, O_WR, O_WB, O_WD, O_WC,
- O_DRIFT) = range(19)
+ O_DRIFT, O_BEAM_FX, O_BEAM_FY, O_BEAM_FZ, O_BEAM_WX, O_BEAM_WY, O_BEAM_WZ) = range(25)
 
 
 @njit
@@ -83,7 +88,9 @@ def ride_steps(n_max, resume, split, fns, m, d, views_time, views_nefc, warnings
                is_run, is_guide, pair, fstats, cs, sec, kctl, drag_x0, drag_c0, drag_x90, drag_c90, drag_xa,
                drag_ca, rho, cd_ch, area_ch,
                # rows
-               rows, cols, col_n, col_frr, col_fbr, load_cols, load_src, body_rows, pose_ids, user_params):
+               rows, cols, col_n, col_frr, col_fbr, load_cols, load_src, body_rows, pose_ids,
+               # operating factors (issue 18), the beam's and the sliders' row columns (issue 14)
+               k_bearing, wind, w_air, beam_x, slide_q, slide_lo, slide_hi, col_slide, user_params):
     """Up to n_max ride steps (see the module docstring); returns a code (DONE_STEPS, RIDE_DONE,
     BUFFER_FULL, SPLIT, a guard code, STALL_BASE + stall code). ``resume``: the previous call
     returned SPLIT, the step goes on after its forces."""
@@ -113,7 +120,8 @@ def ride_steps(n_max, resume, split, fns, m, d, views_time, views_nefc, warnings
                                brgs, radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT, is_run,
                                is_guide, pair, fstats, cs, sec, kctl, drag_x0, drag_c0, drag_x90, drag_c90,
                                drag_xa, drag_ca, rho, cd_ch, area_ch, rows, cols, col_n, col_frr, col_fbr,
-                               body_rows, pose_ids)
+                               body_rows, pose_ids, k_bearing, wind, w_air, beam_x, slide_q, slide_lo, slide_hi,
+                               col_slide)
             if code != 0:
                 return code
             ic[K_APPLIED] = 1
@@ -168,11 +176,13 @@ def ride_forces(fns, m, d, t, dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, q
                 subtree_com, energy, efc_pos, xpos, xquat, ff, csite, pbody, pbody_force, hold, holder_ids, P, vel,
                 vel_ref, st, Gm, mu1, A, B, brgs, radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT,
                 is_run, is_guide, pair, fstats, cs, sec, kctl, drag_x0, drag_c0, drag_x90, drag_c90, drag_xa,
-                drag_ca, rho, cd_ch, area_ch, rows, cols, col_n, col_frr, col_fbr, body_rows, pose_ids):
+                drag_ca, rho, cd_ch, area_ch, rows, cols, col_n, col_frr, col_fbr, body_rows, pose_ids, k_bearing,
+                wind, w_air, beam_x, slide_q, slide_lo, slide_hi, col_slide):
     """One step of the ride callback (ride.py, :meth:`RideForces.__call__`, items 1-5 of its
     docstring), on the start-of-step state after stage 1. Returns 0 or STALL_BASE + code."""
     L = fv[F_LENGTH]
     closed = iv[I_CLOSED] != 0
+    in_wind = iv[I_WIND] != 0 and iv[I_DRAG] != 0
     ride_state(fs_anchor, L, closed, fv[F_S_OFFSET], xmat, qpos, qvel, cvel, xipos, subtree_com, iv[I_BEAM],
                iv[I_ROOT], iv[I_DOF_BASE], iv[I_Q_PIVOT], iv[I_DOF_PIVOT], st)
     s_raw, v, th, om, g_t = st[0], st[1], st[2], st[3], st[4]
@@ -195,9 +205,11 @@ def ride_forces(fns, m, d, t, dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, q
             rs[R_W_ROLL] += h * w_rr
             rs[R_W_BEAR] += h * (w_br + rs[R_TBR] * (rs[R_HOM] + om))
             rs[R_W_DRAG] += h * w_dr
+            if in_wind:      # the held drag is c (v_ref - w): its -c w part's work
+                rs[R_W_DRAG] -= h * wind_work(w_air, vel_ref, vel, len(N), rs[R_CG], rs[R_CC])
         refresh_forces(iv, ic, fv, rs, v, th, om, ff, vel, P, xipos, pbody_force, hold, Gm, mu1, A, B, brgs,
                        radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT, drag_x0, drag_c0, drag_x90,
-                       drag_c90, drag_xa, drag_ca, rho, cd_ch, area_ch)
+                       drag_c90, drag_xa, drag_ca, rho, cd_ch, area_ch, xmat, k_bearing, wind, w_air)
         for i in range(vel.shape[0]):
             for a in range(3):
                 vel_ref[i, a] = vel[i, a]
@@ -216,7 +228,8 @@ def ride_forces(fns, m, d, t, dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, q
     if k % iv[I_NOUT] == 0:
         stage_row(fns, m, d, t, s, v, th, om, force, torque, iv, ic, rs, energy, efc_pos, xpos, xquat, N, mu,
                   Frr, Fbr, mu1, is_run, is_guide, pair, fv[F_GUIDE_N], fstats, cs, sec, rows, cols, col_n, col_frr,
-                  col_fbr, body_rows, pose_ids)
+                  col_fbr, body_rows, pose_ids, qpos, xmat, cvel, vel_ref, w_air, beam_x, slide_q, slide_lo,
+                  slide_hi, col_slide)
     if abs(v) > rs[R_VMAX]:
         rs[R_VMAX] = abs(v)
     ic[K_K] = k + 1
@@ -226,19 +239,31 @@ def ride_forces(fns, m, d, t, dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, q
 @njit
 def refresh_forces(iv, ic, fv, rs, v, th, om, ff, vel, P, xipos, pbody_force, hold, Gm, mu1, A, B, brgs, radius,
                    lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT, drag_x0, drag_c0, drag_x90, drag_c90,
-                   drag_xa, drag_ca, rho, cd_ch, area_ch):
-    """Friction and drag of this step from the previous step's loads (RideForces._update_forces)."""
+                   drag_xa, drag_ca, rho, cd_ch, area_ch, xmat, k_bearing, wind, w_air):
+    """Friction and drag of this step from the previous step's loads (RideForces._update_forces),
+    with the operating factors: the bearing multipliers (per wheel and of the pivot) and the
+    drag on the air-relative velocity in wind (RideForces._drag_in_wind, _add_wind_forces)."""
     friction = iv[I_FRICTION] != 0
     if friction:
         wheel_bearing_coeffs(v, brgs, radius, lub, fv[F_NB], tidx, A, B)
+        for i in range(len(A)):          # x * 1.0 == x: the default ride is unchanged
+            A[i] *= k_bearing[i]
+            B[i] *= k_bearing[i]
         if ic[K_HAS_LOADS]:
             rs[R_PL_R] = norm3(rs[R_LP0], rs[R_LP1], 0.0, 2)
             rs[R_PL_A] = abs(rs[R_LP2])
-        rs[R_M] = pivot_moment_scalar(rs[R_PL_R], rs[R_PL_A], om, pivot_brg, lub, fv[F_N_PIVOT])
+        rs[R_M] = pivot_moment_scalar(rs[R_PL_R], rs[R_PL_A], om, pivot_brg, lub, fv[F_N_PIVOT]) * fv[F_K_PIVOT]
         rs[R_TBR] = -rs[R_M] * np.tanh(om / fv[F_OMEGA_REG])
     else:
         rs[R_M] = rs[R_TBR] = 0.0
-    if iv[I_DRAG] != 0:
+    in_wind = iv[I_WIND] != 0 and iv[I_DRAG] != 0
+    if in_wind:
+        air_velocity(xmat, iv[I_BEAM], wind, fv[F_HEAD_WIND], w_air)
+        sg, sc, yaw = relative_flow(vel, len(N), xmat, iv[I_BEAM], w_air)
+        rs[R_DG], rs[R_DC] = drag_forces(drag_x0, drag_c0, drag_x90, drag_c90, drag_xa, drag_ca, rho, cd_ch, area_ch,
+                                         sg, th - yaw, sc)
+        rs[R_CG], rs[R_CC] = -rs[R_DG] / max(sg, 1e-12), -rs[R_DC] / max(sc, 1e-12)
+    elif iv[I_DRAG] != 0:
         nw = len(N)
         sg = norm3(vel[nw, 0], vel[nw, 1], vel[nw, 2], 3)
         sc = norm3(vel[nw + 1, 0], vel[nw + 1, 1], vel[nw + 1, 2], 3)
@@ -249,12 +274,14 @@ def refresh_forces(iv, ic, fv, rs, v, th, om, ff, vel, P, xipos, pbody_force, ho
         rs[R_DG] = rs[R_DC] = rs[R_CG] = rs[R_CC] = 0.0
     wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, fv[F_INV_VREG], friction, rs[R_CG], rs[R_CC],
                  N, mu, Frr, Fbr, c_rr, c_br, AFT)
+    if in_wind:
+        add_wind_forces(AFT, hold, pbody_force, P, xipos, len(N), rs[R_CG], rs[R_CC], w_air)
 
 
 @njit
 def stage_row(fns, m, d, t, s, v, th, om, force, torque, iv, ic, rs, energy, efc_pos, xpos, xquat, N, mu, Frr, Fbr,
               mu1, is_run, is_guide, pair, guide_n, fstats, cs, sec, rows, cols, col_n, col_frr, col_fbr, body_rows,
-              pose_ids):
+              pose_ids, qpos, xmat, cvel, vel_ref, w_air, beam_x, slide_q, slide_lo, slide_hi, col_slide):
     """An output row at this step's start (RideForces._stage_row); its loads columns follow
     after the step's RK4 stages (the loads of this step)."""
     mjc.call_md(fns[5], m, d)
@@ -262,6 +289,10 @@ def stage_row(fns, m, d, t, s, v, th, om, force, torque, iv, ic, rs, energy, efc
     drift = max_drift(efc_pos)
     rs[R_DRIFT] = max(rs[R_DRIFT], drift)
     friction_stats(N, mu, mu1, is_run, is_guide, pair, guide_n, fstats)
+    for j in range(len(slide_q)):    # the prismatic followers' travel range over the rows
+        q = qpos[slide_q[j]]
+        slide_lo[j] = min(slide_lo[j], q)
+        slide_hi[j] = max(slide_hi[j], q)
     ic[K_FORCE_LOADS] = 1            # the pivot load for the bearing, and the row's loads
     if iv[I_WRITER] == 0:
         return
@@ -273,6 +304,11 @@ def stage_row(fns, m, d, t, s, v, th, om, force, torque, iv, ic, rs, energy, efc
         row[col_n[w]], row[col_frr[w]], row[col_fbr[w]] = N[w], Frr[w], Fbr[w]
     row[cols[O_DG]], row[cols[O_DC]] = rs[R_DG], rs[R_DC]
     row[cols[O_F]], row[cols[O_TQ]], row[cols[O_VREF]] = force, torque, cs[C_VREF]
+    beam_row(xmat, cvel, iv[I_BEAM], rs[R_CC], vel_ref, len(N), w_air, force, beam_x)
+    for a in range(6):
+        row[cols[O_BEAM_FX + a]] = beam_x[a]
+    for j in range(len(slide_q)):
+        row[col_slide[j]] = qpos[slide_q[j]]
     cur = int(cs[0])
     row[cols[O_SEC]] = sec[cur, 0] if cur >= 0 else -1.0
     row[cols[O_MBR]] = rs[R_M]
@@ -315,11 +351,13 @@ class RideLoop:
         iv[[I_FRICTION, I_DRAG, I_WRITER, I_BODIES, I_J_PIVOT, I_CLOSED, I_LOADS_EVERY]] = (
             bool(opt.friction), bool(opt.drag), cb.writer is not None, cb.body_writer is not None, cb.j_pivot,
             bool(an.rails.closed), sim.loads_every)
+        iv[I_WIND] = cb.has_wind
         self.iv = iv
         self.ic = np.zeros(N_IC, dtype=np.int64)
         fv = np.zeros(N_FV)
         fv[:] = (sim.dt, sim.max_drift, cb.L, cb.s_offset, cb.gondola_h, cb.inv_vreg, fp.omega_reg,
-                 fp.bearings_at_pivot, fp.bearings_per_wheel, cb.guide_contact, an.rails.h, an.rails.length, an._kmin)
+                 fp.bearings_at_pivot, fp.bearings_per_wheel, cb.guide_contact, an.rails.h, an.rails.length, an._kmin,
+                 float(opt.head_wind), cb.k_pivot)
         self.fv = fv
         rs = np.zeros(N_RS)
         rs[R_S_PREV] = np.nan
@@ -329,14 +367,15 @@ class RideLoop:
         units = w.index if w is not None else {}
         names = ("t", "s", "v", "gondola_angle", "gondola_rate", "drag_gondola", "drag_chassis", "ctrl_F", "ctrl_T",
                  "v_ref", "section", "pivot_Mbr", "E_mech", "E_kin", "W_rolling", "W_bearing", "W_drag", "W_control",
-                 "follower_drift")
+                 "follower_drift", "beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz", "beam_wx", "beam_wy", "beam_wz")
         cols = np.array([units.get(n, 0) for n in names], dtype=np.intp)
         if w is not None:
             col_n, col_frr, col_fbr = cb.col_N, cb.col_Frr, cb.col_Fbr
             load_cols, load_src = cb.load_cols, cb.load_src
+            col_slide = np.array([units[f"slide_{name}"] for name, _ in cb.slide_q], dtype=np.intp)
             rows = w.buf
         else:
-            col_n = col_frr = col_fbr = load_cols = load_src = np.zeros(0, dtype=np.intp)
+            col_n = col_frr = col_fbr = load_cols = load_src = col_slide = np.zeros(0, dtype=np.intp)
             rows = np.zeros((1, 1))
         bw = cb.body_writer
         body_rows = bw.buf if bw is not None else np.zeros((1, 1))
@@ -364,7 +403,10 @@ class RideLoop:
         self.user_params = np.zeros(1)
         self.out = (rows, cols, np.asarray(col_n, np.intp), np.asarray(col_frr, np.intp),
                     np.asarray(col_fbr, np.intp), np.asarray(load_cols, np.intp), np.asarray(load_src, np.intp),
-                    body_rows, cb.pose_ids.astype(np.intp))
+                    body_rows, cb.pose_ids.astype(np.intp),
+                    # the slide ranges update RideForces' own arrays (summary: prismatic_travel_pp_m)
+                    cb.k_bearing, cb.wind, np.zeros(3), np.zeros(6),
+                    np.array([q for _, q in cb.slide_q], dtype=np.intp), cb.slide_lo, cb.slide_hi, col_slide)
 
     def _call(self, n, resume, split):
         sim = self.sim
