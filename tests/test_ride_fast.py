@@ -1,7 +1,9 @@
 """The compiled ride loop (coaster_mj/sim/ride_loop.py, issue 19) against its peers.
 
 - the Python-stepped ride (RideForces as a Simulation callback, ``RideOptions(python_step=True)``)
-  gives the same rows bit for bit over the start of the spinner cycle (drive, lift);
+  gives the same rows bit for bit over the start of the spinner cycle (station drive), in still
+  air and in an operating case with wind, rolling / bearing multipliers and a release angle
+  (issue 18), the beam's and the sliders' columns of issue 14 filled and checked;
 - user extensions: a plain Python callback (``Simulation.add_callback``, the one-step path) and
   a compiled one (numba cfunc, ``Simulation.add_compiled_callback``) that push the car with a
   constant force F along a flat straight change its speed by F t / m (Newton's second law on
@@ -63,13 +65,19 @@ def free_run(tmp_path_factory, vehicle, straight):
     return _ride(vehicle, straight, tmp_path_factory.mktemp("free"))
 
 
-def test_compiled_loop_equals_python_stepped_ride(tmp_path, vehicle):
-    track = load_track(ROOT / "tracks" / "spinner")
+# an operating case with every factor of issue 18: wind (uniform and along the track), rolling
+# and bearing multipliers (wheels and pivot), a release angle held from the start
+FACTORS = {"wind": (2.0, -3.0, 0.5), "head_wind": 4.0, "rolling_scale": {"running": 1.3, "guide": 0.9},
+           "bearing_scale": {"running": 1.7, "guide": 0.8, "upstop": 1.2, "pivot": 2.0}, "spin0": 0.7}
+
+
+def _both_paths(tmp_path, vehicle, track, **factors):
     tabs = {}
     for mode in (True, False):
         out = tmp_path / str(mode)
-        out.mkdir()
-        summ = run_ride(vehicle, track, 1, load_ride_params(), out, RideOptions(python_step=mode), t_end=0.6)
+        out.mkdir(parents=True)
+        summ = run_ride(vehicle, track, 1, load_ride_params(), out, RideOptions(python_step=mode, **factors),
+                        t_end=0.6)
         tabs[mode] = (pq.read_table(out / "timeseries.parquet"), pq.read_table(out / "bodies.parquet"), summ)
     for k in (0, 1):
         a, b = tabs[True][k], tabs[False][k]
@@ -79,7 +87,51 @@ def test_compiled_loop_equals_python_stepped_ride(tmp_path, vehicle):
     sa, sb = tabs[True][2], tabs[False][2]
     assert {k: v for k, v in sa.items() if k not in ("wall_s", "real_time_factor")} == \
            {k: v for k, v in sb.items() if k not in ("wall_s", "real_time_factor")}
-    assert sb["work_J"]["control"] > 0.0         # the station drive pushed: a real piece of ride
+    return {c: tabs[False][0][c].to_numpy() for c in tabs[False][0].column_names}, sb
+
+
+def _check_beam_and_slides(r, summ):
+    """The issue-14 columns are filled and carry what they claim (compiled path)."""
+    cols = [c for c in r if c.startswith(("beam_ext_F", "beam_w", "slide_"))]
+    assert len(cols) == 10 and not any(np.isnan(r[c]).any() for c in cols)
+    # rows are staged on a force refresh, so the force on the beam less the control force is the
+    # held chassis drag c_c (v - w) itself: its magnitude is drag_chassis
+    ext = np.c_[r["beam_ext_Fx"] - r["ctrl_F"], r["beam_ext_Fy"], r["beam_ext_Fz"]]
+    np.testing.assert_allclose(np.linalg.norm(ext, axis=1), r["drag_chassis"], rtol=1e-9, atol=1e-12)
+    assert np.abs(r["ctrl_F"]).max() > 100.0 and np.abs(ext).max() > 0.0
+    assert max(np.abs(r[f"beam_w{a}"]).max() for a in "xyz") > 1e-4
+    # the summary's travel of each prismatic follower is the range of its column
+    travel = summ["prismatic_travel_pp_m"]
+    assert len(travel) == 4
+    for name, pp in travel.items():
+        q = r[f"slide_{name}"]
+        assert pp == q.max() - q.min() and 0.0 < pp < 0.01     # (still in the station: tiny)
+
+
+def test_compiled_loop_equals_python_stepped_ride(tmp_path, vehicle):
+    track = load_track(ROOT / "tracks" / "spinner")
+    r, summ = _both_paths(tmp_path, vehicle, track)
+    assert summ["work_J"]["control"] > 0.0         # the station drive pushed: a real piece of ride
+    _check_beam_and_slides(r, summ)
+    assert np.abs(r["gondola_angle"]).max() < 1e-3
+
+
+def test_compiled_loop_equals_python_stepped_ride_with_operating_factors(tmp_path, vehicle):
+    track = load_track(ROOT / "tracks" / "spinner")
+    r, summ = _both_paths(tmp_path / "f", vehicle, track, **FACTORS)
+    base, _ = _both_paths(tmp_path / "b", vehicle, track)
+    _check_beam_and_slides(r, summ)
+    # the factors act: the gondola is held at its release angle, the drag is that of the relative
+    # air speed (the car is slow here: about the wind's), the pivot moment is doubled at the start
+    # (the same first pivot load: m_rot g), the bearing resistances of the wheels scale with theirs
+    assert r["gondola_angle"][0] == 0.7 and np.abs(r["gondola_angle"] - 0.7).max() < 1e-3
+    d = load_ride_params().drag
+    # (at rest in the station, the beam x axis along +x of the world to 1e-4: eq. 2.6 on |w|^2)
+    w = np.array(FACTORS["wind"]) - [FACTORS["head_wind"], 0.0, 0.0]
+    assert r["drag_chassis"][0] == pytest.approx(0.5 * d.rho * d.cd_chassis * d.area_chassis * (w @ w), rel=1e-3)
+    assert r["drag_chassis"][0] > 100.0 * base["drag_chassis"][0]
+    assert r["pivot_Mbr"][0] == 2.0 * base["pivot_Mbr"][0] > 0.0
+    assert summ["work_J"]["drag"] != 0.0 and summ["work_J"]["bearing"] < 1.3 * base["W_bearing"][-1] < 0.0
 
 
 def _speed_change(free, pushed):
