@@ -104,7 +104,7 @@ def _check_beam_and_slides(r, summ):
     travel = summ["prismatic_travel_pp_m"]
     assert len(travel) == 4
     for name, pp in travel.items():
-        q = r[f"slide_{name}"]
+        q = r[name]
         assert pp == q.max() - q.min() and 0.0 < pp < 0.01     # (still in the station: tiny)
 
 

@@ -40,7 +40,8 @@ EXTRA_UNITS = {
 
 def ride_columns(wheel_names, seats, sliders=()) -> dict[str, str]:
     """Ordered {column: unit} of a ride of a car with these wheels, occupied seats and prismatic
-    followers (``slide_<joint>``: the joint's travel from its nominal position)."""
+    followers (a column per prismatic joint, named as the joint, ``slide_<bogie>_<i>``: its
+    travel from its nominal position)."""
     cols = {"t": "s", "s": "m", "v": "m/s", "gondola_angle": "rad", "gondola_rate": "rad/s"}
     for j in JOINTS:
         for c in COMPONENTS:
@@ -63,7 +64,7 @@ def ride_columns(wheel_names, seats, sliders=()) -> dict[str, str]:
     # the beam's angular velocity, beam frame: the FE's centrifugal body load (issue 14)
     cols.update({"beam_wx": "rad/s", "beam_wy": "rad/s", "beam_wz": "rad/s"})
     for j in sliders:
-        cols[f"slide_{j}"] = "m"
+        cols[j] = "m"          # the joint names read slide_<bogie>_<i> already
     for k in seats:
         for a in "xyz":
             cols[f"pmp{k}_{a}"] = "m/s^2"

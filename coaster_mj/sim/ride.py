@@ -389,7 +389,7 @@ class RideForces:
         row[c["beam_ext_Fx"]], row[c["beam_ext_Fy"]], row[c["beam_ext_Fz"]] = bx[:3]
         row[c["beam_wx"]], row[c["beam_wy"]], row[c["beam_wz"]] = bx[3:]
         for name, q in self.slide_q:
-            row[c[f"slide_{name}"]] = d.qpos[q]
+            row[c[name]] = d.qpos[q]
         row[c["section"]] = SECTION_INDEX.get(out.section, -1)
         row[c["pivot_Mbr"]] = self.M
         row[c["E_mech"]] = float(d.energy[0] + d.energy[1])

@@ -372,7 +372,7 @@ class RideLoop:
         if w is not None:
             col_n, col_frr, col_fbr = cb.col_N, cb.col_Frr, cb.col_Fbr
             load_cols, load_src = cb.load_cols, cb.load_src
-            col_slide = np.array([units[f"slide_{name}"] for name, _ in cb.slide_q], dtype=np.intp)
+            col_slide = np.array([units[name] for name, _ in cb.slide_q], dtype=np.intp)
             rows = w.buf
         else:
             col_n = col_frr = col_fbr = load_cols = load_src = col_slide = np.zeros(0, dtype=np.intp)
