@@ -157,6 +157,8 @@ class Simulation:
         d = self.data
         # Cached views into mjData (valid for its lifetime): no per-step attribute wrapping.
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._qfrc_smooth, self._qacc_smooth = d.qfrc_smooth, d.qacc_smooth
+        self._warn = d.warning.number       # MuJoCo's warning counters (a live int32 view)
         self._q0 = np.zeros(nq)
         self._v0 = np.zeros(nv)
         self._vsum = np.zeros(nv)
@@ -175,6 +177,9 @@ class Simulation:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
         place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
         self.follower_forces[:] = -self.data.efc_force[:16].reshape(8, 2) * self.anchors.sign
+        # What the compiled stages check after each stage (mjc.stage_fault): where nefc and
+        # efc_force live in this mjData, and the 16 rail rows.
+        self._guard = mjc.guard_of(self.data, 16)
         self._fresh = True
         self._since = 1
 
@@ -246,11 +251,15 @@ class Simulation:
         # The three further stages, the RK4 update and the averaged follower forces in one
         # compiled kernel calling MuJoCo's C functions (mjc.py); ``efc_force`` keeps its place
         # in the arena over the step: the model has no contacts, limits or friction loss, so
-        # every stage makes the same 16 rows (checked in _check).
-        rk4_step(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr, self._d_addr,
-                 self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0, self._v0, self._acc,
-                 self._vel, self._efc, self._vsum, self.anchors.sign, self.follower_forces, want_loads,
-                 *ext.args, *ext.out)
+        # every stage makes the same 16 rows (checked after every stage, mjc.stage_fault).
+        fault = rk4_step(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr,
+                         self._d_addr, self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0,
+                         self._v0, self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
+                         self.follower_forces, want_loads, self._guard, self._warn, self._qfrc_smooth,
+                         self._qacc_smooth,
+                         *ext.args, *ext.out)
+        if fault:
+            self._fail(fault)
         d.time = t0 + self.dt
         if want_loads:
             self.last = ext.finish(t0, self.follower_forces)
@@ -268,6 +277,13 @@ class Simulation:
             what = "NaN in the state" if not np.isfinite(viol) else f"follower {viol * 1e3:.2f} mm off its rail"
             raise SimulationError(f"simulation unstable at t = {self.t:.4f} s, s = {self.s:.3f} m: {what} "
                                   f"(limit {self.max_drift * 1e3:.1f} mm)")
+
+    def _fail(self, fault: int) -> None:
+        """Stop on a stage fault of the compiled step (mjc.stage_fault): the kernel has put the
+        state back to the step's start; t and s are those of the step."""
+        what = mjc.describe_fault(self.model, self.data, fault)
+        mujoco.mj_kinematics(self.model, self.data)      # xmat of the step's start, for s and v
+        raise SimulationError(f"simulation unstable at t = {self.t:.4f} s, s = {self.s:.3f} m: {what}")
 
     def run(self, t_end: float, stop=None, every=None) -> None:
         """Step until t >= t_end (or ``stop(ctx)`` is true); ``every(sim)`` after each step."""
@@ -308,7 +324,7 @@ class Simulation:
 
 @njit
 def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, qvel, qacc, efc, q0, v0,
-             acc, vel, efcs, vsum, sign, ff, loads,
+             acc, vel, efcs, vsum, sign, ff, loads, guard, warn, qfrc_smooth, qacc_smooth,
              cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos, site_xmat, qpos_l, mocap,
              xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib, sites, followers, q_rear, inertia, gravity,
              out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
@@ -321,6 +337,11 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
     i.e. on the follower -sign f along the rail normal. ``loads``: add every stage's loads
     (``mj_rnePostConstraint`` + :func:`accumulate_stage` with the arguments from ``cacc`` on;
     explicit, not ``*args``: numba's dispatcher types a star-argument tuple in Python, 0.3 ms).
+
+    Every stage, the first included, is checked by :func:`mjc.stage_fault` (row count, place
+    of efc_force, MuJoCo's warning counters ``warn``, NaN or huge values); on a fault the state
+    goes back to the step's start (q0, v0) and the fault code is returned with the stage in
+    bits 40-47; 0 otherwise.
     """
     nv = qvel.shape[0]
     nr = efcs.shape[1]
@@ -334,6 +355,11 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
             for k in range(nv):
                 qvel[k] = v0[k] + c * acc[i - 1, k]
             mjc.call_mdii(forward_skip, m, d, mjc.STAGE_NONE, 0)
+        fault = mjc.stage_fault(guard, efc, warn, qpos, qvel, qfrc_smooth, qacc_smooth, qacc)
+        if fault:
+            copy_into(qpos, q0)
+            copy_into(qvel, v0)
+            return fault | (i << 40)
         copy_into(vel[i], qvel)
         copy_into(acc[i], qacc)
         copy_into(efcs[i], efc)
@@ -352,3 +378,4 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
     for j in range(nr):
         f = _W[0] * efcs[0, j] + _W[1] * efcs[1, j] + _W[2] * efcs[2, j] + _W[3] * efcs[3, j]
         ff[j // 2, j % 2] = -f * sign[j // 2, j % 2]
+    return 0

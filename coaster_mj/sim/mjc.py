@@ -9,6 +9,15 @@ numba intrinsics below (``call_*``): a ctypes function object as an argument cos
 Python typing per call and per function (two or more make numba's dispatcher fall back to
 its slow path: 0.2 ms per call, measured), and one as a global keeps the kernel from being
 cached on disk.
+
+What the kernel relies on, and how it is guarded (issue 13): the C functions' signatures and
+two ``mjData`` fields it reads by address, ``nefc`` and the ``efc_force`` pointer (the stage
+row forces are read through a view made at the start of the step, so the rows must keep their
+count and their place in MuJoCo's arena over the four stages). The fields' offsets are not
+assumed: they are found at import on a probe model and checked against the bindings
+(:func:`_data_offsets`); :func:`stage_fault` compares them after every stage. The MuJoCo
+minor releases the kernel is tested with are :data:`SUPPORTED_MUJOCO` (pyproject.toml's bound
+is the same range); any other stops at import with :class:`UnsupportedMuJoCo`.
 """
 
 from __future__ import annotations
@@ -16,11 +25,43 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import re
 
 import mujoco
+import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.jit import njit
+
+# [lowest, first unsupported) MuJoCo (major, minor): the releases whose C functions and data
+# layout the compiled step was run and tested with (4.0.1 and 4.1.0, README "Tested versions").
+# pyproject.toml says the same (tests/test_versions.py checks that they agree).
+SUPPORTED_MUJOCO = ((4, 0), (4, 2))
+
+
+class UnsupportedMuJoCo(CoasterError, ImportError):
+    """The installed MuJoCo is outside :data:`SUPPORTED_MUJOCO`."""
+
+
+def supported_range() -> str:
+    (a, b), (c, d) = SUPPORTED_MUJOCO
+    return f"mujoco>={a}.{b},<{c}.{d}"
+
+
+def check_version(version: str) -> None:
+    """Refuse a MuJoCo outside SUPPORTED_MUJOCO: the kernel calls its C functions by address
+    and reads its data by offset, which a new minor release may change (a wrong call would be
+    a segfault or a silently wrong force, not an error)."""
+    hit = re.match(r"(\d+)\.(\d+)", version)
+    if hit is None or not SUPPORTED_MUJOCO[0] <= (int(hit[1]), int(hit[2])) < SUPPORTED_MUJOCO[1]:
+        raise UnsupportedMuJoCo(f"MuJoCo {version} is not supported: coaster-mj's compiled simulation step "
+                                f"is tested with {supported_range()} (pip install '{supported_range()}')")
+
+
+check_version(mujoco.__version__)
 
 
 def _library() -> ctypes.CDLL:
@@ -44,6 +85,7 @@ INTEGRATE_POS = _address(_LIB, "mj_integratePos")           # void (m, double* q
 RNE_POST_CONSTRAINT = _address(_LIB, "mj_rnePostConstraint")  # void (m, d)
 STAGE_NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
 STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+MAXVAL = 1e10          # MuJoCo's mjMAXVAL: mj_checkPos/Vel/Acc call |x| > 1e10 (or NaN) bad
 
 _VP = ir.IntType(8).as_pointer()
 
@@ -83,3 +125,174 @@ def call_mppd(typingctx, fn, m, p, q, x):
                          builder.inttoptr(args[3], _VP), context.cast(builder, args[4], sig.args[4], types.float64)])
         return context.get_dummy_value()
     return types.void(fn, m, p, q, x), codegen
+
+
+@intrinsic
+def load_i32(typingctx, addr):
+    """The int32 at address addr (as int64)."""
+    def codegen(context, builder, sig, args):
+        p = builder.inttoptr(args[0], ir.IntType(32).as_pointer())
+        return builder.sext(builder.load(p), ir.IntType(64))
+    return types.int64(addr), codegen
+
+
+@intrinsic
+def load_i64(typingctx, addr):
+    """The int64 (a pointer) at address addr."""
+    def codegen(context, builder, sig, args):
+        p = builder.inttoptr(args[0], ir.IntType(64).as_pointer())
+        return builder.load(p)
+    return types.int64(addr), codegen
+
+
+# -- where nefc and efc_force live in mjData (found, not assumed) ------------------------------
+_PROBE = """<mujoco><worldbody><body name="b"><freejoint/><geom size="0.1"/></body></worldbody>
+<equality><weld body1="b"/><connect body1="b" anchor="0 0 0"/></equality></mujoco>"""
+
+
+def _hits(addr: int, start: int, dtype, value: int, chunk: int = 256):
+    """Offsets >= start (in bytes from addr) where value is stored as dtype, in order. Reads
+    the struct in small steps and is stopped by the caller at its first confirmed hit, so it
+    reads at most ``chunk`` bytes past the field it looks for (inside mjData)."""
+    size = np.dtype(dtype).itemsize
+    for pos in range(start - start % 8, 1 << 22, chunk):
+        words = np.frombuffer(ctypes.string_at(addr + pos, chunk), dtype=dtype)
+        for k in np.flatnonzero(words == value):
+            yield pos + int(k) * size
+
+
+def _data_offsets() -> tuple[int, tuple[int, ...]]:
+    """Byte offset of ``nefc`` (int) in mjData, and the candidate offsets of ``efc_force``
+    (pointer), read from a probe model through the bindings: a sentinel written to d.nefc,
+    and the address of the bindings' efc_force view, each confirmed by a second, different
+    value. A pointer field next to efc_force may hold the same address on the probe (an empty
+    array allocated just before it), so every confirmed hit among the 64 pointers from the
+    first one on is kept; :func:`guard_of` takes the one that holds the simulation's own
+    efc_force."""
+    m = mujoco.MjModel.from_xml_string(_PROBE)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    nefc = None
+    d.nefc = 0x5EF1C0DE
+    for off in _hits(d._address, 0, np.int32, 0x5EF1C0DE):
+        d.nefc = 0x0C0A57E5
+        ok = ctypes.c_int32.from_address(d._address + off).value == 0x0C0A57E5
+        d.nefc = 0x5EF1C0DE
+        if ok:
+            nefc = off
+            break
+    mujoco.mj_forward(m, d)                     # back to the probe's 9 rows
+    efc = []
+    if nefc is not None:
+        for off in _hits(d._address, nefc, np.int64, d.efc_force.ctypes.data):
+            if efc and off > efc[0] + 512:
+                break
+            d.eq_active[1] = 0                  # 6 rows: the efc arrays move in the arena
+            mujoco.mj_forward(m, d)
+            if d.nefc == 6 and ctypes.c_int64.from_address(d._address + off).value == d.efc_force.ctypes.data:
+                efc.append(off)
+            d.eq_active[1] = 1
+            mujoco.mj_forward(m, d)
+    if nefc is None or not efc:
+        raise UnsupportedMuJoCo(f"mjData of MuJoCo {mujoco.__version__} has no nefc / efc_force where the "
+                                f"compiled simulation step can find them (supported: {supported_range()})")
+    return nefc, tuple(efc)
+
+
+NEFC_OFFSET, EFC_FORCE_OFFSETS = _data_offsets()
+
+# stage_fault's kinds, packed with the index as kind << 32 | index
+(FAULT_NEFC, FAULT_EFC_MOVED, FAULT_WARNING, FAULT_QPOS, FAULT_QVEL, FAULT_QFRC_SMOOTH, FAULT_QACC_SMOOTH,
+ FAULT_QACC) = range(1, 9)
+
+
+def guard_of(d, nefc: int) -> np.ndarray:
+    """The int64 triple stage_fault checks against: addresses of d's nefc and efc_force
+    fields, and the row count the step expects. Refuses data whose fields do not read back
+    what the bindings say (a layout the offsets do not fit)."""
+    efc = [o for o in EFC_FORCE_OFFSETS
+           if ctypes.c_int64.from_address(d._address + o).value == d.efc_force.ctypes.data]
+    if ctypes.c_int32.from_address(d._address + NEFC_OFFSET).value != d.nefc or len(efc) != 1:
+        raise UnsupportedMuJoCo(f"MuJoCo {mujoco.__version__}'s mjData layout differs from the probe model's "
+                                f"(supported: {supported_range()})")
+    return np.array([d._address + NEFC_OFFSET, d._address + efc[0], nefc], dtype=np.int64)
+
+
+@njit
+def _bad_at(x):
+    """First index of a NaN or |x| > MAXVAL (MuJoCo's mju_isBad), or -1."""
+    for k in range(x.shape[0]):
+        if not abs(x[k]) <= MAXVAL:
+            return k
+    return -1
+
+
+@njit
+def stage_fault(guard, efc, warn, qpos, qvel, qfrc_smooth, qacc_smooth, qacc):
+    """0 if the stage MuJoCo just computed is sound, else kind << 32 | index (FAULT_*).
+
+    ``guard``: :func:`guard_of`; ``efc``: the view of efc_force the kernel reads (made at the
+    start of the step); ``warn``: ``d.warning.number`` (a view of MuJoCo's warning counters,
+    which accumulate over the stages, so a warning raised inside any stage is seen). The
+    values are checked as MuJoCo's mj_checkPos / mj_checkVel / mj_checkAcc do (which only
+    mj_step calls, and which print and reset the state): qpos, qvel, the smooth force and
+    acceleration (qfrc_smooth: applied, passive and bias forces; qacc_smooth = M^-1 qfrc_smooth),
+    which hold a bad applied force at its own dof even where the constraint solver returns a
+    finite qacc (MuJoCo 4.1 gives qacc = 0 for a NaN qfrc_applied), then qacc.
+    A few int compares and five loops over nv: ~0.1 us.
+    """
+    n = load_i32(guard[0])
+    if n != guard[2]:
+        return (FAULT_NEFC << 32) | n
+    if load_i64(guard[1]) != efc.ctypes.data:
+        return FAULT_EFC_MOVED << 32
+    for k in range(warn.shape[0]):
+        if warn[k] != 0:
+            return (FAULT_WARNING << 32) | k
+    k = _bad_at(qpos)
+    if k >= 0:
+        return (FAULT_QPOS << 32) | k
+    k = _bad_at(qvel)
+    if k >= 0:
+        return (FAULT_QVEL << 32) | k
+    k = _bad_at(qfrc_smooth)
+    if k >= 0:
+        return (FAULT_QFRC_SMOOTH << 32) | k
+    k = _bad_at(qacc_smooth)
+    if k >= 0:
+        return (FAULT_QACC_SMOOTH << 32) | k
+    k = _bad_at(qacc)
+    if k >= 0:
+        return (FAULT_QACC << 32) | k
+    return 0
+
+
+def _joint_of(m, kind: int, index: int) -> str:
+    """Name of the joint holding qpos (kind FAULT_QPOS) or dof index."""
+    if kind == FAULT_QPOS:
+        j = int(np.searchsorted(m.jnt_qposadr, index, side="right")) - 1
+    else:
+        j = int(m.dof_jntid[index])
+    return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+
+
+def describe_fault(m, d, code: int) -> str:
+    """The words for a stage fault code (stage in bits 40-47, see engine.rk4_step)."""
+    stage, kind, index = (code >> 40) & 0xFF, (code >> 32) & 0xFF, code & 0xFFFFFFFF
+    at = f"RK4 stage {stage + 1}"
+    if kind == FAULT_NEFC:
+        return (f"{index} constraint rows at {at} instead of the 16 rail rows (a contact, joint limit, "
+                "friction loss or equality appeared within the step; the compiled step needs the same rows "
+                "at all four stages)")
+    if kind == FAULT_EFC_MOVED:
+        return (f"MuJoCo moved efc_force in its arena at {at} (the compiled step reads it in place; "
+                f"MuJoCo {mujoco.__version__}, supported {supported_range()})")
+    if kind == FAULT_WARNING:
+        name = mujoco.mjtWarning(index).name
+        return f"MuJoCo warning {name} at {at}: {mujoco.mju_warningText(index, d.warning[index].lastinfo)}"
+    what = {FAULT_QPOS: "position (qpos)", FAULT_QVEL: "velocity (qvel)",
+            FAULT_QFRC_SMOOTH: "applied, passive and bias force (qfrc_smooth)",
+            FAULT_QACC_SMOOTH: "unconstrained acceleration (qacc_smooth)", FAULT_QACC: "acceleration (qacc)"}[kind]
+    check = {FAULT_QPOS: " (MuJoCo's mjWARN_BADQPOS check)", FAULT_QVEL: " (MuJoCo's mjWARN_BADQVEL check)",
+             FAULT_QACC: " (MuJoCo's mjWARN_BADQACC check)"}.get(kind, "")
+    return f"NaN, Inf or huge value in the {what} of joint {_joint_of(m, kind, index)} at {at}{check}"
