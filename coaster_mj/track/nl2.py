@@ -161,6 +161,14 @@ def read_nl2_csv(path: str | os.PathLike) -> TrackNodes:
     return nodes
 
 
+def _fixed(v: float, digits: int) -> str:
+    """v with ``digits`` decimals, never a negative zero: a value that rounds to zero prints
+    as 0.000..., whatever its sign (-1e-17 from one numpy's summation order, +1e-17 from
+    another's), so the file is the same on any platform (issue 13)."""
+    text = f"{v:.{digits}f}"
+    return text[1:] if text[0] == "-" and not text.strip("-0.") else text
+
+
 def write_nl2_csv(path: str | os.PathLike, track) -> Path:
     """Write a NoLimits 2 track-spline CSV from a :class:`TrackNodes` or a :class:`Track`.
 
@@ -174,8 +182,8 @@ def write_nl2_csv(path: str | os.PathLike, track) -> Path:
     out = ["\t".join(f'"{h}"' for h in HEADER)]
     data = np.hstack(cols)
     for i, row in enumerate(data, start=1):
-        out.append(f"{i}\t" + "\t".join(f"{v:.9f}" for v in row[:3]) + "\t"
-                   + "\t".join(f"{v:.12f}" for v in row[3:]))
+        out.append(f"{i}\t" + "\t".join(_fixed(v, 9) for v in row[:3]) + "\t"
+                   + "\t".join(_fixed(v, 12) for v in row[3:]))
     p = Path(path)
     p.write_text("\n".join(out) + "\n")
     return p
