@@ -28,7 +28,8 @@ _C = (0.0, 0.5, 0.5, 1.0)                            # RK4 stage offsets
 
 
 class SimulationError(CoasterError):
-    """The run went unstable (NaN, follower drift); names time and s."""
+    """The run went unstable (NaN or huge values, a MuJoCo warning, rail rows changing within
+    a step, follower drift); names time and s."""
 
 
 class StepContext:
@@ -256,8 +257,7 @@ class Simulation:
                          self._d_addr, self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0,
                          self._v0, self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
                          self.follower_forces, want_loads, self._guard, self._warn, self._qfrc_smooth,
-                         self._qacc_smooth,
-                         *ext.args, *ext.out)
+                         self._qacc_smooth, *ext.args, *ext.out)
         if fault:
             self._fail(fault)
         d.time = t0 + self.dt
