@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""Cost of the compiled step's per-stage guard (issue 13): ``mjc.stage_fault`` on a placed car.
+
+The step calls it once per RK4 stage (four per step); its cost against the ~80 us step of
+scripts/bench_sim.py is what the guards add (plus the four extra kernel arguments). CPU
+time, so that the shared machine's load matters less.
+
+    python scripts/bench_guards.py [--calls 1000000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from coaster_mj.jit import njit  # noqa: E402
+from coaster_mj.sim import mjc  # noqa: E402
+from coaster_mj.sim.engine import Simulation  # noqa: E402
+from coaster_mj.track import load_track  # noqa: E402
+from coaster_mj.vehicle import load_vehicle  # noqa: E402
+
+
+@njit
+def _loop(n, guard, efc, warn, qpos, qvel, qfrc_smooth, qacc_smooth, qacc):
+    faults = 0
+    for _ in range(n):
+        faults += mjc.stage_fault(guard, efc, warn, qpos, qvel, qfrc_smooth, qacc_smooth, qacc)
+    return faults
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=1_000_000)
+    n = ap.parse_args().calls
+    sim = Simulation(load_vehicle(ROOT / "models" / "spinning_car.toml"), load_track(ROOT / "tracks" / "spinner"),
+                     1, s0=60.0, loads_every=0)
+    d = sim.data
+    mujoco.mj_forward(sim.model, d)
+    args = (sim._guard, d.efc_force, d.warning.number, d.qpos, d.qvel, d.qfrc_smooth, d.qacc_smooth, d.qacc)
+    assert _loop(10, *args) == 0
+    t = time.process_time()
+    _loop(n, *args)
+    ns = (time.process_time() - t) / n * 1e9
+    print(f"stage_fault: {ns:.0f} ns per stage, {4 * ns / 1e3:.2f} us per RK4 step (CPU time, {n} calls)")
+
+
+if __name__ == "__main__":
+    main()
