@@ -2,9 +2,10 @@
 
 One call of :func:`ride_steps` runs up to ``n_max`` steps of :class:`coaster_mj.sim.engine.Simulation`
 with the ride callback of :class:`coaster_mj.sim.ride.RideForces`, all inside numba: the rail
-re-anchoring, stage 1 (``mj_fwdPosition``, ``mj_fwdVelocity``), the step guards
-(:func:`~coaster_mj.sim.engine.guard_stage`), the ride state, the wheel forces, rolling and
-bearing friction, drag, the section controllers and the gondola hold
+re-anchoring, stage 1 (``mj_fwdPosition``, ``mj_fwdVelocity``), the step guards (those of
+``Simulation.step``: :func:`~coaster_mj.sim.mjc.position_fault` here, :func:`~coaster_mj.sim.mjc.stage_fault`
+after every stage in ``rk4_step``), the ride state, the wheel forces, rolling and bearing
+friction, drag, the section controllers and the gondola hold
 (:func:`~coaster_mj.sim.control.control_update`), the work integrals, a compiled user callback,
 ``mj_forwardSkip`` and stages 2-4 (:func:`~coaster_mj.sim.engine.rk4_step`), the loads of the
 output steps and the rows of timeseries.parquet / bodies.parquet written into the writers'
@@ -27,7 +28,7 @@ from coaster_mj.jit import njit
 from coaster_mj.sim import mjc
 from coaster_mj.sim.control import C_DONE, C_F, C_T, C_VREF, control_update
 from coaster_mj.sim.drag import drag_forces
-from coaster_mj.sim.engine import GUARD_OK, GUARD_WARNING, guard_applied, guard_stage, rk4_step
+from coaster_mj.sim.engine import rk4_step
 from coaster_mj.sim.friction import pivot_moment_scalar, wheel_bearing_coeffs
 from coaster_mj.sim.kinematics import StepLoads
 from coaster_mj.sim.ride_kernels import (
@@ -42,7 +43,7 @@ from coaster_mj.sim.ride_kernels import (
 )
 from coaster_mj.vehicle.rails import place_anchors
 
-# return codes (guard codes of engine.py are passed through as they are: 1..4, 100 + k)
+# return codes (the guards' fault codes, >= mjc.FAULT_BASE, are passed through as they are)
 DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT = 0, -1, -2, -3
 STALL_BASE = 50                      # 50 + control.STALL_* code
 
@@ -67,7 +68,9 @@ N_RS = 30
 
 
 @njit
-def ride_steps(n_max, resume, split, fns, m, d, views_time, views_nefc, warnings, warn0,
+def ride_steps(n_max, resume, split, fns, m, d, views_time,
+               # guards (mjc.guard_of, the warning counters and their values at the placement)
+               guard, warnings, warn0, qfrc_smooth, qacc_smooth,
                # engine arrays
                qpos, qvel, qacc, efc, efc_pos, xfrc, qfrc, site_xpos, xipos, xmat, cvel, subtree_com, energy,
                xpos, xquat, mocap_pos, eq_data, q0, v0, acc, vel4, efcs, vsum, ff,
@@ -104,8 +107,8 @@ def ride_steps(n_max, resume, split, fns, m, d, views_time, views_nefc, warnings
                 ic[K_APPLIED] = 0
             mjc.call_md(fns[0], m, d)
             mjc.call_md(fns[1], m, d)
-            code = guard_stage(views_nefc, efc_pos, warnings, warn0, fv[F_MAX_DRIFT])
-            if code != GUARD_OK:
+            code = mjc.position_fault(guard, efc, warnings, warn0, qpos, qvel, efc_pos, fv[F_MAX_DRIFT])
+            if code != 0:
                 return code
             code = ride_forces(fns, m, d, views_time[0], dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, qfrc,
                                site_xpos, xipos, xmat, cvel, subtree_com, energy, efc_pos, xpos, xquat, ff,
@@ -123,23 +126,19 @@ def ride_steps(n_max, resume, split, fns, m, d, views_time, views_nefc, warnings
         if iv[I_USER_CB] != 0:
             mjc.call_dpppp(iv[I_USER_CB], views_time[0], st.ctypes.data, xfrc.ctypes.data, qfrc.ctypes.data,
                            user_params.ctypes.data)
-        code = guard_applied(xfrc, qfrc)
-        if code != GUARD_OK:
-            return code
         # --- engine: the acceleration stage, stages 2-4, the update, the loads ---
         mjc.call_mdii(fns[2], m, d, mjc.STAGE_VEL, 0)
         le = iv[I_LOADS_EVERY]
         want = ic[K_FORCE_LOADS] != 0 or (le > 0 and ic[K_STEPS] % le == 0)
         t0 = views_time[0]
-        rk4_step(fns[2], fns[3], fns[4], m, d, dt, qpos, qvel, qacc, efc, q0, v0, acc, vel4, efcs, vsum,
-                 rail_sign, ff, want, cacc, cfrc, cvel, xipos, xpos, xmat, x_ximat, subtree_com, site_xpos,
-                 site_xmat, qpos, mocap_pos, xfrc, l_beam, l_tree, l_jc, l_jp, l_rot, l_rot_mass, l_sel, l_ib,
-                 l_sites, l_followers, l_q_rear, l_inertia, l_gravity, out_j, out_spec, out_al, out_pmp, out_beam,
-                 out_fw, out_theta)
-        views_time[0] = t0 + dt
-        code = guard_stage(views_nefc, efc_pos, warnings, warn0, np.inf)
-        if code != GUARD_OK:
+        code = rk4_step(fns[2], fns[3], fns[4], m, d, dt, qpos, qvel, qacc, efc, q0, v0, acc, vel4, efcs, vsum,
+                        rail_sign, ff, want, guard, warnings, warn0, qfrc_smooth, qacc_smooth, cacc, cfrc, cvel,
+                        xipos, xpos, xmat, x_ximat, subtree_com, site_xpos, site_xmat, qpos, mocap_pos, xfrc,
+                        l_beam, l_tree, l_jc, l_jp, l_rot, l_rot_mass, l_sel, l_ib, l_sites, l_followers, l_q_rear,
+                        l_inertia, l_gravity, out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta)
+        if code != 0:
             return code
+        views_time[0] = t0 + dt
         full = False
         if want:
             rs[R_LP0] = out_j[iv[I_J_PIVOT], 0, 0]
@@ -347,7 +346,7 @@ class RideLoop:
                              mjc.RNE_POST_CONSTRAINT, mjc.ENERGY_POS, mjc.ENERGY_VEL], dtype=np.int64)
         a = ext.args
         vw = sim.views
-        self.head = (vw["time"], vw["nefc"], vw["warnings"], sim.warn0)
+        self.head = (vw["time"], sim._guard, vw["warnings"], sim.warn0, d.qfrc_smooth, d.qacc_smooth)
         self.engine = (d.qpos, d.qvel, d.qacc, d.efc_force, d.efc_pos, d.xfrc_applied, d.qfrc_applied, d.site_xpos,
                        d.xipos, d.xmat, d.cvel, d.subtree_com, d.energy, d.xpos, d.xquat, d.mocap_pos, m.eq_data,
                        sim._q0, sim._v0, sim._acc, sim._vel, sim._efc, sim._vsum, sim.follower_forces)
@@ -403,7 +402,7 @@ class RideLoop:
                 left -= ic[K_STEPS] - s0
                 self._sync()
                 if code > 0:
-                    if STALL_BASE <= code < GUARD_WARNING:
+                    if STALL_BASE <= code < mjc.FAULT_BASE:
                         from coaster_mj.errors import CoasterError
                         raise CoasterError(cb.ctl.stall_message(code - STALL_BASE, sim.t, self.s_unwrapped()))
                     raise guard_error(int(code), sim)
