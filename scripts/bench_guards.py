@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""Cost of the compiled step's per-stage guard (issue 13): ``mjc.stage_fault`` on a placed car.
+"""Cost of the step guards (issues 13, 19): ``mjc.stage_fault`` and ``mjc.position_fault`` on a placed car.
 
-The step calls it once per RK4 stage (four per step); its cost against the ~80 us step of
-scripts/bench_sim.py is what the guards add (plus the four extra kernel arguments). CPU
-time, so that the shared machine's load matters less.
+``Simulation.step`` and the compiled ride loop call position_fault once per step (stage 1's
+positions and velocities) and stage_fault once per RK4 stage (four per step); their cost
+against the ride step of scripts/bench_ride.py is what the guards add (plus a few extra
+kernel arguments). CPU time, so that the shared machine's load matters less.
 
     python scripts/bench_guards.py [--calls 1000000]
 """
@@ -35,6 +36,14 @@ def _loop(n, guard, efc, warn, warn0, qpos, qvel, qfrc_smooth, qacc_smooth, qacc
     return faults
 
 
+@njit
+def _loop_position(n, guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
+    faults = 0
+    for _ in range(n):
+        faults += mjc.position_fault(guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift)
+    return faults
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=1_000_000)
@@ -48,7 +57,13 @@ def main() -> None:
     t = time.process_time()
     _loop(n, *args)
     ns = (time.process_time() - t) / n * 1e9
-    print(f"stage_fault: {ns:.0f} ns per stage, {4 * ns / 1e3:.2f} us per RK4 step (CPU time, {n} calls)")
+    pargs = (sim._guard, d.efc_force, d.warning.number, sim.warn0, d.qpos, d.qvel, d.efc_pos, sim.max_drift)
+    assert _loop_position(10, *pargs) == 0
+    t = time.process_time()
+    _loop_position(n, *pargs)
+    ns_p = (time.process_time() - t) / n * 1e9
+    print(f"stage_fault: {ns:.0f} ns per stage; position_fault: {ns_p:.0f} ns per step; "
+          f"{(4 * ns + ns_p) / 1e3:.2f} us per RK4 step in all (CPU time, {n} calls each)")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """The compiled step's guards (issue 13): MuJoCo's warnings, bad values, the rail rows' count
 and place in MuJoCo's arena over all four RK4 stages, the supported MuJoCo range.
 
-Each guard is provoked for real: a NaN pivot torque, an extra constraint row that appears
-between stages 1 and 2 (friction loss switched on by a callback: stage 1's rows are made
+One set of guards for both paths (Simulation.step and the compiled ride loop), each provoked
+for real: a NaN pivot torque, an extra constraint row that appears between stages 1 and 2 (friction loss switched on by a callback: stage 1's rows are made
 before the callbacks run, stage 2 makes them anew), a warning MuJoCo itself raises inside a
 stage, an out-of-range MuJoCo version string through the CLI.
 """
@@ -83,6 +83,50 @@ def test_a_warning_mujoco_raises_inside_a_stage_stops_the_step(veh, tmp_path, mo
     with pytest.raises(SimulationError, match=r"t = 0\.010\d s, .*MuJoCo warning mjWARN_BADQVEL at RK4 stage 1: "
                                               r"Nan, Inf or huge value in QVEL at DOF \d+"):
         sim.run(1.0)
+
+
+def _straight_ride(veh, out, callback):
+    """One second of a frictionless ride on a flat straight, through the compiled ride loop
+    (RideOptions default; a Python callback makes it step one step per call, the loop's own
+    guards running around the callback)."""
+    from coaster_mj.sim.ride import RideOptions, load_ride_params, run_ride
+    from coaster_mj.track import Section, Track
+    from coaster_mj.track.shapes import frames_from_tangent
+    n, length = 81, 80.0
+    pos = np.c_[np.linspace(0.0, length, n), np.zeros(n), np.zeros(n)]
+    track = Track.from_frames(pos, *frames_from_tangent(np.tile([1.0, 0.0, 0.0], (n, 1))), closed=False,
+                              sections=[Section("gravity", 0.0, length)])
+    out.mkdir(parents=True)
+    opt = RideOptions(s0=10.0, v0=3.0, friction=False, drag=False, callbacks=(callback,))
+    run_ride(veh, track, 1, load_ride_params(), out, opt, t_end=1.0)
+
+
+def test_the_compiled_ride_loop_stops_at_the_same_guards(veh, tmp_path, monkeypatch):
+    """The compiled ride loop (sim/ride_loop.py) runs the guards of Simulation.step: a row
+    appearing within the step, a MuJoCo warning inside a stage and a NaN torque stop the ride
+    with the same words, t and s."""
+    def add_row(ctx):
+        if ctx.t > 0.03:
+            ctx.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+            ctx.model.dof_frictionloss[ctx.dof("pivot")] = 50.0
+    with pytest.raises(SimulationError, match=r"unstable at t = 0\.030\d s, s = 10\.\d+ m: 17 constraint rows at "
+                                              r"RK4 stage 2 instead of the 16 rail rows"):
+        _straight_ride(veh, tmp_path / "row", add_row)
+
+    monkeypatch.chdir(tmp_path)             # MuJoCo writes MUJOCO_LOG.TXT into the directory
+
+    def bad(ctx):
+        if ctx.t > 0.01:
+            ctx.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+            ctx.data.qvel[ctx.dof("pivot")] = 1e11
+            mujoco.mj_checkVel(ctx.model, ctx.data)
+    with pytest.raises(SimulationError, match=r"t = 0\.010\d s, .*MuJoCo warning mjWARN_BADQVEL at RK4 stage 1: "
+                                              r"Nan, Inf or huge value in QVEL at DOF \d+"):
+        _straight_ride(veh, tmp_path / "warn", bad)
+
+    with pytest.raises(SimulationError, match=r"unstable at t = 0\.020\d s, s = 10\.\d+ m: NaN, Inf or huge value "
+                                              r"in the applied.*\(qfrc_smooth\) of joint pivot at RK4 stage 1$"):
+        _straight_ride(veh, tmp_path / "nan", lambda ctx: ctx.apply_joint("pivot", np.nan) if ctx.t > 0.02 else None)
 
 
 def test_stage_fault_sees_a_moved_efc_force_and_nothing_on_a_sound_stage(veh):

@@ -55,11 +55,11 @@ def guard_error(code: int, sim) -> SimulationError:
     m, d = sim.model, sim.data
     mujoco.mj_kinematics(m, d)
     where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
-    what = mjc.describe_fault(m, d, code)
+    what = mjc.describe_fault(m, d, code, sim.index.follower_names)
     if mjc.fault_parts(code)[1] == mjc.FAULT_DRIFT:
         viol = float(np.abs(d.efc_pos[:N_ROWS]).max())
-        return SimulationError(f"{where}: follower {viol * 1e3:.2f} mm off its rail ({what}; "
-                               f"limit {sim.max_drift * 1e3:.1f} mm)")
+        return SimulationError(f"{where}: follower {viol * 1e3:.2f} mm off its rail (limit "
+                               f"{sim.max_drift * 1e3:.1f} mm; {what})")
     return SimulationError(f"{where}: {what}")
 
 

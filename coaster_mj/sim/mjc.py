@@ -374,9 +374,10 @@ def _joint_of(m, kind: int, index: int) -> str:
     return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
 
 
-def describe_fault(m, d, code: int) -> str:
-    """The words for a fault code of position_fault / stage_fault (FAULT_DRIFT: the row only;
-    engine.guard_error words it with the drift limit)."""
+def describe_fault(m, d, code: int, followers=None) -> str:
+    """The words for a fault code of position_fault / stage_fault. ``followers``: the names of
+    the followers, two rail rows each (left, up normal), in row order (FAULT_DRIFT: the row
+    only; engine.guard_error words it with the drift and its limit)."""
     stage, kind, index = fault_parts(code)
     at = f"RK4 stage {stage + 1}"
     if kind == FAULT_NEFC:
@@ -390,7 +391,9 @@ def describe_fault(m, d, code: int) -> str:
         name = WARNING_NAMES[index]
         return f"MuJoCo warning {name} at {at}: {mujoco.mju_warningText(index, d.warning[index].lastinfo)}"
     if kind in (FAULT_EFC_POS, FAULT_DRIFT):
-        return f"rail row {index} (follower {index // 2}, {('left', 'up')[index % 2]} normal) at {at}"
+        who = followers[index // 2] if followers is not None else f"#{index // 2}"
+        row = f"rail row {index}: follower {who} along its {('left', 'up')[index % 2]} normal, at {at}"
+        return row if kind == FAULT_DRIFT else f"NaN in the row violation (efc_pos) of {row}"
     what = {FAULT_QPOS: "position (qpos)", FAULT_QVEL: "velocity (qvel)",
             FAULT_QFRC_SMOOTH: "applied (a callback's), passive and bias force (qfrc_smooth)",
             FAULT_QACC_SMOOTH: "unconstrained acceleration (qacc_smooth)", FAULT_QACC: "acceleration (qacc)"}[kind]
