@@ -178,22 +178,41 @@ _PROBE = """<mujoco><worldbody><body name="b"><freejoint/><geom size="0.1"/></bo
 <equality><weld body1="b"/><connect body1="b" anchor="0 0 0"/></equality></mujoco>"""
 
 
-def _hits(addr: int, start: int, dtype, value, chunk: int = 256):
-    """Offsets >= start (in bytes from addr) where value is stored as dtype, in order. Reads
-    the struct in small steps and is stopped by the caller at its first confirmed hit, so it
-    reads at most ``chunk`` bytes past the field it looks for (inside mjData)."""
+def _hits(addr: int, start: int, dtype, value, end: int = 1 << 22, chunk: int = 256):
+    """Offsets in [start, end) (bytes from addr, a multiple of the dtype's size from addr)
+    where value is stored as dtype, in order. Reads in chunks aligned to absolute multiples of
+    ``chunk`` (a divisor of the page size), so that a chunk holding any byte of mjData lies in a
+    page that holds it too: stopped at a hit inside the struct, or at ``end`` (the struct's
+    end), the scan never touches an unmapped page (a segfault; reading to a fixed 4 MiB past
+    the struct did crash a process where mjData had its own mapping)."""
     size = np.dtype(dtype).itemsize
-    for pos in range(start - start % 8, 1 << 22, chunk):
-        words = np.frombuffer(ctypes.string_at(addr + pos, chunk), dtype=dtype)
-        for k in np.flatnonzero(words == value):
-            yield pos + int(k) * size
+    first = (addr + start) - (addr + start) % chunk
+    for base in range(first, addr + end, chunk):
+        words = np.frombuffer(ctypes.string_at(base, chunk), dtype=np.uint8)
+        lead = (addr - base) % size                  # first byte of an aligned word in the chunk
+        n = (chunk - lead) // size
+        vals = words[lead:lead + n * size].view(dtype)
+        for k in np.flatnonzero(vals == value):
+            off = base + lead + int(k) * size - addr
+            if start <= off < end:
+                yield off
 
 
-def _time_offset(d) -> int | None:
+def _struct_end(d) -> int:
+    """Bytes of mjData up to its last field, ``signature`` (mjdata.h of 4.0 and 4.1: the model's
+    compilation signature, a 64-bit hash that the bindings read from the struct, so found
+    inside it)."""
+    for off in _hits(d._address, 0, np.uint64, np.uint64(d.signature)):
+        return off + 8
+    raise UnsupportedMuJoCo(f"mjData of MuJoCo {mujoco.__version__}: no signature field found "
+                            f"(supported: {supported_range()})")
+
+
+def _time_offset(d, end: int) -> int | None:
     """Byte offset of ``time`` (double) in mjData: a sentinel written to d.time, confirmed by a
     second one."""
     d.time = 1234567.890625
-    for off in _hits(d._address, 0, np.float64, 1234567.890625):
+    for off in _hits(d._address, 0, np.float64, 1234567.890625, end):
         d.time = 7654321.109375
         ok = ctypes.c_double.from_address(d._address + off).value == 7654321.109375
         d.time = 1234567.890625
@@ -213,9 +232,10 @@ def _data_offsets() -> tuple[int, tuple[int, ...], int]:
     m = mujoco.MjModel.from_xml_string(_PROBE)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
+    end = _struct_end(d)
     nefc = None
     d.nefc = 0x5EF1C0DE
-    for off in _hits(d._address, 0, np.int32, 0x5EF1C0DE):
+    for off in _hits(d._address, 0, np.int32, 0x5EF1C0DE, end):
         d.nefc = 0x0C0A57E5
         ok = ctypes.c_int32.from_address(d._address + off).value == 0x0C0A57E5
         d.nefc = 0x5EF1C0DE
@@ -223,11 +243,11 @@ def _data_offsets() -> tuple[int, tuple[int, ...], int]:
             nefc = off
             break
     mujoco.mj_forward(m, d)                     # back to the probe's 9 rows
-    time = _time_offset(d)
+    time = _time_offset(d, end)
     d.time = 0.0
     efc = []
     if nefc is not None:
-        for off in _hits(d._address, nefc, np.int64, d.efc_force.ctypes.data):
+        for off in _hits(d._address, nefc, np.int64, d.efc_force.ctypes.data, end):
             if efc and off > efc[0] + 512:
                 break
             d.eq_active[1] = 0                  # 6 rows: the efc arrays move in the arena
