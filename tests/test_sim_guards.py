@@ -186,3 +186,26 @@ def test_out_of_range_mujoco_is_one_error_line_from_the_cli(tmp_path):
     assert r.stderr.strip().splitlines() == [
         "error: MuJoCo 4.2.0 is not supported: coaster-mj's compiled simulation step is tested with "
         "mujoco>=4.0,<4.2 (pip install 'mujoco>=4.0,<4.2')"]
+
+
+def test_the_layout_probe_reads_nothing_past_the_struct_it_scans():
+    """The offsets probe (mjc._hits) on a fake 'struct' that ends 24 bytes before an unmapped
+    (PROT_NONE) page: it finds a value inside, and stopped at the struct's end it reads
+    nothing past the page (the unbounded scan of 4 MiB segfaulted where mjData had its own
+    mapping). A read of the guard page would kill the test process."""
+    import ctypes.util
+    import mmap
+
+    page = mmap.PAGESIZE
+    buf = mmap.mmap(-1, 2 * page)
+    base = ctypes.addressof(ctypes.c_char.from_buffer(buf))
+    libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+    libc.mprotect.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
+    assert libc.mprotect(base + page, page, 0) == 0          # the second page: no access
+    addr, end = base + page - 1000, 1000 - 24                 # the 'struct': 976 bytes
+    ctypes.c_int64.from_address(addr + 600).value = 0x1234_5678_9ABC
+    assert list(mjc._hits(addr, 0, np.int64, 0x1234_5678_9ABC, end)) == [600]
+    assert list(mjc._hits(addr, 0, np.int64, 0x0BAD_0BAD, end)) == []      # absent: stops at end
+    assert list(mjc._hits(addr, 608, np.int64, 0x1234_5678_9ABC, end)) == []
+    libc.mprotect(base + page, page, 3)
+    buf.close()
