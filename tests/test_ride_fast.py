@@ -180,7 +180,7 @@ def test_compiled_callback_force_changes_speed_by_F_t_over_m(tmp_path, vehicle, 
 def test_loop_guards_stop_with_time_and_s(tmp_path, vehicle, straight):
     from coaster_mj.vehicle.mjcf import build_model
     beam = build_model(vehicle, straight, 1, visual=False).index.body["beam"]
-    with pytest.raises(SimulationError, match=r"unstable at t = 0\.0000 s, s = [\d.]+ m: NaN or inf in the applied"):
+    with pytest.raises(SimulationError, match=r"unstable at t = 0\.0000 s, s = [\d.]+ m: NaN, Inf or huge value in the applied.*of joint base at RK4 stage 1"):
         _ride(vehicle, straight, tmp_path / "nan", compiled_callback=(push_along_track, np.array([beam, math.nan])))
 
     # a follower off its rail: with a drift limit of 1e-12 m the row violation of the second
