@@ -10,8 +10,11 @@ accelerations be averaged with the same weights: those averages are what the ste
 :meth:`Simulation.step` stage 1 and the callbacks run in Python; stages 2-4, the update and the
 loads in the compiled kernel :func:`rk4_step`. The ride runs the whole step compiled, many steps
 per call (coaster_mj/sim/ride_loop.py), with the same kernels and the same guards
-(:func:`guard_stage`, :func:`guard_applied`: constraint count, MuJoCo's warning counters, NaN,
-follower drift). See docs/interfaces.md, section Simulation.
+(:func:`coaster_mj.sim.mjc.position_fault` after stage 1's positions and velocities,
+:func:`coaster_mj.sim.mjc.stage_fault` after each stage's acceleration: the rail rows' count
+and place in MuJoCo's arena, MuJoCo's warning counters, NaN or |x| > 1e10 in qpos, qvel,
+qfrc_smooth, qacc_smooth, qacc, follower drift; :func:`guard_error` words them). See
+docs/interfaces.md, section Simulation.
 """
 
 from __future__ import annotations
@@ -32,68 +35,32 @@ _C = (0.0, 0.5, 0.5, 1.0)                            # RK4 stage offsets
 
 
 class SimulationError(CoasterError):
-    """The run went unstable (NaN, follower drift, a MuJoCo warning); names time and s."""
+    """The run went unstable (NaN or huge values, a MuJoCo warning, rail rows changing within
+    a step, follower drift); names time and s."""
 
 
 # -- step guards (shared by the Python step and the compiled ride loop) ------------------------
-# Codes of :func:`guard_stage` / :func:`guard_applied`; 100 + k: MuJoCo warning k counted.
-GUARD_OK, GUARD_NEFC, GUARD_NAN, GUARD_DRIFT, GUARD_APPLIED, GUARD_WARNING = 0, 1, 2, 3, 4, 100
+# The checks are mjc.position_fault (stage 1's positions and velocities, before the callbacks)
+# and mjc.stage_fault (after each of the four stages' acceleration, in rk4_step); their fault
+# codes (>= mjc.FAULT_BASE) become a SimulationError in guard_error.
 N_ROWS = 16          # the rail rows: the kernels rely on exactly these in the efc arena
 # Signature of a compiled callback (Simulation.add_compiled_callback): numba.cfunc(COMPILED_CALLBACK_SIG)
 COMPILED_CALLBACK_SIG = nb_types.void(nb_types.float64, *[nb_types.CPointer(nb_types.float64)] * 4)
 
 
-@njit
-def guard_stage(nefc, efc_pos, warnings, warn0, max_drift):
-    """Cheap checks after a forward stage: the constraint count (the kernels read the 16 rail
-    rows at fixed places in the efc arena: another count would move them), MuJoCo's warning
-    counters (compared with their values at the start, ``warn0``; MuJoCo 4.1 repairs a bad
-    acceleration itself, so a NaN shows only there or in the inputs), NaN and the followers'
-    distance from their rails (row violation >= max_drift). Returns a GUARD_* code."""
-    if nefc[0] != N_ROWS:
-        return GUARD_NEFC
-    for k in range(len(warnings)):
-        if warnings[k] != warn0[k]:
-            return GUARD_WARNING + k
-    viol = 0.0
-    for i in range(N_ROWS):
-        a = abs(efc_pos[i])
-        if not a == a:
-            return GUARD_NAN
-        viol = max(viol, a)
-    return GUARD_DRIFT if not viol < max_drift else GUARD_OK
-
-
-@njit
-def guard_applied(xfrc, qfrc):
-    """NaN or inf in the applied forces (a callback's): MuJoCo 4.1 would zero the acceleration
-    of such a step without a warning (measured), so they are caught before it."""
-    for i in range(xfrc.shape[0]):
-        for j in range(6):
-            if not np.isfinite(xfrc[i, j]):
-                return GUARD_APPLIED
-    for i in range(len(qfrc)):
-        if not np.isfinite(qfrc[i]):
-            return GUARD_APPLIED
-    return GUARD_OK
-
-
 def guard_error(code: int, sim) -> SimulationError:
-    """The SimulationError of a GUARD_* code, naming t and s of the step (state as it stopped)."""
-    d = sim.data
+    """The SimulationError of a fault code of mjc.position_fault / mjc.stage_fault, naming t and
+    s of the step: the state is the step's start (rk4_step puts qpos, qvel back on a fault and
+    the time is not advanced), its kinematics are recomputed here for s and v."""
+    m, d = sim.model, sim.data
+    mujoco.mj_kinematics(m, d)
     where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
-    if code == GUARD_NEFC:
-        return SimulationError(f"t = {sim.t:.4f} s: {d.nefc} constraint rows instead of the {N_ROWS} rail rows "
-                               "(the model must have no contacts, joint limits or friction loss)")
-    if code >= GUARD_WARNING:
-        name = mjc.WARNING_NAMES[code - GUARD_WARNING]
-        return SimulationError(f"{where}: MuJoCo warning {name} (info {d.warning.lastinfo[code - GUARD_WARNING]})"
-                               + (": NaN or inf in the state" if "BAD" in name else ""))
-    if code == GUARD_APPLIED:
-        return SimulationError(f"{where}: NaN or inf in the applied forces (a callback's)")
-    viol = float(np.abs(d.efc_pos[:N_ROWS]).max())
-    what = "NaN in the state" if not np.isfinite(viol) else f"follower {viol * 1e3:.2f} mm off its rail"
-    return SimulationError(f"{where}: {what} (limit {sim.max_drift * 1e3:.1f} mm)")
+    what = mjc.describe_fault(m, d, code, sim.index.follower_names)
+    if mjc.fault_parts(code)[1] == mjc.FAULT_DRIFT:
+        viol = float(np.abs(d.efc_pos[:N_ROWS]).max())
+        return SimulationError(f"{where}: follower {viol * 1e3:.2f} mm off its rail (limit "
+                               f"{sim.max_drift * 1e3:.1f} mm; {what})")
+    return SimulationError(f"{where}: {what}")
 
 
 class StepContext:
@@ -222,6 +189,8 @@ class Simulation:
         d = self.data
         # Cached views into mjData (valid for its lifetime): no per-step attribute wrapping.
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._qfrc_smooth, self._qacc_smooth = d.qfrc_smooth, d.qacc_smooth
+        self._warn = d.warning.number       # MuJoCo's warning counters (a live int32 view)
         self._q0 = np.zeros(nq)
         self._v0 = np.zeros(nv)
         self._vsum = np.zeros(nv)
@@ -232,6 +201,8 @@ class Simulation:
         self.steps = 0
         self._ctx = StepContext(self)
         self.views = mjc.data_views(d)
+        self.warn0 = np.zeros_like(d.warning.number)
+        self._guard = np.zeros(3, dtype=np.int64)
         self.compiled_callback = None     # (address, params) of Simulation.add_compiled_callback
         self._beam_com_x = float(vehicle.bodies["beam"].com[0])
         self._follower_x = np.array([f.point[0] for f in vehicle.followers()])
@@ -242,7 +213,10 @@ class Simulation:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
         place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
         self.follower_forces[:] = -self.data.efc_force[:16].reshape(8, 2) * self.anchors.sign
-        self.warn0 = self.data.warning.number.copy()      # counters at the start (guard_stage)
+        self.warn0[:] = self.data.warning.number      # counters at the placement (the guards)
+        # Where nefc and efc_force live in this mjData, and the 16 rail rows (the guards): in
+        # place, since the ride loop holds the array.
+        self._guard[:] = mjc.guard_of(self.data, N_ROWS)
         self._fresh = True
         self._since = 1
 
@@ -319,8 +293,6 @@ class Simulation:
                 cb(self._ctx)
             if self.compiled_callback is not None:
                 self._call_compiled()
-            if self._applied:
-                self._check_applied()
             mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
         else:
             mujoco.mj_forward(m, d)
@@ -333,24 +305,27 @@ class Simulation:
         # The three further stages, the RK4 update and the averaged follower forces in one
         # compiled kernel calling MuJoCo's C functions (mjc.py); ``efc_force`` keeps its place
         # in the arena over the step: the model has no contacts, limits or friction loss, so
-        # every stage makes the same 16 rows (checked in _check).
-        rk4_step(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr, self._d_addr,
-                 self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0, self._v0, self._acc,
-                 self._vel, self._efc, self._vsum, self.anchors.sign, self.follower_forces, want_loads,
-                 *ext.args, *ext.out)
+        # every stage makes the same 16 rows (checked after every stage, mjc.stage_fault).
+        fault = rk4_step(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr,
+                         self._d_addr, self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0,
+                         self._v0, self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
+                         self.follower_forces, want_loads, self._guard, self._warn, self.warn0,
+                         self._qfrc_smooth, self._qacc_smooth, *ext.args, *ext.out)
+        if fault:
+            raise guard_error(fault, self)
         d.time = t0 + self.dt
-        code = guard_stage(self.views["nefc"], d.efc_pos, self.views["warnings"], self.warn0, np.inf)
-        if code:
-            raise guard_error(code, self)
         if want_loads:
             self.last = ext.finish(t0, self.follower_forces)
             self._force_loads = False
         self.steps += 1
 
     def _check(self) -> None:
-        """Stop on NaN, a MuJoCo warning or a follower off its rail by more than max_drift
-        (stage-1 violation): :func:`guard_stage`."""
-        code = guard_stage(self.views["nefc"], self.data.efc_pos, self.views["warnings"], self.warn0, self.max_drift)
+        """Stop on a fault of stage 1's positions and velocities (:func:`mjc.position_fault`:
+        the rows, a MuJoCo warning, NaN or huge qpos / qvel, a follower off its rail by
+        max_drift), before the callbacks see the state."""
+        d = self.data
+        code = mjc.position_fault(self._guard, d.efc_force, self._warn, self.warn0, self._qpos, self._qvel,
+                                  d.efc_pos, self.max_drift)
         if code:
             raise guard_error(code, self)
 
@@ -369,11 +344,6 @@ class Simulation:
         self._cb_fn.ctypes(float(d.time), st.ctypes.data_as(ptr), d.xfrc_applied.ctypes.data_as(ptr),
                            d.qfrc_applied.ctypes.data_as(ptr), self._cb_params.ctypes.data_as(ptr))
         self._applied = True
-
-    def _check_applied(self) -> None:
-        code = guard_applied(self.data.xfrc_applied, self.data.qfrc_applied)
-        if code:
-            raise guard_error(code, self)
 
     def run(self, t_end: float, stop=None, every=None) -> None:
         """Step until t >= t_end (or ``stop(ctx)`` is true); ``every(sim)`` after each step."""
@@ -414,7 +384,7 @@ class Simulation:
 
 @njit
 def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, qvel, qacc, efc, q0, v0,
-             acc, vel, efcs, vsum, sign, ff, loads,
+             acc, vel, efcs, vsum, sign, ff, loads, guard, warn, warn0, qfrc_smooth, qacc_smooth,
              cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos, site_xmat, qpos_l, mocap,
              xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib, sites, followers, q_rear, inertia, gravity,
              out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
@@ -427,6 +397,12 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
     i.e. on the follower -sign f along the rail normal. ``loads``: add every stage's loads
     (``mj_rnePostConstraint`` + :func:`accumulate_stage` with the arguments from ``cacc`` on;
     explicit, not ``*args``: numba's dispatcher types a star-argument tuple in Python, 0.3 ms).
+
+    Every stage, the first included, is checked by :func:`mjc.stage_fault` (row count, place
+    of efc_force, MuJoCo's warning counters ``warn`` against ``warn0``, NaN or huge values); on
+    a fault the state
+    goes back to the step's start (q0, v0) and the fault code is returned with the stage in
+    bits 40-47; 0 otherwise.
     """
     nv = qvel.shape[0]
     nr = efcs.shape[1]
@@ -440,6 +416,11 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
             for k in range(nv):
                 qvel[k] = v0[k] + c * acc[i - 1, k]
             mjc.call_mdii(forward_skip, m, d, mjc.STAGE_NONE, 0)
+        fault = mjc.stage_fault(guard, efc, warn, warn0, qpos, qvel, qfrc_smooth, qacc_smooth, qacc)
+        if fault:
+            copy_into(qpos, q0)
+            copy_into(qvel, v0)
+            return fault | (i << 40)
         copy_into(vel[i], qvel)
         copy_into(acc[i], qacc)
         copy_into(efcs[i], efc)
@@ -458,3 +439,4 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
     for j in range(nr):
         f = _W[0] * efcs[0, j] + _W[1] * efcs[1, j] + _W[2] * efcs[2, j] + _W[3] * efcs[3, j]
         ff[j // 2, j % 2] = -f * sign[j // 2, j % 2]
+    return 0
