@@ -321,11 +321,8 @@ def _rows_fault(guard, efc, warn, warn0):
 
 
 @njit
-def position_fault(guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
-    """0 if stage 1's position and velocity part (``mj_fwdPosition``, ``mj_fwdVelocity``) is
-    sound, else a fault code: the rows (:func:`_rows_fault`), NaN or huge qpos, qvel, NaN in
-    the rail rows' violation ``efc_pos`` or a follower off its rail by max_drift or more (the
-    largest row, index = row). Run before the callbacks, so that they see a sound state."""
+def _state_fault(guard, efc, warn, warn0, qpos, qvel):
+    """The checks every stage shares: the rows (:func:`_rows_fault`), then NaN or huge qpos, qvel."""
     code = _rows_fault(guard, efc, warn, warn0)
     if code:
         return code
@@ -335,6 +332,18 @@ def position_fault(guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
     k = _bad_at(qvel)
     if k >= 0:
         return (FAULT_QVEL << 32) | k
+    return 0
+
+
+@njit
+def position_fault(guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
+    """0 if stage 1's position and velocity part (``mj_fwdPosition``, ``mj_fwdVelocity``) is
+    sound, else a fault code: the rows (:func:`_rows_fault`), NaN or huge qpos, qvel, NaN in
+    the rail rows' violation ``efc_pos`` or a follower off its rail by max_drift or more (the
+    largest row, index = row). Run before the callbacks, so that they see a sound state."""
+    code = _state_fault(guard, efc, warn, warn0, qpos, qvel)
+    if code:
+        return code
     worst, at = 0.0, 0
     for i in range(guard[2]):
         a = abs(efc_pos[i])
@@ -359,15 +368,9 @@ def stage_fault(guard, efc, warn, warn0, qpos, qvel, qfrc_smooth, qacc_smooth, q
     gives qacc = 0 for a NaN qfrc_applied, measured), then qacc.
     A few int compares and five loops over nv: ~0.1 us (scripts/bench_guards.py).
     """
-    code = _rows_fault(guard, efc, warn, warn0)
+    code = _state_fault(guard, efc, warn, warn0, qpos, qvel)
     if code:
         return code
-    k = _bad_at(qpos)
-    if k >= 0:
-        return (FAULT_QPOS << 32) | k
-    k = _bad_at(qvel)
-    if k >= 0:
-        return (FAULT_QVEL << 32) | k
     k = _bad_at(qfrc_smooth)
     if k >= 0:
         return (FAULT_QFRC_SMOOTH << 32) | k

@@ -105,6 +105,21 @@ def held_work(v_ref, vel, c_rr, c_br, c_g, c_c):
 
 
 @njit
+def _add_point_force(AFT, hold, pbody_force, P, xipos, i, f0, f1, f2):
+    """Accumulate force f at point P[i] into its holder's row of AFT: the force, and its moment
+    about the CoM of the body it acts on (the applied wrench at the CoM, as MuJoCo's xfrc_applied)."""
+    b = pbody_force[i]
+    r0, r1, r2 = P[i, 0] - xipos[b, 0], P[i, 1] - xipos[b, 1], P[i, 2] - xipos[b, 2]
+    k = hold[i]
+    AFT[k, 0] += f0
+    AFT[k, 1] += f1
+    AFT[k, 2] += f2
+    AFT[k, 3] += r1 * f2 - r2 * f1
+    AFT[k, 4] += r2 * f0 - r0 * f2
+    AFT[k, 5] += r0 * f1 - r1 * f0
+
+
+@njit
 def wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, inv_vreg, friction, c_g, c_c,
                  N, mu, Frr, Fbr, c_rr, c_br, AFT):
     """Wheel loads and resistances, and every point force's wrench summed per body.
@@ -138,16 +153,7 @@ def wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, inv_vreg, 
             c = c_g if w == nw else c_c
         if c == 0.0:
             continue
-        f0, f1, f2 = c * vel[w, 0], c * vel[w, 1], c * vel[w, 2]
-        b = pbody_force[w]
-        r0, r1, r2 = P[w, 0] - xipos[b, 0], P[w, 1] - xipos[b, 1], P[w, 2] - xipos[b, 2]
-        k = hold[w]
-        AFT[k, 0] += f0
-        AFT[k, 1] += f1
-        AFT[k, 2] += f2
-        AFT[k, 3] += r1 * f2 - r2 * f1
-        AFT[k, 4] += r2 * f0 - r0 * f2
-        AFT[k, 5] += r0 * f1 - r1 * f0
+        _add_point_force(AFT, hold, pbody_force, P, xipos, w, c * vel[w, 0], c * vel[w, 1], c * vel[w, 2])
 
 
 @njit
@@ -179,16 +185,7 @@ def add_wind_forces(AFT, hold, pbody_force, P, xipos, n, c_g, c_c, w):
     -c w there (force, and its moment about the body CoM, as wheel_forces accumulates them)."""
     for i in (n, n + 1):
         c = c_g if i == n else c_c
-        f0, f1, f2 = -c * w[0], -c * w[1], -c * w[2]
-        b = pbody_force[i]
-        r0, r1, r2 = P[i, 0] - xipos[b, 0], P[i, 1] - xipos[b, 1], P[i, 2] - xipos[b, 2]
-        k = hold[i]
-        AFT[k, 0] += f0
-        AFT[k, 1] += f1
-        AFT[k, 2] += f2
-        AFT[k, 3] += r1 * f2 - r2 * f1
-        AFT[k, 4] += r2 * f0 - r0 * f2
-        AFT[k, 5] += r0 * f1 - r1 * f0
+        _add_point_force(AFT, hold, pbody_force, P, xipos, i, -c * w[0], -c * w[1], -c * w[2])
 
 
 @njit
