@@ -19,8 +19,6 @@ from coaster_mj.fem.model import LOAD_PARAMS, build_beam_model, loads_matrix
 from coaster_mj.fem.reactions import applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import solve_static
 from coaster_mj.loads.build import make_loadcases
-from coaster_mj.track import Section, Track, write_nl2_csv, write_sections_file
-from coaster_mj.track.shapes import circle
 from coaster_mj.vehicle.beam_section import load_beam_params, mass_properties
 from coaster_mj.vehicle.definition import load_vehicle
 
@@ -74,19 +72,9 @@ def test_external_wrench_columns_have_their_resultant():
 
 
 @pytest.fixture(scope="module")
-def ride(tmp_path_factory):
+def ride(tmp_path_factory, circle_cycle_track):
     root = tmp_path_factory.mktemp("one_beam")
-    track = Track.from_frames(*circle(10.0, n=240), closed=True)
-    secs = [Section("station_exit", 0.0, 5.0, {"accel": 2.0, "target_speed": 4.0}),
-            Section("lift", 5.0, 13.0, {"chain_speed": 4.0}),
-            Section("gravity", 13.0, 44.0),
-            Section("brake", 44.0, 53.0, {"decel": 2.0, "exit_speed": 1.0}),
-            Section("turnaround", 53.0, 54.0),
-            Section("station_entry", 54.0, track.length, {"decel": 2.0, "exit_speed": 0.0})]
-    tdir = root / "track"
-    tdir.mkdir()
-    write_nl2_csv(tdir / "track.csv", track)
-    write_sections_file(tdir / "sections.toml", secs, gauge=0.9, name="flat circle")
+    tdir, track = circle_cycle_track(root, 10.0)
     out = root / "run"
     assert main(["simulate", "--track", str(tdir), "--vehicle", str(VEHICLE), "--config", "3", "--out", str(out),
                  "--quiet"]) == 0

@@ -16,8 +16,6 @@ import pyarrow.parquet as pq
 import pytest
 
 from coaster_mj.cli import main
-from coaster_mj.track import Section, Track, write_nl2_csv, write_sections_file
-from coaster_mj.track.shapes import circle
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "models" / "spinning_car.toml"
@@ -25,20 +23,10 @@ R = 10.0
 
 
 @pytest.fixture(scope="module")
-def cycle(tmp_path_factory):
+def cycle(tmp_path_factory, circle_cycle_track):
     root = tmp_path_factory.mktemp("cycle")
     L = 2 * math.pi * R
-    track = Track.from_frames(*circle(R, n=240), closed=True)
-    secs = [Section("station_exit", 0.0, 5.0, {"accel": 2.0, "target_speed": 4.0}),
-            Section("lift", 5.0, 13.0, {"chain_speed": 4.0}),
-            Section("gravity", 13.0, 44.0),
-            Section("brake", 44.0, 53.0, {"decel": 2.0, "exit_speed": 1.0}),
-            Section("turnaround", 53.0, 54.0),
-            Section("station_entry", 54.0, track.length, {"decel": 2.0, "exit_speed": 0.0})]
-    tdir = root / "track"
-    tdir.mkdir()
-    write_nl2_csv(tdir / "track.csv", track)
-    write_sections_file(tdir / "sections.toml", secs, gauge=0.9, name="flat circle")
+    tdir, track = circle_cycle_track(root, R)
     out = root / "run"
     rc = main(["simulate", "--track", str(tdir), "--vehicle", str(VEHICLE), "--config", "3", "--out", str(out),
                "--quiet"])

@@ -1,0 +1,29 @@
+"""Fixtures shared by several test modules."""
+
+import pytest
+
+from coaster_mj.track import Section, Track, write_nl2_csv, write_sections_file
+from coaster_mj.track.shapes import circle
+
+
+def _write_circle_cycle(root, radius: float = 10.0):
+    """A flat circle of ``radius`` [m] with the full section cycle (exit, lift, gravity, brake,
+    turnaround, entry) written as a track directory ``root/track``; returns (that directory, the Track)."""
+    track = Track.from_frames(*circle(radius, n=240), closed=True)
+    secs = [Section("station_exit", 0.0, 5.0, {"accel": 2.0, "target_speed": 4.0}),
+            Section("lift", 5.0, 13.0, {"chain_speed": 4.0}),
+            Section("gravity", 13.0, 44.0),
+            Section("brake", 44.0, 53.0, {"decel": 2.0, "exit_speed": 1.0}),
+            Section("turnaround", 53.0, 54.0),
+            Section("station_entry", 54.0, track.length, {"decel": 2.0, "exit_speed": 0.0})]
+    tdir = root / "track"
+    tdir.mkdir()
+    write_nl2_csv(tdir / "track.csv", track)
+    write_sections_file(tdir / "sections.toml", secs, gauge=0.9, name="flat circle")
+    return tdir, track
+
+
+@pytest.fixture(scope="session")
+def circle_cycle_track():
+    """Writer of a flat-circle track with the whole ride cycle: ``circle_cycle_track(root, R)``."""
+    return _write_circle_cycle
