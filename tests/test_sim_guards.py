@@ -69,19 +69,26 @@ def test_a_row_appearing_within_the_step_stops_it(veh):
     assert np.isfinite(sim.data.qpos).all()
 
 
+def _bad_qvel(ctx):
+    """MuJoCo's own check (mj_checkVel, as mj_step calls it; autoreset off so it only counts) on a
+    pivot velocity of 1e11 rad/s from t = 0.01 s: it raises mjWARN_BADQVEL inside stage 1."""
+    if ctx.t > 0.01:
+        ctx.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        ctx.data.qvel[ctx.dof("pivot")] = 1e11
+        mujoco.mj_checkVel(ctx.model, ctx.data)
+
+
+BADQVEL_MESSAGE = (r"t = 0\.010\d s, .*MuJoCo warning mjWARN_BADQVEL at RK4 stage 1: "
+                   r"Nan, Inf or huge value in QVEL at DOF \d+")
+
+
 def test_a_warning_mujoco_raises_inside_a_stage_stops_the_step(veh, tmp_path, monkeypatch):
     """MuJoCo's own check (mj_checkVel, as mj_step calls it; autoreset off so it only counts)
     run inside stage 1 on a velocity of 1e11 rad/s raises mjWARN_BADQVEL: the step names it."""
     monkeypatch.chdir(tmp_path)             # MuJoCo writes MUJOCO_LOG.TXT into the directory
 
-    def bad(ctx):
-        if ctx.t > 0.01:
-            ctx.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-            ctx.data.qvel[ctx.dof("pivot")] = 1e11
-            mujoco.mj_checkVel(ctx.model, ctx.data)
-    sim = riding(veh, bad)
-    with pytest.raises(SimulationError, match=r"t = 0\.010\d s, .*MuJoCo warning mjWARN_BADQVEL at RK4 stage 1: "
-                                              r"Nan, Inf or huge value in QVEL at DOF \d+"):
+    sim = riding(veh, _bad_qvel)
+    with pytest.raises(SimulationError, match=BADQVEL_MESSAGE):
         sim.run(1.0)
 
 
@@ -115,14 +122,8 @@ def test_the_compiled_ride_loop_stops_at_the_same_guards(veh, tmp_path, monkeypa
 
     monkeypatch.chdir(tmp_path)             # MuJoCo writes MUJOCO_LOG.TXT into the directory
 
-    def bad(ctx):
-        if ctx.t > 0.01:
-            ctx.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-            ctx.data.qvel[ctx.dof("pivot")] = 1e11
-            mujoco.mj_checkVel(ctx.model, ctx.data)
-    with pytest.raises(SimulationError, match=r"t = 0\.010\d s, .*MuJoCo warning mjWARN_BADQVEL at RK4 stage 1: "
-                                              r"Nan, Inf or huge value in QVEL at DOF \d+"):
-        _straight_ride(veh, tmp_path / "warn", bad)
+    with pytest.raises(SimulationError, match=BADQVEL_MESSAGE):
+        _straight_ride(veh, tmp_path / "warn", _bad_qvel)
 
     with pytest.raises(SimulationError, match=r"unstable at t = 0\.020\d s, s = 10\.\d+ m: NaN, Inf or huge value "
                                               r"in the applied.*\(qfrc_smooth\) of joint pivot at RK4 stage 1$"):
