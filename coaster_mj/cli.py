@@ -17,7 +17,18 @@ except ImportError:  # older typer runs on the click package
     from click import exceptions as click_exc
 
 from coaster_mj import __version__
+
+# the stages' commands modules: each imports its library inside the command (marked `# lazy:`),
+# so that `coaster-mj --help` stays fast
+from coaster_mj.accel import commands as accel_cmd
 from coaster_mj.errors import CoasterError
+from coaster_mj.fem import commands as fem_cmd
+from coaster_mj.loads import commands as loads_cmd
+from coaster_mj.pipeline import commands as pipeline_cmd
+from coaster_mj.sim import commands as sim_cmd
+from coaster_mj.track import commands as track_cmd
+from coaster_mj.vehicle import commands as vehicle_cmd
+from coaster_mj.viz import commands as viz_cmd
 
 app = typer.Typer(
     name="coaster-mj",
@@ -50,18 +61,6 @@ def _root(
 
 
 def _register() -> None:
-    # Imported here so that `coaster-mj --help` stays fast and a broken stage cannot break
-    # the others' commands at import time.
-    from coaster_mj.accel import commands as accel_cmd
-    from coaster_mj.fem import commands as fem_cmd
-    from coaster_mj.loads import commands as loads_cmd
-    from coaster_mj.report import commands as report_cmd
-    from coaster_mj.sim import commands as sim_cmd
-    from coaster_mj.sweep import commands as sweep_cmd
-    from coaster_mj.track import commands as track_cmd
-    from coaster_mj.vehicle import commands as vehicle_cmd
-    from coaster_mj.viz import commands as viz_cmd
-
     app.add_typer(track_cmd.app, name="track", help="Track layer: NoLimits 2 CSV, rails, splines, sections, layout builder.")
     app.add_typer(vehicle_cmd.app, name="model", help="Vehicle definition and generated MJCF model.")
     app.command("simulate", help="Ride simulation in MuJoCo for the occupancy configurations.")(sim_cmd.simulate)
@@ -69,8 +68,8 @@ def _register() -> None:
     app.command("loadcases", help="Joint-load validation, sampling, conventional and optimized loadcases.")(loads_cmd.loadcases)
     app.add_typer(fem_cmd.app, name="fem", help="Chassis-beam finite elements: static, modal, transient, fatigue.")
     app.command("sweep", help="Operating-case sweep on Dask: every case's ride, EN 13814 and loads; envelopes.")(
-        sweep_cmd.sweep)
-    app.command("pipeline", help="The whole analysis on the shipped defaults, one report and one replay.")(report_cmd.pipeline)
+        pipeline_cmd.sweep)
+    app.command("pipeline", help="The whole analysis on the shipped defaults, one report and one replay.")(pipeline_cmd.pipeline)
     app.command("replay", help="Write or open a rerun recording of a ride or a pipeline run.")(viz_cmd.replay)
 
 

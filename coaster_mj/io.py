@@ -150,6 +150,17 @@ def write_summary(out_dir: str | os.PathLike, summary: dict[str, Any],
     return path
 
 
+STAGE_RECORD = ".stage.json"    # inside every pipeline stage directory: the runner's record (key, hashes)
+
+
+def read_summary(stage_dir: str | os.PathLike) -> dict[str, Any] | None:
+    """A stage's summary.json, or None when the stage has not (completely) run."""
+    try:
+        return json.loads((Path(stage_dir) / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

@@ -27,15 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from coaster_mj.io import to_json
-from coaster_mj.report.pipeline import (
-    DEFAULT_TRACK,
-    DEFAULT_VEHICLE,
-    Reporter,
-    Settings,
-    read_summary,
-    run_pipeline,
-)
+from coaster_mj.io import read_summary, to_json
+from coaster_mj.pipeline.graph import Settings
+from coaster_mj.pipeline.inputs import DEFAULT_TRACK, DEFAULT_VEHICLE
+from coaster_mj.pipeline.run import run_pipeline
+from coaster_mj.pipeline.runner import Reporter
 
 
 def _get(d: Any, *path: str) -> Any:

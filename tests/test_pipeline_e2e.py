@@ -10,9 +10,11 @@ import json
 import time
 from pathlib import Path
 
+from coaster_mj.pipeline.graph import Settings
+from coaster_mj.pipeline.run import run_pipeline
+from coaster_mj.pipeline.runner import Reporter
+from coaster_mj.pipeline.stages import STAGES
 from coaster_mj.report.build import ORDER
-from coaster_mj.report.pipeline import Reporter, Settings, run_pipeline
-from coaster_mj.report.stages import STAGES
 
 FIXTURE = Path(__file__).parent / "fixtures" / "pipeline_track"
 VEHICLE = Path(__file__).parents[1] / "models" / "spinning_car.toml"

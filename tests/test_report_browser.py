@@ -44,7 +44,9 @@ def browser():
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from coaster_mj.report.pipeline import Reporter, Settings, run_pipeline
+    from coaster_mj.pipeline.graph import Settings
+    from coaster_mj.pipeline.run import run_pipeline
+    from coaster_mj.pipeline.runner import Reporter
 
     out = tmp_path_factory.mktemp("pipeline") / "run"
     lines: list[str] = []

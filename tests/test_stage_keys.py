@@ -15,9 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from coaster_mj.report import keys
-from coaster_mj.report import stages as stage_defs
-from coaster_mj.report.pipeline import RECORD, HashCache, Reporter, Settings, run_pipeline, stage_key
+from coaster_mj.pipeline import keys
+from coaster_mj.pipeline import stages as stage_defs
+from coaster_mj.pipeline.graph import Settings
+from coaster_mj.pipeline.run import run_pipeline
+from coaster_mj.pipeline.runner import RECORD, HashCache, Reporter, stage_key
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = Path(__file__).parent / "fixtures" / "pipeline_track"
@@ -199,7 +201,8 @@ def test_short_real_pipeline_skips_and_reruns(tmp_path):
 def test_the_read_audit_names_an_undeclared_read(tmp_path):
     """A stage that opens a file beside the vehicle without declaring it is caught."""
     from coaster_mj.io import write_summary
-    from coaster_mj.report.pipeline import Stage, run_stages
+    from coaster_mj.pipeline.graph import Stage
+    from coaster_mj.pipeline.runner import run_stages
 
     track = tmp_path / "trk"
     track.mkdir()

@@ -18,9 +18,10 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.pipeline.sweep import run_sweep
 from coaster_mj.sweep import case as cs
 from coaster_mj.sweep.design import generate_cases
-from coaster_mj.sweep.driver import plan, run_sweep
+from coaster_mj.sweep.driver import plan
 from coaster_mj.sweep.spec import load_sweep
 
 FIX = Path(__file__).parent / "fixtures"

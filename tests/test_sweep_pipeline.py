@@ -18,8 +18,10 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from coaster_mj.io import file_hash
+from coaster_mj.pipeline.graph import Settings
+from coaster_mj.pipeline.run import run_pipeline
+from coaster_mj.pipeline.runner import RECORD, Reporter
 from coaster_mj.report.doc import fmt
-from coaster_mj.report.pipeline import RECORD, Reporter, Settings, run_pipeline
 
 FIX = Path(__file__).parent / "fixtures"
 TINY = FIX / "sweep" / "tiny.toml"

@@ -13,11 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import file_hash
-from coaster_mj.loads import apdl
+from coaster_mj.io import file_hash, write_summary
+from coaster_mj.loads import apdl, ccx_steps, validation
 from coaster_mj.loads import conventional as cv
+from coaster_mj.loads import plots as pl
 from coaster_mj.loads.loadcase_io import LoadcaseSet, convert, write_loadcases
 from coaster_mj.loads.sampling import Ride, load_samples
+from coaster_mj.vehicle.definition import load_vehicle
 
 
 def to_thesis(table: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -101,12 +103,9 @@ def summary_dict(res: LoadcaseResult) -> dict:
 
 def run_validation(res: LoadcaseResult, out: Path, vehicle=None, masses: dict | None = None) -> dict:
     """The §2.8 validation report into ``out``; ``vehicle`` a Vehicle or a TOML path."""
-    from coaster_mj.loads import validation
-
     if vehicle is None and masses is None:
         return {"skipped": "no vehicle definition given"}
     if vehicle is not None and not hasattr(vehicle, "rotating_part"):
-        from coaster_mj.vehicle.definition import load_vehicle
         vehicle = load_vehicle(vehicle)
     table = validation.validate_rides(res.rides, vehicle, masses)
     rep = validation.write_report(table, res.rides, out)
@@ -120,7 +119,6 @@ def _beam_body(vehicle) -> dict | None:
     if vehicle is None:
         return None
     if not hasattr(vehicle, "bodies"):
-        from coaster_mj.vehicle.definition import load_vehicle
         vehicle = load_vehicle(vehicle)
     b = vehicle.bodies["beam"]
     pivot = vehicle.joints["pivot"].anchor
@@ -138,10 +136,6 @@ def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=No
     the Newton–Euler validation report of §2.8; without either it is skipped (said so in
     summary.json).
     """
-    from coaster_mj.io import write_summary
-    from coaster_mj.loads import ccx_steps
-    from coaster_mj.loads import plots as pl
-
     out = Path(out)
     sets = {"conventional": res.conventional, "optimized": res.optimized,
             "optimized_alpha": res.optimized_alpha}

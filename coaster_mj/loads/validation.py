@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.loads.plots import plot_overlay
 from coaster_mj.loads.sampling import AXES, Ride, gravity_in_beam_frame
 from coaster_mj.sim import newton_euler as ne
 
@@ -260,8 +261,6 @@ def max_rms_error(table: dict) -> dict[str, float]:
 
 def write_report(table: dict, rides: list[Ride], out: Path) -> dict:
     """validation.md (RMS and RPD tables), overlay plots per configuration; returns the summary."""
-    from coaster_mj.loads.plots import plot_overlay
-
     out = Path(out)
     lines = ["# Validation of the simulated joint loads (thesis §2.8)", "",
              "RMS error in % of the signal's RMS; RPD of eq. 3.2 over all output rows, "

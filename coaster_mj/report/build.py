@@ -13,9 +13,14 @@ import re
 from pathlib import Path
 from typing import Any
 
+from coaster_mj.io import STAGE_RECORD as RECORD
+from coaster_mj.io import read_summary, shipped_dir
 from coaster_mj.report import html, markdown, sections, sweep_section
-from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt
-from coaster_mj.report.pipeline import RECORD, read_summary
+from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
+from coaster_mj.report.outline import ORDER, report_order, stage_names
+
+__all__ = ["ORDER", "build_blocks", "portable", "publish", "publish_replay", "relative_paths", "report_order",
+           "stage_names", "summary_table", "tidy_table", "write_report"]
 
 TITLE = "coaster-mj pipeline report"
 
@@ -27,76 +32,8 @@ THESIS_TIME = {
                  "12 / 18 / 19 / 22 min per configuration (Ansys; §3.5, Table 3.8)",
 }
 
-# Report sections in the thesis's order (§2.1 … §3.6, then fatigue — the analysis it prepared
-# but did not make): (section, stage directory it reads, title, thesis reference).
-ORDER = [
-    ("track", "track", "Track", "§2.1, App. C–D"),
-    ("model", "model", "Vehicle model", "§2.2–2.3, Tables 2.1–2.2"),
-    ("ride", "ride", "Ride: velocity, gondola angle, friction and drag", "§2.4–2.6, Figs. 2.5–2.13"),
-    ("accel", "accel", "Passenger accelerations (EN 13814)", "§2.7, Figs. 2.16–2.17, App. I"),
-    ("loadcases", "loadcases", "Load validation and loadcases",
-     "§2.8, §3.1, Figs. 2.18–2.22, 3.1–3.3, Tables 3.1, K.1–K.3"),
-    ("static", "static", "Static analysis of the loadcases", "§3.3–3.4, Tables 3.2–3.3, M.1, eq. 3.4"),
-    ("transient", "transient", "Full transient analysis", "§3.5, Fig. 3.6, Tables 3.4–3.6"),
-    ("modal", "modal", "Modal analysis", "§3.6.1, Fig. 3.8"),
-    ("msup", "transient", "Mode superposition and mode acceleration",
-     "§3.6.2, Tables 3.7–3.8, O.1–O.2 (computed in the transient stage's call: shared factorisation, hot spot)"),
-    ("fatigue", "fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
-    ("calibrated", "calibrated", "Beam calibrated to the thesis", "§3.3-3.6, Tables 3.3, M.1 (issue 14)"),
-    ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
-]
-STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue", "calibrated",
-               "replay"]
-# pipeline --sweep (issue 18): the sweep's section in place of the configurations' model, rides,
-# EN 13814 check and loadcases (and their replay); static, transient and fatigue read the sweep
-SWEEP_SECTION = ("sweep", "sweep", "Operating-case sweep: worst cases and envelope loadcases",
-                 "issue 18, SPEC §12 (beyond the thesis's four configurations, §2.7.1)")
-SWEEP_REPLACES = ("model", "ride", "accel", "loadcases", "replay")
-
-
-def report_order(sweep: bool = False) -> list[tuple[str, str, str, str]]:
-    """The sections of a run: the thesis's order, or with ``sweep`` the sweep's section in place
-    of those it replaces."""
-    if not sweep:
-        return ORDER
-    keep = [row for row in ORDER if row[1] not in SWEEP_REPLACES]
-    return keep[:1] + [SWEEP_SECTION] + keep[1:]
-
-
-def stage_names(sweep: bool = False) -> list[str]:
-    return list(dict.fromkeys(row[1] for row in report_order(True))) if sweep else STAGE_NAMES
-
-
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_")
-
-
-def _flatten(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
-    """Scalar leaves of a summary as (dotted.key, value); short lists of numbers kept whole."""
-    out: list[tuple[str, Any]] = []
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            if k in ("input_hashes", "coaster_mj_version"):
-                continue
-            out += _flatten(v, f"{prefix}{k}.")
-    elif isinstance(obj, list):
-        if len(obj) <= 6 and all(isinstance(v, (int, float, str, bool)) or v is None for v in obj):
-            out.append((prefix[:-1], ", ".join(fmt(v) for v in obj)))
-        elif len(obj) <= 12:
-            for i, v in enumerate(obj):
-                out += _flatten(v, f"{prefix}{i}.")
-    else:
-        out.append((prefix[:-1], obj))
-    return out
-
-
-def summary_table(stage: str, summary: dict[str, Any], limit: int = 60) -> Table:
-    items = _flatten(summary)
-    rows = [[k, fmt(v)] for k, v in items[:limit]]
-    if len(items) > limit:
-        rows.append([f"… {len(items) - limit} more", f"see {stage}/summary.json"])
-    return Table(f"{stage}: headline numbers (summary.json)", ["key", "value"], rows,
-                 [f"{stage}/summary.json"])
 
 
 def stage_figures(out: Path, stage: str, used: set[str]) -> list[Figure]:
@@ -192,8 +129,6 @@ def tidy_table(t: Table) -> Table:
 def relative_paths(text: str, out: Path) -> str:
     """Text without a path of the machine that wrote it: paths below the pipeline directory
     or the project as relative paths, any other absolute path by its last two parts."""
-    from coaster_mj.io import shipped_dir
-
     data_root = shipped_dir("models").parent     # the checkout, or coaster_mj/_shipped when installed
     for root in sorted({str(out), str(out.resolve()), str(data_root), str(Path.cwd())}, key=len, reverse=True):
         text = text.replace(root.rstrip("/") + "/", "")

@@ -7,6 +7,7 @@ and settings it was made from, printed under it, so a reader can trace each numb
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 
 @dataclasses.dataclass
@@ -55,3 +56,31 @@ def fmt(value, digits: int = 4) -> str:
             return f"{value:.{digits}g}"
         return f"{value:.{digits - 1}e}"
     return str(value)
+
+
+def _flatten(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
+    """Scalar leaves of a summary as (dotted.key, value); short lists of numbers kept whole."""
+    out: list[tuple[str, Any]] = []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if k in ("input_hashes", "coaster_mj_version"):
+                continue
+            out += _flatten(v, f"{prefix}{k}.")
+    elif isinstance(obj, list):
+        if len(obj) <= 6 and all(isinstance(v, (int, float, str, bool)) or v is None for v in obj):
+            out.append((prefix[:-1], ", ".join(fmt(v) for v in obj)))
+        elif len(obj) <= 12:
+            for i, v in enumerate(obj):
+                out += _flatten(v, f"{prefix}{i}.")
+    else:
+        out.append((prefix[:-1], obj))
+    return out
+
+
+def summary_table(stage: str, summary: dict[str, Any], limit: int = 60) -> Table:
+    items = _flatten(summary)
+    rows = [[k, fmt(v)] for k, v in items[:limit]]
+    if len(items) > limit:
+        rows.append([f"… {len(items) - limit} more", f"see {stage}/summary.json"])
+    return Table(f"{stage}: headline numbers (summary.json)", ["key", "value"], rows,
+                 [f"{stage}/summary.json"])

@@ -12,14 +12,17 @@ from typing import Any
 
 import numpy as np
 
+from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES
+from coaster_mj.io import read_summary
 from coaster_mj.report import figures
-from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt
-from coaster_mj.report.pipeline import read_summary
+from coaster_mj.report.beam_replay import surface_triangles
+from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
+from coaster_mj.report.outline import ORDER
 
 
 def overview(out: Path, available: tuple[str, ...], order: list | None = None) -> list[Block]:
-    from coaster_mj.report.build import ORDER
-
     order = order or ORDER      # the report's sections of this run (build.report_order)
     rows = [[key, f"{stage}/", title, "finished" if stage in available else "did not finish"]
             for key, stage, title, _ in order]
@@ -49,8 +52,6 @@ def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                          for x in secs], ["track/summary.json"]))
     coast = summary.get("coast")
     if coast:
-        from coaster_mj.report.build import summary_table
-
         t = summary_table("track", {"coast": coast})
         t.caption = "Coast check of the gravity run (track layer's own estimate, before the ride)"
         blocks.append(t)
@@ -248,9 +249,6 @@ def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
 def ride_sheet_table(out: Path) -> Table | None:
     """The ride sheet per configuration and seat (coaster_mj.accel.ride_sheet), from the rides
     and the track they ran on (the one ride/summary.json names)."""
-    from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
-    from coaster_mj.errors import CoasterError
-
     if not _configs(out / "ride"):
         return None
     try:
@@ -322,8 +320,6 @@ def loadcases_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     rest = {k: v for k, v in summary.items() if k not in ("n_samples", "n_conventional", "n_optimized",
                                                           "sample_dt", "input_hashes", "coaster_mj_version")}
     if rest:
-        from coaster_mj.report.build import summary_table
-
         blocks.append(summary_table("loadcases", rest))
     return blocks
 
@@ -359,8 +355,6 @@ def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     for name, st in (("conventional", conv), ("optimized", opt)):
         rc = st.get("reaction_check") or {}
         if rc:
-            from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES
-
             def thesis(k):
                 t = TABLE_3_2.get(k)
                 return f"{THESIS_NAMES[k]}: {t[2]:.2f} % (max {t[3]:.2f} %)" if t else THESIS_NAMES.get(k, "—")
@@ -500,8 +494,6 @@ def mode_shape_figure(out: Path, labels: list[str], freqs: list[float], n: int =
     mass-normalised shape scaled to 10 % of the beam length, coloured by |shape|."""
     import meshio
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    from coaster_mj.report.beam_replay import surface_triangles
 
     files = sorted((out / "modal").glob("mode_*.vtu"))[:n]
     if not files:

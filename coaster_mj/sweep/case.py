@@ -30,8 +30,16 @@ from pathlib import Path
 import numpy as np
 
 import coaster_mj
+from coaster_mj.accel.check import assess_ride
+from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
+from coaster_mj.accel.ride import read_ride as read_accel_ride
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import file_hash, tree_hash
+from coaster_mj.loads.sampling import read_ride, sample_ride
+from coaster_mj.sim.ride import RideOptions, load_ride_params, run_ride, track_files
 from coaster_mj.sweep.spec import SEATS, WHEEL_TYPES, SweepSpec
+from coaster_mj.track import load_track
+from coaster_mj.vehicle.definition import load_vehicle
 
 G0 = 9.80665
 #: packages whose code decides a case's result (their sources enter the case key)
@@ -55,8 +63,6 @@ def input_files(spec: SweepSpec) -> dict[str, list[Path]]:
     """Every file a case reads, by name: the track's files, the vehicle, the three ride
     parameter files (``[sweep] models``, else beside the vehicle, else shipped:
     sim.ride.load_ride_params), the EN 13814 limits (:func:`limits_file`)."""
-    from coaster_mj.sim.ride import load_ride_params, track_files
-
     params = load_ride_params(_param_dirs(spec))
     return {"track": track_files(spec.track), "vehicle": [spec.vehicle],
             **{name: [p] for name, p in params.files.items()},
@@ -67,8 +73,6 @@ def limits_file(spec: SweepSpec) -> Path:
     """The EN 13814 limits of the cases: ``[sweep] limits``, else ``limits/en13814_base_case.toml``
     in the ``[sweep] models`` directory or beside the vehicle (the rule of the ride parameter
     files, and of the pipeline's accel stage), else the shipped file."""
-    from coaster_mj.accel.limits import DEFAULT_LIMITS
-
     if spec.limits is not None:
         return spec.limits
     rel = Path("limits") / "en13814_base_case.toml"
@@ -77,8 +81,6 @@ def limits_file(spec: SweepSpec) -> Path:
 
 def input_hashes(spec: SweepSpec) -> dict:
     """Hashes of every file a case reads (:func:`input_files`)."""
-    from coaster_mj.io import file_hash, tree_hash
-
     files = input_files(spec)
     return {name: tree_hash(ps) if name == "track" else file_hash(ps[0]) for name, ps in files.items()}
 
@@ -110,11 +112,6 @@ def case_key(factors: dict, task_settings: dict, inputs: dict, code: str) -> str
 @functools.lru_cache(maxsize=4)
 def _base(track: str, vehicle: str, param_dirs: tuple, limits: str | None):
     """Base models, read once per worker process."""
-    from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
-    from coaster_mj.sim.ride import load_ride_params
-    from coaster_mj.track import load_track
-    from coaster_mj.vehicle.definition import load_vehicle
-
     return (load_track(track), load_vehicle(vehicle), load_ride_params(list(param_dirs)),
             load_limits(limits or DEFAULT_LIMITS))
 
@@ -155,8 +152,6 @@ def case_track(track, factors: dict):
 
 def case_options(factors: dict, task_settings: dict):
     """RideOptions of the case: wind, friction multipliers, release angle, output settings."""
-    from coaster_mj.sim.ride import RideOptions
-
     roll = {t: float(factors.get(f"rolling_friction_{t}", factors.get("rolling_friction", 1.0))) for t in WHEEL_TYPES}
     brg = {t: float(factors.get(f"bearing_friction_{t}", factors.get("bearing_friction", 1.0)))
            for t in (*WHEEL_TYPES, "pivot")}
@@ -175,8 +170,6 @@ def case_options(factors: dict, task_settings: dict):
 def run_case(task: dict) -> dict:
     """One case: ``task`` = {"case", "key", "factors", "settings"}. Returns {"row", "samples"}
     (samples None for a failed case). Physical failures are caught and reported."""
-    from coaster_mj.sim.ride import run_ride
-
     st = task["settings"]
     track, veh, params, limits = _base(st["track"], st["vehicle"], tuple(st["param_dirs"]), st["limits"])
     f = task["factors"]
@@ -208,8 +201,6 @@ def _ride_headlines(s: dict) -> dict:
 
 def _loads(run_dir: Path, veh, case: int, dt: float) -> tuple[dict, dict]:
     """Load samples every dt (thesis §3.1) and the full-rate pivot maxima."""
-    from coaster_mj.loads.sampling import read_ride, sample_ride
-
     ride = read_ride(run_dir / "timeseries.parquet")
     samples = sample_ride(ride, dt, veh.bodies["beam"].mass)
     samples["config"] = np.full(samples["t"].size, float(case))    # the loadcase names its case
@@ -225,10 +216,7 @@ def _loads(run_dir: Path, veh, case: int, dt: float) -> tuple[dict, dict]:
 
 def _assessment(run_dir: Path, limits) -> dict:
     """EN 13814 per seat (App. I): worst utilisation and its criterion; NaN for empty seats."""
-    from coaster_mj.accel.check import assess_ride
-    from coaster_mj.accel.ride import read_ride
-
-    res = assess_ride(read_ride(run_dir), limits)
+    res = assess_ride(read_accel_ride(run_dir), limits)
     out = {"en13814_passed": bool(res.passed)}
     worst = -math.inf
     for k in range(1, SEATS + 1):

@@ -31,9 +31,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import MARKER, claim_output_dir
+from coaster_mj.io import MARKER, claim_output_dir, file_hash
+from coaster_mj.sim.ride import default_start
 from coaster_mj.sweep import case as cs
 from coaster_mj.sweep.design import generate_cases
+from coaster_mj.sweep.envelope import write_envelopes
+from coaster_mj.sweep.governing import write_governing_rides
 from coaster_mj.sweep.spec import SweepSpec, load_sweep
 
 FINISHED = ("ok", "failed")
@@ -89,7 +92,6 @@ def plan(spec: SweepSpec, limit: int | None = None) -> list[dict]:
     st = cs.settings(spec)
     # bad input is one clear error here, before any task: the base models, read once
     track, veh, _, _ = cs._base(st["track"], st["vehicle"], tuple(st["param_dirs"]), st["limits"])
-    from coaster_mj.sim.ride import default_start
 
     default_start(veh, track)
     inputs = cs.input_hashes(spec)
@@ -215,13 +217,16 @@ def consolidate(out: Path, tasks: list[dict]) -> pa.Table:
 
 def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = None, workers: int | None = None,
               limit: int | None = None, client=None, progress: bool = True, on_result=None,
-              on_start=None, envelopes: bool = True, governing: bool = False) -> SweepRun:
+              on_start=None, envelopes: bool = True, governing: bool = False, render=None) -> SweepRun:
     """Run (or resume) a sweep into ``out``; then write cases.parquet.
 
     ``client``: an existing distributed.Client (tests, notebooks); else one is made from
     ``scheduler`` or a LocalCluster of ``workers`` processes. ``on_result(row)`` is called
     after each case is written, ``on_start(client)`` once before the first submission.
     ``governing``: also rerun the governing cases as full rides into OUT/governing/ (governing.py).
+    ``render(path, cases, factors, envelope_summary, samples)``: writes the sweep's report page
+    after the envelopes (``coaster_mj.report.sweep_page.write_html``, passed in by the
+    orchestration, ``coaster_mj.pipeline.sweep``: the sweep imports nothing of the report).
     """
     spec = load_sweep(sweep_file)
     if limit is not None and limit < 1:
@@ -264,15 +269,13 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
     t_fin = time.perf_counter()
     table = consolidate(out, tasks)
     if envelopes:
-        from coaster_mj.io import file_hash
-        from coaster_mj.sweep.report import finish
-
-        finish(out, table, spec.factor_names(),
-               {"name": spec.name, "sweep_file": str(spec.path), "sweep_hash": file_hash(spec.path),
-                "input_hashes": {**tasks[0]["inputs"], "code": tasks[0]["code"]} if tasks else {}})
+        summary, samples = write_envelopes(
+            out, table, spec.factor_names(),
+            {"name": spec.name, "sweep_file": str(spec.path), "sweep_hash": file_hash(spec.path),
+             "input_hashes": {**tasks[0]["inputs"], "code": tasks[0]["code"]} if tasks else {}})
+        if render is not None:
+            render(out / "report.html", table, spec.factor_names(), summary, samples)
     if governing:
-        from coaster_mj.sweep.governing import write_governing_rides
-
         write_governing_rides(tasks, out)
     timings["finish_s"] = time.perf_counter() - t_fin
     st = table.column("status").to_pylist()

@@ -24,7 +24,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import to_json
 from coaster_mj.loads import conventional as cv
 from coaster_mj.loads.loadcase_io import LoadcaseSet, write_loadcases
 from coaster_mj.loads.sampling import LOADCASE_COLUMNS, REACTION_COLUMNS, concat
@@ -136,3 +138,28 @@ def main_effect(x: list, y: np.ndarray) -> tuple[list, list[float]]:
             levels.append(f"{edges[b]:.3g}-{edges[b + 1]:.3g}")
             means.append(float(y[sel].mean()))
     return levels, means
+
+
+def write_envelopes(out: Path, cases: pa.Table, factors: list[str], meta: dict) -> tuple[dict, dict | None]:
+    """Envelopes of the finished cases into ``out`` (``envelope/`` loadcase files and
+    ``envelope.json``); returns the envelope summary and the union of the ok cases' load
+    samples (None when no case is ok), which the sweep's report page plots."""
+    out = Path(out)
+    summary = {"version": __version__, **meta,
+               "n_cases": cases.num_rows,
+               "status": {s: cases.column("status").to_pylist().count(s) for s in ("ok", "failed", "error")},
+               "worst_per_seat": worst_per_seat(cases)}
+    samples = None
+    if summary["status"]["ok"]:
+        samples = union_samples(out, cases)
+        conv, opt = loadcases(samples)
+        paths = write_loadcase_files(out / "envelope", conv, opt)
+        summary["loadcases"] = {"n_samples": int(samples["t"].size), "n_conventional": int(conv["id"].size),
+                                "n_optimized": int(opt["id"].size),
+                                "cases_on_boundary": sorted({int(c) for c in opt["config"]}),
+                                "files": {k: str(p.relative_to(out)) for k, p in paths.items()},
+                                "max_F_abs_N": {"conventional": cv.load_magnitude_max(conv),
+                                                "optimized": cv.load_magnitude_max(opt)}}
+    summary["sensitivity"] = sensitivity(cases, factors)
+    (out / "envelope.json").write_text(to_json(summary) + "\n")
+    return summary, samples

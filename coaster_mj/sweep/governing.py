@@ -18,6 +18,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.io import atomic_output_dir, write_summary
+from coaster_mj.sim.ride import run_ride
 from coaster_mj.sweep import case as cs
 
 GOVERNING = ("max_F_pivot_N", "max_utilisation")
@@ -39,9 +41,6 @@ def governing_cases(cases_file: str | Path) -> dict[str, int]:
 def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
     """Rerun the governing cases of ``out/cases.parquet`` into ``out/governing/config_<case>``
     (a case already rerun there under the same key is kept: a resumed sweep does not ride it again)."""
-    from coaster_mj.io import atomic_output_dir, write_summary
-    from coaster_mj.sim.ride import run_ride
-
     out = Path(out)
     gov = governing_cases(out / "cases.parquet")
     by_case = {t["case"]: t for t in tasks}

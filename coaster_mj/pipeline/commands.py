@@ -1,4 +1,5 @@
-"""``coaster-mj pipeline``: the whole analysis on the shipped defaults (a thin typer layer)."""
+"""``coaster-mj pipeline`` (the whole analysis on the shipped defaults) and ``coaster-mj sweep``
+(an operating-case sweep with its report page): thin typer layers over ``run.py`` and ``sweep.py``."""
 
 from __future__ import annotations
 
@@ -6,12 +7,11 @@ from pathlib import Path
 
 import typer
 
-from coaster_mj.report.pipeline import DEFAULT_TRACK, DEFAULT_VEHICLE, Reporter, Settings, run_pipeline
+from coaster_mj.errors import CoasterError
+from coaster_mj.pipeline.inputs import DEFAULT_TRACK, DEFAULT_VEHICLE, resolve_inputs
 
 
 def _ints(text: str, name: str) -> tuple[int, ...]:
-    from coaster_mj.errors import CoasterError
-
     try:
         return tuple(int(x) for x in text.split(",") if x.strip())
     except ValueError:
@@ -38,8 +38,11 @@ def pipeline(
     no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
 ) -> None:
     """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report."""
-    from coaster_mj.report.pipeline import resolve_inputs
-    from coaster_mj.report.preflight import check_parameter_files
+    # lazy: the stages' libraries and the report load when the command runs, not for --help
+    from coaster_mj.pipeline.graph import Settings  # lazy: see above
+    from coaster_mj.pipeline.preflight import check_parameter_files  # lazy: see above
+    from coaster_mj.pipeline.run import run_pipeline, stage_graph  # lazy: see above
+    from coaster_mj.pipeline.runner import Reporter  # lazy: see above
 
     settings = Settings(configs=_ints(configs, "--configs"), mesh_size=mesh_size, replay=not no_replay)
     # before the live display: one error line (a bad sweep file, or a late stage's parameter file)
@@ -48,10 +51,38 @@ def pipeline(
     if quiet:
         reporter = Reporter()
     else:
-        from coaster_mj.report.display import RichReporter
-        from coaster_mj.report.pipeline import stage_graph
+        from coaster_mj.pipeline.display import (
+            RichReporter,  # lazy: rich's live display, only without --quiet
+        )
 
         reporter = RichReporter(stage_graph(sweep is not None, until))
     with reporter:
         summary = run_pipeline(track, vehicle, out, settings, force, until, reporter, sweep=sweep)
     typer.echo(f"pipeline complete in {summary['wall_s']:.1f} s: {out / 'report.html'}")
+
+
+
+def sweep(
+    sweep_file: Path = typer.Argument(..., metavar="SWEEP.toml", help="Sweep file: base track and vehicle, factors."),
+    out: Path = typer.Option(..., "--out", help="Output directory (cases.parquet, samples/, envelope/, "
+                                                "report.html); rerunning resumes it."),
+    scheduler: str | None = typer.Option(None, "--scheduler", metavar="ADDRESS",
+                                         help="Address of a running Dask scheduler (e.g. tcp://host:8786); "
+                                              "default: a LocalCluster on this machine."),
+    workers: int | None = typer.Option(None, "--workers", min=1,
+                                       help="LocalCluster worker processes (default: one per core)."),
+    limit: int | None = typer.Option(None, "--limit", min=1, help="Only the first K cases of the design."),
+    governing: bool = typer.Option(False, "--governing", help="Also rerun the governing cases (max |F_pivot|, "
+                                   "max utilisation) as ride results in OUT/governing/config_<case>/ for "
+                                   "'coaster-mj fem transient' and 'fem fatigue'."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress on stderr."),
+) -> None:
+    """Run every operating case (ride + EN 13814 + load samples) as Dask tasks; envelopes and report."""
+    from coaster_mj.pipeline.sweep import (
+        run_sweep,  # lazy: Dask and the ride models load when the command runs
+    )
+
+    r = run_sweep(sweep_file, out, scheduler=scheduler, workers=workers, limit=limit, progress=not quiet,
+                  governing=governing)
+    typer.echo(f"{r.n_cases} cases: {r.n_ok} ok, {r.n_failed} failed, {r.n_error} errors "
+               f"({r.n_run} run now, {r.n_skipped} finished before) in {r.wall_s:.1f} s; wrote {out}")

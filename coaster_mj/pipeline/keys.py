@@ -1,4 +1,4 @@
-"""What a pipeline stage reads, and the key derived from it (the cache of ``pipeline.py``).
+"""What a pipeline stage reads, and the key derived from it (the cache of ``runner.py``).
 
 A stage declares the external files it reads by name (:data:`INPUTS`: ``track``, ``vehicle``,
 ``friction``, ...); :func:`declared_files` resolves the names for a run's track and vehicle
@@ -30,14 +30,20 @@ from typing import Any
 
 from coaster_mj import __version__
 from coaster_mj.io import shipped_file
+from coaster_mj.sweep.case import input_files
+from coaster_mj.sweep.spec import load_sweep
 
 PACKAGE = "coaster_mj"
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 _MODULE_NAME = re.compile(r"^coaster_mj(\.[A-Za-z_]\w*)*$")
-# the orchestration: it runs a stage but computes none of its results (the adapters in
-# stages.py are hashed one by one instead); following its imports would tie every stage to all
-ORCHESTRATION = frozenset({"coaster_mj.report.pipeline", "coaster_mj.report.keys", "coaster_mj.report.stages",
-                           "coaster_mj.report.commands", "coaster_mj.report.display"})
+# the orchestration (coaster_mj.pipeline and its modules): it runs a stage but computes none of
+# its results (the adapters in stages.py are hashed one by one instead); following its imports
+# would tie every stage to all
+ORCHESTRATION = "coaster_mj.pipeline"
+
+
+def is_orchestration(module: str) -> bool:
+    return module == ORCHESTRATION or module.startswith(ORCHESTRATION + ".")
 
 
 def track_files(track: Path) -> list[Path]:
@@ -71,9 +77,6 @@ SWEEP_INPUT = "sweep"
 
 def sweep_files(sweep: Path) -> list[Path]:
     """The sweep file and the files its cases read (:func:`coaster_mj.sweep.case.input_files`)."""
-    from coaster_mj.sweep.case import input_files
-    from coaster_mj.sweep.spec import load_sweep
-
     spec = load_sweep(sweep)
     return [spec.path, *(p for ps in input_files(spec).values() for p in ps)]
 
@@ -144,7 +147,7 @@ def import_closure(modules: set[str], root: Path = PACKAGE_ROOT) -> set[str]:
     todo = [p for m in modules for p in _with_parents(m)]
     while todo:
         m = todo.pop()
-        if m in seen or m in ORCHESTRATION:
+        if m in seen or is_orchestration(m):
             continue
         path = module_path(m, root)
         if path is None:

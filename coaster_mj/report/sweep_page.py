@@ -1,5 +1,6 @@
-"""The sweep's envelopes and its report: ``envelope/`` loadcase files, ``envelope.json`` and a
-self-contained ``report.html`` (tables, matplotlib figures embedded as base64 PNG)."""
+"""The report page of a sweep: a self-contained ``report.html`` (tables, matplotlib figures
+embedded as base64 PNG) of the cases and the envelopes that ``coaster_mj.sweep.envelope``
+computed (``write_envelopes``); written by ``coaster-mj sweep`` and the pipeline's sweep stage."""
 
 from __future__ import annotations
 
@@ -12,35 +13,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-import coaster_mj
-from coaster_mj.io import to_json
 from coaster_mj.sweep import envelope as env
 
 PLOT_COLS = 3
-
-
-def finish(out: Path, cases: pa.Table, factors: list[str], meta: dict) -> dict:
-    """Envelopes of the finished cases into ``out``; returns the envelope summary."""
-    out = Path(out)
-    summary = {"version": coaster_mj.__version__, **meta,
-               "n_cases": cases.num_rows,
-               "status": {s: cases.column("status").to_pylist().count(s) for s in ("ok", "failed", "error")},
-               "worst_per_seat": env.worst_per_seat(cases)}
-    samples = None
-    if summary["status"]["ok"]:
-        samples = env.union_samples(out, cases)
-        conv, opt = env.loadcases(samples)
-        paths = env.write_loadcase_files(out / "envelope", conv, opt)
-        summary["loadcases"] = {"n_samples": int(samples["t"].size), "n_conventional": int(conv["id"].size),
-                                "n_optimized": int(opt["id"].size),
-                                "cases_on_boundary": sorted({int(c) for c in opt["config"]}),
-                                "files": {k: str(p.relative_to(out)) for k, p in paths.items()},
-                                "max_F_abs_N": {"conventional": env.cv.load_magnitude_max(conv),
-                                                "optimized": env.cv.load_magnitude_max(opt)}}
-    summary["sensitivity"] = env.sensitivity(cases, factors)
-    (out / "envelope.json").write_text(to_json(summary) + "\n")
-    write_html(out / "report.html", cases, factors, summary, samples)
-    return summary
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,7 +6,9 @@ from pathlib import Path
 from typing import Any
 
 from coaster_mj import __version__
-from coaster_mj.report.pipeline import Settings, StageResult, read_summary
+from coaster_mj.io import read_summary
+from coaster_mj.pipeline.graph import Settings
+from coaster_mj.pipeline.runner import StageResult
 
 
 def _get(summary: dict[str, Any] | None, *path: str) -> Any:

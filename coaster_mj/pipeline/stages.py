@@ -1,7 +1,7 @@
 """The stage list of SPEC §1 and one small adapter per stage.
 
 Each adapter calls its stage's own library (never a re-implementation) and writes into
-``ctx.work``; the pipeline makes the directory atomic and cached (``pipeline.py``). A stage
+``ctx.work``; the runner makes the directory atomic and cached (``runner.py``). A stage
 whose library is not there yet fails with a clear "not available yet" error — the pipeline
 never invents a result.
 
@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import importlib
 import json
+from pathlib import Path
 from typing import Any
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash, write_summary
-from coaster_mj.report.pipeline import Context, Stage
+from coaster_mj.pipeline.graph import Context, Stage
+from coaster_mj.report import beam_replay as br
+from coaster_mj.report.build import write_report
 
 
 def _require(stage: str, module: str, *names: str) -> Any:
@@ -47,8 +50,6 @@ def run_track(ctx: Context) -> None:
 
 
 def _track_inputs(track) -> dict[str, str]:
-    from pathlib import Path
-
     p = Path(track)
     files = [p / "track.csv", p / "sections.toml"] if p.is_dir() else [p, p.parent / "sections.toml"]
     return {str(f): file_hash(f) for f in files if f.is_file()}
@@ -176,8 +177,6 @@ def run_replay(ctx: Context) -> None:
     if not ctx.settings.replay:
         write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
         return
-    from coaster_mj.report import beam_replay as br
-
     frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
                                    list(ctx.settings.configs), ctx.settings.replay_frame_s)
     load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
@@ -197,9 +196,7 @@ def run_replay(ctx: Context) -> None:
 
 
 def run_report(ctx: Context) -> None:
-    """The report (this package): HTML and Markdown from every stage's directory."""
-    from coaster_mj.report.build import write_report
-
+    """The report (coaster_mj.report): HTML and Markdown from every stage's directory."""
     info = write_report(ctx.out, ctx.work, ctx.deps)
     write_summary(ctx.work, info)
 
@@ -215,6 +212,7 @@ def run_sweep_stage(ctx: Context) -> None:
     loadcases of the union of all cases' load samples, and the governing cases (max |F_pivot|,
     max utilisation) rerun as full rides in governing/config_<case>/ for the transient stage."""
     run_sweep = _require("sweep", "coaster_mj.sweep.driver", "run_sweep")
+    write_html = _require("sweep", "coaster_mj.report.sweep_page", "write_html")
     export_sweep = _require("sweep", "coaster_mj.sweep.export", "export_sweep")
     store = ctx.out / SWEEP_STORE
     done = []
@@ -224,7 +222,7 @@ def run_sweep_stage(ctx: Context) -> None:
         ctx.progress(None, f"{len(done)} cases run, {done.count('failed')} failed")
 
     r = run_sweep(ctx.input_sweep(), store, workers=ctx.settings.workers or None, progress=False,
-                  on_result=step, governing=True)
+                  on_result=step, governing=True, render=write_html)
     gov = export_sweep(store, ctx.work)
     env = json.loads((ctx.work / "envelope.json").read_text())
     write_summary(ctx.work, {
@@ -256,8 +254,6 @@ def run_transient_sweep(ctx: Context) -> None:
 
 def run_report_sweep(ctx: Context) -> None:
     """The report of a sweep run: the sweep's envelope in place of the configurations' sections."""
-    from coaster_mj.report.build import write_report
-
     info = write_report(ctx.out, ctx.work, ctx.deps, sweep=True)
     write_summary(ctx.work, info)
 

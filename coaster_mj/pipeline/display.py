@@ -5,7 +5,8 @@ from __future__ import annotations
 from rich.console import Console
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-from coaster_mj.report.pipeline import Reporter, Stage, StageResult
+from coaster_mj.pipeline.graph import Stage
+from coaster_mj.pipeline.runner import Reporter, StageResult
 
 _STYLE = {"done": "green", "skipped": "cyan", "failed": "bold red", "blocked": "yellow",
           "interrupted": "yellow"}

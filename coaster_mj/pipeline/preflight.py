@@ -12,14 +12,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
+from coaster_mj.fem.fatigue import DEFAULT_FATIGUE_FILE, load_fatigue_file
+from coaster_mj.sim.ride import load_ride_params
+
 
 def check_parameter_files(vehicle: Path) -> dict[str, str]:
     """Load the late stages' parameter files (CoasterError on the first bad field); returns
     {role: path} of the files checked."""
-    from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
-    from coaster_mj.fem.fatigue import DEFAULT_FATIGUE_FILE, load_fatigue_file
-    from coaster_mj.sim.ride import load_ride_params
-
     params = load_ride_params([Path(vehicle).parent])
     load_limits(DEFAULT_LIMITS)
     load_fatigue_file(DEFAULT_FATIGUE_FILE)

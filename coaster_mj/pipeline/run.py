@@ -1,0 +1,82 @@
+"""The main job: the whole analysis of SPEC §1 as a graph of cached, resumable stages.
+
+Each stage is one library call of its own package (``stages.py``) writing its own directory
+``OUT/<stage>/`` with ``summary.json``, atomically (:func:`coaster_mj.io.atomic_output_dir`);
+the runner (``runner.py``) keys it by everything it reads (``keys.py``) and skips it when
+nothing changed. ``OUT`` itself is claimed like every stage's ``--out``
+(:func:`coaster_mj.io.claim_output_dir`): absent, empty, or a previous pipeline output (its
+marker file, or the ``.pipeline`` directory of an older version); anything else is refused
+before a stage runs (``lock.py``). After the stages the report is published
+(``coaster_mj.report.build``) and ``OUT/summary.json`` written (``summary.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import to_json
+from coaster_mj.pipeline import stages as stage_defs
+from coaster_mj.pipeline.graph import Settings, Stage, select
+from coaster_mj.pipeline.inputs import check_inputs, resolve_inputs
+from coaster_mj.pipeline.lock import claim, lock, remove_stale
+from coaster_mj.pipeline.preflight import check_parameter_files
+from coaster_mj.pipeline.runner import Reporter, run_stages
+from coaster_mj.pipeline.summary import pipeline_summary
+from coaster_mj.report import build
+
+
+def stage_graph(sweep: bool, until: str | None = None) -> list[Stage]:
+    """The stages of a run (``sweep``: ``pipeline --sweep``), up to ``until``, and the report."""
+    stages, report = ((stage_defs.SWEEP_STAGES, stage_defs.SWEEP_REPORT) if sweep
+                      else (stage_defs.STAGES, stage_defs.REPORT))
+    graph = select(stages, until)
+    return graph + [dataclasses.replace(report, deps=tuple(s.name for s in graph))]
+
+
+def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Path = Path("out"),
+                 settings: Settings | None = None, force: bool = False, until: str | None = None,
+                 reporter: Reporter | None = None, sweep: Path | None = None) -> dict[str, Any]:
+    """Run every stage (or those up to ``until``), the report, and write ``out/summary.json``.
+
+    ``track`` / ``vehicle``: default the shipped spinner track and car. ``sweep``: a sweep file
+    (``--sweep``, issue 18) run in place of the configurations: its sweep stage replaces model,
+    ride, accel and loadcases, static solves its envelope loadcases, transient and fatigue its
+    governing cases; the track and vehicle are the sweep file's.
+
+    Returns the pipeline summary. Raises :class:`CoasterError` naming the failed stages
+    after the report of what did finish has been written.
+    """
+    settings = settings or Settings()
+    track, vehicle, sweep = resolve_inputs(track, vehicle, sweep if sweep is not None else settings.sweep)
+    more: tuple[Path, ...] = ()
+    if sweep is not None:
+        settings = dataclasses.replace(settings, sweep=str(sweep))
+        more = (sweep,)
+    out = Path(out)
+    check_inputs(track, vehicle)
+    check_parameter_files(vehicle)             # the late stages' parameter files, before any stage runs
+    claim(out, track, vehicle, *more)
+    graph = stage_graph(sweep is not None, until)
+    t0 = time.perf_counter()
+    with lock(out):
+        remove_stale(out)
+        results = run_stages(graph, track, vehicle, out, settings, force, reporter)
+    status = {r.name: r for r in results}
+    if status["report"].status in ("done", "skipped"):
+        build.publish(out)
+    if "replay" in status and status["replay"].status in ("done", "skipped"):
+        build.publish_replay(out)
+    summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings)
+    tmp = out / ".summary.json.tmp"
+    tmp.write_text(to_json(summary) + "\n")
+    tmp.replace(out / "summary.json")
+    failed = [r for r in results if r.status == "failed"]
+    if failed:
+        msgs = "; ".join(f"{r.name}: {r.message}" for r in failed)
+        raise CoasterError(f"pipeline incomplete, {len(failed)} stage(s) failed ({msgs}); "
+                           f"finished stages are kept in {out}, rerun to resume")
+    return summary
