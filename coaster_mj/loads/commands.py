@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from coaster_mj.io import shipped_file
+from coaster_mj.io import atomic_output_dir, claim_output_dir, shipped_file, to_json
 
 DEFAULT_VEHICLE = shipped_file("models/spinning_car.toml")
 
@@ -17,7 +17,7 @@ def _vehicle(vehicle: Path | None):
     path = vehicle or (DEFAULT_VEHICLE if DEFAULT_VEHICLE.is_file() else None)
     if path is None:
         return None
-    from coaster_mj.vehicle.definition import load_vehicle
+    from coaster_mj.vehicle.definition import load_vehicle  # lazy: not needed for --help
 
     return load_vehicle(path)
 
@@ -41,8 +41,7 @@ def loadcases(
     json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout."),
 ) -> None:
     """Validate joint loads, sample every --sample-dt, write conventional and optimized loadcases."""
-    from coaster_mj.io import atomic_output_dir, claim_output_dir, to_json
-    from coaster_mj.loads.build import make_loadcases, write_results
+    from coaster_mj.loads.build import make_loadcases, write_results  # lazy: matplotlib, not for --help
 
     inputs = [*run_dirs, *([vehicle] if vehicle else [])]
     claim_output_dir(out, "loadcases", inputs)   # before any work

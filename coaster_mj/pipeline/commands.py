@@ -38,11 +38,11 @@ def pipeline(
     no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
 ) -> None:
     """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report."""
-    # lazy: the stages' libraries and the report load when the command runs, not for --help
-    from coaster_mj.pipeline.graph import Settings  # lazy: see above
-    from coaster_mj.pipeline.preflight import check_parameter_files  # lazy: see above
-    from coaster_mj.pipeline.run import run_pipeline, stage_graph  # lazy: see above
-    from coaster_mj.pipeline.runner import Reporter  # lazy: see above
+    # the stages' libraries and the report load when the command runs, not for --help
+    from coaster_mj.pipeline.graph import Settings  # lazy: stage libraries, not for --help
+    from coaster_mj.pipeline.preflight import check_parameter_files  # lazy: stage libraries, not for --help
+    from coaster_mj.pipeline.run import run_pipeline, stage_graph  # lazy: stage libraries, not for --help
+    from coaster_mj.pipeline.runner import Reporter  # lazy: stage libraries, not for --help
 
     settings = Settings(configs=_ints(configs, "--configs"), mesh_size=mesh_size, replay=not no_replay)
     # before the live display: one error line (a bad sweep file, or a late stage's parameter file)
@@ -51,9 +51,7 @@ def pipeline(
     if quiet:
         reporter = Reporter()
     else:
-        from coaster_mj.pipeline.display import (
-            RichReporter,  # lazy: rich's live display, only without --quiet
-        )
+        from coaster_mj.pipeline.display import RichReporter  # lazy: rich's live display
 
         reporter = RichReporter(stage_graph(sweep is not None, until))
     with reporter:
@@ -78,9 +76,7 @@ def sweep(
     quiet: bool = typer.Option(False, "--quiet", help="No progress on stderr."),
 ) -> None:
     """Run every operating case (ride + EN 13814 + load samples) as Dask tasks; envelopes and report."""
-    from coaster_mj.pipeline.sweep import (
-        run_sweep,  # lazy: Dask and the ride models load when the command runs
-    )
+    from coaster_mj.pipeline.sweep import run_sweep  # lazy: Dask and the ride models, not for --help
 
     r = run_sweep(sweep_file, out, scheduler=scheduler, workers=workers, limit=limit, progress=not quiet,
                   governing=governing)
