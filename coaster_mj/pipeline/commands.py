@@ -47,7 +47,7 @@ def pipeline(
     settings = Settings(configs=_ints(configs, "--configs"), mesh_size=mesh_size, replay=not no_replay)
     # before the live display: one error line (a bad sweep file, or a late stage's parameter file)
     track, vehicle, sweep = resolve_inputs(track, vehicle, sweep)
-    check_parameter_files(vehicle)
+    check_parameter_files(vehicle, out)
     if quiet:
         reporter = Reporter()
     else:

@@ -30,8 +30,7 @@ from typing import Any
 
 from coaster_mj import __version__
 from coaster_mj.io import shipped_file
-from coaster_mj.sweep.case import input_files
-from coaster_mj.sweep.spec import load_sweep
+from coaster_mj.pipeline.libs import require
 
 PACKAGE = "coaster_mj"
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
@@ -77,6 +76,9 @@ SWEEP_INPUT = "sweep"
 
 def sweep_files(sweep: Path) -> list[Path]:
     """The sweep file and the files its cases read (:func:`coaster_mj.sweep.case.input_files`)."""
+    # the sweep's libraries load only for a sweep run (libs.py)
+    load_sweep = require("sweep", "coaster_mj.sweep.spec", "load_sweep")
+    input_files = require("sweep", "coaster_mj.sweep.case", "input_files")
     spec = load_sweep(sweep)
     return [spec.path, *(p for ps in input_files(spec).values() for p in ps)]
 
@@ -115,6 +117,12 @@ def module_path(name: str, root: Path = PACKAGE_ROOT) -> Path | None:
 
 def _names_in(tree: ast.AST, module: str, is_package: bool, root: Path) -> set[str]:
     """The coaster_mj modules a piece of source imports (anywhere in it) or names as a string."""
+    return {m for m in _candidates(tree, module, is_package) if module_path(m, root)}
+
+
+def _candidates(tree: ast.AST, module: str, is_package: bool) -> set[str]:
+    """What :func:`_names_in` finds before the check that each name is a module of the tree
+    (a function of the source alone, so it can be remembered by the source's hash)."""
     found: set[str] = set()
     package = module if is_package else module.rpartition(".")[0]
     for node in ast.walk(tree):
@@ -130,10 +138,10 @@ def _names_in(tree: ast.AST, module: str, is_package: bool, root: Path) -> set[s
             if not _MODULE_NAME.match(base):
                 continue
             found.add(base)
-            found.update(f"{base}.{a.name}" for a in node.names if module_path(f"{base}.{a.name}", root))
+            found.update(f"{base}.{a.name}" for a in node.names)     # a submodule, if it is one
         elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _MODULE_NAME.match(node.value):
             found.add(node.value)       # importlib.import_module("coaster_mj.x") and the like
-    return {m for m in found if module_path(m, root)}
+    return found
 
 
 def _with_parents(name: str) -> set[str]:
@@ -141,8 +149,14 @@ def _with_parents(name: str) -> set[str]:
     return {".".join(parts[:k]) for k in range(1, len(parts) + 1)}
 
 
-def import_closure(modules: set[str], root: Path = PACKAGE_ROOT) -> set[str]:
-    """Every coaster_mj module that importing ``modules`` runs (packages' ``__init__`` included)."""
+def import_closure(modules: set[str], root: Path = PACKAGE_ROOT, file_hash: Callable[[Path], str] | None = None,
+                   memo: dict[str, list[str]] | None = None) -> set[str]:
+    """Every coaster_mj module that importing ``modules`` runs (packages' ``__init__`` included).
+
+    ``memo`` (with ``file_hash``): the imports found in a source file, by module name and the
+    file's SHA-256, kept between runs (the pipeline's hash cache), so that an unchanged
+    package is not parsed again.
+    """
     seen: set[str] = set()
     todo = [p for m in modules for p in _with_parents(m)]
     while todo:
@@ -153,9 +167,21 @@ def import_closure(modules: set[str], root: Path = PACKAGE_ROOT) -> set[str]:
         if path is None:
             continue
         seen.add(m)
-        for dep in _module_deps(str(path), path.stat().st_mtime_ns, m, str(root)):
+        for dep in _deps(path, m, root, file_hash, memo):
             todo.extend(_with_parents(dep) - seen)
     return seen
+
+
+def _deps(path: Path, module: str, root: Path, file_hash, memo) -> frozenset[str]:
+    if memo is None or file_hash is None:
+        return _module_deps(str(path), path.stat().st_mtime_ns, module, str(root))
+    package = path.name == "__init__.py"     # relative imports resolve from the package itself
+    key = f"{module}:{int(package)}:{file_hash(path)}"
+    found = memo.get(key)
+    if found is None:
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        found = memo[key] = sorted(_candidates(tree, module, package))
+    return frozenset(m for m in found if module_path(m, root))
 
 
 @functools.lru_cache(maxsize=1024)
@@ -196,7 +222,8 @@ def adapter_sources(fn: Callable) -> list[str]:
     return srcs
 
 
-def code_modules(run: Callable, extra: tuple[str, ...] = (), root: Path = PACKAGE_ROOT) -> list[str]:
+def code_modules(run: Callable, extra: tuple[str, ...] = (), root: Path = PACKAGE_ROOT,
+                 file_hash: Callable[[Path], str] | None = None, memo: dict[str, list[str]] | None = None) -> list[str]:
     """The coaster_mj modules a stage's adapter runs: what its source imports or names (and the
     modules of the package objects it uses, e.g. ``write_summary`` -> ``coaster_mj.io``), closed
     over imports."""
@@ -216,16 +243,18 @@ def code_modules(run: Callable, extra: tuple[str, ...] = (), root: Path = PACKAG
                 gm = getattr(g, "__module__", None) if not inspect.ismodule(g) else getattr(g, "__name__", None)
                 if isinstance(gm, str) and _MODULE_NAME.match(gm):
                     start.add(gm)
-    return sorted(import_closure(start, root))
+    return sorted(import_closure(start, root, file_hash, memo))
 
 
 # ------------------------------------------------------------------------------ the key
 def stage_key(stage: Any, track: Path, vehicle: Path, settings: dict[str, Any], dep_hashes: dict[str, str],
-              file_hash: Callable[[Path], str], root: Path = PACKAGE_ROOT) -> str:
+              file_hash: Callable[[Path], str], root: Path = PACKAGE_ROOT,
+              imports: dict[str, list[str]] | None = None) -> str:
     """The content hash that decides whether ``stage`` (a ``pipeline.Stage``) must run.
 
     ``settings``: the run's settings as a dict (its ``sweep``: the sweep file); ``file_hash``: SHA-256 of a file (the pipeline
-    passes its (size, mtime) cache); a declared file that does not exist hashes as ``None``.
+    passes its hash cache); a declared file that does not exist hashes as ``None``; ``imports``:
+    the memo of :func:`import_closure` (the pipeline keeps it in its hash cache).
     Paths do not enter the key (only names and contents), so a moved directory keeps its cache.
     """
     files = declared_files(stage.reads, track, vehicle, settings.get("sweep"))
@@ -237,6 +266,7 @@ def stage_key(stage: Any, track: Path, vehicle: Path, settings: dict[str, Any], 
                    for name, paths in files.items()},
         "deps": dep_hashes,
         "adapter": hashlib.sha256("\n".join(adapter_sources(stage.run)).encode()).hexdigest(),
-        "code": {m: file_hash(module_path(m, root)) for m in code_modules(stage.run, stage.code, root)},
+        "code": {m: file_hash(module_path(m, root))
+                 for m in code_modules(stage.run, stage.code, root, file_hash, imports)},
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

@@ -7,7 +7,7 @@ nothing changed. ``OUT`` itself is claimed like every stage's ``--out``
 (:func:`coaster_mj.io.claim_output_dir`): absent, empty, or a previous pipeline output (its
 marker file, or the ``.pipeline`` directory of an older version); anything else is refused
 before a stage runs (``lock.py``). After the stages the report is published
-(``coaster_mj.report.build``) and ``OUT/summary.json`` written (``summary.py``).
+(``publish.py``) and ``OUT/summary.json`` written (``summary.py``).
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from coaster_mj.pipeline import stages as stage_defs
 from coaster_mj.pipeline.graph import Settings, Stage, select
 from coaster_mj.pipeline.inputs import check_inputs, resolve_inputs
 from coaster_mj.pipeline.lock import claim, lock, remove_stale
-from coaster_mj.pipeline.preflight import check_parameter_files
+from coaster_mj.pipeline.preflight import check_parameter_files, remember, remembered_check
+from coaster_mj.pipeline.publish import publish, publish_replay
 from coaster_mj.pipeline.runner import Reporter, run_stages
 from coaster_mj.pipeline.summary import pipeline_summary
-from coaster_mj.report import build
 
 
 def stage_graph(sweep: bool, until: str | None = None) -> list[Stage]:
@@ -58,18 +58,22 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
         more = (sweep,)
     out = Path(out)
     check_inputs(track, vehicle)
-    check_parameter_files(vehicle)             # the late stages' parameter files, before any stage runs
+    # the late stages' parameter files, before any stage runs (or an earlier check of the same files)
+    memo = remembered_check(vehicle, out)
+    checked = memo if memo is not None else check_parameter_files(vehicle)
     claim(out, track, vehicle, *more)
     graph = stage_graph(sweep is not None, until)
     t0 = time.perf_counter()
     with lock(out):
+        if memo is None:
+            remember(vehicle, out, checked)
         remove_stale(out)
         results = run_stages(graph, track, vehicle, out, settings, force, reporter)
     status = {r.name: r for r in results}
     if status["report"].status in ("done", "skipped"):
-        build.publish(out)
+        publish(out)
     if "replay" in status and status["replay"].status in ("done", "skipped"):
-        build.publish_replay(out)
+        publish_replay(out)
     summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings)
     tmp = out / ".summary.json.tmp"
     tmp.write_text(to_json(summary) + "\n")

@@ -47,9 +47,15 @@ class HashCache:
     def __init__(self, path: Path):
         self.path = path
         try:
-            self.data: dict[str, list] = json.loads(path.read_text())
+            stored = json.loads(path.read_text())
         except (OSError, ValueError):
-            self.data = {}
+            stored = {}
+        if not isinstance(stored.get("files"), dict):
+            stored = {}                 # an older cache (by size and mtime only): start afresh
+        self.data: dict[str, list] = stored.get("files", {})
+        # the coaster_mj imports of a source file by module and content hash (keys.import_closure)
+        self.imports: dict[str, list[str]] = stored.get("imports", {})
+        self._n_imports = len(self.imports)
         self.dirty = False
 
     @staticmethod
@@ -97,11 +103,12 @@ class HashCache:
             self.dirty = True
 
     def save(self) -> None:
-        if self.dirty:
+        if self.dirty or len(self.imports) != self._n_imports:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             tmp = self.path.with_suffix(".tmp")
-            tmp.write_text(json.dumps(self.data))
+            tmp.write_text(json.dumps({"files": self.data, "imports": self.imports}))
             os.replace(tmp, self.path)
+            self.dirty, self._n_imports = False, len(self.imports)
 
 
 def _walk(base: str, skip: tuple[str, ...], suffix: str | None, rel: str = "") -> list[str]:
@@ -131,7 +138,8 @@ class StageResult:
 def stage_key(stage: Stage, ctx_track: Path, ctx_vehicle: Path, settings: Settings,
               dep_hashes: dict[str, str], cache: HashCache, root: Path = PACKAGE_ROOT) -> str:
     """The content hash that decides whether ``stage`` must run (``keys.stage_key``)."""
-    return keys.stage_key(stage, ctx_track, ctx_vehicle, settings.as_dict(), dep_hashes, cache.file, root)
+    return keys.stage_key(stage, ctx_track, ctx_vehicle, settings.as_dict(), dep_hashes, cache.file, root,
+                          cache.imports)
 
 
 def read_record(stage_dir: Path) -> dict[str, Any] | None:

@@ -13,29 +13,13 @@ file and checks which stages rerun; the pipeline's read audit records any undecl
 
 from __future__ import annotations
 
-import importlib
 import json
 from pathlib import Path
-from typing import Any
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash, write_summary
 from coaster_mj.pipeline.graph import Context, Stage
-from coaster_mj.report import beam_replay as br
-from coaster_mj.report.build import write_report
-
-
-def _require(stage: str, module: str, *names: str) -> Any:
-    """Import ``module`` and return its ``names``; a clear error if the stage has not landed."""
-    try:
-        mod = importlib.import_module(module)
-    except ImportError as exc:
-        raise CoasterError(f"stage {stage} is not available yet: cannot import {module} ({exc})") from None
-    missing = [n for n in names if not hasattr(mod, n)]
-    if missing:
-        raise CoasterError(f"stage {stage} is not available yet: {module} has no {', '.join(missing)}")
-    got = [getattr(mod, n) for n in names]
-    return got[0] if len(got) == 1 else got
+from coaster_mj.pipeline.libs import require as _require
 
 
 def run_track(ctx: Context) -> None:
@@ -177,6 +161,7 @@ def run_replay(ctx: Context) -> None:
     if not ctx.settings.replay:
         write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
         return
+    br = _require("replay", "coaster_mj.report.beam_replay")
     frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
                                    list(ctx.settings.configs), ctx.settings.replay_frame_s)
     load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
@@ -197,6 +182,7 @@ def run_replay(ctx: Context) -> None:
 
 def run_report(ctx: Context) -> None:
     """The report (coaster_mj.report): HTML and Markdown from every stage's directory."""
+    write_report = _require("report", "coaster_mj.report.build", "write_report")
     info = write_report(ctx.out, ctx.work, ctx.deps)
     write_summary(ctx.work, info)
 
@@ -254,6 +240,7 @@ def run_transient_sweep(ctx: Context) -> None:
 
 def run_report_sweep(ctx: Context) -> None:
     """The report of a sweep run: the sweep's envelope in place of the configurations' sections."""
+    write_report = _require("report", "coaster_mj.report.build", "write_report")
     info = write_report(ctx.out, ctx.work, ctx.deps, sweep=True)
     write_summary(ctx.work, info)
 

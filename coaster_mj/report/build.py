@@ -19,7 +19,7 @@ from coaster_mj.report import html, markdown, sections, sweep_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER, report_order, stage_names
 
-__all__ = ["ORDER", "build_blocks", "portable", "publish", "publish_replay", "relative_paths", "report_order",
+__all__ = ["ORDER", "build_blocks", "portable", "relative_paths", "report_order",
            "stage_names", "summary_table", "tidy_table", "write_report"]
 
 TITLE = "coaster-mj pipeline report"
@@ -162,32 +162,3 @@ def write_report(out: Path, work: Path, available: tuple[str, ...], sweep: bool 
             "n_tables": sum(isinstance(b, Table) for b in blocks),
             "stages_reported": [s for s in stage_names(sweep) if s in available],
             "stages_missing": [s for s in stage_names(sweep) if s not in available]}
-
-
-def publish_replay(out: Path) -> None:
-    """``out/ride.rrd``: a hard link to (or copy of) the replay stage's recording."""
-    import os
-    import shutil
-
-    src = out / "replay" / "ride.rrd"
-    dst = out / "ride.rrd"
-    if not src.is_file():
-        dst.unlink(missing_ok=True)
-        return
-    tmp = out / ".ride.rrd.tmp"
-    tmp.unlink(missing_ok=True)
-    try:
-        os.link(src, tmp)
-    except OSError:
-        shutil.copyfile(src, tmp)
-    tmp.replace(dst)
-
-
-def publish(out: Path) -> None:
-    """Copy the report to ``out/report.html`` and ``out/report.md`` (figures in report/figures/)."""
-    src = out / "report"
-    for name, text in (("report.html", (src / "report.html").read_text()),
-                       ("report.md", (src / "report.md").read_text().replace("](figures/", "](report/figures/"))):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(out / name)
