@@ -7,6 +7,7 @@ on stderr and exit status 2, with the traceback only under ``--debug``.
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import typer
@@ -17,18 +18,7 @@ except ImportError:  # older typer runs on the click package
     from click import exceptions as click_exc
 
 from coaster_mj import __version__
-
-# the stages' commands modules: each imports its library inside the command (marked `# lazy:`),
-# so that `coaster-mj --help` stays fast
-from coaster_mj.accel import commands as accel_cmd
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem import commands as fem_cmd
-from coaster_mj.loads import commands as loads_cmd
-from coaster_mj.pipeline import commands as pipeline_cmd
-from coaster_mj.sim import commands as sim_cmd
-from coaster_mj.track import commands as track_cmd
-from coaster_mj.vehicle import commands as vehicle_cmd
-from coaster_mj.viz import commands as viz_cmd
 
 app = typer.Typer(
     name="coaster-mj",
@@ -60,20 +50,43 @@ def _root(
     _state["debug"] = debug
 
 
-def _register() -> None:
-    app.add_typer(track_cmd.app, name="track", help="Track layer: NoLimits 2 CSV, rails, splines, sections, layout builder.")
-    app.add_typer(vehicle_cmd.app, name="model", help="Vehicle definition and generated MJCF model.")
-    app.command("simulate", help="Ride simulation in MuJoCo for the occupancy configurations.")(sim_cmd.simulate)
-    app.command("accel", help="Passenger accelerations against EN 13814 (time-duration limits).")(accel_cmd.accel)
-    app.command("loadcases", help="Joint-load validation, sampling, conventional and optimized loadcases.")(loads_cmd.loadcases)
-    app.add_typer(fem_cmd.app, name="fem", help="Chassis-beam finite elements: static, modal, transient, fatigue.")
-    app.command("sweep", help="Operating-case sweep on Dask: every case's ride, EN 13814 and loads; envelopes.")(
-        pipeline_cmd.sweep)
-    app.command("pipeline", help="The whole analysis on the shipped defaults, one report and one replay.")(pipeline_cmd.pipeline)
-    app.command("replay", help="Write or open a rerun recording of a ride or a pipeline run.")(viz_cmd.replay)
+# Every command: (name, its commands module, the typer app or function there, help). A
+# command's module is imported when the command runs (or for the full help): a package's
+# __init__ may load MuJoCo, scipy or matplotlib, and `coaster-mj pipeline` on an unchanged
+# run should not pay for the other stages' imports.
+COMMANDS = [
+    ("track", "coaster_mj.track.commands", "app",
+     "Track layer: NoLimits 2 CSV, rails, splines, sections, layout builder."),
+    ("model", "coaster_mj.vehicle.commands", "app", "Vehicle definition and generated MJCF model."),
+    ("simulate", "coaster_mj.sim.commands", "simulate", "Ride simulation in MuJoCo for the occupancy configurations."),
+    ("accel", "coaster_mj.accel.commands", "accel", "Passenger accelerations against EN 13814 (time-duration limits)."),
+    ("loadcases", "coaster_mj.loads.commands", "loadcases",
+     "Joint-load validation, sampling, conventional and optimized loadcases."),
+    ("fem", "coaster_mj.fem.commands", "app", "Chassis-beam finite elements: static, modal, transient, fatigue."),
+    ("sweep", "coaster_mj.pipeline.commands", "sweep",
+     "Operating-case sweep on Dask: every case's ride, EN 13814 and loads; envelopes."),
+    ("pipeline", "coaster_mj.pipeline.commands", "pipeline",
+     "The whole analysis on the shipped defaults, one report and one replay."),
+    ("replay", "coaster_mj.viz.commands", "replay", "Write or open a rerun recording of a ride or a pipeline run."),
+]
+_ORDER = {name: k for k, (name, *_) in enumerate(COMMANDS)}
+_registered: set[str] = set()
 
 
-_register()
+def _register(names: set[str] | None = None) -> None:
+    """Add the commands ``names`` (None: all) to the app, each once, in the order of COMMANDS."""
+    for name, module, attr, text in COMMANDS:
+        if name in _registered or (names is not None and name not in names):
+            continue
+        obj = getattr(importlib.import_module(module), attr)  # lazy: start-up time, see COMMANDS
+        if isinstance(obj, typer.Typer):
+            _plain_help(obj)
+            app.add_typer(obj, name=name, help=text)
+        else:
+            app.command(name, help=text)(obj)
+        _registered.add(name)
+    app.registered_groups.sort(key=lambda g: _ORDER.get(g.name, len(_ORDER)))
+    app.registered_commands.sort(key=lambda c: _ORDER.get(c.name, len(_ORDER)))
 
 
 def _plain_help(t: typer.Typer) -> None:
@@ -85,6 +98,14 @@ def _plain_help(t: typer.Typer) -> None:
 
 
 _plain_help(app)
+
+
+def _invoked(args: list[str]) -> set[str] | None:
+    """The command a command line runs (its first word), or None (--help, completion, unknown:
+    every command is needed)."""
+    first = next((a for a in args if not a.startswith("-")), None)
+    return {first} if first in _ORDER and "--help" not in args[:args.index(first)] else None
+
 
 # One metavar style for every option that does not name its own (DIR, TOML, ...): click's
 # upper-case type names, a list option shown by its item type (it is repeated).
@@ -109,11 +130,12 @@ def _metavars(cmd, ctx) -> None:
         _metavars(sub, core._click.Context(sub, parent=ctx))
 
 
-def command():
-    """The click command of the app with consistent metavars (built per call: commands may be
-    registered after import)."""
+def command(names: set[str] | None = None):
+    """The click command of the app with the commands ``names`` (None: all) and consistent
+    metavars (built per call: commands may be registered after import)."""
     from typer import core
 
+    _register(names)
     cmd = typer.main.get_command(app)
     _metavars(cmd, core._click.Context(cmd))
     return cmd
@@ -125,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in args
     try:
         # Under standalone_mode=False click returns the exit code of typer.Exit(code).
-        rc = command()(args=args, prog_name="coaster-mj", standalone_mode=False)
+        rc = command(_invoked(args))(args=args, prog_name="coaster-mj", standalone_mode=False)
     except CoasterError as exc:
         if debug:
             raise

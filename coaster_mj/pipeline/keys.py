@@ -158,21 +158,28 @@ def import_closure(modules: set[str], root: Path = PACKAGE_ROOT, file_hash: Call
     package is not parsed again.
     """
     seen: set[str] = set()
+    where: dict[str, Path | None] = {}          # module_path of this closure, each name once
+
+    def path_of(name: str) -> Path | None:
+        if name not in where:
+            where[name] = module_path(name, root)
+        return where[name]
+
     todo = [p for m in modules for p in _with_parents(m)]
     while todo:
         m = todo.pop()
         if m in seen or is_orchestration(m):
             continue
-        path = module_path(m, root)
+        path = path_of(m)
         if path is None:
             continue
         seen.add(m)
-        for dep in _deps(path, m, root, file_hash, memo):
+        for dep in _deps(path, m, root, file_hash, memo, path_of):
             todo.extend(_with_parents(dep) - seen)
     return seen
 
 
-def _deps(path: Path, module: str, root: Path, file_hash, memo) -> frozenset[str]:
+def _deps(path: Path, module: str, root: Path, file_hash, memo, path_of) -> frozenset[str]:
     if memo is None or file_hash is None:
         return _module_deps(str(path), path.stat().st_mtime_ns, module, str(root))
     package = path.name == "__init__.py"     # relative imports resolve from the package itself
@@ -181,7 +188,7 @@ def _deps(path: Path, module: str, root: Path, file_hash, memo) -> frozenset[str
     if found is None:
         tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
         found = memo[key] = sorted(_candidates(tree, module, package))
-    return frozenset(m for m in found if module_path(m, root))
+    return frozenset(m for m in found if path_of(m))
 
 
 @functools.lru_cache(maxsize=1024)
