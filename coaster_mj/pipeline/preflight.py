@@ -64,6 +64,8 @@ def remembered_check(vehicle: Path, out: Path) -> dict[str, str] | None:
         files = memo["files"]
     except (OSError, ValueError, KeyError, TypeError):
         return None
+    if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()):
+        return None
     cache = HashCache(out / ".pipeline" / "hash_cache.json")
     return files if memo.get("fingerprint") == _fingerprint(vehicle, files, cache) else None
 

@@ -50,11 +50,12 @@ class HashCache:
             stored = json.loads(path.read_text())
         except (OSError, ValueError):
             stored = {}
-        if not isinstance(stored.get("files"), dict):
+        if not isinstance(stored, dict) or not isinstance(stored.get("files"), dict):
             stored = {}                 # an older cache (by size and mtime only): start afresh
         self.data: dict[str, list] = stored.get("files", {})
         # the coaster_mj imports of a source file by module and content hash (keys.import_closure)
-        self.imports: dict[str, list[str]] = stored.get("imports", {})
+        imports = stored.get("imports")
+        self.imports: dict[str, list[str]] = imports if isinstance(imports, dict) else {}
         self._n_imports = len(self.imports)
         self.dirty = False
 
