@@ -301,6 +301,39 @@ def parquet_schema(fields: list[tuple[str, Any]], units: dict[str, str], metadat
                                  "PANDAS_ATTRS": json.dumps(attrs)})
 
 
+class ParquetStream:
+    """A Parquet file written a row group at a time, its schema carrying the units
+    (:func:`parquet_schema`): the one stream writer of the ride results
+    (``sim/results.py``) and the transient's per-step results (``fem/recording.py``).
+
+    ``fields``: [(name, pyarrow type)]; ``options`` go to ``pyarrow.parquet.ParquetWriter``
+    (compression, dictionary encoding), so each file keeps its own encoding.
+    """
+
+    def __init__(self, path: str | os.PathLike, fields: list[tuple[str, Any]], units: dict[str, str],
+                 metadata: dict[str, Any], **options):
+        import pyarrow.parquet as pq  # pyarrow only where a file is written (CLI start-up time)
+
+        self.path = Path(path)
+        self.schema = parquet_schema(fields, units, metadata, base=self.path.parent)
+        self._writer = pq.ParquetWriter(self.path, self.schema, **options)
+
+    def write(self, columns: dict[str, np.ndarray] | list[np.ndarray]) -> None:
+        """One row group: columns by name (a dict) or in the schema's order (a list)."""
+        import pyarrow as pa
+
+        if isinstance(columns, dict):
+            table = pa.table(columns, schema=self.schema)
+        else:
+            table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=self.schema)
+        self._writer.write_table(table)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
 def portable_path(value: Any, base: str | os.PathLike | None) -> Any:
     """An absolute path as a path relative to ``base`` (POSIX separators); other values as given."""
     if not isinstance(value, (str, Path)) or base is None or not os.path.isabs(str(value)):

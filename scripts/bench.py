@@ -123,15 +123,16 @@ def fem_figures(out: Path) -> dict[str, Any]:
 def transient_floor(out: Path, vehicle: Path, mesh_size: float | None) -> dict[str, Any]:
     """One factorisation of K and N solves of the first configuration's load history, timed
     here on the transient stage's own model: the floor of a one-factorisation method."""
-    from coaster_mj.fem.history import build_system, read_histories
-    from coaster_mj.fem.modal import SparseFactor
+    from coaster_mj.fem.factor import Factorization
+    from coaster_mj.fem.history import read_histories
+    from coaster_mj.fem.system import build_system
     from coaster_mj.fem.transient import load_vectors
 
     hist = read_histories(out / "ride", dt=0.25, vehicle=vehicle)[0]
     _, system = build_system(vehicle, mesh_size)
     f = load_vectors(system, hist.q)
     t0 = time.perf_counter()
-    factor = SparseFactor(system.K)
+    factor = Factorization(system.K)
     t1 = time.perf_counter()
     factor.solve(f)
     t2 = time.perf_counter()

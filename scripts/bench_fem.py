@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from coaster_mj.fem import assembly  # noqa: E402
-from coaster_mj.fem.analysis import run_static  # noqa: E402
-from coaster_mj.fem.model import build_beam_model, loads_matrix  # noqa: E402
-from coaster_mj.fem.solver import Factorization  # noqa: E402
+from coaster_mj.fem.beam_model import build_beam_model, loads_matrix  # noqa: E402
+from coaster_mj.fem.drivers.static import run_static  # noqa: E402
+from coaster_mj.fem.factor import Factorization  # noqa: E402
 from coaster_mj.loads.loadcase_io import read_loadcases  # noqa: E402
 
 FILES = [ROOT / "tests/fixtures/thesis_conventional.csv", ROOT / "tests/fixtures/thesis_optimized.csv"]

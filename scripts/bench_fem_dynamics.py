@@ -23,10 +23,13 @@ import time
 
 import numpy as np
 
-from coaster_mj.fem.history import build_system, read_histories, vehicle_sha
-from coaster_mj.fem.modal import SparseFactor, modal_analysis
+from coaster_mj.fem.factor import Factorization
+from coaster_mj.fem.history import read_histories, vehicle_sha
+from coaster_mj.fem.krylov import full_transient_krylov
+from coaster_mj.fem.modal import modal_analysis
 from coaster_mj.fem.msup import RecoveryShapes, deviations, mode_superposition
-from coaster_mj.fem.transient import augmented, full_transient, full_transient_krylov
+from coaster_mj.fem.system import build_system
+from coaster_mj.fem.transient import augmented, full_transient
 
 
 def main() -> None:
@@ -48,7 +51,7 @@ def main() -> None:
     print(f"model: {system.n} DOFs, built in {system.meta['build_s']:.1f} s", flush=True)
 
     t0 = time.perf_counter()
-    factor = SparseFactor(system.K)
+    factor = Factorization(system.K)
     out["factor_K_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     modal = modal_analysis(system, 13)          # its own factorisation: the standalone time

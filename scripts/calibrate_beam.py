@@ -39,7 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from coaster_mj.fem.model import build_beam_model, loads_matrix  # noqa: E402
+from coaster_mj.fem.beam_model import build_beam_model, loads_matrix  # noqa: E402
 from coaster_mj.fem.static import solve_static  # noqa: E402
 from coaster_mj.loads.loadcase_io import read_loadcases  # noqa: E402
 from coaster_mj.vehicle.beam_section import NonStructuralMass, load_beam_params, mass_properties  # noqa: E402

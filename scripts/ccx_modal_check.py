@@ -26,9 +26,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from coaster_mj.fem.beam_model import build_beam_model  # noqa: E402
 from coaster_mj.fem.ccx import run_ccx, write_deck  # noqa: E402
-from coaster_mj.fem.modal import beam_system, modal_analysis  # noqa: E402
-from coaster_mj.fem.model import build_beam_model  # noqa: E402
+from coaster_mj.fem.modal import modal_analysis  # noqa: E402
+from coaster_mj.fem.system import beam_system  # noqa: E402
 
 
 def ccx_frequencies(dat_text: str) -> np.ndarray:

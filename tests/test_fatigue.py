@@ -15,8 +15,8 @@ from coaster_mj.fem.fatigue import (
     rainflow,
     reversals,
     stress_measure,
-    von_mises,
 )
+from coaster_mj.fem.stress import von_mises
 
 ASTM_HISTORY = [-2, 1, -3, 5, -1, 3, -4, 4, -2]      # ASTM E1049-85 Fig. 6(a)
 

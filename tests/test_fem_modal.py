@@ -7,7 +7,8 @@ import pytest
 from test_fem_modal_support import NU, RHO, E, box_beam, cantilever, simply_supported
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.modal import modal_analysis, solve_modes, write_modes
+from coaster_mj.fem.modal import modal_analysis, solve_modes
+from coaster_mj.fem.modal_io import write_modes
 
 L, B, H, T = 3.0, 0.08, 0.12, 0.008
 

@@ -11,9 +11,10 @@ import shutil
 import numpy as np
 import pytest
 
+from coaster_mj.fem.beam_model import build_beam_model
 from coaster_mj.fem.ccx import run_ccx, write_deck
-from coaster_mj.fem.modal import beam_system, modal_analysis
-from coaster_mj.fem.model import build_beam_model
+from coaster_mj.fem.modal import modal_analysis
+from coaster_mj.fem.system import beam_system
 
 pytestmark = pytest.mark.skipif(shutil.which("ccx") is None,
                                 reason="CalculiX 'ccx' not installed (apt-get install calculix-ccx)")

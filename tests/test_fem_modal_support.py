@@ -15,7 +15,7 @@ import scipy.sparse as sp
 from skfem import Basis, BilinearForm, ElementHexS2, ElementVector, MeshHex, asm
 from skfem.helpers import ddot, dot, sym_grad, trace
 
-from coaster_mj.fem.modal import DynamicSystem
+from coaster_mj.fem.system import DynamicSystem
 
 E, NU, RHO = 200e9, 0.3, 7500.0          # thesis §3.2 steel
 

@@ -10,8 +10,8 @@ import pytest
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam import load_beam_params
+from coaster_mj.fem.beam_model import BeamModel, PilotSpec, build_beam_model, loads_matrix
 from coaster_mj.fem.mesh import structured_hex20
-from coaster_mj.fem.model import BeamModel, PilotSpec, build_beam_model, loads_matrix
 from coaster_mj.fem.static import solve_static
 from coaster_mj.loads.loadcase_io import read_loadcases
 
@@ -191,7 +191,7 @@ def test_default_beam_has_13_modes_below_1000_hz(chassis):
     modes 1-3 lateral bending, vertical bending, torsion)."""
     import scipy.sparse.linalg as spla
 
-    from coaster_mj.fem.solver import Factorization
+    from coaster_mj.fem.factor import Factorization
 
     fac = Factorization(chassis.Kff)
     op = spla.LinearOperator(chassis.Kff.shape, matvec=fac.solve, dtype=float)

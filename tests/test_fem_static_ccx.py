@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from coaster_mj.fem import ccx
-from coaster_mj.fem.model import build_beam_model, loads_matrix
+from coaster_mj.fem.beam_model import build_beam_model, loads_matrix
 from coaster_mj.loads.loadcase_io import read_loadcases
 
 ROOT = Path(__file__).parents[1]

@@ -8,13 +8,14 @@ import scipy.linalg as sla
 from test_fem_modal_support import box_beam, cantilever
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.modal import DynamicSystem, modal_analysis
+from coaster_mj.fem.modal import modal_analysis
 from coaster_mj.fem.msup import (
     deviation_table_markdown,
     deviations,
     integrate_exact,
     mode_superposition,
 )
+from coaster_mj.fem.system import DynamicSystem
 from coaster_mj.fem.transient import Damping, full_transient
 
 
@@ -138,7 +139,7 @@ def test_bad_requests(beam):
 
 def test_stress_mask_leaves_nodes_out_of_the_maxima(beam):
     """Maxima over the allowed nodes only (the beam leaves out its rigid coupling zones)."""
-    from coaster_mj.fem.transient import vm_space
+    from coaster_mj.fem.stress import vm_space
     s, m = beam
     t, q = _history(1 / m.freq_hz[0], n=40)
     full = full_transient(s, t, q)
@@ -158,13 +159,13 @@ def test_stress_mask_leaves_nodes_out_of_the_maxima(beam):
 
 def _states(s, t, q):
     """Displacements of every step by the direct integration (a fresh, plain implementation)."""
-    from coaster_mj.fem.modal import SparseFactor
+    from coaster_mj.fem.factor import Factorization
     B = np.column_stack([s.loads, s.f0])
     F = B @ np.column_stack([q, np.ones(t.size)]).T
     dt = t[1] - t[0]
     c0 = 4 / dt ** 2
-    fac = SparseFactor((s.K + c0 * s.M).tocsr())
-    u = SparseFactor(s.K).solve(F[:, 0])
+    fac = Factorization((s.K + c0 * s.M).tocsr())
+    u = Factorization(s.K).solve(F[:, 0])
     v, a = np.zeros_like(u), np.zeros_like(u)
     U = [u]
     for n in range(t.size - 1):                           # Newmark average acceleration

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from coaster_mj.cli import main
-from coaster_mj.fem.model import LOAD_PARAMS, build_beam_model, loads_matrix
+from coaster_mj.fem.beam_model import LOAD_PARAMS, build_beam_model, loads_matrix
 from coaster_mj.fem.reactions import applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import solve_static
 from coaster_mj.loads.build import make_loadcases

@@ -272,7 +272,7 @@ def test_envelope_loadcases_feed_the_fe_and_governing_rides_rerun_exactly(serial
     mesh), and the governing cases rerun as ride results equal their sweep rows bit for bit."""
     import shutil
 
-    from coaster_mj.fem.analysis import run_static
+    from coaster_mj.fem.drivers.static import run_static
     from coaster_mj.loads.sampling import find_timeseries, read_ride
     from coaster_mj.sweep.governing import write_governing_rides
 

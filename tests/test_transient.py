@@ -7,8 +7,10 @@ import pytest
 from test_fem_modal_support import box_beam, cantilever, spring_chain
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.modal import SparseFactor, modal_analysis
-from coaster_mj.fem.transient import Damping, full_transient, vm_space
+from coaster_mj.fem.factor import Factorization
+from coaster_mj.fem.modal import modal_analysis
+from coaster_mj.fem.stress import vm_space
+from coaster_mj.fem.transient import Damping, full_transient
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,7 @@ def test_suddenly_applied_load_on_a_beam_mode_overshoots_twice(beam):
     T1 = 1 / m.freq_hz[0]
     t = np.arange(0, 2 * T1, T1 / 200)
     r = full_transient(s1, t, np.ones((t.size, 1)), initial="rest")
-    u_st = SparseFactor(s.K).solve(f)
+    u_st = Factorization(s.K).solve(f)
     d_st = np.linalg.norm(s.disp(u_st).reshape(-1, 3), axis=1).max()
     assert r.disp_max.max() / d_st == pytest.approx(2.0, rel=2e-3)
     assert r.sigma_vm_max.max() / r.sigma_vm_max[0 + 1:].min() > 10      # starts from zero
@@ -53,7 +55,7 @@ def test_slow_load_gives_the_static_solution_every_step(beam):
     q[:, 2] = -9.81 * (1 + 0.5 * np.cos(w * t))      # vertical acceleration (starts at rest: cos)
     q[:, 1] = 3.0 * np.cos(w * t)                     # lateral, changing sign
     r = full_transient(s, t, q)
-    U = SparseFactor(s.K).solve(s.loads @ q.T)        # static solution of every step
+    U = Factorization(s.K).solve(s.loads @ q.T)        # static solution of every step
     vm_st = np.linalg.norm(vm_space(s.stress(U).reshape(-1, 6, t.size)), axis=1).max(axis=0)
     d_st = np.linalg.norm(s.disp(U).reshape(-1, 3, t.size), axis=1).max(axis=0)
     assert np.max(np.abs(r.sigma_vm_max / vm_st - 1)) < 0.005
@@ -111,7 +113,7 @@ def test_bad_input(beam):
 @pytest.mark.parametrize("step,alpha,damping", [(20.0, 0.0, None), (2.0, 0.0, None), (2.0, -0.1, Damping(5.0, 2e-6))])
 def test_krylov_solver_equals_step_by_step_substitution(beam, step, alpha, damping):
     """The Krylov-space solution of the full step equations = one back-substitution per step."""
-    from coaster_mj.fem.transient import full_transient_krylov
+    from coaster_mj.fem.krylov import full_transient_krylov
     s, m = beam
     T1 = 1 / m.freq_hz[0]
     t = np.arange(200) * step * T1
@@ -132,7 +134,7 @@ def test_streamed_parquet_units_per_field_and_exact_times(tmp_path, beam):
     whatever float error the input times carry; the source path written relative."""
     import pandas as pd
 
-    from coaster_mj.fem.transient import STEP_UNITS
+    from coaster_mj.fem.recording import STEP_UNITS
 
     s, _ = beam
     dt = 0.25

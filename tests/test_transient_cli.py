@@ -71,7 +71,7 @@ def test_transient_outputs_and_summary(transient_out):
     # full fields only where asked (--fields-every 20: steps 0, 20, 40), consistent with the stream
     vtus = sorted((transient_out / "config_1").glob("field_full_*.vtu"))
     assert [p.name for p in vtus] == ["field_full_00000.vtu", "field_full_00020.vtu", "field_full_00040.vtu"]
-    from coaster_mj.fem.history import build_system
+    from coaster_mj.fem.system import build_system
     _, system = build_system(mesh_size=float(MESH))
     vm = meshio.read(vtus[1]).point_data["von_mises_pa"]
     assert vm[system.stress_mask].max() == pytest.approx(tab.column("sigma_vm_max_pa").to_numpy()[20], rel=1e-9)

@@ -10,8 +10,8 @@ import meshio
 import numpy as np
 import pytest
 
-from coaster_mj.fem.analysis import run_static
-from coaster_mj.fem.history import run_modal
+from coaster_mj.fem.drivers.modal import run_modal
+from coaster_mj.fem.drivers.static import run_static
 from coaster_mj.fem.vtk_io import read_pvd
 
 ROOT = Path(__file__).parents[1]

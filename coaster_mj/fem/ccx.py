@@ -23,7 +23,9 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam import PILOT_DOFS
-from coaster_mj.fem.model import BeamModel, build_beam_model, loads_matrix
+from coaster_mj.fem.beam_model import W2_PAIRS, BeamModel, build_beam_model, centrifugal_field, loads_matrix
+from coaster_mj.fem.static import solve_static
+from coaster_mj.fem.stress import von_mises
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 from coaster_mj.loads.loadcase_io import read_loadcases
 
@@ -124,7 +126,6 @@ def _step(model: BeamModel, ids, ell: np.ndarray, name: str) -> list[str]:
     if model.rear_pilot in ids:
         rot = ids[model.rear_pilot][1]
         cl[(rot, 2)] = cl.get((rot, 2), 0.0) + T_rear
-    from coaster_mj.fem.model import W2_PAIRS, centrifugal_field
 
     w2 = ell[20:26] if len(ell) >= 26 else np.zeros(6)
     if np.any(alpha != 0) or np.any(w2 != 0):
@@ -232,9 +233,6 @@ def export_ccx_deck(loadcase_files, out, model_file="models/spinning_car.toml", 
 
 def compare_with_ccx(model: BeamModel, L: np.ndarray, deck: Path) -> dict:
     """Run ccx on the deck and compare max displacement, max von Mises, reactions with our solve."""
-    from coaster_mj.fem.static import solve_static
-    from coaster_mj.fem.stress import von_mises
-
     t0 = time.perf_counter()
     frd, dat = run_ccx(deck)
     t_ccx = time.perf_counter() - t0

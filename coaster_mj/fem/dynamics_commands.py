@@ -1,7 +1,9 @@
 """``coaster-mj fem modal | transient | fatigue``: thin typer wrappers (thesis §3.5-§3.6, App. N, O).
 
-The library functions are :func:`coaster_mj.fem.history.run_modal`, ``run_transient`` and
-``run_fatigue``.
+The library functions are the stage drivers :func:`coaster_mj.fem.drivers.modal.run_modal`,
+:func:`coaster_mj.fem.drivers.transient.run_transient` and
+:func:`coaster_mj.fem.drivers.fatigue.run_fatigue`; the comma lists of the options are parsed
+here (:func:`parse_list`).
 """
 
 from __future__ import annotations
@@ -10,9 +12,28 @@ from pathlib import Path
 
 import typer
 
+from coaster_mj.errors import CoasterError
 from coaster_mj.io import shipped_path, to_json
 
 MODEL = Path("models/spinning_car.toml")
+
+
+def parse_list(text: str | list, kind=str, name: str = "") -> list:
+    """'3,7,10,13' -> [3, 7, 10, 13]; a bad item names the option."""
+    if isinstance(text, (list, tuple)):
+        return [kind(x) for x in text]
+    out = []
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            continue
+        try:
+            out.append(kind(item))
+        except ValueError:
+            raise CoasterError(f"{name}: '{item}' is not a valid value") from None
+    if not out:
+        raise CoasterError(f"{name}: empty list")
+    return out
 
 
 def modal(
@@ -26,7 +47,7 @@ def modal(
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Modal analysis of the beam with the static pilot constraints: frequencies, labels, effective masses."""
-    from coaster_mj.fem.history import run_modal
+    from coaster_mj.fem.drivers.modal import run_modal  # lazy: CLI start-up time (scikit-fem, scipy)
 
     s = run_modal(out, shipped_path(model), modes if f_max is None else max(modes, 13), f_max, mesh_size, variant, vtu)
     if json_out:
@@ -59,12 +80,14 @@ def transient(
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Full transient, mode superposition and mode acceleration of a ride's load history."""
-    from coaster_mj.fem.history import parse_list, run_transient
-    from coaster_mj.fem.transient import Damping
+    from coaster_mj.fem.drivers.transient import run_transient  # lazy: CLI start-up time (scikit-fem, scipy)
+    from coaster_mj.fem.transient import Damping  # lazy: CLI start-up time (scipy)
 
     damping = Damping.from_ratio(zeta, zeta_f1, zeta_f2) if zeta > 0 else None
     configs = parse_list(config, int, "--config") if config else None
-    s = run_transient(run_dir, out, dt, method, modes, shipped_path(model), mesh_size, variant, damping, alpha, solver,
+    methods = parse_list(method, str, "--method")
+    mode_counts = parse_list(modes, int, "--modes")
+    s = run_transient(run_dir, out, dt, methods, mode_counts, shipped_path(model), mesh_size, variant, damping, alpha, solver,
                       rear_torque, configs, fatigue_file, plots, fields_every=fields_every)
     if json_out:
         typer.echo(to_json(s))
@@ -87,12 +110,16 @@ def fatigue(
     curve: str = typer.Option(None, "--curve", help="S-N curve name in the file, e.g. EC3_71, EC3_90, IIW_FAT71."),
     fatigue_file: Path = typer.Option(None, "--sn-file", help="Fatigue data TOML (default models/fatigue.toml)."),
     rides_per_year: float = typer.Option(None, "--rides-per-year", help="Ride cycles per year (default from the S-N file)."),
+    ride: Path = typer.Option(None, "--ride", help="The ride results the transient ran on: also the fatigue margins (utilisation, reserve factor)."),
+    mesh_size: float = typer.Option(None, "--mesh-size", help="With --ride: element size h [m] of the transient's beam."),
+    model: Path = typer.Option(MODEL, "--model", help="With --ride: vehicle TOML with [beam_section]."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Rainflow counting and Palmgren-Miner damage of the hot-spot stress history per configuration."""
-    from coaster_mj.fem.history import run_fatigue
+    from coaster_mj.fem.drivers.fatigue import run_fatigue  # lazy: CLI start-up time (scikit-fem, scipy)
 
-    s = run_fatigue(transient_dir, out, method, measure, curve, fatigue_file, rides_per_year)
+    s = run_fatigue(transient_dir, out, method, measure, curve, fatigue_file, rides_per_year, ride_dir=ride,
+                    vehicle=shipped_path(model), mesh_size=mesh_size)
     if json_out:
         typer.echo(to_json(s))
         return

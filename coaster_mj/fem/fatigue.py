@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.fem.stress import von_mises
 from coaster_mj.io import read_toml, shipped_file
 from coaster_mj.params import REQUIRED, Fields
 
@@ -42,14 +43,6 @@ def _tensor_matrices(s: np.ndarray) -> np.ndarray:
     m[:, 1, 2] = m[:, 2, 1] = s[:, 4]
     m[:, 2, 0] = m[:, 0, 2] = s[:, 5]
     return m
-
-
-def von_mises(s: np.ndarray) -> np.ndarray:
-    """Von Mises equivalent stress of (..., 6) tensors (order xx, yy, zz, xy, yz, zx)."""
-    s = np.asarray(s, dtype=float)
-    xx, yy, zz, xy, yz, zx = (s[..., k] for k in range(6))
-    return np.sqrt(0.5 * ((xx - yy) ** 2 + (yy - zz) ** 2 + (zz - xx) ** 2)
-                   + 3.0 * (xy ** 2 + yz ** 2 + zx ** 2))
 
 
 def principal_stresses(s: np.ndarray) -> np.ndarray:

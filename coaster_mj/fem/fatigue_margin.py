@@ -25,7 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from coaster_mj.fem import fatigue as fat
+from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.fatigue import SNCurve, miner_damage, rainflow, stress_measure
+from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.system import build_system
 
 BLOCK = 256
 
@@ -115,16 +119,12 @@ def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, 
     Per configuration: the node of the largest range on the ``dt`` history, its margins on that
     history and on the native one. Used for the calibrated beam beside the default's transient.
     """
-    from coaster_mj.fem import fatigue as fat
-    from coaster_mj.fem.history import build_system, read_histories
-    from coaster_mj.fem.modal import SparseFactor
-
     model, system = build_system(vehicle, mesh_size, variant)
     curve = fat.load_sn_curve(fatigue_file)
     fdef = fat.fatigue_defaults(fatigue_file)
     measure = fdef.get("stress_measure", "signed_von_mises")
     rpy = float(fdef.get("rides_per_year", 0.0))
-    stress = system.stress(SparseFactor(system.K).solve(np.asarray(system.loads, float)))
+    stress = system.stress(Factorization(system.K).solve(np.asarray(system.loads, float)))
     S = stress.reshape(-1, 6, stress.shape[1])
     out = {}
     for h in read_histories(run_dir, dt, vehicle, configs=configs):

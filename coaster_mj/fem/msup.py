@@ -26,15 +26,16 @@ import time
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.modal import DynamicSystem, ModalResult, SparseFactor
+from coaster_mj.fem.factor import Factorization
+from coaster_mj.fem.modal import ModalResult
+from coaster_mj.fem.recording import TransientResult, record_reduced
+from coaster_mj.fem.system import DynamicSystem
 from coaster_mj.fem.transient import (
     Damping,
-    TransientResult,
     augmented,
     check_times,
     hotspot_node,
     integrate_hht,
-    record_reduced,
     static_solutions,
     step_sizes,
 )
@@ -85,7 +86,7 @@ def mode_superposition(system: DynamicSystem, modal: ModalResult, t: np.ndarray,
                        n_modes: int, variant: str = "msup", damping: Damping | None = None,
                        integrator: str = "exact", alpha: float = 0.0, initial: str = "static",
                        hotspot: int | None = None, recorder_path=None, meta: dict | None = None,
-                       static_factor: SparseFactor | None = None,
+                       static_factor: Factorization | None = None,
                        shapes: RecoveryShapes | None = None) -> TransientResult:
     """Mode superposition (``msup``) or mode acceleration (``msup-ma``) of a load history.
 
@@ -156,7 +157,7 @@ class RecoveryShapes:
     """
 
     def __init__(self, system: DynamicSystem, modal: ModalResult, B_aug: np.ndarray,
-                 factor: SparseFactor | None = None, R: np.ndarray | None = None):
+                 factor: Factorization | None = None, R: np.ndarray | None = None):
         self.system, self.modal, self.B_aug = system, modal, B_aug
         self.factor = factor or getattr(modal, "factor", None)
         self._cache: dict = {} if R is None else {"R": R}

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from coaster_mj.fem.beam import PILOT_DOFS
+from coaster_mj.fem.beam_model import LOAD_PARAMS
 from coaster_mj.loads.loadcase_io import REACTION_RE
 
 COMPONENTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -97,9 +99,6 @@ def reaction_check(columns: dict[str, np.ndarray], reactions: dict[str, np.ndarr
 def model_constraints(model) -> tuple[dict[str, tuple[str, ...]], dict[str, int]]:
     """Components each pilot holds (``COMPONENTS`` names) and the load-parameter rows applied at
     pilots that the check compares (the front pilot's x force)."""
-    from coaster_mj.fem.beam import PILOT_DOFS
-    from coaster_mj.fem.model import LOAD_PARAMS
-
     held = {p.name: tuple(COMPONENTS[PILOT_DOFS.index(d)] for d in p.fixed) for p in model.pilots}
     loads = {model.front_pilot: LOAD_PARAMS.index("F_front_x")} if model.front_pilot in held else {}
     return held, loads

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.model import BeamModel
-from coaster_mj.fem.solver import SINGULAR_MSG, Factorization
+from coaster_mj.fem.beam_model import BeamModel
+from coaster_mj.fem.factor import SINGULAR_MSG, Factorization
 from coaster_mj.fem.stress import von_mises
 
 

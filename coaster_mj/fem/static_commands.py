@@ -20,7 +20,7 @@ def static(
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Static analysis of every loadcase with one factorisation of the beam stiffness."""
-    from coaster_mj.fem.analysis import run_static
+    from coaster_mj.fem.drivers.static import run_static  # lazy: CLI start-up time (scikit-fem, scipy)
 
     s = run_static(loadcases, shipped_path(model), mesh_size=mesh_size, variant=variant, solver=solver, vtu=vtu, out=out)
     if json_out:
@@ -45,7 +45,7 @@ def export_ccx(
     run: bool = typer.Option(False, "--run", help="Also run ccx on the deck and compare with our solution."),
 ) -> None:
     """Write the same mesh (C3D20R), pilot coupling (*EQUATION), supports and loads as a CalculiX deck."""
-    from coaster_mj.fem.ccx import export_ccx_deck
+    from coaster_mj.fem.ccx import export_ccx_deck  # lazy: CLI start-up time (scikit-fem, scipy)
 
     s = export_ccx_deck(loadcases, out, model_file=shipped_path(model), mesh_size=mesh_size, variant=variant, run=run)
     typer.echo(f"CalculiX deck {s['deck']}: {s['n_loadcases']} steps, {s['n_nodes']} nodes, "

@@ -95,3 +95,25 @@ def von_mises(s: np.ndarray) -> np.ndarray:
         return von_mises(s)[0]
     xx, yy, zz, xy, yz, zx = (s[:, k] for k in range(6))
     return np.sqrt(0.5 * ((xx - yy) ** 2 + (yy - zz) ** 2 + (zz - xx) ** 2) + 3 * (xy ** 2 + yz ** 2 + zx ** 2))
+
+
+_SQ2 = np.sqrt(2.0)
+
+
+def vm_space(s: np.ndarray) -> np.ndarray:
+    """Map stress rows (..., 6, k) to a space where von Mises is the Euclidean norm.
+
+The same formula as :func:`von_mises`, vectorised for the dynamics: ``|vm_space(s)|`` over
+the component axis equals ``von_mises(s)``, and being linear the map lets a field spanned by
+few shapes bound its maxima (:class:`coaster_mj.fem.recording.ReducedField`).
+
+    vm^2 = 3/2 s:s with s the deviator: w = sqrt(3/2) (s_xx, s_yy, s_zz, sqrt2 xy, sqrt2 yz,
+    sqrt2 zx), a linear map, so vm(sum y_j sigma_j) <= sum |y_j| vm(sigma_j).
+    """
+    m = (s[..., 0, :] + s[..., 1, :] + s[..., 2, :]) / 3.0
+    w = np.empty_like(s)
+    w[..., 0, :], w[..., 1, :], w[..., 2, :] = s[..., 0, :] - m, s[..., 1, :] - m, s[..., 2, :] - m
+    w[..., 3:, :] = _SQ2 * s[..., 3:, :]
+    return np.sqrt(1.5) * w
+
+

@@ -52,15 +52,16 @@ def beam_stress_frames(ride_dir: Path, vehicle: Path, mesh_size: float | None, c
     """Surface mesh and nodal von Mises stress of every frame (every ``every_s`` seconds) of
     each configuration: one model, one factorisation, right-hand sides in chunks (memory).
     ``points`` are FE coordinates; ``to_beam`` shifts them into the beam body frame."""
-    from coaster_mj.fem.history import build_system, read_histories
-    from coaster_mj.fem.modal import SparseFactor
+    from coaster_mj.fem.factor import Factorization
+    from coaster_mj.fem.history import read_histories
     from coaster_mj.fem.stress import von_mises
+    from coaster_mj.fem.system import build_system
     from coaster_mj.fem.transient import load_vectors
     from coaster_mj.vehicle.definition import load_vehicle
 
     model, system = build_system(vehicle, mesh_size)
     offset = fe_to_beam_offset(model, load_vehicle(vehicle))
-    factor = SparseFactor(system.K)
+    factor = Factorization(system.K)
     tri = surface_triangles(model.mesh.elements)
     used = np.unique(tri)
     remap = np.full(system.n_nodes, -1)

@@ -557,7 +557,7 @@ def fatigue_section(out: Path, summary: dict[str, Any]) -> list[Block]:
               "recommends it)", ["config"] + keys, rows,
               ["fatigue/summary.json"] + [f"transient/config_{c}/steps_{summary.get('method')}.parquet"
                                           for c in cfgs])]
-    margin = fatigue_margin_table(read_summary(out / "transient") or {})
+    margin = fatigue_margin_table(summary)
     if margin is not None:
         blocks.append(margin)
     return blocks
@@ -580,23 +580,24 @@ def margin_rows(configs: dict, label: str = "") -> list[list[str]]:
     return rows
 
 
-def fatigue_margin_table(transient: dict) -> Table | None:
+def fatigue_margin_table(fatigue: dict) -> Table | None:
     """How far from failure (issue 14): utilisation γ·Δσ_max/Δσ_D and /Δσ_L, reserve factor Δσ_D/(γ·Δσ_max),
     damage with the code's cut-off and on the full curve, at both hot spots and both time steps."""
-    rows = margin_rows(transient.get("configs") or {})
+    rows = margin_rows({c: r["fatigue_margin"] for c, r in (fatigue.get("configs") or {}).items()
+                        if "fatigue_margin" in r})
     if not rows:
         return None
     return Table("Fatigue margin (EN 1993-1-9): utilisation of the constant-amplitude limit Δσ_D and the "
                  "cut-off Δσ_L by the largest design range, reserve factor Δσ_D / (γ Δσ_max), Miner damage per "
                  "ride with the code's limits and on the uncut curve (m1 = 3, then m2 = 5 without cut-off)",
-                 ["config", "hot spot, history"] + MARGIN_KEYS, rows, ["transient/summary.json"])
+                 ["config", "hot spot, history"] + MARGIN_KEYS, rows, ["fatigue/summary.json"])
 
 
 def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """The default beam and the beam calibrated to the thesis (issue 14) side by side."""
     st = read_summary(out / "static") or {}
     md = read_summary(out / "modal") or {}
-    tr = read_summary(out / "transient") or {}
+    fa = read_summary(out / "fatigue") or {}
     sets = st.get("sets") or {}
 
     def mpa(v):
@@ -621,12 +622,12 @@ def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
                                                                                  "thesis"], rows,
                                  ["static/summary.json", "modal/summary.json", "calibrated/summary.json"])]
     fat = (summary.get("fatigue") or {}).get("configs") or {}
-    frows = margin_rows({c: r.get("fatigue_margin", {}) for c, r in (tr.get("configs") or {}).items()}, "default ")
+    frows = margin_rows({c: r.get("fatigue_margin", {}) for c, r in (fa.get("configs") or {}).items()}, "default ")
     frows += margin_rows(fat, "calibrated ")
     if frows:
-        blocks.append(Table("Fatigue margin, default (transient stage) and calibrated beam (quasi-static)",
+        blocks.append(Table("Fatigue margin, default (fatigue stage) and calibrated beam (quasi-static)",
                             ["beam, config", "hot spot, history"] + MARGIN_KEYS, frows,
-                            ["transient/summary.json", "calibrated/summary.json"]))
+                            ["fatigue/summary.json", "calibrated/summary.json"]))
     return blocks
 
 

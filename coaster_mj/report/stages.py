@@ -108,7 +108,7 @@ def run_loadcases(ctx: Context) -> None:
 
 def run_static(ctx: Context) -> None:
     """FE static (issue 4): both loadcase sets in one call, one factorisation of the stiffness."""
-    run_static_fe = _require("static", "coaster_mj.fem.analysis", "run_static")
+    run_static_fe = _require("static", "coaster_mj.fem.drivers.static", "run_static")
     lc = ctx.stage_dir("loadcases")
     # the governing fields for ParaView: per set the loadcases of largest sigma and largest d
     run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
@@ -117,7 +117,7 @@ def run_static(ctx: Context) -> None:
 
 def run_modal(ctx: Context) -> None:
     """FE modal analysis (issue 6): modes with the static pilot constraints, mode-shape VTUs."""
-    run_modal_fe = _require("modal", "coaster_mj.fem.history", "run_modal")
+    run_modal_fe = _require("modal", "coaster_mj.fem.drivers.modal", "run_modal")
     run_modal_fe(ctx.work, ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size)
 
 
@@ -125,17 +125,27 @@ def run_transient(ctx: Context) -> None:
     """FE dynamics (issue 6) in the library's one call per ride: full transient of every
     configuration at the loadcase sampling step, mode superposition and mode acceleration with
     each mode count, their deviations from the full transient (Tables 3.7-3.8)."""
-    run_transient_fe = _require("transient", "coaster_mj.fem.history", "run_transient")
+    run_transient_fe = _require("transient", "coaster_mj.fem.drivers.transient", "run_transient")
     run_transient_fe(ctx.stage_dir("ride"), ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
                      mesh_size=ctx.settings.mesh_size, fatigue_file=ctx.input("fatigue"), plots=True,
-                     worst_field=True)
+                     worst_field=True, modal_dir=ctx.stage_dir("modal"))
 
 
 def run_fatigue(ctx: Context) -> None:
-    """Fatigue (issue 6): rainflow and Palmgren-Miner of each configuration's hot-spot history."""
-    run_fatigue_fe = _require("fatigue", "coaster_mj.fem.history", "run_fatigue")
-    run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full", fatigue_file=ctx.input("fatigue"))
+    """Fatigue (issue 6): rainflow and Palmgren-Miner of each configuration's hot-spot history,
+    and the margins (issue 14) on the ride's loads the transient ran on."""
+    run_fatigue_fe = _require("fatigue", "coaster_mj.fem.drivers.fatigue", "run_fatigue")
+    run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full", fatigue_file=ctx.input("fatigue"),
+                   ride_dir=ctx.stage_dir("ride"), vehicle=ctx.vehicle, mesh_size=ctx.settings.mesh_size)
+
+
+def run_fatigue_sweep(ctx: Context) -> None:
+    """Fatigue of the sweep's governing cases (their rides: sweep/governing)."""
+    run_fatigue_fe = _require("fatigue", "coaster_mj.fem.drivers.fatigue", "run_fatigue")
+    run_fatigue_fe(ctx.stage_dir("transient"), ctx.work, method="full", fatigue_file=ctx.input("fatigue"),
+                   ride_dir=ctx.stage_dir("sweep") / "governing", vehicle=ctx.vehicle,
+                   mesh_size=ctx.settings.mesh_size)
 
 
 CALIBRATED = "thesis_calibrated"
@@ -145,8 +155,8 @@ def run_calibrated(ctx: Context) -> None:
     """The beam calibrated to the thesis (issue 14: ``[beam_section.variants.thesis_calibrated]``)
     on the same loads as the default beam: static (both loadcase sets), modal, and the fatigue
     margins quasi-statically on the ride's histories, beside the default beam's figures."""
-    run_static_fe = _require("calibrated", "coaster_mj.fem.analysis", "run_static")
-    run_modal_fe = _require("calibrated", "coaster_mj.fem.history", "run_modal")
+    run_static_fe = _require("calibrated", "coaster_mj.fem.drivers.static", "run_static")
+    run_modal_fe = _require("calibrated", "coaster_mj.fem.drivers.modal", "run_modal")
     quasi_static_fatigue = _require("calibrated", "coaster_mj.fem.fatigue_margin", "quasi_static_fatigue")
     lc = ctx.stage_dir("loadcases")
     ctx.progress(0.0, "static")
@@ -238,7 +248,7 @@ def run_static_sweep(ctx: Context) -> None:
     """FE static (issue 4) of the sweep's envelope loadcases (conventional and optimized of the
     union of every case's load samples), as the pipeline's static stage solves the four
     configurations' sets."""
-    run_static_fe = _require("static", "coaster_mj.fem.analysis", "run_static")
+    run_static_fe = _require("static", "coaster_mj.fem.drivers.static", "run_static")
     env = ctx.stage_dir("sweep") / "envelope"
     run_static_fe([env / "conventional.csv", env / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
                   out=ctx.work, vtu="governing")
@@ -247,11 +257,11 @@ def run_static_sweep(ctx: Context) -> None:
 def run_transient_sweep(ctx: Context) -> None:
     """FE dynamics (issue 6) of the sweep's governing cases: their full rides (sweep/governing/
     config_<case>, a ride results directory) through the transient stage's own call."""
-    run_transient_fe = _require("transient", "coaster_mj.fem.history", "run_transient")
+    run_transient_fe = _require("transient", "coaster_mj.fem.drivers.transient", "run_transient")
     run_transient_fe(ctx.stage_dir("sweep") / "governing", ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
                      mesh_size=ctx.settings.mesh_size, fatigue_file=ctx.input("fatigue"), plots=True,
-                     worst_field=True)
+                     worst_field=True, modal_dir=ctx.stage_dir("modal"))
 
 
 def run_report_sweep(ctx: Context) -> None:
@@ -274,9 +284,12 @@ STAGES: list[Stage] = [
     Stage("static", "FE static (conventional, optimized)", run_static, ("loadcases",), ("vehicle",),
           ("mesh_size",)),
     Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal")),
-    Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride",),
+    # transient reads modal's modes.npz (reused when it belongs to the same beam system)
+    Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride", "modal"),
           ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
-    Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), ("fatigue",)),
+    # fatigue builds the beam for the margins' quasi-static stresses on the ride's loads
+    Stage("fatigue", "Fatigue (rainflow, Miner, margins)", run_fatigue, ("transient", "ride"),
+          ("vehicle", "fatigue"), ("mesh_size",)),
     Stage("calibrated", "Beam calibrated to the thesis: static, modal, fatigue", run_calibrated,
           ("loadcases", "ride"), ("vehicle", "fatigue"), ("mesh_size", "n_modal", "sample_dt", "configs")),
     Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle", "limits"),
@@ -300,8 +313,9 @@ SWEEP_STAGES: list[Stage] = [
           ("mesh_size",)),
     _BY_NAME["modal"],
     Stage("transient", "FE transient of the governing cases: full, MSUP, mode acceleration", run_transient_sweep,
-          ("sweep",), ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
-    _BY_NAME["fatigue"],
+          ("sweep", "modal"), ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
+    Stage("fatigue", "Fatigue of the governing cases (rainflow, Miner, margins)", run_fatigue_sweep,
+          ("transient", "sweep"), ("vehicle", "fatigue"), ("mesh_size",)),
 ]
 SWEEP_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_sweep, tuple(s.name for s in SWEEP_STAGES),
                      (), (), needs_all=False)

@@ -18,7 +18,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import on_time_grid, parquet_schema
+from coaster_mj.io import ParquetStream, on_time_grid
 
 JOINTS = ("pivot", "front", "rear")
 HINGES = ("fl", "fr", "rl", "rr")
@@ -80,15 +80,15 @@ class TimeseriesWriter:
         self.path = Path(path)
         self.names = list(units)
         self.index = {n: i for i, n in enumerate(self.names)}
-        self.schema = parquet_schema([(n, pa.float64()) for n in self.names], units, metadata,
-                                     base=self.path.parent)
         # the rows are taken every dt_out: t is written as k * dt_out at flush (the ride's own
         # time accumulates float error: 140.120000000305), so joins on t across files work
         self.t_col = self.index.get("t")
         self.t_step = float(metadata.get("dt_out") or 0.0)
         # no dictionary encoding: float columns of a simulation hardly repeat, and it doubled the
         # write time (10.5 vs 24 ms per 2000 rows of 150 columns, smaller files; measured)
-        self.writer = pq.ParquetWriter(self.path, self.schema, compression="zstd", use_dictionary=False)
+        self.stream = ParquetStream(self.path, [(n, pa.float64()) for n in self.names], units, metadata,
+                                    compression="zstd", use_dictionary=False)
+        self.schema = self.stream.schema
         self.buf = np.empty((rows_per_group, len(self.names)))
         self.n = 0
         self.rows = 0
@@ -107,13 +107,12 @@ class TimeseriesWriter:
         if self.n:
             if self.t_col is not None and self.t_step > 0:
                 self.buf[: self.n, self.t_col] = on_time_grid(self.buf[: self.n, self.t_col], self.t_step)
-            cols = [pa.array(self.buf[: self.n, i]) for i in range(len(self.names))]
-            self.writer.write_table(pa.Table.from_arrays(cols, schema=self.schema))
+            self.stream.write([self.buf[: self.n, i] for i in range(len(self.names))])
             self.n = 0
 
     def close(self) -> None:
         self.flush()
-        self.writer.close()
+        self.stream.close()
 
 
 def read_timeseries(path: str | Path):

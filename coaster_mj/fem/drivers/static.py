@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
+from coaster_mj.fem.beam_model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
 from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES, applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
+from coaster_mj.fem.stress import von_mises
+from coaster_mj.fem.vtk_io import write_pvd, write_vtu
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
 from coaster_mj.loads.loadcase_io import LoadcaseSet, read_loadcases
 
@@ -202,9 +204,6 @@ def write_fields(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: Stat
     them in order: displacement_m, displacement_magnitude_m, von_mises_pa at the nodes; field
     data loadcase_set_index (order of the files given), loadcase_id, the loadcase's maxima and
     governs_sigma / governs_disp. Returns what was written (for the summary)."""
-    from coaster_mj.fem.stress import von_mises
-    from coaster_mj.fem.vtk_io import write_pvd, write_vtu
-
     d = out / "vtu"
     d.mkdir()
     n = model.mesh.n_nodes

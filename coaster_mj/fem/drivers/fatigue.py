@@ -1,0 +1,149 @@
+"""``coaster-mj fem fatigue`` as a library call: fatigue of the beam's hot spot (thesis §5: recommended,
+not made in the thesis; EN 1993-1-9, ASTM E1049 rainflow, Palmgren-Miner).
+
+Reads the transient stage's per-step hot-spot stress streams (``config_N/steps_<method>.parquet``).
+Given the ride results as well, it adds the fatigue margins of issue 14 (utilisation, reserve
+factor, damage with and without the cut-off at the transient's hot spot and at the node of the
+largest quasi-static range, on the sampled and on the native steps): that work was done inside
+the transient stage before issue 15.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem import fatigue as fat
+from coaster_mj.fem import fatigue_margin as fm
+from coaster_mj.fem.factor import Factorization
+from coaster_mj.fem.history import LoadHistory, read_histories
+from coaster_mj.fem.system import DEFAULT_VEHICLE, STRESS_COMPONENTS, DynamicSystem, build_system
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+
+
+class MarginContext:
+    """What the margins of every configuration share: the beam's quasi-static stress per load
+    parameter (one factorisation of K) and the transient's sampling (dt, rear torque)."""
+
+    def __init__(self, transient_dir: Path, ride_dir, vpath: Path, mesh_size, variant, check_vehicle: bool,
+                 curve, fdef: dict):
+        tsum = json.loads((Path(transient_dir) / "summary.json").read_text())
+        self.dt, self.rear_torque = tsum.get("dt", "0.25"), tsum.get("rear_torque", "eq3.1")
+        self.ride_dir, self.vpath, self.check_vehicle = Path(ride_dir), vpath, check_vehicle
+        self.curve, self.fdef = curve, fdef
+        self.histories = {h.config: h for h in read_histories(ride_dir, self.dt, vpath, self.rear_torque,
+                                                              check_vehicle)}
+        _, self.system = build_system(vpath, mesh_size, variant)
+        # quasi-static stress per load parameter, as the transient's static shapes K^-1 B
+        self.static_stress = self.system.stress(Factorization(self.system.K).solve(
+            np.asarray(self.system.loads, float)))
+
+    def margin(self, config: int, hotspot_node: int, hotspot_stress: np.ndarray) -> dict:
+        if config not in self.histories:
+            raise CoasterError(f"{self.ride_dir}: no configuration {config} in the ride results "
+                               "the transient ran on")
+        return fatigue_margin(self.system, self.static_stress, self.histories[config], hotspot_node,
+                              hotspot_stress, self.curve, self.fdef, self.ride_dir, self.vpath,
+                              self.rear_torque, self.check_vehicle)
+
+    def inputs(self) -> dict[str, str]:
+        out = {self.vpath.name: file_hash(self.vpath)}
+        out.update({f"ride_config_{c}": file_hash(h.source) for c, h in self.histories.items()})
+        return out
+
+
+def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full",
+                measure: str | None = None, curve_name: str | None = None, fatigue_file=None,
+                rides_per_year: float | None = None, ride_dir=None, vehicle=None,
+                mesh_size: float | None = None, variant: str | None = None, check_vehicle: bool = True) -> dict:
+    """``coaster-mj fem fatigue``: rainflow + Miner of each configuration's hot-spot history.
+
+    With ``ride_dir`` (the ride results the transient ran on) also the fatigue margins of each
+    configuration (``configs.N.fatigue_margin``, :func:`fatigue_margin`): the beam of ``vehicle``
+    (``mesh_size``, ``variant``) is built for its quasi-static stresses, on the transient's
+    sampling step and rear-torque choice (read from its summary.json).
+    """
+    fdef = fat.fatigue_defaults(fatigue_file)        # the S-N file refused before any work
+    curve = fat.load_sn_curve(fatigue_file, curve_name)
+    tdir = Path(transient_dir)
+    vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    inputs = [tdir, *([fatigue_file] if fatigue_file else []), *([ride_dir, vpath] if ride_dir else [])]
+    claim_output_dir(out, "fem fatigue", inputs)   # before any work
+    files = sorted(tdir.glob(f"config_*/steps_{method}.parquet"))
+    if not files:
+        raise CoasterError(f"{tdir}: no config_N/steps_{method}.parquet (run 'coaster-mj fem transient' "
+                           f"with --method {method.split('-')[0]} first)")
+    measure = measure or fdef.get("stress_measure", "signed_von_mises")
+    rpy = float(rides_per_year if rides_per_year is not None else fdef.get("rides_per_year", 0.0))
+    if rpy < 0:
+        raise CoasterError(f"--rides-per-year must be >= 0 (got {rpy})")
+    margins = MarginContext(tdir, ride_dir, vpath, mesh_size, variant, check_vehicle, curve, fdef) \
+        if ride_dir is not None else None
+    results = {}
+    with atomic_output_dir(out, "fem fatigue", inputs) as tmp:
+        for f in files:
+            tab = pq.read_table(f)
+            cfg = f.parent.name.split("_")[-1]
+            missing = [f"hotspot_s{c}" for c in STRESS_COMPONENTS if f"hotspot_s{c}" not in tab.column_names]
+            if missing:
+                raise CoasterError(f"{f}: missing column(s) {', '.join(missing)}")
+            s = np.column_stack([tab.column(f"hotspot_s{c}").to_numpy() for c in STRESS_COMPONENTS])
+            r = fat.assess(s, curve, rpy, measure)
+            np.savetxt(tmp / f"cycles_config_{cfg}.csv", r.cycles, delimiter=",",
+                       header="range_pa,mean_pa,count", comments="")
+            md = tab.schema.metadata or {}
+            res = r.summary()
+            res["hotspot_node"] = int(md.get(b"hotspot_node", b"-1"))
+            if margins is not None:
+                res["fatigue_margin"] = margins.margin(int(cfg), res["hotspot_node"], s)
+            results[cfg] = res
+        worst = max(results, key=lambda c: results[c]["damage_per_cycle"])
+        summary = {"method": method, "curve": curve.name, "curve_source": curve.source,
+                   "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
+                   "delta_sigma_C_pa": curve.delta_sigma_C, "delta_sigma_D_pa": curve.delta_sigma_D,
+                   "delta_sigma_L_pa": curve.delta_sigma_L, "stress_measure": measure,
+                   "rides_per_year": rpy,
+                   "damage_per_cycle": {c: r["damage_per_cycle"] for c, r in results.items()},
+                   "worst_config": int(worst),
+                   "damage_per_year_worst": results[worst]["damage_per_year"],
+                   "cycles_to_failure_worst": results[worst]["cycles_to_failure"],
+                   "configs": results}
+        hashes = {f"config_{f.parent.name.split('_')[-1]}": file_hash(f) for f in files}
+        if margins is not None:
+            hashes.update(margins.inputs())
+        write_summary(tmp, summary, inputs=hashes)
+    return summary
+
+
+def fatigue_margin(system: DynamicSystem, static_stress: np.ndarray, h: LoadHistory, hotspot_node: int,
+                   hotspot_stress: np.ndarray, curve, fdef: dict, run_dir, vpath, rear_torque: str,
+                   check_vehicle: bool) -> dict:
+    """Issue 14 item 6 (coaster_mj.fem.fatigue_margin): utilisation, reserve factor and damage
+    with and without the cut-off, at the transient's peak-stress hot spot (its node and stress
+    history ``hotspot_stress`` (n, 6) from the transient's step stream) and at the node of the
+    largest quasi-static range, on this history's steps and on the ride's native steps."""
+    measure = fdef.get("stress_measure", "signed_von_mises")
+    rpy = float(fdef.get("rides_per_year", 0.0))
+    Y = np.asarray(h.q, float).T
+    node, rng, peak_node = fm.range_hotspot(static_stress, Y, system.stress_mask, measure)
+    S = static_stress.reshape(-1, 6, static_stress.shape[1])
+    native = read_histories(run_dir, "native", vpath, rear_torque, check_vehicle, [h.config])[0]
+    Yn = np.asarray(native.q, float).T
+    out = {"stress_measure": measure, "curve": curve.name, "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
+           "range_hotspot_node": node, "range_hotspot_point_m": system.points[node].tolist(),
+           "peak_stress_node_quasi_static": peak_node, "transient_hotspot_node": int(hotspot_node),
+           "dt_s": h.dt, "native_dt_s": native.dt,
+           "transient_hotspot": fm.assess_history(hotspot_stress, curve, rpy, measure),
+           "range_hotspot": fm.assess_history((S[node] @ Y).T, curve, rpy, measure),
+           "range_hotspot_native": fm.assess_history((S[node] @ Yn).T, curve, rpy, measure),
+           "transient_hotspot_native_quasi_static":
+               fm.assess_history((S[int(hotspot_node)] @ Yn).T, curve, rpy, measure)}
+    worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: out[k]["utilisation_D"])
+    out["governing"] = {k: out[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor",
+                                                   "damage_code", "damage_uncut")}
+    out["governing"]["history"] = worst
+    return out

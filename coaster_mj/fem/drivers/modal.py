@@ -1,0 +1,45 @@
+"""``coaster-mj fem modal`` as a library call: the beam's modes with the static pilot
+constraints (thesis §3.6.1, App. O.1: 13 modes below 1000 Hz, Fig. O.1).
+
+Besides the CSV and VTU output the result directory holds ``modes.npz`` (the modes with the
+system's key, :mod:`coaster_mj.fem.modal_io`), which the transient stage reuses.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from coaster_mj.fem.modal import ModalResult, modal_analysis
+from coaster_mj.fem.modal_io import save_modes, write_modes
+from coaster_mj.fem.system import DEFAULT_VEHICLE, DynamicSystem, build_system
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+
+
+def modal_summary(system: DynamicSystem, modal: ModalResult, wall: float) -> dict:
+    """summary.json content of a modal analysis."""
+    eff = modal.effective_mass
+    out = {"n_modes": modal.n_modes, "frequencies_hz": modal.freq_hz.tolist(), "labels": modal.labels,
+           "wall_s": wall, "n_dof": system.n, "n_nodes": system.n_nodes}
+    if eff is not None and system.total_mass:
+        out["effective_mass_fraction_cumulative"] = {
+            ch: float(eff[:, j].sum() / system.total_mass) for j, ch in enumerate(("a_x", "a_y", "a_z"))}
+    return out
+
+
+def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float | None = None,
+              mesh_size: float | None = None, variant: str | None = None, vtu: bool = True) -> dict:
+    """``coaster-mj fem modal``: modes of the beam with the static pilot constraints (§3.6.1)."""
+    vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    claim_output_dir(out, "fem modal", [vpath])   # before any work
+    _, system = build_system(vpath, mesh_size, variant)
+    t0 = time.perf_counter()
+    modal = modal_analysis(system, n_modes, f_max_hz)
+    wall = time.perf_counter() - t0
+    summary = modal_summary(system, modal, wall)
+    summary.update(build_s=system.meta["build_s"], mesh_size_m=system.meta["mesh_size_m"])
+    with atomic_output_dir(out, "fem modal", [vpath]) as tmp:
+        write_modes(tmp, system, modal, vtu=vtu)
+        save_modes(tmp, system, modal)
+        write_summary(tmp, summary, inputs={vpath.name: file_hash(vpath)})
+    return summary

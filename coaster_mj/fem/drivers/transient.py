@@ -1,0 +1,176 @@
+"""``coaster-mj fem transient`` as a library call: the ride's load history on the beam
+(thesis §3.5-§3.6, Tables 3.7-3.8 / O.1-O.2, Figs. 3.6 / 3.9).
+
+Per configuration: the full HHT-alpha / Newmark transient (Krylov or direct), mode
+superposition and mode acceleration with each mode count, their deviations from the full
+transient, the per-step streams (``config_N/steps_<method>.parquet``) and the hot spot's
+Miner damage per ride. The modes come from the modal stage when it ran on the same system.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.fem import fatigue as fat
+from coaster_mj.fem.drivers.modal import modal_summary
+from coaster_mj.fem.factor import Factorization
+from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.krylov import full_transient_krylov
+from coaster_mj.fem.modal import modal_analysis
+from coaster_mj.fem.modal_io import load_modes
+from coaster_mj.fem.msup import RecoveryShapes, deviation_table_markdown, deviations, mode_superposition
+from coaster_mj.fem.recording import write_fields, write_worst_field
+from coaster_mj.fem.system import DEFAULT_VEHICLE, build_system
+from coaster_mj.fem.transient import augmented, full_transient
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+from coaster_mj.plotting import pyplot
+
+METHODS = ("full", "msup", "msup-ma")
+
+
+def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
+                  methods=("full", "msup", "msup-ma"), modes=(3, 7, 10, 13), vehicle=None,
+                  mesh_size: float | None = None, variant: str | None = None, damping=None,
+                  alpha: float = 0.0, solver: str = "krylov", rear_torque: str = "eq3.1",
+                  configs: list[int] | None = None, fatigue_file=None, plots: bool = True,
+                  check_vehicle: bool = True, fields_every: int = 0, worst_field: bool = False,
+                  modal_dir: str | Path | None = None) -> dict:
+    """``coaster-mj fem transient``: full transient, MSUP and mode acceleration of every
+    configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2) and the hot spot's damage
+    per ride (the fatigue stage's margins are :func:`coaster_mj.fem.drivers.fatigue.run_fatigue`'s).
+
+    ``methods``, ``modes``: sequences (the CLI parses its comma lists). ``modal_dir``: the modal
+    stage's result directory; its ``modes.npz`` is reused when it belongs to this system and holds
+    enough modes (:func:`coaster_mj.fem.modal_io.load_modes`), else the modes are solved here.
+
+    ``fields_every`` > 0: also VTU fields of every that-many-th step of the reference method.
+    ``worst_field``: the reference method's field at its largest von Mises stress
+    (``config_N/field_worst_<step>.vtu`` and ``field_worst.pvd``; Krylov or modal solutions).
+    """
+    t_all = time.perf_counter()
+    methods = [str(m) for m in methods]
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise CoasterError(f"--method: '{bad[0]}' is not one of {', '.join(METHODS)}")
+    modes = sorted({int(k) for k in modes})
+    if solver not in ("krylov", "direct"):
+        raise CoasterError(f"--solver: '{solver}' is not 'krylov' or 'direct'")
+    vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
+    curve = fat.load_sn_curve(fatigue_file)        # every input file refused before any work
+    fdef = fat.fatigue_defaults(fatigue_file)
+    inputs = [run_dir, vpath, *([fatigue_file] if fatigue_file else [])]
+    claim_output_dir(out, "fem transient", inputs)   # before any work
+    histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
+    model, system = build_system(vpath, mesh_size, variant)
+    timings = {"build_s": system.meta["build_s"]}
+    modal = None
+    msup_methods = [m for m in methods if m != "full"]
+    if msup_methods:
+        if max(modes) > system.n:
+            raise CoasterError(f"--modes: {max(modes)} modes requested but the model has only "
+                               f"{system.n} degrees of freedom")
+        t0 = time.perf_counter()
+        modal = load_modes(modal_dir, system, max(modes)) if modal_dir is not None else None
+        timings["modes_reused"] = modal is not None
+        if modal is None:
+            modal = modal_analysis(system, max(modes))
+        timings["modal_s"] = time.perf_counter() - t0
+    factor = modal.factor if modal is not None else None
+    space = None
+    results: dict = {}
+    with atomic_output_dir(out, "fem transient", inputs) as tmp:
+        tables = []
+        for h in histories:
+            cdir = tmp / f"config_{h.config}"
+            cdir.mkdir()
+            meta = {"config": h.config, "source": str(h.source), "dt_s": h.dt}
+            B_aug, q_aug = augmented(system, h.q)
+            if factor is None:
+                t0 = time.perf_counter()
+                factor = Factorization(system.K)
+                timings["factor_s"] = time.perf_counter() - t0
+            shapes = RecoveryShapes(system, modal, B_aug, factor, R=None if space is None else space.R) \
+                if modal is not None else None
+            runs = {}
+            hotspot = shapes.hotspot(q_aug) if shapes is not None else None
+            if "full" in methods:
+                if solver == "krylov":
+                    r = full_transient_krylov(system, h.t, h.q, damping=damping, alpha=alpha, hotspot=hotspot,
+                                              recorder_path=cdir / "steps_full.parquet", meta=meta,
+                                              factor=factor, space=space,
+                                              static_shapes=None if shapes is None else shapes.R)
+                    space = r.space
+                else:
+                    r = full_transient(system, h.t, h.q, damping=damping, alpha=alpha, hotspot=hotspot,
+                                       recorder_path=cdir / "steps_full.parquet", meta=meta)
+                runs["full"] = r
+                hotspot = r.hotspot_node
+            for variant_ in msup_methods:
+                for k in modes:
+                    r = mode_superposition(system, modal, h.t, h.q, k, variant=variant_, damping=damping,
+                                           hotspot=hotspot, shapes=shapes, meta=meta,
+                                           recorder_path=cdir / f"steps_{variant_}-{k}.parquet")
+                    runs[r.name] = r
+                    hotspot = r.hotspot_node
+            ref = runs.get("full") or next(iter(runs.values()))
+            res = {"n_steps": h.n_steps, "dt_s": h.dt, "reference": ref.name,
+                   "wall_s": float(sum(r.wall_s for r in runs.values())),
+                   "sigma_vm_max_pa": float(ref.sigma_vm_max.max()), "disp_max_m": float(ref.disp_max.max()),
+                   "hotspot_node": ref.hotspot_node,
+                   "hotspot_point_m": system.points[ref.hotspot_node].tolist(),
+                   "methods": {name: r.summary() for name, r in runs.items()}}
+            if "full" in runs and len(runs) > 1:
+                rows = [deviations(runs["full"], r) for name, r in runs.items() if name != "full"]
+                res["deviations"] = rows
+                md = deviation_table_markdown(runs["full"], rows)
+                (cdir / "deviations.md").write_text(f"# Configuration {h.config}: deviation from the full "
+                                                    f"transient (Tables 3.7-3.8)\n\n" + md)
+                tables.append((h.config, md))
+            fr = fat.assess(ref.hotspot_stress, curve, float(fdef.get("rides_per_year", 0.0)),
+                            fdef.get("stress_measure", "signed_von_mises"))
+            res["fatigue"] = fr.summary()
+            res["fatigue_damage_per_cycle"] = fr.damage_per_cycle
+            if plots:
+                plot_history(cdir / "stress_history.png", runs, h.config)
+            if fields_every:
+                write_fields(cdir, system, ref, fields_every, config=h.config)
+            if worst_field:
+                res["worst_field"] = write_worst_field(cdir, system, ref, h.config)
+            results[str(h.config)] = res
+        if tables:
+            (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))
+        wall = time.perf_counter() - t_all
+        summary = {
+            "sigma_vm_max_pa": max(r["sigma_vm_max_pa"] for r in results.values()),
+            "disp_max_m": max(r["disp_max_m"] for r in results.values()),
+            "wall_s": wall, "methods": methods, "modes": modes, "dt": str(dt), "solver": solver,
+            "rear_torque": rear_torque, "hht_alpha": alpha,
+            "damping": None if damping is None else {"alpha_m": damping.alpha_m, "beta_k": damping.beta_k},
+            "fatigue_damage_per_cycle": {c: r["fatigue_damage_per_cycle"] for c, r in results.items()},
+            "n_dof": system.n, "timings": timings, "configs": results,
+        }
+        if modal is not None:
+            summary["modal"] = modal_summary(system, modal, timings["modal_s"])
+        inputs = {vpath.name: file_hash(vpath), **{f"config_{h.config}": file_hash(h.source) for h in histories}}
+        write_summary(tmp, summary, inputs=inputs)
+    return summary
+
+
+def plot_history(path: Path, runs: dict, config: int) -> None:
+    """Fig. 3.6 / 3.9: maximum von Mises stress and displacement vs time, full and MSUP."""
+    plt = pyplot()
+    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for name, r in runs.items():
+        style = {"lw": 1.6, "color": "k"} if name == "full" else {"lw": 0.8}
+        ax[0].plot(r.t, r.sigma_vm_max / 1e6, label=name, **style)
+        ax[1].plot(r.t, r.disp_max * 1e3, label=name, **style)
+    ax[0].set_ylabel("max von Mises [MPa]")
+    ax[1].set_ylabel("max displacement [mm]")
+    ax[1].set_xlabel("t [s]")
+    ax[0].set_title(f"Configuration {config}")
+    ax[0].legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
