@@ -122,7 +122,8 @@ def test_interrupt_keeps_finished_stages(tmp_path):
 
 def test_until_selects_dependencies():
     names = [s.name for s in select(stage_defs.STAGES, "fatigue")]
-    assert names == ["track", "model", "ride", "transient", "fatigue"]
+    # transient reads the modal stage's modes.npz (issue 15), so --until fatigue runs modal too
+    assert names == ["track", "model", "ride", "modal", "transient", "fatigue"]
     with pytest.raises(CoasterError, match="unknown stage 'nope'"):
         select(stage_defs.STAGES, "nope")
 

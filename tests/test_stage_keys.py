@@ -25,8 +25,9 @@ GRAPH = stage_defs.STAGES + [stage_defs.REPORT]
 
 # file (relative to the repository) -> the stages whose library opens it
 READERS = {
-    "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "calibrated",
-                                 "replay"},
+    # fatigue: it builds the beam for the margins' quasi-static stresses (issue 15: moved out of transient)
+    "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "fatigue",
+                                 "calibrated", "replay"},
     "models/friction.toml": {"ride"},
     "models/drag.toml": {"ride"},
     "models/control.toml": {"ride"},
@@ -45,7 +46,7 @@ READERS = {
 SWEEP = "models/sweeps/spinner_operating_cases.toml"
 SWEEP_GRAPH = stage_defs.SWEEP_STAGES + [stage_defs.SWEEP_REPORT]
 SWEEP_READERS = {
-    "models/spinning_car.toml": {"sweep", "static", "modal", "transient"},
+    "models/spinning_car.toml": {"sweep", "static", "modal", "transient", "fatigue"},
     "models/friction.toml": {"sweep"},
     "models/drag.toml": {"sweep"},
     "models/control.toml": {"sweep"},
