@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.stress import vm_space
@@ -130,8 +131,6 @@ class StepRecorder:
         for k, c in enumerate(STRESS_COMPONENTS):
             cols[f"hotspot_s{c}"] = self.tensor[idx, k]
         if self._writer is None:
-            import pyarrow as pa  # the column types only; pyarrow is loaded where a file is written
-
             self._writer = ParquetStream(
                 self.path, [(k, pa.int64() if v.dtype.kind == "i" else pa.float64()) for k, v in cols.items()],
                 STEP_UNITS, {"hotspot_node": self.hotspot, **self._meta})
