@@ -1,4 +1,4 @@
-"""Full transient analysis of the chassis beam and the per-step result stream (thesis §3.5, App. N).
+"""Direct HHT-alpha transient of the chassis beam and its shared step algebra (thesis §3.5, App. N).
 
 Direct time integration of M u'' + C u' + K u = f0 + B q(t) by the HHT-alpha method
 (Hilber, Hughes & Taylor 1977; alpha = 0 is Newmark's average acceleration, beta = 1/4,

@@ -66,6 +66,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     model, system = build_system(vpath, mesh_size, variant)
     timings = {"build_s": system.meta["build_s"]}
     modal = None
+    modes_reused = False
     msup_methods = [m for m in methods if m != "full"]
     if msup_methods:
         if max(modes) > system.n:
@@ -73,7 +74,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                                f"{system.n} degrees of freedom")
         t0 = time.perf_counter()
         modal = load_modes(modal_dir, system, max(modes)) if modal_dir is not None else None
-        timings["modes_reused"] = modal is not None
+        modes_reused = modal is not None
         if modal is None:
             modal = modal_analysis(system, max(modes))
         timings["modal_s"] = time.perf_counter() - t0
@@ -149,7 +150,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
             "rear_torque": rear_torque, "hht_alpha": alpha,
             "damping": None if damping is None else {"alpha_m": damping.alpha_m, "beta_k": damping.beta_k},
             "fatigue_damage_per_cycle": {c: r["fatigue_damage_per_cycle"] for c, r in results.items()},
-            "n_dof": system.n, "timings": timings, "configs": results,
+            "n_dof": system.n, "modes_reused": modes_reused, "timings": timings, "configs": results,
         }
         if modal is not None:
             summary["modal"] = modal_summary(system, modal, timings["modal_s"])
