@@ -21,6 +21,7 @@ import bisect
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -121,10 +122,24 @@ class DragModel:
         """Chassis + bogies drag magnitude [N] (eq. 2.6, constant C_D and A)."""
         return drag_force(v, self.cd_chassis, self.area_chassis, self.rho)
 
-    def kernel_args(self) -> tuple:
+    def kernel_args(self) -> DragTable:
         """The arguments of :func:`drag_forces` before the speeds and angle."""
-        return (self.cd_0.xa, self.cd_0.ca, self.cd_90.xa, self.cd_90.ca, self.area.xa, self.area.ca,
-                self.rho, self.cd_chassis, self.area_chassis)
+        return DragTable(self.cd_0.xa, self.cd_0.ca, self.cd_90.xa, self.cd_90.ca, self.area.xa, self.area.ca,
+                         self.rho, self.cd_chassis, self.area_chassis)
+
+
+class DragTable(NamedTuple):
+    """The drag tables and constants as :func:`drag_forces` takes them (its first arguments)."""
+
+    x0: np.ndarray          # C_D at 0 deg: knots, cubic coefficients
+    c0: np.ndarray
+    x90: np.ndarray         # C_D at 90 deg
+    c90: np.ndarray
+    xa: np.ndarray          # frontal area over the angle
+    ca: np.ndarray
+    rho: float
+    cd_chassis: float
+    area_chassis: float
 
 
 def drag_force(v, cd, area, rho=1.2):

@@ -19,6 +19,9 @@ docs/interfaces.md, section Simulation.
 
 from __future__ import annotations
 
+import ctypes
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 from numba import types as nb_types
@@ -28,7 +31,8 @@ from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim import mjc
 from coaster_mj.sim.constraints import RailAnchors, place_car
 from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, accumulate_stage, wheel_normals
-from coaster_mj.vehicle.mjcf import build_model
+from coaster_mj.sim.ride_kernels import ride_state
+from coaster_mj.vehicle.mjcf import build_model, model_xml
 
 _W = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)     # RK4 weights
 _C = (0.0, 0.5, 0.5, 1.0)                            # RK4 stage offsets
@@ -61,6 +65,35 @@ def guard_error(code: int, sim) -> SimulationError:
         return SimulationError(f"{where}: follower {viol * 1e3:.2f} mm off its rail (limit "
                                f"{sim.max_drift * 1e3:.1f} mm; {what})")
     return SimulationError(f"{where}: {what}")
+
+
+class StepArrays(NamedTuple):
+    """What :func:`rk4_step` works on, built once per :class:`Simulation`: MuJoCo's function
+    addresses and model / data pointers, views into mjData (valid for its lifetime) and the
+    step's scratch arrays. A NamedTuple: numba passes it to a kernel as one struct."""
+
+    forward_skip: int           # mj_forwardSkip
+    integrate_pos: int          # mj_integratePos
+    rne_post_constraint: int    # mj_rnePostConstraint
+    m: int                      # mjModel*
+    d: int                      # mjData*
+    dt: float
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
+    q0: np.ndarray              # the step's start state
+    v0: np.ndarray
+    acc: np.ndarray             # (4, nv) stage accelerations
+    vel: np.ndarray             # (4, nv) stage velocities
+    efcs: np.ndarray            # (4, 16) stage rail-row forces
+    vsum: np.ndarray            # weighted mean velocity
+    sign: np.ndarray            # (8, 2) side of each row's anchor (RailAnchors.sign)
+    ff: np.ndarray              # (8, 2) the step's follower reactions (out)
+    guard: np.ndarray           # mjc.guard_of
+    warn: np.ndarray            # MuJoCo's warning counters (live view)
+    warn0: np.ndarray           # their values at the placement
+    qfrc_smooth: np.ndarray
+    qacc_smooth: np.ndarray
 
 
 class StepContext:
@@ -203,6 +236,11 @@ class Simulation:
         self.views = mjc.data_views(d)
         self.warn0 = np.zeros_like(d.warning.number)
         self._guard = np.zeros(3, dtype=np.int64)
+        self.kernel = StepArrays(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr,
+                                 self._d_addr, self.dt, self._qpos, self._qvel, self._qacc, self._q0, self._v0,
+                                 self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
+                                 self.follower_forces, self._guard, self._warn, self.warn0, self._qfrc_smooth,
+                                 self._qacc_smooth)
         self.compiled_callback = None     # (address, params) of Simulation.add_compiled_callback
         self._beam_com_x = float(vehicle.bodies["beam"].com[0])
         self._follower_x = np.array([f.point[0] for f in vehicle.followers()])
@@ -306,11 +344,7 @@ class Simulation:
         # compiled kernel calling MuJoCo's C functions (mjc.py); ``efc_force`` keeps its place
         # in the arena over the step: the model has no contacts, limits or friction loss, so
         # every stage makes the same 16 rows (checked after every stage, mjc.stage_fault).
-        fault = rk4_step(mjc.FORWARD_SKIP, mjc.INTEGRATE_POS, mjc.RNE_POST_CONSTRAINT, self._m_addr,
-                         self._d_addr, self.dt, self._qpos, self._qvel, self._qacc, d.efc_force, self._q0,
-                         self._v0, self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
-                         self.follower_forces, want_loads, self._guard, self._warn, self.warn0,
-                         self._qfrc_smooth, self._qacc_smooth, *ext.args, *ext.out)
+        fault = rk4_step(self.kernel, d.efc_force, want_loads, ext.args, ext.out)
         if fault:
             raise guard_error(fault, self)
         d.time = t0 + self.dt
@@ -331,9 +365,6 @@ class Simulation:
 
     def _call_compiled(self) -> None:
         """The compiled callback from Python (the ride's loop calls it inside numba)."""
-        import ctypes
-
-        from coaster_mj.sim.ride_kernels import ride_state
         d, ix = self.data, self.index
         st = self._cb_state
         offset = self._beam_com_x - float(self._follower_x.mean())
@@ -359,7 +390,6 @@ class Simulation:
         """Stand-alone MJCF text of this vehicle and track (geoms, rails, keyframe ``start`` at
         s0, default the current s) for ``model.xml``: the simulation's own model has no geoms
         and anchors 1e5 m away that 6-digit MJCF text cannot carry (vehicle.mjcf.model_xml)."""
-        from coaster_mj.vehicle.mjcf import model_xml
         return model_xml(self.vehicle, self.track, self.config, self.s if s0 is None else s0)
 
     # -- diagnostics -------------------------------------------------------------------------
@@ -383,20 +413,19 @@ class Simulation:
 
 
 @njit
-def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, qvel, qacc, efc, q0, v0,
-             acc, vel, efcs, vsum, sign, ff, loads, guard, warn, warn0, qfrc_smooth, qacc_smooth,
-             cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos, site_xmat, qpos_l, mocap,
-             xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib, sites, followers, q_rear, inertia, gravity,
-             out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
+def rk4_step(k, efc, loads, la, lo):
     """Stages 2-4 of the classical RK4 step and its update, stage 1 being in mjData already.
+
+    ``k``: the :class:`StepArrays` of the simulation; ``efc``: the view of ``efc_force`` the
+    step reads (its 16 rail rows); ``la``, ``lo``: the loads' :class:`~coaster_mj.sim.kinematics.LoadArrays`
+    and this step's :class:`~coaster_mj.sim.kinematics.LoadOut`.
 
     Stage i starts from q0 (+) c_i dt vel[i-1], v0 + c_i dt acc[i-1] (c = 0, 1/2, 1/2, 1;
     positions through ``mj_integratePos``, quaternions included), as MuJoCo's own RK4; the
     step applies the weighted means (1, 2, 2, 1)/6 of the stage velocities, accelerations and
     row forces. The follower reactions ``ff`` (8, 2): row force f acts along d(length)/dq,
     i.e. on the follower -sign f along the rail normal. ``loads``: add every stage's loads
-    (``mj_rnePostConstraint`` + :func:`accumulate_stage` with the arguments from ``cacc`` on;
-    explicit, not ``*args``: numba's dispatcher types a star-argument tuple in Python, 0.3 ms).
+    (``mj_rnePostConstraint`` + :func:`accumulate_stage` into ``lo``).
 
     Every stage, the first included, is checked by :func:`mjc.stage_fault` (row count, place
     of efc_force, MuJoCo's warning counters ``warn`` against ``warn0``, NaN or huge values); on
@@ -404,6 +433,8 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
     goes back to the step's start (q0, v0) and the fault code is returned with the stage in
     bits 40-47; 0 otherwise.
     """
+    m, d, dt = k.m, k.d, k.dt
+    qpos, qvel, qacc, q0, v0, acc, vel, efcs, vsum = k.qpos, k.qvel, k.qacc, k.q0, k.v0, k.acc, k.vel, k.efcs, k.vsum
     nv = qvel.shape[0]
     nr = efcs.shape[1]
     copy_into(q0, qpos)
@@ -412,11 +443,11 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
         if i > 0:
             c = _C[i] * dt
             copy_into(qpos, q0)
-            mjc.call_mppd(integrate_pos, m, qpos.ctypes.data, vel[i - 1].ctypes.data, c)
-            for k in range(nv):
-                qvel[k] = v0[k] + c * acc[i - 1, k]
-            mjc.call_mdii(forward_skip, m, d, mjc.STAGE_NONE, 0)
-        fault = mjc.stage_fault(guard, efc, warn, warn0, qpos, qvel, qfrc_smooth, qacc_smooth, qacc)
+            mjc.call_mppd(k.integrate_pos, m, qpos.ctypes.data, vel[i - 1].ctypes.data, c)
+            for j in range(nv):
+                qvel[j] = v0[j] + c * acc[i - 1, j]
+            mjc.call_mdii(k.forward_skip, m, d, mjc.STAGE_NONE, 0)
+        fault = mjc.stage_fault(k.guard, efc, k.warn, k.warn0, qpos, qvel, k.qfrc_smooth, k.qacc_smooth, qacc)
         if fault:
             copy_into(qpos, q0)
             copy_into(qvel, v0)
@@ -425,17 +456,15 @@ def rk4_step(forward_skip, integrate_pos, rne_post_constraint, m, d, dt, qpos, q
         copy_into(acc[i], qacc)
         copy_into(efcs[i], efc)
         if loads:
-            mjc.call_md(rne_post_constraint, m, d)
-            accumulate_stage(_W[i], i == 0, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com,
-                             site_xpos, site_xmat, qpos_l, mocap, xfrc, beam, tree, jc, jp, rot, rot_mass, sel,
-                             ib, sites, followers, q_rear, inertia, gravity, out_j, out_spec, out_al, out_pmp,
-                             out_beam, out_fw, out_theta)
-    for k in range(nv):
-        vsum[k] = _W[0] * vel[0, k] + _W[1] * vel[1, k] + _W[2] * vel[2, k] + _W[3] * vel[3, k]
+            mjc.call_md(k.rne_post_constraint, m, d)
+            accumulate_stage(_W[i], i == 0, efc, la, lo)
+    for j in range(nv):
+        vsum[j] = _W[0] * vel[0, j] + _W[1] * vel[1, j] + _W[2] * vel[2, j] + _W[3] * vel[3, j]
     copy_into(qpos, q0)
-    mjc.call_mppd(integrate_pos, m, qpos.ctypes.data, vsum.ctypes.data, dt)
-    for k in range(nv):
-        qvel[k] = v0[k] + dt * (_W[0] * acc[0, k] + _W[1] * acc[1, k] + _W[2] * acc[2, k] + _W[3] * acc[3, k])
+    mjc.call_mppd(k.integrate_pos, m, qpos.ctypes.data, vsum.ctypes.data, dt)
+    for j in range(nv):
+        qvel[j] = v0[j] + dt * (_W[0] * acc[0, j] + _W[1] * acc[1, j] + _W[2] * acc[2, j] + _W[3] * acc[3, j])
+    ff, sign = k.ff, k.sign
     for j in range(nr):
         f = _W[0] * efcs[0, j] + _W[1] * efcs[1, j] + _W[2] * efcs[2, j] + _W[3] * efcs[3, j]
         ff[j // 2, j % 2] = -f * sign[j // 2, j % 2]

@@ -10,12 +10,60 @@ stage (§2.8 validations).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 
+from coaster_mj.constants import GRAVITY_WORLD
 from coaster_mj.jit import copy_into, njit
 
-GRAVITY = np.array([0.0, 0.0, -9.80665])
+GRAVITY = np.array(GRAVITY_WORLD)
+
+
+class LoadArrays(NamedTuple):
+    """What :func:`accumulate_stage` reads: views into one mjData (fixed for its lifetime) and
+    the model's indices, built once by :meth:`LoadExtractor.bind`. A NamedTuple: numba passes
+    it to a kernel as one struct (no per-field cost inside compiled code)."""
+
+    cacc: np.ndarray
+    cfrc: np.ndarray            # cfrc_int
+    cvel: np.ndarray
+    xipos: np.ndarray
+    xpos: np.ndarray
+    xmat: np.ndarray
+    ximat: np.ndarray
+    subtree_com: np.ndarray
+    site_xpos: np.ndarray
+    site_xmat: np.ndarray
+    qpos: np.ndarray
+    mocap: np.ndarray           # mocap_pos: the rail anchors
+    xfrc: np.ndarray            # xfrc_applied
+    beam: int
+    tree: np.ndarray            # bodies of the car's tree
+    jc: np.ndarray              # joint child bodies
+    jp: np.ndarray              # joint parent bodies
+    rot: np.ndarray             # rotating part: gondola, passengers
+    rot_mass: np.ndarray
+    sel: np.ndarray             # tree index of the rotating bodies
+    ib: int                     # tree index of the beam
+    sites: np.ndarray           # joint_pivot site, then the PMP sites
+    followers: np.ndarray       # follower sites
+    q_rear: int
+    inertia: np.ndarray         # body_inertia of the tree
+    gravity: np.ndarray
+
+
+class LoadOut(NamedTuple):
+    """One step's load blocks (views into its flat array, LoadExtractor.layout order)."""
+
+    joint: np.ndarray
+    spec_acc: np.ndarray
+    alpha: np.ndarray
+    pmp: np.ndarray
+    beam: np.ndarray
+    follower_world: np.ndarray
+    theta: np.ndarray
 
 
 class StepLoads:
@@ -124,19 +172,20 @@ class LoadExtractor:
 
     def bind(self, d: mujoco.MjData) -> None:
         """The kernel's fixed arguments: views into d (fixed for its lifetime) and the indices."""
-        self.args = (d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat, d.subtree_com,
-                     d.site_xpos, d.site_xmat, d.qpos, d.mocap_pos, d.xfrc_applied, self.beam, self.tree,
-                     self.j_child, self.j_parent, self.rot, self.rot_mass, self._sel, self._ib, self.sites,
-                     self.followers, self.q_rear, self.inertia, GRAVITY)
+        self.args = LoadArrays(d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat, d.subtree_com,
+                               d.site_xpos, d.site_xmat, d.qpos, d.mocap_pos, d.xfrc_applied, self.beam, self.tree,
+                               self.j_child, self.j_parent, self.rot, self.rot_mass, self._sel, self._ib, self.sites,
+                               self.followers, self.q_rear, self.inertia, GRAVITY)
         self.begin()
 
     def begin(self) -> None:
         """Fresh arrays for a step (a StepLoads handed out keeps its own)."""
         self.flat = flat = np.empty(self._size)
-        self.out, k = [], 0
+        out, k = [], 0
         for shp, n in zip(self._shapes, self._sizes, strict=True):
-            self.out.append(flat[k:k + n].reshape(shp))
+            out.append(flat[k:k + n].reshape(shp))
             k += n
+        self.out = LoadOut(*out)
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
         return StepLoads(t, follower_forces.copy(), self.flat, self)
@@ -158,11 +207,9 @@ def _rot_t_add(R, v, out, scale):
 
 
 @njit
-def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, subtree_com, site_xpos,
-                     site_xmat, qpos, mocap, xfrc, beam, tree, jc, jp, rot, rot_mass, sel, ib,
-                     sites, followers, q_rear, inertia, gravity,
-                     out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta):
-    """Loads of one RK4 stage added with weight w (``first``: the outputs start from zero).
+def accumulate_stage(w, first, efc, la, lo):
+    """Loads of one RK4 stage added with weight w into ``lo`` (:class:`LoadOut`; ``first``: the
+    outputs start from zero), from the rail rows' forces ``efc`` and ``la`` (:class:`LoadArrays`).
 
     MuJoCo's ``cacc`` and ``cfrc_int`` are spatial (rotation first) about the subtree CoM c of
     the root; ``cacc`` carries the gravity offset, so its linear part is a specific force.
@@ -176,6 +223,12 @@ def accumulate_stage(w, first, efc, cacc, cfrc, cvel, xipos, xpos, xmat, ximat, 
     - PMP specific force in the seat frame (site on the gondola);
     - follower reactions as world vectors: row force along (p - anchor) / |p - anchor|.
     """
+    cacc, cfrc, cvel, xipos, xpos, xmat, ximat = la.cacc, la.cfrc, la.cvel, la.xipos, la.xpos, la.xmat, la.ximat
+    subtree_com, site_xpos, site_xmat, qpos, mocap, xfrc = (la.subtree_com, la.site_xpos, la.site_xmat, la.qpos,
+                                                            la.mocap, la.xfrc)
+    beam, tree, jc, jp, rot, rot_mass, sel, ib = la.beam, la.tree, la.jc, la.jp, la.rot, la.rot_mass, la.sel, la.ib
+    sites, followers, q_rear, inertia, gravity = la.sites, la.followers, la.q_rear, la.inertia, la.gravity
+    out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta = lo
     if first:
         out_j.fill(0.0)
         out_spec.fill(0.0)

@@ -14,10 +14,9 @@ import math
 
 import numpy as np
 
+from coaster_mj.constants import G0
 from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim.friction import wheel_bearing_resistance, wheel_rolling_coeff
-
-G = 9.80665
 
 
 @njit
@@ -53,7 +52,7 @@ def ride_state(fs, length, closed, s_offset, xmat, qpos, qvel, cvel, xipos, subt
     out[1] = R[0] * qvel[dof_base] + R[3] * qvel[dof_base + 1] + R[6] * qvel[dof_base + 2]
     out[2] = qpos[q_pivot]
     out[3] = qvel[dof_pivot]
-    out[4] = -G * R[6]
+    out[4] = -G0 * R[6]
     out[5] = w[3] + w[1] * r2 - w[2] * r1
     out[6] = w[4] + w[2] * r0 - w[0] * r2
     out[7] = w[5] + w[0] * r1 - w[1] * r0

@@ -22,14 +22,24 @@ RK4 (ride step 126 us against 52 us for ``mj_step``, issue 19).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import mujoco
 import numpy as np
 
+from coaster_mj.errors import CoasterError
 from coaster_mj.jit import njit
 from coaster_mj.sim import mjc
 from coaster_mj.sim.control import C_DONE, C_F, C_T, C_VREF, control_update
-from coaster_mj.sim.drag import drag_forces
-from coaster_mj.sim.engine import rk4_step
-from coaster_mj.sim.friction import pivot_moment_scalar, wheel_bearing_coeffs
+from coaster_mj.sim.drag import DragTable, drag_forces
+from coaster_mj.sim.engine import guard_error, rk4_step
+from coaster_mj.sim.friction import (
+    WHEEL_TYPES,
+    bearing_vector,
+    lubrication_vector,
+    pivot_moment_scalar,
+    wheel_bearing_coeffs,
+)
 from coaster_mj.sim.kinematics import StepLoads
 from coaster_mj.sim.ride_kernels import (
     add_wind_forces,
@@ -72,59 +82,142 @@ N_RS = 30
  O_DRIFT, O_BEAM_FX, O_BEAM_FY, O_BEAM_FZ, O_BEAM_WX, O_BEAM_WY, O_BEAM_WZ) = range(25)
 
 
+# -- the kernels' arguments: NamedTuples of arrays, built once per ride (RideLoop) and passed
+# to the compiled functions as one struct each (numba: no per-field cost in compiled code)
+class RideViews(NamedTuple):
+    """MuJoCo's function addresses and the mjData / mjModel views the ride reads and writes
+    (valid for the data's lifetime), beside the engine's :class:`~coaster_mj.sim.engine.StepArrays`."""
+
+    fwd_position: int           # mj_fwdPosition
+    fwd_velocity: int           # mj_fwdVelocity
+    energy_pos: int             # mj_energyPos
+    energy_vel: int             # mj_energyVel
+    time: np.ndarray            # (1,) view of d.time (mjc.data_views)
+    efc: np.ndarray             # efc_force (its 16 rail rows)
+    efc_pos: np.ndarray
+    xfrc: np.ndarray            # xfrc_applied
+    qfrc: np.ndarray            # qfrc_applied
+    site_xpos: np.ndarray
+    xipos: np.ndarray
+    xmat: np.ndarray
+    cvel: np.ndarray
+    subtree_com: np.ndarray
+    energy: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    mocap_pos: np.ndarray
+    eq_data: np.ndarray         # model.eq_data: the rows' length targets
+
+
+class RailArrays(NamedTuple):
+    """The anchor re-placement's arrays (:class:`coaster_mj.vehicle.rails.RailAnchors`, place_anchors)."""
+
+    c: np.ndarray               # rail spline coefficients
+    rail: np.ndarray            # rail of each follower
+    site: np.ndarray            # follower sites
+    s: np.ndarray               # follower s (in place)
+    ds: np.ndarray              # last advance of s (warm start)
+    len0: np.ndarray
+    point: np.ndarray
+    normals: np.ndarray
+    sign: np.ndarray
+
+
+class RideArrays(NamedTuple):
+    """The ride physics' settings, state and scratch (RideForces' arrays, shared in place)."""
+
+    iv: np.ndarray              # integer settings (I_*)
+    ic: np.ndarray              # integer counters (K_*)
+    fv: np.ndarray              # float settings (F_*)
+    rs: np.ndarray              # float ride state (R_*)
+    fs_anchor: np.ndarray       # follower s at the last re-anchoring
+    csite: np.ndarray           # wheel contact sites
+    pbody: np.ndarray           # body whose velocity each force point has
+    pbody_force: np.ndarray     # body each point force acts on
+    hold: np.ndarray            # its row among holder_ids
+    holder_ids: np.ndarray
+    P: np.ndarray               # force points (world)
+    vel: np.ndarray             # their velocities
+    vel_ref: np.ndarray         # ... at the last refresh
+    st: np.ndarray              # ride_state (11,)
+    Gm: np.ndarray              # wheel assignment matrix
+    mu1: np.ndarray
+    A: np.ndarray               # bearing coefficients per wheel
+    B: np.ndarray
+    brgs: np.ndarray            # bearing vectors per wheel type
+    radius: np.ndarray
+    lub: np.ndarray
+    tidx: np.ndarray            # wheel type index
+    pivot_brg: np.ndarray
+    N: np.ndarray               # wheel loads
+    mu: np.ndarray
+    Frr: np.ndarray
+    Fbr: np.ndarray
+    c_rr: np.ndarray
+    c_br: np.ndarray
+    AFT: np.ndarray             # held wrench per holder body
+    is_run: np.ndarray
+    is_guide: np.ndarray
+    pair: np.ndarray
+    fstats: np.ndarray
+    cs: np.ndarray              # controller state (control.C_*)
+    sec: np.ndarray             # section table
+    kctl: np.ndarray            # controller gains
+    drag: DragTable
+    k_bearing: np.ndarray       # operating factors (issue 18)
+    wind: np.ndarray
+    w_air: np.ndarray           # air velocity of the held drag
+    beam_x: np.ndarray          # a row's beam columns (6,)
+    slide_q: np.ndarray         # prismatic followers' qpos addresses
+    slide_lo: np.ndarray
+    slide_hi: np.ndarray
+
+
+class RowArrays(NamedTuple):
+    """The writers' row buffers and where each value goes (timeseries / bodies.parquet)."""
+
+    rows: np.ndarray
+    cols: np.ndarray            # O_* -> column
+    col_n: np.ndarray
+    col_frr: np.ndarray
+    col_fbr: np.ndarray
+    load_cols: np.ndarray       # loads columns ...
+    load_src: np.ndarray        # ... and their place in the step's flat loads
+    flat: np.ndarray            # the flat loads array behind LoadOut
+    body_rows: np.ndarray
+    pose_ids: np.ndarray
+    col_slide: np.ndarray
+
+
 @njit
-def ride_steps(n_max, resume, split, fns, m, d, views_time,
-               # guards (mjc.guard_of, the warning counters and their values at the placement)
-               guard, warnings, warn0, qfrc_smooth, qacc_smooth,
-               # engine arrays
-               qpos, qvel, qacc, efc, efc_pos, xfrc, qfrc, site_xpos, xipos, xmat, cvel, subtree_com, energy,
-               xpos, xquat, mocap_pos, eq_data, q0, v0, acc, vel4, efcs, vsum, ff,
-               # rails
-               rail_c, rail_rail, rail_site, rail_s, rail_ds, rail_len0, rail_point, rail_normals, rail_sign,
-               # loads (LoadExtractor.args and .out, and the flat array behind .out)
-               cacc, cfrc, x_ximat, site_xmat, l_beam, l_tree, l_jc, l_jp, l_rot, l_rot_mass, l_sel, l_ib, l_sites,
-               l_followers, l_q_rear, l_inertia, l_gravity, out_j, out_spec, out_al, out_pmp, out_beam, out_fw,
-               out_theta, flat,
-               # ride
-               iv, ic, fv, rs, fs_anchor, csite, pbody, pbody_force, hold, holder_ids, P, pvel, pvel_ref, st,
-               Gm, mu1, A, B, brgs, radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT,
-               is_run, is_guide, pair, fstats, cs, sec, kctl, drag_x0, drag_c0, drag_x90, drag_c90, drag_xa,
-               drag_ca, rho, cd_ch, area_ch,
-               # rows
-               rows, cols, col_n, col_frr, col_fbr, load_cols, load_src, body_rows, pose_ids,
-               # operating factors (issue 18), the beam's and the sliders' row columns (issue 14)
-               k_bearing, wind, w_air, beam_x, slide_q, slide_lo, slide_hi, col_slide, user_params):
+def ride_steps(n_max, resume, split, k, la, lo, dv, rails, r, w, user_params):
     """Up to n_max ride steps (see the module docstring); returns a code (DONE_STEPS, RIDE_DONE,
     BUFFER_FULL, SPLIT, a guard code, STALL_BASE + stall code). ``resume``: the previous call
-    returned SPLIT, the step goes on after its forces."""
+    returned SPLIT, the step goes on after its forces. ``k``: the engine's StepArrays; ``la``,
+    ``lo``: the loads' LoadArrays and LoadOut; ``dv``: RideViews; ``rails``: RailArrays; ``r``:
+    RideArrays; ``w``: RowArrays; ``user_params``: the compiled callback's parameters."""
+    iv, ic, fv, rs = r.iv, r.ic, r.fv, r.rs
     dt = fv[F_DT]
     for _ in range(n_max):
         if not resume:
             # --- engine: re-anchor the rails, clear the last step's forces, stage 1 ---
             if ic[K_SINCE] >= iv[I_REANCHOR]:
-                place_anchors(rail_c, fv[F_RAIL_H], fv[F_RAIL_L], iv[I_CLOSED] != 0, rail_rail, site_xpos,
-                              rail_site, rail_s, rail_ds, ic[K_WARM] != 0, 1, fv[F_KMIN], rail_len0, rail_point,
-                              rail_normals, rail_sign, mocap_pos, eq_data)
+                place_anchors(rails.c, fv[F_RAIL_H], fv[F_RAIL_L], iv[I_CLOSED] != 0, rails.rail, dv.site_xpos,
+                              rails.site, rails.s, rails.ds, ic[K_WARM] != 0, 1, fv[F_KMIN], rails.len0,
+                              rails.point, rails.normals, rails.sign, dv.mocap_pos, dv.eq_data)
                 ic[K_WARM] = 1
                 ic[K_SINCE] = 0
             ic[K_SINCE] += 1
             if ic[K_APPLIED]:
-                xfrc.fill(0.0)
-                qfrc.fill(0.0)
+                dv.xfrc.fill(0.0)
+                dv.qfrc.fill(0.0)
                 ic[K_APPLIED] = 0
-            mjc.call_md(fns[0], m, d)
-            mjc.call_md(fns[1], m, d)
-            code = mjc.position_fault(guard, efc, warnings, warn0, qpos, qvel, efc_pos, fv[F_MAX_DRIFT])
+            mjc.call_md(dv.fwd_position, k.m, k.d)
+            mjc.call_md(dv.fwd_velocity, k.m, k.d)
+            code = mjc.position_fault(k.guard, dv.efc, k.warn, k.warn0, k.qpos, k.qvel, dv.efc_pos, fv[F_MAX_DRIFT])
             if code != 0:
                 return code
-            code = ride_forces(fns, m, d, views_time[0], dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, qfrc,
-                               site_xpos, xipos, xmat, cvel, subtree_com, energy, efc_pos, xpos, xquat, ff,
-                               csite, pbody, pbody_force, hold, holder_ids, P, pvel, pvel_ref, st, Gm, mu1, A, B,
-                               brgs, radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT, is_run,
-                               is_guide, pair, fstats, cs, sec, kctl, drag_x0, drag_c0, drag_x90, drag_c90,
-                               drag_xa, drag_ca, rho, cd_ch, area_ch, rows, cols, col_n, col_frr, col_fbr,
-                               body_rows, pose_ids, k_bearing, wind, w_air, beam_x, slide_q, slide_lo, slide_hi,
-                               col_slide)
+            code = ride_forces(k, dv, r, w, dv.time[0], dt)
             if code != 0:
                 return code
             ic[K_APPLIED] = 1
@@ -132,38 +225,34 @@ def ride_steps(n_max, resume, split, fns, m, d, views_time,
                 return SPLIT
         resume = False
         if iv[I_USER_CB] != 0:
-            mjc.call_dpppp(iv[I_USER_CB], views_time[0], st.ctypes.data, xfrc.ctypes.data, qfrc.ctypes.data,
+            mjc.call_dpppp(iv[I_USER_CB], dv.time[0], r.st.ctypes.data, dv.xfrc.ctypes.data, dv.qfrc.ctypes.data,
                            user_params.ctypes.data)
         # --- engine: the acceleration stage, stages 2-4, the update, the loads ---
-        mjc.call_mdii(fns[2], m, d, mjc.STAGE_VEL, 0)
+        mjc.call_mdii(k.forward_skip, k.m, k.d, mjc.STAGE_VEL, 0)
         le = iv[I_LOADS_EVERY]
         want = ic[K_FORCE_LOADS] != 0 or (le > 0 and ic[K_STEPS] % le == 0)
-        t0 = views_time[0]
-        code = rk4_step(fns[2], fns[3], fns[4], m, d, dt, qpos, qvel, qacc, efc, q0, v0, acc, vel4, efcs, vsum,
-                        rail_sign, ff, want, guard, warnings, warn0, qfrc_smooth, qacc_smooth, cacc, cfrc, cvel,
-                        xipos, xpos, xmat, x_ximat, subtree_com, site_xpos, site_xmat, qpos, mocap_pos, xfrc,
-                        l_beam, l_tree, l_jc, l_jp, l_rot, l_rot_mass, l_sel, l_ib, l_sites, l_followers, l_q_rear,
-                        l_inertia, l_gravity, out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta)
+        t0 = dv.time[0]
+        code = rk4_step(k, dv.efc, want, la, lo)
         if code != 0:
             return code
-        views_time[0] = t0 + dt
+        dv.time[0] = t0 + dt
         full = False
         if want:
-            rs[R_LP0] = out_j[iv[I_J_PIVOT], 0, 0]
-            rs[R_LP1] = out_j[iv[I_J_PIVOT], 0, 1]
-            rs[R_LP2] = out_j[iv[I_J_PIVOT], 0, 2]
+            rs[R_LP0] = lo.joint[iv[I_J_PIVOT], 0, 0]
+            rs[R_LP1] = lo.joint[iv[I_J_PIVOT], 0, 1]
+            rs[R_LP2] = lo.joint[iv[I_J_PIVOT], 0, 2]
             rs[R_LOADS_T] = t0
             ic[K_HAS_LOADS] = 1
             ic[K_LOADS_STEPS] += 1
             if ic[K_FORCE_LOADS] != 0 and iv[I_WRITER] != 0:     # the staged row's loads: commit it
-                r = ic[K_ROW]
-                for j in range(len(load_cols)):
-                    rows[r, load_cols[j]] = flat[load_src[j]]
-                ic[K_ROW] = r + 1
-                full = ic[K_ROW] == rows.shape[0] or ic[K_BODY_ROW] == body_rows.shape[0]
+                row = ic[K_ROW]
+                for j in range(len(w.load_cols)):
+                    w.rows[row, w.load_cols[j]] = w.flat[w.load_src[j]]
+                ic[K_ROW] = row + 1
+                full = ic[K_ROW] == w.rows.shape[0] or ic[K_BODY_ROW] == w.body_rows.shape[0]
             ic[K_FORCE_LOADS] = 0
         ic[K_STEPS] += 1
-        if cs[C_DONE] != 0.0:
+        if r.cs[C_DONE] != 0.0:
             return RIDE_DONE
         if full:
             return BUFFER_FULL
@@ -171,19 +260,16 @@ def ride_steps(n_max, resume, split, fns, m, d, views_time,
 
 
 @njit
-def ride_forces(fns, m, d, t, dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, qfrc, site_xpos, xipos, xmat, cvel,
-                subtree_com, energy, efc_pos, xpos, xquat, ff, csite, pbody, pbody_force, hold, holder_ids, P, vel,
-                vel_ref, st, Gm, mu1, A, B, brgs, radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT,
-                is_run, is_guide, pair, fstats, cs, sec, kctl, drag_x0, drag_c0, drag_x90, drag_c90, drag_xa,
-                drag_ca, rho, cd_ch, area_ch, rows, cols, col_n, col_frr, col_fbr, body_rows, pose_ids, k_bearing,
-                wind, w_air, beam_x, slide_q, slide_lo, slide_hi, col_slide):
+def ride_forces(k, dv, r, w, t, dt):
     """One step of the ride callback (ride.py, :meth:`RideForces.__call__`, items 1-5 of its
     docstring), on the start-of-step state after stage 1. Returns 0 or STALL_BASE + code."""
+    iv, ic, fv, rs = r.iv, r.ic, r.fv, r.rs
+    vel, vel_ref, st, cs = r.vel, r.vel_ref, r.st, r.cs
     L = fv[F_LENGTH]
     closed = iv[I_CLOSED] != 0
     in_wind = iv[I_WIND] != 0 and iv[I_DRAG] != 0
-    ride_state(fs_anchor, L, closed, fv[F_S_OFFSET], xmat, qpos, qvel, cvel, xipos, subtree_com, iv[I_BEAM],
-               iv[I_ROOT], iv[I_DOF_BASE], iv[I_Q_PIVOT], iv[I_DOF_PIVOT], st)
+    ride_state(r.fs_anchor, L, closed, fv[F_S_OFFSET], dv.xmat, k.qpos, k.qvel, dv.cvel, dv.xipos, dv.subtree_com,
+               iv[I_BEAM], iv[I_ROOT], iv[I_DOF_BASE], iv[I_Q_PIVOT], iv[I_DOF_PIVOT], st)
     s_raw, v, th, om, g_t = st[0], st[1], st[2], st[3], st[4]
     vc0, vc1, vc2, x0, x1, x2 = st[5], st[6], st[7], st[8], st[9], st[10]
     # unwrap s over laps (RideForces.unwrap)
@@ -194,131 +280,130 @@ def ride_forces(fns, m, d, t, dt, iv, ic, fv, rs, fs_anchor, qpos, qvel, xfrc, q
     if ic[K_PREV_CTL]:       # work of last step's control force and gondola torque
         rs[R_W_CTRL] += 0.5 * dt * (rs[R_PF0] * (rs[R_PW0] + vc0) + rs[R_PF1] * (rs[R_PW1] + vc1)
                                     + rs[R_PF2] * (rs[R_PW2] + vc2) + rs[R_PT] * (rs[R_POM] + om))
-    k = ic[K_K]
-    if k % iv[I_NFORCE] == 0:
-        point_velocities(site_xpos, xipos, cvel, subtree_com, xmat, csite, iv[I_SITE_PIVOT], fv[F_GONDOLA_H],
-                         iv[I_BEAM], iv[I_ROOT], pbody, P, vel)
+    kk = ic[K_K]
+    if kk % iv[I_NFORCE] == 0:
+        point_velocities(dv.site_xpos, dv.xipos, dv.cvel, dv.subtree_com, dv.xmat, r.csite, iv[I_SITE_PIVOT],
+                         fv[F_GONDOLA_H], iv[I_BEAM], iv[I_ROOT], r.pbody, r.P, vel)
         if ic[K_HELD]:       # work of the forces held since the last refresh (trapezoid)
-            w_rr, w_br, w_dr = held_work(vel_ref, vel, c_rr, c_br, rs[R_CG], rs[R_CC])
+            w_rr, w_br, w_dr = held_work(vel_ref, vel, r.c_rr, r.c_br, rs[R_CG], rs[R_CC])
             h = 0.5 * (t - rs[R_HT])
             rs[R_W_ROLL] += h * w_rr
             rs[R_W_BEAR] += h * (w_br + rs[R_TBR] * (rs[R_HOM] + om))
             rs[R_W_DRAG] += h * w_dr
             if in_wind:      # the held drag is c (v_ref - w): its -c w part's work
-                rs[R_W_DRAG] -= h * wind_work(w_air, vel_ref, vel, len(N), rs[R_CG], rs[R_CC])
-        refresh_forces(iv, ic, fv, rs, v, th, om, ff, vel, P, xipos, pbody_force, hold, Gm, mu1, A, B, brgs,
-                       radius, lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT, drag_x0, drag_c0, drag_x90,
-                       drag_c90, drag_xa, drag_ca, rho, cd_ch, area_ch, xmat, k_bearing, wind, w_air)
+                rs[R_W_DRAG] -= h * wind_work(r.w_air, vel_ref, vel, len(r.N), rs[R_CG], rs[R_CC])
+        refresh_forces(r, dv, k.ff, v, th, om)
         for i in range(vel.shape[0]):
             for a in range(3):
                 vel_ref[i, a] = vel[i, a]
         rs[R_HOM], rs[R_HT] = om, t
         ic[K_HELD] = 1
     # motion control; then the held point forces, the control force and the pivot torque
-    code = control_update(cs, sec, kctl, t, dt, s, v, g_t, th, om)
+    code = control_update(cs, r.sec, r.kctl, t, dt, s, v, g_t, th, om)
     if code:
         return STALL_BASE + code
     force, torque = cs[C_F], cs[C_T]
-    apply_forces(xfrc, qfrc, holder_ids, AFT, iv[I_BEAM], force, x0, x1, x2, iv[I_DOF_PIVOT], torque + rs[R_TBR])
+    apply_forces(dv.xfrc, dv.qfrc, r.holder_ids, r.AFT, iv[I_BEAM], force, x0, x1, x2, iv[I_DOF_PIVOT],
+                 torque + rs[R_TBR])
     rs[R_PF0], rs[R_PF1], rs[R_PF2] = force * x0, force * x1, force * x2
     rs[R_PW0], rs[R_PW1], rs[R_PW2] = vc0, vc1, vc2
     rs[R_PT], rs[R_POM] = torque, om
     ic[K_PREV_CTL] = 1
-    if k % iv[I_NOUT] == 0:
-        stage_row(fns, m, d, t, s, v, th, om, force, torque, iv, ic, rs, energy, efc_pos, xpos, xquat, N, mu,
-                  Frr, Fbr, mu1, is_run, is_guide, pair, fv[F_GUIDE_N], fstats, cs, sec, rows, cols, col_n, col_frr,
-                  col_fbr, body_rows, pose_ids, qpos, xmat, cvel, vel_ref, w_air, beam_x, slide_q, slide_lo,
-                  slide_hi, col_slide)
+    if kk % iv[I_NOUT] == 0:
+        stage_row(k, dv, r, w, t, s, v, th, om, force, torque)
     if abs(v) > rs[R_VMAX]:
         rs[R_VMAX] = abs(v)
-    ic[K_K] = k + 1
+    ic[K_K] = kk + 1
     return 0
 
 
 @njit
-def refresh_forces(iv, ic, fv, rs, v, th, om, ff, vel, P, xipos, pbody_force, hold, Gm, mu1, A, B, brgs, radius,
-                   lub, tidx, pivot_brg, N, mu, Frr, Fbr, c_rr, c_br, AFT, drag_x0, drag_c0, drag_x90, drag_c90,
-                   drag_xa, drag_ca, rho, cd_ch, area_ch, xmat, k_bearing, wind, w_air):
+def refresh_forces(r, dv, ff, v, th, om):
     """Friction and drag of this step from the previous step's loads (RideForces._update_forces),
     with the operating factors: the bearing multipliers (per wheel and of the pivot) and the
     drag on the air-relative velocity in wind (RideForces._drag_in_wind, _add_wind_forces)."""
+    iv, ic, fv, rs = r.iv, r.ic, r.fv, r.rs
+    A, B, N, vel, dr = r.A, r.B, r.N, r.vel, r.drag
     friction = iv[I_FRICTION] != 0
     if friction:
-        wheel_bearing_coeffs(v, brgs, radius, lub, fv[F_NB], tidx, A, B)
+        wheel_bearing_coeffs(v, r.brgs, r.radius, r.lub, fv[F_NB], r.tidx, A, B)
         for i in range(len(A)):          # x * 1.0 == x: the default ride is unchanged
-            A[i] *= k_bearing[i]
-            B[i] *= k_bearing[i]
+            A[i] *= r.k_bearing[i]
+            B[i] *= r.k_bearing[i]
         if ic[K_HAS_LOADS]:
             rs[R_PL_R] = norm3(rs[R_LP0], rs[R_LP1], 0.0, 2)
             rs[R_PL_A] = abs(rs[R_LP2])
-        rs[R_M] = pivot_moment_scalar(rs[R_PL_R], rs[R_PL_A], om, pivot_brg, lub, fv[F_N_PIVOT]) * fv[F_K_PIVOT]
+        rs[R_M] = pivot_moment_scalar(rs[R_PL_R], rs[R_PL_A], om, r.pivot_brg, r.lub, fv[F_N_PIVOT]) * fv[F_K_PIVOT]
         rs[R_TBR] = -rs[R_M] * np.tanh(om / fv[F_OMEGA_REG])
     else:
         rs[R_M] = rs[R_TBR] = 0.0
     in_wind = iv[I_WIND] != 0 and iv[I_DRAG] != 0
     if in_wind:
-        air_velocity(xmat, iv[I_BEAM], wind, fv[F_HEAD_WIND], w_air)
-        sg, sc, yaw = relative_flow(vel, len(N), xmat, iv[I_BEAM], w_air)
-        rs[R_DG], rs[R_DC] = drag_forces(drag_x0, drag_c0, drag_x90, drag_c90, drag_xa, drag_ca, rho, cd_ch, area_ch,
-                                         sg, th - yaw, sc)
+        air_velocity(dv.xmat, iv[I_BEAM], r.wind, fv[F_HEAD_WIND], r.w_air)
+        sg, sc, yaw = relative_flow(vel, len(N), dv.xmat, iv[I_BEAM], r.w_air)
+        rs[R_DG], rs[R_DC] = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho, dr.cd_chassis,
+                                         dr.area_chassis, sg, th - yaw, sc)
         rs[R_CG], rs[R_CC] = -rs[R_DG] / max(sg, 1e-12), -rs[R_DC] / max(sc, 1e-12)
     elif iv[I_DRAG] != 0:
         nw = len(N)
         sg = norm3(vel[nw, 0], vel[nw, 1], vel[nw, 2], 3)
         sc = norm3(vel[nw + 1, 0], vel[nw + 1, 1], vel[nw + 1, 2], 3)
-        rs[R_DG], rs[R_DC] = drag_forces(drag_x0, drag_c0, drag_x90, drag_c90, drag_xa, drag_ca, rho, cd_ch, area_ch,
-                                         sg, th, sc)
+        rs[R_DG], rs[R_DC] = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho, dr.cd_chassis,
+                                         dr.area_chassis, sg, th, sc)
         rs[R_CG], rs[R_CC] = -rs[R_DG] / max(sg, 1e-12), -rs[R_DC] / max(sc, 1e-12)
     else:
         rs[R_DG] = rs[R_DC] = rs[R_CG] = rs[R_CC] = 0.0
-    wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, fv[F_INV_VREG], friction, rs[R_CG], rs[R_CC],
-                 N, mu, Frr, Fbr, c_rr, c_br, AFT)
+    wheel_forces(r.Gm, ff, vel, r.P, dv.xipos, r.pbody_force, r.hold, r.mu1, A, B, fv[F_INV_VREG], friction,
+                 rs[R_CG], rs[R_CC], N, r.mu, r.Frr, r.Fbr, r.c_rr, r.c_br, r.AFT)
     if in_wind:
-        add_wind_forces(AFT, hold, pbody_force, P, xipos, len(N), rs[R_CG], rs[R_CC], w_air)
+        add_wind_forces(r.AFT, r.hold, r.pbody_force, r.P, dv.xipos, len(N), rs[R_CG], rs[R_CC], r.w_air)
 
 
 @njit
-def stage_row(fns, m, d, t, s, v, th, om, force, torque, iv, ic, rs, energy, efc_pos, xpos, xquat, N, mu, Frr, Fbr,
-              mu1, is_run, is_guide, pair, guide_n, fstats, cs, sec, rows, cols, col_n, col_frr, col_fbr, body_rows,
-              pose_ids, qpos, xmat, cvel, vel_ref, w_air, beam_x, slide_q, slide_lo, slide_hi, col_slide):
+def stage_row(k, dv, r, w, t, s, v, th, om, force, torque):
     """An output row at this step's start (RideForces._stage_row); its loads columns follow
     after the step's RK4 stages (the loads of this step)."""
-    mjc.call_md(fns[5], m, d)
-    mjc.call_md(fns[6], m, d)
-    drift = max_drift(efc_pos)
+    iv, ic, rs, cs, sec = r.iv, r.ic, r.rs, r.cs, r.sec
+    N, qpos, slide_q, cols = r.N, k.qpos, r.slide_q, w.cols
+    mjc.call_md(dv.energy_pos, k.m, k.d)
+    mjc.call_md(dv.energy_vel, k.m, k.d)
+    drift = max_drift(dv.efc_pos)
     rs[R_DRIFT] = max(rs[R_DRIFT], drift)
-    friction_stats(N, mu, mu1, is_run, is_guide, pair, guide_n, fstats)
+    friction_stats(N, r.mu, r.mu1, r.is_run, r.is_guide, r.pair, r.fv[F_GUIDE_N], r.fstats)
     for j in range(len(slide_q)):    # the prismatic followers' travel range over the rows
         q = qpos[slide_q[j]]
-        slide_lo[j] = min(slide_lo[j], q)
-        slide_hi[j] = max(slide_hi[j], q)
+        r.slide_lo[j] = min(r.slide_lo[j], q)
+        r.slide_hi[j] = max(r.slide_hi[j], q)
     ic[K_FORCE_LOADS] = 1            # the pivot load for the bearing, and the row's loads
     if iv[I_WRITER] == 0:
         return
-    row = rows[ic[K_ROW]]
+    row = w.rows[ic[K_ROW]]
     row.fill(np.nan)
     row[cols[O_T]], row[cols[O_S]], row[cols[O_V]] = t, s, v
     row[cols[O_TH]], row[cols[O_OM]] = th, om
-    for w in range(len(N)):
-        row[col_n[w]], row[col_frr[w]], row[col_fbr[w]] = N[w], Frr[w], Fbr[w]
+    for i in range(len(N)):
+        row[w.col_n[i]], row[w.col_frr[i]], row[w.col_fbr[i]] = N[i], r.Frr[i], r.Fbr[i]
     row[cols[O_DG]], row[cols[O_DC]] = rs[R_DG], rs[R_DC]
     row[cols[O_F]], row[cols[O_TQ]], row[cols[O_VREF]] = force, torque, cs[C_VREF]
-    beam_row(xmat, cvel, iv[I_BEAM], rs[R_CC], vel_ref, len(N), w_air, force, beam_x)
+    beam_x = r.beam_x
+    beam_row(dv.xmat, dv.cvel, iv[I_BEAM], rs[R_CC], r.vel_ref, len(N), r.w_air, force, beam_x)
     for a in range(6):
         row[cols[O_BEAM_FX + a]] = beam_x[a]
     for j in range(len(slide_q)):
-        row[col_slide[j]] = qpos[slide_q[j]]
+        row[w.col_slide[j]] = qpos[slide_q[j]]
     cur = int(cs[0])
     row[cols[O_SEC]] = sec[cur, 0] if cur >= 0 else -1.0
     row[cols[O_MBR]] = rs[R_M]
+    energy = dv.energy
     row[cols[O_EMECH]] = energy[0] + energy[1]
     row[cols[O_EKIN]] = energy[1]
     row[cols[O_WR]], row[cols[O_WB]] = rs[R_W_ROLL], rs[R_W_BEAR]
     row[cols[O_WD]], row[cols[O_WC]] = rs[R_W_DRAG], rs[R_W_CTRL]
     row[cols[O_DRIFT]] = drift
     if iv[I_BODIES] != 0:
-        pr = body_rows[ic[K_BODY_ROW]]
+        pr = w.body_rows[ic[K_BODY_ROW]]
         pr[0] = t
+        pose_ids, xpos, xquat = w.pose_ids, dv.xpos, dv.xquat
         n = len(pose_ids)
         for i in range(n):
             for a in range(3):
@@ -336,7 +421,6 @@ class RideLoop:
     CHUNK = 500          # steps per call at most (progress messages every 0.5 s of ride)
 
     def __init__(self, sim, cb):
-        from coaster_mj.sim.friction import WHEEL_TYPES, bearing_vector, lubrication_vector
         self.sim, self.cb = sim, cb
         m, d = sim.model, sim.data
         p, opt = cb.p, cb.opt
@@ -362,64 +446,63 @@ class RideLoop:
         rs[R_S_PREV] = np.nan
         rs[R_PL_R], rs[R_PL_A] = cb.pivot_load
         self.rs = rs
+        self.user_params = np.zeros(1)
+        vw = sim.views
+        self.views = RideViews(mjc.FWD_POSITION, mjc.FWD_VELOCITY, mjc.ENERGY_POS, mjc.ENERGY_VEL, vw["time"],
+                               d.efc_force, d.efc_pos, d.xfrc_applied, d.qfrc_applied, d.site_xpos, d.xipos, d.xmat,
+                               d.cvel, d.subtree_com, d.energy, d.xpos, d.xquat, d.mocap_pos, m.eq_data)
+        self.rails = RailArrays(an.rails._c, an.rail, an.site, an.s, an._ds, an.len0, an.point, an.normals, an.sign)
+        self.ride = self._ride_arrays(cb, fp)
+        self.rows = self._row_arrays(cb, ext)
+        self.loads = (ext.args, ext.out)
+
+    def _ride_arrays(self, cb, fp) -> RideArrays:
+        brgs = np.array([bearing_vector(fp.wheel_bearing[t]) for t in WHEEL_TYPES])
+        radius = np.array([fp.wheel_radius[t] for t in WHEEL_TYPES])
+        nw = len(cb.N)
+        return RideArrays(self.iv, self.ic, self.fv, self.rs, self.sim.anchors.s, cb.csite.astype(np.intp),
+                          cb.pbody.astype(np.intp), cb.pbody_force.astype(np.intp), cb.hold,
+                          cb.holder_ids.astype(np.intp), cb.P, cb.vel, cb.vel_ref, cb.state, cb.G, cb.fm.mu1,
+                          np.zeros(nw), np.zeros(nw), brgs, radius, lubrication_vector(fp.lubrication),
+                          cb.fm._tidx.astype(np.intp), bearing_vector(fp.pivot_bearing), cb.N, cb.mu, cb.Frr,
+                          cb.Fbr, cb.c_rr, cb.c_br, cb.AFT, cb.is_run, cb.is_guide, cb.pair.astype(np.intp),
+                          cb.fstats, cb.ctl.state, cb.ctl.table, cb.ctl.k, cb.p.drag.kernel_args(), cb.k_bearing,
+                          cb.wind, np.zeros(3), np.zeros(6), np.array([q for _, q in cb.slide_q], dtype=np.intp),
+                          # the slide ranges update RideForces' own arrays (summary: prismatic_travel_pp_m)
+                          cb.slide_lo, cb.slide_hi)
+
+    @staticmethod
+    def _row_arrays(cb, ext) -> RowArrays:
         w = cb.writer
         units = w.index if w is not None else {}
         names = ("t", "s", "v", "gondola_angle", "gondola_rate", "drag_gondola", "drag_chassis", "ctrl_F", "ctrl_T",
                  "v_ref", "section", "pivot_Mbr", "E_mech", "E_kin", "W_rolling", "W_bearing", "W_drag", "W_control",
                  "follower_drift", "beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz", "beam_wx", "beam_wy", "beam_wz")
         cols = np.array([units.get(n, 0) for n in names], dtype=np.intp)
+        none = np.zeros(0, dtype=np.intp)
         if w is not None:
             col_n, col_frr, col_fbr = cb.col_N, cb.col_Frr, cb.col_Fbr
             load_cols, load_src = cb.load_cols, cb.load_src
             col_slide = np.array([units[name] for name, _ in cb.slide_q], dtype=np.intp)
             rows = w.buf
         else:
-            col_n = col_frr = col_fbr = load_cols = load_src = col_slide = np.zeros(0, dtype=np.intp)
+            col_n = col_frr = col_fbr = load_cols = load_src = col_slide = none
             rows = np.zeros((1, 1))
         bw = cb.body_writer
         body_rows = bw.buf if bw is not None else np.zeros((1, 1))
-        drag = p.drag.kernel_args()
-        brgs = np.array([bearing_vector(fp.wheel_bearing[t]) for t in WHEEL_TYPES])
-        radius = np.array([fp.wheel_radius[t] for t in WHEEL_TYPES])
-        self.fns = np.array([mjc.FWD_POSITION, mjc.FWD_VELOCITY, mjc.FORWARD_SKIP, mjc.INTEGRATE_POS,
-                             mjc.RNE_POST_CONSTRAINT, mjc.ENERGY_POS, mjc.ENERGY_VEL], dtype=np.int64)
-        a = ext.args
-        vw = sim.views
-        self.head = (vw["time"], sim._guard, vw["warnings"], sim.warn0, d.qfrc_smooth, d.qacc_smooth)
-        self.engine = (d.qpos, d.qvel, d.qacc, d.efc_force, d.efc_pos, d.xfrc_applied, d.qfrc_applied, d.site_xpos,
-                       d.xipos, d.xmat, d.cvel, d.subtree_com, d.energy, d.xpos, d.xquat, d.mocap_pos, m.eq_data,
-                       sim._q0, sim._v0, sim._acc, sim._vel, sim._efc, sim._vsum, sim.follower_forces)
-        self.rails = (an.rails._c, an.rail, an.site, an.s, an._ds, an.len0, an.point, an.normals, an.sign)
-        self.loads = (a[0], a[1], a[6], a[9], *a[13:26], *ext.out, ext.flat)
-        self.A = np.zeros(len(cb.N))
-        self.B = np.zeros(len(cb.N))
-        self.ride = (iv, self.ic, fv, rs, an.s, cb.csite.astype(np.intp), cb.pbody.astype(np.intp),
-                     cb.pbody_force.astype(np.intp), cb.hold, cb.holder_ids.astype(np.intp), cb.P, cb.vel,
-                     cb.vel_ref, cb.state, cb.G, cb.fm.mu1, self.A, self.B, brgs, radius,
-                     lubrication_vector(fp.lubrication), cb.fm._tidx.astype(np.intp), bearing_vector(fp.pivot_bearing),
-                     cb.N, cb.mu, cb.Frr, cb.Fbr, cb.c_rr, cb.c_br, cb.AFT, cb.is_run, cb.is_guide,
-                     cb.pair.astype(np.intp), cb.fstats, cb.ctl.state, cb.ctl.table, cb.ctl.k, *drag)
-        self.user_params = np.zeros(1)
-        self.out = (rows, cols, np.asarray(col_n, np.intp), np.asarray(col_frr, np.intp),
-                    np.asarray(col_fbr, np.intp), np.asarray(load_cols, np.intp), np.asarray(load_src, np.intp),
-                    body_rows, cb.pose_ids.astype(np.intp),
-                    # the slide ranges update RideForces' own arrays (summary: prismatic_travel_pp_m)
-                    cb.k_bearing, cb.wind, np.zeros(3), np.zeros(6),
-                    np.array([q for _, q in cb.slide_q], dtype=np.intp), cb.slide_lo, cb.slide_hi, col_slide)
+        ip = [np.asarray(a, np.intp) for a in (col_n, col_frr, col_fbr, load_cols, load_src)]
+        return RowArrays(rows, cols, *ip, ext.flat, body_rows, cb.pose_ids.astype(np.intp), col_slide)
 
     def _call(self, n, resume, split):
         sim = self.sim
         ucb = sim.compiled_callback
         self.iv[I_USER_CB] = ucb[0] if ucb else 0
         params = ucb[1] if ucb else self.user_params
-        return ride_steps(n, resume, split, self.fns, sim._m_addr, sim._d_addr, *self.head, *self.engine,
-                          *self.rails, *self.loads, *self.ride, *self.out, params)
+        return ride_steps(n, resume, split, sim.kernel, *self.loads, self.views, self.rails, self.ride, self.rows,
+                          params)
 
     def run(self, t_stop: float) -> None:
         """Step until t >= t_stop or the ride is done (Simulation.run's count of steps)."""
-        import mujoco
-
-        from coaster_mj.sim.engine import guard_error
         sim, cb, ic = self.sim, self.cb, self.ic
         if sim._fresh:
             mujoco.mj_kinematics(sim.model, sim.data)
@@ -445,7 +528,6 @@ class RideLoop:
                 self._sync()
                 if code > 0:
                     if STALL_BASE <= code < mjc.FAULT_BASE:
-                        from coaster_mj.errors import CoasterError
                         raise CoasterError(cb.ctl.stall_message(code - STALL_BASE, sim.t, self.s_unwrapped()))
                     raise guard_error(int(code), sim)
                 if cb.opt.progress is not None:
