@@ -93,9 +93,9 @@ def test_no_help_shows_rich_metavars_or_machine_paths(capsys):
 
 def test_ride_progress_bar_goes_to_stderr(capsys):
     """stdout carries results (and --json); the ride's progress bar is drawn on stderr."""
-    from coaster_mj.sim.ride import _Progress
+    from coaster_mj.sim.progress import RideProgress
 
-    bar = _Progress([1], 100.0)
+    bar = RideProgress([1], 100.0)
     bar.update(1, 2.0, 10.0)
     bar.finish(1)
     bar.stop()

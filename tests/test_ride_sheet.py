@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from coaster_mj.accel.ride import G0
+from coaster_mj.accel.ride_data import G0
 from coaster_mj.accel.ride_sheet import largest_drop, ride_sheet, seat_sheet
 from coaster_mj.track import Track, shapes
 

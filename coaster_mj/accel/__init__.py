@@ -8,7 +8,7 @@ from coaster_mj.accel.assess import PassengerAssessment, assess_axis, assess_pas
 from coaster_mj.accel.check import CheckResult, assess_ride, check_runs, write_results
 from coaster_mj.accel.events import Events, sign_events
 from coaster_mj.accel.limits import DEFAULT_LIMITS, Limits, load_limits
-from coaster_mj.accel.ride import G0, RideAccelerations, read_ride
+from coaster_mj.accel.ride_data import G0, RideAccelerations, read_ride
 
 __all__ = [
     "DEFAULT_LIMITS", "G0", "CheckResult", "Events", "Limits", "PassengerAssessment",

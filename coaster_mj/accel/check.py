@@ -14,7 +14,9 @@ from pathlib import Path
 
 from coaster_mj.accel.assess import PassengerAssessment, assess_passenger
 from coaster_mj.accel.limits import Limits
-from coaster_mj.accel.ride import RideAccelerations, config_dirs, read_ride
+from coaster_mj.accel.plots import plot_axes, plot_combined
+from coaster_mj.accel.ride_data import RideAccelerations, config_dirs, read_ride
+from coaster_mj.io import atomic_output_dir, file_hash, write_summary
 
 
 @dataclass
@@ -68,9 +70,6 @@ def check_runs(run_dirs: list[str | Path], limits: Limits) -> CheckResult:
 
 def write_results(result: CheckResult, out_dir: str | Path, plots: bool = True) -> Path:
     """Write ``summary.json`` (and the Fig. 2.17 / Fig. 2.16 plots) atomically into ``out_dir``."""
-    from coaster_mj.accel.plots import plot_axes, plot_combined
-    from coaster_mj.io import atomic_output_dir, file_hash, write_summary
-
     summary = result.summary()
     inputs = {str(result.limits.path): file_hash(result.limits.path)}
     inputs.update({str(c.ride.path): file_hash(c.ride.path) for c in result.configurations.values()})

@@ -8,6 +8,7 @@ import typer
 
 from coaster_mj.accel.check import CheckResult, check_runs, write_results
 from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
+from coaster_mj.io import claim_output_dir, to_json
 
 
 def accel(
@@ -27,14 +28,13 @@ def accel(
                                       help="Track of the ride sheet (default: the one the ride's summary.json names)."),
 ) -> None:
     """Check every passenger's PMP accelerations against the EN 13814 time-duration limits."""
-    from coaster_mj.io import claim_output_dir, to_json
 
     if out is not None:   # refuse a location it may not write before any work
         claim_output_dir(out, "accel", [*run_dirs, limits])
     result = check_runs(run_dirs, load_limits(limits))
     sheets = None
     if ride_sheet:
-        from coaster_mj.accel.ride_sheet import ride_sheets
+        from coaster_mj.accel.ride_sheet import ride_sheets  # lazy: CLI start-up time
 
         sheets = ride_sheets(run_dirs, track)
     if out is not None:
@@ -48,7 +48,7 @@ def accel(
     else:
         typer.echo(render_text(result))
         if sheets is not None:
-            from coaster_mj.accel.ride_sheet import render_text as sheet_text
+            from coaster_mj.accel.ride_sheet import render_text as sheet_text  # lazy: CLI start-up time
 
             typer.echo(sheet_text(sheets))
         if out is not None:

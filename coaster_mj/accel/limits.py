@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.constants import G0
 from coaster_mj.io import read_toml, shipped_file
 from coaster_mj.params import Fields
 
@@ -63,8 +64,8 @@ class Limits:
 
 
 # Units the a-values of a limits file may carry, as the factor to g (the unit of the checks).
-# Standard gravity g_n = 9.80665 m/s^2 (ISO 80000-3); EN 13814 states its limits in g.
-UNITS = {"g": 1.0, "m/s^2": 1.0 / 9.80665}
+# Standard gravity g_n (ISO 80000-3, coaster_mj.constants.G0); EN 13814 states its limits in g.
+UNITS = {"g": 1.0, "m/s^2": 1.0 / G0}
 TOP_KEYS = ("name", "source", "unit", "events", "reversal", "combined", "limits")
 
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from coaster_mj.accel.assess import PassengerAssessment
 from coaster_mj.accel.limits import AXES
@@ -19,10 +17,20 @@ from coaster_mj.accel.limits import AXES
 _NAMES = {"xy": "x-y (eq. 2.8)", "xz": "x-z (eq. 2.9)", "zy": "z-y (eq. 2.10)"}
 
 
+def _figure(figsize):
+    """A matplotlib Figure on its own Agg canvas (no pyplot state, no backend switch); matplotlib
+    is imported here, on first use, since it costs ~0.3 s and most runs of the check draw nothing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def plot_axes(p: PassengerAssessment, path: Path, title: str) -> Path:
     """Actual versus admissible acceleration per axis (like thesis Fig. 2.17)."""
-    fig = Figure(figsize=(10, 8), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = _figure((10, 8))
     axs = fig.subplots(3, 1, sharex=True)
     for ax, name in zip(axs, AXES, strict=True):
         r = p.axes[name]
@@ -53,8 +61,7 @@ def plot_axes(p: PassengerAssessment, path: Path, title: str) -> Path:
 
 def plot_combined(p: PassengerAssessment, path: Path, title: str) -> Path:
     """Combined acceleration factors against the limit 1 (like thesis Fig. 2.16)."""
-    fig = Figure(figsize=(10, 4), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = _figure((10, 4))
     ax = fig.subplots()
     for pair, f in p.combined.items():
         line, = ax.plot(p.t, f, lw=0.9, label=_NAMES.get(pair, pair))

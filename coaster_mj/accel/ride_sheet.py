@@ -20,13 +20,16 @@ minimum and maximum per axis and the largest |n_y| (lateral g).
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 
-from coaster_mj.accel.ride import RideAccelerations, read_ride
+from coaster_mj.accel.ride_data import RideAccelerations, config_dirs, read_ride
 from coaster_mj.errors import CoasterError
+from coaster_mj.track import load_track
 
 AIRTIME_G = 0.2          # g: the "below 0.2 g" airtime threshold of the issue (industry usage)
 DESCENT_TOL = 1e-3       # m: a rise smaller than this does not end a drop (spline round-off)
@@ -174,8 +177,6 @@ def ride_sheet(t, s, v, passengers: dict[str, np.ndarray], track) -> dict:
 
 def ride_sheet_of(config_dir: str | Path, track) -> dict:
     """The ride sheet of one configuration directory (timeseries.parquet) on ``track``."""
-    import pyarrow.parquet as pq
-
     ride: RideAccelerations = read_ride(config_dir)
     if ride.s is None:
         raise CoasterError(f"{ride.path}: column s is missing (the ride sheet needs the arc length)")
@@ -223,8 +224,6 @@ def render_text(sheets: dict[str, dict]) -> str:
 
 def track_of_run(run_dir: str | Path) -> Path:
     """The track a ride ran on, as its summary.json names it (RUN_DIR or its parent)."""
-    import json
-
     run_dir = Path(run_dir)
     for summary in (run_dir / "summary.json", run_dir.parent / "summary.json"):
         try:
@@ -238,9 +237,6 @@ def track_of_run(run_dir: str | Path) -> Path:
 
 def ride_sheets(run_dirs: list[str | Path], track_path: str | Path | None = None) -> dict[str, dict]:
     """Ride sheets of every configuration below the RUN_DIRs, keyed like the EN 13814 check."""
-    from coaster_mj.accel.ride import config_dirs
-    from coaster_mj.track import load_track
-
     sheets: dict[str, dict] = {}
     tracks: dict[Path, object] = {}
     for run_dir in run_dirs:

@@ -45,7 +45,7 @@ def simulate(
     no_drag: bool = typer.Option(False, "--no-drag", help="Study: no air drag."),
 ) -> None:
     """Simulate the full ride cycle and write timeseries.parquet, model.xml, summary.json per configuration."""
-    from coaster_mj.sim.ride import simulate_configs
+    from coaster_mj.sim.configs import simulate_configs  # lazy: CLI start-up time
 
     # the defaults are relative to the source tree when the current directory lacks them
     track, vehicle = shipped_path(track), shipped_path(vehicle)

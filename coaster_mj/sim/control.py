@@ -33,6 +33,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
 from coaster_mj.jit import njit
 from coaster_mj.params import Fields
+from coaster_mj.track.sections import SECTION_TYPES
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,6 @@ def check_timestep(settings: ControlSettings, dt: float, source: str | Path) -> 
 # and call the very same functions, so a Python-stepped and a compiled ride agree bit for bit.
 # Controller state: one float64 array (slots C_*); sections: one table (columns S_*); settings
 # and constants: one vector (K_*). None is NaN.
-SECTION_TYPES = ("station_exit", "lift", "gravity", "brake", "turnaround", "station_entry")
 EXIT, LIFT, GRAVITY, BRAKE, TURN, ENTRY = range(6)
 (C_CUR, C_SPEED_I, C_TARGET, C_SPIN_I, C_RATE_LIM, C_ET, C_ES, C_EV, C_AIM, C_DECEL, C_SAIM, C_HOLD,
  C_SETTLED, C_LASTCTL, C_CREST, C_VREF, C_F, C_T, C_DONE) = range(19)

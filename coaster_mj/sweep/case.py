@@ -226,7 +226,7 @@ def _loads(run_dir: Path, veh, case: int, dt: float) -> tuple[dict, dict]:
 def _assessment(run_dir: Path, limits) -> dict:
     """EN 13814 per seat (App. I): worst utilisation and its criterion; NaN for empty seats."""
     from coaster_mj.accel.check import assess_ride
-    from coaster_mj.accel.ride import read_ride
+    from coaster_mj.accel.ride_data import read_ride
 
     res = assess_ride(read_ride(run_dir), limits)
     out = {"en13814_passed": bool(res.passed)}

@@ -54,6 +54,9 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, read_toml, write_summary
 from coaster_mj.params import Fields, finite_number, suggest
 from coaster_mj.track.energy import CoastParams
+from coaster_mj.track.inspect import track_summary
+from coaster_mj.track.nl2 import write_nl2_csv
+from coaster_mj.track.plot import plot_track
 from coaster_mj.track.sections import Section, parse_section, validate_sections, write_sections_file
 from coaster_mj.track.track import Track, load_track
 
@@ -375,9 +378,6 @@ def build_to_dir(layout: str | os.PathLike, out: str | os.PathLike, plot: bool =
 
     The CSV is read back through the strict reader before the directory is put in place.
     """
-    from coaster_mj.track.inspect import track_summary
-    from coaster_mj.track.nl2 import write_nl2_csv
-
     claim_output_dir(out, "track build", [layout])   # before any work
     lay = read_layout(layout)
     track, facts = build_track(lay)
@@ -392,7 +392,5 @@ def build_to_dir(layout: str | os.PathLike, out: str | os.PathLike, plot: bool =
         summary["roundtrip_length_diff_m"] = abs(back.length - track.length)
         write_summary(tmp, summary, inputs={"layout": file_hash(layout)})
         if plot:
-            from coaster_mj.track.plot import plot_track
-
             plot_track(back, tmp / "track.png", title=f"{lay.name}: {back.length:.1f} m")
     return summary

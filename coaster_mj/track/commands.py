@@ -48,8 +48,8 @@ def info(path: Path = typer.Argument(..., help="Track directory (track.csv + sec
          gauge: float = typer.Option(None, help="Rail gauge [m] (default: sections.toml [track] or 0.9)."),
          ds: float = typer.Option(1.0, help="Control-point increment of the splines [m] (thesis §2.3.2).")) -> None:
     """Length, closure, sections, min radius, max bank and roll rate, rail-gauge deviation."""
-    from coaster_mj.track.inspect import track_summary
-    from coaster_mj.track.track import load_track
+    from coaster_mj.track.inspect import track_summary  # lazy: CLI start-up time
+    from coaster_mj.track.track import load_track  # lazy: CLI start-up time
 
     d = track_summary(load_track(shipped_path(path), gauge=gauge, ds=ds))
     typer.echo(to_json(d) if json_out else _fmt_summary(d))
@@ -61,8 +61,8 @@ def plot(path: Path = typer.Argument(..., help="Track directory or NL2 CSV."),
          gauge: float = typer.Option(None, help="Rail gauge [m]."),
          ds: float = typer.Option(1.0, help="Control-point increment [m].")) -> None:
     """3-D view, height profile and bank angle versus s."""
-    from coaster_mj.track.plot import plot_track
-    from coaster_mj.track.track import load_track
+    from coaster_mj.track.plot import plot_track  # lazy: CLI start-up time
+    from coaster_mj.track.track import load_track  # lazy: CLI start-up time
 
     out = plot_track(load_track(shipped_path(path), gauge=gauge, ds=ds), output)
     typer.echo(f"wrote {out}")
@@ -73,7 +73,7 @@ def build(layout: Path = typer.Argument(..., help="Layout TOML (elements, sectio
           out: Path = typer.Option(..., "--out", help="Directory to write track.csv, sections.toml, summary.json."),
           plot_png: bool = typer.Option(False, "--plot", help="Also write track.png.")) -> None:
     """Compose a track from layout elements and write it as NL2 CSV + sections.toml."""
-    from coaster_mj.track.builder import build_to_dir
+    from coaster_mj.track.builder import build_to_dir  # lazy: CLI start-up time
 
     summary = build_to_dir(layout, out, plot=plot_png)
     typer.echo(f"wrote {out}: {summary['length_m']:.2f} m, {'closed' if summary['closed'] else 'open'}, "

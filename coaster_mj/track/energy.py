@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G = 9.80665  # m/s², standard gravity (SPEC §2)
+from coaster_mj.constants import G0
 
 
 @dataclass
@@ -59,8 +59,8 @@ def coast(track, s_start: float, s_end: float, v0: float, params: CoastParams | 
     cdrag = 0.5 * p.rho * p.cd_area / p.mass
 
     def rate(i, w):  # d(v²)/ds at node i for w = v²
-        a = w * kap[i] + G * zperp[i]
-        return -2 * G * dzds[i] - 2 * p.mu_roll * np.linalg.norm(a) - 2 * cdrag * w
+        a = w * kap[i] + G0 * zperp[i]
+        return -2 * G0 * dzds[i] - 2 * p.mu_roll * np.linalg.norm(a) - 2 * cdrag * w
 
     w = np.full(n + 1, np.nan)
     w[0] = v0 * v0
@@ -78,5 +78,5 @@ def coast(track, s_start: float, s_end: float, v0: float, params: CoastParams | 
             break
         w[i + 1] = w1
     v = np.sqrt(w)
-    a = w[:, None] * kap + G * zperp
-    return CoastResult(s, v, np.einsum("ij,ij->i", a, up) / G, np.einsum("ij,ij->i", a, left) / G, stopped)
+    a = w[:, None] * kap + G0 * zperp
+    return CoastResult(s, v, np.einsum("ij,ij->i", a, up) / G0, np.einsum("ij,ij->i", a, left) / G0, stopped)

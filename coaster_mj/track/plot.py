@@ -7,17 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.plotting import pyplot
+
 SECTION_COLOURS = {"station_exit": "tab:green", "lift": "tab:orange", "gravity": "tab:blue",
                    "brake": "tab:red", "turnaround": "tab:purple", "station_entry": "tab:olive"}
 
 
 def plot_track(track, out: str | os.PathLike, title: str | None = None) -> Path:
     """Write a PNG: 3-D heartline and rails coloured by section, z(s), bank(s)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     s = np.linspace(0.0, track.length, max(int(track.length / track.ds) * 4, 200))
     p = track.heartline.position(s)
     bank = np.degrees(track.heartline.roll(s))

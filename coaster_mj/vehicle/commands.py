@@ -19,9 +19,9 @@ def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehi
           s0: float = typer.Option(0.0, "--s0", help="Heartline s where the car is placed in keyframe 'start' [m]."),
           json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
     """Generate the MJCF of the vehicle on a track (loads stand-alone in any MuJoCo tool)."""
-    from coaster_mj.track import load_track
-    from coaster_mj.vehicle.definition import load_vehicle
-    from coaster_mj.vehicle.mjcf import write_model
+    from coaster_mj.track import load_track  # lazy: CLI start-up time
+    from coaster_mj.vehicle.definition import load_vehicle  # lazy: CLI start-up time
+    from coaster_mj.vehicle.mjcf import write_model  # lazy: CLI start-up time
 
     vehicle, track = shipped_path(vehicle), shipped_path(track)
     veh = load_vehicle(vehicle)
@@ -39,7 +39,7 @@ def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehi
 def info(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehicle", help="Vehicle TOML."),
          json_out: bool = typer.Option(False, "--json", help="Print as JSON.")) -> None:
     """Masses, rotating part and spin inertia per occupancy configuration."""
-    from coaster_mj.vehicle.definition import load_vehicle
+    from coaster_mj.vehicle.definition import load_vehicle  # lazy: CLI start-up time
 
     vehicle = shipped_path(vehicle)
     v = load_vehicle(vehicle)

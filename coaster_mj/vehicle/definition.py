@@ -18,6 +18,7 @@ import numpy as np
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash, read_toml
 from coaster_mj.params import REQUIRED, Fields
+from coaster_mj.vehicle.beam_section import load_beam_params, mass_properties
 
 JOINT_TYPES = ("free", "revolute", "spherical", "prismatic")
 # Table 2.2 body topology the MJCF generator and the loads extraction rely on.
@@ -360,8 +361,6 @@ def _beam_from_section(r: _Reader, raw: dict, path: Path, bodies: dict, joints: 
             r.fail("bodies.beam", f"with a [beam_section] the beam's mass properties must come from it: set "
                    f"mass_properties = '{BEAM_FROM_SECTION}' instead of mass, com and inertia")
         return "explicit [bodies.beam] values (no [beam_section])"
-    from coaster_mj.vehicle.beam_section import load_beam_params, mass_properties
-
     if "beam_section" not in raw:
         r.fail("bodies.beam.mass_properties", "no [beam_section] table to take them from")
     p = load_beam_params(path)

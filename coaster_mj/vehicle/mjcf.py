@@ -20,11 +20,16 @@ Geoms are visual only (no contacts: the rails act through the constraints).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from coaster_mj.constants import GRAVITY_WORLD
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, tree_hash, write_summary
 from coaster_mj.vehicle.definition import Vehicle
+from coaster_mj.vehicle.rails import RailAnchors, place_car
 
 FILE_ANCHOR_DISTANCE = 10.0   # [m] anchors of the written model.xml (see write_model)
 _VIS = {"contype": 0, "conaffinity": 0, "group": 1}
@@ -107,7 +112,7 @@ def build_spec(v: Vehicle, config: int, track=None, rails: bool = False, rail_st
     spec.compiler.degree = False
     o = spec.option
     o.timestep = cp.timestep
-    o.gravity = [0.0, 0.0, -9.80665]          # SPEC §2
+    o.gravity = list(GRAVITY_WORLD)          # SPEC §2
     o.integrator = mujoco.mjtIntegrator.mjINT_RK4   # SPEC §11: Euler/implicitfast dissipate
     o.solver = mujoco.mjtSolver.mjSOL_NEWTON
     o.iterations = 50
@@ -301,9 +306,6 @@ def model_xml(v: Vehicle, track, config: int, s0: float = 0.0, v0: float = 0.0, 
     digits, so the simulation's far anchors (1e5 m) would lose ~0.5 m in a file: use this, not
     ``spec.to_xml()`` of the simulation model, to write model.xml. Never edit the file by hand.
     """
-    from coaster_mj.errors import CoasterError
-    from coaster_mj.vehicle.rails import RailAnchors, place_car
-
     if abs(track.gauge - v.gauge) > 1e-9:
         raise CoasterError(f"{v.source}: track_interface.gauge = {v.gauge} m does not match the track "
                            f"gauge {track.gauge} m ({track.source})")
@@ -325,10 +327,6 @@ def model_xml(v: Vehicle, track, config: int, s0: float = 0.0, v0: float = 0.0, 
 def write_model(v: Vehicle, track, config: int, out_dir, s0: float = 0.0, v0: float = 0.0,
                 track_source: str | None = None) -> dict:
     """Write ``out_dir/model.xml`` (vehicle + rails, see :func:`model_xml`) and ``summary.json``."""
-    from pathlib import Path
-
-    from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, tree_hash, write_summary
-
     inputs = [v.source, *([track_source] if track_source else [])]
     claim_output_dir(out_dir, "model build", inputs)   # before any work
     xml = model_xml(v, track, config, s0, v0)

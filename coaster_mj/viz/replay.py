@@ -162,7 +162,7 @@ def _log_limits(rr, rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) ->
     """Per axis, the signed EN 13814 admissible value at its running duration of the seat that
     uses its limit most (accel stage's own assessment, thesis §2.7, App. I)."""
     from coaster_mj.accel.check import assess_ride
-    from coaster_mj.accel.ride import read_ride
+    from coaster_mj.accel.ride_data import read_ride
 
     try:
         ride = read_ride(cdir)

@@ -17,9 +17,9 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from coaster_mj.accel.signals import check_finite, check_time_base
+from coaster_mj.constants import G0  # the g of EN 13814 output (SPEC §2)
 from coaster_mj.errors import CoasterError
 
-G0 = 9.80665  # standard gravity [m/s²], the g of EN 13814 output (SPEC §2) — a definition
 TIMESERIES = "timeseries.parquet"
 _MS2 = ("m/s^2", "m/s²", "m/s2", "m s-2")
 _PMP = re.compile(r"^pmp(\d+)_([xyz])$")

@@ -1,0 +1,167 @@
+"""Rides of several occupancy configurations into one results directory: each configuration
+written atomically (:func:`simulate_config`), in a process pool when several
+(:func:`simulate_configs`), with the run's summary.json last."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import time
+from pathlib import Path
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import (
+    MARKER,
+    atomic_output_dir,
+    claim_output_dir,
+    clean_stale_partials,
+    file_hash,
+    tree_hash,
+    write_summary,
+)
+from coaster_mj.sim.control import check_timestep
+from coaster_mj.sim.metrics import gravity_run_energy, ride_metrics
+from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
+from coaster_mj.sim.progress import RideProgress
+from coaster_mj.sim.results import read_timeseries
+from coaster_mj.sim.run import default_start, run_ride
+from coaster_mj.track import load_track
+from coaster_mj.vehicle.definition import load_vehicle
+
+
+def track_files(track_path: str | Path) -> list[Path]:
+    """The files a track is read from (for its hash): track.csv and sections.toml if present."""
+    p = Path(track_path)
+    csv = p / "track.csv" if p.is_dir() else p
+    files = [csv]
+    if (csv.parent / "sections.toml").is_file():
+        files.append(csv.parent / "sections.toml")
+    return files
+
+
+def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
+                    progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
+                    timestep: float | None = None, owned: bool = False) -> dict:
+    """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json.
+
+    ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs)."""
+    veh = load_vehicle(vehicle_path)
+    veh.occupied(config)                    # unknown configuration: one clear error
+    track = load_track(track_path)
+    params = load_ride_params([Path(vehicle_path).parent, *params_dirs])
+    check_timestep(params.control, timestep or veh.constraints.timestep, params.files["control.toml"])
+    thash = tree_hash(track_files(track_path))
+    with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path], owned=owned) as tmp:
+        summary = run_ride(veh, track, config, params, tmp,
+                           RideOptions(dt_out=dt_out, progress=progress, friction=friction, drag=drag,
+                                       timestep=timestep),
+                           track_hash=thash)
+        table, _, _ = read_timeseries(tmp / "timeseries.parquet")
+        summary.update(ride_metrics(table, track.sections))
+        summary["energy_gravity_run"] = gravity_run_energy(table)
+        summary.update(vehicle_hash=veh.sha256, track_hash=thash, rows=table.num_rows,
+                       track=str(track_path), vehicle=str(vehicle_path))
+        inputs = {"vehicle": veh.sha256, "track": thash,
+                  **{name: file_hash(p) for name, p in params.files.items()}}
+        write_summary(tmp, summary, inputs=inputs)
+    return summary
+
+
+def warm_up(vehicle, track, config: int, params: RideParams) -> None:
+    """Compile (or load from numba's on-disk cache) the step kernels in this process by a few
+    steps of the ride, so that forked workers inherit them instead of each compiling them
+    (about 33 s of CPU on a new install with the compiled ride loop, measured)."""
+    run_ride(vehicle, track, config, params, None, RideOptions(), t_end=0.02)
+
+
+def _worker(args):
+    """Process-pool entry: one configuration, progress messages through a queue."""
+    track_path, vehicle_path, config, out_dir, dt_out, queue, physics = args
+    last = [0.0]
+
+    def progress(t, s):
+        if queue is not None and t - last[0] >= 0.2:
+            last[0] = t
+            queue.put((config, t, s))
+
+    return config, simulate_config(track_path, vehicle_path, config, out_dir, dt_out, progress, owned=True,
+                                   **physics)
+
+
+def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
+                     workers: int | None = None, progress: bool = True, friction: bool = True,
+                     drag: bool = True, timestep: float | None = None) -> dict:
+    """Run the given configurations (in parallel processes when several) into out_dir/config_N.
+
+    Each config_N directory is written atomically; ``out_dir/summary.json`` (all configurations
+    of this run, with the input hashes) is written last, so an interrupted run leaves neither
+    a half-written configuration nor a summary claiming one.
+    """
+    claim_output_dir(out_dir, "simulate", [track_path, vehicle_path])   # before any work
+    # validate everything once here, so bad input is one clear message before any process starts
+    veh = load_vehicle(vehicle_path)
+    for c in configs:
+        veh.occupied(c)
+    track = load_track(track_path)
+    default_start(veh, track)
+    params = load_ride_params([Path(vehicle_path).parent])
+    check_timestep(params.control, timestep or veh.constraints.timestep, params.files["control.toml"])
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / MARKER).write_text("simulate\n")   # from here on this directory is ours
+    except OSError as exc:
+        raise CoasterError(f"--out {out_dir}: cannot create the output directory there ({exc.strerror})") from None
+    clean_stale_partials(out_dir)   # what killed runs of this command left inside it
+    # a summary of an earlier run must not vouch for this one while it is incomplete
+    (out_dir / "summary.json").unlink(missing_ok=True)
+    wall0 = time.perf_counter()
+    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
+    results = {}
+    physics = {"friction": friction, "drag": drag, "timestep": timestep}
+    bar = RideProgress(configs, track.length) if progress else None
+    try:
+        if len(configs) == 1 or n_workers == 1:
+            for c in configs:
+                cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
+                results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb,
+                                             owned=True, **physics)
+                if bar:
+                    bar.finish(c)
+        else:
+            warm_up(veh, track, configs[0], params)
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+            with ctx.Manager() as manager:
+                queue = manager.Queue() if bar else None
+                with cf.ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
+                    futs = [pool.submit(_worker, (track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, queue,
+                                                  physics))
+                            for c in configs]
+                    pending = set(futs)
+                    while pending:
+                        done, pending = cf.wait(pending, timeout=0.2)
+                        while queue is not None and not queue.empty():
+                            bar.update(*queue.get_nowait())
+                        for f in done:
+                            c, summ = f.result()      # re-raises a worker's CoasterError here
+                            results[c] = summ
+                            if bar:
+                                bar.finish(c)
+    finally:
+        if bar:
+            bar.stop()
+    wall = time.perf_counter() - wall0
+    top = {"configurations": {f"config_{c}": results[c] for c in sorted(results)},
+           "completed_all": all(r["completed_cycle"] for r in results.values()),
+           "track": str(track_path), "vehicle": str(vehicle_path), "friction": friction, "drag": drag,
+           "dt_s": timestep or veh.constraints.timestep,
+           "wall_s": wall}
+    inputs = {"vehicle": veh.sha256, "track": tree_hash(track_files(track_path)),
+              **{name: file_hash(p) for name, p in params.files.items()}}
+    tmp = out_dir / ".summary.json.partial"
+    tmp.mkdir(exist_ok=True)
+    write_summary(tmp, top, inputs=inputs)
+    os.replace(tmp / "summary.json", out_dir / "summary.json")
+    tmp.rmdir()
+    return top

@@ -1,0 +1,141 @@
+"""One ride: a configuration's full cycle on the MuJoCo car, written to its results files
+(timeseries.parquet, bodies.parquet, model.xml) with its summary values."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import mujoco
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.sim.control import RideController
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.sim.forces import RideForces, beam_offset, beam_s, slider_joints
+from coaster_mj.sim.options import RideOptions, RideParams
+from coaster_mj.sim.results import TimeseriesWriter, ride_columns
+from coaster_mj.sim.ride_loop import RideLoop
+from coaster_mj.sim.wheels import wheel_set
+
+START_MARGIN = 0.5      # m: the rearmost follower starts this far into station_exit (clear of s = 0)
+
+
+def body_pose_units(model, ids) -> dict:
+    """Columns of bodies.parquet: t, then per body <name>_{x,y,z} [m] and <name>_{qw,qx,qy,qz}.
+
+    World pose of each moving body's frame (MuJoCo xpos / xquat) at the rows of
+    timeseries.parquet, for the replay.
+    """
+    cols = {"t": "s"}
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) for b in ids]
+    for n in names:
+        cols.update({f"{n}_x": "m", f"{n}_y": "m", f"{n}_z": "m"})
+    for n in names:
+        cols.update({f"{n}_qw": "-", f"{n}_qx": "-", f"{n}_qy": "-", f"{n}_qz": "-"})
+    return cols
+
+
+def default_start(vehicle, track) -> float:
+    """Start s of the beam's reference point: the whole car inside the station_exit section,
+    its rearmost follower START_MARGIN past the section start."""
+    rear = -min(f.point[0] for f in vehicle.followers())
+    for sec in track.sections or []:
+        if sec.type == "station_exit":
+            return float(sec.s_start) + rear + START_MARGIN
+    raise CoasterError(f"{track.source}: sections.toml has no station_exit section: the ride cycle needs one")
+
+
+def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Path | None,
+             options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "",
+             timing: dict | None = None) -> dict:
+    """Simulate one configuration's full cycle; write timeseries.parquet + model.xml into out_dir.
+
+    Returns the summary dict (without hashes). ``t_end`` stops early (tests of pieces of the
+    ride); the cycle is then reported as not completed. ``timing``: a dict that receives the
+    stepping's wall and process CPU seconds (``wall_s``, ``cpu_s``; scripts/bench_ride.py).
+    """
+    options = options or RideOptions()
+    if not track.sections:
+        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
+    s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
+    cp = vehicle.constraints
+    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=options.spin0, spin_rate=0.0, loads_every=0,
+                     timestep=options.timestep or cp.timestep, reanchor_every=options.reanchor_every or cp.reanchor_every)
+    s_start = beam_s(sim.anchors.s, track.length, track.closed, beam_offset(vehicle))
+    ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
+                         vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
+    if options.spin0:      # hold the gondola at its start angle (not the nearest full turn) until release
+        ctl.hold_angle(float(options.spin0))
+    writer = None
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        # the full model (geoms, rails, light, ground, keyframe `start` at s0) that loads stand-alone
+        # and that the replay draws; the simulation itself runs its geom-free model, unchanged
+        (out_dir / "model.xml").write_text(sim.model_xml(s0))
+        units = ride_columns(wheel_set().names, sim.index.passengers, slider_joints(vehicle))
+        meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
+                "dt_out": options.dt_out}
+        writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
+    cb = RideForces(sim, params, options, ctl, writer, s_start)
+    python_step = options.python_step
+    if out_dir is not None:
+        cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
+    if python_step:
+        sim.add_callback(cb)
+    for fn in options.callbacks:
+        sim.add_callback(fn)
+    if options.compiled_callback is not None:
+        sim.add_compiled_callback(*options.compiled_callback)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    t_stop = params.control.ride.t_max if t_end is None else t_end
+    try:
+        if python_step:
+            sim.run(t_stop, stop=lambda ctx: cb.done)
+            cb.finish()
+        else:
+            RideLoop(sim, cb).run(t_stop)
+    finally:
+        for w in (writer, cb.body_writer):
+            if w is not None:
+                w.close()
+    wall = time.perf_counter() - wall0
+    if timing is not None:
+        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
+    if t_end is None and not cb.done:
+        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
+                           f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    st = cb.stats
+    s_final = cb.unwrap(cb.beam_s(sim.anchors.s))
+    th = float(sim.data.qpos[sim.index.joint_qpos["pivot"]])
+    return {
+        "config": config,
+        "occupied_seats": list(sim.index.passengers),
+        "completed_cycle": bool(cb.done),
+        "duration_s": sim.t,
+        "track_length_m": track.length,
+        "start_s_m": s_start,
+        "final_s_m": s_final % track.length if track.closed else s_final,
+        "stop_offset_m": s_final - track.length - s_start if cb.done else None,
+        "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
+        "v_max_mps": st["v_max"],
+        "max_follower_drift_m": st["drift_max"],
+        # Table 2.3 compares this: the travel of the running wheels' prismatic followers
+        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k])
+                                  for k, (name, _) in enumerate(cb.slide_q)},
+        "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
+        "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
+        "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
+        "mean_rolling_friction_coeff_guide_pair_load": st["mu_guide_pair_sum"] / max(st["mu_guide_n"], 1),
+        "thesis_rolling_friction_coeff_running": 0.0066,
+        "thesis_rolling_friction_coeff_guide": 0.0039,
+        "mass_kg": cb.mass,
+        "spin_inertia_kgm2": vehicle.spin_inertia(config),
+        "work_J": dict(cb.W),
+        "wall_s": wall,
+        "real_time_factor": sim.t / wall if wall > 0 else None,
+        "steps": sim.steps,
+        "dt_s": sim.dt,
+        "reanchor_every": sim.reanchor_every,
+        "dt_out_s": options.dt_out,
+    }
