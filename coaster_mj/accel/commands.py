@@ -28,7 +28,6 @@ def accel(
                                       help="Track of the ride sheet (default: the one the ride's summary.json names)."),
 ) -> None:
     """Check every passenger's PMP accelerations against the EN 13814 time-duration limits."""
-
     if out is not None:   # refuse a location it may not write before any work
         claim_output_dir(out, "accel", [*run_dirs, limits])
     result = check_runs(run_dirs, load_limits(limits))

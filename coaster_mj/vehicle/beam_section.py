@@ -25,7 +25,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
-from coaster_mj.params import Fields, finite_number
+from coaster_mj.params import Fields
 
 PILOT_DOFS = ("ux", "uy", "uz", "rx", "ry", "rz")
 FACES = ("top", "bottom", "left", "right")
@@ -143,16 +143,16 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
     values: dict = {}
     for key in _FLOAT_KEYS:
         if key in sec:
-            values[key] = _number(sec[key], path, key)
+            values[key] = _number(f, sec[key], key)
     for key in _SPLIT_KEYS:
         if key in sec:
-            values[key] = _number(sec[key], path, key)
+            values[key] = _number(f, sec[key], key)
     if "refine_factor" in sec:
-        values["refine_factor"] = int(_number(sec["refine_factor"], path, "refine_factor"))
+        values["refine_factor"] = int(_number(f, sec["refine_factor"], "refine_factor"))
     if "accel_ref_point" in sec:
-        raise CoasterError(f"{path}: [beam_section].accel_ref_point is no input: the loadcases' reference "
-                           "point is the beam's CoM, computed from the geometry and the listed masses")
-    masses = _masses(sec.get("masses", {}), path, "masses")
+        f.fail("beam_section.accel_ref_point", "is no input: the loadcases' reference point is the beam's CoM, "
+               "computed from the geometry and the listed masses")
+    masses = _masses(f, sec.get("masses", {}), "masses")
     if variant:
         var = sec.get("variants", {}).get(variant)
         if var is None:
@@ -160,53 +160,52 @@ def load_beam_params(path: str | Path = "models/spinning_car.toml", variant: str
             raise CoasterError(f"{path}: [beam_section.variants] has no variant '{variant}' (known: {known})")
         for key, val in var.items():
             if key == "masses":
-                masses = _masses(val, path, f"variants.{variant}.masses")
+                masses = _masses(f, val, f"variants.{variant}.masses")
                 continue
             if key.endswith("note"):
                 continue
             if key not in _FLOAT_KEYS + _SPLIT_KEYS:
-                raise CoasterError(f"{path}: [beam_section.variants.{variant}].{key} is not a beam dimension")
-            values[key] = _number(val, path, f"variants.{variant}.{key}")
+                f.fail(f"beam_section.variants.{variant}.{key}", "is not a beam dimension")
+            values[key] = _number(f, val, f"variants.{variant}.{key}")
     joints = []
     for name, j in sec.get("joints", {}).items():
         where = f"joints.{name}"
         if "point" not in j:
-            raise CoasterError(f"{path}: [beam_section.{where}] has no 'point'")
-        joints.append(Joint(name, _point(j["point"], path, f"{where}.point"),
+            f.fail(f"beam_section.{where}.point", "missing value")
+        joints.append(Joint(name, _point(f, j["point"], f"{where}.point"),
                             f.strings(j, "faces", f"beam_section.{where}", ("top", "bottom"), choices=FACES),
                             f.strings(j, "fixed", f"beam_section.{where}", (), choices=PILOT_DOFS)))
     values.update({k: v for k, v in overrides.items() if v is not None})
     return validate(BeamParams(joints=tuple(joints), masses=masses, source=f"{path} [beam_section]", **values))
 
 
-def _masses(d, path, where) -> tuple[NonStructuralMass, ...]:
+def _masses(f: Fields, d, where) -> tuple[NonStructuralMass, ...]:
     if not isinstance(d, dict):
-        raise CoasterError(f"{path}: [beam_section.{where}] must be a table of named masses")
+        f.fail(f"beam_section.{where}", "must be a table of named masses")
     out = []
     for name, m in d.items():
         w = f"{where}.{name}"
         if not isinstance(m, dict) or "mass" not in m:
-            raise CoasterError(f"{path}: [beam_section.{w}] needs a 'mass' [kg]")
+            f.fail(f"beam_section.{w}.mass", "missing value [kg]")
         box = None
         if "box" in m:
             b = m["box"]
             if not isinstance(b, list) or len(b) != 2:
-                raise CoasterError(f"{path}: [beam_section.{w}].box must be [[x0, y0, z0], [x1, y1, z1]] [m]")
-            box = (_point(b[0], path, f"{w}.box"), _point(b[1], path, f"{w}.box"))
-        out.append(NonStructuralMass(str(name), _number(m["mass"], path, f"{w}.mass"), box, str(m.get("note", ""))))
+                f.fail(f"beam_section.{w}.box", "must be [[x0, y0, z0], [x1, y1, z1]] [m]")
+            box = (_point(f, b[0], f"{w}.box"), _point(f, b[1], f"{w}.box"))
+        out.append(NonStructuralMass(str(name), _number(f, m["mass"], f"{w}.mass"), box, str(m.get("note", ""))))
     return tuple(out)
 
 
-def _number(v, path, key) -> float:
-    if not finite_number(v):
-        raise CoasterError(f"{path}: [beam_section].{key} = {str(v)[:40]} is not a finite number")
-    return float(v)
+def _number(f: Fields, v, key) -> float:
+    """A finite number at ``beam_section.<key>``."""
+    return f.check_number(v, f"beam_section.{key}")
 
 
-def _point(v, path, key) -> tuple[float, float, float]:
+def _point(f: Fields, v, key) -> tuple[float, float, float]:
     if not isinstance(v, list) or len(v) != 3:
-        raise CoasterError(f"{path}: [beam_section].{key} must be a list of 3 numbers [m]")
-    return tuple(_number(x, path, key) for x in v)
+        f.fail(f"beam_section.{key}", "must be a list of 3 numbers [m]")
+    return tuple(_number(f, x, key) for x in v)
 
 
 def section_box(p: BeamParams) -> tuple[np.ndarray, np.ndarray]:
