@@ -17,6 +17,9 @@ from __future__ import annotations
 import warnings
 
 import numba
+from numba.core import types
+from numba.experimental import structref
+from numba.extending import overload
 
 
 def _cached(make):
@@ -51,3 +54,44 @@ def copy_into(dst, src):
     time (measured here)."""
     for k in range(len(dst)):
         dst[k] = src[k]
+
+
+# -- bundles handed from Python to a kernel every call -----------------------------------------
+# The kernels take their arrays as NamedTuples (one struct inside compiled code). From Python,
+# numba's dispatcher types and unboxes a NamedTuple field by field in Python, ~0.5 us per field
+# (+10 us on a Simulation.step of 57 arrays, measured); a StructRef is one object (typed from
+# its class, unboxed as one pointer), ~2 us whatever its size. struct_of(bundle) makes one with
+# the same field names, so a kernel reads ``b.qpos`` from either.
+@structref.register
+class BundleType(types.StructRef):
+    """numba type of :class:`Bundle`: the fields (names, types) of the NamedTuple it was made from."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class Bundle(structref.StructRefProxy):
+    """A NamedTuple's fields as one compiled struct (:func:`struct_of`); read in kernels only."""
+
+
+structref.define_boxing(BundleType, Bundle)
+
+
+def _pack(nt):
+    raise NotImplementedError("compiled only (struct_of)")
+
+
+@overload(_pack)
+def _pack_impl(nt):
+    st_type = BundleType(list(zip(nt.fields, nt.types, strict=True)))
+    src = ("def impl(nt):\n    st = structref.new(st_type)\n"
+           + "".join(f"    st.{name} = nt.{name}\n" for name in nt.fields) + "    return st\n")
+    scope = {"structref": structref, "st_type": st_type}
+    exec(src, scope)        # one assignment per field: the field names are the NamedTuple's
+    return scope["impl"]
+
+
+@njit
+def struct_of(bundle):
+    """The NamedTuple ``bundle`` as a :class:`Bundle` (the same arrays, not copies)."""
+    return _pack(bundle)

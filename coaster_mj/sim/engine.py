@@ -27,7 +27,7 @@ import numpy as np
 from numba import types as nb_types
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.jit import copy_into, njit
+from coaster_mj.jit import copy_into, njit, struct_of
 from coaster_mj.sim import mjc
 from coaster_mj.sim.constraints import RailAnchors, place_car
 from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, accumulate_stage, wheel_normals
@@ -241,6 +241,7 @@ class Simulation:
                                  self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
                                  self.follower_forces, self._guard, self._warn, self.warn0, self._qfrc_smooth,
                                  self._qacc_smooth)
+        self._structs = None      # (kernel, loads) as numba structs for step(): made on its first call
         self.compiled_callback = None     # (address, params) of Simulation.add_compiled_callback
         self._beam_com_x = float(vehicle.bodies["beam"].com[0])
         self._follower_x = np.array([f.point[0] for f in vehicle.followers()])
@@ -344,7 +345,10 @@ class Simulation:
         # compiled kernel calling MuJoCo's C functions (mjc.py); ``efc_force`` keeps its place
         # in the arena over the step: the model has no contacts, limits or friction loss, so
         # every stage makes the same 16 rows (checked after every stage, mjc.stage_fault).
-        fault = rk4_step(self.kernel, d.efc_force, want_loads, ext.args, ext.out)
+        if self._structs is None:     # fixed bundles: one object each for the dispatcher (jit.struct_of)
+            self._structs = (struct_of(self.kernel), struct_of(ext.args))
+        k, la = self._structs
+        fault = rk4_step(k, d.efc_force, want_loads, la, ext.out)
         if fault:
             raise guard_error(fault, self)
         d.time = t0 + self.dt
@@ -416,7 +420,7 @@ class Simulation:
 def rk4_step(k, efc, loads, la, lo):
     """Stages 2-4 of the classical RK4 step and its update, stage 1 being in mjData already.
 
-    ``k``: the :class:`StepArrays` of the simulation; ``efc``: the view of ``efc_force`` the
+    ``k``: the :class:`StepArrays` of the simulation (or its :func:`coaster_mj.jit.struct_of`); ``efc``: the view of ``efc_force`` the
     step reads (its 16 rail rows); ``la``, ``lo``: the loads' :class:`~coaster_mj.sim.kinematics.LoadArrays`
     and this step's :class:`~coaster_mj.sim.kinematics.LoadOut`.
 

@@ -1,4 +1,4 @@
-"""Compiled per-step arithmetic of the ride callback (ride.py, :class:`RideForces`).
+"""Compiled per-step arithmetic of the ride callback (forces.py, :class:`RideForces`).
 
 Gather, combine, scatter; the physics stays where it is documented and tested: wheel
 resistances from :func:`coaster_mj.sim.friction.wheel_rolling_coeff` (eq. 2.3-2.4) and

@@ -1,7 +1,7 @@
 """The ride's step loop compiled: many RK4 steps with the ride physics per call (issue 19).
 
 One call of :func:`ride_steps` runs up to ``n_max`` steps of :class:`coaster_mj.sim.engine.Simulation`
-with the ride callback of :class:`coaster_mj.sim.ride.RideForces`, all inside numba: the rail
+with the ride callback of :class:`coaster_mj.sim.forces.RideForces`, all inside numba: the rail
 re-anchoring, stage 1 (``mj_fwdPosition``, ``mj_fwdVelocity``), the step guards (those of
 ``Simulation.step``: :func:`~coaster_mj.sim.mjc.position_fault` here, :func:`~coaster_mj.sim.mjc.stage_fault`
 after every stage in ``rk4_step``), the ride state, the wheel forces, rolling and bearing
@@ -261,7 +261,7 @@ def ride_steps(n_max, resume, split, k, la, lo, dv, rails, r, w, user_params):
 
 @njit
 def ride_forces(k, dv, r, w, t, dt):
-    """One step of the ride callback (ride.py, :meth:`RideForces.__call__`, items 1-5 of its
+    """One step of the ride callback (forces.py, :meth:`RideForces.__call__`, items 1-5 of its
     docstring), on the start-of-step state after stage 1. Returns 0 or STALL_BASE + code."""
     iv, ic, fv, rs = r.iv, r.ic, r.fv, r.rs
     vel, vel_ref, st, cs = r.vel, r.vel_ref, r.st, r.cs
@@ -414,7 +414,7 @@ def stage_row(k, dv, r, w, t, s, v, th, om, force, torque):
 
 
 class RideLoop:
-    """Runs a ride (:class:`coaster_mj.sim.ride.RideForces` ``cb`` on Simulation ``sim``) in
+    """Runs a ride (:class:`coaster_mj.sim.forces.RideForces` ``cb`` on Simulation ``sim``) in
     :func:`ride_steps`: compiled for many steps per call, or one step per call with the Python
     callbacks of ``sim.add_callback`` between the forces and the acceleration stage."""
 
