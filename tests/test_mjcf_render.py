@@ -15,7 +15,7 @@ import pytest
 
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
-from coaster_mj.vehicle.mjcf import write_model
+from coaster_mj.vehicle.model_file import write_model
 
 ROOT = Path(__file__).parents[1]
 

@@ -24,7 +24,7 @@ from coaster_mj.sim import mjc
 from coaster_mj.sim.engine import Simulation, SimulationError
 from coaster_mj.track import load_track
 from coaster_mj.vehicle import load_vehicle
-from coaster_mj.vehicle.mjcf import model_xml
+from coaster_mj.vehicle.model_file import model_xml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))

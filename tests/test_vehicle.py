@@ -134,7 +134,7 @@ def test_bad_definition_names_the_field(tmp_path, pattern, repl, field):
 
 def test_gauge_mismatch_with_track_is_an_error(veh):
     tr = Track.from_frames(*circle(20.0, 200), gauge=1.0, closed=True)
-    from coaster_mj.vehicle.mjcf import write_model
+    from coaster_mj.vehicle.model_file import write_model
     with pytest.raises(CoasterError, match="track_interface.gauge"):
         write_model(veh, tr, 1, "/nonexistent/never-written")
 

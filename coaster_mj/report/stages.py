@@ -62,7 +62,7 @@ def _start_s(track) -> float:
 def run_model(ctx: Context) -> None:
     """Vehicle model (issue 9): the generated MJCF of every configuration, loadable stand-alone."""
     load_vehicle = _require("model", "coaster_mj.vehicle.definition", "load_vehicle")
-    write_model = _require("model", "coaster_mj.vehicle.mjcf", "write_model")
+    write_model = _require("model", "coaster_mj.vehicle.model_file", "write_model")
     load_track = _require("model", "coaster_mj.track", "load_track")
     load_beam_params = _require("model", "coaster_mj.fem.beam", "load_beam_params")
     veh, track = load_vehicle(ctx.vehicle), load_track(ctx.track)

@@ -32,7 +32,8 @@ from coaster_mj.sim import mjc
 from coaster_mj.sim.constraints import RailAnchors, place_car
 from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, accumulate_stage, wheel_normals
 from coaster_mj.sim.ride_kernels import ride_state
-from coaster_mj.vehicle.mjcf import build_model, model_xml
+from coaster_mj.vehicle.mjcf import build_model
+from coaster_mj.vehicle.model_file import model_xml
 
 _W = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)     # RK4 weights
 _C = (0.0, 0.5, 0.5, 1.0)                            # RK4 stage offsets
@@ -393,7 +394,7 @@ class Simulation:
     def model_xml(self, s0: float | None = None) -> str:
         """Stand-alone MJCF text of this vehicle and track (geoms, rails, keyframe ``start`` at
         s0, default the current s) for ``model.xml``: the simulation's own model has no geoms
-        and anchors 1e5 m away that 6-digit MJCF text cannot carry (vehicle.mjcf.model_xml)."""
+        and anchors 1e5 m away that 6-digit MJCF text cannot carry (vehicle.model_file.model_xml)."""
         return model_xml(self.vehicle, self.track, self.config, self.s if s0 is None else s0)
 
     # -- diagnostics -------------------------------------------------------------------------

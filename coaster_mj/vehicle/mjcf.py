@@ -20,18 +20,13 @@ Geoms are visual only (no contacts: the rails act through the constraints).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from coaster_mj.constants import GRAVITY_WORLD
-from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, tree_hash, write_summary
 from coaster_mj.vehicle.definition import Vehicle
-from coaster_mj.vehicle.rails import RailAnchors, place_car
 
-FILE_ANCHOR_DISTANCE = 10.0   # [m] anchors of the written model.xml (see write_model)
 _VIS = {"contype": 0, "conaffinity": 0, "group": 1}
 ROW_NORMALS = ("lat", "up")   # row 0: rail left normal, row 1: rail up normal
 
@@ -295,57 +290,3 @@ def build_model(v: Vehicle, track=None, config: int = 1, rails: bool = False, vi
     spec = build_spec(v, config, track=track, rails=rails, visual=visual)
     model = compile_spec(spec, v.constraints.anchor_distance)
     return BuiltModel(spec, model, model_index(model, v, config), config)
-
-
-def model_xml(v: Vehicle, track, config: int, s0: float = 0.0, v0: float = 0.0, rails: bool = True) -> str:
-    """MJCF text of the vehicle (and rails) that loads stand-alone with consistent rail rows.
-
-    ``qpos0`` is the nominal pose at the origin (rows consistent: the anchors sit at their
-    nominal places); keyframe ``start`` holds the car assembled on the track at s0 with the
-    anchors at FILE_ANCHOR_DISTANCE along the rail normals. MJCF text carries 6 significant
-    digits, so the simulation's far anchors (1e5 m) would lose ~0.5 m in a file: use this, not
-    ``spec.to_xml()`` of the simulation model, to write model.xml. Never edit the file by hand.
-    """
-    if abs(track.gauge - v.gauge) > 1e-9:
-        raise CoasterError(f"{v.source}: track_interface.gauge = {v.gauge} m does not match the track "
-                           f"gauge {track.gauge} m ({track.source})")
-    built = build_model(v, track, config)
-    m, idx = built.model, built.index
-    d = mujoco.MjData(m)
-    anchors = RailAnchors(m, idx, track, v.constraints.anchor_distance)
-    place_car(m, d, idx, anchors, track, s0, v0)
-    L = FILE_ANCHOR_DISTANCE
-    mpos = (anchors.point[:, None, :] + L * anchors.normals).reshape(16, 3)
-    spec = build_spec(v, config, track=track, rails=rails, anchor_distance=L)
-    spec.add_key(name="start", qpos=d.qpos.tolist(), qvel=d.qvel.tolist(), mpos=mpos.reshape(-1).tolist(),
-                 time=0.0)
-    spec.stat.extent = 6.0
-    spec.stat.center = d.xpos[idx.body["beam"]].tolist()
-    return spec.to_xml()
-
-
-def write_model(v: Vehicle, track, config: int, out_dir, s0: float = 0.0, v0: float = 0.0,
-                track_source: str | None = None) -> dict:
-    """Write ``out_dir/model.xml`` (vehicle + rails, see :func:`model_xml`) and ``summary.json``."""
-    inputs = [v.source, *([track_source] if track_source else [])]
-    claim_output_dir(out_dir, "model build", inputs)   # before any work
-    xml = model_xml(v, track, config, s0, v0)
-    m = build_model(v, track, config).model
-    nrows = 16
-    summary = {
-        "config": config, "occupied_seats": list(v.occupied(config)), "model_file": "model.xml",
-        "tree_dofs": int(m.nv), "rail_rows": nrows, "dof": int(m.nv - nrows), "n_bodies": int(m.nbody - 1 - 16),
-        "total_mass_kg": float(sum(m.body_mass[i] for i in range(1, m.nbody) if m.body_mocapid[i] < 0)),
-        "empty_mass_kg": v.empty_mass, "rotating_mass_kg": v.rotating_part(config)[0],
-        "spin_inertia_kg_m2": v.spin_inertia(config), "timestep_s": float(m.opt.timestep), "s0_m": s0,
-        "file_anchor_distance_m": FILE_ANCHOR_DISTANCE,
-        "vehicle_hash": v.sha256, "track_hash": tree_hash([track_source]) if track_source else None,
-    }
-    with atomic_output_dir(out_dir, "model build", inputs) as tmp:
-        Path(tmp, "model.xml").write_text(xml)
-        mujoco.MjModel.from_xml_path(str(Path(tmp, "model.xml")))   # loads stand-alone, or fail here
-        inputs = {"vehicle": file_hash(v.source)}
-        if track_source:
-            inputs["track"] = summary["track_hash"]
-        write_summary(tmp, summary, inputs=inputs)
-    return summary
