@@ -32,7 +32,7 @@ import numpy as np
 import coaster_mj
 from coaster_mj.accel.check import assess_ride
 from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
-from coaster_mj.accel.ride import read_ride as read_accel_ride
+from coaster_mj.accel.ride_data import read_ride as read_accel_ride
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash, tree_hash
 from coaster_mj.loads.sampling import read_ride, sample_ride
