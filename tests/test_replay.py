@@ -121,11 +121,13 @@ def test_every_body_has_its_geometry_and_the_beam_surface_rides_on_the_beam(run,
     import mujoco
     import pyarrow.parquet as pq
 
-    from coaster_mj.report.beam_replay import beam_stress_frames
+    from coaster_mj.fem.stress_field import solve_surface_stress
+    from coaster_mj.viz.beam import beam_replay
 
     root, track = run
-    frames = beam_stress_frames(root, MODELS / "spinning_car.toml", 0.1, [2], 0.1)
-    rrd = write_replay(root, tmp_path / "ride.rrd", track=track, beam_frames=frames)
+    field = solve_surface_stress(MODELS / "spinning_car.toml", 0.1)
+    beam = beam_replay(root, field, MODELS / "spinning_car.toml", [2], 0.1)
+    rrd = write_replay(root, tmp_path / "ride.rrd", track=track, beam=beam)
     chunks = read_chunks(rrd)
     m = mujoco.MjModel.from_xml_path(str(root / "config_2" / "model.xml"))
     bt = pq.read_table(root / "config_2" / "bodies.parquet")
@@ -149,10 +151,10 @@ def test_every_body_has_its_geometry_and_the_beam_surface_rides_on_the_beam(run,
     stress = chunks["/config_2/car/beam/stress"]
     off = next(np.array(b.column("Transform3D:translation").to_pylist()).ravel()
                for b in stress if "Transform3D:translation" in b.column_names)
-    np.testing.assert_allclose(off, frames[0]["to_beam"])
+    np.testing.assert_allclose(off, beam.to_beam)
     np.testing.assert_allclose(off, [-1.29375, 0.13425, 0.16725], atol=1e-9)   # App. L -> vehicle (model file)
     colours = next(b for b in stress if "Mesh3D:vertex_colors" in b.column_names)
-    assert colours.num_rows == frames[0]["t"].size == 5
+    assert colours.num_rows == beam.frames[0].t.size == 5
     # world transform of the surface at sampled times = recorded beam pose composed with the
     # offset = the beam pose of bodies.parquet; the FE pivot pilot then lands on the gondola's
     # origin (the MJCF pivot joint) as the ride recorded it

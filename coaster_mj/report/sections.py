@@ -501,7 +501,7 @@ def mode_shape_figure(out: Path, labels: list[str], freqs: list[float], n: int =
     import meshio
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from coaster_mj.report.beam_replay import surface_triangles
+    from coaster_mj.fem.stress_field import surface_triangles
 
     files = sorted((out / "modal").glob("mode_*.vtu"))[:n]
     if not files:

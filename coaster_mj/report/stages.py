@@ -169,31 +169,36 @@ def run_calibrated(ctx: Context) -> None:
 
 def run_replay(ctx: Context) -> None:
     """Rerun recording (published as OUT/ride.rrd): every configuration's ride on its timeline
-    with the car's geometry (coaster_mj.viz), the beam's surface coloured by von Mises stress
-    riding on each configuration's beam (``beam_replay.py``: the FE stage's model and loads,
-    quasi-static field per frame) and the shipped blueprint, all in one recording."""
+    with the car's geometry and the shipped blueprint, and the beam's surface coloured by von
+    Mises stress riding on each configuration's beam, in one recording (coaster_mj.viz). The
+    beam's field per frame is the FE library's (coaster_mj.fem.stress_field): the transient
+    stage's surface stress basis times the frame's loads, quasi-static, no solve."""
     write_replay = _require("replay", "coaster_mj.viz.replay", "write_replay")
+    beam_replay, compare_to_transient = _require("replay", "coaster_mj.viz.beam", "beam_replay",
+                                                 "compare_to_transient")
+    read_surface_stress, basis_file = _require("replay", "coaster_mj.fem.stress_field", "read_surface_stress",
+                                               "SURFACE_STRESS_FILE")
+    load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
     if not ctx.settings.replay:
         write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
         return
-    from coaster_mj.report import beam_replay as br
-
-    frames = br.beam_stress_frames(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size,
-                                   list(ctx.settings.configs), ctx.settings.replay_frame_s)
-    load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
+    transient = ctx.stage_dir("transient")
+    beam = beam_replay(ctx.stage_dir("ride"), read_surface_stress(transient / basis_file), ctx.vehicle,
+                       list(ctx.settings.configs), ctx.settings.replay_frame_s)
     # the EN 13814 limit lines of the recording: the limits the accel stage checks against
     write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd", recording_id=f"ride-{ctx.stage_dir('ride').name}",
-                 beam_frames=frames, limits=load_limits(ctx.input("limits")))
-    diff = {f"config_{f['config']}": br.compare_to_transient(
-        f, ctx.stage_dir("transient") / f"config_{f['config']}" / "steps_full.parquet") for f in frames}
+                 beam=beam, limits=load_limits(ctx.input("limits")))
+    maxima = beam.maxima()
     write_summary(ctx.work, {
         "written": True, "rrd": "ride.rrd", "bytes": (ctx.work / "ride.rrd").stat().st_size,
-        "configurations": [f"config_{f['config']}" for f in frames],
-        "beam_frames_per_config": {f"config_{f['config']}": int(f["t"].size) for f in frames},
-        "beam_frame_s": ctx.settings.replay_frame_s, "beam_surface_nodes": int(frames[0]["points"].shape[0]),
-        "beam_field": "quasi-static u = K^-1 f(t) of the sampled loads (no fields are kept by the transient)",
-        "beam_colour_scale_top_pa": max(float(f["vm_max"].max()) for f in frames),
-        "max_rel_diff_to_transient": diff})
+        "configurations": [f.key for f in beam.frames],
+        "beam_frames_per_config": {f.key: int(f.t.size) for f in beam.frames},
+        "beam_frame_s": ctx.settings.replay_frame_s, "beam_surface_nodes": int(beam.field.points.shape[0]),
+        "beam_field": f"quasi-static u = K^-1 f(t) of the sampled loads, from the transient stage's "
+                      f"surface stress basis ({basis_file})",
+        "beam_colour_scale_top_pa": max(float(m.max()) for m in maxima.values()),
+        "max_rel_diff_to_transient": {f.key: compare_to_transient(
+            f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}})
 
 
 def run_report(ctx: Context) -> None:
@@ -279,8 +284,10 @@ STAGES: list[Stage] = [
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), ("fatigue",)),
     Stage("calibrated", "Beam calibrated to the thesis: static, modal, fatigue", run_calibrated,
           ("loadcases", "ride"), ("vehicle", "fatigue"), ("mesh_size", "n_modal", "sample_dt", "configs")),
+    # replay: the rides, the transient's surface stress basis and full-transient maxima (its mesh
+    # enters through the transient's output hash)
     Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle", "limits"),
-          ("replay", "replay_frame_s", "mesh_size", "configs")),
+          ("replay", "replay_frame_s", "configs")),
 ]
 
 REPORT = Stage("report", "Report (HTML, Markdown)", run_report, tuple(s.name for s in STAGES), (), (),

@@ -19,6 +19,7 @@ def replay(
     RUN_DIR may also be a pipeline directory (rides under RUN_DIR/ride/): with --spawn and no
     --rrd its existing RUN_DIR/ride.rrd is opened as it is.
     """
+    # lazy: rerun, mujoco and the accel stage take ~1 s to import; `coaster-mj --help` needs none
     from coaster_mj.viz.replay import open_viewer, write_replay
 
     pipeline_rrd = run_dir / "ride.rrd"

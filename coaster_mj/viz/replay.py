@@ -11,35 +11,43 @@ writes one .rrd file (the ``ride`` timeline, durations in s):
   as static shapes under ``config_N/car/<body>/geom_<id>``;
 - ``config_N/car/beam/forces/{pivot,front,rear}``: the load on the beam at the joint centres
   (beam frame, 1 m of arrow per ``FORCE_SCALE`` N);
-- ``config_N/car/beam/stress`` (when the pipeline passes ``beam_frames``): the beam's FE outer
-  surface as a child of the beam body (a static translation from the FE coordinates into the
-  beam body frame, ``beam_replay.fe_to_beam_offset``), so it rides with the car,
-  vertex-coloured by von Mises stress, the colour scale an image at ``legend/von_mises_MPa``;
+- ``config_N/car/beam/stress`` (when the pipeline passes ``beam``): the beam's FE outer
+  surface as a child of the beam body, so it rides with the car, vertex-coloured by von Mises
+  stress, the colour scale an image at ``legend/von_mises_MPa`` (:mod:`coaster_mj.viz.beam`);
 - ``config_N/plots/...``: speed, gondola angle, pivot forces and torques, passenger
   accelerations (in g) with the EN 13814 admissible value of the governing seat per axis
   (``plots/limits/{x,y,z}_g``, thesis §2.7, App. I: at its running duration), beam maximum.
 
 Each configuration is one entity tree (``config_N``), toggled as a whole in the viewer. The
 file carries a default blueprint (:func:`replay_blueprint`): the 3-D view following the first
-configuration's beam, the colour bar and one time plot per quantity.
+configuration's beam, the colour bar and one time plot per quantity. Everything goes through
+one ``rr.RecordingStream`` saved to the file as it is logged; per-row data is sent as columns.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pyarrow.parquet as pq
+import rerun as rr
+import rerun.blueprint as rrb
 
+from coaster_mj.accel.check import assess_ride
+from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
+from coaster_mj.accel.ride import read_ride
+from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
+from coaster_mj.track import load_track
+from coaster_mj.viz.beam import TIMELINE, BeamReplay, log_beam_stress
 
 FORCE_SCALE = 10000.0          # N per metre of arrow
-G = 9.80665
-TIMELINE = "ride"
-COLORMAP = "viridis"           # beam stress colours (perceptually uniform)
 
 
 def rides_dir(run_dir: str | Path) -> Path:
@@ -65,7 +73,7 @@ def config_dirs(run_dir: str | Path) -> list[Path]:
     return found
 
 
-def _geom_archetype(rr, m: mujoco.MjModel, g: int):
+def _geom_archetype(m: mujoco.MjModel, g: int):
     """Rerun shape of a MuJoCo geom in its own frame (solid, the geom's colour), or None for
     types not drawn (planes, meshes, height fields: the generator writes none on a body)."""
     t, size = m.geom_type[g], m.geom_size[g]
@@ -85,12 +93,11 @@ def _geom_archetype(rr, m: mujoco.MjModel, g: int):
     return None
 
 
-def _log_track(rr, rec, track, step: float = 0.5) -> None:
+def _log_track(rec, track, step: float = 0.5) -> None:
     """Track lines; ``track`` a Track or a path (a missing file is skipped: the car still shows)."""
     if not track:
         return
     if isinstance(track, (str, Path)):
-        from coaster_mj.track import load_track
         try:
             track = load_track(track)
         except CoasterError:
@@ -109,7 +116,7 @@ def _log_track(rr, rec, track, step: float = 0.5) -> None:
                 static=True)
 
 
-def _log_bodies(rr, rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ...]) -> dict:
+def _log_bodies(rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ...]) -> dict:
     """Per body: its world pose on the timeline and its MJCF geoms (static, in the body frame)."""
     bt = pq.read_table(cdir / "bodies.parquet")
     m = mujoco.MjModel.from_xml_path(str(cdir / "model.xml"))
@@ -127,7 +134,7 @@ def _log_bodies(rr, rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str
         if name in skip_geoms:
             continue
         for g in np.nonzero(m.geom_bodyid == b)[0] if b >= 0 else []:
-            arch = _geom_archetype(rr, m, int(g))
+            arch = _geom_archetype(m, int(g))
             if arch is None:
                 continue
             gq = m.geom_quat[g]
@@ -139,7 +146,7 @@ def _log_bodies(rr, rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str
     return {"bodies": names, "shapes": shapes, "model": m, "first_shape": first}
 
 
-def _log_forces(rr, rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
+def _log_forces(rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
     """Force arrows at the joint centres, in the beam frame."""
     for j in ("pivot", "front", "rear"):
         sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"joint_{j}")
@@ -153,17 +160,14 @@ def _log_forces(rr, rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> N
                          columns=rr.Arrows3D.columns(vectors=F, origins=np.tile(origin, (len(F), 1))))
 
 
-def _series_style(rr, rec, ent: str, name: str, color=None, width: float = 1.5) -> None:
+def _series_style(rec, ent: str, name: str, color=None, width: float = 1.5) -> None:
     kw = {"colors": [color]} if color is not None else {}
     rec.log(ent, rr.SeriesLines(names=[name], widths=[width], **kw), static=True)
 
 
-def _log_limits(rr, rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) -> list[str]:
+def _log_limits(rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) -> list[str]:
     """Per axis, the signed EN 13814 admissible value at its running duration of the seat that
     uses its limit most (accel stage's own assessment, thesis §2.7, App. I)."""
-    from coaster_mj.accel.check import assess_ride
-    from coaster_mj.accel.ride import read_ride
-
     try:
         ride = read_ride(cdir)
         conf = assess_ride(ride, limits) if ride.passengers else None
@@ -177,7 +181,7 @@ def _log_limits(rr, rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) ->
         adm = conf.passengers[worst].axes[a].admissible[idx]
         ent = f"{key}/plots/limits/{a}_g"
         rec.send_columns(ent, indexes=[tcol], columns=rr.Scalars.columns(scalars=adm))
-        _series_style(rr, rec, ent, f"{key} EN 13814 limit a_{a} ({worst})", [220, 30, 30], 2.5)
+        _series_style(rec, ent, f"{key} EN 13814 limit a_{a} ({worst})", [220, 30, 30], 2.5)
         logged.append(f"limits/{a}_g")
     return logged
 
@@ -193,7 +197,7 @@ for _k in range(1, 5):
         SERIES[f"pmp{_k}/{_a}_g"] = (f"pmp{_k}_{_a}", f"pmp{_k} a_{_a} [g]")
 
 
-def _log_config(rr, rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), limits=None) -> dict:
+def _log_config(rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), limits=None) -> dict:
     key = config_key(cdir)
     ts = pq.read_table(cdir / "timeseries.parquet")
     cols = set(ts.column_names)
@@ -206,21 +210,21 @@ def _log_config(rr, rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (
         return ts[name].to_numpy()[idx]
 
     if (cdir / "bodies.parquet").is_file() and (cdir / "model.xml").is_file():
-        b = _log_bodies(rr, rec, cdir, key, every, skip_geoms)
+        b = _log_bodies(rec, cdir, key, every, skip_geoms)
         info["bodies"], info["shapes"] = b["bodies"], b["shapes"]
         # the eye tracks an entity's own bounding box, so it needs a shape, not the bare body frame
         info["follow"] = f"/{key}/car/beam/stress" if "beam" in skip_geoms else b["first_shape"].get("beam")
-        _log_forces(rr, rec, b["model"], key, col, cols, tcol)
+        _log_forces(rec, b["model"], key, col, cols, tcol)
     logged = []
     for ent, (c, label) in SERIES.items():
         if c not in cols:
             continue
-        vals = col(c) / G if ent.endswith("_g") else col(c)
+        vals = col(c) / G0 if ent.endswith("_g") else col(c)
         rec.send_columns(f"{key}/plots/{ent}", indexes=[tcol], columns=rr.Scalars.columns(scalars=vals))
-        _series_style(rr, rec, f"{key}/plots/{ent}", f"{key} {label}")
+        _series_style(rec, f"{key}/plots/{ent}", f"{key} {label}")
         logged.append(ent)
     if limits is not None:
-        logged += _log_limits(rr, rec, cdir, key, idx, tcol, limits)
+        logged += _log_limits(rec, cdir, key, idx, tcol, limits)
     info["series"] = logged
     return info
 
@@ -228,54 +232,6 @@ def _log_config(rr, rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (
 def config_key(cdir: Path) -> str:
     """Entity root of a configuration: its directory name (config_N), or ``config``."""
     return cdir.name if cdir.name.startswith("config_") else "config"
-
-
-def colour_bar_png(top_mpa: float, cmap_name: str = COLORMAP) -> bytes:
-    """A horizontal colour bar, 0 to ``top_mpa`` MPa, as PNG bytes (rerun has no colour bar for meshes)."""
-    import io
-
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(4.0, 0.9), dpi=100)
-    fig.subplots_adjust(left=0.05, right=0.95, bottom=0.5, top=0.75)
-    norm = matplotlib.colors.Normalize(0.0, top_mpa)
-    fig.colorbar(matplotlib.cm.ScalarMappable(norm=norm, cmap=matplotlib.colormaps[cmap_name]), cax=ax,
-                 orientation="horizontal")
-    ax.set_title("beam von Mises stress [MPa]", fontsize=9)
-    ax.tick_params(labelsize=8)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def log_beam_stress(rr, rec, frames: list[dict]) -> float:
-    """The beam's FE surface under each configuration's beam body, coloured per frame by von
-    Mises stress on one scale for all configurations; returns the scale's top [Pa]."""
-    import matplotlib
-
-    cmap = matplotlib.colormaps[COLORMAP]
-    top = max(float(f["vm_max"].max()) for f in frames) or 1.0
-    rec.log("legend/von_mises_MPa", rr.EncodedImage(contents=colour_bar_png(top / 1e6), media_type="image/png"),
-            static=True)
-    for f in frames:
-        key = f"config_{f['config']}"
-        ent = f"{key}/car/beam/stress"
-        # FE coordinates: vehicle axes, App. L origin; ``to_beam`` shifts them into the beam body frame
-        rec.log(ent, rr.Transform3D(translation=np.asarray(f.get("to_beam", np.zeros(3)), float)), static=True)
-        rec.log(ent, rr.Mesh3D(vertex_positions=f["points"], triangle_indices=f["triangles"]), static=True)
-        for k, t in enumerate(f["t"]):
-            rec.set_time(TIMELINE, duration=float(t))
-            rgb = (cmap(np.clip(f["vm"][:, k] / top, 0.0, 1.0))[:, :3] * 255).astype(np.uint8)
-            rec.log(ent, rr.Mesh3D.from_fields(vertex_colors=rgb))
-        sent = f"{key}/plots/beam/sigma_vm_max_MPa"
-        rec.send_columns(sent, indexes=[rr.TimeColumn(TIMELINE, duration=f["t"])],
-                         columns=rr.Scalars.columns(scalars=f["vm_max"] / 1e6))
-        _series_style(rr, rec, sent, f"{key} beam max von Mises [MPa]")
-    rec.reset_time()
-    return top
 
 
 def replay_blueprint(infos: list[dict], beam: bool, eyes: dict | None = None):
@@ -286,8 +242,6 @@ def replay_blueprint(infos: list[dict], beam: bool, eyes: dict | None = None):
     beam stress below; right a grid of its time plots: speed, PMP acceleration per axis with the
     EN 13814 limit, pivot force, pivot torque, beam maximum stress (one panel per quantity).
     The last tab: speed and beam maximum stress of every configuration."""
-    import rerun.blueprint as rrb
-
     eyes = eyes or {}
 
     def paths(info, *series):
@@ -337,22 +291,18 @@ def _start_eye(cdir: Path) -> tuple | None:
 
 
 def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int = 1, spawn: bool = False,
-                 track=None, recording_id: str | None = None, beam_frames: list[dict] | None = None,
+                 track=None, recording_id: str | None = None, beam: BeamReplay | None = None,
                  limits=None) -> Path:
     """Write the rerun recording of a ride run (default ``RUN_DIR/ride.rrd``); returns its path.
 
     ``run_dir``: a config directory, a directory of config_* (``simulate --out``) or a
     pipeline directory (rides under ``ride/``). ``every``: use every n-th row (1 = all).
     ``track``: a Track or track path (default: the one named in the run's summary.json).
-    ``recording_id``: rerun recording id (default ``ride-<dir name>``). ``beam_frames``: the
-    beam's surface and nodal von Mises stress per frame (``report.beam_replay``), drawn in
-    place of the beam's MJCF box. ``limits``: EN 13814 limits (default: the shipped base case).
+    ``recording_id``: rerun recording id (default ``ride-<dir name>``). ``beam``: the beam's
+    surface stress and the loads of its frames (:func:`coaster_mj.viz.beam.beam_replay`), drawn
+    in place of the beam's MJCF box. ``limits``: EN 13814 limits (default: the shipped base case).
     The file appears only when complete, with its default blueprint.
     """
-    import rerun as rr
-
-    from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
-
     run_dir = Path(run_dir)
     dirs = config_dirs(run_dir)
     rrd = Path(rrd) if rrd is not None else run_dir / "ride.rrd"
@@ -370,13 +320,13 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
     try:
         rec.save(str(tmp))
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        _log_track(rr, rec, track_path)
-        skip = ("beam",) if beam_frames else ()
-        infos = [_log_config(rr, rec, cdir, max(int(every), 1), skip, limits) for cdir in dirs]
-        if beam_frames:
-            log_beam_stress(rr, rec, beam_frames)
+        _log_track(rec, track_path)
+        skip = ("beam",) if beam else ()
+        infos = [_log_config(rec, cdir, max(int(every), 1), skip, limits) for cdir in dirs]
+        if beam:
+            log_beam_stress(rec, beam)
         eyes = {config_key(c): _start_eye(c) for c in dirs}
-        rec.send_blueprint(replay_blueprint(infos, bool(beam_frames), eyes), make_active=True, make_default=True)
+        rec.send_blueprint(replay_blueprint(infos, bool(beam), eyes), make_active=True, make_default=True)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, rrd)
@@ -390,9 +340,6 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
 
 def open_viewer(rrd: str | Path) -> None:
     """Open the rerun viewer on a recording (a separate process; returns at once)."""
-    import subprocess
-    import sys
-
     subprocess.Popen([sys.executable, "-m", "rerun", str(rrd)])
 
 
@@ -400,10 +347,6 @@ def screenshot(rrd: str | Path, png: str | Path, size: tuple[int, int] = (1400, 
     """Render the recording's default view headless to ``png``: the rerun viewer under a virtual
     X server (``xvfb-run rerun --renderer vulkan --screenshot-to``; Debian: xvfb,
     mesa-vulkan-drivers). A CoasterError says why where that is not available."""
-    import shutil
-    import subprocess
-    import sys
-
     png = Path(png)
     if shutil.which("xvfb-run") is None:
         raise CoasterError("screenshot: xvfb-run not found (apt-get install xvfb mesa-vulkan-drivers)")
