@@ -121,11 +121,11 @@ def test_every_body_has_its_geometry_and_the_beam_surface_rides_on_the_beam(run,
     import mujoco
     import pyarrow.parquet as pq
 
-    from coaster_mj.fem.stress_field import solve_surface_stress
+    from coaster_mj.fem.stress_field import solve_stress_basis
     from coaster_mj.viz.beam import beam_replay
 
     root, track = run
-    field = solve_surface_stress(MODELS / "spinning_car.toml", 0.1)
+    field = solve_stress_basis(MODELS / "spinning_car.toml", 0.1)
     beam = beam_replay(root, field, MODELS / "spinning_car.toml", [2], 0.1)
     rrd = write_replay(root, tmp_path / "ride.rrd", track=track, beam=beam)
     chunks = read_chunks(rrd)

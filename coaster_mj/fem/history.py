@@ -23,7 +23,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.model import LOAD_PARAMS, loads_matrix
-from coaster_mj.fem.stress_field import SURFACE_STRESS_FILE, surface_stress, write_surface_stress
+from coaster_mj.fem.stress_field import STRESS_BASIS_FILE, stress_basis, write_stress_basis
 from coaster_mj.io import shipped_file
 
 DEFAULT_VEHICLE = shipped_file("models/spinning_car.toml")
@@ -302,7 +302,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                 res["worst_field"] = write_worst_field(cdir, system, ref, h.config)
             results[str(h.config)] = res
         # the replay's beam frames, each one dense product of this basis (fem.stress_field)
-        write_surface_stress(tmp / SURFACE_STRESS_FILE, surface_stress(model, system, static_stress, factor))
+        write_stress_basis(tmp / STRESS_BASIS_FILE, stress_basis(model, system, static_stress, factor))
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))
         wall = time.perf_counter() - t_all

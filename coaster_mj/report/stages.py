@@ -172,30 +172,30 @@ def run_replay(ctx: Context) -> None:
     with the car's geometry and the shipped blueprint, and the beam's surface coloured by von
     Mises stress riding on each configuration's beam, in one recording (coaster_mj.viz). The
     beam's field per frame is the FE library's (coaster_mj.fem.stress_field): the transient
-    stage's surface stress basis times the frame's loads, quasi-static, no solve."""
+    stage's stress basis times the frame's loads, quasi-static, no solve."""
     write_replay = _require("replay", "coaster_mj.viz.replay", "write_replay")
     beam_replay, compare_to_transient = _require("replay", "coaster_mj.viz.beam", "beam_replay",
                                                  "compare_to_transient")
-    read_surface_stress, basis_file = _require("replay", "coaster_mj.fem.stress_field", "read_surface_stress",
-                                               "SURFACE_STRESS_FILE")
+    read_stress_basis, basis_file = _require("replay", "coaster_mj.fem.stress_field", "read_stress_basis",
+                                             "STRESS_BASIS_FILE")
     load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
     if not ctx.settings.replay:
         write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
         return
     transient = ctx.stage_dir("transient")
-    beam = beam_replay(ctx.stage_dir("ride"), read_surface_stress(transient / basis_file), ctx.vehicle,
+    beam = beam_replay(ctx.stage_dir("ride"), read_stress_basis(transient / basis_file), ctx.vehicle,
                        list(ctx.settings.configs), ctx.settings.replay_frame_s)
     # the EN 13814 limit lines of the recording: the limits the accel stage checks against
     write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd", recording_id=f"ride-{ctx.stage_dir('ride').name}",
                  beam=beam, limits=load_limits(ctx.input("limits")))
-    maxima = beam.maxima()
+    maxima = beam.maxima
     write_summary(ctx.work, {
         "written": True, "rrd": "ride.rrd", "bytes": (ctx.work / "ride.rrd").stat().st_size,
         "configurations": [f.key for f in beam.frames],
         "beam_frames_per_config": {f.key: int(f.t.size) for f in beam.frames},
         "beam_frame_s": ctx.settings.replay_frame_s, "beam_surface_nodes": int(beam.field.points.shape[0]),
         "beam_field": f"quasi-static u = K^-1 f(t) of the sampled loads, from the transient stage's "
-                      f"surface stress basis ({basis_file})",
+                      f"stress basis ({basis_file})",
         "beam_colour_scale_top_pa": max(float(m.max()) for m in maxima.values()),
         "max_rel_diff_to_transient": {f.key: compare_to_transient(
             f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}})
@@ -284,7 +284,7 @@ STAGES: list[Stage] = [
     Stage("fatigue", "Fatigue (rainflow, Miner)", run_fatigue, ("transient",), ("fatigue",)),
     Stage("calibrated", "Beam calibrated to the thesis: static, modal, fatigue", run_calibrated,
           ("loadcases", "ride"), ("vehicle", "fatigue"), ("mesh_size", "n_modal", "sample_dt", "configs")),
-    # replay: the rides, the transient's surface stress basis and full-transient maxima (its mesh
+    # replay: the rides, the transient's stress basis and full-transient maxima (its mesh
     # enters through the transient's output hash)
     Stage("replay", "Replay recording (rerun)", run_replay, ("ride", "transient"), ("track", "vehicle", "limits"),
           ("replay", "replay_frame_s", "configs")),

@@ -2,7 +2,7 @@
 vertex-coloured by von Mises stress along the ride.
 
 The field of a frame is the FE library's (:mod:`coaster_mj.fem.stress_field`): the transient
-stage's surface stress basis times the frame's load parameters, sampled from the ride with the
+stage's stress basis times the frame's load parameters, sampled from the ride with the
 loads stage's own reader (``fem.history.read_histories``, thesis §3.5 conventions). The
 quasi-static field is the transient's up to its small dynamic part; :func:`compare_to_transient`
 measures the difference of the frames' maxima to the full transient's per-step maximum.
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import matplotlib
@@ -27,7 +28,7 @@ import rerun as rr
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.history import read_histories
-from coaster_mj.fem.stress_field import SurfaceStress
+from coaster_mj.fem.stress_field import StressBasis
 from coaster_mj.plotting import pyplot
 from coaster_mj.vehicle.definition import load_vehicle
 
@@ -50,16 +51,28 @@ class BeamFrames:
 
 @dataclass(frozen=True)
 class BeamReplay:
-    """What the replay draws of the beam: the surface stress basis, the FE-to-beam-body
-    translation ``to_beam`` (3,) [m] and the frames of each configuration."""
+    """What the replay draws of the beam: the stress basis, the FE-to-beam-body translation
+    ``to_beam`` (3,) [m] and the frames of each configuration."""
 
-    field: SurfaceStress
+    field: StressBasis
     to_beam: np.ndarray
     frames: list[BeamFrames]
 
+    @cached_property
+    def fields(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per configuration key, the frames' von Mises stress on the surface (m, ns) [Pa]
+        (float32: colours) and its largest value over the beam (ns,) [Pa]: held, since the
+        colour scale's top is that of all configurations."""
+        out = {}
+        for f in self.frames:
+            vm, top = self.field.frames(f.q)
+            out[f.key] = (vm.astype(np.float32), top)
+        return out
+
+    @property
     def maxima(self) -> dict[str, np.ndarray]:
         """The frames' largest von Mises stress (ns,) [Pa] per configuration key."""
-        return {f.key: self.field.maxima(self.field.von_mises(f.q)) for f in self.frames}
+        return {k: v[1] for k, v in self.fields.items()}
 
 
 def fe_to_beam_offset(pilots: dict[str, np.ndarray], vehicle) -> np.ndarray:
@@ -77,7 +90,7 @@ def fe_to_beam_offset(pilots: dict[str, np.ndarray], vehicle) -> np.ndarray:
     return d.mean(axis=0)
 
 
-def beam_replay(ride_dir: Path, field: SurfaceStress, vehicle: Path, configs: list[int] | None,
+def beam_replay(ride_dir: Path, field: StressBasis, vehicle: Path, configs: list[int] | None,
                 every_s: float) -> BeamReplay:
     """The beam of the replay: the loads of every ``every_s`` seconds of each configuration."""
     hists = read_histories(ride_dir, dt=every_s, vehicle=vehicle, configs=configs)
@@ -109,10 +122,10 @@ def _packed_colours(vm: np.ndarray, top: float) -> np.ndarray:
 
 def log_beam_stress(rec: rr.RecordingStream, beam: BeamReplay) -> dict[str, np.ndarray]:
     """The surface under each configuration's beam body, coloured per frame on one scale for
-    all configurations, each configuration's frames sent as columns and not kept; returns the
+    all configurations, each configuration's frames sent as one column batch; returns the
     frames' maxima [Pa] per configuration key (the scale's top is their largest)."""
     field = beam.field
-    maxima = beam.maxima()
+    maxima = beam.maxima
     top = max(float(m.max()) for m in maxima.values()) or 1.0
     rec.log("legend/von_mises_MPa", rr.EncodedImage(contents=colour_bar_png(top / 1e6), media_type="image/png"),
             static=True)
@@ -123,7 +136,7 @@ def log_beam_stress(rec: rr.RecordingStream, beam: BeamReplay) -> dict[str, np.n
         rec.log(ent, rr.Transform3D(translation=np.asarray(beam.to_beam, float)), static=True)
         rec.log(ent, rr.Mesh3D(vertex_positions=field.points, triangle_indices=field.triangles), static=True)
         tcol = rr.TimeColumn(TIMELINE, duration=f.t)
-        colours = _packed_colours(field.von_mises(f.q), top)
+        colours = _packed_colours(beam.fields[f.key][0], top)
         rec.send_columns(ent, indexes=[tcol],
                          columns=rr.Mesh3D.columns(vertex_colors=colours).partition(np.full(f.t.size, m)))
         sent = f"{f.key}/plots/beam/sigma_vm_max_MPa"

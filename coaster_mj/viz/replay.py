@@ -48,6 +48,7 @@ from coaster_mj.track import load_track
 from coaster_mj.viz.beam import TIMELINE, BeamReplay, log_beam_stress
 
 FORCE_SCALE = 10000.0          # N per metre of arrow
+JOINTS = ("pivot", "front", "rear")   # the beam's joints: force arrows at their centres
 
 
 def rides_dir(run_dir: str | Path) -> Path:
@@ -148,7 +149,7 @@ def _log_bodies(rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ..
 
 def _log_forces(rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
     """Force arrows at the joint centres, in the beam frame."""
-    for j in ("pivot", "front", "rear"):
+    for j in JOINTS:
         sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"joint_{j}")
         if sid < 0 or f"{j}_Fx" not in cols:
             continue
@@ -199,7 +200,9 @@ for _k in range(1, 5):
 
 def _log_config(rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), limits=None) -> dict:
     key = config_key(cdir)
-    ts = pq.read_table(cdir / "timeseries.parquet")
+    path = cdir / "timeseries.parquet"
+    wanted = {"t", *(c for c, _ in SERIES.values()), *(f"{j}_F{a}" for j in JOINTS for a in "xyz")}
+    ts = pq.read_table(path, columns=[c for c in pq.read_schema(path).names if c in wanted])   # 30 of ~165
     cols = set(ts.column_names)
     t = ts["t"].to_numpy()
     idx = np.arange(0, len(t), every)
