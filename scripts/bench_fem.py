@@ -3,7 +3,7 @@
     python3 scripts/bench_fem.py [--mesh-size H] [--solvers pardiso,superlu] [--skfem-assembly]
 
 Prints the breakdown (mesh, assembly, factorisation, solve, post-processing) of the
-end-to-end run (`coaster_mj.fem.analysis.run_static`, the code `coaster-mj fem static` runs),
+end-to-end run (`coaster_mj.fem.drivers.static.run_static`, the code `coaster-mj fem static` runs),
 then the solver comparison on the same reduced stiffness, and as its LAST line a JSON object
 of the figures. Acceptance: all 51 loadcases (12 + 39) on the default mesh (>= 100 000 DOFs)
 in <= 60 s wall including assembly. The machine is shared: the load average is printed.

@@ -1,7 +1,7 @@
 """No import of a coaster_mj module inside a function body (issue 15): such an import hides a
 dependency from the reader (and used to break import cycles, which the layer contracts of
 pyproject.toml now forbid outright). The one exception is a CLI start-up import in ``cli.py``
-or a ``commands.py``, kept lazy on purpose and marked with a trailing ``# lazy: <reason>``."""
+or a ``commands.py`` (``*_commands.py``), kept lazy on purpose and marked with a trailing ``# lazy: <reason>``."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ LAZY_OK = "# lazy:"
 
 
 def _is_cli(path: Path) -> bool:
-    return path.name == "commands.py" or path == PACKAGE / "cli.py"
+    return path.name.endswith("commands.py") or path == PACKAGE / "cli.py"
 
 
 def _imports_coaster_mj(node: ast.AST) -> bool:

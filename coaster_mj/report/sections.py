@@ -15,9 +15,9 @@ import numpy as np
 from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES
+from coaster_mj.fem.stress_field import surface_triangles
 from coaster_mj.io import read_summary
 from coaster_mj.report import figures
-from coaster_mj.report.beam_replay import surface_triangles
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER
 

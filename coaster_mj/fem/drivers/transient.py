@@ -22,6 +22,7 @@ from coaster_mj.fem.modal import modal_analysis
 from coaster_mj.fem.modal_io import load_modes
 from coaster_mj.fem.msup import RecoveryShapes, deviation_table_markdown, deviations, mode_superposition
 from coaster_mj.fem.recording import write_fields, write_worst_field
+from coaster_mj.fem.stress_field import STRESS_BASIS_FILE, stress_basis, write_stress_basis
 from coaster_mj.fem.system import DEFAULT_VEHICLE, build_system
 from coaster_mj.fem.transient import augmented, full_transient
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
@@ -140,6 +141,9 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
             if worst_field:
                 res["worst_field"] = write_worst_field(cdir, system, ref, h.config)
             results[str(h.config)] = res
+        # the replay's beam frames, each one dense product of this basis (fem.stress_field)
+        write_stress_basis(tmp / STRESS_BASIS_FILE,
+                           stress_basis(model, system, factor=factor or Factorization(system.K)))
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))
         wall = time.perf_counter() - t_all
