@@ -19,7 +19,7 @@ def replay(
     RUN_DIR may also be a pipeline directory (rides under RUN_DIR/ride/): with --spawn and no
     --rrd its existing RUN_DIR/ride.rrd is opened as it is.
     """
-    from coaster_mj.viz.replay import open_viewer, write_replay  # lazy: rerun and mujoco cost ~1 s; --help needs none
+    from coaster_mj.viz.replay import open_viewer, write_replay  # lazy: rerun, mujoco: ~1 s
 
     pipeline_rrd = run_dir / "ride.rrd"
     if spawn and rrd is None and (run_dir / "ride").is_dir() and pipeline_rrd.is_file():
