@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
-"""Side-by-side benchmark of the whole job (issue 7, item 5), all measured in this one run.
+"""Side-by-side benchmark of the whole job (issues 7 and 15), all measured in this one run.
 
 1. the pipeline on the shipped defaults with ``force`` (every stage really runs): total and
-   per-stage wall time;
+   per-stage wall time, beside issue 15's figures before the redesign (2-core machine, fresh
+   ``--out``, kernels cached: pipeline 159-166 s, ride 27-43 s, transient 59-73 s, replay
+   20-24 s, modal 13-15 s, static 10 s) and its targets: pipeline <= 100 s, replay <= 5 s, the
+   transient reusing the modal stage's modes and factorisation (its summary records no
+   eigen-solve of its own), and an unchanged rerun on the same ``--out`` <= 1 s (timed here);
 2. the ride's real-time factor (from the ride stage) and its ratio to a bare ``mj_step``
    loop of the same generated model, timed here;
 3. FE static: time per loadcase and the factorisation's share (from the static stage's
@@ -11,10 +15,12 @@
    the static stage's factorisation and per-right-hand-side solve time on the same mesh;
 5. mode superposition (and mode acceleration) against the full transient.
 
-Prints a table and writes ``bench.json`` (``--json PATH``). The machine is shared: the
-load average is printed beside the figures.
+Prints a table and writes ``bench.json`` (``--json PATH``); the last line is a JSON object of
+the issue-15 figures with pass/fail per target. The machine is shared: the load average is
+printed beside the figures. ``--skip-extras`` leaves out items 2 and 4 (the smoke test).
 
-    python scripts/bench.py [--out out-bench] [--json bench.json] [--reuse]
+    python -m scripts.bench [--out out-bench] [--json bench.json] [--reuse]
+    python -m scripts.bench --track tests/fixtures/pipeline_track --configs 1 --mesh-size 0.12  # tiny
 """
 
 from __future__ import annotations
@@ -145,6 +151,59 @@ def _full_over_floor(b: dict[str, Any]) -> float | None:
     return c["full_wall_s"] / fl["floor_s"] if c.get("full_wall_s") and fl.get("floor_s") else None
 
 
+# Issue 15, "Speed": the figures before the redesign (2-core machine, fresh --out, kernels
+# cached) and the targets; None where the issue sets no target for that stage.
+OLD_S = {"pipeline": (159.0, 166.0), "ride": (27.0, 43.0), "transient": (59.0, 73.0),
+         "replay": (20.0, 24.0), "modal": (13.0, 15.0), "static": (10.0, 10.0)}
+TARGET_S = {"pipeline": 100.0, "ride": None, "transient": None, "replay": 5.0, "modal": None,
+            "static": None, "rerun_unchanged": 1.0}
+
+
+def transient_reuses_modal(out: Path) -> dict[str, Any]:
+    """Issue 15: "transient reuses the modal stage's modes and factorisation". The transient
+    stage's summary records the wall time of an eigen-solve of its own as ``timings.modal_s``;
+    reuse means there is none (absent or zero), or the summary says so (``modal_reused``)."""
+    tr = read_summary(out / "transient") or {}
+    own = (tr.get("timings") or {}).get("modal_s")
+    reused = bool(tr.get("modal_reused")) or not own
+    return {"transient_own_modal_s": own, "passed": bool(tr) and reused}
+
+
+def issue15(b: dict[str, Any]) -> dict[str, Any]:
+    """Stage times of this run beside the old figures, and pass/fail per target."""
+    walls = dict(b["pipeline"]["stage_wall_s"] or {})
+    walls["pipeline"] = b["pipeline"]["wall_s"]
+    rows = {}
+    for name, old in OLD_S.items():
+        w, target = walls.get(name), TARGET_S[name]
+        rows[name] = {"wall_s": w, "old_s": list(old), "target_s": target,
+                      "passed": None if target is None else (w is not None and w <= target)}
+    rerun = b["rerun"]["wall_s"]
+    rows["rerun_unchanged"] = {"wall_s": rerun, "old_s": None, "target_s": TARGET_S["rerun_unchanged"],
+                               "passed": rerun is not None and b["rerun"]["all_skipped"]
+                               and rerun <= TARGET_S["rerun_unchanged"]}
+    reuse = transient_reuses_modal(Path(b["out"]))
+    rows["transient"].update(reuse_modal=reuse["passed"], transient_own_modal_s=reuse["transient_own_modal_s"])
+    targets = {k: r["passed"] for k, r in rows.items() if r["passed"] is not None}
+    targets["transient_reuses_modal"] = reuse["passed"]
+    return {"stages": rows, "targets": targets, "all_passed": all(targets.values())}
+
+
+def issue15_table(r: dict[str, Any]) -> str:
+    lines = [f"{'issue 15':<28} {'this run [s]':>12} {'before [s]':>11} {'target':>14}  pass"]
+    for name, row in r["stages"].items():
+        w = "—" if row["wall_s"] is None else f"{row['wall_s']:.2f}"
+        old = "—" if row["old_s"] is None else "-".join(f"{v:g}" for v in sorted(set(row["old_s"])))
+        tgt = "—" if row["target_s"] is None else f"<= {row['target_s']:g} s"
+        ok = "" if row["passed"] is None else ("yes" if row["passed"] else "NO")
+        lines.append(f"{name:<28} {w:>12} {old:>11} {tgt:>14}  {ok}")
+    tr = r["stages"]["transient"]
+    own = tr["transient_own_modal_s"]
+    lines.append(f"{'transient reuses modal':<28} {'—' if own is None else f'{own:.2f}':>12} {'≈ 9 (repeat)':>11} "
+                 f"{'no own solve':>14}  {'yes' if tr['reuse_modal'] else 'NO'}")
+    return "\n".join(lines)
+
+
 def table(b: dict[str, Any]) -> str:
     lines = [f"load average {b['loadavg']}, {b['cpus']} CPUs", "",
              f"{'figure':<52} {'value':>14}  reference"]
@@ -153,7 +212,7 @@ def table(b: dict[str, Any]) -> str:
         v = "—" if value is None else (f"{value:.4g}" if isinstance(value, float) else str(value))
         lines.append(f"{label:<52} {v:>14}  {ref}")
 
-    row("pipeline total wall, this run [s]", b["pipeline"]["wall_s"], "target ≤ 600 s (≤ 10 s unchanged)")
+    row("pipeline total wall, this run [s]", b["pipeline"]["wall_s"], "issue 15: ≤ 100 s (unchanged rerun ≤ 1 s)")
     row("sum of the stage wall times [s]", sum(v or 0.0 for v in (b["pipeline"]["stage_wall_s"] or {}).values()))
     for name, w in (b["pipeline"]["stage_wall_s"] or {}).items():
         row(f"  stage {name} [s]", w)
@@ -184,7 +243,7 @@ def table(b: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
     ap.add_argument("--out", type=Path, default=Path("out-bench"))
     ap.add_argument("--json", type=Path, default=Path("bench.json"))
     ap.add_argument("--track", type=Path, default=DEFAULT_TRACK)
@@ -194,34 +253,57 @@ def main(argv: list[str] | None = None) -> int:
                          "times are reported) and time only what changed and the side-by-side floors")
     ap.add_argument("--configs", default="1,2,3,4")
     ap.add_argument("--mesh-size", type=float, default=None)
+    ap.add_argument("--skip-extras", action="store_true",
+                    help="leave out the bare-step ratio and the transient floor (items 2 and 4)")
     args = ap.parse_args(argv)
     settings = Settings(configs=tuple(int(c) for c in args.configs.split(",")), mesh_size=args.mesh_size)
+    reporter = Reporter(lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
     try:
         summary = run_pipeline(args.track, args.vehicle, args.out, settings, force=not args.reuse,
-                               reporter=Reporter(lambda line: print(line, file=sys.stderr, flush=True)))
+                               reporter=reporter)
     except Exception as exc:  # noqa: BLE001 - still report what ran
         print(f"pipeline did not complete: {exc}", file=sys.stderr)
         summary = json.loads((args.out / "summary.json").read_text()) if (args.out / "summary.json").is_file() else {}
-    bench = {"loadavg": os.getloadavg(), "cpus": os.cpu_count(),
-             "pipeline": {"wall_s": time.perf_counter() - t0, "complete": summary.get("complete"),
+    wall = time.perf_counter() - t0
+    rerun: dict[str, Any] = {"wall_s": None, "all_skipped": False}
+    if summary.get("complete"):                  # the same inputs again on the same --out
+        t0 = time.perf_counter()
+        again = run_pipeline(args.track, args.vehicle, args.out, settings, reporter=reporter)
+        rerun = {"wall_s": time.perf_counter() - t0,
+                 "all_skipped": all(v == "skipped" for v in (again.get("stage_status") or {}).values())}
+    bench = {"loadavg": os.getloadavg(), "cpus": os.cpu_count(), "out": str(args.out),
+             "pipeline": {"wall_s": wall, "complete": summary.get("complete"),
                           "stage_wall_s": summary.get("stage_wall_s")},
-             "ride": ride_figures(args.out), "fem": fem_figures(args.out)}
-    try:
-        bench["step"] = step_ratio(args.track, args.vehicle)
-    except Exception as exc:  # noqa: BLE001
-        bench["step"] = {"error": str(exc)}
-    try:
-        bench["transient_floor"] = transient_floor(args.out, args.vehicle, args.mesh_size)
-    except Exception as exc:  # noqa: BLE001 - the rest of the table is still worth printing
-        bench["transient_floor"] = {"error": str(exc)}
+             "rerun": rerun, "ride": ride_figures(args.out), "fem": fem_figures(args.out)}
+    bench["issue15"] = issue15(bench)
+    if not args.skip_extras:
+        try:
+            bench["step"] = step_ratio(args.track, args.vehicle)
+        except Exception as exc:  # noqa: BLE001
+            bench["step"] = {"error": str(exc)}
+        try:
+            bench["transient_floor"] = transient_floor(args.out, args.vehicle, args.mesh_size)
+        except Exception as exc:  # noqa: BLE001 - the rest of the table is still worth printing
+            bench["transient_floor"] = {"error": str(exc)}
     print(table(bench))
+    print()
+    print(issue15_table(bench["issue15"]))
     args.json.write_text(to_json(bench) + "\n")
-    print(json.dumps({"pipeline_wall_s": bench["pipeline"]["wall_s"],
-                      "ratio_to_bare_step": bench["step"].get("ratio_to_bare_step"),
-                      "transient_full_over_floor": _full_over_floor(bench)}))
+    i15 = bench["issue15"]
+    print(json.dumps({"pipeline_wall_s": wall,
+                      "ratio_to_bare_step": (bench.get("step") or {}).get("ratio_to_bare_step"),
+                      "transient_full_over_floor": _full_over_floor(bench),
+                      "rerun_unchanged_wall_s": rerun["wall_s"],
+                      "stage_wall_s": {k: r["wall_s"] for k, r in i15["stages"].items()},
+                      "old_s": {k: r["old_s"] for k, r in i15["stages"].items() if r["old_s"]},
+                      "target_s": {k: r["target_s"] for k, r in i15["stages"].items() if r["target_s"]},
+                      "transient_own_modal_s": i15["stages"]["transient"]["transient_own_modal_s"],
+                      "passed": i15["targets"], "all_passed": i15["all_passed"],
+                      "configs": list(settings.configs), "mesh_size": args.mesh_size,
+                      "pipeline_api": run_pipeline.__module__, "load_average": os.getloadavg()[0]}))
     return 0 if summary.get("complete") else 1
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -50,10 +50,10 @@ def best_of(fn, repeat: int) -> float:
     return min(times)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     limits = load_limits()
     t, accs = ride_signals()
     s = 10.0 * t
@@ -85,7 +85,8 @@ def main() -> None:
                       "events": int(events), "assess_s": round(t_assess, 4),
                       "read_and_assess_s": round(t_file, 4), "target_s": 0.5,
                       "passed": bool(t_assess < 0.5), "load_1min": round(load, 2)}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -14,31 +14,29 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.fem import assembly
+from coaster_mj.fem.analysis import run_static
+from coaster_mj.fem.model import build_beam_model, loads_matrix
+from coaster_mj.fem.solver import Factorization
+from coaster_mj.loads.loadcase_io import read_loadcases
 
-from coaster_mj.fem import assembly  # noqa: E402
-from coaster_mj.fem.analysis import run_static  # noqa: E402
-from coaster_mj.fem.model import build_beam_model, loads_matrix  # noqa: E402
-from coaster_mj.fem.solver import Factorization  # noqa: E402
-from coaster_mj.loads.loadcase_io import read_loadcases  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 FILES = [ROOT / "tests/fixtures/thesis_conventional.csv", ROOT / "tests/fixtures/thesis_optimized.csv"]
 TOML = ROOT / "models/spinning_car.toml"
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--mesh-size", type=float, default=None)
     ap.add_argument("--solvers", default="pardiso,pardiso-lu,superlu")
     ap.add_argument("--skfem-assembly", action="store_true", help="also time scikit-fem's own asm() of K")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     out: dict = {"load_average": os.getloadavg()[0], "n_cpus": os.cpu_count()}
     print(f"load average {out['load_average']:.2f} on {out['n_cpus']} CPUs")
 
@@ -90,7 +88,8 @@ def main() -> None:
                   f"(same nnz? {ours.nnz} vs {Ksk.nnz})")
             out[f"assembly_{label}_ours_s"], out[f"assembly_{label}_skfem_s"] = t2 - t1, t3 - t2
     print(json.dumps(out))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

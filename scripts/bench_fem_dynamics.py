@@ -7,7 +7,8 @@ MSUP / mode acceleration 10 000 steps <= 10 s after the modal analysis. Thesis (
 
 Loads: ``RUN_DIR`` (a ride results directory of this vehicle) if given, else a synthetic 100 s
 ride (coaster_mj.loads.synthetic) of the shipped vehicle. The 10 000-step runs use the ride's
-0.01 s output step (10 001 samples for 100 s). ``--direct N`` also times N steps of the
+0.01 s output step (10 001 samples for 100 s; ``--duration`` shortens the synthetic ride).
+``--direct N`` also times N steps of the
 step-by-step back-substitution (one factor of Khat) and compares them with the Krylov solver.
 
     python3 scripts/bench_fem_dynamics.py [RUN_DIR] [--mesh-size H] [--direct 20]
@@ -29,18 +30,20 @@ from coaster_mj.fem.msup import RecoveryShapes, deviations, mode_superposition
 from coaster_mj.fem.transient import augmented, full_transient, full_transient_krylov
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("run_dir", nargs="?")
     ap.add_argument("--mesh-size", type=float, default=None)
     ap.add_argument("--direct", type=int, default=0, help="also time this many direct steps")
-    a = ap.parse_args()
+    ap.add_argument("--duration", type=float, default=100.0,
+                    help="length of the synthetic ride [s] when no RUN_DIR is given (100: the thesis's rides)")
+    a = ap.parse_args(argv)
     out: dict = {"load_average": os.getloadavg()[0]}
     run_dir = a.run_dir
     if run_dir is None:
         from coaster_mj.loads.synthetic import write_run
         run_dir = tempfile.mkdtemp(prefix="bench_dyn_")
-        write_run(run_dir, configs=(1,), duration=100.0, vehicle_hash=vehicle_sha(None)[0])
+        write_run(run_dir, configs=(1,), duration=a.duration, vehicle_hash=vehicle_sha(None)[0])
     h401 = read_histories(run_dir, dt=0.25, configs=[1])[0]
     hnat = read_histories(run_dir, dt="native", configs=[1])[0]
     model, system = build_system(None, a.mesh_size)
@@ -100,7 +103,8 @@ def main() -> None:
               f"max |sigma_direct/sigma_krylov - 1| = {out['direct_vs_krylov_sigma_rel']:.1e}", flush=True)
     out["load_average_end"] = os.getloadavg()[0]
     print(json.dumps(out))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -12,20 +12,18 @@ kernel arguments). CPU time, so that the shared machine's load matters less.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import mujoco
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.jit import njit
+from coaster_mj.sim import mjc
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.track import load_track
+from coaster_mj.vehicle import load_vehicle
 
-from coaster_mj.jit import njit  # noqa: E402
-from coaster_mj.sim import mjc  # noqa: E402
-from coaster_mj.sim.engine import Simulation  # noqa: E402
-from coaster_mj.track import load_track  # noqa: E402
-from coaster_mj.vehicle import load_vehicle  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @njit
@@ -44,10 +42,10 @@ def _loop_position(n, guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
     return faults
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=1_000_000)
-    n = ap.parse_args().calls
+    n = ap.parse_args(argv).calls
     sim = Simulation(load_vehicle(ROOT / "models" / "spinning_car.toml"), load_track(ROOT / "tracks" / "spinner"),
                      1, s0=60.0, loads_every=0)
     d = sim.data
@@ -64,7 +62,8 @@ def main() -> None:
     ns_p = (time.process_time() - t) / n * 1e9
     print(f"stage_fault: {ns:.0f} ns per stage; position_fault: {ns_p:.0f} ns per step; "
           f"{(4 * ns + ns_p) / 1e3:.2f} us per RK4 step in all (CPU time, {n} calls each)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -25,14 +25,12 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.sim.ride import simulate_configs
 
-from coaster_mj.sim.ride import simulate_configs  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, out: Path) -> dict:
@@ -103,7 +101,7 @@ def report(summary: dict) -> bool:
     return ok_all
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--track", default=str(ROOT / "tracks" / "spinner"))
     ap.add_argument("--vehicle", default=str(ROOT / "models" / "spinning_car.toml"))
@@ -113,7 +111,7 @@ def main() -> int:
     ap.add_argument("--skip-all", action="store_true")
     ap.add_argument("--piece", type=float, default=3.0, help="seconds of the cycle timed in section 0")
     ap.add_argument("--repeat", type=int, default=3)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     out = Path(a.out)
     res = step_costs(a.track, a.vehicle, a.piece, a.repeat, out / "piece")
     res["real_time_factor"] = res["real_time_factor_step"]
@@ -142,4 +140,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

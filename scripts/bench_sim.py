@@ -18,19 +18,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.track import Track, load_track
+from coaster_mj.vehicle import load_vehicle
 
-from coaster_mj.sim.engine import Simulation  # noqa: E402
-from coaster_mj.track import Track, load_track  # noqa: E402
-from coaster_mj.vehicle import load_vehicle  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def circle_track(radius: float = 20.0, n: int = 400) -> Track:
@@ -99,7 +97,7 @@ def bench_at(veh, track, s0, v0, name, args, dt, reanchor) -> dict:
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--repeat", type=int, default=3)
@@ -109,7 +107,7 @@ def main() -> None:
     ap.add_argument("--dt", type=float, nargs="+", default=None,
                     help="RK4 steps [ms] to time (default [constraints] timestep); the JSON's top-level keys "
                          "are the first, the others under other_steps")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     veh = load_vehicle(ROOT / "models" / "spinning_car.toml")
     spinner = ROOT / "tracks" / "spinner"
@@ -125,7 +123,8 @@ def main() -> None:
     if len(outs) > 1:
         out["other_steps"] = outs[1:]
     print(json.dumps(out))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -31,7 +31,6 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 TRACK = ROOT / "tests" / "fixtures" / "pipeline_track"
 VEHICLE = ROOT / "models" / "spinning_car.toml"
 
@@ -82,13 +81,13 @@ def timed_sweep(client, path, out):
     return r.timings["run_s"], rows, r.timings
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=8)
     ap.add_argument("--t-end", type=float, default=3.0)
     ap.add_argument("--mem-cases", type=int, nargs=2, default=(4, 24))
     ap.add_argument("--mem-t-end", type=float, default=0.3)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
            "cpu_count": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
@@ -133,7 +132,8 @@ def main() -> None:
     res["targets"] = {"speedup_2_vs_1": ">= 1.8", "overhead_fraction_of_ride": "<= 0.02",
                       "client_peak_ratio": "~1 (flat)"}
     print(json.dumps(res))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

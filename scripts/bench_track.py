@@ -24,13 +24,13 @@ import numpy as np
 from coaster_mj.track import load_track
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("track", nargs="?", default=str(Path(__file__).resolve().parents[1] / "tracks" / "spinner"))
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--speed", type=float, default=15.0, help="m/s")
     ap.add_argument("--dt", type=float, default=1e-3, help="s")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
     track = load_track(args.track)
@@ -79,7 +79,8 @@ def main() -> None:
                       "per_rail_calls_step_us": round(per_step, 2),
                       "track_load_ms": round(t_load * 1e3, 2), "warm_cold_diff_m": err,
                       "load_average": load, "track_length_m": track.length}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

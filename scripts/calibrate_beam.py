@@ -31,18 +31,16 @@ d_max, sigma_max and mass beside the thesis.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.fem.model import build_beam_model, loads_matrix
+from coaster_mj.fem.static import solve_static
+from coaster_mj.loads.loadcase_io import read_loadcases
+from coaster_mj.vehicle.beam_section import NonStructuralMass, load_beam_params, mass_properties
 
-from coaster_mj.fem.model import build_beam_model, loads_matrix  # noqa: E402
-from coaster_mj.fem.static import solve_static  # noqa: E402
-from coaster_mj.loads.loadcase_io import read_loadcases  # noqa: E402
-from coaster_mj.vehicle.beam_section import NonStructuralMass, load_beam_params, mass_properties  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 VEHICLE = ROOT / "models" / "spinning_car.toml"
 FIX = ROOT / "tests" / "fixtures"
@@ -146,11 +144,11 @@ def check(mesh: float | None) -> dict:
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mesh", type=float, default=None, help="element size [m] (default: the vehicle file's)")
     ap.add_argument("--check", action="store_true", help="evaluate the shipped variant only")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     if not a.check:
         x = fit(a.mesh or 0.05)
         base = load_beam_params(VEHICLE)
@@ -170,7 +168,8 @@ def main() -> None:
               f"sigma_max {s:.2f} MPa (thesis {s_t}, {100 * (s / s_t - 1):+.1f} %)")
     print(f"  per-loadcase correlation with Table M.1: d {r['corr_d']:.3f}, sigma {r['corr_sigma']:.3f}; "
           f"RMS d error {r['rms_d_mm']:.4f} mm")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -16,19 +16,17 @@ import argparse
 import json
 import re
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.fem.ccx import run_ccx, write_deck
+from coaster_mj.fem.modal import beam_system, modal_analysis
+from coaster_mj.fem.model import build_beam_model
 
-from coaster_mj.fem.ccx import run_ccx, write_deck  # noqa: E402
-from coaster_mj.fem.modal import beam_system, modal_analysis  # noqa: E402
-from coaster_mj.fem.model import build_beam_model  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def ccx_frequencies(dat_text: str) -> np.ndarray:
@@ -36,13 +34,13 @@ def ccx_frequencies(dat_text: str) -> np.ndarray:
     return np.array([float(r.split()[3]) for r in eig.splitlines() if re.match(r"^\s+\d+\s", r)])
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicle", default=str(ROOT / "models" / "spinning_car.toml"))
     ap.add_argument("--mesh-size", type=float, default=None, help="element size [m] (default: the vehicle file's)")
     ap.add_argument("--modes", type=int, default=10)
     ap.add_argument("--keep", default=None, help="keep the deck and ccx output here")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     if shutil.which("ccx") is None:
         print("CalculiX 'ccx' not installed (apt-get install calculix-ccx)")
         return 1
@@ -75,4 +73,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -49,12 +48,12 @@ def compare_table(a, b):
     return worst
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("ref")
     ap.add_argument("new")
     ap.add_argument("--rtol", type=float, default=1e-9)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     worst = 0.0
     for cdir in sorted(Path(a.ref).glob("config_*")):
         ndir = Path(a.new) / cdir.name
@@ -80,4 +79,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

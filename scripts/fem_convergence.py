@@ -14,19 +14,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from coaster_mj.fem.model import build_beam_model, loads_matrix
+from coaster_mj.fem.solver import Factorization
+from coaster_mj.fem.static import solve_static
+from coaster_mj.loads.loadcase_io import read_loadcases
 
-from coaster_mj.fem.model import build_beam_model, loads_matrix  # noqa: E402
-from coaster_mj.fem.solver import Factorization  # noqa: E402
-from coaster_mj.fem.static import solve_static  # noqa: E402
-from coaster_mj.loads.loadcase_io import read_loadcases  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 TOML = ROOT / "models/spinning_car.toml"
 
@@ -39,11 +37,11 @@ def frequencies(model, fac, k=15) -> np.ndarray:
     return np.sort(np.sqrt(np.abs(w)) / (2 * np.pi))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sizes", default="0.06,0.045,0.035,0.03,0.025")
     ap.add_argument("--modes", action="store_true")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     conv = read_loadcases(ROOT / "tests/fixtures/thesis_conventional.csv")
     opt = read_loadcases(ROOT / "tests/fixtures/thesis_optimized.csv")
     L = np.hstack([loads_matrix(conv.columns), loads_matrix(opt.columns)])
@@ -79,7 +77,8 @@ def main() -> None:
           f"({'<' if ok else '>='} 3 %)")
     print(json.dumps({"meshes": rows, "finest_sigma_change_pct": rows[-1].get("sigma_change_pct"),
                       "converged_3pct": ok}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -16,13 +16,15 @@ import tempfile
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 
-def main() -> None:
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("run_dirs", nargs="+", type=Path)
     ap.add_argument("--sample-dt", type=float, default=0.25)
-    ap.add_argument("--vehicle", type=Path, default=Path("models/spinning_car.toml"))
-    args = ap.parse_args()
+    ap.add_argument("--vehicle", type=Path, default=ROOT / "models" / "spinning_car.toml")
+    args = ap.parse_args(argv)
 
     from coaster_mj.loads.build import make_loadcases, write_results
     from coaster_mj.vehicle.definition import load_vehicle
@@ -53,7 +55,8 @@ def main() -> None:
                       "max_force_abs_n": s["max_force_abs_n"], "max_rms_error_pct": val,
                       "not_checked": s["validation"].get("quantities_not_checked"),
                       "durations_s": durations, "time_s": round(t2 - t0, 2)}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

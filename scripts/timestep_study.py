@@ -42,20 +42,16 @@ import concurrent.futures as cf
 import json
 import math
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from coaster_mj.sim import newton_euler as ne  # noqa: E402
-from coaster_mj.sim.engine import Simulation  # noqa: E402
-from coaster_mj.sim.results import read_timeseries  # noqa: E402
-from coaster_mj.sim.ride import (  # noqa: E402
+from coaster_mj.sim import newton_euler as ne
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.sim.results import read_timeseries
+from coaster_mj.sim.ride import (
     SECTION_INDEX,
     RideOptions,
     gravity_run_energy,
@@ -63,8 +59,10 @@ from coaster_mj.sim.ride import (  # noqa: E402
     ride_metrics,
     run_ride,
 )
-from coaster_mj.track import load_track  # noqa: E402
-from coaster_mj.vehicle import load_vehicle  # noqa: E402
+from coaster_mj.track import load_track
+from coaster_mj.vehicle import load_vehicle
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TRACK = ROOT / "tracks" / "spinner"
 VEHICLE = ROOT / "models" / "spinning_car.toml"
@@ -189,7 +187,7 @@ def criteria(s: dict) -> dict:
                        and (e.get("mismatch_rel") or 1.0) <= 0.01)}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", type=int, nargs="+", default=[1, 3])
     ap.add_argument("--variants", nargs="+", default=["1:2", "1:1", "2:2", "2:1"],
@@ -200,7 +198,7 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=None, help="stop the rides early (smoke test only)")
     ap.add_argument("--ne-seconds", type=float, default=30.0)
     ap.add_argument("--skip-ne", action="store_true", help="skip the Newton-Euler segments")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     variants = [(float(v.split(":")[0]) * 1e-3, int(v.split(":")[1])) for v in a.variants]
     out = Path(a.out or tempfile.mkdtemp(prefix="timestep_study_"))
     load0 = os.getloadavg()[0]
@@ -255,7 +253,8 @@ def main() -> None:
               + ", ".join(f"{k} {100 * v:.1e} %" for k, v in e.items() if k != "samples") + " (<= 1 % each)")
     print(json.dumps({"reference": {"dt_ms": ref[0] * 1e3, "reanchor_every": ref[1]}, "rows": rows,
                       "load_average": [load0, os.getloadavg()[0]]}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -37,14 +37,14 @@ def build_helix(out_dir: Path, length: float, radius: float, rise: float, spacin
     return n
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--length", type=float, default=20000.0, help="track length [m]")
     ap.add_argument("--radius", type=float, default=50.0, help="helix radius [m]")
     ap.add_argument("--rise", type=float, default=10.0, help="helix rise per turn [m]")
     ap.add_argument("--spacing", type=float, default=1.0, help="node spacing [m]")
     ap.add_argument("--target-mb", type=float, default=500.0)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     with tempfile.TemporaryDirectory(prefix="track_memory-") as tmp:
         d = Path(tmp)
@@ -62,7 +62,8 @@ def main() -> None:
             fe.seek(0)
             out, err = fo.read(), fe.read()
     if proc.returncode:
-        sys.exit(f"track info failed (rc {proc.returncode}): {err.decode().strip()}")
+        print(f"track info failed (rc {proc.returncode}): {err.decode().strip()}", file=sys.stderr)
+        return 1
     info = json.loads(out)
     peak_mb = usage.ru_maxrss / 1024.0          # KiB -> MiB (Linux)
     p, r = args.rise, args.radius
@@ -75,7 +76,8 @@ def main() -> None:
                       "target_mb": args.target_mb, "within_target": bool(peak_mb < args.target_mb),
                       "wall_s": round(wall, 2), "min_clearance_m": info["min_clearance_m"],
                       "expected_clearance_m": expect, "load_avg_1min": os.getloadavg()[0]}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

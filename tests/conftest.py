@@ -1,6 +1,11 @@
-"""Fixtures shared by several test modules."""
+"""Fixtures shared by several test modules (no test module imports another).
+
+The builders behind them live in tests/support/ (plain modules, no tests): small scikit-fem
+solid models for the dynamics tests, the thesis-table CSV fixtures, tracks built in code.
+"""
 
 import pytest
+from support import fem_models, tables, tracks
 
 from coaster_mj.track import Section, Track, write_nl2_csv, write_sections_file
 from coaster_mj.track.shapes import circle
@@ -27,3 +32,40 @@ def _write_circle_cycle(root, radius: float = 10.0):
 def circle_cycle_track():
     """Writer of a flat-circle track with the whole ride cycle: ``circle_cycle_track(root, R)``."""
     return _write_circle_cycle
+
+
+@pytest.fixture(scope="session")
+def flat_circle():
+    """Builder of a flat closed circle track: ``flat_circle(radius=20.0, right=False)``."""
+    return tracks.flat_circle
+
+
+@pytest.fixture(scope="session")
+def read_fixture():
+    """Reader of a thesis-table CSV of tests/fixtures: ``read_fixture(name) -> {column: array}``."""
+    return tables.read_fixture
+
+
+@pytest.fixture(scope="session")
+def box_beam():
+    """Builder of a hollow box beam of 20-node hexahedra with its DynamicSystem:
+    ``box_beam(length, b, h, t, nx, fixed=cantilever(), ...)`` (tests/support/fem_models.py)."""
+    return fem_models.box_beam
+
+
+@pytest.fixture(scope="session")
+def cantilever():
+    """Support of a box beam: all DOFs at x = 0 fixed (``fixed=cantilever()``)."""
+    return fem_models.cantilever
+
+
+@pytest.fixture(scope="session")
+def simply_supported():
+    """Support of a box beam: fork supports at both ends (``fixed=simply_supported(length)``)."""
+    return fem_models.simply_supported
+
+
+@pytest.fixture(scope="session")
+def spring_chain():
+    """Builder of an analytic chain of masses and springs: ``spring_chain(k, m)``."""
+    return fem_models.spring_chain

@@ -3,7 +3,6 @@
 
 import numpy as np
 import pytest
-from fixture_tables import read_fixture
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.loads.conventional import (
@@ -91,7 +90,7 @@ def test_fig13_cloud_optimized_max_force_below_conventional():
     assert 10 < b["union"].size < 200
 
 
-def test_table_k1_plus_interior_points_gives_back_the_hull_vertices():
+def test_table_k1_plus_interior_points_gives_back_the_hull_vertices(read_fixture):
     """Table K.1 forces and torques + random points inside their hulls -> exactly K.1's vertices."""
     k = read_fixture("loads_thesis_k.csv")
     f = np.column_stack([k["F_x"], k["F_y"], k["F_z"]])
@@ -133,7 +132,7 @@ def test_alpha_shape_is_tighter_and_keeps_the_hull_vertices():
     assert set(corners) <= set(av3)
 
 
-def test_conventional_reproduces_table_3_1_from_table_k1():
+def test_conventional_reproduces_table_3_1_from_table_k1(read_fixture):
     """Table K.1 holds the extremes of the ride's loads; the conventional rule on it must give
     Table 3.1's 12 force/torque combinations, in the table's order, and K.3's rear torques."""
     k = read_fixture("loads_thesis_k.csv")

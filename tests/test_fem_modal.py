@@ -4,7 +4,7 @@ masses, labels, VTU output, and the bad-input errors (thesis §3.6.1)."""
 import meshio
 import numpy as np
 import pytest
-from test_fem_modal_support import NU, RHO, E, box_beam, cantilever, simply_supported
+from support.fem_models import NU, RHO, E
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.modal import modal_analysis, solve_modes, write_modes
@@ -30,7 +30,7 @@ def _timoshenko_ss(n, A, I, kappa):
 
 
 @pytest.fixture(scope="module")
-def ss_modes():
+def ss_modes(box_beam, simply_supported):
     bb = box_beam(length=L, b=B, h=H, t=T, nx=30, fixed=simply_supported(L))
     # the end diaphragms leave the axial rigid-body motion free: shift-invert about -1 Hz
     return bb, modal_analysis(bb.system, 8, shift_hz=1.0)
@@ -66,7 +66,7 @@ def test_modes_mass_normalised_and_labelled(ss_modes):
     assert m.labels[1:5] == ["lateral bending", "vertical bending"] * 2
 
 
-def test_effective_masses_sum_to_the_free_mass():
+def test_effective_masses_sum_to_the_free_mass(box_beam, cantilever):
     bb = box_beam(length=1.0, b=0.1, h=0.1, t=0.02, nx=3, nwall=1, ncore=1, fixed=cantilever())
     s = bb.system
     m = modal_analysis(s, s.n)                      # all modes (dense)
@@ -91,7 +91,7 @@ def test_mode_shape_vtu(tmp_path, ss_modes):
     assert np.allclose(d, bb.system.disp(m.shapes[:, 2]).reshape(-1, 3))
 
 
-def test_more_modes_than_the_model_has():
+def test_more_modes_than_the_model_has(box_beam, cantilever):
     bb = box_beam(length=1.0, b=0.1, h=0.1, t=0.02, nx=2, nwall=1, ncore=1, fixed=cantilever())
     n = bb.system.n
     with pytest.raises(CoasterError, match=f"only {n} degrees of freedom"):

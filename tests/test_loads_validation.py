@@ -3,7 +3,6 @@
 
 import numpy as np
 import pytest
-from fixture_tables import read_fixture
 
 from coaster_mj.loads.build import make_loadcases, write_results
 from coaster_mj.loads.sampling import read_ride
@@ -24,7 +23,7 @@ TABLE_3_2 = {"Fx_total": (0.54, 30.23, 30.23, 115.90), "Fy_front": (1.02, 5.70, 
              "Fz_rear": (0.14, 23.48, 1.44, 200.00), "Tx_rear": (0.00, 0.17, 0.03, 2.06)}
 
 
-def test_rpd_eq_3_2_matches_tables_k4_k6():
+def test_rpd_eq_3_2_matches_tables_k4_k6(read_fixture):
     k = read_fixture("loads_thesis_k4_k6.csv")
     for q in TABLE_3_2:
         s, a, printed = k[f"{q}_S"], k[f"{q}_A"], k[f"{q}_rpd"]
@@ -33,7 +32,7 @@ def test_rpd_eq_3_2_matches_tables_k4_k6():
     assert rpd(np.array([1.0, 0.0, -2.0]), np.array([-1.0, 0.0, 2.0])).tolist() == [2.0, 0.0, 2.0]
 
 
-def test_rpd_statistics_with_eq_3_3_reproduce_table_3_2():
+def test_rpd_statistics_with_eq_3_3_reproduce_table_3_2(read_fixture):
     k = read_fixture("loads_thesis_k4_k6.csv")
     for q, (mn, avg_all, avg_gt, mx) in TABLE_3_2.items():
         s, a, printed = k[f"{q}_S"], k[f"{q}_A"], k[f"{q}_rpd"]

@@ -5,7 +5,6 @@ the static correction, deviation tables, errors."""
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from test_fem_modal_support import box_beam, cantilever
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.modal import DynamicSystem, modal_analysis
@@ -46,7 +45,7 @@ def test_exact_integration_damped_matches_matrix_exponential(zeta):
 
 
 @pytest.fixture(scope="module")
-def beam():
+def beam(box_beam, cantilever):
     bb = box_beam(length=1.0, b=0.1, h=0.1, t=0.02, nx=4, nwall=1, ncore=1, fixed=cantilever())
     s = bb.system
     # a pivot-like concentrated force: a vertical load on the free end's top-edge vertex DOFs

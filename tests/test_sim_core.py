@@ -11,12 +11,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from support.tracks import flat_circle
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.sim import newton_euler as ne
 from coaster_mj.sim.engine import Simulation, SimulationError
 from coaster_mj.track import Track, load_track
-from coaster_mj.track.shapes import circle, frames_from_tangent
+from coaster_mj.track.shapes import frames_from_tangent
 from coaster_mj.vehicle import load_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,14 +35,6 @@ def centred(veh):
     g = bodies["gondola"]
     bodies["gondola"] = dataclasses.replace(g, com=np.array([0.0, 0.0, g.com[2]]))
     return dataclasses.replace(veh, bodies=bodies)
-
-
-def flat_circle(radius=20.0, right=False):
-    pos, front, left, up = circle(radius, 400)
-    if right:      # mirror y: a right-hand (clockwise) turn
-        pos, front = pos * [1, -1, 1], front * [1, -1, 1]
-        front, left, up = frames_from_tangent(front)
-    return Track.from_frames(pos, front, left, up, gauge=0.9, ds=1.0, closed=True)
 
 
 def from_profile(s, heading_curv, slope, bank=None):

@@ -27,8 +27,12 @@ from coaster_mj.vehicle import load_vehicle
 from coaster_mj.vehicle.mjcf import model_xml
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).parent))
-from test_sim_core import flat_circle  # noqa: E402
+
+
+@pytest.fixture
+def circle(flat_circle):
+    """The flat R = 20 m circle, built anew for each test."""
+    return flat_circle()
 
 
 @pytest.fixture(scope="module")
@@ -36,17 +40,17 @@ def veh():
     return load_vehicle(ROOT / "models" / "spinning_car.toml")
 
 
-def riding(veh, callback):
-    sim = Simulation(veh, flat_circle(), 1, s0=5.0, v0=10.0, loads_every=1)
+def riding(veh, track, callback):
+    sim = Simulation(veh, track, 1, s0=5.0, v0=10.0, loads_every=1)
     sim.add_callback(callback)
     return sim
 
 
-def test_nan_torque_names_the_joint_and_stage_at_its_step(veh):
+def test_nan_torque_names_the_joint_and_stage_at_its_step(veh, circle):
     """A NaN pivot torque from t > 0.02 s stops that very step (t = 0.020 s) naming the joint,
     on every MuJoCo in range (4.1's solver returns qacc = 0 for it: the smooth force shows it),
     and the state is the step's start: finite, at that t."""
-    sim = riding(veh, lambda ctx: ctx.apply_joint("pivot", np.nan) if ctx.t > 0.02 else None)
+    sim = riding(veh, circle, lambda ctx: ctx.apply_joint("pivot", np.nan) if ctx.t > 0.02 else None)
     with pytest.raises(SimulationError, match=r"unstable at t = 0\.020\d s, s = 5\.[\d]+ m: NaN, Inf or huge "
                                               r"value in the applied.*\(qfrc_smooth\) of joint pivot at RK4 stage 1$"):
         sim.run(1.0)
@@ -54,7 +58,7 @@ def test_nan_torque_names_the_joint_and_stage_at_its_step(veh):
     assert np.isfinite(sim.data.qpos).all() and np.isfinite(sim.data.qvel).all()
 
 
-def test_a_row_appearing_within_the_step_stops_it(veh):
+def test_a_row_appearing_within_the_step_stops_it(veh, circle):
     """Friction loss on the pivot, switched on by a callback at t > 0.03 s (after stage 1's rows
     are made): stage 2 makes 17 rows, the efc arrays move in the arena; the step stops with the
     count and the stage instead of reading a stale efc_force."""
@@ -62,7 +66,7 @@ def test_a_row_appearing_within_the_step_stops_it(veh):
         if ctx.t > 0.03:
             ctx.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
             ctx.model.dof_frictionloss[ctx.dof("pivot")] = 50.0
-    sim = riding(veh, add_row)
+    sim = riding(veh, circle, add_row)
     with pytest.raises(SimulationError, match=r"unstable at t = 0\.030\d s, s = [\d.]+ m: 17 constraint rows at "
                                               r"RK4 stage 2 instead of the 16 rail rows"):
         sim.run(1.0)
@@ -82,12 +86,12 @@ BADQVEL_MESSAGE = (r"t = 0\.010\d s, .*MuJoCo warning mjWARN_BADQVEL at RK4 stag
                    r"Nan, Inf or huge value in QVEL at DOF \d+")
 
 
-def test_a_warning_mujoco_raises_inside_a_stage_stops_the_step(veh, tmp_path, monkeypatch):
+def test_a_warning_mujoco_raises_inside_a_stage_stops_the_step(veh, circle, tmp_path, monkeypatch):
     """MuJoCo's own check (mj_checkVel, as mj_step calls it; autoreset off so it only counts)
     run inside stage 1 on a velocity of 1e11 rad/s raises mjWARN_BADQVEL: the step names it."""
     monkeypatch.chdir(tmp_path)             # MuJoCo writes MUJOCO_LOG.TXT into the directory
 
-    sim = riding(veh, _bad_qvel)
+    sim = riding(veh, circle, _bad_qvel)
     with pytest.raises(SimulationError, match=BADQVEL_MESSAGE):
         sim.run(1.0)
 
@@ -130,10 +134,10 @@ def test_the_compiled_ride_loop_stops_at_the_same_guards(veh, tmp_path, monkeypa
         _straight_ride(veh, tmp_path / "nan", lambda ctx: ctx.apply_joint("pivot", np.nan) if ctx.t > 0.02 else None)
 
 
-def test_stage_fault_sees_a_moved_efc_force_and_nothing_on_a_sound_stage(veh):
+def test_stage_fault_sees_a_moved_efc_force_and_nothing_on_a_sound_stage(veh, circle):
     """The arena guard itself: efc_force read through a view elsewhere than MuJoCo's field
     points (here a copy) is a fault; the sound stage state of a placed car is none."""
-    sim = Simulation(veh, flat_circle(), 1, s0=5.0, v0=10.0, loads_every=0)
+    sim = Simulation(veh, circle, 1, s0=5.0, v0=10.0, loads_every=0)
     d = sim.data
     mujoco.mj_forward(sim.model, d)
     args = (d.warning.number, sim.warn0, d.qpos, d.qvel, d.qfrc_smooth, d.qacc_smooth, d.qacc)

@@ -4,7 +4,6 @@
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from test_fem_modal_support import box_beam, cantilever, spring_chain
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.modal import SparseFactor, modal_analysis
@@ -12,12 +11,12 @@ from coaster_mj.fem.transient import Damping, full_transient, vm_space
 
 
 @pytest.fixture(scope="module")
-def beam():
+def beam(box_beam, cantilever):
     bb = box_beam(length=1.2, b=0.1, h=0.1, t=0.02, nx=6, nwall=1, ncore=1, fixed=cantilever())
     return bb.system, modal_analysis(bb.system, 4)
 
 
-def test_suddenly_applied_load_sdof_overshoots_twice_the_static():
+def test_suddenly_applied_load_sdof_overshoots_twice_the_static(spring_chain):
     s = spring_chain([4.0e6], [10.0])                 # f = 100.7 Hz
     T1 = 2 * np.pi / np.sqrt(4.0e5)
     t = np.arange(0, 3 * T1, T1 / 400)
@@ -60,7 +59,7 @@ def test_slow_load_gives_the_static_solution_every_step(beam):
     assert np.max(np.abs(r.disp_max / d_st - 1)) < 0.005
 
 
-def test_damped_sdof_free_decay_and_hht_dissipation():
+def test_damped_sdof_free_decay_and_hht_dissipation(spring_chain):
     k, mass = 4.0e6, 10.0
     s = spring_chain([k], [mass])
     w = np.sqrt(k / mass)
