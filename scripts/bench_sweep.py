@@ -77,6 +77,9 @@ def timed_sweep(client, path, out):
 
     r = run_sweep(path, out, client=client, progress=False, envelopes=False)
     rows = pq.read_table(Path(out) / "cases.parquet").to_pylist()
+    bad = [f"case {row['case']}: {row['status']}: {row['reason']}" for row in rows if row["status"] != "ok"]
+    if bad:          # a benchmark of cases that did not run measures nothing
+        raise SystemExit("bench_sweep: " + "; ".join(bad))
     assert r.n_run == len(rows), (r, len(rows))
     return r.timings["run_s"], rows, r.timings
 

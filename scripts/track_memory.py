@@ -10,6 +10,8 @@ O(n). The helix's stacked turns also give a known closest approach: points one t
 P sqrt(1 - P^2 / (4 pi^2 R^2)) (P the rise per turn), printed beside the measured clearance.
 The last line is a JSON object with ``peak_rss_mb``. On a shared machine the wall time is
 inflated by the other processes; the memory figure is not.
+Run it as a process of its own (not from a large Python process): a forked child's peak RSS
+counts the parent's pages it held before exec.
 """
 
 from __future__ import annotations

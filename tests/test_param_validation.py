@@ -237,6 +237,15 @@ def test_fatigue_curve_name_typo_from_loader(tmp_path):
 
 # ---- through the CLI: one error line, exit 2, no traceback, nothing ridden ----------------
 
+CASE = {c[0]: c for c in CASES}
+
+
+def _cli(capsys, argv: list[str]) -> tuple[int, list[str]]:
+    """Exit status and the stderr lines of one CLI run."""
+    rc = main(argv)
+    return rc, capsys.readouterr().err.strip().splitlines()
+
+
 RIDE_CASES = [c for c in CASES if c[1] in ("friction", "drag", "control", "vehicle")]
 RIDE_CASES.append(("gain too high for the step", "control", ("gain = 4.0 ", "gain = 5000.0 "),
                    ["speed.gain", "time step"]))
@@ -257,9 +266,8 @@ def _ride_dir(tmp_path: Path, name: str, edit) -> Path:
 def test_simulate_refuses_before_riding(tmp_path, capsys, case, name, edit, words):
     d = _ride_dir(tmp_path, name, edit)
     out = tmp_path / "out"
-    rc = main(["simulate", "--track", str(ROOT / "tracks" / "spinner"), "--vehicle", str(d / "spinning_car.toml"),
-               "--config", "1", "--out", str(out), "--quiet"])
-    err = capsys.readouterr().err.strip().splitlines()
+    rc, err = _cli(capsys, ["simulate", "--track", str(ROOT / "tracks" / "spinner"), "--vehicle",
+                            str(d / "spinning_car.toml"), "--config", "1", "--out", str(out), "--quiet"])
     assert rc == 2, err
     assert len(err) == 1 and err[0].startswith(f"error: {d / FILES[name][0].name}: "), err
     assert "Traceback" not in err[0] and "internal error" not in err[0]
@@ -268,15 +276,13 @@ def test_simulate_refuses_before_riding(tmp_path, capsys, case, name, edit, word
     assert not out.exists()                          # refused before any riding started
 
 
-@pytest.mark.parametrize("name", ["friction", "drag", "control"])
-def test_pipeline_refuses_before_the_first_stage(tmp_path, capsys, name):
+@pytest.mark.parametrize("case", ["E1 negative", "cd negative", "gain negative"])
+def test_pipeline_refuses_before_the_first_stage(tmp_path, capsys, case):
     """The ride files beside the vehicle file are checked before any stage runs."""
-    edit = {"friction": ("E1 = 55.0e6", "E1 = -55e6"), "drag": ("cd = 0.8", "cd = -0.8"),
-            "control": ("gain = 4.0 ", "gain = -4.0 ")}
-    d = _ride_dir(tmp_path, name, edit[name])
+    _, name, edit, _ = CASE[case]
+    d = _ride_dir(tmp_path, name, edit)
     out = tmp_path / "out"
-    rc = main(["pipeline", "--vehicle", str(d / "spinning_car.toml"), "--out", str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
+    rc, err = _cli(capsys, ["pipeline", "--vehicle", str(d / "spinning_car.toml"), "--out", str(out)])
     assert rc == 2, err
     assert len(err) == 1 and err[0].startswith(f"error: {d / FILES[name][0].name}: "), err
     assert not out.exists()                          # no stage ran, not even the lock was taken
@@ -287,10 +293,10 @@ def test_pipeline_refuses_a_beam_section_typo_before_riding(tmp_path, capsys):
     ride is blocked and never starts, and the one error line names file and field."""
     import json
 
-    d = _ride_dir(tmp_path, "vehicle", ("wall_thickness = 0.0225", "wall_thicknes = 0.0225"))
+    d = _ride_dir(tmp_path, "vehicle", CASE["beam wall typo"][2])
     out = tmp_path / "out"
-    rc = main(["pipeline", "--vehicle", str(d / "spinning_car.toml"), "--out", str(out), "--configs", "1"])
-    err = capsys.readouterr().err.strip().splitlines()
+    rc, err = _cli(capsys, ["pipeline", "--vehicle", str(d / "spinning_car.toml"), "--out", str(out),
+                            "--configs", "1"])
     assert rc == 2, err
     assert err[-1].startswith("error: ") and "beam_section.wall_thicknes" in err[-1], err
     status = json.loads((out / "summary.json").read_text())["stage_status"]
@@ -298,18 +304,24 @@ def test_pipeline_refuses_a_beam_section_typo_before_riding(tmp_path, capsys):
     assert not (out / "ride").exists()
 
 
-def test_accel_refuses_bad_limits_first(tmp_path, capsys):
-    p = _write(tmp_path, "limits", ("limit_factor = 0.5", "limit_factor = 0.0"))
-    rc = main(["accel", str(tmp_path / "no_such_run"), "--limits", str(p)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and err[0].startswith(f"error: {p}: reversal.limit_factor"), err
+# (id, edit of the shipped limits file, byte replacement instead, what the one error line
+# starts with after "error: ", words it must hold)
+ACCEL_CASES = [
+    ("limit_factor zero", ("limit_factor = 0.5", "limit_factor = 0.0"), None, "{p}: reversal.limit_factor", []),
+    ("non-UTF-8 byte", None, (b"EN 13814", b"EN\xff13814"), "", ["is not UTF-8"]),
+]
 
 
-def test_non_utf8_through_cli(tmp_path, capsys):
-    p = _write(tmp_path, "limits", raw=FILES["limits"][0].read_bytes().replace(b"EN 13814", b"EN\xff13814", 1))
-    rc = main(["accel", str(tmp_path / "no_such_run"), "--limits", str(p)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "is not UTF-8" in err[0] and "internal error" not in err[0], err
+@pytest.mark.parametrize("case, edit, raw, start, words", ACCEL_CASES, ids=[c[0] for c in ACCEL_CASES])
+def test_accel_refuses_bad_limits_first(tmp_path, capsys, case, edit, raw, start, words):
+    """``accel`` checks its limits file before it looks at the (absent) run directory."""
+    data = None if raw is None else FILES["limits"][0].read_bytes().replace(*raw, 1)
+    p = _write(tmp_path, "limits", edit, raw=data)
+    rc, err = _cli(capsys, ["accel", str(tmp_path / "no_such_run"), "--limits", str(p)])
+    assert rc == 2 and len(err) == 1 and err[0].startswith("error: " + start.format(p=p)), err
+    assert "internal error" not in err[0], err
+    for w in words:
+        assert w in err[0], err
 
 
 # ---- a sweep: every value of the small files replaced by every wrong type ---------------
