@@ -20,7 +20,8 @@ the issue-15 figures with pass/fail per target. The machine is shared: the load 
 printed beside the figures. ``--skip-extras`` leaves out items 2 and 4 (the smoke test).
 
     python -m scripts.bench [--out out-bench] [--json bench.json] [--reuse]
-    python -m scripts.bench --track tests/fixtures/pipeline_track --configs 1 --mesh-size 0.12  # tiny
+    python -m scripts.bench --track tests/fixtures/pipeline_track --configs 1 --mesh-size 0.12 \\
+        --modes 3 --n-modal 3 --skip-extras   # tiny: the smoke test
 """
 
 from __future__ import annotations
@@ -243,7 +244,7 @@ def table(b: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("out-bench"))
     ap.add_argument("--json", type=Path, default=Path("bench.json"))
     ap.add_argument("--track", type=Path, default=DEFAULT_TRACK)
@@ -253,10 +254,18 @@ def main(argv: list[str] | None = None) -> int:
                          "times are reported) and time only what changed and the side-by-side floors")
     ap.add_argument("--configs", default="1,2,3,4")
     ap.add_argument("--mesh-size", type=float, default=None)
+    ap.add_argument("--modes", default=None, help="mode counts of the superposition, e.g. 3,7,10,13 (the default)")
+    ap.add_argument("--n-modal", type=int, default=None, help="modes of the modal stage (default 13)")
     ap.add_argument("--skip-extras", action="store_true",
                     help="leave out the bare-step ratio and the transient floor (items 2 and 4)")
     args = ap.parse_args(argv)
-    settings = Settings(configs=tuple(int(c) for c in args.configs.split(",")), mesh_size=args.mesh_size)
+    smaller = {}                                 # a smaller FE job than the defaults (smoke test)
+    if args.modes:
+        smaller["modes"] = tuple(int(k) for k in args.modes.split(","))
+    if args.n_modal:
+        smaller["n_modal"] = args.n_modal
+    settings = Settings(configs=tuple(int(c) for c in args.configs.split(",")), mesh_size=args.mesh_size,
+                        **smaller)
     reporter = Reporter(lambda line: print(line, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
     try:

@@ -11,7 +11,8 @@
    With the short test rides (T = 3 s) the fraction is that of a 3 s ride; a full ride of the
    shipped spinner track takes ~50x longer, so its fraction is ~50x smaller.
 3. Client memory against the number of cases: peak of the client's Python allocations
-   (tracemalloc) during sweeps of n_small and n_large very short cases; flat = ratio ~ 1.
+   (tracemalloc) during sweeps of n_small and n_large very short cases, on the warm 2-worker
+   cluster of item 1; flat = ratio ~ 1.
 
     PYTHONPATH=. python3 scripts/bench_sweep.py [--cases 8] [--t-end 3] [--mem-cases 4 24]
 
@@ -84,6 +85,20 @@ def timed_sweep(client, path, out):
     return r.timings["run_s"], rows, r.timings
 
 
+def memory_peaks(client, tmp: Path, sizes, t_end: float) -> dict[int, float]:
+    """Peak of the client's Python allocations [MiB] (tracemalloc) during a sweep of each size."""
+    peaks = {}
+    for n in sizes:
+        p = sweep_file(tmp, n, t_end, 2)
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+        timed_sweep(client, p, tmp / f"mem{n}")
+        peaks[n] = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+        print(f"client peak (tracemalloc) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
+    return peaks
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=8)
@@ -96,11 +111,13 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = sweep_file(tmp, a.cases, a.t_end, 1)
-        walls = {}
+        walls, peaks = {}, {}
         for n in (1, 2):
             c, client = cluster(n)
             try:
                 walls[n], rows, tm = timed_sweep(client, path, tmp / f"out{n}")
+                if n == 2:      # client memory on the same warm cluster: sweeps of two sizes
+                    peaks = memory_peaks(client, tmp, a.mem_cases, a.mem_t_end)
             finally:
                 client.close()
                 c.close()
@@ -114,21 +131,6 @@ def main(argv: list[str] | None = None) -> int:
                 res["per_sweep_fixed_s"] = {"plan_s": tm["plan_s"], "consolidate_s": tm["finish_s"]}
         res["wall_1_worker_s"], res["wall_2_workers_s"] = walls[1], walls[2]
         res["speedup_2_vs_1"] = walls[1] / walls[2]
-        # client memory: one LocalCluster, sweeps of two sizes
-        c, client = cluster(2)
-        try:
-            peaks = {}
-            for n in a.mem_cases:
-                p = sweep_file(tmp, n, a.mem_t_end, 2)
-                tracemalloc.start()
-                tracemalloc.reset_peak()
-                timed_sweep(client, p, tmp / f"mem{n}")
-                peaks[n] = tracemalloc.get_traced_memory()[1] / 2**20
-                tracemalloc.stop()
-                print(f"client peak (tracemalloc) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
-        finally:
-            client.close()
-            c.close()
         lo, hi = a.mem_cases
         res["client_peak_MiB"] = {str(k): v for k, v in peaks.items()}
         res["client_peak_ratio"] = peaks[hi] / peaks[lo]

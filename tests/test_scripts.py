@@ -241,7 +241,8 @@ def test_bench_pipeline_prints_the_issue_15_targets(capsys, tmp_path):
     """bench.py on the fixture circuit, one configuration, coarse mesh: the stage times beside
     the old figures, the unchanged rerun, pass/fail per target."""
     res, out = run_main(bench, ["--track", TRACK, "--configs", 1, "--mesh-size", COARSE, "--out", tmp_path / "out",
-                                "--json", tmp_path / "bench.json", "--skip-extras"], capsys)
+                                "--json", tmp_path / "bench.json", "--modes", 3, "--n-modal", 3, "--skip-extras"],
+                        capsys)
     assert res["pipeline_api"] in ("coaster_mj.pipeline", "coaster_mj.report.pipeline")
     stages = res["stage_wall_s"]
     assert set(stages) == {"pipeline", "ride", "transient", "replay", "modal", "static", "rerun_unchanged"}
