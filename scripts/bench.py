@@ -34,6 +34,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from coaster_mj.fem.history import build_system, read_histories
+from coaster_mj.fem.modal import SparseFactor
+from coaster_mj.fem.transient import load_vectors
 from coaster_mj.io import to_json
 from coaster_mj.report.pipeline import (
     DEFAULT_TRACK,
@@ -43,6 +46,9 @@ from coaster_mj.report.pipeline import (
     read_summary,
     run_pipeline,
 )
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.track import load_track
+from coaster_mj.vehicle import load_vehicle
 
 
 def _get(d: Any, *path: str) -> Any:
@@ -61,9 +67,6 @@ def step_ratio(track: Path, vehicle: Path, config: int = 1, n: int = 2000, repea
     import mujoco
     import numpy as np
 
-    from coaster_mj.sim.engine import Simulation
-    from coaster_mj.track import load_track
-    from coaster_mj.vehicle.definition import load_vehicle
 
     veh, trk = load_vehicle(vehicle), load_track(track)
     grav = next((sec for sec in trk.sections if sec.type == "gravity"), trk.sections[0])
@@ -130,9 +133,6 @@ def fem_figures(out: Path) -> dict[str, Any]:
 def transient_floor(out: Path, vehicle: Path, mesh_size: float | None) -> dict[str, Any]:
     """One factorisation of K and N solves of the first configuration's load history, timed
     here on the transient stage's own model: the floor of a one-factorisation method."""
-    from coaster_mj.fem.history import build_system, read_histories
-    from coaster_mj.fem.modal import SparseFactor
-    from coaster_mj.fem.transient import load_vectors
 
     hist = read_histories(out / "ride", dt=0.25, vehicle=vehicle)[0]
     _, system = build_system(vehicle, mesh_size)

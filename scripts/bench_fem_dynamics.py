@@ -28,6 +28,7 @@ from coaster_mj.fem.history import build_system, read_histories, vehicle_sha
 from coaster_mj.fem.modal import SparseFactor, modal_analysis
 from coaster_mj.fem.msup import RecoveryShapes, deviations, mode_superposition
 from coaster_mj.fem.transient import augmented, full_transient, full_transient_krylov
+from coaster_mj.loads.synthetic import write_run
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +42,6 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {"load_average": os.getloadavg()[0]}
     run_dir = a.run_dir
     if run_dir is None:
-        from coaster_mj.loads.synthetic import write_run
         run_dir = tempfile.mkdtemp(prefix="bench_dyn_")
         write_run(run_dir, configs=(1,), duration=a.duration, vehicle_hash=vehicle_sha(None)[0])
     h401 = read_histories(run_dir, dt=0.25, configs=[1])[0]

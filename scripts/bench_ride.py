@@ -28,7 +28,10 @@ import os
 import time
 from pathlib import Path
 
-from coaster_mj.sim.ride import simulate_configs
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride, simulate_configs
+from coaster_mj.track import load_track
+from coaster_mj.vehicle import load_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,10 +41,6 @@ def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, ou
     import mujoco
     import numpy as np
 
-    from coaster_mj.sim.engine import Simulation
-    from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride
-    from coaster_mj.track import load_track
-    from coaster_mj.vehicle.definition import load_vehicle
 
     veh, track = load_vehicle(vehicle_path), load_track(track_path)
     params = load_ride_params([Path(vehicle_path).parent])

@@ -31,6 +31,10 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+from coaster_mj.sim.ride import RideOptions, run_ride
+from coaster_mj.sweep.case import _base
+from coaster_mj.sweep.driver import run_sweep
+
 ROOT = Path(__file__).resolve().parents[1]
 TRACK = ROOT / "tests" / "fixtures" / "pipeline_track"
 VEHICLE = ROOT / "models" / "spinning_car.toml"
@@ -56,8 +60,6 @@ rolling_friction = {{ min = 0.7, max = 1.5 }}
 
 def _warm(track, vehicle):
     """Import and compile on the worker: a 0.05 s piece of a ride."""
-    from coaster_mj.sim.ride import RideOptions, run_ride
-    from coaster_mj.sweep.case import _base
 
     tr, veh, params, _ = _base(track, vehicle, (str(Path(vehicle).parent),), None)
     run_ride(veh, tr, 1, params, None, RideOptions(), t_end=0.05)
@@ -74,7 +76,6 @@ def cluster(n):
 
 
 def timed_sweep(client, path, out):
-    from coaster_mj.sweep.driver import run_sweep
 
     r = run_sweep(path, out, client=client, progress=False, envelopes=False)
     rows = pq.read_table(Path(out) / "cases.parquet").to_pylist()

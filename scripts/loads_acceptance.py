@@ -16,6 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from coaster_mj.loads.build import make_loadcases, write_results
+from coaster_mj.vehicle import load_vehicle
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -26,8 +29,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vehicle", type=Path, default=ROOT / "models" / "spinning_car.toml")
     args = ap.parse_args(argv)
 
-    from coaster_mj.loads.build import make_loadcases, write_results
-    from coaster_mj.vehicle.definition import load_vehicle
 
     veh = load_vehicle(args.vehicle)
     t0 = time.perf_counter()

@@ -26,8 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from coaster_mj.track import shapes
-from coaster_mj.track.nl2 import TrackNodes, write_nl2_csv
+from coaster_mj.track import TrackNodes, shapes, write_nl2_csv
 
 
 def build_helix(out_dir: Path, length: float, radius: float, rise: float, spacing: float) -> int:
