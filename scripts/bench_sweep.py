@@ -14,7 +14,7 @@
    (tracemalloc) during sweeps of n_small and n_large very short cases, on the warm 2-worker
    cluster of item 1; flat = ratio ~ 1.
 
-    PYTHONPATH=. python3 scripts/bench_sweep.py [--cases 8] [--t-end 3] [--mem-cases 4 24]
+    python3 -m scripts.bench_sweep [--cases 8] [--t-end 3] [--mem-cases 4 24]
 
 Timings depend on the machine's load: run it on a quiet machine for the acceptance figures.
 """

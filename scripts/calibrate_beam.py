@@ -24,8 +24,8 @@ Jacobians (scipy least_squares, walls bounded to 6-16 mm). Results at mesh 0.05 
 the variant in the vehicle file (``[beam_section.variants.thesis_calibrated]``) and prints its
 d_max, sigma_max and mass beside the thesis.
 
-    PYTHONPATH=. python3 scripts/calibrate_beam.py --check            # the shipped variant
-    PYTHONPATH=. python3 scripts/calibrate_beam.py --mesh 0.05        # redo the fit (minutes)
+    python3 -m scripts.calibrate_beam --check            # the shipped variant
+    python3 -m scripts.calibrate_beam --mesh 0.05        # redo the fit (minutes)
 """
 
 from __future__ import annotations

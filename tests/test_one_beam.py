@@ -110,10 +110,7 @@ def test_thesis_calibrated_beam_reproduces_table_3_3_displacements():
     """Issue 14 acceptance: on the thesis's own loadcases the calibrated beam's d_max is within
     5 % of Table 3.3 (0.238 / 0.217 mm) and its mass 955.3 kg +- 0.5 % (scripts/calibrate_beam.py
     prints the same at the fit's mesh)."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import calibrate_beam as cb
+    from scripts import calibrate_beam as cb
 
     r = cb.check(0.05)
     print(r)
