@@ -11,9 +11,10 @@
    With the short test rides (T = 3 s) the fraction is that of a 3 s ride; a full ride of the
    shipped spinner track takes ~50x longer, so its fraction is ~50x smaller.
 3. Client memory against the number of cases: peak of the client's Python allocations
-   (tracemalloc) during sweeps of n_small and n_large very short cases; flat = ratio ~ 1.
+   (tracemalloc) during sweeps of n_small and n_large very short cases, on the warm 2-worker
+   cluster of item 1; flat = ratio ~ 1.
 
-    PYTHONPATH=. python3 scripts/bench_sweep.py [--cases 8] [--t-end 3] [--mem-cases 4 24]
+    python3 -m scripts.bench_sweep [--cases 8] [--t-end 3] [--mem-cases 4 24]
 
 Timings depend on the machine's load: run it on a quiet machine for the acceptance figures.
 """
@@ -30,8 +31,11 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+from coaster_mj.sim.ride import RideOptions, run_ride
+from coaster_mj.sweep.case import _base
+from coaster_mj.sweep.driver import run_sweep
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 TRACK = ROOT / "tests" / "fixtures" / "pipeline_track"
 VEHICLE = ROOT / "models" / "spinning_car.toml"
 
@@ -56,8 +60,6 @@ rolling_friction = {{ min = 0.7, max = 1.5 }}
 
 def _warm(track, vehicle):
     """Import and compile on the worker: a 0.05 s piece of a ride."""
-    from coaster_mj.sim.ride import RideOptions, run_ride
-    from coaster_mj.sweep.case import _base
 
     tr, veh, params, _ = _base(track, vehicle, (str(Path(vehicle).parent),), None)
     run_ride(veh, tr, 1, params, None, RideOptions(), t_end=0.05)
@@ -74,31 +76,49 @@ def cluster(n):
 
 
 def timed_sweep(client, path, out):
-    from coaster_mj.sweep.driver import run_sweep
 
     r = run_sweep(path, out, client=client, progress=False, envelopes=False)
     rows = pq.read_table(Path(out) / "cases.parquet").to_pylist()
+    bad = [f"case {row['case']}: {row['status']}: {row['reason']}" for row in rows if row["status"] != "ok"]
+    if bad:          # a benchmark of cases that did not run measures nothing
+        raise SystemExit("bench_sweep: " + "; ".join(bad))
     assert r.n_run == len(rows), (r, len(rows))
     return r.timings["run_s"], rows, r.timings
 
 
-def main() -> None:
+def memory_peaks(client, tmp: Path, sizes, t_end: float) -> dict[int, float]:
+    """Peak of the client's Python allocations [MiB] (tracemalloc) during a sweep of each size."""
+    peaks = {}
+    for n in sizes:
+        p = sweep_file(tmp, n, t_end, 2)
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+        timed_sweep(client, p, tmp / f"mem{n}")
+        peaks[n] = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+        print(f"client peak (tracemalloc) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
+    return peaks
+
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=8)
     ap.add_argument("--t-end", type=float, default=3.0)
     ap.add_argument("--mem-cases", type=int, nargs=2, default=(4, 24))
     ap.add_argument("--mem-t-end", type=float, default=0.3)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
            "cpu_count": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = sweep_file(tmp, a.cases, a.t_end, 1)
-        walls = {}
+        walls, peaks = {}, {}
         for n in (1, 2):
             c, client = cluster(n)
             try:
                 walls[n], rows, tm = timed_sweep(client, path, tmp / f"out{n}")
+                if n == 2:      # client memory on the same warm cluster: sweeps of two sizes
+                    peaks = memory_peaks(client, tmp, a.mem_cases, a.mem_t_end)
             finally:
                 client.close()
                 c.close()
@@ -112,28 +132,14 @@ def main() -> None:
                 res["per_sweep_fixed_s"] = {"plan_s": tm["plan_s"], "consolidate_s": tm["finish_s"]}
         res["wall_1_worker_s"], res["wall_2_workers_s"] = walls[1], walls[2]
         res["speedup_2_vs_1"] = walls[1] / walls[2]
-        # client memory: one LocalCluster, sweeps of two sizes
-        c, client = cluster(2)
-        try:
-            peaks = {}
-            for n in a.mem_cases:
-                p = sweep_file(tmp, n, a.mem_t_end, 2)
-                tracemalloc.start()
-                tracemalloc.reset_peak()
-                timed_sweep(client, p, tmp / f"mem{n}")
-                peaks[n] = tracemalloc.get_traced_memory()[1] / 2**20
-                tracemalloc.stop()
-                print(f"client peak (tracemalloc) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
-        finally:
-            client.close()
-            c.close()
         lo, hi = a.mem_cases
         res["client_peak_MiB"] = {str(k): v for k, v in peaks.items()}
         res["client_peak_ratio"] = peaks[hi] / peaks[lo]
     res["targets"] = {"speedup_2_vs_1": ">= 1.8", "overhead_fraction_of_ride": "<= 0.02",
                       "client_peak_ratio": "~1 (flat)"}
     print(json.dumps(res))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
