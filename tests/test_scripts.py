@@ -243,7 +243,7 @@ def test_bench_pipeline_prints_the_issue_15_targets(capsys, tmp_path):
     res, out = run_main(bench, ["--track", TRACK, "--configs", 1, "--mesh-size", COARSE, "--out", tmp_path / "out",
                                 "--json", tmp_path / "bench.json", "--modes", 3, "--n-modal", 3, "--skip-extras"],
                         capsys)
-    assert res["pipeline_api"] in ("coaster_mj.pipeline", "coaster_mj.report.pipeline")
+    assert res["pipeline_api"] == "coaster_mj.pipeline.run"
     stages = res["stage_wall_s"]
     assert set(stages) == {"pipeline", "ride", "transient", "replay", "modal", "static", "rerun_unchanged"}
     assert all(v is not None and v >= 0 for v in stages.values())
