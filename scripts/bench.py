@@ -159,11 +159,11 @@ TARGET_S = {"pipeline": 100.0, "ride": None, "transient": None, "replay": 5.0, "
 
 def transient_reuses_modal(out: Path) -> dict[str, Any]:
     """Issue 15: "transient reuses the modal stage's modes and factorisation". The transient
-    stage's summary records the wall time of an eigen-solve of its own as ``timings.modal_s``;
-    reuse means there is none (absent or zero), or the summary says so (``modal_reused``)."""
+    stage's summary says whether it loaded the modal stage's ``modes.npz`` (``modes_reused``);
+    ``timings.modal_s`` is then the time to load them, else the time of its own eigen-solve."""
     tr = read_summary(out / "transient") or {}
-    own = (tr.get("timings") or {}).get("modal_s")
-    reused = bool(tr.get("modal_reused")) or not own
+    reused = bool(tr.get("modes_reused"))
+    own = None if reused else (tr.get("timings") or {}).get("modal_s")
     return {"transient_own_modal_s": own, "passed": bool(tr) and reused}
 
 
