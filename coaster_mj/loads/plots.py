@@ -10,13 +10,13 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from scipy.spatial import ConvexHull, QhullError
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-from scipy.spatial import ConvexHull, QhullError  # noqa: E402
+from coaster_mj.plotting import pyplot
+
+plt = pyplot()   # this module only draws (Agg, set in one place)
 
 COLOURS = {1: "tab:green", 2: "tab:orange", 3: "tab:purple", 4: "tab:cyan"}
 

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
 
 AXES = ("x", "y", "z")
@@ -61,7 +62,6 @@ LOADCASE_COLUMNS = (
 )
 REACTION_COLUMNS = [f"R_{j}_{c}" for j in ("front", "rear") for c in LOAD_COMPONENTS]
 
-G0 = 9.80665  # standard gravity [m/s^2] (SPEC §2)
 
 
 @dataclass

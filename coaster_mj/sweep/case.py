@@ -41,7 +41,6 @@ from coaster_mj.sweep.spec import SEATS, WHEEL_TYPES, SweepSpec
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
 
-G0 = 9.80665
 #: packages whose code decides a case's result (their sources enter the case key)
 CODE_PARTS = ("track", "vehicle", "sim", "accel", "loads")
 CODE_FILES = ("io.py", "jit.py", "errors.py", "sweep/case.py")
