@@ -7,7 +7,8 @@ linear step and reports the pilot reactions) or as linear *EQUATION rows
 u_s − u_p − θ_p × (x_s − x_p) = 0 (exactly our T matrix); supports by *BOUNDARY on those nodes;
 per loadcase one *STATIC step with *CLOAD on the pivot and rear pilots, the linear body load as
 *DLOAD GRAV (body force ρ·a, magnitude |a| along a/|a|) and the angular-acceleration load
-ρ·alpha × (x − x_ref), which CalculiX has no keyword for, as consistent nodal *CLOADs (M Φ alpha).
+ρ·alpha × (x − x_ref), which CalculiX has no keyword for, as consistent nodal *CLOADs (M Φ alpha);
+the step itself through the one CalculiX step writer, ``loads.ccx_steps.static_step``.
 Results: nodal U and S (extrapolated and averaged by CalculiX) from the .frd, pilot reactions RF
 from the .dat.
 """
@@ -27,6 +28,7 @@ from coaster_mj.fem.beam_model import W2_PAIRS, BeamModel, build_beam_model, cen
 from coaster_mj.fem.static import solve_static
 from coaster_mj.fem.stress import von_mises
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+from coaster_mj.loads.ccx_steps import static_step
 from coaster_mj.loads.loadcase_io import read_loadcases
 
 _EQ_TERMS = [  # (component i, rotation j, lever k, sign): (theta x r)_i = sign * theta_j * r_k
@@ -114,7 +116,6 @@ def _step(model: BeamModel, ids, ell: np.ndarray, name: str) -> list[str]:
     if len(ell) > 13:
         a = a + ell[14:17] / model.beam_mass
         alpha = alpha + np.linalg.solve(model.inertia_about_com, ell[17:20])
-    out = ["*STEP", f"** loadcase {name}", "*STATIC", "*CLOAD, OP=NEW"]
     cl: dict[tuple[int, int], float] = {}
     if len(ell) > 13 and model.front_pilot in ids and ell[13] != 0.0:
         cl[(ids[model.front_pilot][0], 1)] = float(ell[13])
@@ -139,16 +140,9 @@ def _step(model: BeamModel, ids, ell: np.ndarray, name: str) -> list[str]:
             for i in range(3):
                 if f[3 * node + i] != 0.0:
                     cl[(node + 1, i + 1)] = f[3 * node + i]
-    out += [f"{n},{d},{_g(v)}" for (n, d), v in cl.items()] or [f"{ids[model.load_pilot][0]},1,0"]
-    out.append("*DLOAD, OP=NEW")
-    amag = float(np.linalg.norm(a))
-    if amag > 0:
-        d = a / amag
-        out.append(f"EALL,GRAV,{_g(amag)},{_g(d[0])},{_g(d[1])},{_g(d[2])}")
-    else:
-        out.append("EALL,GRAV,0.,0.,0.,-1.")
-    out += ["*NODE PRINT, NSET=NPILOT", "RF", "*NODE FILE", "U", "*EL FILE", "S", "*END STEP"]
-    return out
+    cloads = [(n, d, v) for (n, d), v in cl.items()] or [(ids[model.load_pilot][0], 1, 0.0)]
+    return static_step(cloads, a, ["*NODE PRINT, NSET=NPILOT", "RF", "*NODE FILE", "U", "*EL FILE", "S"],
+                       [f"** loadcase {name}"], fmt=_g, grav_placeholder=True)
 
 
 def run_ccx(deck: Path, timeout: float = 1800) -> tuple[Path, Path]:

@@ -58,41 +58,57 @@ def step_lines(table: dict[str, np.ndarray], i: int, set_name: str, frame: str =
     a = np.array([table[f"a_{k}"][i] for k in "xyz"])
     fe = np.array([table[f"Fe_{k}"][i] if f"Fe_{k}" in table else 0.0 for k in "xyz"])
     al = np.array([table[f"alpha_{k}"][i] for k in "xyz"])
-    out = [f"** loadcase {lc} ({set_name}, frame {frame})", "*STEP", "*STATIC", "*CLOAD, OP=NEW"]
-    for d, k in enumerate("xyz", start=1):
-        out.append(f"PIVOT_REF, {d}, {_g(table[f'F_{k}'][i])}")
-    for d, k in enumerate("xyz", start=1):
-        out.append(f"PIVOT_ROT, {d}, {_g(table[f'T_{k}'][i])}")
-    out.append(f"REAR_ROT, {LATERAL_DOF[frame]}, {_g(table['T_rear'][i])}")
+    cloads: list = [("PIVOT_REF", d, table[f"F_{k}"][i]) for d, k in enumerate("xyz", start=1)]
+    cloads += [("PIVOT_ROT", d, table[f"T_{k}"][i]) for d, k in enumerate("xyz", start=1)]
+    cloads.append(("REAR_ROT", LATERAL_DOF[frame], table["T_rear"][i]))
     if "F_front_x" in table:
-        out.append(f"FRONT_REF, 1, {_g(table['F_front_x'][i])}")
+        cloads.append(("FRONT_REF", 1, table["F_front_x"][i]))
     if np.any(fe != 0):
         note = f"** external force Fe = ({_g(fe[0])}, {_g(fe[1])}, {_g(fe[2])}) N at the beam CoM"
         if beam_mass:
             a = a + fe / beam_mass
-            out.append(note + f": in GRAV as Fe / m_beam (m_beam = {_g(beam_mass)} kg)")
+            cloads.append(note + f": in GRAV as Fe / m_beam (m_beam = {_g(beam_mass)} kg)")
         else:
-            out.append(note + ": NOT applied (no beam mass given)")
+            cloads.append(note + ": NOT applied (no beam mass given)")
     w = np.array([table[f"omega_{k}"][i] if f"omega_{k}" in table else 0.0 for k in "xyz"])
     if nodes is not None and nodal_mass is not None and com is not None and (np.any(al) or np.any(w)):
         r = nodes[:, 1:4] - com
         f = nodal_mass[:, None] * (np.cross(al, r) + (w @ w) * r - np.outer(r @ w, w))
-        out += [f"{int(n)}, {d + 1}, {_g(f[j, d])}" for j, n in enumerate(nodes[:, 0]) for d in range(3)
-                if f[j, d] != 0.0]
+        cloads += [(int(n), d + 1, f[j, d]) for j, n in enumerate(nodes[:, 0]) for d in range(3) if f[j, d] != 0.0]
     else:
-        out.append(f"** angular acceleration alpha = ({_g(al[0])}, {_g(al[1])}, {_g(al[2])}) rad/s^2 "
-                   f"and velocity omega = ({_g(w[0])}, {_g(w[1])}, {_g(w[2])}) rad/s not applied "
-                   "(no nodal masses given)")
+        cloads.append(f"** angular acceleration alpha = ({_g(al[0])}, {_g(al[1])}, {_g(al[2])}) rad/s^2 "
+                      f"and velocity omega = ({_g(w[0])}, {_g(w[1])}, {_g(w[2])}) rad/s not applied "
+                      "(no nodal masses given)")
+    return static_step(cloads, a, REACTION_OUTPUT, [f"** loadcase {lc} ({set_name}, frame {frame})"])
+
+
+#: reactions of the pilots this module's decks name, then the fields for the .frd
+REACTION_OUTPUT = ["*NODE PRINT, NSET=FRONT_REF, TOTALS=YES", "RF", "*NODE PRINT, NSET=REAR_REF, TOTALS=YES", "RF",
+                   "*NODE PRINT, NSET=REAR_ROT, TOTALS=YES", "RF", "*NODE FILE", "U", "*EL FILE", "S"]
+
+
+def static_step(cloads: list, grav: np.ndarray, outputs: list[str], comments: list[str] = (),
+                fmt=None, grav_placeholder: bool = False) -> list[str]:
+    """One linear ``*STATIC`` step of CalculiX, the one step writer of coaster-mj (loadcase
+    steps here, the FE peer deck of ``fem.ccx``).
+
+    ``cloads``: ``(node or node set, dof, value)`` concentrated loads, or ``"** ..."`` comment
+    lines kept in place; ``grav``: the body-force acceleration a (``*DLOAD GRAV``: body force
+    rho |a| along a/|a|), omitted when zero unless ``grav_placeholder`` (a zero GRAV line, so
+    the step holds a body load entry); ``OP=NEW`` replaces the previous step's loads.
+    ``fmt``: number format (default ``%.10g`` with a finite check).
+    """
+    g = fmt or _g
+    out = [*comments, "*STEP", "*STATIC", "*CLOAD, OP=NEW"]
+    out += [c if isinstance(c, str) else f"{c[0]}, {c[1]}, {g(c[2])}" for c in cloads]
     out.append("*DLOAD, OP=NEW")
-    na = float(np.linalg.norm(a))
+    na = float(np.linalg.norm(grav))
     if na > 0:
-        n = a / na
-        out.append(f"EALL, GRAV, {_g(na)}, {_g(n[0])}, {_g(n[1])}, {_g(n[2])}")
-    out += ["*NODE PRINT, NSET=FRONT_REF, TOTALS=YES", "RF",
-            "*NODE PRINT, NSET=REAR_REF, TOTALS=YES", "RF",
-            "*NODE PRINT, NSET=REAR_ROT, TOTALS=YES", "RF",
-            "*NODE FILE", "U", "*EL FILE", "S", "*END STEP"]
-    return out
+        n = np.asarray(grav, float) / na
+        out.append(f"EALL, GRAV, {g(na)}, {g(n[0])}, {g(n[1])}, {g(n[2])}")
+    elif grav_placeholder:
+        out.append("EALL, GRAV, 0., 0., 0., -1.")
+    return out + [*outputs, "*END STEP"]
 
 
 def write_ccx_steps(path: str | Path, table: dict[str, np.ndarray], set_name: str,
