@@ -100,14 +100,14 @@ def static_step(cloads: list, grav: np.ndarray, outputs: list[str], comments: li
     """
     g = fmt or _g
     out = [*comments, "*STEP", "*STATIC", "*CLOAD, OP=NEW"]
-    out += [c if isinstance(c, str) else f"{c[0]}, {c[1]}, {g(c[2])}" for c in cloads]
+    out += [c if isinstance(c, str) else f"{c[0]},{c[1]},{g(c[2])}" for c in cloads]
     out.append("*DLOAD, OP=NEW")
     na = float(np.linalg.norm(grav))
     if na > 0:
         n = np.asarray(grav, float) / na
-        out.append(f"EALL, GRAV, {g(na)}, {g(n[0])}, {g(n[1])}, {g(n[2])}")
+        out.append(f"EALL,GRAV,{g(na)},{g(n[0])},{g(n[1])},{g(n[2])}")
     elif grav_placeholder:
-        out.append("EALL, GRAV, 0., 0., 0., -1.")
+        out.append("EALL,GRAV,0.,0.,0.,-1.")
     return out + [*outputs, "*END STEP"]
 
 
