@@ -1,15 +1,24 @@
 #!/usr/bin/env python3
 """Ride acceptance figures and timings (issues 8, 19), printed beside the targets.
 
-    python scripts/bench_ride.py [--track tracks/spinner] [--out /tmp/bench_ride] [--skip-single] [--skip-all]
+    python -m scripts.bench_ride [--track tracks/spinner] [--out /tmp/bench_ride] [--skip-single] [--skip-all]
+                                 [--skip-cli] [--piece 3] [--repeat 3] [--workers 2]
 
 0. the ride step against a bare MuJoCo RK4 step on the same model, interleaved in one run
    (best of --repeat): ``mj_step`` of the ride's compiled model (RK4, the car at rest on its
    16 rail rows) in a Python loop, and the ride step (compiled loop of coaster_mj/sim/ride_loop.py:
    re-anchoring, four RK4 stages, friction, drag, control, work, rows and their loads at
    100 Hz) over the first --piece seconds of the cycle (target ratio <= 1.3, moonshot 1.1);
-1. one configuration alone (config 1, one process): wall time of the full cycle (target <= 15 s);
-2. `--config all`: the four configurations in parallel processes (target <= 40 s on 2 cores);
+1. one configuration's full cycle (config 1) at >= 15x real time on one core: (a) warm, in this
+   process (``run_ride`` with its results files, the kernels loaded): ``real_time_factor`` (ride
+   time / wall of the stepping) and ``real_time_factor_cpu`` (/ process CPU time, less affected by
+   the other processes on a shared machine); (b) through ``coaster-mj simulate --config 1`` in a
+   fresh process: wall and CPU of the whole command, ``cold_start_s`` = its wall outside the
+   ride's stepping (start-up, imports, numba cache load, model build, results written and read back);
+2. ``coaster-mj simulate --config all --workers 2`` (the four configurations on 2 processes):
+   ``config_all_wall_s``, against the issue's figure of before issue 19, 17.7 s wall per
+   configuration: 4 x 17.7 / 2 = 35.4 s on 2 cores (derived from the issue text, not re-measured;
+   target <= 0.6 x, 21.2 s);
 3. per configuration: stop offset (<= 1 m), final gondola angle (<= 2 deg), lift speed
    deviation (<= 2 %), brake exit speed (<= 1 m/s), gravity-run energy mismatch (<= 1 %),
    mean rolling-friction coefficients vs the thesis (0.0066 running, 0.0039 guide).
@@ -25,15 +34,20 @@ import argparse
 import json
 import math
 import os
+import resource
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 from coaster_mj.sim.engine import Simulation
-from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride, simulate_configs
+from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride
 from coaster_mj.track import load_track
 from coaster_mj.vehicle import load_vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
+# issue 19: "ride 140.1 s cycle in 17.7 s wall" per configuration before it; four on two cores
+BASELINE_ALL_WALL_S = 4 * 17.7 / 2
 
 
 def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, out: Path) -> dict:
@@ -100,38 +114,81 @@ def report(summary: dict) -> bool:
     return ok_all
 
 
+def full_cycle(track_path: str, vehicle_path: str, out: Path) -> dict:
+    """Config 1's full cycle in this process, the kernels already loaded (section 1a)."""
+    veh, track = load_vehicle(vehicle_path), load_track(track_path)
+    params = load_ride_params([Path(vehicle_path).parent])
+    run_ride(veh, track, 1, params, None, RideOptions(), t_end=0.02)        # compiled kernels loaded
+    out.mkdir(parents=True, exist_ok=True)
+    tm = {}
+    s = run_ride(veh, track, 1, params, out, RideOptions(), timing=tm)
+    rtf, rtf_cpu = s["duration_s"] / tm["wall_s"], s["duration_s"] / tm["cpu_s"]
+    print(f"one configuration's full cycle, warm, in-process (load {load()}):")
+    print(f"  config 1: {s['duration_s']:.1f} s simulated in {tm['wall_s']:.2f} s wall, {tm['cpu_s']:.2f} s CPU: "
+          f"real time x{rtf:.1f} wall, x{rtf_cpu:.1f} CPU (target >= 15 on one core); "
+          f"{1e6 * tm['cpu_s'] / s['steps']:.1f} us CPU per step")
+    return {"real_time_factor": rtf, "real_time_factor_cpu": rtf_cpu, "cycle_s": s["duration_s"],
+            "cycle_wall_s": tm["wall_s"], "cycle_cpu_s": tm["cpu_s"]}
+
+
+def cli(track_path: str, vehicle_path: str, config: str, out: Path, workers: int | None = None) -> tuple:
+    """``coaster-mj simulate --config CONFIG`` in a fresh process: (summary, wall [s], CPU [s])."""
+    cmd = [sys.executable, "-m", "coaster_mj.cli", "simulate", "--track", track_path, "--vehicle", vehicle_path,
+           "--config", config, "--out", str(out), "--quiet"]
+    if workers:
+        cmd += ["--workers", str(workers)]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, env=env, cwd=ROOT, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return json.loads((out / "summary.json").read_text()), wall, cpu
+
+
+def cli_single(track_path: str, vehicle_path: str, out: Path) -> dict:
+    """Section 1b: config 1 through the CLI, the whole command timed."""
+    print(f"one configuration through `coaster-mj simulate --config 1`, fresh process (load {load()}):")
+    s, wall, cpu = cli(track_path, vehicle_path, "1", out)
+    c = s["configurations"]["config_1"]
+    cold = wall - c["wall_s"]
+    print(f"  {c['duration_s']:.1f} s simulated; command {wall:.2f} s wall, {cpu:.2f} s CPU: real time "
+          f"x{c['duration_s'] / wall:.1f} wall, x{c['duration_s'] / cpu:.1f} CPU; the ride's stepping "
+          f"{c['wall_s']:.2f} s wall, the rest (start-up, imports, kernels, model, files) {cold:.2f} s")
+    return {"real_time_factor_cli": c["duration_s"] / wall, "real_time_factor_cli_cpu": c["duration_s"] / cpu,
+            "cli_wall_s": wall, "cli_cpu_s": cpu, "cold_start_s": cold,
+            # the names of before (tests/test_scripts.py): the ride's stepping wall, the command's CPU
+            "single_wall_s": c["wall_s"], "single_cpu_real_time_factor": c["duration_s"] / cpu}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--track", default=str(ROOT / "tracks" / "spinner"))
     ap.add_argument("--vehicle", default=str(ROOT / "models" / "spinning_car.toml"))
     ap.add_argument("--out", default="/tmp/bench_ride")
-    ap.add_argument("--skip-single", action="store_true")
-    ap.add_argument("--workers", type=int, default=4)
-    ap.add_argument("--skip-all", action="store_true")
+    ap.add_argument("--skip-single", action="store_true", help="skip section 1 (config 1's full cycle)")
+    ap.add_argument("--skip-cli", action="store_true", help="skip section 1b (config 1 through the CLI)")
+    ap.add_argument("--workers", type=int, default=2, help="processes of --config all (section 2)")
+    ap.add_argument("--skip-all", action="store_true", help="skip section 2 (--config all)")
     ap.add_argument("--piece", type=float, default=3.0, help="seconds of the cycle timed in section 0")
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args(argv)
     out = Path(a.out)
     res = step_costs(a.track, a.vehicle, a.piece, a.repeat, out / "piece")
-    res["real_time_factor"] = res["real_time_factor_step"]
+    res["real_time_factor"] = res["real_time_factor_step"]       # of the piece, unless the full cycle runs
     ok = True
     if not a.skip_single:
-        print(f"one configuration, one process (load {load()})")
-        t0, c0 = time.perf_counter(), time.process_time()
-        s1 = simulate_configs(a.track, a.vehicle, [1], out / "single", progress=False)
-        w, cpu = time.perf_counter() - t0, time.process_time() - c0
-        c = s1["configurations"]["config_1"]
-        print(f"  config 1: {c['duration_s']:.1f} s simulated in {c['wall_s']:.1f} s ride wall, {w:.1f} s with I/O "
-              f"(target <= 15 s); {c['steps']} steps, {1e6 * c['wall_s'] / c['steps']:.0f} us/step wall, "
-              f"{cpu:.1f} s CPU = {100.0 * cpu / c['duration_s']:.1f} s CPU per 100 s of ride")
-        res.update(real_time_factor=c["real_time_factor"], single_wall_s=c["wall_s"],
-                   single_cpu_real_time_factor=c["duration_s"] / cpu)
+        res.update(full_cycle(a.track, a.vehicle, out / "cycle"))
+        if not a.skip_cli:
+            res.update(cli_single(a.track, a.vehicle, out / "single"))
     if not a.skip_all:
         print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
-        t0 = time.perf_counter()
-        s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
-        res["all_wall_s"] = time.perf_counter() - t0
-        print(f"  all four: {res['all_wall_s']:.1f} s wall (target <= 40 s on 2 cores)")
+        s, wall, cpu = cli(a.track, a.vehicle, "all", out / "all", a.workers)
+        res.update(config_all_wall_s=wall, config_all_cpu_s=cpu, config_all_ratio_to_baseline=wall / BASELINE_ALL_WALL_S)
+        print(f"  all four: {wall:.1f} s wall, {cpu:.1f} s CPU; {wall / BASELINE_ALL_WALL_S:.2f} x the issue's "
+              f"{BASELINE_ALL_WALL_S:.1f} s (4 x 17.7 s / 2 cores, derived from the issue text, not re-measured; "
+              "target <= 0.6)")
         ok = report(s)
     res["load_average"] = os.getloadavg()[0]
     print(json.dumps(res))

@@ -430,7 +430,7 @@ class WheelFrictionModel:
     def rolling(self, N):
         """(mu, P) per wheel for normal loads N (n_wheels,)."""
         N = np.maximum(N, 0.0)
-        mu = wheel_rolling_coeff(self.mu1, N)
+        mu = rolling_coeffs(self.mu1, N)
         return mu, mu * N
 
     def bearing_coeffs(self, v: float):
@@ -448,16 +448,48 @@ class WheelFrictionModel:
     def bearing(self, N, v: float):
         """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
         A, B = self.bearing_coeffs(v)
-        return wheel_bearing_resistance(A, B, np.maximum(N, 0.0))
+        return bearing_resistances(A, B, np.maximum(N, 0.0))
 
 
-@vectorize
+# The two per-wheel laws as compiled scalar functions (the ride kernels call them, ride_kernels.py)
+# and, for arrays from Python (WheelFrictionModel), as numpy ufuncs of the same functions made
+# on first use: a numba ufunc is built when it is made, ~0.3 s of CPU per ufunc even from the
+# on-disk cache (measured), which every ride paid at import though the ride never calls them.
+@njit
 def wheel_rolling_coeff(mu1, N):
     """mu = mu1 N^(1/3) (eq. 2.4 with b ~ N^(1/3), eq. E.5-E.6); mu1: mu at N = 1 N; 0 for N <= 0."""
     return mu1 * np.cbrt(N) if N > 0.0 else 0.0
 
 
-@vectorize
+@njit
 def wheel_bearing_resistance(A, B, N):
     """A N^0.31 + B N [N] (eq. F.7, F.9 with F_a = 0: SKF moment of the wheel's bearings / R_x)."""
     return A * N**0.31 + B * N if N > 0.0 else 0.0
+
+
+_UFUNCS: dict = {}
+
+
+def _rolling_elementwise(mu1, N):
+    return wheel_rolling_coeff(mu1, N)
+
+
+def _bearing_elementwise(A, B, N):
+    return wheel_bearing_resistance(A, B, N)
+
+
+def _ufunc(fn):
+    """The numpy ufunc of ``fn`` (made once per process; numba caches it on disk)."""
+    if fn not in _UFUNCS:
+        _UFUNCS[fn] = vectorize(fn)
+    return _UFUNCS[fn]
+
+
+def rolling_coeffs(mu1, N):
+    """:func:`wheel_rolling_coeff` over arrays."""
+    return _ufunc(_rolling_elementwise)(mu1, N)
+
+
+def bearing_resistances(A, B, N):
+    """:func:`wheel_bearing_resistance` over arrays."""
+    return _ufunc(_bearing_elementwise)(A, B, N)
