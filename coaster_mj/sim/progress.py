@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
 
 class RideProgress:
     """A rich progress bar per configuration: simulated time and s along the track."""
 
     def __init__(self, configs, length: float):
+        # rich imported here: a --quiet ride (and every pool worker) never draws a bar, and the
+        # import is ~25 ms of CPU at start-up (python -X importtime)
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
         # stderr: stdout carries the command's result (and --json); rich draws no live bar
         # where stderr is not a terminal, only the final state
         self.p = Progress(TextColumn("config {task.fields[config]}"), BarColumn(),
