@@ -182,13 +182,20 @@ def main(argv: list[str] | None = None) -> int:
         res.update(full_cycle(a.track, a.vehicle, out / "cycle"))
         if not a.skip_cli:
             res.update(cli_single(a.track, a.vehicle, out / "single"))
+            # CPU outside the stepping, the stepping's CPU taken from the warm run above (an estimate)
+            res["cold_start_cpu_s"] = res["cli_cpu_s"] - res["cycle_cpu_s"]
+            print(f"  CPU outside the ride's stepping ~ {res['cold_start_cpu_s']:.2f} s (command CPU - the warm cycle's)")
     if not a.skip_all:
         print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
         s, wall, cpu = cli(a.track, a.vehicle, "all", out / "all", a.workers)
-        res.update(config_all_wall_s=wall, config_all_cpu_s=cpu, config_all_ratio_to_baseline=wall / BASELINE_ALL_WALL_S)
+        res.update(config_all_wall_s=wall, config_all_cpu_s=cpu, config_all_ratio_to_baseline=wall / BASELINE_ALL_WALL_S,
+                   # the wall two otherwise idle cores would need for that CPU (a bound, not a measurement)
+                   config_all_cpu_per_core_s=cpu / a.workers)
         print(f"  all four: {wall:.1f} s wall, {cpu:.1f} s CPU; {wall / BASELINE_ALL_WALL_S:.2f} x the issue's "
               f"{BASELINE_ALL_WALL_S:.1f} s (4 x 17.7 s / 2 cores, derived from the issue text, not re-measured; "
               "target <= 0.6)")
+        print(f"  CPU / {a.workers} = {cpu / a.workers:.1f} s: the wall on {a.workers} idle cores if CPU-bound "
+              f"({cpu / a.workers / BASELINE_ALL_WALL_S:.2f} x; an estimate where the machine is shared)")
         ok = report(s)
     res["load_average"] = os.getloadavg()[0]
     print(json.dumps(res))
