@@ -453,8 +453,10 @@ class WheelFrictionModel:
 
 # The two per-wheel laws as compiled scalar functions (the ride kernels call them, ride_kernels.py)
 # and, for arrays from Python (WheelFrictionModel), as numpy ufuncs of the same functions made
-# on first use: a numba ufunc is built when it is made, ~0.3 s of CPU per ufunc even from the
-# on-disk cache (measured), which every ride paid at import though the ride never calls them.
+# on first use: a numba ufunc is built when it is made, and the two took 0.34 s of CPU at import
+# even from the on-disk cache (measured), which every ride paid though it never calls them. About
+# 0.2 s of that is numba's one-time target initialisation, which the ride's first kernel load now
+# pays instead: the net saving is ~0.1 s of CPU per process (within the noise on a shared machine).
 @njit
 def wheel_rolling_coeff(mu1, N):
     """mu = mu1 N^(1/3) (eq. 2.4 with b ~ N^(1/3), eq. E.5-E.6); mu1: mu at N = 1 N; 0 for N <= 0."""
