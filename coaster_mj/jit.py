@@ -8,18 +8,51 @@ loads of one step 190 us against MuJoCo's 11 us per ``mj_forward`` (measured on 
 machine). Compiled loops do the same arithmetic in a few microseconds. Numba compiles plain
 Python functions, so the kernels stay readable, testable and callable from Python.
 
-Kernels are compiled on their first call and cached beside the source (``__pycache__``), or
-under ``NUMBA_CACHE_DIR``; the first run on a new install pays the compilation once.
+Kernels are compiled on their first call and cached on disk (:func:`kernel_cache_dir`); the
+first run after an install or a change of any kernel source pays the compilation once.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 import warnings
+from pathlib import Path
 
 import numba
+from numba.core import config as numba_config
 from numba.core import types
 from numba.experimental import structref
 from numba.extending import overload
+
+PACKAGE = Path(__file__).resolve().parent
+
+
+def kernel_sources(root: Path = PACKAGE) -> list[Path]:
+    """The package's modules that define compiled kernels (they import this module)."""
+    return sorted(p for p in root.rglob("*.py")
+                  if p.name == "jit.py" or "coaster_mj.jit" in p.read_text(encoding="utf-8", errors="ignore"))
+
+
+def kernel_cache_dir(root: Path = PACKAGE, base: str | os.PathLike | None = None) -> Path:
+    """Where the compiled kernels are cached: ``base`` (``NUMBA_CACHE_DIR``, else
+    ``~/.cache/coaster-mj``) / ``kernels-<hash of every kernel source file>``.
+
+    Why not numba's default: numba checks a cached kernel against its own source file only, so
+    a kernel that calls a kernel of another module (the ride loop calls the friction laws,
+    the rail projection, ...) would keep its old machine code after that module changed: a
+    stale result. Keyed by all kernel sources, any change compiles everything anew.
+    """
+    if base is None:
+        base = os.environ.get("NUMBA_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or
+                                                         Path.home() / ".cache") / "coaster-mj"
+    h = hashlib.sha256()
+    for p in kernel_sources(root):
+        h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    return Path(base) / f"kernels-{h.hexdigest()[:16]}"
+
+
+numba_config.CACHE_DIR = str(kernel_cache_dir())   # read by numba when a kernel is first cached
 
 
 def _cached(make):
