@@ -109,14 +109,25 @@ class Record:
             v = getattr(self, f.name)
             if v is None and f.metadata.get("omit_none", False):
                 continue
+            if f.metadata.get("extra", False):
+                out.update(_to_json(v))      # free-form keys, written beside the declared ones
+                continue
             out[f.name] = _to_json(v)
         return out
 
     @classmethod
-    def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
+    def from_dict(cls: type[T], data: dict[str, Any], where: str = "", part: bool = False) -> T:
+        """The record of ``data``; ``part``: a view of the declared fields only (others ignored)."""
         hints = _hints(cls)
         names = {f.name: f for f in dataclasses.fields(cls) if f.init}
+        if part:
+            data = {k: v for k, v in data.items() if k in names}
+        rest = next((n for n, f in names.items() if f.metadata.get("extra", False)), None)
         unknown = sorted(set(data) - set(names))
+        if rest is not None:
+            data = {**{k: v for k, v in data.items() if k in names and k != rest},
+                    rest: {k: data[k] for k in data if k not in names}}
+            unknown = []
         if unknown:
             raise CoasterError(f"{where}: unknown field {unknown[0]!r} for {cls.__name__} "
                                f"(written by another version? rerun the stage)")
@@ -130,6 +141,10 @@ class Record:
             kwargs[name] = _from_json(hints[name], data[name], f"{where}.{name}" if where else name)
         return cls(**kwargs)
 
+    def fields(self) -> dict[str, Any]:
+        """The declared fields as a shallow mapping (to build a wider record from this one)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
     def get(self, name: str, default: Any = None) -> Any:
         """Attribute by name, for renderers that walk a table of keys."""
         return getattr(self, name, default)
@@ -138,6 +153,12 @@ class Record:
 def optional(default: Any = None) -> Any:
     """A field that may be absent: written only when set."""
     return dataclasses.field(default=default, metadata={"omit_none": True})
+
+
+def extra() -> Any:
+    """The free-form remainder of a record (e.g. a track section's own parameters): the keys
+    that are not declared fields, written flat beside them and read back into this mapping."""
+    return dataclasses.field(default_factory=dict, metadata={"extra": True})
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -164,8 +185,11 @@ class Summary(Record):
         return path
 
     @classmethod
-    def read(cls: type[T], stage_dir: str | os.PathLike) -> T:
-        """The summary of ``stage_dir``, as this type; a clear error if absent or not this type."""
+    def read(cls: type[T], stage_dir: str | os.PathLike, part: bool = False) -> T:
+        """The summary of ``stage_dir``, as this type; a clear error if absent or not this type.
+
+        ``part``: read only this type's fields and ignore the file's others (a reader that needs
+        the few fields every producer of such a directory writes, e.g. a ride's ``config``)."""
         path = Path(stage_dir) / FILE
         try:
             data = json.loads(path.read_text())
@@ -175,7 +199,7 @@ class Summary(Record):
             raise CoasterError(f"{path}: unreadable: {e}") from None
         if not isinstance(data, dict):
             raise CoasterError(f"{path}: expected a JSON object")
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(data, str(path), part=part)
 
     @classmethod
     def read_if(cls: type[T], stage_dir: str | os.PathLike) -> T | None:

@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     if not a.skip_single:
         print(f"one configuration, one process (load {load()})")
         t0, c0 = time.perf_counter(), time.process_time()
-        s1 = simulate_configs(a.track, a.vehicle, [1], out / "single", progress=False)
+        s1 = simulate_configs(a.track, a.vehicle, [1], out / "single", progress=False).to_dict()
         w, cpu = time.perf_counter() - t0, time.process_time() - c0
         c = s1["configurations"]["config_1"]
         print(f"  config 1: {c['duration_s']:.1f} s simulated in {c['wall_s']:.1f} s ride wall, {w:.1f} s with I/O "
@@ -129,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     if not a.skip_all:
         print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
         t0 = time.perf_counter()
-        s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers, progress=False)
+        s = simulate_configs(a.track, a.vehicle, [1, 2, 3, 4], out / "all", workers=a.workers,
+                             progress=False).to_dict()
         res["all_wall_s"] = time.perf_counter() - t0
         print(f"  all four: {res['all_wall_s']:.1f} s wall (target <= 40 s on 2 cores)")
         ok = report(s)

@@ -2,16 +2,30 @@
 
 Limits are data (``models/limits/*.toml``, read by :func:`load_limits`); the assessment of
 one passenger is :func:`assess_passenger`; whole ride results :func:`check_runs`.
+
+The names below load on first use (PEP 562), so that reading the stage's typed summary
+(``coaster_mj.accel.summary``, e.g. for the pipeline's OUT/summary.json on an unchanged rerun)
+costs no import of the assessment, its plots and matplotlib.
 """
 
-from coaster_mj.accel.assess import PassengerAssessment, assess_axis, assess_passenger
-from coaster_mj.accel.check import CheckResult, assess_ride, check_runs, write_results
-from coaster_mj.accel.events import Events, sign_events
-from coaster_mj.accel.limits import DEFAULT_LIMITS, Limits, load_limits
-from coaster_mj.accel.ride_data import G0, RideAccelerations, read_ride
+import importlib
 
-__all__ = [
-    "DEFAULT_LIMITS", "G0", "CheckResult", "Events", "Limits", "PassengerAssessment",
-    "RideAccelerations", "assess_axis", "assess_passenger", "assess_ride", "check_runs",
-    "load_limits", "read_ride", "sign_events", "write_results",
-]
+_EXPORTS = {
+    "PassengerAssessment": "assess", "assess_axis": "assess", "assess_passenger": "assess",
+    "CheckResult": "check", "assess_ride": "check", "check_runs": "check", "write_results": "check",
+    "Events": "events", "sign_events": "events",
+    "DEFAULT_LIMITS": "limits", "Limits": "limits", "load_limits": "limits",
+    "G0": "ride_data", "RideAccelerations": "ride_data", "read_ride": "ride_data",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

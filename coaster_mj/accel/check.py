@@ -16,7 +16,8 @@ from coaster_mj.accel.assess import PassengerAssessment, assess_passenger
 from coaster_mj.accel.limits import Limits
 from coaster_mj.accel.plots import plot_axes, plot_combined
 from coaster_mj.accel.ride_data import RideAccelerations, config_dirs, read_ride
-from coaster_mj.io import atomic_output_dir, file_hash, write_summary
+from coaster_mj.accel.summary import AccelSummary
+from coaster_mj.io import atomic_output_dir, file_hash
 
 
 @dataclass
@@ -83,6 +84,5 @@ def write_results(result: CheckResult, out_dir: str | Path, plots: bool = True) 
                     title = f"{key}, {name}: EN 13814 ({'pass' if p.passed else 'FAIL'})"
                     files.append(plot_axes(p, tmp / f"{stem}_{name}_accelerations.png", title).name)
                     files.append(plot_combined(p, tmp / f"{stem}_{name}_combined.png", title).name)
-        summary["plots"] = files
-        write_summary(tmp, summary, inputs=inputs)
+        AccelSummary.from_dict({**summary, "plots": files, "input_hashes": inputs}, str(tmp)).write(tmp)
     return Path(out_dir)

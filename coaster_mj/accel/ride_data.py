@@ -18,7 +18,9 @@ import pyarrow.parquet as pq
 
 from coaster_mj.accel.signals import check_finite, check_time_base
 from coaster_mj.constants import G0  # the g of EN 13814 output (SPEC §2)
+from coaster_mj.contract import FILE
 from coaster_mj.errors import CoasterError
+from coaster_mj.sim.summary import RideHeader
 
 TIMESERIES = "timeseries.parquet"
 _MS2 = ("m/s^2", "m/s²", "m/s2", "m s-2")
@@ -71,14 +73,9 @@ def _check_units(path: Path, meta: dict[str, str], columns: list[str]) -> None:
 
 
 def _config_id(cdir: Path, meta: dict[str, str]) -> int | str:
-    summary = cdir / "summary.json"
-    if summary.is_file():
-        try:
-            cfg = json.loads(summary.read_text()).get("config")
-        except (json.JSONDecodeError, AttributeError):
-            raise CoasterError(f"{summary}: not a JSON object") from None
-        if cfg is not None:
-            return cfg
+    cfg = RideHeader.read(cdir, part=True).config if (cdir / FILE).is_file() else None
+    if cfg is not None:
+        return cfg
     if "config" in meta:
         return int(meta["config"]) if meta["config"].isdigit() else meta["config"]
     num = _config_number(cdir.name)

@@ -20,7 +20,6 @@ minimum and maximum per axis and the largest |n_y| (lateral g).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -29,6 +28,7 @@ import pyarrow.parquet as pq
 
 from coaster_mj.accel.ride_data import RideAccelerations, config_dirs, read_ride
 from coaster_mj.errors import CoasterError
+from coaster_mj.sim.summary import ride_track
 from coaster_mj.track import load_track
 
 AIRTIME_G = 0.2          # g: the "below 0.2 g" airtime threshold of the issue (industry usage)
@@ -224,14 +224,9 @@ def render_text(sheets: dict[str, dict]) -> str:
 
 def track_of_run(run_dir: str | Path) -> Path:
     """The track a ride ran on, as its summary.json names it (RUN_DIR or its parent)."""
-    run_dir = Path(run_dir)
-    for summary in (run_dir / "summary.json", run_dir.parent / "summary.json"):
-        try:
-            track = json.loads(summary.read_text()).get("track")
-        except (OSError, ValueError, AttributeError):
-            continue
-        if track:
-            return Path(track)
+    track = ride_track(run_dir)
+    if track:
+        return Path(track)
     raise CoasterError(f"{run_dir}: summary.json names no track; give the track with --track")
 
 

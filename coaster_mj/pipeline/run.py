@@ -74,7 +74,7 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
         publish(out)
     if "replay" in status and status["replay"].status in ("done", "skipped"):
         publish_replay(out)
-    summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings)
+    summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings).to_dict()
     tmp = out / ".summary.json.tmp"
     tmp.write_text(to_json(summary) + "\n")
     tmp.replace(out / "summary.json")

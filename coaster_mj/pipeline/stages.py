@@ -16,10 +16,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import file_hash, write_summary
 from coaster_mj.pipeline.graph import Context, Stage
 from coaster_mj.pipeline.libs import require as _require
+from coaster_mj.pipeline.stage_summaries import ReplaySummary, ReportSummary
+from coaster_mj.sweep.summary import SweepStageSummary
 
 
 def run_track(ctx: Context) -> None:
@@ -27,10 +30,11 @@ def run_track(ctx: Context) -> None:
     load_track = _require("track", "coaster_mj.track", "load_track")
     track_summary = _require("track", "coaster_mj.track.inspect", "track_summary")
     plot_track = _require("track", "coaster_mj.track.plot", "plot_track")
+    TrackSummary = _require("track", "coaster_mj.track.summary", "TrackSummary")  # noqa: N806 (a class)
     track = load_track(ctx.track)
-    summary = track_summary(track)
+    summary = TrackSummary.from_dict({**track_summary(track), "input_hashes": _track_inputs(ctx.track)}, "track")
     plot_track(track, ctx.work / "track.png")
-    write_summary(ctx.work, summary, inputs=_track_inputs(ctx.track))
+    summary.write(ctx.work)
 
 
 def _track_inputs(track) -> dict[str, str]:
@@ -50,15 +54,16 @@ def run_model(ctx: Context) -> None:
     write_model = _require("model", "coaster_mj.vehicle.model_file", "write_model")
     load_track = _require("model", "coaster_mj.track", "load_track")
     load_beam_params = _require("model", "coaster_mj.fem.beam", "load_beam_params")
+    ModelSummary = _require("model", "coaster_mj.vehicle.summary", "ModelSummary")  # noqa: N806 (a class)
     veh, track = load_vehicle(ctx.vehicle), load_track(ctx.track)
     load_beam_params(ctx.vehicle)       # its [beam_section] refused here, before any riding
     per = {}
     for k, cfg in enumerate(ctx.settings.configs):
         ctx.progress(k / len(ctx.settings.configs), f"config {cfg}")
-        per[f"config_{cfg}"] = write_model(veh, track, cfg, ctx.work / f"config_{cfg}", s0=_start_s(track),
+        per[config_key(cfg)] = write_model(veh, track, cfg, ctx.work / config_key(cfg), s0=_start_s(track),
                                            track_source=str(ctx.track))
-    write_summary(ctx.work, {"configurations": per}, inputs={"vehicle": file_hash(ctx.vehicle),
-                                                              **_track_inputs(ctx.track)})
+    ModelSummary(configurations=per, input_hashes={"vehicle": file_hash(ctx.vehicle),
+                                                   **_track_inputs(ctx.track)}).write(ctx.work)
 
 
 def run_ride(ctx: Context) -> None:
@@ -67,7 +72,7 @@ def run_ride(ctx: Context) -> None:
     ctx.progress(None, f"{len(ctx.settings.configs)} configurations")
     summary = simulate_configs(ctx.track.resolve(), ctx.vehicle.resolve(), list(ctx.settings.configs), ctx.work,
                                workers=ctx.settings.workers or None, progress=False)
-    bad = [k for k, v in summary["configurations"].items() if not v.get("completed_cycle")]
+    bad = [k for k, v in summary.configurations.items() if not v.completed_cycle]
     if bad:
         raise CoasterError(f"stage ride: {', '.join(bad)} did not complete the ride cycle "
                            f"(see {ctx.stage_dir('ride')}/config_N/summary.json)")
@@ -75,8 +80,8 @@ def run_ride(ctx: Context) -> None:
 
 def run_accel(ctx: Context) -> None:
     """EN 13814 (issue 3): every passenger of every ride, with the Figs. 2.16-2.17 plots."""
-    check_runs, write_results, load_limits = _require(
-        "accel", "coaster_mj.accel", "check_runs", "write_results", "load_limits")
+    check_runs, write_results = _require("accel", "coaster_mj.accel.check", "check_runs", "write_results")
+    load_limits = _require("accel", "coaster_mj.accel.limits", "load_limits")
     result = check_runs([ctx.stage_dir("ride")], load_limits(ctx.input("limits")))
     write_results(result, ctx.work)
 
@@ -175,7 +180,7 @@ def run_replay(ctx: Context) -> None:
                                              "STRESS_BASIS_FILE")
     load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
     if not ctx.settings.replay:
-        write_summary(ctx.work, {"written": False, "reason": "--no-replay"})
+        ReplaySummary(written=False, reason="--no-replay").write(ctx.work)
         return
     transient = ctx.stage_dir("transient")
     beam = beam_replay(ctx.stage_dir("ride"), read_stress_basis(transient / basis_file), ctx.vehicle,
@@ -184,23 +189,23 @@ def run_replay(ctx: Context) -> None:
     write_replay(ctx.stage_dir("ride"), ctx.work / "ride.rrd", recording_id=f"ride-{ctx.stage_dir('ride').name}",
                  beam=beam, limits=load_limits(ctx.input("limits")))
     maxima = beam.maxima
-    write_summary(ctx.work, {
-        "written": True, "rrd": "ride.rrd", "bytes": (ctx.work / "ride.rrd").stat().st_size,
-        "configurations": [f.key for f in beam.frames],
-        "beam_frames_per_config": {f.key: int(f.t.size) for f in beam.frames},
-        "beam_frame_s": ctx.settings.replay_frame_s, "beam_surface_nodes": int(beam.field.points.shape[0]),
-        "beam_field": f"quasi-static u = K^-1 f(t) of the sampled loads, from the transient stage's "
-                      f"stress basis ({basis_file})",
-        "beam_colour_scale_top_pa": max(float(m.max()) for m in maxima.values()),
-        "max_rel_diff_to_transient": {f.key: compare_to_transient(
-            f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}})
+    ReplaySummary(
+        written=True, rrd="ride.rrd", bytes=(ctx.work / "ride.rrd").stat().st_size,
+        configurations=[f.key for f in beam.frames],
+        beam_frames_per_config={f.key: int(f.t.size) for f in beam.frames},
+        beam_frame_s=ctx.settings.replay_frame_s, beam_surface_nodes=int(beam.field.points.shape[0]),
+        beam_field=f"quasi-static u = K^-1 f(t) of the sampled loads, from the transient stage's "
+                   f"stress basis ({basis_file})",
+        beam_colour_scale_top_pa=max(float(m.max()) for m in maxima.values()),
+        max_rel_diff_to_transient={f.key: compare_to_transient(
+            f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}).write(ctx.work)
 
 
 def run_report(ctx: Context) -> None:
     """The report (coaster_mj.report): HTML and Markdown from every stage's directory."""
     write_report = _require("report", "coaster_mj.report.build", "write_report")
     info = write_report(ctx.out, ctx.work, ctx.deps)
-    write_summary(ctx.work, info)
+    ReportSummary(**info).write(ctx.work)
 
 
 # ------------------------------------------------------------------ --sweep (issue 18, item 4)
@@ -227,11 +232,12 @@ def run_sweep_stage(ctx: Context) -> None:
                   on_result=step, governing=True, render=write_html)
     gov = export_sweep(store, ctx.work)
     env = json.loads((ctx.work / "envelope.json").read_text())
-    write_summary(ctx.work, {
+    SweepStageSummary.from_dict({
         "name": env.get("name"), "sweep_hash": env.get("sweep_hash"), "n_cases": r.n_cases,
         "status": env["status"], "cases_run_now": r.n_run, "cases_from_store": r.n_skipped,
         "worst_per_seat": env["worst_per_seat"], "loadcases": env.get("loadcases"),
-        "governing": gov, "store": SWEEP_STORE}, inputs=env.get("input_hashes"))
+        "governing": gov, "store": SWEEP_STORE, "input_hashes": env.get("input_hashes") or {}},
+        str(ctx.work)).write(ctx.work)
 
 
 def run_static_sweep(ctx: Context) -> None:
@@ -258,7 +264,7 @@ def run_report_sweep(ctx: Context) -> None:
     """The report of a sweep run: the sweep's envelope in place of the configurations' sections."""
     write_report = _require("report", "coaster_mj.report.build", "write_report")
     info = write_report(ctx.out, ctx.work, ctx.deps, sweep=True)
-    write_summary(ctx.work, info)
+    ReportSummary(**info).write(ctx.work)
 
 
 # reads: the external inputs of keys.INPUTS each stage's library opens (the ride's parameter

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from coaster_mj import __version__
+from coaster_mj.accel.summary import AccelSummary
+from coaster_mj.contract import Record, Summary
 from coaster_mj.io import read_summary
 from coaster_mj.pipeline.graph import Settings
 from coaster_mj.pipeline.runner import StageResult
+from coaster_mj.sweep.summary import SeatWorst, SweepStageSummary
 
 
 def _get(summary: dict[str, Any] | None, *path: str) -> Any:
@@ -54,36 +57,88 @@ def _static_set(static: dict[str, Any] | None, name: str) -> dict[str, Any] | No
     return sets.get(name) or sets.get(f"sweep {name}")
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class StageState(Record):
+    """How a stage ended in this run (runner.StageResult)."""
+
+    status: str
+    message: str
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SweepHeadline(Record):
+    """The sweep stage's headline results (``pipeline --sweep``): sweep.summary.SweepStageSummary's."""
+
+    name: str | None
+    n_cases: int
+    status: dict[str, int]
+    governing: dict[str, int]
+    worst_per_seat: list[SeatWorst]
+    loadcases: dict[str, Any] | None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PipelineSummary(Summary):
+    """``OUT/summary.json``: the headline numbers of every stage (None where the stage did not
+    finish in this run), per-configuration figures keyed ``config_N``."""
+
+    STAGE: ClassVar[str] = "pipeline"
+    complete: bool
+    track: str
+    vehicle: str
+    settings: dict[str, Any]
+    stages: dict[str, StageState]
+    sweep: SweepHeadline | None
+    accel_passed: bool | None
+    n_conventional: int | None
+    n_optimized: int | None
+    n_samples: int | None
+    sigma_vm_max_conventional_pa: float | None
+    sigma_vm_max_optimized_pa: float | None
+    disp_max_conventional_m: float | None
+    disp_max_optimized_m: float | None
+    optimized_vs_conventional_pct: dict[str, Any] | None
+    sigma_vm_max_transient_pa: dict[str, Any] | None
+    disp_max_transient_m: dict[str, Any] | None
+    msup_sigma_error: dict[str, Any] | None
+    fatigue_damage_per_cycle: dict[str, Any] | None
+    stage_wall_s: dict[str, float | None]
+    stage_status: dict[str, str]
+    wall_s: float
+
+
 def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track: Path, vehicle: Path,
-                     settings: Settings) -> dict[str, Any]:
+                     settings: Settings) -> PipelineSummary:
     ok = {r.name for r in results if r.status in ("done", "skipped")}
 
     def stage(name: str) -> dict[str, Any] | None:
         return read_summary(out / name) if name in ok else None
 
-    accel, loads, static = stage("accel"), stage("loadcases"), stage("static")
-    transient, fatigue, sweep = stage("transient"), stage("fatigue"), stage("sweep")
-    return {
-        "coaster_mj_version": __version__,
-        "complete": all(r.status in ("done", "skipped") for r in results),
-        "track": str(track), "vehicle": str(vehicle), "settings": settings.as_dict(),
-        "stages": {r.name: {"status": r.status, "message": r.message} for r in results},
-        "sweep": None if sweep is None else {k: sweep.get(k) for k in (
-            "name", "n_cases", "status", "governing", "worst_per_seat", "loadcases")},
-        "accel_passed": _get(accel, "passed"),
-        "n_conventional": _get(loads, "n_conventional"),
-        "n_optimized": _get(loads, "n_optimized"),
-        "n_samples": _get(loads, "n_samples"),
-        "sigma_vm_max_conventional_pa": _get(_static_set(static, "conventional"), "sigma_vm_max_pa"),
-        "sigma_vm_max_optimized_pa": _get(_static_set(static, "optimized"), "sigma_vm_max_pa"),
-        "disp_max_conventional_m": _get(_static_set(static, "conventional"), "disp_max_m"),
-        "disp_max_optimized_m": _get(_static_set(static, "optimized"), "disp_max_m"),
-        "optimized_vs_conventional_pct": _get(static, "optimized_vs_conventional"),
-        "sigma_vm_max_transient_pa": _per_config(transient, "sigma_vm_max_pa"),
-        "disp_max_transient_m": _per_config(transient, "disp_max_m"),
-        "msup_sigma_error": msup_errors(transient),
-        "fatigue_damage_per_cycle": _config_keys(_get(fatigue, "damage_per_cycle")),
-        "stage_wall_s": {r.name: r.wall_s for r in results},
-        "stage_status": {r.name: r.status for r in results},
-        "wall_s": wall_s,
-    }
+    loads, static = stage("loadcases"), stage("static")
+    transient, fatigue = stage("transient"), stage("fatigue")
+    accel = AccelSummary.read(out / "accel") if "accel" in ok else None
+    sweep = SweepStageSummary.read(out / "sweep") if "sweep" in ok else None
+    return PipelineSummary(
+        complete=all(r.status in ("done", "skipped") for r in results),
+        track=str(track), vehicle=str(vehicle), settings=settings.as_dict(),
+        stages={r.name: StageState(status=r.status, message=r.message) for r in results},
+        sweep=None if sweep is None else SweepHeadline(
+            name=sweep.name, n_cases=sweep.n_cases, status=sweep.status, governing=sweep.governing,
+            worst_per_seat=sweep.worst_per_seat, loadcases=sweep.loadcases),
+        accel_passed=None if accel is None else accel.passed,
+        n_conventional=_get(loads, "n_conventional"),
+        n_optimized=_get(loads, "n_optimized"),
+        n_samples=_get(loads, "n_samples"),
+        sigma_vm_max_conventional_pa=_get(_static_set(static, "conventional"), "sigma_vm_max_pa"),
+        sigma_vm_max_optimized_pa=_get(_static_set(static, "optimized"), "sigma_vm_max_pa"),
+        disp_max_conventional_m=_get(_static_set(static, "conventional"), "disp_max_m"),
+        disp_max_optimized_m=_get(_static_set(static, "optimized"), "disp_max_m"),
+        optimized_vs_conventional_pct=_get(static, "optimized_vs_conventional"),
+        sigma_vm_max_transient_pa=_per_config(transient, "sigma_vm_max_pa"),
+        disp_max_transient_m=_per_config(transient, "disp_max_m"),
+        msup_sigma_error=msup_errors(transient),
+        fatigue_damage_per_cycle=_config_keys(_get(fatigue, "damage_per_cycle")),
+        stage_wall_s={r.name: r.wall_s for r in results},
+        stage_status={r.name: r.status for r in results},
+        wall_s=wall_s,
+    )

@@ -13,11 +13,16 @@ import re
 from pathlib import Path
 from typing import Any
 
+from coaster_mj.accel.summary import AccelSummary
+from coaster_mj.contract import Record, Summary
 from coaster_mj.io import STAGE_RECORD as RECORD
 from coaster_mj.io import read_summary, shipped_dir
 from coaster_mj.report import html, markdown, sections, sweep_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER, report_order, stage_names
+from coaster_mj.sim.summary import RideSummary
+from coaster_mj.track.summary import TrackSummary
+from coaster_mj.vehicle.summary import ModelSummary
 
 __all__ = ["ORDER", "build_blocks", "portable", "relative_paths", "report_order",
            "stage_names", "summary_table", "tidy_table", "write_report"]
@@ -85,7 +90,7 @@ def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> 
     for key, stage, title, ref in order:
         blocks.append(Heading(f"{title} ({key})", 2, key))
         blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
-        summary = read_summary(out / stage) if stage in available else None
+        summary = stage_summary(out, stage) if stage in available else None
         if summary is None:
             blocks.append(Para(f"Stage {stage} did not finish in this run; see the pipeline log and "
                                "summary.json of the pipeline directory. Nothing of an older run is shown."))
@@ -97,12 +102,24 @@ def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> 
             blocks += made
             used = {i for b in made if isinstance(b, Figure) for i in b.inputs}
         if specific is None or not any(isinstance(b, Table) for b in made):
-            blocks.append(summary_table(stage, summary))
+            blocks.append(summary_table(stage, summary.to_dict() if isinstance(summary, Record) else summary))
         if key == stage:
             blocks += stage_figures(out, stage, used)
     blocks.append(Heading("Run times", 2, "runtimes"))
     blocks.append(runtime_table(out, stage_names(sweep) + ["report"]))
     return blocks
+
+
+#: the typed summary.json of each stage whose sections read it by field
+SUMMARY_TYPES: dict[str, type[Summary]] = {"track": TrackSummary, "model": ModelSummary, "ride": RideSummary,
+                                           "accel": AccelSummary}
+
+
+def stage_summary(out: Path, stage: str) -> Summary | dict[str, Any] | None:
+    """The summary of ``out/stage``: its typed summary where the stage has one (a missing or
+    renamed field is an error naming the file and field), else the file's mapping."""
+    typ = SUMMARY_TYPES.get(stage)
+    return typ.read(out / stage) if typ is not None else read_summary(out / stage)
 
 
 _NUMBER = re.compile(r"^[-+−]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?$", re.IGNORECASE)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
+from coaster_mj.accel.summary import AccelSummary
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES
 from coaster_mj.fem.stress_field import surface_triangles
@@ -20,6 +21,10 @@ from coaster_mj.io import read_summary
 from coaster_mj.report import figures
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER
+from coaster_mj.report.reference import thesis
+from coaster_mj.sim.summary import RideConfigSummary, RideSummary
+from coaster_mj.track.summary import TrackSummary
+from coaster_mj.vehicle.summary import ModelSummary
 
 
 def overview(out: Path, available: tuple[str, ...], order: list | None = None) -> list[Block]:
@@ -32,42 +37,40 @@ def overview(out: Path, available: tuple[str, ...], order: list | None = None) -
                   sorted({f"{stage}/summary.json" for _, stage, _, _ in order}))]
 
 
-def track_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def track_section(out: Path, summary: TrackSummary) -> list[Block]:
     """Track headline numbers with the gauge deviation (its own row: not Table 2.3's quantity), and the sections
     beside Table 2.5; the 3-D view, profile and banking figure follows (track/track.png)."""
-    rows = [["length [m]", fmt(summary.get("length_m")), "≈ 746 (Table 2.5)"],
-            ["closed circuit", fmt(summary.get("closed")), "yes"],
-            ["min radius [m]", f"{fmt(summary.get('min_radius_m'))} at s = {fmt(summary.get('min_radius_s_m'))}", "—"],
-            ["max bank [deg]", fmt(summary.get("max_bank_deg")), "—"],
-            ["max roll rate [deg/m]", fmt(summary.get("max_roll_rate_deg_per_m")), "—"],
-            ["rail-gauge deviation max [mm]", fmt((summary.get("gauge_deviation_max_m") or 0) * 1e3),
+    rows = [["length [m]", fmt(summary.length_m), thesis("track", "length")],
+            ["closed circuit", fmt(summary.closed), thesis("track", "closed")],
+            ["min radius [m]", f"{fmt(summary.min_radius_m)} at s = {fmt(summary.min_radius_s_m)}", "—"],
+            ["max bank [deg]", fmt(summary.max_bank_deg), "—"],
+            ["max roll rate [deg/m]", fmt(summary.max_roll_rate_deg_per_m), "—"],
+            ["rail-gauge deviation max [mm]", fmt(summary.gauge_deviation_max_m * 1e3),
              "— (a property of our rails; Table 2.3's oscillation is the followers' travel: ride section)"],
-            ["height range [m]", f"{fmt(summary.get('z_min_m'))} … {fmt(summary.get('z_max_m'))}", "—"]]
+            ["height range [m]", f"{fmt(summary.z_min_m)} … {fmt(summary.z_max_m)}", "—"]]
     blocks: list[Block] = [Table("Track geometry", ["quantity", "ours", "thesis"], rows, ["track/summary.json"])]
-    secs = summary.get("sections") or []
     blocks.append(Table("Track sections and their motion control (cf. Table 2.5)", ["type", "s start [m]",
                         "s end [m]", "parameters"],
-                        [[x.get("type"), fmt(x.get("s_start")), fmt(x.get("s_end")),
-                          ", ".join(f"{k} = {v}" for k, v in x.items() if k not in ("type", "s_start", "s_end"))]
-                         for x in secs], ["track/summary.json"]))
-    coast = summary.get("coast")
-    if coast:
-        t = summary_table("track", {"coast": coast})
+                        [[x.type, fmt(x.s_start), fmt(x.s_end), ", ".join(f"{k} = {v}" for k, v in x.params.items())]
+                         for x in summary.sections], ["track/summary.json"]))
+    if summary.coast is not None:
+        t = summary_table("track", {"coast": summary.coast.to_dict()})
         t.caption = "Coast check of the gravity run (track layer's own estimate, before the ride)"
         blocks.append(t)
     return blocks
 
 
-def model_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+#: the model table's rows: quantities of model/summary.json, thesis values from [model] of the reference file
+MODEL_KEYS = ["occupied_seats", "tree_dofs", "rail_rows", "dof", "empty_mass_kg", "total_mass_kg",
+              "rotating_mass_kg", "spin_inertia_kg_m2", "timestep_s"]
+
+
+def model_section(out: Path, summary: ModelSummary) -> list[Block]:
     """Generated models per configuration beside Tables 2.1-2.2 and App. H.4."""
-    keys = ["occupied_seats", "tree_dofs", "rail_rows", "dof", "empty_mass_kg", "total_mass_kg",
-            "rotating_mass_kg", "spin_inertia_kg_m2", "timestep_s"]
-    cfgs = summary.get("configurations") or {}
-    thesis = ["4/3/2/1 seats (§2.7.1)", "72 coord.", "69 constr.", "3 (§2.3.1)", "2231.5 (Table 2.1)",
-              "—", "—", "≈ 240 average (App. H.4)", "0.01 fixed step"]
+    cfgs = summary.configurations
     # transposed: one column per configuration keeps the table within the page
-    rows = [[k] + [fmt(c.get(k)) if not isinstance(c.get(k), list) else ", ".join(map(str, c[k]))
-                   for c in cfgs.values()] + [th] for k, th in zip(keys, thesis, strict=True)]
+    rows = [[k] + [fmt(c.get(k)) if not isinstance(c.get(k), list) else ", ".join(map(str, c.get(k)))
+                   for c in cfgs.values()] + [thesis("model", k)] for k in MODEL_KEYS]
     return [Table("Vehicle model per configuration (generated MJCF model.xml, loads stand-alone in MuJoCo)",
                   ["quantity", *cfgs, "thesis"], rows, [f"model/{n}/summary.json" for n in cfgs])]
 
@@ -86,7 +89,7 @@ def _configs(stage_dir: Path) -> list[Path]:
     return sorted(p for p in stage_dir.glob("config_*") if (p / "timeseries.parquet").is_file())
 
 
-def ride_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def ride_section(out: Path, summary: RideSummary) -> list[Block]:
     """Velocity and gondola angle per configuration (Figs. 2.11-2.13), friction and drag
     (Figs. 2.5-2.10), and the ride table with the mean friction coefficients (§2.4.3)."""
     import pyarrow.parquet as pq
@@ -144,10 +147,9 @@ def ride_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     keys = ["completed_cycle", "duration_s", "v_max_mps", "final_s_m", "final_gondola_angle_rad",
             "max_follower_drift_m", "mean_rolling_friction_coeff_running",
             "mean_rolling_friction_coeff_guide", "wall_s", "real_time_factor"]
-    thesis = ["—"] * 6 + ["0.0066", "0.0039", "265 (CPU)", "—"]
-    per = [read_summary(c) or {} for c in cdirs]
+    per = [RideConfigSummary.read(c) for c in cdirs]
     # transposed (one column per configuration): ten quantities side by side were 1740 px wide
-    rows = [[k] + [fmt(cs.get(k)) for cs in per] + [th] for k, th in zip(keys, thesis, strict=True)]
+    rows = [[k] + [fmt(cs.get(k)) for cs in per] + [str(thesis("ride", k))] for k in keys]
     blocks.append(Table("Ride per configuration; thesis mean friction coefficients §2.4.3, "
                         "CPU time Table 2.3", ["quantity", *(c.name for c in cdirs), "thesis"], rows,
                         [f"ride/{c.name}/summary.json" for c in cdirs]))
@@ -193,53 +195,49 @@ def friction_figure(path: Path, names: list[str]) -> bytes | None:
     return png[0]
 
 
-#: thesis Table 2.3, Δs = 1.00 m (the increment it chose): z-translation of the front-right (F-R)
-#: and rear-left (R-L) follower frames [mm]; over the four increments 0.13-0.31 mm
-TABLE_2_3 = {"slide_fr_1": 0.19532, "slide_fr_2": 0.13163, "slide_rl_1": 0.17653, "slide_rl_2": 0.13592}
-
-
 def prismatic_travel_table(cdirs: list[Path]) -> Table | None:
     """Peak-to-peak travel of each prismatic follower (the running wheels' lateral slides) beside
-    thesis Table 2.3 ("track oscillation sensed at the follower frames")."""
+    thesis Table 2.3 ("track oscillation sensed at the follower frames", [prismatic_travel] of
+    the reference file: Δs = 1 m, and the range over all its increments)."""
+    ref = {k: v for k, v in thesis("prismatic_travel").items() if k.startswith("slide_")}
     rows = []
     for c in cdirs:
-        tr = (read_summary(c) or {}).get("prismatic_travel_pp_m")
+        tr = RideConfigSummary.read(c).prismatic_travel_pp_m
         if tr:
-            rows.append([c.name] + [fmt(float("nan") if tr.get(k) is None else tr[k] * 1e3) for k in TABLE_2_3])
+            rows.append([c.name] + [fmt(float("nan") if tr.get(k) is None else tr[k] * 1e3) for k in ref])
     if not rows:
         return None
-    rows.append(["thesis Table 2.3 (Δs = 1 m)"] + [fmt(v) for v in TABLE_2_3.values()])
-    rows.append(["thesis Table 2.3 (all Δs)"] + ["0.13–0.31"] * len(TABLE_2_3))
+    rows.append(["thesis Table 2.3 (Δs = 1 m)"] + [fmt(v) for v in ref.values()])
+    rows.append(["thesis Table 2.3 (all Δs)"] + [thesis("prismatic_travel", "all_increments")] * len(ref))
     return Table("Travel of the prismatic followers, peak to peak [mm] (front-right / rear-left running "
                  "wheels; cf. Table 2.3: the thesis's spline wiggles, ours the rails' width variation and the "
-                 "car's compliance in the follower constraints)", ["config"] + list(TABLE_2_3), rows,
+                 "car's compliance in the follower constraints)", ["config"] + list(ref), rows,
                  [f"ride/{c.name}/summary.json" for c in cdirs])
 
 
-def accel_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def accel_section(out: Path, summary: AccelSummary) -> list[Block]:
     """Verdict table per configuration and passenger (§2.7); the stage's own Figs. 2.16-2.17
     follow from the generic part."""
     rows = []
-    for cname, cfg in (summary.get("configurations") or {}).items():
-        for pname, p in (cfg.get("passengers") or {}).items():
-            u, c, w = p.get("max_utilisation", {}), p.get("max_combined", {}), p.get("worst", {})
-            failed = [k for k, v in (p.get("criteria") or {}).items() if v == "fail"]
-            rows.append([cname, pname, "pass" if p.get("passed") else "FAIL " + ", ".join(failed)]
+    for cname, cfg in summary.configurations.items():
+        for pname, p in cfg.passengers.items():
+            u, c, w = p.max_utilisation, p.max_combined, p.worst
+            failed = [k for k, v in p.criteria.items() if v == "fail"]
+            rows.append([cname, pname, "pass" if p.passed else "FAIL " + ", ".join(failed)]
                         + [fmt(u.get(a), 3) for a in ("x", "y", "z")]
                         + [fmt(v, 3) for v in c.values()]
-                        + [f"{w.get('criterion')} {fmt(w.get('value'), 3)} at t = {fmt(w.get('t'), 4)} s, "
-                           f"s = {fmt(w.get('s'), 4)} m"])
-    pairs = next((list(p.get("max_combined", {}))
-                  for cfg in (summary.get("configurations") or {}).values()
-                  for p in (cfg.get("passengers") or {}).values()), [])
-    lim = summary.get("limits") or {}
+                        + [f"{w.criterion} {fmt(w.value, 3)} at t = {fmt(w.t, 4)} s, "
+                           f"s = {fmt(w.s, 4)} m"])
+    pairs = next((list(p.max_combined) for cfg in summary.configurations.values()
+                  for p in cfg.passengers.values()), [])
+    lim = summary.limits
     blocks: list[Block] = []
     sheet = ride_sheet_table(out)
     if sheet is not None:
         blocks.append(sheet)
     return [*blocks,
-            Para(f"Overall EN 13814 verdict: {'PASS' if summary.get('passed') else 'FAIL'} "
-                 f"(limits: {lim.get('name', '?')}, {lim.get('file', '?')})."),
+            Para(f"Overall EN 13814 verdict: {'PASS' if summary.passed else 'FAIL'} "
+                 f"(limits: {lim.name}, {lim.file})."),
             Table("EN 13814 per passenger: maximum utilisation |a|/|a_adm| per axis (1 = limit), "
                   "combined factors of eq. 2.8-2.10, worst criterion",
                   ["config", "passenger", "verdict", "x", "y", "z"] + pairs + ["worst"], rows,
@@ -623,7 +621,8 @@ def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     return blocks
 
 
-SECTIONS: dict[str, Callable[[Path, dict[str, Any]], list[Block]]] = {
+# a section takes the stage's summary: its typed summary (build.SUMMARY_TYPES) or the plain mapping
+SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "track": track_section,
     "model": model_section,
     "ride": ride_section,

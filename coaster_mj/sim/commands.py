@@ -55,11 +55,10 @@ def simulate(
     summary = simulate_configs(track, vehicle, configs, out, dt_out=dt_out, workers=workers or None,
                                progress=not quiet, friction=not no_friction, drag=not no_drag)
     rows = []
-    for key, s in summary["configurations"].items():
-        rows.append(f"  {key}: {'completed' if s['completed_cycle'] else 'NOT completed'} in {s['duration_s']:.1f} s, "
-                    f"stop {s['stop_offset_m']:+.3f} m from start, gondola {s['final_gondola_angle_rad']:+.4f} rad, "
-                    f"v_max {s['v_max_mps']:.2f} m/s, mu running/guide {s['mean_rolling_friction_coeff_running']:.4f}/"
-                    f"{s['mean_rolling_friction_coeff_guide']:.4f}, wall {s['wall_s']:.1f} s")
+    for key, s in summary.configurations.items():
+        rows.append(f"  {key}: {'completed' if s.completed_cycle else 'NOT completed'} in {s.duration_s:.1f} s, "
+                    f"stop {s.stop_offset_m:+.3f} m from start, gondola {s.final_gondola_angle_rad:+.4f} rad, "
+                    f"v_max {s.v_max_mps:.2f} m/s, mu running/guide {s.mean_rolling_friction_coeff_running:.4f}/"
+                    f"{s.mean_rolling_friction_coeff_guide:.4f}, wall {s.wall_s:.1f} s")
     typer.echo("\n".join([f"ride on {track} -> {out}", *rows]))
-    if summary.get("wall_s") is not None:
-        typer.echo(f"total wall {summary['wall_s']:.1f} s")
+    typer.echo(f"total wall {summary.wall_s:.1f} s")

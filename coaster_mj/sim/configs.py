@@ -10,6 +10,7 @@ import os
 import time
 from pathlib import Path
 
+from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import (
     MARKER,
@@ -18,7 +19,6 @@ from coaster_mj.io import (
     clean_stale_partials,
     file_hash,
     tree_hash,
-    write_summary,
 )
 from coaster_mj.sim.control import check_timestep
 from coaster_mj.sim.metrics import gravity_run_energy, ride_metrics
@@ -26,6 +26,7 @@ from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
 from coaster_mj.sim.progress import RideProgress
 from coaster_mj.sim.results import read_timeseries
 from coaster_mj.sim.run import default_start, run_ride
+from coaster_mj.sim.summary import RideConfig, RideConfigSummary, RideSummary
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
 
@@ -42,7 +43,7 @@ def track_files(track_path: str | Path) -> list[Path]:
 
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
                     progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
-                    timestep: float | None = None, owned: bool = False) -> dict:
+                    timestep: float | None = None, owned: bool = False) -> RideConfig:
     """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json.
 
     ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs)."""
@@ -64,8 +65,8 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
                        track=str(track_path), vehicle=str(vehicle_path))
         inputs = {"vehicle": veh.sha256, "track": thash,
                   **{name: file_hash(p) for name, p in params.files.items()}}
-        write_summary(tmp, summary, inputs=inputs)
-    return summary
+        RideConfigSummary.from_dict({**summary, "input_hashes": inputs}, str(tmp)).write(tmp)
+    return RideConfig.from_dict(summary, f"config_{config}")
 
 
 def warm_up(vehicle, track, config: int, params: RideParams) -> None:
@@ -91,7 +92,7 @@ def _worker(args):
 
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
                      workers: int | None = None, progress: bool = True, friction: bool = True,
-                     drag: bool = True, timestep: float | None = None) -> dict:
+                     drag: bool = True, timestep: float | None = None) -> RideSummary:
     """Run the given configurations (in parallel processes when several) into out_dir/config_N.
 
     Each config_N directory is written atomically; ``out_dir/summary.json`` (all configurations
@@ -152,16 +153,15 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
         if bar:
             bar.stop()
     wall = time.perf_counter() - wall0
-    top = {"configurations": {f"config_{c}": results[c] for c in sorted(results)},
-           "completed_all": all(r["completed_cycle"] for r in results.values()),
-           "track": str(track_path), "vehicle": str(vehicle_path), "friction": friction, "drag": drag,
-           "dt_s": timestep or veh.constraints.timestep,
-           "wall_s": wall}
     inputs = {"vehicle": veh.sha256, "track": tree_hash(track_files(track_path)),
               **{name: file_hash(p) for name, p in params.files.items()}}
+    top = RideSummary(configurations={config_key(c): results[c] for c in sorted(results)},
+                      completed_all=all(r.completed_cycle for r in results.values()),
+                      track=str(track_path), vehicle=str(vehicle_path), friction=friction, drag=drag,
+                      dt_s=timestep or veh.constraints.timestep, wall_s=wall, input_hashes=inputs)
     tmp = out_dir / ".summary.json.partial"
     tmp.mkdir(exist_ok=True)
-    write_summary(tmp, top, inputs=inputs)
+    top.write(tmp)
     os.replace(tmp / "summary.json", out_dir / "summary.json")
     tmp.rmdir()
     return top

@@ -17,9 +17,11 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+from coaster_mj.contract import FILE
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, write_summary
+from coaster_mj.io import atomic_output_dir
 from coaster_mj.sim.ride import run_ride
+from coaster_mj.sim.summary import RideConfigSummary
 from coaster_mj.sweep import case as cs
 
 GOVERNING = ("max_F_pivot_N", "max_utilisation")
@@ -55,18 +57,17 @@ def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
         with atomic_output_dir(out / "governing" / f"config_{n}", "sweep governing", owned=True) as tmp:
             summary = run_ride(v, cs.case_track(track, f), n, params, tmp, cs.case_options(f, st),
                                t_end=st["t_end"], track_hash=t["inputs"]["track"])
-            write_summary(tmp, {**summary, "case": n, "key": t["key"], "factors": f,
-                                "governs": [k for k, c in gov.items() if c == n]},
-                          inputs={**t["inputs"], "code": t["code"]})
+            RideConfigSummary.from_dict({**summary, "case": n, "key": t["key"], "factors": f,
+                                         "governs": [k for k, c in gov.items() if c == n],
+                                         "input_hashes": {**t["inputs"], "code": t["code"]}}, str(tmp)).write(tmp)
     return gov
 
 
 def _written(run_dir: Path, key: str) -> bool:
     """Whether ``run_dir`` holds a finished rerun of the case ``key`` (summary.json is written last)."""
-    import json
-
-    try:
-        return json.loads((run_dir / "summary.json").read_text()).get("key") == key \
-            and (run_dir / "timeseries.parquet").is_file()
-    except (OSError, ValueError):
+    if not (run_dir / FILE).is_file() or not (run_dir / "timeseries.parquet").is_file():
         return False
+    try:
+        return RideConfigSummary.read(run_dir).key == key
+    except CoasterError:
+        return False        # another version's rerun: ride it again

@@ -28,11 +28,11 @@ def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehi
     trk = load_track(track)
     summary = write_model(veh, trk, config, out, s0=s0, track_source=str(track))
     if json_out:
-        typer.echo(to_json(summary))
+        typer.echo(to_json(summary.to_dict()))
     else:
-        typer.echo(f"wrote {out}/model.xml: config {config} (seats {summary['occupied_seats']}), "
-                   f"{summary['tree_dofs']} tree DOFs - {summary['rail_rows']} rail rows = {summary['dof']} DOF, "
-                   f"mass {summary['total_mass_kg']:.1f} kg")
+        typer.echo(f"wrote {out}/model.xml: config {config} (seats {summary.occupied_seats}), "
+                   f"{summary.tree_dofs} tree DOFs - {summary.rail_rows} rail rows = {summary.dof} DOF, "
+                   f"mass {summary.total_mass_kg:.1f} kg")
 
 
 @app.command("info")

@@ -13,10 +13,11 @@ from pathlib import Path
 import mujoco
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, tree_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, tree_hash
 from coaster_mj.vehicle.definition import Vehicle
 from coaster_mj.vehicle.mjcf import build_model, build_spec
 from coaster_mj.vehicle.rails import RailAnchors, place_car
+from coaster_mj.vehicle.summary import ModelConfig, ModelConfigSummary
 
 FILE_ANCHOR_DISTANCE = 10.0   # [m] anchors of the written model.xml (see write_model)
 
@@ -49,27 +50,27 @@ def model_xml(v: Vehicle, track, config: int, s0: float = 0.0, v0: float = 0.0, 
 
 
 def write_model(v: Vehicle, track, config: int, out_dir, s0: float = 0.0, v0: float = 0.0,
-                track_source: str | None = None) -> dict:
+                track_source: str | None = None) -> ModelConfig:
     """Write ``out_dir/model.xml`` (vehicle + rails, see :func:`model_xml`) and ``summary.json``."""
     inputs = [v.source, *([track_source] if track_source else [])]
     claim_output_dir(out_dir, "model build", inputs)   # before any work
     xml = model_xml(v, track, config, s0, v0)
     m = build_model(v, track, config).model
     nrows = 16
-    summary = {
-        "config": config, "occupied_seats": list(v.occupied(config)), "model_file": "model.xml",
-        "tree_dofs": int(m.nv), "rail_rows": nrows, "dof": int(m.nv - nrows), "n_bodies": int(m.nbody - 1 - 16),
-        "total_mass_kg": float(sum(m.body_mass[i] for i in range(1, m.nbody) if m.body_mocapid[i] < 0)),
-        "empty_mass_kg": v.empty_mass, "rotating_mass_kg": v.rotating_part(config)[0],
-        "spin_inertia_kg_m2": v.spin_inertia(config), "timestep_s": float(m.opt.timestep), "s0_m": s0,
-        "file_anchor_distance_m": FILE_ANCHOR_DISTANCE,
-        "vehicle_hash": v.sha256, "track_hash": tree_hash([track_source]) if track_source else None,
-    }
+    summary = ModelConfig(
+        config=config, occupied_seats=list(v.occupied(config)), model_file="model.xml",
+        tree_dofs=int(m.nv), rail_rows=nrows, dof=int(m.nv - nrows), n_bodies=int(m.nbody - 1 - 16),
+        total_mass_kg=float(sum(m.body_mass[i] for i in range(1, m.nbody) if m.body_mocapid[i] < 0)),
+        empty_mass_kg=v.empty_mass, rotating_mass_kg=v.rotating_part(config)[0],
+        spin_inertia_kg_m2=v.spin_inertia(config), timestep_s=float(m.opt.timestep), s0_m=s0,
+        file_anchor_distance_m=FILE_ANCHOR_DISTANCE,
+        vehicle_hash=v.sha256, track_hash=tree_hash([track_source]) if track_source else None,
+    )
     with atomic_output_dir(out_dir, "model build", inputs) as tmp:
         Path(tmp, "model.xml").write_text(xml)
         mujoco.MjModel.from_xml_path(str(Path(tmp, "model.xml")))   # loads stand-alone, or fail here
-        inputs = {"vehicle": file_hash(v.source)}
+        hashes = {"vehicle": file_hash(v.source)}
         if track_source:
-            inputs["track"] = summary["track_hash"]
-        write_summary(tmp, summary, inputs=inputs)
+            hashes["track"] = summary.track_hash
+        ModelConfigSummary(**summary.fields(), input_hashes=hashes).write(tmp)
     return summary

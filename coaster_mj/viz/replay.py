@@ -26,7 +26,6 @@ one ``rr.RecordingStream`` saved to the file as it is logged; per-row data is se
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -44,6 +43,7 @@ from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
 from coaster_mj.accel.ride_data import read_ride
 from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
+from coaster_mj.sim.summary import ride_track
 from coaster_mj.track import load_track
 from coaster_mj.viz.beam import TIMELINE, BeamReplay, log_beam_stress
 
@@ -311,13 +311,8 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
     rrd = Path(rrd) if rrd is not None else run_dir / "ride.rrd"
     rrd.parent.mkdir(parents=True, exist_ok=True)
     tmp = rrd.with_name(f".{rrd.name}.partial-{os.getpid()}")
-    track_path = track
-    for cdir in dirs:
-        summ = cdir / "summary.json"
-        if summ.is_file():
-            track_path = track_path or json.loads(summ.read_text()).get("track")
-    if track_path is None and (run_dir / "summary.json").is_file():
-        track_path = json.loads((run_dir / "summary.json").read_text()).get("track")
+    # the track the rides name: a configuration's summary, else the run's
+    track_path = track or next((t for t in map(ride_track, dirs) if t), None) or ride_track(run_dir)
     limits = limits if limits is not None else load_limits(DEFAULT_LIMITS)
     rec = rr.RecordingStream("coaster-mj", recording_id=recording_id or f"ride-{run_dir.name}")
     try:
