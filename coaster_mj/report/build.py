@@ -21,6 +21,7 @@ from coaster_mj.report import html, markdown, sections, sweep_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER, report_order, stage_names
 from coaster_mj.sim.summary import RideSummary
+from coaster_mj.sweep.summary import SweepStageSummary
 from coaster_mj.track.summary import TrackSummary
 from coaster_mj.vehicle.summary import ModelSummary
 
@@ -112,7 +113,7 @@ def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> 
 
 #: the typed summary.json of each stage whose sections read it by field
 SUMMARY_TYPES: dict[str, type[Summary]] = {"track": TrackSummary, "model": ModelSummary, "ride": RideSummary,
-                                           "accel": AccelSummary}
+                                           "accel": AccelSummary, "sweep": SweepStageSummary}
 
 
 def stage_summary(out: Path, stage: str) -> Summary | dict[str, Any] | None:

@@ -7,27 +7,27 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 from coaster_mj.report.doc import Block, Para, Table, fmt
 from coaster_mj.report.sections import loadcase_table
+from coaster_mj.sweep.summary import SweepStageSummary
 
 
-def sweep_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def sweep_section(out: Path, summary: SweepStageSummary) -> list[Block]:
     sdir = out / "sweep"
-    st = summary.get("status", {})
+    st = summary.status
     blocks: list[Block] = [Para(
-        f"Sweep '{summary.get('name')}': {summary.get('n_cases')} operating cases, {st.get('ok', 0)} ok, "
+        f"Sweep '{summary.name}': {summary.n_cases} operating cases, {st.get('ok', 0)} ok, "
         f"{st.get('failed', 0)} failed physically, {st.get('error', 0)} errors "
-        f"({summary.get('cases_run_now')} run in this stage run, {summary.get('cases_from_store')} from the "
-        f"case store {summary.get('store')}). The sweep's own report with the sensitivity plots and every "
+        f"({summary.cases_run_now} run in this stage run, {summary.cases_from_store} from the "
+        f"case store {summary.store}). The sweep's own report with the sensitivity plots and every "
         "case: sweep/report.html; one row per case: sweep/cases.parquet.")]
     blocks.append(Table("Worst EN 13814 utilisation per seat over the cases (the case it comes from)",
                         ["seat", "max utilisation", "case", "criterion", "cases with the seat occupied"],
-                        [[str(w["seat"]), fmt(w["max_utilisation"]), fmt(w["case"]), w["criterion"] or "",
-                          str(w["n_cases"])] for w in summary.get("worst_per_seat", [])],
+                        [[str(w.seat), fmt(w.max_utilisation), fmt(w.case), w.criterion or "",
+                          str(w.n_cases)] for w in summary.worst_per_seat],
                         ["sweep/summary.json", "sweep/cases.parquet"]))
-    rows = _case_rows(sdir / "cases.parquet", summary.get("governing", {}))
+    rows = _case_rows(sdir / "cases.parquet", summary.governing)
     if rows:
         blocks.append(Table("Governing cases: rerun as full rides (sweep/governing/config_<case>) for the "
                             "transient and fatigue stages", ["governs", "case", "factors", "max |F_pivot| [kN]",
