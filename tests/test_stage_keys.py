@@ -40,6 +40,10 @@ READERS = {
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
+    # the thesis's values beside ours: the report reads the installed copy (report.reference), not
+    # one beside the vehicle, so editing this copy changes no key; the report declares the installed
+    # file (keys.INPUTS "thesis_reference": test_stage_summaries checks it)
+    "models/thesis_reference.toml": set(),
 }
 
 # pipeline --sweep models/sweeps/spinner_operating_cases.toml: the sweep stage reads the sweep
@@ -59,6 +63,7 @@ SWEEP_READERS = {
     "tracks/spinner/layout.toml": set(),
     "tracks/spinner/summary.json": set(),
     SWEEP: {"sweep"},
+    "models/thesis_reference.toml": set(),
 }
 
 

@@ -31,6 +31,7 @@ from typing import Any
 from coaster_mj import __version__
 from coaster_mj.io import shipped_file
 from coaster_mj.pipeline.libs import require
+from coaster_mj.report.reference import REFERENCE_FILE
 
 PACKAGE = "coaster_mj"
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +67,8 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
     "control": lambda track, vehicle: [model_file(vehicle, "control.toml")],
     "limits": lambda track, vehicle: [model_file(vehicle, "limits/en13814_base_case.toml")],
     "fatigue": lambda track, vehicle: [model_file(vehicle, "fatigue.toml")],
+    # the thesis's reference values the report prints beside ours: always the shipped file
+    "thesis_reference": lambda track, vehicle: [shipped_file(REFERENCE_FILE)],
 }
 
 

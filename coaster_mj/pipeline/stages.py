@@ -293,8 +293,8 @@ STAGES: list[Stage] = [
           ("replay", "replay_frame_s", "configs")),
 ]
 
-REPORT = Stage("report", "Report (HTML, Markdown)", run_report, tuple(s.name for s in STAGES), (), (),
-               needs_all=False)
+REPORT = Stage("report", "Report (HTML, Markdown)", run_report, tuple(s.name for s in STAGES),
+               ("thesis_reference",), (), needs_all=False)
 
 
 # --sweep: the sweep stage replaces model, ride, accel and loadcases (its cases build their own
@@ -315,4 +315,4 @@ SWEEP_STAGES: list[Stage] = [
           ("transient", "sweep"), ("vehicle", "fatigue"), ("mesh_size",)),
 ]
 SWEEP_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_sweep, tuple(s.name for s in SWEEP_STAGES),
-                     (), (), needs_all=False)
+                     ("thesis_reference",), (), needs_all=False)
