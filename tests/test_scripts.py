@@ -35,6 +35,7 @@ from scripts import (
     calibrate_beam,
     ccx_modal_check,
     compare_rides,
+    compare_summaries,
     fem_convergence,
     loads_acceptance,
     timestep_study,
@@ -67,7 +68,7 @@ def test_every_script_is_smoke_tested():
     names = {p.stem for p in (ROOT / "scripts").glob("*.py")} - {"__init__"}
     tested = {m.__name__.split(".")[-1] for m in (
         bench, bench_accel, bench_fem, bench_fem_dynamics, bench_guards, bench_ride, bench_sim, bench_sweep,
-        bench_track, calibrate_beam, ccx_modal_check, compare_rides, fem_convergence, loads_acceptance,
+        bench_track, calibrate_beam, ccx_modal_check, compare_rides, compare_summaries, fem_convergence, loads_acceptance,
         timestep_study, track_memory)}
     assert names == tested
     for p in (ROOT / "scripts").glob("*.py"):
@@ -258,3 +259,18 @@ def test_bench_pipeline_prints_the_issue_15_targets(capsys, tmp_path):
     saved = json.loads((tmp_path / "bench.json").read_text())
     assert saved["rerun"]["all_skipped"] and saved["pipeline"]["complete"]
     assert math.isclose(saved["pipeline"]["wall_s"], stages["pipeline"])
+
+
+def test_compare_summaries_script(tmp_path, capsys):
+    """scripts/compare_summaries.py: equal trees pass, a changed value fails beyond --rtol,
+    the old configuration keys ("1") read as the new ("config_1"), timings and own paths ignored."""
+    for name, value, key, wall in (("a", 1.0, "1", 5.0), ("b", 1.0 + 1e-12, "config_1", 9.0)):
+        d = tmp_path / name / "static"
+        d.mkdir(parents=True)
+        (d / "summary.json").write_text(json.dumps({"configs": {key: {"sigma_pa": value, "wall_s": wall}},
+                                                    "out": str(tmp_path / name / "static")}))
+    assert compare_summaries.main([str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    assert "largest relative difference 1e-12" in capsys.readouterr().out
+    assert compare_summaries.main([str(tmp_path / "a"), str(tmp_path / "b"), "--rtol", "1e-13"]) == 1
+    (tmp_path / "b" / "static" / "summary.json").write_text(json.dumps({"configs": {}}))
+    assert compare_summaries.main([str(tmp_path / "a"), str(tmp_path / "b")]) == 1

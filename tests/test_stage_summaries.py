@@ -224,3 +224,4 @@ def test_the_report_declares_the_reference_file_it_reads(tmp_path):
         files = keys.declared_files(st.reads, TRACK, VEHICLE)
         assert files["thesis_reference"] == [shipped_file(REFERENCE_FILE)]
     assert thesis("prismatic_travel", "slide_fr_1") == 0.19532         # Table 2.3, Δs = 1 m
+
