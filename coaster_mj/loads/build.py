@@ -12,13 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import file_hash, write_summary
+from coaster_mj.io import file_hash
 from coaster_mj.loads import apdl, ccx_steps, validation
 from coaster_mj.loads import conventional as cv
 from coaster_mj.loads import plots as pl
 from coaster_mj.loads.loadcase_io import LoadcaseSet, convert, write_loadcases
 from coaster_mj.loads.sampling import Ride, load_samples
+from coaster_mj.loads.summary import ForceMagnitudes, LoadcaseConfig, LoadcasesSummary, LoadValidation
 from coaster_mj.vehicle.definition import load_vehicle
 
 
@@ -66,39 +68,44 @@ def write_csv(path: Path, table: dict[str, np.ndarray], frame: str, set_name: st
     return write_loadcases(path, LoadcaseSet.from_columns(table, set_name=set_name), frame=frame)
 
 
-def summary_dict(res: LoadcaseResult) -> dict:
+def summary_of(res: LoadcaseResult, inputs: dict[str, str] | None = None) -> LoadcasesSummary:
     """summary.json of the stage (keys documented in the README block <!-- stage:loadcases -->)."""
     conv_ext = cv.envelope_extremes(res.samples, cv.VEHICLE, res.roll_symmetric)
-    return {
-        "n_samples": res.n_samples,
-        "n_conventional": int(res.conventional["id"].size),
-        "n_optimized": int(res.optimized["id"].size),
-        "n_optimized_alpha": int(res.optimized_alpha["id"].size),
-        "n_force_hull_vertices": int(res.boundary["force"].size),
-        "n_torque_hull_vertices": int(res.boundary["torque"].size),
-        "alpha_force": res.boundary_alpha.get("alpha_force"),
-        "alpha_torque": res.boundary_alpha.get("alpha_torque"),
-        "sample_dt": res.sample_dt,
-        "configs": [r.config for r in res.rides],
-        "n_samples_per_config": {str(c): int(np.sum(res.samples["config"] == c))
-                                 for c in sorted({r.config for r in res.rides})},
-        "gravity_source": {str(r.config): r.gravity_source for r in res.rides},
-        "external_force_source": {str(r.config): r.external_source for r in res.rides},
-        "angular_velocity_source": {str(r.config): r.omega_source for r in res.rides},
-        "frame": "vehicle (x forward, y left, z up); *_thesis.csv in the thesis/Ansys frame",
-        "roll_symmetric": res.roll_symmetric,
-        "theta_max_rad": float(res.conventional["theta"][0]),
-        "conventional_envelope": {k: list(v) for k, v in conv_ext.items()},
-        "max_force_abs_n": {"conventional": cv.load_magnitude_max(res.conventional),
-                            "optimized": cv.load_magnitude_max(res.optimized),
-                            "samples": cv.load_magnitude_max(res.samples)},
-        "conventional": cv.set_extremes(res.conventional),
-        "optimized": cv.set_extremes(res.optimized),
-        "optimized_alpha": cv.set_extremes(res.optimized_alpha),
-        "vehicle_hash": res.rides[0].vehicle_hash,
-        "track_hash": res.rides[0].track_hash,
-        "validation": res.validation,
-    }
+    per = {r.config: r for r in res.rides}
+    return LoadcasesSummary(
+        n_samples=res.n_samples,
+        n_conventional=int(res.conventional["id"].size),
+        n_optimized=int(res.optimized["id"].size),
+        n_optimized_alpha=int(res.optimized_alpha["id"].size),
+        n_force_hull_vertices=int(res.boundary["force"].size),
+        n_torque_hull_vertices=int(res.boundary["torque"].size),
+        alpha_force=res.boundary_alpha.get("alpha_force"),
+        alpha_torque=res.boundary_alpha.get("alpha_torque"),
+        sample_dt=res.sample_dt,
+        configs=[r.config for r in res.rides],
+        configurations={config_key(c): LoadcaseConfig(
+            n_samples=int(np.sum(res.samples["config"] == c)), gravity_source=per[c].gravity_source,
+            external_force_source=per[c].external_source, angular_velocity_source=per[c].omega_source)
+            for c in sorted(per)},
+        frame="vehicle (x forward, y left, z up); *_thesis.csv in the thesis/Ansys frame",
+        roll_symmetric=res.roll_symmetric,
+        theta_max_rad=float(res.conventional["theta"][0]),
+        conventional_envelope={k: list(v) for k, v in conv_ext.items()},
+        max_force_abs_n=ForceMagnitudes(conventional=cv.load_magnitude_max(res.conventional),
+                                        optimized=cv.load_magnitude_max(res.optimized),
+                                        samples=cv.load_magnitude_max(res.samples)),
+        conventional=cv.set_extremes(res.conventional),
+        optimized=cv.set_extremes(res.optimized),
+        optimized_alpha=cv.set_extremes(res.optimized_alpha),
+        vehicle_hash=res.rides[0].vehicle_hash,
+        track_hash=res.rides[0].track_hash,
+        validation=LoadValidation.from_dict(res.validation, "validation"),
+        input_hashes=inputs or {})
+
+
+def summary_dict(res: LoadcaseResult) -> dict:
+    """The JSON form of :func:`summary_of` (without the input hashes)."""
+    return summary_of(res).to_dict()
 
 
 def run_validation(res: LoadcaseResult, out: Path, vehicle=None, masses: dict | None = None) -> dict:
@@ -155,7 +162,6 @@ def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=No
         pl.plot_torque_cloud(out / "torque_cloud.png", s, res.conventional, res.boundary["union"])
         pl.plot_accel_cloud(out / "accel_cloud.png", s, res.conventional, res.boundary["union"])
     res.validation = run_validation(res, out, vehicle, masses)
-    summary = summary_dict(res)
-    inputs = {f"config_{r.config}": file_hash(r.path) for r in res.rides}
-    write_summary(out, summary, inputs)
-    return summary
+    summary = summary_of(res, {config_key(r.config): file_hash(r.path) for r in res.rides})
+    summary.write(out)
+    return summary.to_dict()

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.contract import config_key
 from coaster_mj.loads.plots import plot_overlay
 from coaster_mj.loads.sampling import AXES, Ride, gravity_in_beam_frame
 from coaster_mj.sim import newton_euler as ne
@@ -293,7 +294,7 @@ def write_report(table: dict, rides: list[Ride], out: Path) -> dict:
                              [(f"{q} [{'N' if '_F' in q else 'N·m'}]", *series[q]) for q in qs],
                              f"Configuration {cfg}: {name.replace('_', ' ')} ({fig})")
     (out / "validation.md").write_text("\n".join(lines) + "\n")
-    return {"per_config": summary, "max_rms_error_pct": max_rms_error(table),
+    return {"configurations": {config_key(c): v for c, v in summary.items()}, "max_rms_error_pct": max_rms_error(table),
             "quantities_not_checked": _not_checked(table)}
 
 

@@ -1,0 +1,74 @@
+"""Typed ``loadcases/summary.json`` (coaster_mj.contract): the loadcases stage's result (thesis §2.8, §3.1).
+
+Written by :func:`coaster_mj.loads.build.write_results`, read by the report and the pipeline's
+summary through :meth:`LoadcasesSummary.read`. Per-configuration mappings are keyed ``config_N``;
+``configs`` lists the configuration numbers of the rides.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from coaster_mj.contract import Record, Summary, optional
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LoadValidation(Record):
+    """The Newton-Euler check of the simulated joint loads (§2.8), or why it was skipped."""
+
+    configurations: dict[str, dict[str, dict[str, float | None]]] | None = optional()  # config_N -> quantity
+    max_rms_error_pct: dict[str, float] | None = optional()
+    quantities_not_checked: list[str] | None = optional()
+    vehicle_matches_rides: bool | None = optional()
+    skipped: str | None = optional()
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ForceMagnitudes(Record):
+    """Largest |F| of each set [N]."""
+
+    conventional: float
+    optimized: float
+    samples: float
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LoadcaseConfig(Record):
+    """One configuration's share of the samples and where its loads' inputs came from."""
+
+    n_samples: int
+    gravity_source: str                           # where the beam's gravity came from
+    external_force_source: str
+    angular_velocity_source: str
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LoadcasesSummary(Summary):
+    """``loadcases/summary.json`` (keys documented in the README block <!-- stage:loadcases -->)."""
+
+    STAGE = "loadcases"
+    n_samples: int
+    n_conventional: int
+    n_optimized: int
+    n_optimized_alpha: int
+    n_force_hull_vertices: int
+    n_torque_hull_vertices: int
+    alpha_force: float | None
+    alpha_torque: float | None
+    sample_dt: float
+    configs: list[int]
+    configurations: dict[str, LoadcaseConfig]     # config_N -> its samples and sources
+    frame: str
+    roll_symmetric: bool
+    theta_max_rad: float
+    conventional_envelope: dict[str, list[float]]
+    max_force_abs_n: ForceMagnitudes
+    conventional: dict[str, dict[str, float]]     # per column: min / max
+    optimized: dict[str, dict[str, float]]
+    optimized_alpha: dict[str, dict[str, float]]
+    vehicle_hash: str
+    track_hash: str
+    validation: LoadValidation
+
+
+__all__ = ["ForceMagnitudes", "LoadcaseConfig", "LoadValidation", "LoadcasesSummary"]
