@@ -36,6 +36,7 @@ from typing import Any
 
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.summary import StaticSummary, TransientSummary
 from coaster_mj.fem.system import build_system
 from coaster_mj.fem.transient import load_vectors
 from coaster_mj.io import read_summary, to_json
@@ -102,28 +103,26 @@ def ride_figures(out: Path) -> dict[str, Any]:
 
 
 def fem_figures(out: Path) -> dict[str, Any]:
-    st = read_summary(out / "static") or {}
+    st = StaticSummary.read_if(out / "static")
     res: dict[str, Any] = {}
-    n = st.get("n_loadcases")
-    fac, sol, asm = st.get("factorization_s"), st.get("solve_s"), st.get("assembly_s")
-    if n and fac is not None and sol is not None:
-        total = (asm or 0.0) + fac + sol + (st.get("postprocess_s") or 0.0)
-        res["static"] = {"n_loadcases": n, "n_dofs": st.get("n_dofs"), "assembly_s": asm,
-                         "factorization_s": fac, "solve_s": sol, "postprocess_s": st.get("postprocess_s"),
+    if st is not None and st.n_loadcases:
+        n, fac, sol, asm = st.n_loadcases, st.factorization_s, st.solve_s, st.assembly_s
+        total = (asm or 0.0) + fac + sol + (st.postprocess_s or 0.0)
+        res["static"] = {"n_loadcases": n, "n_dofs": st.n_dofs, "assembly_s": asm,
+                         "factorization_s": fac, "solve_s": sol, "postprocess_s": st.postprocess_s,
                          "total_s": total, "per_loadcase_s": total / n, "factorization_share": fac / total,
-                         "solve_per_rhs_s": sol / n, "solver": st.get("solver")}
-    tr = read_summary(out / "transient") or {}
+                         "solve_per_rhs_s": sol / n, "solver": st.solver}
+    tr = TransientSummary.read_if(out / "transient")
     trans = {}
-    for cname, c in (tr.get("configs") or {}).items():
-        methods = c.get("methods") or {}
-        full = methods.get("full") or {}
-        row = {"n_steps": c.get("n_steps"), "full_wall_s": full.get("wall_s"),
-               "msup_wall_s": {k: v.get("wall_s") for k, v in methods.items() if k != "full"}}
+    for cname, c in ({} if tr is None else tr.configurations).items():
+        full = c.methods.get("full") or {}
+        row = {"n_steps": c.n_steps, "full_wall_s": full.get("wall_s"),
+               "msup_wall_s": {k: v.get("wall_s") for k, v in c.methods.items() if k != "full"}}
         if full.get("wall_s"):
             row["msup_over_full"] = {k: w / full["wall_s"] for k, w in row["msup_wall_s"].items() if w}
-        trans[f"config_{cname}"] = row
+        trans[cname] = row
     res["transient"] = trans
-    res["transient_timings"] = tr.get("timings")
+    res["transient_timings"] = None if tr is None else tr.timings
     return res
 
 
@@ -161,10 +160,10 @@ def transient_reuses_modal(out: Path) -> dict[str, Any]:
     """Issue 15: "transient reuses the modal stage's modes and factorisation". The transient
     stage's summary records the wall time of an eigen-solve of its own as ``timings.modal_s``;
     reuse means there is none (absent or zero), or the summary says so (``modal_reused``)."""
-    tr = read_summary(out / "transient") or {}
-    own = (tr.get("timings") or {}).get("modal_s")
-    reused = bool(tr.get("modal_reused")) or not own
-    return {"transient_own_modal_s": own, "passed": bool(tr) and reused}
+    tr = TransientSummary.read_if(out / "transient")
+    own = None if tr is None else tr.timings.get("modal_s")
+    reused = bool(tr is not None and tr.modes_reused) or not own
+    return {"transient_own_modal_s": own, "passed": tr is not None and reused}
 
 
 def issue15(b: dict[str, Any]) -> dict[str, Any]:

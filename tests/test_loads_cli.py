@@ -40,7 +40,8 @@ def result(tmp_path_factory):
 def test_summary_keys_and_counts(result):
     s = json.loads((result / "summary.json").read_text())
     assert s["n_samples"] == 1604
-    assert s["n_samples_per_config"] == {"1": 401, "2": 401, "3": 401, "4": 401}
+    assert {k: c["n_samples"] for k, c in s["configurations"].items()} == \
+        {"config_1": 401, "config_2": 401, "config_3": 401, "config_4": 401}
     assert s["n_conventional"] == 12
     assert 10 <= s["n_optimized"] <= 200
     assert s["n_optimized_alpha"] >= s["n_optimized"]

@@ -74,7 +74,7 @@ def test_pipeline_sweep_carries_the_envelope_through_the_fe_and_reruns_by_its_ke
     cases = sorted(set(gov.values()))
     assert sorted(p.name for p in (out / "sweep" / "governing").iterdir()) == [f"config_{n}" for n in cases]
     transient = _json(out / "transient" / "summary.json")
-    assert sorted(map(int, transient["configs"])) == cases
+    assert sorted(int(c.removeprefix("config_")) for c in transient["configurations"]) == cases
     for n in cases:
         ts = out / "sweep" / "governing" / f"config_{n}" / "timeseries.parquet"
         assert transient["input_hashes"][f"config_{n}"] == file_hash(ts)

@@ -51,9 +51,9 @@ def _theta(run_dir, t):
 
 def test_transient_outputs_and_summary(transient_out):
     s = json.loads((transient_out / "summary.json").read_text())
-    for key in ("sigma_vm_max_pa", "disp_max_m", "wall_s", "fatigue_damage_per_cycle", "modal", "configs"):
+    for key in ("sigma_vm_max_pa", "disp_max_m", "wall_s", "fatigue_damage_per_cycle", "modal", "configurations"):
         assert key in s
-    c1 = s["configs"]["1"]
+    c1 = s["configurations"]["config_1"]
     assert set(c1["methods"]) == {"full", "msup-3", "msup-10", "msup-ma-3", "msup-ma-10"}
     assert c1["methods"]["full"]["residual_max"] < 1e-8
     dev = {(d["method"], d["n_modes"]): d for d in c1["deviations"]}
@@ -81,12 +81,12 @@ def test_fatigue_command(transient_out, tmp_path):
     out = tmp_path / "fat"
     assert main(["fem", "fatigue", str(transient_out), "--out", str(out), "--rides-per-year", "1000"]) == 0
     s = json.loads((out / "summary.json").read_text())
-    assert set(s["configs"]) == {"1", "3"} and s["curve"] == "EC3_71"
+    assert set(s["configurations"]) == {"config_1", "config_3"} and s["curve"] == "EC3_71"
     cyc = np.loadtxt(out / "cycles_config_1.csv", delimiter=",", skiprows=1)
-    assert s["configs"]["1"]["n_cycles"] == pytest.approx(cyc[:, 2].sum())
+    assert s["configurations"]["config_1"]["n_cycles"] == pytest.approx(cyc[:, 2].sum())
     # this robust beam's ranges stay below the constant-amplitude limit (71 * 0.737 / 1.15 MPa)
-    assert s["configs"]["1"]["max_range_pa"] < s["delta_sigma_D_pa"] / s["gamma_Mf"]
-    assert s["damage_per_cycle"]["1"] == 0.0
+    assert s["configurations"]["config_1"]["max_range_pa"] < s["delta_sigma_D_pa"] / s["gamma_Mf"]
+    assert s["damage_per_cycle"]["config_1"] == 0.0
 
 
 def test_modal_command(tmp_path):

@@ -92,10 +92,10 @@ def transient(
     if json_out:
         typer.echo(to_json(s))
         return
-    typer.echo(f"{len(s['configs'])} configuration(s), {s['n_dof']} DOFs, {s['wall_s']:.1f} s: "
+    typer.echo(f"{len(s['configurations'])} configuration(s), {s['n_dof']} DOFs, {s['wall_s']:.1f} s: "
                f"sigma_vm_max {s['sigma_vm_max_pa'] / 1e6:.2f} MPa, d_max {s['disp_max_m'] * 1e3:.4f} mm -> {out}")
-    for c, r in s["configs"].items():
-        typer.echo(f"  config {c}: {r['n_steps']} steps, sigma_vm_max {r['sigma_vm_max_pa'] / 1e6:.2f} MPa, "
+    for c, r in s["configurations"].items():
+        typer.echo(f"  {c}: {r['n_steps']} steps, sigma_vm_max {r['sigma_vm_max_pa'] / 1e6:.2f} MPa, "
                    f"fatigue damage per ride {r['fatigue_damage_per_cycle']:.3e}")
         for d in r.get("deviations", []):
             typer.echo(f"    {d['method']:8s} {d['n_modes']:3d} modes: sigma_max {d['sigma_vm_max_dev_pct']:+7.2f} %, "
@@ -124,8 +124,8 @@ def fatigue(
         typer.echo(to_json(s))
         return
     typer.echo(f"{s['curve']} ({s['stress_measure']}, gamma_Mf {s['gamma_Mf']}), {s['rides_per_year']:.0f} rides/year -> {out}")
-    for c, r in s["configs"].items():
-        typer.echo(f"  config {c}: {r['n_cycles']:.0f} cycles, max range {r['max_range_pa'] / 1e6:.2f} MPa, "
+    for c, r in s["configurations"].items():
+        typer.echo(f"  {c}: {r['n_cycles']:.0f} cycles, max range {r['max_range_pa'] / 1e6:.2f} MPa, "
                    f"D per ride {r['damage_per_cycle']:.3e}, per year {r['damage_per_year']:.3e}, "
                    f"rides to D = 1: {r['cycles_to_failure']:.3e}")
 

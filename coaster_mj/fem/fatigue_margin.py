@@ -25,10 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from coaster_mj.contract import config_key
 from coaster_mj.fem import fatigue as fat
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.fatigue import SNCurve, miner_damage, rainflow, stress_measure
 from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.summary import QuasiStaticFatigue, QuasiStaticMargin
 from coaster_mj.fem.system import build_system
 
 BLOCK = 256
@@ -113,7 +115,7 @@ def range_hotspot(stress_shapes: np.ndarray, Y: np.ndarray, mask: np.ndarray | N
 
 
 def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, variant: str | None = None,
-                         dt: float = 0.25, fatigue_file=None, configs: list[int] | None = None) -> dict:
+                         dt: float = 0.25, fatigue_file=None, configs: list[int] | None = None) -> QuasiStaticFatigue:
     """Fatigue margins of a beam (e.g. a variant) on a ride's loads, quasi-statically.
 
     Per configuration: the node of the largest range on the ``dt`` history, its margins on that
@@ -136,10 +138,16 @@ def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, 
                "range_hotspot": assess_history((S[node] @ Y).T, curve, rpy, measure),
                "range_hotspot_native": assess_history((S[node] @ np.asarray(nat.q, float).T).T, curve, rpy,
                                                       measure)}
-        worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: res[k]["utilisation_D"])
-        res["governing"] = {k: res[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor",
-                                                       "damage_code", "damage_uncut")}
-        res["governing"]["history"] = worst
-        out[str(h.config)] = res
-    return {"curve": curve.name, "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
-            "stress_measure": measure, "beam_mass_kg": model.beam_mass, "configs": out}
+        res["governing"] = governing(res)
+        out[config_key(h.config)] = QuasiStaticMargin.from_dict(res, f"configuration {h.config}")
+    return QuasiStaticFatigue(curve=curve.name, gamma_Ff=curve.gamma_Ff, gamma_Mf=curve.gamma_Mf,
+                              stress_measure=measure, beam_mass_kg=model.beam_mass, configurations=out)
+
+
+def governing(res: dict) -> dict:
+    """The margins of the history (sampled or native step) of the larger utilisation_D."""
+    worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: res[k]["utilisation_D"])
+    out = {k: res[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor", "damage_code",
+                                      "damage_uncut")}
+    out["history"] = worst
+    return out

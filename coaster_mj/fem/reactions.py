@@ -24,14 +24,7 @@ from coaster_mj.loads.loadcase_io import REACTION_RE
 
 COMPONENTS = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 THRESHOLD = 5.0   # eq. 3.3 [N or N·m]
-#: thesis Table 3.2 (optimized loadcases), vehicle-frame names: (min, average all, average > 5, max) [%]
-#: thesis F_y (vertical) = vehicle F_z, thesis F_z (lateral) = vehicle F_y
-TABLE_3_2 = {"total_Fx": (0.54, 30.23, 30.23, 115.90), "front_Fz": (1.02, 5.70, 5.70, 28.67),
-             "front_Fy": (0.09, 22.64, 4.41, 200.00), "rear_Fz": (0.12, 2.80, 2.80, 9.47),
-             "rear_Fy": (0.14, 23.48, 1.44, 200.00), "rear_Tx": (0.00, 0.17, 0.03, 2.06)}
-THESIS_NAMES = {"total_Fx": "F_x,total", "front_Fz": "F_y,front", "front_Fy": "F_z,front",
-                "rear_Fz": "F_y,rear", "rear_Fy": "F_z,rear", "rear_Tx": "T_x,rear",
-                "front_Fx": "F_x,front (not in the thesis)", "rear_Fx": "F_x,rear (not in the thesis)"}
+# The thesis's Table 3.2 beside these checks is the report's (models/thesis_reference.toml [reactions]).
 
 
 def rpd(S: np.ndarray, A: np.ndarray) -> np.ndarray:

@@ -32,8 +32,8 @@ def static(
                f"solve {s['solve_s']:.1f} s) -> {out}")
     if "optimized_vs_conventional" in s:
         c = s["optimized_vs_conventional"]
-        typer.echo(f"optimized vs conventional: sigma {c['sigma_vm_max_pct']:+.1f} % (thesis -9.9 %), "
-                   f"d {c['disp_max_pct']:+.1f} % (thesis -8.8 %)")
+        typer.echo(f"optimized vs conventional (eq. 3.4): sigma {c['sigma_vm_max_pct']:+.1f} %, "
+                   f"d {c['disp_max_pct']:+.1f} %")
 
 
 def export_ccx(

@@ -111,7 +111,7 @@ class StaticSummary(Summary):
 
 # ------------------------------------------------------------------ modal (thesis §3.6.1)
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class ModalResult(Record):
+class Modes(Record):
     """The modes of one analysis (also the transient stage's ``modal`` block)."""
 
     n_modes: int
@@ -124,7 +124,7 @@ class ModalResult(Record):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class ModalSummary(ModalResult, Summary):
+class ModalSummary(Modes, Summary):
     """``modal/summary.json`` (fem.drivers.modal.run_modal)."""
 
     STAGE = "modal"
@@ -328,7 +328,7 @@ class TransientSummary(Summary):
     modes_reused: bool
     timings: dict[str, float]
     configurations: dict[str, TransientConfig]
-    modal: ModalResult | None = optional()
+    modal: Modes | None = optional()
 
 
 # ------------------------------------------------------------------ calibrated beam (issue 14)
@@ -347,6 +347,6 @@ class CalibratedSummary(Summary):
 
 
 __all__ = ["CalibratedSummary", "Damping", "Deviation", "FatigueConfig", "FatigueMargin", "FatigueResult", "FatigueSummary",
-           "GoverningMargin", "LoadcaseMaxima", "MarginHistory", "ModalResult", "ModalSummary",
+           "GoverningMargin", "LoadcaseMaxima", "MarginHistory", "Modes", "ModalSummary",
            "QuasiStaticFatigue", "QuasiStaticMargin", "ReactionCheck", "SetDifference", "StaticSummary",
            "StressSet", "TransientConfig", "TransientSummary", "VtuFiles", "WorstField"]

@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.fem.summary import CalibratedSummary, StaticSummary
 from coaster_mj.io import file_hash, write_summary
 from coaster_mj.pipeline.graph import Context, Stage
 from coaster_mj.pipeline.libs import require as _require
@@ -154,12 +155,11 @@ def run_calibrated(ctx: Context) -> None:
     fat = quasi_static_fatigue(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size, CALIBRATED,
                                ctx.settings.sample_dt, fatigue_file=ctx.input("fatigue"),
                                configs=list(ctx.settings.configs))
-    sets = st.get("sets", {})
-    write_summary(ctx.work, {
-        "variant": CALIBRATED, "beam_mass_kg": st.get("beam_mass_kg"),
-        "sigma_vm_max_pa": {k: v.get("sigma_vm_max_pa") for k, v in sets.items()},
-        "disp_max_m": {k: v.get("disp_max_m") for k, v in sets.items()},
-        "frequencies_hz": md.get("frequencies_hz"), "fatigue": fat})
+    sets = StaticSummary.from_dict(st, "calibrated/static").sets
+    CalibratedSummary(variant=CALIBRATED, beam_mass_kg=st["beam_mass_kg"],
+                      sigma_vm_max_pa={k: v.sigma_vm_max_pa for k, v in sets.items()},
+                      disp_max_m={k: v.disp_max_m for k, v in sets.items()},
+                      frequencies_hz=md["frequencies_hz"], fatigue=fat).write(ctx.work)
 
 
 def run_replay(ctx: Context) -> None:

@@ -6,7 +6,9 @@ from pathlib import Path
 from typing import Any
 
 from coaster_mj import __version__
+from coaster_mj.fem.summary import FatigueSummary, StaticSummary, TransientSummary
 from coaster_mj.io import read_summary
+from coaster_mj.loads.summary import LoadcasesSummary
 from coaster_mj.pipeline.graph import Settings
 from coaster_mj.pipeline.runner import StageResult
 
@@ -20,38 +22,28 @@ def _get(summary: dict[str, Any] | None, *path: str) -> Any:
     return cur
 
 
-def _config_keys(d: dict[str, Any] | None) -> dict[str, Any] | None:
-    """{"1": x} -> {"config_1": x} (the stages key configurations by number)."""
-    if not isinstance(d, dict):
+def _per_config(transient: TransientSummary | None, key: str) -> dict[str, Any] | None:
+    if transient is None:
         return None
-    return {(k if str(k).startswith("config_") else f"config_{k}"): v for k, v in d.items()}
+    return {c: getattr(r, key) for c, r in transient.configurations.items()}
 
 
-def _per_config(transient: dict[str, Any] | None, key: str) -> dict[str, Any] | None:
-    cfgs = _get(transient, "configs")
-    if not isinstance(cfgs, dict):
-        return None
-    return _config_keys({c: r.get(key) for c, r in cfgs.items()})
-
-
-def msup_errors(transient: dict[str, Any] | None) -> dict[str, Any] | None:
+def msup_errors(transient: TransientSummary | None) -> dict[str, Any] | None:
     """σ_max deviation from the full transient [%] per variant, mode count and configuration:
     ``{"msup": {"3": {"config_1": -29.7, ...}, ...}, "msup-ma": {...}}`` (thesis Table 3.8)."""
-    cfgs = _get(transient, "configs")
-    if not isinstance(cfgs, dict):
+    if transient is None:
         return None
     out: dict[str, dict[str, dict[str, float]]] = {}
-    for c, r in cfgs.items():
-        for d in r.get("deviations") or []:
-            out.setdefault(d["method"], {}).setdefault(str(d["n_modes"]), {})[f"config_{c}"] = \
-                d["sigma_vm_max_dev_pct"]
+    for c, r in transient.configurations.items():
+        for d in r.deviations or []:
+            out.setdefault(d.method, {}).setdefault(str(d.n_modes), {})[c] = d.sigma_vm_max_dev_pct
     return out
 
 
-def _static_set(static: dict[str, Any] | None, name: str) -> dict[str, Any] | None:
-    """One loadcase set of the static stage: ``conventional``, or the sweep's ``sweep conventional``."""
-    sets = _get(static, "sets") or {}
-    return sets.get(name) or sets.get(f"sweep {name}")
+def _set_value(static: StaticSummary | None, name: str, key: str) -> Any:
+    """A figure of one loadcase set of the static stage (``conventional``, or the sweep's ``sweep conventional``)."""
+    st = None if static is None else static.set(name)
+    return None if st is None else getattr(st, key)
 
 
 def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track: Path, vehicle: Path,
@@ -61,8 +53,12 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
     def stage(name: str) -> dict[str, Any] | None:
         return read_summary(out / name) if name in ok else None
 
-    accel, loads, static = stage("accel"), stage("loadcases"), stage("static")
-    transient, fatigue, sweep = stage("transient"), stage("fatigue"), stage("sweep")
+    def typed(cls):
+        return cls.read(out / cls.STAGE) if cls.STAGE in ok else None
+
+    accel, sweep = stage("accel"), stage("sweep")
+    loads, static = typed(LoadcasesSummary), typed(StaticSummary)
+    transient, fatigue = typed(TransientSummary), typed(FatigueSummary)
     return {
         "coaster_mj_version": __version__,
         "complete": all(r.status in ("done", "skipped") for r in results),
@@ -71,18 +67,19 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
         "sweep": None if sweep is None else {k: sweep.get(k) for k in (
             "name", "n_cases", "status", "governing", "worst_per_seat", "loadcases")},
         "accel_passed": _get(accel, "passed"),
-        "n_conventional": _get(loads, "n_conventional"),
-        "n_optimized": _get(loads, "n_optimized"),
-        "n_samples": _get(loads, "n_samples"),
-        "sigma_vm_max_conventional_pa": _get(_static_set(static, "conventional"), "sigma_vm_max_pa"),
-        "sigma_vm_max_optimized_pa": _get(_static_set(static, "optimized"), "sigma_vm_max_pa"),
-        "disp_max_conventional_m": _get(_static_set(static, "conventional"), "disp_max_m"),
-        "disp_max_optimized_m": _get(_static_set(static, "optimized"), "disp_max_m"),
-        "optimized_vs_conventional_pct": _get(static, "optimized_vs_conventional"),
+        "n_conventional": None if loads is None else loads.n_conventional,
+        "n_optimized": None if loads is None else loads.n_optimized,
+        "n_samples": None if loads is None else loads.n_samples,
+        "sigma_vm_max_conventional_pa": _set_value(static, "conventional", "sigma_vm_max_pa"),
+        "sigma_vm_max_optimized_pa": _set_value(static, "optimized", "sigma_vm_max_pa"),
+        "disp_max_conventional_m": _set_value(static, "conventional", "disp_max_m"),
+        "disp_max_optimized_m": _set_value(static, "optimized", "disp_max_m"),
+        "optimized_vs_conventional_pct": None if static is None or static.optimized_vs_conventional is None
+        else static.optimized_vs_conventional.to_dict(),
         "sigma_vm_max_transient_pa": _per_config(transient, "sigma_vm_max_pa"),
         "disp_max_transient_m": _per_config(transient, "disp_max_m"),
         "msup_sigma_error": msup_errors(transient),
-        "fatigue_damage_per_cycle": _config_keys(_get(fatigue, "damage_per_cycle")),
+        "fatigue_damage_per_cycle": None if fatigue is None else fatigue.damage_per_cycle,
         "stage_wall_s": {r.name: r.wall_s for r in results},
         "stage_status": {r.name: r.status for r in results},
         "wall_s": wall_s,

@@ -14,12 +14,22 @@ import numpy as np
 
 from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES
 from coaster_mj.fem.stress_field import surface_triangles
+from coaster_mj.fem.summary import (
+    CalibratedSummary,
+    FatigueMargin,
+    FatigueSummary,
+    ModalSummary,
+    QuasiStaticMargin,
+    StaticSummary,
+    TransientSummary,
+)
 from coaster_mj.io import read_summary
+from coaster_mj.loads.summary import LoadcasesSummary
 from coaster_mj.report import figures
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER
+from coaster_mj.report.reference import thesis
 
 
 def overview(out: Path, available: tuple[str, ...], order: list | None = None) -> list[Block]:
@@ -305,10 +315,11 @@ def loadcase_table(out: Path, rel: str, caption: str) -> Table | None:
 
 
 def loadcases_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+    lc = LoadcasesSummary.read(out / "loadcases")
+    head = ["n_samples", "n_conventional", "n_optimized", "sample_dt"]
     blocks: list[Block] = [Table("Loadcase sets", ["key", "value"],
-                                 [[k, fmt(summary.get(k))] for k in
-                                  ["n_samples", "n_conventional", "n_optimized", "sample_dt"]] +
-                                 [["thesis", "1604 samples, 12 conventional, 39 optimized (§3.1)"]],
+                                 [[k, fmt(getattr(lc, k))] for k in head] +
+                                 [["thesis", thesis("loadcases", "text")]],
                                  ["loadcases/summary.json"])]
     for name, cap in (("conventional", "Conventional loadcases (Table 3.1 rule)"),
                       ("optimized", "Optimized loadcases: boundary of the load clouds (Tables K.1-K.3)")):
@@ -317,8 +328,7 @@ def loadcases_section(out: Path, summary: dict[str, Any]) -> list[Block]:
             if t is not None:
                 blocks.append(t)
                 break
-    rest = {k: v for k, v in summary.items() if k not in ("n_samples", "n_conventional", "n_optimized",
-                                                          "sample_dt", "input_hashes", "coaster_mj_version")}
+    rest = {k: v for k, v in lc.to_dict().items() if k not in (*head, "input_hashes", "coaster_mj_version")}
     if rest:
         blocks.append(summary_table("loadcases", rest))
     return blocks
@@ -328,72 +338,68 @@ def _pct(fraction) -> str:
     return "—" if fraction is None else fmt(100.0 * fraction, 3)
 
 
+def _minus(v: float, digits: int) -> str:
+    """A signed thesis figure as the thesis prints it (typographic minus)."""
+    return f"{v:.{digits}f}".replace("-", "−")
+
+
+def _reaction_reference(k: str) -> str:
+    """Table 3.2's average (> 5) and maximum of one reaction, under the thesis's name."""
+    ref = thesis("reactions", k, None)
+    if ref is None:
+        return "—"
+    t = ref.get("rpd_pct")
+    return f"{ref['name']}: {t[2]:.2f} % (max {t[3]:.2f} %)" if t else ref["name"]
+
+
 def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """Table 3.3 (min/average/max of σ_max and d_max per set), eq. 3.4 and the reaction check
     of Table 3.2, each beside the thesis."""
-    sets = summary.get("sets") or {}
-    conv, opt = sets.get("conventional") or {}, sets.get("optimized") or {}
-    thesis = {"Minimum": ("24.78", "3.16", "0.188", "0.025"), "Average": ("27.61", "13.11", "0.211", "0.113"),
-              "Maximum": ("30.21", "27.22", "0.238", "0.217")}
+    st = StaticSummary.read(out / "static")
+    conv, opt = st.sets.get("conventional"), st.sets.get("optimized")
+    ref = [thesis("static", k) for k in ("sigma_conventional_mpa", "sigma_optimized_mpa", "disp_conventional_mm",
+                                         "disp_optimized_mm")]
     rows = []
     for name, suf in (("Minimum", "min"), ("Average", "mean"), ("Maximum", "max")):
-        sig = [conv.get(f"sigma_vm_{suf}_pa"), opt.get(f"sigma_vm_{suf}_pa")]
-        dis = [conv.get(f"disp_{suf}_m"), opt.get(f"disp_{suf}_m")]
+        sig = [None if s_ is None else getattr(s_, f"sigma_vm_{suf}_pa") for s_ in (conv, opt)]
+        dis = [None if s_ is None else getattr(s_, f"disp_{suf}_m") for s_ in (conv, opt)]
         rows.append([name] + [fmt(None if v is None else v * 1e-6) for v in sig]
-                    + [fmt(None if v is None else v * 1e3) for v in dis] + list(thesis[name]))
+                    + [fmt(None if v is None else v * 1e3) for v in dis] + [f"{r[suf]:g}" for r in ref])
     blocks: list[Block] = [Table(
-        f"Maximum von Mises stress and displacement over the loadcases ({conv.get('n_loadcases', '?')} "
-        f"conventional, {opt.get('n_loadcases', '?')} optimized; {summary.get('n_dofs', '?')} DOFs, "
-        f"mesh size {fmt(summary.get('mesh_size_m'))} m) beside the thesis (Table 3.3)",
+        f"Maximum von Mises stress and displacement over the loadcases ({conv.n_loadcases if conv else '?'} "
+        f"conventional, {opt.n_loadcases if opt else '?'} optimized; {st.n_dofs} DOFs, "
+        f"mesh size {fmt(st.mesh_size_m)} m) beside the thesis (Table 3.3)",
         ["", "σ_max conv. [MPa]", "σ_max opt. [MPa]", "d_max conv. [mm]", "d_max opt. [mm]",
          "thesis σ conv.", "thesis σ opt.", "thesis d conv.", "thesis d opt."], rows, ["static/summary.json"])]
-    c = summary.get("optimized_vs_conventional") or {}
+    c = st.optimized_vs_conventional
     blocks.append(Table("Proportional difference optimized vs conventional, (O − C) / C [%] (eq. 3.4)",
                         ["", "ours [%]", "thesis [%]"],
-                        [["σ_max", fmt(c.get("sigma_vm_max_pct"), 3), "−9.90"],
-                         ["d_max", fmt(c.get("disp_max_pct"), 3), "−8.82"]], ["static/summary.json"]))
-    for name, st in (("conventional", conv), ("optimized", opt)):
-        rc = st.get("reaction_check") or {}
+                        [["σ_max", fmt(c and c.sigma_vm_max_pct, 3), _minus(thesis("static", "sigma_vm_max_pct"), 2)],
+                         ["d_max", fmt(c and c.disp_max_pct, 3), _minus(thesis("static", "disp_max_pct"), 2)]],
+                        ["static/summary.json"]))
+    for name, set_ in (("conventional", conv), ("optimized", opt)):
+        rc = (set_ and set_.reaction_check) or {}
         if rc:
-            def thesis(k):
-                t = TABLE_3_2.get(k)
-                return f"{THESIS_NAMES[k]}: {t[2]:.2f} % (max {t[3]:.2f} %)" if t else THESIS_NAMES.get(k, "—")
-
             blocks.append(Table(f"Reaction check, {name} set: RPD [%] between the FE pilots and the simulated "
                                 "joint loads (eq. 3.2-3.3) beside the thesis (Table 3.2, average (> 5)); every "
                                 "component the FE constrains, the front F_x (applied at the pilot, free in x) "
                                 "and the F_x sum",
                                 ["reaction", "kind", "min", "average (all)", "average (mean > 5)", "max", "counted",
                                  "thesis"],
-                                [[k, v.get("kind", "reaction")]
+                                [[k, v.kind]
                                  + [_pct(v.get(q)) for q in ("min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd")]
-                                 + [fmt(v.get("n_counted")), thesis(k)] for k, v in rc.items()],
+                                 + [fmt(v.n_counted), _reaction_reference(k)] for k, v in rc.items()],
                                 ["static/summary.json"]))
     keys = ["n_loadcases", "n_dofs", "n_elements", "mesh_size_m", "beam_mass_kg", "sigma_vm_max_pa",
             "disp_max_m", "assembly_s", "factorization_s", "solve_s", "solver", "wall_s"]
-    blocks.append(Table("Static analysis: model and timing (thesis beam 955.3 kg, Table 2.1; "
+    blocks.append(Table(f"Static analysis: model and timing (thesis beam {thesis('model', 'beam_mass_kg')}; "
                         "Ansys ≈ 15 min for 39 loadcases)", ["key", "value"],
-                        [[k, fmt(summary.get(k))] for k in keys], ["static/summary.json"]))
-    per = summary.get("loadcases") or []
-    if per:
+                        [[k, fmt(st.get(k))] for k in keys], ["static/summary.json"]))
+    if st.loadcases:
         blocks.append(Table("Per loadcase (cf. Table M.1)", ["set", "id", "σ_max [MPa]", "d_max [mm]"],
-                            [[p.get("set"), fmt(p.get("id")), fmt((p.get("sigma_vm_max_pa") or 0) * 1e-6),
-                              fmt((p.get("disp_max_m") or 0) * 1e3)] for p in per], ["static/summary.json"]))
+                            [[p.set, fmt(p.id), fmt(p.sigma_vm_max_pa * 1e-6), fmt(p.disp_max_m * 1e3)]
+                             for p in st.loadcases], ["static/summary.json"]))
     return blocks
-
-
-def find_rows(obj: Any, keys: tuple[str, ...], path: str = "") -> list[tuple[str, list[dict]]]:
-    """Every list of dicts holding ``keys`` inside a summary, with its dotted path."""
-    found = []
-    if isinstance(obj, list) and obj and all(isinstance(i, dict) and all(k in i for k in keys) for i in obj):
-        found.append((path, obj))
-    elif isinstance(obj, dict):
-        for k, v in obj.items():
-            found += find_rows(v, keys, f"{path}.{k}" if path else str(k))
-    elif isinstance(obj, list):
-        for i, v in enumerate(obj):
-            found += find_rows(v, keys, f"{path}.{i}")
-    return found
 
 
 def step_streams(stage_dir: Path) -> list[Path]:
@@ -406,12 +412,6 @@ def step_streams(stage_dir: Path) -> list[Path]:
         if {"t", "sigma_vm_max_pa", "disp_max_m"} <= names:
             found.append(p)
     return found
-
-
-THESIS_TRANSIENT = {"sigma": {"Minimum": [3.53, 3.47, 2.80, 3.03], "Average": [8.89, 8.15, 7.50, 6.85],
-                              "Maximum": [27.23, 24.80, 25.45, 18.27]},
-                    "disp": {"Minimum": [0.032, 0.033, 0.029, 0.028], "Average": [0.088, 0.083, 0.076, 0.070],
-                             "Maximum": [0.217, 0.197, 0.199, 0.160]}}
 
 
 def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
@@ -436,12 +436,13 @@ def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
         ax[0, 0].legend(fontsize=7)
     blocks.append(Figure("transient_sigma_disp.png", "Maximum von Mises stress and displacement of the beam "
                          "against time, full transient (cf. Fig. 3.6)", png[0], inputs))
-    for key, col, scale, unit, num in (("sigma", "sigma_vm_max_pa", 1e-6, "MPa", "3.5"),
-                                       ("disp", "disp_max_m", 1e3, "mm", "3.6")):
+    for key, col, scale, unit, num, ref_key in (("sigma", "sigma_vm_max_pa", 1e-6, "MPa", "3.5", "sigma_mpa"),
+                                                ("disp", "disp_max_m", 1e3, "mm", "3.6", "disp_mm")):
         rows = []
-        for stat, fn in (("Minimum", np.nanmin), ("Average", np.nanmean), ("Maximum", np.nanmax)):
+        for stat, fn, stat_key in (("Minimum", np.nanmin, "min"), ("Average", np.nanmean, "mean"),
+                                   ("Maximum", np.nanmax, "max")):
             rows.append([stat] + [fmt(float(fn(d[col])) * scale) for d in data.values()]
-                        + [", ".join(f"{v:g}" for v in THESIS_TRANSIENT[key][stat])])
+                        + [", ".join(f"{v:g}" for v in thesis("transient", ref_key)[stat_key])])
         blocks.append(Table(f"Per-step maximum {'von Mises stress' if key == 'sigma' else 'displacement'} "
                             f"[{unit}] over the ride (cf. Table {num})",
                             ["", *data.keys(), "thesis config 1-4"], rows, inputs))
@@ -451,16 +452,17 @@ def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
 def msup_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """Tables 3.7-3.8 / O.1-O.2: deviation of mode superposition (and mode acceleration) from
     the full transient per mode count."""
-    thesis = {3: "1.84 / 9.08; −29.67 %; 12 min", 7: "0.67 / 4.12; −6.32 %; 18 min",
-              10: "0.37 / 2.97; −0.70 %; 19 min", 13: "0.38 / 2.14; +2.46 %; 22 min"}
+    tr = TransientSummary.read(out / "transient")
     blocks: list[Block] = []
-    for path, rows in find_rows(summary, ("n_modes", "dsigma_mean_pa", "sigma_vm_max_dev_pct")):
-        body = [[r.get("method"), fmt(r.get("n_modes")), fmt((r.get("dsigma_mean_pa") or 0) * 1e-6, 3),
-                 fmt((r.get("dsigma_max_pa") or 0) * 1e-6, 3), fmt((r.get("ddisp_mean_m") or 0) * 1e3, 3),
-                 fmt((r.get("ddisp_max_m") or 0) * 1e3, 3), fmt(r.get("sigma_vm_max_dev_pct"), 3),
-                 fmt(r.get("disp_max_dev_pct"), 3), fmt(r.get("wall_s"), 3),
-                 thesis.get(r.get("n_modes"), "—") if r.get("method") == "msup" else "—"] for r in rows]
-        blocks.append(Table(f"Deviation from the full transient ({path}; cf. Tables 3.7-3.8, O.1-O.2)",
+    for c, cfg in tr.configurations.items():
+        if not cfg.deviations:
+            continue
+        body = [[r.method, fmt(r.n_modes), fmt(r.dsigma_mean_pa * 1e-6, 3), fmt(r.dsigma_max_pa * 1e-6, 3),
+                 fmt(r.ddisp_mean_m * 1e3, 3), fmt(r.ddisp_max_m * 1e3, 3), fmt(r.sigma_vm_max_dev_pct, 3),
+                 fmt(r.disp_max_dev_pct, 3), fmt(r.wall_s, 3),
+                 thesis("msup", r.n_modes) if r.method == "msup" else "—"] for r in cfg.deviations]
+        blocks.append(Table(f"Deviation from the full transient (configurations.{c}.deviations; "
+                            "cf. Tables 3.7-3.8, O.1-O.2)",
                             ["method", "modes", "mean Δσ [MPa]", "max Δσ [MPa]", "mean Δd [mm]", "max Δd [mm]",
                              "σ_max dev. [%]", "d_max dev. [%]", "wall [s]",
                              "thesis config 1: mean/max Δσ [MPa]; σ_max dev.; CPU"], body, ["msup/summary.json"]))
@@ -471,18 +473,19 @@ def msup_section(out: Path, summary: dict[str, Any]) -> list[Block]:
 
 def modal_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """Modal table (§3.6.1): frequency and automatic label per mode."""
-    f, labels = summary.get("frequencies_hz") or [], summary.get("labels") or []
-    thesis = {1: "lateral bending", 2: "vertical bending", 3: "torsion"}
-    rows = [[str(k), fmt(fk), lab, thesis.get(k, "—")]
+    md = ModalSummary.read(out / "modal")
+    f, labels = md.frequencies_hz, md.labels
+    ref = thesis("modal", "labels")
+    rows = [[str(k), fmt(fk), lab, ref.get(str(k), "—")]
             for k, (fk, lab) in enumerate(zip(f, labels + [""] * (len(f) - len(labels)), strict=True), 1)]
-    blocks: list[Block] = [Table(f"Modes of the beam with the static pilot constraints ({summary.get('n_dof', '?')} "
-                                 f"DOFs, mesh size {fmt(summary.get('mesh_size_m'))} m, {fmt(summary.get('wall_s'))} s); "
-                                 "thesis: 13 modes below 1000 Hz (§3.6.1, Fig. 3.8)",
+    blocks: list[Block] = [Table(f"Modes of the beam with the static pilot constraints ({md.n_dof} "
+                                 f"DOFs, mesh size {fmt(md.mesh_size_m)} m, {fmt(md.wall_s)} s); "
+                                 f"thesis: {thesis('modal', 'text')}",
                                  ["mode", "f [Hz]", "label (ours)", "thesis"], rows, ["modal/summary.json"])]
     shapes = mode_shape_figure(out, labels, f)
     if shapes is not None:
         blocks.append(shapes)
-    eff = summary.get("effective_mass_fraction_cumulative")
+    eff = md.effective_mass_fraction_cumulative
     if eff:
         blocks.append(Table("Cumulative effective-mass fraction of the retained modes per acceleration direction",
                             ["direction", "fraction"], [[k, fmt(v)] for k, v in eff.items()], ["modal/summary.json"]))
@@ -536,20 +539,19 @@ def matplotlib_colors(x: np.ndarray) -> np.ndarray:
 
 def fatigue_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """Rainflow + Palmgren-Miner damage of the hot-spot stress history per configuration."""
-    cfgs = summary.get("configs") or {}
+    fa = FatigueSummary.read(out / "fatigue")
     keys = ["n_cycles", "max_range_pa", "damage_per_cycle", "damage_per_year", "cycles_to_failure",
             "years_to_failure", "hotspot_node"]
-    rows = [[f"config_{c}"] + [fmt(r.get(k)) for k in keys] for c, r in cfgs.items()]
-    head = (f"S-N curve {summary.get('curve')} ({summary.get('curve_source', '')}), stress measure "
-            f"{summary.get('stress_measure')}, γ_Ff {summary.get('gamma_Ff')}, γ_Mf {summary.get('gamma_Mf')}, "
-            f"{fmt(summary.get('rides_per_year'))} rides per year; history: {summary.get('method')} transient")
+    rows = [[c] + [fmt(r.get(k)) for k in keys] for c, r in fa.configurations.items()]
+    head = (f"S-N curve {fa.curve} ({fa.curve_source}), stress measure "
+            f"{fa.stress_measure}, γ_Ff {fa.gamma_Ff}, γ_Mf {fa.gamma_Mf}, "
+            f"{fmt(fa.rides_per_year)} rides per year; history: {fa.method} transient")
     blocks: list[Block] = [
         Para(head),
         Table("Fatigue damage per ride cycle and per year at the hot spot (not made in the thesis; §5 "
               "recommends it)", ["config"] + keys, rows,
-              ["fatigue/summary.json"] + [f"transient/config_{c}/steps_{summary.get('method')}.parquet"
-                                          for c in cfgs])]
-    margin = fatigue_margin_table(summary)
+              ["fatigue/summary.json"] + [f"transient/{c}/steps_{fa.method}.parquet" for c in fa.configurations])]
+    margin = fatigue_margin_table(fa)
     if margin is not None:
         blocks.append(margin)
     return blocks
@@ -561,22 +563,27 @@ MARGIN_HISTORIES = [("transient_hotspot", "peak-stress node, transient"),
                     ("range_hotspot_native", "largest-range node, native step")]
 
 
-def margin_rows(configs: dict, label: str = "") -> list[list[str]]:
+def margin_rows(configs: dict[str, FatigueMargin | QuasiStaticMargin], label: str = "") -> list[list[str]]:
+    """One row per configuration (``config_N``) and hot-spot history of its margins."""
     rows = []
-    for c, r in configs.items():
-        fm = r.get("fatigue_margin", r)
+    for c, fm in configs.items():
         for key, what in MARGIN_HISTORIES:
             m = fm.get(key)
             if m:
-                rows.append([f"{label}config_{c}", what] + [fmt(m.get(k)) for k in MARGIN_KEYS])
+                rows.append([f"{label}{c}", what] + [fmt(m.get(k)) for k in MARGIN_KEYS])
     return rows
 
 
-def fatigue_margin_table(fatigue: dict) -> Table | None:
+def _margins(fa: FatigueSummary | None) -> dict[str, FatigueMargin]:
+    if fa is None:
+        return {}
+    return {c: r.fatigue_margin for c, r in fa.configurations.items() if r.fatigue_margin is not None}
+
+
+def fatigue_margin_table(fatigue: FatigueSummary) -> Table | None:
     """How far from failure (issue 14): utilisation γ·Δσ_max/Δσ_D and /Δσ_L, reserve factor Δσ_D/(γ·Δσ_max),
     damage with the code's cut-off and on the full curve, at both hot spots and both time steps."""
-    rows = margin_rows({c: r["fatigue_margin"] for c, r in (fatigue.get("configs") or {}).items()
-                        if "fatigue_margin" in r})
+    rows = margin_rows(_margins(fatigue))
     if not rows:
         return None
     return Table("Fatigue margin (EN 1993-1-9): utilisation of the constant-amplitude limit Δσ_D and the "
@@ -587,10 +594,10 @@ def fatigue_margin_table(fatigue: dict) -> Table | None:
 
 def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     """The default beam and the beam calibrated to the thesis (issue 14) side by side."""
-    st = read_summary(out / "static") or {}
-    md = read_summary(out / "modal") or {}
-    fa = read_summary(out / "fatigue") or {}
-    sets = st.get("sets") or {}
+    cal = CalibratedSummary.read(out / "calibrated")
+    st, md = StaticSummary.read_if(out / "static"), ModalSummary.read_if(out / "modal")
+    fa = FatigueSummary.read_if(out / "fatigue")
+    sets = {} if st is None else st.sets
 
     def mpa(v):
         return fmt(None if v is None else v * 1e-6)
@@ -598,24 +605,26 @@ def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     def mm(v):
         return fmt(None if v is None else v * 1e3)
 
-    cs, cd = summary.get("sigma_vm_max_pa") or {}, summary.get("disp_max_m") or {}
-    rows = [["beam mass [kg]", fmt(st.get("beam_mass_kg")), fmt(summary.get("beam_mass_kg")), "955.3 (Table 2.1)"]]
-    for k, (s_t, d_t) in {"conventional": ("30.21", "0.238"), "optimized": ("27.22", "0.217")}.items():
-        rows.append([f"σ_max {k} [MPa]", mpa((sets.get(k) or {}).get("sigma_vm_max_pa")), mpa(cs.get(k)),
-                     f"{s_t} (Table 3.3, its loads)"])
-        rows.append([f"d_max {k} [mm]", mm((sets.get(k) or {}).get("disp_max_m")), mm(cd.get(k)),
-                     f"{d_t} (Table 3.3, its loads)"])
-    f0, f1 = md.get("frequencies_hz") or [], summary.get("frequencies_hz") or []
+    def of(k, attr):
+        return None if k not in sets else getattr(sets[k], attr)
+
+    rows = [["beam mass [kg]", fmt(st and st.beam_mass_kg), fmt(cal.beam_mass_kg), thesis("model", "beam_mass_kg")]]
+    for k in ("conventional", "optimized"):
+        rows.append([f"σ_max {k} [MPa]", mpa(of(k, "sigma_vm_max_pa")), mpa(cal.sigma_vm_max_pa.get(k)),
+                     f"{thesis('static', f'sigma_{k}_mpa')['max']:.2f} (Table 3.3, its loads)"])
+        rows.append([f"d_max {k} [mm]", mm(of(k, "disp_max_m")), mm(cal.disp_max_m.get(k)),
+                     f"{thesis('static', f'disp_{k}_mm')['max']:.3f} (Table 3.3, its loads)"])
+    f0, f1 = ([] if md is None else md.frequencies_hz), cal.frequencies_hz
+    ref = thesis("modal", "frequencies_hz")
     for k in range(max(len(f0), len(f1))):
         rows.append([f"mode {k + 1} [Hz]", fmt(f0[k] if k < len(f0) else None), fmt(f1[k] if k < len(f1) else None),
-                     {12: "885.5 (Fig. O.1)", 13: "986.7 (Fig. O.1)"}.get(k + 1, "—")])
+                     ref.get(str(k + 1), "—")])
     blocks: list[Block] = [Table("Default beam and the beam calibrated to the thesis (Table M.1 fit, "
                                  "scripts/calibrate_beam.py) on the same loads", ["", "default", "thesis_calibrated",
                                                                                  "thesis"], rows,
                                  ["static/summary.json", "modal/summary.json", "calibrated/summary.json"])]
-    fat = (summary.get("fatigue") or {}).get("configs") or {}
-    frows = margin_rows({c: r.get("fatigue_margin", {}) for c, r in (fa.get("configs") or {}).items()}, "default ")
-    frows += margin_rows(fat, "calibrated ")
+    frows = margin_rows(_margins(fa), "default ")
+    frows += margin_rows(cal.fatigue.configurations, "calibrated ")
     if frows:
         blocks.append(Table("Fatigue margin, default (fatigue stage) and calibrated beam (quasi-static)",
                             ["beam, config", "hot spot, history"] + MARGIN_KEYS, frows,

@@ -10,19 +10,20 @@ the transient stage before issue 15.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 
+from coaster_mj.contract import config_key, config_number
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem import fatigue as fat
 from coaster_mj.fem import fatigue_margin as fm
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.history import LoadHistory, read_histories
+from coaster_mj.fem.summary import FatigueConfig, FatigueMargin, FatigueSummary, TransientSummary
 from coaster_mj.fem.system import DEFAULT_VEHICLE, STRESS_COMPONENTS, DynamicSystem, build_system
-from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash
 
 
 class MarginContext:
@@ -31,8 +32,8 @@ class MarginContext:
 
     def __init__(self, transient_dir: Path, ride_dir, vpath: Path, mesh_size, variant, check_vehicle: bool,
                  curve, fdef: dict):
-        tsum = json.loads((Path(transient_dir) / "summary.json").read_text())
-        self.dt, self.rear_torque = tsum.get("dt", "0.25"), tsum.get("rear_torque", "eq3.1")
+        tsum = TransientSummary.read(transient_dir)
+        self.dt, self.rear_torque = tsum.dt, tsum.rear_torque
         self.ride_dir, self.vpath, self.check_vehicle = Path(ride_dir), vpath, check_vehicle
         self.curve, self.fdef = curve, fdef
         self.histories = {h.config: h for h in read_histories(ride_dir, self.dt, vpath, self.rear_torque,
@@ -42,7 +43,7 @@ class MarginContext:
         self.static_stress = self.system.stress(Factorization(self.system.K).solve(
             np.asarray(self.system.loads, float)))
 
-    def margin(self, config: int, hotspot_node: int, hotspot_stress: np.ndarray) -> dict:
+    def margin(self, config: int, hotspot_node: int, hotspot_stress: np.ndarray) -> FatigueMargin:
         if config not in self.histories:
             raise CoasterError(f"{self.ride_dir}: no configuration {config} in the ride results "
                                "the transient ran on")
@@ -63,7 +64,7 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
     """``coaster-mj fem fatigue``: rainflow + Miner of each configuration's hot-spot history.
 
     With ``ride_dir`` (the ride results the transient ran on) also the fatigue margins of each
-    configuration (``configs.N.fatigue_margin``, :func:`fatigue_margin`): the beam of ``vehicle``
+    configuration (``configurations.config_N.fatigue_margin``, :func:`fatigue_margin`): the beam of ``vehicle``
     (``mesh_size``, ``variant``) is built for its quasi-static stresses, on the transient's
     sampling step and rear-torque choice (read from its summary.json).
     """
@@ -96,32 +97,31 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
             np.savetxt(tmp / f"cycles_config_{cfg}.csv", r.cycles, delimiter=",",
                        header="range_pa,mean_pa,count", comments="")
             md = tab.schema.metadata or {}
-            res = r.summary()
-            res["hotspot_node"] = int(md.get(b"hotspot_node", b"-1"))
-            if margins is not None:
-                res["fatigue_margin"] = margins.margin(int(cfg), res["hotspot_node"], s)
-            results[cfg] = res
-        worst = max(results, key=lambda c: results[c]["damage_per_cycle"])
-        summary = {"method": method, "curve": curve.name, "curve_source": curve.source,
-                   "gamma_Ff": curve.gamma_Ff, "gamma_Mf": curve.gamma_Mf,
-                   "delta_sigma_C_pa": curve.delta_sigma_C, "delta_sigma_D_pa": curve.delta_sigma_D,
-                   "delta_sigma_L_pa": curve.delta_sigma_L, "stress_measure": measure,
-                   "rides_per_year": rpy,
-                   "damage_per_cycle": {c: r["damage_per_cycle"] for c, r in results.items()},
-                   "worst_config": int(worst),
-                   "damage_per_year_worst": results[worst]["damage_per_year"],
-                   "cycles_to_failure_worst": results[worst]["cycles_to_failure"],
-                   "configs": results}
-        hashes = {f"config_{f.parent.name.split('_')[-1]}": file_hash(f) for f in files}
+            node = int(md.get(b"hotspot_node", b"-1"))
+            results[config_key(cfg)] = FatigueConfig(
+                **r.summary(), hotspot_node=node,
+                fatigue_margin=None if margins is None else margins.margin(int(cfg), node, s))
+        worst = max(results, key=lambda c: results[c].damage_per_cycle)
+        hashes = {config_key(f.parent.name.split('_')[-1]): file_hash(f) for f in files}
         if margins is not None:
             hashes.update(margins.inputs())
-        write_summary(tmp, summary, inputs=hashes)
-    return summary
+        summary = FatigueSummary(
+            method=method, curve=curve.name, curve_source=curve.source,
+            gamma_Ff=curve.gamma_Ff, gamma_Mf=curve.gamma_Mf,
+            delta_sigma_C_pa=curve.delta_sigma_C, delta_sigma_D_pa=curve.delta_sigma_D,
+            delta_sigma_L_pa=curve.delta_sigma_L, stress_measure=measure, rides_per_year=rpy,
+            damage_per_cycle={c: r.damage_per_cycle for c, r in results.items()},
+            worst_config=config_number(worst),
+            damage_per_year_worst=results[worst].damage_per_year,
+            cycles_to_failure_worst=results[worst].cycles_to_failure,
+            configurations=results, input_hashes=hashes)
+        summary.write(tmp)
+    return summary.to_dict()
 
 
 def fatigue_margin(system: DynamicSystem, static_stress: np.ndarray, h: LoadHistory, hotspot_node: int,
                    hotspot_stress: np.ndarray, curve, fdef: dict, run_dir, vpath, rear_torque: str,
-                   check_vehicle: bool) -> dict:
+                   check_vehicle: bool) -> FatigueMargin:
     """Issue 14 item 6 (coaster_mj.fem.fatigue_margin): utilisation, reserve factor and damage
     with and without the cut-off, at the transient's peak-stress hot spot (its node and stress
     history ``hotspot_stress`` (n, 6) from the transient's step stream) and at the node of the
@@ -142,8 +142,5 @@ def fatigue_margin(system: DynamicSystem, static_stress: np.ndarray, h: LoadHist
            "range_hotspot_native": fm.assess_history((S[node] @ Yn).T, curve, rpy, measure),
            "transient_hotspot_native_quasi_static":
                fm.assess_history((S[int(hotspot_node)] @ Yn).T, curve, rpy, measure)}
-    worst = max(("range_hotspot", "range_hotspot_native"), key=lambda k: out[k]["utilisation_D"])
-    out["governing"] = {k: out[worst][k] for k in ("utilisation_D", "utilisation_L", "reserve_factor",
-                                                   "damage_code", "damage_uncut")}
-    out["governing"]["history"] = worst
-    return out
+    out["governing"] = fm.governing(out)
+    return FatigueMargin.from_dict(out, f"fatigue margin, configuration {h.config}")

@@ -12,19 +12,21 @@ from pathlib import Path
 
 from coaster_mj.fem.modal import ModalResult, modal_analysis
 from coaster_mj.fem.modal_io import save_modes, write_modes
+from coaster_mj.fem.summary import ModalSummary, Modes
 from coaster_mj.fem.system import DEFAULT_VEHICLE, DynamicSystem, build_system
-from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash
 
 
-def modal_summary(system: DynamicSystem, modal: ModalResult, wall: float) -> dict:
-    """summary.json content of a modal analysis."""
+def modal_summary(system: DynamicSystem, modal: ModalResult, wall: float, cls: type = Modes, **extra) -> Modes:
+    """The summary of a modal analysis (``cls``: :class:`~coaster_mj.fem.summary.ModalSummary`
+    for modal/summary.json, the transient's ``modal`` block by default)."""
     eff = modal.effective_mass
-    out = {"n_modes": modal.n_modes, "frequencies_hz": modal.freq_hz.tolist(), "labels": modal.labels,
-           "wall_s": wall, "n_dof": system.n, "n_nodes": system.n_nodes}
+    frac = None
     if eff is not None and system.total_mass:
-        out["effective_mass_fraction_cumulative"] = {
-            ch: float(eff[:, j].sum() / system.total_mass) for j, ch in enumerate(("a_x", "a_y", "a_z"))}
-    return out
+        frac = {ch: float(eff[:, j].sum() / system.total_mass) for j, ch in enumerate(("a_x", "a_y", "a_z"))}
+    return cls(n_modes=modal.n_modes, frequencies_hz=modal.freq_hz.tolist(), labels=modal.labels,
+               wall_s=wall, n_dof=system.n, n_nodes=system.n_nodes, effective_mass_fraction_cumulative=frac,
+               **extra)
 
 
 def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float | None = None,
@@ -36,10 +38,10 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
     t0 = time.perf_counter()
     modal = modal_analysis(system, n_modes, f_max_hz)
     wall = time.perf_counter() - t0
-    summary = modal_summary(system, modal, wall)
-    summary.update(build_s=system.meta["build_s"], mesh_size_m=system.meta["mesh_size_m"])
+    summary = modal_summary(system, modal, wall, ModalSummary, build_s=system.meta["build_s"],
+                            mesh_size_m=system.meta["mesh_size_m"], input_hashes={vpath.name: file_hash(vpath)})
     with atomic_output_dir(out, "fem modal", [vpath]) as tmp:
         write_modes(tmp, system, modal, vtu=vtu)
         save_modes(tmp, system, modal)
-        write_summary(tmp, summary, inputs={vpath.name: file_hash(vpath)})
-    return summary
+        summary.write(tmp)
+    return summary.to_dict()

@@ -10,17 +10,26 @@ from __future__ import annotations
 
 import csv
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam_model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
-from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES, applied_loads, model_constraints, reaction_check
+from coaster_mj.fem.reactions import applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
 from coaster_mj.fem.stress import von_mises
+from coaster_mj.fem.summary import (
+    LoadcaseMaxima,
+    ReactionCheck,
+    SetDifference,
+    StaticSummary,
+    StressSet,
+    VtuFiles,
+)
 from coaster_mj.fem.vtk_io import write_pvd, write_vtu
-from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash
 from coaster_mj.loads.loadcase_io import LoadcaseSet, read_loadcases
 
 COMP = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
@@ -45,17 +54,18 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
     L = np.hstack([loads_matrix(s.columns) for s in sets])
     res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"))
-    summary = summarize(model, sets, res)
-    summary["wall_s"] = time.perf_counter() - t_start
+    summary = replace(summarize(model, sets, res), wall_s=time.perf_counter() - t_start)
     if out is not None:
         inputs = {str(f): file_hash(f) for f in loadcase_files}
         inputs[str(model_file)] = file_hash(model_file)
         with atomic_output_dir(out, "fem static", [*loadcase_files, model_file]) as tmp:
             write_tables(tmp, model, sets, res)
             if vtu:
-                summary["vtu"] = write_fields(tmp, model, sets, res, governing=vtu == "governing")
-            write_summary(tmp, summary, inputs=inputs)
-    return summary
+                summary = replace(summary, vtu=VtuFiles.from_dict(write_fields(tmp, model, sets, res,
+                                                                               governing=vtu == "governing")))
+            summary = replace(summary, input_hashes=inputs)
+            summary.write(tmp)
+    return summary.to_dict()
 
 
 def _labels(sets: list[LoadcaseSet]) -> list[tuple[str, int]]:
@@ -66,57 +76,53 @@ def _labels(sets: list[LoadcaseSet]) -> list[tuple[str, int]]:
     return out
 
 
-def summarize(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> dict:
+def summarize(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> StaticSummary:
     """summary.json content (keys documented in the README block stage:fem)."""
     nodes = model.mesh.nodes
     labels = _labels(sets)
     per = []
     for k, (name, i) in enumerate(labels):
-        per.append({"set": name, "id": i, "sigma_vm_max_pa": float(res.sigma_vm_max[k]),
-                    "sigma_vm_node": int(res.sigma_vm_node[k]),
-                    "sigma_vm_xyz_m": nodes[res.sigma_vm_node[k]].tolist(),
-                    "sigma_vm_max_all_pa": float(res.sigma_vm_max_all[k]),
-                    "disp_max_m": float(res.disp_max[k]), "disp_node": int(res.disp_node[k]),
-                    "disp_xyz_m": nodes[res.disp_node[k]].tolist(),
-                    "reactions": {p: dict(zip(COMP, R[:, k].tolist(), strict=True))
-                                  for p, R in res.reactions.items()}})
-    by_set: dict[str, dict] = {}
+        per.append(LoadcaseMaxima(
+            set=name, id=i, sigma_vm_max_pa=float(res.sigma_vm_max[k]), sigma_vm_node=int(res.sigma_vm_node[k]),
+            sigma_vm_xyz_m=nodes[res.sigma_vm_node[k]].tolist(),
+            sigma_vm_max_all_pa=float(res.sigma_vm_max_all[k]),
+            disp_max_m=float(res.disp_max[k]), disp_node=int(res.disp_node[k]),
+            disp_xyz_m=nodes[res.disp_node[k]].tolist(),
+            reactions={p: dict(zip(COMP, R[:, k].tolist(), strict=True)) for p, R in res.reactions.items()}))
+    by_set: dict[str, StressSet] = {}
     start = 0
     for k, s in enumerate(sets):
         name = s.set_name or f"set{k + 1}"
         sl = slice(start, start + len(s))
         start += len(s)
-        entry = {"n_loadcases": len(s), "sigma_vm_max_pa": float(res.sigma_vm_max[sl].max()),
-                 "sigma_vm_mean_pa": float(res.sigma_vm_max[sl].mean()),
-                 "sigma_vm_min_pa": float(res.sigma_vm_max[sl].min()),
-                 "disp_max_m": float(res.disp_max[sl].max()), "disp_mean_m": float(res.disp_max[sl].mean()),
-                 "disp_min_m": float(res.disp_max[sl].min())}
         checks = set_checks(model, s, res, sl)
-        if checks:
-            entry["reaction_check"] = {c["reaction"]: {key: c[key] for key in
-                                                       ("kind", "min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd",
-                                                        "n_counted")}
-                                       for c in checks}
-        by_set[name] = entry
-    summary = {
-        "n_loadcases": len(labels), "n_dofs": model.n_dofs, "n_nodes": model.mesh.n_nodes,
-        "n_elements": model.mesh.n_elements, "mesh_size_m": model.mesh.size,
-        "beam_mass_kg": model.beam_mass, "beam_com_m": model.center_of_mass.tolist(),
-        "sigma_vm_max_pa": float(res.sigma_vm_max.max()),
-        "sigma_vm_max_all_pa": float(res.sigma_vm_max_all.max()),
-        "stress_exclusion_m": model.stress_exclusion,
-        "disp_max_m": float(res.disp_max.max()),
-        "assembly_s": model.timings.get("assembly_s"), "factorization_s": res.timings["factorization_s"],
-        "solve_s": res.timings["solve_s"], "postprocess_s": res.timings["postprocess_s"],
-        "solver": res.timings["solver"], "frame": "vehicle", "sets": by_set, "loadcases": per,
-    }
+        by_set[name] = StressSet(
+            n_loadcases=len(s), sigma_vm_max_pa=float(res.sigma_vm_max[sl].max()),
+            sigma_vm_mean_pa=float(res.sigma_vm_max[sl].mean()),
+            sigma_vm_min_pa=float(res.sigma_vm_max[sl].min()),
+            disp_max_m=float(res.disp_max[sl].max()), disp_mean_m=float(res.disp_max[sl].mean()),
+            disp_min_m=float(res.disp_max[sl].min()),
+            reaction_check={c["reaction"]: ReactionCheck(**{key: c[key] for key in (
+                "kind", "min_rpd", "avg_rpd_all", "avg_rpd_gt5", "max_rpd", "n_counted")})
+                for c in checks} if checks else None)
+    diff = None
     if "conventional" in by_set and "optimized" in by_set:
         c, o = by_set["conventional"], by_set["optimized"]
-        summary["optimized_vs_conventional"] = {       # eq. 3.4
-            "sigma_vm_max_pct": 100 * (o["sigma_vm_max_pa"] - c["sigma_vm_max_pa"]) / c["sigma_vm_max_pa"],
-            "disp_max_pct": 100 * (o["disp_max_m"] - c["disp_max_m"]) / c["disp_max_m"],
-            "thesis_sigma_vm_max_pct": -9.90, "thesis_disp_max_pct": -8.82}
-    return summary
+        diff = SetDifference(       # eq. 3.4; the thesis's figures are the report's (models/thesis_reference.toml)
+            sigma_vm_max_pct=100 * (o.sigma_vm_max_pa - c.sigma_vm_max_pa) / c.sigma_vm_max_pa,
+            disp_max_pct=100 * (o.disp_max_m - c.disp_max_m) / c.disp_max_m)
+    return StaticSummary(
+        n_loadcases=len(labels), n_dofs=model.n_dofs, n_nodes=model.mesh.n_nodes,
+        n_elements=model.mesh.n_elements, mesh_size_m=model.mesh.size,
+        beam_mass_kg=model.beam_mass, beam_com_m=model.center_of_mass.tolist(),
+        sigma_vm_max_pa=float(res.sigma_vm_max.max()),
+        sigma_vm_max_all_pa=float(res.sigma_vm_max_all.max()),
+        stress_exclusion_m=model.stress_exclusion,
+        disp_max_m=float(res.disp_max.max()),
+        assembly_s=model.timings.get("assembly_s"), factorization_s=res.timings["factorization_s"],
+        solve_s=res.timings["solve_s"], postprocess_s=res.timings["postprocess_s"],
+        solver=res.timings["solver"], frame="vehicle", sets=by_set, loadcases=per,
+        optimized_vs_conventional=diff)
 
 
 def set_checks(model: BeamModel, s: LoadcaseSet, res: StaticResult, sl: slice) -> list[dict]:
@@ -159,7 +165,7 @@ def write_tables(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: Stat
 def reaction_table(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> str:
     """Markdown table like thesis Table 3.2 (RPD of eq. 3.2; average (> 5) per eq. 3.3), vehicle
     frame: every component the FE constrains, the front F_x (applied: the pilot is free in x) and
-    the F_x sum, with the thesis's figures beside ours."""
+    the F_x sum (the thesis's figures beside them are the report's: its static section)."""
     lines = []
     start = 0
     for k, s in enumerate(sets):
@@ -170,17 +176,14 @@ def reaction_table(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult)
             continue
         lines += [f"### {s.set_name or f'set{k + 1}'}: FE (A) vs the loadcase file's joint loads (S)", "",
                   "| reaction (vehicle frame) | kind | minimum RPD | average RPD (all) | average RPD (> 5) | "
-                  "maximum RPD | thesis Table 3.2 (min / avg all / avg > 5 / max) |",
-                  "|---|---|---|---|---|---|---|"]
+                  "maximum RPD |",
+                  "|---|---|---|---|---|---|"]
         for c in checks:
             avg5 = "–" if c["avg_rpd_gt5"] is None else f"{100 * c['avg_rpd_gt5']:.2f} %"
-            th = TABLE_3_2.get(c["reaction"])
-            ths = (f"{THESIS_NAMES[c['reaction']]}: " + " / ".join(f"{v:.2f} %" for v in th)) if th else \
-                THESIS_NAMES.get(c["reaction"], "–")
             kind = {"applied": "applied at the pilot (= S)", "sum": "front load + rear reaction"}.get(c["kind"],
                                                                                                     "reaction")
             lines.append(f"| {c['reaction']} | {kind} | {100 * c['min_rpd']:.2f} % | {100 * c['avg_rpd_all']:.2f} % | "
-                         f"{avg5} | {100 * c['max_rpd']:.2f} % | {ths} |")
+                         f"{avg5} | {100 * c['max_rpd']:.2f} % |")
         lines.append("")
     return "\n".join(lines)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem import fatigue as fat
 from coaster_mj.fem.drivers.modal import modal_summary
@@ -23,9 +24,17 @@ from coaster_mj.fem.modal_io import load_modes
 from coaster_mj.fem.msup import RecoveryShapes, deviation_table_markdown, deviations, mode_superposition
 from coaster_mj.fem.recording import write_fields, write_worst_field
 from coaster_mj.fem.stress_field import STRESS_BASIS_FILE, stress_basis, write_stress_basis
+from coaster_mj.fem.summary import (
+    Damping,
+    Deviation,
+    FatigueResult,
+    TransientConfig,
+    TransientSummary,
+    WorstField,
+)
 from coaster_mj.fem.system import DEFAULT_VEHICLE, build_system
 from coaster_mj.fem.transient import augmented, full_transient
-from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
+from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash
 from coaster_mj.plotting import pyplot
 
 METHODS = ("full", "msup", "msup-ma")
@@ -117,50 +126,48 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                     runs[r.name] = r
                     hotspot = r.hotspot_node
             ref = runs.get("full") or next(iter(runs.values()))
-            res = {"n_steps": h.n_steps, "dt_s": h.dt, "reference": ref.name,
-                   "wall_s": float(sum(r.wall_s for r in runs.values())),
-                   "sigma_vm_max_pa": float(ref.sigma_vm_max.max()), "disp_max_m": float(ref.disp_max.max()),
-                   "hotspot_node": ref.hotspot_node,
-                   "hotspot_point_m": system.points[ref.hotspot_node].tolist(),
-                   "methods": {name: r.summary() for name, r in runs.items()}}
+            rows = None
             if "full" in runs and len(runs) > 1:
                 rows = [deviations(runs["full"], r) for name, r in runs.items() if name != "full"]
-                res["deviations"] = rows
                 md = deviation_table_markdown(runs["full"], rows)
                 (cdir / "deviations.md").write_text(f"# Configuration {h.config}: deviation from the full "
                                                     f"transient (Tables 3.7-3.8)\n\n" + md)
                 tables.append((h.config, md))
             fr = fat.assess(ref.hotspot_stress, curve, float(fdef.get("rides_per_year", 0.0)),
                             fdef.get("stress_measure", "signed_von_mises"))
-            res["fatigue"] = fr.summary()
-            res["fatigue_damage_per_cycle"] = fr.damage_per_cycle
             if plots:
                 plot_history(cdir / "stress_history.png", runs, h.config)
             if fields_every:
                 write_fields(cdir, system, ref, fields_every, config=h.config)
-            if worst_field:
-                res["worst_field"] = write_worst_field(cdir, system, ref, h.config)
-            results[str(h.config)] = res
+            worst = WorstField.from_dict(write_worst_field(cdir, system, ref, h.config)) if worst_field else None
+            results[config_key(h.config)] = TransientConfig(
+                n_steps=h.n_steps, dt_s=h.dt, reference=ref.name,
+                wall_s=float(sum(r.wall_s for r in runs.values())),
+                sigma_vm_max_pa=float(ref.sigma_vm_max.max()), disp_max_m=float(ref.disp_max.max()),
+                hotspot_node=ref.hotspot_node, hotspot_point_m=system.points[ref.hotspot_node].tolist(),
+                methods={name: r.summary() for name, r in runs.items()},
+                deviations=None if rows is None else [Deviation.from_dict(d) for d in rows],
+                fatigue=FatigueResult.from_dict(fr.summary()), fatigue_damage_per_cycle=fr.damage_per_cycle,
+                worst_field=worst)
         # the replay's beam frames, each one dense product of this basis (fem.stress_field)
         write_stress_basis(tmp / STRESS_BASIS_FILE,
                            stress_basis(model, system, factor=factor or Factorization(system.K)))
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))
         wall = time.perf_counter() - t_all
-        summary = {
-            "sigma_vm_max_pa": max(r["sigma_vm_max_pa"] for r in results.values()),
-            "disp_max_m": max(r["disp_max_m"] for r in results.values()),
-            "wall_s": wall, "methods": methods, "modes": modes, "dt": str(dt), "solver": solver,
-            "rear_torque": rear_torque, "hht_alpha": alpha,
-            "damping": None if damping is None else {"alpha_m": damping.alpha_m, "beta_k": damping.beta_k},
-            "fatigue_damage_per_cycle": {c: r["fatigue_damage_per_cycle"] for c, r in results.items()},
-            "n_dof": system.n, "modes_reused": modes_reused, "timings": timings, "configs": results,
-        }
-        if modal is not None:
-            summary["modal"] = modal_summary(system, modal, timings["modal_s"])
-        inputs = {vpath.name: file_hash(vpath), **{f"config_{h.config}": file_hash(h.source) for h in histories}}
-        write_summary(tmp, summary, inputs=inputs)
-    return summary
+        summary = TransientSummary(
+            sigma_vm_max_pa=max(r.sigma_vm_max_pa for r in results.values()),
+            disp_max_m=max(r.disp_max_m for r in results.values()),
+            wall_s=wall, methods=methods, modes=modes, dt=str(dt), solver=solver,
+            rear_torque=rear_torque, hht_alpha=alpha,
+            damping=None if damping is None else Damping(alpha_m=damping.alpha_m, beta_k=damping.beta_k),
+            fatigue_damage_per_cycle={c: r.fatigue_damage_per_cycle for c, r in results.items()},
+            n_dof=system.n, modes_reused=modes_reused, timings=timings, configurations=results,
+            modal=None if modal is None else modal_summary(system, modal, timings["modal_s"]),
+            input_hashes={vpath.name: file_hash(vpath),
+                          **{config_key(h.config): file_hash(h.source) for h in histories}})
+        summary.write(tmp)
+    return summary.to_dict()
 
 
 def plot_history(path: Path, runs: dict, config: int) -> None:
