@@ -17,6 +17,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.fem import summary as fs
 from coaster_mj.fem.drivers.static import run_static
 from coaster_mj.loads.summary import LoadcasesSummary
+from coaster_mj.report.sections import _reaction_reference
 
 ROOT = Path(__file__).parents[1]
 
@@ -96,3 +97,12 @@ def test_static_driver_writes_what_its_type_reads(tmp_path):
     written = json.loads((tmp_path / "static" / "summary.json").read_text())
     assert "thesis" not in json.dumps({k: v for k, v in written.items() if k != "input_hashes"})
     assert isinstance(s, Summary) and s.STAGE == "static"
+
+
+def test_report_prints_table_3_2_from_the_reference_file():
+    """The static section's thesis column comes from models/thesis_reference.toml (the numbers
+    below are this test's own copy of Table 3.2: average (> 5) and maximum RPD)."""
+    assert _reaction_reference("front_Fz") == "F_y,front: 5.70 % (max 28.67 %)"
+    assert _reaction_reference("rear_Fy") == "F_z,rear: 1.44 % (max 200.00 %)"
+    assert _reaction_reference("front_Fx") == "F_x,front (not in the thesis)"
+    assert _reaction_reference("pivot_Tz") == "—"
