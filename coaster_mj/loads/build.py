@@ -103,11 +103,6 @@ def summary_of(res: LoadcaseResult, inputs: dict[str, str] | None = None) -> Loa
         input_hashes=inputs or {})
 
 
-def summary_dict(res: LoadcaseResult) -> dict:
-    """The JSON form of :func:`summary_of` (without the input hashes)."""
-    return summary_of(res).to_dict()
-
-
 def run_validation(res: LoadcaseResult, out: Path, vehicle=None, masses: dict | None = None) -> dict:
     """The §2.8 validation report into ``out``; ``vehicle`` a Vehicle or a TOML path."""
     if vehicle is None and masses is None:
