@@ -35,6 +35,7 @@ from scripts import (
     calibrate_beam,
     ccx_modal_check,
     compare_rides,
+    compare_summaries,
     fem_convergence,
     loads_acceptance,
     timestep_study,
@@ -67,7 +68,8 @@ def test_every_script_is_smoke_tested():
     names = {p.stem for p in (ROOT / "scripts").glob("*.py")} - {"__init__"}
     tested = {m.__name__.split(".")[-1] for m in (
         bench, bench_accel, bench_fem, bench_fem_dynamics, bench_guards, bench_ride, bench_sim, bench_sweep,
-        bench_track, calibrate_beam, ccx_modal_check, compare_rides, fem_convergence, loads_acceptance,
+        bench_track, calibrate_beam, ccx_modal_check, compare_rides, compare_summaries, fem_convergence,
+        loads_acceptance,
         timestep_study, track_memory)}
     assert names == tested
     for p in (ROOT / "scripts").glob("*.py"):
@@ -258,3 +260,28 @@ def test_bench_pipeline_prints_the_issue_15_targets(capsys, tmp_path):
     saved = json.loads((tmp_path / "bench.json").read_text())
     assert saved["rerun"]["all_skipped"] and saved["pipeline"]["complete"]
     assert math.isclose(saved["pipeline"]["wall_s"], stages["pipeline"])
+
+
+def test_compare_summaries_maps_the_old_configuration_keys(tmp_path, capsys):
+    """An old-convention pipeline directory against its new form: no difference; a changed
+    number is found and fails --rtol."""
+    old, new = tmp_path / "old", tmp_path / "new"
+    for d in (old / "transient", new / "transient", old / "loadcases", new / "loadcases"):
+        d.mkdir(parents=True)
+    (old / "transient" / "summary.json").write_text(json.dumps(
+        {"configs": {"1": {"sigma_vm_max_pa": 4.7e6, "wall_s": 3.0}}, "fatigue_damage_per_cycle": {"1": 1e-9}}))
+    (old / "loadcases" / "summary.json").write_text(json.dumps(
+        {"n_samples_per_config": {"1": 401}, "gravity_source": {"1": "columns"},
+         "external_force_source": {"1": "x"}, "angular_velocity_source": {"1": "y"}}))
+    new_tr = {"configurations": {"config_1": {"sigma_vm_max_pa": 4.7e6, "wall_s": 9.0}},
+              "fatigue_damage_per_cycle": {"config_1": 1e-9}}
+    (new / "transient" / "summary.json").write_text(json.dumps(new_tr))
+    (new / "loadcases" / "summary.json").write_text(json.dumps(
+        {"configurations": {"config_1": {"n_samples": 401, "gravity_source": "columns",
+                                         "external_force_source": "x", "angular_velocity_source": "y"}}}))
+    res, out = run_main(compare_summaries, [old, new], capsys)
+    assert res["max_rel_diff"] == 0.0 and res["n_notes"] == 0, out
+    new_tr["configurations"]["config_1"]["sigma_vm_max_pa"] = 4.7e6 * (1 + 1e-6)
+    (new / "transient" / "summary.json").write_text(json.dumps(new_tr))
+    res, _ = run_main(compare_summaries, [old, new], capsys, rc=1)
+    assert res["max_rel_diff"] == pytest.approx(1e-6 / (1 + 1e-6), rel=1e-6)   # |a - b| / max(|a|, |b|)
