@@ -42,7 +42,7 @@ READERS = {
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
     # the thesis's values beside ours: the report reads the installed copy (report.reference), not
     # one beside the vehicle, so editing this copy changes no key; the report declares the installed
-    # file (keys.INPUTS "thesis_reference": test_stage_summaries checks it)
+    # file (keys.INPUTS "thesis_reference": tests/test_summaries_ride.py checks it)
     "models/thesis_reference.toml": set(),
 }
 
