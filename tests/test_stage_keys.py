@@ -34,7 +34,7 @@ READERS = {
     "models/drag.toml": {"ride"},
     "models/control.toml": {"ride"},
     "models/limits/en13814_base_case.toml": {"accel", "replay"},     # replay: the limit lines
-    "models/fatigue.toml": {"transient", "fatigue", "calibrated"},   # S-N curve: damage, Miner, margins
+    "models/fatigue.toml": {"fatigue", "calibrated"},   # S-N curve: damage, Miner, margins (not the transient: issue 15)
     "tracks/spinner/track.csv": {"track", "model", "ride", "replay"},
     "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
@@ -57,7 +57,7 @@ SWEEP_READERS = {
     "models/drag.toml": {"sweep"},
     "models/control.toml": {"sweep"},
     "models/limits/en13814_base_case.toml": {"sweep"},
-    "models/fatigue.toml": {"transient", "fatigue"},
+    "models/fatigue.toml": {"fatigue"},
     "tracks/spinner/track.csv": {"track", "sweep"},
     "tracks/spinner/sections.toml": {"track", "sweep"},
     "tracks/spinner/layout.toml": set(),

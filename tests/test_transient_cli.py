@@ -51,7 +51,8 @@ def _theta(run_dir, t):
 
 def test_transient_outputs_and_summary(transient_out):
     s = json.loads((transient_out / "summary.json").read_text())
-    for key in ("sigma_vm_max_pa", "disp_max_m", "wall_s", "fatigue_damage_per_cycle", "modal", "configurations"):
+    # the hot spot's damage per ride is the fatigue stage's (issue 15), test_fatigue_command checks it
+    for key in ("sigma_vm_max_pa", "disp_max_m", "wall_s", "modal", "configurations"):
         assert key in s
     c1 = s["configurations"]["config_1"]
     assert set(c1["methods"]) == {"full", "msup-3", "msup-10", "msup-ma-3", "msup-ma-10"}

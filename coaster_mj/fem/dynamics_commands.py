@@ -74,7 +74,6 @@ def transient(
     mesh_size: float = typer.Option(None, "--mesh-size", help="Element size h [m]."),
     model: Path = typer.Option(MODEL, "--model", help="Vehicle TOML with [beam_section]; must be the rides' vehicle."),
     variant: str = typer.Option(None, "--variant", help="Beam variant: less_robust or thesis_calibrated."),
-    fatigue_file: Path = typer.Option(None, "--sn-file", help="Fatigue data TOML (default models/fatigue.toml)."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write stress_history.png per configuration."),
     fields_every: int = typer.Option(0, "--fields-every", help="Also write full VTU fields of every N-th step (default none)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
@@ -88,7 +87,7 @@ def transient(
     methods = parse_list(method, str, "--method")
     mode_counts = parse_list(modes, int, "--modes")
     s = run_transient(run_dir, out, dt, methods, mode_counts, shipped_path(model), mesh_size, variant, damping, alpha, solver,
-                      rear_torque, configs, fatigue_file, plots, fields_every=fields_every)
+                      rear_torque, configs, plots, fields_every=fields_every)
     if json_out:
         typer.echo(to_json(s))
         return
@@ -96,7 +95,7 @@ def transient(
                f"sigma_vm_max {s['sigma_vm_max_pa'] / 1e6:.2f} MPa, d_max {s['disp_max_m'] * 1e3:.4f} mm -> {out}")
     for c, r in s["configurations"].items():
         typer.echo(f"  {c}: {r['n_steps']} steps, sigma_vm_max {r['sigma_vm_max_pa'] / 1e6:.2f} MPa, "
-                   f"fatigue damage per ride {r['fatigue_damage_per_cycle']:.3e}")
+                   f"hot spot node {r['hotspot_node']} (its fatigue: coaster-mj fem fatigue)")
         for d in r.get("deviations", []):
             typer.echo(f"    {d['method']:8s} {d['n_modes']:3d} modes: sigma_max {d['sigma_vm_max_dev_pct']:+7.2f} %, "
                        f"d_max {d['disp_max_dev_pct']:+6.2f} %, {d['wall_s']:.1f} s")

@@ -297,8 +297,6 @@ class TransientConfig(Record):
     hotspot_point_m: list[float]
     methods: dict[str, dict[str, Any]]     # per method: the integrator's own summary (free-form)
     deviations: list[Deviation] | None = optional()
-    fatigue: FatigueResult
-    fatigue_damage_per_cycle: float
     worst_field: WorstField | None = optional()
 
 
@@ -323,7 +321,6 @@ class TransientSummary(Summary):
     rear_torque: str
     hht_alpha: float
     damping: Damping | None
-    fatigue_damage_per_cycle: dict[str, float]  # config_N -> damage
     n_dof: int
     modes_reused: bool
     timings: dict[str, float]

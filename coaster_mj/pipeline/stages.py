@@ -119,7 +119,7 @@ def run_transient(ctx: Context) -> None:
     run_transient_fe = _require("transient", "coaster_mj.fem.drivers.transient", "run_transient")
     run_transient_fe(ctx.stage_dir("ride"), ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
-                     mesh_size=ctx.settings.mesh_size, fatigue_file=ctx.input("fatigue"), plots=True,
+                     mesh_size=ctx.settings.mesh_size, plots=True,
                      worst_field=True, modal_dir=ctx.stage_dir("modal"))
 
 
@@ -256,7 +256,7 @@ def run_transient_sweep(ctx: Context) -> None:
     run_transient_fe = _require("transient", "coaster_mj.fem.drivers.transient", "run_transient")
     run_transient_fe(ctx.stage_dir("sweep") / "governing", ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
-                     mesh_size=ctx.settings.mesh_size, fatigue_file=ctx.input("fatigue"), plots=True,
+                     mesh_size=ctx.settings.mesh_size, plots=True,
                      worst_field=True, modal_dir=ctx.stage_dir("modal"))
 
 
@@ -281,7 +281,7 @@ STAGES: list[Stage] = [
     Stage("modal", "FE modal analysis", run_modal, (), ("vehicle",), ("mesh_size", "n_modal")),
     # transient reads modal's modes.npz (reused when it belongs to the same beam system)
     Stage("transient", "FE transient: full, MSUP, mode acceleration", run_transient, ("ride", "modal"),
-          ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
+          ("vehicle",), ("mesh_size", "sample_dt", "modes")),
     # fatigue builds the beam for the margins' quasi-static stresses on the ride's loads
     Stage("fatigue", "Fatigue (rainflow, Miner, margins)", run_fatigue, ("transient", "ride"),
           ("vehicle", "fatigue"), ("mesh_size",)),
@@ -310,7 +310,7 @@ SWEEP_STAGES: list[Stage] = [
           ("mesh_size",)),
     _BY_NAME["modal"],
     Stage("transient", "FE transient of the governing cases: full, MSUP, mode acceleration", run_transient_sweep,
-          ("sweep", "modal"), ("vehicle", "fatigue"), ("mesh_size", "sample_dt", "modes")),
+          ("sweep", "modal"), ("vehicle",), ("mesh_size", "sample_dt", "modes")),
     Stage("fatigue", "Fatigue of the governing cases (rainflow, Miner, margins)", run_fatigue_sweep,
           ("transient", "sweep"), ("vehicle", "fatigue"), ("mesh_size",)),
 ]

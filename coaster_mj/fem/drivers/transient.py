@@ -14,7 +14,6 @@ from pathlib import Path
 
 from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem import fatigue as fat
 from coaster_mj.fem.drivers.modal import modal_summary
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.history import read_histories
@@ -27,7 +26,6 @@ from coaster_mj.fem.stress_field import STRESS_BASIS_FILE, stress_basis, write_s
 from coaster_mj.fem.summary import (
     Damping,
     Deviation,
-    FatigueResult,
     TransientConfig,
     TransientSummary,
     WorstField,
@@ -44,12 +42,13 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                   methods=("full", "msup", "msup-ma"), modes=(3, 7, 10, 13), vehicle=None,
                   mesh_size: float | None = None, variant: str | None = None, damping=None,
                   alpha: float = 0.0, solver: str = "krylov", rear_torque: str = "eq3.1",
-                  configs: list[int] | None = None, fatigue_file=None, plots: bool = True,
+                  configs: list[int] | None = None, plots: bool = True,
                   check_vehicle: bool = True, fields_every: int = 0, worst_field: bool = False,
                   modal_dir: str | Path | None = None) -> dict:
     """``coaster-mj fem transient``: full transient, MSUP and mode acceleration of every
-    configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2) and the hot spot's damage
-    per ride (the fatigue stage's margins are :func:`coaster_mj.fem.drivers.fatigue.run_fatigue`'s).
+    configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2), with the hot spot's stress
+    history in ``config_N/steps_<method>.parquet``; its fatigue (rainflow, Miner, margins) is the
+    fatigue stage's (:func:`coaster_mj.fem.drivers.fatigue.run_fatigue`), not computed here.
 
     ``methods``, ``modes``: sequences (the CLI parses its comma lists). ``modal_dir``: the modal
     stage's result directory; its ``modes.npz`` is reused when it belongs to this system and holds
@@ -68,9 +67,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     if solver not in ("krylov", "direct"):
         raise CoasterError(f"--solver: '{solver}' is not 'krylov' or 'direct'")
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
-    curve = fat.load_sn_curve(fatigue_file)        # every input file refused before any work
-    fdef = fat.fatigue_defaults(fatigue_file)
-    inputs = [run_dir, vpath, *([fatigue_file] if fatigue_file else [])]
+    inputs = [run_dir, vpath]
     claim_output_dir(out, "fem transient", inputs)   # before any work
     histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
     model, system = build_system(vpath, mesh_size, variant)
@@ -133,8 +130,6 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                 (cdir / "deviations.md").write_text(f"# Configuration {h.config}: deviation from the full "
                                                     f"transient (Tables 3.7-3.8)\n\n" + md)
                 tables.append((h.config, md))
-            fr = fat.assess(ref.hotspot_stress, curve, float(fdef.get("rides_per_year", 0.0)),
-                            fdef.get("stress_measure", "signed_von_mises"))
             if plots:
                 plot_history(cdir / "stress_history.png", runs, h.config)
             if fields_every:
@@ -147,7 +142,6 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                 hotspot_node=ref.hotspot_node, hotspot_point_m=system.points[ref.hotspot_node].tolist(),
                 methods={name: r.summary() for name, r in runs.items()},
                 deviations=None if rows is None else [Deviation.from_dict(d) for d in rows],
-                fatigue=FatigueResult.from_dict(fr.summary()), fatigue_damage_per_cycle=fr.damage_per_cycle,
                 worst_field=worst)
         # the replay's beam frames, each one dense product of this basis (fem.stress_field)
         write_stress_basis(tmp / STRESS_BASIS_FILE,
@@ -161,7 +155,6 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
             wall_s=wall, methods=methods, modes=modes, dt=str(dt), solver=solver,
             rear_torque=rear_torque, hht_alpha=alpha,
             damping=None if damping is None else Damping(alpha_m=damping.alpha_m, beta_k=damping.beta_k),
-            fatigue_damage_per_cycle={c: r.fatigue_damage_per_cycle for c, r in results.items()},
             n_dof=system.n, modes_reused=modes_reused, timings=timings, configurations=results,
             modal=None if modal is None else modal_summary(system, modal, timings["modal_s"]),
             input_hashes={vpath.name: file_hash(vpath),
