@@ -18,16 +18,19 @@ import contextlib
 import hashlib
 import importlib.resources
 import json
+import math
 import os
 import re
 import shutil
+import sys
 import tempfile
 import tomllib
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 from coaster_mj import __version__
 from coaster_mj.errors import CoasterError
@@ -119,15 +122,23 @@ def _jsonable(obj: Any) -> Any:
         return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_jsonable(v) for v in obj]
+    if isinstance(obj, float):          # numpy.float64 included (a float subclass)
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    # numpy is not imported for this (an unchanged pipeline rerun loads no numpy): where it
+    # was never imported, the object holds no numpy value
+    np = sys.modules.get("numpy")
+    if np is None:
+        return str(obj) if isinstance(obj, Path) else obj
     if isinstance(obj, np.ndarray):
         return _jsonable(obj.tolist())
     if isinstance(obj, np.bool_):
         return bool(obj)
     if isinstance(obj, np.integer):
         return int(obj)
-    if isinstance(obj, (np.floating, float)):
+    if isinstance(obj, np.floating):
         f = float(obj)
-        return f if np.isfinite(f) else None
+        return f if math.isfinite(f) else None
     if isinstance(obj, Path):
         return str(obj)
     return obj
@@ -360,6 +371,8 @@ def on_time_grid(t: np.ndarray, step: float, rel: float = 1e-6) -> np.ndarray:
     in every file. A time farther than ``rel * step`` from the grid (the rows are not on it)
     is kept as recorded rather than moved.
     """
+    import numpy as np  # numpy only where it computes (CLI start-up time)
+
     t = np.asarray(t, dtype=float)
     if not (step and step > 0):
         return t

@@ -16,6 +16,7 @@ solver comparison of the benchmark only.
 from __future__ import annotations
 
 import ctypes
+import os
 
 import numpy as np
 import scipy.sparse as sp
@@ -112,12 +113,14 @@ def _mkl_pardiso():
     global _MKL
     if _MKL is not False:
         return _MKL
-    try:
-        from pypardiso import PyPardisoSolver
-        lib = PyPardisoSolver().libmkl
-    except Exception:  # noqa: BLE001 - missing or broken MKL: fall back to SuperLU
-        _MKL = None
-        return None
+    lib = _mkl_rt_of_wheel()
+    if lib is None:
+        try:
+            from pypardiso import PyPardisoSolver
+            lib = PyPardisoSolver().libmkl
+        except Exception:  # noqa: BLE001 - missing or broken MKL: fall back to SuperLU
+            _MKL = None
+            return None
     vp, i32 = ctypes.c_void_p, ctypes.POINTER(ctypes.c_int32)
     lib.pardiso.argtypes = [ctypes.POINTER(ctypes.c_int64), i32, i32, i32, i32, i32, vp, i32, i32, i32,
                             i32, i32, i32, vp, vp, i32]
@@ -126,6 +129,29 @@ def _mkl_pardiso():
     lib.pardisoinit.restype = None
     _MKL = lib
     return lib
+
+
+def _mkl_rt_of_wheel():
+    """``libmkl_rt`` of the ``mkl`` wheel (the library pypardiso loads), found in the wheel's
+    file list; None where there is no such wheel. pypardiso itself searches the whole
+    ``sys.prefix`` tree with a recursive glob, twice per process (once at its import), which
+    costs seconds; ``PYPARDISO_MKL_RT`` is honoured as pypardiso honours it."""
+    import importlib.metadata
+
+    path = os.environ.get("PYPARDISO_MKL_RT")
+    if path is None:
+        try:
+            files = importlib.metadata.distribution("mkl").files or []
+        except importlib.metadata.PackageNotFoundError:
+            return None
+        found = sorted((str(f.locate()) for f in files if f.name.startswith("libmkl_rt.so")), key=len)
+        if not found:
+            return None
+        path = found[0]
+    try:
+        return ctypes.CDLL(path)
+    except OSError:
+        return None
 
 
 _MKL = False

@@ -26,10 +26,11 @@ from __future__ import annotations
 import numpy as np
 
 from coaster_mj.fem import fatigue as fat
+from coaster_mj.fem.beam_model import BeamModel
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.fatigue import SNCurve, miner_damage, rainflow, stress_measure
 from coaster_mj.fem.history import read_histories
-from coaster_mj.fem.system import build_system
+from coaster_mj.fem.system import DynamicSystem, build_system
 
 BLOCK = 256
 
@@ -113,24 +114,31 @@ def range_hotspot(stress_shapes: np.ndarray, Y: np.ndarray, mask: np.ndarray | N
 
 
 def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, variant: str | None = None,
-                         dt: float = 0.25, fatigue_file=None, configs: list[int] | None = None) -> dict:
+                         dt: float = 0.25, fatigue_file=None, configs: list[int] | None = None,
+                         built: tuple[BeamModel, DynamicSystem] | None = None,
+                         factor: Factorization | None = None) -> dict:
     """Fatigue margins of a beam (e.g. a variant) on a ride's loads, quasi-statically.
 
     Per configuration: the node of the largest range on the ``dt`` history, its margins on that
     history and on the native one. Used for the calibrated beam beside the default's transient.
+    ``built`` (with ``factor``, of its system's K): the ``build_system`` of ``vehicle``,
+    ``mesh_size`` and ``variant`` the caller already has.
     """
-    model, system = build_system(vehicle, mesh_size, variant)
+    model, system = built if built is not None else build_system(vehicle, mesh_size, variant)
     curve = fat.load_sn_curve(fatigue_file)
     fdef = fat.fatigue_defaults(fatigue_file)
     measure = fdef.get("stress_measure", "signed_von_mises")
     rpy = float(fdef.get("rides_per_year", 0.0))
-    stress = system.stress(Factorization(system.K).solve(np.asarray(system.loads, float)))
+    factor = factor if built is not None and factor is not None else Factorization(system.K)
+    stress = system.stress(factor.solve(np.asarray(system.loads, float)))
     S = stress.reshape(-1, 6, stress.shape[1])
     out = {}
-    for h in read_histories(run_dir, dt, vehicle, configs=configs):
+    histories = read_histories(run_dir, dt, vehicle, configs=configs)
+    natives = {h.config: h for h in read_histories(run_dir, "native", vehicle, configs=configs)}
+    for h in histories:
         Y = np.asarray(h.q, float).T
         node, rng, peak = range_hotspot(stress, Y, system.stress_mask, measure)
-        nat = read_histories(run_dir, "native", vehicle, configs=[h.config])[0]
+        nat = natives[h.config]
         res = {"range_hotspot_node": node, "range_hotspot_point_m": system.points[node].tolist(),
                "peak_stress_node": peak, "dt_s": h.dt, "native_dt_s": nat.dt,
                "range_hotspot": assess_history((S[node] @ Y).T, curve, rpy, measure),

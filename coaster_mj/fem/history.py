@@ -84,6 +84,8 @@ def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | P
     veh = load_vehicle(vpath)
     out = []
     for path in find_timeseries([run_dir]):
+        if configs and _schema_config(path) not in (*configs, None):
+            continue                    # another configuration: its table is not read
         ride = read_ride(path)
         if configs and ride.config not in configs:
             continue
@@ -103,6 +105,16 @@ def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | P
     if not out:
         raise CoasterError(f"{run_dir}: no configuration {configs} in the ride results")
     return sorted(out, key=lambda h: h.config)
+
+
+def _schema_config(path: Path) -> int | None:
+    """The configuration a timeseries file's schema metadata names (None where it names none
+    or the file cannot be read: :func:`read_ride` then reads it and reports what is wrong)."""
+    try:
+        v = (pq.read_schema(path).metadata or {}).get(b"config")
+        return None if v is None else int(v.decode())
+    except Exception:  # noqa: BLE001 - any unreadable schema is read_ride's to report
+        return None
 
 
 def _rear_ty(path: Path) -> np.ndarray:

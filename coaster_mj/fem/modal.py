@@ -93,10 +93,14 @@ class ModalResult:
 
 
 def modal_analysis(system: DynamicSystem, n_modes: int = 13, f_max_hz: float | None = None,
-                   shift_hz: float = 0.0) -> ModalResult:
-    """Modes of the constrained beam: the first ``n_modes``, or all below ``f_max_hz``."""
-    factor = None
-    if system.n > DENSE_LIMIT:
+                   shift_hz: float = 0.0, factor: Factorization | None = None) -> ModalResult:
+    """Modes of the constrained beam: the first ``n_modes``, or all below ``f_max_hz``.
+
+    ``factor``: a factorisation of ``system.K`` the caller already has (used when
+    ``shift_hz`` is 0), so that one beam is factorised once for its static and modal analyses."""
+    if shift_hz != 0.0 or system.n <= DENSE_LIMIT:
+        factor = None
+    if system.n > DENSE_LIMIT and factor is None:
         sigma = -(2 * np.pi * shift_hz) ** 2
         factor = Factorization(system.K - sigma * system.M if sigma else system.K)
     k = n_modes

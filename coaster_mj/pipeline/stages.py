@@ -143,17 +143,23 @@ def run_calibrated(ctx: Context) -> None:
     run_static_fe = _require("calibrated", "coaster_mj.fem.drivers.static", "run_static")
     run_modal_fe = _require("calibrated", "coaster_mj.fem.drivers.modal", "run_modal")
     quasi_static_fatigue = _require("calibrated", "coaster_mj.fem.fatigue_margin", "quasi_static_fatigue")
+    build_system = _require("calibrated", "coaster_mj.fem.system", "build_system")
+    factorization = _require("calibrated", "coaster_mj.fem.factor", "Factorization")
     lc = ctx.stage_dir("loadcases")
-    ctx.progress(0.0, "static")
+    # one assembly and one factorisation of the calibrated beam serve all three analyses
+    ctx.progress(0.0, "assembly")
+    model, system = build_system(ctx.vehicle, ctx.settings.mesh_size, CALIBRATED)
+    factor = factorization(system.K)
+    ctx.progress(0.2, "static")
     st = run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
-                       variant=CALIBRATED, out=ctx.work / "static")
+                       variant=CALIBRATED, out=ctx.work / "static", model=model, factorization=factor)
     ctx.progress(0.4, "modal")
     md = run_modal_fe(ctx.work / "modal", ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size,
-                      CALIBRATED, vtu=False)
+                      CALIBRATED, vtu=False, system=system, factor=factor)
     ctx.progress(0.6, "fatigue")
     fat = quasi_static_fatigue(ctx.stage_dir("ride"), ctx.vehicle, ctx.settings.mesh_size, CALIBRATED,
                                ctx.settings.sample_dt, fatigue_file=ctx.input("fatigue"),
-                               configs=list(ctx.settings.configs))
+                               configs=list(ctx.settings.configs), built=(model, system), factor=factor)
     sets = st.get("sets", {})
     write_summary(ctx.work, {
         "variant": CALIBRATED, "beam_mass_kg": st.get("beam_mass_kg"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.modal import ModalResult, modal_analysis
 from coaster_mj.fem.modal_io import save_modes, write_modes
 from coaster_mj.fem.system import DEFAULT_VEHICLE, DynamicSystem, build_system
@@ -28,13 +29,19 @@ def modal_summary(system: DynamicSystem, modal: ModalResult, wall: float) -> dic
 
 
 def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float | None = None,
-              mesh_size: float | None = None, variant: str | None = None, vtu: bool = True) -> dict:
-    """``coaster-mj fem modal``: modes of the beam with the static pilot constraints (§3.6.1)."""
+              mesh_size: float | None = None, variant: str | None = None, vtu: bool = True,
+              system: DynamicSystem | None = None, factor: Factorization | None = None) -> dict:
+    """``coaster-mj fem modal``: modes of the beam with the static pilot constraints (§3.6.1).
+
+    ``system`` (with ``factor``, a factorisation of its K): the beam of ``vehicle``, ``mesh_size``
+    and ``variant`` already built by the caller (the calibrated stage shares one build and one
+    factorisation between its static, modal and fatigue analyses)."""
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
     claim_output_dir(out, "fem modal", [vpath])   # before any work
-    _, system = build_system(vpath, mesh_size, variant)
+    if system is None:
+        _, system = build_system(vpath, mesh_size, variant)
     t0 = time.perf_counter()
-    modal = modal_analysis(system, n_modes, f_max_hz)
+    modal = modal_analysis(system, n_modes, f_max_hz, factor=factor)
     wall = time.perf_counter() - t0
     summary = modal_summary(system, modal, wall)
     summary.update(build_s=system.meta["build_s"], mesh_size_m=system.meta["mesh_size_m"])

@@ -16,6 +16,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam_model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
+from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.reactions import TABLE_3_2, THESIS_NAMES, applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
 from coaster_mj.fem.stress import von_mises
@@ -28,11 +29,14 @@ COMP = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 
 def run_static(loadcase_files: list[str | Path], model_file: str | Path = "models/spinning_car.toml",
                mesh_size: float | None = None, variant: str | None = None, solver: str = "auto",
-               vtu: bool | str = False, out: str | Path | None = None) -> dict:
+               vtu: bool | str = False, out: str | Path | None = None, model: BeamModel | None = None,
+               factorization: Factorization | None = None) -> dict:
     """Solve every loadcase of the files; write ``out`` (summary.json, CSVs, VTU) if given.
 
     ``vtu``: False; True or "all" (a VTU per loadcase); "governing" (per set the loadcases of
     the largest sigma_vm and the largest displacement, recovered from the kept reduced solution).
+    ``model`` (with ``factorization``, of its ``Kff``): the beam of ``model_file``, ``mesh_size``
+    and ``variant`` already built by the caller, so it is not assembled and factorised again.
     """
     if vtu not in (False, True, "all", "governing"):
         raise CoasterError(f"vtu: '{vtu}' is not one of False, True, 'all', 'governing'")
@@ -42,9 +46,10 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
         claim_output_dir(out, "fem static", [*loadcase_files, model_file])
     t_start = time.perf_counter()
     sets = [read_loadcases(f) for f in loadcase_files]
-    model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
+    if model is None:
+        model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
     L = np.hstack([loads_matrix(s.columns) for s in sets])
-    res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"))
+    res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"), factorization=factorization)
     summary = summarize(model, sets, res)
     summary["wall_s"] = time.perf_counter() - t_start
     if out is not None:
