@@ -23,6 +23,7 @@ import functools
 import hashlib
 import inspect
 import json
+import os
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -198,6 +199,33 @@ def _module_deps(path: str, mtime_ns: int, module: str, root: str) -> frozenset[
     return frozenset(_names_in(tree, module, Path(path).name == "__init__.py", Path(root)))
 
 
+def _source(f: Callable) -> str | None:
+    """``inspect.getsource(f)`` (None where there is none), read once per version of its file:
+    every stage's key asks for its adapter's source three times."""
+    try:
+        path = inspect.getsourcefile(f)
+        stamp = os.stat(path).st_mtime_ns if path else None
+    except (OSError, TypeError):
+        return None
+    return _source_at(f, path, stamp)
+
+
+@functools.lru_cache(maxsize=256)
+def _source_at(f: Callable, path: str | None, stamp: int | None) -> str | None:
+    try:
+        return inspect.getsource(f)
+    except (OSError, TypeError):
+        return None
+
+
+@functools.lru_cache(maxsize=256)
+def _tree_of(src: str) -> ast.AST | None:
+    try:
+        return ast.parse(src.lstrip())
+    except SyntaxError:
+        return None
+
+
 def _adapter_functions(fn: Callable) -> list[Callable]:
     """``fn`` and the helper functions of its own module that it calls (``_track_inputs``, ...)."""
     out, todo = [], [fn]
@@ -206,9 +234,9 @@ def _adapter_functions(fn: Callable) -> list[Callable]:
         if f in out:
             continue
         out.append(f)
-        try:
-            tree = ast.parse(inspect.getsource(f).lstrip())
-        except (OSError, TypeError, SyntaxError):
+        src = _source(f)
+        tree = _tree_of(src) if src is not None else None
+        if tree is None:
             continue
         for node in ast.walk(tree):
             if isinstance(node, ast.Name):
@@ -222,10 +250,8 @@ def adapter_sources(fn: Callable) -> list[str]:
     """The source text of a stage's adapter and of the helpers it calls."""
     srcs = []
     for f in _adapter_functions(fn):
-        try:
-            srcs.append(inspect.getsource(f))
-        except (OSError, TypeError):
-            srcs.append(getattr(f, "__qualname__", repr(f)))
+        src = _source(f)
+        srcs.append(src if src is not None else getattr(f, "__qualname__", repr(f)))
     return srcs
 
 
@@ -239,9 +265,9 @@ def code_modules(run: Callable, extra: tuple[str, ...] = (), root: Path = PACKAG
         mod = f.__module__ or ""
         if _MODULE_NAME.match(mod):
             start.add(mod)
-        try:
-            tree = ast.parse(inspect.getsource(f).lstrip())
-        except (OSError, TypeError, SyntaxError):
+        src = _source(f)
+        tree = _tree_of(src) if src is not None else None
+        if tree is None:
             continue
         start |= _names_in(tree, mod, False, root)
         for node in ast.walk(tree):

@@ -58,13 +58,19 @@ class HashCache:
         self.imports: dict[str, list[str]] = imports if isinstance(imports, dict) else {}
         self._n_imports = len(self.imports)
         self.dirty = False
+        self._resolved: dict[str, str] = {}
 
     @staticmethod
     def _stamp(st: os.stat_result) -> list[int]:
         return [st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns]
 
     def file(self, p: Path) -> str:
-        return self._file(str(p.resolve()))
+        # the resolved name once per path and run: every stage's key hashes the same sources
+        name = str(p)
+        real = self._resolved.get(name)
+        if real is None:
+            real = self._resolved[name] = str(p.resolve())
+        return self._file(real)
 
     def _file(self, key: str) -> str:
         """``key``: the file's absolute, resolved path."""
