@@ -129,7 +129,8 @@ def participation(system: DynamicSystem, phi: np.ndarray) -> np.ndarray | None:
 
 # --------------------------------------------------------------------------- mode labels
 def _section_rigid_fit(p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares rigid motion u ~ t + theta x (p - c) of one slice: (t, theta)."""
+    """Least-squares rigid motion u ~ t + theta x (p - c) of one slice: (t, theta), each (3, m)
+    for the m fields u (n, 3, m) (one least-squares matrix, every field a right-hand side)."""
     c = p.mean(axis=0)
     r = p - c
     n = r.shape[0]
@@ -139,22 +140,25 @@ def _section_rigid_fit(p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.nda
     A[0::3, 4], A[0::3, 5] = r[:, 2], -r[:, 1]
     A[1::3, 3], A[1::3, 5] = -r[:, 2], r[:, 0]
     A[2::3, 3], A[2::3, 4] = r[:, 1], -r[:, 0]
-    x, *_ = np.linalg.lstsq(A, u.reshape(-1), rcond=None)
+    x, *_ = np.linalg.lstsq(A, u.reshape(3 * n, -1), rcond=None)
     return x[:3], x[3:]
 
 
 def classify_shape(points: np.ndarray, u: np.ndarray, n_slices: int = 24) -> np.ndarray:
-    """Shares (axial, lateral, vertical, torsion, local) of a nodal displacement field (N, 3).
+    """Shares (axial, lateral, vertical, torsion, local) of a nodal displacement field (N, 3),
+    or (m, 5) of m fields (N, 3, m).
 
     The beam (x longitudinal, y lateral, z vertical) is cut into slices along x; in each slice
     a rigid cross-section motion is fitted. Axial: the mean u_x; lateral bending: u_y and the
     rotation about z; vertical bending: u_z and the rotation about y; torsion: the rotation
     about x; local: what the rigid sections do not explain (wall or plate modes).
     """
+    single = u.ndim == 2
+    u = u[:, :, None] if single else u
     x = points[:, 0]
     edges = np.linspace(x.min(), x.max(), n_slices + 1)
     idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, n_slices - 1)
-    share = np.zeros(5)
+    share = np.zeros((5, u.shape[2]))
     for s in range(n_slices):
         sel = idx == s
         if sel.sum() < 4:
@@ -167,10 +171,11 @@ def classify_shape(points: np.ndarray, u: np.ndarray, n_slices: int = 24) -> np.
         share[1] += n * t[1] ** 2 + th[2] ** 2 * np.sum(r[:, 1] ** 2)
         share[2] += n * t[2] ** 2 + th[1] ** 2 * np.sum(r[:, 2] ** 2)
         share[3] += th[0] ** 2 * np.sum(r[:, 1] ** 2 + r[:, 2] ** 2)
-        fit = t + np.cross(th, r)
-        share[4] += np.sum((us - fit) ** 2)
-    total = share.sum()
-    return share / total if total > 0 else share
+        fit = t[None, :, :] + np.cross(th.T[None, :, :], r[:, None, :]).transpose(0, 2, 1)
+        share[4] += np.sum((us - fit) ** 2, axis=(0, 1))
+    total = share.sum(axis=0)
+    out = np.where(total > 0, share / np.where(total > 0, total, 1.0), share).T
+    return out[0] if single else out
 
 
 def label_modes(system: DynamicSystem, phi: np.ndarray) -> tuple[list[str], np.ndarray]:
@@ -178,6 +183,6 @@ def label_modes(system: DynamicSystem, phi: np.ndarray) -> tuple[list[str], np.n
     if system.points is None or system.disp_matrix is None:
         return ["unlabelled"] * phi.shape[1], np.zeros((phi.shape[1], 5))
     d = system.disp(phi)
-    fr = np.array([classify_shape(system.points, d[:, k].reshape(-1, 3)) for k in range(phi.shape[1])])
+    fr = classify_shape(system.points, d.reshape(-1, 3, phi.shape[1]))    # every mode in one pass
     labels = [LABELS[4] if f[4] > 0.5 else LABELS[int(np.argmax(f[:4]))] for f in fr]
     return labels, fr

@@ -81,6 +81,7 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
         timings["modal_s"] = time.perf_counter() - t0
     factor = modal.factor if modal is not None else None
     space = None
+    shapes = None
     results: dict = {}
     with atomic_output_dir(out, "fem transient", inputs) as tmp:
         tables = []
@@ -93,8 +94,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                 t0 = time.perf_counter()
                 factor = Factorization(system.K)
                 timings["factor_s"] = time.perf_counter() - t0
-            shapes = RecoveryShapes(system, modal, B_aug, factor, R=None if space is None else space.R) \
-                if modal is not None else None
+            # the load basis B~ is the system's, not the history's: one set of static and modal
+            # stress shapes serves every configuration (each history's hot spot is cached by it)
+            if shapes is None and modal is not None:
+                shapes = RecoveryShapes(system, modal, B_aug, factor, R=None if space is None else space.R)
             runs = {}
             hotspot = shapes.hotspot(q_aug) if shapes is not None else None
             if "full" in methods:
@@ -142,8 +145,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                 res["worst_field"] = write_worst_field(cdir, system, ref, h.config)
             results[str(h.config)] = res
         # the replay's beam frames, each one dense product of this basis (fem.stress_field)
-        write_stress_basis(tmp / STRESS_BASIS_FILE,
-                           stress_basis(model, system, factor=factor or Factorization(system.K)))
+        # its load columns are the stresses of K^-1 B the recovery shapes hold (K^-1 f0 is solved there)
+        write_stress_basis(tmp / STRESS_BASIS_FILE, stress_basis(
+            model, system, None if shapes is None else shapes.stress_R[:, :system.loads.shape[1]],
+            factor=factor or Factorization(system.K)))
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))
         wall = time.perf_counter() - t_all
