@@ -28,7 +28,7 @@ import numpy as np
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.modal import ModalResult
-from coaster_mj.fem.recording import TransientResult, record_reduced
+from coaster_mj.fem.recording import ReducedField, TransientResult, record_reduced
 from coaster_mj.fem.system import DynamicSystem
 from coaster_mj.fem.transient import (
     Damping,
@@ -132,12 +132,10 @@ def mode_superposition(system: DynamicSystem, modal: ModalResult, t: np.ndarray,
     if variant == "msup-ma":
         # u = Phi eta + (R - Phi W^-2 Phi^T B~) q~ = R q~ + Phi (eta - W^-2 Phi^T B~ q~): the static
         # solution plus the modal dynamic deviation (same field, tighter bounds for the maxima)
-        stress_u = np.column_stack([shapes.stress_R, shapes.stress_phi[:, :n_modes]])
-        disp_u = np.column_stack([shapes.disp_R, shapes.disp_phi[:, :n_modes]])
         Y = np.vstack([q_aug.T, (X - P / omega ** 2).T])
     else:
-        stress_u, disp_u, Y = shapes.stress_phi[:, :n_modes], shapes.disp_phi[:, :n_modes], X.T
-    rec = record_reduced(system, stress_u, disp_u, Y, t, hs, recorder_path, meta)
+        Y = X.T
+    rec = record_reduced(system, None, None, Y, t, hs, recorder_path, meta, fields=shapes.fields(variant, n_modes))
     wall = time.perf_counter() - t_start
     res = TransientResult(variant, n_modes, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
                           rec.tensor, wall, {"integrator": integrator, "integrate_s": t_integrate,
@@ -186,6 +184,19 @@ class RecoveryShapes:
     @property
     def disp_phi(self) -> np.ndarray:
         return self._get("dP", lambda: self.system.disp(self.modal.shapes))
+
+    def fields(self, variant: str, n_modes: int) -> tuple[ReducedField, ReducedField]:
+        """The stress and displacement fields of ``variant`` with ``n_modes`` modes: columns
+        [R, Phi_k] (mode acceleration) or Phi_k (MSUP) of one field of [R, Phi] mapped once."""
+        def wide():
+            fs = ReducedField(np.column_stack([self.stress_R, self.stress_phi]), 6, von_mises=True,
+                              mask=self.system.stress_mask)
+            return fs, ReducedField(np.column_stack([self.disp_R, self.disp_phi]), 3, von_mises=False)
+
+        fs, fd = self._get("fields", wide)
+        nr = self.B_aug.shape[1]
+        cols = (np.r_[0:nr, nr:nr + n_modes] if variant == "msup-ma" else slice(nr, nr + n_modes))
+        return fs.columns(cols), fd.columns(cols)
 
     def hotspot(self, q_aug: np.ndarray) -> int:
         key = ("hs", hashlib.sha1(np.ascontiguousarray(q_aug)).hexdigest())     # one per history

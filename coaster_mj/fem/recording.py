@@ -24,6 +24,7 @@ from coaster_mj.fem.vtk_io import write_pvd, write_vtu
 from coaster_mj.io import ParquetStream, on_time_grid
 
 REDUCED_BLOCK = 32  # steps per bound of the reduced-field maxima (ReducedField)
+MID_GROUP = 16      # blocks whose middle steps are evaluated in one product (bounded memory: 16 columns)
 
 
 # --------------------------------------------------------------------------- reduced fields
@@ -45,6 +46,8 @@ class ReducedField:
     those few are evaluated at every step of the block.
     """
 
+    _cols = slice(None)     # the columns of ``raw`` this field spans (``columns``)
+
     def __init__(self, shapes: np.ndarray, ncomp: int, von_mises: bool, mask: np.ndarray | None = None):
         n_rows, r = shapes.shape
         self.ncomp = ncomp
@@ -54,6 +57,18 @@ class ReducedField:
         self.keep = keep                                            # nodes that may hold a maximum
         self.norm2d = np.ascontiguousarray(norm[keep].reshape(keep.size * ncomp, r))
         self.col_bound = np.sqrt(np.einsum("ncr,ncr->nr", norm[keep], norm[keep]))
+
+    def columns(self, cols) -> ReducedField:
+        """The field of the shapes ``cols`` (a slice or index array) of this one: every array
+        here is column-wise (``vm_space`` is linear per shape), so the slice is exactly the
+        field those shapes alone would give, without mapping them again (MSUP: each mode count
+        is a column slice of the shapes of the largest)."""
+        out = ReducedField.__new__(ReducedField)
+        out.ncomp, out.keep = self.ncomp, self.keep
+        out.raw, out._cols = self.raw, cols      # the raw shapes are read at one node only (at)
+        out.norm2d = np.ascontiguousarray(self.norm2d[:, cols])
+        out.col_bound = self.col_bound[:, cols]
+        return out
 
     def _exact(self, local: np.ndarray, Y: np.ndarray) -> np.ndarray:
         """Values (n, L) at the kept nodes ``local`` (indices into keep)."""
@@ -73,10 +88,17 @@ class ReducedField:
         G = np.einsum("ncr,ndr->ncd", A, A)                        # (n, c, c)
         self.spec = np.sqrt(np.clip(np.linalg.eigvalsh(G)[:, -1], 0.0, None))   # |A_n diag(s)|_2
 
-    def block_max(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def mid_values(self, Y: np.ndarray) -> np.ndarray:
+        """Values (n, k) at every kept node for the k steps Y (r, k): the middle steps of
+        several blocks in one product, so the shapes are read once for all of them."""
+        return self._exact(np.arange(self.keep.size), Y)
+
+    def block_max(self, Y: np.ndarray, v_mid: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Per-step maximum and its node over the steps Y (r, L); ``v_mid``: the values at the
+        block's middle step L // 2 where the caller has them (:meth:`mid_values`)."""
         mid = Y.shape[1] // 2
-        all_nodes = np.arange(self.keep.size)
-        v_mid = self._exact(all_nodes, Y[:, mid:mid + 1])[:, 0]
+        if v_mid is None:
+            v_mid = self.mid_values(Y[:, mid:mid + 1])[:, 0]
         dY = Y - Y[:, mid:mid + 1]
         delta = self.col_bound @ np.abs(dY).max(axis=1)            # triangle inequality
         if getattr(self, "spec", None) is not None:                # |A dy| <= |A D|_2 |D^-1 dy|
@@ -89,7 +111,7 @@ class ReducedField:
 
     def at(self, node: int, Y: np.ndarray) -> np.ndarray:
         """The raw field vector at one node for each step: (L, ncomp)."""
-        return (self.raw[node] @ Y).T
+        return (np.ascontiguousarray(self.raw[node][:, self._cols]) @ Y).T
 
 
 
@@ -189,20 +211,32 @@ def reduce_full(system: DynamicSystem, rec: StepRecorder, idx: np.ndarray, t: np
 
 
 
-def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray, disp_shapes: np.ndarray,
-                   Y: np.ndarray, t: np.ndarray, hotspot: int, path=None, meta=None) -> StepRecorder:
-    """Per-step maxima of the fields stress_shapes @ Y and disp_shapes @ Y, streamed."""
-    fs = ReducedField(stress_shapes, 6, von_mises=True, mask=system.stress_mask)
-    fd = ReducedField(disp_shapes, 3, von_mises=False)
+def record_reduced(system: DynamicSystem, stress_shapes: np.ndarray | None, disp_shapes: np.ndarray | None,
+                   Y: np.ndarray, t: np.ndarray, hotspot: int, path=None, meta=None,
+                   fields: tuple[ReducedField, ReducedField] | None = None) -> StepRecorder:
+    """Per-step maxima of the fields stress_shapes @ Y and disp_shapes @ Y, streamed.
+
+    ``fields``: the stress and displacement :class:`ReducedField` of those shapes where the
+    caller has them (e.g. :meth:`ReducedField.columns` of a wider set); the shapes are then unused."""
+    if fields is not None:
+        fs, fd = fields
+    else:
+        fs = ReducedField(stress_shapes, 6, von_mises=True, mask=system.stress_mask)
+        fd = ReducedField(disp_shapes, 3, von_mises=False)
     fs.set_scale(Y)
     fd.set_scale(Y)
     rec = StepRecorder(t.size, hotspot, path, meta)
-    for s in range(0, t.size, REDUCED_BLOCK):
-        idx = np.arange(s, min(s + REDUCED_BLOCK, t.size))
-        Yb = Y[:, idx]
-        vm, vm_node = fs.block_max(Yb)
-        dmax, dnode = fd.block_max(Yb)
-        rec.add(idx, t[idx], vm, vm_node, dmax, dnode, fs.at(hotspot, Yb))
+    starts = np.arange(0, t.size, REDUCED_BLOCK)
+    mids = starts + (np.minimum(starts + REDUCED_BLOCK, t.size) - starts) // 2
+    for g in range(0, starts.size, MID_GROUP):
+        # the middle steps of MID_GROUP blocks in one pass over the shapes (memory bound)
+        vs_mid, vd_mid = fs.mid_values(Y[:, mids[g:g + MID_GROUP]]), fd.mid_values(Y[:, mids[g:g + MID_GROUP]])
+        for j, s in enumerate(starts[g:g + MID_GROUP]):
+            idx = np.arange(s, min(s + REDUCED_BLOCK, t.size))
+            Yb = Y[:, idx]
+            vm, vm_node = fs.block_max(Yb, vs_mid[:, j])
+            dmax, dnode = fd.block_max(Yb, vd_mid[:, j])
+            rec.add(idx, t[idx], vm, vm_node, dmax, dnode, fs.at(hotspot, Yb))
     rec.close()
     return rec
 
