@@ -15,8 +15,16 @@ from typing import Any
 
 from coaster_mj.accel.summary import AccelSummary
 from coaster_mj.contract import Record, Summary
+from coaster_mj.fem.summary import (
+    CalibratedSummary,
+    FatigueSummary,
+    ModalSummary,
+    StaticSummary,
+    TransientSummary,
+)
 from coaster_mj.io import STAGE_RECORD as RECORD
 from coaster_mj.io import read_summary, shipped_dir
+from coaster_mj.loads.summary import LoadcasesSummary
 from coaster_mj.report import html, markdown, sections, sweep_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER, report_order, stage_names
@@ -112,8 +120,10 @@ def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> 
 
 
 #: the typed summary.json of each stage whose sections read it by field
-SUMMARY_TYPES: dict[str, type[Summary]] = {"track": TrackSummary, "model": ModelSummary, "ride": RideSummary,
-                                           "accel": AccelSummary, "sweep": SweepStageSummary}
+SUMMARY_TYPES: dict[str, type[Summary]] = {
+    "track": TrackSummary, "model": ModelSummary, "ride": RideSummary, "accel": AccelSummary,
+    "sweep": SweepStageSummary, "loadcases": LoadcasesSummary, "static": StaticSummary, "modal": ModalSummary,
+    "transient": TransientSummary, "fatigue": FatigueSummary, "calibrated": CalibratedSummary}
 
 
 def stage_summary(out: Path, stage: str) -> Summary | dict[str, Any] | None:

@@ -310,8 +310,8 @@ def loadcase_table(out: Path, rel: str, caption: str) -> Table | None:
     return Table(f"{caption} ({len(rows)} loadcases, frame: {meta.get('frame', '?')})", head, body, [rel])
 
 
-def loadcases_section(out: Path, summary: dict[str, Any]) -> list[Block]:
-    lc = LoadcasesSummary.read(out / "loadcases")
+def loadcases_section(out: Path, summary: LoadcasesSummary) -> list[Block]:
+    lc = summary
     head = ["n_samples", "n_conventional", "n_optimized", "sample_dt"]
     blocks: list[Block] = [Table("Loadcase sets", ["key", "value"],
                                  [[k, fmt(getattr(lc, k))] for k in head] +
@@ -348,10 +348,10 @@ def _reaction_reference(k: str) -> str:
     return f"{ref['name']}: {t[2]:.2f} % (max {t[3]:.2f} %)" if t else ref["name"]
 
 
-def static_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def static_section(out: Path, summary: StaticSummary) -> list[Block]:
     """Table 3.3 (min/average/max of σ_max and d_max per set), eq. 3.4 and the reaction check
     of Table 3.2, each beside the thesis."""
-    st = StaticSummary.read(out / "static")
+    st = summary
     conv, opt = st.sets.get("conventional"), st.sets.get("optimized")
     ref = [thesis("static", k) for k in ("sigma_conventional_mpa", "sigma_optimized_mpa", "disp_conventional_mm",
                                          "disp_optimized_mm")]
@@ -410,7 +410,7 @@ def step_streams(stage_dir: Path) -> list[Path]:
     return found
 
 
-def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def transient_section(out: Path, summary: TransientSummary) -> list[Block]:
     """Fig. 3.6 (σ_max and d_max against time per configuration) and Tables 3.5-3.6."""
     streams = [p for p in step_streams(out / "transient") if p.stem == "steps_full"] \
         or step_streams(out / "transient")
@@ -445,10 +445,10 @@ def transient_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     return blocks
 
 
-def msup_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def msup_section(out: Path, summary: TransientSummary) -> list[Block]:
     """Tables 3.7-3.8 / O.1-O.2: deviation of mode superposition (and mode acceleration) from
     the full transient per mode count."""
-    tr = TransientSummary.read(out / "transient")
+    tr = summary
     blocks: list[Block] = []
     for c, cfg in tr.configurations.items():
         if not cfg.deviations:
@@ -467,9 +467,9 @@ def msup_section(out: Path, summary: dict[str, Any]) -> list[Block]:
     return blocks
 
 
-def modal_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def modal_section(out: Path, summary: ModalSummary) -> list[Block]:
     """Modal table (§3.6.1): frequency and automatic label per mode."""
-    md = ModalSummary.read(out / "modal")
+    md = summary
     f, labels = md.frequencies_hz, md.labels
     ref = thesis("modal", "labels")
     rows = [[str(k), fmt(fk), lab, ref.get(str(k), "—")]
@@ -533,9 +533,9 @@ def matplotlib_colors(x: np.ndarray) -> np.ndarray:
     return matplotlib.colormaps["viridis"](np.clip(x, 0.0, 1.0))
 
 
-def fatigue_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def fatigue_section(out: Path, summary: FatigueSummary) -> list[Block]:
     """Rainflow + Palmgren-Miner damage of the hot-spot stress history per configuration."""
-    fa = FatigueSummary.read(out / "fatigue")
+    fa = summary
     keys = ["n_cycles", "max_range_pa", "damage_per_cycle", "damage_per_year", "cycles_to_failure",
             "years_to_failure", "hotspot_node"]
     rows = [[c] + [fmt(r.get(k)) for k in keys] for c, r in fa.configurations.items()]
@@ -588,9 +588,9 @@ def fatigue_margin_table(fatigue: FatigueSummary) -> Table | None:
                  ["config", "hot spot, history"] + MARGIN_KEYS, rows, ["fatigue/summary.json"])
 
 
-def calibrated_section(out: Path, summary: dict[str, Any]) -> list[Block]:
+def calibrated_section(out: Path, summary: CalibratedSummary) -> list[Block]:
     """The default beam and the beam calibrated to the thesis (issue 14) side by side."""
-    cal = CalibratedSummary.read(out / "calibrated")
+    cal = summary
     st, md = StaticSummary.read_if(out / "static"), ModalSummary.read_if(out / "modal")
     fa = FatigueSummary.read_if(out / "fatigue")
     sets = {} if st is None else st.sets
