@@ -29,7 +29,7 @@ from numba import types as nb_types
 from coaster_mj.errors import CoasterError
 from coaster_mj.jit import copy_into, njit, struct_of
 from coaster_mj.sim import mjc
-from coaster_mj.sim.constraints import RailAnchors, place_car
+from coaster_mj.sim.constraints import RailAnchors, place_car, place_train
 from coaster_mj.sim.kinematics import LoadExtractor, StepLoads, accumulate_stage, wheel_normals
 from coaster_mj.sim.ride_kernels import ride_state
 from coaster_mj.vehicle.mjcf import build_model
@@ -62,7 +62,7 @@ def guard_error(code: int, sim) -> SimulationError:
     where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
     what = mjc.describe_fault(m, d, code, sim.index.follower_names)
     if mjc.fault_parts(code)[1] == mjc.FAULT_DRIFT:
-        viol = float(np.abs(d.efc_pos[:N_ROWS]).max())
+        viol = float(np.abs(d.efc_pos[:sim.n_rows]).max())
         return SimulationError(f"{where}: follower {viol * 1e3:.2f} mm off its rail (limit "
                                f"{sim.max_drift * 1e3:.1f} mm; {what})")
     return SimulationError(f"{where}: {what}")
@@ -86,15 +86,16 @@ class StepArrays(NamedTuple):
     v0: np.ndarray
     acc: np.ndarray             # (4, nv) stage accelerations
     vel: np.ndarray             # (4, nv) stage velocities
-    efcs: np.ndarray            # (4, 16) stage rail-row forces
+    efcs: np.ndarray            # (4, nefc) stage row forces: 16 rail rows per car, then the drawbars
     vsum: np.ndarray            # weighted mean velocity
-    sign: np.ndarray            # (8, 2) side of each row's anchor (RailAnchors.sign)
-    ff: np.ndarray              # (8, 2) the step's follower reactions (out)
+    sign: np.ndarray            # (8 per car, 2) side of each row's anchor (RailAnchors.sign)
+    ff: np.ndarray              # (8 per car, 2) the step's follower reactions (out)
     guard: np.ndarray           # mjc.guard_of
     warn: np.ndarray            # MuJoCo's warning counters (live view)
     warn0: np.ndarray           # their values at the placement
     qfrc_smooth: np.ndarray
     qacc_smooth: np.ndarray
+    fc: np.ndarray              # (N - 1,) the step's drawbar row forces (out; trains)
 
 
 class StepContext:
@@ -191,13 +192,20 @@ class Simulation:
 
     def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,
                  spin: float = 0.0, spin_rate: float = 0.0, loads_every: int = 1, built=None,
-                 reanchor_every: int | None = None, timestep: float | None = None):
+                 reanchor_every: int | None = None, timestep: float | None = None, car_vehicles=None,
+                 pitch: float = 0.0):
         if track.gauge != vehicle.gauge and abs(track.gauge - vehicle.gauge) > 1e-9:
             raise CoasterError(f"{vehicle.source}: track_interface.gauge = {vehicle.gauge} m does not match "
                                f"the track gauge {track.gauge} m ({track.source})")
         self.vehicle, self.track, self.config = vehicle, track, config
         self.built = built or build_model(vehicle, track, config, visual=False)
         self.model = self.built.model
+        # cars of a train (vehicle.mjcf.build_train_model): their indices and vehicles; one car: itself
+        self.cars = self.built.cars
+        self.car_vehicles = list(car_vehicles) if car_vehicles is not None else [vehicle]
+        self.pitch = float(pitch)
+        nc = len(self.built.coupling_eq)
+        self.n_rows = N_ROWS * len(self.cars) + nc       # rail rows, car after car, then the drawbars
         if timestep is not None:
             # MuJoCo keeps the rail rows' solref time constant >= 2 dt by itself (refsafe):
             # SPEC §11's (2 dt, 1) then holds at any step.
@@ -209,8 +217,11 @@ class Simulation:
         self.max_drift = vehicle.constraints.max_drift
         self.reanchor_every = int(reanchor_every or vehicle.constraints.reanchor_every)
         self.anchors = RailAnchors(self.model, self.index, track, vehicle.constraints.anchor_distance)
-        self.extractor = LoadExtractor(self.model, self.index, vehicle)
-        self.extractor.bind(self.data)
+        self.extractors = [LoadExtractor(self.model, ix, cv, row0=N_ROWS * c)
+                           for c, (ix, cv) in enumerate(zip(self.cars, self.car_vehicles, strict=True))]
+        for ext in self.extractors:
+            ext.bind(self.data)
+        self.extractor = self.extractors[0]
         self._m_addr, self._d_addr = self.model._address, self.data._address
         self.callbacks = []
         self._b_beam = self.index.body["beam"]
@@ -219,7 +230,7 @@ class Simulation:
         nv, nq = self.model.nv, self.model.nq
         self._acc = np.zeros((4, nv))
         self._vel = np.zeros((4, nv))
-        self._efc = np.zeros((4, 16))
+        self._efc = np.zeros((4, self.n_rows))
         d = self.data
         # Cached views into mjData (valid for its lifetime): no per-step attribute wrapping.
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
@@ -228,7 +239,8 @@ class Simulation:
         self._q0 = np.zeros(nq)
         self._v0 = np.zeros(nv)
         self._vsum = np.zeros(nv)
-        self.follower_forces = np.zeros((8, 2))
+        self.follower_forces = np.zeros((len(self.index.follower_site), 2))
+        self.coupling_forces = np.zeros(nc)     # drawbar row force f: on car k's rear point f u, u from car k+1's front
         self.last: StepLoads | None = None
         self._force_loads = False
         self._applied = False
@@ -241,7 +253,7 @@ class Simulation:
                                  self._d_addr, self.dt, self._qpos, self._qvel, self._qacc, self._q0, self._v0,
                                  self._acc, self._vel, self._efc, self._vsum, self.anchors.sign,
                                  self.follower_forces, self._guard, self._warn, self.warn0, self._qfrc_smooth,
-                                 self._qacc_smooth)
+                                 self._qacc_smooth, self.coupling_forces)
         self._structs = None      # (kernel, loads) as numba structs for step(): made on its first call
         self.compiled_callback = None     # (address, params) of Simulation.add_compiled_callback
         self._beam_com_x = float(vehicle.bodies["beam"].com[0])
@@ -251,12 +263,18 @@ class Simulation:
     # ---------------------------------------------------------------------------------------
     def place(self, s0: float, v0: float, spin: float = 0.0, spin_rate: float = 0.0) -> None:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
-        place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
-        self.follower_forces[:] = -self.data.efc_force[:16].reshape(8, 2) * self.anchors.sign
+        if len(self.cars) == 1:
+            place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
+        else:
+            place_train(self.model, self.data, self.cars, self.anchors, self.track, s0, self.pitch, v0, spin,
+                        spin_rate)
+        nr = 2 * len(self.follower_forces)
+        self.follower_forces[:] = -self.data.efc_force[:nr].reshape(-1, 2) * self.anchors.sign
+        self.coupling_forces[:] = self.data.efc_force[nr:self.n_rows]
         self.warn0[:] = self.data.warning.number      # counters at the placement (the guards)
         # Where nefc and efc_force live in this mjData, and the 16 rail rows (the guards): in
         # place, since the ride loop holds the array.
-        self._guard[:] = mjc.guard_of(self.data, N_ROWS)
+        self._guard[:] = mjc.guard_of(self.data, self.n_rows)
         self._fresh = True
         self._since = 1
 
@@ -347,9 +365,12 @@ class Simulation:
         # in the arena over the step: the model has no contacts, limits or friction loss, so
         # every stage makes the same 16 rows (checked after every stage, mjc.stage_fault).
         if self._structs is None:     # fixed bundles: one object each for the dispatcher (jit.struct_of)
-            self._structs = (struct_of(self.kernel), struct_of(ext.args))
-        k, la = self._structs
-        fault = rk4_step(k, d.efc_force, want_loads, la, ext.out)
+            self._structs = (struct_of(self.kernel), tuple(struct_of(e.args) for e in self.extractors))
+        k, las = self._structs
+        if want_loads:
+            for e in self.extractors[1:]:
+                e.begin()
+        fault = rk4_step(k, d.efc_force, want_loads, las, tuple(e.out for e in self.extractors))
         if fault:
             raise guard_error(fault, self)
         d.time = t0 + self.dt
@@ -418,12 +439,13 @@ class Simulation:
 
 
 @njit
-def rk4_step(k, efc, loads, la, lo):
+def rk4_step(k, efc, loads, las, los):
     """Stages 2-4 of the classical RK4 step and its update, stage 1 being in mjData already.
 
     ``k``: the :class:`StepArrays` of the simulation (or its :func:`coaster_mj.jit.struct_of`); ``efc``: the view of ``efc_force`` the
-    step reads (its 16 rail rows); ``la``, ``lo``: the loads' :class:`~coaster_mj.sim.kinematics.LoadArrays`
-    and this step's :class:`~coaster_mj.sim.kinematics.LoadOut`.
+    step reads (16 rail rows per car, then a train's drawbar rows); ``las``, ``los``: per car the
+    loads' :class:`~coaster_mj.sim.kinematics.LoadArrays` and this step's
+    :class:`~coaster_mj.sim.kinematics.LoadOut` (tuples, one entry per car).
 
     Stage i starts from q0 (+) c_i dt vel[i-1], v0 + c_i dt acc[i-1] (c = 0, 1/2, 1/2, 1;
     positions through ``mj_integratePos``, quaternions included), as MuJoCo's own RK4; the
@@ -462,15 +484,20 @@ def rk4_step(k, efc, loads, la, lo):
         copy_into(efcs[i], efc)
         if loads:
             mjc.call_md(k.rne_post_constraint, m, d)
-            accumulate_stage(_W[i], i == 0, efc, la, lo)
+            for c in range(len(las)):
+                accumulate_stage(_W[i], i == 0, efc, las[c], los[c])
     for j in range(nv):
         vsum[j] = _W[0] * vel[0, j] + _W[1] * vel[1, j] + _W[2] * vel[2, j] + _W[3] * vel[3, j]
     copy_into(qpos, q0)
     mjc.call_mppd(k.integrate_pos, m, qpos.ctypes.data, vsum.ctypes.data, dt)
     for j in range(nv):
         qvel[j] = v0[j] + dt * (_W[0] * acc[0, j] + _W[1] * acc[1, j] + _W[2] * acc[2, j] + _W[3] * acc[3, j])
-    ff, sign = k.ff, k.sign
+    ff, sign, fc = k.ff, k.sign, k.fc
+    nf = 2 * ff.shape[0]
     for j in range(nr):
         f = _W[0] * efcs[0, j] + _W[1] * efcs[1, j] + _W[2] * efcs[2, j] + _W[3] * efcs[3, j]
-        ff[j // 2, j % 2] = -f * sign[j // 2, j % 2]
+        if j < nf:
+            ff[j // 2, j % 2] = -f * sign[j // 2, j % 2]
+        else:
+            fc[j - nf] = f
     return 0

@@ -62,17 +62,25 @@ GUIDE_CONTACT_N = 1.0   # N: a guide wheel counts as touching above this load (m
 class RideForces:
     """The per-step callback: friction, drag, control, work integrals and row recording."""
 
-    def __init__(self, sim, params: RideParams, options: RideOptions, controller, writer, s_start: float):
+    def __init__(self, sim, params: RideParams, options: RideOptions, controller, writer, s_start: float,
+                 car: int = 0):
         m, d = sim.model, sim.data
         self.sim, self.m, self.d, self.p, self.opt = sim, m, d, params, options
         self.ctl, self.writer = controller, writer
-        veh = sim.vehicle
+        # car ``car`` (0-based) of a train: its index, vehicle, loads and its followers' s (a view)
+        self.car = car
+        ix = self.index = sim.cars[car]
+        veh = self.vehicle = sim.car_vehicles[car]
+        self.extractor = sim.extractors[car]
+        self.row0 = 16 * car                         # its first rail row (engine.N_ROWS per car)
+        self.fs = sim.anchors.s[8 * car:8 * car + 8]
         self.ws = wheel_set()
-        self.csite = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"contact_{w}") for w in self.ws.names])
+        self.csite = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{ix.prefix}contact_{w}")
+                               for w in self.ws.names])
         if np.any(self.csite < 0):
             raise CoasterError(f"{veh.source}: the model lacks contact sites for some wheels")
         self.cbody = m.site_bodyid[self.csite].copy()
-        b_beam, b_gond = sim.index.body["beam"], sim.index.body["gondola"]
+        b_beam, b_gond = ix.body["beam"], ix.body["gondola"]
         # bodies the 26 forces act on: 24 wheel holders, the gondola (its drag), the beam (chassis drag)
         self.pbody_force = np.concatenate([self.cbody, [b_gond, b_beam]])
         hold, inv = np.unique(self.pbody_force, return_inverse=True)
@@ -93,7 +101,7 @@ class RideForces:
         self._beam_row = np.zeros(6)                 # beam_ext_F*, beam_w* of a row
         self.inv_vreg = 1.0 / params.friction.v_reg
         self.guide_contact = GUIDE_CONTACT_N
-        self.j_pivot = sim.extractor.names.index("pivot")
+        self.j_pivot = self.extractor.names.index("pivot")
         self.is_run = np.array([t == "running" for t in self.ws.types])
         # the other wheel of the same type on the same bogie (its pair), for the thesis-style mu
         self.pair = np.array([next(j for j, (t2, b2, i2) in enumerate(zip(self.ws.types, self.ws.bogie, self.ws.station,
@@ -101,8 +109,8 @@ class RideForces:
                                    if t2 == t and b2 == b and i2 != i)
                               for t, b, i in zip(self.ws.types, self.ws.bogie, self.ws.station, strict=True)])
         self.is_guide = np.array([t == "guide" for t in self.ws.types])
-        self.b_beam = sim.index.body["beam"]
-        self.b_gond = sim.index.body["gondola"]
+        self.b_beam = ix.body["beam"]
+        self.b_gond = ix.body["gondola"]
         self.root = int(m.body_rootid[self.b_beam])
         self.pbody = np.concatenate([self.cbody, [self.b_beam, self.b_beam]])  # the axis point moves with the beam
         self.P = np.zeros((len(self.pbody), 3))
@@ -112,12 +120,12 @@ class RideForces:
         self.N, self.mu, self.Frr, self.Fbr, self.c_rr, self.c_br = (np.zeros(nw) for _ in range(6))
         self.state = np.zeros(11)
         self.fstats = np.zeros(6)
-        self._dof_base = sim.index.joint_dof["base"]
-        self._q_pivot = sim.index.joint_qpos["pivot"]
+        self._dof_base = ix.joint_dof["base"]
+        self._q_pivot = ix.joint_qpos["pivot"]
         self._xfrc, self._qfrc = d.xfrc_applied, d.qfrc_applied
-        self.site_pivot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")
+        self.site_pivot = ix.site(m, "joint_pivot")
         self.gondola_h = float(veh.bodies["gondola"].com[2] - veh.joints["pivot"].anchor[2])
-        self.dof_pivot = sim.index.joint_dof["pivot"]
+        self.dof_pivot = ix.joint_dof["pivot"]
         self.mass = float(m.body_subtreemass[self.b_beam])
         m_rot = veh.rotating_part(sim.config)[0]
         self.pivot_load = (0.0, m_rot * G0)            # (radial, axial) until the first loads
@@ -147,12 +155,14 @@ class RideForces:
         if writer is not None:
             self.col_N, self.col_Frr, self.col_Fbr = (np.array([writer.index[f"wheel_{w}_{q}"] for w in self.ws.names])
                                                       for q in ("N", "Frr", "Fbr"))
-            self.load_cols, self.load_src = load_columns(writer.index, sim.extractor, sim.index.passengers)
+            self.load_cols, self.load_src = load_columns(writer.index, self.extractor, ix.passengers)
         self.body_writer = None
-        self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0])
-        seats = sim.index.passengers
+        # the car's moving bodies (its tree: a train's other cars are other trees)
+        self.pose_ids = np.array([b for b in range(1, m.nbody) if m.body_mocapid[b] < 0
+                                  and m.body_rootid[b] == self.b_beam])
+        seats = ix.passengers
         self.seats = tuple(seats)
-        self.slide_q = [(j, int(sim.index.joint_qpos[j])) for j in slider_joints(veh)]
+        self.slide_q = [(j, int(ix.joint_qpos[j])) for j in slider_joints(veh)]
         # range of each prismatic follower's travel over the rows (Table 2.3's "track oscillation")
         self.slide_lo = np.full(len(self.slide_q), np.inf)
         self.slide_hi = np.full(len(self.slide_q), -np.inf)
@@ -174,7 +184,7 @@ class RideForces:
         d, opt, sim = self.d, self.opt, self.sim
         t, dt = float(d.time), sim.dt
         st = self.state
-        ride_state(sim.anchors.s, self.L, self.closed, self.s_offset, d.xmat, d.qpos, d.qvel, d.cvel, d.xipos,
+        ride_state(self.fs, self.L, self.closed, self.s_offset, d.xmat, d.qpos, d.qvel, d.cvel, d.xipos,
                    d.subtree_com, self.b_beam, self.root, self._dof_base, self._q_pivot, self.dof_pivot, st)
         s_raw, v, th, om, g_t, vc0, vc1, vc2, x0, x1, x2 = st.tolist()
         s = self.unwrap(s_raw)
@@ -246,7 +256,7 @@ class RideForces:
             self.Dg = self.Dc = self.c_g = self.c_c = 0.0
         # = ctx.apply_force(body, f, point=P) for every point: the documented accumulation into
         # xfrc_applied (force, and its moment about the body CoM), summed per body once
-        wheel_forces(self.G, ctx.follower_forces, vel, self.P, self.d.xipos, self.pbody_force, self.hold,
+        wheel_forces(self.G, ctx.follower_forces[8 * self.car:8 * self.car + 8], vel, self.P, self.d.xipos, self.pbody_force, self.hold,
                      self.fm.mu1, A, B, self.inv_vreg, opt.friction, self.c_g, self.c_c, self.N, self.mu,
                      self.Frr, self.Fbr, self.c_rr, self.c_br, self.AFT)
         if self.w_air is not None:
@@ -300,7 +310,7 @@ class RideForces:
         m, d = self.m, self.d
         mujoco.mj_energyPos(m, d)
         mujoco.mj_energyVel(m, d)
-        drift = max_drift(d.efc_pos)
+        drift = max_drift(d.efc_pos[self.row0:self.row0 + 16])
         self.drift_max = max(self.drift_max, drift)
         friction_stats(self.N, self.mu, self.fm.mu1, self.is_run, self.is_guide, self.pair, GUIDE_CONTACT_N,
                        self.fstats)

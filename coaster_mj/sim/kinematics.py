@@ -52,6 +52,7 @@ class LoadArrays(NamedTuple):
     q_rear: int
     inertia: np.ndarray         # body_inertia of the tree
     gravity: np.ndarray
+    row0: int                   # the car's first rail row and anchor (16 per car in a train)
 
 
 class LoadOut(NamedTuple):
@@ -138,22 +139,24 @@ class LoadExtractor:
     (fresh from :meth:`begin`); ``finish`` hands them out as a :class:`StepLoads`.
     """
 
-    def __init__(self, model: mujoco.MjModel, index, vehicle):
+    def __init__(self, model: mujoco.MjModel, index, vehicle, row0: int = 0):
         self.m = model
         self.index = index
+        self.row0 = int(row0)
         ob = mujoco.mjtObj.mjOBJ_BODY
         self.beam = index.body["beam"]
         self.tree = np.array([i for i in range(1, model.nbody) if model.body_rootid[i] == self.beam])
-        self.tree_names = [mujoco.mj_id2name(model, ob, int(i)) for i in self.tree]
+        cut = len(index.prefix)          # a train car's bodies by their own names
+        self.tree_names = [mujoco.mj_id2name(model, ob, int(i))[cut:] for i in self.tree]
         self.joints = [j for j in vehicle.joints.values() if j.type != "free"]
         self.names = [j.name for j in self.joints]
         self.j_child = np.array([index.body[j.child] for j in self.joints])
         self.j_parent = np.array([index.body[j.parent] for j in self.joints])
         self.rot = np.array([index.body["gondola"]] +
-                            [mujoco.mj_name2id(model, ob, f"passenger{k}") for k in index.passengers])
+                            [mujoco.mj_name2id(model, ob, f"{index.prefix}passenger{k}") for k in index.passengers])
         self.rot_mass = model.body_mass[self.rot].copy()
         self.seats = list(index.passengers)
-        self.sites = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "joint_pivot")] +
+        self.sites = np.array([index.site(model, "joint_pivot")] +
                               [index.pmp_site[k] for k in self.seats])
         self.q_rear = int(index.joint_qpos["rear"])
         self._sel = np.searchsorted(self.tree, self.rot)          # tree index of the rotating bodies
@@ -175,7 +178,7 @@ class LoadExtractor:
         self.args = LoadArrays(d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat, d.subtree_com,
                                d.site_xpos, d.site_xmat, d.qpos, d.mocap_pos, d.xfrc_applied, self.beam, self.tree,
                                self.j_child, self.j_parent, self.rot, self.rot_mass, self._sel, self._ib, self.sites,
-                               self.followers, self.q_rear, self.inertia, GRAVITY)
+                               self.followers, self.q_rear, self.inertia, GRAVITY, self.row0)
         self.begin()
 
     def begin(self) -> None:
@@ -227,7 +230,8 @@ def accumulate_stage(w, first, efc, la, lo):
     subtree_com, site_xpos, site_xmat, qpos, mocap, xfrc = (la.subtree_com, la.site_xpos, la.site_xmat, la.qpos,
                                                             la.mocap, la.xfrc)
     beam, tree, jc, jp, rot, rot_mass, sel, ib = la.beam, la.tree, la.jc, la.jp, la.rot, la.rot_mass, la.sel, la.ib
-    sites, followers, q_rear, inertia, gravity = la.sites, la.followers, la.q_rear, la.inertia, la.gravity
+    sites, followers, q_rear, inertia, gravity, row0 = (la.sites, la.followers, la.q_rear, la.inertia, la.gravity,
+                                                        la.row0)
     out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta = lo
     if first:
         out_j.fill(0.0)
@@ -325,7 +329,7 @@ def accumulate_stage(w, first, efc, la, lo):
     for k in range(len(followers)):
         fp = site_xpos[followers[k]]
         for r in range(2):
-            row = 2 * k + r
+            row = row0 + 2 * k + r
             d0, d1, d2 = fp[0] - mocap[row, 0], fp[1] - mocap[row, 1], fp[2] - mocap[row, 2]
             s = w * efc[row] / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             out_fw[k, 0] += s * d0

@@ -60,12 +60,12 @@ from coaster_mj.vehicle.rails import place_anchors
 
 # return codes (the guards' fault codes, >= mjc.FAULT_BASE, are passed through as they are)
 DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT = 0, -1, -2, -3
-STALL_BASE = 50                      # 50 + control.STALL_* code
+STALL_BASE = 50                      # 50 + 4 (car - 1) + control.STALL_* code
 
 # integer settings / counters (iv: fixed, ic: counters in place)
 (I_BEAM, I_ROOT, I_DOF_BASE, I_Q_PIVOT, I_DOF_PIVOT, I_SITE_PIVOT, I_REANCHOR, I_NFORCE, I_NOUT, I_FRICTION,
- I_DRAG, I_WRITER, I_BODIES, I_J_PIVOT, I_CLOSED, I_USER_CB, I_LOADS_EVERY, I_WIND) = range(18)
-N_IV = 18
+ I_DRAG, I_WRITER, I_BODIES, I_J_PIVOT, I_CLOSED, I_USER_CB, I_LOADS_EVERY, I_WIND, I_ROW0) = range(19)
+N_IV = 19
 (K_SINCE, K_STEPS, K_APPLIED, K_K, K_WARM, K_ROW, K_BODY_ROW, K_FORCE_LOADS, K_PREV_CTL, K_HELD, K_HAS_LOADS,
  K_LOADS_STEPS) = range(12)
 N_IC = 12
@@ -171,6 +171,7 @@ class RideArrays(NamedTuple):
     slide_q: np.ndarray         # prismatic followers' qpos addresses
     slide_lo: np.ndarray
     slide_hi: np.ndarray
+    cpl: np.ndarray             # (2, 3) front, rear coupling: own site, other car's site, drawbar row (-1: none)
 
 
 class RowArrays(NamedTuple):
@@ -187,17 +188,22 @@ class RowArrays(NamedTuple):
     body_rows: np.ndarray
     pose_ids: np.ndarray
     col_slide: np.ndarray
+    col_cpl: np.ndarray         # (2, 3) columns of coupling_{front,rear}_F{x,y,z} (-1: none)
 
 
 @njit
-def ride_steps(n_max, resume, split, k, la, lo, dv, rails, r, w, user_params):
+def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_params):
     """Up to n_max ride steps (see the module docstring); returns a code (DONE_STEPS, RIDE_DONE,
-    BUFFER_FULL, SPLIT, a guard code, STALL_BASE + stall code). ``resume``: the previous call
-    returned SPLIT, the step goes on after its forces. ``k``: the engine's StepArrays; ``la``,
-    ``lo``: the loads' LoadArrays and LoadOut; ``dv``: RideViews; ``rails``: RailArrays; ``r``:
-    RideArrays; ``w``: RowArrays; ``user_params``: the compiled callback's parameters."""
-    iv, ic, fv, rs = r.iv, r.ic, r.fv, r.rs
+    BUFFER_FULL, SPLIT, a guard code, STALL_BASE + 4 car + stall code). ``resume``: the previous
+    call returned SPLIT, the step goes on after its forces. ``k``: the engine's StepArrays;
+    ``las``, ``los``: per car the loads' LoadArrays and LoadOut; ``dv``: RideViews; ``rails``:
+    RailArrays; ``cars``, ``rows``: per car its RideArrays and RowArrays (a train: the lead car
+    first; its arrays carry the engine's counters); ``user_params``: the compiled callback's
+    parameters."""
+    lead = cars[0]
+    iv, ic, fv = lead.iv, lead.ic, lead.fv
     dt = fv[F_DT]
+    nc = len(cars)
     for _ in range(n_max):
         if not resume:
             # --- engine: re-anchor the rails, clear the last step's forces, stage 1 ---
@@ -217,46 +223,85 @@ def ride_steps(n_max, resume, split, k, la, lo, dv, rails, r, w, user_params):
             code = mjc.position_fault(k.guard, dv.efc, k.warn, k.warn0, k.qpos, k.qvel, dv.efc_pos, fv[F_MAX_DRIFT])
             if code != 0:
                 return code
-            code = ride_forces(k, dv, r, w, dv.time[0], dt)
-            if code != 0:
-                return code
+            for c in range(nc):
+                code = ride_forces(k, dv, cars[c], rows[c], dv.time[0], dt)
+                if code != 0:
+                    return code + 4 * c
             ic[K_APPLIED] = 1
             if split:
                 return SPLIT
         resume = False
         if iv[I_USER_CB] != 0:
-            mjc.call_dpppp(iv[I_USER_CB], dv.time[0], r.st.ctypes.data, dv.xfrc.ctypes.data, dv.qfrc.ctypes.data,
-                           user_params.ctypes.data)
+            mjc.call_dpppp(iv[I_USER_CB], dv.time[0], lead.st.ctypes.data, dv.xfrc.ctypes.data,
+                           dv.qfrc.ctypes.data, user_params.ctypes.data)
         # --- engine: the acceleration stage, stages 2-4, the update, the loads ---
         mjc.call_mdii(k.forward_skip, k.m, k.d, mjc.STAGE_VEL, 0)
         le = iv[I_LOADS_EVERY]
-        want = ic[K_FORCE_LOADS] != 0 or (le > 0 and ic[K_STEPS] % le == 0)
+        want = le > 0 and ic[K_STEPS] % le == 0
+        for c in range(nc):
+            want = want or cars[c].ic[K_FORCE_LOADS] != 0
         t0 = dv.time[0]
-        code = rk4_step(k, dv.efc, want, la, lo)
+        code = rk4_step(k, dv.efc, want, las, los)
         if code != 0:
             return code
         dv.time[0] = t0 + dt
         full = False
         if want:
-            rs[R_LP0] = lo.joint[iv[I_J_PIVOT], 0, 0]
-            rs[R_LP1] = lo.joint[iv[I_J_PIVOT], 0, 1]
-            rs[R_LP2] = lo.joint[iv[I_J_PIVOT], 0, 2]
-            rs[R_LOADS_T] = t0
-            ic[K_HAS_LOADS] = 1
-            ic[K_LOADS_STEPS] += 1
-            if ic[K_FORCE_LOADS] != 0 and iv[I_WRITER] != 0:     # the staged row's loads: commit it
-                row = ic[K_ROW]
-                for j in range(len(w.load_cols)):
-                    w.rows[row, w.load_cols[j]] = w.flat[w.load_src[j]]
-                ic[K_ROW] = row + 1
-                full = ic[K_ROW] == w.rows.shape[0] or ic[K_BODY_ROW] == w.body_rows.shape[0]
-            ic[K_FORCE_LOADS] = 0
+            for c in range(nc):
+                full = commit_loads(k, dv, cars[c], rows[c], los[c], t0) or full
         ic[K_STEPS] += 1
-        if r.cs[C_DONE] != 0.0:
+        done = True
+        for c in range(nc):
+            done = done and cars[c].cs[C_DONE] != 0.0
+        if done:
             return RIDE_DONE
         if full:
             return BUFFER_FULL
     return DONE_STEPS
+
+
+@njit
+def commit_loads(k, dv, r, w, lo, t0):
+    """A car's loads of the step just done: the pivot load for its bearing and, if its row was
+    staged, the row's loads and coupling columns (the row is then complete). True when a
+    writer's buffer is full."""
+    iv, ic, rs = r.iv, r.ic, r.rs
+    rs[R_LP0] = lo.joint[iv[I_J_PIVOT], 0, 0]
+    rs[R_LP1] = lo.joint[iv[I_J_PIVOT], 0, 1]
+    rs[R_LP2] = lo.joint[iv[I_J_PIVOT], 0, 2]
+    rs[R_LOADS_T] = t0
+    ic[K_HAS_LOADS] = 1
+    ic[K_LOADS_STEPS] += 1
+    full = False
+    if ic[K_FORCE_LOADS] != 0 and iv[I_WRITER] != 0:     # the staged row's loads: commit it
+        row = ic[K_ROW]
+        for j in range(len(w.load_cols)):
+            w.rows[row, w.load_cols[j]] = w.flat[w.load_src[j]]
+        coupling_columns(k.fc, dv.site_xpos, dv.xmat, iv[I_BEAM], r.cpl, w.col_cpl, w.rows[row])
+        ic[K_ROW] = row + 1
+        full = ic[K_ROW] == w.rows.shape[0] or ic[K_BODY_ROW] == w.body_rows.shape[0]
+    ic[K_FORCE_LOADS] = 0
+    return full
+
+
+@njit
+def coupling_columns(fc, site_xpos, xmat, beam, cpl, col_cpl, row):
+    """The drawbar forces on a car's beam at its coupling points, beam frame, into ``row``.
+
+    A drawbar row holds the distance between car k's rear and car k+1's front point; its
+    force f (the step's RK4 mean, engine.rk4_step) acts on each end point along the row's
+    gradient d|p_own - p_other| / d p_own = u, the unit vector from the other point to this
+    one: F = f u (f < 0 pulls the two cars together, a drawbar in tension)."""
+    R = xmat[beam]
+    for a in range(2):
+        if cpl[a, 0] < 0:
+            continue
+        p, q = site_xpos[cpl[a, 0]], site_xpos[cpl[a, 1]]
+        d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+        f = fc[cpl[a, 2]] / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        F0, F1, F2 = f * d0, f * d1, f * d2
+        for b in range(3):     # R^T F: beam frame
+            row[col_cpl[a, b]] = R[b] * F0 + R[3 + b] * F1 + R[6 + b] * F2
 
 
 @njit
@@ -292,7 +337,8 @@ def ride_forces(k, dv, r, w, t, dt):
             rs[R_W_DRAG] += h * w_dr
             if in_wind:      # the held drag is c (v_ref - w): its -c w part's work
                 rs[R_W_DRAG] -= h * wind_work(r.w_air, vel_ref, vel, len(r.N), rs[R_CG], rs[R_CC])
-        refresh_forces(r, dv, k.ff, v, th, om)
+        f0 = iv[I_ROW0] // 2          # the car's 8 followers
+        refresh_forces(r, dv, k.ff[f0:f0 + 8], v, th, om)
         for i in range(vel.shape[0]):
             for a in range(3):
                 vel_ref[i, a] = vel[i, a]
@@ -367,7 +413,7 @@ def stage_row(k, dv, r, w, t, s, v, th, om, force, torque):
     N, qpos, slide_q, cols = r.N, k.qpos, r.slide_q, w.cols
     mjc.call_md(dv.energy_pos, k.m, k.d)
     mjc.call_md(dv.energy_vel, k.m, k.d)
-    drift = max_drift(dv.efc_pos)
+    drift = max_drift(dv.efc_pos[iv[I_ROW0]:iv[I_ROW0] + 16])
     rs[R_DRIFT] = max(rs[R_DRIFT], drift)
     friction_stats(N, r.mu, r.mu1, r.is_run, r.is_guide, r.pair, r.fv[F_GUIDE_N], r.fstats)
     for j in range(len(slide_q)):    # the prismatic followers' travel range over the rows
@@ -414,19 +460,36 @@ def stage_row(k, dv, r, w, t, s, v, th, om, force, torque):
 
 
 class RideLoop:
-    """Runs a ride (:class:`coaster_mj.sim.forces.RideForces` ``cb`` on Simulation ``sim``) in
-    :func:`ride_steps`: compiled for many steps per call, or one step per call with the Python
-    callbacks of ``sim.add_callback`` between the forces and the acceleration stage."""
+    """Runs a ride (:class:`coaster_mj.sim.forces.RideForces` ``cb`` on Simulation ``sim``; a
+    train: one RideForces per car, the lead car's first) in :func:`ride_steps`: compiled for
+    many steps per call, or one step per call with the Python callbacks of
+    ``sim.add_callback`` between the forces and the acceleration stage."""
 
     CHUNK = 500          # steps per call at most (progress messages every 0.5 s of ride)
 
     def __init__(self, sim, cb):
-        self.sim, self.cb = sim, cb
-        m, d = sim.model, sim.data
+        self.sim = sim
+        self.cbs = list(cb) if isinstance(cb, (list, tuple)) else [cb]
+        self.cb = self.cbs[0]
+        d, m = sim.data, sim.model
+        an = sim.anchors
+        self.user_params = np.zeros(1)
+        vw = sim.views
+        self.views = RideViews(mjc.FWD_POSITION, mjc.FWD_VELOCITY, mjc.ENERGY_POS, mjc.ENERGY_VEL, vw["time"],
+                               d.efc_force, d.efc_pos, d.xfrc_applied, d.qfrc_applied, d.site_xpos, d.xipos, d.xmat,
+                               d.cvel, d.subtree_com, d.energy, d.xpos, d.xquat, d.mocap_pos, m.eq_data)
+        self.rails = RailArrays(an.rails._c, an.rail, an.site, an.s, an._ds, an.len0, an.point, an.normals, an.sign)
+        cars = [self._car_arrays(c) for c in self.cbs]
+        self.iv, self.ic, self.fv, self.rs = cars[0][:4]
+        self.ride = tuple(c[4] for c in cars)
+        self.rows = tuple(self._row_arrays(c, c.extractor) for c in self.cbs)
+        self.loads = (tuple(c.extractor.args for c in self.cbs), tuple(c.extractor.out for c in self.cbs))
+
+    def _car_arrays(self, cb):
+        sim = self.sim
         p, opt = cb.p, cb.opt
         fp = p.friction
         an = sim.anchors
-        ext = sim.extractor
         iv = np.zeros(N_IV, dtype=np.int64)
         iv[[I_BEAM, I_ROOT, I_DOF_BASE, I_Q_PIVOT, I_DOF_PIVOT, I_SITE_PIVOT, I_REANCHOR, I_NFORCE, I_NOUT]] = (
             cb.b_beam, cb.root, cb._dof_base, cb._q_pivot, cb.dof_pivot, cb.site_pivot, sim.reanchor_every,
@@ -435,32 +498,22 @@ class RideLoop:
             bool(opt.friction), bool(opt.drag), cb.writer is not None, cb.body_writer is not None, cb.j_pivot,
             bool(an.rails.closed), sim.loads_every)
         iv[I_WIND] = cb.has_wind
-        self.iv = iv
-        self.ic = np.zeros(N_IC, dtype=np.int64)
+        iv[I_ROW0] = cb.row0
+        ic = np.zeros(N_IC, dtype=np.int64)
         fv = np.zeros(N_FV)
         fv[:] = (sim.dt, sim.max_drift, cb.L, cb.s_offset, cb.gondola_h, cb.inv_vreg, fp.omega_reg,
                  fp.bearings_at_pivot, fp.bearings_per_wheel, cb.guide_contact, an.rails.h, an.rails.length, an._kmin,
                  float(opt.head_wind), cb.k_pivot)
-        self.fv = fv
         rs = np.zeros(N_RS)
         rs[R_S_PREV] = np.nan
         rs[R_PL_R], rs[R_PL_A] = cb.pivot_load
-        self.rs = rs
-        self.user_params = np.zeros(1)
-        vw = sim.views
-        self.views = RideViews(mjc.FWD_POSITION, mjc.FWD_VELOCITY, mjc.ENERGY_POS, mjc.ENERGY_VEL, vw["time"],
-                               d.efc_force, d.efc_pos, d.xfrc_applied, d.qfrc_applied, d.site_xpos, d.xipos, d.xmat,
-                               d.cvel, d.subtree_com, d.energy, d.xpos, d.xquat, d.mocap_pos, m.eq_data)
-        self.rails = RailArrays(an.rails._c, an.rail, an.site, an.s, an._ds, an.len0, an.point, an.normals, an.sign)
-        self.ride = self._ride_arrays(cb, fp)
-        self.rows = self._row_arrays(cb, ext)
-        self.loads = (ext.args, ext.out)
+        return iv, ic, fv, rs, self._ride_arrays(cb, fp, iv, ic, fv, rs)
 
-    def _ride_arrays(self, cb, fp) -> RideArrays:
+    def _ride_arrays(self, cb, fp, iv, ic, fv, rs) -> RideArrays:
         brgs = np.array([bearing_vector(fp.wheel_bearing[t]) for t in WHEEL_TYPES])
         radius = np.array([fp.wheel_radius[t] for t in WHEEL_TYPES])
         nw = len(cb.N)
-        return RideArrays(self.iv, self.ic, self.fv, self.rs, self.sim.anchors.s, cb.csite.astype(np.intp),
+        return RideArrays(iv, ic, fv, rs, cb.fs, cb.csite.astype(np.intp),
                           cb.pbody.astype(np.intp), cb.pbody_force.astype(np.intp), cb.hold,
                           cb.holder_ids.astype(np.intp), cb.P, cb.vel, cb.vel_ref, cb.state, cb.G, cb.fm.mu1,
                           np.zeros(nw), np.zeros(nw), brgs, radius, lubrication_vector(fp.lubrication),
@@ -469,7 +522,19 @@ class RideLoop:
                           cb.fstats, cb.ctl.state, cb.ctl.table, cb.ctl.k, cb.p.drag.kernel_args(), cb.k_bearing,
                           cb.wind, np.zeros(3), np.zeros(6), np.array([q for _, q in cb.slide_q], dtype=np.intp),
                           # the slide ranges update RideForces' own arrays (summary: prismatic_travel_pp_m)
-                          cb.slide_lo, cb.slide_hi)
+                          cb.slide_lo, cb.slide_hi, self._couplings(cb))
+
+    def _couplings(self, cb) -> np.ndarray:
+        """(2, 3): per end (front, rear) of car cb.car its coupling site, the other car's site and
+        the drawbar row (engine.Simulation.coupling_forces); -1 where the train ends."""
+        out = np.full((2, 3), -1, dtype=np.intp)
+        cpl = self.sim.built.couplings          # (N - 1, 2): car k's rear, car k+1's front
+        c = cb.car
+        if c > 0:
+            out[0] = (cpl[c - 1, 1], cpl[c - 1, 0], c - 1)
+        if c < len(cpl):
+            out[1] = (cpl[c, 0], cpl[c, 1], c)
+        return out
 
     @staticmethod
     def _row_arrays(cb, ext) -> RowArrays:
@@ -479,6 +544,8 @@ class RideLoop:
                  "v_ref", "section", "pivot_Mbr", "E_mech", "E_kin", "W_rolling", "W_bearing", "W_drag", "W_control",
                  "follower_drift", "beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz", "beam_wx", "beam_wy", "beam_wz")
         cols = np.array([units.get(n, 0) for n in names], dtype=np.intp)
+        col_cpl = np.array([[units.get(f"coupling_{end}_F{a}", -1) for a in "xyz"] for end in ("front", "rear")],
+                           dtype=np.intp)
         none = np.zeros(0, dtype=np.intp)
         if w is not None:
             col_n, col_frr, col_fbr = cb.col_N, cb.col_Frr, cb.col_Fbr
@@ -491,7 +558,7 @@ class RideLoop:
         bw = cb.body_writer
         body_rows = bw.buf if bw is not None else np.zeros((1, 1))
         ip = [np.asarray(a, np.intp) for a in (col_n, col_frr, col_fbr, load_cols, load_src)]
-        return RowArrays(rows, cols, *ip, ext.flat, body_rows, cb.pose_ids.astype(np.intp), col_slide)
+        return RowArrays(rows, cols, *ip, ext.flat, body_rows, cb.pose_ids.astype(np.intp), col_slide, col_cpl)
 
     def _call(self, n, resume, split):
         sim = self.sim
@@ -510,8 +577,9 @@ class RideLoop:
             sim._since = sim.reanchor_every
         ic[K_SINCE], ic[K_STEPS], ic[K_APPLIED], ic[K_WARM] = (sim._since, sim.steps, sim._applied,
                                                                sim.anchors._warm)
-        ic[K_ROW] = cb.writer.n if cb.writer is not None else 0
-        ic[K_BODY_ROW] = cb.body_writer.n if cb.body_writer is not None else 0
+        for c, r in zip(self.cbs, self.ride, strict=True):
+            r.ic[K_ROW] = c.writer.n if c.writer is not None else 0
+            r.ic[K_BODY_ROW] = c.body_writer.n if c.body_writer is not None else 0
         left = max(int(round((t_stop - sim.t) / sim.dt)), 0)
         split = bool(sim.callbacks)
         code = DONE_STEPS
@@ -528,7 +596,10 @@ class RideLoop:
                 self._sync()
                 if code > 0:
                     if STALL_BASE <= code < mjc.FAULT_BASE:
-                        raise CoasterError(cb.ctl.stall_message(code - STALL_BASE, sim.t, self.s_unwrapped()))
+                        car, stall = divmod(int(code) - STALL_BASE, 4)
+                        c = self.cbs[car]
+                        msg = c.ctl.stall_message(stall, sim.t, self.s_unwrapped(car))
+                        raise CoasterError(msg if len(self.cbs) == 1 else f"car {car + 1} of the train: {msg}")
                     raise guard_error(int(code), sim)
                 if cb.opt.progress is not None:
                     cb.opt.progress(sim.t, self.s_unwrapped() % cb.L if cb.closed else self.s_unwrapped())
@@ -537,15 +608,21 @@ class RideLoop:
         finally:
             self._sync()
 
-    def s_unwrapped(self) -> float:
-        return float(self.rs[R_S_PREV] + self.rs[R_LAPS] * self.cb.L) if not np.isnan(self.rs[R_S_PREV]) else 0.0
+    def s_unwrapped(self, car: int = 0) -> float:
+        rs = self.ride[car].rs
+        return float(rs[R_S_PREV] + rs[R_LAPS] * self.cb.L) if not np.isnan(rs[R_S_PREV]) else 0.0
 
     def _sync(self) -> None:
         """Counters and results back into the Python objects (writers, Simulation, RideForces)."""
-        sim, cb, ic, rs = self.sim, self.cb, self.ic, self.rs
+        sim, ic = self.sim, self.ic
         sim._since, sim._applied = int(ic[K_SINCE]), bool(ic[K_APPLIED])
         sim.steps = int(ic[K_STEPS])
         sim.anchors._warm = bool(ic[K_WARM])
+        for cb, r in zip(self.cbs, self.ride, strict=True):
+            self._sync_car(cb, r.ic, r.rs)
+
+    def _sync_car(self, cb, ic, rs) -> None:
+        sim = self.sim
         for w, k in ((cb.writer, K_ROW), (cb.body_writer, K_BODY_ROW)):
             if w is not None:
                 w.rows += int(ic[k]) - w.n
@@ -553,12 +630,12 @@ class RideLoop:
                 if w.n == len(w.buf):
                     w.flush()
                 ic[k] = w.n
-        if ic[K_LOADS_STEPS]:
+        if ic[K_LOADS_STEPS] and cb.car == 0:
             # the last loads (their own copy: the kernel goes on in ext.out); follower forces: of
             # the last step (the same step on the one-step path of Python callbacks)
             ext = sim.extractor
             sim.last = StepLoads(float(rs[R_LOADS_T]), sim.follower_forces.copy(), ext.flat.copy(), ext)
-            ic[K_LOADS_STEPS] = 0
+        ic[K_LOADS_STEPS] = 0
         W = cb.W
         W["rolling"], W["bearing"], W["drag"], W["control"] = (float(rs[R_W_ROLL]), float(rs[R_W_BEAR]),
                                                                float(rs[R_W_DRAG]), float(rs[R_W_CTRL]))
@@ -567,6 +644,5 @@ class RideLoop:
         cb.laps = int(rs[R_LAPS])
         cb.s_prev = None if np.isnan(rs[R_S_PREV]) else float(rs[R_S_PREV])
         cb.k = int(ic[K_K])
-        cb.done = bool(self.cb.ctl.state[C_DONE])
+        cb.done = bool(cb.ctl.state[C_DONE])
         cb.pending = None
-

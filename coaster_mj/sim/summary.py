@@ -74,6 +74,9 @@ class RideConfig(Record):
     key: str | None = optional()
     factors: dict[str, Any] | None = optional()
     governs: list[str] | None = optional()
+    # a car of a train (coaster_mj.sim.train_run): which car, and its coupling points (vehicle frame)
+    train: dict[str, Any] | None = optional()
+    coupling_points_m: dict[str, Any] | None = optional()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -147,7 +147,7 @@ def _frame_and_kappa(rail, pos_coeffs, s, h):
 
 
 class RailAnchors:
-    """Re-places the 16 mocap anchors of the 8 followers (rows: [lateral, up] per follower).
+    """Re-places the 16 mocap anchors of each car's 8 followers (rows: [lateral, up] per follower).
 
     Each row's anchor sits at the rail's osculating centre for that normal, ``r + n / kappa_n``
     (signed distance clipped to +/- L_max), and the row holds the tendon length at |1/kappa_n|:
@@ -164,14 +164,15 @@ class RailAnchors:
         self.rail = np.where(index.follower_side > 0, 0, 1)
         self.site = index.follower_site
         ids = index.anchor_mocap
-        # Anchors are created follower by follower, lateral then up: mocap ids 0..15 in order,
-        # which lets one reshape write all of them.
-        if not np.array_equal(ids.reshape(-1), np.arange(16)):
-            raise CoasterError("model: rail anchors must be the first 16 mocap bodies in follower order")
-        if not np.array_equal(index.row_eq.reshape(-1), np.arange(16)):
-            raise CoasterError("model: rail rows must be the first 16 equality constraints in follower order")
+        nr = 2 * len(self.site)      # 16 per car
+        # Anchors are created follower by follower, lateral then up (car after car in a train):
+        # mocap ids 0..nr-1 in order, which lets one reshape write all of them.
+        if not np.array_equal(ids.reshape(-1), np.arange(nr)):
+            raise CoasterError(f"model: rail anchors must be the first {nr} mocap bodies in follower order")
+        if not np.array_equal(index.row_eq.reshape(-1), np.arange(nr)):
+            raise CoasterError(f"model: rail rows must be the first {nr} equality constraints in follower order")
         self.model = model
-        self.len0 = model.tendon_length0[model.eq_obj1id[:16]].copy()
+        self.len0 = model.tendon_length0[model.eq_obj1id[:nr]].copy()
         self.s = np.zeros(len(self.site))
         self.normals = np.zeros((len(self.site), 2, 3))
         self.point = np.zeros((len(self.site), 3))
@@ -199,7 +200,7 @@ class RailAnchors:
         self.update(data, iters=4)
 
     def offsets(self, data: mujoco.MjData) -> np.ndarray:
-        """(8, 2) follower offsets from the rail point along [left, up] normals [m]."""
+        """(8 per car, 2) follower offsets from the rail point along [left, up] normals [m]."""
         d = data.site_xpos[self.site] - self.point
         return np.einsum("kj,knj->kn", d, self.normals)
 
@@ -313,6 +314,44 @@ def place_car(model: mujoco.MjModel, data: mujoco.MjData, index, anchors: RailAn
     rows[0, da:da + 3] = frame[:, 0]
     rows[1, dp] = 1.0
     data.qvel[:] = consistent_velocity(model, data, rows, np.array([v0, spin_rate]))
+    data.time = 0.0
+    mujoco.mj_forward(model, data)
+    anchors.update(data, iters=2)
+    mujoco.mj_forward(model, data)
+
+
+def place_train(model: mujoco.MjModel, data: mujoco.MjData, cars: list, anchors: RailAnchors, track,
+                s0: float, pitch: float, v0: float = 0.0, spin: float = 0.0, spin_rate: float = 0.0) -> None:
+    """Assemble a train (car 1 leads, its reference point at s0; car k at s0 - (k - 1) pitch
+    along the heartline) with every rail and drawbar row holding, moving at v0 along the track
+    (car 1's tangent: the drawbars carry the others along), each gondola at ``spin`` relative
+    to its beam turning at ``spin_rate``. ``cars``: the cars' ModelIndex (vehicle.mjcf)."""
+    mujoco.mj_resetData(model, data)
+    hl = track.heartline
+    quat = np.zeros(4)
+    for k, ix in enumerate(cars):
+        s = s0 - k * pitch
+        if track.closed:
+            s %= track.length
+        elif s < 0.0:
+            raise CoasterError(f"track: car {k + 1} of the train would start at s = {s:.2f} m, before the "
+                               "track's start (an open track: start the train further along)")
+        frame = hl.frame(s)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(frame).reshape(-1))
+        qa = ix.joint_qpos["base"]
+        data.qpos[qa:qa + 3] = hl.position(s)
+        data.qpos[qa + 3:qa + 7] = quat
+        data.qpos[ix.joint_qpos["pivot"]] = spin
+    pivots = [ix.joint_dof["pivot"] for ix in cars]
+    assemble(model, data, anchors, track, keep_dofs=pivots)
+    rows = np.zeros((1 + len(cars), model.nv))
+    lead = cars[0]
+    da = lead.joint_dof["base"]
+    frame = hl.frame(s0 % track.length if track.closed else s0)
+    rows[0, da:da + 3] = frame[:, 0]
+    for k, dp in enumerate(pivots):
+        rows[1 + k, dp] = 1.0
+    data.qvel[:] = consistent_velocity(model, data, rows, np.array([v0] + [spin_rate] * len(cars)))
     data.time = 0.0
     mujoco.mj_forward(model, data)
     anchors.update(data, iters=2)

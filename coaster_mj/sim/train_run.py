@@ -1,0 +1,326 @@
+"""A train's ride (issue 17, thesis §5): N coupled cars through the full cycle in one MuJoCo model.
+
+Every car is today's car with its own friction, drag, gondola spin and controller
+(sim.forces.RideForces, sim.control.RideController): the chain lift and the drives act on each
+car that is on them, the brakes on each car's fins, the station tyres stop each car at the point
+it started from (so the train stops where it started). The drawbars are distance rows of the
+model (vehicle.mjcf.build_train_spec); their forces are written into each car's rows as
+``coupling_front_F*`` / ``coupling_rear_F*`` (beam frame, at the coupling point).
+
+Output (docs/interfaces.md, "Train ride"): ``out_dir/car_K`` is a complete single-car ride
+directory (today's layout and columns, plus the coupling columns); ``out_dir/summary.json``
+the train's. In a train, ``E_mech`` / ``E_kin`` of a car's rows are the whole train's (MuJoCo's
+energy), ``W_*`` the car's own: the train's energy balance is E(t) - E(0) = sum of every car's W
+(the drawbars, rigid rows, do no net work).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from coaster_mj.contract import Record, Summary, config_key, optional
+from coaster_mj.errors import CoasterError
+from coaster_mj.io import MARKER, atomic_output_dir, claim_output_dir, clean_stale_partials, file_hash, tree_hash
+from coaster_mj.sim.configs import track_files
+from coaster_mj.sim.control import RideController, check_timestep
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.sim.forces import RideForces, beam_offset, beam_s, slider_joints
+from coaster_mj.sim.metrics import ride_metrics
+from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
+from coaster_mj.sim.results import TimeseriesWriter, read_timeseries, ride_columns
+from coaster_mj.sim.ride_loop import RideLoop
+from coaster_mj.sim.run import body_pose_units, default_start
+from coaster_mj.sim.summary import RideConfig, RideConfigSummary, RideSummary
+from coaster_mj.sim.wheels import wheel_set
+from coaster_mj.track import load_track
+from coaster_mj.vehicle.mjcf import build_train_model
+from coaster_mj.vehicle.model_file import model_xml
+from coaster_mj.vehicle.train import Train, load_train
+
+STATION = ("station_exit", "station_entry")    # where a train's cars may stand at the start
+COUPLING_UNITS = {f"coupling_{end}_F{a}": "N" for end in ("front", "rear") for a in "xyz"}
+
+
+def coupling_columns(train: Train, car: int) -> dict[str, str]:
+    """The coupling columns of car ``car`` (1-based): front unless it leads, rear unless last."""
+    ends = [e for e, p in train.couplings(car).items() if p is not None]
+    return {c: u for c, u in COUPLING_UNITS.items() if c.split("_")[1] in ends}
+
+
+def train_start(train: Train, track) -> float:
+    """Start s of the lead car: as a single car's (its rear follower just inside station_exit);
+    the cars behind it stand further back, in station_entry of a closed track."""
+    return default_start(train.car, track)
+
+
+def _check_start(track, sim, vehicles) -> list[float]:
+    """Each car's start s (beam CoM); every car must stand in the station (exit or entry)."""
+    out = []
+    for c, v in enumerate(vehicles):
+        s = beam_s(sim.anchors.s[8 * c:8 * c + 8], track.length, track.closed, beam_offset(v))
+        sec = next((x for x in track.sections if x.s_start <= s % track.length < x.s_end), track.sections[-1])
+        if sec.type not in STATION:
+            raise CoasterError(f"{track.source}: car {c + 1} of the train starts at s = {s % track.length:.2f} m in a "
+                               f"{sec.type!r} section; the station (station_exit + station_entry) must hold the whole "
+                               "train: lengthen station_entry in sections.toml (e.g. tracks/spinner_train)")
+        out.append(s)
+    return out
+
+
+def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir: str | Path | None,
+                   options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "",
+                   timing: dict | None = None) -> tuple[list[dict], dict]:
+    """One train configuration's full cycle; each car's files into ``out_dir/car_K``.
+
+    Returns (per-car summary dicts as :func:`coaster_mj.sim.run.run_ride`'s, the train's dict)."""
+    options = options or RideOptions()
+    if options.python_step:
+        raise CoasterError("ride: the Python-stepped ride (python_step) is single-car only; a train runs compiled")
+    if not track.sections:
+        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
+    cars = train.cars()
+    s0 = train_start(train, track) if options.s0 is None else float(options.s0)
+    cp = train.car.constraints
+    built = build_train_model(train, track, config, visual=False)
+    sim = Simulation(cars[0], track, config, s0=s0, v0=options.v0, spin=options.spin0, loads_every=0,
+                     timestep=options.timestep or cp.timestep,
+                     reanchor_every=options.reanchor_every or cp.reanchor_every, built=built, car_vehicles=cars,
+                     pitch=train.pitch)
+    starts = _check_start(track, sim, cars)
+    cbs, writers = [], []
+    for c, (v, ix) in enumerate(zip(cars, sim.cars, strict=True)):
+        mass = float(sim.model.body_subtreemass[ix.body["beam"]])
+        ctl = RideController(track.sections, track.length, starts[c], mass, v.spin_inertia(config), params.control,
+                             moving_start=options.v0 > 0 or c > 0)
+        if options.spin0:
+            ctl.hold_angle(float(options.spin0))
+        writer = body_writer = None
+        if out_dir is not None:
+            d = Path(out_dir) / f"car_{c + 1}"
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "model.xml").write_text(model_xml(v, track, config, starts[c] - float(v.bodies["beam"].com[0])))
+            units = {**ride_columns(wheel_set().names, ix.passengers, slider_joints(v)), **coupling_columns(train, c + 1)}
+            meta = {"config": config, "vehicle_hash": train.sha256, "track_hash": track_hash,
+                    "dt_out": options.dt_out, "car": c + 1, "n_cars": train.n_cars}
+            writer = TimeseriesWriter(d / "timeseries.parquet", units, meta)
+        cb = RideForces(sim, params, options, ctl, writer, starts[c], car=c)
+        if out_dir is not None:
+            cut = len(ix.prefix)
+            poses = {k[cut:] if k != "t" else k: u for k, u in body_pose_units(sim.model, cb.pose_ids).items()}
+            body_writer = cb.body_writer = TimeseriesWriter(d / "bodies.parquet", poses, meta)
+        cbs.append(cb)
+        writers += [w for w in (writer, body_writer) if w is not None]
+    for fn in options.callbacks:
+        sim.add_callback(fn)
+    if options.compiled_callback is not None:
+        sim.add_compiled_callback(*options.compiled_callback)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    t_stop = params.control.ride.t_max if t_end is None else t_end
+    try:
+        RideLoop(sim, cbs).run(t_stop)
+    finally:
+        for w in writers:
+            w.close()
+    wall = time.perf_counter() - wall0
+    if timing is not None:
+        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
+    done = all(cb.done for cb in cbs)
+    if t_end is None and not done:
+        raise CoasterError(f"the train's ride did not end within t_max = {t_stop:g} s "
+                           f"({params.files.get('control.toml', 'control.toml')} [ride]): the lead car is at "
+                           f"s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    per_car = [_car_summary(train, sim, track, config, c, cb, wall, options, done) for c, cb in enumerate(cbs)]
+    W = {k: sum(s["work_J"][k] for s in per_car) for k in per_car[0]["work_J"]}
+    top = {"config": config, "pattern": train.configurations[config], "completed_cycle": done,
+           "duration_s": sim.t, "wall_s": wall, "real_time_factor": sim.t / wall if wall > 0 else None,
+           "steps": sim.steps, "dof": int(sim.model.nv), "constraint_rows": int(sim.n_rows),
+           "mass_kg": float(sum(s["mass_kg"] for s in per_car)), "work_J": W}
+    return per_car, top
+
+
+def _car_summary(train, sim, track, config, c, cb, wall, options, done) -> dict:
+    st = cb.stats
+    s_final = cb.unwrap(cb.beam_s(cb.fs))
+    ix = sim.cars[c]
+    th = float(sim.data.qpos[ix.joint_qpos["pivot"]])
+    return {
+        "config": config,
+        "occupied_seats": list(ix.passengers),
+        "completed_cycle": bool(done),
+        "duration_s": sim.t,
+        "track_length_m": track.length,
+        "start_s_m": cb.s_start,
+        "final_s_m": s_final % track.length if track.closed else s_final,
+        "stop_offset_m": s_final - track.length - cb.s_start if done else None,
+        "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
+        "v_max_mps": st["v_max"],
+        "max_follower_drift_m": st["drift_max"],
+        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k]) for k, (name, _) in enumerate(cb.slide_q)},
+        "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
+        "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
+        "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
+        "mean_rolling_friction_coeff_guide_pair_load": st["mu_guide_pair_sum"] / max(st["mu_guide_n"], 1),
+        "thesis_rolling_friction_coeff_running": 0.0066,
+        "thesis_rolling_friction_coeff_guide": 0.0039,
+        "mass_kg": cb.mass,
+        "spin_inertia_kgm2": cb.vehicle.spin_inertia(config),
+        "work_J": dict(cb.W),
+        "wall_s": wall,
+        "real_time_factor": sim.t / wall if wall > 0 else None,
+        "steps": sim.steps,
+        "dt_s": sim.dt,
+        "reanchor_every": sim.reanchor_every,
+        "dt_out_s": options.dt_out,
+        "train": {"car": c + 1, "n_cars": train.n_cars, "pattern": train.configurations[config]},
+        "coupling_points_m": train.couplings(c + 1),
+    }
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrainConfig(Record):
+    """One train configuration's ride: the train's figures (the cars' are in car_K/)."""
+
+    config: int
+    pattern: str
+    completed_cycle: bool
+    duration_s: float
+    wall_s: float
+    real_time_factor: float | None
+    steps: int
+    dof: int
+    constraint_rows: int
+    mass_kg: float
+    work_J: dict[str, float]  # noqa: N815
+    energy_balance: dict[str, Any] | None = optional()
+    coupling_force_N: dict[str, Any] | None = optional()
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrainRideSummary(Summary):
+    """``summary.json`` of a train's ride run: the train, its configurations, its cars' directories."""
+
+    STAGE: ClassVar[str] = "ride"
+    n_cars: int
+    car_dirs: list[str]
+    pitch_m: float
+    drawbar_length_m: float
+    configurations: dict[str, TrainConfig]
+    completed_all: bool
+    track: str
+    vehicle: str
+    friction: bool
+    drag: bool
+    dt_s: float
+    wall_s: float
+
+
+def _train_metrics(car_dirs: list[Path], config: int) -> dict:
+    """The train's energy balance over the whole ride (E(end) - E(0) against the cars' summed
+    work) and each drawbar's extreme axial forces, from the written rows."""
+    tabs = [read_timeseries(d / config_key(config) / "timeseries.parquet")[0] for d in car_dirs]
+    e = tabs[0].column("E_mech").to_numpy()
+    w = sum(sum(t.column(f"W_{k}").to_numpy() for k in ("rolling", "bearing", "drag", "control")) for t in tabs)
+    dE, dW = float(e[-1] - e[0]), float(w[-1] - w[0])
+    bal = {"delta_E_J": dE, "work_nonconservative_J": dW,
+           "mismatch_rel_of_max_kinetic": abs(dE - dW) / max(float(np.max(tabs[0].column("E_kin").to_numpy())), 1e-9)}
+    forces = {}
+    for k, t in enumerate(tabs[:-1]):     # car k's rear point: its beam x component is the axial force
+        fx = t.column("coupling_rear_Fx").to_numpy()
+        forces[f"coupling_{k + 1}"] = {"max_tension_N": float(max(-fx.min(), 0.0)),
+                                       "max_compression_N": float(max(fx.max(), 0.0))}
+    return {"energy_balance": bal, "coupling_force_N": forces}
+
+
+def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.01, progress: bool = True,
+                   friction: bool = True, drag: bool = True, timestep: float | None = None) -> TrainRideSummary:
+    """Every given train configuration into ``out_dir/car_K/config_N`` (one process; each
+    configuration written atomically, the summaries last). ``out_dir/car_K`` is a complete
+    single-car ride directory (docs/interfaces.md)."""
+    claim_output_dir(out_dir, "simulate", [track_path, train_path])
+    train = load_train(train_path)
+    for c in configs:
+        train.seats(c, 1)
+    track = load_track(track_path)
+    default_start(train.car, track)
+    params = load_ride_params([Path(train.car_path).parent])
+    check_timestep(params.control, timestep or train.car.constraints.timestep, params.files["control.toml"])
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / MARKER).write_text("simulate\n")
+    except OSError as exc:
+        raise CoasterError(f"--out {out_dir}: cannot create the output directory there ({exc.strerror})") from None
+    clean_stale_partials(out_dir)
+    (out_dir / "summary.json").unlink(missing_ok=True)
+    thash = tree_hash(track_files(track_path))
+    inputs = {"vehicle": train.sha256, "track": thash, **{n: file_hash(p) for n, p in params.files.items()}}
+    car_dirs = [out_dir / f"car_{k}" for k in range(1, train.n_cars + 1)]
+    for d in car_dirs:
+        d.mkdir(exist_ok=True)
+        (d / MARKER).write_text("simulate\n")
+        (d / "summary.json").unlink(missing_ok=True)
+    wall0 = time.perf_counter()
+    per_car = {k: {} for k in range(train.n_cars)}
+    tops = {}
+    for c in configs:
+        prog = _progress(c, track.length) if progress else None
+        with atomic_output_dir(out_dir / f".train_{config_key(c)}", "simulate", [track_path, train_path],
+                               owned=True) as tmp:
+            cars, top = run_train_ride(train, track, c, params, tmp,
+                                       RideOptions(dt_out=dt_out, progress=prog, friction=friction, drag=drag,
+                                                   timestep=timestep), track_hash=thash)
+            for k, s in enumerate(cars):
+                d = tmp / f"car_{k + 1}"
+                table, _, _ = read_timeseries(d / "timeseries.parquet")
+                s.update(ride_metrics(table, track.sections))
+                s.update(vehicle_hash=train.sha256, track_hash=thash, rows=table.num_rows, track=str(track_path),
+                         vehicle=str(train_path))
+                RideConfigSummary.from_dict({**s, "input_hashes": inputs}, str(d)).write(d)
+                per_car[k][c] = RideConfig.from_dict(s, config_key(c))
+        # move each car's configuration into place (atomic per directory), then the train's figures
+        for k, d in enumerate(car_dirs):
+            target = d / config_key(c)
+            if target.exists():
+                _remove(target)
+            os.replace(tmp / f"car_{k + 1}", target)
+        _remove(tmp)
+        top.update(_train_metrics(car_dirs, c))
+        tops[c] = TrainConfig.from_dict(top, config_key(c))
+        if prog is not None:
+            print(f"train configuration {c}: ride complete in {top['wall_s']:.1f} s", flush=True)
+    wall = time.perf_counter() - wall0
+    common = dict(track=str(track_path), vehicle=str(train_path), friction=friction, drag=drag,
+                  dt_s=timestep or train.car.constraints.timestep, wall_s=wall, input_hashes=inputs)
+    for k, d in enumerate(car_dirs):
+        RideSummary(configurations={config_key(c): per_car[k][c] for c in sorted(per_car[k])},
+                    completed_all=all(r.completed_cycle for r in per_car[k].values()), **common).write(d)
+    out = TrainRideSummary(n_cars=train.n_cars, car_dirs=[d.name for d in car_dirs], pitch_m=train.pitch,
+                           drawbar_length_m=train.drawbar_length,
+                           configurations={config_key(c): tops[c] for c in sorted(tops)},
+                           completed_all=all(t.completed_cycle for t in tops.values()), **common)
+    out.write(out_dir)
+    return out
+
+
+def _remove(p: Path) -> None:
+    shutil.rmtree(p, ignore_errors=True)
+
+
+def _progress(config: int, length: float):
+    last = [0.0]
+
+    def report(t, s):
+        if t - last[0] >= 10.0:
+            last[0] = t
+            print(f"  train configuration {config}: t = {t:5.1f} s, lead car at s = {s:6.1f} m of {length:.0f}",
+                  flush=True)
+    return report
+
