@@ -217,7 +217,7 @@ class Simulation:
         self.max_drift = vehicle.constraints.max_drift
         self.reanchor_every = int(reanchor_every or vehicle.constraints.reanchor_every)
         self.anchors = RailAnchors(self.model, self.index, track, vehicle.constraints.anchor_distance)
-        self.extractors = [LoadExtractor(self.model, ix, cv, row0=N_ROWS * c)
+        self.extractors = [LoadExtractor(self.model, ix, cv, row0=N_ROWS * c, couplings=self._couplings(c))
                            for c, (ix, cv) in enumerate(zip(self.cars, self.car_vehicles, strict=True))]
         for ext in self.extractors:
             ext.bind(self.data)
@@ -259,6 +259,18 @@ class Simulation:
         self._beam_com_x = float(vehicle.bodies["beam"].com[0])
         self._follower_x = np.array([f.point[0] for f in vehicle.followers()])
         self.place(s0, v0, spin, spin_rate)
+
+    def _couplings(self, car: int) -> np.ndarray:
+        """(2, 3) per end (front, rear) of car ``car`` (0-based): its coupling site, the other
+        car's site and the drawbar row's place in efc_force; -1 where the train ends."""
+        out = np.full((2, 3), -1, dtype=np.int64)
+        cpl = self.built.couplings          # (N - 1, 2): car k's rear, car k+1's front site
+        first = N_ROWS * len(self.cars)     # the drawbar rows follow every car's rail rows
+        if car > 0:
+            out[0] = (cpl[car - 1, 1], cpl[car - 1, 0], first + car - 1)
+        if car < len(cpl):
+            out[1] = (cpl[car, 0], cpl[car, 1], first + car)
+        return out
 
     # ---------------------------------------------------------------------------------------
     def place(self, s0: float, v0: float, spin: float = 0.0, spin_rate: float = 0.0) -> None:

@@ -397,6 +397,9 @@ def load_columns(index: dict, ext, seats) -> tuple[np.ndarray, np.ndarray]:
     take("rot_ax", "beam", 3 * 4)
     for i, k in enumerate(ext.seats):
         take(f"pmp{k}_x", "pmp", 3 * i)
+    for a, end in enumerate(("front", "rear")):      # a train's drawbars (sim.train_run)
+        if f"coupling_{end}_Fx" in index:
+            take(f"coupling_{end}_Fx", "coupling", 3 * a)
     cols.append(index["theta_rear"])
     src.append(ext.layout["theta"][0].start)
     if list(seats) != list(ext.seats):

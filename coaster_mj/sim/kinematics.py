@@ -53,6 +53,7 @@ class LoadArrays(NamedTuple):
     inertia: np.ndarray         # body_inertia of the tree
     gravity: np.ndarray
     row0: int                   # the car's first rail row and anchor (16 per car in a train)
+    cpl: np.ndarray             # (2, 3) front, rear drawbar: own site, other car's site, efc row (-1: none)
 
 
 class LoadOut(NamedTuple):
@@ -65,6 +66,7 @@ class LoadOut(NamedTuple):
     beam: np.ndarray
     follower_world: np.ndarray
     theta: np.ndarray
+    coupling: np.ndarray        # (2, 3) drawbar force on the beam at its front / rear coupling point, beam frame
 
 
 class StepLoads:
@@ -82,7 +84,9 @@ class StepLoads:
       minus pivot centre), ``rot_euler`` (d/dt of the rotating part's spin-free angular momentum
       about its CoM, sum I alpha + w x I w), ``beam_euler`` (I alpha + w x I w of the beam about
       its CoM), ``applied_beam`` (6,) applied force, torque on the beam (about its CoM);
-    - ``pmp``: seat -> (3,) specific force a - g, passenger frame; ``theta_rear`` [rad].
+    - ``pmp``: seat -> (3,) specific force a - g, passenger frame; ``theta_rear`` [rad];
+    - ``coupling_force``: end ("front", "rear") -> (3,) drawbar force ON the beam at that coupling
+      point, beam frame (a train's cars; empty for a single car).
     """
 
     _BEAM = ("com_acc_beam", "beam_spec_acc", "beam_alpha", "beam_omega", "rot_com_acc", "rot_lever",
@@ -127,6 +131,9 @@ class StepLoads:
             return dict(zip(ext.seats, self.block("pmp"), strict=True))
         if name == "theta_rear":
             return float(self.block("theta")[0])
+        if name == "coupling_force":     # {end: (3,)} of the ends the car has (a train)
+            c = self.block("coupling")
+            return {e: c[a].copy() for a, e in enumerate(("front", "rear")) if ext.cpl[a, 0] >= 0}
         raise AttributeError(name)
 
 
@@ -139,10 +146,11 @@ class LoadExtractor:
     (fresh from :meth:`begin`); ``finish`` hands them out as a :class:`StepLoads`.
     """
 
-    def __init__(self, model: mujoco.MjModel, index, vehicle, row0: int = 0):
+    def __init__(self, model: mujoco.MjModel, index, vehicle, row0: int = 0, couplings=None):
         self.m = model
         self.index = index
         self.row0 = int(row0)
+        self.cpl = np.full((2, 3), -1, dtype=np.int64) if couplings is None else np.asarray(couplings, np.int64)
         ob = mujoco.mjtObj.mjOBJ_BODY
         self.beam = index.body["beam"]
         self.tree = np.array([i for i in range(1, model.nbody) if model.body_rootid[i] == self.beam])
@@ -164,11 +172,11 @@ class LoadExtractor:
         self.inertia = model.body_inertia[self.tree].copy()
         self.followers = np.asarray(index.follower_site)
         nj, nt, npm = len(self.j_child), len(self.tree), len(self.sites) - 1
-        self._shapes = ((nj, 2, 3), (nt, 3), (nt, 3), (npm, 3), (10, 3), (8, 3), (1,))
+        self._shapes = ((nj, 2, 3), (nt, 3), (nt, 3), (npm, 3), (10, 3), (8, 3), (1,), (2, 3))
         self._sizes = [int(np.prod(s)) for s in self._shapes]
         self._size = sum(self._sizes)
         # block name -> (slice of the flat array, shape), in the kernel's output order
-        names = ("joint", "spec_acc", "alpha", "pmp", "beam", "follower_world", "theta")
+        names = ("joint", "spec_acc", "alpha", "pmp", "beam", "follower_world", "theta", "coupling")
         ends = np.cumsum([0, *self._sizes])
         self.layout = {n: (slice(int(ends[i]), int(ends[i + 1])), shp)
                        for i, (n, shp) in enumerate(zip(names, self._shapes, strict=True))}
@@ -178,7 +186,7 @@ class LoadExtractor:
         self.args = LoadArrays(d.cacc, d.cfrc_int, d.cvel, d.xipos, d.xpos, d.xmat, d.ximat, d.subtree_com,
                                d.site_xpos, d.site_xmat, d.qpos, d.mocap_pos, d.xfrc_applied, self.beam, self.tree,
                                self.j_child, self.j_parent, self.rot, self.rot_mass, self._sel, self._ib, self.sites,
-                               self.followers, self.q_rear, self.inertia, GRAVITY, self.row0)
+                               self.followers, self.q_rear, self.inertia, GRAVITY, self.row0, self.cpl)
         self.begin()
 
     def begin(self) -> None:
@@ -232,7 +240,7 @@ def accumulate_stage(w, first, efc, la, lo):
     beam, tree, jc, jp, rot, rot_mass, sel, ib = la.beam, la.tree, la.jc, la.jp, la.rot, la.rot_mass, la.sel, la.ib
     sites, followers, q_rear, inertia, gravity, row0 = (la.sites, la.followers, la.q_rear, la.inertia, la.gravity,
                                                         la.row0)
-    out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta = lo
+    out_j, out_spec, out_al, out_pmp, out_beam, out_fw, out_theta, out_cpl = lo
     if first:
         out_j.fill(0.0)
         out_spec.fill(0.0)
@@ -241,6 +249,7 @@ def accumulate_stage(w, first, efc, la, lo):
         out_beam.fill(0.0)
         out_fw.fill(0.0)
         out_theta.fill(0.0)
+        out_cpl.fill(0.0)
     c = subtree_com[beam]
     v = np.empty(3)
     for j in range(len(jc)):
@@ -336,6 +345,17 @@ def accumulate_stage(w, first, efc, la, lo):
             out_fw[k, 1] += s * d1
             out_fw[k, 2] += s * d2
     out_theta[0] += w * qpos[q_rear]
+    # drawbars (a train): the row holds |p_own - p_other|; its force f acts on this end along
+    # the gradient u = (p_own - p_other) / length: F = f u (f < 0: the drawbar pulls, in tension)
+    cpl = la.cpl
+    for a in range(2):
+        if cpl[a, 0] < 0:
+            continue
+        p, q = site_xpos[cpl[a, 0]], site_xpos[cpl[a, 1]]
+        d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+        s = w * efc[cpl[a, 2]] / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        for b in range(3):     # R^T F: beam frame
+            out_cpl[a, b] += s * (rb[b] * d0 + rb[3 + b] * d1 + rb[6 + b] * d2)
 
 
 def wheel_normals(follower_forces: np.ndarray, names: list, sides: np.ndarray) -> dict:

@@ -171,7 +171,6 @@ class RideArrays(NamedTuple):
     slide_q: np.ndarray         # prismatic followers' qpos addresses
     slide_lo: np.ndarray
     slide_hi: np.ndarray
-    cpl: np.ndarray             # (2, 3) front, rear coupling: own site, other car's site, drawbar row (-1: none)
 
 
 class RowArrays(NamedTuple):
@@ -188,7 +187,6 @@ class RowArrays(NamedTuple):
     body_rows: np.ndarray
     pose_ids: np.ndarray
     col_slide: np.ndarray
-    col_cpl: np.ndarray         # (2, 3) columns of coupling_{front,rear}_F{x,y,z} (-1: none)
 
 
 @njit
@@ -263,7 +261,7 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
 @njit
 def commit_loads(k, dv, r, w, lo, t0):
     """A car's loads of the step just done: the pivot load for its bearing and, if its row was
-    staged, the row's loads and coupling columns (the row is then complete). True when a
+    staged, the row's loads (its drawbar forces among them; the row is then complete). True when a
     writer's buffer is full."""
     iv, ic, rs = r.iv, r.ic, r.rs
     rs[R_LP0] = lo.joint[iv[I_J_PIVOT], 0, 0]
@@ -277,31 +275,10 @@ def commit_loads(k, dv, r, w, lo, t0):
         row = ic[K_ROW]
         for j in range(len(w.load_cols)):
             w.rows[row, w.load_cols[j]] = w.flat[w.load_src[j]]
-        coupling_columns(k.fc, dv.site_xpos, dv.xmat, iv[I_BEAM], r.cpl, w.col_cpl, w.rows[row])
         ic[K_ROW] = row + 1
         full = ic[K_ROW] == w.rows.shape[0] or ic[K_BODY_ROW] == w.body_rows.shape[0]
     ic[K_FORCE_LOADS] = 0
     return full
-
-
-@njit
-def coupling_columns(fc, site_xpos, xmat, beam, cpl, col_cpl, row):
-    """The drawbar forces on a car's beam at its coupling points, beam frame, into ``row``.
-
-    A drawbar row holds the distance between car k's rear and car k+1's front point; its
-    force f (the step's RK4 mean, engine.rk4_step) acts on each end point along the row's
-    gradient d|p_own - p_other| / d p_own = u, the unit vector from the other point to this
-    one: F = f u (f < 0 pulls the two cars together, a drawbar in tension)."""
-    R = xmat[beam]
-    for a in range(2):
-        if cpl[a, 0] < 0:
-            continue
-        p, q = site_xpos[cpl[a, 0]], site_xpos[cpl[a, 1]]
-        d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
-        f = fc[cpl[a, 2]] / np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        F0, F1, F2 = f * d0, f * d1, f * d2
-        for b in range(3):     # R^T F: beam frame
-            row[col_cpl[a, b]] = R[b] * F0 + R[3 + b] * F1 + R[6 + b] * F2
 
 
 @njit
@@ -522,19 +499,7 @@ class RideLoop:
                           cb.fstats, cb.ctl.state, cb.ctl.table, cb.ctl.k, cb.p.drag.kernel_args(), cb.k_bearing,
                           cb.wind, np.zeros(3), np.zeros(6), np.array([q for _, q in cb.slide_q], dtype=np.intp),
                           # the slide ranges update RideForces' own arrays (summary: prismatic_travel_pp_m)
-                          cb.slide_lo, cb.slide_hi, self._couplings(cb))
-
-    def _couplings(self, cb) -> np.ndarray:
-        """(2, 3): per end (front, rear) of car cb.car its coupling site, the other car's site and
-        the drawbar row (engine.Simulation.coupling_forces); -1 where the train ends."""
-        out = np.full((2, 3), -1, dtype=np.intp)
-        cpl = self.sim.built.couplings          # (N - 1, 2): car k's rear, car k+1's front
-        c = cb.car
-        if c > 0:
-            out[0] = (cpl[c - 1, 1], cpl[c - 1, 0], c - 1)
-        if c < len(cpl):
-            out[1] = (cpl[c, 0], cpl[c, 1], c)
-        return out
+                          cb.slide_lo, cb.slide_hi)
 
     @staticmethod
     def _row_arrays(cb, ext) -> RowArrays:
@@ -544,8 +509,6 @@ class RideLoop:
                  "v_ref", "section", "pivot_Mbr", "E_mech", "E_kin", "W_rolling", "W_bearing", "W_drag", "W_control",
                  "follower_drift", "beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz", "beam_wx", "beam_wy", "beam_wz")
         cols = np.array([units.get(n, 0) for n in names], dtype=np.intp)
-        col_cpl = np.array([[units.get(f"coupling_{end}_F{a}", -1) for a in "xyz"] for end in ("front", "rear")],
-                           dtype=np.intp)
         none = np.zeros(0, dtype=np.intp)
         if w is not None:
             col_n, col_frr, col_fbr = cb.col_N, cb.col_Frr, cb.col_Fbr
@@ -558,7 +521,7 @@ class RideLoop:
         bw = cb.body_writer
         body_rows = bw.buf if bw is not None else np.zeros((1, 1))
         ip = [np.asarray(a, np.intp) for a in (col_n, col_frr, col_fbr, load_cols, load_src)]
-        return RowArrays(rows, cols, *ip, ext.flat, body_rows, cb.pose_ids.astype(np.intp), col_slide, col_cpl)
+        return RowArrays(rows, cols, *ip, ext.flat, body_rows, cb.pose_ids.astype(np.intp), col_slide)
 
     def _call(self, n, resume, split):
         sim = self.sim

@@ -1,0 +1,207 @@
+"""Trains of coupled spinning cars (issue 17, thesis §5, SPEC §12).
+
+- the train file's validation names the field;
+- the model's DOF: nv = 19 N, rows 16 N + (N - 1), free motions 2 N + 1;
+- a train of one car is today's single car, bit for bit;
+- frictionless and drag-free (the engine alone, no controller): on a flat circle at steady
+  speed the rail reactions carry sum m v^2 / R_cm within 0.5 %; on the incline-and-valley
+  track the energy drifts < 0.1 % in 60 s; on a straight incline a force F on the lead car
+  loads the drawbars with F times the mass behind them over the train's (within 1 %);
+  Newton-Euler of §2.8 per car with the drawbar forces on the beam <= 1 % RMS.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from support.tracks import flat_circle, from_profile, valley_track
+
+from coaster_mj.errors import CoasterError
+from coaster_mj.sim import newton_euler as ne
+from coaster_mj.sim.engine import Simulation
+from coaster_mj.sim.options import RideOptions, load_ride_params
+from coaster_mj.sim.run import run_ride
+from coaster_mj.sim.train_run import run_train_ride
+from coaster_mj.track import load_track
+from coaster_mj.vehicle.mjcf import build_train_model
+from coaster_mj.vehicle.train import load_train
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN = ROOT / "models" / "spinning_train.toml"
+G = 9.80665
+
+
+@pytest.fixture(scope="module")
+def train():
+    return load_train(TRAIN)
+
+
+def sized(train, n: int, pattern: str = "1111"):
+    return dataclasses.replace(train, n_cars=n, configurations={1: "-".join([pattern] * n)})
+
+
+def engine(train, track, s0: float, v0: float = 0.0, loads_every: int = 0) -> Simulation:
+    """The train on the rails in the bare engine (no friction, drag or controller)."""
+    built = build_train_model(train, track, 1, visual=False)
+    return Simulation(train.car, track, 1, s0=s0, v0=v0, loads_every=loads_every, built=built,
+                      car_vehicles=train.cars(), pitch=train.pitch)
+
+
+# -- the train file --------------------------------------------------------------------------
+@pytest.mark.parametrize("edit, field", [
+    (("cars = 4", "cars = 9"), "train.cars"),
+    (("pitch = 4.5", "pitch = 3.6"), "train.pitch"),
+    (('"1100-0000-1111-1000"', '"1100-0000-1111"'), "occupancy.patterns[1]"),
+    (('"1100-0000-1111-1000"', '"1100-0000-1111-10x0"'), "occupancy.patterns[1]"),
+    (("cars = 4", "cars = 4\ncarz = 2"), "train.carz"),
+    (('car = "spinning_car.toml"', 'car = "no_such_car.toml"'), "train.car"),
+])
+def test_train_file_errors_name_the_field(tmp_path, edit, field):
+    text = TRAIN.read_text().replace(*edit)
+    assert text != TRAIN.read_text()
+    p = tmp_path / "train.toml"
+    p.write_text(text)
+    (tmp_path / "spinning_car.toml").write_text((ROOT / "models" / "spinning_car.toml").read_text())
+    with pytest.raises(CoasterError) as e:
+        load_train(p)
+    assert f"{p}: {field}:" in str(e.value)
+
+
+def test_shipped_train(train):
+    assert train.n_cars == 4 and train.configurations[2] == "1100-0000-1111-1000"
+    assert train.seats(2, 1) == (1, 2) and train.seats(2, 2) == () and train.seats(2, 4) == (1,)
+    # coupling points at the beam's end faces ([beam_section]: 3.58 m long, rear face 1.29375 m behind the pivot)
+    np.testing.assert_allclose(train.coupling_rear, [-1.29375, 0.0, 0.30], atol=1e-12)
+    np.testing.assert_allclose(train.coupling_front, [3.58 - 1.29375, 0.0, 0.30], atol=1e-12)
+    assert train.drawbar_length == pytest.approx(4.5 - 3.58)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4])
+def test_dof_count(train, n):
+    """nv = 19 N; 16 N rail rows + N - 1 drawbar rows; the rows' Jacobian leaves 2 N + 1 motions."""
+    track = flat_circle(30.0)
+    sim = engine(sized(train, n), track, s0=20.0)
+    m, d = sim.model, sim.data
+    assert m.nv == 19 * n
+    assert d.nefc == sim.n_rows == 16 * n + (n - 1)
+    mujoco.mj_forward(m, d)
+    J = d.efc_J[:d.nefc * m.nv].reshape(d.nefc, m.nv)
+    assert m.nv - np.linalg.matrix_rank(J, tol=1e-9) == 2 * n + 1
+    assert np.abs(d.efc_pos[:d.nefc]).max() < 1e-9     # assembled: every row holds
+
+
+def test_one_car_train_is_the_single_car(train):
+    """Same rows to the last bit, same summary values (20 s of the spinner's cycle)."""
+    track = load_track(ROOT / "tracks" / "spinner")
+    params = load_ride_params()
+    one = dataclasses.replace(train, n_cars=1, configurations={2: "1110"})
+
+    def columns(path):
+        t = pq.read_table(path)
+        return {c: t[c].to_numpy() for c in t.column_names}
+    import tempfile
+    with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+        s_car = run_ride(train.car, track, 2, params, a, RideOptions(), t_end=20.0)
+        s_train = run_train_ride(one, track, 2, params, b, RideOptions(), t_end=20.0)[0][0]
+        for name in ("timeseries.parquet", "bodies.parquet"):
+            x, y = columns(Path(a) / name), columns(Path(b) / "car_1" / name)
+            assert list(x) == list(y)
+            for c in x:
+                np.testing.assert_array_equal(x[c], y[c], err_msg=c)
+    for k, v in s_car.items():
+        if k not in ("wall_s", "real_time_factor"):
+            assert s_train[k] == v, k
+
+
+# -- physics of the coupled cars (frictionless, drag-free engine) --------------------------
+def test_flat_circle_rail_reactions_carry_the_centripetal_force(train):
+    R, V = 20.0, 8.0
+    track = flat_circle(R)
+    sim = engine(sized(train, 4), track, s0=40.0, v0=V)
+    sim.run(1.0)
+    m, d = sim.model, sim.data
+    mujoco.mj_forward(m, d)
+    mujoco.mj_subtreeVel(m, d)
+    n = sim.anchors.normals                                       # (32, 2, 3) rail left / up normals
+    F = np.einsum("ka,kaj->j", sim.follower_forces, n)            # sum of all rail reactions, world
+    centre = np.zeros(3)                                          # the circle's centre (support.tracks)
+    want = np.zeros(3)
+    for ix in sim.cars:
+        b = ix.body["beam"]
+        c, v = d.subtree_com[b], d.subtree_linvel[b]
+        r = (c - centre) * [1, 1, 0]
+        R_cm = np.linalg.norm(r)
+        want += -m.body_subtreemass[b] * (np.linalg.norm(v[:2]) ** 2 / R_cm) * r / R_cm
+        want[2] += m.body_subtreemass[b] * G                      # and the weight on the running wheels
+    horiz = np.linalg.norm(F[:2] - want[:2]) / np.linalg.norm(want[:2])
+    assert horiz < 0.005
+    assert F[2] == pytest.approx(want[2], rel=0.005)
+
+
+def test_valley_energy_drift_four_cars(train):
+    track = valley_track()
+    tr = sized(train, 4)
+    sim = engine(tr, track, s0=6.0 + 3 * tr.pitch)
+    e0 = sim.energy()
+    sim.run(60.0)
+    assert abs(sim.energy() / e0 - 1) < 1e-3
+
+
+def incline(deg: float):
+    s = np.arange(0.0, 120.0, 0.25)
+    return from_profile(s, np.zeros_like(s), np.full_like(s, math.radians(deg)))
+
+
+def test_drawbar_force_on_an_incline(train):
+    """Force F along the track on the lead car only: a = F / M - g sin(theta) for the whole
+    train, and drawbar k pulls the cars behind it: T_k = F (mass behind) / M, gravity cancels."""
+    tr = sized(train, 3)
+    sim = engine(tr, incline(8.0), s0=40.0, v0=2.0)
+    F = 60e3
+    sim.add_callback(lambda ctx: ctx.apply_tangential(F))
+    masses = [float(sim.model.body_subtreemass[ix.body["beam"]]) for ix in sim.cars]
+    M = sum(masses)
+    got = []
+    for _ in range(5):
+        sim.run(sim.t + 0.2)
+        got.append(-sim.coupling_forces.copy())                  # tension > 0
+    got = np.mean(got, axis=0)
+    want = [F * sum(masses[1:]) / M, F * masses[2] / M]
+    np.testing.assert_allclose(got, want, rtol=0.01)
+
+
+def test_newton_euler_per_car_with_the_drawbar_forces(train):
+    """§2.8 per car (issue 9's four relations), the drawbar forces on the beam at its coupling
+    points added to the axle balance (eq. 2.12) and the beam's moment balance (eq. 2.13)."""
+    tr = dataclasses.replace(train, n_cars=3, configurations={1: "1111-1100-1000"})
+    sim = engine(tr, valley_track(), s0=6.0 + 2 * tr.pitch, loads_every=1)
+    steps = {c: [] for c in range(3)}
+
+    def every(sim):
+        if sim.steps % 10 == 0:
+            for c, ext in enumerate(sim.extractors):
+                steps[c].append(ext.finish(sim.t, sim.follower_forces))
+                ext.begin()
+    sim.run(6.0, every=every)
+    for c, v in enumerate(tr.cars()):
+        s = ne.step_series(steps[c])
+        ends = {e: np.array([x.coupling_force[e] for x in steps[c]]) for e in steps[c][0].coupling_force}
+        assert ends and all(np.abs(f).max() > 100.0 for f in ends.values())    # the drawbars carry load
+        f_app = sum(ends.values())
+        beam = v.bodies["beam"]
+        pts = {n: v.joints[n].anchor for n in ("pivot", "front", "rear")}
+        points = {**pts, **{f"coupling_{e}": getattr(tr, f"coupling_{e}") for e in ends}}
+        forces = {"pivot": s["f_pivot"], "front": s["f_front"], **{f"coupling_{e}": f for e, f in ends.items()}}
+        torques = {"pivot": s["t_pivot"], "front": s["t_front"], **{f"coupling_{e}": 0 * f for e, f in ends.items()}}
+        axle = ne.axle_forces(beam.mass, s["beam_spec_acc"], s["f_pivot"], f_app)
+        assert ne.rms_error(axle, s["f_front"] + s["f_rear"]) < 0.01
+        rear = ne.rear_torque(beam.mass, beam.com, s["beam_spec_acc"], s["beam_euler"], points, forces, torques)
+        assert ne.rms_error(rear, s["t_rear"]) < 0.01
+        m_rot = v.rotating_part(1)[0]
+        assert ne.rms_error(ne.pivot_force(m_rot, s["rot_com_acc"]), s["f_pivot"]) < 0.01
