@@ -32,6 +32,7 @@ from scripts import (
     bench_sim,
     bench_sweep,
     bench_track,
+    bench_train,
     calibrate_beam,
     ccx_modal_check,
     compare_rides,
@@ -68,7 +69,7 @@ def test_every_script_is_smoke_tested():
     names = {p.stem for p in (ROOT / "scripts").glob("*.py")} - {"__init__"}
     tested = {m.__name__.split(".")[-1] for m in (
         bench, bench_accel, bench_fem, bench_fem_dynamics, bench_guards, bench_ride, bench_sim, bench_sweep,
-        bench_track, calibrate_beam, ccx_modal_check, compare_rides, compare_summaries, fem_convergence,
+        bench_track, bench_train, calibrate_beam, ccx_modal_check, compare_rides, compare_summaries, fem_convergence,
         loads_acceptance,
         timestep_study, track_memory)}
     assert names == tested
@@ -118,6 +119,13 @@ def test_bench_ride_step_and_one_configuration(capsys, tmp_path):
                 "single_wall_s", "single_cpu_real_time_factor"):
         assert res[key] > 0, key
     assert "config 1:" in out and (tmp_path / "single" / "config_1" / "timeseries.parquet").is_file()
+
+
+def test_bench_train_step_costs(capsys):
+    res, out = run_main(bench_train, ["--piece", 0.05, "--repeat", 1, "--cars", "1,2", "--skip-full"], capsys)
+    assert res["ratio_1_cars"] == 1.0 and res["us_per_step_2_cars"] > 0 and res["us_per_step_1_cars"] > 0
+    assert res["targets_met"] == (res["ratio_2_cars"] <= 2.4)
+    assert "2 cars" in out and "target <= 2.4" in out
 
 
 def test_bench_ride_report_checks_every_configuration(capsys):

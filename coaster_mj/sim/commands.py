@@ -44,14 +44,19 @@ def simulate(
     no_friction: bool = typer.Option(False, "--no-friction", help="Study: no rolling or bearing friction."),
     no_drag: bool = typer.Option(False, "--no-drag", help="Study: no air drag."),
 ) -> None:
-    """Simulate the full ride cycle and write timeseries.parquet, model.xml, summary.json per configuration."""
+    """Simulate the full ride cycle and write timeseries.parquet, model.xml, summary.json per configuration
+    (a train file: every car's, in car_K/, and the drawbar forces)."""
     from coaster_mj.sim.configs import simulate_configs  # lazy: CLI start-up time
+    from coaster_mj.vehicle.train import is_train_file, load_train  # lazy: CLI start-up time
 
     # the defaults are relative to the source tree when the current directory lacks them
     track, vehicle = shipped_path(track), shipped_path(vehicle)
-    configs = parse_configs(config)
     if not dt_out > 0:
         raise CoasterError(f"--dt-out must be positive, got {dt_out}")
+    if is_train_file(vehicle):
+        _simulate_train(track, vehicle, config, out, dt_out, load_train(vehicle), quiet, no_friction, no_drag)
+        return
+    configs = parse_configs(config)
     summary = simulate_configs(track, vehicle, configs, out, dt_out=dt_out, workers=workers or None,
                                progress=not quiet, friction=not no_friction, drag=not no_drag)
     rows = []
@@ -61,4 +66,19 @@ def simulate(
                     f"v_max {s.v_max_mps:.2f} m/s, mu running/guide {s.mean_rolling_friction_coeff_running:.4f}/"
                     f"{s.mean_rolling_friction_coeff_guide:.4f}, wall {s.wall_s:.1f} s")
     typer.echo("\n".join([f"ride on {track} -> {out}", *rows]))
+    typer.echo(f"total wall {summary.wall_s:.1f} s")
+
+
+def _simulate_train(track, vehicle, config, out, dt_out, train, quiet, no_friction, no_drag) -> None:
+    from coaster_mj.sim.train_run import simulate_train  # lazy: CLI start-up time
+
+    configs = parse_configs(config, tuple(train.configurations))
+    summary = simulate_train(track, vehicle, configs, out, dt_out=dt_out, progress=not quiet,
+                             friction=not no_friction, drag=not no_drag)
+    rows = [f"  {key}: {s.pattern} {'completed' if s.completed_cycle else 'NOT completed'} in {s.duration_s:.1f} s, "
+            f"drawbar tension max {max(f['max_tension_N'] for f in s.coupling_force_N.values()) / 1e3:.2f} kN, "
+            f"wall {s.wall_s:.1f} s" if s.coupling_force_N else f"  {key}: {s.pattern}, wall {s.wall_s:.1f} s"
+            for key, s in summary.configurations.items()]
+    typer.echo("\n".join([f"train of {summary.n_cars} cars on {track} -> {out} (car_1 ... car_{summary.n_cars})",
+                          *rows]))
     typer.echo(f"total wall {summary.wall_s:.1f} s")

@@ -127,6 +127,8 @@ class RideForces:
         self.gondola_h = float(veh.bodies["gondola"].com[2] - veh.joints["pivot"].anchor[2])
         self.dof_pivot = ix.joint_dof["pivot"]
         self.mass = float(m.body_subtreemass[self.b_beam])
+        # a train's mass (the section controllers share it, ride_loop.share_control_mass)
+        self.train_mass = float(sum(m.body_subtreemass[ix.body["beam"]] for ix in sim.cars))
         m_rot = veh.rotating_part(sim.config)[0]
         self.pivot_load = (0.0, m_rot * G0)            # (radial, axial) until the first loads
         self.L = sim.track.length

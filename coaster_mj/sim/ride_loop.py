@@ -30,7 +30,19 @@ import numpy as np
 from coaster_mj.errors import CoasterError
 from coaster_mj.jit import njit
 from coaster_mj.sim import mjc
-from coaster_mj.sim.control import C_DONE, C_F, C_T, C_VREF, control_update
+from coaster_mj.sim.control import (
+    C_CUR,
+    C_DONE,
+    C_F,
+    C_SPEED_I,
+    C_T,
+    C_VREF,
+    K_LEN,
+    K_MASS,
+    K_S0,
+    control_update,
+    section_at,
+)
 from coaster_mj.sim.drag import DragTable, drag_forces
 from coaster_mj.sim.engine import guard_error, rk4_step
 from coaster_mj.sim.friction import (
@@ -71,12 +83,12 @@ N_IV = 19
 N_IC = 12
 # float settings (fv) and ride state (rs)
 (F_DT, F_MAX_DRIFT, F_LENGTH, F_S_OFFSET, F_GONDOLA_H, F_INV_VREG, F_OMEGA_REG, F_N_PIVOT, F_NB, F_GUIDE_N,
- F_RAIL_H, F_RAIL_L, F_KMIN, F_HEAD_WIND, F_K_PIVOT) = range(15)
-N_FV = 15
+ F_RAIL_H, F_RAIL_L, F_KMIN, F_HEAD_WIND, F_K_PIVOT, F_TRAIN_MASS) = range(16)
+N_FV = 16
 (R_S_PREV, R_LAPS, R_W_ROLL, R_W_BEAR, R_W_DRAG, R_W_CTRL, R_PF0, R_PF1, R_PF2, R_PW0, R_PW1, R_PW2, R_PT, R_POM,
  R_HOM, R_HT, R_M, R_TBR, R_DG, R_DC, R_CG, R_CC, R_VMAX, R_DRIFT, R_PL_R, R_PL_A, R_LP0, R_LP1, R_LP2,
- R_LOADS_T) = range(30)
-N_RS = 30
+ R_LOADS_T, R_S, R_V, R_TH, R_OM) = range(34)
+N_RS = 34
 # row column slots (cols)
 (O_T, O_S, O_V, O_TH, O_OM, O_DG, O_DC, O_F, O_TQ, O_VREF, O_SEC, O_MBR, O_EMECH, O_EKIN, O_WR, O_WB, O_WD, O_WC,
  O_DRIFT, O_BEAM_FX, O_BEAM_FY, O_BEAM_FZ, O_BEAM_WX, O_BEAM_WY, O_BEAM_WZ) = range(25)
@@ -221,10 +233,16 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
             code = mjc.position_fault(k.guard, dv.efc, k.warn, k.warn0, k.qpos, k.qvel, dv.efc_pos, fv[F_MAX_DRIFT])
             if code != 0:
                 return code
+            if nc > 1:
+                share_control_mass(cars)
             for c in range(nc):
                 code = ride_forces(k, dv, cars[c], rows[c], dv.time[0], dt)
                 if code != 0:
                     return code + 4 * c
+            if nc > 1:
+                share_section_force(cars)
+            for c in range(nc):
+                apply_ride_forces(k, dv, cars[c], rows[c], dv.time[0])
             ic[K_APPLIED] = 1
             if split:
                 return SPLIT
@@ -256,6 +274,49 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
         if full:
             return BUFFER_FULL
     return DONE_STEPS
+
+
+@njit
+def share_control_mass(cars):
+    """A train: the controller of a section (drive tyres, chain, brake fins, station tyres)
+    commands the train's acceleration, and the cars in that section share its force equally:
+    each car's control mass (control.K_MASS) is the train's mass over the number of cars in its
+    section (by the car's s of the last step). Why: each car's loop tuned for its own mass alone
+    would see a plant four times heavier and wind its integral up (measured: a 4-car train
+    stopped on the brake). The force limits scale with it (a chain dog pulls the whole train)."""
+    nc = len(cars)
+    idx = np.empty(nc, np.int64)
+    for c in range(nc):
+        r = cars[c]
+        s = r.rs[R_S_PREV]
+        if np.isnan(s):
+            s = r.kctl[K_S0]
+        idx[c] = section_at(r.sec, r.kctl[K_LEN], s)
+    for c in range(nc):
+        n = 0
+        for j in range(nc):
+            if idx[j] == idx[c]:
+                n += 1
+        cars[c].kctl[K_MASS] = cars[c].fv[F_TRAIN_MASS] / n
+
+
+@njit
+def share_section_force(cars):
+    """A train: the first car in a section (the front one: cars are in train order) runs that
+    section's controller for the train; the other cars in it apply the same force (the
+    section's force shared equally, share_control_mass) and carry its integral, so that the
+    next car in line takes over without a jump. Each car's gondola hold stays its own."""
+    nc = len(cars)
+    for c in range(1, nc):
+        r = cars[c]
+        i = int(r.cs[C_CUR])
+        for j in range(c):
+            lead = cars[j].cs
+            if int(lead[C_CUR]) == i:
+                r.cs[C_F] = lead[C_F]
+                r.cs[C_VREF] = lead[C_VREF]
+                r.cs[C_SPEED_I] = lead[C_SPEED_I]
+                break
 
 
 @njit
@@ -293,7 +354,7 @@ def ride_forces(k, dv, r, w, t, dt):
     ride_state(r.fs_anchor, L, closed, fv[F_S_OFFSET], dv.xmat, k.qpos, k.qvel, dv.cvel, dv.xipos, dv.subtree_com,
                iv[I_BEAM], iv[I_ROOT], iv[I_DOF_BASE], iv[I_Q_PIVOT], iv[I_DOF_PIVOT], st)
     s_raw, v, th, om, g_t = st[0], st[1], st[2], st[3], st[4]
-    vc0, vc1, vc2, x0, x1, x2 = st[5], st[6], st[7], st[8], st[9], st[10]
+    vc0, vc1, vc2 = st[5], st[6], st[7]
     # unwrap s over laps (RideForces.unwrap)
     if closed and not np.isnan(rs[R_S_PREV]) and s_raw - rs[R_S_PREV] < -0.5 * L:
         rs[R_LAPS] += 1.0
@@ -321,10 +382,23 @@ def ride_forces(k, dv, r, w, t, dt):
                 vel_ref[i, a] = vel[i, a]
         rs[R_HOM], rs[R_HT] = om, t
         ic[K_HELD] = 1
-    # motion control; then the held point forces, the control force and the pivot torque
+    # motion control (the forces go in after every car's control: apply_ride_forces)
     code = control_update(cs, r.sec, r.kctl, t, dt, s, v, g_t, th, om)
     if code:
         return STALL_BASE + code
+    rs[R_S], rs[R_V], rs[R_TH], rs[R_OM] = s, v, th, om
+    return 0
+
+
+@njit
+def apply_ride_forces(k, dv, r, w, t):
+    """The rest of a car's step (after every car's control): the held point forces, the control
+    force and the pivot torque into MuJoCo's applied forces, the row at output steps."""
+    iv, ic, rs, cs = r.iv, r.ic, r.rs, r.cs
+    s, v, th, om = rs[R_S], rs[R_V], rs[R_TH], rs[R_OM]
+    st = r.st
+    vc0, vc1, vc2, x0, x1, x2 = st[5], st[6], st[7], st[8], st[9], st[10]
+    kk = ic[K_K]
     force, torque = cs[C_F], cs[C_T]
     apply_forces(dv.xfrc, dv.qfrc, r.holder_ids, r.AFT, iv[I_BEAM], force, x0, x1, x2, iv[I_DOF_PIVOT],
                  torque + rs[R_TBR])
@@ -337,7 +411,6 @@ def ride_forces(k, dv, r, w, t, dt):
     if abs(v) > rs[R_VMAX]:
         rs[R_VMAX] = abs(v)
     ic[K_K] = kk + 1
-    return 0
 
 
 @njit
@@ -480,7 +553,7 @@ class RideLoop:
         fv = np.zeros(N_FV)
         fv[:] = (sim.dt, sim.max_drift, cb.L, cb.s_offset, cb.gondola_h, cb.inv_vreg, fp.omega_reg,
                  fp.bearings_at_pivot, fp.bearings_per_wheel, cb.guide_contact, an.rails.h, an.rails.length, an._kmin,
-                 float(opt.head_wind), cb.k_pivot)
+                 float(opt.head_wind), cb.k_pivot, cb.train_mass)
         rs = np.zeros(N_RS)
         rs[R_S_PREV] = np.nan
         rs[R_PL_R], rs[R_PL_A] = cb.pivot_load
