@@ -90,6 +90,8 @@ def test_dof_count(train, n):
     m, d = sim.model, sim.data
     assert m.nv == 19 * n
     assert d.nefc == sim.n_rows == 16 * n + (n - 1)
+    assert m.opt.jacobian == (mujoco.mjtJacobian.mjJAC_SPARSE if n >= 4 else mujoco.mjtJacobian.mjJAC_DENSE)
+    m.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE    # efc_J readable as (nefc, nv)
     mujoco.mj_forward(m, d)
     J = d.efc_J[:d.nefc * m.nv].reshape(d.nefc, m.nv)
     assert m.nv - np.linalg.matrix_rank(J, tol=1e-9) == 2 * n + 1

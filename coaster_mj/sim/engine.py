@@ -275,18 +275,36 @@ class Simulation:
     # ---------------------------------------------------------------------------------------
     def place(self, s0: float, v0: float, spin: float = 0.0, spin_rate: float = 0.0) -> None:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
+        # the placement reads efc_J as a dense (nefc, nv) block; a train of 4 cars and more
+        # (nv >= 60, MuJoCo's own rule for mjJAC_AUTO) then steps with sparse rows: 291 against
+        # 377 us per bare mj_step for 4 cars (measured, same process), dense faster below
+        opt = self.model.opt
+        opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+        try:
+            self._place(s0, v0, spin, spin_rate)
+        finally:
+            if self.model.nv >= 60:
+                opt.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+                mujoco.mj_forward(self.model, self.data)
+                self._rows_placed()    # efc_force may lie elsewhere in the arena now
+
+    def _rows_placed(self) -> None:
+        """The rows' forces at the placement, and where the guards find nefc and efc_force."""
+        nr = 2 * len(self.follower_forces)
+        self.follower_forces[:] = -self.data.efc_force[:nr].reshape(-1, 2) * self.anchors.sign
+        self.coupling_forces[:] = self.data.efc_force[nr:self.n_rows]
+        self._guard[:] = mjc.guard_of(self.data, self.n_rows)
+
+    def _place(self, s0: float, v0: float, spin: float, spin_rate: float) -> None:
         if len(self.cars) == 1:
             place_car(self.model, self.data, self.index, self.anchors, self.track, s0, v0, spin, spin_rate)
         else:
             place_train(self.model, self.data, self.cars, self.anchors, self.track, s0, self.pitch, v0, spin,
                         spin_rate)
-        nr = 2 * len(self.follower_forces)
-        self.follower_forces[:] = -self.data.efc_force[:nr].reshape(-1, 2) * self.anchors.sign
-        self.coupling_forces[:] = self.data.efc_force[nr:self.n_rows]
         self.warn0[:] = self.data.warning.number      # counters at the placement (the guards)
-        # Where nefc and efc_force live in this mjData, and the 16 rail rows (the guards): in
-        # place, since the ride loop holds the array.
-        self._guard[:] = mjc.guard_of(self.data, self.n_rows)
+        # Where nefc and efc_force live in this mjData, and the rows (the guards): in place,
+        # since the ride loop holds the array.
+        self._rows_placed()
         self._fresh = True
         self._since = 1
 
