@@ -207,3 +207,41 @@ def test_newton_euler_per_car_with_the_drawbar_forces(train):
         assert ne.rms_error(rear, s["t_rear"]) < 0.01
         m_rot = v.rotating_part(1)[0]
         assert ne.rms_error(ne.pivot_force(m_rot, s["rot_com_acc"]), s["f_pivot"]) < 0.01
+
+
+# -- the command line and the model file -----------------------------------------------------
+def test_simulate_refuses_a_bad_train_file_in_one_line(capsys, tmp_path):
+    from coaster_mj.cli import main
+    bad = tmp_path / "train.toml"
+    bad.write_text(TRAIN.read_text().replace("cars = 4", "cars = 0"))
+    (tmp_path / "spinning_car.toml").write_text((ROOT / "models" / "spinning_car.toml").read_text())
+    rc = main(["simulate", "--track", str(ROOT / "tracks" / "spinner_train"), "--vehicle", str(bad),
+               "--config", "1", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and f"{bad}: train.cars: must be >= 1" in err[0]
+    assert not (tmp_path / "r").exists()
+    rc = main(["simulate", "--track", str(ROOT / "tracks" / "spinner_train"), "--vehicle", str(TRAIN),
+               "--config", "3", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--config" in err[0] and "'3'" in err[0]
+
+
+def test_single_car_station_cannot_hold_the_train(train, tmp_path):
+    """tracks/spinner's 9 m station entry holds one car: the fourth car would start in the turnaround."""
+    with pytest.raises(CoasterError, match="car 4 of the train starts at .* 'turnaround' section"):
+        run_train_ride(train, load_track(ROOT / "tracks" / "spinner"), 1, load_ride_params(), None,
+                       RideOptions(), t_end=0.01)
+
+
+def test_train_model_file_loads_stand_alone(train, tmp_path):
+    from coaster_mj.vehicle.model_file import write_train_model
+    track = ROOT / "tracks" / "spinner_train"
+    s = write_train_model(train, load_track(track), 2, tmp_path / "m", s0=1.6, track_source=str(track))
+    assert (s.tree_dofs, s.rail_rows, s.dof) == (76, 67, 9)
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "m" / "model.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert np.abs(d.efc_pos[:d.nefc]).max() < 1e-9            # nominal pose: every row holds
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    assert d.nefc == 67 and np.abs(d.efc_pos[:d.nefc]).max() < 1e-4   # the train on the track (6-digit MJCF)

@@ -18,20 +18,26 @@ def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehi
           out: Path = typer.Option(..., "--out", help="Output directory (model.xml, summary.json)."),
           s0: float = typer.Option(0.0, "--s0", help="Heartline s where the car is placed in keyframe 'start' [m]."),
           json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON.")) -> None:
-    """Generate the MJCF of the vehicle on a track (loads stand-alone in any MuJoCo tool)."""
+    """Generate the MJCF of the vehicle (or train) on a track (loads stand-alone in any MuJoCo tool)."""
     from coaster_mj.track import load_track  # lazy: CLI start-up time
     from coaster_mj.vehicle.definition import load_vehicle  # lazy: CLI start-up time
-    from coaster_mj.vehicle.model_file import write_model  # lazy: CLI start-up time
+    from coaster_mj.vehicle.model_file import (
+        write_model,  # lazy: CLI start-up time
+        write_train_model,  # lazy: CLI start-up time
+    )
+    from coaster_mj.vehicle.train import is_train_file, load_train  # lazy: CLI start-up time
 
     vehicle, track = shipped_path(vehicle), shipped_path(track)
-    veh = load_vehicle(vehicle)
     trk = load_track(track)
-    summary = write_model(veh, trk, config, out, s0=s0, track_source=str(track))
+    if is_train_file(vehicle):     # a train: every car and the drawbars in one model
+        summary = write_train_model(load_train(vehicle), trk, config, out, s0=s0, track_source=str(track))
+    else:
+        summary = write_model(load_vehicle(vehicle), trk, config, out, s0=s0, track_source=str(track))
     if json_out:
         typer.echo(to_json(summary.to_dict()))
     else:
         typer.echo(f"wrote {out}/model.xml: config {config} (seats {summary.occupied_seats}), "
-                   f"{summary.tree_dofs} tree DOFs - {summary.rail_rows} rail rows = {summary.dof} DOF, "
+                   f"{summary.tree_dofs} tree DOFs - {summary.rail_rows} rail and drawbar rows = {summary.dof} DOF, "
                    f"mass {summary.total_mass_kg:.1f} kg")
 
 

@@ -144,16 +144,18 @@ def _finish(spec: mujoco.MjSpec, v: Vehicle, track, rails: bool, rail_step: floa
 
 
 def add_car(spec: mujoco.MjSpec, v: Vehicle, config: int, prefix: str = "",
-            anchor_distance: float | None = None) -> dict:
+            anchor_distance: float | None = None, x0: float = 0.0) -> dict:
     """Add one car (bodies, passengers, sites, its 8 followers' anchors, tendons and 16 rail
     rows) to ``spec``, every name prefixed with ``prefix`` (trains: ``car2_``); returns the
-    car's bodies by unprefixed name. Nominal pose at the origin."""
+    car's bodies by unprefixed name. Nominal pose at x = x0 on the straight level line through
+    the origin (its anchors with it: the rows hold in the nominal pose)."""
     P = (lambda n: prefix + n) if prefix else (lambda n: n)
     seats = v.occupied(config)
     cp = v.constraints
     origins = {"beam": np.zeros(3)}
     bodies = {}
     world = spec.worldbody
+    shift = np.array([x0, 0.0, 0.0])
     # Topological order: parents before children.
     order, pending = [], dict(v.joints)
     placed = {"world"}
@@ -167,7 +169,7 @@ def add_car(spec: mujoco.MjSpec, v: Vehicle, config: int, prefix: str = "",
         parent = world if j.parent == "world" else bodies[j.parent]
         origin = np.zeros(3) if j.type == "free" else j.anchor
         origins[j.child] = origin
-        ppos = np.zeros(3) if j.parent == "world" else origins[j.parent]
+        ppos = (-shift if x0 else np.zeros(3)) if j.parent == "world" else origins[j.parent]
         body = parent.add_body(name=P(j.child), pos=(origin - ppos).tolist())
         bodies[j.child] = body
         b = v.bodies[j.child]
@@ -210,7 +212,8 @@ def add_car(spec: mujoco.MjSpec, v: Vehicle, config: int, prefix: str = "",
         bodies[f.body].add_site(name=fname, pos=(f.point - origins[f.body]).tolist(), size=[0.015, 0, 0],
                                 rgba=[0, 1, 0, 1])
         for row in ROW_NORMALS:
-            a = world.add_body(name=P(f"anchor_{f.name}_{row}"), mocap=True, pos=(f.point + L * normals[row]).tolist())
+            a = world.add_body(name=P(f"anchor_{f.name}_{row}"), mocap=True,
+                               pos=(shift + f.point + L * normals[row]).tolist())
             a.add_site(name=P(f"anchor_{f.name}_{row}"), size=[0.01, 0, 0])
             t = spec.add_tendon(name=P(f"rail_{f.name}_{row}"))
             t.wrap_site(fname)
@@ -231,7 +234,7 @@ COUPLING = "coupling_"       # tendon / equality name prefix of a drawbar row
 
 
 def build_train_spec(train, config: int, track=None, rails: bool = False, rail_step: float = 1.0,
-                     visual: bool = True) -> mujoco.MjSpec:
+                     visual: bool = True, anchor_distance: float | None = None) -> mujoco.MjSpec:
     """MjSpec of a train (vehicle.train.Train) in train configuration ``config``: the cars one
     after the other (car k's prefix ``car{k}_``, its 16 rail rows in car order, so that rows and
     anchors of all cars come first), then one drawbar row per coupling: a tendon between car
@@ -247,8 +250,7 @@ def build_train_spec(train, config: int, track=None, rails: bool = False, rail_s
     cars = []
     for k in range(1, train.n_cars + 1):
         cv = train.car_vehicle(k)
-        bodies = add_car(spec, cv, config, car_prefix(k))
-        bodies["beam"].pos = [-(k - 1) * train.pitch, 0.0, 0.0]
+        bodies = add_car(spec, cv, config, car_prefix(k), anchor_distance, x0=-(k - 1) * train.pitch)
         cars.append(bodies)
     for k in range(1, train.n_cars):
         rear, front = car_prefix(k) + "coupling_rear", car_prefix(k + 1) + "coupling_front"
