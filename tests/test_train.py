@@ -245,3 +245,41 @@ def test_train_model_file_loads_stand_alone(train, tmp_path):
     mujoco.mj_resetDataKeyframe(m, d, 0)
     mujoco.mj_forward(m, d)
     assert d.nefc == 67 and np.abs(d.efc_pos[:d.nefc]).max() < 1e-4   # the train on the track (6-digit MJCF)
+
+
+def test_simulate_train_two_configurations_on_two_processes(tmp_path):
+    """The results layout of a train run, configurations in parallel processes, reproducible:
+    configuration 2 alone in this process gives the same rows bit for bit."""
+    from coaster_mj.sim.train_run import TrainRideSummary, simulate_train
+    from coaster_mj.sim.summary import RideSummary
+    track = ROOT / "tests" / "fixtures" / "pipeline_track"
+    spec = tmp_path / "train2.toml"
+    spec.write_text(f'[train]\nname = "two cars"\ncar = "{(ROOT / "models" / "spinning_car.toml").as_posix()}"\n'
+                    'cars = 2\npitch = 4.5\n\n[occupancy]\npatterns = ["1111-1100", "1000-0110"]\n')
+    out = tmp_path / "ride"
+    s = simulate_train(track, spec, [1, 2], out, progress=False, workers=2)
+    assert s.completed_all and s.n_cars == 2 and s.car_dirs == ["car_1", "car_2"]
+    assert TrainRideSummary.read(out).configurations["config_2"].pattern == "1000-0110"
+    c2 = RideSummary.read(out / "car_2")
+    assert c2.configurations["config_1"].occupied_seats == [1, 2]
+    assert c2.configurations["config_2"].occupied_seats == [2, 3]
+    assert c2.configurations["config_2"].train["pattern"] == "1000-0110"
+    assert c2.configurations["config_1"].coupling_points_m["rear"] is None
+    assert not list(out.glob(".train_*"))                     # no staging left behind
+    f = s.configurations["config_1"].coupling_force_N["coupling_1"]
+    assert f["max_tension_N"] > 1e3 and f["max_compression_N"] > 1e3
+    # the drawbar pulls both beams equally: |F| the same in both cars' rows (to the RK4 means'
+    # rounding: each car averages its stages in its own, turning, beam frame; measured 3e-9)
+    a = pq.read_table(out / "car_1" / "config_1" / "timeseries.parquet")
+    b = pq.read_table(out / "car_2" / "config_1" / "timeseries.parquet")
+    fa = np.linalg.norm([a[f"coupling_rear_F{x}"].to_numpy() for x in "xyz"], axis=0)
+    fb = np.linalg.norm([b[f"coupling_front_F{x}"].to_numpy() for x in "xyz"], axis=0)
+    np.testing.assert_allclose(fa, fb, rtol=1e-7, atol=1e-6)
+    again = simulate_train(track, spec, [2], tmp_path / "again", progress=False, workers=1)
+    assert again.configurations["config_2"].completed_cycle
+    for car in ("car_1", "car_2"):
+        x = pq.read_table(out / car / "config_2" / "timeseries.parquet")
+        y = pq.read_table(tmp_path / "again" / car / "config_2" / "timeseries.parquet")
+        assert x.column_names == y.column_names
+        for c in x.column_names:
+            np.testing.assert_array_equal(x[c].to_numpy(), y[c].to_numpy(), err_msg=c)

@@ -54,7 +54,8 @@ def simulate(
     if not dt_out > 0:
         raise CoasterError(f"--dt-out must be positive, got {dt_out}")
     if is_train_file(vehicle):
-        _simulate_train(track, vehicle, config, out, dt_out, load_train(vehicle), quiet, no_friction, no_drag)
+        _simulate_train(track, vehicle, config, out, dt_out, load_train(vehicle), quiet, no_friction, no_drag,
+                        workers)
         return
     configs = parse_configs(config)
     summary = simulate_configs(track, vehicle, configs, out, dt_out=dt_out, workers=workers or None,
@@ -69,12 +70,12 @@ def simulate(
     typer.echo(f"total wall {summary.wall_s:.1f} s")
 
 
-def _simulate_train(track, vehicle, config, out, dt_out, train, quiet, no_friction, no_drag) -> None:
+def _simulate_train(track, vehicle, config, out, dt_out, train, quiet, no_friction, no_drag, workers) -> None:
     from coaster_mj.sim.train_run import simulate_train  # lazy: CLI start-up time
 
     configs = parse_configs(config, tuple(train.configurations))
     summary = simulate_train(track, vehicle, configs, out, dt_out=dt_out, progress=not quiet,
-                             friction=not no_friction, drag=not no_drag)
+                             friction=not no_friction, drag=not no_drag, workers=workers or None)
     rows = [f"  {key}: {s.pattern} {'completed' if s.completed_cycle else 'NOT completed'} in {s.duration_s:.1f} s, "
             f"drawbar tension max {max(f['max_tension_N'] for f in s.coupling_force_N.values()) / 1e3:.2f} kN, "
             f"wall {s.wall_s:.1f} s" if s.coupling_force_N else f"  {key}: {s.pattern}, wall {s.wall_s:.1f} s"

@@ -16,8 +16,10 @@ energy), ``W_*`` the car's own: the train's energy balance is E(t) - E(0) = sum 
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import math
+import multiprocessing as mp
 import os
 import shutil
 import time
@@ -247,10 +249,12 @@ def _train_metrics(car_dirs: list[Path], config: int) -> dict:
 
 
 def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.01, progress: bool = True,
-                   friction: bool = True, drag: bool = True, timestep: float | None = None) -> TrainRideSummary:
-    """Every given train configuration into ``out_dir/car_K/config_N`` (one process; each
-    configuration written atomically, the summaries last). ``out_dir/car_K`` is a complete
-    single-car ride directory (docs/interfaces.md)."""
+                   friction: bool = True, drag: bool = True, timestep: float | None = None,
+                   workers: int | None = None) -> TrainRideSummary:
+    """Every given train configuration into ``out_dir/car_K/config_N`` (in parallel processes
+    when several, at most one per core or ``workers``; each configuration written atomically,
+    the summaries last). ``out_dir/car_K`` is a complete single-car ride directory
+    (docs/interfaces.md)."""
     claim_output_dir(out_dir, "simulate", [track_path, train_path])
     train = load_train(train_path)
     for c in configs:
@@ -277,32 +281,28 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
     wall0 = time.perf_counter()
     per_car = {k: {} for k in range(train.n_cars)}
     tops = {}
-    for c in configs:
-        prog = _progress(c, track.length) if progress else None
-        with atomic_output_dir(out_dir / f".train_{config_key(c)}", "simulate", [track_path, train_path],
-                               owned=True) as tmp:
-            cars, top = run_train_ride(train, track, c, params, tmp,
-                                       RideOptions(dt_out=dt_out, progress=prog, friction=friction, drag=drag,
-                                                   timestep=timestep), track_hash=thash)
-            for k, s in enumerate(cars):
-                d = tmp / f"car_{k + 1}"
-                table, _, _ = read_timeseries(d / "timeseries.parquet")
-                s.update(ride_metrics(table, track.sections))
-                s.update(vehicle_hash=train.sha256, track_hash=thash, rows=table.num_rows, track=str(track_path),
-                         vehicle=str(train_path))
-                RideConfigSummary.from_dict({**s, "input_hashes": inputs}, str(d)).write(d)
-                per_car[k][c] = RideConfig.from_dict(s, config_key(c))
+    job = dict(track_path=str(track_path), train_path=str(train_path), out_dir=str(out_dir), dt_out=dt_out,
+               friction=friction, drag=drag, timestep=timestep, thash=thash, inputs=inputs, progress=progress)
+    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1))
+    if n_workers > 1:
+        run_train_ride(train, track, configs[0], params, None, RideOptions(timestep=timestep), t_end=0.02)
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+        with cf.ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:   # kernels inherited (warm above)
+            done = list(pool.map(_train_config, [dict(job, config=c) for c in configs]))
+    else:
+        done = [_train_config(dict(job, config=c)) for c in configs]
+    for c, (cars, top) in zip(configs, done, strict=True):
+        staged = out_dir / f".train_{config_key(c)}"
         # move each car's configuration into place (atomic per directory), then the train's figures
         for k, d in enumerate(car_dirs):
             target = d / config_key(c)
             if target.exists():
                 _remove(target)
-            os.replace(tmp / f"car_{k + 1}", target)
-        _remove(tmp)
+            os.replace(staged / f"car_{k + 1}", target)
+            per_car[k][c] = RideConfig.from_dict(cars[k], config_key(c))
+        _remove(staged)
         top.update(_train_metrics(car_dirs, c))
         tops[c] = TrainConfig.from_dict(top, config_key(c))
-        if prog is not None:
-            print(f"train configuration {c}: ride complete in {top['wall_s']:.1f} s", flush=True)
     wall = time.perf_counter() - wall0
     common = dict(track=str(track_path), vehicle=str(train_path), friction=friction, drag=drag,
                   dt_s=timestep or train.car.constraints.timestep, wall_s=wall, input_hashes=inputs)
@@ -315,6 +315,30 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
                            completed_all=all(t.completed_cycle for t in tops.values()), **common)
     out.write(out_dir)
     return out
+
+
+def _train_config(job: dict) -> tuple[list[dict], dict]:
+    """One train configuration into ``out_dir/.train_config_N`` (written atomically): every car's
+    files and summary.json; returns (per-car summary dicts, the train's dict). A process-pool task."""
+    c, out_dir = job["config"], Path(job["out_dir"])
+    train, track = load_train(job["train_path"]), load_track(job["track_path"])
+    params = load_ride_params([Path(train.car_path).parent])
+    prog = _progress(c, track.length) if job["progress"] else None
+    with atomic_output_dir(out_dir / f".train_{config_key(c)}", "simulate", [job["track_path"], job["train_path"]],
+                           owned=True) as tmp:
+        cars, top = run_train_ride(train, track, c, params, tmp,
+                                   RideOptions(dt_out=job["dt_out"], progress=prog, friction=job["friction"],
+                                               drag=job["drag"], timestep=job["timestep"]), track_hash=job["thash"])
+        for k, s in enumerate(cars):
+            d = tmp / f"car_{k + 1}"
+            table, _, _ = read_timeseries(d / "timeseries.parquet")
+            s.update(ride_metrics(table, track.sections))
+            s.update(vehicle_hash=train.sha256, track_hash=job["thash"], rows=table.num_rows,
+                     track=job["track_path"], vehicle=job["train_path"])
+            RideConfigSummary.from_dict({**s, "input_hashes": job["inputs"]}, str(d)).write(d)
+    if prog is not None:
+        print(f"train configuration {c}: ride complete in {top['wall_s']:.1f} s", flush=True)
+    return cars, top
 
 
 def _remove(p: Path) -> None:
