@@ -250,8 +250,8 @@ def test_train_model_file_loads_stand_alone(train, tmp_path):
 def test_simulate_train_two_configurations_on_two_processes(tmp_path):
     """The results layout of a train run, configurations in parallel processes, reproducible:
     configuration 2 alone in this process gives the same rows bit for bit."""
-    from coaster_mj.sim.train_run import TrainRideSummary, simulate_train
     from coaster_mj.sim.summary import RideSummary
+    from coaster_mj.sim.train_run import TrainRideSummary, simulate_train
     track = ROOT / "tests" / "fixtures" / "pipeline_track"
     spec = tmp_path / "train2.toml"
     spec.write_text(f'[train]\nname = "two cars"\ncar = "{(ROOT / "models" / "spinning_car.toml").as_posix()}"\n'

@@ -78,11 +78,22 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
                 "dt_out": options.dt_out}
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
     cb = RideForces(sim, params, options, ctl, writer, s_start)
-    python_step = options.python_step
     if out_dir is not None:
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
-    if python_step:
+    if options.python_step:
         sim.add_callback(cb)
+    wall, t_stop = step_ride(sim, [cb], [writer, cb.body_writer], options, params, t_end, timing)
+    if t_end is None and not cb.done:
+        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
+                           f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    return ride_summary(sim, track, config, cb, wall, options, cb.done)
+
+
+def step_ride(sim, cbs: list, writers: list, options: RideOptions, params: RideParams, t_end: float | None,
+              timing: dict | None) -> tuple[float, float]:
+    """Step the ride of the cars ``cbs`` (RideForces, the lead car first) until it is done or
+    t_end (else [ride] t_max); the writers are closed whatever happens. The user callbacks of
+    ``options`` run every step. Returns (wall seconds of the stepping, t_stop)."""
     for fn in options.callbacks:
         sim.add_callback(fn)
     if options.compiled_callback is not None:
@@ -90,33 +101,37 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     wall0, cpu0 = time.perf_counter(), time.process_time()
     t_stop = params.control.ride.t_max if t_end is None else t_end
     try:
-        if python_step:
+        if options.python_step:
+            cb = cbs[0]
             sim.run(t_stop, stop=lambda ctx: cb.done)
             cb.finish()
         else:
-            RideLoop(sim, cb).run(t_stop)
+            RideLoop(sim, cbs).run(t_stop)
     finally:
-        for w in (writer, cb.body_writer):
+        for w in writers:
             if w is not None:
                 w.close()
     wall = time.perf_counter() - wall0
     if timing is not None:
         timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
-    if t_end is None and not cb.done:
-        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
-                           f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    return wall, t_stop
+
+
+def ride_summary(sim, track, config: int, cb, wall: float, options: RideOptions, done: bool) -> dict:
+    """One car's summary values of a ride (RideForces ``cb``; ``done``: the ride ended)."""
     st = cb.stats
-    s_final = cb.unwrap(cb.beam_s(sim.anchors.s))
-    th = float(sim.data.qpos[sim.index.joint_qpos["pivot"]])
+    s_final = cb.unwrap(cb.beam_s(cb.fs))
+    ix = cb.index
+    th = float(sim.data.qpos[ix.joint_qpos["pivot"]])
     return {
         "config": config,
-        "occupied_seats": list(sim.index.passengers),
-        "completed_cycle": bool(cb.done),
+        "occupied_seats": list(ix.passengers),
+        "completed_cycle": bool(done),
         "duration_s": sim.t,
         "track_length_m": track.length,
-        "start_s_m": s_start,
+        "start_s_m": cb.s_start,
         "final_s_m": s_final % track.length if track.closed else s_final,
-        "stop_offset_m": s_final - track.length - s_start if cb.done else None,
+        "stop_offset_m": s_final - track.length - cb.s_start if done else None,
         "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
         "v_max_mps": st["v_max"],
         "max_follower_drift_m": st["drift_max"],
@@ -130,7 +145,7 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
         "thesis_rolling_friction_coeff_running": 0.0066,
         "thesis_rolling_friction_coeff_guide": 0.0039,
         "mass_kg": cb.mass,
-        "spin_inertia_kgm2": vehicle.spin_inertia(config),
+        "spin_inertia_kgm2": cb.vehicle.spin_inertia(config),
         "work_J": dict(cb.W),
         "wall_s": wall,
         "real_time_factor": sim.t / wall if wall > 0 else None,

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import math
 import multiprocessing as mp
 import os
 import shutil
@@ -45,8 +44,7 @@ from coaster_mj.sim.forces import RideForces, beam_offset, beam_s, slider_joints
 from coaster_mj.sim.metrics import ride_metrics
 from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
 from coaster_mj.sim.results import TimeseriesWriter, read_timeseries, ride_columns
-from coaster_mj.sim.ride_loop import RideLoop
-from coaster_mj.sim.run import body_pose_units, default_start
+from coaster_mj.sim.run import body_pose_units, default_start, ride_summary, step_ride
 from coaster_mj.sim.summary import RideConfig, RideConfigSummary, RideSummary
 from coaster_mj.sim.wheels import wheel_set
 from coaster_mj.track import load_track
@@ -115,7 +113,8 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
         if out_dir is not None:
             d = Path(out_dir) / f"car_{c + 1}"
             d.mkdir(parents=True, exist_ok=True)
-            (d / "model.xml").write_text(model_xml(v, track, config, starts[c] - float(v.bodies["beam"].com[0])))
+            ref = s0 - c * train.pitch                 # the car's reference point (place_train)
+            (d / "model.xml").write_text(model_xml(v, track, config, ref % track.length if track.closed else ref))
             units = {**ride_columns(wheel_set().names, ix.passengers, slider_joints(v)), **coupling_columns(train, c + 1)}
             meta = {"config": config, "vehicle_hash": train.sha256, "track_hash": track_hash,
                     "dt_out": options.dt_out, "car": c + 1, "n_cars": train.n_cars}
@@ -127,70 +126,21 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
             body_writer = cb.body_writer = TimeseriesWriter(d / "bodies.parquet", poses, meta)
         cbs.append(cb)
         writers += [w for w in (writer, body_writer) if w is not None]
-    for fn in options.callbacks:
-        sim.add_callback(fn)
-    if options.compiled_callback is not None:
-        sim.add_compiled_callback(*options.compiled_callback)
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    t_stop = params.control.ride.t_max if t_end is None else t_end
-    try:
-        RideLoop(sim, cbs).run(t_stop)
-    finally:
-        for w in writers:
-            w.close()
-    wall = time.perf_counter() - wall0
-    if timing is not None:
-        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
+    wall, t_stop = step_ride(sim, cbs, writers, options, params, t_end, timing)
     done = all(cb.done for cb in cbs)
     if t_end is None and not done:
         raise CoasterError(f"the train's ride did not end within t_max = {t_stop:g} s "
                            f"({params.files.get('control.toml', 'control.toml')} [ride]): the lead car is at "
                            f"s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
-    per_car = [_car_summary(train, sim, track, config, c, cb, wall, options, done) for c, cb in enumerate(cbs)]
+    per_car = [{**ride_summary(sim, track, config, cb, wall, options, done),
+                "train": {"car": c + 1, "n_cars": train.n_cars, "pattern": train.configurations[config]},
+                "coupling_points_m": train.couplings(c + 1)} for c, cb in enumerate(cbs)]
     W = {k: sum(s["work_J"][k] for s in per_car) for k in per_car[0]["work_J"]}
     top = {"config": config, "pattern": train.configurations[config], "completed_cycle": done,
            "duration_s": sim.t, "wall_s": wall, "real_time_factor": sim.t / wall if wall > 0 else None,
            "steps": sim.steps, "dof": int(sim.model.nv), "constraint_rows": int(sim.n_rows),
            "mass_kg": float(sum(s["mass_kg"] for s in per_car)), "work_J": W}
     return per_car, top
-
-
-def _car_summary(train, sim, track, config, c, cb, wall, options, done) -> dict:
-    st = cb.stats
-    s_final = cb.unwrap(cb.beam_s(cb.fs))
-    ix = sim.cars[c]
-    th = float(sim.data.qpos[ix.joint_qpos["pivot"]])
-    return {
-        "config": config,
-        "occupied_seats": list(ix.passengers),
-        "completed_cycle": bool(done),
-        "duration_s": sim.t,
-        "track_length_m": track.length,
-        "start_s_m": cb.s_start,
-        "final_s_m": s_final % track.length if track.closed else s_final,
-        "stop_offset_m": s_final - track.length - cb.s_start if done else None,
-        "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
-        "v_max_mps": st["v_max"],
-        "max_follower_drift_m": st["drift_max"],
-        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k]) for k, (name, _) in enumerate(cb.slide_q)},
-        "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
-        "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
-        "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
-        "mean_rolling_friction_coeff_guide_pair_load": st["mu_guide_pair_sum"] / max(st["mu_guide_n"], 1),
-        "thesis_rolling_friction_coeff_running": 0.0066,
-        "thesis_rolling_friction_coeff_guide": 0.0039,
-        "mass_kg": cb.mass,
-        "spin_inertia_kgm2": cb.vehicle.spin_inertia(config),
-        "work_J": dict(cb.W),
-        "wall_s": wall,
-        "real_time_factor": sim.t / wall if wall > 0 else None,
-        "steps": sim.steps,
-        "dt_s": sim.dt,
-        "reanchor_every": sim.reanchor_every,
-        "dt_out_s": options.dt_out,
-        "train": {"car": c + 1, "n_cars": train.n_cars, "pattern": train.configurations[config]},
-        "coupling_points_m": train.couplings(c + 1),
-    }
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
