@@ -16,6 +16,12 @@ at the CoM), given the beam mass; without it the force is written as a comment o
 angular velocity ``omega`` goes in as ``CGOMGA`` (rotation about CGLOC: Ansys then adds the
 centrifugal load the thesis left out).
 
+Issue 17 (trains): a car's drawbar forces ``Fc_front_*`` / ``Fc_rear_*`` go onto a coupling
+pilot node each (200003 front, 200004 rear) at the centre of the beam's front / rear end face,
+rigidly coupled like the joint pilots to the end-face nodes (components COUPLING_FRONT_IF,
+COUPLING_REAR_IF), unconstrained, loaded ``F,…,FX/FY/FZ``. Written only where the table carries
+them: a single car's file is unchanged.
+
 Everything is in the thesis/Ansys frame (x longitudinal, y vertical = pivot axis, z lateral),
 metres; App. L's coordinates are the defaults. The beam geometry is not part of the file: the
 interface-surface nodes must exist as node components FRONT_IF, REAR_IF, PIVOT_IF (App. L
@@ -41,6 +47,16 @@ APP_L_POINTS = {
     "com": (1.68895, 0.13275, 0.13575),
 }
 NODES = {"front": 200000, "rear": 200001, "pivot": 200002}
+#: issue 17: coupling pilot nodes and their default points, the end-face centres of the
+#: [beam_section] box of models/spinning_car.toml (length 3.58 m; App. L frame: x_a = x_fe,
+#: y_a = z_fe = height / 2, z_a = -y_fe = width / 2); the loads stage passes the ride's points.
+COUPLING_NODES = {"coupling_front": 200003, "coupling_rear": 200004}
+COUPLING_POINTS = {"coupling_front": (3.58, 0.13275, 0.13425), "coupling_rear": (0.0, 0.13275, 0.13425)}
+
+
+def table_couplings(table: dict) -> list[str]:
+    """Coupling pilots ('coupling_front', 'coupling_rear') whose force columns the table holds."""
+    return [f"coupling_{c}" for c in ("front", "rear") if all(f"Fc_{c}_{a}" in table for a in "xyz")]
 
 
 def _f(v: float) -> str:
@@ -50,7 +66,7 @@ def _f(v: float) -> str:
     return f"{v:.10g}"
 
 
-def _preamble(set_name: str, points: dict) -> list[str]:
+def _preamble(set_name: str, points: dict, couplings: list[str] = ()) -> list[str]:
     out = [
         f"! coaster-mj loadcases: set {set_name}, thesis/Ansys frame (x longitudinal, y vertical, z lateral)",
         "! units: N, N*m, m/s^2, rad/s^2, m. Structure after thesis App. L.",
@@ -79,6 +95,12 @@ def _preamble(set_name: str, points: dict) -> list[str]:
         "! pivot: loads of the loadcase, spin about y free",
         f"F,{p},MY,0",
     ]
+    for real, name in enumerate(couplings, start=4):     # issue 17: unconstrained, loaded
+        x, y, z = points[name]
+        n = COUPLING_NODES[name]
+        out += [f"! pilot node of the {name.replace('_', ' ')} (drawbar spherical joint, end-face centre)",
+                f"CMSEL,S,{name.upper()}_IF", "ESLN,S,0", f"REAL,{real}", "TYPE,3", "TSHAP,QUA8",
+                "ESURF", f"N,{n},{_f(x)},{_f(y)},{_f(z)}", "TYPE,2", "TSHAP,PILO", f"E,{n}", "ALLSEL,ALL"]
     return out
 
 
@@ -87,6 +109,9 @@ def external_lines(table: dict[str, np.ndarray], i: int, beam_mass: float | None
     out, extra = [], np.zeros(3)
     if "F_front_x" in table:
         out.append(f"F,{NODES['front']},FX,{_f(table['F_front_x'][i])}")
+    for name in table_couplings(table):
+        c = name.split("_")[1]
+        out += [f"F,{COUPLING_NODES[name]},F{a.upper()},{_f(table[f'Fc_{c}_{a}'][i])}" for a in "xyz"]
     fe = np.array([table.get(f"Fe_{k}", np.zeros(i + 1))[i] for k in "xyz"])
     if np.any(fe != 0):
         note = f"! external force on the beam Fe = ({_f(fe[0])}, {_f(fe[1])}, {_f(fe[2])}) N at the beam CoM"
@@ -124,7 +149,8 @@ def loadcase_block(table: dict[str, np.ndarray], i: int, set_name: str, points: 
           if "omega_x" in table else []),
         "FINISH", "/SOLU", "ANTYPE,0", "ALLSEL,ALL", "SOLVE", "FINISH", "/POST1", "SET,LAST",
         f"/OUTPUT,{tag}_ReactionF,TXT", "PRRSOL,F", "PRRSOL,M", "/OUT",
-        f"/OUTPUT,{tag}_AppliedF,TXT", *(f"FLIST,{n}" for n in NODES.values()), "/OUT",
+        f"/OUTPUT,{tag}_AppliedF,TXT", *(f"FLIST,{n}" for n in NODES.values()),
+        *(f"FLIST,{COUPLING_NODES[c]}" for c in table_couplings(table)), "/OUT",
         f"/OUTPUT,{tag}_NodalS,TXT", "PRNSOL,S,PRIN", "/OUT",
         f"/OUTPUT,{tag}_NodalU,TXT", "PRNSOL,U,COMP", "/OUT",
         "FINISH",
@@ -137,8 +163,8 @@ def write_apdl(path: str | Path, table: dict[str, np.ndarray], set_name: str,
     the beam CoM the loadcase accelerations refer to; ``beam_mass`` for the external force)."""
     if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", set_name):
         raise CoasterError(f"APDL export: set name {set_name!r} must be letters, digits, underscores")
-    pts = {**APP_L_POINTS, **(points or {})}
-    lines = _preamble(set_name, pts)
+    pts = {**APP_L_POINTS, **COUPLING_POINTS, **(points or {})}
+    lines = _preamble(set_name, pts, table_couplings(table))
     for i in range(table["id"].size):
         lines += loadcase_block(table, i, set_name, pts, beam_mass)
     path = Path(path)
@@ -162,7 +188,8 @@ def parse_apdl(path: str | Path) -> dict[int, dict[str, float]]:
     keys = {("F", NODES["rear"], "MZ"): "T_rear", ("F", NODES["pivot"], "FX"): "F_x",
             ("F", NODES["pivot"], "FY"): "F_y", ("F", NODES["pivot"], "FZ"): "F_z",
             ("F", NODES["pivot"], "MX"): "T_x", ("F", NODES["pivot"], "MZ"): "T_z",
-            ("F", NODES["front"], "FX"): "F_front_x"}
+            ("F", NODES["front"], "FX"): "F_front_x",
+            **{("F", n, f"F{a.upper()}"): f"Fc_{c.split('_')[1]}_{a}" for c, n in COUPLING_NODES.items() for a in "xyz"}}
     text = Path(path).read_text()
     for n, line in enumerate(text.splitlines(), start=1):
         line = line.strip()

@@ -20,7 +20,7 @@ from coaster_mj.loads import conventional as cv
 from coaster_mj.loads import plots as pl
 from coaster_mj.loads.loadcase_io import LoadcaseSet, convert, write_loadcases
 from coaster_mj.loads.sampling import Ride, load_samples
-from coaster_mj.loads.summary import ForceMagnitudes, LoadcaseConfig, LoadcasesSummary, LoadValidation
+from coaster_mj.loads.summary import CouplingLoads, ForceMagnitudes, LoadcaseConfig, LoadcasesSummary, LoadValidation
 from coaster_mj.vehicle.definition import load_vehicle
 
 
@@ -68,6 +68,30 @@ def write_csv(path: Path, table: dict[str, np.ndarray], frame: str, set_name: st
     return write_loadcases(path, LoadcaseSet.from_columns(table, set_name=set_name), frame=frame)
 
 
+def ride_coupling_points(res: LoadcaseResult) -> dict[str, list[float] | None]:
+    """Coupling -> its point (vehicle frame) from the car's ride summary.json, None where not given."""
+    rides = res.rides
+    if not rides or not rides[0].couplings:
+        return {}
+    try:
+        pts = validation.coupling_points(rides[0])
+    except CoasterError:
+        pts = {}
+    return {c: (pts[f"coupling_{c}"].tolist() if f"coupling_{c}" in pts else None) for c in rides[0].couplings}
+
+
+def coupling_summary(res: LoadcaseResult) -> CouplingLoads | None:
+    """The summary's ``couplings`` block (issue 17), None for a single car."""
+    cols = cv.coupling_columns(res.samples)
+    if not cols:
+        return None
+    s = res.samples
+    return CouplingLoads(couplings=list(res.rides[0].couplings), columns=cols, points_m=ride_coupling_points(res),
+                         samples={k: {"min": float(np.min(s[k])), "max": float(np.max(s[k]))} for k in cols},
+                         n_hull_vertices={k[len("coupling_"):]: int(v.size) for k, v in res.boundary.items()
+                                          if k.startswith("coupling_")})
+
+
 def summary_of(res: LoadcaseResult, inputs: dict[str, str] | None = None) -> LoadcasesSummary:
     """summary.json of the stage (keys documented in the README block <!-- stage:loadcases -->)."""
     conv_ext = cv.envelope_extremes(res.samples, cv.VEHICLE, res.roll_symmetric)
@@ -100,6 +124,7 @@ def summary_of(res: LoadcaseResult, inputs: dict[str, str] | None = None) -> Loa
         vehicle_hash=res.rides[0].vehicle_hash,
         track_hash=res.rides[0].track_hash,
         validation=LoadValidation.from_dict(res.validation, "validation"),
+        couplings=coupling_summary(res),
         input_hashes=inputs or {})
 
 
@@ -124,10 +149,20 @@ def _beam_body(vehicle) -> dict | None:
         vehicle = load_vehicle(vehicle)
     b = vehicle.bodies["beam"]
     pivot = vehicle.joints["pivot"].anchor
-    # vehicle -> App. L: x_a = x_v + 1.29375, y_a = 0.13275 + (z_v - z_pivot), z_a = 0.13425 - y_v
+    return {"mass": float(b.mass), "com_thesis": to_app_l(b.com, pivot), "pivot": np.asarray(pivot, float)}
+
+
+def to_app_l(point, pivot) -> tuple[float, float, float]:
+    """A vehicle-frame point in the App. L / Ansys frame of the APDL file, through the pivot:
+    x_a = x_v + 1.29375, y_a = 0.13275 + (z_v - z_pivot), z_a = 0.13425 - y_v."""
     px, py, pz = apdl.APP_L_POINTS["pivot"]
-    com = (float(b.com[0] - pivot[0] + px), float(py + b.com[2] - pivot[2]), float(pz - (b.com[1] - pivot[1])))
-    return {"mass": float(b.mass), "com_thesis": com}
+    return (float(point[0] - pivot[0] + px), float(py + point[2] - pivot[2]), float(pz - (point[1] - pivot[1])))
+
+
+def _coupling_points_thesis(res: LoadcaseResult, beam: dict | None) -> dict:
+    """APDL coupling pilot points (App. L frame) from the ride's coupling points, where given."""
+    pivot = beam["pivot"] if beam else np.array([0.0, 0.0, 0.30])   # the shipped car's pivot anchor
+    return {f"coupling_{c}": to_app_l(v, pivot) for c, v in ride_coupling_points(res).items() if v is not None}
 
 
 def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=None,
@@ -147,7 +182,7 @@ def write_results(res: LoadcaseResult, out: Path, plots: bool = True, vehicle=No
     write_csv(out / "samples.csv", res.samples, "vehicle", "samples")
     beam = _beam_body(vehicle)
     for name in ("conventional", "optimized"):
-        pts = {"com": beam["com_thesis"]} if beam else None
+        pts = {**({"com": beam["com_thesis"]} if beam else {}), **_coupling_points_thesis(res, beam)} or None
         apdl.write_apdl(out / f"{name}.mac", to_thesis(sets[name]), name, pts, beam and beam["mass"])
         ccx_steps.write_ccx_steps(out / f"{name}_steps.inp", sets[name], name, "vehicle",
                                   beam_mass=beam and beam["mass"])

@@ -27,6 +27,10 @@ front pilot is free in x); the force applied to the beam outside its joints ``Fe
 CoM) → the equivalent uniform body load ``Fe / m_beam`` added to the ``GRAV`` acceleration when
 the beam mass is given (else a comment with its values).
 
+Issue 17 (trains): a car's drawbar forces ``Fc_front_*`` / ``Fc_rear_*`` → ``*CLOAD`` on
+``COUPLING_FRONT_REF`` / ``COUPLING_REAR_REF`` dofs 1–3, the reference nodes of coupling pilots
+tied to the beam's front / rear end face (only where the table carries them).
+
 ``OP=NEW`` resets the loads of the previous step. Each step requests the reactions of the
 front and rear pilot nodes (``*NODE PRINT … RF``) and stresses and displacements to the .frd.
 The steps are written in the frame of the table given (the deck's frame: vehicle by default).
@@ -63,6 +67,9 @@ def step_lines(table: dict[str, np.ndarray], i: int, set_name: str, frame: str =
     cloads.append(("REAR_ROT", LATERAL_DOF[frame], table["T_rear"][i]))
     if "F_front_x" in table:
         cloads.append(("FRONT_REF", 1, table["F_front_x"][i]))
+    for c in ("front", "rear"):
+        if all(f"Fc_{c}_{k}" in table for k in "xyz"):
+            cloads += [(f"COUPLING_{c.upper()}_REF", d, table[f"Fc_{c}_{k}"][i]) for d, k in enumerate("xyz", start=1)]
     if np.any(fe != 0):
         note = f"** external force Fe = ({_g(fe[0])}, {_g(fe[1])}, {_g(fe[2])}) N at the beam CoM"
         if beam_mass:
@@ -119,6 +126,10 @@ def write_ccx_steps(path: str | Path, table: dict[str, np.ndarray], set_name: st
     lines = [f"** coaster-mj loadcases: set {set_name}, frame {frame}; units N, N*m, m/s^2, rad/s^2",
              "** node sets expected in the deck: PIVOT_REF, PIVOT_ROT, REAR_REF, REAR_ROT, FRONT_REF;",
              "** element set EALL (the beam's solid elements)"]
+    cpl = [c.upper() for c in ("front", "rear") if all(f"Fc_{c}_{k}" in table for k in "xyz")]
+    if cpl:
+        lines.insert(2, "** and the coupling pilots' reference nodes " + ", ".join(f"COUPLING_{c}_REF" for c in cpl)
+                     + " (issue 17: drawbar forces);")
     for i in range(table["id"].size):
         lines += step_lines(table, i, set_name, frame, **kw)
     path = Path(path)
@@ -154,6 +165,8 @@ def parse_ccx_steps(path: str | Path) -> list[dict[str, float]]:
                 cur.update({f"a_{k}": m * d[j] for j, k in enumerate("xyz")})
             elif mode == "*CLOAD" and p[0] == "FRONT_REF" and p[1] == "1":
                 cur["F_front_x"] = float(p[2])
+            elif mode == "*CLOAD" and p[0] in ("COUPLING_FRONT_REF", "COUPLING_REAR_REF"):
+                cur[f"Fc_{p[0].split('_')[1].lower()}_{'xyz'[int(p[1]) - 1]}"] = float(p[2])
             elif mode == "*CLOAD" and p[0] in ("PIVOT_REF", "PIVOT_ROT", "REAR_ROT"):
                 k = {"PIVOT_REF": "F_{}", "PIVOT_ROT": "T_{}", "REAR_ROT": "T_rear{}"}[p[0]]
                 ax = "xyz"[int(p[1]) - 1]

@@ -33,6 +33,14 @@ Optimized method (§3.1, Tables K.1–K.3): the samples that are vertices of the
 the 3-D force cloud or of the 2-D (roll, pitch) torque cloud, union, duplicates removed, each
 with its own accelerations, θ and eq.-3.1 rear torque.
 
+Coupling forces (issue 17, trains; no thesis data): a train car's drawbar forces ``Fc_<c>_*``
+are further load components. Conventional: each corner carries, per coupling and axis, the
+minimum or maximum of that coupling force component, the side matching the corner's pivot force
+along the same axis by the sign of their correlation (the thesis's rule for the accelerations,
+§3.1; assumed: the thesis has no coupling). Optimized: the samples on the boundary of each
+coupling's 3-D force cloud join the union (a drawbar-force extreme is a loadcase, as a pivot
+extreme is). Without coupling columns both sets are as before.
+
 Frames: the functions take the axis roles (which column is longitudinal, lateral, vertical,
 roll, pitch), default the vehicle frame (x forward, y left, z up; roll T_x, pitch T_y).
 """
@@ -45,7 +53,7 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.loads.envelopes import alpha_shape_vertices, hull_vertices
-from coaster_mj.loads.sampling import LOADCASE_COLUMNS, rear_torque
+from coaster_mj.loads.sampling import COUPLING_LOADCASE_COLUMNS, LOADCASE_COLUMNS, rear_torque
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,11 @@ class Axes:
 
 VEHICLE = Axes()
 THESIS = Axes(longitudinal="x", lateral="z", vertical="y", roll="x", pitch="z", left_positive=False)
+
+
+def coupling_columns(table: dict) -> list[str]:
+    """The ``Fc_<c>_*`` columns of the couplings the table carries (all three axes), in order."""
+    return [k for cols in COUPLING_LOADCASE_COLUMNS.values() if all(x in table for x in cols) for k in cols]
 
 
 def _corr_sign(a: np.ndarray, b: np.ndarray) -> float:
@@ -110,6 +123,9 @@ def conventional_loadcases(table: dict[str, np.ndarray], ax: Axes = VEHICLE,
     s_roll = _corr_sign(table[f"F_{la}"], table[f"T_{ro}"])
     s_pitch = _corr_sign(table[f"F_{lo}"], table[f"T_{pi}"])
     s_acc = {a: _corr_sign(table[f"F_{a}"], table[f"a_{a}"]) for a in (lo, la, ve)}
+    cpl = coupling_columns(table)
+    c_ext = {k: _span(table[k], False) for k in cpl}
+    s_cpl = {k: _corr_sign(table[f"F_{k[-1]}"], table[k]) for k in cpl}
     p_lo, p_hi = ext[f"T_{pi}"]
     governing = 1 if abs(p_hi) >= abs(p_lo) else 0
     if theta_max is None:
@@ -130,6 +146,9 @@ def conventional_loadcases(table: dict[str, np.ndarray], ax: Axes = VEHICLE,
                     for a in (lo, la, ve):
                         acc_side = side[a] if s_acc[a] > 0 else 1 - side[a]
                         row[f"a_{a}"] = ext[f"a_{a}"][acc_side]
+                    for k in cpl:           # coupling force: the side tied to the pivot force
+                        sd = side[k[-1]]
+                        row[k] = c_ext[k][sd if s_cpl[k] > 0 else 1 - sd]
                     rows.append(row)
     n = len(rows)
     out = {c: np.zeros(n) for c in LOADCASE_COLUMNS}
@@ -168,9 +187,16 @@ def boundary_indices(table: dict[str, np.ndarray], ax: Axes = VEHICLE, method: s
     else:
         raise CoasterError(f"unknown boundary method {method!r} (convex or alpha)")
     union = np.union1d(fi, ti)
-    keys = [f"F_{a}" for a in "xyz"] + [f"T_{a}" for a in "xyz"]
+    cpl = coupling_columns(table)
+    extra = {}
+    for k in range(0, len(cpl), 3):          # issue 17: each coupling's 3-D force cloud
+        name = "coupling_" + cpl[k].split("_")[1]
+        c = np.column_stack([table[x] for x in cpl[k:k + 3]])
+        extra[name] = hull_vertices(c) if method == "convex" else alpha_shape_vertices(c, alpha)[0]
+        union = np.union1d(union, extra[name])
+    keys = [f"F_{a}" for a in "xyz"] + [f"T_{a}" for a in "xyz"] + cpl
     union = _dedupe_by_value(table, union, keys)
-    return {"force": fi, "torque": ti, "union": union, **alphas}
+    return {"force": fi, "torque": ti, "union": union, **alphas, **extra}
 
 
 def optimized_loadcases(table: dict[str, np.ndarray], ax: Axes = VEHICLE, method: str = "convex",

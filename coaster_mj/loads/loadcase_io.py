@@ -16,6 +16,11 @@ CoM: zeros), ``omega_x..z`` the beam's angular velocity (the FE adds the centrif
 ρ·(|ω|² r − ω(ω·r)) about the CoM, which the thesis left out). Vectors, so they rotate with the
 frame like ``F``.
 
+Optional coupling-force columns (issue 17, trains; absent = the car has no such coupling):
+``Fc_front_x..z`` and ``Fc_rear_x..z``, the drawbar force ON the beam at its front / rear coupling
+point (the centre of the beam's front / rear end face, where the FE puts a coupling pilot node).
+Vectors: they rotate with the frame like ``F``.
+
 Frames: ``vehicle`` (x forward, y left, z up) and ``thesis`` (x longitudinal, y vertical, z
 lateral = right). Vectors rotate (x_t = x_v, y_t = z_v, z_t = −y_v); the lateral axis flips,
 so ``T_rear`` and ``theta`` change sign (eq. 3.1 T_rear = −T_x sin θ holds in both frames).
@@ -41,6 +46,7 @@ AXES = ("x", "y", "z")
 REQUIRED = (["id", "config", "t", "s"] + [f"F_{a}" for a in AXES] + [f"T_{a}" for a in AXES]
             + [f"a_{a}" for a in AXES] + [f"alpha_{a}" for a in AXES] + ["T_rear", "theta"])
 EXTERNAL = ("F_front_x", "Fe_x", "Fe_y", "Fe_z", "rext_x", "rext_y", "rext_z", "omega_x", "omega_y", "omega_z")
+COUPLING = tuple(f"Fc_{c}_{a}" for c in ("front", "rear") for a in AXES)   # issue 17
 OPTIONAL_EMPTY = ("config", "t", "s")          # may be empty (conventional corners are not samples)
 REACTION_RE = re.compile(r"^R_([A-Za-z0-9]+)_([FT])([xyz])$")
 # destination axis <- (source axis, sign). Thesis from vehicle: x_t = x_v, y_t = z_v, z_t = -y_v;
@@ -94,7 +100,7 @@ def convert(columns: dict[str, np.ndarray], src: str, dst: str) -> dict[str, np.
         return dict(columns)
     rot = _T2V if src == "thesis" else _V2T       # dst axis <- (src axis, sign)
     out = dict(columns)
-    for pre in ("F_", "T_", "a_", "alpha_", "Fe_", "rext_", "omega_"):
+    for pre in ("F_", "T_", "a_", "alpha_", "Fe_", "rext_", "omega_", "Fc_front_", "Fc_rear_"):
         for d_ax, (s_ax, sign) in rot.items():
             if f"{pre}{s_ax}" in columns:
                 out[f"{pre}{d_ax}"] = sign * columns[f"{pre}{s_ax}"]
@@ -188,7 +194,7 @@ def write_loadcases(path: str | Path, lcs: LoadcaseSet, frame: str = "vehicle") 
     if frame not in FRAMES:
         raise CoasterError(f"unknown frame '{frame}' (known: {', '.join(FRAMES)})")
     cols = convert(lcs.columns, "vehicle", frame)
-    names = (list(REQUIRED) + [c for c in EXTERNAL if c in cols]
+    names = (list(REQUIRED) + [c for c in EXTERNAL + COUPLING if c in cols]
              + sorted(c for c in cols if REACTION_RE.match(c)))
     frame_line = "vehicle" if frame == "vehicle" else "thesis — x longitudinal, y vertical, z lateral"
     out = [FORMAT_LINE, f"# frame: {frame_line}", UNITS_LINE, f"# set: {lcs.set_name}", *lcs.extra_header,

@@ -52,6 +52,13 @@ EXTERNAL_COLUMNS = ("beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz")
 EXTERNAL_PARTS = ("ctrl_F", "drag_chassis", "v")
 #: Optional: the beam's angular velocity (beam frame) for the FE's centrifugal load (issue 14).
 OMEGA_COLUMNS = ("beam_wx", "beam_wy", "beam_wz")
+#: Issue 17 (trains, SPEC §12): the drawbar force ON this car's beam at its front / rear coupling
+#: point, beam frame (TRAIN_CONTRACT.md); a car has the columns of the couplings it has (lead car:
+#: rear only, last car: front only, a single car: none, its files unchanged).
+COUPLINGS = ("front", "rear")
+COUPLING_COLUMNS = {c: tuple(f"coupling_{c}_F{a}" for a in AXES) for c in COUPLINGS}
+#: loadcase-table columns of the coupling forces (docs/interfaces.md, "Loadcase files")
+COUPLING_LOADCASE_COLUMNS = {c: tuple(f"Fc_{c}_{a}" for a in AXES) for c in COUPLINGS}
 
 #: Loadcase table columns (docs/interfaces.md, "Loadcase files"), then the reactions.
 LOADCASE_COLUMNS = (
@@ -79,6 +86,11 @@ class Ride:
     omega_source: str = ""
 
     @property
+    def couplings(self) -> tuple[str, ...]:
+        """The couplings whose force columns this ride holds ('front', 'rear'; none: a single car)."""
+        return coupling_names(self.columns)
+
+    @property
     def duration(self) -> float:
         t = self.columns["t"]
         return float(t[-1] - t[0])
@@ -87,6 +99,16 @@ class Ride:
 def _meta(md: dict[bytes, bytes], key: str) -> str | None:
     v = md.get(key.encode())
     return None if v is None else v.decode()
+
+
+def coupling_names(columns) -> tuple[str, ...]:
+    """The couplings ('front', 'rear') whose three ``coupling_<c>_F*`` columns are all present."""
+    return tuple(c for c in COUPLINGS if all(k in columns for k in COUPLING_COLUMNS[c]))
+
+
+def coupling_forces(ride: Ride) -> dict[str, np.ndarray]:
+    """Coupling name -> force ON the beam at that coupling point, (n, 3) beam frame [N]."""
+    return {c: np.column_stack([ride.columns[k] for k in COUPLING_COLUMNS[c]]) for c in ride.couplings}
 
 
 def find_timeseries(paths: list[str | Path]) -> list[Path]:
@@ -132,8 +154,13 @@ def read_ride(path: str | Path) -> Ride:
         config_n = int(config)
     except ValueError:
         raise CoasterError(f"{path}: metadata 'config' = {config!r} is not an integer") from None
+    part = [c for cols in COUPLING_COLUMNS.values() for c in cols if c in names]
+    if part and len(coupling_names(part)) * 3 != len(part):
+        have = [c for c in COUPLINGS if any(k in part for k in COUPLING_COLUMNS[c])]
+        miss = [k for c in have for k in COUPLING_COLUMNS[c] if k not in names]
+        raise CoasterError(f"{path}: coupling force incomplete: missing column(s) {', '.join(miss)}")
     wanted = list(REQUIRED_COLUMNS) + [c for c in GRAVITY_COLUMNS + EXTERNAL_COLUMNS + EXTERNAL_PARTS
-                                       + OMEGA_COLUMNS if c in names]
+                                       + OMEGA_COLUMNS if c in names] + part
     table = pq.read_table(path, columns=wanted)      # only what the loadcases need
     cols = {c: table.column(c).to_numpy(zero_copy_only=False).astype(float) for c in wanted}
     for c, v in cols.items():
@@ -148,10 +175,16 @@ def read_ride(path: str | Path) -> Ride:
 
 
 def check_consistent(rides: list[Ride]) -> None:
-    """All rides of one loadcase set must share the vehicle and the track; configs unique."""
+    """All rides of one loadcase set must share the vehicle, the track and the couplings (one car
+    of a train: the same coupling columns in every configuration); configs unique."""
     if not rides:
         raise CoasterError("no ride results given")
     ref = rides[0]
+    for r in rides[1:]:
+        if r.couplings != ref.couplings:
+            raise CoasterError(f"{r.path}: coupling force columns {list(r.couplings) or 'none'} differ from "
+                               f"{list(ref.couplings) or 'none'} of {ref.path}: rides of different cars "
+                               "cannot be mixed")
     for r in rides[1:]:
         for key in ("vehicle_hash", "track_hash"):
             if getattr(r, key) != getattr(ref, key):
@@ -204,7 +237,8 @@ def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> tuple[np.ndarr
     g + F_applied/m = a_kin − (F_pivot + F_front + F_rear)/m. The forces applied to the beam
     itself (drive, brake, friction resultants, chassis drag: the x-terms of eq. 2.12) are not in
     the joint loads; this "gravity" then holds them as well, which is the body load the FE's
-    supports must balance to reproduce the simulated joint reactions (§3.3).
+    supports must balance to reproduce the simulated joint reactions (§3.3). A train car's
+    coupling forces (issue 17) are forces on the beam like the joints': they join the sum.
     """
     c = ride.columns
     if all(k in c for k in GRAVITY_COLUMNS):
@@ -217,6 +251,8 @@ def gravity_in_beam_frame(ride: Ride, beam_mass: float | None) -> tuple[np.ndarr
                            "and no beam mass given to recover gravity from the beam's force balance")
     a_kin = np.column_stack([c[f"beam_a{a}"] for a in AXES])
     f = sum(np.column_stack([c[f"{j}_F{a}"] for a in AXES]) for j in ("pivot", "front", "rear"))
+    for fc in coupling_forces(ride).values():
+        f = f + fc
     return a_kin - f / beam_mass, "force balance"
 
 
@@ -301,7 +337,9 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     """Samples of one ride as loadcase-table columns (LOADCASE_COLUMNS + REACTION_COLUMNS).
 
     ``a_*`` is the body-force acceleration g − a_kin, ``alpha_*`` = −α_kin (module docstring),
-    ``T_rear = −T_x,pivot·sin θ`` (eq. 3.1) with the sample's θ.
+    ``T_rear = −T_x,pivot·sin θ`` (eq. 3.1) with the sample's θ. A train car's coupling forces
+    (``coupling_<c>_F*``, issue 17) become ``Fc_<c>_x..z`` (force on the beam at the coupling
+    point, beam frame), after the other columns; a single car's table is unchanged.
     """
     c = ride.columns
     ts = sample_times(c["t"], dt, ride.path)
@@ -312,8 +350,11 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     if ride.gravity_source == "force balance":     # that "gravity" holds F_applied / m: take Fe out again
         g = g - fe / beam_mass
     w, ride.omega_source = angular_velocity(ride)
-    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES]), fe, w])
+    cpl = ride.couplings
+    raw = np.column_stack([c[n] for n in names] + [g - np.column_stack([c[f"beam_a{a}"] for a in AXES]), fe, w]
+                          + [c[k] for j in cpl for k in COUPLING_COLUMNS[j]])
     v = _interp_rows(c["t"], ts, raw)
+    vc, v = v[:, v.shape[1] - 3 * len(cpl):], v[:, :v.shape[1] - 3 * len(cpl)]
     col = dict(zip(names + ["a_x", "a_y", "a_z", "Fe_x", "Fe_y", "Fe_z", "omega_x", "omega_y", "omega_z"], v.T,
                    strict=True))
     col["s"] = _sample_s(c["t"], c["s"], ts)
@@ -339,6 +380,8 @@ def sample_ride(ride: Ride, dt: float = 0.25, beam_mass: float | None = None) ->
     for j in ("front", "rear"):
         for k in LOAD_COMPONENTS:
             out[f"R_{j}_{k}"] = col[f"{j}_{k}"]
+    for m, name in enumerate(k for j in cpl for k in COUPLING_LOADCASE_COLUMNS[j]):
+        out[name] = vc[:, m]
     return out
 
 

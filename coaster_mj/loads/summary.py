@@ -43,6 +43,17 @@ class LoadcaseConfig(Record):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class CouplingLoads(Record):
+    """Issue 17: a train car's drawbar forces carried by its loadcases (absent for a single car)."""
+
+    couplings: list[str]                          # 'front', 'rear': the couplings the car has
+    columns: list[str]                            # loadcase columns Fc_<c>_x..z (force ON the beam)
+    points_m: dict[str, list[float] | None]       # coupling point, vehicle frame (ride summary.json)
+    samples: dict[str, dict[str, float]]          # per column min / max over the samples [N]
+    n_hull_vertices: dict[str, int]               # per coupling: samples on its 3-D force-cloud hull
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class LoadcasesSummary(Summary):
     """``loadcases/summary.json`` (keys documented in the README block <!-- stage:loadcases -->)."""
 
@@ -69,6 +80,7 @@ class LoadcasesSummary(Summary):
     vehicle_hash: str
     track_hash: str
     validation: LoadValidation
+    couplings: CouplingLoads | None = optional()  # issue 17: train car only
 
 
-__all__ = ["ForceMagnitudes", "LoadcaseConfig", "LoadValidation", "LoadcasesSummary"]
+__all__ = ["CouplingLoads", "ForceMagnitudes", "LoadcaseConfig", "LoadValidation", "LoadcasesSummary"]

@@ -28,6 +28,12 @@ configurations 3 and 4: 35–53 % RMS error without it, < 0.6 % with it; on the 
 fixture tests/fixtures/loads_real_ride: 2.3 % / 22 % (T_x / T_y) as printed, 0.008 % / 0.05 %
 with the inertia and drag terms).
 
+Trains (issue 17): a car's drawbar forces (``coupling_<c>_F*``, on the beam at its coupling
+points) are forces on the beam like the joints': eq. 2.12 subtracts them with F_applied, and the
+moment balance about the rear joint takes each at its coupling point (``coupling_points_m`` of
+the car's ride summary.json, vehicle frame; the spherical drawbar joint transmits no moment).
+That is the beam's Newton–Euler balance with the couplings' forces and their moments.
+
 The relations are evaluated with the vehicle issue's functions (``coaster_mj.sim.newton_euler``:
 ``pivot_force``, ``pivot_torque``, ``axle_forces``, ``rear_torque_thesis``, ``rms_error``). Metrics: RMS error in % of the signal's RMS (the vehicle issue's ≤ 1 % criterion)
 and the relative percentage difference RPD of eq. 3.2 with the eq.-3.3 condition
@@ -36,14 +42,16 @@ and the relative percentage difference RPD of eq. 3.2 with the eq.-3.3 condition
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from coaster_mj.contract import config_key
+from coaster_mj.errors import CoasterError
 from coaster_mj.loads.plots import plot_overlay
-from coaster_mj.loads.sampling import AXES, Ride, gravity_in_beam_frame
+from coaster_mj.loads.sampling import AXES, Ride, coupling_forces, gravity_in_beam_frame
 from coaster_mj.sim import newton_euler as ne
 
 
@@ -105,6 +113,35 @@ class Inertias:
         h = float(vehicle.bodies["gondola"].com[2] - pts["pivot"][2])
         return cls(m, com - pts["pivot"], beam.mass, inertia, np.asarray(beam.com, float),
                    np.asarray(beam.inertia, float), pts, np.array([0.0, 0.0, h]))
+
+
+def ride_summary_path(ride: Ride) -> Path:
+    """The ride's (car's) summary.json: beside its ``config_N`` directory."""
+    return Path(ride.path).parent.parent / "summary.json"
+
+
+def coupling_points(ride: Ride) -> dict[str, np.ndarray]:
+    """'coupling_front' / 'coupling_rear' -> coupling point (3,), vehicle frame [m], of each coupling
+    whose force the ride holds, from its summary.json ``coupling_points_m`` (TRAIN_CONTRACT.md)."""
+    if not ride.couplings:
+        return {}
+    path = ride_summary_path(ride)
+    if not path.is_file():
+        raise CoasterError(f"{path}: missing: the ride {ride.path} holds coupling forces, and their points "
+                           "(coupling_points_m) are read from the car's summary.json")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise CoasterError(f"{path}: not a readable JSON file ({exc})") from None
+    pts = data.get("coupling_points_m") if isinstance(data, dict) else None
+    out = {}
+    for c in ride.couplings:
+        v = pts.get(c) if isinstance(pts, dict) else None
+        if not isinstance(v, list) or len(v) != 3 or not all(isinstance(x, (int, float)) for x in v):
+            raise CoasterError(f"{path}: coupling_points_m.{c}: expected [x, y, z] in metres (the ride holds "
+                               f"the {c} coupling's force), got {v!r}")
+        out[f"coupling_{c}"] = np.asarray(v, float)
+    return out
 
 
 def _rotz(phi: np.ndarray) -> np.ndarray:
@@ -194,15 +231,21 @@ def relations(ride: Ride, md: Inertias, extra: dict[str, np.ndarray] | None = No
         applied[:, 0] += c["ctrl_F"]                         # drive/brake along the track ≈ beam x
     if "drag_chassis" in c:
         applied[:, 0] -= c["drag_chassis"]                   # chassis drag against the travel
+    f_cpl = {f"coupling_{k}": v for k, v in coupling_forces(ride).items()}   # issue 17: drawbars
     if gravity is not None:                                  # eq. 2.12
         a_spec_b = _vec(c, "beam_a") - gravity
-        calc = ne.axle_forces(md.m_beam, a_spec_b, f_piv, applied)
+        calc = ne.axle_forces(md.m_beam, a_spec_b, f_piv, applied + sum(f_cpl.values(), np.zeros_like(f_piv)))
         axles = _vec(c, "front_F") + _vec(c, "rear_F")
         for k, a in enumerate(AXES):
             out[f"axles_F{a}"] = (axles[:, k], calc[:, k])
         if md.I_beam is not None and md.points is not None:  # eq. 2.13 in full (moment balance)
             forces = {j: _vec(c, f"{j}_F") for j in ("pivot", "front")}
             torques = {j: _vec(c, f"{j}_T") for j in ("pivot", "front")}
+            missing = [j for j in f_cpl if j not in md.points]
+            if missing:
+                raise CoasterError(f"{ride.path}: no point for {', '.join(missing)} (coupling_points_m)")
+            forces.update(f_cpl)                             # spherical drawbar joints: no torque
+            torques.update({j: np.zeros_like(f) for j, f in f_cpl.items()})
             full = ne.rear_torque(md.m_beam, md.beam_com, a_spec_b, euler_terms(md.I_beam, w_b, alpha_b),
                                   md.points, forces, torques, f_applied=applied)
             for k, a in enumerate(AXES[:2]):      # T_z: zero by the revolute joint (eq. 2.13)
@@ -240,6 +283,8 @@ def validate_rides(rides: list[Ride], vehicle=None, masses: dict | None = None) 
                 md = Inertias(md[0], np.asarray(md[1], float), masses["beam"])
         else:
             md = Inertias.from_vehicle(vehicle, r.config)
+        if r.couplings and md.points is not None:            # issue 17: the car's coupling points
+            md.points = {**coupling_points(r), **md.points}
         g, source = gravity_in_beam_frame(r, md.m_beam)
         rel = relations(r, md, _full_columns(r), gravity=None if source == "force balance" else g,
                         omega_beam=beam_omega_from_bodies(r))
