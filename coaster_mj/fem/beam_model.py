@@ -13,6 +13,15 @@ load in the loadcase files' body-force convention (docs/interfaces.md): ``a_*`` 
 [m/s²] (thesis Tables 3.1/K.2; Ansys ACEL = −a) and ``alpha_*`` = −α [rad/s²] (DCGOMG = −alpha)
 about ``accel_ref_point`` (CGLOC): body force density ρ (a + alpha × (x − x_ref)), consistent
 with the mass matrix (f = M Φ [a; alpha], Φ the rigid acceleration field).
+
+Trains (issue 17, SPEC §12: "coupling loads enter each car's beam FE at a pilot node at the
+coupling point, a fourth pilot"): ``couplings=("front", "rear")`` (or either) adds a pilot node
+``coupling_<c>`` at the centre of the beam's front (x = length) / rear (x = 0) end face, on the
+centreline (the coupling point of TRAIN_CONTRACT.md), rigidly coupled to every node of that end
+face as the joint pilots are to their patches (the drawbar's clevis bracket welded over the end
+plate, taken as rigid: assumed, the thesis has no coupling), unconstrained, loaded by the
+loadcase's drawbar force ``Fc_<c>_x..z`` (load parameters after LOAD_PARAMS, :func:`load_params`).
+Without couplings the model, its load matrix and every result are exactly as before.
 """
 
 from __future__ import annotations
@@ -49,6 +58,32 @@ LOAD_PARAMS = ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
 #: zero, its moment w x I w the gyroscopic one; the thesis and App. L leave it out).
 EXTERNAL_PARAMS = LOAD_PARAMS[13:]
 W2_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+#: issue 17: the couplings a train car's beam may have, and their load parameters
+COUPLINGS = ("front", "rear")
+
+
+def coupling_params(couplings=()) -> tuple[str, ...]:
+    """Load parameters of the coupling forces: ``Fc_<c>_x, Fc_<c>_y, Fc_<c>_z`` per coupling."""
+    return tuple(f"Fc_{c}_{a}" for c in couplings for a in "xyz")
+
+
+def load_params(couplings=()) -> tuple[str, ...]:
+    """The load parameters of a beam with these coupling pilots: LOAD_PARAMS, then the couplings'."""
+    return LOAD_PARAMS + coupling_params(couplings)
+
+
+def check_couplings(couplings) -> tuple[str, ...]:
+    """The couplings in canonical order (front, rear), each known and given once."""
+    cs = tuple(couplings or ())
+    bad = [c for c in cs if c not in COUPLINGS]
+    if bad or len(set(cs)) != len(cs):
+        raise CoasterError(f"couplings {list(cs)}: each must be one of {', '.join(COUPLINGS)}, given once")
+    return tuple(c for c in COUPLINGS if c in cs)
+
+
+def columns_couplings(columns) -> tuple[str, ...]:
+    """The couplings whose ``Fc_<c>_*`` loadcase columns (any of the three) ``columns`` holds."""
+    return tuple(c for c in COUPLINGS if any(f"Fc_{c}_{a}" in columns for a in "xyz"))
 
 
 @dataclass
@@ -87,12 +122,17 @@ class BeamModel:
     rho_elements: np.ndarray | None = None   # density per element (non-structural mass smeared)
     timings: dict = field(default_factory=dict)
     stress_exclusion: float = 0.0     # [m] see stress_mask
+    couplings: tuple[str, ...] = ()   # issue 17: coupling pilots 'coupling_<c>' (load parameters Fc_<c>_*)
 
     # -- construction -------------------------------------------------------------------
     @classmethod
     def assemble(cls, bm: BeamMesh, E: float, nu: float, rho, pilots: list[PilotSpec],
                  accel_ref_point=(0.0, 0.0, 0.0), load_pilot: str = "pivot", rear_pilot: str = "rear",
-                 intorder: int = assembly.REDUCED, params: BeamParams | None = None) -> BeamModel:
+                 intorder: int = assembly.REDUCED, params: BeamParams | None = None,
+                 couplings=()) -> BeamModel:
+        """``couplings``: the pilots named ``coupling_<c>`` among ``pilots`` that take the
+        coupling-force load parameters (issue 17)."""
+        couplings = check_couplings(couplings)
         t0 = time.perf_counter()
         q = assembly.quadrature(bm, intorder)
         K = assembly.stiffness(bm, E, nu, q)
@@ -116,6 +156,9 @@ class BeamModel:
                     Kff=Kff, K_fixed=K_fixed, B=B, accel_ref_point=ref, recovery=rec, load_pilot=load_pilot,
                     rear_pilot=rear_pilot, params=params, rho_elements=rho_e)
         model.B[:, 13:] = _external_columns(model)      # needs the assembled M and pilots
+        if couplings:
+            model.couplings = couplings
+            model.B = np.hstack([model.B, _coupling_columns(model)])
         model.timings["assembly_s"] = time.perf_counter() - t0
         return model
 
@@ -140,6 +183,11 @@ class BeamModel:
     def Mq(self) -> sp.csr_matrix:
         """T^T M T on all reduced DOFs (built on first use)."""
         return (self.T.T.tocsr() @ self.M @ self.T).tocsr()
+
+    @property
+    def load_names(self) -> tuple[str, ...]:
+        """The load parameters, in the order of B's columns (LOAD_PARAMS, then the couplings')."""
+        return load_params(self.couplings)
 
     @property
     def Bf(self) -> np.ndarray:
@@ -284,33 +332,75 @@ def _external_columns(model: BeamModel) -> np.ndarray:
     return out
 
 
+def _coupling_columns(model: BeamModel) -> np.ndarray:
+    """(n_q, 3 k) load vectors of the coupling forces: unit forces on the coupling pilots."""
+    out = np.zeros((model.B.shape[0], 3 * len(model.couplings)))
+    for k, c in enumerate(model.couplings):
+        out[model.pilot(f"coupling_{c}").q_index[:3], 3 * k + np.arange(3)] = 1.0
+    return out
+
+
+def coupling_point(p: BeamParams, coupling: str) -> tuple[float, float, float]:
+    """The coupling point of the beam FE (issue 17): centre of the front (x = length) or rear
+    (x = 0) end face, on the centreline (y = -width / 2, z = height / 2), [beam_section] frame."""
+    x = {"front": p.length, "rear": 0.0}[coupling]
+    return (float(x), -p.width / 2, p.height / 2)
+
+
+def end_face_nodes(nodes: np.ndarray, p: BeamParams, coupling: str) -> np.ndarray:
+    """Node ids on the front or rear end face (x = length or 0) of the beam."""
+    x = coupling_point(p, coupling)[0]
+    ids = np.nonzero(np.abs(nodes[:, 0] - x) <= 1e-9 * max(p.length, 1.0))[0]
+    if len(ids) < 3:
+        raise CoasterError(f"{p.source}: the {coupling} end face at x = {x} m holds no mesh nodes")
+    return ids
+
+
 def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml",
                      mesh_size: float | None = None, variant: str | None = None,
-                     intorder: int = assembly.REDUCED) -> BeamModel:
-    """The chassis-beam model of ``[beam_section]``: mesh, K, M, pilots (App. L), supports (SPEC §8)."""
+                     intorder: int = assembly.REDUCED, couplings=()) -> BeamModel:
+    """The chassis-beam model of ``[beam_section]``: mesh, K, M, pilots (App. L), supports (SPEC §8);
+    ``couplings`` ('front', 'rear'): a train car's coupling pilots (module docstring, issue 17)."""
+    couplings = check_couplings(couplings)
     p = params if isinstance(params, BeamParams) else load_beam_params(params, variant=variant)
     if mesh_size is not None:
         p = p.with_(mesh_size=mesh_size)
     bm = build_beam_mesh(p, p.mesh_size)
     pilots = [PilotSpec(j.name, j.point, bm.node_sets[j.name], j.fixed) for j in p.joints]
+    for c in couplings:
+        name = f"coupling_{c}"
+        if name in bm.node_sets or any(j.name == name for j in p.joints):
+            raise CoasterError(f"{p.source}: joint name '{name}' is reserved for the {c} coupling pilot")
+        bm.node_sets[name] = end_face_nodes(bm.nodes, p, c)
+        pilots.append(PilotSpec(name, coupling_point(p, c), bm.node_sets[name], ()))
     rho_e = density(p, bm.element_centres())                # steel + smeared non-structural mass
     model = BeamModel.assemble(bm, p.E, p.nu, rho_e, pilots, accel_ref_point=p.accel_ref_point,
-                               intorder=intorder, params=p)
+                               intorder=intorder, params=p, couplings=couplings)
     model.stress_exclusion = p.stress_exclusion
     return model
 
 
-def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:
-    """(26, m) load-parameter matrix from vehicle-frame loadcase columns (missing ones are zero).
+def loads_matrix(columns: dict[str, np.ndarray], couplings=None) -> np.ndarray:
+    """(26 + 3 k, m) load-parameter matrix (:func:`load_params` order) from vehicle-frame loadcase
+    columns (missing ones are zero).
 
     The external force's moment about the beam CoM is ``Me = r_ext x F_ext`` from the loadcase
     columns ``rext_*`` (point of application relative to the beam CoM), unless ``Me_*`` is given.
+    ``couplings``: the coupling pilots of the beam the matrix is for (``model.couplings``); None:
+    those whose ``Fc_<c>_*`` columns the loadcases carry (none: the 26 rows of a single car). A
+    coupling force in the columns that the given couplings lack is refused, never dropped.
     """
     m = len(next(iter(columns.values())))
+    have = columns_couplings(columns)
+    couplings = have if couplings is None else check_couplings(couplings)
+    lost = [c for c in have if c not in couplings]
+    if lost:
+        raise CoasterError(f"the loadcases carry the {', '.join(lost)} coupling force (Fc_{lost[0]}_*) but the "
+                           "beam model has no such coupling pilot (build_beam_model(..., couplings=...))")
 
     def col(k):
         v = np.asarray(columns.get(k, np.zeros(m)), float)
-        return np.where(np.isfinite(v), v, 0.0) if k in EXTERNAL_PARAMS else v
+        return np.where(np.isfinite(v), v, 0.0) if k in EXTERNAL_PARAMS or k.startswith("Fc_") else v
 
     L = np.array([col(k) for k in LOAD_PARAMS if not k.startswith("w2_")] + [np.zeros(m)] * len(W2_PAIRS))
     if any(f"omega_{a}" in columns for a in "xyz"):
@@ -322,7 +412,10 @@ def loads_matrix(columns: dict[str, np.ndarray]) -> np.ndarray:
         r = np.array([col(f"rext_{a}") if f"rext_{a}" in columns else np.zeros(m) for a in "xyz"])
         r = np.where(np.isfinite(r), r, 0.0)
         L[17:20] = np.cross(r.T, L[14:17].T).T
+    if couplings:
+        L = np.vstack([L, np.array([col(k) for k in coupling_params(couplings)])])
     return L
 
 
-__all__ = ["LOAD_PARAMS", "BeamModel", "PilotSpec", "build_beam_model", "loads_matrix", "von_mises"]
+__all__ = ["COUPLINGS", "LOAD_PARAMS", "BeamModel", "PilotSpec", "build_beam_model", "coupling_params",
+           "coupling_point", "load_params", "loads_matrix", "von_mises"]

@@ -8,7 +8,8 @@ u_s − u_p − θ_p × (x_s − x_p) = 0 (exactly our T matrix); supports by *B
 per loadcase one *STATIC step with *CLOAD on the pivot and rear pilots, the linear body load as
 *DLOAD GRAV (body force ρ·a, magnitude |a| along a/|a|) and the angular-acceleration load
 ρ·alpha × (x − x_ref), which CalculiX has no keyword for, as consistent nodal *CLOADs (M Φ alpha);
-the step itself through the one CalculiX step writer, ``loads.ccx_steps.static_step``.
+the step itself through the one CalculiX step writer, ``loads.ccx_steps.static_step``; a train
+car's coupling pilots (issue 17) as further rigid bodies on the end faces, loaded by *CLOAD.
 Results: nodal U and S (extrapolated and averaged by CalculiX) from the .frd, pilot reactions RF
 from the .dat.
 """
@@ -24,7 +25,14 @@ import numpy as np
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam import PILOT_DOFS
-from coaster_mj.fem.beam_model import W2_PAIRS, BeamModel, build_beam_model, centrifugal_field, loads_matrix
+from coaster_mj.fem.beam_model import (
+    W2_PAIRS,
+    BeamModel,
+    build_beam_model,
+    centrifugal_field,
+    columns_couplings,
+    loads_matrix,
+)
 from coaster_mj.fem.static import solve_static
 from coaster_mj.fem.stress import von_mises
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash, write_summary
@@ -127,6 +135,11 @@ def _step(model: BeamModel, ids, ell: np.ndarray, name: str) -> list[str]:
     if model.rear_pilot in ids:
         rot = ids[model.rear_pilot][1]
         cl[(rot, 2)] = cl.get((rot, 2), 0.0) + T_rear
+    for k, c in enumerate(model.couplings):          # issue 17: drawbar force on the coupling pilot
+        ref = ids[f"coupling_{c}"][0]
+        for i in range(3):
+            if ell[26 + 3 * k + i] != 0.0:
+                cl[(ref, i + 1)] = cl.get((ref, i + 1), 0.0) + float(ell[26 + 3 * k + i])
 
     w2 = ell[20:26] if len(ell) >= 26 else np.zeros(6)
     if np.any(alpha != 0) or np.any(w2 != 0):
@@ -210,8 +223,9 @@ def export_ccx_deck(loadcase_files, out, model_file="models/spinning_car.toml", 
     """``coaster-mj fem export-ccx``: deck (+ optional ccx run and comparison) into ``out``."""
     claim_output_dir(out, "fem export-ccx", [*loadcase_files, model_file])   # before any work
     sets = [read_loadcases(f) for f in loadcase_files]
-    model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
-    L = np.hstack([loads_matrix(s.columns) for s in sets])
+    cpl = tuple(c for c in ("front", "rear") if any(c in columns_couplings(s.columns) for s in sets))
+    model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant, couplings=cpl)
+    L = np.hstack([loads_matrix(s.columns, model.couplings) for s in sets])
     names = [f"{s.set_name or 'set'}_{int(i)}" for s in sets for i in s.ids]
     inputs = {str(f): file_hash(f) for f in loadcase_files}
     with atomic_output_dir(out, "fem export-ccx", [*loadcase_files, model_file]) as tmp:

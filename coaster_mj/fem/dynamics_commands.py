@@ -44,12 +44,16 @@ def modal(
     model: Path = typer.Option(MODEL, "--model", help="Vehicle TOML with [beam_section]."),
     variant: str = typer.Option(None, "--variant", help="Beam variant: less_robust or thesis_calibrated."),
     vtu: bool = typer.Option(True, "--vtu/--no-vtu", help="Write one VTU per mode shape."),
+    couplings: str = typer.Option("", "--couplings",
+                                  help="A train car's coupling pilots: front, rear or front,rear (issue 17)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Modal analysis of the beam with the static pilot constraints: frequencies, labels, effective masses."""
     from coaster_mj.fem.drivers.modal import run_modal  # lazy: CLI start-up time (scikit-fem, scipy)
 
-    s = run_modal(out, shipped_path(model), modes if f_max is None else max(modes, 13), f_max, mesh_size, variant, vtu)
+    cpl = parse_list(couplings, name="--couplings") if couplings.strip() else []
+    s = run_modal(out, shipped_path(model), modes if f_max is None else max(modes, 13), f_max, mesh_size, variant, vtu,
+                  couplings=cpl)
     if json_out:
         typer.echo(to_json(s))
         return

@@ -30,7 +30,7 @@ from coaster_mj.fem import fatigue as fat
 from coaster_mj.fem.beam_model import BeamModel
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.fatigue import SNCurve, miner_damage, rainflow, stress_measure
-from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.history import check_system, histories_couplings, read_histories
 from coaster_mj.fem.summary import QuasiStaticFatigue, QuasiStaticMargin
 from coaster_mj.fem.system import DynamicSystem, build_system
 
@@ -126,7 +126,10 @@ def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, 
     ``built`` (with ``factor``, of its system's K): the ``build_system`` of ``vehicle``,
     ``mesh_size`` and ``variant`` the caller already has.
     """
-    model, system = built if built is not None else build_system(vehicle, mesh_size, variant)
+    histories = read_histories(run_dir, dt, vehicle, configs=configs)
+    model, system = built if built is not None else build_system(vehicle, mesh_size, variant,
+                                                                 couplings=histories_couplings(histories))
+    check_system(system, histories)
     curve = fat.load_sn_curve(fatigue_file)
     fdef = fat.fatigue_defaults(fatigue_file)
     measure = fdef.get("stress_measure", "signed_von_mises")
@@ -135,7 +138,6 @@ def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, 
     stress = system.stress(factor.solve(np.asarray(system.loads, float)))
     S = stress.reshape(-1, 6, stress.shape[1])
     out = {}
-    histories = read_histories(run_dir, dt, vehicle, configs=configs)
     natives = {h.config: h for h in read_histories(run_dir, "native", vehicle, configs=configs)}
     for h in histories:
         Y = np.asarray(h.q, float).T

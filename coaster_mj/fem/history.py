@@ -9,6 +9,10 @@ with the sample's theta_rear, as the static loadcases (Table K.3) and the thesis
 use it; ``rear_torque="simulated"`` takes the ride's own rear-joint torque about the lateral
 axis (column ``rear_Ty``) instead, which eq. 2.13 says is the same torque.
 
+A train car's ride (issue 17) holds its drawbar forces: they become the load parameters
+``Fc_<c>_*`` after LOAD_PARAMS (``LoadHistory.couplings``); the beam must then have those
+coupling pilots (:func:`histories_couplings`, :func:`check_system`).
+
 Sampling: every 0.25 s as the thesis (401 steps for 100 s) or at the ride's own output step
 ("native", 0.01 s: the "shorter sample time" of §5); between samples the loads are linear,
 which is what the modal integration assumes.
@@ -23,7 +27,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.beam_model import LOAD_PARAMS, loads_matrix
+from coaster_mj.fem.beam_model import load_params, loads_matrix
 from coaster_mj.fem.system import DEFAULT_VEHICLE
 from coaster_mj.loads.sampling import find_timeseries, read_ride, sample_ride, sample_times
 from coaster_mj.vehicle.definition import load_vehicle
@@ -31,19 +35,20 @@ from coaster_mj.vehicle.definition import load_vehicle
 
 @dataclass
 class LoadHistory:
-    """One configuration's load parameters (LOAD_PARAMS order) at increasing times."""
+    """One configuration's load parameters (``load_params(couplings)`` order) at increasing times."""
 
     t: np.ndarray                 # (ns,) [s]
-    q: np.ndarray                 # (ns, 13)
+    q: np.ndarray                 # (ns, 26 + 3 * len(couplings))
     config: int
     source: Path
     vehicle_hash: str = ""
     track_hash: str = ""
     dt: float = 0.0
+    couplings: tuple[str, ...] = ()    # issue 17: the car's couplings ('front', 'rear')
 
     @property
     def names(self) -> tuple[str, ...]:
-        return LOAD_PARAMS
+        return load_params(self.couplings)
 
     @property
     def n_steps(self) -> int:
@@ -99,12 +104,29 @@ def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | P
         if rear_torque == "simulated":
             ts = sample_times(t, native if step is None else step, path)
             cols["T_rear"] = np.interp(ts, t, _rear_ty(path))
-        q = loads_matrix(cols).T
+        q = loads_matrix(cols, ride.couplings).T
         out.append(LoadHistory(np.asarray(cols["t"], float), q, ride.config, path, ride.vehicle_hash,
-                               ride.track_hash, native if step is None else step))
+                               ride.track_hash, native if step is None else step, ride.couplings))
     if not out:
         raise CoasterError(f"{run_dir}: no configuration {configs} in the ride results")
     return sorted(out, key=lambda h: h.config)
+
+
+def histories_couplings(histories: list[LoadHistory]) -> tuple[str, ...]:
+    """The couplings of the car the histories belong to (the same for every configuration)."""
+    found = {h.couplings for h in histories}
+    if len(found) > 1:
+        raise CoasterError(f"load histories of different cars (couplings {sorted(found)}) cannot share a beam model")
+    return found.pop() if found else ()
+
+
+def check_system(system, histories: list[LoadHistory]) -> None:
+    """The system's load channels must be the histories' (a train car's beam: its couplings)."""
+    for h in histories:
+        if tuple(system.load_names) != h.names:
+            raise CoasterError(f"{h.source}: the load history has channels {', '.join(h.names[26:]) or 'no coupling'} "
+                               f"beyond LOAD_PARAMS, the beam model {', '.join(system.load_names[26:]) or 'none'}: "
+                               "build it with the car's couplings (build_system(..., couplings=...))")
 
 
 def _schema_config(path: Path) -> int | None:

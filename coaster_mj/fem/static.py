@@ -45,7 +45,9 @@ def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fie
     """Solve K q = B L for every column of L (13, m) and post-process each loadcase."""
     L = np.atleast_2d(np.asarray(L, float))
     if L.shape[0] != model.B.shape[1]:
-        raise CoasterError(f"load matrix has {L.shape[0]} rows, expected {model.B.shape[1]}")
+        raise CoasterError(f"load matrix has {L.shape[0]} rows, expected {model.B.shape[1]} "
+                           f"({', '.join(model.load_names[26:]) or 'no'} coupling force parameters: "
+                           "loads_matrix(columns, model.couplings))")
     if not np.all(np.isfinite(L)):
         raise CoasterError("loadcase values contain NaN or infinity")
     m = L.shape[1]

@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.beam_model import LOAD_PARAMS, BeamModel, build_beam_model
+from coaster_mj.fem.beam_model import BeamModel, build_beam_model
 from coaster_mj.io import shipped_file
 
 STRESS_COMPONENTS = ("xx", "yy", "zz", "xy", "yz", "zx")
@@ -104,7 +104,7 @@ def beam_system(model: BeamModel) -> DynamicSystem:
     """The :class:`DynamicSystem` of a :class:`coaster_mj.fem.beam_model.BeamModel` (docs/interfaces.md).
 
     Reduced free DOFs (pilot couplings and supports eliminated), consistent mass, the 13 load
-    parameters of LOAD_PARAMS as load channels, displacements of every mesh node through the
+    parameters of LOAD_PARAMS (and a train car's coupling forces, issue 17) as load channels, displacements of every mesh node through the
     coupling matrix and the element-averaged nodal stresses of the static analysis.
     """
     Tf = model.T[:, model.free].tocsr()
@@ -113,7 +113,7 @@ def beam_system(model: BeamModel) -> DynamicSystem:
     def stress_fn(U: np.ndarray) -> np.ndarray:
         return model.nodal_stress(Tf @ U).reshape(n_nodes * 6, -1)
 
-    return DynamicSystem(K=model.Kff, M=model.Mff, loads=np.asarray(model.Bf), load_names=list(LOAD_PARAMS),
+    return DynamicSystem(K=model.Kff, M=model.Mff, loads=np.asarray(model.Bf), load_names=list(model.load_names),
                          disp_matrix=Tf, points=model.mesh.nodes, stress_fn=stress_fn,
                          cells=[("hexahedron20", model.mesh.elements)], total_mass=model.beam_mass,
                          stress_mask=np.asarray(model.stress_mask, bool),
@@ -122,10 +122,12 @@ def beam_system(model: BeamModel) -> DynamicSystem:
 
 
 def build_system(vehicle=None, mesh_size: float | None = None,
-                 variant: str | None = None) -> tuple[BeamModel, DynamicSystem]:
-    """The default beam model (``[beam_section]`` of the vehicle TOML) and its DynamicSystem."""
+                 variant: str | None = None, couplings=()) -> tuple[BeamModel, DynamicSystem]:
+    """The default beam model (``[beam_section]`` of the vehicle TOML) and its DynamicSystem;
+    ``couplings``: a train car's coupling pilots ('front', 'rear'; issue 17)."""
     t0 = time.perf_counter()
-    model = build_beam_model(Path(vehicle) if vehicle else DEFAULT_VEHICLE, mesh_size=mesh_size, variant=variant)
+    model = build_beam_model(Path(vehicle) if vehicle else DEFAULT_VEHICLE, mesh_size=mesh_size, variant=variant,
+                             couplings=couplings)
     system = beam_system(model)
     system.meta["build_s"] = time.perf_counter() - t0
     system.meta["mesh_size_m"] = model.mesh.size

@@ -20,7 +20,13 @@ from coaster_mj.loads import conventional as cv
 from coaster_mj.loads import plots as pl
 from coaster_mj.loads.loadcase_io import LoadcaseSet, convert, write_loadcases
 from coaster_mj.loads.sampling import Ride, load_samples
-from coaster_mj.loads.summary import CouplingLoads, ForceMagnitudes, LoadcaseConfig, LoadcasesSummary, LoadValidation
+from coaster_mj.loads.summary import (
+    CouplingLoads,
+    ForceMagnitudes,
+    LoadcaseConfig,
+    LoadcasesSummary,
+    LoadValidation,
+)
 from coaster_mj.vehicle.definition import load_vehicle
 
 

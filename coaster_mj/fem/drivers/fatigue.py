@@ -20,7 +20,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.fem import fatigue as fat
 from coaster_mj.fem import fatigue_margin as fm
 from coaster_mj.fem.factor import Factorization
-from coaster_mj.fem.history import LoadHistory, read_histories
+from coaster_mj.fem.history import LoadHistory, histories_couplings, read_histories
 from coaster_mj.fem.summary import FatigueConfig, FatigueMargin, FatigueSummary, TransientSummary
 from coaster_mj.fem.system import DEFAULT_VEHICLE, STRESS_COMPONENTS, DynamicSystem, build_system
 from coaster_mj.io import atomic_output_dir, claim_output_dir, file_hash
@@ -38,7 +38,8 @@ class MarginContext:
         self.curve, self.fdef = curve, fdef
         self.histories = {h.config: h for h in read_histories(ride_dir, self.dt, vpath, self.rear_torque,
                                                               check_vehicle)}
-        _, self.system = build_system(vpath, mesh_size, variant)
+        _, self.system = build_system(vpath, mesh_size, variant,
+                                      couplings=histories_couplings(list(self.histories.values())))
         # quasi-static stress per load parameter, as the transient's static shapes K^-1 B
         self.static_stress = self.system.stress(Factorization(self.system.K).solve(
             np.asarray(self.system.loads, float)))

@@ -32,16 +32,18 @@ def modal_summary(system: DynamicSystem, modal: ModalResult, wall: float, cls: t
 
 def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float | None = None,
               mesh_size: float | None = None, variant: str | None = None, vtu: bool = True,
-              system: DynamicSystem | None = None, factor: Factorization | None = None) -> dict:
+              system: DynamicSystem | None = None, factor: Factorization | None = None,
+              couplings=()) -> dict:
     """``coaster-mj fem modal``: modes of the beam with the static pilot constraints (§3.6.1).
 
     ``system`` (with ``factor``, a factorisation of its K): the beam of ``vehicle``, ``mesh_size``
     and ``variant`` already built by the caller (the calibrated stage shares one build and one
-    factorisation between its static, modal and fatigue analyses)."""
+    factorisation between its static, modal and fatigue analyses). ``couplings`` ('front',
+    'rear'): a train car's beam with its coupling pilots (issue 17), the system its transient uses."""
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
     claim_output_dir(out, "fem modal", [vpath])   # before any work
     if system is None:
-        _, system = build_system(vpath, mesh_size, variant)
+        _, system = build_system(vpath, mesh_size, variant, couplings=couplings)
     t0 = time.perf_counter()
     modal = modal_analysis(system, n_modes, f_max_hz, factor=factor)
     wall = time.perf_counter() - t0

@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.beam_model import LOAD_PARAMS, BeamModel, build_beam_model, loads_matrix
+from coaster_mj.fem.beam_model import (
+    LOAD_PARAMS,
+    BeamModel,
+    build_beam_model,
+    columns_couplings,
+    loads_matrix,
+)
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.reactions import applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
@@ -46,6 +52,8 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     the largest sigma_vm and the largest displacement, recovered from the kept reduced solution).
     ``model`` (with ``factorization``, of its ``Kff``): the beam of ``model_file``, ``mesh_size``
     and ``variant`` already built by the caller, so it is not assembled and factorised again.
+    A train car's loadcases (``Fc_<c>_*`` columns, issue 17) get the beam with those coupling
+    pilots (:func:`sets_couplings`); a given ``model`` must have them.
     """
     if vtu not in (False, True, "all", "governing"):
         raise CoasterError(f"vtu: '{vtu}' is not one of False, True, 'all', 'governing'")
@@ -56,8 +64,8 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     t_start = time.perf_counter()
     sets = [read_loadcases(f) for f in loadcase_files]
     if model is None:
-        model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant)
-    L = np.hstack([loads_matrix(s.columns) for s in sets])
+        model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant, couplings=sets_couplings(sets))
+    L = np.hstack([loads_matrix(s.columns, model.couplings) for s in sets])
     res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"), factorization=factorization)
     summary = replace(summarize(model, sets, res), wall_s=time.perf_counter() - t_start)
     if out is not None:
@@ -71,6 +79,12 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
             summary = replace(summary, input_hashes=inputs)
             summary.write(tmp)
     return summary.to_dict()
+
+
+def sets_couplings(sets: list[LoadcaseSet]) -> tuple[str, ...]:
+    """The couplings whose forces any of the loadcase sets carries (issue 17; () for a single car)."""
+    have = {c for s in sets for c in columns_couplings(s.columns)}
+    return tuple(c for c in ("front", "rear") if c in have)
 
 
 def _labels(sets: list[LoadcaseSet]) -> list[tuple[str, int]]:
@@ -133,7 +147,7 @@ def summarize(model: BeamModel, sets: list[LoadcaseSet], res: StaticResult) -> S
 def set_checks(model: BeamModel, s: LoadcaseSet, res: StaticResult, sl: slice) -> list[dict]:
     """Reaction check of one set: every constrained component, the front F_x load, the F_x sum."""
     held, _ = model_constraints(model)
-    L = loads_matrix(s.columns) if res.L is None else res.L[:, sl]
+    L = loads_matrix(s.columns, model.couplings) if res.L is None else res.L[:, sl]
     return reaction_check(s.columns, {p: R[:, sl] for p, R in res.reactions.items()}, held,
                           applied_loads(model, L))
 
@@ -240,4 +254,4 @@ def write_fields(out: Path, model: BeamModel, sets: list[LoadcaseSet], res: Stat
             "sets": list(set_index), "files": [x["file"] for x in datasets]}
 
 
-__all__ = ["LOAD_PARAMS", "run_static", "summarize"]
+__all__ = ["LOAD_PARAMS", "run_static", "sets_couplings", "summarize"]

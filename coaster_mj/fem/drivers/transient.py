@@ -16,7 +16,7 @@ from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.drivers.modal import modal_summary
 from coaster_mj.fem.factor import Factorization
-from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.history import histories_couplings, read_histories
 from coaster_mj.fem.krylov import full_transient_krylov
 from coaster_mj.fem.modal import modal_analysis
 from coaster_mj.fem.modal_io import load_modes
@@ -70,7 +70,8 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     inputs = [run_dir, vpath]
     claim_output_dir(out, "fem transient", inputs)   # before any work
     histories = read_histories(run_dir, dt, vpath, rear_torque, check_vehicle, configs)
-    model, system = build_system(vpath, mesh_size, variant)
+    # a train car's ride carries its drawbar forces: its beam gets the coupling pilots (issue 17)
+    model, system = build_system(vpath, mesh_size, variant, couplings=histories_couplings(histories))
     timings = {"build_s": system.meta["build_s"]}
     modal = None
     modes_reused = False
