@@ -40,6 +40,7 @@ from scripts import (
     loads_acceptance,
     timestep_study,
     track_memory,
+    train_car_checks,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,7 +71,7 @@ def test_every_script_is_smoke_tested():
         bench, bench_accel, bench_fem, bench_fem_dynamics, bench_guards, bench_ride, bench_sim, bench_sweep,
         bench_track, calibrate_beam, ccx_modal_check, compare_rides, compare_summaries, fem_convergence,
         loads_acceptance,
-        timestep_study, track_memory)}
+        timestep_study, track_memory, train_car_checks)}
     assert names == tested
     for p in (ROOT / "scripts").glob("*.py"):
         assert "sys.path.insert" not in p.read_text(), p.name
@@ -180,6 +181,14 @@ def test_loads_acceptance(capsys):
     assert res["n_samples"] == sum(int(d / 0.25) + 1 for d in res["durations_s"].values())
     assert res["max_force_abs_n"]["optimized"] <= res["max_force_abs_n"]["conventional"]
     assert res["max_rms_error_pct"] and all(v <= 1.0 for v in res["max_rms_error_pct"].values())
+
+
+def test_train_car_checks(capsys):
+    res, _ = run_main(train_car_checks, ["--t-end", "3", "--mesh-size", COARSE], capsys)
+    assert set(res["cars"]) == {"car_1", "car_2"}
+    for car in res["cars"].values():
+        assert car["ne_rms_error_pct"]["axles_Fx"] <= 1.0 < car["ne_without_coupling_axles_Fx_pct"]
+        assert all(v is None or v >= 0 for v in car["fe_reaction_avg_rpd_gt5_pct"].values())
 
 
 def test_track_memory():

@@ -21,7 +21,7 @@ from coaster_mj.loads import apdl, ccx_steps
 from coaster_mj.loads.build import make_loadcases, to_thesis, write_results
 from coaster_mj.loads.loadcase_io import read_loadcases
 from coaster_mj.loads.sampling import read_ride
-from coaster_mj.loads.validation import validate_rides
+from coaster_mj.loads.validation import coupling_points, validate_rides
 from coaster_mj.vehicle.definition import load_vehicle
 
 FIX = Path(__file__).parent / "fixtures" / "loads_real_ride"
@@ -37,9 +37,13 @@ def known_force(t: np.ndarray) -> dict[str, np.ndarray]:
             "coupling_rear_Fz": -40.0 + 10.0 * t}
 
 
-def car_ride(root: Path, columns=known_force, points=END_POINTS, relabel_front: bool = False) -> Path:
+def car_ride(root: Path, columns=known_force, points=END_POINTS, relabel_front: bool = False,
+             where: str = "config") -> Path:
     """The fixture ride as a train car's ride directory ``root`` (config_2 + summary.json).
 
+    ``where`` the coupling points are written: "config" (``config_2/summary.json``, as
+    coaster_mj.sim.train_run writes them), "car" (``summary.json``, ``configurations.config_2``)
+    or "top" (``summary.json`` top level).
     ``columns(t)`` -> the coupling columns to add. ``relabel_front``: the front joint's force is
     moved into a front coupling force (front_F* set to zero), the same physics under another name.
     """
@@ -59,8 +63,12 @@ def car_ride(root: Path, columns=known_force, points=END_POINTS, relabel_front: 
         tab = tab.append_column(k, pa.array(np.asarray(v, float)))
     pq.write_table(tab.replace_schema_metadata(pq.read_schema(src).metadata), root / "config_2" / "timeseries.parquet")
     if points is not None:
-        (root / "summary.json").write_text(json.dumps({"train": {"car": 2, "n_cars": 3},
-                                                       "coupling_points_m": points}))
+        entry = {"train": {"car": 2, "n_cars": 3}, "coupling_points_m": points}
+        if where == "config":
+            (root / "config_2" / "summary.json").write_text(json.dumps(entry))
+        else:
+            top = {"configurations": {"config_2": entry}} if where == "car" else entry
+            (root / "summary.json").write_text(json.dumps(top))
     return root
 
 
@@ -181,3 +189,8 @@ def test_coupling_points_are_required_for_the_validation(vehicle, tmp_path):
     root = car_ride(tmp_path / "car3", points={"front": [1.0, 2.0], "rear": END_POINTS["rear"]})
     with pytest.raises(CoasterError, match=r"coupling_points_m\.front"):
         validate_rides([read_ride(root / "config_2" / "timeseries.parquet")], vehicle)
+    # the car's summary.json: per configuration or at its top level
+    for where in ("car", "top"):
+        root = car_ride(tmp_path / f"car_{where}", points=END_POINTS, where=where)
+        pts = coupling_points(read_ride(root / "config_2" / "timeseries.parquet"))
+        np.testing.assert_array_equal(pts["coupling_front"], END_POINTS["front"])

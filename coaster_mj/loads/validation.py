@@ -115,25 +115,36 @@ class Inertias:
                    np.asarray(beam.inertia, float), pts, np.array([0.0, 0.0, h]))
 
 
-def ride_summary_path(ride: Ride) -> Path:
-    """The ride's (car's) summary.json: beside its ``config_N`` directory."""
-    return Path(ride.path).parent.parent / "summary.json"
-
-
-def coupling_points(ride: Ride) -> dict[str, np.ndarray]:
-    """'coupling_front' / 'coupling_rear' -> coupling point (3,), vehicle frame [m], of each coupling
-    whose force the ride holds, from its summary.json ``coupling_points_m`` (TRAIN_CONTRACT.md)."""
-    if not ride.couplings:
-        return {}
-    path = ride_summary_path(ride)
+def _points_in(path: Path, config: int):
+    """``coupling_points_m`` of a ride summary.json: the configuration's own file (top level), or
+    the car's (``configurations.config_N``, else top level); None where the file has none."""
     if not path.is_file():
-        raise CoasterError(f"{path}: missing: the ride {ride.path} holds coupling forces, and their points "
-                           "(coupling_points_m) are read from the car's summary.json")
+        return None
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise CoasterError(f"{path}: not a readable JSON file ({exc})") from None
-    pts = data.get("coupling_points_m") if isinstance(data, dict) else None
+    if not isinstance(data, dict):
+        return None
+    cfg = (data.get("configurations") or {}).get(config_key(config))
+    if isinstance(cfg, dict) and "coupling_points_m" in cfg:
+        return cfg["coupling_points_m"]
+    return data.get("coupling_points_m")
+
+
+def coupling_points(ride: Ride) -> dict[str, np.ndarray]:
+    """'coupling_front' / 'coupling_rear' -> coupling point (3,), vehicle frame [m], of each coupling
+    whose force the ride holds: ``coupling_points_m`` of the ride's summary.json
+    (``car_K/config_N/summary.json``, else ``car_K/summary.json``; TRAIN_CONTRACT.md)."""
+    if not ride.couplings:
+        return {}
+    here, car = Path(ride.path).parent / "summary.json", Path(ride.path).parent.parent / "summary.json"
+    pts, path = _points_in(here, ride.config), here
+    if pts is None:
+        pts, path = _points_in(car, ride.config), car
+    if pts is None:
+        raise CoasterError(f"{car}: no coupling_points_m (nor in {here}): the ride {ride.path} holds coupling "
+                           "forces, and the Newton-Euler balance needs their points")
     out = {}
     for c in ride.couplings:
         v = pts.get(c) if isinstance(pts, dict) else None

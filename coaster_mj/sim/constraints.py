@@ -5,6 +5,13 @@ in :mod:`coaster_mj.vehicle.rails` because the model generator needs it too (the
 may not import the simulation stage); this module is the simulation's name for it.
 """
 
-from coaster_mj.vehicle.rails import RailAnchors, RailSet, assemble, consistent_velocity, place_car, place_train
+from coaster_mj.vehicle.rails import (
+    RailAnchors,
+    RailSet,
+    assemble,
+    consistent_velocity,
+    place_car,
+    place_train,
+)
 
 __all__ = ["RailAnchors", "RailSet", "assemble", "consistent_velocity", "place_car", "place_train"]

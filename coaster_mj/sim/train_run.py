@@ -28,7 +28,14 @@ import numpy as np
 
 from coaster_mj.contract import Record, Summary, config_key, optional
 from coaster_mj.errors import CoasterError
-from coaster_mj.io import MARKER, atomic_output_dir, claim_output_dir, clean_stale_partials, file_hash, tree_hash
+from coaster_mj.io import (
+    MARKER,
+    atomic_output_dir,
+    claim_output_dir,
+    clean_stale_partials,
+    file_hash,
+    tree_hash,
+)
 from coaster_mj.sim.configs import track_files
 from coaster_mj.sim.control import RideController, check_timestep
 from coaster_mj.sim.engine import Simulation
