@@ -13,7 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from coaster_mj.fem.drivers.fatigue import run_fatigue
 from coaster_mj.fem.drivers.static import run_static
+from coaster_mj.fem.drivers.transient import run_transient
+from coaster_mj.fem.history import read_histories
+from coaster_mj.fem.system import build_system
+from coaster_mj.fem.transient import full_transient
 from coaster_mj.loads.build import make_loadcases, write_results
 from coaster_mj.loads.sampling import read_ride
 from coaster_mj.loads.validation import validate_rides
@@ -49,6 +54,29 @@ def train_ride(tmp_path_factory):
         (d / "summary.json").write_text(json.dumps({"train": car["train"],
                                                     "coupling_points_m": car["coupling_points_m"]}))
     return train, root / "ride"
+
+
+def test_transient_and_fatigue_of_a_train_car_with_the_train_file(train_ride, tmp_path):
+    """``fem transient`` / ``fem fatigue`` of car 2 given the TRAIN file as the vehicle: the ride's
+    vehicle hash (the train's) is accepted, the beam is the car file's with the front coupling
+    pilot, and the stage solves exactly the car's load history (the HHT run by hand)."""
+    train, ride_dir = train_ride
+    car = ride_dir / "car_2"
+    h = read_histories(car, 0.25, train.source)[0]                   # hash check on: the train's hash
+    assert h.couplings == ("front",)
+    np.testing.assert_allclose(h.q[:, h.names.index("Fc_front_x")],
+                               np.interp(h.t, *(read_ride(car / "config_1" / "timeseries.parquet").columns[k]
+                                                for k in ("t", "coupling_front_Fx"))), rtol=1e-9, atol=1e-6)
+    s = run_transient(car, tmp_path / "transient", dt=0.25, methods=("full",), vehicle=train.source,
+                      mesh_size=0.12, plots=False, solver="direct")
+    _, system = build_system(train.source, 0.12, couplings=("front",))
+    assert s["n_dof"] == system.n
+    ref = full_transient(system, h.t, h.q)
+    assert s["configurations"]["config_1"]["sigma_vm_max_pa"] == pytest.approx(ref.sigma_vm_max.max(), rel=1e-9)
+    f = run_fatigue(tmp_path / "transient", tmp_path / "fatigue", ride_dir=car, vehicle=train.source, mesh_size=0.12)
+    margin = f["configurations"]["config_1"]["fatigue_margin"]
+    assert margin["range_hotspot"]["max_range_pa"] > 0 and margin["transient_hotspot_node"] == \
+        s["configurations"]["config_1"]["hotspot_node"]
 
 
 def test_newton_euler_per_car_with_the_coupling_forces(train_ride):
@@ -91,7 +119,7 @@ def test_loadcases_and_beam_fe_per_car_reproduce_the_ride_reactions(train_ride, 
         out.mkdir()
         summary = write_results(res, out, plots=False, vehicle=vehicle)
         assert summary["couplings"]["points_m"][c] == train.couplings(k)[c]
-        static = run_static([out / "optimized.csv"], ROOT / "models" / "spinning_car.toml", mesh_size=0.08)
+        static = run_static([out / "optimized.csv"], train.source, mesh_size=0.08)     # the train file: its car's beam
         checks = static["sets"]["optimized"]["reaction_check"]
         for name, chk in checks.items():
             if chk["avg_rpd_gt5"] is not None:

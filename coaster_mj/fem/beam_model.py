@@ -41,6 +41,7 @@ from coaster_mj.fem.coupling import check_supports, coupling_matrix, fixed_dofs,
 from coaster_mj.fem.mesh import BeamMesh, build_beam_mesh, write_vtu
 from coaster_mj.fem.stress import StressRecovery, von_mises
 from coaster_mj.vehicle.beam_section import density
+from coaster_mj.vehicle.train import is_train_file, load_train
 
 LOAD_PARAMS = ("F_x", "F_y", "F_z", "T_x", "T_y", "T_z", "T_rear",
                "a_x", "a_y", "a_z", "alpha_x", "alpha_y", "alpha_z",
@@ -356,13 +357,19 @@ def end_face_nodes(nodes: np.ndarray, p: BeamParams, coupling: str) -> np.ndarra
     return ids
 
 
+def beam_file(path: str | Path) -> Path:
+    """The vehicle file holding the beam: ``path`` itself, or the car file of a train file
+    (issue 17: every car of a train has the car file's [beam_section])."""
+    return Path(load_train(path).car_path) if is_train_file(path) else Path(path)
+
+
 def build_beam_model(params: BeamParams | str | Path = "models/spinning_car.toml",
                      mesh_size: float | None = None, variant: str | None = None,
                      intorder: int = assembly.REDUCED, couplings=()) -> BeamModel:
     """The chassis-beam model of ``[beam_section]``: mesh, K, M, pilots (App. L), supports (SPEC §8);
     ``couplings`` ('front', 'rear'): a train car's coupling pilots (module docstring, issue 17)."""
     couplings = check_couplings(couplings)
-    p = params if isinstance(params, BeamParams) else load_beam_params(params, variant=variant)
+    p = params if isinstance(params, BeamParams) else load_beam_params(beam_file(params), variant=variant)
     if mesh_size is not None:
         p = p.with_(mesh_size=mesh_size)
     bm = build_beam_mesh(p, p.mesh_size)

@@ -31,6 +31,7 @@ from coaster_mj.fem.beam_model import load_params, loads_matrix
 from coaster_mj.fem.system import DEFAULT_VEHICLE
 from coaster_mj.loads.sampling import find_timeseries, read_ride, sample_ride, sample_times
 from coaster_mj.vehicle.definition import load_vehicle
+from coaster_mj.vehicle.train import is_train_file, load_train
 
 
 @dataclass
@@ -71,6 +72,16 @@ def parse_dt(dt: str | float) -> float | None:
     return value
 
 
+def ride_vehicle(path: Path):
+    """(car Vehicle, the hash its rides record) of a vehicle file, or of a train file (issue 17:
+    a train car's ride records the train's hash; its beam is the car file's)."""
+    if is_train_file(path):
+        train = load_train(path)
+        return train.car, train.sha256
+    v = load_vehicle(path)
+    return v, v.sha256
+
+
 def vehicle_sha(vehicle: str | Path | None) -> tuple[str, Path]:
     """SHA-256 of the vehicle definition the beam model belongs to (what rides record)."""
     path = Path(vehicle) if vehicle else DEFAULT_VEHICLE
@@ -86,7 +97,7 @@ def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | P
         raise CoasterError(f"--rear-torque: '{rear_torque}' is not 'eq3.1' or 'simulated'")
     step = parse_dt(dt)
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
-    veh = load_vehicle(vpath)
+    veh, sha = ride_vehicle(vpath)
     out = []
     for path in find_timeseries([run_dir]):
         if configs and _schema_config(path) not in (*configs, None):
@@ -94,10 +105,10 @@ def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | P
         ride = read_ride(path)
         if configs and ride.config not in configs:
             continue
-        if check_vehicle and ride.vehicle_hash != veh.sha256:
+        if check_vehicle and ride.vehicle_hash != sha:
             raise CoasterError(
                 f"{path}: vehicle_hash {ride.vehicle_hash[:12]} differs from {vpath} "
-                f"({veh.sha256[:12]}): the load history comes from a different vehicle than the beam model")
+                f"({sha[:12]}): the load history comes from a different vehicle than the beam model")
         t = ride.columns["t"]
         native = float(np.median(np.diff(t)))
         cols = sample_ride(ride, native if step is None else step, veh.bodies["beam"].mass)
