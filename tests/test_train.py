@@ -23,6 +23,7 @@ import pytest
 from support.tracks import flat_circle, from_profile, valley_track
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.loads.sampling import read_ride, sample_ride
 from coaster_mj.sim import newton_euler as ne
 from coaster_mj.sim.engine import Simulation
 from coaster_mj.sim.options import RideOptions, load_ride_params
@@ -116,6 +117,12 @@ def test_one_car_train_is_the_single_car(train):
             assert list(x) == list(y)
             for c in x:
                 np.testing.assert_array_equal(x[c], y[c], err_msg=c)
+        # so the loads downstream: the same samples (thesis §3.1), no coupling columns
+        sx, sy = (sample_ride(read_ride(Path(d) / f), 0.25, train.car.bodies["beam"].mass)
+                  for d, f in ((a, "timeseries.parquet"), (b, "car_1/timeseries.parquet")))
+        assert list(sx) == list(sy) and not any(k.startswith("Fc_") for k in sy)
+        for k in sx:
+            np.testing.assert_array_equal(sx[k], sy[k], err_msg=k)
     for k, v in s_car.items():
         if k not in ("wall_s", "real_time_factor"):
             assert s_train[k] == v, k
