@@ -6,6 +6,9 @@ the first factor varying slowest. Latin hypercube: ``samples`` cases from
 1979: one stratum per case in every factor's marginal); a unit coordinate u becomes a listed
 value by index floor(u n), a range by min + u (max - min), a normal by its inverse CDF
 (clipped to min/max where given). A factor with a single value takes no dimension.
+A train's occupancy ``"all"`` (spec.py) takes one dimension per car: each car's pattern is
+drawn from the 15 single-car patterns by its own coordinate, independently of the other cars,
+and the case's occupancy is the cars' patterns joined by ``-``.
 """
 
 from __future__ import annotations
@@ -38,8 +41,16 @@ def generate_cases(spec: SweepSpec) -> list[dict]:
         rows = [dict(zip(names, c, strict=True)) for c in combos]
     else:
         varying = [f for f in spec.factors if not (f.listed and len(f.values) == 1)]
-        u = qmc.LatinHypercube(d=max(len(varying), 1), rng=spec.seed).random(spec.samples)
-        cols = {f.name: _from_unit(f, u[:, j]) for j, f in enumerate(varying)}
+        dims = sum(max(f.per_car, 1) for f in varying)
+        u = qmc.LatinHypercube(d=max(dims, 1), rng=spec.seed).random(spec.samples)
+        cols, j = {}, 0
+        for f in varying:
+            if f.per_car:       # a train's "all": one coordinate per car
+                per = [_from_unit(f, u[:, j + k]) for k in range(f.per_car)]
+                cols[f.name] = ["-".join(p) for p in zip(*per, strict=True)]
+            else:
+                cols[f.name] = _from_unit(f, u[:, j])
+            j += max(f.per_car, 1)
         rows = []
         for i in range(spec.samples):
             rows.append({f.name: (cols[f.name][i] if f.name in cols else f.values[0]) for f in spec.factors})

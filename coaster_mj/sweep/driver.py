@@ -32,7 +32,6 @@ import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import MARKER, claim_output_dir, file_hash
-from coaster_mj.sim.ride import default_start
 from coaster_mj.sweep import case as cs
 from coaster_mj.sweep.design import generate_cases
 from coaster_mj.sweep.envelope import write_envelopes
@@ -92,8 +91,7 @@ def plan(spec: SweepSpec, limit: int | None = None) -> list[dict]:
     st = cs.settings(spec)
     # bad input is one clear error here, before any task: the base models, read once
     track, veh, _, _ = cs._base(st["track"], st["vehicle"], tuple(st["param_dirs"]), st["limits"])
-
-    default_start(veh, track)
+    cs.check_start(veh, track)
     inputs = cs.input_hashes(spec)
     code = cs.code_hash()
     return [{"case": c["case"], "factors": c["factors"], "settings": st, "inputs": inputs, "code": code,

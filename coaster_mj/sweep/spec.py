@@ -16,7 +16,8 @@ Layout::
     sample_dt = 0.25                      # s, load sampling (thesis §3.1)
 
     [factors]
-    occupancy = ["1111", "1100"]          # 4-char seat strings, or "all" (the 2^4 - 1 occupied ones)
+    occupancy = ["1111", "1100"]          # 4-char seat strings, or "all" (the 2^4 - 1 occupied ones);
+                                          # a train (vehicle = a train file): "1111-1100-0000-1000"
     passenger_mass = { min = 40, max = 110, levels = 3 }
     rolling_friction = [0.7, 1.0, 1.5]
     head_wind = { distribution = "normal", mean = 0, std = 5, min = -15, max = 15 }
@@ -24,6 +25,15 @@ Layout::
 A factor is a fixed number, a list of values, a range ``{min, max}`` (``levels`` for the full
 factorial; uniform in the Latin hypercube) or a distribution (``uniform`` or ``normal``,
 Latin hypercube only). Factors not given keep the base model's value.
+
+Trains (``vehicle`` a train file, vehicle/train.py; issue 17 and SPEC §12): an occupancy is one
+4-character group per car joined by ``-`` (car 1 = the lead car), checked against the train's
+number of cars. ``"all"`` for a train of N > 1 cars samples every car's pattern independently
+from the 15 occupied single-car patterns: one Latin-hypercube dimension per car (design.py),
+so each car sees every pattern about equally often; the full factorial of "all" would be
+15^N cases (50 625 for 4 cars) and is refused: give design = "lhs" or list the train patterns.
+The passenger-mass factors (``passenger_mass``, ``mass_seatK``) apply to the same seat of every
+car of the train (a seat-mass factor per car and seat is not offered: 4 N dimensions).
 """
 
 from __future__ import annotations
@@ -35,6 +45,7 @@ from pathlib import Path
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import read_toml
+from coaster_mj.vehicle.train import is_train_file, load_train
 
 SEATS = 4
 WHEEL_TYPES = ("running", "guide", "upstop")
@@ -68,6 +79,7 @@ class Factor:
 
     name: str
     values: tuple = ()               # listed (or levels of a range, factorial)
+    per_car: int = 0                 # occupancy "all" of a train: cars sampled independently (lhs)
     low: float | None = None         # range / clip bounds
     high: float | None = None
     distribution: str | None = None  # "uniform" | "normal" (lhs)
@@ -95,6 +107,8 @@ class SweepSpec:
     t_end: float | None
     timestep: float | None
     factors: tuple[Factor, ...] = field(default_factory=tuple)
+    n_cars: int = 1                  # cars of the train (1: a single car or a train of one car)
+    is_train: bool = False           # the vehicle is a train file (vehicle/train.py)
 
     def factor_names(self) -> list[str]:
         return [f.name for f in self.factors]
@@ -132,30 +146,50 @@ def _path(base: Path, path: Path, where: str, v, must_exist: bool = True) -> Pat
     return p.resolve()
 
 
-def occupancy_patterns(path: Path, v) -> tuple[str, ...]:
+def occupancy_patterns(path: Path, v, n_cars: int = 1, design: str = "factorial") -> tuple[tuple[str, ...], int]:
     """Seat strings like ``1100`` (seat k occupied where character k is 1); ``"all"``: every
-    pattern with at least one passenger (2^4 - 1)."""
+    pattern with at least one passenger (2^4 - 1). A train of ``n_cars`` > 1: one group per car
+    joined by ``-``; its ``"all"`` is the 15 single-car patterns sampled per car (returned with
+    ``per_car`` = n_cars; the Latin hypercube only). Returns (patterns, per_car)."""
     where = "factors.occupancy"
+    single = tuple("".join(b) for b in itertools.product("10", repeat=SEATS) if "1" in b)
     if v == "all":
-        return tuple("".join(b) for b in itertools.product("10", repeat=SEATS) if "1" in b)
+        if n_cars == 1:
+            return single, 0
+        if design != "lhs":
+            _fail(path, where, f'"all" for a train of {n_cars} cars is 15^{n_cars} = {15 ** n_cars} cases in a full '
+                  'factorial: use design = "lhs" (each car\'s pattern sampled independently) or list the train '
+                  'patterns (e.g. ["1111-1111", "1100-0011"])')
+        return single, n_cars
     items = [v] if isinstance(v, str) else v
+    example = "-".join(["1100"] * n_cars)
     if not isinstance(items, list) or not items:
-        _fail(path, where, 'must be "all" or a list of 4-character seat strings like "1100"')
+        if n_cars == 1:
+            _fail(path, where, 'must be "all" or a list of 4-character seat strings like "1100"')
+        _fail(path, where, f'must be "all" or a list of train seat strings like "{example}" (one group per car)')
     out = []
     for i, x in enumerate(items):
-        if not isinstance(x, str) or len(x) != SEATS or set(x) - {"0", "1"}:
+        groups = x.split("-") if isinstance(x, str) else None
+        if n_cars == 1 and (not isinstance(x, str) or len(x) != SEATS or set(x) - {"0", "1"}) and "-" not in str(x):
             _fail(path, f"{where}[{i}]", f"{x!r} is not a {SEATS}-character string of 0 and 1 (e.g. \"1100\")")
+        if groups is None or any(len(g) != SEATS or set(g) - {"0", "1"} for g in groups):
+            _fail(path, f"{where}[{i}]", f"{x!r} is not a {SEATS}-character string of 0 and 1 per car, cars joined "
+                  f"by '-' (e.g. \"{example}\")")
+        if len(groups) != n_cars:
+            what = f"the train has {n_cars} cars" if n_cars > 1 else "the vehicle is a single car"
+            _fail(path, f"{where}[{i}]", f"{x!r} has {len(groups)} car group(s), {what} (e.g. \"{example}\")")
         out.append(x)
     if len(set(out)) != len(out):
         _fail(path, where, "lists a pattern twice")
-    return tuple(out)
+    return tuple(out), 0
 
 
-def parse_factor(path: Path, name: str, v, design: str) -> Factor:
-    """One [factors] entry (see the module docstring)."""
+def parse_factor(path: Path, name: str, v, design: str, n_cars: int = 1) -> Factor:
+    """One [factors] entry (see the module docstring); ``n_cars``: the train's cars (occupancy)."""
     where = f"factors.{name}"
     if name == "occupancy":
-        return Factor(name, occupancy_patterns(path, v))
+        values, per_car = occupancy_patterns(path, v, n_cars, design)
+        return Factor(name, values, per_car=per_car)
     if name not in FACTORS:
         _fail(path, where, f"unknown factor (known: occupancy, {', '.join(FACTORS)})")
     _, _, lo, hi = FACTORS[name]
@@ -172,7 +206,7 @@ def parse_factor(path: Path, name: str, v, design: str) -> Factor:
         _fail(path, f"{where}.{sorted(unknown)[0]}", "unknown key (known: values, min, max, levels, distribution, "
               "mean, std)")
     if "values" in v:
-        return parse_factor(path, name, v["values"], design)
+        return parse_factor(path, name, v["values"], design, n_cars)
     dist = v.get("distribution", "uniform")
     if dist not in DISTRIBUTIONS:
         _fail(path, f"{where}.distribution", f"{dist!r} is not one of {', '.join(DISTRIBUTIONS)}")
@@ -235,7 +269,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
     facs = raw.get("factors", {})
     if not isinstance(facs, dict):
         _fail(path, "factors", "must be a table")
-    factors = tuple(parse_factor(path, k, v, design) for k, v in facs.items())
+    vehicle = _path(base, path, "sweep.vehicle", sw["vehicle"])
+    is_train = is_train_file(vehicle)
+    n_cars = load_train(vehicle).n_cars if is_train else 1   # a train file's own errors name its field
+    factors = tuple(parse_factor(path, k, v, design, n_cars) for k, v in facs.items())
     if "passenger_mass" in facs and any(k.startswith("mass_seat") for k in facs):
         _fail(path, "factors.passenger_mass", "give either passenger_mass (every seat) or mass_seatK, not both")
     if "rolling_friction" in facs and any(k.startswith("rolling_friction_") for k in facs):
@@ -245,10 +282,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
     return SweepSpec(
         path=path, name=name,
         track=_path(base, path, "sweep.track", sw["track"]),
-        vehicle=_path(base, path, "sweep.vehicle", sw["vehicle"]),
+        vehicle=vehicle,
         models=_path(base, path, "sweep.models", sw["models"]) if "models" in sw else None,
         limits=_path(base, path, "sweep.limits", sw["limits"]) if "limits" in sw else None,
         design=design, samples=samples,
         seed=_integer(path, "sweep.seed", sw.get("seed", 0)),
         sample_dt=opt["sample_dt"] or 0.25, dt_out=opt["dt_out"] or 0.01,
-        t_end=opt["t_end"], timestep=opt["timestep"], factors=factors)
+        t_end=opt["t_end"], timestep=opt["timestep"], factors=factors, n_cars=n_cars, is_train=is_train)
