@@ -13,6 +13,14 @@ of the whole load cloud, and the sensitivity of the governing quantities to each
   of passengers) and the main effect of every
   factor (mean response per level, or per quartile bin of a sampled factor, minus the mean;
   the effect's size is the spread max - min of those means, as in a main-effects plot).
+
+Trains (issue 17): the worst utilisation is per car and seat (``car`` in each entry; the
+governing car and seat named); the load cloud is the union of every car's samples of every
+ok case (every car has the same beam: one envelope for all of them), its ``car`` column kept
+beside ``config`` = case, and the drawbar forces ``Fc_<front|rear>_*`` kept (zero where a car
+has no such coupling: the lead car's front, the last car's rear); the drawbars' largest tension
+and compression are further responses of the sensitivity; a train occupancy is ranked by its
+number of passengers for the correlation and grouped by it for the main effect.
 """
 
 from __future__ import annotations
@@ -33,22 +41,58 @@ from coaster_mj.loads.sampling import LOADCASE_COLUMNS, REACTION_COLUMNS, concat
 from coaster_mj.sweep.spec import SEATS
 
 RESPONSES = ("max_F_pivot_N", "max_utilisation")
+TRAIN_RESPONSES = ("max_drawbar_tension_N", "max_drawbar_compression_N")    # where the cases have them
+TRAIN_COLUMNS = ("car", *(f"Fc_{c}_{a}" for c in ("front", "rear") for a in "xyz"))   # train samples' extras
 N_BINS = 4   # quartile bins of a sampled (continuous) factor for its main effect
 
 
+def n_cars(cases: pa.Table) -> int:
+    """Cars per case: 1 for a single-car sweep; a train's from its per-car columns."""
+    k = 0
+    while f"u_car{k + 1}_seat1" in cases.column_names:
+        k += 1
+    return max(k, 1)
+
+
 def worst_per_seat(cases: pa.Table) -> list[dict]:
-    """Per seat: the largest utilisation over the ok cases, its case and criterion."""
+    """Per seat (per car and seat for a train: ``car`` in each entry): the largest utilisation
+    over the ok cases, its case and criterion."""
     rows = cases.to_pylist()
+    n = n_cars(cases)
     out = []
-    for k in range(1, SEATS + 1):
-        cand = [r for r in rows if r.get("status") == "ok" and r.get(f"u_seat{k}") is not None
-                and np.isfinite(r[f"u_seat{k}"])]
+    for car in range(1, n + 1):
+        for k in range(1, SEATS + 1):
+            u, crit = (f"u_car{car}_seat{k}", f"criterion_car{car}_seat{k}") if n > 1 else \
+                (f"u_seat{k}", f"criterion_seat{k}")
+            head = {"car": car} if n > 1 else {}
+            cand = [r for r in rows if r.get("status") == "ok" and r.get(u) is not None and np.isfinite(r[u])]
+            if not cand:
+                out.append({**head, "seat": k, "max_utilisation": None, "case": None, "criterion": None,
+                            "n_cases": 0})
+                continue
+            best = max(cand, key=lambda r: r[u])
+            out.append({**head, "seat": k, "max_utilisation": float(best[u]), "case": int(best["case"]),
+                        "criterion": best[crit], "n_cases": len(cand)})
+    return out
+
+
+def governing_train(cases: pa.Table) -> dict | None:
+    """A train sweep's governing case, car (and seat) per response; None for a single car."""
+    if n_cars(cases) == 1:
+        return None
+    ok = [r for r in cases.to_pylist() if r.get("status") == "ok"]
+    out = {}
+    for resp, car, seat in (("max_F_pivot_N", "max_F_pivot_car", None),
+                            ("max_utilisation", "governing_car", "governing_seat"),
+                            ("max_drawbar_tension_N", "max_drawbar_tension_coupling", None),
+                            ("max_drawbar_compression_N", "max_drawbar_compression_coupling", None)):
+        cand = [r for r in ok if r.get(resp) is not None and np.isfinite(r[resp])]
         if not cand:
-            out.append({"seat": k, "max_utilisation": None, "case": None, "criterion": None, "n_cases": 0})
             continue
-        best = max(cand, key=lambda r: r[f"u_seat{k}"])
-        out.append({"seat": k, "max_utilisation": float(best[f"u_seat{k}"]), "case": int(best["case"]),
-                    "criterion": best[f"criterion_seat{k}"], "n_cases": len(cand)})
+        b = max(cand, key=lambda r: r[resp])
+        who = "coupling" if "drawbar" in resp else "car"
+        out[resp] = {"value": float(b[resp]), "case": int(b["case"]), who: int(b[car]),
+                     **({"seat": int(b[seat])} if seat else {})}
     return out
 
 
@@ -60,10 +104,15 @@ def union_samples(out: Path, cases: pa.Table) -> dict[str, np.ndarray]:
         if r["status"] != "ok":
             continue
         p = Path(out) / "samples" / f"case={r['case']:05d}" / f"{r['key']}.parquet"
-        t = pq.read_table(p, columns=cols)
-        parts.append({c: t.column(c).to_numpy() for c in cols})
+        extra = [c for c in TRAIN_COLUMNS if c in pq.read_schema(p).names]    # a train's (none: a single car)
+        t = pq.read_table(p, columns=cols + extra)
+        parts.append({c: t.column(c).to_numpy() for c in cols + extra})
     if not parts:
         raise CoasterError(f"{out}: no finished case with load samples: no envelope")
+    extra = [c for c in TRAIN_COLUMNS if any(c in x for x in parts)]
+    for x in parts:       # a train of one car has no coupling: zero force, as for the train's end cars
+        for c in extra:
+            x.setdefault(c, np.zeros(x["t"].size))
     return concat(parts)
 
 
@@ -107,7 +156,9 @@ def sensitivity(cases: pa.Table, factors: list[str]) -> list[dict]:
         x_raw = ok.column(f).to_pylist()
         # occupancy: ranked by the number of passengers (a seat string is no number)
         x = np.array([p.count("1") for p in x_raw], float) if f == "occupancy" else _numeric(x_raw)
-        for resp in RESPONSES:
+        if f == "occupancy" and any("-" in p for p in x_raw):
+            x_raw = [int(v) for v in x]      # a train's patterns (up to 15^N): grouped by passengers
+        for resp in (*RESPONSES, *TRAIN_RESPONSES):
             if resp not in ok.column_names:
                 continue
             y = np.asarray(ok.column(resp).to_pylist(), float)
@@ -149,6 +200,10 @@ def write_envelopes(out: Path, cases: pa.Table, factors: list[str], meta: dict) 
                "n_cases": cases.num_rows,
                "status": {s: cases.column("status").to_pylist().count(s) for s in ("ok", "failed", "error")},
                "worst_per_seat": worst_per_seat(cases)}
+    gov = governing_train(cases)
+    if gov is not None:
+        summary["n_cars"] = n_cars(cases)
+        summary["governing_train"] = gov
     samples = None
     if summary["status"]["ok"]:
         samples = union_samples(out, cases)
@@ -157,6 +212,7 @@ def write_envelopes(out: Path, cases: pa.Table, factors: list[str], meta: dict) 
         summary["loadcases"] = {"n_samples": int(samples["t"].size), "n_conventional": int(conv["id"].size),
                                 "n_optimized": int(opt["id"].size),
                                 "cases_on_boundary": sorted({int(c) for c in opt["config"]}),
+                                **({"cars_on_boundary": sorted({int(c) for c in opt["car"]})} if "car" in opt else {}),
                                 "files": {k: str(p.relative_to(out)) for k, p in paths.items()},
                                 "max_F_abs_N": {"conventional": cv.load_magnitude_max(conv),
                                                 "optimized": cv.load_magnitude_max(opt)}}

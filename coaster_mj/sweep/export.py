@@ -8,6 +8,7 @@ directory, resumed by case key) and the stage directory receives this sweep's pa
     cases.parquet, envelope.json, report.html, envelope/   the sweep's results as written
     samples/case=<id>/<key>.parquet                        the samples of this sweep's cases only
     governing/config_<case>/                               the governing cases of this sweep only
+    governing/car_K/config_<case>/, governing/summary.json  the same of a train sweep (train ride layout)
 
 The store keeps the cases of earlier versions of the sweep file too (a case that comes back
 is not run again); they are left out here, so the stage directory, its hash and what the
@@ -56,6 +57,16 @@ def export_sweep(store: Path, dst: Path) -> dict:
         if r["status"] == "ok" and (store / part).is_file():
             _link(store / part, dst / part)
     gov = governing_cases(store / "cases.parquet")
+    g = store / "governing"
+    cars = sorted(p.name for p in g.glob("car_*") if p.is_dir()) if (g / "summary.json").is_file() else []
     for n in sorted(set(gov.values())):
-        _link_tree(store / "governing" / f"config_{n}", dst / "governing" / f"config_{n}")
+        if cars:        # a train: governing/car_K/config_<case> (governing.py), the summaries below
+            for car in cars:
+                _link_tree(g / car / f"config_{n}", dst / "governing" / car / f"config_{n}")
+        else:
+            _link_tree(g / f"config_{n}", dst / "governing" / f"config_{n}")
+    for car in cars:
+        _link(g / car / "summary.json", dst / "governing" / car / "summary.json")
+    if cars:
+        _link(g / "summary.json", dst / "governing" / "summary.json")
     return gov

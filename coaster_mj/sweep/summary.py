@@ -8,18 +8,20 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, ClassVar
 
-from coaster_mj.contract import Record, Summary
+from coaster_mj.contract import Record, Summary, optional
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SeatWorst(Record):
-    """The worst EN 13814 utilisation of one seat over the cases, and the case it comes from."""
+    """The worst EN 13814 utilisation of one seat over the cases, and the case it comes from
+    (a train: of one car's seat, ``car`` 1 = the lead car)."""
 
     seat: int
     max_utilisation: float | None
     case: int | None
     criterion: str | None
     n_cases: int
+    car: int | None = optional()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
