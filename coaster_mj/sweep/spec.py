@@ -79,12 +79,12 @@ class Factor:
 
     name: str
     values: tuple = ()               # listed (or levels of a range, factorial)
-    per_car: int = 0                 # occupancy "all" of a train: cars sampled independently (lhs)
     low: float | None = None         # range / clip bounds
     high: float | None = None
     distribution: str | None = None  # "uniform" | "normal" (lhs)
     mean: float | None = None
     std: float | None = None
+    per_car: int = 0                 # occupancy "all" of a train: N cars sampled independently (lhs)
 
     @property
     def listed(self) -> bool:
