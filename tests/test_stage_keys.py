@@ -40,6 +40,7 @@ READERS = {
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
+    "models/sweeps/spinner_train_cases.toml": set(),       # only read with --sweep of it (a train sweep)
     # the thesis's values beside ours: the report reads the installed copy (report.reference), not
     # one beside the vehicle, so editing this copy changes no key; the report declares the installed
     # file (keys.INPUTS "thesis_reference": tests/test_summaries_ride.py checks it)
@@ -63,6 +64,7 @@ SWEEP_READERS = {
     "tracks/spinner/layout.toml": set(),
     "tracks/spinner/summary.json": set(),
     SWEEP: {"sweep"},
+    "models/sweeps/spinner_train_cases.toml": set(),       # another sweep file: not this sweep's input
     "models/thesis_reference.toml": set(),
 }
 
