@@ -71,8 +71,9 @@ def sweep(
                                        help="LocalCluster worker processes (default: one per core)."),
     limit: int | None = typer.Option(None, "--limit", min=1, help="Only the first K cases of the design."),
     governing: bool = typer.Option(False, "--governing", help="Also rerun the governing cases (max |F_pivot|, "
-                                   "max utilisation) as ride results in OUT/governing/config_<case>/ for "
-                                   "'coaster-mj fem transient' and 'fem fatigue'."),
+                                   "max utilisation) as ride results in OUT/governing/config_<case>/ (a train: "
+                                   "OUT/governing/car_K/config_<case>/) for 'coaster-mj fem transient' and "
+                                   "'fem fatigue'."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress on stderr."),
 ) -> None:
     """Run every operating case (ride + EN 13814 + load samples) as Dask tasks; envelopes and report."""
