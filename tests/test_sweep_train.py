@@ -229,6 +229,14 @@ def test_governing_reruns_are_train_rides_equal_to_their_rows(dask_run):
             assert ride.config == n
             F = float(np.sqrt(c["pivot_Fx"] ** 2 + c["pivot_Fy"] ** 2 + c["pivot_Fz"] ** 2).max())
             assert F == rows[n][f"max_F_pivot_car{k}_N"]
+    # a second call keeps the reruns of the same keys (resume): no ride, the files untouched
+    from coaster_mj.sweep.governing import write_governing_rides
+
+    files = sorted(g.rglob("timeseries.parquet"))
+    stamps = [p.stat().st_mtime_ns for p in files]
+    write_governing_rides(plan(load_sweep(TINY)), dask_run)
+    assert [p.stat().st_mtime_ns for p in files] == stamps and TrainRideSummary.read(g).configurations == \
+        top.configurations
 
 
 def test_cli_train_occupancy_error_is_one_line(tmp_path):
