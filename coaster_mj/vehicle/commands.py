@@ -21,10 +21,7 @@ def build(vehicle: Path = typer.Option(Path("models/spinning_car.toml"), "--vehi
     """Generate the MJCF of the vehicle (or train) on a track (loads stand-alone in any MuJoCo tool)."""
     from coaster_mj.track import load_track  # lazy: CLI start-up time
     from coaster_mj.vehicle.definition import load_vehicle  # lazy: CLI start-up time
-    from coaster_mj.vehicle.model_file import (
-        write_model,  # lazy: CLI start-up time
-        write_train_model,  # lazy: CLI start-up time
-    )
+    from coaster_mj.vehicle.model_file import write_model, write_train_model  # lazy: CLI start-up time
     from coaster_mj.vehicle.train import is_train_file, load_train  # lazy: CLI start-up time
 
     vehicle, track = shipped_path(vehicle), shipped_path(track)
