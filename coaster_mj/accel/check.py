@@ -71,18 +71,23 @@ def check_runs(run_dirs: list[str | Path], limits: Limits) -> CheckResult:
 
 def write_results(result: CheckResult, out_dir: str | Path, plots: bool = True) -> Path:
     """Write ``summary.json`` (and the Fig. 2.17 / Fig. 2.16 plots) atomically into ``out_dir``."""
+    rides = [c.ride.path for c in result.configurations.values()]
+    with atomic_output_dir(out_dir, "accel", [result.limits.path, *rides]) as tmp:
+        write_into(result, tmp, plots)
+    return Path(out_dir)
+
+
+def write_into(result: CheckResult, tmp: Path, plots: bool = True) -> None:
+    """The files of :func:`write_results` into the directory ``tmp`` (being written atomically)."""
     summary = result.summary()
     inputs = {str(result.limits.path): file_hash(result.limits.path)}
     inputs.update({str(c.ride.path): file_hash(c.ride.path) for c in result.configurations.values()})
-    rides = [c.ride.path for c in result.configurations.values()]
-    with atomic_output_dir(out_dir, "accel", [result.limits.path, *rides]) as tmp:
-        files = []
-        for key, cfg in result.configurations.items():
-            stem = key.replace("/", "_").replace("\\", "_").strip("_.") or "config"
-            for name, p in cfg.passengers.items():
-                if plots:
-                    title = f"{key}, {name}: EN 13814 ({'pass' if p.passed else 'FAIL'})"
-                    files.append(plot_axes(p, tmp / f"{stem}_{name}_accelerations.png", title).name)
-                    files.append(plot_combined(p, tmp / f"{stem}_{name}_combined.png", title).name)
-        AccelSummary.from_dict({**summary, "plots": files, "input_hashes": inputs}, str(tmp)).write(tmp)
-    return Path(out_dir)
+    files = []
+    for key, cfg in result.configurations.items():
+        stem = key.replace("/", "_").replace("\\", "_").strip("_.") or "config"
+        for name, p in cfg.passengers.items():
+            if plots:
+                title = f"{key}, {name}: EN 13814 ({'pass' if p.passed else 'FAIL'})"
+                files.append(plot_axes(p, tmp / f"{stem}_{name}_accelerations.png", title).name)
+                files.append(plot_combined(p, tmp / f"{stem}_{name}_combined.png", title).name)
+    AccelSummary.from_dict({**summary, "plots": files, "input_hashes": inputs}, str(tmp)).write(tmp)

@@ -8,7 +8,9 @@ import typer
 
 from coaster_mj.accel.check import CheckResult, check_runs, write_results
 from coaster_mj.accel.limits import DEFAULT_LIMITS, load_limits
+from coaster_mj.errors import CoasterError
 from coaster_mj.io import claim_output_dir, to_json
+from coaster_mj.sim.train_dirs import is_train_ride
 
 
 def accel(
@@ -27,9 +29,15 @@ def accel(
     track: Path | None = typer.Option(None, "--track", metavar="DIR",
                                       help="Track of the ride sheet (default: the one the ride's summary.json names)."),
 ) -> None:
-    """Check every passenger's PMP accelerations against the EN 13814 time-duration limits."""
+    """Check every passenger's PMP accelerations against the EN 13814 time-duration limits.
+
+    A train's ride directory (its summary.json lists car_dirs) is checked car by car: every seat
+    of every car, and the governing car, configuration and seat of the train."""
     if out is not None:   # refuse a location it may not write before any work
         claim_output_dir(out, "accel", [*run_dirs, limits])
+    if any(is_train_ride(d) for d in run_dirs):
+        _accel_train(run_dirs, json_out, out, fail_on_violation, limits, ride_sheet, track)
+        return
     result = check_runs(run_dirs, load_limits(limits))
     sheets = None
     if ride_sheet:
@@ -56,6 +64,61 @@ def accel(
         # SystemExit, not typer.Exit: cli.main runs the app with standalone_mode=False, where
         # click turns typer.Exit(1) into a return value that main() does not pass on.
         raise SystemExit(1)
+
+
+def _accel_train(run_dirs: list[Path], json_out: bool, out: Path | None, fail_on_violation: bool,
+                 limits: Path, ride_sheet: bool, track: Path | None) -> None:
+    """``coaster-mj accel`` of one train ride directory: per car as a single car, plus the train."""
+    from coaster_mj.accel.train import check_train, write_train_results  # lazy: CLI start-up time
+
+    if len(run_dirs) != 1:
+        raise CoasterError(f"RUN_DIR {run_dirs[0] if is_train_ride(run_dirs[0]) else run_dirs[1]}: a train's "
+                           "ride directory is checked on its own (give one RUN_DIR)")
+    result = check_train(run_dirs[0], load_limits(limits))
+    sheets = None
+    if ride_sheet:
+        from coaster_mj.accel.ride_sheet import ride_sheets  # lazy: CLI start-up time
+        from coaster_mj.sim.train_dirs import train_cars  # lazy: CLI start-up time
+
+        sheets = {name: ride_sheets([d], track) for name, d in train_cars(run_dirs[0]).items()}
+    if out is not None:
+        write_train_results(result, out)
+        if sheets is not None:
+            tmp = out / ".ride_sheet.json.tmp"
+            tmp.write_text(to_json(sheets) + "\n")
+            tmp.replace(out / "ride_sheet.json")
+    if json_out:
+        typer.echo(to_json({**result.summary().to_dict(),
+                            "car_results": {k: r.summary() for k, r in result.cars.items()},
+                            **({"ride_sheet": sheets} if sheets is not None else {})}))
+    else:
+        typer.echo(render_train_text(result))
+        if sheets is not None:
+            from coaster_mj.accel.ride_sheet import render_text as sheet_text  # lazy: CLI start-up time
+
+            for name, sh in sheets.items():
+                typer.echo(f"{name}:\n{sheet_text(sh)}")
+        if out is not None:
+            typer.echo(f"wrote {out}/summary.json, {out}/car_K/summary.json"
+                       f"{', ride_sheet.json' if sheets is not None else ''} and plots")
+    if fail_on_violation and not result.passed:
+        raise SystemExit(1)
+
+
+def render_train_text(result) -> str:
+    """Each car's verdict as for a single car, then the train's governing car and seat."""
+    lines = [f"EN 13814 check of a train of {len(result.cars)} cars ({result.limits.name}): "
+             f"{'PASS' if result.passed else 'FAIL'}"]
+    for name, res in result.cars.items():
+        lines.append(f"{name}: " + render_text(res).replace("\n", "\n  "))
+    gov = result.governing()
+    if gov is None:
+        lines.append("governing: no seat occupied in any car")
+    else:
+        at = f"t={gov.t:.2f} s" + ("" if gov.s is None else f", s={gov.s:.1f} m")
+        lines.append(f"governing: {gov.car} {gov.config} {gov.seat}: {gov.criterion} {gov.value:.2f} at {at} "
+                     f"({'pass' if gov.passed else 'FAIL'})")
+    return "\n".join(lines)
 
 
 def render_text(result: CheckResult) -> str:

@@ -4,6 +4,12 @@
 seat k, ``pmp{k}_x``, ``pmp{k}_y``, ``pmp{k}_z``: the specific force a - g at the PMP in the
 passenger frame [m/s²]. A RUN_DIR is either one such configuration directory or a parent of
 ``config_*`` directories.
+
+The seats assessed are the configuration's ``occupied_seats`` where its summary.json (or the
+run's summary.json, ``configurations.config_N``) states them: a train car's configuration N
+seats whatever the train's pattern N gives that car, possibly none (issue 17); the car file's
+own thesis occupancies do not enter. Without a summary (results of another tool) the seats
+are the ``pmp{k}_*`` columns present.
 """
 
 from __future__ import annotations
@@ -82,7 +88,32 @@ def _config_id(cdir: Path, meta: dict[str, str]) -> int | str:
     return num if num is not None else cdir.name
 
 
-def _pmp_columns(path: Path, names: list[str]) -> dict[str, list[str]]:
+def occupied_seats(cdir: Path) -> list[int] | None:
+    """The seats the ride occupied: ``occupied_seats`` of the configuration's summary.json, else
+    of the run's summary.json (``configurations.<config dir name>``); None where neither says."""
+    if (cdir / FILE).is_file():
+        seats = RideHeader.read(cdir, part=True).occupied_seats
+        if seats is not None:
+            return [int(k) for k in seats]
+    parent = cdir.parent / FILE
+    if parent.is_file():
+        try:
+            cfg = json.loads(parent.read_text()).get("configurations", {}).get(cdir.name, {})
+        except (OSError, ValueError, AttributeError):
+            return None
+        if isinstance(cfg, dict) and isinstance(cfg.get("occupied_seats"), list):
+            return [int(k) for k in cfg["occupied_seats"]]
+    return None
+
+
+def _pmp_columns(path: Path, names: list[str], occupied: list[int] | None = None) -> dict[str, list[str]]:
+    if occupied is not None:      # the ride's own list of seats: each needs its x, y, z
+        for k in occupied:
+            missing = [f"pmp{k}_{c}" for c in "xyz" if f"pmp{k}_{c}" not in names]
+            if missing:
+                raise CoasterError(f"{path}: column {missing[0]} is missing (summary.json occupied_seats "
+                                   f"lists seat {k})")
+        return {f"pmp{k}": [f"pmp{k}_{c}" for c in "xyz"] for k in sorted(occupied)}
     seats: dict[int, set[str]] = {}
     for n in names:
         m = _PMP.match(n)
@@ -112,7 +143,7 @@ def read_ride(config_dir: str | Path) -> RideAccelerations:
     meta = {k.decode(): v.decode() for k, v in (schema.metadata or {}).items()}
     if "t" not in names:
         raise CoasterError(f"{path}: column t (time) is missing")
-    seats = _pmp_columns(path, names)
+    seats = _pmp_columns(path, names, occupied_seats(cdir))
     _check_units(path, meta, [c for cs in seats.values() for c in cs])
     cols = ["t"] + (["s"] if "s" in names else []) + [c for cs in seats.values() for c in cs]
     table = pq.read_table(path, columns=cols)

@@ -4,9 +4,11 @@ typed: the verdict per configuration and passenger (thesis ยง2.7, App. I; SPEC ย
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 from typing import Any, ClassVar
 
-from coaster_mj.contract import Record, Summary
+from coaster_mj.contract import FILE, Record, Summary
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -64,3 +66,54 @@ class AccelSummary(Summary):
     limits: LimitsRecord
     configurations: dict[str, AccelConfig]
     plots: list[str]
+
+
+# ----------------------------------------------------------------------- a train (issue 17)
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SeatGoverning(Record):
+    """The seat of highest EN 13814 utilisation (its worst criterion on the utilisation scale,
+    :meth:`coaster_mj.accel.assess.PassengerAssessment._worst`), and where."""
+
+    car: str
+    config: str
+    seat: str
+    passed: bool
+    criterion: str
+    value: float
+    t: float
+    s: float | None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CarVerdict(Record):
+    """One car of the train: its verdict, its occupied seats per configuration, its governing seat
+    (None where the car rode empty in every configuration)."""
+
+    passed: bool
+    occupied_seats: dict[str, list[int]]
+    governing: SeatGoverning | None
+    summary: str                       # the car's own accel summary.json, relative to the stage directory
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrainAccelSummary(Summary):
+    """The accel stage of a train ride: every seat of every car (each car's full assessment in
+    ``car_K/summary.json``, an :class:`AccelSummary`), the train's verdict and the governing car,
+    configuration and seat (highest utilisation)."""
+
+    STAGE: ClassVar[str] = "accel"
+    passed: bool
+    n_cars: int
+    limits: LimitsRecord
+    patterns: dict[str, str]
+    cars: dict[str, CarVerdict]
+    governing: SeatGoverning | None
+
+
+def read_accel(stage_dir) -> AccelSummary | TrainAccelSummary:
+    """The accel stage's summary, of a single car or of a train (the train's has ``n_cars``)."""
+    try:
+        is_train = "n_cars" in json.loads((Path(stage_dir) / FILE).read_text())
+    except (OSError, ValueError):
+        is_train = False        # AccelSummary.read names the missing or unreadable file
+    return (TrainAccelSummary if is_train else AccelSummary).read(stage_dir)
