@@ -33,27 +33,36 @@ def pipeline(
     force: bool = typer.Option(False, "--force", help="Rerun every stage even if its inputs are unchanged."),
     quiet: bool = typer.Option(False, "--quiet", help="Plain log lines instead of the live progress display."),
     until: str = typer.Option(None, "--until", help="Run only up to this stage (and what it needs)."),
-    configs: str = typer.Option("1,2,3,4", "--configs", help="Occupancy configurations to ride."),
+    configs: str = typer.Option(None, "--configs", show_default=False,
+                                help="Occupancy configurations to ride [default: 1,2,3,4; a train file: "
+                                     "its configurations (occupancy patterns)]."),
     mesh_size: float = typer.Option(None, "--mesh-size", help="FE element size in metres (default: the vehicle file's)."),
     no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
 ) -> None:
-    """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report."""
+    """Run model build, rides, EN 13814, loadcases, FE static/modal/transient/MSUP, fatigue, report.
+
+    A train file (--vehicle models/spinning_train.toml) runs the train's ride and every car's
+    EN 13814, loadcases, static, transient and fatigue (OUT/cars/car_K/), the modal analysis once."""
     # the stages' libraries and the report load when the command runs, not for --help
     from coaster_mj.pipeline.graph import Settings  # lazy: stage libraries, not for --help
     from coaster_mj.pipeline.preflight import check_parameter_files  # lazy: stage libraries, not for --help
     from coaster_mj.pipeline.run import run_pipeline, stage_graph  # lazy: stage libraries, not for --help
     from coaster_mj.pipeline.runner import Reporter  # lazy: stage libraries, not for --help
+    from coaster_mj.pipeline.train import train_run  # lazy: stage libraries, not for --help
 
-    settings = Settings(configs=_ints(configs, "--configs"), mesh_size=mesh_size, replay=not no_replay)
     # before the live display: one error line (a bad sweep file, or a late stage's parameter file)
     track, vehicle, sweep = resolve_inputs(track, vehicle, sweep)
+    train = train_run(vehicle) if sweep is None else None
+    default = "1,2,3,4" if train is None else ",".join(map(str, train.configs))
+    settings = Settings(configs=_ints(configs if configs is not None else default, "--configs"),
+                        mesh_size=mesh_size, replay=not no_replay)
     check_parameter_files(vehicle, out)
     if quiet:
         reporter = Reporter()
     else:
         from coaster_mj.pipeline.display import RichReporter  # lazy: rich's live display
 
-        reporter = RichReporter(stage_graph(sweep is not None, until))
+        reporter = RichReporter(stage_graph(sweep is not None, until, train))
     with reporter:
         summary = run_pipeline(track, vehicle, out, settings, force, until, reporter, sweep=sweep)
     typer.echo(f"pipeline complete in {summary['wall_s']:.1f} s: {out / 'report.html'}")

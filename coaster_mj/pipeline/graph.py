@@ -33,6 +33,15 @@ class Settings:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
 
 
+# a train (issue 17): the stages that run once per car, each in OUT/cars/car_K/<stage>
+CAR_STAGES = ("loadcases", "static", "transient", "fatigue")
+
+
+def car_stage(car: str, name: str) -> str:
+    """The graph name (and directory below OUT) of a per-car stage: ``cars/car_2/static``."""
+    return f"cars/{car}/{name}"
+
+
 @dataclasses.dataclass
 class Context:
     """What an adapter gets: where its inputs are and where it writes (``work``)."""
@@ -44,9 +53,17 @@ class Context:
     work: Path                                  # the stage's temporary directory
     progress: Callable[[float | None, str], None] = lambda frac, text: None
     deps: tuple[str, ...] = ()                  # stages it may read (finished in this run)
+    car: str | None = None                      # a train's per-car stage: its car ("car_2")
 
     def stage_dir(self, name: str) -> Path:
-        """The finished directory of an earlier stage."""
+        """The finished directory of an earlier stage; for a train's per-car stage (``car``) the
+        car's own: ``ride`` -> OUT/ride/car_K (the train ride's directory of that car), a
+        per-car stage (:data:`CAR_STAGES`) -> OUT/cars/car_K/<stage>; others (modal) OUT/<stage>."""
+        if self.car is not None:
+            if name == "ride":
+                return self.out / "ride" / self.car
+            if name in CAR_STAGES:
+                return self.out / car_stage(self.car, name)
         return self.out / name
 
     def input_sweep(self) -> Path:
@@ -73,6 +90,9 @@ class Stage:
     code: tuple[str, ...] = ()      # extra coaster_mj modules whose source enters the key (the
     #                                 adapter's imports are found by keys.code_modules)
     needs_all: bool = True          # False: runs on the deps that finished (the report)
+    car: str | None = None          # a train's per-car stage: its car (Context.car)
+    vehicle: Path | None = None     # the vehicle file it reads in place of the run's (a train's
+    #                                 per-car stages and modal: the car file the train names)
 
 
 

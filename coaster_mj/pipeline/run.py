@@ -20,19 +20,28 @@ from typing import Any
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import to_json
 from coaster_mj.pipeline import stages as stage_defs
-from coaster_mj.pipeline.graph import Settings, Stage, select
+from coaster_mj.pipeline.graph import CAR_STAGES, Settings, Stage, car_stage, select
 from coaster_mj.pipeline.inputs import check_inputs, resolve_inputs
 from coaster_mj.pipeline.lock import claim, lock, remove_stale
 from coaster_mj.pipeline.preflight import check_parameter_files, remember, remembered_check
 from coaster_mj.pipeline.publish import publish, publish_replay
 from coaster_mj.pipeline.runner import Reporter, run_stages
 from coaster_mj.pipeline.summary import pipeline_summary
+from coaster_mj.pipeline.train import TrainRun, train_run
 
 
-def stage_graph(sweep: bool, until: str | None = None) -> list[Stage]:
-    """The stages of a run (``sweep``: ``pipeline --sweep``), up to ``until``, and the report."""
+def stage_graph(sweep: bool, until: str | None = None, train: TrainRun | None = None) -> list[Stage]:
+    """The stages of a run (``sweep``: ``pipeline --sweep``; ``train``: a train's, issue 17),
+    up to ``until``, and the report. For a train ``until`` may name a per-car stage by its
+    plain name (``static``: every car's) or one car's (``cars/car_2/static``)."""
     stages, report = ((stage_defs.SWEEP_STAGES, stage_defs.SWEEP_REPORT) if sweep
                       else (stage_defs.STAGES, stage_defs.REPORT))
+    if train is not None:
+        stages = stage_defs.train_stages(train.cars, train.car_file)
+        if until in CAR_STAGES:
+            picked = {s.name for c in train.cars for s in select(stages, car_stage(c, until))}
+            graph = [s for s in stages if s.name in picked]
+            return graph + [dataclasses.replace(report, deps=tuple(s.name for s in graph))]
     graph = select(stages, until)
     return graph + [dataclasses.replace(report, deps=tuple(s.name for s in graph))]
 
@@ -42,7 +51,9 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
                  reporter: Reporter | None = None, sweep: Path | None = None) -> dict[str, Any]:
     """Run every stage (or those up to ``until``), the report, and write ``out/summary.json``.
 
-    ``track`` / ``vehicle``: default the shipped spinner track and car. ``sweep``: a sweep file
+    ``track`` / ``vehicle``: default the shipped spinner track and car; a train file
+    (``coaster_mj.vehicle.train``, issue 17) runs the train's ride and each car's stages in
+    OUT/cars/car_K/ (``stages.train_stages``). ``sweep``: a sweep file
     (``--sweep``, issue 18) run in place of the configurations: its sweep stage replaces model,
     ride, accel and loadcases, static solves its envelope loadcases, transient and fatigue its
     governing cases; the track and vehicle are the sweep file's.
@@ -61,20 +72,28 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
     # the late stages' parameter files, before any stage runs (or an earlier check of the same files)
     memo = remembered_check(vehicle, out)
     checked = memo if memo is not None else check_parameter_files(vehicle)
+    train = train_run(vehicle)
+    if train is not None and sweep is not None:
+        raise CoasterError(f"--sweep with the train file {vehicle}: a sweep runs single cars (its own vehicle)")
     claim(out, track, vehicle, *more)
-    graph = stage_graph(sweep is not None, until)
+    graph = stage_graph(sweep is not None, until, train)
     t0 = time.perf_counter()
     with lock(out):
         if memo is None:
             remember(vehicle, out, checked)
         remove_stale(out)
+        if train is not None:
+            for car in train.cars:        # a per-car stage's temporaries lie in OUT/cars/car_K
+                if (out / "cars" / car).is_dir():
+                    remove_stale(out / "cars" / car)
         results = run_stages(graph, track, vehicle, out, settings, force, reporter)
     status = {r.name: r for r in results}
     if status["report"].status in ("done", "skipped"):
         publish(out)
     if "replay" in status and status["replay"].status in ("done", "skipped"):
         publish_replay(out)
-    summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings).to_dict()
+    summary = pipeline_summary(out, results, time.perf_counter() - t0, track, vehicle, settings,
+                               None if train is None else train.cars).to_dict()
     tmp = out / ".summary.json.tmp"
     tmp.write_text(to_json(summary) + "\n")
     tmp.replace(out / "summary.json")

@@ -204,7 +204,8 @@ def run_stages(stages: list[Stage], track: Path, vehicle: Path, out: Path, setti
                 results[st.name] = res
                 reporter.finish(st, res)
                 continue
-            key = stage_key(st, track, vehicle, settings, {d: out_hashes[d] for d in st.deps}, cache)
+            veh = st.vehicle or vehicle     # a train's per-car stage reads the car file
+            key = stage_key(st, track, veh, settings, {d: out_hashes[d] for d in st.deps}, cache)
             sdir = out / st.name
             rec = read_record(sdir)
             if (not force and rec and rec.get("key") == key
@@ -214,7 +215,7 @@ def run_stages(stages: list[Stage], track: Path, vehicle: Path, out: Path, setti
                 results[st.name] = res
                 reporter.finish(st, res)
                 continue
-            res = _run_one(st, key, track, vehicle, out, settings, cache, reporter)
+            res = _run_one(st, key, track, veh, out, settings, cache, reporter)
             results[st.name] = res
             if res.status == "done":
                 out_hashes[st.name] = read_record(sdir)["output_hash"]
@@ -236,7 +237,7 @@ def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, setting
     try:
         # OUT is claimed by run_pipeline: its stage directories are the pipeline's own
         with atomic_output_dir(out / st.name, f"pipeline {st.name}", owned=True) as tmp:
-            ctx = Context(track, vehicle, out, settings, tmp, progress, st.deps)
+            ctx = Context(track, vehicle, out, settings, tmp, progress, st.deps, st.car)
             with ReadAudit() as opened:
                 st.run(ctx)
             os.chmod(tmp, 0o755)  # mkdtemp makes it 0700; results are for everyone to read

@@ -13,6 +13,7 @@ file and checks which stages rerun; the pipeline's read audit records any undecl
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.summary import CalibratedSummary, StaticSummary
 from coaster_mj.io import file_hash
-from coaster_mj.pipeline.graph import Context, Stage
+from coaster_mj.pipeline.graph import CAR_STAGES, Context, Stage, car_stage
 from coaster_mj.pipeline.libs import require as _require
 from coaster_mj.pipeline.stage_summaries import ReplaySummary, ReportSummary
 from coaster_mj.sweep.summary import SweepStageSummary
@@ -322,3 +323,85 @@ SWEEP_STAGES: list[Stage] = [
 ]
 SWEEP_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_sweep, tuple(s.name for s in SWEEP_STAGES),
                      ("thesis_reference",), (), needs_all=False)
+
+
+# ------------------------------------------------------------------ a train (issue 17, items 4-5)
+def run_train_ride(ctx: Context) -> None:
+    """The train's ride (issue 17, item 3: coaster_mj.sim.train_run): the whole train through
+    the cycle per configuration; OUT/ride/car_K is each car's complete single-car ride
+    directory, which every per-car stage reads as a single car's OUT/ride."""
+    simulate_train = _require("ride", "coaster_mj.sim.train_run", "simulate_train")
+    ctx.progress(None, f"{len(ctx.settings.configs)} configurations")
+    simulate_train(ctx.track.resolve(), ctx.vehicle.resolve(), list(ctx.settings.configs), ctx.work, progress=False)
+    cfgs = json.loads((ctx.work / "summary.json").read_text()).get("configurations", {})
+    bad = [k for k, v in cfgs.items() if not v.get("completed_cycle", False)]
+    if bad:
+        raise CoasterError(f"stage ride: {', '.join(bad)} did not complete the ride cycle "
+                           f"(see {ctx.stage_dir('ride')}/summary.json)")
+
+
+def run_accel_train(ctx: Context) -> None:
+    """EN 13814 of every seat of every car (issue 17, item 4): each car's assessment in
+    accel/car_K/ as a single car's, the train's verdict and governing car and seat in
+    accel/summary.json (coaster_mj.accel.train)."""
+    check_train, write_train_results = _require("accel", "coaster_mj.accel.train", "check_train",
+                                                "write_train_results")
+    load_limits = _require("accel", "coaster_mj.accel.limits", "load_limits")
+    write_train_results(check_train(ctx.stage_dir("ride"), load_limits(ctx.input("limits"))), ctx.work)
+
+
+def run_replay_train(ctx: Context) -> None:
+    """Rerun recording of the whole train (published as OUT/ride.rrd): every car's bodies on
+    each configuration's timeline (coaster_mj.viz.replay.write_train_replay), each car's beam
+    coloured by its own von Mises field (its transient stage's stress basis times the car's
+    loads, quasi-static, as for a single car)."""
+    write_train_replay = _require("replay", "coaster_mj.viz.replay", "write_train_replay")
+    beam_replay = _require("replay", "coaster_mj.viz.beam", "beam_replay")
+    read_stress_basis, basis_file = _require("replay", "coaster_mj.fem.stress_field", "read_stress_basis",
+                                             "STRESS_BASIS_FILE")
+    train_cars = _require("replay", "coaster_mj.sim.train_dirs", "train_cars")
+    load_limits = _require("replay", "coaster_mj.accel.limits", "load_limits")
+    if not ctx.settings.replay:
+        ReplaySummary(written=False, reason="--no-replay").write(ctx.work)
+        return
+    ride = ctx.stage_dir("ride")
+    beams = {car: beam_replay(d, read_stress_basis(ctx.stage_dir(car_stage(car, "transient")) / basis_file),
+                              ctx.vehicle, list(ctx.settings.configs), ctx.settings.replay_frame_s)
+             for car, d in train_cars(ride).items()}
+    write_train_replay(ride, ctx.work / "ride.rrd", recording_id=f"ride-{ride.name}", beams=beams,
+                       limits=load_limits(ctx.input("limits")))
+    ReplaySummary(
+        written=True, rrd="ride.rrd", bytes=(ctx.work / "ride.rrd").stat().st_size,
+        configurations=[f.key for f in next(iter(beams.values())).frames],
+        beam_frames_per_config={f.key: int(f.t.size) for f in next(iter(beams.values())).frames},
+        beam_frame_s=ctx.settings.replay_frame_s,
+        beam_surface_nodes=int(next(iter(beams.values())).field.points.shape[0]),
+        beam_field=f"per car: quasi-static u = K^-1 f(t) of the car's sampled loads, from its transient "
+                   f"stage's stress basis (cars/car_K/transient/{basis_file})",
+        beam_colour_scale_top_pa=max(float(m.max()) for b in beams.values() for m in b.maxima.values()),
+        cars=list(beams)).write(ctx.work)
+
+
+def train_stages(cars: list[str], car_file: Path) -> list[Stage]:
+    """The stage graph of a train (issue 17): track, the train's ride, EN 13814 of every car,
+    the modal analysis once (every car has the same beam: ``car_file``'s), then per car
+    (OUT/cars/car_K/<stage>) the loadcases, static, transient and fatigue of that car's ride
+    as for a single car, and the whole train's replay. The calibrated beam's stage is a single
+    car's study (issue 14) and does not run for a train."""
+    by = {s.name: s for s in STAGES}
+    graph = [by["track"],
+             Stage("ride", "Train ride simulation x configurations", run_train_ride, ("track",),
+                   ("track", "vehicle", "car", "friction", "drag", "control"), ("configs",)),
+             Stage("accel", "EN 13814: every seat of every car", run_accel_train, ("ride",), ("limits",)),
+             dataclasses.replace(by["modal"], vehicle=car_file)]
+    for car in cars:
+        for name in CAR_STAGES:
+            base = by[name]
+            graph.append(dataclasses.replace(
+                base, name=car_stage(car, name), title=f"{base.title}: {car}", car=car, vehicle=car_file,
+                deps=tuple(car_stage(car, d) if d in CAR_STAGES else d for d in base.deps)))
+    # the replay draws every car's bodies of the ride and its beam (the car file's)
+    graph.append(Stage("replay", "Replay recording of the train (rerun)", run_replay_train,
+                       ("ride", *(car_stage(c, "transient") for c in cars)), ("track", "vehicle", "limits"),
+                       ("replay", "replay_frame_s", "configs"), vehicle=car_file))
+    return graph

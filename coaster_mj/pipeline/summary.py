@@ -6,12 +6,13 @@ import dataclasses
 from pathlib import Path
 from typing import Any, ClassVar
 
-from coaster_mj.accel.summary import AccelSummary
-from coaster_mj.contract import Record, Summary
+from coaster_mj.accel.summary import SeatGoverning, TrainAccelSummary, read_accel
+from coaster_mj.contract import Record, Summary, optional
 from coaster_mj.fem.summary import FatigueSummary, StaticSummary, TransientSummary
 from coaster_mj.loads.summary import LoadcasesSummary
-from coaster_mj.pipeline.graph import Settings
+from coaster_mj.pipeline.graph import Settings, car_stage
 from coaster_mj.pipeline.runner import StageResult
+from coaster_mj.sim.train_dirs import force_maxima
 from coaster_mj.sweep.summary import SeatWorst, SweepStageSummary
 
 
@@ -60,6 +61,72 @@ class SweepHeadline(Record):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
+class CarHeadline(Record):
+    """One car of a train (issue 17): its headline numbers, None where its stage did not finish."""
+
+    accel_passed: bool | None
+    accel_max_utilisation: float | None             # its governing seat's worst criterion
+    pivot_force_max_n: float | None                 # max |F_pivot| over the configurations (ride)
+    coupling_force_max_n: float | None              # max |F| of its drawbars (None: no coupling)
+    n_conventional: int | None
+    n_optimized: int | None
+    sigma_vm_max_conventional_pa: float | None
+    sigma_vm_max_optimized_pa: float | None
+    sigma_vm_max_transient_pa: dict[str, Any] | None
+    fatigue_damage_per_cycle: dict[str, Any] | None
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class TrainHeadline(Record):
+    """A train's run (issue 17): the cars, the patterns, the governing car and seat of EN 13814
+    and the cars of the largest pivot and coupling force."""
+
+    n_cars: int
+    patterns: dict[str, str]
+    governing_seat: SeatGoverning | None
+    max_pivot_force_car: str | None
+    max_coupling_force_car: str | None
+    cars: dict[str, CarHeadline]
+
+
+def _argmax(values: dict[str, float | None]) -> str | None:
+    vals = {k: v for k, v in values.items() if v is not None}
+    return max(vals, key=vals.get) if vals else None
+
+
+def train_headline(out: Path, ok: set[str], cars: list[str]) -> TrainHeadline:
+    """The train's headline (:class:`TrainHeadline`) from the finished stages of ``out``."""
+    accel = read_accel(out / "accel") if "accel" in ok else None
+    per = {}
+    for car in cars:
+        def typed(cls, car=car):
+            name = car_stage(car, cls.STAGE)
+            return cls.read(out / name) if name in ok else None
+
+        loads, static = typed(LoadcasesSummary), typed(StaticSummary)
+        transient, fatigue = typed(TransientSummary), typed(FatigueSummary)
+        forces = force_maxima(out / "ride" / car) if "ride" in ok else {}
+        verdict = accel.cars.get(car) if isinstance(accel, TrainAccelSummary) else None
+        coupling = [forces[j]["max_n"] for j in ("coupling_front", "coupling_rear") if j in forces]
+        per[car] = CarHeadline(
+            accel_passed=None if verdict is None else verdict.passed,
+            accel_max_utilisation=None if verdict is None or verdict.governing is None else verdict.governing.value,
+            pivot_force_max_n=forces["pivot"]["max_n"] if "pivot" in forces else None,
+            coupling_force_max_n=max(coupling) if coupling else None,
+            n_conventional=None if loads is None else loads.n_conventional,
+            n_optimized=None if loads is None else loads.n_optimized,
+            sigma_vm_max_conventional_pa=_set_value(static, "conventional", "sigma_vm_max_pa"),
+            sigma_vm_max_optimized_pa=_set_value(static, "optimized", "sigma_vm_max_pa"),
+            sigma_vm_max_transient_pa=_per_config(transient, "sigma_vm_max_pa"),
+            fatigue_damage_per_cycle=None if fatigue is None else fatigue.damage_per_cycle)
+    return TrainHeadline(
+        n_cars=len(cars), patterns={} if not isinstance(accel, TrainAccelSummary) else accel.patterns,
+        governing_seat=accel.governing if isinstance(accel, TrainAccelSummary) else None,
+        max_pivot_force_car=_argmax({c: h.pivot_force_max_n for c, h in per.items()}),
+        max_coupling_force_car=_argmax({c: h.coupling_force_max_n for c, h in per.items()}), cars=per)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class PipelineSummary(Summary):
     """``OUT/summary.json``: the headline numbers of every stage (None where the stage did not
     finish in this run), per-configuration figures keyed ``config_N``."""
@@ -87,10 +154,12 @@ class PipelineSummary(Summary):
     stage_wall_s: dict[str, float | None]
     stage_status: dict[str, str]
     wall_s: float
+    # a train's run (issue 17): per car in its block; the single-car fields above are None
+    train: TrainHeadline | None = optional()
 
 
 def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track: Path, vehicle: Path,
-                     settings: Settings) -> PipelineSummary:
+                     settings: Settings, cars: list[str] | None = None) -> PipelineSummary:
     ok = {r.name for r in results if r.status in ("done", "skipped")}
 
     def typed(cls):
@@ -98,7 +167,7 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
 
     loads, static = typed(LoadcasesSummary), typed(StaticSummary)
     transient, fatigue = typed(TransientSummary), typed(FatigueSummary)
-    accel = AccelSummary.read(out / "accel") if "accel" in ok else None
+    accel = read_accel(out / "accel") if "accel" in ok else None
     sweep = SweepStageSummary.read(out / "sweep") if "sweep" in ok else None
     return PipelineSummary(
         complete=all(r.status in ("done", "skipped") for r in results),
@@ -124,4 +193,5 @@ def pipeline_summary(out: Path, results: list[StageResult], wall_s: float, track
         stage_wall_s={r.name: r.wall_s for r in results},
         stage_status={r.name: r.status for r in results},
         wall_s=wall_s,
+        train=None if cars is None else train_headline(out, ok, cars),
     )

@@ -66,3 +66,34 @@ def train_patterns(run_dir: str | Path) -> dict[str, str]:
     data = _summary(Path(run_dir)) or {}
     cfgs = data.get("configurations") or {}
     return {k: str(v["pattern"]) for k, v in cfgs.items() if isinstance(v, dict) and "pattern" in v}
+
+
+# the joints whose force a train's engineer compares car by car: the gondola's pivot (thesis
+# §2.8, the joint load the loadcases are built from) and the drawbars (issue 17: the force of
+# the front / rear drawbar on the car's beam, beam frame, where the ride wrote it)
+FORCE_JOINTS = ("pivot", "coupling_front", "coupling_rear")
+
+
+def force_maxima(car_dir: str | Path) -> dict[str, dict[str, Any]]:
+    """Largest resultant force |F| = sqrt(Fx² + Fy² + Fz²) [N] of each joint of
+    :data:`FORCE_JOINTS` over every configuration of one car's ride directory, and where:
+    ``{"pivot": {"max_n": ..., "config": "config_2", "t": ...}, ...}``; a joint without columns
+    (a single car's drawbars, the lead car's front) is left out."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    out: dict[str, dict[str, Any]] = {}
+    for cdir in sorted(Path(car_dir).glob("config_*"), key=lambda d: (len(d.name), d.name)):
+        path = cdir / "timeseries.parquet"
+        if not path.is_file():
+            continue
+        names = set(pq.read_schema(path).names)
+        joints = [j for j in FORCE_JOINTS if {f"{j}_F{c}" for c in "xyz"} <= names]
+        table = pq.read_table(path, columns=["t", *(f"{j}_F{c}" for j in joints for c in "xyz")])
+        t = table.column("t").to_numpy()
+        for j in joints:
+            f = np.sqrt(sum(table.column(f"{j}_F{c}").to_numpy() ** 2 for c in "xyz"))
+            i = int(np.argmax(f))
+            if j not in out or f[i] > out[j]["max_n"]:
+                out[j] = {"max_n": float(f[i]), "config": cdir.name, "t": float(t[i])}
+    return out

@@ -1,0 +1,45 @@
+"""A pipeline run of a train (issue 17, items 4-5): whether the vehicle file is a train file,
+and the train's cars and car file that shape its stage graph (``stages.train_stages``).
+
+A train file is a TOML with a top-level ``[train]`` table (``coaster_mj.vehicle.train``). The
+check reads the TOML first, so a single car's run (the default) loads no train library and
+its graph, keys and outputs stay exactly today's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+from coaster_mj.pipeline.libs import require
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainRun:
+    """What the pipeline needs of a train file."""
+
+    path: Path
+    cars: list[str]            # "car_1" (lead car) ... "car_N": the ride's car_dirs
+    car_file: Path             # the car every car of the train is (its beam, its parameter files)
+    configs: tuple[int, ...]   # the train's configuration numbers (occupancy patterns)
+
+
+def _has_train_table(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return isinstance(tomllib.load(fh).get("train"), dict)
+    except (OSError, tomllib.TOMLDecodeError):
+        return False          # the vehicle stages report a bad file with its field
+
+
+def train_run(vehicle: Path) -> TrainRun | None:
+    """The train of ``vehicle`` if it is a train file, else None (a single car)."""
+    if not _has_train_table(Path(vehicle)):
+        return None
+    is_train_file, load_train = require("ride", "coaster_mj.vehicle.train", "is_train_file", "load_train")
+    if not is_train_file(vehicle):
+        return None
+    train = load_train(vehicle)
+    return TrainRun(path=Path(vehicle), cars=[f"car_{k}" for k in range(1, train.n_cars + 1)],
+                    car_file=Path(train.car_path), configs=tuple(sorted(train.configurations)))
