@@ -120,18 +120,24 @@ def _packed_colours(vm: np.ndarray, top: float) -> np.ndarray:
     return (rgba[:, 0] << 24) | (rgba[:, 1] << 16) | (rgba[:, 2] << 8) | np.uint32(255)
 
 
-def log_beam_stress(rec: rr.RecordingStream, beam: BeamReplay) -> dict[str, np.ndarray]:
+def log_beam_stress(rec: rr.RecordingStream, beam: BeamReplay, car: str | None = None,
+                    top: float | None = None) -> dict[str, np.ndarray]:
     """The surface under each configuration's beam body, coloured per frame on one scale for
     all configurations, each configuration's frames sent as one column batch; returns the
-    frames' maxima [Pa] per configuration key (the scale's top is their largest)."""
+    frames' maxima [Pa] per configuration key (the scale's top is their largest).
+
+    A train's car (``car``: "car_2", issue 17): its beam under ``config_N/car_2/beam/stress``,
+    on the scale ``top`` [Pa] of all cars (the caller logs the legend once)."""
     field = beam.field
     maxima = beam.maxima
-    top = max(float(m.max()) for m in maxima.values()) or 1.0
-    rec.log("legend/von_mises_MPa", rr.EncodedImage(contents=colour_bar_png(top / 1e6), media_type="image/png"),
-            static=True)
+    if top is None:
+        top = max(float(m.max()) for m in maxima.values()) or 1.0
+        rec.log("legend/von_mises_MPa", rr.EncodedImage(contents=colour_bar_png(top / 1e6),
+                                                        media_type="image/png"), static=True)
     m = field.points.shape[0]
     for f in beam.frames:
-        ent = f"{f.key}/car/beam/stress"
+        root = f"{f.key}/car" if car is None else f"{f.key}/{car}"
+        ent = f"{root}/beam/stress"
         # FE coordinates: vehicle axes, App. L origin; ``to_beam`` shifts them into the beam body frame
         rec.log(ent, rr.Transform3D(translation=np.asarray(beam.to_beam, float)), static=True)
         rec.log(ent, rr.Mesh3D(vertex_positions=field.points, triangle_indices=field.triangles), static=True)
@@ -139,9 +145,10 @@ def log_beam_stress(rec: rr.RecordingStream, beam: BeamReplay) -> dict[str, np.n
         colours = _packed_colours(beam.fields[f.key][0], top)
         rec.send_columns(ent, indexes=[tcol],
                          columns=rr.Mesh3D.columns(vertex_colors=colours).partition(np.full(f.t.size, m)))
-        sent = f"{f.key}/plots/beam/sigma_vm_max_MPa"
+        sent = f"{f.key}/plots/beam/sigma_vm_max_MPa" if car is None else f"{root}/plots/beam/sigma_vm_max_MPa"
+        label = f.key if car is None else f"{f.key} {car}"
         rec.send_columns(sent, indexes=[tcol], columns=rr.Scalars.columns(scalars=maxima[f.key] / 1e6))
-        rec.log(sent, rr.SeriesLines(names=[f"{f.key} beam max von Mises [MPa]"], widths=[1.5]), static=True)
+        rec.log(sent, rr.SeriesLines(names=[f"{label} beam max von Mises [MPa]"], widths=[1.5]), static=True)
     return maxima
 
 

@@ -17,14 +17,19 @@ def replay(
     """Write a rerun recording of a ride: track, car bodies, force arrows, time series.
 
     RUN_DIR may also be a pipeline directory (rides under RUN_DIR/ride/): with --spawn and no
-    --rrd its existing RUN_DIR/ride.rrd is opened as it is.
+    --rrd its existing RUN_DIR/ride.rrd is opened as it is. A train's ride directory (its
+    summary.json lists car_dirs) is recorded whole: every car under config_N/car_K.
     """
-    from coaster_mj.viz.replay import open_viewer, write_replay  # lazy: rerun, mujoco: ~1 s
+    from coaster_mj.sim.train_dirs import is_train_ride  # lazy: start-up of the CLI
+    from coaster_mj.viz import replay as rp  # lazy: rerun, mujoco: ~1 s
 
     pipeline_rrd = run_dir / "ride.rrd"
     if spawn and rrd is None and (run_dir / "ride").is_dir() and pipeline_rrd.is_file():
-        open_viewer(pipeline_rrd)
+        rp.open_viewer(pipeline_rrd)
         typer.echo(f"opened {pipeline_rrd}")
         return
-    path = write_replay(run_dir, rrd, every=every, spawn=spawn)
+    if is_train_ride(rp.rides_dir(run_dir)):     # a train's ride (issue 17): every car in one recording
+        path = rp.write_train_replay(rp.rides_dir(run_dir), rrd or run_dir / "ride.rrd", every=every, spawn=spawn)
+    else:
+        path = rp.write_replay(run_dir, rrd, every=every, spawn=spawn)
     typer.echo(f"wrote {path}")

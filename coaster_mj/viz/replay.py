@@ -44,8 +44,9 @@ from coaster_mj.accel.ride_data import read_ride
 from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
 from coaster_mj.sim.summary import ride_track
+from coaster_mj.sim.train_dirs import train_cars
 from coaster_mj.track import load_track
-from coaster_mj.viz.beam import TIMELINE, BeamReplay, log_beam_stress
+from coaster_mj.viz.beam import TIMELINE, BeamReplay, colour_bar_png, log_beam_stress
 
 FORCE_SCALE = 10000.0          # N per metre of arrow
 JOINTS = ("pivot", "front", "rear")   # the beam's joints: force arrows at their centres
@@ -117,7 +118,7 @@ def _log_track(rec, track, step: float = 0.5) -> None:
                 static=True)
 
 
-def _log_bodies(rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ...]) -> dict:
+def _log_bodies(rec, cdir: Path, car_root: str, every: int, skip_geoms: tuple[str, ...]) -> dict:
     """Per body: its world pose on the timeline and its MJCF geoms (static, in the body frame)."""
     bt = pq.read_table(cdir / "bodies.parquet")
     m = mujoco.MjModel.from_xml_path(str(cdir / "model.xml"))
@@ -128,7 +129,7 @@ def _log_bodies(rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ..
     for name in names:
         pos = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in "xyz"])
         q = np.column_stack([bt[f"{name}_{a}"].to_numpy()[bidx] for a in ("qx", "qy", "qz", "qw")])  # xyzw
-        ent = f"{key}/car/{name}"
+        ent = f"{car_root}/{name}"
         rec.send_columns(ent, indexes=[btc], columns=rr.Transform3D.columns(translation=pos, quaternion=q))
         b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
         shapes[name] = 0
@@ -147,7 +148,7 @@ def _log_bodies(rec, cdir: Path, key: str, every: int, skip_geoms: tuple[str, ..
     return {"bodies": names, "shapes": shapes, "model": m, "first_shape": first}
 
 
-def _log_forces(rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
+def _log_forces(rec, m: mujoco.MjModel, car_root: str, col, cols: set, tcol) -> None:
     """Force arrows at the joint centres, in the beam frame."""
     for j in JOINTS:
         sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"joint_{j}")
@@ -157,7 +158,7 @@ def _log_forces(rec, m: mujoco.MjModel, key: str, col, cols: set, tcol) -> None:
         child = m.site_bodyid[sid]
         origin = m.body_pos[child] + m.site_pos[sid]
         F = np.nan_to_num(np.column_stack([col(f"{j}_F{a}") for a in "xyz"])) / FORCE_SCALE
-        rec.send_columns(f"{key}/car/beam/forces/{j}", indexes=[tcol],
+        rec.send_columns(f"{car_root}/beam/forces/{j}", indexes=[tcol],
                          columns=rr.Arrows3D.columns(vectors=F, origins=np.tile(origin, (len(F), 1))))
 
 
@@ -166,7 +167,7 @@ def _series_style(rec, ent: str, name: str, color=None, width: float = 1.5) -> N
     rec.log(ent, rr.SeriesLines(names=[name], widths=[width], **kw), static=True)
 
 
-def _log_limits(rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) -> list[str]:
+def _log_limits(rec, cdir: Path, plot_root: str, label: str, idx: np.ndarray, tcol, limits) -> list[str]:
     """Per axis, the signed EN 13814 admissible value at its running duration of the seat that
     uses its limit most (accel stage's own assessment, thesis §2.7, App. I)."""
     try:
@@ -180,9 +181,9 @@ def _log_limits(rec, cdir: Path, key: str, idx: np.ndarray, tcol, limits) -> lis
     for a in "xyz":
         worst = max(conf.passengers, key=lambda k: float(conf.passengers[k].axes[a].assessed.max()))
         adm = conf.passengers[worst].axes[a].admissible[idx]
-        ent = f"{key}/plots/limits/{a}_g"
+        ent = f"{plot_root}/limits/{a}_g"
         rec.send_columns(ent, indexes=[tcol], columns=rr.Scalars.columns(scalars=adm))
-        _series_style(rec, ent, f"{key} EN 13814 limit a_{a} ({worst})", [220, 30, 30], 2.5)
+        _series_style(rec, ent, f"{label} EN 13814 limit a_{a} ({worst})", [220, 30, 30], 2.5)
         logged.append(f"limits/{a}_g")
     return logged
 
@@ -196,10 +197,19 @@ for _c in ("Tx", "Ty", "Tz"):
 for _k in range(1, 5):
     for _a in "xyz":
         SERIES[f"pmp{_k}/{_a}_g"] = (f"pmp{_k}_{_a}", f"pmp{_k} a_{_a} [g]")
+for _j in ("coupling_front", "coupling_rear"):     # a train's drawbars (issue 17); a single car has none
+    for _c in ("Fx", "Fy", "Fz"):
+        SERIES[f"{_j}/{_c}"] = (f"{_j}_{_c}", f"{_j.replace('_', ' ')} {_c} [N]")
 
 
-def _log_config(rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), limits=None) -> dict:
+def _log_config(rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), limits=None,
+                car: str | None = None) -> dict:
+    """One configuration's ride under ``config_N/car`` and ``config_N/plots``; a train's car
+    (``car``: "car_2") under ``config_N/car_2`` and ``config_N/car_2/plots``."""
     key = config_key(cdir)
+    car_root = f"{key}/car" if car is None else f"{key}/{car}"
+    plot_root = f"{key}/plots" if car is None else f"{car_root}/plots"
+    label = key if car is None else f"{key} {car}"
     path = cdir / "timeseries.parquet"
     wanted = {"t", *(c for c, _ in SERIES.values()), *(f"{j}_F{a}" for j in JOINTS for a in "xyz")}
     ts = pq.read_table(path, columns=[c for c in pq.read_schema(path).names if c in wanted])   # 30 of ~165
@@ -207,27 +217,28 @@ def _log_config(rec, cdir: Path, every: int, skip_geoms: tuple[str, ...] = (), l
     t = ts["t"].to_numpy()
     idx = np.arange(0, len(t), every)
     tcol = rr.TimeColumn(TIMELINE, duration=t[idx])
-    info = {"key": key, "rows": len(t), "frames": len(idx), "bodies": [], "shapes": {}}
+    info = {"key": key, "car": car, "plots": plot_root, "rows": len(t), "frames": len(idx), "bodies": [],
+            "shapes": {}}
 
     def col(name):
         return ts[name].to_numpy()[idx]
 
     if (cdir / "bodies.parquet").is_file() and (cdir / "model.xml").is_file():
-        b = _log_bodies(rec, cdir, key, every, skip_geoms)
+        b = _log_bodies(rec, cdir, car_root, every, skip_geoms)
         info["bodies"], info["shapes"] = b["bodies"], b["shapes"]
         # the eye tracks an entity's own bounding box, so it needs a shape, not the bare body frame
-        info["follow"] = f"/{key}/car/beam/stress" if "beam" in skip_geoms else b["first_shape"].get("beam")
-        _log_forces(rec, b["model"], key, col, cols, tcol)
+        info["follow"] = f"/{car_root}/beam/stress" if "beam" in skip_geoms else b["first_shape"].get("beam")
+        _log_forces(rec, b["model"], car_root, col, cols, tcol)
     logged = []
-    for ent, (c, label) in SERIES.items():
+    for ent, (c, what) in SERIES.items():
         if c not in cols:
             continue
         vals = col(c) / G0 if ent.endswith("_g") else col(c)
-        rec.send_columns(f"{key}/plots/{ent}", indexes=[tcol], columns=rr.Scalars.columns(scalars=vals))
-        _series_style(rec, f"{key}/plots/{ent}", f"{key} {label}")
+        rec.send_columns(f"{plot_root}/{ent}", indexes=[tcol], columns=rr.Scalars.columns(scalars=vals))
+        _series_style(rec, f"{plot_root}/{ent}", f"{label} {what}")
         logged.append(ent)
     if limits is not None:
-        logged += _log_limits(rec, cdir, key, idx, tcol, limits)
+        logged += _log_limits(rec, cdir, plot_root, label, idx, tcol, limits)
     info["series"] = logged
     return info
 
@@ -325,6 +336,94 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
             log_beam_stress(rec, beam)
         eyes = {config_key(c): _start_eye(c) for c in dirs}
         rec.send_blueprint(replay_blueprint(infos, bool(beam), eyes), make_active=True, make_default=True)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, rrd)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    if spawn:
+        open_viewer(rrd)
+    return rrd
+
+
+# ------------------------------------------------------------------ a train (issue 17)
+def train_blueprint(infos: dict[str, list[dict]], beam: bool, eyes: dict | None = None):
+    """The default layout of a train's recording: one tab per configuration with its 3-D view
+    (track and every car, the eye following the lead car's beam) and its plots, each panel
+    holding that quantity of every car: speed, PMP accelerations per axis with each car's
+    EN 13814 limit, pivot force, drawbar (coupling) forces, beam maximum stress."""
+    eyes = eyes or {}
+    tabs = []
+    for key, cars in infos.items():
+        def paths(*series, cars=cars):
+            return [f"+ /{i['plots']}/{s}" for i in cars for s in series if s in i["series"]]
+
+        eye = eyes.get(key)
+        pos = {} if eye is None else {"position": list(eye[0]), "look_target": list(eye[1])}
+        lead = cars[0]
+        view3d = rrb.Spatial3DView(
+            name=f"{key}: the train (eye follows {lead['car']}'s beam)", origin="/",
+            contents=["+ /track/**", *(f"+ /{key}/{i['car']}/**" for i in cars)],
+            eye_controls=rrb.EyeControls3D(tracking_entity=lead.get("follow") or f"/{key}/{lead['car']}/beam",
+                                           eye_up=[0.0, 0.0, 1.0], **pos))
+        left = rrb.Vertical(view3d, rrb.Spatial2DView(name="beam stress colour scale", origin="/legend"),
+                            row_shares=[7, 1]) if beam else view3d
+        plots = [rrb.TimeSeriesView(name="speed [m/s], every car", contents=paths("speed/v_mps"))]
+        for a, what in (("x", "forward"), ("y", "lateral"), ("z", "vertical")):
+            plots.append(rrb.TimeSeriesView(name=f"PMP a_{a} ({what}) [g], every seat, EN 13814 limits red",
+                                            contents=paths(*(f"pmp{k}/{a}_g" for k in range(1, 5)), f"limits/{a}_g")))
+        plots.append(rrb.TimeSeriesView(name="pivot force on the beam [N], every car",
+                                        contents=paths("pivot/Fx", "pivot/Fy", "pivot/Fz")))
+        plots.append(rrb.TimeSeriesView(name="drawbar force on the beam [N], every coupling",
+                                        contents=paths(*(f"{j}/F{c}" for j in ("coupling_front", "coupling_rear")
+                                                         for c in "xyz"))))
+        if beam:
+            plots.append(rrb.TimeSeriesView(name="beam max von Mises [MPa], every car",
+                                            contents=[f"+ /{i['plots']}/beam/**" for i in cars]))
+        tabs.append(rrb.Horizontal(left, rrb.Grid(*plots, grid_columns=2), column_shares=[5, 4], name=key))
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(timeline=TIMELINE, state="collapsed"))
+
+
+def write_train_replay(ride_dir: str | Path, rrd: str | Path | None = None, every: int = 1, spawn: bool = False,
+                       track=None, recording_id: str | None = None, beams: dict[str, BeamReplay] | None = None,
+                       limits=None) -> Path:
+    """Write the rerun recording of a train's ride (issue 17): every car of every configuration
+    on one timeline, car K's bodies under ``config_N/car_K/<body>`` (its bodies.parquet and
+    model.xml of ``ride_dir/car_K/config_N``), its plots under ``config_N/car_K/plots``.
+    ``beams``: per car its beam's stress frames (:func:`coaster_mj.viz.beam.beam_replay` of the
+    car's ride and its transient's stress basis), coloured on one scale for the whole train.
+    Otherwise as :func:`write_replay`; the file appears only when complete."""
+    ride_dir = Path(ride_dir)
+    cars = train_cars(ride_dir)
+    rrd = Path(rrd) if rrd is not None else ride_dir / "ride.rrd"
+    rrd.parent.mkdir(parents=True, exist_ok=True)
+    tmp = rrd.with_name(f".{rrd.name}.partial-{os.getpid()}")
+    dirs = {car: config_dirs(d) for car, d in cars.items()}
+    track_path = track or next((t for ds in dirs.values() for t in map(ride_track, ds) if t), None) \
+        or ride_track(next(iter(cars.values())))
+    limits = limits if limits is not None else load_limits(DEFAULT_LIMITS)
+    rec = rr.RecordingStream("coaster-mj", recording_id=recording_id or f"ride-{ride_dir.name}")
+    try:
+        rec.save(str(tmp))
+        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        _log_track(rec, track_path)
+        skip = ("beam",) if beams else ()
+        infos: dict[str, list[dict]] = {}
+        for car, ds in dirs.items():
+            for cdir in ds:
+                infos.setdefault(config_key(cdir), []).append(
+                    _log_config(rec, cdir, max(int(every), 1), skip, limits, car=car))
+        if beams:
+            top = max(float(m.max()) for b in beams.values() for m in b.maxima.values()) or 1.0
+            rec.log("legend/von_mises_MPa", rr.EncodedImage(contents=colour_bar_png(top / 1e6),
+                                                            media_type="image/png"), static=True)
+            for car, b in beams.items():
+                log_beam_stress(rec, b, car=car, top=top)
+        lead = next(iter(dirs.values()))
+        eyes = {config_key(c): _start_eye(c) for c in lead}
+        rec.send_blueprint(train_blueprint(infos, bool(beams), eyes), make_active=True, make_default=True)
         rec.flush()
         rec.disconnect()
         os.replace(tmp, rrd)

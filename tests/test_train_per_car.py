@@ -128,3 +128,21 @@ def test_a_train_directory_with_a_missing_car_is_one_error(rides, tmp_path, caps
     assert main(["accel", str(ride)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "car_dirs[1] = 'car_2'" in err and "Traceback" not in err
+
+
+def test_replay_of_a_train_shows_every_car(rides, tmp_path):
+    """The recording holds every car's bodies under config_N/car_K (read back with rerun's own
+    reader) and each car's own series; a single car's names (config_N/car) do not appear."""
+    import rerun.chunk as rc
+
+    from coaster_mj.viz.replay import write_train_replay
+
+    slow, fast = rides
+    ride = _train(tmp_path, [slow, fast], [[1, 2, 3, 4], [1, 2, 3, 4]], "1111-1111")
+    rrd = write_train_replay(ride, tmp_path / "train.rrd")
+    ents = {ch.entity_path for ch in rc.RrdReader(str(rrd)).store().stream()}
+    for car in ("car_1", "car_2"):
+        assert f"/config_1/{car}/beam" in ents and f"/config_1/{car}/gondola" in ents
+        assert f"/config_1/{car}/plots/speed/v_mps" in ents
+        assert f"/config_1/{car}/plots/limits/y_g" in ents
+    assert not any(e.startswith("/config_1/car/") for e in ents)
