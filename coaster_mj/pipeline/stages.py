@@ -382,6 +382,17 @@ def run_replay_train(ctx: Context) -> None:
         cars=list(beams)).write(ctx.work)
 
 
+def run_report_train(ctx: Context) -> None:
+    """The report of a train's run: the train's section, every car's sections (coaster_mj.report)."""
+    write_report = _require("report", "coaster_mj.report.build", "write_report")
+    info = write_report(ctx.out, ctx.work, ctx.deps, train=True)
+    ReportSummary(**info).write(ctx.work)
+
+
+TRAIN_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_train, (), ("thesis_reference",), (),
+                     needs_all=False)
+
+
 def train_stages(cars: list[str], car_file: Path) -> list[Stage]:
     """The stage graph of a train (issue 17): track, the train's ride, EN 13814 of every car,
     the modal analysis once (every car has the same beam: ``car_file``'s), then per car

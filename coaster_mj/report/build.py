@@ -25,7 +25,7 @@ from coaster_mj.fem.summary import (
 from coaster_mj.io import STAGE_RECORD as RECORD
 from coaster_mj.io import read_summary, shipped_dir
 from coaster_mj.loads.summary import LoadcasesSummary
-from coaster_mj.report import html, markdown, sections, sweep_section
+from coaster_mj.report import html, markdown, sections, sweep_section, train_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.outline import ORDER, report_order, stage_names
 from coaster_mj.sim.summary import RideSummary
@@ -82,6 +82,55 @@ def runtime_table(out: Path, stages: list[str]) -> Table:
                  f"{os.cpu_count()} CPUs, load average {load} when the report was written) beside the thesis's "
                  "times (SPEC §9); ride and transient cover all configurations of the run, the rides in "
                  "parallel processes", ["stage", "wall [s]", "thesis"], rows, [f"{s}/{RECORD}" for s in stages])
+
+
+def train_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
+    """The report of a train's run (issue 17; ``train_section``): the track, the train's own
+    section, per car the single car's sections, the modal analysis (one beam for all cars) and
+    the replay."""
+    blocks: list[Block] = [Para("The whole analysis of a train of spinning roller-coaster cars on one track: "
+                                "each section names the thesis sections it mirrors and every table and figure "
+                                "the files it was made from (paths relative to the pipeline directory).")]
+    titles = {key: title for key, _, title, _ in ORDER}
+    rows = [[key, f"{stage}/", title, "finished" if stage in available else "did not finish"]
+            for key, stage, title, _ in (ORDER[0], train_section.TRAIN_ROW)]
+    rows += [[f"{key} (per car)", f"{train_section.car_dir('car_K', stage)}/", titles[key],
+              f"{sum(1 for a in available if a.startswith('cars/') and a.endswith('/' + stage))} car(s) finished"
+              if stage in train_section.CAR_STAGES else ("finished" if stage in available else "did not finish")]
+             for key, stage in train_section.CAR_SECTIONS]
+    rows += [[key, f"{stage}/", title, "finished" if stage in available else "did not finish"]
+             for key, stage, title, _ in ORDER if key in ("modal", "replay")]
+    blocks += [Heading("Stages", 2, "stages"),
+               Table("Report sections and the stage directories they read", ["section", "stage dir", "content",
+                                                                             "state"], rows, ["summary.json"])]
+    for key, stage, title, ref in (ORDER[0], train_section.TRAIN_ROW):
+        blocks.append(Heading(f"{title} ({key})", 2, key))
+        blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
+        if stage not in available:
+            blocks.append(Para(f"Stage {stage} did not finish in this run; nothing of an older run is shown."))
+            continue
+        blocks += train_section.train_section(out) if key == "train" else sections.track_section(
+            out, stage_summary(out, stage))
+        if key == "track":
+            blocks += stage_figures(out, stage, set())
+    if "ride" in available:
+        blocks += train_section.car_sections(out, available, sections.SECTIONS, stage_summary, titles,
+                                             stage_figures, summary_table)
+    for key, stage, title, ref in ORDER:
+        if key not in ("modal", "replay"):
+            continue
+        blocks.append(Heading(f"{title} ({key})", 2, key))
+        blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
+        if stage not in available:
+            blocks.append(Para(f"Stage {stage} did not finish in this run; nothing of an older run is shown."))
+            continue
+        summary = stage_summary(out, stage)
+        made = sections.SECTIONS[key](out, summary) if key in sections.SECTIONS else []
+        blocks += made or [summary_table(stage, summary.to_dict() if isinstance(summary, Record) else summary)]
+        blocks += stage_figures(out, stage, {i for b in made if isinstance(b, Figure) for i in b.inputs})
+    blocks.append(Heading("Run times", 2, "runtimes"))
+    blocks.append(runtime_table(out, [*train_section.stage_names(out, available), "report"]))
+    return blocks
 
 
 def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> list[Block]:
@@ -179,14 +228,16 @@ def portable(blocks: list[Block], out: Path) -> list[Block]:
     return blocks
 
 
-def write_report(out: Path, work: Path, available: tuple[str, ...], sweep: bool = False) -> dict[str, Any]:
+def write_report(out: Path, work: Path, available: tuple[str, ...], sweep: bool = False,
+                 train: bool = False) -> dict[str, Any]:
     """Write ``work/report.html`` (self-contained), ``work/report.md`` and ``work/figures/``
-    (``sweep``: the report of a ``pipeline --sweep`` run)."""
-    blocks = portable(build_blocks(out, available, sweep), out)
+    (``sweep``: the report of a ``pipeline --sweep`` run; ``train``: of a train's run, issue 17)."""
+    blocks = portable(train_blocks(out, available) if train else build_blocks(out, available, sweep), out)
     (work / "report.html").write_text(html.render(blocks, TITLE))
     markdown.write_figures(blocks, work / "figures")
     (work / "report.md").write_text(markdown.render(blocks, TITLE, "figures/"))
+    names = train_section.stage_names(out, available) if train else stage_names(sweep)
     return {"n_figures": sum(isinstance(b, Figure) for b in blocks),
             "n_tables": sum(isinstance(b, Table) for b in blocks),
-            "stages_reported": [s for s in stage_names(sweep) if s in available],
-            "stages_missing": [s for s in stage_names(sweep) if s not in available]}
+            "stages_reported": [s for s in names if s in available],
+            "stages_missing": [s for s in names if s not in available]}
