@@ -68,7 +68,7 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
     "control": lambda track, vehicle: [model_file(vehicle, "control.toml")],
     "limits": lambda track, vehicle: [model_file(vehicle, "limits/en13814_base_case.toml")],
     "fatigue": lambda track, vehicle: [model_file(vehicle, "fatigue.toml")],
-    # a train file's car file (issue 17): the train's ride reads both
+    # a train file's car file and the ride parameters beside it (issue 17): the train's ride reads them
     "car": lambda track, vehicle: train_car_files(vehicle),
     # the thesis's reference values the report prints beside ours: always the shipped file
     "thesis_reference": lambda track, vehicle: [shipped_file(REFERENCE_FILE)],
@@ -76,11 +76,14 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
 
 
 def train_car_files(vehicle: Path) -> list[Path]:
-    """The car file a train file names (``coaster_mj.vehicle.train``), none for a single car."""
+    """The car file a train file names (``coaster_mj.vehicle.train``) and the ride's parameter
+    files beside it (the train's ride reads them there: ``sim.train_run.simulate_train``); none
+    for a single car."""
     is_train_file = require("ride", "coaster_mj.vehicle.train", "is_train_file")
     if not is_train_file(vehicle):
         return []
-    return [Path(require("ride", "coaster_mj.vehicle.train", "load_train")(vehicle).car_path)]
+    car = Path(require("ride", "coaster_mj.vehicle.train", "load_train")(vehicle).car_path)
+    return [car, *(model_file(car, name) for name in ("friction.toml", "drag.toml", "control.toml"))]
 
 
 # the input of the sweep stages (``pipeline --sweep``): the sweep file and every file its cases

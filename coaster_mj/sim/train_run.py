@@ -285,13 +285,15 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
                          vehicle=str(train_path))
                 RideConfigSummary.from_dict({**s, "input_hashes": inputs}, str(d)).write(d)
                 per_car[k][c] = RideConfig.from_dict(s, config_key(c))
-        # move each car's configuration into place (atomic per directory), then the train's figures
+        # move each car's configuration into place (atomic per directory), then the train's figures;
+        # the block's temporary directory has become out_dir/.train_config_N when it ended
+        staged = out_dir / f".train_{config_key(c)}"
         for k, d in enumerate(car_dirs):
             target = d / config_key(c)
             if target.exists():
                 _remove(target)
-            os.replace(tmp / f"car_{k + 1}", target)
-        _remove(tmp)
+            os.replace(staged / f"car_{k + 1}", target)
+        _remove(staged)
         top.update(_train_metrics(car_dirs, c))
         tops[c] = TrainConfig.from_dict(top, config_key(c))
         if prog is not None:
