@@ -16,17 +16,21 @@ which is what the modal integration assumes.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
 
+from coaster_mj.contract import FILE, Summary, optional
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam_model import LOAD_PARAMS, loads_matrix
 from coaster_mj.fem.system import DEFAULT_VEHICLE
 from coaster_mj.loads.sampling import find_timeseries, read_ride, sample_ride, sample_times
 from coaster_mj.vehicle.definition import load_vehicle
+from coaster_mj.vehicle.train import is_train_file, load_train
 
 
 @dataclass
@@ -73,6 +77,30 @@ def vehicle_sha(vehicle: str | Path | None) -> tuple[str, Path]:
     return v.sha256, path
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class RideConfigView(Summary):
+    """The fields of a ride configuration's summary.json that say which vehicle rode (read as a
+    part: any ride directory's summary)."""
+
+    vehicle: str | None = optional()
+    train: dict[str, Any] | None = optional()
+
+
+def rode_in_train(timeseries: Path, ride_hash: str, veh) -> bool:
+    """Whether the ride is a car of a train (issue 17) whose car is ``veh``: its configuration's
+    summary.json names the train file it rode in (``vehicle``, with a ``train`` block), the ride's
+    ``vehicle_hash`` is that train's (``Train.sha256``, train file and car file) and the train's car
+    is ``veh`` (same ``sha256``): the car's beam is then the beam model's."""
+    summary = Path(timeseries).parent / FILE
+    if not summary.is_file():
+        return False
+    head = RideConfigView.read(summary.parent, part=True)
+    if head.train is None or not head.vehicle or not is_train_file(head.vehicle):
+        return False
+    train = load_train(head.vehicle)
+    return train.sha256 == ride_hash and train.car.sha256 == veh.sha256
+
+
 def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | Path | None = None,
                    rear_torque: str = "eq3.1", check_vehicle: bool = True,
                    configs: list[int] | None = None) -> list[LoadHistory]:
@@ -89,7 +117,7 @@ def read_histories(run_dir: str | Path, dt: str | float = 0.25, vehicle: str | P
         ride = read_ride(path)
         if configs and ride.config not in configs:
             continue
-        if check_vehicle and ride.vehicle_hash != veh.sha256:
+        if check_vehicle and ride.vehicle_hash != veh.sha256 and not rode_in_train(path, ride.vehicle_hash, veh):
             raise CoasterError(
                 f"{path}: vehicle_hash {ride.vehicle_hash[:12]} differs from {vpath} "
                 f"({veh.sha256[:12]}): the load history comes from a different vehicle than the beam model")

@@ -356,7 +356,8 @@ def run_replay_train(ctx: Context) -> None:
     coloured by its own von Mises field (its transient stage's stress basis times the car's
     loads, quasi-static, as for a single car)."""
     write_train_replay = _require("replay", "coaster_mj.viz.replay", "write_train_replay")
-    beam_replay = _require("replay", "coaster_mj.viz.beam", "beam_replay")
+    beam_replay, compare_to_transient = _require("replay", "coaster_mj.viz.beam", "beam_replay",
+                                                 "compare_to_transient")
     read_stress_basis, basis_file = _require("replay", "coaster_mj.fem.stress_field", "read_stress_basis",
                                              "STRESS_BASIS_FILE")
     train_cars = _require("replay", "coaster_mj.sim.train_dirs", "train_cars")
@@ -379,6 +380,9 @@ def run_replay_train(ctx: Context) -> None:
         beam_field=f"per car: quasi-static u = K^-1 f(t) of the car's sampled loads, from its transient "
                    f"stage's stress basis (cars/car_K/transient/{basis_file})",
         beam_colour_scale_top_pa=max(float(m.max()) for b in beams.values() for m in b.maxima.values()),
+        max_rel_diff_to_transient={f"{car}/{f.key}": compare_to_transient(
+            f.t, b.maxima[f.key], ctx.stage_dir(car_stage(car, "transient")) / f.key / "steps_full.parquet")
+            for car, b in beams.items() for f in b.frames},
         cars=list(beams)).write(ctx.work)
 
 
@@ -389,7 +393,8 @@ def run_report_train(ctx: Context) -> None:
     ReportSummary(**info).write(ctx.work)
 
 
-TRAIN_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_train, (), ("thesis_reference",), (),
+# the train's report reads the track too (the ride sheet of each car's EN 13814 section)
+TRAIN_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_train, (), ("track", "thesis_reference"), (),
                      needs_all=False)
 
 

@@ -85,7 +85,8 @@ class TrainHeadline(Record):
     patterns: dict[str, str]
     governing_seat: SeatGoverning | None
     max_pivot_force_car: str | None
-    max_coupling_force_car: str | None
+    max_coupling_force_car: str | None              # a car at the drawbar of largest force (lead-most)
+    max_coupling_force_drawbar: str | None          # that drawbar, "car_K-car_K+1"
     cars: dict[str, CarHeadline]
 
 
@@ -97,7 +98,7 @@ def _argmax(values: dict[str, float | None]) -> str | None:
 def train_headline(out: Path, ok: set[str], cars: list[str]) -> TrainHeadline:
     """The train's headline (:class:`TrainHeadline`) from the finished stages of ``out``."""
     accel = read_accel(out / "accel") if "accel" in ok else None
-    per = {}
+    per, rear = {}, {}
     for car in cars:
         def typed(cls, car=car):
             name = car_stage(car, cls.STAGE)
@@ -108,6 +109,7 @@ def train_headline(out: Path, ok: set[str], cars: list[str]) -> TrainHeadline:
         forces = force_maxima(out / "ride" / car) if "ride" in ok else {}
         verdict = accel.cars.get(car) if isinstance(accel, TrainAccelSummary) else None
         coupling = [forces[j]["max_n"] for j in ("coupling_front", "coupling_rear") if j in forces]
+        rear[car] = forces["coupling_rear"]["max_n"] if "coupling_rear" in forces else None
         per[car] = CarHeadline(
             accel_passed=None if verdict is None else verdict.passed,
             accel_max_utilisation=None if verdict is None or verdict.governing is None else verdict.governing.value,
@@ -123,7 +125,9 @@ def train_headline(out: Path, ok: set[str], cars: list[str]) -> TrainHeadline:
         n_cars=len(cars), patterns={} if not isinstance(accel, TrainAccelSummary) else accel.patterns,
         governing_seat=accel.governing if isinstance(accel, TrainAccelSummary) else None,
         max_pivot_force_car=_argmax({c: h.pivot_force_max_n for c, h in per.items()}),
-        max_coupling_force_car=_argmax({c: h.coupling_force_max_n for c, h in per.items()}), cars=per)
+        max_coupling_force_car=_argmax({c: h.coupling_force_max_n for c, h in per.items()}),
+        max_coupling_force_drawbar=_argmax({f"{a}-{b}": rear[a] for a, b in zip(cars, cars[1:], strict=False)}),
+        cars=per)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

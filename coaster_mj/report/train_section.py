@@ -99,6 +99,7 @@ def _headline(out: Path, car: str, accel: TrainAccelSummary | None) -> dict:
         "accel": verdict,
         "pivot": forces.get("pivot"),
         "coupling": max(coupling, key=lambda f: f["max_n"]) if coupling else None,
+        "rear": forces.get("coupling_rear"),
         "sigma_conv": None if st is None or st.set("conventional") is None else st.set("conventional").sigma_vm_max_pa,
         "sigma_opt": None if st is None or st.set("optimized") is None else st.set("optimized").sigma_vm_max_pa,
         "sigma_tr": None if tr is None else _max(c.sigma_vm_max_pa for c in tr.configurations.values()),
@@ -161,12 +162,24 @@ def _governing_text(accel: TrainAccelSummary | None, heads: dict) -> str:
                      f"utilisation {fmt(gov.value, 3)} ({at}); the train {'passes' if accel.passed else 'FAILS'}.")
     elif accel is None:
         parts.append("The EN 13814 stage did not finish in this run.")
-    for what, key in (("pivot", "pivot"), ("coupling (drawbar)", "coupling")):
-        have = {c: h[key]["max_n"] for c, h in heads.items() if h[key] is not None}
-        if have:
-            car = max(have, key=have.get)
-            parts.append(f"The largest {what} force acts on {car}: {fmt(have[car] / 1e3)} kN.")
+    pivot = {c: h["pivot"] for c, h in heads.items() if h["pivot"] is not None}
+    if pivot:
+        car = max(pivot, key=lambda c: pivot[c]["max_n"])
+        parts.append(f"The largest pivot force acts on {car}: {_kn(pivot[car])} kN.")
+    bars = drawbar_maxima(heads)
+    if bars:
+        bar = max(bars, key=lambda b: bars[b]["max_n"])
+        parts.append(f"The largest coupling force acts in the drawbar {bar}: {_kn(bars[bar])} kN "
+                     "(the same force, opposite, on both cars' beams: a massless drawbar).")
     return " ".join(parts)
+
+
+def drawbar_maxima(heads: dict) -> dict[str, dict]:
+    """Per drawbar ``car_K-car_K+1`` its largest force, from the rear coupling of car K (the
+    front coupling of car K+1 carries the same force, opposite)."""
+    cars = list(heads)
+    return {f"{a}-{b}": heads[a]["rear"] for a, b in zip(cars, cars[1:], strict=False)
+            if heads[a].get("rear") is not None}
 
 
 def car_sections(out: Path, available: tuple[str, ...], sections: dict, stage_summary, titles: dict,
