@@ -44,6 +44,7 @@ READERS = {
     # one beside the vehicle, so editing this copy changes no key; the report declares the installed
     # file (keys.INPUTS "thesis_reference": tests/test_summaries_ride.py checks it)
     "models/thesis_reference.toml": set(),
+    "models/spinning_train.toml": set(),      # only read with a train file as --vehicle (TRAIN_READERS)
 }
 
 # pipeline --sweep models/sweeps/spinner_operating_cases.toml: the sweep stage reads the sweep
@@ -64,6 +65,29 @@ SWEEP_READERS = {
     "tracks/spinner/summary.json": set(),
     SWEEP: {"sweep"},
     "models/thesis_reference.toml": set(),
+    "models/spinning_train.toml": set(),
+}
+
+# pipeline --vehicle models/spinning_train.toml (issue 17): the train's ride reads the train file, the
+# car file it names and the ride parameters beside that; every car's stages and the modal analysis
+# (once) read the car file; the train's report reads the track too (each car's ride sheet)
+TRAIN = "models/spinning_train.toml"
+CARS = [f"car_{k}" for k in range(1, 5)]
+PER_CAR = {f"cars/{c}/{s}" for c in CARS for s in ("loadcases", "static", "transient", "fatigue")}
+TRAIN_READERS = {
+    "models/spinning_car.toml": {"ride", "modal", "replay", *PER_CAR},
+    "models/friction.toml": {"ride"},
+    "models/drag.toml": {"ride"},
+    "models/control.toml": {"ride"},
+    "models/limits/en13814_base_case.toml": {"accel", "replay"},
+    "models/fatigue.toml": {f"cars/{c}/fatigue" for c in CARS},
+    "tracks/spinner/track.csv": {"track", "ride", "replay", "report"},
+    "tracks/spinner/sections.toml": {"track", "ride", "replay", "report"},
+    "tracks/spinner/layout.toml": set(),
+    "tracks/spinner/summary.json": set(),
+    SWEEP: set(),
+    "models/thesis_reference.toml": set(),
+    TRAIN: {"ride"},
 }
 
 
@@ -73,7 +97,7 @@ def _shipped_files() -> set[str]:
 
 
 def test_the_table_covers_every_shipped_file():
-    assert _shipped_files() == set(READERS) == set(SWEEP_READERS)
+    assert _shipped_files() == set(READERS) == set(SWEEP_READERS) == set(TRAIN_READERS)
 
 
 def _copy(tmp_path: Path) -> tuple[Path, Path]:
@@ -115,6 +139,33 @@ def test_with_sweep_editing_a_file_changes_the_keys_of_its_readers_only(tmp_path
     path.write_bytes(path.read_bytes() + b"\n# edited\n")
     after = _keys(track, vehicle, cache, sweep=sweep)
     assert {n for n in before if before[n] != after[n]} == SWEEP_READERS[rel]
+
+
+def _train_keys(track: Path, train: Path, cache: HashCache) -> dict[str, str]:
+    """Every stage's key of a train's graph, each with the vehicle file it reads (the runner's rule)."""
+    from coaster_mj.pipeline.run import stage_graph
+    from coaster_mj.pipeline.train import train_run
+
+    graph = stage_graph(False, None, train_run(train))
+    settings = Settings(configs=(1, 2))
+    deps = {s.name: f"output-of-{s.name}" for s in graph}
+    return {s.name: stage_key(s, track, s.vehicle or train, settings, {d: deps[d] for d in s.deps}, cache)
+            for s in graph}
+
+
+@pytest.mark.parametrize("rel", sorted(TRAIN_READERS))
+def test_with_a_train_editing_a_file_changes_the_keys_of_its_readers_only(tmp_path, rel):
+    """The same for the shipped train file (issue 17): its ride, per-car stages, modal once."""
+    track, _ = _copy(tmp_path)
+    train = tmp_path / TRAIN
+    cache = HashCache(tmp_path / "cache.json")
+    before = _train_keys(track, train, cache)
+    assert set(before) == {"track", "ride", "accel", "modal", "replay", "report", *PER_CAR}
+    assert _train_keys(track, train, cache) == before
+    path = tmp_path / rel
+    path.write_bytes(path.read_bytes() + b"\n# edited\n")
+    after = _train_keys(track, train, cache)
+    assert {n for n in before if before[n] != after[n]} == TRAIN_READERS[rel]
 
 
 def test_the_sweep_inputs_are_the_files_its_cases_hash(tmp_path):
