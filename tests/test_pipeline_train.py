@@ -55,7 +55,12 @@ def test_train_pipeline_layout_and_records(train_run):
         for st in PER_CAR:
             rec = json.loads((out / "cars" / car / st / ".stage.json").read_text())
             assert rec["undeclared_reads"] == [], (car, st)
-        assert not (out / "cars" / car / "modal").exists()         # the beam is the same: modal once
+        assert not (out / "cars" / car / "modal").exists()         # the beam is the car file's: not per car
+        # each car's transient reuses the modes of its beam (with the car's coupling pilots)
+        assert json.loads((out / "cars" / car / "transient" / "summary.json").read_text())["modes_reused"], car
+    # modal once per beam: the lead car's (its rear coupling pilot) and the last car's (front)
+    assert (out / "modal" / "modes.npz").is_file() and (out / "modal" / "couplings_front" / "modes.npz").is_file()
+    assert not (out / "modal" / "couplings_front_rear").exists()          # no middle car in a 2-car train
     for st in ("track", "ride", "accel", "modal", "replay"):
         assert json.loads((out / st / ".stage.json").read_text())["undeclared_reads"] == [], st
     assert set(summary["stage_status"]) == {"track", "ride", "accel", "modal", "replay", "report",

@@ -69,8 +69,9 @@ SWEEP_READERS = {
 }
 
 # pipeline --vehicle models/spinning_train.toml (issue 17): the train's ride reads the train file, the
-# car file it names and the ride parameters beside that; every car's stages and the modal analysis
-# (once) read the car file; the train's report reads the track too (each car's ride sheet)
+# car file it names and the ride parameters beside that; every car's stages read the car file, the
+# modal analysis (once per beam) the train (its cars' couplings) and the car file; the train's report
+# reads the track too (each car's ride sheet)
 TRAIN = "models/spinning_train.toml"
 CARS = [f"car_{k}" for k in range(1, 5)]
 PER_CAR = {f"cars/{c}/{s}" for c in CARS for s in ("loadcases", "static", "transient", "fatigue")}
@@ -87,7 +88,7 @@ TRAIN_READERS = {
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
     "models/thesis_reference.toml": set(),
-    TRAIN: {"ride"},
+    TRAIN: {"ride", "modal"},
 }
 
 

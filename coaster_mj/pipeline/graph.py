@@ -53,18 +53,13 @@ class Context:
     work: Path                                  # the stage's temporary directory
     progress: Callable[[float | None, str], None] = lambda frac, text: None
     deps: tuple[str, ...] = ()                  # stages it may read (finished in this run)
-    car: str | None = None                      # a train's per-car stage: its car ("car_2")
+    dirs: dict[str, str] = dataclasses.field(default_factory=dict)   # Stage.dirs
 
     def stage_dir(self, name: str) -> Path:
-        """The finished directory of an earlier stage; for a train's per-car stage (``car``) the
-        car's own: ``ride`` -> OUT/ride/car_K (the train ride's directory of that car), a
-        per-car stage (:data:`CAR_STAGES`) -> OUT/cars/car_K/<stage>; others (modal) OUT/<stage>."""
-        if self.car is not None:
-            if name == "ride":
-                return self.out / "ride" / self.car
-            if name in CAR_STAGES:
-                return self.out / car_stage(self.car, name)
-        return self.out / name
+        """The finished directory of an earlier stage: OUT/<name>, or where the stage's ``dirs``
+        put it (a train's per-car stage: ``ride`` -> OUT/ride/car_K, ``static`` ->
+        OUT/cars/car_K/static, ``modal`` -> the modal result of the car's beam)."""
+        return self.out / self.dirs.get(name, name)
 
     def input_sweep(self) -> Path:
         """The sweep file of ``--sweep`` (the input name ``keys.SWEEP_INPUT``)."""
@@ -90,9 +85,11 @@ class Stage:
     code: tuple[str, ...] = ()      # extra coaster_mj modules whose source enters the key (the
     #                                 adapter's imports are found by keys.code_modules)
     needs_all: bool = True          # False: runs on the deps that finished (the report)
-    car: str | None = None          # a train's per-car stage: its car (Context.car)
+    car: str | None = None          # a train's per-car stage: its car ("car_2")
     vehicle: Path | None = None     # the vehicle file it reads in place of the run's (a train's
-    #                                 per-car stages and modal: the car file the train names)
+    #                                 per-car stages: the car file the train names)
+    dirs: tuple[tuple[str, str], ...] = ()   # (stage, directory below OUT) where its adapter's
+    #                                 ctx.stage_dir(stage) is not OUT/<stage> (a train's per-car stage)
 
 
 

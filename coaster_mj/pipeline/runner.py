@@ -237,7 +237,7 @@ def _run_one(st: Stage, key: str, track: Path, vehicle: Path, out: Path, setting
     try:
         # OUT is claimed by run_pipeline: its stage directories are the pipeline's own
         with atomic_output_dir(out / st.name, f"pipeline {st.name}", owned=True) as tmp:
-            ctx = Context(track, vehicle, out, settings, tmp, progress, st.deps, st.car)
+            ctx = Context(track, vehicle, out, settings, tmp, progress, st.deps, dict(st.dirs))
             with ReadAudit() as opened:
                 st.run(ctx)
             os.chmod(tmp, 0o755)  # mkdtemp makes it 0700; results are for everyone to read

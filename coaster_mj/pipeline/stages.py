@@ -398,23 +398,60 @@ TRAIN_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_train, (), 
                      needs_all=False)
 
 
+def car_couplings(cars: list[str]) -> dict[str, tuple[str, ...]]:
+    """Each car's couplings in train order (car 1 leads): the lead car only its rear drawbar, the
+    last only its front one, the cars between both (the ride's coupling columns, and so the
+    coupling pilots of the car's beam FE: coaster_mj.fem.history.histories_couplings)."""
+    n = len(cars)
+    return {c: tuple(e for e, on in (("front", k > 1), ("rear", k < n)) if on) for k, c in enumerate(cars, 1)}
+
+
+def modal_dir(couplings: tuple[str, ...], lead: tuple[str, ...]) -> str:
+    """Where a train's modal stage writes the modes of a beam with ``couplings``: OUT/modal for
+    the lead car's beam, OUT/modal/couplings_<ends> for another set of coupling pilots."""
+    return "modal" if couplings == lead else f"modal/couplings_{'_'.join(couplings) or 'none'}"
+
+
+def run_modal_train(ctx: Context) -> None:
+    """FE modal analysis of a train's beams (issue 6, issue 17): every car has the car file's
+    beam, but a train car's beam FE carries a pilot node at each of its couplings (the lead
+    car: rear, the last car: front, the others both), so the modes are computed once per
+    distinct set of coupling pilots (at most three beams for any N), the lead car's in OUT/modal,
+    the others in OUT/modal/couplings_<ends>; each car's transient reuses its beam's."""
+    run_modal_fe = _require("modal", "coaster_mj.fem.drivers.modal", "run_modal")
+    load_train = _require("modal", "coaster_mj.vehicle.train", "load_train")
+    train = load_train(ctx.vehicle)
+    sets = car_couplings([f"car_{k}" for k in range(1, train.n_cars + 1)])
+    lead = sets["car_1"]
+    for couplings in dict.fromkeys(sets.values()):          # distinct, in train order: the lead car's first
+        ctx.progress(None, f"couplings {', '.join(couplings) or 'none'}")
+        # the lead car's beam first, into the (still empty) stage directory itself
+        where = ctx.work.joinpath(*Path(modal_dir(couplings, lead)).parts[1:])
+        run_modal_fe(where, train.car_path, ctx.settings.n_modal, None, ctx.settings.mesh_size, couplings=couplings)
+
+
 def train_stages(cars: list[str], car_file: Path) -> list[Stage]:
     """The stage graph of a train (issue 17): track, the train's ride, EN 13814 of every car,
-    the modal analysis once (every car has the same beam: ``car_file``'s), then per car
-    (OUT/cars/car_K/<stage>) the loadcases, static, transient and fatigue of that car's ride
-    as for a single car, and the whole train's replay. The calibrated beam's stage is a single
-    car's study (issue 14) and does not run for a train."""
+    the modal analysis once per beam (:func:`run_modal_train`), then per car (OUT/cars/car_K/
+    <stage>) the loadcases, static, transient and fatigue of that car's ride as for a single car
+    (the same adapters, their ``ctx.stage_dir`` the car's: ``Stage.dirs``), and the whole train's
+    replay. The calibrated beam's stage is a single car's study (issue 14) and does not run for
+    a train."""
     by = {s.name: s for s in STAGES}
     graph = [by["track"],
              Stage("ride", "Train ride simulation x configurations", run_train_ride, ("track",),
-                   ("track", "vehicle", "car", "friction", "drag", "control"), ("configs",)),
+                   ("track", "vehicle", "car", "car_params"), ("configs",)),
              Stage("accel", "EN 13814: every seat of every car", run_accel_train, ("ride",), ("limits",)),
-             dataclasses.replace(by["modal"], vehicle=car_file)]
+             Stage("modal", "FE modal analysis (one per beam: lead, middle, last car)", run_modal_train, (),
+                   ("vehicle", "car"), ("mesh_size", "n_modal"))]
+    sets = car_couplings(cars)
     for car in cars:
+        dirs = (("ride", f"ride/{car}"), ("modal", modal_dir(sets[car], sets[cars[0]])),
+                *((name, car_stage(car, name)) for name in CAR_STAGES))
         for name in CAR_STAGES:
             base = by[name]
             graph.append(dataclasses.replace(
-                base, name=car_stage(car, name), title=f"{base.title}: {car}", car=car, vehicle=car_file,
+                base, name=car_stage(car, name), title=f"{base.title}: {car}", car=car, vehicle=car_file, dirs=dirs,
                 deps=tuple(car_stage(car, d) if d in CAR_STAGES else d for d in base.deps)))
     # the replay draws every car's bodies of the ride and its beam (the car file's)
     graph.append(Stage("replay", "Replay recording of the train (rerun)", run_replay_train,
