@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.pipeline.inputs import DEFAULT_TRACK, DEFAULT_VEHICLE, resolve_inputs
+from coaster_mj.pipeline.inputs import DEFAULT_TRACK, DEFAULT_TRAIN_TRACK, DEFAULT_VEHICLE, resolve_inputs
 
 
 def _ints(text: str, name: str) -> tuple[int, ...]:
@@ -21,10 +21,11 @@ def _ints(text: str, name: str) -> tuple[int, ...]:
 def pipeline(
     track: Path = typer.Option(None, "--track", show_default=False,
                                help=f"Track directory (track.csv + sections.toml) or NL2 CSV [default: "
-                                    f"{DEFAULT_TRACK}; with --sweep: the sweep file's]."),
+                                    f"{DEFAULT_TRACK}; a train file: {DEFAULT_TRAIN_TRACK}; with --sweep: the "
+                                    "sweep file's]."),
     vehicle: Path = typer.Option(None, "--vehicle", show_default=False,
-                                 help=f"Vehicle definition TOML [default: {DEFAULT_VEHICLE}; with --sweep: the "
-                                      "sweep file's]."),
+                                 help=f"Vehicle definition TOML, or a train file (e.g. models/spinning_train.toml) "
+                                      f"[default: {DEFAULT_VEHICLE}; with --sweep: the sweep file's]."),
     sweep: Path = typer.Option(None, "--sweep", metavar="SWEEP.toml",
                                help="Run this operating-case sweep (see 'coaster-mj sweep') in place of the "
                                     "configurations: its envelope loadcases go to static, its governing cases "

@@ -25,7 +25,8 @@ class TrainRun:
     configs: tuple[int, ...]   # the train's configuration numbers (occupancy patterns)
 
 
-def _has_train_table(path: Path) -> bool:
+def has_train_table(path: Path) -> bool:
+    """Whether the TOML has a top-level [train] table (read with tomllib only: no library loads)."""
     try:
         with open(path, "rb") as fh:
             return isinstance(tomllib.load(fh).get("train"), dict)
@@ -35,7 +36,7 @@ def _has_train_table(path: Path) -> bool:
 
 def train_run(vehicle: Path) -> TrainRun | None:
     """The train of ``vehicle`` if it is a train file, else None (a single car)."""
-    if not _has_train_table(Path(vehicle)):
+    if not has_train_table(Path(vehicle)):
         return None
     is_train_file, load_train = require("ride", "coaster_mj.vehicle.train", "is_train_file", "load_train")
     if not is_train_file(vehicle):
