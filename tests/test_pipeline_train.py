@@ -117,6 +117,7 @@ def test_train_replay_and_report_show_every_car(train_run):
             assert f"### {car}: " in md and f"({key})" in md
         assert f"cars/{car}/static/summary.json" in md
     assert "did not finish" not in md
+    assert "Natural frequencies [Hz] of each beam of the train" in md       # modal/ and modal/couplings_front/
     for car, h in summary["train"]["cars"].items():
         assert h["sigma_vm_max_conventional_pa"] > 0 and h["n_conventional"] == 12, car
 

@@ -126,6 +126,8 @@ def train_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
             continue
         summary = stage_summary(out, stage)
         made = sections.SECTIONS[key](out, summary) if key in sections.SECTIONS else []
+        beams = train_section.modal_beams_table(out) if key == "modal" else None
+        made += [beams] if beams is not None else []
         blocks += made or [summary_table(stage, summary.to_dict() if isinstance(summary, Record) else summary)]
         blocks += stage_figures(out, stage, {i for b in made if isinstance(b, Figure) for i in b.inputs})
     blocks.append(Heading("Run times", 2, "runtimes"))

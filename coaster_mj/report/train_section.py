@@ -23,7 +23,7 @@ from pathlib import Path
 
 from coaster_mj.accel.summary import TrainAccelSummary, read_accel
 from coaster_mj.contract import FILE
-from coaster_mj.fem.summary import FatigueSummary, StaticSummary, TransientSummary
+from coaster_mj.fem.summary import FatigueSummary, ModalSummary, StaticSummary, TransientSummary
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt
 from coaster_mj.sim.train_dirs import force_maxima, train_cars, train_patterns
 
@@ -210,3 +210,19 @@ def car_sections(out: Path, available: tuple[str, ...], sections: dict, stage_su
                     made += figures(view, stage, used)
                 blocks += _relabel(made, car)
     return blocks
+
+
+def modal_beams_table(out: Path) -> Table | None:
+    """The natural frequencies of each beam of the train (issue 17: the lead car's in modal/, the
+    beams with other coupling pilots in modal/couplings_<ends>/), side by side; None for one beam."""
+    from_dirs = {"lead car (modal/)": out / "modal"}
+    from_dirs.update({f"{d.name} ({d.relative_to(out).as_posix()}/)": d
+                      for d in sorted((out / "modal").glob("couplings_*")) if (d / FILE).is_file()})
+    if len(from_dirs) < 2:
+        return None
+    freqs = {k: ModalSummary.read(d).frequencies_hz for k, d in from_dirs.items()}
+    n = max(len(f) for f in freqs.values())
+    rows = [[str(i + 1), *(fmt(f[i]) if i < len(f) else "—" for f in freqs.values())] for i in range(n)]
+    return Table("Natural frequencies [Hz] of each beam of the train: the same beam, with a coupling pilot node "
+                 "at each of the car's drawbars (lead car: rear, last car: front, the cars between: both)",
+                 ["mode", *freqs], rows, [f"{d.relative_to(out).as_posix()}/summary.json" for d in from_dirs.values()])
