@@ -79,6 +79,7 @@ def force_maxima(car_dir: str | Path) -> dict[str, dict[str, Any]]:
     :data:`FORCE_JOINTS` over every configuration of one car's ride directory, and where:
     ``{"pivot": {"max_n": ..., "config": "config_2", "t": ...}, ...}``; a joint without columns
     (a single car's drawbars, the lead car's front) is left out."""
+    # loaded on use: the CLI imports this module at start-up (coaster-mj accel, replay)
     import numpy as np
     import pyarrow.parquet as pq
 
