@@ -111,8 +111,8 @@ def _mpa(v: float | None) -> str:
     return fmt(None if v is None else v / 1e6)
 
 
-def _kn(f: dict | None) -> str:
-    return "—" if f is None else f"{fmt(f['max_n'] / 1e3)} ({f['config']}, t = {fmt(f['t'])} s)"
+def _kn(f: dict | None, unit: str = "") -> str:
+    return "—" if f is None else f"{fmt(f['max_n'] / 1e3)}{unit} ({f['config']}, t = {fmt(f['t'])} s)"
 
 
 def train_section(out: Path) -> list[Block]:
@@ -126,7 +126,9 @@ def train_section(out: Path) -> list[Block]:
     blocks: list[Block] = [Para(
         f"A train of {len(cars)} coupled cars, car_1 the lead car (front of the train). Each car's ride is a "
         "complete single-car ride directory (ride/car_K) whose loads include the drawbar forces on its beam; "
-        "every later stage runs per car (cars/car_K/), the modal analysis once (every car has the same beam).")]
+        "every later stage runs per car (cars/car_K/); the modal analysis runs once per beam (every car has the "
+        "car file's beam; its FE carries a pilot node at each of the car's drawbars: modal/ the lead car's, "
+        "modal/couplings_<ends>/ the others).")]
     if patterns:
         groups = {k: p.split("-") for k, p in patterns.items()}
         blocks.append(Table("Occupancy pattern per configuration and car (seat k occupied: character k is 1)",
@@ -165,11 +167,11 @@ def _governing_text(accel: TrainAccelSummary | None, heads: dict) -> str:
     pivot = {c: h["pivot"] for c, h in heads.items() if h["pivot"] is not None}
     if pivot:
         car = max(pivot, key=lambda c: pivot[c]["max_n"])
-        parts.append(f"The largest pivot force acts on {car}: {_kn(pivot[car])} kN.")
+        parts.append(f"The largest pivot force acts on {car}: {_kn(pivot[car], ' kN')}.")
     bars = drawbar_maxima(heads)
     if bars:
         bar = max(bars, key=lambda b: bars[b]["max_n"])
-        parts.append(f"The largest coupling force acts in the drawbar {bar}: {_kn(bars[bar])} kN "
+        parts.append(f"The largest coupling force acts in the drawbar {bar}: {_kn(bars[bar], ' kN')} "
                      "(the same force, opposite, on both cars' beams: a massless drawbar).")
     return " ".join(parts)
 
