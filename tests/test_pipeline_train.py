@@ -10,6 +10,7 @@ drawbar between the two cars pulls both beams with the same force (massless draw
 """
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,10 @@ def _resultant(path: Path, joint: str) -> tuple[np.ndarray, np.ndarray]:
 @pytest.fixture(scope="module")
 def train_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("train")
+    # the car file beside the train file: the read audit then watches both (one input directory)
+    shutil.copy(CAR, root / CAR.name)
     train = root / "train2.toml"
-    train.write_text(f'[train]\nname = "two cars"\ncar = "{CAR.as_posix()}"\ncars = 2\npitch = 4.5\n\n'
+    train.write_text(f'[train]\nname = "two cars"\ncar = "{CAR.name}"\ncars = 2\npitch = 4.5\n\n'
                      '[occupancy]\npatterns = ["1111-1100"]\n')
     out = root / "out"
     lines: list[str] = []

@@ -88,7 +88,8 @@ TRAIN_READERS = {
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
     "models/thesis_reference.toml": set(),
-    TRAIN: {"ride", "modal"},
+    # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file
+    TRAIN: {"ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
 }
 
 

@@ -90,6 +90,8 @@ class Stage:
     #                                 per-car stages: the car file the train names)
     dirs: tuple[tuple[str, str], ...] = ()   # (stage, directory below OUT) where its adapter's
     #                                 ctx.stage_dir(stage) is not OUT/<stage> (a train's per-car stage)
+    files: tuple[Path, ...] = ()    # further files it reads, by path (keyed like its declared inputs): a
+    #                                 train's per-car stages read the train file (the FE's load-history check)
 
 
 

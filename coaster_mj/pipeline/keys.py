@@ -308,6 +308,9 @@ def stage_key(stage: Any, track: Path, vehicle: Path, settings: dict[str, Any], 
     Paths do not enter the key (only names and contents), so a moved directory keeps its cache.
     """
     files = declared_files(stage.reads, track, vehicle, settings.get("sweep"))
+    extra = getattr(stage, "files", ())       # files named by path (a train's per-car stages: the train file)
+    if extra:
+        files = {**files, "files": [Path(p) for p in extra]}
     payload = {
         "stage": stage.name,
         "version": __version__,

@@ -37,7 +37,7 @@ def stage_graph(sweep: bool, until: str | None = None, train: TrainRun | None = 
     stages, report = ((stage_defs.SWEEP_STAGES, stage_defs.SWEEP_REPORT) if sweep
                       else (stage_defs.STAGES, stage_defs.REPORT))
     if train is not None:
-        stages, report = stage_defs.train_stages(train.cars, train.car_file), stage_defs.TRAIN_REPORT
+        stages, report = stage_defs.train_stages(train.cars, train.car_file, train.path), stage_defs.TRAIN_REPORT
         if until in CAR_STAGES:
             picked = {s.name for c in train.cars for s in select(stages, car_stage(c, until))}
             graph = [s for s in stages if s.name in picked]

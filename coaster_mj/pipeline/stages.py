@@ -430,13 +430,15 @@ def run_modal_train(ctx: Context) -> None:
         run_modal_fe(where, train.car_path, ctx.settings.n_modal, None, ctx.settings.mesh_size, couplings=couplings)
 
 
-def train_stages(cars: list[str], car_file: Path) -> list[Stage]:
+def train_stages(cars: list[str], car_file: Path, train_file: Path | None = None) -> list[Stage]:
     """The stage graph of a train (issue 17): track, the train's ride, EN 13814 of every car,
     the modal analysis once per beam (:func:`run_modal_train`), then per car (OUT/cars/car_K/
     <stage>) the loadcases, static, transient and fatigue of that car's ride as for a single car
     (the same adapters, their ``ctx.stage_dir`` the car's: ``Stage.dirs``), and the whole train's
     replay. The calibrated beam's stage is a single car's study (issue 14) and does not run for
-    a train."""
+    a train. ``train_file``: read by the per-car transient and fatigue and the replay besides the
+    car file (the load histories' check that the car's ride is of a train of this car)."""
+    read = (Path(train_file),) if train_file is not None else ()
     by = {s.name: s for s in STAGES}
     graph = [by["track"],
              Stage("ride", "Train ride simulation x configurations", run_train_ride, ("track",),
@@ -452,9 +454,10 @@ def train_stages(cars: list[str], car_file: Path) -> list[Stage]:
             base = by[name]
             graph.append(dataclasses.replace(
                 base, name=car_stage(car, name), title=f"{base.title}: {car}", car=car, vehicle=car_file, dirs=dirs,
-                deps=tuple(car_stage(car, d) if d in CAR_STAGES else d for d in base.deps)))
+                deps=tuple(car_stage(car, d) if d in CAR_STAGES else d for d in base.deps),
+                files=read if name in ("transient", "fatigue") else ()))
     # the replay draws every car's bodies of the ride and its beam (the car file's)
     graph.append(Stage("replay", "Replay recording of the train (rerun)", run_replay_train,
                        ("ride", *(car_stage(c, "transient") for c in cars)), ("track", "vehicle", "limits"),
-                       ("replay", "replay_frame_s", "configs"), vehicle=car_file))
+                       ("replay", "replay_frame_s", "configs"), vehicle=car_file, files=read))
     return graph
