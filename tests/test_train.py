@@ -207,3 +207,79 @@ def test_newton_euler_per_car_with_the_drawbar_forces(train):
         assert ne.rms_error(rear, s["t_rear"]) < 0.01
         m_rot = v.rotating_part(1)[0]
         assert ne.rms_error(ne.pivot_force(m_rot, s["rot_com_acc"]), s["f_pivot"]) < 0.01
+
+
+# -- the command line and the model file -----------------------------------------------------
+def test_simulate_refuses_a_bad_train_file_in_one_line(capsys, tmp_path):
+    from coaster_mj.cli import main
+    bad = tmp_path / "train.toml"
+    bad.write_text(TRAIN.read_text().replace("cars = 4", "cars = 0"))
+    (tmp_path / "spinning_car.toml").write_text((ROOT / "models" / "spinning_car.toml").read_text())
+    rc = main(["simulate", "--track", str(ROOT / "tracks" / "spinner_train"), "--vehicle", str(bad),
+               "--config", "1", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and f"{bad}: train.cars: must be >= 1" in err[0]
+    assert not (tmp_path / "r").exists()
+    rc = main(["simulate", "--track", str(ROOT / "tracks" / "spinner_train"), "--vehicle", str(TRAIN),
+               "--config", "3", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--config" in err[0] and "'3'" in err[0]
+
+
+def test_single_car_station_cannot_hold_the_train(train, tmp_path):
+    """tracks/spinner's 9 m station entry holds one car: the fourth car would start in the turnaround."""
+    with pytest.raises(CoasterError, match="car 4 of the train starts at .* 'turnaround' section"):
+        run_train_ride(train, load_track(ROOT / "tracks" / "spinner"), 1, load_ride_params(), None,
+                       RideOptions(), t_end=0.01)
+
+
+def test_train_model_file_loads_stand_alone(train, tmp_path):
+    from coaster_mj.vehicle.model_file import write_train_model
+    track = ROOT / "tracks" / "spinner_train"
+    s = write_train_model(train, load_track(track), 2, tmp_path / "m", s0=1.6, track_source=str(track))
+    assert (s.tree_dofs, s.rail_rows, s.dof) == (76, 67, 9)
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "m" / "model.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert np.abs(d.efc_pos[:d.nefc]).max() < 1e-9            # nominal pose: every row holds
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    mujoco.mj_forward(m, d)
+    assert d.nefc == 67 and np.abs(d.efc_pos[:d.nefc]).max() < 1e-4   # the train on the track (6-digit MJCF)
+
+
+def test_simulate_train_two_configurations_on_two_processes(tmp_path):
+    """The results layout of a train run, configurations in parallel processes, reproducible:
+    configuration 2 alone in this process gives the same rows bit for bit."""
+    from coaster_mj.sim.summary import RideSummary
+    from coaster_mj.sim.train_run import TrainRideSummary, simulate_train
+    track = ROOT / "tests" / "fixtures" / "pipeline_track"
+    spec = tmp_path / "train2.toml"
+    spec.write_text(f'[train]\nname = "two cars"\ncar = "{(ROOT / "models" / "spinning_car.toml").as_posix()}"\n'
+                    'cars = 2\npitch = 4.5\n\n[occupancy]\npatterns = ["1111-1100", "1000-0110"]\n')
+    out = tmp_path / "ride"
+    s = simulate_train(track, spec, [1, 2], out, progress=False, workers=2)
+    assert s.completed_all and s.n_cars == 2 and s.car_dirs == ["car_1", "car_2"]
+    assert TrainRideSummary.read(out).configurations["config_2"].pattern == "1000-0110"
+    c2 = RideSummary.read(out / "car_2")
+    assert c2.configurations["config_1"].occupied_seats == [1, 2]
+    assert c2.configurations["config_2"].occupied_seats == [2, 3]
+    assert c2.configurations["config_2"].train["pattern"] == "1000-0110"
+    assert c2.configurations["config_1"].coupling_points_m["rear"] is None
+    assert not list(out.glob(".train_*"))                     # no staging left behind
+    f = s.configurations["config_1"].coupling_force_N["coupling_1"]
+    assert f["max_tension_N"] > 1e3 and f["max_compression_N"] > 1e3
+    # the drawbar pulls both beams equally: |F| the same in both cars' rows (to the RK4 means'
+    # rounding: each car averages its stages in its own, turning, beam frame; measured 3e-9)
+    a = pq.read_table(out / "car_1" / "config_1" / "timeseries.parquet")
+    b = pq.read_table(out / "car_2" / "config_1" / "timeseries.parquet")
+    fa = np.linalg.norm([a[f"coupling_rear_F{x}"].to_numpy() for x in "xyz"], axis=0)
+    fb = np.linalg.norm([b[f"coupling_front_F{x}"].to_numpy() for x in "xyz"], axis=0)
+    np.testing.assert_allclose(fa, fb, rtol=1e-7, atol=1e-6)
+    again = simulate_train(track, spec, [2], tmp_path / "again", progress=False, workers=1)
+    assert again.configurations["config_2"].completed_cycle
+    for car in ("car_1", "car_2"):
+        x = pq.read_table(out / car / "config_2" / "timeseries.parquet")
+        y = pq.read_table(tmp_path / "again" / car / "config_2" / "timeseries.parquet")
+        assert x.column_names == y.column_names
+        for c in x.column_names:
+            np.testing.assert_array_equal(x[c].to_numpy(), y[c].to_numpy(), err_msg=c)

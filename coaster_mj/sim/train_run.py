@@ -16,8 +16,9 @@ energy), ``W_*`` the car's own: the train's energy balance is E(t) - E(0) = sum 
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
-import math
+import multiprocessing as mp
 import os
 import shutil
 import time
@@ -43,8 +44,7 @@ from coaster_mj.sim.forces import RideForces, beam_offset, beam_s, slider_joints
 from coaster_mj.sim.metrics import ride_metrics
 from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
 from coaster_mj.sim.results import TimeseriesWriter, read_timeseries, ride_columns
-from coaster_mj.sim.ride_loop import RideLoop
-from coaster_mj.sim.run import body_pose_units, default_start
+from coaster_mj.sim.run import body_pose_units, default_start, ride_summary, step_ride
 from coaster_mj.sim.summary import RideConfig, RideConfigSummary, RideSummary
 from coaster_mj.sim.wheels import wheel_set
 from coaster_mj.track import load_track
@@ -113,7 +113,8 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
         if out_dir is not None:
             d = Path(out_dir) / f"car_{c + 1}"
             d.mkdir(parents=True, exist_ok=True)
-            (d / "model.xml").write_text(model_xml(v, track, config, starts[c] - float(v.bodies["beam"].com[0])))
+            ref = s0 - c * train.pitch                 # the car's reference point (place_train)
+            (d / "model.xml").write_text(model_xml(v, track, config, ref % track.length if track.closed else ref))
             units = {**ride_columns(wheel_set().names, ix.passengers, slider_joints(v)), **coupling_columns(train, c + 1)}
             meta = {"config": config, "vehicle_hash": train.sha256, "track_hash": track_hash,
                     "dt_out": options.dt_out, "car": c + 1, "n_cars": train.n_cars}
@@ -125,70 +126,21 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
             body_writer = cb.body_writer = TimeseriesWriter(d / "bodies.parquet", poses, meta)
         cbs.append(cb)
         writers += [w for w in (writer, body_writer) if w is not None]
-    for fn in options.callbacks:
-        sim.add_callback(fn)
-    if options.compiled_callback is not None:
-        sim.add_compiled_callback(*options.compiled_callback)
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    t_stop = params.control.ride.t_max if t_end is None else t_end
-    try:
-        RideLoop(sim, cbs).run(t_stop)
-    finally:
-        for w in writers:
-            w.close()
-    wall = time.perf_counter() - wall0
-    if timing is not None:
-        timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
+    wall, t_stop = step_ride(sim, cbs, writers, options, params, t_end, timing)
     done = all(cb.done for cb in cbs)
     if t_end is None and not done:
         raise CoasterError(f"the train's ride did not end within t_max = {t_stop:g} s "
                            f"({params.files.get('control.toml', 'control.toml')} [ride]): the lead car is at "
                            f"s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
-    per_car = [_car_summary(train, sim, track, config, c, cb, wall, options, done) for c, cb in enumerate(cbs)]
+    per_car = [{**ride_summary(sim, track, config, cb, wall, options, done),
+                "train": {"car": c + 1, "n_cars": train.n_cars, "pattern": train.configurations[config]},
+                "coupling_points_m": train.couplings(c + 1)} for c, cb in enumerate(cbs)]
     W = {k: sum(s["work_J"][k] for s in per_car) for k in per_car[0]["work_J"]}
     top = {"config": config, "pattern": train.configurations[config], "completed_cycle": done,
            "duration_s": sim.t, "wall_s": wall, "real_time_factor": sim.t / wall if wall > 0 else None,
            "steps": sim.steps, "dof": int(sim.model.nv), "constraint_rows": int(sim.n_rows),
            "mass_kg": float(sum(s["mass_kg"] for s in per_car)), "work_J": W}
     return per_car, top
-
-
-def _car_summary(train, sim, track, config, c, cb, wall, options, done) -> dict:
-    st = cb.stats
-    s_final = cb.unwrap(cb.beam_s(cb.fs))
-    ix = sim.cars[c]
-    th = float(sim.data.qpos[ix.joint_qpos["pivot"]])
-    return {
-        "config": config,
-        "occupied_seats": list(ix.passengers),
-        "completed_cycle": bool(done),
-        "duration_s": sim.t,
-        "track_length_m": track.length,
-        "start_s_m": cb.s_start,
-        "final_s_m": s_final % track.length if track.closed else s_final,
-        "stop_offset_m": s_final - track.length - cb.s_start if done else None,
-        "final_gondola_angle_rad": math.remainder(th, 2.0 * math.pi),
-        "v_max_mps": st["v_max"],
-        "max_follower_drift_m": st["drift_max"],
-        "prismatic_travel_pp_m": {name: float(cb.slide_hi[k] - cb.slide_lo[k]) for k, (name, _) in enumerate(cb.slide_q)},
-        "mean_rolling_friction_coeff_running": st["mu_run_sum"] / max(st["mu_run_n"], 1),
-        "mean_rolling_friction_coeff_guide": st["mu_guide_sum"] / max(st["mu_guide_n"], 1),
-        "mean_rolling_friction_coeff_running_pair_load": st["mu_run_pair_sum"] / max(st["mu_run_n"], 1),
-        "mean_rolling_friction_coeff_guide_pair_load": st["mu_guide_pair_sum"] / max(st["mu_guide_n"], 1),
-        "thesis_rolling_friction_coeff_running": 0.0066,
-        "thesis_rolling_friction_coeff_guide": 0.0039,
-        "mass_kg": cb.mass,
-        "spin_inertia_kgm2": cb.vehicle.spin_inertia(config),
-        "work_J": dict(cb.W),
-        "wall_s": wall,
-        "real_time_factor": sim.t / wall if wall > 0 else None,
-        "steps": sim.steps,
-        "dt_s": sim.dt,
-        "reanchor_every": sim.reanchor_every,
-        "dt_out_s": options.dt_out,
-        "train": {"car": c + 1, "n_cars": train.n_cars, "pattern": train.configurations[config]},
-        "coupling_points_m": train.couplings(c + 1),
-    }
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -247,10 +199,12 @@ def _train_metrics(car_dirs: list[Path], config: int) -> dict:
 
 
 def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.01, progress: bool = True,
-                   friction: bool = True, drag: bool = True, timestep: float | None = None) -> TrainRideSummary:
-    """Every given train configuration into ``out_dir/car_K/config_N`` (one process; each
-    configuration written atomically, the summaries last). ``out_dir/car_K`` is a complete
-    single-car ride directory (docs/interfaces.md)."""
+                   friction: bool = True, drag: bool = True, timestep: float | None = None,
+                   workers: int | None = None) -> TrainRideSummary:
+    """Every given train configuration into ``out_dir/car_K/config_N`` (in parallel processes
+    when several, at most one per core or ``workers``; each configuration written atomically,
+    the summaries last). ``out_dir/car_K`` is a complete single-car ride directory
+    (docs/interfaces.md)."""
     claim_output_dir(out_dir, "simulate", [track_path, train_path])
     train = load_train(train_path)
     for c in configs:
@@ -277,34 +231,28 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
     wall0 = time.perf_counter()
     per_car = {k: {} for k in range(train.n_cars)}
     tops = {}
-    for c in configs:
-        prog = _progress(c, track.length) if progress else None
-        with atomic_output_dir(out_dir / f".train_{config_key(c)}", "simulate", [track_path, train_path],
-                               owned=True) as tmp:
-            cars, top = run_train_ride(train, track, c, params, tmp,
-                                       RideOptions(dt_out=dt_out, progress=prog, friction=friction, drag=drag,
-                                                   timestep=timestep), track_hash=thash)
-            for k, s in enumerate(cars):
-                d = tmp / f"car_{k + 1}"
-                table, _, _ = read_timeseries(d / "timeseries.parquet")
-                s.update(ride_metrics(table, track.sections))
-                s.update(vehicle_hash=train.sha256, track_hash=thash, rows=table.num_rows, track=str(track_path),
-                         vehicle=str(train_path))
-                RideConfigSummary.from_dict({**s, "input_hashes": inputs}, str(d)).write(d)
-                per_car[k][c] = RideConfig.from_dict(s, config_key(c))
-        # move each car's configuration into place (atomic per directory), then the train's figures;
-        # the block's temporary directory has become out_dir/.train_config_N when it ended
+    job = dict(track_path=str(track_path), train_path=str(train_path), out_dir=str(out_dir), dt_out=dt_out,
+               friction=friction, drag=drag, timestep=timestep, thash=thash, inputs=inputs, progress=progress)
+    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1))
+    if n_workers > 1:
+        run_train_ride(train, track, configs[0], params, None, RideOptions(timestep=timestep), t_end=0.02)
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+        with cf.ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:   # kernels inherited (warm above)
+            done = list(pool.map(_train_config, [dict(job, config=c) for c in configs]))
+    else:
+        done = [_train_config(dict(job, config=c)) for c in configs]
+    for c, (cars, top) in zip(configs, done, strict=True):
         staged = out_dir / f".train_{config_key(c)}"
+        # move each car's configuration into place (atomic per directory), then the train's figures
         for k, d in enumerate(car_dirs):
             target = d / config_key(c)
             if target.exists():
                 _remove(target)
             os.replace(staged / f"car_{k + 1}", target)
+            per_car[k][c] = RideConfig.from_dict(cars[k], config_key(c))
         _remove(staged)
         top.update(_train_metrics(car_dirs, c))
         tops[c] = TrainConfig.from_dict(top, config_key(c))
-        if prog is not None:
-            print(f"train configuration {c}: ride complete in {top['wall_s']:.1f} s", flush=True)
     wall = time.perf_counter() - wall0
     common = dict(track=str(track_path), vehicle=str(train_path), friction=friction, drag=drag,
                   dt_s=timestep or train.car.constraints.timestep, wall_s=wall, input_hashes=inputs)
@@ -317,6 +265,30 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
                            completed_all=all(t.completed_cycle for t in tops.values()), **common)
     out.write(out_dir)
     return out
+
+
+def _train_config(job: dict) -> tuple[list[dict], dict]:
+    """One train configuration into ``out_dir/.train_config_N`` (written atomically): every car's
+    files and summary.json; returns (per-car summary dicts, the train's dict). A process-pool task."""
+    c, out_dir = job["config"], Path(job["out_dir"])
+    train, track = load_train(job["train_path"]), load_track(job["track_path"])
+    params = load_ride_params([Path(train.car_path).parent])
+    prog = _progress(c, track.length) if job["progress"] else None
+    with atomic_output_dir(out_dir / f".train_{config_key(c)}", "simulate", [job["track_path"], job["train_path"]],
+                           owned=True) as tmp:
+        cars, top = run_train_ride(train, track, c, params, tmp,
+                                   RideOptions(dt_out=job["dt_out"], progress=prog, friction=job["friction"],
+                                               drag=job["drag"], timestep=job["timestep"]), track_hash=job["thash"])
+        for k, s in enumerate(cars):
+            d = tmp / f"car_{k + 1}"
+            table, _, _ = read_timeseries(d / "timeseries.parquet")
+            s.update(ride_metrics(table, track.sections))
+            s.update(vehicle_hash=train.sha256, track_hash=job["thash"], rows=table.num_rows,
+                     track=job["track_path"], vehicle=job["train_path"])
+            RideConfigSummary.from_dict({**s, "input_hashes": job["inputs"]}, str(d)).write(d)
+    if prog is not None:
+        print(f"train configuration {c}: ride complete in {top['wall_s']:.1f} s", flush=True)
+    return cars, top
 
 
 def _remove(p: Path) -> None:
