@@ -328,11 +328,13 @@ SWEEP_REPORT = Stage("report", "Report (HTML, Markdown)", run_report_sweep, tupl
 # ------------------------------------------------------------------ a train (issue 17, items 4-5)
 def run_train_ride(ctx: Context) -> None:
     """The train's ride (issue 17, item 3: coaster_mj.sim.train_run): the whole train through
-    the cycle per configuration; OUT/ride/car_K is each car's complete single-car ride
-    directory, which every per-car stage reads as a single car's OUT/ride."""
+    the cycle per configuration (the configurations in parallel processes, as a single car's);
+    OUT/ride/car_K is each car's complete single-car ride directory, which every per-car stage
+    reads as a single car's OUT/ride."""
     simulate_train = _require("ride", "coaster_mj.sim.train_run", "simulate_train")
     ctx.progress(None, f"{len(ctx.settings.configs)} configurations")
-    simulate_train(ctx.track.resolve(), ctx.vehicle.resolve(), list(ctx.settings.configs), ctx.work, progress=False)
+    simulate_train(ctx.track.resolve(), ctx.vehicle.resolve(), list(ctx.settings.configs), ctx.work,
+                   workers=ctx.settings.workers or None, progress=False)
     cfgs = json.loads((ctx.work / "summary.json").read_text()).get("configurations", {})
     bad = [k for k, v in cfgs.items() if not v.get("completed_cycle", False)]
     if bad:
