@@ -76,20 +76,20 @@ TRAIN = "models/spinning_train.toml"
 CARS = [f"car_{k}" for k in range(1, 5)]
 PER_CAR = {f"cars/{c}/{s}" for c in CARS for s in ("loadcases", "static", "transient", "fatigue")}
 TRAIN_READERS = {
-    "models/spinning_car.toml": {"ride", "modal", "replay", *PER_CAR},
+    "models/spinning_car.toml": {"model", "ride", "modal", "replay", *PER_CAR},
     "models/friction.toml": {"ride"},
     "models/drag.toml": {"ride"},
     "models/control.toml": {"ride"},
     "models/limits/en13814_base_case.toml": {"accel", "replay"},
     "models/fatigue.toml": {f"cars/{c}/fatigue" for c in CARS},
-    "tracks/spinner/track.csv": {"track", "ride", "replay", "report"},
-    "tracks/spinner/sections.toml": {"track", "ride", "replay", "report"},
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "report"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "report"},
     "tracks/spinner/layout.toml": set(),
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
     "models/thesis_reference.toml": set(),
     # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file
-    TRAIN: {"ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
+    TRAIN: {"model", "ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
 }
 
 
@@ -162,7 +162,7 @@ def test_with_a_train_editing_a_file_changes_the_keys_of_its_readers_only(tmp_pa
     train = tmp_path / TRAIN
     cache = HashCache(tmp_path / "cache.json")
     before = _train_keys(track, train, cache)
-    assert set(before) == {"track", "ride", "accel", "modal", "replay", "report", *PER_CAR}
+    assert set(before) == {"track", "model", "ride", "accel", "modal", "replay", "report", *PER_CAR}
     assert _train_keys(track, train, cache) == before
     path = tmp_path / rel
     path.write_bytes(path.read_bytes() + b"\n# edited\n")

@@ -342,6 +342,24 @@ def run_train_ride(ctx: Context) -> None:
                            f"(see {ctx.stage_dir('ride')}/summary.json)")
 
 
+def run_model_train(ctx: Context) -> None:
+    """The train's model (issue 17, item 2): one MJCF per configuration with every car and the
+    drawbars (coaster_mj.vehicle.model_file.write_train_model), loadable stand-alone."""
+    load_train = _require("model", "coaster_mj.vehicle.train", "load_train")
+    write_train_model = _require("model", "coaster_mj.vehicle.model_file", "write_train_model")
+    load_track = _require("model", "coaster_mj.track", "load_track")
+    load_beam_params = _require("model", "coaster_mj.fem.beam", "load_beam_params")
+    ModelSummary = _require("model", "coaster_mj.vehicle.summary", "ModelSummary")  # noqa: N806 (a class)
+    train, track = load_train(ctx.vehicle), load_track(ctx.track)
+    load_beam_params(train.car_path)      # the car's [beam_section] refused here, before any riding
+    per = {}
+    for k, cfg in enumerate(ctx.settings.configs):
+        ctx.progress(k / len(ctx.settings.configs), f"config {cfg}")
+        per[config_key(cfg)] = write_train_model(train, track, cfg, ctx.work / config_key(cfg), s0=_start_s(track),
+                                                 track_source=str(ctx.track))
+    ModelSummary(configurations=per, input_hashes={"vehicle": train.sha256, **_track_inputs(ctx.track)}).write(ctx.work)
+
+
 def run_accel_train(ctx: Context) -> None:
     """EN 13814 of every seat of every car (issue 17, item 4): each car's assessment in
     accel/car_K/ as a single car's, the train's verdict and governing car and seat in
@@ -433,7 +451,7 @@ def run_modal_train(ctx: Context) -> None:
 
 
 def train_stages(cars: list[str], car_file: Path, train_file: Path | None = None) -> list[Stage]:
-    """The stage graph of a train (issue 17): track, the train's ride, EN 13814 of every car,
+    """The stage graph of a train (issue 17): track, the train's model, its ride, EN 13814 of every car,
     the modal analysis once per beam (:func:`run_modal_train`), then per car (OUT/cars/car_K/
     <stage>) the loadcases, static, transient and fatigue of that car's ride as for a single car
     (the same adapters, their ``ctx.stage_dir`` the car's: ``Stage.dirs``), and the whole train's
@@ -443,7 +461,9 @@ def train_stages(cars: list[str], car_file: Path, train_file: Path | None = None
     read = (Path(train_file),) if train_file is not None else ()
     by = {s.name: s for s in STAGES}
     graph = [by["track"],
-             Stage("ride", "Train ride simulation x configurations", run_train_ride, ("track",),
+             Stage("model", "Train model (one generated MJCF: every car, the drawbars)", run_model_train, ("track",),
+                   ("track", "vehicle", "car"), ("configs",)),
+             Stage("ride", "Train ride simulation x configurations", run_train_ride, ("model",),
                    ("track", "vehicle", "car", "car_params"), ("configs",)),
              Stage("accel", "EN 13814: every seat of every car", run_accel_train, ("ride",), ("limits",)),
              Stage("modal", "FE modal analysis (one per beam: lead, middle, last car)", run_modal_train, (),

@@ -93,7 +93,7 @@ def train_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
                                 "the files it was made from (paths relative to the pipeline directory).")]
     titles = {key: title for key, _, title, _ in ORDER}
     rows = [[key, f"{stage}/", title, "finished" if stage in available else "did not finish"]
-            for key, stage, title, _ in (ORDER[0], train_section.TRAIN_ROW)]
+            for key, stage, title, _ in (ORDER[0], ORDER[1], train_section.TRAIN_ROW)]
     rows += [[f"{key} (per car)", f"{train_section.car_dir('car_K', stage)}/", titles[key],
               f"{sum(1 for a in available if a.startswith('cars/') and a.endswith('/' + stage))} car(s) finished"
               if stage in train_section.CAR_STAGES else ("finished" if stage in available else "did not finish")]
@@ -103,16 +103,18 @@ def train_blocks(out: Path, available: tuple[str, ...]) -> list[Block]:
     blocks += [Heading("Stages", 2, "stages"),
                Table("Report sections and the stage directories they read", ["section", "stage dir", "content",
                                                                              "state"], rows, ["summary.json"])]
-    for key, stage, title, ref in (ORDER[0], train_section.TRAIN_ROW):
+    for key, stage, title, ref in (ORDER[0], ORDER[1], train_section.TRAIN_ROW):
         blocks.append(Heading(f"{title} ({key})", 2, key))
         blocks.append(Para(f"Thesis: {ref}. Stage directory: {stage}/."))
         if stage not in available:
             blocks.append(Para(f"Stage {stage} did not finish in this run; nothing of an older run is shown."))
             continue
-        blocks += train_section.train_section(out) if key == "train" else sections.track_section(
-            out, stage_summary(out, stage))
-        if key == "track":
-            blocks += stage_figures(out, stage, set())
+        if key == "train":
+            blocks += train_section.train_section(out)
+        elif key == "model":      # the train's numbers: no single car's thesis values beside them
+            blocks.append(summary_table(stage, stage_summary(out, stage).to_dict()))
+        else:
+            blocks += sections.track_section(out, stage_summary(out, stage)) + stage_figures(out, stage, set())
     if "ride" in available:
         blocks += train_section.car_sections(out, available, sections.SECTIONS, stage_summary, titles,
                                              stage_figures, summary_table)

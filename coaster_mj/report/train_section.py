@@ -39,7 +39,8 @@ def stage_names(out: Path, available: tuple[str, ...]) -> list[str]:
     """The stages of a train's run (pipeline.stages.train_stages), its cars from the ride."""
     cars = list(train_cars(out / "ride")) if "ride" in available else sorted(
         {a.split("/")[1] for a in available if a.startswith("cars/")})
-    return ["track", "ride", "accel", "modal", *(f"cars/{c}/{s}" for c in cars for s in CAR_STAGES), "replay"]
+    return ["track", "model", "ride", "accel", "modal", *(f"cars/{c}/{s}" for c in cars for s in CAR_STAGES),
+            "replay"]
 
 
 def car_dir(car: str, stage: str) -> str:
