@@ -131,3 +131,30 @@ def test_unchanged_train_rerun_skips_everything(train_run):
     again = run_pipeline(FIXTURE, train, out, Settings(configs=(1,), mesh_size=COARSE),
                          reporter=Reporter(lines.append))
     assert all(v == "skipped" for v in again["stage_status"].values()), lines
+
+
+def test_train_graph_of_the_shipped_example_and_until():
+    """The graph of models/spinning_train.toml (4 cars), no run: its configurations default the
+    run's, every per-car stage reads its own car's directories, modal once per beam (lead,
+    middle, last car), and ``--until static`` selects every car's static stage and what it needs."""
+    from coaster_mj.pipeline.inputs import DEFAULT_TRAIN_TRACK, resolve_inputs
+    from coaster_mj.pipeline.run import stage_graph
+    from coaster_mj.pipeline.stages import car_couplings, modal_dir
+    from coaster_mj.pipeline.train import train_run
+
+    track, vehicle, _ = resolve_inputs(None, Path("models/spinning_train.toml"))
+    assert track.name == DEFAULT_TRAIN_TRACK.name
+    train = train_run(vehicle)
+    assert train.cars == ["car_1", "car_2", "car_3", "car_4"] and train.configs == (1, 2)
+    assert train_run(CAR) is None                                    # a single car: today's graph
+    graph = {s.name: s for s in stage_graph(False, None, train)}
+    st = graph["cars/car_3/transient"]
+    assert st.deps == ("ride", "modal") and st.vehicle == CAR.resolve()
+    assert dict(st.dirs)["ride"] == "ride/car_3" and dict(st.dirs)["transient"] == "cars/car_3/transient"
+    sets = car_couplings(train.cars)
+    assert sets == {"car_1": ("rear",), "car_2": ("front", "rear"), "car_3": ("front", "rear"), "car_4": ("front",)}
+    assert [modal_dir(sets[c], sets["car_1"]) for c in train.cars] == [
+        "modal", "modal/couplings_front_rear", "modal/couplings_front_rear", "modal/couplings_front"]
+    until = [s.name for s in stage_graph(False, "static", train)]
+    assert until == ["track", "model", "ride", *(f"cars/car_{k}/{s}" for k in range(1, 5)
+                                                 for s in ("loadcases", "static")), "report"]
