@@ -33,6 +33,15 @@ class Settings:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
 
 
+# a train (issue 17): the stages that run once per car, each in OUT/cars/car_K/<stage>
+CAR_STAGES = ("loadcases", "static", "transient", "fatigue")
+
+
+def car_stage(car: str, name: str) -> str:
+    """The graph name (and directory below OUT) of a per-car stage: ``cars/car_2/static``."""
+    return f"cars/{car}/{name}"
+
+
 @dataclasses.dataclass
 class Context:
     """What an adapter gets: where its inputs are and where it writes (``work``)."""
@@ -44,10 +53,13 @@ class Context:
     work: Path                                  # the stage's temporary directory
     progress: Callable[[float | None, str], None] = lambda frac, text: None
     deps: tuple[str, ...] = ()                  # stages it may read (finished in this run)
+    dirs: dict[str, str] = dataclasses.field(default_factory=dict)   # Stage.dirs
 
     def stage_dir(self, name: str) -> Path:
-        """The finished directory of an earlier stage."""
-        return self.out / name
+        """The finished directory of an earlier stage: OUT/<name>, or where the stage's ``dirs``
+        put it (a train's per-car stage: ``ride`` -> OUT/ride/car_K, ``static`` ->
+        OUT/cars/car_K/static, ``modal`` -> the modal result of the car's beam)."""
+        return self.out / self.dirs.get(name, name)
 
     def input_sweep(self) -> Path:
         """The sweep file of ``--sweep`` (the input name ``keys.SWEEP_INPUT``)."""
@@ -73,6 +85,13 @@ class Stage:
     code: tuple[str, ...] = ()      # extra coaster_mj modules whose source enters the key (the
     #                                 adapter's imports are found by keys.code_modules)
     needs_all: bool = True          # False: runs on the deps that finished (the report)
+    car: str | None = None          # a train's per-car stage: its car ("car_2")
+    vehicle: Path | None = None     # the vehicle file it reads in place of the run's (a train's
+    #                                 per-car stages: the car file the train names)
+    dirs: tuple[tuple[str, str], ...] = ()   # (stage, directory below OUT) where its adapter's
+    #                                 ctx.stage_dir(stage) is not OUT/<stage> (a train's per-car stage)
+    files: tuple[Path, ...] = ()    # further files it reads, by path (keyed like its declared inputs): a
+    #                                 train's per-car stages read the train file (the FE's load-history check)
 
 
 

@@ -68,9 +68,23 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
     "control": lambda track, vehicle: [model_file(vehicle, "control.toml")],
     "limits": lambda track, vehicle: [model_file(vehicle, "limits/en13814_base_case.toml")],
     "fatigue": lambda track, vehicle: [model_file(vehicle, "fatigue.toml")],
+    # a train file's car file, and the ride parameters beside it (issue 17): the train's ride reads both
+    "car": lambda track, vehicle: train_car_files(vehicle)[:1],
+    "car_params": lambda track, vehicle: train_car_files(vehicle)[1:],
     # the thesis's reference values the report prints beside ours: always the shipped file
     "thesis_reference": lambda track, vehicle: [shipped_file(REFERENCE_FILE)],
 }
+
+
+def train_car_files(vehicle: Path) -> list[Path]:
+    """The car file a train file names (``coaster_mj.vehicle.train``) and the ride's parameter
+    files beside it (the train's ride reads them there: ``sim.train_run.simulate_train``); none
+    for a single car."""
+    is_train_file = require("ride", "coaster_mj.vehicle.train", "is_train_file")
+    if not is_train_file(vehicle):
+        return []
+    car = Path(require("ride", "coaster_mj.vehicle.train", "load_train")(vehicle).car_path)
+    return [car, *(model_file(car, name) for name in ("friction.toml", "drag.toml", "control.toml"))]
 
 
 # the input of the sweep stages (``pipeline --sweep``): the sweep file and every file its cases
@@ -294,6 +308,9 @@ def stage_key(stage: Any, track: Path, vehicle: Path, settings: dict[str, Any], 
     Paths do not enter the key (only names and contents), so a moved directory keeps its cache.
     """
     files = declared_files(stage.reads, track, vehicle, settings.get("sweep"))
+    extra = getattr(stage, "files", ())       # files named by path (a train's per-car stages: the train file)
+    if extra:
+        files = {**files, "files": [Path(p) for p in extra]}
     payload = {
         "stage": stage.name,
         "version": __version__,
