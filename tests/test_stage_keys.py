@@ -89,6 +89,7 @@ TRAIN_READERS = {
     "tracks/spinner/layout.toml": set(),
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
+    "models/sweeps/spinner_train_cases.toml": set(),       # a sweep file: read only with --sweep
     "models/thesis_reference.toml": set(),
     # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file
     TRAIN: {"model", "ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
