@@ -149,6 +149,8 @@ def test_flat_circle_rail_reactions_carry_the_centripetal_force(train):
         want += -m.body_subtreemass[b] * (np.linalg.norm(v[:2]) ** 2 / R_cm) * r / R_cm
         want[2] += m.body_subtreemass[b] * G                      # and the weight on the running wheels
     horiz = np.linalg.norm(F[:2] - want[:2]) / np.linalg.norm(want[:2])
+    print(f"\ncircle, 4 cars: rail reactions vs sum m v^2/R_cm {horiz:.3e} (horizontal), "
+          f"{F[2] / want[2] - 1:+.3e} (vertical)")
     assert horiz < 0.005
     assert F[2] == pytest.approx(want[2], rel=0.005)
 
@@ -159,7 +161,9 @@ def test_valley_energy_drift_four_cars(train):
     sim = engine(tr, track, s0=6.0 + 3 * tr.pitch)
     e0 = sim.energy()
     sim.run(60.0)
-    assert abs(sim.energy() / e0 - 1) < 1e-3
+    drift = sim.energy() / e0 - 1
+    print(f"\nvalley, 4 cars: energy drift over 60 s {drift:+.3e}")
+    assert abs(drift) < 1e-3
 
 
 def incline(deg: float):
@@ -182,6 +186,8 @@ def test_drawbar_force_on_an_incline(train):
         got.append(-sim.coupling_forces.copy())                  # tension > 0
     got = np.mean(got, axis=0)
     want = [F * sum(masses[1:]) / M, F * masses[2] / M]
+    print(f"\nincline, 3 cars: drawbar tensions {np.round(got, 1)} N against {np.round(want, 1)} N "
+          f"({np.round(got / want - 1, 5)})")
     np.testing.assert_allclose(got, want, rtol=0.01)
 
 
@@ -209,11 +215,15 @@ def test_newton_euler_per_car_with_the_drawbar_forces(train):
         forces = {"pivot": s["f_pivot"], "front": s["f_front"], **{f"coupling_{e}": f for e, f in ends.items()}}
         torques = {"pivot": s["t_pivot"], "front": s["t_front"], **{f"coupling_{e}": 0 * f for e, f in ends.items()}}
         axle = ne.axle_forces(beam.mass, s["beam_spec_acc"], s["f_pivot"], f_app)
-        assert ne.rms_error(axle, s["f_front"] + s["f_rear"]) < 0.01
         rear = ne.rear_torque(beam.mass, beam.com, s["beam_spec_acc"], s["beam_euler"], points, forces, torques)
-        assert ne.rms_error(rear, s["t_rear"]) < 0.01
         m_rot = v.rotating_part(1)[0]
-        assert ne.rms_error(ne.pivot_force(m_rot, s["rot_com_acc"]), s["f_pivot"]) < 0.01
+        t_piv = ne.pivot_torque(m_rot, s["rot_com_acc"], s["rot_lever"], s["rot_euler"])
+        errs = (ne.rms_error(axle, s["f_front"] + s["f_rear"]), ne.rms_error(rear, s["t_rear"]),
+                ne.rms_error(ne.pivot_force(m_rot, s["rot_com_acc"]), s["f_pivot"]),
+                ne.rms_error(t_piv, s["t_pivot"]))
+        print(f"\nNewton-Euler car {c + 1}: axles {errs[0]:.2e}, rear torque {errs[1]:.2e}, pivot force "
+              f"{errs[2]:.2e}, pivot torque {errs[3]:.2e} RMS")
+        assert max(errs) < 0.01
 
 
 # -- the command line and the model file -----------------------------------------------------
