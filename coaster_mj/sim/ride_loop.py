@@ -556,6 +556,7 @@ class RideLoop:
                  float(opt.head_wind), cb.k_pivot, cb.train_mass)
         rs = np.zeros(N_RS)
         rs[R_S_PREV] = np.nan
+        rs[R_LAPS] = cb.laps          # a train's car starting behind the lap's end: -1
         rs[R_PL_R], rs[R_PL_A] = cb.pivot_load
         return iv, ic, fv, rs, self._ride_arrays(cb, fp, iv, ic, fv, rs)
 

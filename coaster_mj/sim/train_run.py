@@ -102,6 +102,10 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
                      reanchor_every=options.reanchor_every or cp.reanchor_every, built=built, car_vehicles=cars,
                      pitch=train.pitch)
     starts = _check_start(track, sim, cars)
+    # a car standing behind the lap's end of a closed track (in station_entry) starts one lap
+    # back: its s runs from just below 0 to its stop, as the lead car's (not from L - 3 m to 2 L)
+    laps = [-1 if c > 0 and track.closed and starts[c] > starts[0] else 0 for c in range(len(cars))]
+    starts = [s + k * track.length for s, k in zip(starts, laps, strict=True)]
     cbs, writers = [], []
     for c, (v, ix) in enumerate(zip(cars, sim.cars, strict=True)):
         mass = float(sim.model.body_subtreemass[ix.body["beam"]])
@@ -120,6 +124,7 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
                     "dt_out": options.dt_out, "car": c + 1, "n_cars": train.n_cars}
             writer = TimeseriesWriter(d / "timeseries.parquet", units, meta)
         cb = RideForces(sim, params, options, ctl, writer, starts[c], car=c)
+        cb.laps = laps[c]
         if out_dir is not None:
             cut = len(ix.prefix)
             poses = {k[cut:] if k != "t" else k: u for k, u in body_pose_units(sim.model, cb.pose_ids).items()}
