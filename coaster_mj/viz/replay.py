@@ -26,6 +26,7 @@ one ``rr.RecordingStream`` saved to the file as it is logged; per-row data is se
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -320,31 +321,39 @@ def write_replay(run_dir: str | Path, rrd: str | Path | None = None, every: int 
     run_dir = Path(run_dir)
     dirs = config_dirs(run_dir)
     rrd = Path(rrd) if rrd is not None else run_dir / "ride.rrd"
-    rrd.parent.mkdir(parents=True, exist_ok=True)
-    tmp = rrd.with_name(f".{rrd.name}.partial-{os.getpid()}")
     # the track the rides name: a configuration's summary, else the run's
     track_path = track or next((t for t in map(ride_track, dirs) if t), None) or ride_track(run_dir)
     limits = limits if limits is not None else load_limits(DEFAULT_LIMITS)
-    rec = rr.RecordingStream("coaster-mj", recording_id=recording_id or f"ride-{run_dir.name}")
-    try:
-        rec.save(str(tmp))
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        _log_track(rec, track_path)
+    with _recording(rrd, recording_id or f"ride-{run_dir.name}", track_path) as rec:
         skip = ("beam",) if beam else ()
         infos = [_log_config(rec, cdir, max(int(every), 1), skip, limits) for cdir in dirs]
         if beam:
             log_beam_stress(rec, beam)
         eyes = {config_key(c): _start_eye(c) for c in dirs}
         rec.send_blueprint(replay_blueprint(infos, bool(beam), eyes), make_active=True, make_default=True)
+    if spawn:
+        open_viewer(rrd)
+    return rrd
+
+
+@contextlib.contextmanager
+def _recording(rrd: Path, recording_id: str, track_path):
+    """A recording saved to a temporary file beside ``rrd``, the world frame and the track
+    logged; the file replaces ``rrd`` only when the block completes (removed on any error)."""
+    rrd.parent.mkdir(parents=True, exist_ok=True)
+    tmp = rrd.with_name(f".{rrd.name}.partial-{os.getpid()}")
+    rec = rr.RecordingStream("coaster-mj", recording_id=recording_id)
+    try:
+        rec.save(str(tmp))
+        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        _log_track(rec, track_path)
+        yield rec
         rec.flush()
         rec.disconnect()
         os.replace(tmp, rrd)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    if spawn:
-        open_viewer(rrd)
-    return rrd
 
 
 # ------------------------------------------------------------------ a train (issue 17)
@@ -398,17 +407,11 @@ def write_train_replay(ride_dir: str | Path, rrd: str | Path | None = None, ever
     ride_dir = Path(ride_dir)
     cars = train_cars(ride_dir)
     rrd = Path(rrd) if rrd is not None else ride_dir / "ride.rrd"
-    rrd.parent.mkdir(parents=True, exist_ok=True)
-    tmp = rrd.with_name(f".{rrd.name}.partial-{os.getpid()}")
     dirs = {car: config_dirs(d) for car, d in cars.items()}
     track_path = track or next((t for ds in dirs.values() for t in map(ride_track, ds) if t), None) \
         or ride_track(next(iter(cars.values())))
     limits = limits if limits is not None else load_limits(DEFAULT_LIMITS)
-    rec = rr.RecordingStream("coaster-mj", recording_id=recording_id or f"ride-{ride_dir.name}")
-    try:
-        rec.save(str(tmp))
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        _log_track(rec, track_path)
+    with _recording(rrd, recording_id or f"ride-{ride_dir.name}", track_path) as rec:
         skip = ("beam",) if beams else ()
         infos: dict[str, list[dict]] = {}
         for car, ds in dirs.items():
@@ -424,12 +427,6 @@ def write_train_replay(ride_dir: str | Path, rrd: str | Path | None = None, ever
         lead = next(iter(dirs.values()))
         eyes = {config_key(c): _start_eye(c) for c in lead}
         rec.send_blueprint(train_blueprint(infos, bool(beams), eyes), make_active=True, make_default=True)
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, rrd)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     if spawn:
         open_viewer(rrd)
     return rrd
