@@ -247,3 +247,50 @@ def test_compiled_scalar_kernels_equal_their_python_peers():
         got = pivot_moment_scalar(2e3, 2.5e4, speed / 5.0, bearing_vector(fp.pivot_bearing), lub,
                                   float(fp.bearings_at_pivot))
         assert got == pytest.approx(float(ref[0]), rel=1e-12)
+
+
+def test_timers_off_zeroes_mujoco_timers_and_restores():
+    """mjc.timers_off (the ride loop's): MuJoCo's step timer reads 0 inside, the same qpos bit
+    for bit as with the clock, and the process's mjcb_time is as before after it."""
+    import mujoco
+
+    from coaster_mj.sim import mjc
+
+    xml = '<mujoco><worldbody><body><freejoint/><geom size="0.1"/></body></worldbody></mujoco>'
+    m = mujoco.MjModel.from_xml_string(xml)
+    step = int(mujoco.mjtTimer.mjTIMER_STEP)
+    runs = {}
+    for off in (False, True):
+        d = mujoco.MjData(m)
+        d.qvel[:] = [0.3, -0.2, 1.0, 2.0, 0.5, -1.0]
+        if off:
+            with mjc.timers_off():
+                for _ in range(50):
+                    mujoco.mj_step(m, d)
+        else:
+            for _ in range(50):
+                mujoco.mj_step(m, d)
+        runs[off] = (d.qpos.copy(), d.timer[step].duration, d.timer[step].number)
+    assert np.array_equal(runs[True][0], runs[False][0])
+    assert runs[True][1] == 0.0 and runs[True][2] == 50       # counted, but no clock read
+    assert runs[False][1] > 0.0
+    assert mujoco.get_mjcb_time() is None
+
+
+def test_gc_paused_restores_the_collector():
+    import gc
+
+    from coaster_mj.sim.ride_loop import gc_paused
+
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError), gc_paused():
+        assert not gc.isenabled()
+        raise RuntimeError("inside")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with gc_paused():
+            pass
+        assert not gc.isenabled()       # a caller's disabled collector stays disabled
+    finally:
+        gc.enable()

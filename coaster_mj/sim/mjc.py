@@ -97,6 +97,48 @@ MAXVAL = 1e10          # MuJoCo's mjMAXVAL: mj_checkPos/Vel/Acc call |x| > 1e10 
 _VP = ir.IntType(8).as_pointer()
 
 
+# -- MuJoCo's profiler timers ------------------------------------------------------------------
+# With mjcb_time unset, MuJoCo 4 reads the clock (clock_gettime) at every timer start and stop
+# inside mj_forward's stages: 4.4 % of a ride step's samples (perf, 2026-12-18), 5-8 % of a bare
+# RK4 mj_step of the ride model (53.8 -> 49.5 us, one process, interleaved). The ride reads none
+# of d.timer, so while it steps, mjcb_time is a compiled function that returns 0 (MuJoCo's own
+# hook for the time source, mjcb_time): the timers read 0 and nothing else changes (the same
+# qpos bit for bit, tests/test_ride_fast.py).
+_ZERO_TIME = None       # (execution engine, ctypes function): kept alive while the process runs
+
+
+def _zero_time():
+    """A C function ``double f(void)`` returning 0 (mjfTime), compiled on first use with
+    llvmlite (numba's LLVM; 4 ms, against 0.2 s for a numba cfunc loaded from the cache)."""
+    global _ZERO_TIME
+    if _ZERO_TIME is None:
+        import llvmlite.binding as llvm
+
+        llvm.initialize_native_target()
+        llvm.initialize_native_asmprinter()
+        mod = llvm.parse_assembly("define double @coaster_mj_zero_time() { ret double 0.0 }")
+        engine = llvm.create_mcjit_compiler(mod, llvm.Target.from_default_triple().create_target_machine())
+        engine.finalize_object()
+        fn = ctypes.CFUNCTYPE(ctypes.c_double)(engine.get_function_address("coaster_mj_zero_time"))
+        _ZERO_TIME = (engine, fn)
+    return _ZERO_TIME[1]
+
+
+class timers_off:
+    """``with timers_off():`` MuJoCo's profiler timers off (mjcb_time -> 0), the previous
+    callback restored after. mjcb_time is global to the process: a MuJoCo model stepped by
+    another thread meanwhile reads 0 timers too (its dynamics are unchanged)."""
+
+    def __enter__(self):
+        self._old = mujoco.get_mjcb_time()
+        mujoco.set_mjcb_time(_zero_time())
+        return self
+
+    def __exit__(self, *exc):
+        mujoco.set_mjcb_time(self._old)
+        return False
+
+
 @intrinsic
 def call_md(typingctx, fn, m, d):
     """fn(m, d) for a C function void (void*, void*) at address fn."""

@@ -22,6 +22,8 @@ RK4 (ride step 126 us against 52 us for ``mj_step``, issue 19).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 from typing import NamedTuple
 
 import mujoco
@@ -509,6 +511,21 @@ def stage_row(k, dv, r, w, t, s, v, th, om, force, torque):
         ic[K_BODY_ROW] += 1
 
 
+@contextlib.contextmanager
+def gc_paused():
+    """Python's cycle collector off inside, as it was after. Why: the ride loop makes little
+    cyclic garbage, but the collector still ran 94 times in config 1's full cycle (0.07-0.08 s),
+    one of them a full collection walking the process's 159 000 objects (numba, MuJoCo, SciPy;
+    54-67 ms); paused, none runs (measured with gc.callbacks, 2026-12-18)."""
+    on = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if on:
+            gc.enable()
+
+
 class RideLoop:
     """Runs a ride (:class:`coaster_mj.sim.forces.RideForces` ``cb`` on Simulation ``sim``; a
     train: one RideForces per car, the lead car's first) in :func:`ride_steps`: compiled for
@@ -620,30 +637,33 @@ class RideLoop:
         left = max(int(round((t_stop - sim.t) / sim.dt)), 0)
         split = bool(sim.callbacks)
         code = DONE_STEPS
-        try:
-            while left > 0:
-                s0 = ic[K_STEPS]
-                code = self._call(1 if split else min(left, self.CHUNK), False, split)
-                if code == SPLIT:
+        # While it steps: MuJoCo's profiler timers off (mjc.timers_off: 5-8 % of mj_step in
+        # clock_gettime) and Python's cycle collector paused (gc_paused).
+        with mjc.timers_off(), gc_paused():
+            try:
+                while left > 0:
+                    s0 = ic[K_STEPS]
+                    code = self._call(1 if split else min(left, self.CHUNK), False, split)
+                    if code == SPLIT:
+                        self._sync()
+                        for fn in sim.callbacks:
+                            fn(sim._ctx)
+                        code = self._call(1, True, False)
+                    left -= ic[K_STEPS] - s0
                     self._sync()
-                    for fn in sim.callbacks:
-                        fn(sim._ctx)
-                    code = self._call(1, True, False)
-                left -= ic[K_STEPS] - s0
+                    if code > 0:
+                        if STALL_BASE <= code < mjc.FAULT_BASE:
+                            car, stall = divmod(int(code) - STALL_BASE, 4)
+                            c = self.cbs[car]
+                            msg = c.ctl.stall_message(stall, sim.t, self.s_unwrapped(car))
+                            raise CoasterError(msg if len(self.cbs) == 1 else f"car {car + 1} of the train: {msg}")
+                        raise guard_error(int(code), sim)
+                    if cb.opt.progress is not None:
+                        cb.opt.progress(sim.t, self.s_unwrapped() % cb.L if cb.closed else self.s_unwrapped())
+                    if code == RIDE_DONE:
+                        break
+            finally:
                 self._sync()
-                if code > 0:
-                    if STALL_BASE <= code < mjc.FAULT_BASE:
-                        car, stall = divmod(int(code) - STALL_BASE, 4)
-                        c = self.cbs[car]
-                        msg = c.ctl.stall_message(stall, sim.t, self.s_unwrapped(car))
-                        raise CoasterError(msg if len(self.cbs) == 1 else f"car {car + 1} of the train: {msg}")
-                    raise guard_error(int(code), sim)
-                if cb.opt.progress is not None:
-                    cb.opt.progress(sim.t, self.s_unwrapped() % cb.L if cb.closed else self.s_unwrapped())
-                if code == RIDE_DONE:
-                    break
-        finally:
-            self._sync()
 
     def s_unwrapped(self, car: int = 0) -> float:
         rs = self.ride[car].rs
