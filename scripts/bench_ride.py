@@ -6,19 +6,21 @@
 
 0. the ride step against a bare MuJoCo RK4 step on the same model, interleaved in one run
    (best of --repeat): ``mj_step`` of the ride's compiled model (RK4, the car at rest on its
-   16 rail rows) in a Python loop, and the ride step (compiled loop of coaster_mj/sim/ride_loop.py:
+   16 rail rows; MuJoCo's profiler timers off, as the ride steps it, mjc.timers_off, and also
+   printed with them on) in a Python loop, and the ride step (compiled loop of coaster_mj/sim/ride_loop.py:
    re-anchoring, four RK4 stages, friction, drag, control, work, rows and their loads at
    100 Hz) over the first --piece seconds of the cycle (target ratio <= 1.3, moonshot 1.1);
 1. one configuration's full cycle (config 1) at >= 15x real time on one core: (a) warm, in this
-   process (``run_ride`` with its results files, the kernels loaded): ``real_time_factor`` (ride
-   time / wall of the stepping) and ``real_time_factor_cpu`` (/ process CPU time, less affected by
+   process, best of --cycle-repeat (``run_ride`` with its results files, the kernels loaded):
+   ``real_time_factor`` (ride time / wall of the stepping) and ``real_time_factor_cpu`` (/ process CPU time, less affected by
    the other processes on a shared machine); (b) through ``coaster-mj simulate --config 1`` in a
    fresh process: wall and CPU of the whole command, ``cold_start_s`` = its wall outside the
    ride's stepping (start-up, imports, numba cache load, model build, results written and read back);
 2. ``coaster-mj simulate --config all --workers 2`` (the four configurations on 2 processes):
-   ``config_all_wall_s``, against the issue's figure of before issue 19, 17.7 s wall per
-   configuration: 4 x 17.7 / 2 = 35.4 s on 2 cores (derived from the issue text, not re-measured;
-   target <= 0.6 x, 21.2 s);
+   ``config_all_wall_s`` against the wall time of the same command measured on this machine
+   before issue 19's loop (1899d77, warm kernels: 42.66 s; ``config_all_ratio_to_measured_before``,
+   target <= 0.6 x, 25.6 s) and against the stricter 4 x 17.7 / 2 = 35.4 s derived from the
+   issue's per-configuration figure (``config_all_ratio_to_baseline``);
 3. per configuration: stop offset (<= 1 m), final gondola angle (<= 2 deg), lift speed
    deviation (<= 2 %), brake exit speed (<= 1 m/s), gravity-run energy mismatch (<= 1 %),
    mean rolling-friction coefficients vs the thesis (0.0066 running, 0.0039 guide).
@@ -40,6 +42,7 @@ import sys
 import time
 from pathlib import Path
 
+from coaster_mj.sim import mjc
 from coaster_mj.sim.engine import Simulation
 from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride
 from coaster_mj.track import load_track
@@ -48,6 +51,10 @@ from coaster_mj.vehicle import load_vehicle
 ROOT = Path(__file__).resolve().parents[1]
 # issue 19: "ride 140.1 s cycle in 17.7 s wall" per configuration before it; four on two cores
 BASELINE_ALL_WALL_S = 4 * 17.7 / 2
+# ... and measured: `coaster-mj simulate --config all --workers 2` at 1899d77 (main before the
+# compiled ride loop was merged), kernels warm, this machine, 2026-12-18 12:27: 42.66 s wall
+# (49.65 s with that version's default of one process per configuration)
+MEASURED_ALL_WALL_S = 42.66
 
 
 def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, out: Path) -> dict:
@@ -61,31 +68,44 @@ def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, ou
     run_ride(veh, track, 1, params, None, RideOptions(), t_end=0.02)        # compiled kernels loaded
     sim = Simulation(veh, track, 1, s0=default_start(veh, track), loads_every=0)
     n = int(round(piece / sim.dt))
-    bare, ride, bare_cpu, ride_cpu = [], [], [], []
+    bare, ride, bare_cpu, ride_cpu, bare_clock = [], [], [], [], []
     out.mkdir(parents=True, exist_ok=True)
-    for _ in range(repeat):
+
+    def bare_loop():
         m, d = sim.model, mujoco.MjData(sim.model)
         d.qpos[:], d.mocap_pos[:] = sim.data.qpos, sim.data.mocap_pos
         t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n):
             mujoco.mj_step(m, d)
-        bare.append((time.perf_counter() - t0) / n)
-        bare_cpu.append((time.process_time() - c0) / n)
+        wall, cpu = (time.perf_counter() - t0) / n, (time.process_time() - c0) / n
         assert np.all(np.isfinite(d.qpos)) and np.abs(d.efc_pos[:16]).max() < 1e-3, "bare loop went astray"
+        return wall, cpu
+
+    for _ in range(repeat):
+        # the bare step as the ride steps it: MuJoCo's profiler timers off (mjc.timers_off), so
+        # the ratio compares like with like; and as MuJoCo comes (its timers reading the clock)
+        with mjc.timers_off():
+            w, c = bare_loop()
+        bare.append(w)
+        bare_cpu.append(c)
+        bare_clock.append(bare_loop()[0])
         tm = {}
         s = run_ride(veh, track, 1, params, out, RideOptions(), t_end=piece, timing=tm)   # the stepping only
         ride.append(tm["wall_s"] / s["steps"])
         ride_cpu.append(tm["cpu_s"] / s["steps"])
     b, r, bc, rc = min(bare), min(ride), min(bare_cpu), min(ride_cpu)
     print(f"step cost, config 1, first {piece:g} s of the cycle, best of {repeat} (load {load()}):")
-    print(f"  bare mj_step (RK4)  {b * 1e6:7.1f} us/step")
+    print(f"  bare mj_step (RK4)  {b * 1e6:7.1f} us/step   (MuJoCo's timers off, as in the ride; with its "
+          f"timers reading the clock: {min(bare_clock) * 1e6:.1f} us/step)")
     print(f"  ride step           {r * 1e6:7.1f} us/step   ratio {r / b:.3f} (target <= 1.3, moonshot 1.1); "
           f"real time x{sim.dt / r:.1f}")
     print(f"  process CPU time: bare {bc * 1e6:.1f}, ride {rc * 1e6:.1f} us/step, ratio {rc / bc:.3f} "
           "(less affected by other processes)")
     return {"ratio_ride_to_bare_step": r / b, "us_per_ride_step": r * 1e6, "us_bare_step": b * 1e6,
             "real_time_factor_step": sim.dt / r, "ratio_ride_to_bare_step_cpu": rc / bc,
-            "us_per_ride_step_cpu": rc * 1e6, "us_bare_step_cpu": bc * 1e6}
+            "us_per_ride_step_cpu": rc * 1e6, "us_bare_step_cpu": bc * 1e6,
+            "us_bare_step_timers_on": min(bare_clock) * 1e6,
+            "ratio_ride_to_bare_step_timers_on": r / min(bare_clock)}
 
 
 def load() -> str:
@@ -114,21 +134,27 @@ def report(summary: dict) -> bool:
     return ok_all
 
 
-def full_cycle(track_path: str, vehicle_path: str, out: Path) -> dict:
-    """Config 1's full cycle in this process, the kernels already loaded (section 1a)."""
+def full_cycle(track_path: str, vehicle_path: str, out: Path, repeat: int = 2) -> dict:
+    """Config 1's full cycle in this process, the kernels already loaded (section 1a); the best
+    of ``repeat`` runs (the machine's noise only ever adds time), every run printed."""
     veh, track = load_vehicle(vehicle_path), load_track(track_path)
     params = load_ride_params([Path(vehicle_path).parent])
     run_ride(veh, track, 1, params, None, RideOptions(), t_end=0.02)        # compiled kernels loaded
     out.mkdir(parents=True, exist_ok=True)
-    tm = {}
-    s = run_ride(veh, track, 1, params, out, RideOptions(), timing=tm)
-    rtf, rtf_cpu = s["duration_s"] / tm["wall_s"], s["duration_s"] / tm["cpu_s"]
-    print(f"one configuration's full cycle, warm, in-process (load {load()}):")
-    print(f"  config 1: {s['duration_s']:.1f} s simulated in {tm['wall_s']:.2f} s wall, {tm['cpu_s']:.2f} s CPU: "
-          f"real time x{rtf:.1f} wall, x{rtf_cpu:.1f} CPU (target >= 15 on one core); "
-          f"{1e6 * tm['cpu_s'] / s['steps']:.1f} us CPU per step")
+    print(f"one configuration's full cycle, warm, in-process, best of {repeat} (load {load()}):")
+    runs = []
+    for _ in range(repeat):
+        tm = {}
+        s = run_ride(veh, track, 1, params, out, RideOptions(), timing=tm)
+        runs.append((tm["wall_s"], tm["cpu_s"]))
+        print(f"  config 1: {s['duration_s']:.1f} s simulated in {tm['wall_s']:.2f} s wall, {tm['cpu_s']:.2f} s "
+              f"CPU: real time x{s['duration_s'] / tm['wall_s']:.1f} wall, x{s['duration_s'] / tm['cpu_s']:.1f} CPU; "
+              f"{1e6 * tm['cpu_s'] / s['steps']:.1f} us CPU per step")
+    wall, cpu = min(runs)
+    rtf, rtf_cpu = s["duration_s"] / wall, s["duration_s"] / cpu
+    print(f"  best: real time x{rtf:.1f} wall, x{rtf_cpu:.1f} CPU (target >= 15 on one core)")
     return {"real_time_factor": rtf, "real_time_factor_cpu": rtf_cpu, "cycle_s": s["duration_s"],
-            "cycle_wall_s": tm["wall_s"], "cycle_cpu_s": tm["cpu_s"]}
+            "cycle_wall_s": wall, "cycle_cpu_s": cpu, "cycle_walls_s": [w for w, _ in runs]}
 
 
 def cli(track_path: str, vehicle_path: str, config: str, out: Path, workers: int | None = None) -> tuple:
@@ -173,13 +199,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip-all", action="store_true", help="skip section 2 (--config all)")
     ap.add_argument("--piece", type=float, default=3.0, help="seconds of the cycle timed in section 0")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cycle-repeat", type=int, default=2, help="full cycles of section 1a (best of)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     res = step_costs(a.track, a.vehicle, a.piece, a.repeat, out / "piece")
     res["real_time_factor"] = res["real_time_factor_step"]       # of the piece, unless the full cycle runs
     ok = True
     if not a.skip_single:
-        res.update(full_cycle(a.track, a.vehicle, out / "cycle"))
+        res.update(full_cycle(a.track, a.vehicle, out / "cycle", a.cycle_repeat))
         if not a.skip_cli:
             res.update(cli_single(a.track, a.vehicle, out / "single"))
             # CPU outside the stepping, the stepping's CPU taken from the warm run above (an estimate)
@@ -189,11 +216,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--config all, {a.workers} processes on {os.cpu_count()} cores (load {load()})")
         s, wall, cpu = cli(a.track, a.vehicle, "all", out / "all", a.workers)
         res.update(config_all_wall_s=wall, config_all_cpu_s=cpu, config_all_ratio_to_baseline=wall / BASELINE_ALL_WALL_S,
+                   config_all_ratio_to_measured_before=wall / MEASURED_ALL_WALL_S,
                    # the wall two otherwise idle cores would need for that CPU (a bound, not a measurement)
                    config_all_cpu_per_core_s=cpu / a.workers)
         print(f"  all four: {wall:.1f} s wall, {cpu:.1f} s CPU; {wall / BASELINE_ALL_WALL_S:.2f} x the issue's "
               f"{BASELINE_ALL_WALL_S:.1f} s (4 x 17.7 s / 2 cores, derived from the issue text, not re-measured; "
               "target <= 0.6)")
+        print(f"  {wall / MEASURED_ALL_WALL_S:.2f} x the {MEASURED_ALL_WALL_S:.2f} s measured before issue 19's loop "
+              "(1899d77, --workers 2, warm kernels, this machine; target <= 0.6)")
         print(f"  CPU / {a.workers} = {cpu / a.workers:.1f} s: the wall on {a.workers} idle cores if CPU-bound "
               f"({cpu / a.workers / BASELINE_ALL_WALL_S:.2f} x; an estimate where the machine is shared)")
         ok = report(s)
