@@ -217,6 +217,21 @@ def test_killed_worker_still_completes_every_case_identically(serial, client, tm
     _assert_same_cases(serial, tmp_path)
 
 
+def test_cases_are_in_flight_a_window_at_a_time(serial, client, tmp_path):
+    """The client submits 2 x threads cases (2 workers: 4), one more per result: the scheduler
+    never holds a task per case of the sweep (its and the client's memory flat in N)."""
+    seen = []
+
+    def count(row):
+        seen.append(client.run_on_scheduler(lambda dask_scheduler: sum(
+            1 for k in dask_scheduler.tasks if str(k).startswith("coaster-case-"))))
+
+    r = run_sweep(TINY, tmp_path, client=client, progress=False, on_result=count, envelopes=False)
+    assert r.n_ok == 8 and len(seen) == 8
+    assert max(seen) <= 4 < 8, seen
+    _assert_same_cases(serial, tmp_path)
+
+
 def test_interrupted_sweep_resumes_only_the_missing_cases(serial, client, tmp_path):
     first = run_sweep(TINY, tmp_path, client=client, progress=False, limit=3)
     assert (first.n_cases, first.n_run) == (3, 3)

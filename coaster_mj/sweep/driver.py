@@ -169,21 +169,40 @@ def write_result(out: Path, res: dict, task: dict) -> str:
     return row["status"]
 
 
+def window_size(client) -> int:
+    """Cases in flight at a time: twice the workers' threads (at least 4), so every worker has
+    its next case queued while one result travels back, and neither the client nor the scheduler
+    holds a task or a future per case of the sweep (their memory stays flat in the number of
+    cases). Read again at every result: a cluster that grows (dask-jobqueue scaling up) gets
+    more cases in flight."""
+    return max(2 * _slots(client), 4)
+
+
 def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_result=None) -> dict:
-    """Submit every task, write each result as it completes; counts of the statuses."""
+    """Submit the tasks a window at a time (:func:`window_size`) and write each result as it
+    completes; counts of the statuses."""
     from distributed import as_completed
 
+    pending = iter(tasks)
     by_key = {}
-    futures = []
-    for t in tasks:
+    flow = as_completed()
+
+    def submit_next() -> bool:
+        t = next(pending, None)
+        if t is None:
+            return False
         # a fresh task key per submission: a result the scheduler still remembers from an
         # earlier run of this client must not stand in for running the case
         fut = client.submit(cs.run_case, t, key=f"coaster-case-{t['case']}-{t['key'][:16]}-{uuid.uuid4().hex[:8]}")
         by_key[fut.key] = t
-        futures.append(fut)
+        flow.add(fut)
+        return True
+
+    while len(by_key) < window_size(client) and submit_next():
+        pass
     counts = {"ok": 0, "failed": 0, "error": 0}
-    for fut in as_completed(futures):
-        t = by_key[fut.key]
+    for fut in flow:
+        t = by_key.pop(fut.key)
         try:
             res = fut.result()
         except Exception as exc:        # KilledWorker and the like: the infrastructure, not physics
@@ -192,6 +211,8 @@ def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_resul
         fut.release()
         status = write_result(out, res, t)
         counts[status] += 1
+        while len(by_key) < window_size(client) and submit_next():
+            pass
         progress.update(status, _running(client) if progress.enabled else None)
         if on_result is not None:
             on_result(res["row"])
