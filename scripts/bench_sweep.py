@@ -8,13 +8,15 @@
    last result written - sum of the task walls) / N as a fraction of the mean ride wall time
    (scheduling, transfer of the result, the client's parquet writes); target <= 2 %. The
    per-sweep fixed costs (keys and hashes before, cases.parquet after) are printed apart.
-   With the short test rides (T = 3 s) the fraction is that of a 3 s ride; a full ride of the
-   shipped spinner track takes ~50x longer, so its fraction is ~50x smaller.
-3. Client memory against the number of cases: peak of the client's Python allocations
-   (tracemalloc) during sweeps of n_small and n_large very short cases, on the warm 2-worker
-   cluster of item 1; flat = ratio ~ 1.
+   With T = 30 s rides the fraction is that of a 30 s ride; a full ride of the shipped
+   spinner track (~145 s) takes ~5x longer, so its fraction is ~5x smaller.
+3. Client memory against the number of cases: peak of the client's live Python allocations
+   (tracemalloc, the cycle collector run after every case) during sweeps of n_small and n_large
+   very short cases, the client connected to a scheduler and 2 workers in processes of their
+   own (``dask scheduler`` / ``dask worker``, as on a cluster); flat = ratio ~ 1, growth per
+   case ~ 0 (the driver keeps a window of cases in flight, driver.window_size).
 
-    python3 -m scripts.bench_sweep [--cases 8] [--t-end 3] [--mem-cases 4 24]
+    python3 -m scripts.bench_sweep [--cases 16] [--t-end 30] [--mem-cases 16 128]
 
 Timings depend on the machine's load: run it on a quiet machine for the acceptance figures.
 """
@@ -22,10 +24,14 @@ Timings depend on the machine's load: run it on a quiet machine for the acceptan
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import os
+import subprocess
 import sys
 import tempfile
+import time
 import tracemalloc
 from pathlib import Path
 
@@ -75,9 +81,8 @@ def cluster(n):
     return c, client
 
 
-def timed_sweep(client, path, out):
-
-    r = run_sweep(path, out, client=client, progress=False, envelopes=False)
+def timed_sweep(client, path, out, on_result=None):
+    r = run_sweep(path, out, client=client, progress=False, envelopes=False, on_result=on_result)
     rows = pq.read_table(Path(out) / "cases.parquet").to_pylist()
     bad = [f"case {row['case']}: {row['status']}: {row['reason']}" for row in rows if row["status"] != "ok"]
     if bad:          # a benchmark of cases that did not run measures nothing
@@ -86,25 +91,67 @@ def timed_sweep(client, path, out):
     return r.timings["run_s"], rows, r.timings
 
 
+@contextlib.contextmanager
+def external_cluster(tmp: Path, n: int):
+    """A scheduler and ``n`` one-thread workers in processes of their own (``dask scheduler``,
+    ``dask worker``: how a cluster runs, e.g. started by dask-jobqueue), and a client of it in
+    this process: so the client's memory is the client's alone (a LocalCluster's scheduler runs
+    inside the client's process and keeps a bounded log of recent transitions there)."""
+    from distributed import Client
+
+    sf = tmp / "scheduler.json"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--scheduler-file", str(sf),
+                               "--port", "0",
+                               "--dashboard-address", ":0"], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(300):
+            if sf.is_file() and sf.stat().st_size:
+                break
+            time.sleep(0.1)
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sf),
+                                       "--nworkers", str(n), "--nthreads", "1", "--no-dashboard"], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        client = Client(scheduler_file=str(sf), timeout="60s")
+        client.wait_for_workers(n, timeout=120)
+        client.run(_warm, str(TRACK), str(VEHICLE))
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        for pr in reversed(procs):
+            pr.terminate()
+        for pr in procs:
+            pr.wait(30)
+
+
 def memory_peaks(client, tmp: Path, sizes, t_end: float) -> dict[int, float]:
-    """Peak of the client's Python allocations [MiB] (tracemalloc) during a sweep of each size."""
+    """Peak of the client's live Python allocations [MiB] (tracemalloc, above its level before
+    the sweep) during a sweep of each size. The cycle collector runs after every case, so the
+    peak is of live memory and not of garbage waiting for a collection (that made the figure
+    swing 1.1-4.4x between runs); one warm-up sweep first (the modules a sweep imports)."""
+    timed_sweep(client, sweep_file(tmp, 2, t_end, 3), tmp / "mem_warm")
     peaks = {}
     for n in sizes:
         p = sweep_file(tmp, n, t_end, 2)
+        gc.collect()
         tracemalloc.start()
+        base = tracemalloc.get_traced_memory()[0]
         tracemalloc.reset_peak()
-        timed_sweep(client, p, tmp / f"mem{n}")
-        peaks[n] = tracemalloc.get_traced_memory()[1] / 2**20
+        timed_sweep(client, p, tmp / f"mem{n}", on_result=lambda row: gc.collect())
+        peaks[n] = (tracemalloc.get_traced_memory()[1] - base) / 2**20
         tracemalloc.stop()
-        print(f"client peak (tracemalloc) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
+        print(f"client peak (tracemalloc, live) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
     return peaks
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--cases", type=int, default=8)
-    ap.add_argument("--t-end", type=float, default=3.0)
-    ap.add_argument("--mem-cases", type=int, nargs=2, default=(4, 24))
+    ap.add_argument("--cases", type=int, default=16)
+    ap.add_argument("--t-end", type=float, default=30.0)
+    ap.add_argument("--mem-cases", type=int, nargs=2, default=(16, 128))
     ap.add_argument("--mem-t-end", type=float, default=0.3)
     a = ap.parse_args(argv)
     res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
@@ -112,13 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = sweep_file(tmp, a.cases, a.t_end, 1)
-        walls, peaks = {}, {}
+        walls = {}
         for n in (1, 2):
             c, client = cluster(n)
             try:
                 walls[n], rows, tm = timed_sweep(client, path, tmp / f"out{n}")
-                if n == 2:      # client memory on the same warm cluster: sweeps of two sizes
-                    peaks = memory_peaks(client, tmp, a.mem_cases, a.mem_t_end)
             finally:
                 client.close()
                 c.close()
@@ -132,9 +177,13 @@ def main(argv: list[str] | None = None) -> int:
                 res["per_sweep_fixed_s"] = {"plan_s": tm["plan_s"], "consolidate_s": tm["finish_s"]}
         res["wall_1_worker_s"], res["wall_2_workers_s"] = walls[1], walls[2]
         res["speedup_2_vs_1"] = walls[1] / walls[2]
+        # client memory: a client of a scheduler and 2 workers in processes of their own
+        with external_cluster(tmp, 2) as client:
+            peaks = memory_peaks(client, tmp, a.mem_cases, a.mem_t_end)
         lo, hi = a.mem_cases
         res["client_peak_MiB"] = {str(k): v for k, v in peaks.items()}
         res["client_peak_ratio"] = peaks[hi] / peaks[lo]
+        res["client_peak_growth_KiB_per_case"] = (peaks[hi] - peaks[lo]) * 1024 / (hi - lo)
     res["targets"] = {"speedup_2_vs_1": ">= 1.8", "overhead_fraction_of_ride": "<= 0.02",
                       "client_peak_ratio": "~1 (flat)"}
     print(json.dumps(res))

@@ -225,6 +225,7 @@ def test_bench_sweep(capsys):
     assert res["cases"] == 2 and res["wall_1_worker_s"] > 0 and res["wall_2_workers_s"] > 0
     assert res["speedup_2_vs_1"] == pytest.approx(res["wall_1_worker_s"] / res["wall_2_workers_s"])
     assert 0 < res["mean_ride_wall_s"] and set(res["client_peak_MiB"]) == {"1", "2"}
+    assert "client_peak_growth_KiB_per_case" in res
     assert res["targets"]["speedup_2_vs_1"] == ">= 1.8"
 
 
