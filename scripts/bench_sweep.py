@@ -16,7 +16,7 @@
    own (``dask scheduler`` / ``dask worker``, as on a cluster); flat = ratio ~ 1, growth per
    case ~ 0 (the driver keeps a window of cases in flight, driver.window_size).
 
-    python3 -m scripts.bench_sweep [--cases 16] [--t-end 30] [--mem-cases 16 128]
+    python3 -m scripts.bench_sweep [--cases 16] [--t-end 30] [--mem-cases 16 256]
 
 Timings depend on the machine's load: run it on a quiet machine for the acceptance figures.
 """
@@ -81,8 +81,8 @@ def cluster(n):
     return c, client
 
 
-def timed_sweep(client, path, out, on_result=None):
-    r = run_sweep(path, out, client=client, progress=False, envelopes=False, on_result=on_result)
+def timed_sweep(client, path, out):
+    r = run_sweep(path, out, client=client, progress=False, envelopes=False)
     rows = pq.read_table(Path(out) / "cases.parquet").to_pylist()
     bad = [f"case {row['case']}: {row['status']}: {row['reason']}" for row in rows if row["status"] != "ok"]
     if bad:          # a benchmark of cases that did not run measures nothing
@@ -140,9 +140,12 @@ def memory_peaks(client, tmp: Path, sizes, t_end: float) -> dict[int, float]:
         tracemalloc.start()
         base = tracemalloc.get_traced_memory()[0]
         tracemalloc.reset_peak()
-        timed_sweep(client, p, tmp / f"mem{n}", on_result=lambda row: gc.collect())
+        r = run_sweep(p, tmp / f"mem{n}", client=client, progress=False, envelopes=False,
+                      on_result=lambda row: gc.collect())
         peaks[n] = (tracemalloc.get_traced_memory()[1] - base) / 2**20
         tracemalloc.stop()
+        if r.n_ok != n:         # checked after the measurement: reading the table back is O(n)
+            raise SystemExit(f"bench_sweep: {n - r.n_ok} of {n} memory cases did not complete")
         print(f"client peak (tracemalloc, live) for {n} cases: {peaks[n]:.2f} MiB", file=sys.stderr)
     return peaks
 
@@ -151,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=16)
     ap.add_argument("--t-end", type=float, default=30.0)
-    ap.add_argument("--mem-cases", type=int, nargs=2, default=(16, 128))
+    ap.add_argument("--mem-cases", type=int, nargs=2, default=(16, 256))
     ap.add_argument("--mem-t-end", type=float, default=0.3)
     a = ap.parse_args(argv)
     res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
