@@ -4,6 +4,9 @@
 1. Throughput: the same sweep (N cases of T s rides on the short pipeline fixture circuit) on a
    LocalCluster of 1 and of 2 worker processes, workers warmed up first (imports, numba cache,
    model files), so the figure is the steady state of a long sweep; target 2 workers >= 1.8x.
+   Beside it, the machine's own ceiling: the first --ceiling-cases cases in one forked process,
+   then split between two at once, no Dask (two rides at once each run slower than one alone
+   on this machine; the ratio bounds any 2-worker speedup), and Dask's share of it.
 2. Dask's overhead per case, from the 1-worker run: (wall from the first submission to the
    last result written - sum of the task walls) / N as a fraction of the mean ride wall time
    (scheduling, transfer of the result, the client's parquet writes); target <= 2 %. The
@@ -38,8 +41,9 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from coaster_mj.sim.ride import RideOptions, run_ride
-from coaster_mj.sweep.case import _base
-from coaster_mj.sweep.driver import run_sweep
+from coaster_mj.sweep.case import _base, run_case
+from coaster_mj.sweep.driver import plan, run_sweep
+from coaster_mj.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACK = ROOT / "tests" / "fixtures" / "pipeline_track"
@@ -89,6 +93,43 @@ def timed_sweep(client, path, out):
         raise SystemExit("bench_sweep: " + "; ".join(bad))
     assert r.n_run == len(rows), (r, len(rows))
     return r.timings["run_s"], rows, r.timings
+
+
+def _cases_in_child(tasks, conn):
+    t0 = time.perf_counter()
+    for t in tasks:
+        run_case(t)
+    conn.send(time.perf_counter() - t0)
+
+
+def machine_ceiling(path: Path, k: int) -> dict:
+    """What this machine gives two processes without Dask: the first ``k`` cases of the sweep
+    run one after the other in one forked process, then split between two forked processes at
+    once (kernels warm in the parent); the ratio of the walls bounds any 2-worker speedup here
+    (two rides at once run slower than one alone on this 2-vCPU machine)."""
+    import multiprocessing as mp
+
+    tasks = plan(load_sweep(path))[:k]
+    _warm(str(TRACK), str(VEHICLE))
+    ctx = mp.get_context("fork")
+
+    def run(groups):
+        pipes, procs = [], []
+        t0 = time.perf_counter()
+        for g in groups:
+            a, b = ctx.Pipe()
+            pr = ctx.Process(target=_cases_in_child, args=(g, b))
+            pr.start()
+            pipes.append(a)
+            procs.append(pr)
+        busy = [a.recv() for a in pipes]
+        for pr in procs:
+            pr.join()
+        return time.perf_counter() - t0, busy
+
+    one, _ = run([tasks])
+    two, busy = run([tasks[0::2], tasks[1::2]])
+    return {"cases": k, "one_process_s": one, "two_processes_s": two, "speedup": one / two, "busy_s": busy}
 
 
 @contextlib.contextmanager
@@ -156,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=30.0)
     ap.add_argument("--mem-cases", type=int, nargs=2, default=(16, 256))
     ap.add_argument("--mem-t-end", type=float, default=0.3)
+    ap.add_argument("--ceiling-cases", type=int, default=4, help="cases of the no-Dask reference (0: skip)")
     a = ap.parse_args(argv)
     res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
            "cpu_count": os.cpu_count()}
@@ -180,6 +222,13 @@ def main(argv: list[str] | None = None) -> int:
                 res["per_sweep_fixed_s"] = {"plan_s": tm["plan_s"], "consolidate_s": tm["finish_s"]}
         res["wall_1_worker_s"], res["wall_2_workers_s"] = walls[1], walls[2]
         res["speedup_2_vs_1"] = walls[1] / walls[2]
+        if a.ceiling_cases:
+            ceil = machine_ceiling(path, a.ceiling_cases)
+            res["machine_ceiling"] = ceil
+            res["dask_efficiency"] = res["speedup_2_vs_1"] / ceil["speedup"]
+            print(f"without Dask: {ceil['cases']} cases in {ceil['one_process_s']:.2f} s in one process, "
+                  f"{ceil['two_processes_s']:.2f} s in two: speedup {ceil['speedup']:.2f} (this machine's ceiling); "
+                  f"Dask's 2-worker speedup is {res['dask_efficiency']:.0%} of it", file=sys.stderr)
         # client memory: a client of a scheduler and 2 workers in processes of their own
         with external_cluster(tmp, 2) as client:
             peaks = memory_peaks(client, tmp, a.mem_cases, a.mem_t_end)
