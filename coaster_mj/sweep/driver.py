@@ -174,7 +174,7 @@ def window_size(client) -> int:
     its next case queued while one result travels back, and neither the client nor the scheduler
     holds a task or a future per case of the sweep (their memory stays flat in the number of
     cases). Read again at every result: a cluster that grows (dask-jobqueue scaling up) gets
-    more cases in flight."""
+    more cases in flight (run_tasks asks at most every 2 s)."""
     return max(2 * _slots(client), 4)
 
 
@@ -186,6 +186,13 @@ def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_resul
     pending = iter(tasks)
     by_key = {}
     flow = as_completed()
+    size = [window_size(client), time.perf_counter()]
+
+    def window() -> int:
+        # the workers' thread count, asked of the scheduler at most every 2 s (one round trip)
+        if time.perf_counter() - size[1] > 2.0:
+            size[:] = [window_size(client), time.perf_counter()]
+        return size[0]
 
     def submit_next() -> bool:
         t = next(pending, None)
@@ -198,7 +205,7 @@ def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_resul
         flow.add(fut)
         return True
 
-    while len(by_key) < window_size(client) and submit_next():
+    while len(by_key) < window() and submit_next():
         pass
     counts = {"ok": 0, "failed": 0, "error": 0}
     for fut in flow:
@@ -211,7 +218,7 @@ def run_tasks(tasks: list[dict], out: Path, client, progress: Progress, on_resul
         fut.release()
         status = write_result(out, res, t)
         counts[status] += 1
-        while len(by_key) < window_size(client) and submit_next():
+        while len(by_key) < window() and submit_next():
             pass
         progress.update(status, _running(client) if progress.enabled else None)
         if on_result is not None:
