@@ -3,7 +3,8 @@
 
 1. Throughput: the same sweep (N cases of T s rides on the short pipeline fixture circuit) on a
    LocalCluster of 1 and of 2 worker processes, workers warmed up first (imports, numba cache,
-   model files), so the figure is the steady state of a long sweep; target 2 workers >= 1.8x.
+   model files), so the figure is the steady state of a long sweep; the best of --repeat sweeps
+   each, run alternately (1, 2, 1, 2 workers); target 2 workers >= 1.8x.
    Beside it, the machine's own ceiling: the first --ceiling-cases cases in one forked process,
    then split between two at once, no Dask (two rides at once each run slower than one alone
    on this machine; the ratio bounds any 2-worker speedup), and Dask's share of it.
@@ -198,28 +199,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mem-cases", type=int, nargs=2, default=(16, 256))
     ap.add_argument("--mem-t-end", type=float, default=0.3)
     ap.add_argument("--ceiling-cases", type=int, default=4, help="cases of the no-Dask reference (0: skip)")
+    ap.add_argument("--repeat", type=int, default=2, help="sweeps per worker count, alternating (best of)")
     a = ap.parse_args(argv)
     res = {"cases": a.cases, "t_end_s": a.t_end, "load_average_1min": os.getloadavg()[0],
            "cpu_count": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = sweep_file(tmp, a.cases, a.t_end, 1)
-        walls = {}
-        for n in (1, 2):
-            c, client = cluster(n)
-            try:
-                walls[n], rows, tm = timed_sweep(client, path, tmp / f"out{n}")
-            finally:
-                client.close()
-                c.close()
-            print(f"{n} worker(s): {a.cases} cases in {walls[n]:.2f} s", file=sys.stderr)
-            if n == 1:
-                task = sum(r["wall_s"] for r in rows)
-                ride = sum(r["ride_wall_s"] for r in rows)
-                res["overhead_per_case_s"] = (walls[1] - task) / a.cases
-                res["overhead_fraction_of_ride"] = (walls[1] - task) / ride
-                res["mean_ride_wall_s"] = ride / a.cases
-                res["per_sweep_fixed_s"] = {"plan_s": tm["plan_s"], "consolidate_s": tm["finish_s"]}
+        walls, runs = {}, {1: [], 2: []}
+        for i in range(a.repeat):       # 1, 2, 1, 2, ...: the machine's drift hits both alike
+            for n in (1, 2):
+                c, client = cluster(n)
+                try:
+                    w, rows_n, tm_n = timed_sweep(client, path, tmp / f"out{n}_{i}")
+                finally:
+                    client.close()
+                    c.close()
+                runs[n].append(w)
+                print(f"{n} worker(s): {a.cases} cases in {w:.2f} s", file=sys.stderr)
+                if n not in walls or w < walls[n]:
+                    walls[n] = w
+                    if n == 1:
+                        rows, tm = rows_n, tm_n
+        res["walls_s"] = {str(n): v for n, v in runs.items()}
+        # Dask's overhead from the best 1-worker sweep
+        task = sum(r["wall_s"] for r in rows)
+        ride = sum(r["ride_wall_s"] for r in rows)
+        res["overhead_per_case_s"] = (walls[1] - task) / a.cases
+        res["overhead_fraction_of_ride"] = (walls[1] - task) / ride
+        res["mean_ride_wall_s"] = ride / a.cases
+        res["per_sweep_fixed_s"] = {"plan_s": tm["plan_s"], "consolidate_s": tm["finish_s"]}
         res["wall_1_worker_s"], res["wall_2_workers_s"] = walls[1], walls[2]
         res["speedup_2_vs_1"] = walls[1] / walls[2]
         if a.ceiling_cases:

@@ -221,7 +221,8 @@ def test_timestep_study(capsys, tmp_path):
 
 
 def test_bench_sweep(capsys):
-    res, _ = run_main(bench_sweep, ["--cases", 2, "--t-end", 0.5, "--mem-cases", 1, 2, "--mem-t-end", 0.3], capsys)
+    res, _ = run_main(bench_sweep, ["--cases", 2, "--t-end", 0.5, "--mem-cases", 1, 2, "--mem-t-end", 0.3,
+                                     "--repeat", 1], capsys)
     assert res["cases"] == 2 and res["wall_1_worker_s"] > 0 and res["wall_2_workers_s"] > 0
     assert res["speedup_2_vs_1"] == pytest.approx(res["wall_1_worker_s"] / res["wall_2_workers_s"])
     assert 0 < res["mean_ride_wall_s"] and set(res["client_peak_MiB"]) == {"1", "2"}
