@@ -42,6 +42,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from coaster_mj.sim import mjc
 from coaster_mj.sim.engine import Simulation
 from coaster_mj.sim.ride import RideOptions, default_start, load_ride_params, run_ride
@@ -60,7 +62,6 @@ MEASURED_ALL_WALL_S = 42.66
 def step_costs(track_path: str, vehicle_path: str, piece: float, repeat: int, out: Path) -> dict:
     """Bare mj_step vs ride step [s per step], interleaved, best of ``repeat`` (section 0)."""
     import mujoco
-    import numpy as np
 
 
     veh, track = load_vehicle(vehicle_path), load_track(track_path)
@@ -142,19 +143,29 @@ def full_cycle(track_path: str, vehicle_path: str, out: Path, repeat: int = 2) -
     run_ride(veh, track, 1, params, None, RideOptions(), t_end=0.02)        # compiled kernels loaded
     out.mkdir(parents=True, exist_ok=True)
     print(f"one configuration's full cycle, warm, in-process, best of {repeat} (load {load()}):")
-    runs = []
+    runs, chunks = [], []
     for _ in range(repeat):
-        tm = {}
-        s = run_ride(veh, track, 1, params, out, RideOptions(), timing=tm)
+        tm, marks = {}, []
+        opts = RideOptions(progress=lambda t, _s, marks=marks: marks.append((t, time.process_time())))
+        s = run_ride(veh, track, 1, params, out, opts, timing=tm)
         runs.append((tm["wall_s"], tm["cpu_s"]))
+        m = np.array(marks)
+        # CPU per step of every call of the compiled loop (500 steps): the machine's slow
+        # stretches (the same code at 1.8x the cost for a few seconds, seen here) show apart
+        dt = s["duration_s"] / s["steps"]
+        chunks += list(np.diff(m[:, 1]) / np.diff(m[:, 0]) * dt)
         print(f"  config 1: {s['duration_s']:.1f} s simulated in {tm['wall_s']:.2f} s wall, {tm['cpu_s']:.2f} s "
               f"CPU: real time x{s['duration_s'] / tm['wall_s']:.1f} wall, x{s['duration_s'] / tm['cpu_s']:.1f} CPU; "
               f"{1e6 * tm['cpu_s'] / s['steps']:.1f} us CPU per step")
     wall, cpu = min(runs)
     rtf, rtf_cpu = s["duration_s"] / wall, s["duration_s"] / cpu
+    med = float(np.median(chunks))
     print(f"  best: real time x{rtf:.1f} wall, x{rtf_cpu:.1f} CPU (target >= 15 on one core)")
+    print(f"  per 0.5 s of ride: median {med * 1e6:.1f} us CPU per step (x{dt / med:.1f} real time), "
+          f"10-90 % {np.percentile(chunks, 10) * 1e6:.1f}-{np.percentile(chunks, 90) * 1e6:.1f} us")
     return {"real_time_factor": rtf, "real_time_factor_cpu": rtf_cpu, "cycle_s": s["duration_s"],
-            "cycle_wall_s": wall, "cycle_cpu_s": cpu, "cycle_walls_s": [w for w, _ in runs]}
+            "cycle_wall_s": wall, "cycle_cpu_s": cpu, "cycle_walls_s": [w for w, _ in runs],
+            "us_per_step_chunk_median": med * 1e6, "real_time_factor_chunk_median": dt / med}
 
 
 def cli(track_path: str, vehicle_path: str, config: str, out: Path, workers: int | None = None) -> tuple:
