@@ -3,8 +3,9 @@
 Engine (SPEC §12): an embedded ``distributed.LocalCluster`` (worker processes, one thread
 each: a ride is single-threaded MuJoCo + numba) or, with ``scheduler``, any running Dask
 scheduler (dask-jobqueue on Slurm/PBS, dask-kubernetes, ``dask scheduler`` by hand) through
-``distributed.Client(address)``. Results come back with ``as_completed`` and are written at
-once, one part file per case, so the client holds one case's result at a time:
+``distributed.Client(address)``. Cases are submitted a window at a time (:func:`window_size`);
+results come back with ``as_completed`` and are written at once, one part file per case, so
+the client holds one case's result at a time:
 
     OUT/cases/<key>.parquet                    one row: factors, status, reason, headlines
     OUT/samples/case=<id>/<key>.parquet        the case's load samples (loadcase columns)
@@ -173,8 +174,8 @@ def window_size(client) -> int:
     """Cases in flight at a time: twice the workers' threads (at least 4), so every worker has
     its next case queued while one result travels back, and neither the client nor the scheduler
     holds a task or a future per case of the sweep (their memory stays flat in the number of
-    cases). Read again at every result: a cluster that grows (dask-jobqueue scaling up) gets
-    more cases in flight (run_tasks asks at most every 2 s)."""
+    cases). Asked again while the sweep runs (run_tasks: at most every 2 s), so a cluster that
+    grows (dask-jobqueue scaling up) gets more cases in flight."""
     return max(2 * _slots(client), 4)
 
 
