@@ -12,7 +12,8 @@
    100 Hz) over the first --piece seconds of the cycle (target ratio <= 1.3, moonshot 1.1);
 1. one configuration's full cycle (config 1) at >= 15x real time on one core: (a) warm, in this
    process, best of --cycle-repeat (``run_ride`` with its results files, the kernels loaded):
-   ``real_time_factor`` (ride time / wall of the stepping) and ``real_time_factor_cpu`` (/ process CPU time, less affected by
+   ``real_time_factor`` (ride time / wall of the stepping), ``ratio_full_cycle_to_bare_step``
+   (its CPU per step against section 0's bare step: the issue's own measure of the ride step) and ``real_time_factor_cpu`` (/ process CPU time, less affected by
    the other processes on a shared machine); (b) through ``coaster-mj simulate --config 1`` in a
    fresh process: wall and CPU of the whole command, ``cold_start_s`` = its wall outside the
    ride's stepping (start-up, imports, numba cache load, model build, results written and read back);
@@ -164,7 +165,7 @@ def full_cycle(track_path: str, vehicle_path: str, out: Path, repeat: int = 2) -
     print(f"  per 0.5 s of ride: median {med * 1e6:.1f} us CPU per step (x{dt / med:.1f} real time), "
           f"10-90 % {np.percentile(chunks, 10) * 1e6:.1f}-{np.percentile(chunks, 90) * 1e6:.1f} us")
     return {"real_time_factor": rtf, "real_time_factor_cpu": rtf_cpu, "cycle_s": s["duration_s"],
-            "cycle_wall_s": wall, "cycle_cpu_s": cpu, "cycle_walls_s": [w for w, _ in runs],
+            "cycle_wall_s": wall, "cycle_cpu_s": cpu, "cycle_walls_s": [w for w, _ in runs], "cycle_steps": s["steps"],
             "us_per_step_chunk_median": med * 1e6, "real_time_factor_chunk_median": dt / med}
 
 
@@ -218,6 +219,13 @@ def main(argv: list[str] | None = None) -> int:
     ok = True
     if not a.skip_single:
         res.update(full_cycle(a.track, a.vehicle, out / "cycle", a.cycle_repeat))
+        # the issue's own measure: the ride step over the whole cycle (its table: "140.1 s cycle
+        # in 17.7 s wall") against section 0's bare step (timers off, like for like; and on)
+        cyc = 1e6 * res["cycle_cpu_s"] / res["cycle_steps"]
+        res.update(us_per_step_full_cycle=cyc, ratio_full_cycle_to_bare_step=cyc / res["us_bare_step_cpu"],
+                   ratio_full_cycle_to_bare_step_timers_on=cyc / res["us_bare_step_timers_on"])
+        print(f"  full cycle {cyc:.1f} us CPU per step: {res['ratio_full_cycle_to_bare_step']:.3f} x the bare step "
+              f"(timers off; {res['ratio_full_cycle_to_bare_step_timers_on']:.3f} x with them on)")
         if not a.skip_cli:
             res.update(cli_single(a.track, a.vehicle, out / "single"))
             # CPU outside the stepping, the stepping's CPU taken from the warm run above (an estimate)
