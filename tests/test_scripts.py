@@ -117,7 +117,8 @@ def test_bench_ride_step_and_one_configuration(capsys, tmp_path):
     res, out = run_main(bench_ride, ["--track", TRACK, "--out", tmp_path, "--piece", 0.05, "--repeat", 1,
                                      "--cycle-repeat", 1, "--skip-all"], capsys)
     for key in ("ratio_ride_to_bare_step", "us_per_ride_step", "us_bare_step", "real_time_factor",
-                "single_wall_s", "single_cpu_real_time_factor", "us_bare_step_timers_on"):
+                "single_wall_s", "single_cpu_real_time_factor", "us_bare_step_timers_off",
+                "ratio_full_cycle_to_bare_step"):
         assert res[key] > 0, key
     assert "config 1:" in out and (tmp_path / "single" / "config_1" / "timeseries.parquet").is_file()
 
