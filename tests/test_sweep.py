@@ -16,6 +16,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from scipy.spatial import ConvexHull
+from support.sweeps import assert_same_cases
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.pipeline.sweep import run_sweep
@@ -29,7 +30,6 @@ TINY = FIX / "sweep" / "tiny.toml"
 STALL = FIX / "sweep" / "stall.toml"
 TRACK = FIX / "pipeline_track"
 VEHICLE = Path(__file__).parents[1] / "models" / "spinning_car.toml"
-TIMING = {"wall_s", "ride_wall_s"}      # the only columns allowed to differ between runs
 
 
 def _sweep_file(tmp_path: Path, sweep: str, factors: str) -> Path:
@@ -173,23 +173,10 @@ def serial(tmp_path_factory):
     return out
 
 
-def _assert_same_cases(a: Path, b: Path) -> None:
-    ta, tb = pq.read_table(a / "cases.parquet"), pq.read_table(b / "cases.parquet")
-    assert ta.num_rows == tb.num_rows == 8 and set(ta.column_names) == set(tb.column_names)
-    for c in ta.column_names:
-        if c in TIMING:
-            continue
-        x, y = ta.column(c).to_pylist(), tb.column(c).to_pylist()
-        if isinstance(x[0], float):
-            np.testing.assert_allclose(np.array(x, float), np.array(y, float), rtol=1e-12, atol=0, err_msg=c)
-        else:
-            assert x == y, c
-
-
 def test_two_workers_equal_serial(serial, client, tmp_path):
     r = run_sweep(TINY, tmp_path, client=client, progress=False)
     assert r.n_run == 8
-    _assert_same_cases(serial, tmp_path)
+    assert_same_cases(serial, tmp_path, 8)
     rows = pq.read_table(tmp_path / "cases.parquet").to_pylist()
     m = {r["case"]: r for r in rows}
     # 1100 at 100 kg: the empty car plus two passengers of 100 kg (per-seat masses in the model)
@@ -214,7 +201,7 @@ def test_killed_worker_still_completes_every_case_identically(serial, client, tm
     r = run_sweep(TINY, tmp_path, client=client, progress=False, on_result=kill_one)
     assert killed and killed[0][1], "no worker was busy when one was killed"
     assert (r.n_ok, r.n_error) == (8, 0)
-    _assert_same_cases(serial, tmp_path)
+    assert_same_cases(serial, tmp_path, 8)
 
 
 def test_cases_are_in_flight_a_window_at_a_time(serial, client, tmp_path):
@@ -229,7 +216,7 @@ def test_cases_are_in_flight_a_window_at_a_time(serial, client, tmp_path):
     r = run_sweep(TINY, tmp_path, client=client, progress=False, on_result=count, envelopes=False)
     assert r.n_ok == 8 and len(seen) == 8
     assert max(seen) <= 4 < 8, seen
-    _assert_same_cases(serial, tmp_path)
+    assert_same_cases(serial, tmp_path, 8)
 
 
 def test_interrupted_sweep_resumes_only_the_missing_cases(serial, client, tmp_path):
@@ -238,7 +225,7 @@ def test_interrupted_sweep_resumes_only_the_missing_cases(serial, client, tmp_pa
     ran = []
     r = run_sweep(TINY, tmp_path, client=client, progress=False, on_result=lambda row: ran.append(row["case"]))
     assert (r.n_run, r.n_skipped) == (5, 3) and sorted(ran) == [4, 5, 6, 7, 8]
-    _assert_same_cases(serial, tmp_path)
+    assert_same_cases(serial, tmp_path, 8)
     again = run_sweep(TINY, tmp_path, client=client, progress=False, envelopes=False)
     assert again.n_run == 0
 

@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from scipy.spatial import ConvexHull
+from support.sweeps import assert_same_cases
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.pipeline.sweep import run_sweep
@@ -29,7 +30,6 @@ FIX = Path(__file__).parent / "fixtures"
 TINY = FIX / "sweep" / "train_tiny.toml"
 TRAIN2 = FIX / "sweep" / "train2.toml"
 TRACK = FIX / "pipeline_track"
-TIMING = {"wall_s", "ride_wall_s"}      # the only columns allowed to differ between runs
 
 
 def _sweep_file(tmp_path: Path, sweep: str, factors: str, vehicle: Path = TRAIN2, track: Path = TRACK) -> Path:
@@ -112,16 +112,7 @@ def dask_run(tmp_path_factory):
 
 
 def test_two_workers_equal_serial(serial, dask_run):
-    ta, tb = pq.read_table(serial / "cases.parquet"), pq.read_table(dask_run / "cases.parquet")
-    assert ta.num_rows == tb.num_rows == 4 and set(ta.column_names) == set(tb.column_names)
-    for c in ta.column_names:
-        if c in TIMING:
-            continue
-        x, y = ta.column(c).to_pylist(), tb.column(c).to_pylist()
-        if isinstance(x[0], float):
-            np.testing.assert_allclose(np.array(x, float), np.array(y, float), rtol=1e-12, atol=0, err_msg=c)
-        else:
-            assert x == y, c
+    assert_same_cases(serial, dask_run, 4)
 
 
 def test_train_case_row_per_car_and_seat(serial):

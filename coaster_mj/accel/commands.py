@@ -46,10 +46,7 @@ def accel(
         sheets = ride_sheets(run_dirs, track)
     if out is not None:
         write_results(result, out)
-        if sheets is not None:
-            tmp = out / ".ride_sheet.json.tmp"
-            tmp.write_text(to_json(sheets) + "\n")
-            tmp.replace(out / "ride_sheet.json")
+        _write_ride_sheet(out, sheets)
     if json_out:
         typer.echo(to_json({**result.summary(), **({"ride_sheet": sheets} if sheets is not None else {})}))
     else:
@@ -64,6 +61,14 @@ def accel(
         # SystemExit, not typer.Exit: cli.main runs the app with standalone_mode=False, where
         # click turns typer.Exit(1) into a return value that main() does not pass on.
         raise SystemExit(1)
+
+
+def _write_ride_sheet(out: Path, sheets) -> None:
+    """OUT/ride_sheet.json (written beside, then renamed), when a ride sheet was asked for."""
+    if sheets is not None:
+        tmp = out / ".ride_sheet.json.tmp"
+        tmp.write_text(to_json(sheets) + "\n")
+        tmp.replace(out / "ride_sheet.json")
 
 
 def _accel_train(run_dirs: list[Path], json_out: bool, out: Path | None, fail_on_violation: bool,
@@ -83,10 +88,7 @@ def _accel_train(run_dirs: list[Path], json_out: bool, out: Path | None, fail_on
         sheets = {name: ride_sheets([d], track) for name, d in train_cars(run_dirs[0]).items()}
     if out is not None:
         write_train_results(result, out)
-        if sheets is not None:
-            tmp = out / ".ride_sheet.json.tmp"
-            tmp.write_text(to_json(sheets) + "\n")
-            tmp.replace(out / "ride_sheet.json")
+        _write_ride_sheet(out, sheets)
     if json_out:
         typer.echo(to_json({**result.summary().to_dict(),
                             "car_results": {k: r.summary() for k, r in result.cars.items()},

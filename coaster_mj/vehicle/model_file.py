@@ -22,6 +22,13 @@ from coaster_mj.vehicle.summary import ModelConfig, ModelConfigSummary
 FILE_ANCHOR_DISTANCE = 10.0   # [m] anchors of the written model.xml (see write_model)
 
 
+def check_gauge(v: Vehicle, track) -> None:
+    """The car's wheels must fit the track: one clear error naming both files if not."""
+    if abs(track.gauge - v.gauge) > 1e-9:
+        raise CoasterError(f"{v.source}: track_interface.gauge = {v.gauge} m does not match the track "
+                           f"gauge {track.gauge} m ({track.source})")
+
+
 def model_xml(v: Vehicle, track, config: int, s0: float = 0.0, v0: float = 0.0, rails: bool = True) -> str:
     """MJCF text of the vehicle (and rails) that loads stand-alone with consistent rail rows.
 
@@ -31,9 +38,7 @@ def model_xml(v: Vehicle, track, config: int, s0: float = 0.0, v0: float = 0.0, 
     digits, so the simulation's far anchors (1e5 m) would lose ~0.5 m in a file: use this, not
     ``spec.to_xml()`` of the simulation model, to write model.xml. Never edit the file by hand.
     """
-    if abs(track.gauge - v.gauge) > 1e-9:
-        raise CoasterError(f"{v.source}: track_interface.gauge = {v.gauge} m does not match the track "
-                           f"gauge {track.gauge} m ({track.source})")
+    check_gauge(v, track)
     built = build_model(v, track, config)
     m, idx = built.model, built.index
     d = mujoco.MjData(m)
@@ -82,9 +87,7 @@ def train_model_xml(train, track, config: int, s0: float = 0.0, v0: float = 0.0,
     level line: every rail and drawbar row consistent) and keyframe ``start`` with the train
     assembled on the track, the lead car at s0."""
     v = train.car
-    if abs(track.gauge - v.gauge) > 1e-9:
-        raise CoasterError(f"{v.source}: track_interface.gauge = {v.gauge} m does not match the track "
-                           f"gauge {track.gauge} m ({track.source})")
+    check_gauge(v, track)
     built = build_train_model(train, track, config)
     m, idx = built.model, built.index
     d = mujoco.MjData(m)
