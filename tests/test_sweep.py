@@ -303,7 +303,9 @@ def test_cli_bad_input_is_one_error_line_and_no_output(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(f'[sweep]\ntrack = "{FIX / "sweep"}"\nvehicle = "{VEHICLE}"\n[factors]\npassenger_mass = 80\n')
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
-    for args, msg in (([str(bad)], "has no track.csv"), ([str(TINY), "--limit", "0"], "--limit")):
+    # an unreachable scheduler (port 1: refused; distributed retries for the client's 20 s)
+    for args, msg in (([str(bad)], "has no track.csv"), ([str(TINY), "--limit", "0"], "--limit"),
+                      ([str(TINY), "--scheduler", "tcp://127.0.0.1:1"], "cannot connect")):
         p = subprocess.run([sys.executable, "-m", "coaster_mj.cli", "sweep", *args, "--out", str(tmp_path / "o")],
                            capture_output=True, text=True, env=env)
         assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, p.stderr

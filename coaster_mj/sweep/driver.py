@@ -264,19 +264,19 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
     # A sweep output is a resumable dataset written in place (not renamed into place): claim it
     # like any stage output (absent, empty, or an earlier sweep's; never a user's directory).
     claim_output_dir(out, "sweep", [sweep_file])
-    out.mkdir(parents=True, exist_ok=True)      # after every input was read and checked
-    (out / MARKER).write_text("sweep\n")
     timings = {"plan_s": time.perf_counter() - wall0, "run_s": 0.0}
     done = finished_keys(out)
     todo = [t for t in tasks if t["key"] not in done]
     own = None
     dash = None
-    if todo:
-        own_cluster = None
-        if client is None:
-            client, own_cluster = _client(scheduler, workers)
-            own = client
-        try:
+    own_cluster = None
+    if todo and client is None:     # a scheduler that cannot be reached: no output directory
+        client, own_cluster = _client(scheduler, workers)
+        own = client
+    try:
+        out.mkdir(parents=True, exist_ok=True)      # after every input was read and checked
+        (out / MARKER).write_text("sweep\n")
+        if todo:
             dash = client.dashboard_link
             if progress:
                 print(f"sweep: {len(tasks)} cases, {len(todo)} to run ({len(tasks) - len(todo)} finished before); "
@@ -288,11 +288,11 @@ def run_sweep(sweep_file: str | Path, out: str | Path, scheduler: str | None = N
             run_tasks(todo, out, client, bar, on_result)
             timings["run_s"] = time.perf_counter() - t_run
             bar.close()
-        finally:
-            if own is not None:
-                own.close()
-            if own_cluster is not None:
-                own_cluster.close()
+    finally:
+        if own is not None:
+            own.close()
+        if own_cluster is not None:
+            own_cluster.close()
     t_fin = time.perf_counter()
     table = consolidate(out, tasks)
     if envelopes:
