@@ -278,9 +278,11 @@ def test_until_selects_dependencies():
 
 
 def test_graph_covers_the_thesis_order():
-    # every analysis of the pipeline is a stage, and the report has a section for each
+    # every analysis of the pipeline is a stage, and the report has a section for each (in the
+    # thesis's order, ORDER); the graph lists modal before static, whose loadcases combine the
+    # modal stage's K^-1 B
     names = [s.name for s in stage_defs.STAGES]
-    assert names == ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient",
+    assert names == ["track", "model", "ride", "accel", "loadcases", "modal", "static", "transient",
                      "fatigue", "calibrated", "replay"]
     assert sorted({stage for _, stage, _, _ in ORDER}) == sorted(names)
     assert "msup" in [key for key, _, _, _ in ORDER]   # Tables 3.7-3.8 have their own section

@@ -35,6 +35,7 @@ from coaster_mj.fem.summary import QuasiStaticFatigue, QuasiStaticMargin
 from coaster_mj.fem.system import DynamicSystem, build_system
 
 BLOCK = 256
+RANGE_BATCH = 64    # nodes whose principal-stress histories are evaluated at once (64 x 583 steps x 3 x 3)
 
 
 def uncut_cycles_to_failure(ranges: np.ndarray, curve: SNCurve) -> np.ndarray:
@@ -81,6 +82,23 @@ def _vm(t: np.ndarray) -> np.ndarray:
     return np.sqrt(0.5 * ((xx - yy) ** 2 + (yy - zz) ** 2 + (zz - xx) ** 2) + 3.0 * (xy ** 2 + yz ** 2 + zx ** 2))
 
 
+PRINCIPAL_MEASURES = ("principal", "max_principal")   # measures that are principal stresses
+
+
+def principal_range_bound(T: np.ndarray) -> np.ndarray:
+    """Upper bound of the range of any principal stress over a history, per node.
+
+    ``T``: (k, 6, ns) tensors (xx, yy, zz, xy, yz, zx). Gershgorin's circle theorem puts every
+    eigenvalue of a symmetric 3x3 tensor in [min_i (s_ii - R_i), max_i (s_ii + R_i)], R_i the
+    row's off-diagonal absolute sum, so max_t p3 - min_t p1 is at most the spread of those.
+    """
+    xx, yy, zz = T[:, 0], T[:, 1], T[:, 2]
+    a_xy, a_yz, a_zx = np.abs(T[:, 3]), np.abs(T[:, 4]), np.abs(T[:, 5])
+    r = np.stack([a_xy + a_zx, a_xy + a_yz, a_yz + a_zx])
+    d = np.stack([xx, yy, zz])
+    return (d + r).max(axis=0).max(axis=1) - (d - r).min(axis=0).min(axis=1)
+
+
 def range_hotspot(stress_shapes: np.ndarray, Y: np.ndarray, mask: np.ndarray | None = None,
                   measure: str = "principal") -> tuple[int, float, int]:
     """Node of the largest range (max − min) of the signed stress over the history.
@@ -100,18 +118,35 @@ def range_hotspot(stress_shapes: np.ndarray, Y: np.ndarray, mask: np.ndarray | N
             peak[s:s + 4096] = np.maximum(peak[s:s + 4096], _vm(S[idx] @ Y[:, b:b + BLOCK]).max(axis=1))
     order = np.argsort(peak)[::-1]
 
-    def node_range(k: int) -> float:
-        h = stress_measure((S[keep[k]] @ Y).T, measure)
-        return float(h.max() - h.min())
+    def tensors(ks: np.ndarray) -> np.ndarray:
+        return np.matmul(S[keep[ks]], Y)                            # (k, 6, ns)
 
-    best_k, best = int(order[0]), node_range(int(order[0]))
+    def ranges(T: np.ndarray) -> np.ndarray:
+        h = stress_measure(T.transpose(0, 2, 1).reshape(-1, 6), measure).reshape(T.shape[0], -1)
+        return h.max(axis=1) - h.min(axis=1)
+
+    best_k, best = int(order[0]), float(ranges(tensors(order[:1]))[0])
     peak_node = int(keep[order[0]])
-    for k in order[1:]:
-        if 2.0 * peak[k] < best:
-            break                                  # no later node can have a larger range
-        r = node_range(int(k))
-        if r > best:
-            best_k, best = int(k), r
+    # the nodes in falling peak order, a batch at a time, until no later node can have a
+    # larger range (range <= 2 peak von Mises); the first of equal ranges wins, as one by one.
+    # Within that, a node whose Gershgorin bound of its principal-stress range cannot exceed
+    # the best range so far is not evaluated (it could not replace it): the same node as
+    # evaluating every one, for a fraction of the eigenvalue problems.
+    for s in range(1, order.size, RANGE_BATCH):
+        ks = order[s:s + RANGE_BATCH]
+        ks = ks[2.0 * peak[ks] >= best]
+        if ks.size == 0:
+            break
+        T = tensors(ks)
+        if measure in PRINCIPAL_MEASURES:
+            live = principal_range_bound(T) * (1.0 + 1e-9) > best
+            ks, T = ks[live], T[live]
+            if ks.size == 0:
+                continue
+        r = ranges(T)
+        j = int(np.argmax(r))
+        if r[j] > best:
+            best_k, best = int(ks[j]), float(r[j])
     return int(keep[best_k]), best, peak_node
 
 

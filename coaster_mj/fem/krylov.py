@@ -11,6 +11,7 @@ steps measured on the full system and the space enriched until it is below a tar
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +119,8 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
                           meta: dict | None = None, factor: Factorization | None = None,
                           space: KrylovSpace | None = None, static_shapes: np.ndarray | None = None,
                           tol: float = 1e-12, res_tol: float = 1e-5, res_target: float = 1e-9,
-                          n_checks: int | None = None, max_rounds: int = 8) -> TransientResult:
+                          n_checks: int | None = None, max_rounds: int = 8,
+                          record: bool = True) -> TransientResult | KrylovSolution:
     """The full HHT/Newmark transient from the static start, every step solved in a Krylov space.
 
     The step equations of all DOFs are those of :func:`full_transient`; instead of one
@@ -134,7 +136,8 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
     ``info['residual_max']`` is the final error (measured on the default beam: ~1e-10 at the
     thesis's 0.25 s steps, a few 1e-6 at 0.01 s, where the Newmark response of the many modes
     with w dt ~ 10 is not quite in any small space; ``res_tol`` 1e-5 accepts that). ``space``: a :class:`KrylovSpace` to reuse;
-    ``static_shapes``: K^-1 B~ when already known.
+    ``static_shapes``: K^-1 B~ when already known. ``record`` False: the
+    :class:`KrylovSolution`, whose :meth:`~KrylovSolution.record` gives the result.
     """
     t_start = time.perf_counter()
     t = check_times(t)
@@ -189,22 +192,56 @@ def full_transient_krylov(system: DynamicSystem, t: np.ndarray, q: np.ndarray,
     CR = Pb / w2[:, None]                                             # psi^T M R = W^-2 psi^T B~
     stress_V, disp_V = space.shapes()
     C = V.T @ (system.M @ space.R)                                    # R = V C
-    stress_R, disp_R = stress_V @ C, disp_V @ C
-    hs = hotspot_node(system, space.R, q_aug, stress_R) if hotspot is None else int(hotspot)
-    shapes_stress = np.column_stack([stress_R, stress_V @ Z])
-    shapes_disp = np.column_stack([disp_R, disp_V @ Z])
-    Y = np.vstack([q_aug.T, (X - q_aug @ CR.T).T])
-    rec = record_reduced(system, shapes_stress, shapes_disp, Y, t, hs, recorder_path, meta)
-    wall = time.perf_counter() - t_start
+    hs = hotspot_node(system, space.R, q_aug, stress_V @ C) if hotspot is None else int(hotspot)
     info = dict(space.info)
     info.update({"solver": "krylov", "hht_alpha": alpha, "factor_s": t_factor, "steps_s": t_steps,
                  "residual_max": res, "residual_checks": int(checks.size), "krylov_rounds": rounds,
                  "krylov_dim": space.dim, "n_dof": system.n})
-    result = TransientResult("full", None, t, rec.vm, rec.vm_node, rec.disp, rec.disp_node, hs,
-                             rec.tensor, wall, info)
-    result.space = space
-    result.basis = (np.column_stack([space.R, psi]), Y)        # u_k = basis @ Y[:, k]
-    return result
+    solution = KrylovSolution(system=system, t=t, q_aug=q_aug, X=X, CR=CR, Z=Z, C=C, R=space.R, psi=psi,
+                              stress_V=stress_V, disp_V=disp_V, hotspot=hs, info=info, space=space,
+                              seconds=time.perf_counter() - t_start)
+    return solution if not record else solution.record(recorder_path, meta)
+
+
+@dataclass
+class KrylovSolution:
+    """A full transient solved in its Krylov space, before its fields are reduced to the per-step
+    maxima (:meth:`record`): the solve needs the factorisation, the recording only these arrays,
+    so the two can run in different processes."""
+
+    system: DynamicSystem
+    t: np.ndarray
+    q_aug: np.ndarray
+    X: np.ndarray                   # (n_steps, r) the recursion's coordinates
+    CR: np.ndarray                  # psi^T M R
+    Z: np.ndarray                   # V -> Ritz vectors
+    C: np.ndarray                   # R = V C
+    R: np.ndarray                   # K^-1 B~
+    psi: np.ndarray                 # Ritz vectors V Z
+    stress_V: np.ndarray            # stress and displacement shapes of V
+    disp_V: np.ndarray
+    hotspot: int
+    info: dict
+    space: KrylovSpace
+    seconds: float                  # the solve's wall time
+
+    @property
+    def hotspot_node(self) -> int:
+        return self.hotspot
+
+    def record(self, recorder_path: Path | None = None, meta: dict | None = None) -> TransientResult:
+        """The per-step maxima and hot-spot tensors of the fields u = R q~ + psi d (streamed)."""
+        t0 = time.perf_counter()
+        shapes_stress = np.column_stack([self.stress_V @ self.C, self.stress_V @ self.Z])
+        shapes_disp = np.column_stack([self.disp_V @ self.C, self.disp_V @ self.Z])
+        Y = np.vstack([self.q_aug.T, (self.X - self.q_aug @ self.CR.T).T])
+        rec = record_reduced(self.system, shapes_stress, shapes_disp, Y, self.t, self.hotspot, recorder_path, meta)
+        wall = self.seconds + time.perf_counter() - t0
+        result = TransientResult("full", None, self.t, rec.vm, rec.vm_node, rec.disp, rec.disp_node,
+                                 self.hotspot, rec.tensor, wall, dict(self.info))
+        result.space = self.space
+        result.basis = (np.column_stack([self.R, self.psi]), Y)        # u_k = basis @ Y[:, k]
+        return result
 
 
 def _enrich(system: DynamicSystem, V: np.ndarray, E: np.ndarray) -> np.ndarray:

@@ -5,7 +5,11 @@
 - ``modes.npz``: frequencies and mass-normalised shapes in reduced coordinates with the
   :meth:`DynamicSystem.key <coaster_mj.fem.system.DynamicSystem.key>` of the system they belong
   to (:func:`save_modes`), so that the transient stage reuses the modal stage's modes instead
-  of solving the eigenproblem again (:func:`load_modes`).
+  of solving the eigenproblem again (:func:`load_modes`);
+- ``load_shapes.npz``: the static displacements K^-1 B of the system's load channels (reduced
+  coordinates, with the system's key), solved on the factorisation the modes were found with
+  (:func:`save_load_shapes`), so that the static stage combines them for its loadcases
+  (u = (K^-1 B) L) instead of factorising the same K again (:func:`load_load_shapes`).
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from coaster_mj.fem.system import DynamicSystem
 from coaster_mj.fem.vtk_io import write_pvd, write_vtu
 
 MODES_FILE = "modes.npz"
+LOAD_SHAPES_FILE = "load_shapes.npz"
 
 
 def write_modes(out: Path, system: DynamicSystem, modal: ModalResult, vtu: bool = True) -> list[Path]:
@@ -70,3 +75,23 @@ def load_modes(path: Path, system: DynamicSystem, n_modes: int) -> ModalResult |
         omega, phi = z["omega"][:n_modes].copy(), z["shapes"][:, :n_modes].copy()
     labels, fractions = label_modes(system, phi)
     return ModalResult(omega, phi, labels, fractions, participation(system, phi), system.total_mass)
+
+
+def save_load_shapes(out: Path, system: DynamicSystem, shapes: np.ndarray) -> Path:
+    """``load_shapes.npz``: K^-1 B (n, n_loads) of ``system`` and its key."""
+    path = Path(out) / LOAD_SHAPES_FILE
+    with open(path, "wb") as fh:
+        np.savez(fh, shapes=shapes, key=np.array(system.key()))
+    return path
+
+
+def load_load_shapes(path: Path, key: str) -> np.ndarray | None:
+    """The K^-1 B saved by :func:`save_load_shapes` for the system of ``key``, or None when the
+    file is missing or belongs to another system."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / LOAD_SHAPES_FILE
+    if not path.is_file():
+        return None
+    with np.load(path) as z:
+        return z["shapes"].copy() if str(z["key"]) == key else None

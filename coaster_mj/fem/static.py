@@ -41,8 +41,12 @@ class StaticResult:
 
 
 def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fields: bool = False,
-                 factorization: Factorization | None = None, chunk: int = 8) -> StaticResult:
-    """Solve K q = B L for every column of L (13, m) and post-process each loadcase."""
+                 factorization: Factorization | None = None, chunk: int = 8,
+                 load_shapes: np.ndarray | None = None) -> StaticResult:
+    """Solve K q = B L for every column of L (13, m) and post-process each loadcase.
+
+    ``load_shapes``: K^-1 B of this model where the caller has it (the modal stage's,
+    ``coaster_mj.fem.modal_io``): q = (K^-1 B) L, checked by the same residual, no factorisation."""
     L = np.atleast_2d(np.asarray(L, float))
     if L.shape[0] != model.B.shape[1]:
         raise CoasterError(f"load matrix has {L.shape[0]} rows, expected {model.B.shape[1]} "
@@ -52,10 +56,10 @@ def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fie
         raise CoasterError("loadcase values contain NaN or infinity")
     m = L.shape[1]
     t0 = time.perf_counter()
-    fac = factorization or Factorization(model.Kff, method)
+    fac = None if load_shapes is not None else factorization or Factorization(model.Kff, method)
     t1 = time.perf_counter()
     F = model.Bf @ L
-    qf = fac.solve(F).reshape(F.shape)
+    qf = load_shapes @ L if fac is None else fac.solve(F).reshape(F.shape)
     t2 = time.perf_counter()
     Kff = model.Kff
     res = np.linalg.norm(Kff @ qf - F, axis=0)
@@ -85,7 +89,7 @@ def solve_static(model: BeamModel, L: np.ndarray, method: str = "auto", keep_fie
             vm_all[:, s:s + chunk] = vm
     t3 = time.perf_counter()
     timings = {"factorization_s": t1 - t0, "solve_s": t2 - t1, "postprocess_s": t3 - t2,
-               "solver": fac.method}
+               "solver": "load shapes" if fac is None else fac.method}
     return StaticResult(sigma_vm_max=out["vm_max"], sigma_vm_node=out["vm_node"],
                         sigma_vm_max_all=out["vm_all"], sigma_vm_node_all=out["vm_all_node"], disp_max=out["d_max"],
                         disp_node=out["d_node"], reactions=model.reactions(Q, L), Q=Q, timings=timings,

@@ -22,6 +22,7 @@ from coaster_mj.io.summary import to_json
 from coaster_mj.pipeline.graph import Settings, Stage, select
 from coaster_mj.pipeline.graphs import car as car_graph
 from coaster_mj.pipeline.graphs import sweep as sweep_graph
+from coaster_mj.pipeline.graphs import warm_up
 from coaster_mj.pipeline.graphs.train import CAR_STAGES, TRAIN_REPORT, car_stage, train_stages
 from coaster_mj.pipeline.inputs import check_inputs, resolve_inputs
 from coaster_mj.pipeline.lock import claim, lock, remove_stale
@@ -97,7 +98,7 @@ def run_pipeline(track: Path | None = None, vehicle: Path | None = None, out: Pa
         # run one after the other in this process: a LocalCluster started in a stage process
         # forked from this (threaded) one was seen to wait forever for its first results.
         jobs = 1 if sweep is not None else (available_cores() if jobs is None else jobs)
-        results = run_stages(graph, track, vehicle, out, settings, force, reporter, jobs=jobs)
+        results = run_stages(graph, track, vehicle, out, settings, force, reporter, jobs=jobs, warm_up=warm_up)
     status = {r.name: r for r in results}
     if status["report"].status in ("done", "skipped"):
         publish(out)

@@ -206,7 +206,8 @@ class Reporter:
 
 
 def run_stages(stages: list[Stage], track: Path, vehicle: Path, out: Path, settings: Settings,
-               force: bool = False, reporter: Reporter | None = None, jobs: int = 1) -> list[StageResult]:
+               force: bool = False, reporter: Reporter | None = None, jobs: int = 1,
+               warm_up: Callable[[], None] | None = None) -> list[StageResult]:
     """Run the graph; return one result per stage, in the graph's order.
 
     Every stage whose dependencies are done runs, up to ``jobs`` at once (each in a forked
@@ -214,6 +215,10 @@ def run_stages(stages: list[Stage], track: Path, vehicle: Path, out: Path, setti
     dependency failed is ``blocked``; independent stages still run, so one broken stage costs
     as little of the report as possible. KeyboardInterrupt propagates after the running
     stages' processes have ended and the finished stages' records are safe on disk.
+
+    ``warm_up``: called once in this process after the first stages of a parallel run have
+    started (e.g. imports the stages share, which the later stages' forked processes then
+    inherit); it must not change any result.
     """
     check_graph(stages)
     if jobs < 1:
@@ -222,6 +227,7 @@ def run_stages(stages: list[Stage], track: Path, vehicle: Path, out: Path, setti
     cache = HashCache(out / ".pipeline" / "hash_cache.json")
     reporter = reporter or Reporter()
     sched = _Scheduler(stages, track, vehicle, out, settings, force, reporter, cache, jobs)
+    sched.warm_up = warm_up
     try:
         sched.run()
     except KeyboardInterrupt:
@@ -245,6 +251,7 @@ class _Scheduler:
         self.running: dict[str, _Child] = {}
         self.cores = available_cores()
         self.t0 = time.perf_counter()
+        self.warm_up: Callable[[], None] | None = None
 
     def _decide(self, st: Stage) -> tuple[Stage, str] | None:
         """Block or skip ``st`` (recorded, None returned) or return it with its key to run."""
@@ -317,6 +324,9 @@ class _Scheduler:
                 # the stage's share of the cores: the machine's over the stages running when it starts
                 share = max(1, self.cores // (len(self.running) + 1))
                 self.running[st.name] = _Child(st, key, self, share)
+            if self.warm_up is not None and self.running:
+                warm, self.warm_up = self.warm_up, None
+                warm()                         # while the first stages run
             if not self.running:
                 if waiting and not ready:      # cannot happen for a checked graph
                     raise CoasterError(f"pipeline: stages {[s.name for s in waiting]} can never run")

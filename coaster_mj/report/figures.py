@@ -20,8 +20,9 @@ MAX_WIDTH_PX = 1100
 
 def compress_png(png: bytes, max_width: int = MAX_WIDTH_PX) -> bytes:
     """A PNG sized for the screen and compressed: scaled down to ``max_width`` px where wider,
-    reduced to an adaptive 256-colour palette (line plots and contour maps keep their look),
-    written with zlib's best compression; the original where that is not smaller."""
+    reduced to an adaptive 256-colour palette (Pillow's fast octree: line plots and contour
+    maps keep their look), written with zlib's best compression; the original where that is
+    not smaller."""
     try:
         img = Image.open(io.BytesIO(png))
         img.load()
@@ -30,7 +31,7 @@ def compress_png(png: bytes, max_width: int = MAX_WIDTH_PX) -> bytes:
     if img.width > max_width:
         img = img.resize((max_width, round(img.height * max_width / img.width)), Image.LANCZOS)
     if img.mode not in ("P", "L"):
-        img = img.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        img = img.convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=True)
     out = buf.getvalue()

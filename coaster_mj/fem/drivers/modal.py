@@ -16,7 +16,7 @@ import numpy as np
 
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.modal import ModalResult, modal_analysis
-from coaster_mj.fem.modal_io import save_modes, write_modes
+from coaster_mj.fem.modal_io import save_load_shapes, save_modes, write_modes
 from coaster_mj.fem.reduction import DAMPING_RATIO, craig_bampton
 from coaster_mj.fem.summary import ModalSummary, Modes, ReducedBeamSummary
 from coaster_mj.fem.system import DEFAULT_VEHICLE, DynamicSystem, build_system
@@ -63,7 +63,7 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
               mesh_size: float | None = None, variant: str | None = None, vtu: bool = True,
               system: DynamicSystem | None = None, factor: Factorization | None = None,
               couplings=(), reduce_cutoff_hz: float | None = None,
-              damping_ratio: float = DAMPING_RATIO) -> dict:
+              damping_ratio: float = DAMPING_RATIO, load_shapes: bool = False) -> dict:
     """``coaster-mj fem modal``: modes of the beam with the static pilot constraints (§3.6.1).
 
     ``system`` (with ``factor``, a factorisation of its K): the beam of ``vehicle``, ``mesh_size``
@@ -71,7 +71,9 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
     factorisation between its static, modal and fatigue analyses). ``couplings`` ('front',
     'rear'): a train car's beam with its coupling pilots, the system its transient uses.
     ``reduce_cutoff_hz``: also write the Craig–Bampton reduced beam, interface = every pilot, the
-    fixed-interface modes up to this frequency, modal damping ``damping_ratio``."""
+    fixed-interface modes up to this frequency, modal damping ``damping_ratio``.
+    ``load_shapes``: also write K^-1 B (``load_shapes.npz``, :func:`~coaster_mj.fem.modal_io.save_load_shapes`),
+    solved on the modes' factorisation, for a static analysis of the same beam."""
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
     claim_output_dir(out, "fem modal", [vpath])   # before any work
     model = None
@@ -91,6 +93,8 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
     with atomic_output_dir(out, "fem modal", [vpath]) as tmp:
         write_modes(tmp, system, modal, vtu=vtu)
         save_modes(tmp, system, modal)
+        if load_shapes and modal.factor is not None:
+            save_load_shapes(tmp, system, modal.factor.solve(np.asarray(system.loads, float)).reshape(system.n, -1))
         if reduced is not None:
             save_reduced(tmp, reduced)
         summary.write(tmp)

@@ -24,6 +24,7 @@ from coaster_mj.fem.beam_model import (
     loads_matrix,
 )
 from coaster_mj.fem.factor import Factorization
+from coaster_mj.fem.modal_io import load_load_shapes
 from coaster_mj.fem.reactions import applied_loads, model_constraints, reaction_check
 from coaster_mj.fem.static import StaticResult, solve_static
 from coaster_mj.fem.stress import von_mises
@@ -35,6 +36,7 @@ from coaster_mj.fem.summary import (
     StressSet,
     VtuFiles,
 )
+from coaster_mj.fem.system import beam_system
 from coaster_mj.fem.vtk_io import write_pvd, write_vtu
 from coaster_mj.io.hashing import file_hash
 from coaster_mj.io.outputs import atomic_output_dir, claim_output_dir
@@ -46,7 +48,7 @@ COMP = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 def run_static(loadcase_files: list[str | Path], model_file: str | Path = "models/spinning_car.toml",
                mesh_size: float | None = None, variant: str | None = None, solver: str = "auto",
                vtu: bool | str = False, out: str | Path | None = None, model: BeamModel | None = None,
-               factorization: Factorization | None = None) -> dict:
+               factorization: Factorization | None = None, load_shapes: str | Path | None = None) -> dict:
     """Solve every loadcase of the files; write ``out`` (summary.json, CSVs, VTU) if given.
 
     ``vtu``: False; True or "all" (a VTU per loadcase); "governing" (per set the loadcases of
@@ -55,6 +57,8 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     and ``variant`` already built by the caller, so it is not assembled and factorised again.
     A train car's loadcases (``Fc_<c>_*`` columns) get the beam with those coupling
     pilots (:func:`sets_couplings`); a given ``model`` must have them.
+    ``load_shapes``: a modal result directory (or its ``load_shapes.npz``); its K^-1 B is used
+    when it belongs to this beam (the same system key), else the beam is factorised here.
     """
     if vtu not in (False, True, "all", "governing"):
         raise CoasterError(f"vtu: '{vtu}' is not one of False, True, 'all', 'governing'")
@@ -67,7 +71,11 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     if model is None:
         model = build_beam_model(model_file, mesh_size=mesh_size, variant=variant, couplings=sets_couplings(sets))
     L = np.hstack([loads_matrix(s.columns, model.couplings) for s in sets])
-    res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"), factorization=factorization)
+    shapes = None
+    if load_shapes is not None and factorization is None:
+        shapes = load_load_shapes(load_shapes, beam_system(model).key())
+    res = solve_static(model, L, method=solver, keep_fields=vtu in (True, "all"), factorization=factorization,
+                       load_shapes=shapes)
     summary = replace(summarize(model, sets, res), wall_s=time.perf_counter() - t_start)
     if out is not None:
         inputs = {str(f): file_hash(f) for f in loadcase_files}

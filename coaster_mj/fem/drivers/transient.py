@@ -23,7 +23,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.fem.drivers.modal import modal_summary
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.history import histories_couplings, read_histories
-from coaster_mj.fem.krylov import full_transient_krylov
+from coaster_mj.fem.krylov import KrylovSolution, full_transient_krylov
 from coaster_mj.fem.modal import modal_analysis
 from coaster_mj.fem.modal_io import load_modes
 from coaster_mj.fem.msup import RecoveryShapes, deviation_table_markdown, deviations, mode_superposition
@@ -131,10 +131,11 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
             hotspot = shapes.hotspot(q_aug) if shapes is not None else None
             if "full" in methods:
                 if solver == "krylov":
+                    # solved here (the factorisation and the growing space are this process's);
+                    # its fields are reduced to per-step maxima in the configuration's tail
                     r = full_transient_krylov(system, h.t, h.q, damping=damping, alpha=alpha, hotspot=hotspot,
-                                              recorder_path=cdir / "steps_full.parquet", meta=meta,
-                                              factor=factor, space=space,
-                                              static_shapes=None if shapes is None else shapes.R)
+                                              meta=meta, factor=factor, space=space,
+                                              static_shapes=None if shapes is None else shapes.R, record=False)
                     space = r.space
                 else:
                     r = full_transient(system, h.t, h.q, damping=damping, alpha=alpha, hotspot=hotspot,
@@ -145,7 +146,10 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                                      shapes, meta, cdir, plots, fields_every, worst_field)
             if workers > 1 and msup_methods and shapes is not None:
                 shapes.fields(msup_methods[-1], max(modes))     # the shapes every worker slices, formed once
-                while len(pending) >= workers - 1:              # this process runs the next full transient
+                # while full transients remain, this process solves the next one beside
+                # workers - 1 tails; after the last, the tails may have every worker
+                more = h is not histories[-1] and "full" in methods
+                while len(pending) >= (workers - 1 if more else workers):
                     _collect(pending.pop(0), results, tables)
                 pending.append(_Forked(h.config, tail))
             else:
@@ -186,6 +190,8 @@ def _config_tail(system, modal, h, runs: dict, hotspot, msup_methods, modes, dam
     """One configuration after its full transient: the mode superpositions with each mode count,
     the deviation table, the plot, the fields, and its summary (``runs``: {"full": ...} or empty)."""
     runs = dict(runs)
+    if isinstance(runs.get("full"), KrylovSolution):
+        runs["full"] = runs["full"].record(cdir / "steps_full.parquet", meta)
     for variant_ in msup_methods:
         for k in modes:
             r = mode_superposition(system, modal, h.t, h.q, k, variant=variant_, damping=damping,

@@ -101,14 +101,16 @@ def run_static(ctx: Context) -> None:
     run_static_fe = _require("static", "coaster_mj.fem.drivers.static", "run_static")
     lc = ctx.stage_dir("loadcases")
     # the governing fields for ParaView: per set the loadcases of largest sigma and largest d
+    # K^-1 B of the modal stage's factorisation of the same beam: no second factorisation of K
     run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
-                  out=ctx.work, vtu="governing")
+                  out=ctx.work, vtu="governing",
+                  load_shapes=ctx.stage_dir("modal") if "modal" in ctx.deps else None)
 
 
 def run_modal(ctx: Context) -> None:
     """FE modal analysis: modes with the static pilot constraints, mode-shape VTUs."""
     run_modal_fe = _require("modal", "coaster_mj.fem.drivers.modal", "run_modal")
-    run_modal_fe(ctx.work, ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size)
+    run_modal_fe(ctx.work, ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size, load_shapes=True)
 
 
 def run_transient(ctx: Context) -> None:
@@ -218,10 +220,10 @@ STAGES: list[Stage] = [
     Stage(name="accel", cost=4, title="EN 13814 passenger accelerations", run=run_accel, deps=("ride",), reads=("limits", "astm_limits")),
     Stage(name="loadcases", cost=4, title="Load validation and loadcases", run=run_loadcases, deps=("ride",),
           reads=("vehicle",), settings=("sample_dt",)),
-    Stage(name="static", cost=10, title="FE static (conventional, optimized)", run=run_static, deps=("loadcases",),
-          reads=("vehicle",), settings=("mesh_size",)),
     Stage(name="modal", cost=15, title="FE modal analysis", run=run_modal, reads=("vehicle",),
           settings=("mesh_size", "n_modal")),
+    Stage(name="static", cost=10, title="FE static (conventional, optimized)", run=run_static, deps=("loadcases", "modal"),
+          reads=("vehicle",), settings=("mesh_size",)),
     # transient reads modal's modes.npz (reused when it belongs to the same beam system)
     Stage(name="transient", cost=60, title="FE transient: full, MSUP, mode acceleration", run=run_transient,
           deps=("ride", "modal"), reads=("vehicle",), settings=("mesh_size", "sample_dt", "modes")),
