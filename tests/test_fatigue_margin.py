@@ -72,3 +72,22 @@ def test_range_hotspot_is_the_node_of_the_largest_range_not_of_the_peak():
     node, rng, peak = range_hotspot(S, Y)
     assert peak == 0 and node == 1
     assert rng == pytest.approx(80e6, rel=1e-3)
+
+
+def test_principal_range_bound_holds_and_the_hot_spot_is_the_exhaustive_one():
+    """Gershgorin's bound of a principal-stress range is never below the range (random tensor
+    histories), and range_hotspot, which skips nodes by it, finds the node an evaluation of
+    every node finds, with the same range."""
+    from coaster_mj.fem.fatigue import stress_measure
+    from coaster_mj.fem.fatigue_margin import principal_range_bound
+    rng = np.random.default_rng(7)
+    n, r, ns = 300, 5, 80
+    S = rng.standard_normal((6 * n, r)) * rng.uniform(0.1, 3.0, (6 * n, 1)) * 1e6
+    Y = rng.standard_normal((r, ns))
+    T = (S.reshape(n, 6, r) @ Y)                                   # (n, 6, ns)
+    for measure in ("principal", "max_principal"):
+        h = stress_measure(T.transpose(0, 2, 1).reshape(-1, 6), measure).reshape(n, ns)
+        rng_true = h.max(axis=1) - h.min(axis=1)
+        assert np.all(principal_range_bound(T) >= rng_true * (1 - 1e-12))
+        node, best, _ = range_hotspot(S, Y, measure=measure)
+        assert node == int(np.argmax(rng_true)) and best == pytest.approx(rng_true.max(), rel=1e-12)

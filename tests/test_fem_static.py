@@ -241,3 +241,31 @@ def test_reaction_rpd_of_eq_3_2_and_the_synthesised_total():
     rows = {r["reaction"]: r for r in reaction_check(cols, R)}
     assert np.allclose(rows["total_Fx"]["S"], [-200.0, 3.0])
     assert rows["total_Fx"]["rpd"][0] == 0.0 and rows["total_Fx"]["n_counted"] == 1   # eq. 3.3: 3.1 < 5
+
+
+@pytest.mark.slow
+def test_static_from_the_modal_stages_load_shapes_equals_a_factorised_solve(tmp_path):
+    """The static analysis on the modal stage's K^-1 B (no factorisation) gives the loadcases'
+    maxima and reactions of a solve on its own factorisation, to round-off."""
+    from coaster_mj import counters
+    from coaster_mj.fem.drivers.modal import run_modal
+    from coaster_mj.fem.drivers.static import run_static
+    from coaster_mj.fem.modal_io import LOAD_SHAPES_FILE
+
+    lc = ROOT / "tests" / "fixtures" / "thesis_conventional.csv"
+    run_modal(tmp_path / "modal", TOML, 3, None, 0.08, vtu=False, load_shapes=True)
+    assert (tmp_path / "modal" / LOAD_SHAPES_FILE).is_file()
+    a = run_static([lc], TOML, mesh_size=0.08)
+    before = counters.snapshot()
+    b = run_static([lc], TOML, mesh_size=0.08, load_shapes=tmp_path / "modal")
+    assert counters.since(before).get("factorizations", 0) == 0
+    for x, y in zip(a["loadcases"], b["loadcases"], strict=True):
+        assert y["sigma_vm_max_pa"] == pytest.approx(x["sigma_vm_max_pa"], rel=1e-9)
+        assert y["disp_max_m"] == pytest.approx(x["disp_max_m"], rel=1e-9)
+        for p, comp in x["reactions"].items():
+            for c, v in comp.items():
+                assert y["reactions"][p][c] == pytest.approx(v, rel=1e-7, abs=1e-6)
+    # another beam's shapes are not taken: the beam is factorised as before
+    before = counters.snapshot()
+    c = run_static([lc], TOML, mesh_size=0.1, load_shapes=tmp_path / "modal")
+    assert counters.since(before).get("factorizations", 0) == 1 and c["loadcases"][0]["sigma_vm_max_pa"] > 0

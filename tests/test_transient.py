@@ -155,3 +155,21 @@ def test_streamed_parquet_units_per_field_and_exact_times(tmp_path, beam):
     assert np.array_equal(df["t"].to_numpy(), df["step"].to_numpy() * dt)
     assert df.attrs["source"] == "../ride/timeseries.parquet"
     assert str(tmp_path).encode() not in b"".join(schema.metadata.values())
+
+
+def test_krylov_solution_recorded_later_is_the_same_result(beam, tmp_path):
+    """The solve and the recording split (the pipeline records in another process): the
+    solution recorded afterwards gives the same per-step maxima, bit for bit, as one call."""
+    from coaster_mj.fem.krylov import KrylovSolution, full_transient_krylov
+    s, m = beam
+    t = np.arange(120) * 5.0 / m.freq_hz[0]
+    q = np.zeros((t.size, 6))
+    q[:, 2] = -9.81 + 2.0 * np.sin(2 * np.pi * t / t[-1] * 3)
+    q[:, 1] = np.cos(2 * np.pi * t / t[-1] * 5)
+    one = full_transient_krylov(s, t, q, hotspot=0, recorder_path=tmp_path / "one.parquet")
+    sol = full_transient_krylov(s, t, q, hotspot=0, record=False)
+    assert isinstance(sol, KrylovSolution) and sol.hotspot_node == 0
+    two = sol.record(tmp_path / "two.parquet")
+    for name in ("sigma_vm_max", "vm_node", "disp_max", "disp_node", "hotspot_stress"):
+        assert np.array_equal(getattr(one, name), getattr(two, name)), name
+    assert pq.read_table(tmp_path / "one.parquet").equals(pq.read_table(tmp_path / "two.parquet"))
