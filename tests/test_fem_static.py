@@ -244,20 +244,22 @@ def test_reaction_rpd_of_eq_3_2_and_the_synthesised_total():
 
 
 @pytest.mark.slow
-def test_static_from_the_modal_stages_load_shapes_equals_a_factorised_solve(tmp_path):
-    """The static analysis on the modal stage's K^-1 B (no factorisation) gives the loadcases'
-    maxima and reactions of a solve on its own factorisation, to round-off."""
+def test_static_from_saved_load_shapes_equals_a_factorised_solve(tmp_path):
+    """The static analysis on K^-1 B saved by another stage (the pipeline's transient, on its
+    factorisation) gives the loadcases' maxima and reactions of a solve on its own
+    factorisation, to round-off, and factorises nothing; another beam's shapes are not taken."""
     from coaster_mj import counters
-    from coaster_mj.fem.drivers.modal import run_modal
     from coaster_mj.fem.drivers.static import run_static
-    from coaster_mj.fem.modal_io import LOAD_SHAPES_FILE
+    from coaster_mj.fem.factor import Factorization
+    from coaster_mj.fem.modal_io import save_load_shapes
+    from coaster_mj.fem.system import build_system
 
     lc = ROOT / "tests" / "fixtures" / "thesis_conventional.csv"
-    run_modal(tmp_path / "modal", TOML, 3, None, 0.08, vtu=False, load_shapes=True)
-    assert (tmp_path / "modal" / LOAD_SHAPES_FILE).is_file()
+    _, system = build_system(TOML, 0.08)
+    save_load_shapes(tmp_path, system, Factorization(system.K).solve(np.asarray(system.loads)).reshape(system.n, -1))
     a = run_static([lc], TOML, mesh_size=0.08)
     before = counters.snapshot()
-    b = run_static([lc], TOML, mesh_size=0.08, load_shapes=tmp_path / "modal")
+    b = run_static([lc], TOML, mesh_size=0.08, load_shapes=tmp_path)
     assert counters.since(before).get("factorizations", 0) == 0
     for x, y in zip(a["loadcases"], b["loadcases"], strict=True):
         assert y["sigma_vm_max_pa"] == pytest.approx(x["sigma_vm_max_pa"], rel=1e-9)
@@ -265,7 +267,6 @@ def test_static_from_the_modal_stages_load_shapes_equals_a_factorised_solve(tmp_
         for p, comp in x["reactions"].items():
             for c, v in comp.items():
                 assert y["reactions"][p][c] == pytest.approx(v, rel=1e-7, abs=1e-6)
-    # another beam's shapes are not taken: the beam is factorised as before
     before = counters.snapshot()
-    c = run_static([lc], TOML, mesh_size=0.1, load_shapes=tmp_path / "modal")
+    c = run_static([lc], TOML, mesh_size=0.1, load_shapes=tmp_path)
     assert counters.since(before).get("factorizations", 0) == 1 and c["loadcases"][0]["sigma_vm_max_pa"] > 0

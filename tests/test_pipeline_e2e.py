@@ -117,6 +117,10 @@ def test_a_parallel_run_gives_the_results_of_one_job_and_reruns_what_an_edit_cha
     # the fatigue stage reads the transient's stress basis: no factorisation of its own
     records = {s.name: json.loads((tmp_path / "two" / s.name / ".stage.json").read_text()) for s in STAGES}
     assert records["fatigue"]["counts"].get("factorizations", 0) == 0
+    # the beam's K is factorised once, by the transient (the modes and the static load shapes
+    # come from it); the calibrated beam's K once, by its own stage
+    assert {n: r["counts"].get("factorizations", 0) for n, r in records.items() if r["counts"].get("factorizations")} \
+        == {"transient": 1, "calibrated": 1}
     assert two["counts"]["factorizations"] == sum(r["counts"].get("factorizations", 0) for r in records.values())
     assert all(r["undeclared_reads"] == [] for r in records.values())
 

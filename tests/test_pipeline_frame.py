@@ -271,18 +271,20 @@ def test_interrupt_keeps_finished_stages(tmp_path, jobs):
 
 def test_until_selects_dependencies():
     names = [s.name for s in select(stage_defs.STAGES, "fatigue")]
-    # transient reads the modal stage's modes.npz, so --until fatigue runs modal too
-    assert names == ["track", "model", "ride", "modal", "transient", "fatigue"]
+    # fatigue reads the transient's stress basis and the ride; --until modal needs the
+    # transient, which solves the modes on the run's one factorisation of K
+    assert names == ["track", "model", "ride", "transient", "fatigue"]
+    assert [s.name for s in select(stage_defs.STAGES, "modal")] == ["track", "model", "ride", "transient", "modal"]
     with pytest.raises(CoasterError, match="unknown stage 'nope'"):
         select(stage_defs.STAGES, "nope")
 
 
 def test_graph_covers_the_thesis_order():
     # every analysis of the pipeline is a stage, and the report has a section for each (in the
-    # thesis's order, ORDER); the graph lists modal before static, whose loadcases combine the
-    # modal stage's K^-1 B
+    # thesis's order, ORDER); the graph lists the transient before modal and static, which
+    # take the modes and the load shapes K^-1 B of its factorisation of K
     names = [s.name for s in stage_defs.STAGES]
-    assert names == ["track", "model", "ride", "accel", "loadcases", "modal", "static", "transient",
+    assert names == ["track", "model", "ride", "accel", "loadcases", "transient", "modal", "static",
                      "fatigue", "calibrated", "replay"]
     assert sorted({stage for _, stage, _, _ in ORDER}) == sorted(names)
     assert "msup" in [key for key, _, _, _ in ORDER]   # Tables 3.7-3.8 have their own section

@@ -276,7 +276,7 @@ def test_bench_pipeline_prints_the_fresh_run_its_stages_and_the_rerun(capsys, tm
                            "fatigue", "calibrated", "replay", "report"}
     assert all(v is not None and v >= 0 for v in stages.values())
     assert all(res["stage_cpu_s"][k] >= 0 for k in stages)
-    # two jobs: modal (needs nothing) runs beside the track, model and ride chain
+    # two jobs: stages ran side by side (e.g. the transient beside accel and loadcases)
     assert res["max_stages_at_once"] == 2
     assert res["wall_s"] < sum(stages.values())
     assert res["factorizations"] >= 1 and res["rerun_all_skipped"] and res["rerun_unchanged_wall_s"] > 0

@@ -7,9 +7,9 @@
   to (:func:`save_modes`), so that the transient stage reuses the modal stage's modes instead
   of solving the eigenproblem again (:func:`load_modes`);
 - ``load_shapes.npz``: the static displacements K^-1 B of the system's load channels (reduced
-  coordinates, with the system's key), solved on the factorisation the modes were found with
-  (:func:`save_load_shapes`), so that the static stage combines them for its loadcases
-  (u = (K^-1 B) L) instead of factorising the same K again (:func:`load_load_shapes`).
+  coordinates, with the system's key), solved by the pipeline's transient stage on its
+  factorisation of K (:func:`save_load_shapes`), so that the static stage combines them for its
+  loadcases (u = (K^-1 B) L) instead of factorising the same K again (:func:`load_load_shapes`).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import numpy as np
 
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.modal import ModalResult, modal_analysis
-from coaster_mj.fem.modal_io import save_load_shapes, save_modes, write_modes
+from coaster_mj.fem.modal_io import load_modes, save_modes, write_modes
 from coaster_mj.fem.reduction import DAMPING_RATIO, craig_bampton
 from coaster_mj.fem.summary import ModalSummary, Modes, ReducedBeamSummary
 from coaster_mj.fem.system import DEFAULT_VEHICLE, DynamicSystem, build_system
@@ -63,7 +63,7 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
               mesh_size: float | None = None, variant: str | None = None, vtu: bool = True,
               system: DynamicSystem | None = None, factor: Factorization | None = None,
               couplings=(), reduce_cutoff_hz: float | None = None,
-              damping_ratio: float = DAMPING_RATIO, load_shapes: bool = False) -> dict:
+              damping_ratio: float = DAMPING_RATIO, modes_dir: str | Path | None = None) -> dict:
     """``coaster-mj fem modal``: modes of the beam with the static pilot constraints (§3.6.1).
 
     ``system`` (with ``factor``, a factorisation of its K): the beam of ``vehicle``, ``mesh_size``
@@ -72,8 +72,9 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
     'rear'): a train car's beam with its coupling pilots, the system its transient uses.
     ``reduce_cutoff_hz``: also write the Craig–Bampton reduced beam, interface = every pilot, the
     fixed-interface modes up to this frequency, modal damping ``damping_ratio``.
-    ``load_shapes``: also write K^-1 B (``load_shapes.npz``, :func:`~coaster_mj.fem.modal_io.save_load_shapes`),
-    solved on the modes' factorisation, for a static analysis of the same beam."""
+    ``modes_dir``: a directory holding ``modes.npz`` of this beam (the pipeline's transient stage,
+    which solves them on its factorisation of K): those modes are written out instead of being
+    solved again, when they belong to this system and are enough (else they are solved here)."""
     vpath = Path(vehicle) if vehicle else DEFAULT_VEHICLE
     claim_output_dir(out, "fem modal", [vpath])   # before any work
     model = None
@@ -81,7 +82,11 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
         model, system = build_system(vpath, mesh_size, variant, couplings=couplings)
         factor = None
     t0 = time.perf_counter()
-    modal = modal_analysis(system, n_modes, f_max_hz, factor=factor)
+    modal = None
+    if modes_dir is not None and f_max_hz is None and reduce_cutoff_hz is None:
+        modal = load_modes(modes_dir, system, n_modes)
+    if modal is None:
+        modal = modal_analysis(system, n_modes, f_max_hz, factor=factor)
     wall = time.perf_counter() - t0
     reduced, rb_summary = None, None
     if reduce_cutoff_hz is not None:
@@ -93,8 +98,6 @@ def run_modal(out: str | Path, vehicle=None, n_modes: int = 13, f_max_hz: float 
     with atomic_output_dir(out, "fem modal", [vpath]) as tmp:
         write_modes(tmp, system, modal, vtu=vtu)
         save_modes(tmp, system, modal)
-        if load_shapes and modal.factor is not None:
-            save_load_shapes(tmp, system, modal.factor.solve(np.asarray(system.loads, float)).reshape(system.n, -1))
         if reduced is not None:
             save_reduced(tmp, reduced)
         summary.write(tmp)

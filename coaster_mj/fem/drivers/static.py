@@ -57,7 +57,8 @@ def run_static(loadcase_files: list[str | Path], model_file: str | Path = "model
     and ``variant`` already built by the caller, so it is not assembled and factorised again.
     A train car's loadcases (``Fc_<c>_*`` columns) get the beam with those coupling
     pilots (:func:`sets_couplings`); a given ``model`` must have them.
-    ``load_shapes``: a modal result directory (or its ``load_shapes.npz``); its K^-1 B is used
+    ``load_shapes``: a directory holding ``load_shapes.npz`` (the pipeline's transient stage) or
+    the file; its K^-1 B is used
     when it belongs to this beam (the same system key), else the beam is factorised here.
     """
     if vtu not in (False, True, "all", "governing"):

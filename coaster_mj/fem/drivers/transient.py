@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.drivers.modal import modal_summary
@@ -25,7 +27,7 @@ from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.history import histories_couplings, read_histories
 from coaster_mj.fem.krylov import KrylovSolution, full_transient_krylov
 from coaster_mj.fem.modal import modal_analysis
-from coaster_mj.fem.modal_io import load_modes
+from coaster_mj.fem.modal_io import load_modes, save_load_shapes, save_modes
 from coaster_mj.fem.msup import RecoveryShapes, deviation_table_markdown, deviations, mode_superposition
 from coaster_mj.fem.recording import write_fields, write_worst_field
 from coaster_mj.fem.stress_field import (
@@ -57,7 +59,8 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
                   alpha: float = 0.0, solver: str = "krylov", rear_torque: str = "eq3.1",
                   configs: list[int] | None = None, plots: bool = True,
                   check_vehicle: bool = True, fields_every: int = 0, worst_field: bool = False,
-                  modal_dir: str | Path | None = None, write_basis: bool = True, workers: int = 1) -> dict:
+                  modal_dir: str | Path | None = None, write_basis: bool = True, workers: int = 1,
+                  n_modal: int = 0, write_modal: bool = False) -> dict:
     """``coaster-mj fem transient``: full transient, MSUP and mode acceleration of every
     configuration of a ride (§3.5-§3.6, Tables 3.7-3.8 / O.1-O.2), with the hot spot's stress
     history in ``config_N/steps_<method>.parquet``; its fatigue (rainflow, Miner, margins) is the
@@ -69,6 +72,11 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
 
     ``write_basis``: write the beam's stress basis (:data:`STRESS_BASIS_FILE`, with the node
     numbers) that the fatigue margins and the replay read; off where nothing reads it.
+
+    ``n_modal``: solve at least this many modes (when they are solved here). ``write_modal``:
+    write the modes (``modes.npz``) and the beam's static load shapes K^-1 B (``load_shapes.npz``,
+    :mod:`coaster_mj.fem.modal_io`), both on this stage's one factorisation of K, for a modal and
+    a static analysis of the same beam that then factorise nothing.
 
     ``workers`` > 1: while the full transients run one after the other here (each configuration's
     Krylov space grows from the previous one's), each configuration's mode superpositions, tables,
@@ -97,15 +105,16 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
     modal = None
     modes_reused = False
     msup_methods = [m for m in methods if m != "full"]
-    if msup_methods:
+    if msup_methods or write_modal:
         if max(modes) > system.n:
             raise CoasterError(f"--modes: {max(modes)} modes requested but the model has only "
                                f"{system.n} degrees of freedom")
         t0 = time.perf_counter()
-        modal = load_modes(modal_dir, system, max(modes)) if modal_dir is not None else None
+        n_solve = max(max(modes), int(n_modal))
+        modal = load_modes(modal_dir, system, n_solve) if modal_dir is not None else None
         modes_reused = modal is not None
         if modal is None:
-            modal = modal_analysis(system, max(modes))
+            modal = modal_analysis(system, n_solve)
         timings["modal_s"] = time.perf_counter() - t0
     factor = modal.factor if modal is not None else None
     space = None
@@ -168,6 +177,12 @@ def run_transient(run_dir: str | Path, out: str | Path, dt: str | float = 0.25,
             write_stress_basis(tmp / STRESS_BASIS_FILE, with_beam(stress_basis(
                 model, system, None if shapes is None else shapes.stress_R[:, :system.loads.shape[1]],
                 factor=factor), beam_identity(vpath, mesh_size, variant, histories_couplings(histories))))
+        if write_modal:
+            if factor is None:
+                factor = Factorization(system.K)
+            if not modes_reused:                      # another stage's modes are not copied
+                save_modes(tmp, system, modal)
+            save_load_shapes(tmp, system, factor.solve(np.asarray(system.loads, float)).reshape(system.n, -1))
         if tables:
             (tmp / "deviations.md").write_text("".join(f"## Configuration {c}\n\n{md}\n" for c, md in tables))
         wall = time.perf_counter() - t_all

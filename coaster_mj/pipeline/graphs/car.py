@@ -101,16 +101,18 @@ def run_static(ctx: Context) -> None:
     run_static_fe = _require("static", "coaster_mj.fem.drivers.static", "run_static")
     lc = ctx.stage_dir("loadcases")
     # the governing fields for ParaView: per set the loadcases of largest sigma and largest d
-    # K^-1 B of the modal stage's factorisation of the same beam: no second factorisation of K
+    # K^-1 B from the transient stage's factorisation of the same beam: K is factorised once
     run_static_fe([lc / "conventional.csv", lc / "optimized.csv"], ctx.vehicle, mesh_size=ctx.settings.mesh_size,
                   out=ctx.work, vtu="governing",
-                  load_shapes=ctx.stage_dir("modal") if "modal" in ctx.deps else None)
+                  load_shapes=ctx.stage_dir("transient") if "transient" in ctx.deps else None)
 
 
 def run_modal(ctx: Context) -> None:
-    """FE modal analysis: modes with the static pilot constraints, mode-shape VTUs."""
+    """FE modal analysis: modes with the static pilot constraints, mode-shape VTUs. After the
+    transient (single car), its modes: solved there on the run's one factorisation of K."""
     run_modal_fe = _require("modal", "coaster_mj.fem.drivers.modal", "run_modal")
-    run_modal_fe(ctx.work, ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size, load_shapes=True)
+    run_modal_fe(ctx.work, ctx.vehicle, ctx.settings.n_modal, None, ctx.settings.mesh_size,
+                 modes_dir=ctx.stage_dir("transient") if "transient" in ctx.deps else None)
 
 
 def run_transient(ctx: Context) -> None:
@@ -120,8 +122,9 @@ def run_transient(ctx: Context) -> None:
     run_transient_fe = _require("transient", "coaster_mj.fem.drivers.transient", "run_transient")
     run_transient_fe(ctx.stage_dir("ride"), ctx.work, dt=ctx.settings.sample_dt,
                      methods=("full", "msup", "msup-ma"), modes=ctx.settings.modes, vehicle=ctx.vehicle,
-                     mesh_size=ctx.settings.mesh_size, plots=True,
-                     worst_field=True, modal_dir=ctx.stage_dir("modal"), workers=ctx.cores)
+                     mesh_size=ctx.settings.mesh_size, plots=True, worst_field=True,
+                     modal_dir=ctx.stage_dir("modal") if "modal" in ctx.deps else None, workers=ctx.cores,
+                     n_modal=ctx.settings.n_modal, write_modal=True)
 
 
 def run_fatigue(ctx: Context) -> None:
@@ -220,13 +223,14 @@ STAGES: list[Stage] = [
     Stage(name="accel", cost=4, title="EN 13814 passenger accelerations", run=run_accel, deps=("ride",), reads=("limits", "astm_limits")),
     Stage(name="loadcases", cost=4, title="Load validation and loadcases", run=run_loadcases, deps=("ride",),
           reads=("vehicle",), settings=("sample_dt",)),
-    Stage(name="modal", cost=15, title="FE modal analysis", run=run_modal, reads=("vehicle",),
-          settings=("mesh_size", "n_modal")),
-    Stage(name="static", cost=10, title="FE static (conventional, optimized)", run=run_static, deps=("loadcases", "modal"),
-          reads=("vehicle",), settings=("mesh_size",)),
-    # transient reads modal's modes.npz (reused when it belongs to the same beam system)
+    # transient: the run's one factorisation of the beam's K; on it the modes (also the modal
+    # stage's) and the static load shapes K^-1 B (the static stage's)
     Stage(name="transient", cost=60, title="FE transient: full, MSUP, mode acceleration", run=run_transient,
-          deps=("ride", "modal"), reads=("vehicle",), settings=("mesh_size", "sample_dt", "modes")),
+          deps=("ride",), reads=("vehicle",), settings=("mesh_size", "sample_dt", "modes", "n_modal")),
+    Stage(name="modal", cost=2, title="FE modal analysis", run=run_modal, deps=("transient",), reads=("vehicle",),
+          settings=("mesh_size", "n_modal")),
+    Stage(name="static", cost=3, title="FE static (conventional, optimized)", run=run_static,
+          deps=("loadcases", "transient"), reads=("vehicle",), settings=("mesh_size",)),
     # fatigue: the margins' quasi-static stresses from the transient's stress basis (no new
     # factorisation), on the ride's loads
     Stage(name="fatigue", cost=5, title="Fatigue (rainflow, Miner, margins)", run=run_fatigue, deps=("transient", "ride"),

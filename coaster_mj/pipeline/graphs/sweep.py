@@ -93,7 +93,9 @@ SWEEP_STAGES: list[Stage] = [
           reads=("sweep",)),
     Stage(name="static", title="FE static of the sweep's envelope loadcases", run=run_static_sweep, deps=("sweep",),
           reads=("vehicle",), settings=("mesh_size",)),
-    _BY_NAME["modal"],
+    # the modes first: the governing cases' transient reuses them
+    Stage(name="modal", cost=15, title="FE modal analysis", run=_BY_NAME["modal"].run, reads=("vehicle",),
+          settings=("mesh_size", "n_modal")),
     Stage(name="transient", title="FE transient of the governing cases: full, MSUP, mode acceleration",
           run=run_transient_sweep, deps=("sweep", "modal"), reads=("vehicle",),
           settings=("mesh_size", "sample_dt", "modes")),

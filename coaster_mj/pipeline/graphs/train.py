@@ -176,11 +176,14 @@ def train_stages(cars: list[str], car_file: Path, train_file: Path | None = None
     for car in cars:
         aliases = {"ride": f"ride/{car}", "modal": modal_dir(sets[car], sets[cars[0]]),
                    **{name: car_stage(car, name) for name in CAR_STAGES}}
-        for name in CAR_STAGES:
+        # in the order of their dependencies; each car's transient reuses its beam's modes (the
+        # modal stage above) and factorises the car's beam once for itself and its static stage
+        for name in ("loadcases", "transient", "static", "fatigue"):
             base = by[name]
+            deps = base.deps + (("modal",) if name == "transient" else ())
             graph.append(dataclasses.replace(
                 base, name=car_stage(car, name), title=f"{base.title}: {car}", sources={"vehicle": Path(car_file)},
-                aliases=aliases, deps=tuple(car_stage(car, d) if d in CAR_STAGES else d for d in base.deps),
+                aliases=aliases, deps=tuple(car_stage(car, d) if d in CAR_STAGES else d for d in deps),
                 reads=base.reads + (read if name in ("transient", "fatigue") else ())))
     # the replay draws every car's bodies of the ride and its beam (the car file's)
     graph.append(Stage(name="replay", title="Replay recording of the train (rerun)", run=run_replay_train,
