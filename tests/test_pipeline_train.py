@@ -159,5 +159,7 @@ def test_train_graph_of_the_shipped_example_and_until():
     assert [modal_dir(sets[c], sets["car_1"]) for c in train.cars] == [
         "modal", "modal/couplings_front_rear", "modal/couplings_front_rear", "modal/couplings_front"]
     until = [s.name for s in stage_graph(False, "static", train)]
-    assert until == ["track", "model", "ride", *(f"cars/car_{k}/{s}" for k in range(1, 5)
-                                                 for s in ("loadcases", "static")), "report"]
+    # each car's static stage combines its transient's load shapes (K is factorised there once),
+    # and the transient reuses its beam's modes
+    assert until == ["track", "model", "ride", "modal", *(f"cars/car_{k}/{s}" for k in range(1, 5)
+                                                          for s in ("loadcases", "transient", "static")), "report"]
