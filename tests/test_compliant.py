@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coaster_mj.sim.compliant import CompliantCar
+from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.contact import contact_params
 from coaster_mj.sim.friction import load_friction_params
 from coaster_mj.vehicle.definition import load_vehicle

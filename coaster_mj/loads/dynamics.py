@@ -35,7 +35,7 @@ from scipy.signal import welch
 
 from coaster_mj.accel.filters import lowpass
 from coaster_mj.io import atomic_output_dir, file_hash, write_summary
-from coaster_mj.sim.compliant import CompliantCar
+from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.contact import contact_params
 from coaster_mj.sim.engine import Simulation
 from coaster_mj.sim.friction import load_friction_params

@@ -14,6 +14,7 @@ from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.io.hashing import file_hash, tree_hash
 from coaster_mj.io.outputs import atomic_output_dir, claim_output_dir
+from coaster_mj.sim.contact_loop import irregularity_file, ride_irregularity
 from coaster_mj.sim.metrics import gravity_run_energy, ride_metrics
 from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
 from coaster_mj.sim.progress import RideProgress
@@ -35,18 +36,17 @@ def track_files(track_path: str | Path) -> list[Path]:
     return files
 
 
-def input_hashes(vehicle_hash: str, track_hash: str, params: RideParams) -> dict[str, str]:
-    """The ride's input hashes: vehicle, track and the three parameter files."""
-    return {"vehicle": vehicle_hash, "track": track_hash, **{n: file_hash(p) for n, p in params.files.items()}}
+def input_hashes(vehicle_hash: str, track_hash: str, params: RideParams, extra=()) -> dict[str, str]:
+    """The ride's input hashes: vehicle, track, the three parameter files (and ``extra`` files:
+    a compliant vehicle's irregularity, :func:`ride_inputs`)."""
+    return {"vehicle": vehicle_hash, "track": track_hash, **{n: file_hash(p) for n, p in params.files.items()},
+            **{p.name: file_hash(p) for p in extra}}
 
 
-def require_rigid(veh) -> None:
-    """The ride rides the thesis's rigid rail rows only: a compliant vehicle file is refused
-    instead of being ridden rigid (its car: coaster_mj.sim.compliant, scripts/studies/wheel_rail.py)."""
-    if veh.contact.model != "rigid":
-        raise CoasterError(f"{veh.source}: vehicle.contact = {veh.contact.model!r}: the ride simulates the rigid "
-                           "wheel-rail contact only (the compliant car runs in coaster_mj.sim.compliant and "
-                           "python -m scripts.studies.wheel_rail)")
+def ride_inputs(veh) -> list:
+    """Files of the ride beyond the track and the vehicle: a compliant vehicle's irregularity file."""
+    path = irregularity_file(veh)
+    return [path] if path is not None else []
 
 
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
@@ -56,7 +56,6 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 
     ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs)."""
     veh = load_vehicle(vehicle_path)
-    require_rigid(veh)
     veh.occupied(config)                    # unknown configuration: one clear error
     track = load_track(track_path)
     params = load_ride_params([Path(vehicle_path).parent, *params_dirs])
@@ -72,7 +71,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
         summary["energy_gravity_run"] = gravity_run_energy(table)
         summary.update(vehicle_hash=veh.sha256, track_hash=thash, rows=table.num_rows,
                        track=str(track_path), vehicle=str(vehicle_path))
-        inputs = input_hashes(veh.sha256, thash, params)
+        inputs = input_hashes(veh.sha256, thash, params, ride_inputs(veh))
         RideConfigSummary.from_dict({**summary, "input_hashes": inputs}, str(tmp)).write(tmp)
     return RideConfig.from_dict(summary, f"config_{config}")
 
@@ -106,11 +105,11 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     claim_output_dir(out_dir, "simulate", [track_path, vehicle_path])   # before any work
     # validate everything once here, so bad input is one clear message before any process starts
     veh = load_vehicle(vehicle_path)
-    require_rigid(veh)
     for c in configs:
         veh.occupied(c)
     track = load_track(track_path)
     default_start(veh, track)
+    ride_irregularity(veh, track.length)                # a compliant car's rails: one clear error
     params = load_ride_params([Path(vehicle_path).parent])
     check_ride_settings(params, veh, timestep)          # the cross-field rules (sim/validate.py)
     with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path]) as work:
@@ -157,7 +156,7 @@ def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, p
         if bar:
             bar.stop()
     wall = time.perf_counter() - wall0
-    inputs = input_hashes(veh.sha256, tree_hash(track_files(track_path)), params)
+    inputs = input_hashes(veh.sha256, tree_hash(track_files(track_path)), params, ride_inputs(veh))
     top = RideSummary(configurations={config_key(c): results[c] for c in sorted(results)},
                       completed_all=all(r.completed_cycle for r in results.values()),
                       track=str(track_path), vehicle=str(vehicle_path), friction=friction, drag=drag,

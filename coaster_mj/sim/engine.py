@@ -57,7 +57,7 @@ def guard_error(code: int, sim) -> SimulationError:
     where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
     what = mjc.describe_fault(m, d, code, sim.index.follower_names)
     if mjc.fault_parts(code)[1] == mjc.FAULT_DRIFT:
-        viol = float(np.abs(d.efc_pos[:sim.n_rows]).max())
+        viol = float(np.abs(d.efc_pos[:sim.n_rows] if sim.contact is None else sim.contact.arrays.efc_pos).max())
         return SimulationError(f"{where}: follower {viol * 1e3:.2f} mm off its rail (limit "
                                f"{sim.max_drift * 1e3:.1f} mm; {what})")
     return SimulationError(f"{where}: {what}")
@@ -240,6 +240,7 @@ class Simulation:
         e["beam"], e["root"] = self._b_beam, int(self.model.body_rootid[self._b_beam])
         e["dof_base"], e["q_pivot"], e["dof_pivot"] = self.index.joint_dof["base"], self._q_pivot, self._d_pivot
         self._loop = None         # the StepLoop of Simulation.step (made on its first call)
+        self.contact = None       # a compliant car's contact_loop.WheelContact (contact_loop.attach)
         self.place(s0, v0, spin, spin_rate)
 
     def _couplings(self, car: int) -> np.ndarray:
@@ -402,8 +403,11 @@ class StepLoop:
         self.sim, self.cars, self.progress = sim, list(cars), progress
         d, m, an = sim.data, sim.model, sim.anchors
         self.user_params = np.zeros(1)
+        wc = sim.contact.arrays if sim.contact is not None else None   # compliant: its own rows (contact_loop)
+        self.contact = wc
         self.views = LoopViews(sim.engine, sim.cb_state, mjc.FWD_POSITION, mjc.FWD_VELOCITY, mjc.ENERGY_POS,
-                               mjc.ENERGY_VEL, sim.views["time"], d.efc_force, d.efc_pos, d.xfrc_applied,
+                               mjc.ENERGY_VEL, sim.views["time"], d.efc_force if wc is None else wc.efc,
+                               d.efc_pos if wc is None else wc.efc_pos, d.xfrc_applied,
                                d.qfrc_applied, d.site_xpos, d.xipos, d.xmat, d.cvel, d.subtree_com, d.energy, d.xpos,
                                d.xquat, d.mocap_pos, m.eq_data)
         self.rails = RailArrays(an.rails._c, an.rail, an.site, an.s, an._ds, an.len0, an.point, an.normals, an.sign)
@@ -417,7 +421,7 @@ class StepLoop:
         params = ucb[1] if ucb else self.user_params
         ext = sim.extractors
         return ride_steps(n, resume, split, sim.kernel, tuple(e.args for e in ext), tuple(e.out for e in ext),
-                          self.views, self.rails, self.ride, self.rows, params)
+                          self.views, self.rails, self.ride, self.rows, params, self.contact)
 
     def advance(self, n: int) -> int:
         """Up to n steps (fewer when the ride is done); returns the loop's last code."""

@@ -54,3 +54,6 @@ class RideOptions:
     spin0: float = 0.0             # rad: gondola angle at the start, held on the lift, the angle at release
     callbacks: tuple = ()          # Python fn(ctx) per step (Simulation.add_callback): one step per call
     compiled_callback: tuple | None = None   # (numba cfunc, params array): Simulation.add_compiled_callback
+    # a compliant vehicle (contact_loop.attach_ride): in place of its file's irregularity and contact (sweep factors)
+    irregularity: object = None    # track.irregularity.Irregularity
+    contact: object = None         # sim.contact.ContactParams

@@ -17,6 +17,7 @@ import numpy as np
 
 from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim import mjc
+from coaster_mj.sim.contact_loop import contact_step
 from coaster_mj.sim.control import control_update, section_at
 from coaster_mj.sim.drag import drag_forces
 from coaster_mj.sim.friction import pivot_moment_scalar, wheel_bearing_coeffs
@@ -213,12 +214,13 @@ class RowArrays(NamedTuple):
 
 
 @njit
-def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_params):
+def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_params, contact=None):
     """Up to n_max steps (module docstring); returns DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT,
     a guard code or STALL_BASE + 4 car + stall code. ``resume``: go on after the forces of a step
     that returned SPLIT. ``k``: StepArrays; ``las``, ``los``: per car LoadArrays, LoadOut; ``dv``:
     LoopViews; ``rails``: RailArrays; ``cars``, ``rows``: per car RideArrays, RowArrays (lead car
-    first) or None; ``user_params``: the compiled callback's."""
+    first) or None; ``user_params``: the compiled callback's; ``contact``: a compliant car's
+    contact_loop.ContactArrays (its RK4 step, contact_loop.contact_step) or None (the rail rows)."""
     e = dv.engine[0]
     dt = e.dt
     for _ in range(n_max):
@@ -267,14 +269,18 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
                            user_params.ctypes.data)
             e.applied = 1
         # --- the acceleration stage, stages 2-4, the update, the loads ---
-        mjc.call_mdii(k.forward_skip, k.m, k.d, mjc.STAGE_VEL, 0)
+        if contact is None:
+            mjc.call_mdii(k.forward_skip, k.m, k.d, mjc.STAGE_VEL, 0)
         le = e.loads_every
         want = (le > 0 and e.steps % le == 0) or e.force_loads != 0
         if cars is not None:
             for c in range(len(cars)):
                 want = want or cars[c].car[0].force_loads != 0
         t0 = dv.time[0]
-        code = rk4_step(k, dv.efc, want, las, los)
+        if contact is None:
+            code = rk4_step(k, dv.efc, want, las, los)
+        else:
+            code = contact_step(k, dv, contact, want, las, los)
         if code != 0:
             return code
         dv.time[0] = t0 + dt

@@ -18,6 +18,7 @@ from pathlib import Path
 import mujoco
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.sim.contact_loop import attach_ride
 from coaster_mj.sim.control import RideController
 from coaster_mj.sim.engine import Simulation, StepLoop
 from coaster_mj.sim.forces import RideCar, slider_joints
@@ -122,6 +123,8 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     cp = vehicle.constraints
     sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=options.spin0, spin_rate=0.0, loads_every=0,
                      timestep=options.timestep or cp.timestep, reanchor_every=options.reanchor_every or cp.reanchor_every)
+    if vehicle.contact.model == "compliant":       # the rail rows off, the wheels' contact on (contact_loop)
+        attach_ride(sim, vehicle, params.friction, options.irregularity, options.contact)
     s_start = float(circular_mean_s(sim.anchors.s, track.length, track.closed, sim.s_offset))
     ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
                          vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)

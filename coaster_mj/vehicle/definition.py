@@ -125,6 +125,7 @@ class ContactSpec:
     play_lateral: dict = field(default_factory=dict)
     hunt_crossley_alpha: float = 0.0     # [s/m]
     stiffness_scale: float = 1.0         # factor on the Hertz constant K (sweep factor)
+    irregularity: str = ""               # the rails' irregularity file, relative to the vehicle file ("": design rails)
 
 
 @dataclass(frozen=True)
@@ -350,7 +351,8 @@ def _check_keys(r: _Reader, raw: dict) -> None:
                 r.only(entry, keys, f"{name}.{key}", notes=True)
 
 
-CONTACT_KEYS = ("play_vertical", "play_lateral", "hunt_crossley_alpha", "stiffness_scale", "wheel_sets")
+CONTACT_KEYS = ("play_vertical", "play_lateral", "hunt_crossley_alpha", "stiffness_scale", "wheel_sets",
+                "irregularity")
 PLAY_MAX_MM = 50.0    # a clearance beyond 5 cm is no wheel set: the up-stop would not hold the car
 
 
@@ -370,6 +372,7 @@ def _contact(r: _Reader, raw: dict, veh: dict, bogies: dict) -> ContactSpec:
     pl = Fields.number(r, c, "play_lateral", "contact", **mm)
     alpha = Fields.number(r, c, "hunt_crossley_alpha", "contact", ge=0.0, le=10.0, unit="s/m")
     scale = Fields.number(r, c, "stiffness_scale", "contact", 1.0, gt=0.0, le=1.0e6)
+    irregularity = Fields.string(r, c, "irregularity", "contact", "")
     sets = {(b, i + 1): (pv, pl) for b in BOGIE_KEYS if b in bogies for i in range(len(bogies[b].wheel_x))}
     ws = r.table(c, "wheel_sets", "contact", required=False)
     names = {f"{b}_{i}": (b, i) for b, i in sets}
@@ -383,7 +386,7 @@ def _contact(r: _Reader, raw: dict, veh: dict, bogies: dict) -> ContactSpec:
         sets[key] = (Fields.number(r, entry, "play_vertical", where, sets[key][0], **mm),
                      Fields.number(r, entry, "play_lateral", where, sets[key][1], **mm))
     return ContactSpec("compliant", {k: v[0] * 1e-3 for k, v in sets.items()},
-                       {k: v[1] * 1e-3 for k, v in sets.items()}, alpha, scale)
+                       {k: v[1] * 1e-3 for k, v in sets.items()}, alpha, scale, irregularity)
 
 
 def _wheels(r: _Reader, d: dict) -> Wheels:

@@ -67,7 +67,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coaster_mj.sim.compliant import CompliantCar
+from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.contact import ContactParams, contact_params, linear_stiffness, static_penetration
 from coaster_mj.sim.engine import Simulation
 from coaster_mj.sim.friction import load_friction_params
