@@ -32,6 +32,7 @@ from typing import Any
 from coaster_mj import __version__
 from coaster_mj.io.hashing import code_hash
 from coaster_mj.io.shipped import shipped_file
+from coaster_mj.io.toml import read_toml
 from coaster_mj.pipeline.libs import require
 from coaster_mj.report.reference import REFERENCE_FILE
 
@@ -67,6 +68,9 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
     "friction": lambda track, vehicle: [model_file(vehicle, "friction.toml")],
     "drag": lambda track, vehicle: [model_file(vehicle, "drag.toml")],
     "control": lambda track, vehicle: [model_file(vehicle, "control.toml")],
+    # the dynamics stage's realistic car (compliant wheels) and the irregularity file it names
+    "realistic_vehicle": lambda track, vehicle: [realistic_vehicle_file(vehicle)],
+    "irregularity": lambda track, vehicle: realistic_irregularity_files(vehicle),
     "limits": lambda track, vehicle: [model_file(vehicle, "limits/en13814_base_case.toml")],
     "fatigue": lambda track, vehicle: [model_file(vehicle, "fatigue.toml")],
     # a train file's car file, and the ride parameters beside it: the train's ride reads both
@@ -80,6 +84,22 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
     "astm_limits": lambda track, vehicle: [shipped_file("models/limits/astm_f2291.toml")],
     "steel_strength": lambda track, vehicle: [shipped_file("models/limits/steel_strength.toml")],
 }
+
+
+REALISTIC_VEHICLE = "spinning_car_realistic.toml"
+
+
+def realistic_vehicle_file(vehicle: Path) -> Path:
+    """The realistic variant of the car (compliant wheels, irregular rails) the dynamics stage
+    rides: ``spinning_car_realistic.toml`` beside the vehicle file, else the shipped one."""
+    return model_file(Path(vehicle), REALISTIC_VEHICLE)
+
+
+def realistic_irregularity_files(vehicle: Path) -> list[Path]:
+    """The irregularity file the realistic vehicle's [contact] names (relative to it), or none."""
+    real = realistic_vehicle_file(vehicle)
+    name = read_toml(real).get("contact", {}).get("irregularity", "") if real.is_file() else ""
+    return [real.parent / name] if isinstance(name, str) and name else []
 
 
 def train_car_files(vehicle: Path) -> list[Path]:

@@ -29,8 +29,9 @@ What the rest of the ride sees of it, unchanged otherwise:
 - the loads' follower block (kinematics.accumulate_stage) reads each stage's contact as the rows'
   forces of its own row array ``efc`` (the normal components along the rail's Left and Up);
 - the rows' drift (the output rows' ``follower_drift``, the summary's maximum) is the follower's
-  offset from its design rail (irregularity, tyre penetration, play), guarded by
-  ``[constraints] max_drift``;
+  offset from its irregular rail beyond the wheel set's play, i.e. the tyres' deflection
+  (lateral: the guide wheel's, up: the running or up-stop wheel's), guarded by
+  ``[constraints] max_drift`` (a 10 mm deflection carries 29 kN on a running tyre: no ride);
 - the guards (mjc.stage_fault) see a row count of zero; their efc pointer check points at the
   contact's own row array (no MuJoCo rows exist to move).
 
@@ -96,7 +97,7 @@ class ContactArrays(NamedTuple):
     step_force: np.ndarray      # (n, 3)
     base: np.ndarray            # (nbody, 6) the forces held over the step (xfrc_applied at stage 1)
     efc: np.ndarray             # (2n,) the stage's contact as row forces (accumulate_stage)
-    efc_pos: np.ndarray         # (2n,) follower offsets from the design rail [lateral, up] (drift)
+    efc_pos: np.ndarray         # (2n,) tyre deflections [guide, running or up-stop] (the drift, module text)
     efc_ptr: np.ndarray         # (1,) int64: efc's address (the guard's efc pointer reads it)
     slide_dofs: np.ndarray
     slide_c: np.ndarray
@@ -160,13 +161,13 @@ def stage_contact(ca, s, site_xpos, cvel, subtree_com, xipos, xfrc):
         e0, e1, e2 = p[i, 0] - r[i, 0], p[i, 1] - r[i, 1], p[i, 2] - r[i, 2]
         o_lat = e0 * left[i, 0] + e1 * left[i, 1] + e2 * left[i, 2]
         o_up = e0 * up[i, 0] + e1 * up[i, 1] + e2 * up[i, 2]
-        ca.efc_pos[2 * i] = o_lat
-        ca.efc_pos[2 * i + 1] = o_up
         d_lat_dot = v0 * left[i, 0] + v1 * left[i, 1] + v2 * left[i, 2] - lat_slope * sdot
         d_up_dot = v0 * up[i, 0] + v1 * up[i, 1] + v2 * up[i, 2] - ver_slope * sdot
         pen = ca.pen[i]
         wheel_set_penetrations(o_up - ver, d_up_dot, o_lat - lat, d_lat_dot, ca.side[i], ca.play_v[i],
                                ca.play_l[i], pen)
+        ca.efc_pos[2 * i] = max(pen[2, 0], 0.0)                    # the tyres' deflection: beyond the play
+        ca.efc_pos[2 * i + 1] = max(pen[0, 0], pen[1, 0], 0.0)
         for w in range(3):
             dl, dd = pen[w, 0], pen[w, 1]
             f = wheel_force(dl, dd, K[w], alpha)
@@ -216,7 +217,7 @@ def contact_step(k, dv, ca, loads, las, los):
     (``loads``); stages 2-4 start from q0 (+) c_i dt vel[i-1], v0 + c_i dt acc[i-1] and recompute
     positions and velocities. The update as rk4_step; the follower reactions ``k.ff`` and the
     wheel loads ``step_N`` are the stages' RK4 means, the damping work their mean power x dt.
-    Stage 1 also checks the followers' offsets from their design rails against max_drift."""
+    Stage 1 also checks the tyres' deflections (the drift, module text) against max_drift."""
     m, d, dt = k.m, k.d, k.dt
     qpos, qvel, qacc, q0, v0, acc, vel, vsum = k.qpos, k.qvel, k.qacc, k.q0, k.v0, k.acc, k.vel, k.vsum
     rec = ca.rec[0]

@@ -62,15 +62,16 @@ import argparse
 import json
 import math
 import sys
-import time
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from coaster_mj.sim.contact_loop import CompliantCar
+from coaster_mj.loads import dynamics
 from coaster_mj.sim.contact import ContactParams, contact_params, linear_stiffness, static_penetration
-from coaster_mj.sim.engine import Simulation
+from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.friction import load_friction_params
+from coaster_mj.sim.options import load_ride_params
 from coaster_mj.track.irregularity import COMPONENTS, band_errors, generate, load_irregularity
 from coaster_mj.track.shapes import frames_from_tangent
 from coaster_mj.track.track import Track, load_track
@@ -82,6 +83,7 @@ FRICTION = ROOT / "models" / "friction.toml"
 IRREGULARITY = ROOT / "models" / "irregularity.toml"
 SPINNER = ROOT / "tracks" / "spinner"
 G = 9.81
+STIFF_DT = 5.0e-4     # s: the stiff limit's step (module text)
 
 
 def straight_track(length: float = 200.0) -> Track:
@@ -118,9 +120,9 @@ def psd_check(length: float = 2000.0) -> dict:
 
 
 def _settled(veh, track, cp, v0, s0=50.0, irregularity=None, irr_ds=1.0, t_settle=0.0, **kw) -> CompliantCar:
-    car = CompliantCar(veh, track, cp, config=1, s0=s0, v0=v0, irregularity=irregularity, irr_ds=irr_ds, **kw)
-    for _ in range(int(round(t_settle / car.dt))):
-        car.step()
+    irr = None if irregularity is None else (irregularity, irr_ds, track.length)
+    car = CompliantCar(veh, track, cp, config=1, s0=s0, v0=v0, irregularity=irr, **kw)
+    car.run(int(round(t_settle / car.dt)))
     return car
 
 
@@ -164,8 +166,7 @@ def transmissibility_check(veh, cp, f_n: float, zeta: float, short: bool, ratios
         car = _settled(veh, track, cp, v, s0=20.0, irregularity=prof, irr_ds=ds)
         T_settle = 2.0 if short else 4.0
         T_fit = 1.0 if short else 2.0
-        for _ in range(int(T_settle / car.dt)):
-            car.step()
+        car.run(int(T_settle / car.dt))
         t, a = [], []
         for _ in range(int(T_fit / car.dt)):
             car.step()
@@ -242,82 +243,111 @@ def energy_check(veh, cp, short: bool) -> dict:
     dev = np.stack([np.stack([irr.deviation(r, d) for d in ("lateral", "vertical")]) for r in ("left", "right")])
     car = _settled(veh, track, cp, 15.0, s0=20.0, irregularity=dev, irr_ds=irr.spec.ds)
     E0, W0 = car.energy(), car.damping_work
-    for _ in range(int((1.0 if short else 4.0) / car.dt)):
-        car.step()
+    car.run(int((1.0 if short else 4.0) / car.dt))
     E1, W1 = car.energy(), car.damping_work
     lost, work = E0 - E1, W1 - W0
     return {"energy_balance_err_pct": 100.0 * abs(lost - work) / abs(work), "energy_lost_J": lost,
             "damping_work_J": work}
 
 
-def rigid_vs_compliant(veh, cp, short: bool) -> dict:
+def _v_of_s(r: dynamics.Ride) -> tuple[np.ndarray, np.ndarray]:
+    """(s, v) of a ride's rows while it moves (s unwrapped, increasing)."""
+    c = r.columns
+    s, v = np.asarray(c["s"]), np.asarray(c["v"])
+    keep = v > 0.5
+    return s[keep], v[keep]
+
+
+def _pivot(r: dynamics.Ride) -> np.ndarray:
+    c = r.columns
+    k = np.searchsorted(c["t"], c["t"][0] + dynamics.SETTLE)
+    return np.c_[c["pivot_Fx"], c["pivot_Fy"], c["pivot_Fz"]][k:]
+
+
+def _pivot_compare(rig: dynamics.Ride, car: dynamics.Ride, t_cmp: float) -> tuple[float, float]:
+    """(RMS pivot-force difference, mean pivot-force difference) in % of the rigid ride's RMS /
+    mean |F|, on the rows' common time base up to ``t_cmp``."""
+    a, b = _pivot(rig), _pivot(car)
+    ta = rig.columns["t"][-len(a):]
+    n = int(np.searchsorted(ta, t_cmp))
+    n = min(n, len(a), len(b))
+    a, b = a[:n], b[:n]
+    rms = 100.0 * float(np.sqrt(((b - a) ** 2).sum(1).mean()) / np.sqrt((a**2).sum(1).mean()))
+    mean = 100.0 * float(np.linalg.norm(b.mean(0) - a.mean(0)) / np.linalg.norm(a.mean(0)))
+    return rms, mean
+
+
+def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
+    """The realistic, smooth and stiff compliant rides against the rigid one: full cycles of the
+    ride (section control, friction, drag, pivot friction) on tracks/spinner, config 1, all
+    through the one compiled ride loop in this process (compiled first by a short ride of each,
+    so that the wall times are the stepping's)."""
     track = load_track(SPINNER)
-    T = 3.0 if short else 20.0
-    s0, v0 = 50.0, 4.0     # the lift's end (tracks/spinner/sections.toml): chain speed 4 m/s
-    t0 = time.perf_counter()
-    rig = Simulation(veh, track, 1, s0=s0, v0=v0, loads_every=1)
-    rig_piv = []
-    for _ in range(int(T / rig.dt)):
-        rig.step()
-        rig_piv.append(rig.last.joint_force["pivot"].copy())
-    wall_rigid = time.perf_counter() - t0
-    v_rigid = rig.v
-    rig_piv = np.array(rig_piv)
-    out = {"segment_s": T, "v_rigid": v_rigid}
+    params = load_ride_params([ROOT / "models"])
+    t_end = 30.0 if short else None
+    smooth = dynamics.design_rails(track.length)
     zero = {k: 0.0 for k in cp.play_vertical}
     # stiff limit: K x 1000 (linear stiffness x 100), no play (the rigid rows have none), the
-    # Hunt-Crossley alpha x 10 to keep the damping ratio (c ~ sqrt(k m)), and dt = 0.5 ms: at
-    # 1 ms the 10x higher wheel-set frequencies leave RK4's accurate range (measured: 20 % RMS)
+    # Hunt-Crossley alpha x 10 to keep the damping ratio (c ~ sqrt(k m)), design rails, and
+    # dt = STIFF_DT: the wheel sets' modes rise 10x (~130 Hz heave, guide / up-stop sets higher)
     stiff = scaled(cp, 1000.0)
     stiff = ContactParams(stiff.K, 10.0 * cp.alpha, zero, zero, stiff.stiffness_scale)
-    for name, params, dt in (("stiff", stiff, 5.0e-4), ("nominal", cp, None)):
-        t0 = time.perf_counter()
-        car = CompliantCar(veh, track, params, config=1, s0=s0, v0=v0, timestep=dt)
-        every = int(round(rig.dt / car.dt))
-        piv = []
-        for k in range(int(round(T / car.dt))):
-            car.step()
-            if (k + 1) % every == 0:
-                car.forward()
-                piv.append(car.pivot_force())
-        wall = time.perf_counter() - t0
-        piv = np.array(piv)
-        out[f"v_{name}"] = car.speed
-        out[f"wall_{name}_s"] = wall
-        out[f"dt_{name}_s"] = car.dt
-        out[f"{name}_speed_pct"] = 100.0 * abs(car.speed - v_rigid) / v_rigid
-        out[f"{name}_pivot_rms_pct"] = 100.0 * float(np.sqrt(((piv - rig_piv) ** 2).sum(1).mean())
-                                                    / np.sqrt((rig_piv**2).sum(1).mean()))
-        out[f"{name}_mean_pivot_pct"] = 100.0 * float(np.linalg.norm(piv.mean(0) - rig_piv.mean(0))
-                                                     / np.linalg.norm(rig_piv.mean(0)))
-    out["wall_rigid_s"] = wall_rigid
+    for v in (rigid_veh, veh):           # compile (or load) the loop's kernels of both cars
+        dynamics.ride(v, track, 1, params, work / "warm", t_end=0.05)
+    rig = dynamics.ride(rigid_veh, track, 1, params, work / "rigid", t_end=t_end)
+    rea = dynamics.ride(veh, track, 1, params, work / "realistic", t_end=t_end)
+    smo = dynamics.ride(veh, track, 1, params, work / "smooth", irregularity=smooth, t_end=t_end)
+    sti = dynamics.ride(veh, track, 1, params, work / "stiff", contact=stiff, irregularity=smooth,
+                        timestep=STIFF_DT, t_end=t_end)
+    out = {"cycle": "full" if t_end is None else f"first {t_end:g} s",
+           "wall_rigid_s": rig.wall_s, "wall_realistic_s": rea.wall_s, "wall_smooth_s": smo.wall_s,
+           "wall_stiff_s": sti.wall_s, "dt_stiff_s": STIFF_DT,
+           "duration_s": {n: float(r.columns["t"][-1]) for n, r in
+                          (("rigid", rig), ("realistic", rea), ("smooth", smo), ("stiff", sti))},
+           "completed": {n: bool(r.summary.get("completed_cycle")) for n, r in
+                         (("rigid", rig), ("realistic", rea), ("smooth", smo), ("stiff", sti))}}
+    s_r, v_r = _v_of_s(rig)
+    # the gravity run's end: speeds are compared over the moving part up to the last brake
+    # section's entry, pivot loads over the time the rigid car moves (the station's dwell and
+    # dispatch differ by control timing, not by the contact)
+    t_move = float(rig.columns["t"][np.flatnonzero(rig.columns["v"] > 0.5)[-1]])
+    for name, r in (("stiff", sti), ("smooth", smo), ("realistic", rea)):
+        s_c, v_c = _v_of_s(r)
+        lo, hi = max(s_r[0], s_c[0]), min(s_r[-1], s_c[-1])
+        grid = np.linspace(lo, hi, 20000)
+        a = np.interp(grid, *_monotone(s_r, v_r))
+        b = np.interp(grid, *_monotone(s_c, v_c))
+        out[f"{name}_speed_pct"] = 100.0 * float(np.sqrt(np.mean((b - a) ** 2)) / np.sqrt(np.mean(a**2)))
+        out[f"{name}_speed_max_pct"] = 100.0 * float(np.max(np.abs(b - a)) / np.max(a))
+        out[f"{name}_pivot_rms_pct"], out[f"{name}_mean_pivot_pct"] = _pivot_compare(rig, r, t_move)
     return {"stiff_limit_speed_pct": out["stiff_speed_pct"], "stiff_limit_pivot_rms_pct": out["stiff_pivot_rms_pct"],
-            "smooth_mean_pivot_pct": out["nominal_mean_pivot_pct"],
-            "ratio_compliant_to_rigid_wall": out["wall_nominal_s"] / wall_rigid, "rigid_vs_compliant": out}
+            "smooth_mean_pivot_pct": out["smooth_mean_pivot_pct"],
+            "ratio_compliant_to_rigid_wall": rea.wall_s / rig.wall_s, "rigid_vs_compliant": out,
+            "_rides": (rig, rea)}
 
 
-def amplification_check(rigid_veh, veh, cp, out: Path | None, short: bool) -> dict:
-    """The dynamics table (coaster_mj.loads.dynamics) on tracks/spinner from the lift's end, and
-    the sweep factors: irregularity amplitude scale, tyre stiffness scale, play."""
+def _monotone(s: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """s strictly increasing (a stopped car's repeated s removed) for np.interp."""
+    keep = np.r_[True, np.diff(s) > 0]
+    return s[keep], v[keep]
+
+
+def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: bool, work: Path) -> dict:
+    """The dynamics table (coaster_mj.loads.dynamics) of the realistic against the rigid ride of
+    rigid_vs_compliant, and the sweep factors: irregularity amplitude scale, tyre stiffness
+    scale, play (each a ride of config 1 with one factor changed)."""
     import dataclasses
 
-    from coaster_mj.loads import dynamics
-
     track = load_track(SPINNER)
-    T = 3.0 if short else 10.0
+    params = load_ride_params([ROOT / "models"])
+    t_end = 30.0 if short else None
     spec = load_irregularity(IRREGULARITY)
-    if out is not None:
-        summary = dynamics.write_dynamics(out / "dynamics", rigid_veh, veh, track, IRREGULARITY, configs=(1,),
-                                          duration=T)
-        base = summary["configurations"]["config_1"]
-    else:
-        base = dynamics.amplification(rigid_veh, veh, track, IRREGULARITY, 1, duration=T)
-    rig = dynamics.rigid_ride(rigid_veh, track, 1, 50.0, 4.0, T)
+    base = dynamics.compare(rig, rea)
 
     def factors(res):
         tab = res["table"]
         return {q: round(tab[q]["peak_factor"], 4) for q in ("pivot_force", "front_force", "rear_force",
-                                                             "beam_vertical_filtered", "running_wheel_load")}
+                                                             "running_wheel_load", "en13814_utilisation")}
 
     sweep = []
     cases = [("irregularity_scale", 0.5), ("irregularity_scale", 2.0), ("stiffness_scale", 0.5),
@@ -331,12 +361,12 @@ def amplification_check(rigid_veh, veh, cp, out: Path | None, short: bool) -> di
         else:
             play = {k: value * 1e-3 for k in cp.play_vertical}
             c = ContactParams(cp.K, cp.alpha, play, play, cp.stiffness_scale)
-        irr = generate(sp, track.length)
-        rea = dynamics.compliant_ride(veh, track, 1, 50.0, 4.0, T, irr, contact=c)
-        sweep.append({"factor": name, "value": value, "peak_factors": factors(dynamics.compare(rig, rea))})
-    return {"amplification": factors(base), "amplification_segment_s": T,
-            "wheel_load_dominant_hz": base["wheel_load_spectrum"]["dominant_hz"],
-            "wheel_load_dynamic_rms_N": base["wheel_load_spectrum"]["dynamic_rms_N"],
+        r = dynamics.ride(veh, track, 1, params, work / f"sweep_{name}_{value:g}", contact=c,
+                          irregularity=generate(sp, track.length), t_end=t_end)
+        sweep.append({"factor": name, "value": value, "peak_factors": factors(dynamics.compare(rig, r))})
+    return {"amplification": factors(base),
+            "wheel_load_dominant_hz": base["wheel_load_spectrum"]["realistic"]["dominant_hz"],
+            "wheel_load_dynamic_rms_N": base["wheel_load_spectrum"]["realistic"]["dynamic_rms_N"],
             "en13814_practice": dynamics.EN13814_PRACTICE, "sweep_factors": sweep}
 
 
@@ -345,7 +375,7 @@ def main(argv=None) -> int:
     ap.add_argument("--short", action="store_true", help="shorter runs (a smoke check of the script)")
     ap.add_argument("--vehicle", default=str(VEHICLE))
     ap.add_argument("--rigid-vehicle", default=str(ROOT / "models" / "spinning_car.toml"))
-    ap.add_argument("--out", default=None, help="write the dynamics table there (OUT/dynamics/)")
+    ap.add_argument("--out", default=None, help="keep the rides there (default: a temporary directory)")
     a = ap.parse_args(argv)
     veh = load_vehicle(a.vehicle)
     cp = contact_params(veh, load_friction_params(FRICTION))
@@ -364,10 +394,13 @@ def main(argv=None) -> int:
     print("liftoff", res["liftoff_newton_rms_pct"], res["play_travel_err_pct"], flush=True)
     res.update(energy_check(veh, cp, a.short))
     print("energy", res["energy_balance_err_pct"], flush=True)
-    res.update(rigid_vs_compliant(veh, cp, a.short))
-    print("rigid vs compliant", res["rigid_vs_compliant"], flush=True)
-    res.update(amplification_check(load_vehicle(a.rigid_vehicle), veh, cp, Path(a.out) if a.out else None,
-                                   a.short))
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(a.out) if a.out else Path(tmp)
+        rides = rigid_vs_compliant(load_vehicle(a.rigid_vehicle), veh, cp, a.short, work)
+        rig, rea = rides.pop("_rides")
+        res.update(rides)
+        print("rigid vs compliant", res["rigid_vs_compliant"], flush=True)
+        res.update(amplification_check(rig, rea, veh, cp, a.short, work))
     print("amplification", res["amplification"], flush=True)
     for row in res["sweep_factors"]:
         print("  sweep", row, flush=True)

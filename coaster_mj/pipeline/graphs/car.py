@@ -20,6 +20,7 @@ from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.summary import CalibratedSummary, StaticSummary
 from coaster_mj.io import file_hash
+from coaster_mj.pipeline import keys
 from coaster_mj.pipeline.graph import Context, Stage
 from coaster_mj.pipeline.libs import require as _require
 from coaster_mj.pipeline.stage_summaries import ReplaySummary, ReportSummary
@@ -198,6 +199,27 @@ def run_replay(ctx: Context) -> None:
             f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}).write(ctx.work)
 
 
+def run_dynamics(ctx: Context) -> None:
+    """Dynamic amplification (opt-in, ``--dynamics``): per configuration the realistic ride
+    (compliant wheels over the irregular rails its vehicle file names) beside the ride stage's
+    rigid ride: peak and RMS pivot and axle loads, running wheel loads, EN 13814 utilisation
+    (filtered), the wheel-load spectrum, each with its factor beside EN 13814's 1.44."""
+    dynamics_into, DynamicsSummary = _require("dynamics", "coaster_mj.loads.dynamics", "dynamics_into",  # noqa: N806
+                                              "DynamicsSummary")
+    if not ctx.settings.dynamics:
+        DynamicsSummary(written=False, reason="opt-in: pipeline --dynamics").write(ctx.work)
+        return
+    load_vehicle = _require("dynamics", "coaster_mj.vehicle.definition", "load_vehicle")
+    load_track = _require("dynamics", "coaster_mj.track", "load_track")
+    load_ride_params = _require("dynamics", "coaster_mj.sim.ride", "load_ride_params")
+    real = ctx.input("realistic_vehicle")
+    irr = next(iter(keys.INPUTS["irregularity"](ctx.track, ctx.vehicle)), None)
+    ride = ctx.stage_dir("ride")
+    # the ride parameters of the rigid ride (beside the run's vehicle file): the same ride
+    dynamics_into(ctx.work, {c: ride / config_key(c) for c in ctx.settings.configs}, load_vehicle(real),
+                  load_track(ctx.track), load_ride_params([ctx.vehicle.parent]), irr, progress=ctx.progress)
+
+
 def run_report(ctx: Context) -> None:
     """The report (coaster_mj.report): HTML and Markdown from every stage's directory."""
     write_report = _require("report", "coaster_mj.report.build", "write_report")
@@ -234,6 +256,11 @@ STAGES: list[Stage] = [
           settings=("mesh_size", "n_modal", "sample_dt", "configs")),
     # replay: the rides, the transient's stress basis and full-transient maxima (its mesh
     # enters through the transient's output hash)
+    # dynamics: opt-in (--dynamics); the realistic rides beside the ride stage's rigid ones
+    Stage(name="dynamics", cost=17, title="Dynamic amplification (compliant wheels, irregular rails)",
+          run=run_dynamics, deps=("ride",),
+          reads=("track", "realistic_vehicle", "irregularity", "friction", "drag", "control"),
+          settings=("dynamics", "configs")),
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
 ]
