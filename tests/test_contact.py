@@ -140,10 +140,39 @@ def test_unknown_contact_model(tmp_path):
         load_vehicle(_compliant_file(tmp_path, "", 'contact = "springy"'))
 
 
-def test_the_ride_refuses_a_compliant_vehicle(tmp_path):
-    from coaster_mj.sim.ride import simulate_configs
+def _realistic_copy(tmp_path, irregularity=None, replace=()):
+    """The shipped realistic vehicle beside its irregularity file in tmp_path, edited."""
+    text = (ROOT / "models" / "spinning_car_realistic.toml").read_text()
+    for a, b in replace:
+        assert a in text
+        text = text.replace(a, b)
+    (tmp_path / "car.toml").write_text(text)
+    irr = (ROOT / "models" / "irregularity.toml").read_text()
+    for a, b in irregularity or ():
+        assert a in irr
+        irr = irr.replace(a, b)
+    (tmp_path / "irregularity.toml").write_text(irr)
+    return tmp_path / "car.toml"
 
-    with pytest.raises(CoasterError, match=r"vehicle\.contact = 'compliant': the ride simulates the rigid"):
-        simulate_configs(ROOT / "tracks" / "spinner", ROOT / "models" / "spinning_car_realistic.toml", [1],
-                         tmp_path / "out")
+
+@pytest.mark.parametrize("irregularity, replace, field", [
+    ((('class = "german_low"', 'class = "swiss_medium"'),), (), "spectrum.class"),
+    ((("lambda_max = 20.0", "lambda_max = 5000.0"),), (), "spectrum.lambda_max"),
+    ((), (("play_vertical = 3.0", "play_vertical = -1.0"),), "contact.play_vertical"),
+    ((), (("stiffness_scale = 1.0\n", "stiffness_scale = 0.0\n"),), "contact.stiffness_scale"),
+])
+def test_the_ride_names_a_bad_contact_field(tmp_path, irregularity, replace, field):
+    """coaster-mj simulate of a compliant vehicle: bad contact or irregularity input is one line
+    naming the field, exit status 2, no output (an unknown class, a PSD band longer than the
+    sampled track, a negative play, a zero stiffness)."""
+    import subprocess
+    import sys
+
+    car = _realistic_copy(tmp_path, irregularity, replace)
+    r = subprocess.run([sys.executable, "-m", "coaster_mj.cli", "simulate", "--vehicle", str(car), "--config", "1",
+                        "--out", str(tmp_path / "out"), "--quiet"], capture_output=True, text=True)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: ") and field in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
     assert not (tmp_path / "out" / "summary.json").exists()

@@ -23,12 +23,10 @@ compliant car starts lowered by an equal share's static penetration and settles 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 from scipy.signal import welch
@@ -37,9 +35,9 @@ from coaster_mj.accel.filters import lowpass
 from coaster_mj.accel.limits import STANDARD_FILES, load_limits
 from coaster_mj.accel.ride_data import read_ride
 from coaster_mj.accel.standard import assess_standard
-from coaster_mj.contract import Summary, optional
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import atomic_output_dir, file_hash
+from coaster_mj.loads.summary import DynamicsSummary
 from coaster_mj.sim.options import RideOptions
 from coaster_mj.sim.results import read_timeseries
 from coaster_mj.sim.run import run_ride
@@ -157,21 +155,6 @@ def compare(rig: Ride, rea: Ride) -> dict:
             "wheel_load_spectrum": {"rigid": wheel_spectrum(rig), "realistic": wheel_spectrum(rea)},
             "wall_s": {"rigid": rig.wall_s, "realistic": rea.wall_s},
             "duration_s": {"rigid": float(rig.columns["t"][-1]), "realistic": float(rea.columns["t"][-1])}}
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class DynamicsSummary(Summary):
-    """``dynamics/summary.json``: the amplification table per configuration (:func:`compare`),
-    or why the stage did not ride (it is opt-in: ``pipeline --dynamics``)."""
-
-    STAGE: ClassVar[str] = "dynamics"
-    written: bool
-    reason: str | None = optional()
-    en13814_practice: float | None = optional()
-    realistic_vehicle: str | None = optional()
-    irregularity: str | None = optional()
-    configurations: dict[str, dict] | None = optional()
-    wall_s: float | None = optional()          # the stage's own cost (its realistic rides and tables)
 
 
 def dynamics_into(work: str | Path, rigid_dirs: dict, realistic_vehicle, track, params, irregularity_file=None,

@@ -8,6 +8,7 @@ summary through :meth:`LoadcasesSummary.read`. Per-configuration mappings are ke
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 from coaster_mj.contract import Record, Summary, optional
 
@@ -84,3 +85,18 @@ class LoadcasesSummary(Summary):
 
 
 __all__ = ["CouplingLoads", "ForceMagnitudes", "LoadcaseConfig", "LoadValidation", "LoadcasesSummary"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DynamicsSummary(Summary):
+    """``dynamics/summary.json``: the amplification table per configuration (:func:`compare`),
+    or why the stage did not ride (it is opt-in: ``pipeline --dynamics``)."""
+
+    STAGE: ClassVar[str] = "dynamics"
+    written: bool
+    reason: str | None = optional()
+    en13814_practice: float | None = optional()
+    realistic_vehicle: str | None = optional()
+    irregularity: str | None = optional()
+    configurations: dict[str, dict] | None = optional()
+    wall_s: float | None = optional()          # the stage's own cost (its realistic rides and tables)

@@ -25,7 +25,7 @@ from coaster_mj.fem.summary import (
 from coaster_mj.io.outputs import STAGE_RECORD as RECORD
 from coaster_mj.io.shipped import shipped_dir
 from coaster_mj.io.summary import read_summary
-from coaster_mj.loads.summary import LoadcasesSummary
+from coaster_mj.loads.summary import DynamicsSummary, LoadcasesSummary
 from coaster_mj.report import html, markdown, sections, sweep_section, train_section
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.figures import compress_png
@@ -182,7 +182,8 @@ def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> 
 SUMMARY_TYPES: dict[str, type[Summary]] = {
     "track": TrackSummary, "model": ModelSummary, "ride": RideSummary, "accel": AccelSummary,
     "sweep": SweepStageSummary, "loadcases": LoadcasesSummary, "static": StaticSummary, "modal": ModalSummary,
-    "transient": TransientSummary, "fatigue": FatigueSummary, "calibrated": CalibratedSummary}
+    "transient": TransientSummary, "fatigue": FatigueSummary, "calibrated": CalibratedSummary,
+    "dynamics": DynamicsSummary}
 
 
 def stage_summary(out: Path, stage: str) -> Summary | dict[str, Any] | None:

@@ -19,15 +19,17 @@ ORDER = [
      "§3.6.2, Tables 3.7–3.8, O.1–O.2 (computed in the transient stage's call: shared factorisation, hot spot)"),
     ("fatigue", "fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
     ("calibrated", "calibrated", "Beam calibrated to the thesis", "§3.3-3.6, Tables 3.3, M.1"),
+    ("dynamics", "dynamics", "Dynamic amplification: compliant wheels on irregular rails",
+     "§5 (wheel-rail contact and track irregularities, named as limitations)"),
     ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
 ]
 STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue", "calibrated",
-               "replay"]
+               "dynamics", "replay"]
 # pipeline --sweep: the sweep's section in place of the configurations' model, rides,
 # EN 13814 check and loadcases (and their replay); static, transient and fatigue read the sweep
 SWEEP_SECTION = ("sweep", "sweep", "Operating-case sweep: worst cases and envelope loadcases",
                  "beyond the thesis's four configurations (§2.7.1)")
-SWEEP_REPLACES = ("model", "ride", "accel", "loadcases", "replay")
+SWEEP_REPLACES = ("model", "ride", "accel", "loadcases", "dynamics", "replay")
 
 
 def report_order(sweep: bool = False) -> list[tuple[str, str, str, str]]:

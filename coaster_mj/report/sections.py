@@ -25,7 +25,7 @@ from coaster_mj.fem.summary import (
     StaticSummary,
     TransientSummary,
 )
-from coaster_mj.loads.summary import LoadcasesSummary
+from coaster_mj.loads.summary import DynamicsSummary, LoadcasesSummary
 from coaster_mj.report import figures
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.labels import human
@@ -717,6 +717,37 @@ def calibrated_section(out: Path, summary: CalibratedSummary) -> list[Block]:
     return blocks
 
 
+DYNAMICS_LABELS = {"pivot_force": "pivot |F| [N]", "front_force": "front axle |F| [N]",
+                   "rear_force": "rear axle |F| [N]", "running_wheel_load": "running wheel load [N]",
+                   "beam_vertical": "beam CoM a_z [m/s²]", "beam_vertical_filtered": "beam CoM a_z, 5 Hz [m/s²]",
+                   "en13814_utilisation": "EN 13814 utilisation (5 Hz) [-]"}
+
+
+def dynamics_section(out: Path, summary: DynamicsSummary) -> list[Block]:
+    """The amplification table: realistic (compliant wheels, irregular rails) against rigid ride."""
+    if not summary.written:
+        return [Para(f"Not ridden in this run ({summary.reason}).")]
+    rows = []
+    for key, res in (summary.configurations or {}).items():
+        for q, row in res["table"].items():
+            rows.append([key, DYNAMICS_LABELS.get(q, q), fmt(row["rigid_peak"]), fmt(row["realistic_peak"]),
+                         fmt(row["peak_factor"], 3), fmt(row["rigid_rms"]), fmt(row["realistic_rms"]),
+                         fmt(row["rms_factor"], 3), fmt(summary.en13814_practice, 3)])
+        sp = res["wheel_load_spectrum"]
+        rows.append([key, f"running wheel load, dominant above {fmt(sp['realistic']['dominant_from_hz'])} Hz [Hz]",
+                     fmt(sp["rigid"]["dominant_hz"]), fmt(sp["realistic"]["dominant_hz"]), "—",
+                     fmt(sp["rigid"]["dynamic_rms_N"]), fmt(sp["realistic"]["dynamic_rms_N"]), "—", "—"])
+    return [Para("The realistic ride (compliant Hertz + Hunt-Crossley wheels with their play, over the "
+                 f"irregular rails of {summary.irregularity or 'the design rails'}) beside the thesis's rigid ride "
+                 "of each configuration (full cycles of the same ride): each figure's dynamic amplification "
+                 "factor (realistic / rigid) beside the 1.44 of EN 13814 / DIN 4112 practice (impact 1.2 x "
+                 "vibration 1.2). The wheel-load row gives the spectrum's dominant frequency and the loads' "
+                 "RMS about their mean."),
+            Table("Dynamic amplification, realistic against rigid ride", ["configuration", "quantity", "rigid peak",
+                  "realistic peak", "peak factor", "rigid RMS", "realistic RMS", "RMS factor", "EN 13814 practice"],
+                  rows, ["dynamics/summary.json", "dynamics/amplification.csv"], quantities="mixed")]
+
+
 # a section takes the stage's summary: its typed summary (build.SUMMARY_TYPES) or the plain mapping
 SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "track": track_section,
@@ -730,4 +761,5 @@ SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "modal": modal_section,
     "fatigue": fatigue_section,
     "calibrated": calibrated_section,
+    "dynamics": dynamics_section,
 }

@@ -83,7 +83,7 @@ FRICTION = ROOT / "models" / "friction.toml"
 IRREGULARITY = ROOT / "models" / "irregularity.toml"
 SPINNER = ROOT / "tracks" / "spinner"
 G = 9.81
-STIFF_DT = 5.0e-4     # s: the stiff limit's step (module text)
+STIFF_DT = 2.5e-4     # s: the stiff limit's step (module text)
 
 
 def straight_track(length: float = 200.0) -> Track:
@@ -250,28 +250,38 @@ def energy_check(veh, cp, short: bool) -> dict:
             "damping_work_J": work}
 
 
-def _v_of_s(r: dynamics.Ride) -> tuple[np.ndarray, np.ndarray]:
-    """(s, v) of a ride's rows while it moves (s unwrapped, increasing)."""
+def _moving(r: dynamics.Ride, names) -> tuple[np.ndarray, np.ndarray]:
+    """(s, columns) of a ride's rows after the start's SETTLE while the car moves (v > 0.5 m/s),
+    s strictly increasing (rows of a stopped car dropped) for interpolation."""
     c = r.columns
-    s, v = np.asarray(c["s"]), np.asarray(c["v"])
-    keep = v > 0.5
-    return s[keep], v[keep]
+    t, s, v = np.asarray(c["t"]), np.asarray(c["s"]), np.asarray(c["v"])
+    keep = (v > 0.5) & (t >= t[0] + dynamics.SETTLE)
+    keep &= np.r_[True, np.diff(s) > 0]
+    return s[keep], np.column_stack([np.asarray(c[n])[keep] for n in names])
 
 
-def _pivot(r: dynamics.Ride) -> np.ndarray:
-    c = r.columns
-    k = np.searchsorted(c["t"], c["t"][0] + dynamics.SETTLE)
-    return np.c_[c["pivot_Fx"], c["pivot_Fy"], c["pivot_Fz"]][k:]
+def _on_s(rig: dynamics.Ride, car: dynamics.Ride, names) -> tuple[np.ndarray, np.ndarray]:
+    """The columns ``names`` of both rides at the same heartline s (the rigid ride's rows over
+    the s both cover while moving): a car that runs a few ms late is compared where it is, so
+    that the comparison is of the loads along the track, not of the rides' timing."""
+    sa, a = _moving(rig, names)
+    sb, b = _moving(car, names)
+    keep = (sa >= sb[0]) & (sa <= sb[-1])
+    sa, a = sa[keep], a[keep]
+    return a, np.column_stack([np.interp(sa, sb, b[:, k]) for k in range(b.shape[1])])
 
 
-def _pivot_compare(rig: dynamics.Ride, car: dynamics.Ride, t_cmp: float) -> tuple[float, float]:
-    """(RMS pivot-force difference, mean pivot-force difference) in % of the rigid ride's RMS /
-    mean |F|, on the rows' common time base up to ``t_cmp``."""
-    a, b = _pivot(rig), _pivot(car)
-    ta = rig.columns["t"][-len(a):]
-    n = int(np.searchsorted(ta, t_cmp))
-    n = min(n, len(a), len(b))
-    a, b = a[:n], b[:n]
+def _speed_compare(rig: dynamics.Ride, car: dynamics.Ride) -> tuple[float, float]:
+    """(RMS, max) speed difference at the same s, in % of the rigid ride's RMS / max speed."""
+    a, b = _on_s(rig, car, ("v",))
+    return (100.0 * float(np.sqrt(np.mean((b - a) ** 2)) / np.sqrt(np.mean(a**2))),
+            100.0 * float(np.max(np.abs(b - a)) / np.max(np.abs(a))))
+
+
+def _pivot_compare(rig: dynamics.Ride, car: dynamics.Ride) -> tuple[float, float]:
+    """(RMS pivot-force difference, mean pivot-force difference) at the same s, in % of the
+    rigid ride's RMS / mean pivot force (vectors, beam frame)."""
+    a, b = _on_s(rig, car, ("pivot_Fx", "pivot_Fy", "pivot_Fz"))
     rms = 100.0 * float(np.sqrt(((b - a) ** 2).sum(1).mean()) / np.sqrt((a**2).sum(1).mean()))
     mean = 100.0 * float(np.linalg.norm(b.mean(0) - a.mean(0)) / np.linalg.norm(a.mean(0)))
     return rms, mean
@@ -289,7 +299,7 @@ def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
     zero = {k: 0.0 for k in cp.play_vertical}
     # stiff limit: K x 1000 (linear stiffness x 100), no play (the rigid rows have none), the
     # Hunt-Crossley alpha x 10 to keep the damping ratio (c ~ sqrt(k m)), design rails, and
-    # dt = STIFF_DT: the wheel sets' modes rise 10x (~130 Hz heave, guide / up-stop sets higher)
+    # dt = STIFF_DT (module text)
     stiff = scaled(cp, 1000.0)
     stiff = ContactParams(stiff.K, 10.0 * cp.alpha, zero, zero, stiff.stiffness_scale)
     for v in (rigid_veh, veh):           # compile (or load) the loop's kernels of both cars
@@ -306,30 +316,13 @@ def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
                           (("rigid", rig), ("realistic", rea), ("smooth", smo), ("stiff", sti))},
            "completed": {n: bool(r.summary.get("completed_cycle")) for n, r in
                          (("rigid", rig), ("realistic", rea), ("smooth", smo), ("stiff", sti))}}
-    s_r, v_r = _v_of_s(rig)
-    # the gravity run's end: speeds are compared over the moving part up to the last brake
-    # section's entry, pivot loads over the time the rigid car moves (the station's dwell and
-    # dispatch differ by control timing, not by the contact)
-    t_move = float(rig.columns["t"][np.flatnonzero(rig.columns["v"] > 0.5)[-1]])
     for name, r in (("stiff", sti), ("smooth", smo), ("realistic", rea)):
-        s_c, v_c = _v_of_s(r)
-        lo, hi = max(s_r[0], s_c[0]), min(s_r[-1], s_c[-1])
-        grid = np.linspace(lo, hi, 20000)
-        a = np.interp(grid, *_monotone(s_r, v_r))
-        b = np.interp(grid, *_monotone(s_c, v_c))
-        out[f"{name}_speed_pct"] = 100.0 * float(np.sqrt(np.mean((b - a) ** 2)) / np.sqrt(np.mean(a**2)))
-        out[f"{name}_speed_max_pct"] = 100.0 * float(np.max(np.abs(b - a)) / np.max(a))
-        out[f"{name}_pivot_rms_pct"], out[f"{name}_mean_pivot_pct"] = _pivot_compare(rig, r, t_move)
+        out[f"{name}_speed_pct"], out[f"{name}_speed_max_pct"] = _speed_compare(rig, r)
+        out[f"{name}_pivot_rms_pct"], out[f"{name}_mean_pivot_pct"] = _pivot_compare(rig, r)
     return {"stiff_limit_speed_pct": out["stiff_speed_pct"], "stiff_limit_pivot_rms_pct": out["stiff_pivot_rms_pct"],
             "smooth_mean_pivot_pct": out["smooth_mean_pivot_pct"],
             "ratio_compliant_to_rigid_wall": rea.wall_s / rig.wall_s, "rigid_vs_compliant": out,
             "_rides": (rig, rea)}
-
-
-def _monotone(s: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """s strictly increasing (a stopped car's repeated s removed) for np.interp."""
-    keep = np.r_[True, np.diff(s) > 0]
-    return s[keep], v[keep]
 
 
 def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: bool, work: Path) -> dict:
