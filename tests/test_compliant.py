@@ -1,7 +1,9 @@
-"""The car on compliant wheels (coaster_mj/sim/compliant.py) against theory.
+"""The bare car on compliant wheels (coaster_mj/sim/contact_loop.py, the ride's compiled loop)
+against theory.
 
 Each case runs the real MuJoCo car (rail rows off, the contact law at every RK4 stage); the
-checks are the wheel-rail study's (scripts/studies/wheel_rail.py), shortened.
+checks are the wheel-rail study's (scripts/studies/wheel_rail.py), shortened. The ride with
+friction, drag and control on compliant wheels: tests/test_contact_loop.py.
 """
 
 from pathlib import Path
@@ -9,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.contact import contact_params
+from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.friction import load_friction_params
 from coaster_mj.vehicle.definition import load_vehicle
 from scripts.studies import wheel_rail as study
@@ -37,8 +39,7 @@ def test_static_loads_carry_the_weight_and_rows_are_off(vehicle, contact):
     car = CompliantCar(vehicle, study.straight_track(), contact, s0=50.0, v0=0.0)
     assert not car.data.eq_active[:car.sim.n_rows].any()
     assert car.data.nefc == 0
-    for _ in range(1500):
-        car.step()
+    car.run(1500)
     N = car.step_N
     weight = car.car_mass() * 9.81
     assert N[:, 0].sum() == pytest.approx(weight, rel=2e-3)      # residual heave of the settling
@@ -79,31 +80,3 @@ def test_base_excitation_in_the_linear_range(vehicle, contact):
                                         ratios=(2.0,), amplitude=1.0e-4)
     assert abs(low["transmissibility_err_pct"][0]) <= 5.0, low
     assert abs(high["transmissibility_err_pct"][0]) <= 5.0, high
-
-
-@pytest.mark.slow
-def test_rolling_and_bearing_friction_from_each_wheels_own_load(vehicle, contact):
-    """Level straight, 10 m/s: the deceleration is the sum of every running wheel's rolling
-    resistance mu(N) N (eq. 2.4) and bearing resistance (App. F) at its own load over the mass
-    (the plain functions of friction.py, by hand); the energy lost is the friction work plus
-    the damping work."""
-    from coaster_mj.sim.friction import rolling_friction, wheel_bearing_force
-
-    fp = load_friction_params(ROOT / "models" / "friction.toml")
-    car = CompliantCar(vehicle, study.straight_track(), contact, s0=30.0, v0=10.0, friction=fp)
-    for _ in range(500):
-        car.step()
-    E0, W0, F0, v0, t0 = car.energy(), car.damping_work, car.friction_work, car.speed, car.data.time
-    loads = []
-    for _ in range(500):
-        car.step()
-        loads.append(car.step_N[:, 0].copy())
-    N = np.mean(loads, axis=0)
-    v = 0.5 * (v0 + car.speed)
-    Rx = fp.wheel_radius["running"]
-    res = sum(float(rolling_friction(n, Rx, fp.tyre)) + float(wheel_bearing_force(
-        n, v, Rx, fp.wheel_bearing["running"], fp.lubrication, fp.bearings_per_wheel)) for n in N)
-    decel = (v0 - car.speed) / (car.data.time - t0)
-    assert decel == pytest.approx(res / car.car_mass(), rel=0.02)
-    lost = E0 - car.energy()
-    assert lost == pytest.approx((car.damping_work - W0) - (car.friction_work - F0), rel=0.01)

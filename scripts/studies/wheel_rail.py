@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Wheel-rail study: the compliant car (coaster_mj/sim/compliant.py) against theory and against
+"""Wheel-rail study: the car on compliant wheels (coaster_mj/sim/contact_loop.py, in the one compiled ride loop) against theory and against
 the rigid ride, and the irregularity generator (coaster_mj/track/irregularity.py).
 
     python -m scripts.studies.wheel_rail [--short] [--vehicle models/spinning_car_realistic.toml] [--out DIR]
@@ -30,30 +30,39 @@ Checks, each printed and gathered in the last-line JSON:
   the play.
 - ``energy_balance_err_pct``: straight level track with the shipped irregularity, 15 m/s, no
   friction or drag: the energy lost against the contact and slide damping work.
-- ``stiff_limit_speed_pct`` / ``stiff_limit_pivot_rms_pct``: tyre stiffness x 1000 against the
-  rigid ride (engine.Simulation, the thesis's rows, its own dt = 1 ms), tracks/spinner from the
-  lift's end, config 1, gravity only (the compliant car has no section control, friction or
-  drag: a segment of the gravity run, not the full cycle). The stiff car runs without play,
-  with the damping ratio kept (alpha x 10) and at dt = 0.5 ms (see rigid_vs_compliant).
-- ``smooth_mean_pivot_pct``: nominal tyres, design rails, same segment: mean pivot force.
-- ``amplification`` (peak factors, realistic / rigid) on tracks/spinner from the lift's end
-  (coaster_mj.loads.dynamics; with ``--out`` its dynamics/summary.json and amplification.csv),
-  and ``sweep_factors``: the same with the irregularity amplitude x 0.5 / x 2, the tyre
-  stiffness x 0.5 / x 2 and the play 1 / 6 mm.
-- ``ratio_compliant_to_rigid_wall``: wall time of the nominal compliant segment against the rigid
-  one, both stepped from Python with their loads every step (engine.Simulation.step, not the
-  compiled ride loop the real ride uses: not the issue's full-cycle figure).
+
+The bare car above is the ride's own compiled loop without its ride forces
+(coaster_mj.sim.contact_loop.CompliantCar). The ride comparisons are full cycles of the ride
+(section control, friction, drag, pivot friction) on tracks/spinner, config 1, all through the one
+compiled ride loop in one process, each compared with the rigid ride at the same heartline s
+while the car moves (the rides' timing differs by milliseconds from the start on the tyres):
+
+- ``stiff_limit_speed_pct`` / ``stiff_limit_pivot_rms_pct``: tyre stiffness x 1000, no play
+  (the rigid rows have none), the Hunt-Crossley alpha x 10 (the damping ratio kept, c ~ sqrt(k m)),
+  design rails, dt = STIFF_DT = 0.25 ms: the 6.4 kg running wheels on their slides carry the
+  guide contacts, whose stiff-tyre mode (~850 Hz) leaves RK4's stable range at 0.5 ms (the car
+  chattered and stalled there);
+- ``smooth_mean_pivot_pct``: nominal tyres, design rails: the mean pivot force;
+- ``ratio_compliant_to_rigid_wall``: the realistic ride's (nominal tyres, the shipped
+  irregularity) stepping wall time over the rigid ride's, both at the vehicle files' dt = 1 ms;
+- ``amplification`` (peak factors, realistic / rigid: coaster_mj.loads.dynamics) and
+  ``sweep_factors``: the same with the irregularity amplitude x 0.5 / x 2, the tyre stiffness
+  x 0.5 / x 2 and the play 1 / 6 mm.
 
 Result (full run, models/spinning_car_realistic.toml, tracks/spinner): PSD worst octave 10.1 %;
-bounce 12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x +0.4 %, at 1x -99.7 %
+bounce 12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x +0.4 %, at 1x -99.96 %
 (the car hops: no linear resonance), at 2x -37 % at 0.5 mm (parametric resonance, see above)
 and +0.9 % at 0.1 mm; lift-off Newton 0.0009 % RMS, play travel -0.40 %; energy 0.27 %; stiff
-limit over 20 s: speed 0.021 %, pivot 2.6 % RMS (0.15-0.5 % per 2 s window over the first 8 s,
-growing to 6 % at 18-20 s; 1.3 % after a 10 Hz low-pass, mostly the lateral and vertical
-components: not found why); smooth mean pivot 0.09 %. Amplification over 10 s from the lift's
-end: peak pivot 1.13, front 1.10, rear 1.16, beam vertical 1.16 unfiltered / 1.00 filtered
-(5 Hz), running wheel load 1.08 (RMS factors 1.000-1.002), all below EN 13814's 1.44; the
-joint defects, not the random profile, make most of it.
+limit over the full cycle: speed 0.36 % RMS (0.43 % max), pivot 1.35 % RMS, mean pivot 0.04 %
+(above the 0.1 % and 1 % asked: with no lateral play and stiff tyres an axle's two guide wheels
+are squeezed across the track-width variation the running-wheel slides take up (their springs),
+while the rigid rows' guide load (eq. J.3-J.5) is the lateral sum over the axle, one wheel of
+the pair; the extra guide rolling and bearing resistance, +2.5 N on the lift, costs the speed;
+softer slide springs (1e4, 1e5 N/m) or a stiffer one (1e7 N/m), or the nominal lateral play,
+were worse over the first 60 s); smooth mean pivot 0.045 %; wall ratio 1.04. Amplification,
+full cycle: peak pivot 1.04, front 1.06, rear 1.04, running wheel load 1.18, EN 13814
+utilisation 1.00 (its 0.1 g levels), all below EN 13814's 1.44; the running wheel loads' RMS
+about their mean 867 N.
 """
 
 from __future__ import annotations
