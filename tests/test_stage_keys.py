@@ -31,13 +31,14 @@ READERS = {
     # fatigue: it builds the beam for the margins' quasi-static stresses (moved out of transient)
     "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "fatigue",
                                  "calibrated", "replay"},
-    "models/friction.toml": {"ride"},
-    "models/drag.toml": {"ride"},
-    "models/control.toml": {"ride"},
-    "models/limits/en13814_base_case.toml": {"accel", "replay"},     # replay: the limit lines
+    # dynamics: the realistic rides beside the rigid ones (opt-in, but keyed by what it would read)
+    "models/friction.toml": {"ride", "dynamics"},
+    "models/drag.toml": {"ride", "dynamics"},
+    "models/control.toml": {"ride", "dynamics"},
+    "models/limits/en13814_base_case.toml": {"accel", "replay", "dynamics"},     # replay: the limit lines
     "models/fatigue.toml": {"fatigue", "calibrated"},   # S-N curve: damage, Miner, margins (not the transient)
-    "tracks/spinner/track.csv": {"track", "model", "ride", "replay"},
-    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "dynamics"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "dynamics"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
@@ -52,10 +53,9 @@ READERS = {
     # (keys.INPUTS astm_limits, steel_strength; test_installed_standard_files_are_declared)
     "models/limits/astm_f2291.toml": set(),
     "models/limits/steel_strength.toml": set(),
-    # the compliant-wheel variant and the rails' irregularity: read by the wheel-rail study
-    # (scripts/studies/wheel_rail.py, coaster_mj.loads.dynamics), by no pipeline stage yet
-    "models/spinning_car_realistic.toml": set(),
-    "models/irregularity.toml": set(),
+    # the compliant-wheel variant and the rails' irregularity it names: the dynamics stage's
+    "models/spinning_car_realistic.toml": {"dynamics"},
+    "models/irregularity.toml": {"dynamics"},
     "models/spinning_train.toml": set(),      # only read with a train file as --vehicle (TRAIN_READERS)
 }
 
@@ -80,8 +80,7 @@ SWEEP_READERS = {
     "models/thesis_reference.toml": set(),
     "models/limits/astm_f2291.toml": set(),      # installed copies (see READERS)
     "models/limits/steel_strength.toml": set(),
-    # the compliant-wheel variant and the rails' irregularity: read by the wheel-rail study
-    # (scripts/studies/wheel_rail.py, coaster_mj.loads.dynamics), by no pipeline stage yet
+    # the compliant-wheel variant and the rails' irregularity: the car graph's dynamics stage only
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
     "models/spinning_train.toml": set(),
@@ -110,8 +109,7 @@ TRAIN_READERS = {
     "models/thesis_reference.toml": set(),
     "models/limits/astm_f2291.toml": set(),      # installed copies (see READERS)
     "models/limits/steel_strength.toml": set(),
-    # the compliant-wheel variant and the rails' irregularity: read by the wheel-rail study
-    # (scripts/studies/wheel_rail.py, coaster_mj.loads.dynamics), by no pipeline stage yet
+    # the compliant-wheel variant and the rails' irregularity: the car graph's dynamics stage only
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
     # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file

@@ -17,7 +17,7 @@ ratio, the dynamic amplification factor, beside the 1.44 of EN 13814 / DIN 4112 
 - the beam CoM's vertical acceleration, unfiltered and filtered (coaster_mj.accel.filters);
 
 and the running wheel-load spectrum (Welch, the mean of the eight wheels' PSDs) of both rides
-with its dominant frequency above ``SPECTRUM_FROM_HZ``. The first ``SETTLE`` seconds are left out of the figures: the
+with its dominant frequency and RMS above ``SPECTRUM_FROM_HZ``. The first ``SETTLE`` seconds are left out of the figures: the
 compliant car starts lowered by an equal share's static penetration and settles on its tyres.
 """
 
@@ -44,8 +44,9 @@ from coaster_mj.sim.run import run_ride
 
 EN13814_PRACTICE = 1.44     # impact 1.2 x vibration 1.2 (EN 13814 / DIN 4112 design practice)
 SETTLE = 0.5                # s left out of the figures: the compliant car's start on its tyres
-SPECTRUM_FROM_HZ = 1.0      # Hz: the dominant wheel-load frequency is sought above this (below: the
-#                             track's curvature, quasi-static at ride speeds, dominates every spectrum)
+SPECTRUM_FROM_HZ = 5.0      # Hz: the wheel loads' vibration: the dominant frequency and the RMS above the
+#                             standards' 5 Hz (below: the track's curvature, quasi-static at ride speeds,
+#                             dominates every spectrum)
 LOADS = ("pivot_force", "front_force", "rear_force", "running_wheel_load", "beam_vertical",
          "beam_vertical_filtered")
 JOINT_OF = {"pivot_force": "pivot", "front_force": "front", "rear_force": "rear"}
@@ -116,10 +117,11 @@ def series(r: Ride) -> dict[str, np.ndarray]:
     return out
 
 
-def en13814_utilisation(r: Ride) -> float:
-    """The governing EN 13814 utilisation of the ride's worst passenger (5 Hz filtered)."""
+def en13814_utilisation(r: Ride, limits=None) -> float:
+    """The governing EN 13814 utilisation of the ride's worst passenger (5 Hz filtered), against
+    ``limits`` (a Limits; the accel stage's: an EN 13814 file, else the shipped one)."""
     acc = read_ride(r.path)
-    lim = load_limits(STANDARD_FILES["en13814"])
+    lim = limits if limits is not None and limits.standard == "en13814" else load_limits(STANDARD_FILES["en13814"])
     return max(assess_standard(acc.t, a, lim, s=acc.s, name=k).governing().value for k, a in acc.passengers.items())
 
 
@@ -131,6 +133,7 @@ def wheel_spectrum(r: Ride) -> dict:
     above = np.flatnonzero(f >= SPECTRUM_FROM_HZ)
     return {"f_hz": f.tolist(), "psd_N2_per_hz": P.tolist(),
             "dominant_hz": float(f[above[np.argmax(P[above])]]), "dominant_from_hz": SPECTRUM_FROM_HZ,
+            "vibration_rms_N": float(np.sqrt(np.sum(P[above]) * (f[1] - f[0]))),
             "dynamic_rms_N": float(np.sqrt(np.mean((w - w.mean(axis=0)) ** 2)))}
 
 
@@ -138,8 +141,9 @@ def _factor(a: float, b: float) -> float | None:
     return b / a if a else None
 
 
-def compare(rig: Ride, rea: Ride) -> dict:
-    """The amplification table of two rides of one configuration (module text)."""
+def compare(rig: Ride, rea: Ride, limits=None) -> dict:
+    """The amplification table of two rides of one configuration (module text); ``limits``: as
+    :func:`en13814_utilisation`."""
     fr, fa = series(rig), series(rea)
     table = {}
     for q in LOADS:
@@ -148,7 +152,7 @@ def compare(rig: Ride, rea: Ride) -> dict:
         ra, rb = float(np.sqrt(np.mean(a**2))), float(np.sqrt(np.mean(b**2)))
         table[q] = {"rigid_peak": pa, "realistic_peak": pb, "peak_factor": _factor(pa, pb),
                     "rigid_rms": ra, "realistic_rms": rb, "rms_factor": _factor(ra, rb)}
-    ua, ub = en13814_utilisation(rig), en13814_utilisation(rea)
+    ua, ub = en13814_utilisation(rig, limits), en13814_utilisation(rea, limits)
     table["en13814_utilisation"] = {"rigid_peak": ua, "realistic_peak": ub, "peak_factor": _factor(ua, ub),
                                     "rigid_rms": None, "realistic_rms": None, "rms_factor": None}
     return {"en13814_practice": EN13814_PRACTICE, "table": table,
@@ -158,12 +162,12 @@ def compare(rig: Ride, rea: Ride) -> dict:
 
 
 def dynamics_into(work: str | Path, rigid_dirs: dict, realistic_vehicle, track, params, irregularity_file=None,
-                  input_hashes: dict | None = None, progress=None) -> DynamicsSummary:
+                  input_hashes: dict | None = None, progress=None, limits=None) -> DynamicsSummary:
     """Into ``work`` (a stage's temporary directory): per configuration (``rigid_dirs``: config
     number -> the rigid ride's config_N/ directory) the realistic ride in ``realistic/config_N/``,
     summary.json (:class:`DynamicsSummary`), amplification.csv (one row per configuration and
     quantity) and, over irregular rails, irregularity.csv (the rails the realistic ride ran on:
-    s, rail, lateral, vertical)."""
+    s, rail, lateral, vertical); ``limits``: the EN 13814 limits (Limits) of the utilisation."""
     from coaster_mj.sim.contact_loop import ride_irregularity
 
     t0 = time.perf_counter()
@@ -178,7 +182,7 @@ def dynamics_into(work: str | Path, rigid_dirs: dict, realistic_vehicle, track, 
         rea = ride(realistic_vehicle, track, cfg, params, work / "realistic" / f"config_{cfg}", irregularity=irr)
         if not rea.summary.get("completed_cycle", False):
             raise CoasterError(f"dynamics: the realistic ride of config {cfg} did not complete its cycle")
-        per[f"config_{cfg}"] = {"config": cfg, **compare(read(rdir), rea)}
+        per[f"config_{cfg}"] = {"config": cfg, **compare(read(rdir), rea, limits)}
     lines = ["config,quantity,rigid_peak,realistic_peak,peak_factor,rigid_rms,realistic_rms,rms_factor,"
              "en13814_practice"]
     for key, res in per.items():

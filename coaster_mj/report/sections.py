@@ -719,7 +719,8 @@ def calibrated_section(out: Path, summary: CalibratedSummary) -> list[Block]:
 
 DYNAMICS_LABELS = {"pivot_force": "pivot |F| [N]", "front_force": "front axle |F| [N]",
                    "rear_force": "rear axle |F| [N]", "running_wheel_load": "running wheel load [N]",
-                   "beam_vertical": "beam CoM a_z [m/s²]", "beam_vertical_filtered": "beam CoM a_z, 5 Hz [m/s²]",
+                   "beam_vertical": "beam CoM vertical acceleration [m/s²]",
+                   "beam_vertical_filtered": "beam CoM vertical acceleration, 5 Hz [m/s²]",
                    "en13814_utilisation": "EN 13814 utilisation (5 Hz) [-]"}
 
 
@@ -734,15 +735,19 @@ def dynamics_section(out: Path, summary: DynamicsSummary) -> list[Block]:
                          fmt(row["peak_factor"], 3), fmt(row["rigid_rms"]), fmt(row["realistic_rms"]),
                          fmt(row["rms_factor"], 3), fmt(summary.en13814_practice, 3)])
         sp = res["wheel_load_spectrum"]
-        rows.append([key, f"running wheel load, dominant above {fmt(sp['realistic']['dominant_from_hz'])} Hz [Hz]",
-                     fmt(sp["rigid"]["dominant_hz"]), fmt(sp["realistic"]["dominant_hz"]), "—",
-                     fmt(sp["rigid"]["dynamic_rms_N"]), fmt(sp["realistic"]["dynamic_rms_N"]), "—", "—"])
+        above = fmt(sp["realistic"]["dominant_from_hz"])
+        rows.append([key, f"running wheel load: dominant frequency above {above} Hz [Hz]",
+                     fmt(sp["rigid"]["dominant_hz"]), fmt(sp["realistic"]["dominant_hz"]), "—", "—", "—", "—", "—"])
+        rows.append([key, f"running wheel load: RMS above {above} Hz [N]", "—", "—", "—",
+                     fmt(sp["rigid"]["vibration_rms_N"]), fmt(sp["realistic"]["vibration_rms_N"]),
+                     fmt(None if not sp["rigid"]["vibration_rms_N"] else
+                         sp["realistic"]["vibration_rms_N"] / sp["rigid"]["vibration_rms_N"], 3), "—"])
     return [Para("The realistic ride (compliant Hertz + Hunt-Crossley wheels with their play, over the "
                  f"irregular rails of {summary.irregularity or 'the design rails'}) beside the thesis's rigid ride "
                  "of each configuration (full cycles of the same ride): each figure's dynamic amplification "
                  "factor (realistic / rigid) beside the 1.44 of EN 13814 / DIN 4112 practice (impact 1.2 x "
-                 "vibration 1.2). The wheel-load row gives the spectrum's dominant frequency and the loads' "
-                 "RMS about their mean."),
+                 "vibration 1.2). The wheel-load rows give the loads' spectrum above the standards' 5 Hz: its "
+                 "dominant frequency and RMS (the vibration the rigid ride lacks)."),
             Table("Dynamic amplification, realistic against rigid ride", ["configuration", "quantity", "rigid peak",
                   "realistic peak", "peak factor", "rigid RMS", "realistic RMS", "RMS factor", "EN 13814 practice"],
                   rows, ["dynamics/summary.json", "dynamics/amplification.csv"], quantities="mixed")]

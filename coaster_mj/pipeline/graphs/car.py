@@ -212,12 +212,14 @@ def run_dynamics(ctx: Context) -> None:
     load_vehicle = _require("dynamics", "coaster_mj.vehicle.definition", "load_vehicle")
     load_track = _require("dynamics", "coaster_mj.track", "load_track")
     load_ride_params = _require("dynamics", "coaster_mj.sim.ride", "load_ride_params")
+    load_limits = _require("dynamics", "coaster_mj.accel.limits", "load_limits")
     real = ctx.input("realistic_vehicle")
     irr = next(iter(keys.INPUTS["irregularity"](ctx.track, ctx.vehicle)), None)
     ride = ctx.stage_dir("ride")
     # the ride parameters of the rigid ride (beside the run's vehicle file): the same ride
     dynamics_into(ctx.work, {c: ride / config_key(c) for c in ctx.settings.configs}, load_vehicle(real),
-                  load_track(ctx.track), load_ride_params([ctx.vehicle.parent]), irr, progress=ctx.progress)
+                  load_track(ctx.track), load_ride_params([ctx.vehicle.parent]), irr, progress=ctx.progress,
+                  limits=load_limits(ctx.input("limits")))
 
 
 def run_report(ctx: Context) -> None:
@@ -259,7 +261,7 @@ STAGES: list[Stage] = [
     # dynamics: opt-in (--dynamics); the realistic rides beside the ride stage's rigid ones
     Stage(name="dynamics", cost=17, title="Dynamic amplification (compliant wheels, irregular rails)",
           run=run_dynamics, deps=("ride",),
-          reads=("track", "realistic_vehicle", "irregularity", "friction", "drag", "control"),
+          reads=("track", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits"),
           settings=("dynamics", "configs")),
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
