@@ -1,4 +1,4 @@
-"""The bare car on compliant wheels (coaster_mj/sim/contact_loop.py, the ride's compiled loop)
+"""The bare car on compliant wheels (coaster_mj/sim/compliant.py: the ride's compiled loop, coaster_mj/sim/contact_loop.py)
 against theory.
 
 Each case runs the real MuJoCo car (rail rows off, the contact law at every RK4 stage); the
@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from coaster_mj.sim.compliant import CompliantCar
 from coaster_mj.sim.contact import contact_params
-from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.friction import load_friction_params
 from coaster_mj.vehicle.definition import load_vehicle
 from scripts.studies import wheel_rail as study

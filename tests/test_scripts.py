@@ -39,6 +39,7 @@ from scripts.studies import (
     mesh_convergence,
     timestep,
     train_car_checks,
+    wheel_rail,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -283,3 +284,16 @@ def test_bench_pipeline_prints_the_fresh_run_its_stages_and_the_rerun(capsys, tm
     assert "most stages at once" in out
     saved = json.loads((tmp_path / "bench.json").read_text())
     assert saved["fresh"]["complete"] and math.isclose(saved["fresh"]["wall_s"], res["wall_s"])
+
+
+@pytest.mark.slow
+def test_study_wheel_rail_short(capsys, tmp_path):
+    """The wheel-rail study's --short run (minutes): every acceptance key in its last line."""
+    res, _ = run_main(wheel_rail, ["--short", "--out", tmp_path], capsys)
+    for key in ("psd_band_err_pct_max", "bounce_hz_theory", "bounce_hz_decay", "transmissibility_err_pct",
+                "liftoff_newton_rms_pct", "play_travel_err_pct", "energy_balance_err_pct", "stiff_limit_speed_pct",
+                "stiff_limit_pivot_rms_pct", "smooth_mean_pivot_pct", "ratio_compliant_to_rigid_wall",
+                "amplification", "sweep_factors"):
+        assert res[key] is not None, key
+    assert res["bounce_hz_decay"] == pytest.approx(res["bounce_hz_theory"], rel=0.03)
+    assert res["ratio_compliant_to_rigid_wall"] > 0

@@ -38,6 +38,7 @@ from coaster_mj.accel.standard import assess_standard
 from coaster_mj.errors import CoasterError
 from coaster_mj.io import atomic_output_dir, file_hash
 from coaster_mj.loads.summary import DynamicsSummary
+from coaster_mj.sim.contact_loop import ride_irregularity
 from coaster_mj.sim.options import RideOptions
 from coaster_mj.sim.results import read_timeseries
 from coaster_mj.sim.run import run_ride
@@ -168,8 +169,6 @@ def dynamics_into(work: str | Path, rigid_dirs: dict, realistic_vehicle, track, 
     summary.json (:class:`DynamicsSummary`), amplification.csv (one row per configuration and
     quantity) and, over irregular rails, irregularity.csv (the rails the realistic ride ran on:
     s, rail, lateral, vertical); ``limits``: the EN 13814 limits (Limits) of the utilisation."""
-    from coaster_mj.sim.contact_loop import ride_irregularity
-
     t0 = time.perf_counter()
     if realistic_vehicle.contact.model != "compliant":
         raise CoasterError(f"{realistic_vehicle.source}: vehicle.contact must be 'compliant' for the realistic ride")

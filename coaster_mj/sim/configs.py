@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 from coaster_mj.contract import config_key
-from coaster_mj.errors import CoasterError
 from coaster_mj.io.hashing import file_hash, tree_hash
 from coaster_mj.io.outputs import atomic_output_dir, claim_output_dir
 from coaster_mj.sim.contact_loop import irregularity_file, ride_irregularity

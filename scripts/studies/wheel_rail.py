@@ -32,7 +32,7 @@ Checks, each printed and gathered in the last-line JSON:
   friction or drag: the energy lost against the contact and slide damping work.
 
 The bare car above is the ride's own compiled loop without its ride forces
-(coaster_mj.sim.contact_loop.CompliantCar). The ride comparisons are full cycles of the ride
+(coaster_mj.sim.compliant.CompliantCar). The ride comparisons are full cycles of the ride
 (section control, friction, drag, pivot friction) on tracks/spinner, config 1, all through the one
 compiled ride loop in one process, each compared with the rigid ride at the same heartline s
 while the car moves (the rides' timing differs by milliseconds from the start on the tyres):
@@ -77,8 +77,8 @@ from pathlib import Path
 import numpy as np
 
 from coaster_mj.loads import dynamics
+from coaster_mj.sim.compliant import CompliantCar
 from coaster_mj.sim.contact import ContactParams, contact_params, linear_stiffness, static_penetration
-from coaster_mj.sim.contact_loop import CompliantCar
 from coaster_mj.sim.friction import load_friction_params
 from coaster_mj.sim.options import load_ride_params
 from coaster_mj.track.irregularity import COMPONENTS, band_errors, generate, load_irregularity
