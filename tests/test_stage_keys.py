@@ -30,7 +30,7 @@ GRAPH = stage_defs.STAGES + [stage_defs.REPORT]
 READERS = {
     # fatigue: it builds the beam for the margins' quasi-static stresses (moved out of transient)
     "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "fatigue",
-                                 "calibrated", "replay"},
+                                 "calibrated", "dynamics", "replay"},
     # dynamics: the realistic rides beside the rigid ones (opt-in, but keyed by what it would read)
     "models/friction.toml": {"ride", "dynamics"},
     "models/drag.toml": {"ride", "dynamics"},

@@ -99,4 +99,7 @@ class DynamicsSummary(Summary):
     realistic_vehicle: str | None = optional()
     irregularity: str | None = optional()
     configurations: dict[str, dict] | None = optional()
-    wall_s: float | None = optional()          # the stage's own cost (its realistic rides and tables)
+    wall_s: float | None = optional()          # the realistic rides' and tables' cost
+    # per loadcase set (conventional, optimized): sigma_vm_max [Pa] of the rigid (static stage) and
+    # the realistic rides' loadcases on the same beam, their factor, the realistic set's size
+    stress: dict[str, dict] | None = optional()

@@ -742,15 +742,22 @@ def dynamics_section(out: Path, summary: DynamicsSummary) -> list[Block]:
                      fmt(sp["rigid"]["vibration_rms_N"]), fmt(sp["realistic"]["vibration_rms_N"]),
                      fmt(None if not sp["rigid"]["vibration_rms_N"] else
                          sp["realistic"]["vibration_rms_N"] / sp["rigid"]["vibration_rms_N"], 3), "—"])
+    for k, row in (summary.stress or {}).items():
+        rows.append(["all", f"σ_max {k} loadcases [MPa]", fmt(row["rigid_sigma_vm_max_pa"] * 1e-6),
+                     fmt(row["realistic_sigma_vm_max_pa"] * 1e-6), fmt(row["factor"], 3), "—", "—", "—",
+                     fmt(summary.en13814_practice, 3)])
     return [Para("The realistic ride (compliant Hertz + Hunt-Crossley wheels with their play, over the "
                  f"irregular rails of {summary.irregularity or 'the design rails'}) beside the thesis's rigid ride "
                  "of each configuration (full cycles of the same ride): each figure's dynamic amplification "
                  "factor (realistic / rigid) beside the 1.44 of EN 13814 / DIN 4112 practice (impact 1.2 x "
                  "vibration 1.2). The wheel-load rows give the loads' spectrum above the standards' 5 Hz: its "
-                 "dominant frequency and RMS (the vibration the rigid ride lacks)."),
+                 "dominant frequency and RMS (the vibration the rigid ride lacks). The σ_max rows: the "
+                 "conventional and optimized loadcases (§3.1) of all realistic rides on the static stage's "
+                 "beam, beside the static stage's of the rigid rides."),
             Table("Dynamic amplification, realistic against rigid ride", ["configuration", "quantity", "rigid peak",
                   "realistic peak", "peak factor", "rigid RMS", "realistic RMS", "RMS factor", "EN 13814 practice"],
-                  rows, ["dynamics/summary.json", "dynamics/amplification.csv"], quantities="mixed")]
+                  rows, ["dynamics/summary.json", "dynamics/amplification.csv", "static/summary.json"],
+                  quantities="mixed")]
 
 
 # a section takes the stage's summary: its typed summary (build.SUMMARY_TYPES) or the plain mapping

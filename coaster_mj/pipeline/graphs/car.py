@@ -14,6 +14,7 @@ The train's graph (``graphs.train``) and the sweep's (``graphs.sweep``) reuse th
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from coaster_mj.contract import config_key
@@ -203,7 +204,9 @@ def run_dynamics(ctx: Context) -> None:
     """Dynamic amplification (opt-in, ``--dynamics``): per configuration the realistic ride
     (compliant wheels over the irregular rails its vehicle file names) beside the ride stage's
     rigid ride: peak and RMS pivot and axle loads, running wheel loads, EN 13814 utilisation
-    (filtered), the wheel-load spectrum, each with its factor beside EN 13814's 1.44."""
+    (filtered), the wheel-load spectrum, each with its factor beside EN 13814's 1.44; and the
+    conventional and optimized loadcases of the realistic rides (the loadcases stage's library)
+    on the static stage's beam (its library): sigma_max beside the static stage's."""
     dynamics_into, DynamicsSummary = _require("dynamics", "coaster_mj.loads.dynamics", "dynamics_into",  # noqa: N806
                                               "DynamicsSummary")
     if not ctx.settings.dynamics:
@@ -213,13 +216,31 @@ def run_dynamics(ctx: Context) -> None:
     load_track = _require("dynamics", "coaster_mj.track", "load_track")
     load_ride_params = _require("dynamics", "coaster_mj.sim.ride", "load_ride_params")
     load_limits = _require("dynamics", "coaster_mj.accel.limits", "load_limits")
+    make_loadcases, write_csv = _require("dynamics", "coaster_mj.loads.build", "make_loadcases", "write_csv")
+    run_static_fe = _require("dynamics", "coaster_mj.fem.drivers.static", "run_static")
     real = ctx.input("realistic_vehicle")
     irr = next(iter(keys.INPUTS["irregularity"](ctx.track, ctx.vehicle)), None)
     ride = ctx.stage_dir("ride")
     # the ride parameters of the rigid ride (beside the run's vehicle file): the same ride
-    dynamics_into(ctx.work, {c: ride / config_key(c) for c in ctx.settings.configs}, load_vehicle(real),
-                  load_track(ctx.track), load_ride_params([ctx.vehicle.parent]), irr, progress=ctx.progress,
-                  limits=load_limits(ctx.input("limits")))
+    summary = dynamics_into(ctx.work, {c: ride / config_key(c) for c in ctx.settings.configs}, load_vehicle(real),
+                            load_track(ctx.track), load_ride_params([ctx.vehicle.parent]), irr,
+                            progress=ctx.progress, limits=load_limits(ctx.input("limits")))
+    ctx.progress(0.9, "loadcases and static FE of the realistic rides")
+    veh = load_vehicle(ctx.vehicle)
+    res = make_loadcases([ctx.work / "realistic"], ctx.settings.sample_dt, beam_mass=veh.bodies["beam"].mass)
+    lc = ctx.work / "loadcases"
+    lc.mkdir()
+    sets = ("conventional", "optimized")
+    files = [write_csv(lc / f"{n}.csv", getattr(res, n), "vehicle", n) for n in sets]
+    st = StaticSummary.from_dict(run_static_fe(files, ctx.vehicle, mesh_size=ctx.settings.mesh_size), "static")
+    rigid = StaticSummary.read(ctx.stage_dir("static"))
+    stress = {}
+    for n in sets:
+        a, b = rigid.set(n).sigma_vm_max_pa, st.set(n).sigma_vm_max_pa
+        stress[n] = {"rigid_sigma_vm_max_pa": a, "realistic_sigma_vm_max_pa": b, "factor": b / a if a else None,
+                     "n_loadcases": int(res.conventional["id"].size if n == "conventional" else
+                                        res.optimized["id"].size)}
+    dataclasses.replace(summary, stress=stress).write(ctx.work)
 
 
 def run_report(ctx: Context) -> None:
@@ -260,9 +281,9 @@ STAGES: list[Stage] = [
     # enters through the transient's output hash)
     # dynamics: opt-in (--dynamics); the realistic rides beside the ride stage's rigid ones
     Stage(name="dynamics", cost=17, title="Dynamic amplification (compliant wheels, irregular rails)",
-          run=run_dynamics, deps=("ride",),
-          reads=("track", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits"),
-          settings=("dynamics", "configs")),
+          run=run_dynamics, deps=("ride", "static"),
+          reads=("track", "vehicle", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits"),
+          settings=("dynamics", "configs", "sample_dt", "mesh_size")),
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
 ]
