@@ -36,7 +36,7 @@ READERS = {
     "models/drag.toml": {"ride", "dynamics"},
     "models/control.toml": {"ride", "dynamics"},
     "models/limits/en13814_base_case.toml": {"accel", "replay", "dynamics"},     # replay: the limit lines
-    "models/fatigue.toml": {"fatigue", "calibrated"},   # S-N curve: damage, Miner, margins (not the transient)
+    "models/fatigue.toml": {"fatigue", "calibrated", "dynamics"},   # S-N curve: damage, Miner, margins (not the transient)
     "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "dynamics"},
     "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "dynamics"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it

@@ -103,3 +103,6 @@ class DynamicsSummary(Summary):
     # per loadcase set (conventional, optimized): sigma_vm_max [Pa] of the rigid (static stage) and
     # the realistic rides' loadcases on the same beam, their factor, the realistic set's size
     stress: dict[str, dict] | None = optional()
+    # per config_N: the governing fatigue margin of each ride (quasi-static, default beam):
+    # reserve factor, utilisation_D, damage per year (uncut), its largest range; range_factor
+    fatigue: dict[str, dict] | None = optional()

@@ -746,6 +746,15 @@ def dynamics_section(out: Path, summary: DynamicsSummary) -> list[Block]:
         rows.append(["all", f"σ_max {k} loadcases [MPa]", fmt(row["rigid_sigma_vm_max_pa"] * 1e-6),
                      fmt(row["realistic_sigma_vm_max_pa"] * 1e-6), fmt(row["factor"], 3), "—", "—", "—",
                      fmt(summary.en13814_practice, 3)])
+    for key, row in (summary.fatigue or {}).items():
+        a, b = row["rigid"], row["realistic"]
+        rows.append([key, "fatigue: largest stress range, hot spot [MPa]", fmt(a["max_range_pa"] * 1e-6),
+                     fmt(b["max_range_pa"] * 1e-6), fmt(row["range_factor"], 3), "—", "—", "—",
+                     fmt(summary.en13814_practice, 3)])
+        rows.append([key, "fatigue: reserve factor [-]", fmt(a["reserve_factor"]), fmt(b["reserve_factor"]),
+                     "—", "—", "—", "—", "—"])
+        rows.append([key, "fatigue: damage per year (uncut) [-]", fmt(a["damage_uncut_per_year"]),
+                     fmt(b["damage_uncut_per_year"]), "—", "—", "—", "—", "—"])
     return [Para("The realistic ride (compliant Hertz + Hunt-Crossley wheels with their play, over the "
                  f"irregular rails of {summary.irregularity or 'the design rails'}) beside the thesis's rigid ride "
                  "of each configuration (full cycles of the same ride): each figure's dynamic amplification "
@@ -753,7 +762,8 @@ def dynamics_section(out: Path, summary: DynamicsSummary) -> list[Block]:
                  "vibration 1.2). The wheel-load rows give the loads' spectrum above the standards' 5 Hz: its "
                  "dominant frequency and RMS (the vibration the rigid ride lacks). The σ_max rows: the "
                  "conventional and optimized loadcases (§3.1) of all realistic rides on the static stage's "
-                 "beam, beside the static stage's of the rigid rides."),
+                 "beam, beside the static stage's of the rigid rides; the fatigue rows: the governing margin of each "
+                 "ride, quasi-statically on the default beam (the same method for both)."),
             Table("Dynamic amplification, realistic against rigid ride", ["configuration", "quantity", "rigid peak",
                   "realistic peak", "peak factor", "rigid RMS", "realistic RMS", "RMS factor", "EN 13814 practice"],
                   rows, ["dynamics/summary.json", "dynamics/amplification.csv", "static/summary.json"],

@@ -206,7 +206,8 @@ def run_dynamics(ctx: Context) -> None:
     rigid ride: peak and RMS pivot and axle loads, running wheel loads, EN 13814 utilisation
     (filtered), the wheel-load spectrum, each with its factor beside EN 13814's 1.44; and the
     conventional and optimized loadcases of the realistic rides (the loadcases stage's library)
-    on the static stage's beam (its library): sigma_max beside the static stage's."""
+    on the static stage's beam (its library): sigma_max beside the static stage's; the fatigue
+    margins of both rides, quasi-statically on the default beam (fem.fatigue_margin)."""
     dynamics_into, DynamicsSummary = _require("dynamics", "coaster_mj.loads.dynamics", "dynamics_into",  # noqa: N806
                                               "DynamicsSummary")
     if not ctx.settings.dynamics:
@@ -240,7 +241,32 @@ def run_dynamics(ctx: Context) -> None:
         stress[n] = {"rigid_sigma_vm_max_pa": a, "realistic_sigma_vm_max_pa": b, "factor": b / a if a else None,
                      "n_loadcases": int(res.conventional["id"].size if n == "conventional" else
                                         res.optimized["id"].size)}
-    dataclasses.replace(summary, stress=stress).write(ctx.work)
+    # fatigue, quasi-statically on the default beam for both rides (the same method for the two:
+    # the fatigue stage's transient of the rigid ride is not redone for the realistic one)
+    ctx.progress(0.95, "fatigue margins of both rides")
+    quasi_static_fatigue = _require("dynamics", "coaster_mj.fem.fatigue_margin", "quasi_static_fatigue")
+    build_system = _require("dynamics", "coaster_mj.fem.system", "build_system")
+    factorization = _require("dynamics", "coaster_mj.fem.factor", "Factorization")
+    model, system = build_system(ctx.vehicle, ctx.settings.mesh_size)
+    factor = factorization(system.K)
+    # (the realistic rides' histories name their own vehicle file: its beam is the default one)
+    margins = [quasi_static_fatigue(d, v, ctx.settings.mesh_size, None, ctx.settings.sample_dt,
+                                    fatigue_file=ctx.input("fatigue"), configs=list(ctx.settings.configs),
+                                    built=(model, system), factor=factor).configurations
+               for d, v in ((ride, ctx.vehicle), (ctx.work / "realistic", real))]
+    fatigue = {}
+    for key, rig in margins[0].items():
+        rea = margins[1][key]
+        row = {}
+        for name, m in (("rigid", rig), ("realistic", rea)):
+            h = getattr(m, m.governing.history)
+            row[name] = {"reserve_factor": m.governing.reserve_factor, "utilisation_D": m.governing.utilisation_D,
+                         "damage_uncut_per_year": h.damage_uncut_per_year, "max_range_pa": h.max_range_pa,
+                         "history": m.governing.history}
+        a, b = row["rigid"]["max_range_pa"], row["realistic"]["max_range_pa"]
+        row["range_factor"] = b / a if a else None
+        fatigue[key] = row
+    dataclasses.replace(summary, stress=stress, fatigue=fatigue).write(ctx.work)
 
 
 def run_report(ctx: Context) -> None:
@@ -282,7 +308,8 @@ STAGES: list[Stage] = [
     # dynamics: opt-in (--dynamics); the realistic rides beside the ride stage's rigid ones
     Stage(name="dynamics", cost=17, title="Dynamic amplification (compliant wheels, irregular rails)",
           run=run_dynamics, deps=("ride", "static"),
-          reads=("track", "vehicle", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits"),
+          reads=("track", "vehicle", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits",
+                 "fatigue"),
           settings=("dynamics", "configs", "sample_dt", "mesh_size")),
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
