@@ -233,7 +233,13 @@ def run_dynamics(ctx: Context) -> None:
     lc.mkdir()
     sets = ("conventional", "optimized")
     files = [write_csv(lc / f"{n}.csv", getattr(res, n), "vehicle", n) for n in sets]
-    st = StaticSummary.from_dict(run_static_fe(files, ctx.vehicle, mesh_size=ctx.settings.mesh_size), "static")
+    # one assembly and factorisation of the default beam for the static solve and the fatigue margins
+    build_system = _require("dynamics", "coaster_mj.fem.system", "build_system")
+    factorization = _require("dynamics", "coaster_mj.fem.factor", "Factorization")
+    model, system = build_system(ctx.vehicle, ctx.settings.mesh_size)
+    factor = factorization(system.K)
+    st = StaticSummary.from_dict(run_static_fe(files, ctx.vehicle, mesh_size=ctx.settings.mesh_size, model=model,
+                                               factorization=factor), "static")
     rigid = StaticSummary.read(ctx.stage_dir("static"))
     stress = {}
     for n in sets:
@@ -245,10 +251,6 @@ def run_dynamics(ctx: Context) -> None:
     # the fatigue stage's transient of the rigid ride is not redone for the realistic one)
     ctx.progress(0.95, "fatigue margins of both rides")
     quasi_static_fatigue = _require("dynamics", "coaster_mj.fem.fatigue_margin", "quasi_static_fatigue")
-    build_system = _require("dynamics", "coaster_mj.fem.system", "build_system")
-    factorization = _require("dynamics", "coaster_mj.fem.factor", "Factorization")
-    model, system = build_system(ctx.vehicle, ctx.settings.mesh_size)
-    factor = factorization(system.K)
     # (the realistic rides' histories name their own vehicle file: its beam is the default one)
     margins = [quasi_static_fatigue(d, v, ctx.settings.mesh_size, None, ctx.settings.sample_dt,
                                     fatigue_file=ctx.input("fatigue"), configs=list(ctx.settings.configs),
