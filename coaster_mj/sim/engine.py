@@ -258,6 +258,9 @@ class Simulation:
     # ---------------------------------------------------------------------------------------
     def place(self, s0: float, v0: float, spin: float = 0.0, spin_rate: float = 0.0) -> None:
         """Assemble the car on the rails at s0 (all 16 rows satisfied) moving at v0."""
+        if self.contact is not None:     # the placement needs the rows: contact_loop.attach comes after it
+            raise CoasterError(f"{self.vehicle.source}: a car on compliant wheels is placed once, before "
+                               "contact_loop.attach")
         # the placement reads efc_J as a dense (nefc, nv) block; a train of 4 cars and more
         # (nv >= 60, MuJoCo's own rule for mjJAC_AUTO) then steps with sparse rows, faster there
         # (dense is faster below)

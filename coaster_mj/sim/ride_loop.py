@@ -3,7 +3,9 @@
 :func:`ride_steps` runs up to ``n_max`` steps inside numba: rail re-anchoring (thesis §2.3),
 stage 1 and its guard, the ride's forces of every car (thesis §2.4-2.6), a compiled user
 callback, the RK4 stages 2-4 with the loads (:func:`rk4_step`) and the output rows. Without
-cars it is the bare :class:`~coaster_mj.sim.engine.Simulation` step. It returns to Python
+cars it is the bare :class:`~coaster_mj.sim.engine.Simulation` step. A car on compliant wheels
+(contact_loop.py) steps by ``contact_loop.contact_step`` in place of :func:`rk4_step` (the
+contact at every stage, no rail rows). It returns to Python
 when the ride is done, a buffer is full, a guard or a stall stops it, or (``split``) after the
 forces, for the Python callbacks. State and settings are named records (:data:`ENGINE`,
 :data:`CAR`, :data:`COLUMNS`, :data:`RIDE_STATE`).

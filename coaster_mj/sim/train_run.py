@@ -194,6 +194,9 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
     (docs/interfaces.md)."""
     claim_output_dir(out_dir, "simulate", [track_path, train_path])
     train = load_train(train_path)
+    if train.car.contact.model != "rigid":     # contact_loop rides a single car only
+        raise CoasterError(f"{train.car.source}: vehicle.contact = {train.car.contact.model!r}: a train rides on "
+                           "the rigid rail rows only (a compliant car rides alone: coaster-mj simulate)")
     for c in configs:
         train.seats(c, 1)
     track = load_track(track_path)
