@@ -59,10 +59,11 @@ are squeezed across the track-width variation the running-wheel slides take up (
 while the rigid rows' guide load (eq. J.3-J.5) is the lateral sum over the axle, one wheel of
 the pair; the extra guide rolling and bearing resistance, +2.5 N on the lift, costs the speed;
 softer slide springs (1e4, 1e5 N/m) or a stiffer one (1e7 N/m), or the nominal lateral play,
-were worse over the first 60 s); smooth mean pivot 0.045 %; wall ratio 1.04. Amplification,
-full cycle: peak pivot 1.04, front 1.06, rear 1.04, running wheel load 1.18, EN 13814
-utilisation 1.00 (its 0.1 g levels), all below EN 13814's 1.44; the running wheel loads' RMS
-about their mean 867 N.
+were worse over the first 60 s); smooth mean pivot 0.045 %; wall ratio 1.04 and 0.74 in two
+runs (a shared, busy machine). Amplification, full cycle: peak pivot 1.04, front 1.06, rear
+1.04, running wheel load 1.18, EN 13814 utilisation 1.00 (its 0.1 g levels), all below EN
+13814's 1.44; the running wheel loads' RMS about their mean 867 N, above 5 Hz 272 N (rigid
+18 N), dominant at 10.2 Hz.
 """
 
 from __future__ import annotations
@@ -369,6 +370,8 @@ def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: 
     return {"amplification": factors(base),
             "wheel_load_dominant_hz": base["wheel_load_spectrum"]["realistic"]["dominant_hz"],
             "wheel_load_dynamic_rms_N": base["wheel_load_spectrum"]["realistic"]["dynamic_rms_N"],
+            "wheel_load_vibration_rms_N": {k: base["wheel_load_spectrum"][k]["vibration_rms_N"]
+                                           for k in ("rigid", "realistic")},
             "en13814_practice": dynamics.EN13814_PRACTICE, "sweep_factors": sweep}
 
 
