@@ -8,6 +8,7 @@ summary through :meth:`LoadcasesSummary.read`. Per-configuration mappings are ke
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 from coaster_mj.contract import Record, Summary, optional
 
@@ -84,3 +85,24 @@ class LoadcasesSummary(Summary):
 
 
 __all__ = ["CouplingLoads", "ForceMagnitudes", "LoadcaseConfig", "LoadValidation", "LoadcasesSummary"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DynamicsSummary(Summary):
+    """``dynamics/summary.json``: the amplification table per configuration (:func:`compare`),
+    or why the stage did not ride (it is opt-in: ``pipeline --dynamics``)."""
+
+    STAGE: ClassVar[str] = "dynamics"
+    written: bool
+    reason: str | None = optional()
+    en13814_practice: float | None = optional()
+    realistic_vehicle: str | None = optional()
+    irregularity: str | None = optional()
+    configurations: dict[str, dict] | None = optional()
+    wall_s: float | None = optional()          # the realistic rides' and tables' cost
+    # per loadcase set (conventional, optimized): sigma_vm_max [Pa] of the rigid (static stage) and
+    # the realistic rides' loadcases on the same beam, their factor, the realistic set's size
+    stress: dict[str, dict] | None = optional()
+    # per config_N: the governing fatigue margin of each ride (quasi-static, default beam):
+    # reserve factor, utilisation_D, damage per year (uncut), its largest range; range_factor
+    fatigue: dict[str, dict] | None = optional()

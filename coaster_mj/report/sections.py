@@ -25,7 +25,7 @@ from coaster_mj.fem.summary import (
     StaticSummary,
     TransientSummary,
 )
-from coaster_mj.loads.summary import LoadcasesSummary
+from coaster_mj.loads.summary import DynamicsSummary, LoadcasesSummary
 from coaster_mj.report import figures
 from coaster_mj.report.doc import Block, Figure, Heading, Para, Table, fmt, summary_table
 from coaster_mj.report.labels import human
@@ -717,6 +717,59 @@ def calibrated_section(out: Path, summary: CalibratedSummary) -> list[Block]:
     return blocks
 
 
+DYNAMICS_LABELS = {"pivot_force": "pivot |F| [N]", "front_force": "front axle |F| [N]",
+                   "rear_force": "rear axle |F| [N]", "running_wheel_load": "running wheel load [N]",
+                   "beam_vertical": "beam CoM vertical acceleration [m/s²]",
+                   "beam_vertical_filtered": "beam CoM vertical acceleration, 5 Hz [m/s²]",
+                   "en13814_utilisation": "EN 13814 utilisation (5 Hz) [-]"}
+
+
+def dynamics_section(out: Path, summary: DynamicsSummary) -> list[Block]:
+    """The amplification table: realistic (compliant wheels, irregular rails) against rigid ride."""
+    if not summary.written:
+        return [Para(f"Not ridden in this run ({summary.reason}).")]
+    rows = []
+    for key, res in (summary.configurations or {}).items():
+        for q, row in res["table"].items():
+            rows.append([key, DYNAMICS_LABELS.get(q, q), fmt(row["rigid_peak"]), fmt(row["realistic_peak"]),
+                         fmt(row["peak_factor"], 3), fmt(row["rigid_rms"]), fmt(row["realistic_rms"]),
+                         fmt(row["rms_factor"], 3), fmt(summary.en13814_practice, 3)])
+        sp = res["wheel_load_spectrum"]
+        above = fmt(sp["realistic"]["dominant_from_hz"])
+        rows.append([key, f"running wheel load: dominant frequency above {above} Hz [Hz]",
+                     fmt(sp["rigid"]["dominant_hz"]), fmt(sp["realistic"]["dominant_hz"]), "—", "—", "—", "—", "—"])
+        rows.append([key, f"running wheel load: RMS above {above} Hz [N]", "—", "—", "—",
+                     fmt(sp["rigid"]["vibration_rms_N"]), fmt(sp["realistic"]["vibration_rms_N"]),
+                     fmt(None if not sp["rigid"]["vibration_rms_N"] else
+                         sp["realistic"]["vibration_rms_N"] / sp["rigid"]["vibration_rms_N"], 3), "—"])
+    for k, row in (summary.stress or {}).items():
+        rows.append(["all", f"σ_max {k} loadcases [MPa]", fmt(row["rigid_sigma_vm_max_pa"] * 1e-6),
+                     fmt(row["realistic_sigma_vm_max_pa"] * 1e-6), fmt(row["factor"], 3), "—", "—", "—",
+                     fmt(summary.en13814_practice, 3)])
+    for key, row in (summary.fatigue or {}).items():
+        a, b = row["rigid"], row["realistic"]
+        rows.append([key, "fatigue: largest stress range, hot spot [MPa]", fmt(a["max_range_pa"] * 1e-6),
+                     fmt(b["max_range_pa"] * 1e-6), fmt(row["range_factor"], 3), "—", "—", "—",
+                     fmt(summary.en13814_practice, 3)])
+        rows.append([key, "fatigue: reserve factor [-]", fmt(a["reserve_factor"]), fmt(b["reserve_factor"]),
+                     "—", "—", "—", "—", "—"])
+        rows.append([key, "fatigue: damage per year (uncut) [-]", fmt(a["damage_uncut_per_year"]),
+                     fmt(b["damage_uncut_per_year"]), "—", "—", "—", "—", "—"])
+    return [Para("The realistic ride (compliant Hertz + Hunt-Crossley wheels with their play, over the "
+                 f"irregular rails of {summary.irregularity or 'the design rails'}) beside the thesis's rigid ride "
+                 "of each configuration (full cycles of the same ride): each figure's dynamic amplification "
+                 "factor (realistic / rigid) beside the 1.44 of EN 13814 / DIN 4112 practice (impact 1.2 x "
+                 "vibration 1.2). The wheel-load rows give the loads' spectrum above the standards' 5 Hz: its "
+                 "dominant frequency and RMS (the vibration the rigid ride lacks). The σ_max rows: the "
+                 "conventional and optimized loadcases (§3.1) of all realistic rides on the static stage's "
+                 "beam, beside the static stage's of the rigid rides; the fatigue rows: the governing margin of each "
+                 "ride, quasi-statically on the default beam (the same method for both)."),
+            Table("Dynamic amplification, realistic against rigid ride", ["configuration", "quantity", "rigid peak",
+                  "realistic peak", "peak factor", "rigid RMS", "realistic RMS", "RMS factor", "EN 13814 practice"],
+                  rows, ["dynamics/summary.json", "dynamics/amplification.csv", "static/summary.json"],
+                  quantities="mixed")]
+
+
 # a section takes the stage's summary: its typed summary (build.SUMMARY_TYPES) or the plain mapping
 SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "track": track_section,
@@ -730,4 +783,5 @@ SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "modal": modal_section,
     "fatigue": fatigue_section,
     "calibrated": calibrated_section,
+    "dynamics": dynamics_section,
 }

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Wheel-rail study: the compliant car (coaster_mj/sim/compliant.py) against theory and against
+"""Wheel-rail study: the car on compliant wheels (coaster_mj/sim/contact_loop.py, in the one compiled ride loop) against theory and against
 the rigid ride, and the irregularity generator (coaster_mj/track/irregularity.py).
 
     python -m scripts.studies.wheel_rail [--short] [--vehicle models/spinning_car_realistic.toml] [--out DIR]
@@ -30,30 +30,40 @@ Checks, each printed and gathered in the last-line JSON:
   the play.
 - ``energy_balance_err_pct``: straight level track with the shipped irregularity, 15 m/s, no
   friction or drag: the energy lost against the contact and slide damping work.
-- ``stiff_limit_speed_pct`` / ``stiff_limit_pivot_rms_pct``: tyre stiffness x 1000 against the
-  rigid ride (engine.Simulation, the thesis's rows, its own dt = 1 ms), tracks/spinner from the
-  lift's end, config 1, gravity only (the compliant car has no section control, friction or
-  drag: a segment of the gravity run, not the full cycle). The stiff car runs without play,
-  with the damping ratio kept (alpha x 10) and at dt = 0.5 ms (see rigid_vs_compliant).
-- ``smooth_mean_pivot_pct``: nominal tyres, design rails, same segment: mean pivot force.
-- ``amplification`` (peak factors, realistic / rigid) on tracks/spinner from the lift's end
-  (coaster_mj.loads.dynamics; with ``--out`` its dynamics/summary.json and amplification.csv),
-  and ``sweep_factors``: the same with the irregularity amplitude x 0.5 / x 2, the tyre
-  stiffness x 0.5 / x 2 and the play 1 / 6 mm.
-- ``ratio_compliant_to_rigid_wall``: wall time of the nominal compliant segment against the rigid
-  one, both stepped from Python with their loads every step (engine.Simulation.step, not the
-  compiled ride loop the real ride uses: not the issue's full-cycle figure).
+
+The bare car above is the ride's own compiled loop without its ride forces
+(coaster_mj.sim.compliant.CompliantCar). The ride comparisons are full cycles of the ride
+(section control, friction, drag, pivot friction) on tracks/spinner, config 1, all through the one
+compiled ride loop in one process, each compared with the rigid ride at the same heartline s
+while the car moves (the rides' timing differs by milliseconds from the start on the tyres):
+
+- ``stiff_limit_speed_pct`` / ``stiff_limit_pivot_rms_pct``: tyre stiffness x 1000, no play
+  (the rigid rows have none), the Hunt-Crossley alpha x 10 (the damping ratio kept, c ~ sqrt(k m)),
+  design rails, dt = STIFF_DT = 0.25 ms: the 6.4 kg running wheels on their slides carry the
+  guide contacts, whose stiff-tyre mode (~850 Hz) leaves RK4's stable range at 0.5 ms (the car
+  chattered and stalled there);
+- ``smooth_mean_pivot_pct``: nominal tyres, design rails: the mean pivot force;
+- ``ratio_compliant_to_rigid_wall``: the realistic ride's (nominal tyres, the shipped
+  irregularity) stepping wall time over the rigid ride's, both at the vehicle files' dt = 1 ms;
+- ``amplification`` (peak factors, realistic / rigid: coaster_mj.loads.dynamics) and
+  ``sweep_factors``: the same with the irregularity amplitude x 0.5 / x 2, the tyre stiffness
+  x 0.5 / x 2 and the play 1 / 6 mm.
 
 Result (full run, models/spinning_car_realistic.toml, tracks/spinner): PSD worst octave 10.1 %;
-bounce 12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x +0.4 %, at 1x -99.7 %
+bounce 12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x +0.4 %, at 1x -99.96 %
 (the car hops: no linear resonance), at 2x -37 % at 0.5 mm (parametric resonance, see above)
 and +0.9 % at 0.1 mm; lift-off Newton 0.0009 % RMS, play travel -0.40 %; energy 0.27 %; stiff
-limit over 20 s: speed 0.021 %, pivot 2.6 % RMS (0.15-0.5 % per 2 s window over the first 8 s,
-growing to 6 % at 18-20 s; 1.3 % after a 10 Hz low-pass, mostly the lateral and vertical
-components: not found why); smooth mean pivot 0.09 %. Amplification over 10 s from the lift's
-end: peak pivot 1.13, front 1.10, rear 1.16, beam vertical 1.16 unfiltered / 1.00 filtered
-(5 Hz), running wheel load 1.08 (RMS factors 1.000-1.002), all below EN 13814's 1.44; the
-joint defects, not the random profile, make most of it.
+limit over the full cycle: speed 0.36 % RMS (0.43 % max), pivot 1.35 % RMS, mean pivot 0.04 %
+(above the 0.1 % and 1 % asked: with no lateral play and stiff tyres an axle's two guide wheels
+are squeezed across the track-width variation the running-wheel slides take up (their springs),
+while the rigid rows' guide load (eq. J.3-J.5) is the lateral sum over the axle, one wheel of
+the pair; the extra guide rolling and bearing resistance, +2.5 N on the lift, costs the speed;
+softer slide springs (1e4, 1e5 N/m) or a stiffer one (1e7 N/m), or the nominal lateral play,
+were worse over the first 60 s); smooth mean pivot 0.045 %; wall ratio 1.04 and 0.74 in two
+runs (a shared, busy machine). Amplification, full cycle: peak pivot 1.04, front 1.06, rear
+1.04, running wheel load 1.18, EN 13814 utilisation 1.00 (its 0.1 g levels), all below EN
+13814's 1.44; the running wheel loads' RMS about their mean 867 N, above 5 Hz 272 N (rigid
+18 N), dominant at 10.2 Hz.
 """
 
 from __future__ import annotations
@@ -62,15 +72,16 @@ import argparse
 import json
 import math
 import sys
-import time
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from coaster_mj.loads import dynamics
 from coaster_mj.sim.compliant import CompliantCar
 from coaster_mj.sim.contact import ContactParams, contact_params, linear_stiffness, static_penetration
-from coaster_mj.sim.engine import Simulation
 from coaster_mj.sim.friction import load_friction_params
+from coaster_mj.sim.options import load_ride_params
 from coaster_mj.track.irregularity import COMPONENTS, band_errors, generate, load_irregularity
 from coaster_mj.track.shapes import frames_from_tangent
 from coaster_mj.track.track import Track, load_track
@@ -82,6 +93,7 @@ FRICTION = ROOT / "models" / "friction.toml"
 IRREGULARITY = ROOT / "models" / "irregularity.toml"
 SPINNER = ROOT / "tracks" / "spinner"
 G = 9.81
+STIFF_DT = 2.5e-4     # s: the stiff limit's step (module text)
 
 
 def straight_track(length: float = 200.0) -> Track:
@@ -118,9 +130,9 @@ def psd_check(length: float = 2000.0) -> dict:
 
 
 def _settled(veh, track, cp, v0, s0=50.0, irregularity=None, irr_ds=1.0, t_settle=0.0, **kw) -> CompliantCar:
-    car = CompliantCar(veh, track, cp, config=1, s0=s0, v0=v0, irregularity=irregularity, irr_ds=irr_ds, **kw)
-    for _ in range(int(round(t_settle / car.dt))):
-        car.step()
+    irr = None if irregularity is None else (irregularity, irr_ds, track.length)
+    car = CompliantCar(veh, track, cp, config=1, s0=s0, v0=v0, irregularity=irr, **kw)
+    car.run(int(round(t_settle / car.dt)))
     return car
 
 
@@ -164,8 +176,7 @@ def transmissibility_check(veh, cp, f_n: float, zeta: float, short: bool, ratios
         car = _settled(veh, track, cp, v, s0=20.0, irregularity=prof, irr_ds=ds)
         T_settle = 2.0 if short else 4.0
         T_fit = 1.0 if short else 2.0
-        for _ in range(int(T_settle / car.dt)):
-            car.step()
+        car.run(int(T_settle / car.dt))
         t, a = [], []
         for _ in range(int(T_fit / car.dt)):
             car.step()
@@ -242,82 +253,104 @@ def energy_check(veh, cp, short: bool) -> dict:
     dev = np.stack([np.stack([irr.deviation(r, d) for d in ("lateral", "vertical")]) for r in ("left", "right")])
     car = _settled(veh, track, cp, 15.0, s0=20.0, irregularity=dev, irr_ds=irr.spec.ds)
     E0, W0 = car.energy(), car.damping_work
-    for _ in range(int((1.0 if short else 4.0) / car.dt)):
-        car.step()
+    car.run(int((1.0 if short else 4.0) / car.dt))
     E1, W1 = car.energy(), car.damping_work
     lost, work = E0 - E1, W1 - W0
     return {"energy_balance_err_pct": 100.0 * abs(lost - work) / abs(work), "energy_lost_J": lost,
             "damping_work_J": work}
 
 
-def rigid_vs_compliant(veh, cp, short: bool) -> dict:
+def _moving(r: dynamics.Ride, names) -> tuple[np.ndarray, np.ndarray]:
+    """(s, columns) of a ride's rows after the start's SETTLE while the car moves (v > 0.5 m/s),
+    s strictly increasing (rows of a stopped car dropped) for interpolation."""
+    c = r.columns
+    t, s, v = np.asarray(c["t"]), np.asarray(c["s"]), np.asarray(c["v"])
+    keep = (v > 0.5) & (t >= t[0] + dynamics.SETTLE)
+    keep &= np.r_[True, np.diff(s) > 0]
+    return s[keep], np.column_stack([np.asarray(c[n])[keep] for n in names])
+
+
+def _on_s(rig: dynamics.Ride, car: dynamics.Ride, names) -> tuple[np.ndarray, np.ndarray]:
+    """The columns ``names`` of both rides at the same heartline s (the rigid ride's rows over
+    the s both cover while moving): a car that runs a few ms late is compared where it is, so
+    that the comparison is of the loads along the track, not of the rides' timing."""
+    sa, a = _moving(rig, names)
+    sb, b = _moving(car, names)
+    keep = (sa >= sb[0]) & (sa <= sb[-1])
+    sa, a = sa[keep], a[keep]
+    return a, np.column_stack([np.interp(sa, sb, b[:, k]) for k in range(b.shape[1])])
+
+
+def _speed_compare(rig: dynamics.Ride, car: dynamics.Ride) -> tuple[float, float]:
+    """(RMS, max) speed difference at the same s, in % of the rigid ride's RMS / max speed."""
+    a, b = _on_s(rig, car, ("v",))
+    return (100.0 * float(np.sqrt(np.mean((b - a) ** 2)) / np.sqrt(np.mean(a**2))),
+            100.0 * float(np.max(np.abs(b - a)) / np.max(np.abs(a))))
+
+
+def _pivot_compare(rig: dynamics.Ride, car: dynamics.Ride) -> tuple[float, float]:
+    """(RMS pivot-force difference, mean pivot-force difference) at the same s, in % of the
+    rigid ride's RMS / mean pivot force (vectors, beam frame)."""
+    a, b = _on_s(rig, car, ("pivot_Fx", "pivot_Fy", "pivot_Fz"))
+    rms = 100.0 * float(np.sqrt(((b - a) ** 2).sum(1).mean()) / np.sqrt((a**2).sum(1).mean()))
+    mean = 100.0 * float(np.linalg.norm(b.mean(0) - a.mean(0)) / np.linalg.norm(a.mean(0)))
+    return rms, mean
+
+
+def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
+    """The realistic, smooth and stiff compliant rides against the rigid one: full cycles of the
+    ride (section control, friction, drag, pivot friction) on tracks/spinner, config 1, all
+    through the one compiled ride loop in this process (compiled first by a short ride of each,
+    so that the wall times are the stepping's)."""
     track = load_track(SPINNER)
-    T = 3.0 if short else 20.0
-    s0, v0 = 50.0, 4.0     # the lift's end (tracks/spinner/sections.toml): chain speed 4 m/s
-    t0 = time.perf_counter()
-    rig = Simulation(veh, track, 1, s0=s0, v0=v0, loads_every=1)
-    rig_piv = []
-    for _ in range(int(T / rig.dt)):
-        rig.step()
-        rig_piv.append(rig.last.joint_force["pivot"].copy())
-    wall_rigid = time.perf_counter() - t0
-    v_rigid = rig.v
-    rig_piv = np.array(rig_piv)
-    out = {"segment_s": T, "v_rigid": v_rigid}
+    params = load_ride_params([ROOT / "models"])
+    t_end = 30.0 if short else None
+    smooth = dynamics.design_rails(track.length)
     zero = {k: 0.0 for k in cp.play_vertical}
     # stiff limit: K x 1000 (linear stiffness x 100), no play (the rigid rows have none), the
-    # Hunt-Crossley alpha x 10 to keep the damping ratio (c ~ sqrt(k m)), and dt = 0.5 ms: at
-    # 1 ms the 10x higher wheel-set frequencies leave RK4's accurate range (measured: 20 % RMS)
+    # Hunt-Crossley alpha x 10 to keep the damping ratio (c ~ sqrt(k m)), design rails, and
+    # dt = STIFF_DT (module text)
     stiff = scaled(cp, 1000.0)
     stiff = ContactParams(stiff.K, 10.0 * cp.alpha, zero, zero, stiff.stiffness_scale)
-    for name, params, dt in (("stiff", stiff, 5.0e-4), ("nominal", cp, None)):
-        t0 = time.perf_counter()
-        car = CompliantCar(veh, track, params, config=1, s0=s0, v0=v0, timestep=dt)
-        every = int(round(rig.dt / car.dt))
-        piv = []
-        for k in range(int(round(T / car.dt))):
-            car.step()
-            if (k + 1) % every == 0:
-                car.forward()
-                piv.append(car.pivot_force())
-        wall = time.perf_counter() - t0
-        piv = np.array(piv)
-        out[f"v_{name}"] = car.speed
-        out[f"wall_{name}_s"] = wall
-        out[f"dt_{name}_s"] = car.dt
-        out[f"{name}_speed_pct"] = 100.0 * abs(car.speed - v_rigid) / v_rigid
-        out[f"{name}_pivot_rms_pct"] = 100.0 * float(np.sqrt(((piv - rig_piv) ** 2).sum(1).mean())
-                                                    / np.sqrt((rig_piv**2).sum(1).mean()))
-        out[f"{name}_mean_pivot_pct"] = 100.0 * float(np.linalg.norm(piv.mean(0) - rig_piv.mean(0))
-                                                     / np.linalg.norm(rig_piv.mean(0)))
-    out["wall_rigid_s"] = wall_rigid
+    for v in (rigid_veh, veh):           # compile (or load) the loop's kernels of both cars
+        dynamics.ride(v, track, 1, params, work / "warm", t_end=0.05)
+    rig = dynamics.ride(rigid_veh, track, 1, params, work / "rigid", t_end=t_end)
+    rea = dynamics.ride(veh, track, 1, params, work / "realistic", t_end=t_end)
+    smo = dynamics.ride(veh, track, 1, params, work / "smooth", irregularity=smooth, t_end=t_end)
+    sti = dynamics.ride(veh, track, 1, params, work / "stiff", contact=stiff, irregularity=smooth,
+                        timestep=STIFF_DT, t_end=t_end)
+    out = {"cycle": "full" if t_end is None else f"first {t_end:g} s",
+           "wall_rigid_s": rig.wall_s, "wall_realistic_s": rea.wall_s, "wall_smooth_s": smo.wall_s,
+           "wall_stiff_s": sti.wall_s, "dt_stiff_s": STIFF_DT,
+           "duration_s": {n: float(r.columns["t"][-1]) for n, r in
+                          (("rigid", rig), ("realistic", rea), ("smooth", smo), ("stiff", sti))},
+           "completed": {n: bool(r.summary.get("completed_cycle")) for n, r in
+                         (("rigid", rig), ("realistic", rea), ("smooth", smo), ("stiff", sti))}}
+    for name, r in (("stiff", sti), ("smooth", smo), ("realistic", rea)):
+        out[f"{name}_speed_pct"], out[f"{name}_speed_max_pct"] = _speed_compare(rig, r)
+        out[f"{name}_pivot_rms_pct"], out[f"{name}_mean_pivot_pct"] = _pivot_compare(rig, r)
     return {"stiff_limit_speed_pct": out["stiff_speed_pct"], "stiff_limit_pivot_rms_pct": out["stiff_pivot_rms_pct"],
-            "smooth_mean_pivot_pct": out["nominal_mean_pivot_pct"],
-            "ratio_compliant_to_rigid_wall": out["wall_nominal_s"] / wall_rigid, "rigid_vs_compliant": out}
+            "smooth_mean_pivot_pct": out["smooth_mean_pivot_pct"],
+            "ratio_compliant_to_rigid_wall": rea.wall_s / rig.wall_s, "rigid_vs_compliant": out,
+            "_rides": (rig, rea)}
 
 
-def amplification_check(rigid_veh, veh, cp, out: Path | None, short: bool) -> dict:
-    """The dynamics table (coaster_mj.loads.dynamics) on tracks/spinner from the lift's end, and
-    the sweep factors: irregularity amplitude scale, tyre stiffness scale, play."""
+def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: bool, work: Path) -> dict:
+    """The dynamics table (coaster_mj.loads.dynamics) of the realistic against the rigid ride of
+    rigid_vs_compliant, and the sweep factors: irregularity amplitude scale, tyre stiffness
+    scale, play (each a ride of config 1 with one factor changed)."""
     import dataclasses
 
-    from coaster_mj.loads import dynamics
-
     track = load_track(SPINNER)
-    T = 3.0 if short else 10.0
+    params = load_ride_params([ROOT / "models"])
+    t_end = 30.0 if short else None
     spec = load_irregularity(IRREGULARITY)
-    if out is not None:
-        summary = dynamics.write_dynamics(out / "dynamics", rigid_veh, veh, track, IRREGULARITY, configs=(1,),
-                                          duration=T)
-        base = summary["configurations"]["config_1"]
-    else:
-        base = dynamics.amplification(rigid_veh, veh, track, IRREGULARITY, 1, duration=T)
-    rig = dynamics.rigid_ride(rigid_veh, track, 1, 50.0, 4.0, T)
+    base = dynamics.compare(rig, rea)
 
     def factors(res):
         tab = res["table"]
         return {q: round(tab[q]["peak_factor"], 4) for q in ("pivot_force", "front_force", "rear_force",
-                                                             "beam_vertical_filtered", "running_wheel_load")}
+                                                             "running_wheel_load", "en13814_utilisation")}
 
     sweep = []
     cases = [("irregularity_scale", 0.5), ("irregularity_scale", 2.0), ("stiffness_scale", 0.5),
@@ -331,12 +364,14 @@ def amplification_check(rigid_veh, veh, cp, out: Path | None, short: bool) -> di
         else:
             play = {k: value * 1e-3 for k in cp.play_vertical}
             c = ContactParams(cp.K, cp.alpha, play, play, cp.stiffness_scale)
-        irr = generate(sp, track.length)
-        rea = dynamics.compliant_ride(veh, track, 1, 50.0, 4.0, T, irr, contact=c)
-        sweep.append({"factor": name, "value": value, "peak_factors": factors(dynamics.compare(rig, rea))})
-    return {"amplification": factors(base), "amplification_segment_s": T,
-            "wheel_load_dominant_hz": base["wheel_load_spectrum"]["dominant_hz"],
-            "wheel_load_dynamic_rms_N": base["wheel_load_spectrum"]["dynamic_rms_N"],
+        r = dynamics.ride(veh, track, 1, params, work / f"sweep_{name}_{value:g}", contact=c,
+                          irregularity=generate(sp, track.length), t_end=t_end)
+        sweep.append({"factor": name, "value": value, "peak_factors": factors(dynamics.compare(rig, r))})
+    return {"amplification": factors(base),
+            "wheel_load_dominant_hz": base["wheel_load_spectrum"]["realistic"]["dominant_hz"],
+            "wheel_load_dynamic_rms_N": base["wheel_load_spectrum"]["realistic"]["dynamic_rms_N"],
+            "wheel_load_vibration_rms_N": {k: base["wheel_load_spectrum"][k]["vibration_rms_N"]
+                                           for k in ("rigid", "realistic")},
             "en13814_practice": dynamics.EN13814_PRACTICE, "sweep_factors": sweep}
 
 
@@ -345,7 +380,7 @@ def main(argv=None) -> int:
     ap.add_argument("--short", action="store_true", help="shorter runs (a smoke check of the script)")
     ap.add_argument("--vehicle", default=str(VEHICLE))
     ap.add_argument("--rigid-vehicle", default=str(ROOT / "models" / "spinning_car.toml"))
-    ap.add_argument("--out", default=None, help="write the dynamics table there (OUT/dynamics/)")
+    ap.add_argument("--out", default=None, help="keep the rides there (default: a temporary directory)")
     a = ap.parse_args(argv)
     veh = load_vehicle(a.vehicle)
     cp = contact_params(veh, load_friction_params(FRICTION))
@@ -364,10 +399,13 @@ def main(argv=None) -> int:
     print("liftoff", res["liftoff_newton_rms_pct"], res["play_travel_err_pct"], flush=True)
     res.update(energy_check(veh, cp, a.short))
     print("energy", res["energy_balance_err_pct"], flush=True)
-    res.update(rigid_vs_compliant(veh, cp, a.short))
-    print("rigid vs compliant", res["rigid_vs_compliant"], flush=True)
-    res.update(amplification_check(load_vehicle(a.rigid_vehicle), veh, cp, Path(a.out) if a.out else None,
-                                   a.short))
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(a.out) if a.out else Path(tmp)
+        rides = rigid_vs_compliant(load_vehicle(a.rigid_vehicle), veh, cp, a.short, work)
+        rig, rea = rides.pop("_rides")
+        res.update(rides)
+        print("rigid vs compliant", res["rigid_vs_compliant"], flush=True)
+        res.update(amplification_check(rig, rea, veh, cp, a.short, work))
     print("amplification", res["amplification"], flush=True)
     for row in res["sweep_factors"]:
         print("  sweep", row, flush=True)

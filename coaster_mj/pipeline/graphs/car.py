@@ -14,12 +14,14 @@ The train's graph (``graphs.train``) and the sweep's (``graphs.sweep``) reuse th
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.fem.summary import CalibratedSummary, StaticSummary
 from coaster_mj.io import file_hash
+from coaster_mj.pipeline import keys
 from coaster_mj.pipeline.graph import Context, Stage
 from coaster_mj.pipeline.libs import require as _require
 from coaster_mj.pipeline.stage_summaries import ReplaySummary, ReportSummary
@@ -203,6 +205,77 @@ def run_replay(ctx: Context) -> None:
             f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}).write(ctx.work)
 
 
+def run_dynamics(ctx: Context) -> None:
+    """Dynamic amplification (opt-in, ``--dynamics``): per configuration the realistic ride
+    (compliant wheels over the irregular rails its vehicle file names) beside the ride stage's
+    rigid ride: peak and RMS pivot and axle loads, running wheel loads, EN 13814 utilisation
+    (filtered), the wheel-load spectrum, each with its factor beside EN 13814's 1.44; and the
+    conventional and optimized loadcases of the realistic rides (the loadcases stage's library)
+    on the static stage's beam (its library): sigma_max beside the static stage's; the fatigue
+    margins of both rides, quasi-statically on the default beam (fem.fatigue_margin)."""
+    dynamics_into, DynamicsSummary = _require("dynamics", "coaster_mj.loads.dynamics", "dynamics_into",  # noqa: N806
+                                              "DynamicsSummary")
+    if not ctx.settings.dynamics:
+        DynamicsSummary(written=False, reason="opt-in: pipeline --dynamics").write(ctx.work)
+        return
+    load_vehicle = _require("dynamics", "coaster_mj.vehicle.definition", "load_vehicle")
+    load_track = _require("dynamics", "coaster_mj.track", "load_track")
+    load_ride_params = _require("dynamics", "coaster_mj.sim.ride", "load_ride_params")
+    load_limits = _require("dynamics", "coaster_mj.accel.limits", "load_limits")
+    make_loadcases, write_csv = _require("dynamics", "coaster_mj.loads.build", "make_loadcases", "write_csv")
+    run_static_fe = _require("dynamics", "coaster_mj.fem.drivers.static", "run_static")
+    real = ctx.input("realistic_vehicle")
+    irr = next(iter(keys.INPUTS["irregularity"](ctx.track, ctx.vehicle)), None)
+    ride = ctx.stage_dir("ride")
+    # the ride parameters of the rigid ride (beside the run's vehicle file): the same ride
+    summary = dynamics_into(ctx.work, {c: ride / config_key(c) for c in ctx.settings.configs}, load_vehicle(real),
+                            load_track(ctx.track), load_ride_params([ctx.vehicle.parent]), irr,
+                            progress=ctx.progress, limits=load_limits(ctx.input("limits")))
+    ctx.progress(0.9, "loadcases and static FE of the realistic rides")
+    veh = load_vehicle(ctx.vehicle)
+    res = make_loadcases([ctx.work / "realistic"], ctx.settings.sample_dt, beam_mass=veh.bodies["beam"].mass)
+    lc = ctx.work / "loadcases"
+    lc.mkdir()
+    sets = ("conventional", "optimized")
+    files = [write_csv(lc / f"{n}.csv", getattr(res, n), "vehicle", n) for n in sets]
+    # one assembly and factorisation of the default beam for the static solve and the fatigue margins
+    build_system = _require("dynamics", "coaster_mj.fem.system", "build_system")
+    factorization = _require("dynamics", "coaster_mj.fem.factor", "Factorization")
+    model, system = build_system(ctx.vehicle, ctx.settings.mesh_size)
+    factor = factorization(system.K)
+    st = StaticSummary.from_dict(run_static_fe(files, ctx.vehicle, mesh_size=ctx.settings.mesh_size, model=model,
+                                               factorization=factor), "static")
+    rigid = StaticSummary.read(ctx.stage_dir("static"))
+    stress = {}
+    for n in sets:
+        a, b = rigid.set(n).sigma_vm_max_pa, st.set(n).sigma_vm_max_pa
+        stress[n] = {"rigid_sigma_vm_max_pa": a, "realistic_sigma_vm_max_pa": b, "factor": b / a if a else None,
+                     "n_loadcases": int(res.conventional["id"].size if n == "conventional" else
+                                        res.optimized["id"].size)}
+    # fatigue, quasi-statically on the default beam for both rides (the same method for the two:
+    # the fatigue stage's transient of the rigid ride is not redone for the realistic one)
+    ctx.progress(0.95, "fatigue margins of both rides")
+    quasi_static_fatigue = _require("dynamics", "coaster_mj.fem.fatigue_margin", "quasi_static_fatigue")
+    # (the realistic rides' histories name their own vehicle file: its beam is the default one)
+    margins = [quasi_static_fatigue(d, v, ctx.settings.mesh_size, None, ctx.settings.sample_dt,
+                                    fatigue_file=ctx.input("fatigue"), configs=list(ctx.settings.configs),
+                                    built=(model, system), factor=factor).configurations
+               for d, v in ((ride, ctx.vehicle), (ctx.work / "realistic", real))]
+    fatigue = {}
+    for key, rig in margins[0].items():
+        rea = margins[1][key]
+        row = {}
+        for name, m in (("rigid", rig), ("realistic", rea)):
+            h = getattr(m, m.governing.history)
+            row[name] = {"reserve_factor": m.governing.reserve_factor, "utilisation_D": m.governing.utilisation_D,
+                         "damage_uncut_per_year": h.damage_uncut_per_year, "max_range_pa": h.max_range_pa,
+                         "history": m.governing.history}
+        a, b = row["rigid"]["max_range_pa"], row["realistic"]["max_range_pa"]
+        row["range_factor"] = b / a if a else None
+        fatigue[key] = row
+    dataclasses.replace(summary, stress=stress, fatigue=fatigue).write(ctx.work)
+
+
 def run_report(ctx: Context) -> None:
     """The report (coaster_mj.report): HTML and Markdown from every stage's directory."""
     write_report = _require("report", "coaster_mj.report.build", "write_report")
@@ -240,6 +313,12 @@ STAGES: list[Stage] = [
           settings=("mesh_size", "n_modal", "sample_dt", "configs")),
     # replay: the rides, the transient's stress basis and full-transient maxima (its mesh
     # enters through the transient's output hash)
+    # dynamics: opt-in (--dynamics); the realistic rides beside the ride stage's rigid ones
+    Stage(name="dynamics", cost=17, title="Dynamic amplification (compliant wheels, irregular rails)",
+          run=run_dynamics, deps=("ride", "static"),
+          reads=("track", "vehicle", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits",
+                 "fatigue"),
+          settings=("dynamics", "configs", "sample_dt", "mesh_size")),
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
 ]
