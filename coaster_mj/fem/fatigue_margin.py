@@ -153,13 +153,14 @@ def range_hotspot(stress_shapes: np.ndarray, Y: np.ndarray, mask: np.ndarray | N
 def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, variant: str | None = None,
                          dt: float = 0.25, fatigue_file=None, configs: list[int] | None = None,
                          built: tuple[BeamModel, DynamicSystem] | None = None,
-                         factor: Factorization | None = None) -> QuasiStaticFatigue:
+                         factor: Factorization | None = None,
+                         load_shapes: np.ndarray | None = None) -> QuasiStaticFatigue:
     """Fatigue margins of a beam (e.g. a variant) on a ride's loads, quasi-statically.
 
     Per configuration: the node of the largest range on the ``dt`` history, its margins on that
     history and on the native one. Used for the calibrated beam beside the default's transient.
-    ``built`` (with ``factor``, of its system's K): the ``build_system`` of ``vehicle``,
-    ``mesh_size`` and ``variant`` the caller already has.
+    ``built`` (with ``factor``, of its system's K, or ``load_shapes``, its K^-1 B): the
+    ``build_system`` of ``vehicle``, ``mesh_size`` and ``variant`` the caller already has.
     """
     histories = read_histories(run_dir, dt, vehicle, configs=configs)
     model, system = built if built is not None else build_system(vehicle, mesh_size, variant,
@@ -169,8 +170,12 @@ def quasi_static_fatigue(run_dir, vehicle=None, mesh_size: float | None = None, 
     fdef = fat.fatigue_defaults(fatigue_file)
     measure = fdef.get("stress_measure", "principal")
     rpy = float(fdef.get("rides_per_year", 0.0))
-    factor = factor if built is not None and factor is not None else Factorization(system.K)
-    stress = system.stress(factor.solve(np.asarray(system.loads, float)))
+    if load_shapes is not None and built is not None:
+        Q = load_shapes                        # K^-1 B of this system, solved by another stage
+    else:
+        factor = factor if built is not None and factor is not None else Factorization(system.K)
+        Q = factor.solve(np.asarray(system.loads, float))
+    stress = system.stress(Q)
     S = stress.reshape(-1, 6, stress.shape[1])
     out = {}
     natives = {h.config: h for h in read_histories(run_dir, "native", vehicle, configs=configs)}

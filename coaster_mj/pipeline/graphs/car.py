@@ -238,13 +238,14 @@ def run_dynamics(ctx: Context) -> None:
     lc.mkdir()
     sets = ("conventional", "optimized")
     files = [write_csv(lc / f"{n}.csv", getattr(res, n), "vehicle", n) for n in sets]
-    # one assembly and factorisation of the default beam for the static solve and the fatigue margins
+    # one assembly of the default beam for the static solve and the fatigue margins, on the
+    # transient stage's load shapes K^-1 B of that beam (no factorisation here)
     build_system = _require("dynamics", "coaster_mj.fem.system", "build_system")
-    factorization = _require("dynamics", "coaster_mj.fem.factor", "Factorization")
+    load_load_shapes = _require("dynamics", "coaster_mj.fem.modal_io", "load_load_shapes")
     model, system = build_system(ctx.vehicle, ctx.settings.mesh_size)
-    factor = factorization(system.K)
+    shapes = load_load_shapes(ctx.stage_dir("transient"), system.key())
     st = StaticSummary.from_dict(run_static_fe(files, ctx.vehicle, mesh_size=ctx.settings.mesh_size, model=model,
-                                               factorization=factor), "static")
+                                               load_shapes=ctx.stage_dir("transient")), "static")
     rigid = StaticSummary.read(ctx.stage_dir("static"))
     stress = {}
     for n in sets:
@@ -259,7 +260,7 @@ def run_dynamics(ctx: Context) -> None:
     # (the realistic rides' histories name their own vehicle file: its beam is the default one)
     margins = [quasi_static_fatigue(d, v, ctx.settings.mesh_size, None, ctx.settings.sample_dt,
                                     fatigue_file=ctx.input("fatigue"), configs=list(ctx.settings.configs),
-                                    built=(model, system), factor=factor).configurations
+                                    built=(model, system), load_shapes=shapes).configurations
                for d, v in ((ride, ctx.vehicle), (ctx.work / "realistic", real))]
     fatigue = {}
     for key, rig in margins[0].items():
@@ -315,7 +316,7 @@ STAGES: list[Stage] = [
     # enters through the transient's output hash)
     # dynamics: opt-in (--dynamics); the realistic rides beside the ride stage's rigid ones
     Stage(name="dynamics", cost=17, title="Dynamic amplification (compliant wheels, irregular rails)",
-          run=run_dynamics, deps=("ride", "static"),
+          run=run_dynamics, deps=("ride", "static", "transient"),
           reads=("track", "vehicle", "realistic_vehicle", "irregularity", "friction", "drag", "control", "limits",
                  "fatigue"),
           settings=("dynamics", "configs", "sample_dt", "mesh_size")),
