@@ -9,9 +9,8 @@ import pytest
 
 from coaster_mj.loads import dynamics
 from coaster_mj.sim.contact import contact_params, static_penetration
-from coaster_mj.sim.contact_loop import own_wheel_assignment
 from coaster_mj.sim.options import load_ride_params
-from coaster_mj.sim.wheels import follower_names, wheel_normal_forces, wheel_set
+from coaster_mj.sim.wheels import assignment_matrix, follower_names, wheel_normal_forces, wheel_set
 from coaster_mj.track.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
 
@@ -30,7 +29,7 @@ def test_each_wheel_gets_its_own_contact_force():
     guide = rng.uniform(0.0, 2000.0, 8)
     side = np.array([SIDE[n.split("_")[1]] for n in names], float)
     ff = np.c_[side * guide, run - up]
-    N = wheel_normal_forces(own_wheel_assignment(ws, names, SIDE), ff)
+    N = wheel_normal_forces(assignment_matrix(ws, names, SIDE, own=True), ff)
     own = {}
     for k, n in enumerate(names):
         b, i = n.split("_")[1:]

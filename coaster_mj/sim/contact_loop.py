@@ -24,7 +24,7 @@ What the rest of the ride sees of it, unchanged otherwise:
 - the follower reactions ``StepArrays.ff`` (rail on car along the rail's Left and Up, the RK4
   mean): lateral = side x guide force, up = running - up-stop force; the wheel loads of the
   friction laws (ride_kernels.wheel_forces, eq. 2.3-2.5, App. F) then come from each wheel's own
-  contact force through :func:`own_wheel_assignment` (the rigid rows' eq. J.3-J.5 share the
+  contact force through ``wheels.assignment_matrix(..., own=True)`` (the rigid rows' eq. J.3-J.5 share the
   lateral load of an axle between its guide wheels, a compliant guide wheel carries its own);
 - the loads' follower block (kinematics.accumulate_stage) reads each stage's contact as the rows'
   forces of its own row array ``efc`` (the normal components along the rail's Left and Up);
@@ -231,11 +231,7 @@ def contact_step(k, dv, ca, loads, las, los):
     power = 0.0
     for i in range(4):
         if i > 0:
-            c = _C[i] * dt
-            copy_into(qpos, q0)
-            mjc.call_mppd(k.integrate_pos, m, qpos.ctypes.data, vel[i - 1].ctypes.data, c)
-            for j in range(nv):
-                qvel[j] = v0[j] + c * acc[i - 1, j]
+            mjc.rk4_stage_state(k.integrate_pos, m, qpos, qvel, q0, v0, vel[i - 1], acc[i - 1], _C[i] * dt)
             mjc.call_md(dv.fwd_position, m, d)
             mjc.call_md(dv.fwd_velocity, m, d)
             copy_into(ca.s_stage, ca.s)
@@ -282,24 +278,6 @@ def contact_step(k, dv, ca, loads, las, los):
     rec.steps += 1
     dv.engine[0].applied = 1          # xfrc_applied holds the contact: cleared before the next step
     return 0
-
-
-def own_wheel_assignment(wheels, followers: list[str], side: dict[str, int]) -> np.ndarray:
-    """G (n_wheels, 2 n_followers) of the compliant car: N_w = max(0, (G r)_w) from the follower
-    reactions r = [lat_0, up_0, ...] of :func:`contact_step` gives each wheel its own contact
-    force (running: up; up-stop: -up; guide: side x its own follower's lateral reaction; the
-    running and up-stop wheel of a set never both touch: their gaps differ by the play >= 0)."""
-    col = {name: k for k, name in enumerate(followers)}
-    G = np.zeros((len(wheels.names), 2 * len(followers)))
-    for w, (t, b, i) in enumerate(zip(wheels.types, wheels.bogie, wheels.station, strict=True)):
-        k = col[f"follower_{b}_{i}"]
-        if t == "running":
-            G[w, 2 * k + 1] = 1.0
-        elif t == "upstop":
-            G[w, 2 * k + 1] = -1.0
-        else:
-            G[w, 2 * k] = float(side[b])
-    return G
 
 
 class WheelContact:

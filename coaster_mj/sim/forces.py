@@ -17,7 +17,6 @@ import numpy as np
 
 from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
-from coaster_mj.sim.contact_loop import own_wheel_assignment
 from coaster_mj.sim.engine import beam_offset
 from coaster_mj.sim.friction import WHEEL_TYPES, WheelFrictionModel, bearing_vector, lubrication_vector
 from coaster_mj.sim.options import RideOptions, RideParams
@@ -71,9 +70,8 @@ class RideCar:
         self.AFT = np.zeros((len(hold), 6))          # held wrench per body (xfrc_applied convention)
         self.P, self.vel, self.vel_ref = (np.zeros((len(self.pbody), 3)) for _ in range(3))  # vel_ref: at the refresh
         side = {f.bogie: f.side for f in veh.followers()}
-        # compliant wheels: each wheel's own contact force (contact_loop.own_wheel_assignment)
-        assign = own_wheel_assignment if veh.contact.model == "compliant" else assignment_matrix
-        self.G = assign(ws, follower_names(), side)
+        # compliant wheels: each wheel's own contact force
+        self.G = assignment_matrix(ws, follower_names(), side, own=veh.contact.model == "compliant")
         self.fm = WheelFrictionModel(ws.types, fp)
         # operating-factor multipliers (1.0 = the physical model as calibrated: x * 1.0 == x exactly)
         self.fm.mu1 = self.fm.mu1 * np.array([options.rolling_scale.get(t, 1.0) for t in ws.types])

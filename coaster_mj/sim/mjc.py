@@ -25,7 +25,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.jit import njit
+from coaster_mj.jit import copy_into, njit
 
 # [lowest, first unsupported) MuJoCo (major, minor): the releases whose C functions and data
 # layout the compiled step was run and tested with (4.0.1 and 4.1.0, README "Tested versions").
@@ -157,6 +157,17 @@ def call_mppd(typingctx, fn, m, p, q, x):
                          builder.inttoptr(args[3], _VP), context.cast(builder, args[4], sig.args[4], types.float64)])
         return context.get_dummy_value()
     return types.void(fn, m, p, q, x), codegen
+
+
+@njit
+def rk4_stage_state(integrate_pos, m, qpos, qvel, q0, v0, vel_prev, acc_prev, c):
+    """The state an RK4 stage is evaluated at: q = q0 advanced by c along the previous stage's
+    velocity (MuJoCo's ``mj_integratePos`` at address ``integrate_pos``, quaternions on their
+    manifold) and v = v0 + c a_prev (Runge-Kutta 4, MuJoCo's ``mj_RungeKutta`` tableau)."""
+    copy_into(qpos, q0)
+    call_mppd(integrate_pos, m, qpos.ctypes.data, vel_prev.ctypes.data, c)
+    for j in range(qvel.shape[0]):
+        qvel[j] = v0[j] + c * acc_prev[j]
 
 
 FWD_POSITION = _address(_LIB, "mj_fwdPosition")             # void (m, d)

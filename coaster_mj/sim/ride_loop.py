@@ -323,11 +323,7 @@ def rk4_step(k, efc, loads, las, los):
     copy_into(v0, qvel)
     for i in range(4):
         if i > 0:
-            c = _C[i] * dt
-            copy_into(qpos, q0)
-            mjc.call_mppd(k.integrate_pos, m, qpos.ctypes.data, vel[i - 1].ctypes.data, c)
-            for j in range(nv):
-                qvel[j] = v0[j] + c * acc[i - 1, j]
+            mjc.rk4_stage_state(k.integrate_pos, m, qpos, qvel, q0, v0, vel[i - 1], acc[i - 1], _C[i] * dt)
             mjc.call_mdii(k.forward_skip, m, d, mjc.STAGE_NONE, 0)
         fault = mjc.stage_fault(k.guard[0], efc, k.warn, k.warn0, qpos, qvel, k.qfrc_smooth, k.qacc_smooth, qacc)
         if fault:

@@ -42,11 +42,15 @@ def follower_names(stations_per_bogie: int = 2) -> list[str]:
     return [f"follower_{b}_{i}" for b in BOGIES for i in range(1, stations_per_bogie + 1)]
 
 
-def assignment_matrix(wheels: WheelSet, followers: list[str], side: dict[str, int]) -> np.ndarray:
+def assignment_matrix(wheels: WheelSet, followers: list[str], side: dict[str, int],
+                      own: bool = False) -> np.ndarray:
     """G (n_wheels, 2 n_followers): wheel load before the clip, N_w = max(0, (G r)_w).
 
     ``r`` is the follower reactions flattened as [lat_0, up_0, lat_1, up_1, ...] (rail frame,
     force of the rail on the car); ``side`` maps a bogie to +1 (left rail) or -1 (right rail).
+    ``own``: compliant wheels (coaster_mj.sim.contact_loop), where every wheel carries its own
+    contact force: a guide wheel takes only its own follower's lateral reaction (the running and
+    up-stop wheel of a set never both touch: their gaps differ by the play >= 0).
     """
     col = {name: k for k, name in enumerate(followers)}
     G = np.zeros((len(wheels.names), 2 * len(followers)))
@@ -56,6 +60,8 @@ def assignment_matrix(wheels: WheelSet, followers: list[str], side: dict[str, in
             G[w, 2 * k + 1] = 1.0
         elif t == "upstop":
             G[w, 2 * k + 1] = -1.0
+        elif own:  # guide, compliant: its own contact
+            G[w, 2 * k] = float(side[b])
         else:  # guide: the lateral reactions of both rails at this axle station
             pair = next(p for p in AXLE_PAIRS if b in p)
             for other in pair:
