@@ -54,6 +54,7 @@ from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim import mjc
 from coaster_mj.sim.contact import ContactParams, contact_params, wheel_force, wheel_set_penetrations
 from coaster_mj.sim.kinematics import accumulate_stage
+from coaster_mj.sim.ride_kernels import add_wrench
 from coaster_mj.track.irregularity import generate, load_irregularity
 from coaster_mj.vehicle.rails import project_rails
 
@@ -187,13 +188,7 @@ def stage_contact(ca, s, site_xpos, cvel, subtree_com, xipos, xfrc):
         ca.force[i, 0], ca.force[i, 1], ca.force[i, 2] = f0, f1, f2
         ca.efc[2 * i] = -ca.sign[i, 0] * fl
         ca.efc[2 * i + 1] = -ca.sign[i, 1] * fu
-        r0, r1, r2 = p[i, 0] - xipos[b, 0], p[i, 1] - xipos[b, 1], p[i, 2] - xipos[b, 2]
-        xfrc[b, 0] += f0
-        xfrc[b, 1] += f1
-        xfrc[b, 2] += f2
-        xfrc[b, 3] += r1 * f2 - r2 * f1
-        xfrc[b, 4] += r2 * f0 - r0 * f2
-        xfrc[b, 5] += r0 * f1 - r1 * f0
+        add_wrench(xfrc, b, p[i, 0] - xipos[b, 0], p[i, 1] - xipos[b, 1], p[i, 2] - xipos[b, 2], f0, f1, f2)
     return total, elastic
 
 

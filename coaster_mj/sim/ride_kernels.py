@@ -108,18 +108,23 @@ def held_work(v_ref, vel, c_rr, c_br, c_g, c_c):
 
 
 @njit
+def add_wrench(W, k, r0, r1, r2, f0, f1, f2):
+    """Add force f acting at offset r from a body's CoM to row k of W (force, then moment
+    r x f: the wrench at the CoM, MuJoCo's xfrc_applied convention)."""
+    W[k, 0] += f0
+    W[k, 1] += f1
+    W[k, 2] += f2
+    W[k, 3] += r1 * f2 - r2 * f1
+    W[k, 4] += r2 * f0 - r0 * f2
+    W[k, 5] += r0 * f1 - r1 * f0
+
+
+@njit
 def _add_point_force(AFT, hold, pbody_force, P, xipos, i, f0, f1, f2):
-    """Accumulate force f at point P[i] into its holder's row of AFT: the force, and its moment
-    about the CoM of the body it acts on (the applied wrench at the CoM, as MuJoCo's xfrc_applied)."""
+    """Accumulate force f at point P[i] into its holder's row of AFT (:func:`add_wrench` about
+    the CoM of the body it acts on)."""
     b = pbody_force[i]
-    r0, r1, r2 = P[i, 0] - xipos[b, 0], P[i, 1] - xipos[b, 1], P[i, 2] - xipos[b, 2]
-    k = hold[i]
-    AFT[k, 0] += f0
-    AFT[k, 1] += f1
-    AFT[k, 2] += f2
-    AFT[k, 3] += r1 * f2 - r2 * f1
-    AFT[k, 4] += r2 * f0 - r0 * f2
-    AFT[k, 5] += r0 * f1 - r1 * f0
+    add_wrench(AFT, hold[i], P[i, 0] - xipos[b, 0], P[i, 1] - xipos[b, 1], P[i, 2] - xipos[b, 2], f0, f1, f2)
 
 
 @njit
