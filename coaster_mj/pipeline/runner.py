@@ -38,6 +38,8 @@ from multiprocessing.connection import wait as wait_any
 from pathlib import Path
 from typing import Any
 
+from threadpoolctl import threadpool_limits
+
 from coaster_mj import counters
 from coaster_mj.errors import CoasterError
 from coaster_mj.io.outputs import STAGE_RECORD, atomic_output_dir
@@ -423,8 +425,7 @@ def _child_main(conn, st: Stage, key: str, track: Path, vehicle: Path, out: Path
     signal.signal(signal.SIGTERM, _raise_interrupt)      # cleanup of its temporary directory runs
     signal.signal(signal.SIGINT, signal.default_int_handler)
     _die_with_parent()
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ.setdefault(var, str(cores))         # libraries loaded by the stage keep to its share
+    _one_thread_each()
     known = dict(cache.data)
     cpu0 = _cpu()
     try:
@@ -442,6 +443,17 @@ def _child_main(conn, st: Stage, key: str, track: Path, vehicle: Path, out: Path
     for stream in (sys.stdout, sys.stderr):
         stream.flush()
     os._exit(0)      # no atexit handlers, no flush of the parent's inherited buffers
+
+
+def _one_thread_each() -> None:
+    """A stage's process of a parallel run computes on one thread: the run's cores are its
+    processes (the stages at once, and a stage's own processes: ``ctx.cores``). Threaded BLAS
+    and MKL in several processes at once on the same cores only spin against each other
+    (docs/performance.md). Libraries loaded later read the variables; those the runner already
+    loaded (numpy's and SciPy's OpenBLAS) are set through threadpoolctl."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    threadpool_limits(limits=1)
 
 
 def _die_with_parent() -> None:
