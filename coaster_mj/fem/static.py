@@ -5,7 +5,7 @@ displacement magnitude and its node, pilot reactions (thesis Table M.1, K.4–K.
 maximum is reported twice: over every node, and outside the singular zones (nodes farther than
 ``stress_exclusion`` from a rigid interface patch or a sharp re-entrant plate junction), where
 the idealisation (rigid patches, sharp corners: stresses that grow without bound under mesh
-refinement) does not act — the converged, mesh-independent figure (scripts/fem_convergence.py). A residual
+refinement) does not act — the converged, mesh-independent figure (python -m scripts.studies.mesh_convergence). A residual
 check after the solve turns a singular stiffness into a clear error instead of garbage.
 """
 

@@ -705,7 +705,7 @@ def calibrated_section(out: Path, summary: CalibratedSummary) -> list[Block]:
         rows.append([f"mode {k + 1} [Hz]", fmt(f0[k] if k < len(f0) else None), fmt(f1[k] if k < len(f1) else None),
                      ref.get(str(k + 1), "—")])
     blocks: list[Block] = [Table("Default beam and the beam calibrated to the thesis (Table M.1 fit, "
-                                 "scripts/calibrate_beam.py) on the same loads", ["", "default", "thesis_calibrated",
+                                 "python -m scripts.studies.beam_calibration) on the same loads", ["", "default", "thesis_calibrated",
                                                                                  "thesis"], rows,
                                  ["static/summary.json", "modal/summary.json", "calibrated/summary.json"])]
     frows = margin_rows(_margins(fa), "default ")

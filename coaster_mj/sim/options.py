@@ -44,7 +44,7 @@ class RideOptions:
     v0: float = 0.0                # start speed (> 0: a car placed moving, e.g. a piece of the ride)
     progress: object = None        # callable(t, s) every ~0.1 s of simulated time
     timestep: float | None = None  # RK4 step [s]; default [constraints] timestep (1 ms: see
-    #                                scripts/timestep_study.py for why the ride keeps it)
+    #                                python -m scripts.studies.timestep for why the ride keeps it)
     reanchor_every: int | None = None  # default [constraints] reanchor_every
     # operating factors (EN 13814 operating cases: wind, wear); the defaults are the physical model as calibrated
     wind: tuple = (0.0, 0.0, 0.0)  # m/s: uniform air velocity, world frame; drag acts on the air-relative velocity
