@@ -4,6 +4,8 @@ built by keyword; the runner (``pipeline.runner``) knows nothing of what a stage
 
 import importlib
 
+from coaster_mj.plotting import pyplot
+
 #: The libraries most stages load: matplotlib (on Agg), Arrow's Parquet, scikit-fem, meshio,
 #: Pillow and the stage libraries themselves. Not MKL: a stage loads it with its own share of
 #: the threads (runner._child_main).
@@ -19,8 +21,6 @@ def warm_up() -> None:
     stage process forked after it starts with them loaded instead of importing them again
     (about a second for matplotlib alone). Speed only: a library that does not
     import is left to the stage that needs it, which reports it in its own words."""
-    from coaster_mj.plotting import pyplot
-
     try:
         pyplot()
     except ImportError:
