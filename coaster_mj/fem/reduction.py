@@ -35,7 +35,8 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.fem.beam_model import BeamModel
 from coaster_mj.fem.factor import Factorization
 from coaster_mj.fem.modal import solve_modes
-from coaster_mj.fem.system import DynamicSystem
+from coaster_mj.fem.system import DynamicSystem, build_system
+from coaster_mj.vehicle.definition import load_vehicle
 from coaster_mj.vehicle.reduced_beam import ReducedBeam
 
 #: modal damping ratio of the beam's elastic modes: EN 1991-1-4:2005 Annex F, Table F.2, gives
@@ -149,3 +150,18 @@ def reduced_system(rb: ReducedBeam, supports: dict[str, tuple[str, ...]] | None 
                          load_names=list(rb.load_names), stress_matrix=np.asarray(rb.stress[:, keep], float),
                          disp_matrix=np.asarray(rb.disp[:, keep], float), points=rb.nodes, total_mass=mass,
                          stress_mask=rb.stress_mask, meta={"reduced_beam": rb.key(), "n_coordinates": len(keep)})
+
+
+def vehicle_reduced_beam(vehicle_path, couplings=(), cutoff_hz: float | None = None) -> ReducedBeam:
+    """The reduced beam a flexible vehicle file rides with: its [beam_section] FE at
+    ``flexible_beam.mesh_size`` (a train car's ``couplings`` pilots among the interface),
+    reduced at ``flexible_beam.cutoff_hz`` (or ``cutoff_hz``) with ``flexible_beam.damping_ratio``
+    on every elastic mode (the vehicle file gives the source of the ratio beside it)."""
+    veh = load_vehicle(vehicle_path)
+    spec = veh.beam_model
+    if not spec.flexible:
+        raise CoasterError(f"{vehicle_path}: vehicle.beam is 'rigid': no reduced beam to build")
+    model, system = build_system(vehicle_path, mesh_size=spec.mesh_size, couplings=tuple(couplings))
+    note = f"{vehicle_path} flexible_beam.damping_ratio"
+    return craig_bampton(model, spec.cutoff_hz if cutoff_hz is None else cutoff_hz,
+                         damping_ratio=spec.damping_ratio, damping_note=note, source_key=system.key())

@@ -44,9 +44,13 @@ class ElasticBeam:
 
     ``stiffness_scale`` multiplies the reduced stiffness (the rigid-limit check: x 1e4); the
     damping matrix scales with the frequencies (its square root), the modal ratios stay.
+    ``added_mass`` (rb.n x rb.n, free-free coordinates): the rigid mass of bodies carried at the
+    interface pilots (a ride's gondola and axles, coaster_mj.sim.flex_ride), added to the beam's
+    reduced mass in the elastic equation and in the inertia wrench; the damping stays the beam's.
     """
 
-    def __init__(self, rb: ReducedBeam, dt: float, stiffness_scale: float = 1.0):
+    def __init__(self, rb: ReducedBeam, dt: float, stiffness_scale: float = 1.0,
+                 added_mass: np.ndarray | None = None):
         if not np.isfinite(dt) or dt <= 0:
             raise CoasterError(f"elastic beam: time step must be > 0 (got {dt})")
         if not np.isfinite(stiffness_scale) or stiffness_scale <= 0:
@@ -54,6 +58,8 @@ class ElasticBeam:
         self.rb = rb
         self.dt = float(dt)
         K, M, keep = rb.constrained()
+        self.M_full = rb.M if added_mass is None else rb.M + np.asarray(added_mass, float)
+        M = self.M_full[np.ix_(keep, keep)]
         self.K, self.M, self.keep = stiffness_scale * K, M, keep
         self.omega = np.sqrt(np.clip(sla.eigh(self.K, self.M, eigvals_only=True), 0.0, None))
         C_full = np.sqrt(stiffness_scale) * rb.damping_matrix()    # free-free: scales with omega
@@ -68,7 +74,7 @@ class ElasticBeam:
         self._pos = {int(j): k for k, j in enumerate(keep)}
         self._fixed = rb.fixed_index()
         self._Ks = stiffness_scale * rb.K[np.ix_(self._fixed, keep)]
-        self._Ms = rb.M[np.ix_(self._fixed, keep)]
+        self._Ms = self.M_full[np.ix_(self._fixed, keep)]
         self._Cs = C_full[np.ix_(self._fixed, keep)]
         self._f_full = np.zeros(rb.n)
         self.R = rigid_modes(rb, rb.points.mean(axis=0))
@@ -123,7 +129,7 @@ class ElasticBeam:
     def inertia_wrench(self, f: np.ndarray) -> np.ndarray:
         """(6,) force and moment (about ``rb.points.mean(axis=0)``, the interface pilots' mean
         point, beam frame) of the elastic motion's inertia on the frame: -R^T M_r[:, elastic] x''."""
-        return -self.R.T @ (self.rb.M[:, self.keep] @ self.acceleration(f))
+        return -self.R.T @ (self.M_full[:, self.keep] @ self.acceleration(f))
 
     def support_reactions(self, f_full: np.ndarray | None = None) -> np.ndarray:
         """Reactions (len(fixed),) of the frame's supports on the beam, in ``rb.fixed_index()``

@@ -18,6 +18,7 @@ import numpy as np
 from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
 from coaster_mj.sim.engine import beam_offset
+from coaster_mj.sim.flex_ride import rigid_arrays
 from coaster_mj.sim.friction import WHEEL_TYPES, WheelFrictionModel, bearing_vector, lubrication_vector
 from coaster_mj.sim.options import RideOptions, RideParams
 from coaster_mj.sim.ride_kernels import FRICTION_STATS, circular_mean_s, unwrap_s
@@ -44,6 +45,7 @@ class RideCar:
                  car: int = 0):
         m, fp = sim.model, params.friction
         self.sim, self.p, self.opt, self.ctl, self.writer, self.body_writer = sim, params, options, controller, writer, None
+        self.flex = None        # flex_ride.FlexCar of a flexible beam (set before the ride starts)
         # car ``car`` (0-based) of a train: its index, vehicle, loads and its followers' s (a view)
         self.car, self.s_start = car, s_start
         ix = self.index = sim.cars[car]
@@ -133,7 +135,8 @@ class RideCar:
                           bearing_vector(fp.pivot_bearing), self.N, self.mu, self.Frr, self.Fbr, self.c_rr, self.c_br,
                           self.AFT, self.is_run, self.is_guide, self.pair.astype(ip), self.fstats, self.ctl.state,
                           self.ctl.table, self.ctl.k, self.p.drag.kernel_args(), self.k_bearing, self.wind, np.zeros(3),
-                          np.zeros(6), np.array([q for _, q in self.slide_q], dtype=ip), self.slide_lo, self.slide_hi)
+                          np.zeros(6), np.array([q for _, q in self.slide_q], dtype=ip), self.slide_lo, self.slide_hi,
+                          self.flex.bind(len(self.writer.buf) if self.writer else 1) if self.flex else rigid_arrays())
 
     @cached_property
     def rows(self) -> RowArrays:
@@ -168,10 +171,14 @@ class RideCar:
         r = self.car_record[0]
         r["row"] = self.writer.n if self.writer is not None else 0
         r["body_row"] = self.body_writer.n if self.body_writer is not None else 0
+        if self.flex:
+            self.flex.resume(int(r["row"]))
 
     def sync(self) -> None:
         """After a call of the loop: the rows written into the writers (a full buffer flushed)."""
         r = self.car_record[0]
+        if self.flex:
+            self.flex.sync(int(r["row"]))
         for w, k in ((self.writer, "row"), (self.body_writer, "body_row")):
             if w is not None:
                 w.rows += int(r[k]) - w.n

@@ -54,3 +54,8 @@ class RideOptions:
     spin0: float = 0.0             # rad: gondola angle at the start, held on the lift, the angle at release
     callbacks: tuple = ()          # Python fn(ctx) per step (Simulation.add_callback): one step per call
     compiled_callback: tuple | None = None   # (numba cfunc, params array): Simulation.add_compiled_callback
+    # a flexible beam (vehicle.beam = "flexible", sim/flex_ride.py): the reduced beam to ride with
+    # (a ReducedBeam, or fn(couplings) -> ReducedBeam for a train's cars; None: the file the
+    # vehicle names) and a factor on its stiffness (the rigid-limit check: 1e4)
+    reduced_beam: object = None
+    beam_stiffness_scale: float = 1.0

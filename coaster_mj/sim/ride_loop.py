@@ -19,6 +19,7 @@ from coaster_mj.jit import copy_into, njit
 from coaster_mj.sim import mjc
 from coaster_mj.sim.control import control_update, section_at
 from coaster_mj.sim.drag import drag_forces
+from coaster_mj.sim.flex_ride import flex_after_step, flex_forces, flex_on
 from coaster_mj.sim.friction import pivot_moment_scalar, wheel_bearing_coeffs
 from coaster_mj.sim.kinematics import accumulate_stage
 from coaster_mj.sim.ride_kernels import (
@@ -192,6 +193,7 @@ class RideArrays(NamedTuple):
     slide_q: np.ndarray         # prismatic followers' qpos addresses
     slide_lo: np.ndarray
     slide_hi: np.ndarray
+    flex: tuple                 # flex_ride.FlexArrays: the flexible beam (switched off: rigid)
 
 
 class RowArrays(NamedTuple):
@@ -221,6 +223,9 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
     first) or None; ``user_params``: the compiled callback's."""
     e = dv.engine[0]
     dt = e.dt
+    flex = False
+    if cars is not None:
+        flex = flex_on(cars)
     for _ in range(n_max):
         if not resume:
             # --- re-anchor the rails, clear the last step's forces, stage 1 ---
@@ -252,6 +257,8 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
                     share_section_force(cars)
                 for c in range(nc):
                     apply_ride_forces(k, dv, cars[c], rows[c], dv.time[0])
+                if flex:
+                    flex_forces(cars, dv.xmat, dv.xfrc)
                 e.applied = 1
             if split:
                 return SPLIT
@@ -274,10 +281,12 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
             for c in range(len(cars)):
                 want = want or cars[c].car[0].force_loads != 0
         t0 = dv.time[0]
-        code = rk4_step(k, dv.efc, want, las, los)
+        code = rk4_step(k, dv.efc, want or flex, las, los)
         if code != 0:
             return code
         dv.time[0] = t0 + dt
+        if flex:
+            flex_after_step(cars, los, t0)
         full = False
         if want:
             e.loads_steps += 1

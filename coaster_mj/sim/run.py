@@ -18,6 +18,7 @@ from pathlib import Path
 import mujoco
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.sim import flex_ride
 from coaster_mj.sim.control import RideController
 from coaster_mj.sim.engine import Simulation, StepLoop
 from coaster_mj.sim.forces import RideCar, slider_joints
@@ -140,7 +141,8 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     cb = RideCar(sim, params, options, ctl, writer, s_start)
     if out_dir is not None:
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
-    wall, t_stop = step_ride(sim, [cb], [writer, cb.body_writer], options, params, t_end, timing)
+    elastic = flex_ride.attach(sim, cb, vehicle, options, out_dir, meta if out_dir is not None else {})
+    wall, t_stop = step_ride(sim, [cb], [writer, cb.body_writer, elastic], options, params, t_end, timing)
     if t_end is None and not cb.done:
         raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
                            f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")

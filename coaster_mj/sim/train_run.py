@@ -22,6 +22,7 @@ from coaster_mj.contract import Record, Summary, config_key, optional
 from coaster_mj.errors import CoasterError
 from coaster_mj.io.hashing import tree_hash
 from coaster_mj.io.outputs import atomic_output_dir, claim_output_dir
+from coaster_mj.sim import flex_ride
 from coaster_mj.sim.configs import input_hashes, track_files
 from coaster_mj.sim.control import RideController
 from coaster_mj.sim.engine import Simulation, beam_offset
@@ -111,8 +112,11 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
             cut = len(ix.prefix)
             poses = {k[cut:] if k != "t" else k: u for k, u in body_pose_units(sim.model, cb.pose_ids).items()}
             body_writer = cb.body_writer = TimeseriesWriter(d / "bodies.parquet", poses, meta)
+        elastic = flex_ride.attach(sim, cb, v, options, d if out_dir is not None else None,
+                                   meta if out_dir is not None else {},
+                                   [e for e, pt in train.couplings(c + 1).items() if pt is not None])
         cbs.append(cb)
-        writers += [w for w in (writer, body_writer) if w is not None]
+        writers += [w for w in (writer, body_writer, elastic) if w is not None]
     wall, t_stop = step_ride(sim, cbs, writers, options, params, t_end, timing)
     done = all(cb.done for cb in cbs)
     if t_end is None and not done:

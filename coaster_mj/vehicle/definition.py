@@ -127,6 +127,28 @@ class ContactSpec:
     stiffness_scale: float = 1.0         # factor on the Hertz constant K (sweep factor)
 
 
+BEAM_MODELS = ("rigid", "flexible")
+
+
+@dataclass(frozen=True)
+class FlexibleBeamSpec:
+    """The chassis beam in the ride: ``rigid`` (the thesis's multibody beam, §2.2) or
+    ``flexible`` (its Craig–Bampton reduced FE in the floating frame, docs/flexible_beam.md):
+    the reduction's frequency cut-off [Hz], the elastic modes' damping ratio, the FE mesh size
+    [m] the reduction is made on, and optionally ``reduced_beam``: a reduced-beam file (or a
+    modal stage directory) to ride with instead of reducing the [beam_section] FE."""
+
+    model: str = "rigid"
+    cutoff_hz: float = 0.0
+    damping_ratio: float = 0.0
+    mesh_size: float = 0.0
+    reduced_beam: str = ""               # absolute path, or "" (reduce the [beam_section] FE)
+
+    @property
+    def flexible(self) -> bool:
+        return self.model == "flexible"
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """The whole vehicle definition (thesis §2.2, Tables 2.1-2.2)."""
@@ -148,6 +170,7 @@ class Vehicle:
     seat_mass: dict[int, float] = field(default_factory=dict)
     beam_source: str = ""        # where the beam body's mass properties come from
     contact: ContactSpec = field(default_factory=ContactSpec)
+    beam_model: FlexibleBeamSpec = field(default_factory=FlexibleBeamSpec)
 
     # ---- derived geometry -----------------------------------------------------------------
     @property
@@ -305,8 +328,10 @@ def load_vehicle(path: str | Path) -> Vehicle:
     occupancy = _occupancy(r, r.table(raw, "occupancy", ""), seats)
     cons = _constraints(r, r.table(raw, "constraints", ""))
     contact = _contact(r, raw, veh, bogies)
+    beam_model = _beam_model(r, raw, veh, path)
     v = Vehicle(r.string(veh, "name", "vehicle", path.stem), str(path), file_hash(path), jh, gauge, wheels, bodies,
-                joints, bogies, passenger, seats, occupancy, cons, beam_source=beam_source, contact=contact)
+                joints, bogies, passenger, seats, occupancy, cons, beam_source=beam_source, contact=contact,
+                beam_model=beam_model)
     _check_wheel_geometry(r, v)
     return v
 
@@ -315,10 +340,10 @@ def load_vehicle(path: str | Path) -> Vehicle:
 # refused with the nearest name instead of silently keeping a default. [beam_section] belongs
 # to the beam FE model, which checks its own keys (coaster_mj.fem.beam).
 TOP_TABLES = ("vehicle", "track_interface", "wheels", "bodies", "joints", "bogies", "passenger", "seats",
-              "occupancy", "constraints", "beam_section", "contact",
+              "occupancy", "constraints", "beam_section", "contact", "flexible_beam",
               "fatigue")   # [[fatigue.welds]]: read and checked by coaster_mj.fem.fatigue.load_welds
 TABLE_KEYS = {
-    "vehicle": ("name", "joint_height", "contact"),
+    "vehicle": ("name", "joint_height", "contact", "beam"),
     "track_interface": ("gauge",),
     "wheels": ("running_radius", "guide_radius", "upstop_radius", "rail_tube_radius", "width"),
     "passenger": ("mass", "com", "inertia", "pmp"),
@@ -384,6 +409,29 @@ def _contact(r: _Reader, raw: dict, veh: dict, bogies: dict) -> ContactSpec:
                      Fields.number(r, entry, "play_lateral", where, sets[key][1], **mm))
     return ContactSpec("compliant", {k: v[0] * 1e-3 for k, v in sets.items()},
                        {k: v[1] * 1e-3 for k, v in sets.items()}, alpha, scale)
+
+
+FLEXIBLE_KEYS = ("cutoff_hz", "damping_ratio", "mesh_size", "reduced_beam")
+
+
+def _beam_model(r: _Reader, raw: dict, veh: dict, path: Path) -> FlexibleBeamSpec:
+    """[vehicle] beam and, for ``flexible``, the [flexible_beam] table (docs/flexible_beam.md)."""
+    model = Fields.string(r, veh, "beam", "vehicle", "rigid", choices=BEAM_MODELS)
+    f = raw.get("flexible_beam")
+    if model == "rigid":
+        if f is not None:
+            r.fail("flexible_beam", "holds flexible-beam parameters but vehicle.beam = 'rigid'")
+        return FlexibleBeamSpec()
+    if not isinstance(f, dict):
+        r.fail("flexible_beam", "missing table: vehicle.beam = 'flexible' needs the cut-off, the damping and the mesh")
+    r.only(f, FLEXIBLE_KEYS, "flexible_beam", notes=True)
+    cutoff = Fields.number(r, f, "cutoff_hz", "flexible_beam", gt=0.0, unit="Hz")
+    zeta = Fields.number(r, f, "damping_ratio", "flexible_beam", gt=0.0, lt=1.0)
+    mesh = Fields.number(r, f, "mesh_size", "flexible_beam", gt=0.0, le=0.5, unit="m")
+    rb = Fields.string(r, f, "reduced_beam", "flexible_beam", "")
+    if rb:
+        rb = str((path.parent / rb).resolve())
+    return FlexibleBeamSpec("flexible", cutoff, zeta, mesh, rb)
 
 
 def _wheels(r: _Reader, d: dict) -> Wheels:
