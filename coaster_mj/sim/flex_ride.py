@@ -60,6 +60,12 @@ U_NAMES = (tuple(f"{j}_{q}" for j in PILOT_JOINTS for q in ("Fx", "Fy", "Fz", "T
               "w2_xx", "w2_yy", "w2_zz", "w2_xy", "w2_xz", "w2_yz",
               "Fe_x", "Fe_y", "Fe_z", "Me_x", "Me_y", "Me_z"))
 NU = len(U_NAMES)
+U_UNITS = {n: ("N" if "_F" in n or n.startswith("Fe") else "N m" if "_T" in n or n.startswith("Me")
+               else "m/s^2" if n.startswith("a_") else "rad/s^2" if n.startswith("alpha") else "rad^2/s^2")
+           for n in U_NAMES}
+#: the loads on the beam at its pilots in the coupled ride: the joint's wrench less the carried
+#: bodies' inertia of the elastic motion (added mass x the step's mean elastic acceleration)
+PILOT_LOADS = tuple(f"pilot_{n}" for n in U_NAMES[:18])
 SPIN_SAMPLES = 8        # gondola angles averaged in the pivot's added mass (exact for its 2nd harmonics)
 ELASTIC_FILE = "elastic.parquet"
 
@@ -74,6 +80,7 @@ class FlexArrays(NamedTuple):
     Phi: np.ndarray             # (2n, 2n) state propagator
     GB: np.ndarray              # (2n, NU) input -> state
     WV: np.ndarray              # (6, n) velocity change -> inertia wrench (beam frame, about the beam CoM)
+    MA: np.ndarray              # (18, n) velocity change -> the carried bodies' elastic inertia at the pilots
     s: np.ndarray               # (2n,) [x; x']
     s_new: np.ndarray
     u: np.ndarray               # (NU,) this step's inputs
@@ -88,13 +95,14 @@ class FlexArrays(NamedTuple):
     body_pos: np.ndarray        # model views
     body_quat: np.ndarray
     site_pos: np.ndarray
-    xrows: np.ndarray           # (rows, 1 + n) output rows: t and x at the timeseries' rows
+    xrows: np.ndarray           # (rows, 1 + n + NU + 18) output rows: t, x (step start), the step's
+    #                             inputs u and the pilot loads on the beam (PILOT_LOADS)
 
 
 def rigid_arrays() -> FlexArrays:
     """The switched-off record of a rigid beam (same types as a flexible one)."""
     z1, z2, zi = np.zeros(0), np.zeros((0, 0)), np.zeros(0, np.intp)
-    return FlexArrays(np.zeros(1, FLEX), z2, z2, z2, z1, z1, np.zeros(NU), np.zeros(6), zi, z2, z2,
+    return FlexArrays(np.zeros(1, FLEX), z2, z2, z2, z2, z1, z1, np.zeros(NU), np.zeros(6), zi, z2, z2,
                       np.zeros((0, 0), np.intp), zi, z2, np.zeros((0, 0), np.intp), z2, z2, z2, np.zeros((1, 1)))
 
 
@@ -261,7 +269,9 @@ class FlexCar:
         child = np.array(child, np.intp)
         site = np.array(sites, np.intp)
         self.keep, self.n = keep, n
-        self._parts = (eb.Phi.copy(), eb.G @ Bin, WV, np.zeros(2 * n), np.zeros(2 * n), np.zeros(NU), np.zeros(6),
+        piv = np.concatenate([rb.pilot_index(p) for p in PILOT_JOINTS])
+        MA = self.added[np.ix_(piv, keep)] / sim.dt
+        self._parts = (eb.Phi.copy(), eb.G @ Bin, WV, MA, np.zeros(2 * n), np.zeros(2 * n), np.zeros(NU), np.zeros(6),
                        child, m.body_pos[child].copy(), m.body_quat[child].copy(), cmap, site,
                        m.site_pos[site].copy() if len(site) else np.zeros((0, 3)),
                        np.array(smap, np.intp).reshape(-1, 3), m.body_pos, m.body_quat, m.site_pos)
@@ -274,9 +284,9 @@ class FlexCar:
         names += [f"eta_{k + 1}" for k in range(self.rb.n_modes)]
         return [names[int(j)] for j in self.keep]
 
-    def bind(self, rows: int) -> FlexArrays:
-        """The loop's arrays, the output buffer ``rows`` long (the timeseries writer's)."""
-        buf = self.writer.buf if self.writer is not None else np.zeros((1, 1 + self.n))
+    def bind(self) -> FlexArrays:
+        """The loop's arrays (the output buffer: the elastic writer's, as long as the timeseries')."""
+        buf = self.writer.buf if self.writer is not None else np.zeros((1, 1 + self.n + NU + 18))
         self.arrays = FlexArrays(self.rec, *self._parts, buf)
         return self.arrays
 
@@ -315,11 +325,21 @@ def attach(sim, cb, vehicle, options, out_dir, meta: dict, couplings=()):
         given = given(tuple(couplings))
     rb = reduced_beam_of(vehicle, given)
     fc = cb.flex = FlexCar(sim, cb.car, rb, vehicle, options.beam_stiffness_scale)
+    if options.beam_state0 is not None:
+        s0 = np.asarray(options.beam_state0, float)
+        if s0.shape != (2 * fc.n,):
+            raise CoasterError(f"flexible beam: initial state of {s0.size} values, the beam has {2 * fc.n}")
+        fc._parts[4][:] = s0
+        _move_children(fc.bind(), fc._parts[4])
     if out_dir is None or cb.writer is None:
         return None
     units = {"t": "s"}
     for name in fc.coordinate_names():
         units[name] = "m" if name[-2:] in ("ux", "uy", "uz") else "rad" if name[-2:] in ("rx", "ry", "rz") else "kg^0.5 m"
+    for name in U_NAMES:
+        units[f"u_{name}"] = U_UNITS[name]
+    for name in PILOT_LOADS:
+        units[name] = U_UNITS[name[6:]]
     meta = {**meta, "reduced_beam": rb.key(), "stiffness_scale": options.beam_stiffness_scale,
             "cutoff_hz": rb.cutoff_hz, "damping_ratio": rb.damping_ratio}
     fc.writer = TimeseriesWriter(Path(out_dir) / ELASTIC_FILE, units, meta, rows_per_group=len(cb.writer.buf))
@@ -327,7 +347,9 @@ def attach(sim, cb, vehicle, options, out_dir, meta: dict, couplings=()):
 
 
 def read_elastic(path, rb: ReducedBeam) -> tuple[np.ndarray, np.ndarray]:
-    """(t, x) of an elastic.parquet: x (rows, rb.n) the full reduced coordinates (supports 0)."""
+    """(t, x, u, pilot loads) of an elastic.parquet: x (rows, rb.n) the full reduced coordinates
+    (supports 0) at the rows' times, u (rows, NU) the inputs of the step from there (U_NAMES),
+    the pilot loads on the beam {``pivot_Fx`` ...: (rows,)} (PILOT_LOADS)."""
     path = Path(path)
     if path.is_dir():
         path = path / ELASTIC_FILE
@@ -339,7 +361,9 @@ def read_elastic(path, rb: ReducedBeam) -> tuple[np.ndarray, np.ndarray]:
     for j, name in enumerate(names):
         if name in table.column_names:
             x[:, j] = table.column(name).to_numpy()
-    return t, x
+    u = np.column_stack([table.column(f"u_{n}").to_numpy() for n in U_NAMES])
+    pl = {n[6:]: table.column(n).to_numpy() for n in PILOT_LOADS}
+    return t, x, u, pl
 
 
 # --------------------------------------------------------------------------- the loop's kernels
@@ -380,7 +404,8 @@ def flex_after_step(cars, los, t0):
         p = cars[c].car[0]
         n = fr.n
         s, u, lo = f.s, f.u, los[c]
-        if p.force_loads != 0 and p.writer != 0:
+        staged = p.force_loads != 0 and p.writer != 0
+        if staged:
             row = f.xrows[p.row]
             row[0] = t0
             for i in range(n):
@@ -398,6 +423,9 @@ def flex_after_step(cars, los, t0):
         w = lo.beam[3]
         u[30], u[31], u[32] = w[0] * w[0], w[1] * w[1], w[2] * w[2]
         u[33], u[34], u[35] = w[0] * w[1], w[0] * w[2], w[1] * w[2]
+        if staged:
+            for j in range(u.shape[0]):
+                row[1 + n + j] = u[j]
         sn = f.s_new
         for i in range(2 * n):
             acc = 0.0
@@ -411,6 +439,12 @@ def flex_after_step(cars, los, t0):
             for j in range(n):
                 acc += f.WV[a, j] * (sn[n + j] - s[n + j])
             f.wrench[a] = acc
+        if staged:         # the pilot loads on the beam: the joints' less the carried bodies' elastic inertia
+            for a in range(18):
+                acc = u[a]
+                for j in range(n):
+                    acc -= f.MA[a, j] * (sn[n + j] - s[n + j])
+                row[1 + n + NU + a] = acc
         for i in range(2 * n):
             s[i] = sn[i]
         _move_children(f, s)

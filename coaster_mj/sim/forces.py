@@ -136,7 +136,7 @@ class RideCar:
                           self.AFT, self.is_run, self.is_guide, self.pair.astype(ip), self.fstats, self.ctl.state,
                           self.ctl.table, self.ctl.k, self.p.drag.kernel_args(), self.k_bearing, self.wind, np.zeros(3),
                           np.zeros(6), np.array([q for _, q in self.slide_q], dtype=ip), self.slide_lo, self.slide_hi,
-                          self.flex.bind(len(self.writer.buf) if self.writer else 1) if self.flex else rigid_arrays())
+                          self.flex.bind() if self.flex else rigid_arrays())
 
     @cached_property
     def rows(self) -> RowArrays:

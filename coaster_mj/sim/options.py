@@ -59,3 +59,4 @@ class RideOptions:
     # vehicle names) and a factor on its stiffness (the rigid-limit check: 1e4)
     reduced_beam: object = None
     beam_stiffness_scale: float = 1.0
+    beam_state0: object = None     # initial [x; x'] of the elastic coordinates (default at rest, 0)
