@@ -118,7 +118,8 @@ def check_reduced(rb: ReducedBeam, spec, source: str) -> None:
         if abs(rb.cutoff_hz - spec.cutoff_hz) > 1e-9 * spec.cutoff_hz:
             raise CoasterError(f"{source}: flexible_beam.cutoff_hz = {spec.cutoff_hz:g} Hz, the reduced beam's "
                                f"is {rb.cutoff_hz:g} Hz")
-        if abs(rb.damping_ratio - spec.damping_ratio) > 1e-9 * spec.damping_ratio:
+        # the file's ratio to its printed digits (0.0031831 for 0.02 / 2 pi)
+        if abs(rb.damping_ratio - spec.damping_ratio) > 1e-5 * spec.damping_ratio:
             raise CoasterError(f"{source}: flexible_beam.damping_ratio = {spec.damping_ratio:g}, the reduced "
                                f"beam's is {rb.damping_ratio:g}")
 
