@@ -70,10 +70,16 @@ def test_modal_stage_writes_the_reduced_beam(tmp_path):
 def test_study_prints_its_figures(capsys):
     from scripts.studies import flexible_beam
 
-    assert flexible_beam.main(["--mesh-size", "0.1", "--cutoff", "1000", "--no-exudyn"]) == 0
+    assert flexible_beam.main(["--mesh-size", "0.1", "--cutoff", "1000", "--no-exudyn", "--ride-t-end", "1"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for k in ("rigid_limit_pivot_rms_pct", "static_deflection_err_pct", "modal_err_pct_max", "exudyn_rms_err_pct",
               "mode_convergence_pct", "ratio_flexible_to_rigid_wall"):
         assert k in out
-    assert out["static_deflection_err_pct"] < 1e-6
+    # the reduced beam against the full FE outside the ride
+    assert out["fe_static_deflection_err_pct"] < 1e-6
+    assert out["fe_modal_err_pct_max"] < 1.0
+    # ... and as it sits in the MuJoCo car (the acceptance keys)
+    assert out["static_deflection_err_pct"] < 2.0
     assert out["modal_err_pct_max"] < 1.0
+    assert out["rigid_limit_pivot_rms_pct"] < 0.5
+    assert out["mode_convergence_pct"] is not None and out["ratio_flexible_to_rigid_wall"] > 0

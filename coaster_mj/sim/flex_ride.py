@@ -7,7 +7,7 @@ floating frame of the MuJoCo beam body, the frame being the FE's isostatic suppo
 elastic part (``coaster_mj.sim.elastic_beam.ElasticBeam``). Per ride step, inside
 :func:`~coaster_mj.sim.ride_loop.ride_steps`:
 
-1. **Loads -> modes.** After the step's RK4 stages, the RK4-averaged joint wrenches on the beam
+1. **Loads -> modes.** After the step's RK4 stages, the joint wrenches (of the last stage) on the beam
    at the pilots (pivot, front and rear joint centres = the pilot points; a train car's drawbar
    forces at its coupling pilots) and the frame's inertial body load in the FE's convention
    (``a = g - a_CoM``, ``alpha = -alpha``, ``w2_ij = w_i w_j``, the applied wrench ``Fe, Me`` at
@@ -46,7 +46,9 @@ import pyarrow.parquet as pq
 
 from coaster_mj.errors import CoasterError
 from coaster_mj.jit import njit
+from coaster_mj.sim import mjc
 from coaster_mj.sim.elastic_beam import ElasticBeam, rigid_modes
+from coaster_mj.sim.kinematics import LoadOut, accumulate_stage
 from coaster_mj.sim.results import TimeseriesWriter
 from coaster_mj.vehicle.reduced_beam import ReducedBeam, load_reduced
 
@@ -77,10 +79,10 @@ class FlexArrays(NamedTuple):
     """One car's flexible beam in the step loop (module docstring); empty when rigid."""
 
     rec: np.ndarray             # (1,) FLEX
-    Phi: np.ndarray             # (2n, 2n) state propagator
-    GB: np.ndarray              # (2n, NU) input -> state
-    WV: np.ndarray              # (6, n) velocity change -> inertia wrench (beam frame, about the beam CoM)
-    MA: np.ndarray              # (18, n) velocity change -> the carried bodies' elastic inertia at the pilots
+    PhiT: np.ndarray            # (2n, 2n) state propagator, transposed (columns contiguous)
+    GBT: np.ndarray             # (NU, 2n) input -> state, transposed
+    WV: np.ndarray              # (n, 6) velocity change -> inertia wrench (beam frame, about the beam CoM)
+    MA: np.ndarray              # (n, 18) velocity change -> the carried bodies' elastic inertia at the pilots
     s: np.ndarray               # (2n,) [x; x']
     s_new: np.ndarray
     u: np.ndarray               # (NU,) this step's inputs
@@ -97,13 +99,15 @@ class FlexArrays(NamedTuple):
     site_pos: np.ndarray
     xrows: np.ndarray           # (rows, 1 + n + NU + 18) output rows: t, x (step start), the step's
     #                             inputs u and the pilot loads on the beam (PILOT_LOADS)
+    lo: tuple                   # kinematics.LoadOut: the step's loads (its last RK4 stage)
 
 
 def rigid_arrays() -> FlexArrays:
     """The switched-off record of a rigid beam (same types as a flexible one)."""
     z1, z2, zi = np.zeros(0), np.zeros((0, 0)), np.zeros(0, np.intp)
+    lo = LoadOut(np.zeros((0, 2, 3)), z2, z2, z2, z2, z2, z1, z2)
     return FlexArrays(np.zeros(1, FLEX), z2, z2, z2, z2, z1, z1, np.zeros(NU), np.zeros(6), zi, z2, z2,
-                      np.zeros((0, 0), np.intp), zi, z2, np.zeros((0, 0), np.intp), z2, z2, z2, np.zeros((1, 1)))
+                      np.zeros((0, 0), np.intp), zi, z2, np.zeros((0, 0), np.intp), z2, z2, z2, np.zeros((1, 1)), lo)
 
 
 # --------------------------------------------------------------------------- set-up (Python)
@@ -272,10 +276,12 @@ class FlexCar:
         self.keep, self.n = keep, n
         piv = np.concatenate([rb.pilot_index(p) for p in PILOT_JOINTS])
         MA = self.added[np.ix_(piv, keep)] / sim.dt
-        self._parts = (eb.Phi.copy(), eb.G @ Bin, WV, MA, np.zeros(2 * n), np.zeros(2 * n), np.zeros(NU), np.zeros(6),
+        self._parts = (np.ascontiguousarray(eb.Phi.T), np.ascontiguousarray((eb.G @ Bin).T),
+                       np.ascontiguousarray(WV.T), np.ascontiguousarray(MA.T), np.zeros(2 * n), np.zeros(2 * n), np.zeros(NU), np.zeros(6),
                        child, m.body_pos[child].copy(), m.body_quat[child].copy(), cmap, site,
                        m.site_pos[site].copy() if len(site) else np.zeros((0, 3)),
                        np.array(smap, np.intp).reshape(-1, 3), m.body_pos, m.body_quat, m.site_pos)
+        self.lo = LoadOut(*(np.zeros(shape) for shape in ext._shapes))
         self.writer = None
         self.arrays: FlexArrays | None = None
 
@@ -288,7 +294,7 @@ class FlexCar:
     def bind(self) -> FlexArrays:
         """The loop's arrays (the output buffer: the elastic writer's, as long as the timeseries')."""
         buf = self.writer.buf if self.writer is not None else np.zeros((1, 1 + self.n + NU + 18))
-        self.arrays = FlexArrays(self.rec, *self._parts, buf)
+        self.arrays = FlexArrays(self.rec, *self._parts, buf, self.lo)
         return self.arrays
 
     def sync(self, row: int) -> None:
@@ -393,18 +399,25 @@ def flex_forces(cars, xmat, xfrc):
 
 
 @njit
-def flex_after_step(cars, los, t0):
-    """After a step's RK4 stages with loads: each flexible car's output row (the step's start
-    state, when the step staged a timeseries row), its inputs, the inertia wrench for the next
-    step, the state advanced and the attachment points moved (module docstring)."""
+def flex_after_step(cars, k, las, efc, t0):
+    """After a step's RK4 stages: the loads of its last stage (``mj_rnePostConstraint`` once,
+    mjData holding that stage; the loads every car's own, ``las``), then each flexible car's
+    output row (the step's start state, when the step staged a timeseries row), its inputs, the
+    inertia wrench for the next step, the state advanced and the attachment points moved (module
+    docstring). Why the last stage and not the RK4 mean: one evaluation instead of four per
+    step (the mean's, accumulate_stage x 4, doubled the ride's cost); it is the state at the step's
+    end, held over the step as the zero-order hold's input."""
+    mjc.call_md(k.rne_post_constraint, k.m, k.d)
     for c in range(len(cars)):
         f = cars[c].flex
         fr = f.rec[0]
         if fr.on == 0:
             continue
+        lo = f.lo
+        accumulate_stage(1.0, True, efc, las[c], lo)
         p = cars[c].car[0]
         n = fr.n
-        s, u, lo = f.s, f.u, los[c]
+        s, u = f.s, f.u
         staged = p.force_loads != 0 and p.writer != 0
         if staged:
             row = f.xrows[p.row]
@@ -427,24 +440,33 @@ def flex_after_step(cars, los, t0):
         if staged:
             for j in range(u.shape[0]):
                 row[1 + n + j] = u[j]
+        # s_new = Phi s + G B u as sums of columns (the matrices stored transposed): independent
+        # lanes that vectorise, where a row-by-row dot product is one long chain of additions
         sn = f.s_new
-        for i in range(2 * n):
-            acc = 0.0
-            for j in range(2 * n):
-                acc += f.Phi[i, j] * s[j]
-            for j in range(u.shape[0]):
-                acc += f.GB[i, j] * u[j]
-            sn[i] = acc
+        sn.fill(0.0)
+        m2 = 2 * n
+        for j in range(m2):
+            sj = s[j]
+            col = f.PhiT[j]
+            for i in range(m2):
+                sn[i] += col[i] * sj
+        for j in range(u.shape[0]):
+            uj = u[j]
+            if uj != 0.0:
+                col = f.GBT[j]
+                for i in range(m2):
+                    sn[i] += col[i] * uj
         for a in range(6):
-            acc = 0.0
-            for j in range(n):
-                acc += f.WV[a, j] * (sn[n + j] - s[n + j])
-            f.wrench[a] = acc
+            f.wrench[a] = 0.0
+        for j in range(n):
+            dvj = sn[n + j] - s[n + j]
+            for a in range(6):
+                f.wrench[a] += f.WV[j, a] * dvj
         if staged:         # the pilot loads on the beam: the joints' less the carried bodies' elastic inertia
             for a in range(18):
                 acc = u[a]
                 for j in range(n):
-                    acc -= f.MA[a, j] * (sn[n + j] - s[n + j])
+                    acc -= f.MA[j, a] * (sn[n + j] - s[n + j])
                 row[1 + n + NU + a] = acc
         for i in range(2 * n):
             s[i] = sn[i]

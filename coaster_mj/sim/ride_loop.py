@@ -281,12 +281,12 @@ def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_pa
             for c in range(len(cars)):
                 want = want or cars[c].car[0].force_loads != 0
         t0 = dv.time[0]
-        code = rk4_step(k, dv.efc, want or flex, las, los)
+        code = rk4_step(k, dv.efc, want, las, los)
         if code != 0:
             return code
         dv.time[0] = t0 + dt
         if flex:
-            flex_after_step(cars, los, t0)
+            flex_after_step(cars, k, las, dv.efc, t0)
         full = False
         if want:
             e.loads_steps += 1

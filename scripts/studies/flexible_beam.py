@@ -19,7 +19,8 @@ Figures (last line, JSON):
   (timeseries pivot_Fx..Fz) RMS difference over the rigid ride's RMS, and the largest speed
   difference over the rigid ride's top speed;
 - ``ratio_flexible_to_rigid_wall``: the coupled ride's (x 1) wall time over the rigid ride's,
-  the same configuration and cycle, in this process, both compiled before;
+  the same configuration and cycle, in this process, both compiled before, the smaller of two
+  rides each taken in turns;
 - ``ride_static_deflection_err_pct``: the car standing on the level station straight (gravity
   only, the station's drive held at zero speed), the coupled ride's pilot deflections (mean over
   the last second) against the full FE's static solution for the same pilot and body loads
@@ -260,9 +261,14 @@ def rigid_limit(rb, work: Path, t_end=None) -> dict:
     ride(RIGID_VEHICLE, work / "warm_rigid", t_end=0.05)            # compiled before the timing
     ride(FLEX_VEHICLE, work / "warm_flex", rb, t_end=0.05)
     out = {}
+    # the wall times: the smaller of two rides each, taken in turns (a shared machine's load
+    # changes over a minute)
     rigid = ride(RIGID_VEHICLE, work / "rigid", t_end=t_end)
-    stiff = ride(FLEX_VEHICLE, work / "stiff", rb, RIGID_LIMIT_SCALE, t_end=t_end)
     flex = ride(FLEX_VEHICLE, work / "flex", rb, t_end=t_end)
+    walls = {"rigid": [rigid["wall_s"]], "flex": [flex["wall_s"]]}
+    walls["rigid"].append(ride(RIGID_VEHICLE, work / "rigid_2", t_end=t_end)["wall_s"])
+    walls["flex"].append(ride(FLEX_VEHICLE, work / "flex_2", rb, t_end=t_end)["wall_s"])
+    stiff = ride(FLEX_VEHICLE, work / "stiff", rb, RIGID_LIMIT_SCALE, t_end=t_end)
     names = ["t", "v", "pivot_Fx", "pivot_Fy", "pivot_Fz"]
     a, b = _columns(work / "rigid", names), _columns(work / "stiff", names)
     m = min(len(a["t"]), len(b["t"]))
@@ -273,8 +279,8 @@ def rigid_limit(rb, work: Path, t_end=None) -> dict:
     out["rigid_limit_speed_pct"] = float(100 * np.abs(b["v"][:m] - a["v"][:m]).max() / np.abs(a["v"]).max())
     out["rigid_limit_duration_s"] = [rigid["duration_s"], stiff["duration_s"]]
     out["completed_cycle"] = bool(rigid["completed_cycle"] and flex["completed_cycle"] and stiff["completed_cycle"])
-    out["rigid_wall_s"], out["flexible_wall_s"] = rigid["wall_s"], flex["wall_s"]
-    out["ratio_flexible_to_rigid_wall"] = flex["wall_s"] / rigid["wall_s"]
+    out["rigid_wall_s"], out["flexible_wall_s"] = min(walls["rigid"]), min(walls["flex"])
+    out["ratio_flexible_to_rigid_wall"] = out["flexible_wall_s"] / out["rigid_wall_s"]
     return out
 
 
