@@ -155,7 +155,8 @@ def test_every_car_of_a_train_carries_its_beam(tmp_path):
     car.write_text(car.read_text().replace("cutoff_hz = 2000.0", f"cutoff_hz = {CUTOFF}"))
     text = (ROOT / "models" / "spinning_train.toml").read_text()
     train_file = tmp_path / "train.toml"
-    train_file.write_text(text.replace('car = "spinning_car.toml"', 'car = "car.toml"').replace("cars = 4", "cars = 2"))
+    train_file.write_text(text.replace('car = "spinning_car.toml"', 'car = "car.toml"').replace("cars = 4", "cars = 2")
+                          .replace('"1111-1111-1111-1111", "1100-0000-1111-1000"', '"1111-1111", "1100-1000"'))
     for name in ("friction.toml", "drag.toml", "control.toml"):
         (tmp_path / name).write_text((ROOT / "models" / name).read_text())
     train = load_train(train_file)

@@ -131,16 +131,18 @@ def check_reduced(rb: ReducedBeam, spec, source: str) -> None:
 def reduced_beam_of(vehicle, given: ReducedBeam | None = None) -> ReducedBeam:
     """The reduced beam a flexible vehicle rides with: ``given`` (made by the FE's reduction,
     coaster_mj.fem.reduction.vehicle_reduced_beam, in the layers above the ride) or the file the
-    vehicle names (flexible_beam.reduced_beam)."""
+    vehicle names (flexible_beam.reduced_beam: its cut-off and damping must be the file's)."""
     spec = vehicle.beam_model
-    if given is None:
-        if not spec.reduced_beam:
-            raise CoasterError(f"{vehicle.source}: vehicle.beam = 'flexible' needs its reduced beam: name a file "
-                               "(flexible_beam.reduced_beam, written by coaster-mj fem modal --reduce-cutoff) or "
-                               "ride through the pipeline / study, which reduce the [beam_section] FE")
-        given = load_reduced(spec.reduced_beam)
-    check_reduced(given, spec, vehicle.source)
-    return given
+    if given is not None:           # the caller's (a study varies the cut-off): its pilots checked
+        check_reduced(given, None, vehicle.source)
+        return given
+    if not spec.reduced_beam:
+        raise CoasterError(f"{vehicle.source}: vehicle.beam = 'flexible' needs its reduced beam: name a file "
+                           "(flexible_beam.reduced_beam, written by coaster-mj fem modal --reduce-cutoff) or "
+                           "ride through the pipeline / study, which reduce the [beam_section] FE")
+    rb = load_reduced(spec.reduced_beam)
+    check_reduced(rb, spec, vehicle.source)
+    return rb
 
 
 def subtree_mass(m, d, body: int, pilot_w: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -273,7 +275,7 @@ class FlexCar:
         r["j_pivot"], r["j_front"], r["j_rear"] = (ext.names.index(p) for p in PILOT_JOINTS)
         child = np.array(child, np.intp)
         site = np.array(sites, np.intp)
-        self.keep, self.n = keep, n
+        self.keep, self.n, self._Bin = keep, n, Bin
         piv = np.concatenate([rb.pilot_index(p) for p in PILOT_JOINTS])
         MA = self.added[np.ix_(piv, keep)] / sim.dt
         self._parts = (np.ascontiguousarray(eb.Phi.T), np.ascontiguousarray((eb.G @ Bin).T),
@@ -284,6 +286,18 @@ class FlexCar:
         self.lo = LoadOut(*(np.zeros(shape) for shape in ext._shapes))
         self.writer = None
         self.arrays: FlexArrays | None = None
+
+    def static_state(self, sim, car: int) -> np.ndarray:
+        """[x; 0]: the beam's static deflection under the loads of the car as placed (its joint
+        wrenches and body loads, from one evaluation of the placed state), where the ride starts,
+        as the FE's transient starts from the static solution of its first loads."""
+        m, d, ext = sim.model, sim.data, sim.extractors[car]
+        mujoco.mj_forward(m, d)
+        mujoco.mj_rnePostConstraint(m, d)
+        accumulate_stage(1.0, True, d.efc_force, ext.args, self.lo)
+        u = np.zeros(NU)
+        fill_inputs(u, self.lo, self.rec[0], np.zeros(6))
+        return np.concatenate([np.linalg.solve(self.elastic.K, self._Bin @ u), np.zeros(self.n)])
 
     def coordinate_names(self) -> list[str]:
         """Names of the elastic coordinates x: pilot DOFs (``pivot_ux`` ...) then ``eta_k``."""
@@ -336,8 +350,10 @@ def attach(sim, cb, vehicle, options, out_dir, meta: dict, couplings=()):
         s0 = np.asarray(options.beam_state0, float)
         if s0.shape != (2 * fc.n,):
             raise CoasterError(f"flexible beam: initial state of {s0.size} values, the beam has {2 * fc.n}")
-        fc._parts[4][:] = s0
-        _move_children(fc.bind(), fc._parts[4])
+    else:
+        s0 = fc.static_state(sim, cb.car)
+    fc._parts[4][:] = s0
+    _move_children(fc.bind(), fc._parts[4])
     if out_dir is None or cb.writer is None:
         return None
     units = {"t": "s"}
@@ -424,19 +440,7 @@ def flex_after_step(cars, k, las, efc, t0):
             row[0] = t0
             for i in range(n):
                 row[1 + i] = s[i]
-        jt = lo.joint
-        for a in range(3):
-            u[a], u[3 + a] = jt[fr.j_pivot, 0, a], jt[fr.j_pivot, 1, a]
-            u[6 + a], u[9 + a] = jt[fr.j_front, 0, a], jt[fr.j_front, 1, a]
-            u[12 + a], u[15 + a] = jt[fr.j_rear, 0, a], jt[fr.j_rear, 1, a]
-            u[18 + a], u[21 + a] = lo.coupling[0, a], lo.coupling[1, a]
-            u[24 + a] = -lo.beam[1, a]                 # a = g - a_CoM (beam frame)
-            u[27 + a] = -lo.beam[2, a]                 # alpha = -alpha
-            u[36 + a] = lo.beam[8, a] - f.wrench[a]    # applied at the beam, less our own wrench
-            u[39 + a] = lo.beam[9, a] - f.wrench[3 + a]
-        w = lo.beam[3]
-        u[30], u[31], u[32] = w[0] * w[0], w[1] * w[1], w[2] * w[2]
-        u[33], u[34], u[35] = w[0] * w[1], w[0] * w[2], w[1] * w[2]
+        fill_inputs(u, lo, fr, f.wrench)
         if staged:
             for j in range(u.shape[0]):
                 row[1 + n + j] = u[j]
@@ -472,6 +476,26 @@ def flex_after_step(cars, k, las, efc, t0):
             s[i] = sn[i]
         _move_children(f, s)
         fr.steps += 1
+
+
+@njit
+def fill_inputs(u, lo, fr, wrench):
+    """The step's inputs u (U_NAMES) from its loads ``lo`` (kinematics.LoadOut): the joint
+    wrenches on the beam, the drawbar forces, the body loads in the FE's convention, the wrench
+    applied at the beam less the inertia wrench ``wrench`` this module applied."""
+    jt = lo.joint
+    for a in range(3):
+        u[a], u[3 + a] = jt[fr.j_pivot, 0, a], jt[fr.j_pivot, 1, a]
+        u[6 + a], u[9 + a] = jt[fr.j_front, 0, a], jt[fr.j_front, 1, a]
+        u[12 + a], u[15 + a] = jt[fr.j_rear, 0, a], jt[fr.j_rear, 1, a]
+        u[18 + a], u[21 + a] = lo.coupling[0, a], lo.coupling[1, a]
+        u[24 + a] = -lo.beam[1, a]                 # a = g - a_CoM (beam frame)
+        u[27 + a] = -lo.beam[2, a]                 # alpha = -alpha
+        u[36 + a] = lo.beam[8, a] - wrench[a]      # applied at the beam, less our own wrench
+        u[39 + a] = lo.beam[9, a] - wrench[3 + a]
+    w = lo.beam[3]
+    u[30], u[31], u[32] = w[0] * w[0], w[1] * w[1], w[2] * w[2]
+    u[33], u[34], u[35] = w[0] * w[1], w[0] * w[2], w[1] * w[2]
 
 
 @njit
