@@ -29,15 +29,19 @@ GRAPH = stage_defs.STAGES + [stage_defs.REPORT]
 # file (relative to the repository) -> the stages whose library opens it
 READERS = {
     # fatigue: it builds the beam for the margins' quasi-static stresses (moved out of transient)
+    # flexible: the rigid-vs-flexible comparison rides the car again (its key holds them even
+    # when --flexible is off: the stage then writes only why it did not run)
     "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "fatigue",
-                                 "calibrated", "replay"},
-    "models/friction.toml": {"ride"},
-    "models/drag.toml": {"ride"},
-    "models/control.toml": {"ride"},
+                                 "calibrated", "replay", "flexible"},
+    "models/friction.toml": {"ride", "flexible"},
+    "models/drag.toml": {"ride", "flexible"},
+    "models/control.toml": {"ride", "flexible"},
     "models/limits/en13814_base_case.toml": {"accel", "replay"},     # replay: the limit lines
-    "models/fatigue.toml": {"fatigue", "calibrated"},   # S-N curve: damage, Miner, margins (not the transient)
-    "tracks/spinner/track.csv": {"track", "model", "ride", "replay"},
-    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay"},
+    "models/fatigue.toml": {"fatigue", "calibrated", "flexible"},   # S-N curve: damage, Miner, margins (not the transient)
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "flexible"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "flexible"},
+    # the flexible-beam variant: its [flexible_beam] parameters for the comparison stage
+    "models/spinning_car_flexible.toml": {"flexible"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
@@ -85,6 +89,7 @@ SWEEP_READERS = {
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
     "models/spinning_train.toml": set(),
+    "models/spinning_car_flexible.toml": set(),      # no sweep stage rides the flexible beam
 }
 
 # pipeline --vehicle models/spinning_train.toml: the train's ride reads the train file, the
@@ -114,6 +119,7 @@ TRAIN_READERS = {
     # (scripts/studies/wheel_rail.py, coaster_mj.loads.dynamics), by no pipeline stage yet
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
+    "models/spinning_car_flexible.toml": set(),      # the train's graph has no flexible stage yet
     # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file
     TRAIN: {"model", "ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
 }

@@ -137,22 +137,26 @@ def compare_config(rigid_dir, flex_dir, rb, vehicle_path, fatigue_file=None) -> 
     }
 
 
-def flexible_vehicle(vehicle_path):
+def flexible_vehicle(vehicle_path, variant=None):
     """The vehicle ridden flexible: the file itself if it says ``beam = "flexible"``, else the
-    same car with the shipped flexible variant's [flexible_beam] parameters."""
+    same car with the [flexible_beam] parameters of ``variant`` (default: the shipped
+    models/spinning_car_flexible.toml)."""
     veh = load_vehicle(vehicle_path)
     if veh.beam_model.flexible:
         return veh
-    spec = load_vehicle(shipped_dir("models") / DEFAULT_FLEXIBLE).beam_model
+    spec = load_vehicle(variant or shipped_dir("models") / DEFAULT_FLEXIBLE).beam_model
+    if not spec.flexible:
+        raise CoasterError(f"{variant}: vehicle.beam is not 'flexible': no [flexible_beam] parameters to compare with")
     return dataclasses.replace(veh, beam_model=spec)
 
 
-def run_comparison(ride_dir, out, vehicle_path, track_path, configs, fatigue_file=None, progress=None) -> dict:
+def run_comparison(ride_dir, out, vehicle_path, track_path, configs, fatigue_file=None, variant=None,
+                   progress=None) -> dict:
     """The comparison of every configuration of the rigid ride ``ride_dir`` (config_N each):
     the coupled rides into ``out/config_N``, the summary (FlexibleSummary) and comparison.md."""
     t0 = time.perf_counter()
     out = Path(out)
-    veh = flexible_vehicle(vehicle_path)
+    veh = flexible_vehicle(vehicle_path, variant)
     spec = veh.beam_model
     model, system = build_system(vehicle_path, mesh_size=spec.mesh_size)
     rb = craig_bampton(model, spec.cutoff_hz, damping_ratio=spec.damping_ratio, source_key=system.key())
@@ -175,7 +179,8 @@ def run_comparison(ride_dir, out, vehicle_path, track_path, configs, fatigue_fil
     summary = FlexibleSummary(written=True, cutoff_hz=rb.cutoff_hz, damping_ratio=rb.damping_ratio,
                               mesh_size_m=spec.mesh_size, n_coordinates=rb.n, holds_pct=HOLDS_PCT,
                               configurations=per, wall_s=time.perf_counter() - t0,
-                              input_hashes={"vehicle": file_hash(vehicle_path), "reduced_beam": rb.key()})
+                              input_hashes={"vehicle": file_hash(vehicle_path), "reduced_beam": rb.key(),
+                                            **({"flexible_beam": file_hash(variant)} if variant else {})})
     summary.write(out)
     (out / COMPARISON_FILE).write_text(comparison_table(per))
     return summary.to_dict()

@@ -39,6 +39,9 @@ def pipeline(
                                      "its configurations (occupancy patterns)]."),
     mesh_size: float = typer.Option(None, "--mesh-size", help="FE element size in metres (default: the vehicle file's)."),
     no_replay: bool = typer.Option(False, "--no-replay", help="Do not write the rerun recording."),
+    flexible: bool = typer.Option(False, "--flexible",
+                                  help="Run the rigid-vs-flexible comparison stage: every configuration ridden "
+                                       "again with the chassis beam flexible (a second ride each)."),
     jobs: int = typer.Option(None, "--jobs", "-j", min=1, show_default=False,
                              help="Stages run at once, each in a process of its own [default: the machine's "
                                   "cores]; 1: one after the other. The results do not depend on it."),
@@ -59,7 +62,7 @@ def pipeline(
     train = train_run(vehicle) if sweep is None else None
     default = "1,2,3,4" if train is None else ",".join(map(str, train.configs))
     settings = Settings(configs=_ints(configs if configs is not None else default, "--configs"),
-                        mesh_size=mesh_size, replay=not no_replay)
+                        mesh_size=mesh_size, replay=not no_replay, flexible=flexible)
     check_parameter_files(vehicle, out)
     if quiet:
         reporter = Reporter()

@@ -26,6 +26,8 @@ class Settings:
     replay: bool = True                        # write OUT/ride.rrd
     replay_frame_s: float = 1.0                # beam stress frames in the replay: one per second
                                                # keeps the recording small (surface x frames colours)
+    flexible: bool = False                     # --flexible: the rigid-vs-flexible comparison stage, opt-in
+                                               # (a second, coupled ride of every configuration)
     sweep: str | None = None                   # --sweep: the sweep file run in place of the configurations
                                                # (its content keys the sweep stage, not its path)
 

@@ -69,6 +69,9 @@ INPUTS: dict[str, Callable[[Path, Path], list[Path]]] = {
     "control": lambda track, vehicle: [model_file(vehicle, "control.toml")],
     "limits": lambda track, vehicle: [model_file(vehicle, "limits/en13814_base_case.toml")],
     "fatigue": lambda track, vehicle: [model_file(vehicle, "fatigue.toml")],
+    # the flexible-beam parameters a rigid vehicle is compared with (the flexible stage,
+    # coaster_mj.fem.flex_compare.flexible_vehicle): the variant beside the vehicle, else shipped
+    "flexible_beam": lambda track, vehicle: [model_file(vehicle, "spinning_car_flexible.toml")],
     # a train file's car file, and the ride parameters beside it: the train's ride reads both
     "car": lambda track, vehicle: train_car_files(vehicle)[:1],
     "car_params": lambda track, vehicle: train_car_files(vehicle)[1:],

@@ -198,6 +198,18 @@ def run_replay(ctx: Context) -> None:
             f.t, maxima[f.key], transient / f.key / "steps_full.parquet") for f in beam.frames}).write(ctx.work)
 
 
+def run_flexible(ctx: Context) -> None:
+    """Rigid ride + one-way FE transient against the coupled flexible ride, every configuration
+    (coaster_mj.fem.flex_compare): opt-in (``--flexible``), a second ride of each."""
+    run_comparison = _require("flexible", "coaster_mj.fem.flex_compare", "run_comparison")
+    FlexibleSummary = _require("flexible", "coaster_mj.fem.flex_compare", "FlexibleSummary")  # noqa: N806 (a class)
+    if not ctx.settings.flexible:
+        FlexibleSummary(written=False, reason="opt-in: --flexible not given").write(ctx.work)
+        return
+    run_comparison(ctx.stage_dir("ride"), ctx.work, ctx.vehicle, ctx.track, list(ctx.settings.configs),
+                   fatigue_file=ctx.input("fatigue"), variant=ctx.input("flexible_beam"), progress=ctx.progress)
+
+
 def run_report(ctx: Context) -> None:
     """The report (coaster_mj.report): HTML and Markdown from every stage's directory."""
     write_report = _require("report", "coaster_mj.report.build", "write_report")
@@ -236,6 +248,10 @@ STAGES: list[Stage] = [
     # enters through the transient's output hash)
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
+    # flexible: opt-in (--flexible); a coupled ride of every configuration beside the rigid one
+    Stage(name="flexible", cost=1, title="Rigid vs flexible beam (coupled ride)", run=run_flexible, deps=("ride",),
+          reads=("track", "vehicle", "friction", "drag", "control", "fatigue", "flexible_beam"),
+          settings=("configs", "flexible")),
 ]
 
 REPORT = Stage(name="report", title="Report (HTML, Markdown)", run=run_report, deps=tuple(s.name for s in STAGES),
