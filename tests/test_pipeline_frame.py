@@ -281,7 +281,7 @@ def test_graph_covers_the_thesis_order():
     # every analysis of the pipeline is a stage, and the report has a section for each
     names = [s.name for s in stage_defs.STAGES]
     assert names == ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient",
-                     "fatigue", "calibrated", "replay"]
+                     "fatigue", "calibrated", "replay", "flexible"]
     assert sorted({stage for _, stage, _, _ in ORDER}) == sorted(names)
     assert "msup" in [key for key, _, _, _ in ORDER]   # Tables 3.7-3.8 have their own section
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from coaster_mj.accel.summary import AccelSummary
 from coaster_mj.contract import Record, Summary
+from coaster_mj.fem.flex_compare import FlexibleSummary
 from coaster_mj.fem.summary import (
     CalibratedSummary,
     FatigueSummary,
@@ -182,7 +183,8 @@ def build_blocks(out: Path, available: tuple[str, ...], sweep: bool = False) -> 
 SUMMARY_TYPES: dict[str, type[Summary]] = {
     "track": TrackSummary, "model": ModelSummary, "ride": RideSummary, "accel": AccelSummary,
     "sweep": SweepStageSummary, "loadcases": LoadcasesSummary, "static": StaticSummary, "modal": ModalSummary,
-    "transient": TransientSummary, "fatigue": FatigueSummary, "calibrated": CalibratedSummary}
+    "transient": TransientSummary, "fatigue": FatigueSummary, "calibrated": CalibratedSummary,
+    "flexible": FlexibleSummary}
 
 
 def stage_summary(out: Path, stage: str) -> Summary | dict[str, Any] | None:

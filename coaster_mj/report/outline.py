@@ -20,9 +20,11 @@ ORDER = [
     ("fatigue", "fatigue", "Fatigue", "§5 (recommended, not made in the thesis)"),
     ("calibrated", "calibrated", "Beam calibrated to the thesis", "§3.3-3.6, Tables 3.3, M.1"),
     ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
+    ("flexible", "flexible", "Rigid against flexible chassis beam (coupled ride)",
+     "§5 \"Modelling flexible bodies\" (recommended, not made in the thesis)"),
 ]
 STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue", "calibrated",
-               "replay"]
+               "replay", "flexible"]
 # pipeline --sweep: the sweep's section in place of the configurations' model, rides,
 # EN 13814 check and loadcases (and their replay); static, transient and fatigue read the sweep
 SWEEP_SECTION = ("sweep", "sweep", "Operating-case sweep: worst cases and envelope loadcases",

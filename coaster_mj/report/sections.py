@@ -15,6 +15,7 @@ import numpy as np
 from coaster_mj.accel.ride_sheet import ride_sheets, sheet_rows, track_of_run
 from coaster_mj.accel.summary import AccelSummary
 from coaster_mj.errors import CoasterError
+from coaster_mj.fem.flex_compare import FlexibleSummary
 from coaster_mj.fem.stress_field import surface_triangles
 from coaster_mj.fem.summary import (
     CalibratedSummary,
@@ -717,6 +718,32 @@ def calibrated_section(out: Path, summary: CalibratedSummary) -> list[Block]:
     return blocks
 
 
+def flexible_section(out: Path, summary: FlexibleSummary) -> list[Block]:
+    """Rigid ride + one-way FE transient against the coupled flexible ride (fem.flex_compare)."""
+    if not summary.written:
+        return [Para(f"Not run: {summary.reason}.")]
+    rows = []
+    for key, c in (summary.configurations or {}).items():
+        lp, s, d, rb = c["loads"], c["sigma_vm_max_mpa"], c["deflection_max_mm"], c["rigid_body_assumption"]
+        ratio = c["fatigue"]["damage_ratio"]
+        rows.append([key, fmt(lp["pivot"]["rigid"]["peak_n"] / 1e3), fmt(lp["pivot"]["flexible"]["peak_n"] / 1e3),
+                     fmt(lp["pivot"]["rms_diff_pct"]), fmt(lp["front"]["rms_diff_pct"]), fmt(lp["rear"]["rms_diff_pct"]),
+                     fmt(s["rigid_one_way"]), fmt(s["coupled"]),
+                     fmt(c["fatigue"]["rigid_one_way"]["range_max_mpa"]), fmt(c["fatigue"]["coupled"]["range_max_mpa"]),
+                     "—" if ratio is None else fmt(ratio), fmt(d["rigid_one_way"]), fmt(d["coupled"]),
+                     f"{'holds' if rb['holds'] else 'does not hold'} ({fmt(rb['largest_diff_pct'])} %)"])
+    head = ["configuration", "pivot peak rigid [kN]", "pivot peak coupled [kN]", "pivot RMS diff [%]",
+            "front RMS diff [%]", "rear RMS diff [%]", "σ_max rigid + FE [MPa]", "σ_max coupled [MPa]",
+            "largest range rigid + FE [MPa]", "largest range coupled [MPa]", "damage ratio rigid/coupled",
+            "deflection rigid + FE [mm]", "deflection coupled [mm]", f"rigid body (≤ {fmt(summary.holds_pct)} %)"]
+    return [Para(f"The chassis beam's Craig–Bampton reduced FE (cut-off {fmt(summary.cutoff_hz)} Hz, "
+                 f"{summary.n_coordinates} coordinates, modal damping {fmt(summary.damping_ratio)}) two-way coupled "
+                 "in the ride, against the rigid ride whose loads drive the one-way transient on the same reduced "
+                 "beam (docs/flexible_beam.md)."),
+            Table("Rigid ride + one-way FE transient against the coupled flexible ride", head, rows,
+                  ["flexible/summary.json", "flexible/comparison.md"], quantities="mixed")]
+
+
 # a section takes the stage's summary: its typed summary (build.SUMMARY_TYPES) or the plain mapping
 SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "track": track_section,
@@ -730,4 +757,5 @@ SECTIONS: dict[str, Callable[[Path, Any], list[Block]]] = {
     "modal": modal_section,
     "fatigue": fatigue_section,
     "calibrated": calibrated_section,
+    "flexible": flexible_section,
 }
