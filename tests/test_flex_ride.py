@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 
 from coaster_mj.errors import CoasterError
+from coaster_mj.fem.flex_compare import FlexibleSummary, compare_config, comparison_table
 from coaster_mj.fem.flex_stress import ride_stress
 from coaster_mj.fem.reduction import craig_bampton, vehicle_reduced_beam
 from coaster_mj.fem.system import build_system
+from coaster_mj.pipeline.graph import Context, Settings
+from coaster_mj.pipeline.graphs.car import run_flexible
 from coaster_mj.sim import flex_ride
 from coaster_mj.sim.options import RideOptions, load_ride_params
 from coaster_mj.sim.train_run import run_train_ride
@@ -178,3 +181,31 @@ def test_every_car_of_a_train_carries_its_beam(tmp_path):
         assert 1e-5 < np.abs(x[:, rb.pilot_index("pivot")[2]]).max() < 1e-3
         col = 18 if cpl == ("front",) else 21           # the drawbar force drives the coupling pilot
         assert np.abs(u[:, col:col + 3]).max() > 0.0
+
+
+# --------------------------------------------------------------------------- the comparison stage
+def test_the_comparison_stage_is_opt_in(tmp_path):
+    ctx = Context(ROOT / "tracks" / "spinner", ROOT / "models" / "spinning_car.toml", tmp_path, Settings(), tmp_path)
+    run_flexible(ctx)
+    s = FlexibleSummary.read(tmp_path)
+    assert not s.written and "--flexible" in s.reason
+
+
+@pytest.mark.slow
+def test_rigid_against_coupled_comparison(fe, tmp_path):
+    """20 s of configuration 1 (the launch and the lift): the rigid ride's loads through the
+    one-way transient on the same reduced beam, against the coupled ride's."""
+    from scripts.studies.flexible_beam import FLEX_VEHICLE, RIGID_VEHICLE, ride
+
+    _, rb = fe
+    ride(RIGID_VEHICLE, tmp_path / "rigid", t_end=20.0)
+    ride(FLEX_VEHICLE, tmp_path / "flex", rb, t_end=20.0)
+    c = compare_config(tmp_path / "rigid", tmp_path / "flex", rb, RIGID_VEHICLE)
+    piv = c["loads"]["pivot"]
+    # the gondola's weight and the launch: the same mean loads, within a few per cent
+    assert abs(piv["rms_diff_pct"]) < 2.0 and 5e3 < piv["rigid"]["rms_n"] < 2e4
+    s = c["sigma_vm_max_mpa"]
+    assert 0.5 < s["rigid_one_way"] / s["coupled"] < 2.0 and s["coupled"] > 0.5
+    assert c["deflection_max_mm"]["coupled"] > 0.0 and c["rows"] == 2000
+    assert c["rigid_body_assumption"]["largest_diff_pct"] >= 0.0
+    assert "config_1" in comparison_table({"config_1": c})
