@@ -15,6 +15,7 @@ from coaster_mj.fem.system import build_system
 from coaster_mj.pipeline.graph import Context, Settings
 from coaster_mj.pipeline.graphs.car import run_flexible
 from coaster_mj.sim import flex_ride
+from coaster_mj.sim.configs import simulate_configs
 from coaster_mj.sim.options import RideOptions, load_ride_params
 from coaster_mj.sim.train_run import run_train_ride
 from coaster_mj.track import load_track
@@ -209,3 +210,21 @@ def test_rigid_against_coupled_comparison(fe, tmp_path):
     assert c["deflection_max_mm"]["coupled"] > 0.0 and c["rows"] == 2000
     assert c["rigid_body_assumption"]["largest_diff_pct"] >= 0.0
     assert "config_1" in comparison_table({"config_1": c})
+
+
+def test_simulate_refuses_a_flexible_vehicle_without_its_reduced_beam(tmp_path):
+    with pytest.raises(CoasterError, match="needs its reduced beam"):
+        simulate_configs(ROOT / "tracks" / "spinner", FLEX, [1], tmp_path / "ride", progress=False)
+
+
+@pytest.mark.slow
+def test_simulate_rides_a_flexible_vehicle(fe, tmp_path):
+    """The ride command's library (the pipeline's ride stage) with a flexible vehicle: the full
+    cycle, its elastic coordinates beside the timeseries at the same rows."""
+    _, rb = fe
+    s = simulate_configs(ROOT / "tracks" / "spinner", FLEX, [1], tmp_path / "ride", progress=False, reduced_beam=rb)
+    assert s.completed_all
+    d = tmp_path / "ride" / "config_1"
+    t, x, _, _ = flex_ride.read_elastic(d, rb)
+    assert len(t) == s.configurations["config_1"].rows
+    assert 1e-5 < np.abs(x[:, rb.pilot_index("pivot")[2]]).max() < 1e-3

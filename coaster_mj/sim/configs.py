@@ -14,6 +14,7 @@ from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.io.hashing import file_hash, tree_hash
 from coaster_mj.io.outputs import atomic_output_dir, claim_output_dir
+from coaster_mj.sim.flex_ride import reduced_beam_of
 from coaster_mj.sim.metrics import gravity_run_energy, ride_metrics
 from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
 from coaster_mj.sim.progress import RideProgress
@@ -51,10 +52,11 @@ def require_rigid(veh) -> None:
 
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
                     progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
-                    timestep: float | None = None, owned: bool = False) -> RideConfig:
+                    timestep: float | None = None, owned: bool = False, reduced_beam=None) -> RideConfig:
     """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json.
 
-    ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs)."""
+    ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs);
+    ``reduced_beam``: a flexible vehicle's (RideOptions.reduced_beam)."""
     veh = load_vehicle(vehicle_path)
     require_rigid(veh)
     veh.occupied(config)                    # unknown configuration: one clear error
@@ -65,7 +67,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path], owned=owned) as tmp:
         summary = run_ride(veh, track, config, params, tmp,
                            RideOptions(dt_out=dt_out, progress=progress, friction=friction, drag=drag,
-                                       timestep=timestep),
+                                       timestep=timestep, reduced_beam=reduced_beam),
                            track_hash=thash)
         table, _, _ = read_timeseries(tmp / "timeseries.parquet")
         summary.update(ride_metrics(table, track.sections))
@@ -77,10 +79,10 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
     return RideConfig.from_dict(summary, f"config_{config}")
 
 
-def warm_up(vehicle, track, config: int, params: RideParams) -> None:
+def warm_up(vehicle, track, config: int, params: RideParams, reduced_beam=None) -> None:
     """Compile (or load from the disk cache) the step kernels in this process by a few steps of
     the ride, so that forked workers inherit them instead of each compiling them."""
-    run_ride(vehicle, track, config, params, None, RideOptions(), t_end=0.02)
+    run_ride(vehicle, track, config, params, None, RideOptions(reduced_beam=reduced_beam), t_end=0.02)
 
 
 def _worker(args):
@@ -99,7 +101,7 @@ def _worker(args):
 
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
                      workers: int | None = None, progress: bool = True, friction: bool = True,
-                     drag: bool = True, timestep: float | None = None) -> RideSummary:
+                     drag: bool = True, timestep: float | None = None, reduced_beam=None) -> RideSummary:
     """Run the given configurations (in parallel processes when several) into out_dir/config_N,
     written atomically as a whole (:func:`coaster_mj.io.outputs.atomic_output_dir`: a failed run
     leaves the previous result as it was; a rerun replaces it), ``summary.json`` last."""
@@ -113,18 +115,20 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     default_start(veh, track)
     params = load_ride_params([Path(vehicle_path).parent])
     check_ride_settings(params, veh, timestep)          # the cross-field rules (sim/validate.py)
+    if veh.beam_model.flexible:                         # its reduced beam, before any process starts
+        reduced_beam = reduced_beam_of(veh, reduced_beam)
     with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path]) as work:
         return _run_configs(track_path, vehicle_path, configs, work, veh, track, params, dt_out, workers, progress,
-                            friction, drag, timestep)
+                            friction, drag, timestep, reduced_beam)
 
 
 def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, params, dt_out, workers, progress,
-                 friction, drag, timestep) -> RideSummary:
+                 friction, drag, timestep, reduced_beam=None) -> RideSummary:
     """The configurations' rides into ``out_dir`` (the temporary of simulate_configs), summary.json last."""
     wall0 = time.perf_counter()
     n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
     results = {}
-    physics = {"friction": friction, "drag": drag, "timestep": timestep}
+    physics = {"friction": friction, "drag": drag, "timestep": timestep, "reduced_beam": reduced_beam}
     bar = RideProgress(configs, track.length) if progress else None
     try:
         if len(configs) == 1 or n_workers == 1:
@@ -135,7 +139,7 @@ def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, p
                 if bar:
                     bar.finish(c)
         else:
-            warm_up(veh, track, configs[0], params)
+            warm_up(veh, track, configs[0], params, reduced_beam)
             ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
             with ctx.Manager() as manager:
                 queue = manager.Queue() if bar else None
