@@ -69,15 +69,9 @@ def run_model(ctx: Context) -> None:
 def run_ride(ctx: Context) -> None:
     """Ride simulation: every configuration in its own process, config_N/ each."""
     simulate_configs = _require("ride", "coaster_mj.sim.ride", "simulate_configs")
-    load_vehicle = _require("ride", "coaster_mj.vehicle.definition", "load_vehicle")
-    vehicle_reduced_beam = _require("ride", "coaster_mj.fem.reduction", "vehicle_reduced_beam")
     ctx.progress(None, f"{len(ctx.settings.configs)} configurations")
-    # a flexible beam (vehicle.beam = "flexible"): its Craig-Bampton reduction of the file's
-    # [beam_section] FE, unless the file names a reduced beam of its own
-    spec = load_vehicle(ctx.vehicle).beam_model
-    rb = vehicle_reduced_beam(ctx.vehicle) if spec.flexible and not spec.reduced_beam else None
     summary = simulate_configs(ctx.track.resolve(), ctx.vehicle.resolve(), list(ctx.settings.configs), ctx.work,
-                               workers=ctx.settings.workers or None, progress=False, reduced_beam=rb)
+                               workers=ctx.settings.workers or None, progress=False)
     bad = [k for k, v in summary.configurations.items() if not v.completed_cycle]
     if bad:
         raise CoasterError(f"stage ride: {', '.join(bad)} did not complete the ride cycle "
