@@ -20,6 +20,7 @@ from coaster_mj.sim.options import RideOptions, load_ride_params
 from coaster_mj.sim.train_run import run_train_ride
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
+from coaster_mj.vehicle.reduced_beam import save_reduced
 from coaster_mj.vehicle.train import load_train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -228,3 +229,15 @@ def test_simulate_rides_a_flexible_vehicle(fe, tmp_path):
     t, x, _, _ = flex_ride.read_elastic(d, rb)
     assert len(t) == s.configurations["config_1"].rows
     assert 1e-5 < np.abs(x[:, rb.pilot_index("pivot")[2]]).max() < 1e-3
+
+
+def test_the_vehicle_file_may_name_its_reduced_beam(fe, tmp_path):
+    _, rb = fe
+    save_reduced(tmp_path / "rb.npz", rb)
+    car = _variant(tmp_path, "cutoff_hz = 2000.0", f"cutoff_hz = {CUTOFF}")
+    car.write_text(car.read_text().replace("mesh_size = 0.07", 'mesh_size = 0.1\nreduced_beam = "rb.npz"'))
+    got = flex_ride.reduced_beam_of(load_vehicle(car))
+    assert got.key() == rb.key()
+    car.write_text(car.read_text().replace("damping_ratio = 0.0031831", "damping_ratio = 0.01"))
+    with pytest.raises(CoasterError, match="damping_ratio = 0.01, the reduced beam's is 0.00318"):
+        flex_ride.reduced_beam_of(load_vehicle(car))
