@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from coaster_mj.errors import CoasterError
-from coaster_mj.fem.flex_compare import FlexibleSummary, compare_config, comparison_table
+from coaster_mj.fem.flex_compare import (
+    FlexibleSummary,
+    compare_config,
+    comparison_table,
+    run_train_comparison,
+)
 from coaster_mj.fem.flex_stress import ride_stress
 from coaster_mj.fem.reduction import craig_bampton, vehicle_reduced_beam
 from coaster_mj.fem.system import build_system
@@ -17,7 +22,7 @@ from coaster_mj.pipeline.graphs.car import run_flexible
 from coaster_mj.sim import flex_ride
 from coaster_mj.sim.configs import simulate_configs
 from coaster_mj.sim.options import RideOptions, load_ride_params
-from coaster_mj.sim.train_run import run_train_ride
+from coaster_mj.sim.train_run import run_train_ride, simulate_train
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
 from coaster_mj.vehicle.reduced_beam import save_reduced
@@ -241,3 +246,27 @@ def test_the_vehicle_file_may_name_its_reduced_beam(fe, tmp_path):
     car.write_text(car.read_text().replace("damping_ratio = 0.0031831", "damping_ratio = 0.01"))
     with pytest.raises(CoasterError, match="damping_ratio = 0.01, the reduced beam's is 0.00318"):
         flex_ride.reduced_beam_of(load_vehicle(car))
+
+
+@pytest.mark.slow
+def test_the_train_comparison_covers_every_car(tmp_path):
+    """A 2-car train (mesh 0.1 m, 1000 Hz): the rigid train ride against the coupled one, a row
+    per car of the configuration, each car's beam with its own couplings."""
+    variant = _variant(tmp_path, "mesh_size = 0.07", f"mesh_size = {MESH}")
+    variant.write_text(variant.read_text().replace("cutoff_hz = 2000.0", f"cutoff_hz = {CUTOFF}"))
+    variant = variant.rename(tmp_path / "spinning_car_flexible.toml")
+    (tmp_path / "car.toml").write_text((ROOT / "models" / "spinning_car.toml").read_text())    # the rigid car
+    text = (ROOT / "models" / "spinning_train.toml").read_text()
+    train_file = tmp_path / "train.toml"
+    train_file.write_text(text.replace('car = "spinning_car.toml"', 'car = "car.toml"').replace("cars = 4", "cars = 2")
+                          .replace('"1111-1111-1111-1111", "1100-0000-1111-1000"', '"1111-1111", "1100-1000"'))
+    for name in ("friction.toml", "drag.toml", "control.toml"):
+        (tmp_path / name).write_text((ROOT / "models" / name).read_text())
+    track = ROOT / "tracks" / "spinner_train"
+    simulate_train(track, train_file, [1], tmp_path / "ride", progress=False)
+    s = run_train_comparison(tmp_path / "ride", tmp_path / "flexible", train_file, track, [1], variant=variant)
+    assert set(s["configurations"]) == {"config_1/car_1", "config_1/car_2"}
+    for c in s["configurations"].values():
+        assert abs(c["loads"]["pivot"]["rms_diff_pct"]) < 5.0
+        assert c["sigma_vm_max_mpa"]["coupled"] > 0.5
+    assert "config_1/car_2" in (tmp_path / "flexible" / "comparison.md").read_text()

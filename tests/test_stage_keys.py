@@ -100,14 +100,15 @@ TRAIN = "models/spinning_train.toml"
 CARS = [f"car_{k}" for k in range(1, 5)]
 PER_CAR = {f"cars/{c}/{s}" for c in CARS for s in ("loadcases", "static", "transient", "fatigue")}
 TRAIN_READERS = {
-    "models/spinning_car.toml": {"model", "ride", "modal", "replay", *PER_CAR},
-    "models/friction.toml": {"ride"},
-    "models/drag.toml": {"ride"},
-    "models/control.toml": {"ride"},
+    # flexible: the coupled train ride of the comparison stage (its key holds them with --flexible off)
+    "models/spinning_car.toml": {"model", "ride", "modal", "replay", "flexible", *PER_CAR},
+    "models/friction.toml": {"ride", "flexible"},
+    "models/drag.toml": {"ride", "flexible"},
+    "models/control.toml": {"ride", "flexible"},
     "models/limits/en13814_base_case.toml": {"accel", "replay"},
-    "models/fatigue.toml": {f"cars/{c}/fatigue" for c in CARS},
-    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "report"},
-    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "report"},
+    "models/fatigue.toml": {"flexible", *(f"cars/{c}/fatigue" for c in CARS)},
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "report", "flexible"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "report", "flexible"},
     "tracks/spinner/layout.toml": set(),
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
@@ -119,9 +120,9 @@ TRAIN_READERS = {
     # (scripts/studies/wheel_rail.py, coaster_mj.loads.dynamics), by no pipeline stage yet
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
-    "models/spinning_car_flexible.toml": set(),      # the train's graph has no flexible stage yet
+    "models/spinning_car_flexible.toml": {"flexible"},   # the comparison's [flexible_beam] parameters
     # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file
-    TRAIN: {"model", "ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
+    TRAIN: {"model", "ride", "modal", "replay", "flexible", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
 }
 
 
@@ -196,7 +197,7 @@ def test_with_a_train_editing_a_file_changes_the_keys_of_its_readers_only(tmp_pa
     train = tmp_path / TRAIN
     cache = HashCache(tmp_path / "cache.json")
     before = _train_keys(track, train, cache)
-    assert set(before) == {"track", "model", "ride", "accel", "modal", "replay", "report", *PER_CAR}
+    assert set(before) == {"track", "model", "ride", "accel", "modal", "replay", "flexible", "report", *PER_CAR}
     assert _train_keys(track, train, cache) == before
     path = tmp_path / rel
     path.write_bytes(path.read_bytes() + b"\n# edited\n")

@@ -40,8 +40,10 @@ from coaster_mj.sim import flex_ride
 from coaster_mj.sim.options import RideOptions, load_ride_params
 from coaster_mj.sim.results import read_timeseries
 from coaster_mj.sim.run import run_ride
+from coaster_mj.sim.train_run import run_train_ride
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.definition import load_vehicle
+from coaster_mj.vehicle.train import load_train
 
 #: the rigid-body assumption "holds" when the rigid ride's loads and stress are within this of
 #: the coupled ride's (assumed: 5 %, the order of the thesis's own model differences, e.g. its
@@ -180,6 +182,53 @@ def run_comparison(ride_dir, out, vehicle_path, track_path, configs, fatigue_fil
                               mesh_size_m=spec.mesh_size, n_coordinates=rb.n, holds_pct=HOLDS_PCT,
                               configurations=per, wall_s=time.perf_counter() - t0,
                               input_hashes={"vehicle": file_hash(vehicle_path), "reduced_beam": rb.key(),
+                                            **({"flexible_beam": file_hash(variant)} if variant else {})})
+    summary.write(out)
+    (out / COMPARISON_FILE).write_text(comparison_table(per))
+    return summary.to_dict()
+
+
+def run_train_comparison(ride_dir, out, train_path, track_path, configs, fatigue_file=None, variant=None,
+                         progress=None) -> dict:
+    """A train's comparison, every car of every configuration: the rigid train ride
+    ``ride_dir/car_K/config_N`` against the coupled train ride (every car's beam flexible, each
+    with the reduced beam of its couplings) into ``out/config_N/car_K``; the summary's
+    configurations keyed ``config_N/car_K``."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    train = load_train(train_path)
+    car_file = Path(train.car_path)
+    car = flexible_vehicle(car_file, variant)
+    spec = car.beam_model
+    train = dataclasses.replace(train, car=car)
+    beams: dict[tuple, Any] = {}
+
+    def reduced(couplings):
+        if couplings not in beams:
+            model, system = build_system(car_file, mesh_size=spec.mesh_size, couplings=couplings)
+            beams[couplings] = craig_bampton(model, spec.cutoff_hz, damping_ratio=spec.damping_ratio,
+                                             source_key=system.key())
+        return beams[couplings]
+
+    track = load_track(track_path)
+    params = load_ride_params([car_file.parent])
+    per = {}
+    for k, cfg in enumerate(configs):
+        if progress is not None:
+            progress(k / len(configs), f"config {cfg}")
+        d = out / config_key(cfg)
+        d.mkdir(parents=True, exist_ok=True)
+        run_train_ride(train, track, cfg, params, d, RideOptions(reduced_beam=reduced))
+        for c in range(1, train.n_cars + 1):
+            cpl = tuple(e for e, pt in train.couplings(c).items() if pt is not None)
+            rigid = Path(ride_dir) / f"car_{c}" / config_key(cfg)
+            per[f"{config_key(cfg)}/car_{c}"] = compare_config(rigid, d / f"car_{c}", reduced(cpl), car_file,
+                                                               fatigue_file)
+    rb = next(iter(beams.values()))
+    summary = FlexibleSummary(written=True, cutoff_hz=rb.cutoff_hz, damping_ratio=rb.damping_ratio,
+                              mesh_size_m=spec.mesh_size, n_coordinates=rb.n, holds_pct=HOLDS_PCT,
+                              configurations=per, wall_s=time.perf_counter() - t0,
+                              input_hashes={"vehicle": file_hash(train_path), "car": file_hash(car_file),
                                             **({"flexible_beam": file_hash(variant)} if variant else {})})
     summary.write(out)
     (out / COMPARISON_FILE).write_text(comparison_table(per))

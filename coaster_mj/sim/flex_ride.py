@@ -16,12 +16,13 @@ elastic part (``coaster_mj.sim.elastic_beam.ElasticBeam``). Per ride step, insid
    s_{k+1} = Phi s_k + G B u_k (unconditionally stable: every mode up to the cut-off is kept).
 2. **Deformation -> attachment points.** The pilots' elastic displacements and rotations move
    the bodies carried there: ``model.body_pos`` / ``body_quat`` of the gondola and the axles
-   (their joint anchors) and ``model.site_pos`` of the coupling sites, set after each step
-   for the next (staggered, one step of lag).
+   (their joint anchors), set after each step for the next (staggered, one step of lag); a
+   train car's coupling sites keep the rigid beam's place (see FlexCar: the drawbar's hard row
+   in a staggered loop diverged), while the drawbar forces drive the coupling pilots.
 3. **Elastic momentum -> frame.** The frame receives the elastic inertia wrench
    -R^T M x'' (``ElasticBeam.inertia_wrench``) as its mean over the step, -R^T M (x'_{k+1} - x'_k) / dt
    (the impulse exact), applied in the next step at the beam CoM — every component but the force
-   along the track, where the frame is free (see FlexCar).
+   along the track, where the frame is free (see FlexCar); a train car's frame gets none.
 
 A body moved through ``body_pos`` moves without the elastic velocity, so MuJoCo's joint forces
 lack the carried bodies' inertia of the elastic motion; it enters the elastic equation as an
@@ -258,6 +259,12 @@ class FlexCar:
         # in every other direction. What is left out is the axial elastic momentum (the beam's
         # stretch, micrometres) pushing the car along the track.
         WV[0] = 0.0
+        # a train car (drawbars to its neighbours) gets none: there the exchange diverged too
+        # (a 2-car train's full cycle, mesh 0.1 m: a follower 10 mm off its rail at t = 16.9 s,
+        # the cars' frames coupled through the hard drawbar rows); its frame then carries the
+        # beam as rigid, and its elastic coordinates are driven as a single car's
+        if (ext.cpl[:, 0] >= 0).any():
+            WV[:] = 0.0
         pos = {int(j): k for k, j in enumerate(keep)}
         child = [ix.body[vehicle.joints[p].child] for p in PILOT_JOINTS]
         cmap = np.array([[pos.get(int(j), -1) for j in rb.pilot_index(p)] for p in PILOT_JOINTS], np.intp)
@@ -267,8 +274,12 @@ class FlexCar:
                 if f"coupling_{e}" not in rb.interface:
                     raise CoasterError(f"{vehicle.source}: flexible_beam: the car's coupling_{e} is not an interface "
                                        f"node of the reduced beam (interface: {', '.join(rb.interface)})")
+                # the drawbar force drives the coupling pilot, but its deflection is not fed back
+                # to the drawbar's site: the drawbar is a hard row between two cars, and the
+                # staggered exchange through it (the beam end's compliance against the row's
+                # stiffness) diverged in a full train cycle; the sites keep the rigid beam's place
                 sites.append(int(ext.cpl[a, 0]))
-                smap.append([pos.get(int(j), -1) for j in rb.pilot_index(f"coupling_{e}")[:3]])
+                smap.append([-1, -1, -1])
         self.rec = np.zeros(1, FLEX)
         r = self.rec[0]
         r["on"], r["n"], r["beam"] = 1, n, b_beam

@@ -147,6 +147,19 @@ def run_modal_train(ctx: Context) -> None:
         run_modal_fe(where, train.car_path, ctx.settings.n_modal, None, ctx.settings.mesh_size, couplings=couplings)
 
 
+def run_flexible_train(ctx: Context) -> None:
+    """Rigid train ride + one-way FE transient against the coupled flexible train ride, every
+    car of every configuration (coaster_mj.fem.flex_compare): opt-in (``--flexible``)."""
+    run_train_comparison = _require("flexible", "coaster_mj.fem.flex_compare", "run_train_comparison")
+    FlexibleSummary = _require("flexible", "coaster_mj.fem.flex_compare", "FlexibleSummary")  # noqa: N806 (a class)
+    if not ctx.settings.flexible:
+        FlexibleSummary(written=False, reason="opt-in: --flexible not given").write(ctx.work)
+        return
+    run_train_comparison(ctx.stage_dir("ride"), ctx.work, ctx.vehicle, ctx.track, list(ctx.settings.configs),
+                         fatigue_file=ctx.input("fatigue"), variant=ctx.input("flexible_beam"),
+                         progress=ctx.progress)
+
+
 # the train's report reads the track too (the ride sheet of each car's EN 13814 section)
 TRAIN_REPORT = Stage(name="report", title="Report (HTML, Markdown)", run=run_report_train,
                      reads=("track", "thesis_reference", "steel_strength"), needs_all=False)
@@ -186,4 +199,8 @@ def train_stages(cars: list[str], car_file: Path, train_file: Path | None = None
     graph.append(Stage(name="replay", title="Replay recording of the train (rerun)", run=run_replay_train,
                        deps=("ride", *(car_stage(c, "transient") for c in cars)), reads=("track", "vehicle", "limits", *read),
                        settings=("replay", "replay_frame_s", "configs"), sources={"vehicle": Path(car_file)}))
+    # flexible: opt-in (--flexible); the coupled train ride beside the rigid one, every car
+    graph.append(Stage(name="flexible", title="Rigid vs flexible beam (coupled train ride)", run=run_flexible_train,
+                       deps=("ride",), reads=("track", "vehicle", "car", "car_params", "fatigue", "flexible_beam"),
+                       settings=("configs", "flexible")))
     return graph
