@@ -139,8 +139,9 @@ def reduced_beam_of(vehicle, given: ReducedBeam | None = None) -> ReducedBeam:
         return given
     if not spec.reduced_beam:
         raise CoasterError(f"{vehicle.source}: vehicle.beam = 'flexible' needs its reduced beam: name a file "
-                           "(flexible_beam.reduced_beam, written by coaster-mj fem modal --reduce-cutoff) or "
-                           "ride through the pipeline / study, which reduce the [beam_section] FE")
+                           "(flexible_beam.reduced_beam, written by coaster-mj fem modal --reduce-cutoff F "
+                           "--damping Z), or compare it with coaster-mj pipeline --flexible, which reduces the "
+                           "[beam_section] FE itself")
     rb = load_reduced(spec.reduced_beam)
     check_reduced(rb, spec, vehicle.source)
     return rb

@@ -1,14 +1,17 @@
 """The Craig–Bampton reduced chassis beam checked against the full FE and against Exudyn.
 
-``python -m scripts.studies.flexible_beam [--mesh-size H] [--cutoff F] [--t-end T] [--no-exudyn]``
+``python -m scripts.studies.flexible_beam [--mesh-size H] [--cutoff F] [--t-end T] [--no-exudyn]
+[--ride-t-end T] [--no-ride]``
 
 Figures (last line, JSON):
 
-- ``static_deflection_err_pct``: the reduced beam's static pilot deflections against the full
+- ``fe_static_deflection_err_pct``: the reduced beam's static pilot deflections against the full
   FE's (``Kff q = Bf L``) under gravity plus a pivot load, with the FE's supports (largest pilot
   DOF error relative to the largest pilot deflection);
-- ``modal_err_pct_max``: its natural frequencies with the FE's supports against the full FE's
+- ``fe_modal_err_pct_max``: its natural frequencies with the FE's supports against the full FE's
   (``fem.modal.modal_analysis``), every mode up to a third of the cut-off;
+- ``step_mode_convergence_pct``: the pinned beam's step-response hot-spot stress when the
+  cut-off doubles (the reduced beam alone);
 - ``exudyn_rms_err_pct``: the pivot deflection under a step load at the pivot, the beam pinned at
   its axle pilots, 0 .. ``t_end`` (0.2 s): our reduced beam (exact state-space step response)
   against Exudyn's ObjectFFRFreducedOrder built from the same scikit-fem M and K with its own
@@ -33,8 +36,7 @@ Figures (last line, JSON):
 - ``mode_convergence_pct``: the hot-spot von Mises stress of the coupled ride (the largest over
   the assessed nodes and the cycle, fem.flex_stress) when the cut-off doubles;
 - ``static_deflection_err_pct``, ``modal_err_pct_max``: the acceptance keys, the in-ride figures
-  above (``fe_static_deflection_err_pct``, ``fe_modal_err_pct_max``: the reduced beam against
-  the full FE outside the ride, as before).
+  ``ride_static_deflection_err_pct`` and ``ride_modal_err_pct_max`` (null with ``--no-ride``).
 
 Exudyn (Gerstmayr 2023, Multibody System Dynamics 58, 385-417; pip ``exudyn``) is a test-only
 dependency: without it ``exudyn_rms_err_pct`` is null.
