@@ -123,8 +123,11 @@ def test_a_parallel_run_gives_the_results_of_one_job_and_reruns_what_an_edit_cha
     fatigue = models / "fatigue.toml"
     fatigue.write_text(fatigue.read_text() + "\n# edited\n")
     again = run_pipeline(FIXTURE, vehicle, tmp_path / "two", settings, reporter=quiet, jobs=2)
-    assert {k for k, v in again["stage_status"].items() if v == "done"} == {"fatigue", "calibrated", "report"}
-    assert {v for k, v in again["stage_status"].items() if k not in ("fatigue", "calibrated", "report")} == {"skipped"}
+    # flexible: the comparison stage declares the S-N file (its fatigue figures; off here, it
+    # reruns only to write that it did not run)
+    rerun = {"fatigue", "calibrated", "flexible", "report"}
+    assert {k for k, v in again["stage_status"].items() if v == "done"} == rerun
+    assert {v for k, v in again["stage_status"].items() if k not in rerun} == {"skipped"}
     t0 = time.perf_counter()
     unchanged = run_pipeline(FIXTURE, vehicle, tmp_path / "two", settings, reporter=quiet, jobs=2)
     assert set(unchanged["stage_status"].values()) == {"skipped"} and unchanged["counts"] == {"factorizations": 0}
