@@ -66,9 +66,9 @@ def test_train_pipeline_layout_and_records(train_run):
     # modal once per beam: the lead car's (its rear coupling pilot) and the last car's (front)
     assert (out / "modal" / "modes.npz").is_file() and (out / "modal" / "couplings_front" / "modes.npz").is_file()
     assert not (out / "modal" / "couplings_front_rear").exists()          # no middle car in a 2-car train
-    for st in ("track", "model", "ride", "accel", "modal", "replay"):
+    for st in ("track", "model", "ride", "accel", "modal", "replay", "flexible"):
         assert json.loads((out / st / ".stage.json").read_text())["undeclared_reads"] == [], st
-    assert set(summary["stage_status"]) == {"track", "model", "ride", "accel", "modal", "replay", "report",
+    assert set(summary["stage_status"]) == {"track", "model", "ride", "accel", "modal", "replay", "flexible", "report",
                                             *(f"cars/car_{k}/{s}" for k in (1, 2) for s in PER_CAR)}
 
 
