@@ -285,7 +285,7 @@ def test_graph_covers_the_thesis_order():
     # take the modes and the load shapes K^-1 B of its factorisation of K
     names = [s.name for s in stage_defs.STAGES]
     assert names == ["track", "model", "ride", "accel", "loadcases", "transient", "modal", "static",
-                     "fatigue", "calibrated", "dynamics", "replay"]
+                     "fatigue", "calibrated", "dynamics", "replay", "flexible"]
     assert sorted({stage for _, stage, _, _ in ORDER}) == sorted(names)
     assert "msup" in [key for key, _, _, _ in ORDER]   # Tables 3.7-3.8 have their own section
 

@@ -29,16 +29,21 @@ GRAPH = stage_defs.STAGES + [stage_defs.REPORT]
 # file (relative to the repository) -> the stages whose library opens it
 READERS = {
     # fatigue: it builds the beam for the margins' quasi-static stresses (moved out of transient)
+    # flexible: the rigid-vs-flexible comparison rides the car again (its key holds them even
+    # when --flexible is off: the stage then writes only why it did not run)
     "models/spinning_car.toml": {"model", "ride", "loadcases", "static", "modal", "transient", "fatigue",
-                                 "calibrated", "dynamics", "replay"},
-    # dynamics: the realistic rides beside the rigid ones (opt-in, but keyed by what it would read)
-    "models/friction.toml": {"ride", "dynamics"},
-    "models/drag.toml": {"ride", "dynamics"},
-    "models/control.toml": {"ride", "dynamics"},
+                                 "calibrated", "dynamics", "replay", "flexible"},
+    # dynamics: the realistic rides beside the rigid ones; flexible: the coupled rides beside the
+    # rigid ones (both opt-in, but keyed by what they would read)
+    "models/friction.toml": {"ride", "dynamics", "flexible"},
+    "models/drag.toml": {"ride", "dynamics", "flexible"},
+    "models/control.toml": {"ride", "dynamics", "flexible"},
     "models/limits/en13814_base_case.toml": {"accel", "replay", "dynamics"},     # replay: the limit lines
-    "models/fatigue.toml": {"fatigue", "calibrated", "dynamics"},   # S-N curve: damage, Miner, margins (not the transient)
-    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "dynamics"},
-    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "dynamics"},
+    "models/fatigue.toml": {"fatigue", "calibrated", "dynamics", "flexible"},   # S-N curve: damage, Miner, margins (not the transient)
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "dynamics", "flexible"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "dynamics", "flexible"},
+    # the flexible-beam variant: its [flexible_beam] parameters for the comparison stage
+    "models/spinning_car_flexible.toml": {"flexible"},
     "tracks/spinner/layout.toml": set(),      # the builder's input: no stage reads it
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
@@ -84,6 +89,7 @@ SWEEP_READERS = {
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
     "models/spinning_train.toml": set(),
+    "models/spinning_car_flexible.toml": set(),      # no sweep stage rides the flexible beam
 }
 
 # pipeline --vehicle models/spinning_train.toml: the train's ride reads the train file, the
@@ -94,14 +100,15 @@ TRAIN = "models/spinning_train.toml"
 CARS = [f"car_{k}" for k in range(1, 5)]
 PER_CAR = {f"cars/{c}/{s}" for c in CARS for s in ("loadcases", "static", "transient", "fatigue")}
 TRAIN_READERS = {
-    "models/spinning_car.toml": {"model", "ride", "modal", "replay", *PER_CAR},
-    "models/friction.toml": {"ride"},
-    "models/drag.toml": {"ride"},
-    "models/control.toml": {"ride"},
+    # flexible: the coupled train ride of the comparison stage (its key holds them with --flexible off)
+    "models/spinning_car.toml": {"model", "ride", "modal", "replay", "flexible", *PER_CAR},
+    "models/friction.toml": {"ride", "flexible"},
+    "models/drag.toml": {"ride", "flexible"},
+    "models/control.toml": {"ride", "flexible"},
     "models/limits/en13814_base_case.toml": {"accel", "replay"},
-    "models/fatigue.toml": {f"cars/{c}/fatigue" for c in CARS},
-    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "report"},
-    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "report"},
+    "models/fatigue.toml": {"flexible", *(f"cars/{c}/fatigue" for c in CARS)},
+    "tracks/spinner/track.csv": {"track", "model", "ride", "replay", "report", "flexible"},
+    "tracks/spinner/sections.toml": {"track", "model", "ride", "replay", "report", "flexible"},
     "tracks/spinner/layout.toml": set(),
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
@@ -112,8 +119,9 @@ TRAIN_READERS = {
     # the compliant-wheel variant and the rails' irregularity: the car graph's dynamics stage only
     "models/spinning_car_realistic.toml": set(),
     "models/irregularity.toml": set(),
+    "models/spinning_car_flexible.toml": {"flexible"},   # the comparison's [flexible_beam] parameters
     # the per-car transient, fatigue and the replay: the FE's load-history check reads the train file
-    TRAIN: {"model", "ride", "modal", "replay", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
+    TRAIN: {"model", "ride", "modal", "replay", "flexible", *(f"cars/{c}/{s}" for c in CARS for s in ("transient", "fatigue"))},
 }
 
 
@@ -188,7 +196,7 @@ def test_with_a_train_editing_a_file_changes_the_keys_of_its_readers_only(tmp_pa
     train = tmp_path / TRAIN
     cache = HashCache(tmp_path / "cache.json")
     before = _train_keys(track, train, cache)
-    assert set(before) == {"track", "model", "ride", "accel", "modal", "replay", "report", *PER_CAR}
+    assert set(before) == {"track", "model", "ride", "accel", "modal", "replay", "flexible", "report", *PER_CAR}
     assert _train_keys(track, train, cache) == before
     path = tmp_path / rel
     path.write_bytes(path.read_bytes() + b"\n# edited\n")

@@ -42,6 +42,9 @@ def pipeline(
     dynamics: bool = typer.Option(False, "--dynamics",
                                   help="Also ride the realistic car (compliant wheels, irregular rails) per "
                                        "configuration: the dynamic amplification table (OUT/dynamics)."),
+    flexible: bool = typer.Option(False, "--flexible",
+                                  help="Run the rigid-vs-flexible comparison stage: every configuration ridden "
+                                       "again with the chassis beam flexible (a second ride each)."),
     jobs: int = typer.Option(None, "--jobs", "-j", min=1, show_default=False,
                              help="Stages run at once, each in a process of its own [default: the machine's "
                                   "cores]; 1: one after the other. The results do not depend on it."),
@@ -62,7 +65,7 @@ def pipeline(
     train = train_run(vehicle) if sweep is None else None
     default = "1,2,3,4" if train is None else ",".join(map(str, train.configs))
     settings = Settings(configs=_ints(configs if configs is not None else default, "--configs"),
-                        mesh_size=mesh_size, replay=not no_replay, dynamics=dynamics)
+                        mesh_size=mesh_size, replay=not no_replay, dynamics=dynamics, flexible=flexible)
     check_parameter_files(vehicle, out)
     if quiet:
         reporter = Reporter()

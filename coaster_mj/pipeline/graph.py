@@ -28,6 +28,8 @@ class Settings:
                                                # keeps the recording small (surface x frames colours)
     dynamics: bool = False                     # --dynamics: the realistic rides beside the rigid ones
                                                # (opt-in: one more full ride per configuration)
+    flexible: bool = False                     # --flexible: the rigid-vs-flexible comparison stage, opt-in
+                                               # (a second, coupled ride of every configuration)
     sweep: str | None = None                   # --sweep: the sweep file run in place of the configurations
                                                # (its content keys the sweep stage, not its path)
 

@@ -22,9 +22,11 @@ ORDER = [
     ("dynamics", "dynamics", "Dynamic amplification: compliant wheels on irregular rails",
      "§5 (wheel-rail contact and track irregularities, named as limitations)"),
     ("replay", "replay", "Replay recording", "rerun; OUT/ride.rrd"),
+    ("flexible", "flexible", "Rigid against flexible chassis beam (coupled ride)",
+     "§5 \"Modelling flexible bodies\" (recommended, not made in the thesis)"),
 ]
 STAGE_NAMES = ["track", "model", "ride", "accel", "loadcases", "static", "modal", "transient", "fatigue", "calibrated",
-               "dynamics", "replay"]
+               "dynamics", "replay", "flexible"]
 # pipeline --sweep: the sweep's section in place of the configurations' model, rides,
 # EN 13814 check and loadcases (and their replay); static, transient and fatigue read the sweep
 SWEEP_SECTION = ("sweep", "sweep", "Operating-case sweep: worst cases and envelope loadcases",

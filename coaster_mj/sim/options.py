@@ -57,3 +57,9 @@ class RideOptions:
     # a compliant vehicle (contact_loop.attach_ride): in place of its file's irregularity and contact (sweep factors)
     irregularity: object = None    # track.irregularity.Irregularity
     contact: object = None         # sim.contact.ContactParams
+    # a flexible beam (vehicle.beam = "flexible", sim/flex_ride.py): the reduced beam to ride with
+    # (a ReducedBeam, or fn(couplings) -> ReducedBeam for a train's cars; None: the file the
+    # vehicle names) and a factor on its stiffness (the rigid-limit check: 1e4)
+    reduced_beam: object = None
+    beam_stiffness_scale: float = 1.0
+    beam_state0: object = None     # initial [x; x'] of the elastic coordinates (default at rest, 0)

@@ -275,6 +275,16 @@ def run_dynamics(ctx: Context) -> None:
         row["range_factor"] = b / a if a else None
         fatigue[key] = row
     dataclasses.replace(summary, stress=stress, fatigue=fatigue).write(ctx.work)
+def run_flexible(ctx: Context) -> None:
+    """Rigid ride + one-way FE transient against the coupled flexible ride, every configuration
+    (coaster_mj.fem.flex_compare): opt-in (``--flexible``), a second ride of each."""
+    run_comparison = _require("flexible", "coaster_mj.fem.flex_compare", "run_comparison")
+    FlexibleSummary = _require("flexible", "coaster_mj.fem.flex_compare", "FlexibleSummary")  # noqa: N806 (a class)
+    if not ctx.settings.flexible:
+        FlexibleSummary(written=False, reason="opt-in: --flexible not given").write(ctx.work)
+        return
+    run_comparison(ctx.stage_dir("ride"), ctx.work, ctx.vehicle, ctx.track, list(ctx.settings.configs),
+                   fatigue_file=ctx.input("fatigue"), variant=ctx.input("flexible_beam"), progress=ctx.progress)
 
 
 def run_report(ctx: Context) -> None:
@@ -322,6 +332,10 @@ STAGES: list[Stage] = [
           settings=("dynamics", "configs", "sample_dt", "mesh_size")),
     Stage(name="replay", cost=2, title="Replay recording (rerun)", run=run_replay, deps=("ride", "transient"),
           reads=("track", "vehicle", "limits"), settings=("replay", "replay_frame_s", "configs")),
+    # flexible: opt-in (--flexible); a coupled ride of every configuration beside the rigid one
+    Stage(name="flexible", cost=1, title="Rigid vs flexible beam (coupled ride)", run=run_flexible, deps=("ride",),
+          reads=("track", "vehicle", "friction", "drag", "control", "fatigue", "flexible_beam"),
+          settings=("configs", "flexible")),
 ]
 
 REPORT = Stage(name="report", title="Report (HTML, Markdown)", run=run_report, deps=tuple(s.name for s in STAGES),
