@@ -30,6 +30,10 @@ from coaster_mj.pipeline.graph import Settings
 from coaster_mj.pipeline.inputs import DEFAULT_TRACK, DEFAULT_VEHICLE
 from coaster_mj.pipeline.run import run_pipeline
 from coaster_mj.pipeline.runner import Reporter, available_cores
+from scripts.bench import record
+
+#: the figures of its row in docs/performance.md
+RECORD_KEYS = ("wall_s", "max_stages_at_once", "factorizations", "rerun_unchanged_wall_s", "load_average")
 
 
 def stage_rows(summary: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -68,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mesh-size", type=float, default=None)
     ap.add_argument("--modes", default=None, help="mode counts of the superposition, e.g. 3,7,10,13 (the default)")
     ap.add_argument("--n-modal", type=int, default=None, help="modes of the modal stage (default 13)")
+    record.add_option(ap)
     args = ap.parse_args(argv)
     smaller = {}                                 # a smaller FE job than the defaults (smoke test)
     if args.modes:
@@ -99,13 +104,15 @@ def main(argv: list[str] | None = None) -> int:
              "rerun": rerun}
     print(table(bench))
     args.json.write_text(to_json(bench) + "\n")
-    print(json.dumps({"bench": "pipeline", "wall_s": wall, "complete": bench["fresh"]["complete"],
-                      "stage_wall_s": {k: r["wall_s"] for k, r in bench["fresh"]["stages"].items()},
-                      "stage_cpu_s": {k: r["cpu_s"] for k, r in bench["fresh"]["stages"].items()},
-                      "max_stages_at_once": bench["fresh"]["max_stages_at_once"],
-                      "factorizations": bench["fresh"]["counts"].get("factorizations"),
-                      "rerun_unchanged_wall_s": rerun["wall_s"], "rerun_all_skipped": rerun["all_skipped"],
-                      "jobs": jobs, "cpus": os.cpu_count(), "load_average": bench["load_average"]}))
+    res = {"bench": "pipeline", "wall_s": wall, "complete": bench["fresh"]["complete"],
+           "stage_wall_s": {k: r["wall_s"] for k, r in bench["fresh"]["stages"].items()},
+           "stage_cpu_s": {k: r["cpu_s"] for k, r in bench["fresh"]["stages"].items()},
+           "max_stages_at_once": bench["fresh"]["max_stages_at_once"],
+           "factorizations": bench["fresh"]["counts"].get("factorizations"),
+           "rerun_unchanged_wall_s": rerun["wall_s"], "rerun_all_skipped": rerun["all_skipped"],
+           "jobs": jobs, "cpus": os.cpu_count(), "load_average": bench["load_average"]}
+    record.record(args.record, "pipeline", "scripts.bench.pipeline", argv, res, RECORD_KEYS)
+    print(json.dumps(res))
     return 0 if summary.get("complete") else 1
 
 
