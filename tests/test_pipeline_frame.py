@@ -123,13 +123,13 @@ def test_cache_force_and_resume(tmp_path, jobs):
     assert calls.sorted() == ["a", "b", "c", "d"]
 
 
-def _waits_for(name: str, other: str, flags: Path, deps=()):
-    """A stage that marks its start and waits (at most 20 s) until ``other`` has started: two
-    such stages finish only if they run at the same time."""
+def _waits_for(name: str, other: str, flags: Path, deps=(), wait_s: float = 20.0):
+    """A stage that marks its start and waits (at most ``wait_s``) until ``other`` has started:
+    two such stages finish only if they run at the same time."""
 
     def run(ctx):
         (flags / name).write_text("started")
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + wait_s
         while not (flags / other).exists():
             if time.monotonic() > deadline:
                 raise CoasterError(f"{name}: {other} did not start while {name} ran")
@@ -151,9 +151,11 @@ def test_independent_stages_run_at_once_each_in_its_own_process(tmp_path):
     assert res["b"].started_s < res["c"].ended_s and res["c"].started_s < res["b"].ended_s
     pids = {json.loads((out / n / "summary.json").read_text())["pid"] for n in ("b", "c")}
     assert len(pids) == 2 and os.getpid() not in pids
-    # with one job they would wait for each other: the first fails after its wait
+    # with one job they would wait for each other: the first fails after its wait (which no
+    # wait can end: the other starts only after it, so a short one serves)
     for d in ("b", "c"):
         (flags / d).unlink()
+    graph = [graph[0], _waits_for("b", "c", flags, ["a"], wait_s=1.0), _waits_for("c", "b", flags, ["a"], wait_s=1.0)]
     res = {r.name: r.status for r in run_stages(graph, track, vehicle, tmp_path / "seq", Settings(),
                                                 reporter=Log(), jobs=1) if r.name != "a"}
     assert sorted(res.values()) == ["done", "failed"]
