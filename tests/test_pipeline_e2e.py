@@ -129,7 +129,7 @@ def test_a_parallel_run_gives_the_results_of_one_job_and_reruns_what_an_edit_cha
     again = run_pipeline(FIXTURE, vehicle, tmp_path / "two", settings, reporter=quiet, jobs=2)
     # flexible: the comparison stage declares the S-N file (its fatigue figures; off here, it
     # reruns only to write that it did not run)
-    rerun = {"fatigue", "calibrated", "flexible", "report"}
+    rerun = {"fatigue", "calibrated", "dynamics", "flexible", "report"}   # the stages that declare the S-N file
     assert {k for k, v in again["stage_status"].items() if v == "done"} == rerun
     assert {v for k, v in again["stage_status"].items() if k not in rerun} == {"skipped"}
     t0 = time.perf_counter()

@@ -274,7 +274,7 @@ def test_bench_pipeline_prints_the_fresh_run_its_stages_and_the_rerun(capsys, tm
     assert res["bench"] == "pipeline" and res["complete"] and res["jobs"] == 2
     stages = res["stage_wall_s"]
     assert set(stages) == {"track", "model", "ride", "accel", "loadcases", "static", "modal", "transient",
-                           "fatigue", "calibrated", "dynamics", "replay", "report"}
+                           "fatigue", "calibrated", "dynamics", "replay", "flexible", "report"}
     assert all(v is not None and v >= 0 for v in stages.values())
     assert all(res["stage_cpu_s"][k] >= 0 for k in stages)
     # two jobs: stages ran side by side (e.g. the transient beside accel and loadcases)

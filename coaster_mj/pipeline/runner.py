@@ -283,17 +283,8 @@ class _Scheduler:
 
     def run(self) -> None:
         if self.jobs == 1:
-            for st in self.stages:
-                todo = self._decide(st)
-                if todo is not None:
-                    st, key = todo
-                    progress = self.reporter.start(st)
-                    started = time.perf_counter() - self.t0
-                    cpu0 = _cpu()
-                    res = run_stage(st, key, self.track, self.vehicle, self.out, self.settings, self.cache,
-                                    progress, self.cores)
-                    res.started_s, res.ended_s, res.cpu_s = started, time.perf_counter() - self.t0, _cpu() - cpu0
-                    self._finish(st, res)
+            with _one_thread():
+                self._run_sequential()
             return
         previous = _terminate_as_interrupt()
         try:
@@ -304,6 +295,19 @@ class _Scheduler:
             self.running.clear()
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
+
+    def _run_sequential(self) -> None:
+        for st in self.stages:
+            todo = self._decide(st)
+            if todo is not None:
+                st, key = todo
+                progress = self.reporter.start(st)
+                started = time.perf_counter() - self.t0
+                cpu0 = _cpu()
+                res = run_stage(st, key, self.track, self.vehicle, self.out, self.settings, self.cache,
+                                progress, self.cores)
+                res.started_s, res.ended_s, res.cpu_s = started, time.perf_counter() - self.t0, _cpu() - cpu0
+                self._finish(st, res)
 
     def _run_parallel(self) -> None:
         rank = critical_path(self.stages)
@@ -425,7 +429,7 @@ def _child_main(conn, st: Stage, key: str, track: Path, vehicle: Path, out: Path
     signal.signal(signal.SIGTERM, _raise_interrupt)      # cleanup of its temporary directory runs
     signal.signal(signal.SIGINT, signal.default_int_handler)
     _die_with_parent()
-    _one_thread_each()
+    _one_thread()
     known = dict(cache.data)
     cpu0 = _cpu()
     try:
@@ -445,15 +449,18 @@ def _child_main(conn, st: Stage, key: str, track: Path, vehicle: Path, out: Path
     os._exit(0)      # no atexit handlers, no flush of the parent's inherited buffers
 
 
-def _one_thread_each() -> None:
-    """A stage's process of a parallel run computes on one thread: the run's cores are its
-    processes (the stages at once, and a stage's own processes: ``ctx.cores``). Threaded BLAS
-    and MKL in several processes at once on the same cores only spin against each other
-    (docs/performance.md). Libraries loaded later read the variables; those the runner already
-    loaded (numpy's and SciPy's OpenBLAS) are set through threadpoolctl."""
+def _one_thread() -> threadpool_limits:
+    """Every stage computes on one thread, in a process of its own (a parallel run) or in this
+    one (``jobs`` 1): the run's cores are its processes (the stages at once, and a stage's own
+    processes: ``ctx.cores``). Threaded BLAS and MKL in several processes on the same cores only
+    spin against each other (docs/performance.md), and a threaded reduction rounds differently
+    from a serial one, so one thread everywhere keeps the results independent of ``jobs``.
+    Libraries loaded later read the variables; those already loaded (numpy's and SciPy's
+    OpenBLAS, MKL) are set through threadpoolctl (its limits end with the returned object's
+    ``with`` block, or with the process)."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    threadpool_limits(limits=1)
+    return threadpool_limits(limits=1)
 
 
 def _die_with_parent() -> None:
