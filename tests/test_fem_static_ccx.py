@@ -1,6 +1,6 @@
 """Peer cross-check with CalculiX: same mesh (C3D20R), rigid pilot coupling, supports and loads.
 
-Issue 4 acceptance: max displacement within 1 %, max von Mises within 3 %, pilot reactions
+Against CalculiX: max displacement within 1 %, max von Mises within 3 %, pilot reactions
 within 0.5 %. Skipped, with the reason shown, where the ``ccx`` executable is missing.
 """
 
@@ -38,7 +38,7 @@ def test_calculix_agrees_with_our_static_solution(tmp_path):
 
 @pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX 'ccx' not installed (apt-get install calculix-ccx)")
 def test_calculix_agrees_with_external_loads_and_two_densities(tmp_path):
-    """Issue 14: the front-pilot F_x, the external force at the CoM (Fe as Fe/m in GRAV) and a beam
+    """The front-pilot F_x, the external force at the CoM (Fe as Fe/m in GRAV) and a beam
     with smeared non-structural mass over part of it (thesis_calibrated: two materials) in CalculiX."""
     model = build_beam_model(ROOT / "models" / "spinning_car.toml", mesh_size=0.08, variant="thesis_calibrated")
     assert len(np.unique(model.rho_elements)) == 2

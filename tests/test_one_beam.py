@@ -1,4 +1,4 @@
-"""Issue 14: one beam for the multibody model and the FE, external loads in the loadcases, and the
+"""One beam for the multibody model and the FE, external loads in the loadcases, and the
 reaction check of thesis §3.3 (eq. 3.2-3.3, Table 3.2) on a real MuJoCo ride.
 
 The ride: a short flat circle with every section type (station drive, chain lift, gravity run,
@@ -109,7 +109,7 @@ def test_reaction_check_on_a_ride_within_1_percent(ride):
 
 
 def test_thesis_calibrated_beam_reproduces_table_3_3_displacements():
-    """Issue 14 acceptance: on the thesis's own loadcases the calibrated beam's d_max is within
+    """On the thesis's own loadcases the calibrated beam's d_max is within
     5 % of Table 3.3 (0.238 / 0.217 mm) and its mass 955.3 kg +- 0.5 % (scripts/studies/beam_calibration.py
     prints the same at the fit's mesh)."""
     from scripts.studies import beam_calibration as cb

@@ -1,4 +1,4 @@
-"""Issue 17, beam FE of a train car: coupling pilot nodes at the end-face centres, loaded with the
+"""The beam FE of a train car: coupling pilot nodes at the end-face centres, loaded with the
 drawbar force, in the static solve (hand statics, CalculiX peer), the static driver, the
 transient and the fatigue stage. Coarse mesh (0.08 m) throughout: the checks are of load paths,
 which do not depend on the mesh.

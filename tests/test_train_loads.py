@@ -1,4 +1,4 @@
-"""Issue 17, loads stage of a train car: coupling forces in the samples, loadcases, exports and
+"""The loads stage of a train car: coupling forces in the samples, loadcases, exports and
 the §2.8 Newton–Euler validation.
 
 The rides are the real MuJoCo ride segment of tests/fixtures/loads_real_ride (single car,

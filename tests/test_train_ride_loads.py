@@ -1,4 +1,4 @@
-"""Issue 17 on a real train ride: a 2-car train (coaster_mj.sim.train_run, MuJoCo) through the
+"""A real train ride: a 2-car train (coaster_mj.sim.train_run, MuJoCo) through the
 station and onto the lift of tracks/spinner_train (15 s), each car's loads downstream.
 
 Per car: the §2.8 Newton–Euler balances with the drawbar forces ≤ 1 % RMS,

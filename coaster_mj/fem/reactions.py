@@ -7,7 +7,7 @@ FE pilot reaction. ``total`` sums a component over every pilot (Table K.4 F_x,to
 splits F_x between front and rear differently from the kinematic model, §3.2).
 The table is that of Table 3.2: minimum, average of all, average where eq. 3.3 holds, maximum.
 
-Issue 14: given the components each pilot constrains (``constrained``) and the loads the FE
+Thesis §3.3 (eq. 3.2-3.3): given the components each pilot constrains (``constrained``) and the loads the FE
 applies at the pilots (``applied``: the front joint's F_x, the front pilot being free in x), the
 check covers every constrained component, the front F_x (applied: equal to S by construction,
 listed so the x load path is visible) and the F_x sum, whose A then holds the whole x path of

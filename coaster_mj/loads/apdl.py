@@ -8,7 +8,7 @@ spin MY = 0); then per loadcase ``F`` on the pilots, ``ACEL = −a``, ``CGLOC`` 
 ``DCGOMG = −alpha``, ``/SOLU``, ``ANTYPE,0``, ``SOLVE`` and ``/POST1`` printouts (PRRSOL
 reactions, FLIST applied loads, PRNSOL stresses and displacements) into one file per loadcase.
 
-Issue 14 (the thesis's "expansion of the finite element model"): the front joint's x force
+The thesis's "expansion of the finite element model" (§5; docs/physics.md): the front joint's x force
 ``F_front_x`` goes onto the front pilot (free in x) as ``F,200000,FX``, and the force the ride
 applies to the beam outside its joints (``Fe``: drive / chain / brake force, chassis drag, at the
 beam CoM) as the equivalent uniform body load ``Fe / m_beam`` inside ``ACEL`` (resultant ``Fe``
@@ -16,7 +16,7 @@ at the CoM), given the beam mass; without it the force is written as a comment o
 angular velocity ``omega`` goes in as ``CGOMGA`` (rotation about CGLOC: Ansys then adds the
 centrifugal load the thesis left out).
 
-Issue 17 (trains): a car's drawbar forces ``Fc_front_*`` / ``Fc_rear_*`` go onto a coupling
+A train car (thesis §5, "Modelling an entire train"): its drawbar forces ``Fc_front_*`` / ``Fc_rear_*`` go onto a coupling
 pilot node each (200003 front, 200004 rear) at the centre of the beam's front / rear end face,
 rigidly coupled like the joint pilots to the end-face nodes (components COUPLING_FRONT_IF,
 COUPLING_REAR_IF), unconstrained, loaded ``F,…,FX/FY/FZ``. Written only where the table carries

@@ -22,12 +22,12 @@ on the dependent nodes of a ``*RIGID BODY`` (the interface-surface nodes): on a 
 comparing inertial loads with another code must add those nodes' share as ``*CLOAD`` on the
 reference nodes or account for it.
 
-Issue 14: the front joint's x force ``F_front_x`` → ``*CLOAD`` on ``FRONT_REF`` dof 1 (the
+The front joint's x force ``F_front_x`` → ``*CLOAD`` on ``FRONT_REF`` dof 1 (the
 front pilot is free in x); the force applied to the beam outside its joints ``Fe`` (at the beam
 CoM) → the equivalent uniform body load ``Fe / m_beam`` added to the ``GRAV`` acceleration when
 the beam mass is given (else a comment with its values).
 
-Issue 17 (trains): a car's drawbar forces ``Fc_front_*`` / ``Fc_rear_*`` → ``*CLOAD`` on
+A train car (thesis §5): its drawbar forces ``Fc_front_*`` / ``Fc_rear_*`` → ``*CLOAD`` on
 ``COUPLING_FRONT_REF`` / ``COUPLING_REAR_REF`` dofs 1–3, the reference nodes of coupling pilots
 tied to the beam's front / rear end face (only where the table carries them).
 

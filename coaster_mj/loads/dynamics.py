@@ -17,7 +17,7 @@ ratio, the dynamic amplification factor, beside the 1.44 of EN 13814 / DIN 4112 
 - the beam CoM's vertical acceleration, unfiltered and filtered (coaster_mj.accel.filters);
 
 and the running wheel-load spectrum (Welch, the mean of the eight wheels' PSDs) of both rides
-with its dominant frequency and RMS above ``SPECTRUM_FROM_HZ``. The first ``SETTLE`` seconds are left out of the figures: the
+with its dominant frequency and RMS above ``VIBRATION_FROM_HZ``. The first ``SETTLE`` seconds are left out of the figures: the
 compliant car starts lowered by an equal share's static penetration and settles on its tyres.
 """
 
@@ -45,7 +45,7 @@ from coaster_mj.sim.run import run_ride
 
 EN13814_PRACTICE = 1.44     # impact 1.2 x vibration 1.2 (EN 13814 / DIN 4112 design practice)
 SETTLE = 0.5                # s left out of the figures: the compliant car's start on its tyres
-SPECTRUM_FROM_HZ = 5.0      # Hz: the wheel loads' vibration: the dominant frequency and the RMS above the
+VIBRATION_FROM_HZ = 5.0      # Hz: the wheel loads' vibration: the dominant frequency and the RMS above the
 #                             standards' 5 Hz (below: the track's curvature, quasi-static at ride speeds,
 #                             dominates every spectrum)
 LOADS = ("pivot_force", "front_force", "rear_force", "running_wheel_load", "beam_vertical",
@@ -131,9 +131,9 @@ def wheel_spectrum(r: Ride) -> dict:
     w = series(r)["running_wheel_load"]
     f, P = welch(w - w.mean(axis=0), fs=1.0 / r.dt, nperseg=min(len(w), 1024), axis=0)
     P = P.mean(axis=1)
-    above = np.flatnonzero(f >= SPECTRUM_FROM_HZ)
+    above = np.flatnonzero(f >= VIBRATION_FROM_HZ)
     return {"f_hz": f.tolist(), "psd_N2_per_hz": P.tolist(),
-            "dominant_hz": float(f[above[np.argmax(P[above])]]), "dominant_from_hz": SPECTRUM_FROM_HZ,
+            "dominant_hz": float(f[above[np.argmax(P[above])]]), "dominant_from_hz": VIBRATION_FROM_HZ,
             "vibration_rms_N": float(np.sqrt(np.sum(P[above]) * (f[1] - f[0]))),
             "dynamic_rms_N": float(np.sqrt(np.mean((w - w.mean(axis=0)) ** 2)))}
 

@@ -52,7 +52,7 @@ EXTERNAL_COLUMNS = ("beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz")
 EXTERNAL_PARTS = ("ctrl_F", "drag_chassis", "v")
 #: Optional: the beam's angular velocity (beam frame) for the FE's centrifugal load.
 OMEGA_COLUMNS = ("beam_wx", "beam_wy", "beam_wz")
-#: Issue 17 (trains): the drawbar force ON this car's beam at its front / rear coupling
+#: A train car (thesis §5, "Modelling an entire train"; docs/physics.md): the drawbar force ON this car's beam at its front / rear coupling
 #: point, beam frame; a car has the columns of the couplings it has (lead car:
 #: rear only, last car: front only, a single car: none, its files unchanged).
 COUPLINGS = ("front", "rear")

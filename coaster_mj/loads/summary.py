@@ -45,7 +45,7 @@ class LoadcaseConfig(Record):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class CouplingLoads(Record):
-    """Issue 17: a train car's drawbar forces carried by its loadcases (absent for a single car)."""
+    """A train car's drawbar forces carried by its loadcases (absent for a single car)."""
 
     couplings: list[str]                          # 'front', 'rear': the couplings the car has
     columns: list[str]                            # loadcase columns Fc_<c>_x..z (force ON the beam)

@@ -189,7 +189,7 @@ def run_fatigue(transient_dir: str | Path, out: str | Path, method: str = "full"
 def fatigue_margin(static: StaticStress, h: LoadHistory, hotspot_node: int,
                    hotspot_stress: np.ndarray, curve, fdef: dict, run_dir, vpath, rear_torque: str,
                    check_vehicle: bool) -> FatigueMargin:
-    """Issue 14 item 6 (coaster_mj.fem.fatigue_margin): utilisation, reserve factor and damage
+    """EN 1993-1-9 margins (coaster_mj.fem.fatigue_margin): utilisation, reserve factor and damage
     with and without the cut-off, at the transient's peak-stress hot spot (its node and stress
     history ``hotspot_stress`` (n, 6) from the transient's step stream) and at the node of the
     largest quasi-static range, on this history's steps and on the ride's native steps."""
