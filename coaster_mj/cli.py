@@ -7,7 +7,9 @@ on stderr and exit status 2, with the traceback only under ``--debug``.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
 import sys
 from pathlib import Path
 
@@ -223,5 +225,20 @@ def _main(args: list[str]) -> int:
     return rc if isinstance(rc, int) else 0
 
 
+def run() -> None:
+    """The console script (``coaster-mj``, ``python -m coaster_mj.cli``): :func:`main`, then the
+    process ends. An interrupted or terminated command (130, 143) ends at once once its cleanup
+    has run (its workers stopped, its temporaries removed, in ``finally`` blocks): the
+    interpreter's exit handlers (concurrent.futures joining its pools' manager threads, module
+    teardown) add nothing but time to a stop the user asked for."""
+    rc = main()
+    if rc in (130, 143):
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(rc)
+    sys.exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

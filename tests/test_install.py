@@ -101,7 +101,7 @@ def test_wheel_holds_the_code_and_every_shipped_file(wheel):
     assert shipped <= names, f"data missing from the wheel: {sorted(shipped - names)}"
     assert {"coaster_mj/_shipped/models/spinning_car.toml", "coaster_mj/_shipped/tracks/spinner/track.csv"} <= names
     ep = next(n for n in names if n.endswith("entry_points.txt"))
-    assert "coaster-mj = coaster_mj.cli:main" in zipfile.ZipFile(wheel).read(ep).decode()
+    assert "coaster-mj = coaster_mj.cli:run" in zipfile.ZipFile(wheel).read(ep).decode()
 
 
 def test_packages_in_pyproject_are_those_of_the_source_tree():
