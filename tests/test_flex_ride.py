@@ -250,8 +250,9 @@ def test_the_vehicle_file_may_name_its_reduced_beam(fe, tmp_path):
 
 @pytest.mark.slow
 def test_the_train_comparison_covers_every_car(tmp_path):
-    """A 2-car train (mesh 0.1 m, 1000 Hz): the rigid train ride against the coupled one, a row
-    per car of the configuration, each car's beam with its own couplings."""
+    """A 2-car train (mesh 0.1 m, 1000 Hz) on the short fixture circuit: the rigid train ride
+    against the coupled one, a row per car of the configuration, each car's beam with its own
+    couplings."""
     variant = _variant(tmp_path, "mesh_size = 0.07", f"mesh_size = {MESH}")
     variant.write_text(variant.read_text().replace("cutoff_hz = 2000.0", f"cutoff_hz = {CUTOFF}"))
     variant = variant.rename(tmp_path / "spinning_car_flexible.toml")
@@ -262,7 +263,7 @@ def test_the_train_comparison_covers_every_car(tmp_path):
                           .replace('"1111-1111-1111-1111", "1100-0000-1111-1000"', '"1111-1111", "1100-1000"'))
     for name in ("friction.toml", "drag.toml", "control.toml"):
         (tmp_path / name).write_text((ROOT / "models" / name).read_text())
-    track = ROOT / "tracks" / "spinner_train"
+    track = Path(__file__).parent / "fixtures" / "pipeline_track"     # a whole cycle in 40 s of ride
     simulate_train(track, train_file, [1], tmp_path / "ride", progress=False)
     s = run_train_comparison(tmp_path / "ride", tmp_path / "flexible", train_file, track, [1], variant=variant)
     assert set(s["configurations"]) == {"config_1/car_1", "config_1/car_2"}
