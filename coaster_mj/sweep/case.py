@@ -9,7 +9,12 @@ physical inputs, the rest of the chain is the one the four thesis configurations
   per wheel type and of the pivot bearing;
 - wind -> the drag on the air-relative velocity (eq. 2.6, sim/ride.py);
 - chain speed, brake deceleration -> the targets of the lift and brake sections (thesis §2.6, App. H);
-- release angle -> the gondola's start angle, held on the lift, released at the gravity run.
+- release angle -> the gondola's start angle, held on the lift, released at the gravity run;
+- a vehicle on compliant wheels (vehicle.contact = "compliant", sim/contact.py): the wheel
+  stiffness scale and the plays -> the vehicle's [contact] stiffness_scale and every wheel set's
+  play_vertical / play_lateral (mm); the irregularity scale -> every amplitude of the
+  irregularity file the vehicle names (track/irregularity.py ``scaled``), generated over the
+  track from the file's seed (the same rails at every scale, only their amplitude changes).
 
 A ride that fails physically (the car stalls on the lift, the simulation goes unstable) is a
 result, ``status = "failed"`` with the reason, not an error of the sweep.
@@ -46,13 +51,15 @@ from coaster_mj.io.hashing import code_hash as _code_hash
 from coaster_mj.io.hashing import file_hash, tree_hash
 from coaster_mj.loads import sampling
 from coaster_mj.loads.sampling import read_ride, sample_ride
+from coaster_mj.sim.contact_loop import irregularity_file
 from coaster_mj.sim.ride import RideOptions, load_ride_params, run_ride, track_files
 from coaster_mj.sim.run import default_start
 from coaster_mj.sim.train_run import STATION, run_train_ride
 from coaster_mj.sweep.spec import SEATS, WHEEL_TYPES, SweepSpec, limits_file
 from coaster_mj.sweep.spec import param_dirs as _param_dirs
 from coaster_mj.track import load_track
-from coaster_mj.vehicle.definition import load_vehicle
+from coaster_mj.track.irregularity import generate, load_irregularity, scaled
+from coaster_mj.vehicle.definition import ContactSpec, load_vehicle
 from coaster_mj.vehicle.train import Train, is_train_file, load_train
 
 #: packages whose code decides a case's result (their sources enter the case key)
@@ -71,12 +78,14 @@ def code_hash() -> str:
 def input_files(spec: SweepSpec) -> dict[str, list[Path]]:
     """Every file a case reads, by name: the track's files, the vehicle, the three ride
     parameter files (``[sweep] models``, else beside the vehicle, else shipped:
-    sim.ride.load_ride_params), the EN 13814 limits (:func:`limits_file`)."""
+    sim.ride.load_ride_params), the EN 13814 limits (:func:`limits_file`), and a compliant
+    vehicle's irregularity file (its [contact] irregularity)."""
     params = load_ride_params(_param_dirs(spec))
     car = {"car": [load_train(spec.vehicle).car_path]} if spec.is_train else {}   # a train file names its car file
+    irr = None if spec.is_train else irregularity_file(load_vehicle(spec.vehicle))
     return {"track": track_files(spec.track), "vehicle": [spec.vehicle], **car,
             **{name: [p] for name, p in params.files.items()},
-            "limits": [limits_file(spec)]}
+            "limits": [limits_file(spec)], **({"irregularity": [irr]} if irr is not None else {})}
 
 
 def input_hashes(spec: SweepSpec) -> dict:
@@ -148,12 +157,43 @@ def seat_masses(factors: dict) -> dict[int, float]:
 
 
 def case_vehicle(veh, factors: dict):
-    """The vehicle with the case's occupancy (as configuration 1) and passenger masses."""
+    """The vehicle with the case's occupancy (as configuration 1), passenger masses and, on
+    compliant wheels, the case's wheel stiffness and plays (:func:`case_contact`)."""
     if isinstance(veh, Train):
         return case_train(veh, factors)
     pattern = factors.get("occupancy")
     seats = seats_of(pattern) if pattern is not None else veh.occupied(1)
-    return dataclasses.replace(veh, occupancy={1: seats}, seat_mass=seat_masses(factors))
+    return dataclasses.replace(veh, occupancy={1: seats}, seat_mass=seat_masses(factors),
+                               contact=case_contact(veh.contact, factors))
+
+
+def case_contact(contact: ContactSpec, factors: dict) -> ContactSpec:
+    """The vehicle's [contact] with the case's ``wheel_stiffness_scale`` (its stiffness_scale)
+    and ``play_vertical`` / ``play_lateral`` [mm] (every wheel set's, in place of the file's
+    per-set values); unchanged without these factors."""
+    out = contact
+    if "wheel_stiffness_scale" in factors:
+        out = dataclasses.replace(out, stiffness_scale=float(factors["wheel_stiffness_scale"]))
+    for name in ("play_vertical", "play_lateral"):
+        if name in factors:
+            play = 1e-3 * float(factors[name])          # mm -> m, as the vehicle file's
+            out = dataclasses.replace(out, **{name: {k: play for k in getattr(out, name)}})
+    return out
+
+
+@functools.lru_cache(maxsize=2)
+def _irregularity_spec(path: str):
+    return load_irregularity(path)
+
+
+def case_irregularity(veh, track, factors: dict):
+    """The rails of a compliant case with ``irregularity_scale``: the vehicle's irregularity
+    file with every amplitude times the factor (track.irregularity.scaled), generated over the
+    track; None without the factor (the ride generates the file's own, sim/contact_loop.py)."""
+    if "irregularity_scale" not in factors or isinstance(veh, Train):
+        return None
+    path = irregularity_file(veh)
+    return generate(scaled(_irregularity_spec(str(path)), float(factors["irregularity_scale"])), track.length)
 
 
 def case_train(train: Train, factors: dict, config: int = 1) -> Train:
@@ -181,8 +221,9 @@ def case_track(track, factors: dict):
     return out
 
 
-def case_options(factors: dict, task_settings: dict):
-    """RideOptions of the case: wind, friction multipliers, release angle, output settings."""
+def case_options(factors: dict, task_settings: dict, veh=None, track=None):
+    """RideOptions of the case: wind, friction multipliers, release angle, output settings and,
+    given the base vehicle and track, a compliant case's rails (:func:`case_irregularity`)."""
     roll = {t: float(factors.get(f"rolling_friction_{t}", factors.get("rolling_friction", 1.0))) for t in WHEEL_TYPES}
     brg = {t: float(factors.get(f"bearing_friction_{t}", factors.get("bearing_friction", 1.0)))
            for t in (*WHEEL_TYPES, "pivot")}
@@ -191,7 +232,8 @@ def case_options(factors: dict, task_settings: dict):
                        head_wind=float(factors.get("head_wind", 0.0)),
                        rolling_scale={k: v for k, v in roll.items() if v != 1.0},
                        bearing_scale={k: v for k, v in brg.items() if v != 1.0},
-                       spin0=float(factors.get("release_angle", 0.0)))
+                       spin0=float(factors.get("release_angle", 0.0)),
+                       irregularity=case_irregularity(veh, track, factors) if veh is not None else None)
 
 
 # --------------------------------------------------------------------------------------------
@@ -211,7 +253,8 @@ def run_case(task: dict) -> dict:
     with tempfile.TemporaryDirectory(prefix="coaster_case_") as tmp:
         try:
             v = case_vehicle(veh, f)
-            summary = run_ride(v, case_track(track, f), 1, params, tmp, case_options(f, st), t_end=st["t_end"])
+            summary = run_ride(v, case_track(track, f), 1, params, tmp, case_options(f, st, veh, track),
+                               t_end=st["t_end"])
         except CoasterError as exc:        # stall on the lift, instability, ride not ending ...
             row.update(status="failed", reason=str(exc), wall_s=time.perf_counter() - wall0)
             return {"row": row, "samples": None}

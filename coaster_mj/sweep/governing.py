@@ -74,7 +74,7 @@ def write_governing_rides(tasks: list[dict], out: str | Path) -> dict[str, int]:
         v = cs.case_vehicle(veh, f)
         v = dataclasses.replace(v, occupancy={n: v.occupied(1)})     # the case number as configuration
         with atomic_output_dir(out / "governing" / f"config_{n}", "sweep governing", owned=True) as tmp:
-            summary = run_ride(v, cs.case_track(track, f), n, params, tmp, cs.case_options(f, st),
+            summary = run_ride(v, cs.case_track(track, f), n, params, tmp, cs.case_options(f, st, veh, track),
                                t_end=st["t_end"], track_hash=t["inputs"]["track"])
             RideConfigSummary.from_dict({**summary, "case": n, "key": t["key"], "factors": f,
                                          "governs": [k for k, c in gov.items() if c == n],

@@ -47,6 +47,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.io.toml import read_toml
 from coaster_mj.params import RANGES, check_option, finite_number
 from coaster_mj.sim.validate import check_ride_inputs
+from coaster_mj.vehicle.definition import load_vehicle
 from coaster_mj.vehicle.train import is_train_file, load_train
 
 SEATS = 4
@@ -54,6 +55,13 @@ WHEEL_TYPES = ("running", "guide", "upstop")
 
 # a passenger's mass: the vehicle file's range of [passenger] mass (coaster_mj.params.RANGES)
 _PASSENGER = RANGES["vehicle"]["passenger.mass"]
+# the compliant wheels' fields of the vehicle file's [contact] table, with their ranges
+_STIFFNESS = RANGES["vehicle"]["contact.stiffness_scale"]
+_PLAY_V = RANGES["vehicle"]["contact.play_vertical"]
+_PLAY_L = RANGES["vehicle"]["contact.play_lateral"]
+# the irregularity amplitude factor: up to 10 x the file's class (the shipped class x 10 is the
+# railway low-disturbance spectrum x 5 and 10 mm steps at the joints, beyond any accepted track)
+IRREGULARITY_SCALE_MAX = 10.0
 
 #: factor name -> (unit, what it does, lower bound, upper bound) of admissible values. Listed
 #: values, ranges and distributions are held to these bounds; a normal distribution is clipped
@@ -77,7 +85,20 @@ FACTORS: dict[str, tuple[str, str, float, float]] = {
     "chain_speed": ("m/s", "chain speed of every lift section", 0.0, RANGES["sections"]["section.chain_speed"].hi),
     "brake_decel": ("m/s^2", "deceleration of every brake section", 0.0, 20.0),
     "release_angle": ("rad", "gondola angle held on the lift, the angle at release", -20.0, 20.0),
+    # the compliant wheels and the irregular rails (vehicle.contact = "compliant"): the names and
+    # ranges of the vehicle file's [contact] fields (coaster_mj.params.RANGES); the irregularity
+    # as a factor on the amplitudes of the irregularity file the vehicle names
+    "wheel_stiffness_scale": ("-", "the vehicle's contact.stiffness_scale: factor on every tyre's Hertz constant "
+                              "(< 1 worn or softer tyres, > 1 hardened)", _STIFFNESS.lo, _STIFFNESS.hi),
+    "play_vertical": ("mm", "the vehicle's contact.play_vertical of every wheel set: running to up-stop wheel "
+                      "clearance around the tube", _PLAY_V.lo, _PLAY_V.hi),
+    "play_lateral": ("mm", "the vehicle's contact.play_lateral of every wheel set: total clearance of an axle "
+                     "station's guide wheels", _PLAY_L.lo, _PLAY_L.hi),
+    "irregularity_scale": ("-", "factor on every amplitude of the vehicle's contact.irregularity (spectrum scale, "
+                           "joint step and kink): 0 design rails, 1 the file's class", 0.0, IRREGULARITY_SCALE_MAX),
 }
+#: the factors that need a vehicle on compliant wheels (vehicle.contact = "compliant")
+CONTACT_FACTORS = ("wheel_stiffness_scale", "play_vertical", "play_lateral", "irregularity_scale")
 SWEEP_KEYS = {"name", "track", "vehicle", "models", "limits", "design", "samples", "seed", "sample_dt",
               "dt_out", "t_end", "timestep"}
 DISTRIBUTIONS = ("uniform", "normal")
@@ -307,6 +328,7 @@ def load_sweep(path: str | Path, check_inputs: bool = True) -> SweepSpec:
         _fail(path, "factors.rolling_friction", "give either rolling_friction or rolling_friction_<type>, not both")
     if "bearing_friction" in facs and any(k.startswith("bearing_friction_") for k in facs):
         _fail(path, "factors.bearing_friction", "give either bearing_friction or bearing_friction_<type>, not both")
+    _check_contact_factors(path, vehicle, is_train, [k for k in facs if k in CONTACT_FACTORS])
     seed = _integer(path, "sweep.seed", sw.get("seed", 0))
     _in_range(path, "sweep.seed", seed)
     spec = SweepSpec(
@@ -322,6 +344,26 @@ def load_sweep(path: str | Path, check_inputs: bool = True) -> SweepSpec:
     if check_inputs:
         check_case_inputs(spec)
     return spec
+
+
+def _check_contact_factors(path: Path, vehicle: Path, is_train: bool, names: list[str]) -> None:
+    """The compliant wheels' factors need a vehicle on compliant wheels, and the irregularity's
+    one the irregularity file that vehicle names (a rigid car rides the design rails on its rail
+    rows: the factors would change nothing, silently)."""
+    if not names:
+        return
+    where = f"factors.{names[0]}"
+    if is_train:
+        _fail(path, where, f"a factor of the compliant wheels, but sweep.vehicle {vehicle} is a train "
+              "(compliant wheels ride a single car: vehicle.contact = 'compliant', e.g. "
+              "models/spinning_car_realistic.toml)")
+    contact = load_vehicle(vehicle).contact      # the vehicle file's own errors name its field
+    if contact.model != "compliant":
+        _fail(path, where, f"a factor of the compliant wheels, but sweep.vehicle {vehicle} has vehicle.contact = "
+              f"{contact.model!r} (use a compliant vehicle file, e.g. models/spinning_car_realistic.toml)")
+    if "irregularity_scale" in names and not contact.irregularity:
+        _fail(path, "factors.irregularity_scale", f"sweep.vehicle {vehicle} names no irregularity file "
+              "(contact.irregularity = \"\": the design rails): there is no amplitude to scale")
 
 
 def _in_range(path: Path, where: str, v: int) -> None:

@@ -230,6 +230,21 @@ def spec_from_dict(raw: dict, f: Fields) -> IrregularitySpec:
         joints=joints, source=f.source)
 
 
+def scaled(spec: IrregularitySpec, factor: float) -> IrregularitySpec:
+    """The irregularity ``spec`` with every amplitude times ``factor`` (a sweep's
+    ``irregularity_scale``): the spectrum's amplitude scale and the joints' step and kink
+    tolerances; wavelengths, spacing, ramp and seed unchanged. The generated profile is linear
+    in all three (deterministic spectral amplitudes with seeded phases, uniform draws within the
+    tolerances), so :func:`generate` of the result is ``factor`` times the profile of ``spec``
+    from the same random numbers, to round-off; 0 gives the design rails."""
+    if not (math.isfinite(factor) and factor >= 0.0):
+        raise ValueError(f"irregularity amplitude factor must be finite and >= 0, got {factor!r}")
+    j = spec.joints
+    joints = None if j is None else JointDefects(j.spacing, j.offset, factor * j.step, factor * j.kink, j.ramp)
+    return IrregularitySpec(spec.spectrum, factor * spec.scale, spec.lambda_min, spec.lambda_max, spec.ds,
+                            spec.seed, joints, spec.source)
+
+
 def _random_component(rng: np.random.Generator, n: int, ds: float, spec: IrregularitySpec,
                       component: str) -> np.ndarray:
     dOmega = 2.0 * math.pi / (n * ds)
