@@ -16,13 +16,22 @@ Checks, each printed and gathered in the last-line JSON:
   steady vertical acceleration amplitude against the 1-DOF base-excitation transmissibility
   (linearised stiffness, linearised Hunt-Crossley damping). The wavelength 1/6 m puts all eight
   wheel sets in phase (wheel stations 0.5 m and 2.334 m apart: 3 and 14.004 wavelengths), so
-  the car is excited in heave only; the speed sets the frequency. The tyre is not linear at
-  this amplitude: at 1x the theory's 7.4 g response lifts the car off its wheels (unilateral
-  contact: no linear resonance), and at 2x the base motion modulates the Hertz stiffness
-  (k ~ delta^1/2: +/- 11 % for 0.5 mm on the 2.26 mm static penetration) at twice the bounce
-  frequency, more than the 2 zeta = 4.5 % that damps a principal parametric (Mathieu)
-  resonance: the free bounce grows over seconds beside the forced response. The 2x case is
-  therefore also run at 0.1 mm (modulation 2 %: linear), ``transmissibility_err_pct_2x_at_0.1mm``.
+  the car is excited in heave only; the speed sets the frequency. The bare car runs free (no
+  speed control), so the power its tyres dissipate slows it: the response is fitted at the
+  phase of the base motion its wheels actually see, 2 pi s(t) / lambda of a wheel set's rail
+  s, and the theory taken at the fit window's measured frequency ratio
+  (``transmissibility_detail``: ``ratio_measured``, ``speed_change_pct``). A fit at the start
+  speed's fixed frequency cancels over a window whose phase has slipped by cycles (at 1x the car
+  loses ~20 % of its speed in 6 s). ``transmissibility_linear`` says per ratio whether the
+  linear theory can hold at all (``why_not_linear``, :func:`_not_linear`): the tyre is not
+  linear at this amplitude. At 1x the theory's 7.4 g response cannot be transmitted by running
+  wheels that cannot pull, and its 11 mm relative motion is beyond the 3 mm up-stop play, so
+  the car lifts off and strikes its up-stops (vibro-impact: no linear resonance to measure). At
+  2x the base motion modulates the Hertz stiffness (k ~ delta^1/2: eps = z / (2 delta0) =
+  15 % for the 0.67 mm relative motion on the 2.26 mm static penetration) at twice the bounce
+  frequency, beyond the 4 zeta = 9 % threshold of a principal parametric (Mathieu) resonance:
+  the free bounce grows over seconds beside the forced response. The 2x case is therefore also
+  run at 0.1 mm (eps 3 %: linear), ``transmissibility_err_pct_2x_at_0.1mm``.
 - ``liftoff_newton_rms_pct`` / ``play_travel_err_pct``: a Gaussian crest whose top puts -0.5 g
   on the car: the car's Newton balance (momentum change per step against every wheel force
   and gravity, RMS), and the wheel set's travel between running-wheel and up-stop contact
@@ -41,7 +50,25 @@ while the car moves (the rides' timing differs by milliseconds from the start on
   (the rigid rows have none), the Hunt-Crossley alpha x 10 (the damping ratio kept, c ~ sqrt(k m)),
   design rails, dt = STIFF_DT = 0.25 ms: the 6.4 kg running wheels on their slides carry the
   guide contacts, whose stiff-tyre mode (~850 Hz) leaves RK4's stable range at 0.5 ms (the car
-  chattered and stalled there);
+  chattered and stalled there). ``stiff_limit_cause`` (:func:`stiff_limit_cause`) gives what
+  separates the two in this limit. Both cars measure each wheel against the same rail curves
+  (the RailSet both the rows and the contact project onto), whose gauge is constant to
+  ``rail_gauge_range_mm``. The car itself does not fit curved rails exactly: each bogie's two
+  wheel stations, 0.5 m apart, sit on a chord of its rail, and the chords of the inner and
+  outer rail are inset by different sagittas a^2 / (2 R) (a = 0.25 m: 0.38 mm less distance
+  between the bogie hinges at the track's tightest R = 8.6 m). The thesis's lateral slides of
+  the front-right and rear-left running wheels (§2.3.1) take this up freely in the rigid ride
+  (``rigid_slide_travel_max_mm``), and its rows guide each axle on one rail, bilaterally. The
+  compliant car's guide wheels are unilateral, one outside each rail; the slide-side guide wheel
+  pushes through its slide, whose spring (contact_loop.SLIDE_STIFFNESS, 1e6 N/m) must carry
+  that side's guide load. With no play and stiff tyres the slide's travel therefore becomes a
+  spring preload of both guide wheels of the station (up to 1e6 N/m x 0.5 mm), and the pair
+  alternates between clamping and one wheel (``guide_pair_both_loaded_fraction``), a contact
+  that opens and closes on stiff tyres; its rolling and bearing resistance adds to the guide
+  wheels' (``extra_wheel_resistance_N``, running wheels unchanged), which costs the speed, and
+  the pivot differences sit mostly above 2 Hz. The two models differ in this limit by their
+  guide mechanism, not by an error of either: a softer slide spring guides the slide side
+  softly (1e4, 1e5 N/m were worse), play lets the stiff guide wheels impact;
 - ``smooth_mean_pivot_pct``: nominal tyres, design rails: the mean pivot force;
 - ``ratio_compliant_to_rigid_wall``: the realistic ride's (nominal tyres, the shipped
   irregularity) stepping wall time over the rigid ride's, both at the vehicle files' dt = 1 ms;
@@ -49,21 +76,21 @@ while the car moves (the rides' timing differs by milliseconds from the start on
   ``sweep_factors``: the same with the irregularity amplitude x 0.5 / x 2, the tyre stiffness
   x 0.5 / x 2 and the play 1 / 6 mm.
 
-Result (full run, models/spinning_car_realistic.toml, tracks/spinner): PSD worst octave 10.1 %;
-bounce 12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x +0.4 %, at 1x -99.96 %
-(the car hops: no linear resonance), at 2x -37 % at 0.5 mm (parametric resonance, see above)
-and +0.9 % at 0.1 mm; lift-off Newton 0.0009 % RMS, play travel -0.40 %; energy 0.27 %; stiff
-limit over the full cycle: speed 0.36 % RMS (0.43 % max), pivot 1.35 % RMS, mean pivot 0.04 %
-(above the 0.1 % and 1 % asked: with no lateral play and stiff tyres an axle's two guide wheels
-are squeezed across the track-width variation the running-wheel slides take up (their springs),
-while the rigid rows' guide load (eq. J.3-J.5) is the lateral sum over the axle, one wheel of
-the pair; the extra guide rolling and bearing resistance, +2.5 N on the lift, costs the speed;
-softer slide springs (1e4, 1e5 N/m) or a stiffer one (1e7 N/m), or the nominal lateral play,
-were worse over the first 60 s); smooth mean pivot 0.045 %; wall ratio 1.04 and 0.74 in two
-runs (a shared, busy machine). Amplification, full cycle: peak pivot 1.04, front 1.06, rear
-1.04, running wheel load 1.18, EN 13814 utilisation 1.00 (its 0.1 g levels), all below EN
-13814's 1.44; the running wheel loads' RMS about their mean 867 N, above 5 Hz 272 N (rigid
-18 N), dominant at 10.2 Hz.
+Result (models/spinning_car_realistic.toml, tracks/spinner): PSD worst octave 10.1 %; bounce
+12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x -0.09 %, at 1x -24 % against
+the theory at the measured ratio 0.884 (not linear: lift-off and up-stop strikes, see above;
+the fixed-frequency fit had read -99.96 %), at 2x +19 % at 0.5 mm (parametric resonance) and
++0.9 % at 0.1 mm; lift-off Newton 0.0009 % RMS, play travel -0.40 %; energy 0.27 %; stiff
+limit over the full cycle: speed 0.36 % RMS (0.43 % max), pivot 1.35 % RMS, mean pivot 0.04 %,
+above the 0.1 % and 1 % asked, by the guide mechanism (``stiff_limit_cause``; over the cycle's
+first 60 s: rail gauge constant to 0.049 mm, rigid slide travel up to 0.50 mm, guide-pair
+preload 34 N mean and 416 N peak, both wheels of a pair loaded 20 % of the time, +1.93 N guide
+resistance, running wheels -0.02 N; the speed gap it predicts at s = 100 m, -0.0175 m/s, is
+the measured -0.0163 m/s; the pivot difference 2.1 % RMS there, 0.5 % below 2 Hz); smooth mean
+pivot 0.045 %. Amplification, full cycle: peak pivot 1.04, front 1.06, rear 1.04, running
+wheel load 1.18, EN 13814 utilisation 1.00 (its 0.1 g levels), all below EN 13814's 1.44; the
+running wheel loads' RMS about their mean 867 N, above 5 Hz 272 N (rigid 18 N), dominant at
+10.2 Hz. Wall times: docs/performance.md.
 """
 
 from __future__ import annotations
@@ -83,6 +110,7 @@ from coaster_mj.sim.contact import ContactParams, contact_params, linear_stiffne
 from coaster_mj.sim.friction import load_friction_params
 from coaster_mj.sim.options import load_ride_params
 from coaster_mj.track.irregularity import COMPONENTS, band_errors, generate, load_irregularity
+from coaster_mj.track.irregularity import scaled as scaled_irregularity
 from coaster_mj.track.shapes import frames_from_tangent
 from coaster_mj.track.track import Track, load_track
 from coaster_mj.vehicle.definition import load_vehicle
@@ -161,6 +189,34 @@ def bounce_check(veh, cp, short: bool) -> dict:
             "static_running_loads_N": N0.round(1).tolist(), "k_heave_N_per_m": k, "mass_kg": m}
 
 
+def _relative_motion(r: float, zeta: float, Y: float) -> float:
+    """Linear amplitude of the car's motion relative to its rail [m] under base motion Y at the
+    frequency ratio r: Y r^2 / sqrt((1 - r^2)^2 + (2 zeta r)^2)."""
+    return Y * r * r / math.sqrt((1 - r * r) ** 2 + (2 * zeta * r) ** 2)
+
+
+def _not_linear(r: float, f_n: float, zeta: float, Y: float, lam: float, play: float, delta0: float) -> list[str]:
+    """Why the 1-DOF linear base-excitation theory cannot hold for the tyres at ratio r (empty:
+    it can): (1) its acceleration amplitude above 1 g, which the running wheels, unable to pull,
+    cannot transmit (they unload); (2) its relative motion beyond the vertical play (the up-stop
+    wheels strike); (3) near r = 2, the Hertz stiffness k ~ delta^(1/2) modulated by
+    eps = z / (2 delta0) beyond 4 zeta, the threshold of the principal parametric (Mathieu)
+    resonance, whose instability tongue is r = 2 (1 +/- eps / 4) (small eps)."""
+    w = 2 * math.pi * r * f_n
+    acc = w * w * Y * math.sqrt(1 + (2 * zeta * r) ** 2) / math.sqrt((1 - r * r) ** 2 + (2 * zeta * r) ** 2)
+    rel = _relative_motion(r, zeta, Y)
+    eps = rel / (2.0 * delta0)
+    out = []
+    if acc > G:
+        out.append(f"theory {acc / G:.2f} g > 1 g: the running wheels lift off")
+    if rel > play:
+        out.append(f"relative motion {rel * 1e3:.1f} mm > the {play * 1e3:g} mm play: the up-stops strike")
+    if abs(r - 2.0) < 0.5 * min(eps, 1.0) and eps > 4 * zeta:
+        out.append(f"stiffness modulation {100 * eps:.1f} % > 4 zeta = {400 * zeta:.1f} % at twice the bounce "
+                   "frequency: parametric resonance")
+    return out
+
+
 def transmissibility_check(veh, cp, f_n: float, zeta: float, short: bool, ratios=(0.5, 1.0, 2.0),
                            amplitude: float = 5.0e-4) -> dict:
     lam, Y = 1.0 / 6.0, amplitude
@@ -170,32 +226,49 @@ def transmissibility_check(veh, cp, f_n: float, zeta: float, short: bool, ratios
     s = np.arange(n) * ds
     prof = np.zeros((2, 2, n))
     prof[:, 1, :] = Y * np.sin(2 * math.pi * s / lam)
-    out, measured, theory = [], [], []
+    out, measured, theory, detail = [], [], [], []
+    play = min(cp.play_vertical.values())
+    delta0 = None
     for r in ratios:
         v = r * f_n * lam
         car = _settled(veh, track, cp, v, s0=20.0, irregularity=prof, irr_ds=ds)
+        if delta0 is None:      # the running tyres' static penetration under an equal share of the weight
+            delta0 = static_penetration(cp.K["running"], car.car_mass() * G / len(car.sites))
         T_settle = 2.0 if short else 4.0
         T_fit = 1.0 if short else 2.0
         car.run(int(T_settle / car.dt))
-        t, a = [], []
+        a, s_w, v_w, run_N, up_N = [], [], [], [], []
         for _ in range(int(T_fit / car.dt)):
             car.step()
             car.forward()
-            t.append(car.data.time)
             a.append(car.beam_specific_force()[2])
-        t, a = np.array(t), np.array(a)
-        w = 2 * math.pi * v / lam
-        A = np.c_[np.sin(w * t), np.cos(w * t), np.ones_like(t)]
-        coef = np.linalg.lstsq(A, a, rcond=None)[0]
+            s_w.append(float(car.wheels.arrays.s[0]))      # wheel set 0's rail s: the phase its rail imposes
+            v_w.append(car.speed)
+            run_N.append(float(car.step_N[:, 0].sum()))
+            up_N.append(float(car.step_N[:, 1].sum()))
+        a, s_w, v_w, run_N, up_N = map(np.array, (a, s_w, v_w, run_N, up_N))
+        # the base motion the wheels see, Y sin(2 pi s(t) / lam): at the car's own travel, not
+        # at the start speed's frequency (the bare car runs free; what its tyres dissipate slows it)
+        ph = 2 * math.pi * s_w / lam
+        coef = np.linalg.lstsq(np.c_[np.sin(ph), np.cos(ph), np.ones_like(ph)], a, rcond=None)[0]
         amp = float(math.hypot(coef[0], coef[1]))
-        T = math.sqrt(1 + (2 * zeta * r) ** 2) / math.sqrt((1 - r * r) ** 2 + (2 * zeta * r) ** 2)
+        r_eff = float(v_w.mean()) / (f_n * lam)
+        w = 2 * math.pi * r_eff * f_n
+        T = math.sqrt(1 + (2 * zeta * r_eff) ** 2) / math.sqrt((1 - r_eff**2) ** 2 + (2 * zeta * r_eff) ** 2)
         amp_th = w * w * Y * T
+        why = [f"at the asked ratio {r:g}: {w_}" for w_ in _not_linear(r, f_n, zeta, Y, lam, play, delta0)]
+        why += [f"at the measured ratio {r_eff:.3f}: {w_}" for w_ in _not_linear(r_eff, f_n, zeta, Y, lam, play, delta0)]
         measured.append(amp)
         theory.append(amp_th)
         out.append(100.0 * (amp - amp_th) / amp_th)
+        detail.append({"ratio": r, "ratio_measured": r_eff, "speed_change_pct": 100.0 * (v_w[-1] / v - 1.0),
+                       "linear": not why, "why_not_linear": "; ".join(why),
+                       "running_unloaded_fraction": float(np.mean(run_N < 1.0)), "upstop_max_N": float(up_N.max()),
+                       "theory_relative_motion_mm": 1e3 * _relative_motion(r_eff, zeta, Y)})
     return {"transmissibility_err_pct": out, "transmissibility_measured_m_s2": measured,
             "transmissibility_theory_m_s2": theory, "transmissibility_ratios": list(ratios),
-            "transmissibility_amplitude_m": Y, "transmissibility_wavelength_m": lam}
+            "transmissibility_amplitude_m": Y, "transmissibility_wavelength_m": lam,
+            "transmissibility_linear": [d["linear"] for d in detail], "transmissibility_detail": detail}
 
 
 def liftoff_check(veh, cp, short: bool) -> dict:
@@ -297,6 +370,53 @@ def _pivot_compare(rig: dynamics.Ride, car: dynamics.Ride) -> tuple[float, float
     return rms, mean
 
 
+def rail_gauge_range(track, step: float = 0.05) -> tuple[float, float]:
+    """(min, max) distance [m] of the left rail's points from the right rail's curve (the
+    track's own gauge; the rails' closest points, vehicle.rails.RailSet)."""
+    from coaster_mj.vehicle.rails import RailSet
+
+    s = np.arange(0.0, track.length, step)
+    left = np.array([track.left_rail.position(x) for x in s]).reshape(len(s), 3)
+    rs = RailSet(track)
+    right = np.ones(len(s), dtype=np.intp)
+    s_r = s.copy()
+    for _ in range(3):
+        s_r, r, *_ = rs.project(right, left, s_r, iters=5)
+    d = np.linalg.norm(left - r, axis=1)
+    return float(d.min()), float(d.max())
+
+
+GUIDE_PAIRS = tuple((a, b, i) for a, b in (("fl", "fr"), ("rl", "rr")) for i in (1, 2))   # an axle station's two guide wheels
+
+
+def stiff_limit_cause(rig: dynamics.Ride, sti: dynamics.Ride, track) -> dict:
+    """What separates the stiff compliant ride from the rigid one (module text): the track's
+    gauge, the rigid ride's slide travel (the car's own kinematic mismatch on curved rails,
+    which the thesis's lateral slides take up, §2.3.1), the preload it puts on both guide wheels
+    of a station when the compliant car's slides are held by their springs (the lesser wheel
+    load of each pair), and the guide wheels' extra rolling and bearing resistance beside the
+    other wheels' at the same s."""
+    g_min, g_max = rail_gauge_range(track)
+    slides = [n for n in rig.columns if n.startswith("slide_")]
+    travel = max(float(np.abs(np.asarray(rig.columns[n])).max()) for n in slides)
+    travel_rms = max(float(np.sqrt(np.mean(np.asarray(rig.columns[n]) ** 2))) for n in slides)
+    c = sti.columns
+    pre = [np.minimum(np.asarray(c[f"wheel_guide_{a}_{i}_N"]), np.asarray(c[f"wheel_guide_{b}_{i}_N"]))
+           for a, b, i in GUIDE_PAIRS]
+    extra = {}
+    for kind in ("running", "guide", "upstop"):
+        names = [n for n in c if n.startswith(f"wheel_{kind}_") and (n.endswith("_Frr") or n.endswith("_Fbr"))]
+        a, b = _on_s(rig, sti, names)
+        extra[kind] = float((b.sum(1) - a.sum(1)).mean())
+    both = float(np.mean([np.mean(p > 1.0) for p in pre]))
+    return {"rail_gauge_range_mm": 1e3 * (g_max - g_min), "rigid_slide_travel_max_mm": 1e3 * travel,
+            "rigid_slide_travel_rms_mm": 1e3 * travel_rms,
+            "guide_pair_preload_mean_N": float(np.mean([p.mean() for p in pre])),
+            "guide_pair_preload_max_N": float(max(p.max() for p in pre)),
+            "guide_pair_both_loaded_fraction": both,
+            "extra_wheel_resistance_N": extra}
+
+
 def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
     """The realistic, smooth and stiff compliant rides against the rigid one: full cycles of the
     ride (section control, friction, drag, pivot friction) on tracks/spinner, config 1, all
@@ -329,7 +449,9 @@ def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
     for name, r in (("stiff", sti), ("smooth", smo), ("realistic", rea)):
         out[f"{name}_speed_pct"], out[f"{name}_speed_max_pct"] = _speed_compare(rig, r)
         out[f"{name}_pivot_rms_pct"], out[f"{name}_mean_pivot_pct"] = _pivot_compare(rig, r)
+    out["stiff_limit_cause"] = stiff_limit_cause(rig, sti, track)
     return {"stiff_limit_speed_pct": out["stiff_speed_pct"], "stiff_limit_pivot_rms_pct": out["stiff_pivot_rms_pct"],
+            "stiff_limit_cause": out["stiff_limit_cause"],
             "smooth_mean_pivot_pct": out["smooth_mean_pivot_pct"],
             "ratio_compliant_to_rigid_wall": rea.wall_s / rig.wall_s, "rigid_vs_compliant": out,
             "_rides": (rig, rea)}
@@ -339,8 +461,6 @@ def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: 
     """The dynamics table (coaster_mj.loads.dynamics) of the realistic against the rigid ride of
     rigid_vs_compliant, and the sweep factors: irregularity amplitude scale, tyre stiffness
     scale, play (each a ride of config 1 with one factor changed)."""
-    import dataclasses
-
     track = load_track(SPINNER)
     params = load_ride_params([ROOT / "models"])
     t_end = 30.0 if short else None
@@ -358,7 +478,7 @@ def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: 
     for name, value in (cases[::2] if short else cases):
         sp, c = spec, cp
         if name == "irregularity_scale":
-            sp = dataclasses.replace(spec, scale=spec.scale * value)
+            sp = scaled_irregularity(spec, value)     # every amplitude, as the sweep's irregularity_scale
         elif name == "stiffness_scale":
             c = scaled(cp, value)
         else:
