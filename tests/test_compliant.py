@@ -80,3 +80,22 @@ def test_base_excitation_in_the_linear_range(vehicle, contact):
                                         ratios=(2.0,), amplitude=1.0e-4)
     assert abs(low["transmissibility_err_pct"][0]) <= 5.0, low
     assert abs(high["transmissibility_err_pct"][0]) <= 5.0, high
+    assert low["transmissibility_linear"] == [True] and high["transmissibility_linear"] == [True]
+
+
+def test_where_the_linear_base_excitation_theory_cannot_hold():
+    """The study's linear-range criteria against hand computation (bounce 12.85 Hz, zeta 0.0225,
+    3 mm play, 2.26 mm static penetration, wavelength 1/6 m): at resonance 0.5 mm gives
+    w^2 Y / (2 zeta) = 72.4 m/s^2 = 7.4 g (> 1 g: lift-off) and Y / (2 zeta) = 11.1 mm of
+    relative motion (> 3 mm: up-stop strikes); at 2x the relative motion 4 Y / sqrt(9 + 0.0081)
+    = 0.666 mm modulates k ~ delta^1/2 by 0.666 / 4.52 = 14.7 % > 4 zeta = 9 % (parametric
+    resonance), 0.1 mm by 3.0 % (linear); at 0.5x, 0.5 mm is linear (0.11 g, 0.17 mm)."""
+    f, z, lam, play, d0 = 12.85, 0.0225, 1.0 / 6.0, 3.0e-3, 2.26e-3
+    res = study._not_linear(1.0, f, z, 5e-4, lam, play, d0)
+    assert len(res) == 2 and "7.39 g" in res[0] and "lift off" in res[0] and "11.1 mm" in res[1], res
+    assert (2 * np.pi * f) ** 2 * 5e-4 / (2 * z) / 9.81 == pytest.approx(7.39, abs=0.01)
+    res = study._not_linear(2.0, f, z, 5e-4, lam, play, d0)
+    assert len(res) == 1 and "14.7 %" in res[0] and "parametric" in res[0], res
+    assert study._not_linear(2.0, f, z, 1e-4, lam, play, d0) == []
+    assert study._not_linear(0.5, f, z, 5e-4, lam, play, d0) == []
+    assert study._relative_motion(1.0, z, 5e-4) == pytest.approx(5e-4 / (2 * z), rel=1e-12)
