@@ -124,6 +124,19 @@ def test_irregularity_scale_needs_the_vehicle_to_name_an_irregularity(tmp_path):
     load_sweep(_sweep_file(tmp_path, "wheel_stiffness_scale = [1.0, 2.0]", smooth))   # the other factors ride
 
 
+def test_irregularity_scale_keeps_the_files_amplitudes_in_their_range(tmp_path):
+    """The scaled amplitudes are held to the irregularity file's own ranges (spectrum.scale
+    <= 10): a file at scale 5 takes a factor up to 2, not 3."""
+    irr = (ROOT / "models" / "irregularity.toml").read_text()
+    assert "scale = 0.5\n" in irr
+    (tmp_path / "rough.toml").write_text(irr.replace("scale = 0.5\n", "scale = 5.0\n"))
+    car = tmp_path / "rough_car.toml"
+    car.write_text(REALISTIC.read_text().replace('irregularity = "irregularity.toml"', 'irregularity = "rough.toml"'))
+    load_sweep(_sweep_file(tmp_path, "irregularity_scale = [0.5, 2.0]", car))
+    with pytest.raises(CoasterError, match=r"factors\.irregularity_scale: 3 x spectrum\.scale = 5 .* is 15, beyond"):
+        load_sweep(_sweep_file(tmp_path, "irregularity_scale = [0.5, 3.0]", car))
+
+
 @pytest.mark.slow
 def test_cli_refuses_a_wheel_factor_on_a_rigid_car_in_one_line(tmp_path):
     bad = _sweep_file(tmp_path, "wheel_stiffness_scale = [0.5, 2.0]", RIGID)

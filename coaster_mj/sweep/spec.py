@@ -34,6 +34,13 @@ so each car sees every pattern about equally often; the full factorial of "all" 
 15^N cases (50 625 for 4 cars) and is refused: give design = "lhs" or list the train patterns.
 The passenger-mass factors (``passenger_mass``, ``mass_seatK``) apply to the same seat of every
 car of the train (a seat-mass factor per car and seat is not offered: 4 N dimensions).
+
+A single car on compliant wheels (``vehicle`` with ``[vehicle] contact = "compliant"``) also
+takes :data:`CONTACT_FACTORS`: ``wheel_stiffness_scale``, ``play_vertical`` and ``play_lateral``
+(mm) set the vehicle's ``[contact]`` fields of the same names (every wheel set's play), within
+the vehicle file's ranges; ``irregularity_scale`` multiplies every amplitude of the irregularity
+file the vehicle names, each scaled amplitude within that file's range. On a rigid car or a train
+they are refused: the rail rows would ignore them.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ from coaster_mj.errors import CoasterError
 from coaster_mj.io.toml import read_toml
 from coaster_mj.params import RANGES, check_option, finite_number
 from coaster_mj.sim.validate import check_ride_inputs
+from coaster_mj.track.irregularity import load_irregularity, scaled_beyond
 from coaster_mj.vehicle.definition import load_vehicle
 from coaster_mj.vehicle.train import is_train_file, load_train
 
@@ -328,7 +336,8 @@ def load_sweep(path: str | Path, check_inputs: bool = True) -> SweepSpec:
         _fail(path, "factors.rolling_friction", "give either rolling_friction or rolling_friction_<type>, not both")
     if "bearing_friction" in facs and any(k.startswith("bearing_friction_") for k in facs):
         _fail(path, "factors.bearing_friction", "give either bearing_friction or bearing_friction_<type>, not both")
-    _check_contact_factors(path, vehicle, is_train, [k for k in facs if k in CONTACT_FACTORS])
+    _check_contact_factors(path, vehicle, is_train, [k for k in facs if k in CONTACT_FACTORS],
+                           {f.name: f for f in factors})
     seed = _integer(path, "sweep.seed", sw.get("seed", 0))
     _in_range(path, "sweep.seed", seed)
     spec = SweepSpec(
@@ -346,10 +355,12 @@ def load_sweep(path: str | Path, check_inputs: bool = True) -> SweepSpec:
     return spec
 
 
-def _check_contact_factors(path: Path, vehicle: Path, is_train: bool, names: list[str]) -> None:
+def _check_contact_factors(path: Path, vehicle: Path, is_train: bool, names: list[str],
+                           factors: dict | None = None) -> None:
     """The compliant wheels' factors need a vehicle on compliant wheels, and the irregularity's
     one the irregularity file that vehicle names (a rigid car rides the design rails on its rail
-    rows: the factors would change nothing, silently)."""
+    rows: the factors would change nothing, silently), and the irregularity's largest value
+    to keep every amplitude of that file within its range (``factors``: name -> Factor)."""
     if not names:
         return
     where = f"factors.{names[0]}"
@@ -364,6 +375,15 @@ def _check_contact_factors(path: Path, vehicle: Path, is_train: bool, names: lis
     if "irregularity_scale" in names and not contact.irregularity:
         _fail(path, "factors.irregularity_scale", f"sweep.vehicle {vehicle} names no irregularity file "
               "(contact.irregularity = \"\": the design rails): there is no amplitude to scale")
+    if "irregularity_scale" in names and factors is not None:
+        f = factors["irregularity_scale"]
+        top = max(f.values) if f.listed else f.high
+        irr = vehicle.parent / contact.irregularity
+        if not irr.is_file():
+            _fail(path, "factors.irregularity_scale", f"the vehicle's contact.irregularity {irr} does not exist")
+        beyond = scaled_beyond(load_irregularity(irr), top)      # the file's own errors name its field
+        if beyond:
+            _fail(path, "factors.irregularity_scale", beyond)
 
 
 def _in_range(path: Path, where: str, v: int) -> None:

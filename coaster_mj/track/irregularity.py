@@ -215,19 +215,37 @@ def spec_from_dict(raw: dict, f: Fields) -> IrregularitySpec:
         f.only(jt, ("spacing", "offset", "step", "kink", "ramp"), "joints", notes=True)
         joints = JointDefects(f.number(jt, "spacing", "joints", gt=0.0, unit="m"),
                               f.number(jt, "offset", "joints", 0.0, ge=0.0, unit="m"),
-                              f.number(jt, "step", "joints", ge=0.0, le=0.05, unit="m"),
-                              f.number(jt, "kink", "joints", ge=0.0, le=0.05, unit="rad"),
+                              f.number(jt, "step", "joints", ge=0.0, le=LIMITS["joints.step"], unit="m"),
+                              f.number(jt, "kink", "joints", ge=0.0, le=LIMITS["joints.kink"], unit="rad"),
                               f.number(jt, "ramp", "joints", 0.0, ge=0.0, le=2.0, unit="m"))
         if joints.ramp >= joints.spacing:
             f.fail("joints.ramp", f"{joints.ramp:g} m must be shorter than the segment spacing {joints.spacing:g} m")
     return IrregularitySpec(
         spectrum=cls,
-        scale=f.number(sp, "scale", "spectrum", ge=0.0, le=10.0),
+        scale=f.number(sp, "scale", "spectrum", ge=0.0, le=LIMITS["spectrum.scale"]),
         lambda_min=f.number(sp, "lambda_min", "spectrum", gt=0.0, unit="m"),
         lambda_max=f.number(sp, "lambda_max", "spectrum", gt=0.0, unit="m"),
         ds=f.number(sp, "ds", "spectrum", 0.05, gt=0.0, le=1.0, unit="m"),
         seed=f.integer(raw, "seed", "", ge=0, le=2**63 - 1),
         joints=joints, source=f.source)
+
+
+#: upper bounds of an irregularity file's amplitudes (the loader's; a scaled profile is held to
+#: them too, :func:`scaled_beyond`): 10 x the railway spectrum, 50 mm steps, 50 mrad kinks, far
+#: beyond any track a car should run on
+LIMITS = {"spectrum.scale": 10.0, "joints.step": 0.05, "joints.kink": 0.05}
+
+
+def scaled_beyond(spec: IrregularitySpec, factor: float) -> str | None:
+    """The first amplitude of ``scaled(spec, factor)`` beyond :data:`LIMITS` as a sentence, or None."""
+    vals = {"spectrum.scale": spec.scale}
+    if spec.joints is not None:
+        vals.update({"joints.step": spec.joints.step, "joints.kink": spec.joints.kink})
+    for name, v in vals.items():
+        if factor * v > LIMITS[name]:
+            return (f"{factor:g} x {name} = {v:g} of {spec.source or 'the irregularity file'} is "
+                    f"{factor * v:g}, beyond its range (<= {LIMITS[name]:g})")
+    return None
 
 
 def scaled(spec: IrregularitySpec, factor: float) -> IrregularitySpec:
