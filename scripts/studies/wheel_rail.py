@@ -67,8 +67,12 @@ while the car moves (the rides' timing differs by milliseconds from the start on
   that opens and closes on stiff tyres; its rolling and bearing resistance adds to the guide
   wheels' (``extra_wheel_resistance_N``, running wheels unchanged), which costs the speed, and
   the pivot differences sit mostly above 2 Hz. The two models differ in this limit by their
-  guide mechanism, not by an error of either: a softer slide spring guides the slide side
-  softly (1e4, 1e5 N/m were worse), play lets the stiff guide wheels impact;
+  guide mechanism, not by an error of either. The slide spring sets the preload and the slide
+  side's guidance together (the cycle's first 60 s): 1e7 N/m clamps 0.44-0.56 kN mean per pair
+  and loses 2.7 % speed RMS, the guide wheels' extra friction work predicting the speed gap at
+  s = 100 m to 1 % (-0.289 against -0.286 m/s measured); 1e5 N/m all but removes the preload
+  (1-6 N mean) but guides the slide side softly: speed 0.97 %, pivot 15.7 % RMS; the nominal
+  lateral play lets the stiff guide wheels impact;
 - ``smooth_mean_pivot_pct``: nominal tyres, design rails: the mean pivot force;
 - ``ratio_compliant_to_rigid_wall``: the realistic ride's (nominal tyres, the shipped
   irregularity) stepping wall time over the rigid ride's, both at the vehicle files' dt = 1 ms;
