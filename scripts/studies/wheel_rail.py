@@ -55,10 +55,12 @@ while the car moves (the rides' timing differs by milliseconds from the start on
   (the RailSet both the rows and the contact project onto), whose gauge is constant to
   ``rail_gauge_range_mm``. The car itself does not fit curved rails exactly: each bogie's two
   wheel stations, 0.5 m apart, sit on a chord of its rail, and the chords of the inner and
-  outer rail are inset by different sagittas a^2 / (2 R) (a = 0.25 m: 0.38 mm less distance
-  between the bogie hinges at the track's tightest R = 8.6 m). The thesis's lateral slides of
-  the front-right and rear-left running wheels (§2.3.1) take this up freely in the rigid ride
-  (``rigid_slide_travel_max_mm``), and its rows guide each axle on one rail, bilaterally. The
+  outer rail are inset by different sagittas a^2 / (2 R), a^2 (g / 2) kappa^2 less distance
+  between the bogie hinges (a = 0.25 m, g = 0.9 m: 0.38 mm at the track's tightest R = 8.6 m).
+  The thesis's lateral slides of the front-right and rear-left running wheels (§2.3.1) take
+  this up freely in the rigid ride (``rigid_slide_travel_max_mm``: its slides follow kappa^2
+  with 26-33 mm m^2 against a^2 g / 2 = 28 mm m^2, 59-68 % of their variance, the rest from the
+  vertical curvature and twist), and its rows guide each axle on one rail, bilaterally. The
   compliant car's guide wheels are unilateral, one outside each rail; the slide-side guide wheel
   pushes through its slide, whose spring (contact_loop.SLIDE_STIFFNESS, 1e6 N/m) must carry
   that side's guide load. With no play and stiff tyres the slide's travel therefore becomes a
