@@ -79,13 +79,13 @@ while the car moves (the rides' timing differs by milliseconds from the start on
 - ``ratio_compliant_to_rigid_wall``: the realistic ride's (nominal tyres, the shipped
   irregularity) stepping wall time over the rigid ride's, both at the vehicle files' dt = 1 ms;
 - ``amplification`` (peak factors, realistic / rigid: coaster_mj.loads.dynamics) and
-  ``sweep_factors``: the same with the irregularity amplitude x 0.5 / x 2, the tyre stiffness
+  ``sweep_factors``: the same with every irregularity amplitude x 0.5 / x 2, the tyre stiffness
   x 0.5 / x 2 and the play 1 / 6 mm.
 
 Result (models/spinning_car_realistic.toml, tracks/spinner): PSD worst octave 10.1 %; bounce
 12.848 Hz (theory) / 12.807 Hz (decay); transmissibility at 0.5x -0.09 %, at 1x -24 % against
 the theory at the measured ratio 0.884 (not linear: lift-off and up-stop strikes, see above;
-the fixed-frequency fit had read -99.96 %), at 2x +19 % at 0.5 mm (parametric resonance) and
+a fit at the start speed's fixed frequency reads -99.96 %), at 2x +19 % at 0.5 mm (parametric resonance) and
 +0.9 % at 0.1 mm; lift-off Newton 0.0009 % RMS, play travel -0.40 %; energy 0.27 %; stiff
 limit over the full cycle: speed 0.36 % RMS (0.43 % max), pivot 1.35 % RMS, mean pivot 0.04 %,
 above the 0.1 % and 1 % asked, by the guide mechanism (``stiff_limit_cause``; over the cycle's
