@@ -128,6 +128,7 @@ IRREGULARITY = ROOT / "models" / "irregularity.toml"
 SPINNER = ROOT / "tracks" / "spinner"
 G = 9.81
 STIFF_DT = 2.5e-4     # s: the stiff limit's step (module text)
+SHORT_RIDE_S = 10.0  # s: the --short smoke run rides the station exit and the lift's foot only
 
 
 def straight_track(length: float = 200.0) -> Track:
@@ -430,7 +431,7 @@ def rigid_vs_compliant(rigid_veh, veh, cp, short: bool, work: Path) -> dict:
     so that the wall times are the stepping's)."""
     track = load_track(SPINNER)
     params = load_ride_params([ROOT / "models"])
-    t_end = 30.0 if short else None
+    t_end = SHORT_RIDE_S if short else None
     smooth = dynamics.design_rails(track.length)
     zero = {k: 0.0 for k in cp.play_vertical}
     # stiff limit: K x 1000 (linear stiffness x 100), no play (the rigid rows have none), the
@@ -469,7 +470,7 @@ def amplification_check(rig: dynamics.Ride, rea: dynamics.Ride, veh, cp, short: 
     scale, play (each a ride of config 1 with one factor changed)."""
     track = load_track(SPINNER)
     params = load_ride_params([ROOT / "models"])
-    t_end = 30.0 if short else None
+    t_end = SHORT_RIDE_S if short else None
     spec = load_irregularity(IRREGULARITY)
     base = dynamics.compare(rig, rea)
 
