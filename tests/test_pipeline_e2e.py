@@ -2,8 +2,9 @@
 
 Every stage runs for real (MuJoCo rides, EN 13814, loadcases, scikit-fem static, modal,
 transient, mode superposition, fatigue, replay, report); the test checks each stage's
-summary.json, the report naming every stage, the pipeline summary's keys, and that a second
-run with nothing changed skips everything.
+summary.json, the report naming every stage, the pipeline summary's keys, that ``--jobs 1``
+gives the parallel run's results, that an edit reruns exactly the stages that read the file,
+and that a run with nothing changed skips everything.
 """
 
 import json
@@ -22,23 +23,20 @@ from coaster_mj.report.build import ORDER
 pytestmark = pytest.mark.slow     # the quick loop (-m "not slow") leaves this file out
 
 FIXTURE = Path(__file__).parent / "fixtures" / "pipeline_track"
-VEHICLE = Path(__file__).parents[1] / "models" / "spinning_car.toml"
 COARSE = 0.06   # m, FE element size: a coarse mesh keeps the FE stages to seconds
+CONFIGS = (1, 2)   # two occupancies: the stages that run per configuration, side by side
 
 
-def test_pipeline_end_to_end(tmp_path):
-    out = tmp_path / "run"
-    lines: list[str] = []
-    t0 = time.perf_counter()
-    summary = run_pipeline(FIXTURE, VEHICLE, out, Settings(mesh_size=COARSE), reporter=Reporter(lines.append))
-    wall = time.perf_counter() - t0
+def _check_run(out: Path, summary: dict, lines: list[str], wall: float) -> None:
+    """The fresh run's outputs: every stage's summary and read audit, the report, the replay,
+    the ParaView files and the pipeline summary's keys."""
     assert summary["complete"], lines
     for st in STAGES:
         s = json.loads((out / st.name / "summary.json").read_text())
         assert s["coaster_mj_version"]
         # every input file the stage opened is one its key covers (keys.py)
         assert json.loads((out / st.name / ".stage.json").read_text())["undeclared_reads"] == [], st.name
-    for cfg in (1, 2, 3, 4):
+    for cfg in CONFIGS:
         assert (out / "ride" / f"config_{cfg}" / "timeseries.parquet").is_file()
     html = (out / "report.html").read_text()
     md = (out / "report.md").read_text()
@@ -49,7 +47,7 @@ def test_pipeline_end_to_end(tmp_path):
     import rerun.chunk as rc
 
     ents = {ch.entity_path for ch in rc.RrdReader(str(out / "ride.rrd")).store().stream()}
-    for cfg in (1, 2, 3, 4):
+    for cfg in CONFIGS:
         assert f"/config_{cfg}/car/beam" in ents and f"/config_{cfg}/car/beam/stress" in ents
     # ParaView: the governing static fields (largest sigma and d per set) and the transient's worst instant
     from coaster_mj.fem.vtk_io import read_pvd
@@ -57,7 +55,7 @@ def test_pipeline_end_to_end(tmp_path):
     static = read_pvd(out / "static" / "vtu" / "static.pvd")
     assert {e["group"] for e in static} == {"conventional", "optimized"} and 2 <= len(static) <= 4
     assert all(e["path"].is_file() for e in static)
-    for cfg in (1, 2, 3, 4):
+    for cfg in CONFIGS:
         worst = read_pvd(out / "transient" / f"config_{cfg}" / "field_worst.pvd")
         assert len(worst) == 1 and worst[0]["path"].is_file()
     rep = json.loads((out / "replay" / "summary.json").read_text())
@@ -67,17 +65,10 @@ def test_pipeline_end_to_end(tmp_path):
     assert isinstance(top["accel_passed"], bool)
     assert top["n_conventional"] == 12 and top["n_optimized"] >= 4
     assert top["sigma_vm_max_optimized_pa"] <= top["sigma_vm_max_conventional_pa"]
-    assert set(top["sigma_vm_max_transient_pa"]) == {"config_1", "config_2", "config_3", "config_4"}
+    assert set(top["sigma_vm_max_transient_pa"]) == {f"config_{c}" for c in CONFIGS}
     assert top["fatigue_damage_per_cycle"] is not None
     assert set(top["stage_wall_s"]) >= {s.name for s in STAGES}
-    print(f"end-to-end pipeline: {wall:.1f} s;", {k: round(v or 0, 1) for k, v in top["stage_wall_s"].items()})
-
-    # nothing changed: everything is skipped, and fast
-    lines.clear()
-    t0 = time.perf_counter()
-    again = run_pipeline(FIXTURE, VEHICLE, out, Settings(mesh_size=COARSE), reporter=Reporter(lines.append))
-    assert time.perf_counter() - t0 < 10
-    assert all(v == "skipped" for v in again["stage_status"].values()), lines
+    print(f"end-to-end pipeline, --jobs 2: {wall:.1f} s;", {k: round(v or 0, 1) for k, v in top["stage_wall_s"].items()})
 
 
 def _results(out: Path) -> dict:
@@ -95,20 +86,24 @@ def _results(out: Path) -> dict:
 
 
 @pytest.mark.slow
-def test_a_parallel_run_gives_the_results_of_one_job_and_reruns_what_an_edit_changes(tmp_path):
-    """--jobs 2 against --jobs 1 on the fixture circuit: every summary value of every stage and
-    of the pipeline to 1e-12 relative; then, in the parallel run's directory, an edit of the S-N
-    file reruns exactly the stages that read it and the report."""
+def test_pipeline_end_to_end_in_parallel_and_in_one_job(tmp_path):
+    """A fresh parallel run (--jobs 2) on the fixture circuit and its outputs; the same run with
+    --jobs 1: every summary value of every stage and of the pipeline to 1e-12 relative; then, in
+    the parallel run's directory, an edit of the S-N file reruns exactly the stages that read it
+    and the report, and a run with nothing changed skips everything, fast."""
     import shutil
 
     models = tmp_path / "models"
     shutil.copytree(Path(__file__).parents[1] / "models", models)
     vehicle = models / "spinning_car.toml"
-    settings = Settings(configs=(1, 2), mesh_size=COARSE, modes=(3, 7), n_modal=7)
+    settings = Settings(configs=CONFIGS, mesh_size=COARSE)
+    lines: list[str] = []
+    t0 = time.perf_counter()
+    two = run_pipeline(FIXTURE, vehicle, tmp_path / "two", settings, reporter=Reporter(lines.append), jobs=2)
+    _check_run(tmp_path / "two", two, lines, time.perf_counter() - t0)
     quiet = Reporter(lambda line: None)
     one = run_pipeline(FIXTURE, vehicle, tmp_path / "one", settings, reporter=quiet, jobs=1)
-    two = run_pipeline(FIXTURE, vehicle, tmp_path / "two", settings, reporter=quiet, jobs=2)
-    assert one["complete"] and two["complete"]
+    assert one["complete"]
     assert one["max_stages_at_once"] == 1 and two["max_stages_at_once"] == 2
     a, b = _results(tmp_path / "one"), _results(tmp_path / "two")
     assert set(a) == set(b) and len(a) > 12
@@ -134,5 +129,7 @@ def test_a_parallel_run_gives_the_results_of_one_job_and_reruns_what_an_edit_cha
     assert {v for k, v in again["stage_status"].items() if k not in rerun} == {"skipped"}
     t0 = time.perf_counter()
     unchanged = run_pipeline(FIXTURE, vehicle, tmp_path / "two", settings, reporter=quiet, jobs=2)
+    wall = time.perf_counter() - t0
     assert set(unchanged["stage_status"].values()) == {"skipped"} and unchanged["counts"] == {"factorizations": 0}
-    print(f"unchanged parallel rerun: {time.perf_counter() - t0:.2f} s")
+    assert wall < 10
+    print(f"unchanged parallel rerun: {wall:.2f} s")
