@@ -302,8 +302,9 @@ def test_cli_bad_input_is_one_error_line_and_no_output(tmp_path):
 
     bad = tmp_path / "bad.toml"
     bad.write_text(f'[sweep]\ntrack = "{FIX / "sweep"}"\nvehicle = "{VEHICLE}"\n[factors]\npassenger_mass = 80\n')
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
-    # an unreachable scheduler (port 1: refused; distributed retries for the client's 20 s)
+    # an unreachable scheduler (port 1: refused; distributed retries until Dask's connect
+    # timeout, set to 2 s here through Dask's own configuration variable)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1]), "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
     for args, msg in (([str(bad)], "has no track.csv"), ([str(TINY), "--limit", "0"], "--limit"),
                       ([str(TINY), "--scheduler", "tcp://127.0.0.1:1"], "cannot connect")):
         p = subprocess.run([sys.executable, "-m", "coaster_mj.cli", "sweep", *args, "--out", str(tmp_path / "o")],

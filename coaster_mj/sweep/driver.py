@@ -194,12 +194,15 @@ class Progress:
 
 
 def _client(scheduler: str | None, workers: int | None):
-    """A client of the given scheduler, or of a new LocalCluster (one process per worker)."""
+    """A client of the given scheduler, or of a new LocalCluster (one process per worker).
+    Connecting waits Dask's ``distributed.comm.timeouts.connect`` (30 s unless configured, e.g.
+    by ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=60s``) for the scheduler."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            return Client(scheduler, timeout=dask.config.get("distributed.comm.timeouts.connect")), None
         except (OSError, TimeoutError) as exc:
             raise CoasterError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     n = workers or max(os.cpu_count() or 1, 1)
