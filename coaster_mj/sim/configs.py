@@ -116,36 +116,26 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     if veh.beam_model.flexible:                         # its reduced beam, before any process starts
         reduced_beam = reduced_beam_of(veh, reduced_beam)
     with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path]) as work:
-        return _run_configs(track_path, vehicle_path, configs, work, veh, track, params, dt_out, workers, progress,
-                            friction, drag, timestep, reduced_beam)
-
-
-def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, params, dt_out, workers, progress,
-                 friction, drag, timestep, reduced_beam=None) -> RideSummary:
-    """The configurations' rides into ``out_dir`` (the temporary of simulate_configs), summary.json last."""
-    wall0 = time.perf_counter()
-    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
-    results = {}
-    physics = {"friction": friction, "drag": drag, "timestep": timestep, "reduced_beam": reduced_beam}
-    bar = RideProgress(configs, track.length) if progress else None
-    try:
-        if len(configs) == 1 or n_workers == 1:
-            for c in configs:
-                cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
-                results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb,
-                                             owned=True, **physics)
-                if bar:
-                    bar.finish(c)
-        else:
-            warm_up(veh, track, configs[0], params, reduced_beam)
-            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-            with ctx.Manager() as manager:
-                queue = manager.Queue() if bar else None
-                with ride_pool(n_workers) as pool:
-                    futs = [pool.submit(_worker, (track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, queue,
-                                                  physics))
-                            for c in configs]
-                    pending = set(futs)
+        wall0 = time.perf_counter()
+        n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
+        results = {}
+        physics = {"friction": friction, "drag": drag, "timestep": timestep, "reduced_beam": reduced_beam}
+        bar = RideProgress(configs, track.length) if progress else None
+        try:
+            if len(configs) == 1 or n_workers == 1:
+                for c in configs:
+                    cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
+                    results[c] = simulate_config(track_path, vehicle_path, c, work / f"config_{c}", dt_out, cb,
+                                                 owned=True, **physics)
+                    if bar:
+                        bar.finish(c)
+            else:
+                warm_up(veh, track, configs[0], params, reduced_beam)
+                ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+                with ctx.Manager() as manager, ride_pool(n_workers) as pool:
+                    queue = manager.Queue() if bar else None
+                    pending = {pool.submit(_worker, (track_path, vehicle_path, c, work / f"config_{c}", dt_out, queue,
+                                                     physics)) for c in configs}
                     while pending:
                         done, pending = cf.wait(pending, timeout=0.2)
                         while queue is not None and not queue.empty():
@@ -155,14 +145,14 @@ def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, p
                             results[c] = summ
                             if bar:
                                 bar.finish(c)
-    finally:
-        if bar:
-            bar.stop()
-    wall = time.perf_counter() - wall0
-    inputs = input_hashes(veh.sha256, tree_hash(track_files(track_path)), params, ride_inputs(veh))
-    top = RideSummary(configurations={config_key(c): results[c] for c in sorted(results)},
-                      completed_all=all(r.completed_cycle for r in results.values()),
-                      track=str(track_path), vehicle=str(vehicle_path), friction=friction, drag=drag,
-                      dt_s=timestep or veh.constraints.timestep, wall_s=wall, input_hashes=inputs)
-    top.write(out_dir)
-    return top
+        finally:
+            if bar:
+                bar.stop()
+        wall = time.perf_counter() - wall0
+        inputs = input_hashes(veh.sha256, tree_hash(track_files(track_path)), params, ride_inputs(veh))
+        top = RideSummary(configurations={config_key(c): results[c] for c in sorted(results)},
+                          completed_all=all(r.completed_cycle for r in results.values()),
+                          track=str(track_path), vehicle=str(vehicle_path), friction=friction, drag=drag,
+                          dt_s=timestep or veh.constraints.timestep, wall_s=wall, input_hashes=inputs)
+        top.write(work)
+        return top

@@ -111,6 +111,43 @@ def default_start(vehicle, track) -> float:
     raise CoasterError(f"{track.source}: sections.toml has no station_exit section: the ride cycle needs one")
 
 
+def ride_simulation(vehicle, track, config: int, options: RideOptions, **train) -> tuple[Simulation, float]:
+    """(the Simulation of a ride, its start s): the car (a train: ``train``, the Simulation's
+    ``built``, ``car_vehicles``, ``pitch``) placed at ``options.s0``, else :func:`default_start`."""
+    if not track.sections:
+        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
+    s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
+    cp = vehicle.constraints
+    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=options.spin0, loads_every=0,
+                     timestep=options.timestep or cp.timestep,
+                     reanchor_every=options.reanchor_every or cp.reanchor_every, **train)
+    return sim, s0
+
+
+def ride_car(sim, params: RideParams, options: RideOptions, car: int, s_start: float, out_dir: Path | None,
+             meta: dict, extra_units=None, couplings=()) -> tuple[RideCar, list]:
+    """Car ``car`` (0-based) of a ride: its controller, its writers (``out_dir`` None: none) of
+    timeseries.parquet (with ``extra_units``), bodies.parquet and a flexible beam's
+    elastic.parquet, and its RideCar. Returns (the RideCar, its writers)."""
+    vehicle, ix, track = sim.car_vehicles[car], sim.cars[car], sim.track
+    mass = float(sim.model.body_subtreemass[ix.body["beam"]])
+    ctl = RideController(track.sections, track.length, s_start, mass, vehicle.spin_inertia(sim.config),
+                         params.control, moving_start=options.v0 > 0 or car > 0)
+    if options.spin0:      # hold the gondola at its start angle (not the nearest full turn) until release
+        ctl.hold_angle(float(options.spin0))
+    writer = None
+    if out_dir is not None:
+        units = {**ride_columns(wheel_set().names, ix.passengers, slider_joints(vehicle)), **(extra_units or {})}
+        writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
+    cb = RideCar(sim, params, options, ctl, writer, s_start, car=car)
+    if out_dir is not None:
+        cut = len(ix.prefix)          # a train car's bodies by their own names
+        poses = {k[cut:] if k != "t" else k: u for k, u in body_pose_units(sim.model, cb.pose_ids).items()}
+        cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", poses, meta)
+    elastic = flex_ride.attach(sim, cb, vehicle, options, out_dir, meta if out_dir is not None else {}, couplings)
+    return cb, [w for w in (writer, cb.body_writer, elastic) if w is not None]
+
+
 def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Path | None,
              options: RideOptions | None = None, t_end: float | None = None, track_hash: str = "",
              timing: dict | None = None) -> dict:
@@ -118,45 +155,27 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     Returns the summary dict (without hashes). ``t_end`` stops early (the cycle is then not
     completed); ``timing`` receives the stepping's ``wall_s`` and ``cpu_s``."""
     options = options or RideOptions()
-    if not track.sections:
-        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
-    s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
-    cp = vehicle.constraints
-    sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=options.spin0, spin_rate=0.0, loads_every=0,
-                     timestep=options.timestep or cp.timestep, reanchor_every=options.reanchor_every or cp.reanchor_every)
+    sim, s0 = ride_simulation(vehicle, track, config, options)
     if vehicle.contact.model == "compliant":       # the rail rows off, the wheels' contact on (contact_loop)
         attach_ride(sim, vehicle, params.friction, options.irregularity, options.contact)
     s_start = float(circular_mean_s(sim.anchors.s, track.length, track.closed, sim.s_offset))
-    ctl = RideController(track.sections, track.length, s_start, float(sim.model.body_subtreemass[sim.index.body["beam"]]),
-                         vehicle.spin_inertia(config), params.control, moving_start=options.v0 > 0)
-    if options.spin0:      # hold the gondola at its start angle (not the nearest full turn) until release
-        ctl.hold_angle(float(options.spin0))
-    writer = None
+    meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash, "dt_out": options.dt_out}
     if out_dir is not None:
         out_dir = Path(out_dir)
         # the full model (geoms, rails, light, ground, keyframe `start` at s0) that loads stand-alone
         # and that the replay draws; the simulation itself runs its geom-free model, unchanged
         (out_dir / "model.xml").write_text(sim.model_xml(s0))
-        units = ride_columns(wheel_set().names, sim.index.passengers, slider_joints(vehicle))
-        meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
-                "dt_out": options.dt_out}
-        writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
-    cb = RideCar(sim, params, options, ctl, writer, s_start)
-    if out_dir is not None:
-        cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", body_pose_units(sim.model, cb.pose_ids), meta)
-    elastic = flex_ride.attach(sim, cb, vehicle, options, out_dir, meta if out_dir is not None else {})
-    wall, t_stop = step_ride(sim, [cb], [writer, cb.body_writer, elastic], options, params, t_end, timing)
-    if t_end is None and not cb.done:
-        raise CoasterError(f"the ride did not end within t_max = {t_stop:g} s ({params.files.get('control.toml', 'control.toml')} [ride]): "
-                           f"the car is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    cb, writers = ride_car(sim, params, options, 0, s_start, out_dir, meta)
+    wall = step_ride(sim, [cb], writers, options, params, t_end, timing)
     return ride_summary(sim, track, config, cb, wall, options, cb.done)
 
 
 def step_ride(sim, cbs: list, writers: list, options: RideOptions, params: RideParams, t_end: float | None,
-              timing: dict | None) -> tuple[float, float]:
+              timing: dict | None) -> float:
     """Step the ride of the cars ``cbs`` (RideCar, the lead car first) until it is done or
     t_end (else [ride] t_max); the writers are closed whatever happens. The user callbacks of
-    ``options`` run every step. Returns (wall seconds of the stepping, t_stop)."""
+    ``options`` run every step. Returns the wall seconds of the stepping; a ride not done by
+    t_max is a CoasterError."""
     for fn in options.callbacks:
         sim.add_callback(fn)
     if options.compiled_callback is not None:
@@ -167,12 +186,16 @@ def step_ride(sim, cbs: list, writers: list, options: RideOptions, params: RideP
         StepLoop(sim, cbs, options.progress).advance(max(int(round((t_stop - sim.t) / sim.dt)), 0))
     finally:
         for w in writers:
-            if w is not None:
-                w.close()
+            w.close()
     wall = time.perf_counter() - wall0
     if timing is not None:
         timing.update(wall_s=wall, cpu_s=time.process_time() - cpu0)
-    return wall, t_stop
+    if t_end is None and not all(cb.done for cb in cbs):
+        ride, car = ("the ride", "the car") if len(sim.cars) == 1 else ("the train's ride", "the lead car")
+        raise CoasterError(f"{ride} did not end within t_max = {t_stop:g} s "
+                           f"({params.files.get('control.toml', 'control.toml')} [ride]): "
+                           f"{car} is at s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
+    return wall
 
 
 def ride_summary(sim, track, config: int, cb, wall: float, options: RideOptions, done: bool) -> dict:

@@ -22,20 +22,16 @@ from coaster_mj.contract import Record, Summary, config_key, optional
 from coaster_mj.errors import CoasterError
 from coaster_mj.io.hashing import tree_hash
 from coaster_mj.io.outputs import atomic_output_dir, claim_output_dir
-from coaster_mj.sim import flex_ride
 from coaster_mj.sim.configs import input_hashes, track_files
-from coaster_mj.sim.control import RideController
-from coaster_mj.sim.engine import Simulation, beam_offset
-from coaster_mj.sim.forces import RideCar, slider_joints
+from coaster_mj.sim.engine import beam_offset
 from coaster_mj.sim.metrics import ride_metrics
 from coaster_mj.sim.options import RideOptions, RideParams, load_ride_params
-from coaster_mj.sim.results import TimeseriesWriter, read_timeseries, ride_columns
+from coaster_mj.sim.results import read_timeseries
 from coaster_mj.sim.ride_kernels import circular_mean_s
 from coaster_mj.sim.ride_loop import FOLLOWERS_PER_CAR
-from coaster_mj.sim.run import body_pose_units, default_start, ride_pool, ride_summary, step_ride
+from coaster_mj.sim.run import default_start, ride_car, ride_pool, ride_simulation, ride_summary, step_ride
 from coaster_mj.sim.summary import RideConfig, RideConfigSummary, RideSummary
 from coaster_mj.sim.validate import check_ride_settings
-from coaster_mj.sim.wheels import wheel_set
 from coaster_mj.track import load_track
 from coaster_mj.vehicle.mjcf import build_train_model
 from coaster_mj.vehicle.model_file import model_xml
@@ -73,56 +69,32 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
 
     Returns (per-car summary dicts as :func:`coaster_mj.sim.run.run_ride`'s, the train's dict)."""
     options = options or RideOptions()
-    if not track.sections:
-        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
     cars = train.cars()
     # the lead car starts as a single car does; the cars behind it stand in station_entry
-    s0 = default_start(train.car, track) if options.s0 is None else float(options.s0)
-    cp = train.car.constraints
     built = build_train_model(train, track, config, visual=False)
-    sim = Simulation(cars[0], track, config, s0=s0, v0=options.v0, spin=options.spin0, loads_every=0,
-                     timestep=options.timestep or cp.timestep,
-                     reanchor_every=options.reanchor_every or cp.reanchor_every, built=built, car_vehicles=cars,
-                     pitch=train.pitch)
+    sim, s0 = ride_simulation(cars[0], track, config, options, built=built, car_vehicles=cars, pitch=train.pitch)
     starts = _check_start(track, sim, cars)
     # a car standing behind the lap's end of a closed track (in station_entry) starts one lap
     # back: its s runs from just below 0 to its stop, as the lead car's (not from L - 3 m to 2 L)
     laps = [-1 if c > 0 and track.closed and starts[c] > starts[0] else 0 for c in range(len(cars))]
     starts = [s + k * track.length for s, k in zip(starts, laps, strict=True)]
     cbs, writers = [], []
-    for c, (v, ix) in enumerate(zip(cars, sim.cars, strict=True)):
-        mass = float(sim.model.body_subtreemass[ix.body["beam"]])
-        ctl = RideController(track.sections, track.length, starts[c], mass, v.spin_inertia(config), params.control,
-                             moving_start=options.v0 > 0 or c > 0)
-        if options.spin0:
-            ctl.hold_angle(float(options.spin0))
-        writer = body_writer = None
+    for c, v in enumerate(cars):
+        d = meta = None
         if out_dir is not None:
             d = Path(out_dir) / f"car_{c + 1}"
             d.mkdir(parents=True, exist_ok=True)
             ref = s0 - c * train.pitch                 # the car's reference point (place_train)
             (d / "model.xml").write_text(model_xml(v, track, config, ref % track.length if track.closed else ref))
-            units = {**ride_columns(wheel_set().names, ix.passengers, slider_joints(v)), **coupling_columns(train, c + 1)}
             meta = {"config": config, "vehicle_hash": train.sha256, "track_hash": track_hash,
                     "dt_out": options.dt_out, "car": c + 1, "n_cars": train.n_cars}
-            writer = TimeseriesWriter(d / "timeseries.parquet", units, meta)
-        cb = RideCar(sim, params, options, ctl, writer, starts[c], car=c)
+        cb, ws = ride_car(sim, params, options, c, starts[c], d, meta, coupling_columns(train, c + 1),
+                          [e for e, pt in train.couplings(c + 1).items() if pt is not None])
         cb.laps = laps[c]
-        if out_dir is not None:
-            cut = len(ix.prefix)
-            poses = {k[cut:] if k != "t" else k: u for k, u in body_pose_units(sim.model, cb.pose_ids).items()}
-            body_writer = cb.body_writer = TimeseriesWriter(d / "bodies.parquet", poses, meta)
-        elastic = flex_ride.attach(sim, cb, v, options, d if out_dir is not None else None,
-                                   meta if out_dir is not None else {},
-                                   [e for e, pt in train.couplings(c + 1).items() if pt is not None])
         cbs.append(cb)
-        writers += [w for w in (writer, body_writer, elastic) if w is not None]
-    wall, t_stop = step_ride(sim, cbs, writers, options, params, t_end, timing)
+        writers += ws
+    wall = step_ride(sim, cbs, writers, options, params, t_end, timing)
     done = all(cb.done for cb in cbs)
-    if t_end is None and not done:
-        raise CoasterError(f"the train's ride did not end within t_max = {t_stop:g} s "
-                           f"({params.files.get('control.toml', 'control.toml')} [ride]): the lead car is at "
-                           f"s = {sim.s:.2f} m, v = {sim.v:.3f} m/s")
     per_car = [{**ride_summary(sim, track, config, cb, wall, options, done),
                 "train": {"car": c + 1, "n_cars": train.n_cars, "pattern": train.configurations[config]},
                 "coupling_points_m": train.couplings(c + 1)} for c, cb in enumerate(cbs)]
@@ -208,54 +180,47 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
     params = load_ride_params([Path(train.car_path).parent])
     check_ride_settings(params, train.car, timestep)   # the cross-field rules (sim/validate.py)
     with atomic_output_dir(out_dir, "simulate", [track_path, train_path]) as work:
-        return _run_train(track_path, train_path, configs, work, train, track, params, dt_out, progress, friction,
-                          drag, timestep, workers)
-
-
-def _run_train(track_path, train_path, configs, out_dir: Path, train: Train, track, params, dt_out, progress,
-               friction, drag, timestep, workers) -> TrainRideSummary:
-    """The train's configurations into ``out_dir`` (the temporary of simulate_train), the summaries last."""
-    thash = tree_hash(track_files(track_path))
-    inputs = input_hashes(train.sha256, thash, params)
-    car_dirs = [out_dir / f"car_{k}" for k in range(1, train.n_cars + 1)]
-    for d in car_dirs:
-        d.mkdir(exist_ok=True)
-    wall0 = time.perf_counter()
-    per_car = {k: {} for k in range(train.n_cars)}
-    tops = {}
-    job = dict(track_path=str(track_path), train_path=str(train_path), out_dir=str(out_dir), dt_out=dt_out,
-               friction=friction, drag=drag, timestep=timestep, thash=thash, inputs=inputs, progress=progress)
-    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1))
-    if n_workers > 1:
-        run_train_ride(train, track, configs[0], params, None, RideOptions(timestep=timestep), t_end=0.02)
-        with ride_pool(n_workers) as pool:   # kernels inherited (warm above)
-            done = list(pool.map(_train_config, [dict(job, config=c) for c in configs]))
-    else:
-        done = [_train_config(dict(job, config=c)) for c in configs]
-    for c, (cars, top) in zip(configs, done, strict=True):
-        staged = out_dir / f".train_{config_key(c)}"
-        # move each car's configuration into place (atomic per directory), then the train's figures
+        thash = tree_hash(track_files(track_path))
+        inputs = input_hashes(train.sha256, thash, params)
+        car_dirs = [work / f"car_{k}" for k in range(1, train.n_cars + 1)]
+        for d in car_dirs:
+            d.mkdir(exist_ok=True)
+        wall0 = time.perf_counter()
+        per_car = {k: {} for k in range(train.n_cars)}
+        tops = {}
+        job = dict(track_path=str(track_path), train_path=str(train_path), out_dir=str(work), dt_out=dt_out,
+                   friction=friction, drag=drag, timestep=timestep, thash=thash, inputs=inputs, progress=progress)
+        n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1))
+        if n_workers > 1:
+            run_train_ride(train, track, configs[0], params, None, RideOptions(timestep=timestep), t_end=0.02)
+            with ride_pool(n_workers) as pool:   # kernels inherited (warm above)
+                done = list(pool.map(_train_config, [dict(job, config=c) for c in configs]))
+        else:
+            done = [_train_config(dict(job, config=c)) for c in configs]
+        for c, (cars, top) in zip(configs, done, strict=True):
+            staged = work / f".train_{config_key(c)}"
+            # move each car's configuration into place (atomic per directory), then the train's figures
+            for k, d in enumerate(car_dirs):
+                target = d / config_key(c)
+                if target.exists():
+                    shutil.rmtree(target, ignore_errors=True)
+                os.replace(staged / f"car_{k + 1}", target)
+                per_car[k][c] = RideConfig.from_dict(cars[k], config_key(c))
+            shutil.rmtree(staged, ignore_errors=True)
+            top.update(_train_metrics(car_dirs, c))
+            tops[c] = TrainConfig.from_dict(top, config_key(c))
+        wall = time.perf_counter() - wall0
+        common = dict(track=str(track_path), vehicle=str(train_path), friction=friction, drag=drag,
+                      dt_s=timestep or train.car.constraints.timestep, wall_s=wall, input_hashes=inputs)
         for k, d in enumerate(car_dirs):
-            target = d / config_key(c)
-            if target.exists():
-                shutil.rmtree(target, ignore_errors=True)
-            os.replace(staged / f"car_{k + 1}", target)
-            per_car[k][c] = RideConfig.from_dict(cars[k], config_key(c))
-        shutil.rmtree(staged, ignore_errors=True)
-        top.update(_train_metrics(car_dirs, c))
-        tops[c] = TrainConfig.from_dict(top, config_key(c))
-    wall = time.perf_counter() - wall0
-    common = dict(track=str(track_path), vehicle=str(train_path), friction=friction, drag=drag,
-                  dt_s=timestep or train.car.constraints.timestep, wall_s=wall, input_hashes=inputs)
-    for k, d in enumerate(car_dirs):
-        RideSummary(configurations={config_key(c): per_car[k][c] for c in sorted(per_car[k])},
-                    completed_all=all(r.completed_cycle for r in per_car[k].values()), **common).write(d)
-    out = TrainRideSummary(n_cars=train.n_cars, car_dirs=[d.name for d in car_dirs], pitch_m=train.pitch,
-                           drawbar_length_m=train.drawbar_length,
-                           configurations={config_key(c): tops[c] for c in sorted(tops)},
-                           completed_all=all(t.completed_cycle for t in tops.values()), **common)
-    out.write(out_dir)
-    return out
+            RideSummary(configurations={config_key(c): per_car[k][c] for c in sorted(per_car[k])},
+                        completed_all=all(r.completed_cycle for r in per_car[k].values()), **common).write(d)
+        out = TrainRideSummary(n_cars=train.n_cars, car_dirs=[d.name for d in car_dirs], pitch_m=train.pitch,
+                               drawbar_length_m=train.drawbar_length,
+                               configurations={config_key(c): tops[c] for c in sorted(tops)},
+                               completed_all=all(t.completed_cycle for t in tops.values()), **common)
+        out.write(work)
+        return out
 
 
 def _train_config(job: dict) -> tuple[list[dict], dict]:
