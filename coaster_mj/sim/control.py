@@ -9,7 +9,7 @@ tuned separately. The per-step laws are compiled and run in place on named recor
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -229,13 +229,8 @@ def section_table(sections) -> np.ndarray:
 
 def control_gains(cfg: ControlSettings, mass, inertia, length, s0) -> np.ndarray:
     """The (1,) GAINS record of the settings, the control mass and spin inertia, the track length and start s."""
-    sp, sn = cfg.speed, cfg.spin
-    k = np.zeros(1, GAINS)
-    k[0] = (sp.gain, sp.integral_gain, sp.drive_accel_max, sp.chain_accel_max, sp.chain_catch_accel,
-            sp.brake_decel_max, sp.brake_exit_margin, sp.brake_length_use, sp.station_creep_speed,
-            sp.hold_gain, sp.stop_speed, sp.stall_speed, sn.angle_gain, sn.rate_gain, sn.integral_gain,
-            sn.rate_max, sn.decel_max, sn.accel_max, sn.settled_angle, sn.settled_rate,
-            cfg.ride.settle_time, mass, inertia, length, s0, s0 + length)
+    k = np.zeros(1, GAINS)       # GAINS lists the speed, then the spin settings in their order
+    k[0] = (*astuple(cfg.speed), *astuple(cfg.spin), cfg.ride.settle_time, mass, inertia, length, s0, s0 + length)
     return k
 
 
@@ -249,11 +244,6 @@ def section_at(sec, length, s):
 
 
 @njit
-def _set_spin(cs, k, target, omega, reset):
-    spin_set_target(cs, k.rate_max, target, omega, reset)
-
-
-@njit
 def _enter(cs, sec, k, i, t, s, v, theta, omega):
     prev = int(cs.cur)
     if prev >= 0 and sec[prev].type != GRAVITY:
@@ -264,13 +254,13 @@ def _enter(cs, sec, k, i, t, s, v, theta, omega):
     typ = sec[i].type
     free = np.isnan(cs.target)
     if typ == BRAKE:
-        _set_spin(cs, k, brake_target(theta, omega, k.decel_max), omega, True)
+        spin_set_target(cs, k.rate_max, brake_target(theta, omega, k.decel_max), omega, True)
     elif typ == TURN and free:
-        _set_spin(cs, k, brake_target(theta, omega, k.decel_max), omega, True)
+        spin_set_target(cs, k.rate_max, brake_target(theta, omega, k.decel_max), omega, True)
     elif typ == ENTRY:
-        _set_spin(cs, k, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, False)
+        spin_set_target(cs, k.rate_max, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, False)
     elif (typ == EXIT or typ == LIFT) and free:
-        _set_spin(cs, k, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, True)
+        spin_set_target(cs, k.rate_max, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, True)
     a_b = sec[i].decel
     if typ == BRAKE:
         aim = max(sec[i].exit - k.brake_exit_margin, 0.0)

@@ -19,7 +19,7 @@ from coaster_mj.constants import G0
 from coaster_mj.errors import CoasterError
 from coaster_mj.sim.engine import beam_offset
 from coaster_mj.sim.flex_ride import rigid_arrays
-from coaster_mj.sim.friction import WHEEL_TYPES, WheelFrictionModel, bearing_vector, lubrication_vector
+from coaster_mj.sim.friction import WheelFrictionModel, bearing_vector
 from coaster_mj.sim.options import RideOptions, RideParams
 from coaster_mj.sim.ride_kernels import FRICTION_STATS, circular_mean_s, unwrap_s
 from coaster_mj.sim.ride_loop import (
@@ -124,15 +124,13 @@ class RideCar:
     def arrays(self) -> RideArrays:
         """The loop's arrays of this car (made once, when the ride starts; shared in place)."""
         self.car_record[0]["bodies"] = self.body_writer is not None
-        fp = self.p.friction
-        brgs = np.concatenate([bearing_vector(fp.wheel_bearing[t]) for t in WHEEL_TYPES])
-        radius = np.array([fp.wheel_radius[t] for t in WHEEL_TYPES])
+        fm, fp = self.fm, self.p.friction
         nw = len(self.N)
         ip = np.intp
         return RideArrays(self.car_record, np.zeros(1, RIDE_STATE), self.fs, self.csite.astype(ip),
                           self.pbody.astype(ip), self.pbody_force.astype(ip), self.hold, self.holder_ids.astype(ip),
-                          self.P, self.vel, self.vel_ref, self.G, self.fm.mu1, np.zeros(nw), np.zeros(nw), brgs, radius,
-                          lubrication_vector(fp.lubrication), self.fm._tidx.astype(ip),
+                          self.P, self.vel, self.vel_ref, self.G, fm.mu1, np.zeros(nw), np.zeros(nw), fm.brgs,
+                          fm.type_radius, fm.lub, fm._tidx,
                           bearing_vector(fp.pivot_bearing), self.N, self.mu, self.Frr, self.Fbr, self.c_rr, self.c_br,
                           self.AFT, self.is_run, self.is_guide, self.pair.astype(ip), self.fstats, self.ctl.state,
                           self.ctl.table, self.ctl.k, self.p.drag.kernel_args(), self.k_bearing, self.wind, np.zeros(3),

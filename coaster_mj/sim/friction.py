@@ -24,9 +24,7 @@ from coaster_mj.params import Fields
 WHEEL_TYPES = ("running", "guide", "upstop")
 
 
-# --------------------------------------------------------------------------------------
-# Hertz elliptic contact (App. E)
-# --------------------------------------------------------------------------------------
+# -- Hertz elliptic contact (App. E) -------------------------------------------------------
 
 def effective_modulus(E1: float, nu1: float, E2: float, nu2: float) -> float:
     """E_ef of eq. E.1: 1/E_ef = (1-nu1^2)/(2 E1) + (1-nu2^2)/(2 E2) [Pa]."""
@@ -132,9 +130,7 @@ def rolling_friction(N, Rx: float, tyre: Tyre = Tyre()):
     return rolling_friction_coeff(N, Rx, tyre) * N
 
 
-# --------------------------------------------------------------------------------------
-# SKF bearing friction (App. F)
-# --------------------------------------------------------------------------------------
+# -- SKF bearing friction (App. F) ---------------------------------------------------------
 
 @dataclass(frozen=True)
 class Bearing:
@@ -285,9 +281,7 @@ def pivot_bearing_moment(F_radial, F_axial, omega, brg: Bearing, lub: Lubricatio
                                              *lubrication_vector(lub)[0])
 
 
-# --------------------------------------------------------------------------------------
-# Parameters and the per-step evaluator
-# --------------------------------------------------------------------------------------
+# -- parameters and the per-wheel laws -----------------------------------------------------
 
 @dataclass(frozen=True)
 class FrictionParams:
@@ -389,53 +383,6 @@ def _check_contact(f: Fields, field: str, Rx: float, tyre: Tyre) -> None:
                "of the contact ellipse approximation of eq. E.5-E.7")
 
 
-class WheelFrictionModel:
-    """Rolling and bearing resistance of a set of wheels, evaluated every step.
-
-    Same physics as :func:`rolling_friction` and :func:`wheel_bearing_force`, rearranged:
-    with b proportional to N^(1/3) (eq. E.5-E.6), P = k_rr N^(4/3); the SKF moment of the
-    wheel is A(n) N^0.31 + B(n) N (eq. F.7, F.9 with F_a = 0), A and B depending on the
-    speed only. ``wheel_types`` is a sequence of "running" / "guide" / "upstop".
-    """
-
-    def __init__(self, wheel_types, params: FrictionParams):
-        self.params = params
-        self.types = tuple(wheel_types)
-        tyre = params.tyre
-        self.radius = np.array([params.wheel_radius[t] for t in self.types])
-        # mu at N = 1 N, so that mu(N) = mu1 * N^(1/3)
-        self.mu1 = np.array([float(rolling_friction_coeff(1.0, params.wheel_radius[t], tyre))
-                             for t in self.types])
-        self._tidx = np.array([WHEEL_TYPES.index(t) for t in self.types])
-        self._A = np.zeros(len(WHEEL_TYPES))
-        self._B = np.zeros(len(WHEEL_TYPES))
-
-    def rolling(self, N):
-        """(mu, P) per wheel for normal loads N (n_wheels,)."""
-        N = np.maximum(N, 0.0)
-        mu = rolling_coeffs(self.mu1, N)
-        return mu, mu * N
-
-    def bearing_coeffs(self, v: float):
-        """(A, B) per wheel at car speed v [m/s]: bearing resistance A N^0.31 + B N [N]."""
-        p, lub, nb = self.params, self.params.lubrication, float(self.params.bearings_per_wheel)
-        A, B = self._A, self._B
-        for j, t in enumerate(WHEEL_TYPES):
-            b = p.wheel_bearing[t]
-            A[j], B[j] = wheel_bearing_ab(float(v), p.wheel_radius[t], nb, b.d, b.D, b.R1, b.S1, lub.viscosity,
-                                          lub.K_rs, lub.K_Z, lub.mu_bl, lub.mu_EHL)
-        return A[self._tidx], B[self._tidx]
-
-    def bearing(self, N, v: float):
-        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
-        A, B = self.bearing_coeffs(v)
-        return bearing_resistances(A, B, np.maximum(N, 0.0))
-
-
-# The two per-wheel laws as compiled scalar functions (the step loop calls them, ride_kernels.py)
-# and, for arrays from Python (WheelFrictionModel), as numpy ufuncs of the same functions, made
-# on first use (a numba ufunc is built when it is made: the ride, which never calls them, does
-# not pay for it).
 @njit
 def wheel_rolling_coeff(mu1, N):
     """mu = mu1 N^(1/3) (eq. 2.4 with b ~ N^(1/3), eq. E.5-E.6); mu1: mu at N = 1 N; 0 for N <= 0."""
@@ -448,11 +395,44 @@ def wheel_bearing_resistance(A, B, N):
     return A * N**0.31 + B * N if N > 0.0 else 0.0
 
 
-def rolling_coeffs(mu1, N):
-    """:func:`wheel_rolling_coeff` over arrays."""
-    return ufunc(wheel_rolling_coeff)(mu1, N)
+class WheelFrictionModel:
+    """Rolling and bearing resistance of a set of wheels, evaluated every step.
 
+    Same physics as :func:`rolling_friction` and :func:`wheel_bearing_force`, rearranged:
+    with b proportional to N^(1/3) (eq. E.5-E.6), P = k_rr N^(4/3); the SKF moment of the
+    wheel is A(n) N^0.31 + B(n) N (eq. F.7, F.9 with F_a = 0), A and B depending on the
+    speed only. ``wheel_types`` is a sequence of "running" / "guide" / "upstop". The laws
+    are the step loop's compiled ones, over arrays through numpy ufuncs of them (jit.ufunc).
+    """
 
-def bearing_resistances(A, B, N):
-    """:func:`wheel_bearing_resistance` over arrays."""
-    return ufunc(wheel_bearing_resistance)(A, B, N)
+    def __init__(self, wheel_types, params: FrictionParams):
+        self.params = params
+        self.types = tuple(wheel_types)
+        tyre = params.tyre
+        self.radius = np.array([params.wheel_radius[t] for t in self.types])
+        # mu at N = 1 N, so that mu(N) = mu1 * N^(1/3)
+        self.mu1 = np.array([float(rolling_friction_coeff(1.0, params.wheel_radius[t], tyre))
+                             for t in self.types])
+        self._tidx = np.array([WHEEL_TYPES.index(t) for t in self.types], dtype=np.intp)
+        # the bearing and radius of each wheel type (WHEEL_TYPES order), the lubricant: records
+        self.brgs = np.concatenate([bearing_vector(params.wheel_bearing[t]) for t in WHEEL_TYPES])
+        self.type_radius = np.array([params.wheel_radius[t] for t in WHEEL_TYPES])
+        self.lub = lubrication_vector(params.lubrication)
+
+    def rolling(self, N):
+        """(mu, P) per wheel for normal loads N (n_wheels,)."""
+        N = np.maximum(N, 0.0)
+        mu = ufunc(wheel_rolling_coeff)(self.mu1, N)
+        return mu, mu * N
+
+    def bearing_coeffs(self, v: float):
+        """(A, B) per wheel at car speed v [m/s]: bearing resistance A N^0.31 + B N [N]."""
+        A, B = np.zeros(len(self.types)), np.zeros(len(self.types))
+        wheel_bearing_coeffs(float(v), self.brgs, self.type_radius, self.lub[0], float(self.params.bearings_per_wheel),
+                             self._tidx, A, B)
+        return A, B
+
+    def bearing(self, N, v: float):
+        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
+        A, B = self.bearing_coeffs(v)
+        return ufunc(wheel_bearing_resistance)(A, B, np.maximum(N, 0.0))
