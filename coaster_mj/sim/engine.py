@@ -1,10 +1,9 @@
 """The ride simulation core: the own RK4 driver over MuJoCo, rail re-anchoring, callbacks.
 
-Own RK4 (thesis §2.3): after MuJoCo's RK4 ``mj_step`` the ``efc_force`` is the last stage's;
-four forward stages with the weights (1, 2, 2, 1)/6 integrate as MuJoCo's RK4 and give the
-step's averaged reactions (docs/physics.md §2). Every step runs in the compiled loop
-:func:`coaster_mj.sim.ride_loop.ride_steps`, driven by :class:`StepLoop`. docs/interfaces.md,
-section Simulation.
+Own RK4 (thesis §2.3): four forward stages with the weights (1, 2, 2, 1)/6 integrate as
+MuJoCo's RK4 and give the step's averaged reactions (MuJoCo's ``mj_step`` leaves the last
+stage's ``efc_force``; docs/physics.md §2). Every step runs in the compiled loop
+:func:`coaster_mj.sim.ride_loop.ride_steps`, driven by :class:`StepLoop` (docs/interfaces.md).
 """
 
 from __future__ import annotations
@@ -64,9 +63,9 @@ def guard_error(code: int, sim) -> SimulationError:
 
 
 class StepArrays(NamedTuple):
-    """What :func:`~coaster_mj.sim.ride_loop.rk4_step` works on, built once per :class:`Simulation`: MuJoCo's function
-    addresses and model / data pointers, views into mjData (valid for its lifetime) and the
-    step's scratch arrays. A NamedTuple: numba passes it to a kernel as one struct."""
+    """What :func:`~coaster_mj.sim.ride_loop.rk4_step` works on, built once per Simulation:
+    MuJoCo's function addresses, model / data pointers, views into mjData and the step's
+    scratch arrays (a NamedTuple: numba passes it as one struct)."""
 
     forward_skip: int           # mj_forwardSkip
     integrate_pos: int          # mj_integratePos
@@ -261,9 +260,8 @@ class Simulation:
         if self.contact is not None:     # the placement needs the rows: contact_loop.attach comes after it
             raise CoasterError(f"{self.vehicle.source}: a car on compliant wheels is placed once, before "
                                "contact_loop.attach")
-        # the placement reads efc_J as a dense (nefc, nv) block; a train of 4 cars and more
-        # (nv >= 60, MuJoCo's own rule for mjJAC_AUTO) then steps with sparse rows, faster there
-        # (dense is faster below)
+        # the placement reads efc_J as a dense (nefc, nv) block; a train of 4 cars and more then
+        # steps with sparse rows (nv >= 60, MuJoCo's own rule for mjJAC_AUTO)
         opt = self.model.opt
         opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
         try:
@@ -291,8 +289,6 @@ class Simulation:
         e = self.engine[0]
         e["since"], e["applied"], e["warm"], e["force_loads"] = 1, 0, int(self.anchors._warm), 0
         self._loop = None                             # the loop's views of the rails: anew
-        # Where nefc and efc_force live in this mjData, and the rows (the guards): in place,
-        # since the ride loop holds the array.
         self._rows_placed()
         self._fresh = True
 
@@ -306,9 +302,8 @@ class Simulation:
 
     @property
     def s(self) -> float:
-        """Heartline s of the beam CoM: the followers' circular mean s at the last re-anchoring
-        plus the beam CoM's offset (:func:`~coaster_mj.sim.ride_kernels.circular_mean_s`), plus
-        the distance run since."""
+        """Heartline s of the beam CoM: the followers' s at the last re-anchoring
+        (:func:`~coaster_mj.sim.ride_kernels.circular_mean_s`) plus the distance run since."""
         L, closed = self.track.length, self.track.closed
         s = circular_mean_s(self.anchors.s, L, closed, self.s_offset) + self.v * self.dt * (
             int(self.engine[0]["since"]) - 1)
@@ -325,11 +320,9 @@ class Simulation:
         self.callbacks.append(fn)
 
     def add_compiled_callback(self, fn, params=None) -> None:
-        """A compiled per-step callback of the step loop: a numba ``cfunc`` of signature
-        :data:`COMPILED_CALLBACK_SIG`, called every step after the ride's own forces, before the
-        acceleration stage; ``state`` is the lead car's :data:`~coaster_mj.sim.ride_loop.RIDE_STATE`
-        record (docs/interfaces.md, "Simulation"); ``params``: the float64 array given here (kept
-        alive by the simulation). One only."""
+        """A compiled per-step callback (one only): a numba ``cfunc`` of :data:`COMPILED_CALLBACK_SIG`,
+        called every step after the ride's forces, before the acceleration stage, with the lead
+        car's RIDE_STATE record and ``params`` (float64, kept alive here; docs/interfaces.md)."""
         self._cb_params = np.ascontiguousarray(np.zeros(1) if params is None else params, dtype=float)
         self._cb_fn = fn
         self.compiled_callback = (int(fn.address), self._cb_params)
@@ -396,9 +389,8 @@ def beam_offset(vehicle) -> float:
 
 
 class StepLoop:
-    """Drives the compiled loop (:func:`~coaster_mj.sim.ride_loop.ride_steps`) of ``sim``: its
-    bare steps, or a ride of ``cars`` (:class:`~coaster_mj.sim.forces.RideCar`, lead car first).
-    With Python callbacks it runs one step per call, returning after the forces for them."""
+    """Drives the compiled loop of ``sim``: its bare steps, or a ride of ``cars`` (RideCar, lead
+    car first). With Python callbacks one step per call, returning after the forces for them."""
 
     CHUNK = 500          # steps per call at most (progress messages every 0.5 s of ride)
 
@@ -437,9 +429,7 @@ class StepLoop:
         for c in self.cars:
             c.resume()
         left, split, code = int(n), bool(sim.callbacks), DONE_STEPS
-        # While it steps: MuJoCo's profiler timers off (mjc.timers_off: no clock_gettime in
-        # every stage) and Python's cycle collector paused (gc_paused).
-        with mjc.timers_off(), gc_paused():
+        with mjc.timers_off(), gc_paused():     # no clock reads in every stage, no full collections
             try:
                 while left > 0:
                     s0 = int(e["steps"])
@@ -472,9 +462,7 @@ class StepLoop:
         """The loads of the last step with loads (``sim.last``), the writers' rows (RideCar.sync)."""
         sim = self.sim
         e = sim.engine[0]
-        if e["loads_steps"]:
-            # the last loads (their own copy: the loop goes on in ext.out); follower forces: of
-            # the last step (the same step on the one-step path of Python callbacks)
+        if e["loads_steps"]:     # a copy: the loop goes on in ext.out; the follower forces of the last step
             sim.last = sim.extractor.finish(float(e["loads_t"]), sim.follower_forces)
             e["loads_steps"] = 0
         for c in self.cars:

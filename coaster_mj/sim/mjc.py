@@ -1,14 +1,11 @@
 """MuJoCo's own C functions for the compiled step loop (ctypes, called from numba).
 
-The loop gets the functions' addresses (``mj_forwardSkip``, ``mj_integratePos``, ...) as plain
-integers and calls them through the numba intrinsics ``call_*`` (a ctypes object as argument
-costs Python typing per call, as a global it keeps the kernel from the disk cache). The
-``mjData`` fields read by address (``nefc``, the ``efc_force`` pointer, ``time``) are found at
-import on a probe model (:func:`_data_offsets`), not assumed.
-
-The step guards :func:`position_fault` (after stage 1) and :func:`stage_fault` (after each
-RK4 stage's acceleration) return 0 or a fault code (:data:`FAULT_BASE` and above) that
-:func:`describe_fault` words. MuJoCo outside :data:`SUPPORTED_MUJOCO` stops at import.
+The loop gets the functions' addresses as plain integers and calls them through the numba
+intrinsics ``call_*`` (a ctypes object as argument costs Python typing per call; as a global it
+keeps the kernel from the disk cache). The ``mjData`` fields read by address (``nefc``, the
+``efc_force`` pointer, ``time``) are found at import on a probe model, not assumed. The guards
+:func:`position_fault` and :func:`stage_fault` return 0 or a fault code (>= :data:`FAULT_BASE`)
+that :func:`describe_fault` words. MuJoCo outside :data:`SUPPORTED_MUJOCO` stops at import.
 """
 
 from __future__ import annotations
@@ -81,18 +78,14 @@ MAXVAL = 1e10          # MuJoCo's mjMAXVAL: mj_checkPos/Vel/Acc call |x| > 1e10 
 _VP = ir.IntType(8).as_pointer()
 
 
-# -- MuJoCo's profiler timers ------------------------------------------------------------------
-# With mjcb_time unset, MuJoCo 4 reads the clock (clock_gettime) at every timer start and stop
-# inside mj_forward's stages (a share of the step: docs/performance.md). The ride reads none of
-# d.timer, so while it steps, mjcb_time is a compiled function that returns 0 (MuJoCo's own hook
-# for the time source): the timers read 0 and nothing else changes (the same qpos bit for bit,
-# tests/test_ride_fast.py).
+# -- MuJoCo's profiler timers: with mjcb_time unset MuJoCo 4 reads the clock at every timer start
+# and stop inside mj_forward's stages. The ride reads no d.timer, so while it steps mjcb_time (MuJoCo's
+# hook for the time source) returns 0: the timers read 0, the dynamics are unchanged bit for bit.
 _ZERO_TIME = None       # (execution engine, ctypes function): kept alive while the process runs
 
 
 def _zero_time():
-    """A C function ``double f(void)`` returning 0 (mjfTime), compiled on first use with
-    llvmlite (numba's LLVM: quicker to make than a numba cfunc loaded from the cache)."""
+    """A C function ``double f(void)`` returning 0 (mjfTime), compiled on first use by llvmlite."""
     global _ZERO_TIME
     if _ZERO_TIME is None:
         import llvmlite.binding as llvm
@@ -109,8 +102,7 @@ def _zero_time():
 
 class timers_off:
     """``with timers_off():`` MuJoCo's profiler timers off (mjcb_time -> 0), the previous
-    callback restored after. mjcb_time is global to the process: a MuJoCo model stepped by
-    another thread meanwhile reads 0 timers too (its dynamics are unchanged)."""
+    callback restored after (mjcb_time is global: another thread's model reads 0 timers too)."""
 
     def __enter__(self):
         self._old = mujoco.get_mjcb_time()
@@ -215,9 +207,8 @@ _PROBE = """<mujoco><worldbody><body name="b"><freejoint/><geom size="0.1"/></bo
 
 
 def _hits(addr: int, start: int, dtype, value, end: int = 1 << 22, chunk: int = 256):
-    """Offsets in [start, end) (bytes from addr, word-aligned from addr) where value is stored
-    as dtype, in order. Reads in chunks aligned to multiples of ``chunk`` (a divisor of the page
-    size), so a scan that stops at ``end`` (the struct's end) never touches an unmapped page."""
+    """Offsets in [start, end) (bytes from addr, word-aligned) where value is stored as dtype,
+    in order; read in page-aligned chunks, so a scan up to the struct's end never faults."""
     size = np.dtype(dtype).itemsize
     first = (addr + start) - (addr + start) % chunk
     for base in range(first, addr + end, chunk):
@@ -232,9 +223,8 @@ def _hits(addr: int, start: int, dtype, value, end: int = 1 << 22, chunk: int = 
 
 
 def _struct_end(d) -> int:
-    """Bytes of mjData up to its last field, ``signature`` (mjdata.h of 4.0 and 4.1: the model's
-    compilation signature, a 64-bit hash that the bindings read from the struct, so found
-    inside it)."""
+    """Bytes of mjData up to its last field, ``signature`` (mjdata.h of 4.0 and 4.1: a 64-bit
+    hash the bindings read from the struct)."""
     for off in _hits(d._address, 0, np.uint64, np.uint64(d.signature)):
         return off + 8
     raise UnsupportedMuJoCo(f"mjData of MuJoCo {mujoco.__version__}: no signature field found "
@@ -255,11 +245,10 @@ def _sentinel_offset(d, name: str, dtype, ctype, value, other, end: int) -> int 
 
 
 def _data_offsets() -> tuple[int, tuple[int, ...], int]:
-    """Byte offsets of ``nefc`` (int) and ``time`` (double) in mjData, and the candidate
-    offsets of ``efc_force`` (pointer), from a probe model: each value written through the
-    bindings, found and confirmed by a second value. Every confirmed efc_force hit among the next
-    64 pointers is kept (a neighbour may hold the same address on the probe); :func:`guard_of`
-    takes the one holding the simulation's own efc_force."""
+    """Byte offsets of ``nefc`` and ``time`` in mjData and the candidate offsets of the
+    ``efc_force`` pointer, found on a probe model and confirmed by a second value; every
+    confirmed efc_force hit is kept (a neighbour may hold the same address on the probe),
+    :func:`guard_of` takes the one holding the simulation's own efc_force."""
     m = mujoco.MjModel.from_xml_string(_PROBE)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -289,10 +278,8 @@ NEFC_OFFSET, EFC_FORCE_OFFSETS, TIME_OFFSET = _data_offsets()
 
 
 def data_views(d: mujoco.MjData) -> dict:
-    """numpy views of mjData's header fields the compiled ride loop reads and writes in place:
-    ``time`` (1,) float64 (at :data:`TIME_OFFSET`, found on the probe model), ``warnings``
-    (mjNWARNING,) int32 (the counters ``warning[i].number``, the bindings' own view). Checked
-    against the bindings' values here."""
+    """numpy views of the mjData header fields the loop reads and writes in place: ``time``
+    (at :data:`TIME_OFFSET`, checked against the bindings) and the ``warnings`` counters."""
     time = np.ctypeslib.as_array((ctypes.c_double * 1).from_address(d._address + TIME_OFFSET))
     if float(time[0]) != d.time:
         raise UnsupportedMuJoCo(f"MuJoCo {mujoco.__version__}'s mjData layout differs from the probe model's "
@@ -310,9 +297,8 @@ GUARD = np.dtype([("nefc_at", "i8"), ("efc_at", "i8"), ("nefc", "i8")])
 
 
 def guard_of(d, nefc: int) -> np.ndarray:
-    """The (1,) GUARD record of d: the addresses of its nefc and efc_force fields, and the row
-    count the step expects. Refuses data whose fields do not read back what the bindings say
-    (a layout the offsets do not fit)."""
+    """The (1,) GUARD record of d (its nefc and efc_force fields' addresses, the expected row
+    count); refuses data whose fields do not read back what the bindings say."""
     efc = [o for o in EFC_FORCE_OFFSETS
            if ctypes.c_int64.from_address(d._address + o).value == d.efc_force.ctypes.data]
     if ctypes.c_int32.from_address(d._address + NEFC_OFFSET).value != d.nefc or len(efc) != 1:
@@ -332,8 +318,8 @@ def _bad_at(x):
 
 @njit
 def _rows_fault(guard, efc, warn, warn0):
-    """The rows' count and place, MuJoCo's warning counters (changed since the placement,
-    ``warn0``; they accumulate over the stages, so a warning raised inside any stage is seen)."""
+    """The rows' count and place, MuJoCo's warning counters against the placement's ``warn0``
+    (they accumulate over the stages: a warning of any stage is seen)."""
     n = load_i32(guard.nefc_at)
     if n != guard.nefc:
         return (FAULT_NEFC << 32) | n
@@ -351,21 +337,18 @@ def _state_fault(guard, efc, warn, warn0, qpos, qvel):
     code = _rows_fault(guard, efc, warn, warn0)
     if code:
         return code
-    k = _bad_at(qpos)
-    if k >= 0:
-        return (FAULT_QPOS << 32) | k
-    k = _bad_at(qvel)
-    if k >= 0:
-        return (FAULT_QVEL << 32) | k
+    for kind, x in ((FAULT_QPOS, qpos), (FAULT_QVEL, qvel)):
+        k = _bad_at(x)
+        if k >= 0:
+            return (kind << 32) | k
     return 0
 
 
 @njit
 def position_fault(guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
-    """0 if stage 1's position and velocity part (``mj_fwdPosition``, ``mj_fwdVelocity``) is
-    sound, else a fault code: the rows (:func:`_rows_fault`), NaN or huge qpos, qvel, NaN in
-    the rail rows' violation ``efc_pos`` or a follower off its rail by max_drift or more (the
-    largest row, index = row). Run before the callbacks, so that they see a sound state."""
+    """0 if stage 1's position and velocity part is sound, else a fault code: the rows, NaN or
+    huge qpos, qvel, NaN in ``efc_pos`` or a follower max_drift or more off its rail (index: the
+    largest row). Run before the callbacks, so that they see a sound state."""
     code = _state_fault(guard, efc, warn, warn0, qpos, qvel)
     if code:
         return code
@@ -381,23 +364,17 @@ def position_fault(guard, efc, warn, warn0, qpos, qvel, efc_pos, max_drift):
 
 @njit
 def stage_fault(guard, efc, warn, warn0, qpos, qvel, qfrc_smooth, qacc_smooth, qacc):
-    """0 if the stage MuJoCo just computed (through the acceleration) is sound, else a fault
-    code (kind << 32 | index, FAULT_*): the rows, then qpos, qvel, qfrc_smooth, qacc_smooth and
-    qacc as mj_checkPos / mj_checkVel / mj_checkAcc check them (only mj_step calls those). The
-    smooth force and acceleration hold a bad applied force at its own dof where the solver
-    returns a finite qacc (MuJoCo 4.1: qacc = 0 for a NaN qfrc_applied)."""
+    """0 if the stage just computed is sound, else a fault code (kind << 32 | index): the rows,
+    then qpos, qvel, qfrc_smooth, qacc_smooth, qacc as mj_checkPos/Vel/Acc check them (only
+    mj_step calls those). The smooth terms catch a bad applied force where the solver returns a
+    finite qacc (MuJoCo 4.1: qacc = 0 for a NaN qfrc_applied)."""
     code = _state_fault(guard, efc, warn, warn0, qpos, qvel)
     if code:
         return code
-    k = _bad_at(qfrc_smooth)
-    if k >= 0:
-        return (FAULT_QFRC_SMOOTH << 32) | k
-    k = _bad_at(qacc_smooth)
-    if k >= 0:
-        return (FAULT_QACC_SMOOTH << 32) | k
-    k = _bad_at(qacc)
-    if k >= 0:
-        return (FAULT_QACC << 32) | k
+    for kind, x in ((FAULT_QFRC_SMOOTH, qfrc_smooth), (FAULT_QACC_SMOOTH, qacc_smooth), (FAULT_QACC, qacc)):
+        k = _bad_at(x)
+        if k >= 0:
+            return (kind << 32) | k
     return 0
 
 
@@ -416,9 +393,8 @@ def _joint_of(m, kind: int, index: int) -> str:
 
 
 def describe_fault(m, d, code: int, followers=None) -> str:
-    """The words for a fault code of position_fault / stage_fault. ``followers``: the names of
-    the followers, two rail rows each (left, up normal), in row order (FAULT_DRIFT: the row
-    only; engine.guard_error words it with the drift and its limit)."""
+    """The words for a fault code; ``followers``: their names, two rail rows each (left, up), in
+    row order (FAULT_DRIFT: the row only; engine.guard_error adds the drift and its limit)."""
     stage, kind, index = fault_parts(code)
     at = f"RK4 stage {stage + 1}"
     if kind == FAULT_NEFC:

@@ -1,14 +1,11 @@
 """The ride's step loop, compiled: the one implementation of a simulation step.
 
 :func:`ride_steps` runs up to ``n_max`` steps inside numba: rail re-anchoring (thesis §2.3),
-stage 1 and its guard, the ride's forces of every car (thesis §2.4-2.6), a compiled user
-callback, the RK4 stages 2-4 with the loads (:func:`rk4_step`) and the output rows. Without
-cars it is the bare :class:`~coaster_mj.sim.engine.Simulation` step. A car on compliant wheels
-(contact_loop.py) steps by ``contact_loop.contact_step`` in place of :func:`rk4_step` (the
-contact at every stage, no rail rows). It returns to Python
-when the ride is done, a buffer is full, a guard or a stall stops it, or (``split``) after the
-forces, for the Python callbacks. State and settings are named records (:data:`ENGINE`,
-:data:`CAR`, :data:`COLUMNS`, :data:`RIDE_STATE`).
+stage 1 and its guard, every car's forces (thesis §2.4-2.6), a compiled user callback, RK4
+stages 2-4 with the loads (:func:`rk4_step`; compliant wheels: ``contact_loop.contact_step``)
+and the output rows. Without cars it is the bare Simulation step. It returns to Python when
+the ride is done, a buffer is full, a guard or a stall stops it, or (``split``) after the
+forces, for the Python callbacks. State and settings are named records.
 """
 
 from __future__ import annotations
@@ -219,12 +216,11 @@ class RowArrays(NamedTuple):
 
 @njit
 def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_params, contact=None):
-    """Up to n_max steps (module docstring); returns DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT,
-    a guard code or STALL_BASE + 4 car + stall code. ``resume``: go on after the forces of a step
-    that returned SPLIT. ``k``: StepArrays; ``las``, ``los``: per car LoadArrays, LoadOut; ``dv``:
-    LoopViews; ``rails``: RailArrays; ``cars``, ``rows``: per car RideArrays, RowArrays (lead car
-    first) or None; ``user_params``: the compiled callback's; ``contact``: a compliant car's
-    contact_loop.ContactArrays (its RK4 step, contact_loop.contact_step) or None (the rail rows)."""
+    """Up to n_max steps; returns DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT, a guard code or
+    STALL_BASE + 4 car + stall code. ``resume``: go on after the forces of a step that returned
+    SPLIT. ``k``: StepArrays; ``las``, ``los``: per car LoadArrays, LoadOut; ``dv``: LoopViews;
+    ``cars``, ``rows``: per car RideArrays, RowArrays (lead car first) or None; ``contact``: a
+    compliant car's contact_loop.ContactArrays or None (the rail rows)."""
     e = dv.engine[0]
     dt = e.dt
     flex = False
@@ -365,12 +361,11 @@ def rk4_step(k, efc, loads, las, los):
 
 @njit
 def share_control_mass(cars):
-    """A train: the controller of a section (drive tyres, chain, brake fins, station tyres)
-    commands the train's acceleration, and the cars in that section share its force equally:
-    each car's control mass is the train's mass over the number of cars in its section (by the
-    car's s of the last step). Why: each car's loop tuned for its own mass alone would see a
-    plant several times heavier and wind its integral up. The force limits scale with it (a
-    chain dog pulls the whole train)."""
+    """A train: a section's controller (drive tyres, chain, brake fins, station tyres) commands
+    the train's acceleration and the cars in it share its force equally: each car's control
+    mass is the train's mass over the cars in its section (by its s of the last step), else a
+    loop tuned for one car would see a plant several times heavier and wind its integral up.
+    The force limits scale with it (a chain dog pulls the whole train)."""
     nc = len(cars)
     idx = np.empty(nc, np.int64)
     for c in range(nc):
@@ -389,9 +384,8 @@ def share_control_mass(cars):
 
 @njit
 def share_section_force(cars):
-    """A train: the first car in a section (the front one: cars are in train order) runs that
-    section's controller for the train; the other cars in it apply the same force (the
-    section's force shared equally, share_control_mass) and carry its integral, so that the
+    """A train: the first car in a section (cars are in train order) runs its controller; the
+    others in it apply the same force (share_control_mass) and carry its integral, so that the
     next car in line takes over without a jump. Each car's gondola hold stays its own."""
     nc = len(cars)
     for c in range(1, nc):
@@ -517,14 +511,13 @@ def refresh_forces(r, dv, ff, v, th, om):
     if in_wind:
         air_velocity(dv.xmat, p.beam, r.wind, p.head_wind, r.w_air)
         sg, sc, yaw = relative_flow(vel, len(N), dv.xmat, p.beam, r.w_air)
-        p.drag_gondola, p.drag_chassis = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho,
-                                                     dr.cd_chassis, dr.area_chassis, sg, th - yaw, sc)
-    elif p.drag != 0:
+    else:                                   # still air: th - 0.0 == th
         sg = norm3(vel[gond, 0], vel[gond, 1], vel[gond, 2], 3)
         sc = norm3(vel[chas, 0], vel[chas, 1], vel[chas, 2], 3)
-        p.drag_gondola, p.drag_chassis = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho,
-                                                     dr.cd_chassis, dr.area_chassis, sg, th, sc)
+        yaw = 0.0
     if p.drag != 0:
+        p.drag_gondola, p.drag_chassis = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho,
+                                                     dr.cd_chassis, dr.area_chassis, sg, th - yaw, sc)
         p.c_gondola, p.c_chassis = -p.drag_gondola / max(sg, 1e-12), -p.drag_chassis / max(sc, 1e-12)
     else:
         p.drag_gondola = p.drag_chassis = p.c_gondola = p.c_chassis = 0.0
