@@ -98,11 +98,6 @@ class DragModel:
     cd_90: PiecewiseCubic
     area: PiecewiseCubic
 
-    @classmethod
-    def from_tables(cls, rho, cd_chassis, area_chassis, v, cd_0, cd_90, alpha_deg, area):
-        return cls(float(rho), float(cd_chassis), float(area_chassis),
-                   PiecewiseCubic(v, cd_0), PiecewiseCubic(v, cd_90), PiecewiseCubic(alpha_deg, area))
-
     def gondola_cd(self, v, alpha):
         """C_D(v, alpha), alpha [rad] the gondola angle to the direction of travel."""
         t = self.kernel_args()
@@ -177,4 +172,5 @@ def load_drag_model(path: str | Path) -> DragModel:
         if len(vals) != n:
             f.fail(f"gondola.{key}", f"has {len(vals)} values, gondola.{ref} has {n}")
         tables[key] = vals
-    return DragModel.from_tables(rho, cd, area, v, tables["cd_0"], tables["cd_90"], alpha, tables["area"])
+    return DragModel(float(rho), float(cd), float(area), PiecewiseCubic(v, tables["cd_0"]),
+                     PiecewiseCubic(v, tables["cd_90"]), PiecewiseCubic(alpha, tables["area"]))

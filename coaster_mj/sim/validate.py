@@ -1,15 +1,8 @@
 """The one validation of a ride's inputs, run by ``simulate``, the pipeline's pre-check and
-every sweep case alike (docs/parameters.md).
-
-Each file is read by its own loader, which refuses a value outside its physical range
-(:data:`coaster_mj.params.RANGES`) naming the file and the field; this module adds the rules
-that tie fields of different files together, so that every caller checks the same rules on
-the files it actually uses:
-
-- the control loops updated every time step, k dt <= 1, and the force interval within
-  [ride] t_max (:func:`coaster_mj.sim.control.check_timestep`);
-- a time step, recording interval or ride length given outside the files (command line,
-  sweep file) within the range of the same quantity in a file.
+every sweep case alike (docs/parameters.md): each file's loader checks its own fields; this
+adds the rules across files (the control loops' k dt <= 1 and the force interval within
+[ride] t_max, :func:`coaster_mj.sim.control.check_timestep`; a time step given outside the
+files within the range of the same quantity in a file).
 """
 
 from __future__ import annotations
@@ -23,9 +16,6 @@ from coaster_mj.sim.options import RideParams, load_ride_params
 from coaster_mj.track import Track, load_track
 from coaster_mj.vehicle.definition import Vehicle, load_vehicle
 from coaster_mj.vehicle.train import Train, is_train_file, load_train
-
-__all__ = ["RideInputs", "check_ride_inputs", "check_ride_settings", "is_train_file", "load_ride_params",
-           "load_train", "load_vehicle"]
 
 
 @dataclass(frozen=True)
