@@ -63,9 +63,8 @@ class ControlSettings:
     ride: RideSettings = RideSettings()
 
 
-# Allowed range of every setting (the unit is in models/control.toml): gains, limits, rates and
-# intervals are positive (a zero or negative one stops or reverses the loop); integral gains
-# may be 0 (plain P control); margins and the stall speed may be 0.
+# Allowed range of every setting: gains, limits, rates and intervals are positive (else the loop
+# stops or reverses); integral gains may be 0 (plain P control), margins and the stall speed too.
 RANGES = {
     "speed": {"gain": {"gt": 0.0}, "integral_gain": {"ge": 0.0}, "drive_accel_max": {"gt": 0.0},
               "chain_accel_max": {"gt": 0.0}, "chain_catch_accel": {"gt": 0.0}, "brake_decel_max": {"gt": 0.0},
@@ -77,9 +76,8 @@ RANGES = {
              "settled_angle": {"gt": 0.0}, "settled_rate": {"gt": 0.0}},
     "ride": {"t_max": {"gt": 0.0}, "settle_time": {"gt": 0.0}, "force_interval": {"gt": 0.0}},
 }
-# Gains that act every time step as a first-order loop x' = -k x: the explicit update is
-# stable only for k dt < 2; beyond 1 it overshoots every step. Refused above 1 (the shipped
-# gains give k dt <= 0.02 at dt = 1 ms).
+# Gains that act every step as a first-order loop x' = -k x: the explicit update is stable for
+# k dt < 2 and overshoots every step beyond 1, so refused above 1 (shipped: k dt <= 0.02 at 1 ms).
 STEP_GAINS = (("speed", "gain"), ("speed", "hold_gain"), ("spin", "rate_gain"))
 
 
@@ -95,8 +93,7 @@ def load_control_settings(path: str | Path) -> ControlSettings:
         f.only(table, [fl.name for fl in fields(cls)], name)
         for k in table:
             f.number(table, k, name, **RANGES[name][k])
-    # every table and setting is given: a missing one is refused, never silently defaulted
-    # (an empty file would otherwise ride on built-in values nobody chose for this ride)
+    # a missing setting is refused, never defaulted (an empty file would ride on values nobody chose)
     parts = {}
     for name, cls in classes:
         table = f.table(raw, name)
@@ -116,9 +113,8 @@ def check_timestep(settings: ControlSettings, dt: float, source: str | Path) -> 
         f.fail("ride.force_interval", f"{settings.ride.force_interval:g} s is longer than ride.t_max")
 
 
-# The per-step laws run in place on named records (in the step loop and from RideController):
-# controller state one CONTROL record, sections a SECTION array, settings one GAINS record.
-# None is NaN.
+# The per-step laws run in place on named records: the controller state (CONTROL), the sections
+# (SECTION array), the settings (GAINS). None is NaN.
 EXIT, LIFT, GRAVITY, BRAKE, TURN, ENTRY = range(6)
 CONTROL = np.dtype([(n, "f8") for n in (
     "cur",                                   # current section (-1: none yet)
@@ -196,11 +192,9 @@ def spin_torque(cs, ag, rg, ig, rmax, dmax, amax, inertia, theta, omega, dt):
 
 @njit
 def brake_target(theta, omega, decel):
-    """Equilibrium orientation (multiple of pi) the spin-down ends at (App. H.4, AngleFunc).
-
-    The next multiple of pi at or beyond the stopping angle theta + omega|omega|/(2 decel),
-    in the direction of the spin, so the gondola is never turned back.
-    """
+    """Equilibrium orientation the spin-down ends at (App. H.4, AngleFunc): the next multiple of
+    pi at or beyond the stopping angle theta + omega|omega|/(2 decel) in the spin's direction,
+    so the gondola is never turned back."""
     if abs(omega) < 1e-3:
         return math.pi * round(theta / math.pi)
     stop = theta + omega * abs(omega) / (2.0 * decel)
@@ -357,9 +351,8 @@ def _finished(cs, k, t, v, theta, omega):
 
 @njit
 def control_update(cs, sec, k, t, dt, s, v, g_t, theta, omega):
-    """One step of the whole-cycle controller (state cs in place): force, torque, v_ref, done
-    into cs.force, cs.torque, cs.v_ref, cs.done. Returns 0, or a STALL_* code (the caller
-    raises the message: :meth:`RideController.stall_message`)."""
+    """One step of the whole-cycle controller (state cs in place: force, torque, v_ref, done).
+    Returns 0 or a STALL_* code (its message: :meth:`RideController.stall_message`)."""
     i = section_at(sec, k.length, s)
     lap_done = s - k.s0 > 0.5 * k.length
     if i != int(cs.cur):
@@ -387,11 +380,10 @@ def control_update(cs, sec, k, t, dt, s, v, g_t, theta, omega):
 class RideController:
     """The whole cycle: station exit, lift, gravity run, brake, turnaround, station entry.
 
-    ``sections``: list of coaster_mj.track.Section over [0, track_length); ``s`` given to
-    :meth:`update` is the unwrapped heartline arc length of the beam CoM projection (it
-    grows past the track length on the way back into the station). The state lives in
-    ``state`` (a CONTROL record), the sections in ``table``, settings in ``k``: the compiled ride loop
-    steps them with the same :func:`control_update` as :meth:`update`.
+    ``sections``: coaster_mj.track.Section over [0, track_length); ``s`` of :meth:`update` is the
+    beam CoM's heartline s unwrapped (past the track length on the way back into the station).
+    State ``state`` (CONTROL), sections ``table``, settings ``k``: the compiled ride loop steps
+    them with the same :func:`control_update` as :meth:`update`.
     """
 
     def __init__(self, sections, track_length: float, s_start: float, mass: float,
@@ -414,8 +406,7 @@ class RideController:
 
     def hold_angle(self, target: float) -> None:
         """Hold the gondola at ``target`` [rad] (not the nearest full turn) from the start until
-        a section releases it (the gravity run): the release angle of an operating case. The
-        target lives in ``state``, so the compiled ride loop holds it too."""
+        a section releases it (the gravity run): the release angle of an operating case."""
         spin_set_target(self.state[0], self.cfg.spin.rate_max, float(target), 0.0, True)
 
     def section_at(self, s: float):

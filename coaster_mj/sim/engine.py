@@ -102,42 +102,19 @@ class StepContext:
         self.dt = sim.dt
 
     # -- state (start of the step) --------------------------------------------------------
-    @property
-    def t(self) -> float:
-        return self._sim.t
-
-    @property
-    def s(self) -> float:
-        return self._sim.s
-
-    @property
-    def v(self) -> float:
-        return self._sim.v
-
-    @property
-    def gondola_angle(self) -> float:
-        return float(self.data.qpos[self._sim._q_pivot])
-
-    @property
-    def gondola_rate(self) -> float:
-        return float(self.data.qvel[self._sim._d_pivot])
-
-    @property
-    def follower_s(self) -> np.ndarray:
-        return self._sim.anchors.s
-
-    @property
-    def follower_forces(self) -> np.ndarray:
-        return self._sim.follower_forces
+    t = property(lambda self: self._sim.t)
+    s = property(lambda self: self._sim.s)
+    v = property(lambda self: self._sim.v)
+    gondola_angle = property(lambda self: float(self.data.qpos[self._sim._q_pivot]))
+    gondola_rate = property(lambda self: float(self.data.qvel[self._sim._d_pivot]))
+    follower_s = property(lambda self: self._sim.anchors.s)
+    follower_forces = property(lambda self: self._sim.follower_forces)
+    loads = property(lambda self: self._sim.last, doc="StepLoads of the last step with loads, or None.")
 
     @property
     def wheel_normals(self) -> dict:
         return wheel_normals(self._sim.follower_forces, self._sim.index.follower_names,
                              self._sim.index.follower_side)
-
-    @property
-    def loads(self) -> StepLoads | None:
-        return self._sim.last
 
     def body_id(self, name: str) -> int:
         return self._sim.index.body[name]
@@ -292,13 +269,8 @@ class Simulation:
         self._rows_placed()
         self._fresh = True
 
-    @property
-    def t(self) -> float:
-        return float(self.data.time)
-
-    @property
-    def steps(self) -> int:
-        return int(self.engine[0]["steps"])
+    t = property(lambda self: float(self.data.time))
+    steps = property(lambda self: int(self.engine[0]["steps"]))
 
     @property
     def s(self) -> float:

@@ -196,9 +196,7 @@ class RideCar:
         """A train's car starting behind the lap's end: -1."""
         self.car_record[0]["laps"] = n
 
-    @property
-    def done(self) -> bool:
-        return bool(self.ctl.state[0]["done"])
+    done = property(lambda self: bool(self.ctl.state[0]["done"]))
 
     @property
     def W(self) -> dict:

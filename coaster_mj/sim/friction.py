@@ -51,23 +51,18 @@ def semi_axis_factors(Rx: float, Rz: float) -> tuple[float, float]:
 
 
 def hertz_semi_axes(N, Rx: float, Rz: float, E_ef: float):
-    """Semi-axes (a, b) [m] of the contact ellipse, b the longest, eq. E.5-E.7 (thesis).
-
-    a = a* (3 N R_ef / E_ef)^(1/3), b = b* (3 N R_ef / E_ef)^(1/3). N [N] >= 0.
-    """
+    """Semi-axes (a, b) [m] of the contact ellipse, b the longest (eq. E.5-E.7):
+    a = a* (3 N R_ef / E_ef)^(1/3), b = b* (3 N R_ef / E_ef)^(1/3), N [N] >= 0."""
     a_star, b_star = semi_axis_factors(Rx, Rz)
     c = np.cbrt(3.0 * np.asarray(N, dtype=float) * effective_radius(Rx, Rz) / E_ef)
     return a_star * c, b_star * c
 
 
 def hertz_semi_axes_exact(N, Rx: float, Rz: float, E_ef: float):
-    """Semi-axes (a, b) [m], b the longest, of the exact Hertz solution (elliptic integrals).
-
-    Johnson, Contact Mechanics (1985) §4.2: gap h = A x^2 + B y^2 with A = 1/(2 R_max),
-    B = 1/(2 R_min); with e^2 = 1 - (a/b)^2, B/A = ((b/a)^2 E(e) - K(e)) / (K(e) - E(e)) and
-    b^3 = 3 N (K - E) / (2 pi E* A e^2), E* = E_ef/2 (eq. E.1 carries the factor 2).
-    Reference for the approximation of eq. E.5-E.7 used by the ride.
-    """
+    """Semi-axes (a, b) [m], b the longest, of the exact Hertz solution, the reference for eq.
+    E.5-E.7. Johnson, Contact Mechanics (1985) §4.2: gap A x^2 + B y^2, A = 1/(2 R_max),
+    B = 1/(2 R_min); e^2 = 1 - (a/b)^2, B/A = ((b/a)^2 E(e) - K(e)) / (K(e) - E(e)),
+    b^3 = 3 N (K - E) / (2 pi E* A e^2), E* = E_ef/2 (eq. E.1 carries the factor 2)."""
     A, B = 1.0 / (2.0 * max(Rx, Rz)), 1.0 / (2.0 * min(Rx, Rz))
     if math.isclose(A, B):
         a = np.cbrt(3.0 * np.asarray(N, float) * effective_radius(Rx, Rz) / E_ef)
@@ -167,9 +162,8 @@ def wheel_speed_rpm(v, Rx: float):
     return 60.0 * np.abs(np.asarray(v, dtype=float)) / (2.0 * math.pi * Rx)
 
 
-# Each SKF formula once, as a compiled scalar function of floats: the ride's step loop calls
-# them directly, Python calls them on scalars and (through numpy ufuncs of the same functions,
-# jit.ufunc) on arrays. The loop holds a bearing and the lubricant as records (BEARING, LUBRICANT).
+# Each SKF formula once, compiled: called by the step loop and, on arrays, through numpy ufuncs
+# of the same functions (jit.ufunc); a bearing and the lubricant as records.
 BEARING = np.dtype([(n, "f8") for n in ("d", "D", "R1", "R2", "S1", "S2", "Y")])
 LUBRICANT = np.dtype([(n, "f8") for n in ("nu", "K_rs", "K_Z", "mu_bl", "mu_EHL")])
 @njit
@@ -202,12 +196,9 @@ def bearing_moment_of(Fr, Fa, n, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl, 
 
 @njit
 def pivot_moment_of(F_radial, F_axial, omega, n_bearings, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl, mu_EHL):
-    """Frictional moment at the gondola pivot [N*m] (SKF 32922 pair, App. F).
-
-    The radial load is shared equally by the n_bearings bearings; the axial load (along the
-    spin axis) is carried by one of them, as in a face-to-face tapered pair where each
-    bearing takes the thrust of one direction. omega: spin rate [rad/s].
-    """
+    """Frictional moment at the gondola pivot [N*m] (SKF 32922 pair, App. F) at spin rate omega
+    [rad/s]: the radial load shared by the n_bearings bearings, the axial one carried by one of
+    them (a face-to-face tapered pair: each bearing takes the thrust of one direction)."""
     n, Fr = 60.0 * abs(omega) / (2.0 * math.pi), abs(F_radial) / n_bearings
     loaded = bearing_moment_of(Fr, F_axial, n, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl, mu_EHL)
     others = (n_bearings - 1) * bearing_moment_of(Fr, 0.0, n, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl,
@@ -264,11 +255,8 @@ def bearing_moment(Fr, Fa, n, brg: Bearing, lub: Lubrication = Lubrication()):
 
 def wheel_bearing_force(N, v, Rx: float, brg: Bearing, lub: Lubrication = Lubrication(),
                         n_bearings: int = 2):
-    """Bearing resistance at the tyre [N]: total moment of the wheel's bearings / R_x.
-
-    The wheel load N is radial to the wheel axle and shared equally by its n_bearings
-    bearings (App. F: two tapered roller bearings per wheel); no axial load.
-    """
+    """Bearing resistance at the tyre [N]: the moment of the wheel's bearings / R_x, the radial
+    load N shared by its n_bearings bearings (App. F: two tapered roller bearings), no axial load."""
     N = np.maximum(np.asarray(N, dtype=float), 0.0)
     M = n_bearings * bearing_moment(N / n_bearings, 0.0, wheel_speed_rpm(v, Rx), brg, lub)
     return M / Rx
@@ -317,9 +305,8 @@ LUBRICATION_RANGES = {
 
 
 def load_friction_params(path: str | Path) -> FrictionParams:
-    """Read and validate models/friction.toml: every table and key known, every value in the
-    range where its formula holds (thesis App. E, F); a bad one is a CoasterError naming the
-    file and the dotted field."""
+    """Read and validate models/friction.toml: known tables and keys, every value where its
+    formula holds (App. E, F); a bad one is a CoasterError naming the file and the field."""
     f = Fields(path, "friction")
     raw = read_toml(path, "friction parameter file")
     f.only(raw, ("tyre", "wheel", "lubrication", "bearing", "mounting"))
@@ -396,13 +383,11 @@ def wheel_bearing_resistance(A, B, N):
 
 
 class WheelFrictionModel:
-    """Rolling and bearing resistance of a set of wheels, evaluated every step.
+    """Rolling and bearing resistance of a set of wheels (``wheel_types``: WHEEL_TYPES names).
 
-    Same physics as :func:`rolling_friction` and :func:`wheel_bearing_force`, rearranged:
-    with b proportional to N^(1/3) (eq. E.5-E.6), P = k_rr N^(4/3); the SKF moment of the
-    wheel is A(n) N^0.31 + B(n) N (eq. F.7, F.9 with F_a = 0), A and B depending on the
-    speed only. ``wheel_types`` is a sequence of "running" / "guide" / "upstop". The laws
-    are the step loop's compiled ones, over arrays through numpy ufuncs of them (jit.ufunc).
+    :func:`rolling_friction` and :func:`wheel_bearing_force` rearranged: b ~ N^(1/3) (eq.
+    E.5-E.6) gives P = k_rr N^(4/3); the wheel's SKF moment is A(n) N^0.31 + B(n) N (eq. F.7,
+    F.9 with F_a = 0), A and B of the speed only. The step loop's compiled laws, on arrays.
     """
 
     def __init__(self, wheel_types, params: FrictionParams):
