@@ -52,10 +52,8 @@ def ride_inputs(veh) -> list:
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
                     progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
                     timestep: float | None = None, owned: bool = False, reduced_beam=None) -> RideConfig:
-    """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json.
-
-    ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs);
-    ``reduced_beam``: a flexible vehicle's (RideOptions.reduced_beam)."""
+    """One configuration into ``out_dir`` (atomically): parquet, model.xml, summary.json;
+    ``owned``: inside a directory the caller has claimed; ``reduced_beam``: a flexible vehicle's."""
     veh = load_vehicle(vehicle_path)
     veh.occupied(config)                    # unknown configuration: one clear error
     track = load_track(track_path)
@@ -78,8 +76,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 
 
 def warm_up(vehicle, track, config: int, params: RideParams, reduced_beam=None) -> None:
-    """Compile (or load from the disk cache) the step kernels in this process by a few steps of
-    the ride, so that forked workers inherit them instead of each compiling them."""
+    """A few steps of the ride: the kernels compiled (or loaded) here, inherited by forked workers."""
     run_ride(vehicle, track, config, params, None, RideOptions(reduced_beam=reduced_beam), t_end=0.02)
 
 
@@ -100,9 +97,8 @@ def _worker(args):
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
                      workers: int | None = None, progress: bool = True, friction: bool = True,
                      drag: bool = True, timestep: float | None = None, reduced_beam=None) -> RideSummary:
-    """Run the given configurations (in parallel processes when several) into out_dir/config_N,
-    written atomically as a whole (:func:`coaster_mj.io.outputs.atomic_output_dir`: a failed run
-    leaves the previous result as it was; a rerun replaces it), ``summary.json`` last."""
+    """The given configurations (in parallel processes when several) into out_dir/config_N,
+    atomically as a whole (a failed run leaves the previous result), ``summary.json`` last."""
     claim_output_dir(out_dir, "simulate", [track_path, vehicle_path])   # before any work
     # validate everything once here, so bad input is one clear message before any process starts
     veh = load_vehicle(vehicle_path)

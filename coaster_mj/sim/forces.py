@@ -1,10 +1,8 @@
-"""One car's ride: the force laws' parameters and arrays (:class:`RideCar`) for the compiled
-step loop (ride_loop.py), and its results read back.
-
-Wheel loads (eq. J.3-J.5), rolling and bearing resistance (eq. 2.3-2.5, App. E, F), the pivot
-bearing (App. F) and drag (§2.5, App. G) are refreshed every ``[ride] force_interval`` and
-held in between; the motion control (control.py) acts every step. The work of each force
-family is integrated (trapezoid) for the energy balance. docs/physics.md §3.
+"""One car's ride (:class:`RideCar`): the force laws' parameters and arrays for the compiled
+step loop (ride_loop.py), and its results read back. Wheel loads (eq. J.3-J.5), rolling and
+bearing resistance (eq. 2.3-2.5, App. E, F), the pivot bearing (App. F) and drag (§2.5, App. G)
+are refreshed every ``[ride] force_interval`` and held in between; the control acts every step;
+each force family's work is integrated (trapezoid) for the energy balance (docs/physics.md §3).
 """
 
 from __future__ import annotations
@@ -61,9 +59,8 @@ class RideCar:
             raise CoasterError(f"{veh.source}: the model lacks contact sites for some wheels")
         cbody = m.site_bodyid[self.csite]
         b_beam, b_gond = ix.body["beam"], ix.body["gondola"]
-        # the force points: the wheel contacts, the gondola's spin-axis point (its drag), the beam
-        # CoM (the chassis drag); the bodies they act on, and the bodies whose velocity they have
-        # (the axis point moves with the beam)
+        # the force points (wheel contacts, gondola axis point, beam CoM): the bodies they act on
+        # and whose velocity they have (the axis point moves with the beam)
         self.pbody_force = np.concatenate([cbody, [b_gond, b_beam]])
         self.pbody = np.concatenate([cbody, [b_beam, b_beam]])
         hold, inv = np.unique(self.pbody_force, return_inverse=True)
@@ -101,9 +98,8 @@ class RideCar:
         r["beam"], r["root"], r["site_pivot"] = b_beam, int(m.body_rootid[b_beam]), ix.site(m, "joint_pivot")
         r["dof_base"], r["q_pivot"], r["dof_pivot"] = ix.joint_dof["base"], ix.joint_qpos["pivot"], ix.joint_dof["pivot"]
         r["j_pivot"], r["row0"], r["follower0"] = self.extractor.names.index("pivot"), ROWS_PER_CAR * car, f0
-        # friction and drag are refreshed every n_force steps and held in between (the thesis
-        # updated them every 10 ms step, §2.4.3), a divisor of the row interval n_out (rows then
-        # see the work integrals up to date); the control runs every step
+        # friction and drag refreshed every n_force steps (the thesis: every 10 ms step, §2.4.3), a
+        # divisor of the row interval n_out (rows see the work integrals up to date)
         r["n_out"] = n_out
         r["n_force"] = math.gcd(max(int(round(params.control.ride.force_interval / sim.dt)), 1), n_out)
         r["friction"], r["drag"], r["writer"] = bool(options.friction), bool(options.drag), writer is not None
@@ -236,8 +232,8 @@ def slider_joints(vehicle) -> list[str]:
 
 
 def load_columns(index: dict, ext, seats) -> tuple[np.ndarray, np.ndarray]:
-    """(columns, flat indices): where each loads column of timeseries.parquet comes from in a
-    step's flat loads array (:class:`coaster_mj.sim.kinematics.StepLoads`, ``ext.layout``)."""
+    """(columns, flat indices): each loads column of timeseries.parquet and its place in a
+    step's flat loads array (``ext.layout``)."""
     cols, src = [], []
 
     def take(col0: str, block: str, offset: int) -> None:

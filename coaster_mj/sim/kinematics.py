@@ -19,9 +19,8 @@ GRAVITY = np.array(GRAVITY_WORLD)
 
 
 class LoadArrays(NamedTuple):
-    """What :func:`accumulate_stage` reads: views into one mjData (fixed for its lifetime) and
-    the model's indices, built once by :meth:`LoadExtractor.bind`. A NamedTuple: numba passes
-    it to a kernel as one struct (no per-field cost inside compiled code)."""
+    """What :func:`accumulate_stage` reads: views into one mjData and the model's indices, built
+    once by :meth:`LoadExtractor.bind` (a NamedTuple: numba passes it as one struct)."""
 
     cacc: np.ndarray
     cfrc: np.ndarray            # cfrc_int
@@ -67,9 +66,8 @@ class LoadOut(NamedTuple):
 
 
 class StepLoads:
-    """RK4-averaged loads of one step (start time ``t``): a view over the step's flat array
-    ``flat`` (laid out by :class:`LoadExtractor`, ``layout``: block name -> slice, shape), its
-    fields made on first access; fields and frames: docs/interfaces.md, "StepLoads"."""
+    """RK4-averaged loads of one step (start time ``t``) over its flat array (LoadExtractor's
+    ``layout``), fields made on first access (docs/interfaces.md, "StepLoads")."""
 
     _BEAM = ("com_acc_beam", "beam_spec_acc", "beam_alpha", "beam_omega", "rot_com_acc", "rot_lever",
              "rot_euler", "beam_euler")
@@ -120,13 +118,9 @@ class StepLoads:
 
 
 class LoadExtractor:
-    """Accumulates the loads of one step over its four RK4 stages (kernel :func:`accumulate_stage`).
-
-    Per stage (inside the engine's RK4 kernel) MuJoCo's ``mj_rnePostConstraint``, then the
-    geometry (moving wrenches to the joint centres, CoM and PMP accelerations, frame
-    rotations) of that stage, added with its RK4 weight into the step's arrays ``out``
-    (fresh from :meth:`begin`); ``finish`` hands them out as a :class:`StepLoads`.
-    """
+    """Accumulates the loads of one step over its four RK4 stages (:func:`accumulate_stage`,
+    after each stage's ``mj_rnePostConstraint``, with its RK4 weight) into ``out``; ``finish``
+    hands them out as a :class:`StepLoads`."""
 
     def __init__(self, model: mujoco.MjModel, index, vehicle, row0: int = 0, couplings=None):
         self.m = model
@@ -173,12 +167,8 @@ class LoadExtractor:
 
     def begin(self) -> None:
         """Fresh arrays for a step (a StepLoads handed out keeps its own)."""
-        self.flat = flat = np.empty(self._size)
-        out, k = [], 0
-        for shp, n in zip(self._shapes, self._sizes, strict=True):
-            out.append(flat[k:k + n].reshape(shp))
-            k += n
-        self.out = LoadOut(*out)
+        self.flat = np.empty(self._size)
+        self.out = LoadOut(*(self.flat[sl].reshape(shp) for sl, shp in self.layout.values()))
 
     def finish(self, t: float, follower_forces: np.ndarray) -> StepLoads:
         """The loads of the step just done (start time t), copies of this step's arrays."""

@@ -15,9 +15,8 @@ from coaster_mj.sim.friction import wheel_bearing_resistance, wheel_rolling_coef
 
 @njit
 def circular_mean_s(fs, length, closed, offset):
-    """Beam-CoM heartline s from the follower s: their mean plus the CoM's offset; on a closed
-    track the circular mean (a plain mean of wrapped values jumps by L/2 while the car
-    straddles s = 0), wrapped to [0, L)."""
+    """Beam-CoM heartline s: the followers' mean s plus the CoM's offset; on a closed track the
+    circular mean wrapped to [0, L) (a plain mean jumps by L/2 while the car straddles s = 0)."""
     n = len(fs)
     if not closed:
         return fs.sum() / n + offset
@@ -40,12 +39,9 @@ def unwrap_s(s, s_prev, laps, length, closed):
 @njit
 def ride_state(fs, length, closed, s_offset, xmat, qpos, qvel, cvel, xipos, subtree_com, beam, root,
                dof_base, q_pivot, dof_pivot, out):
-    """The state the ride reads every step, into the record ``out`` (ride_loop.RIDE_STATE).
-
-    s: beam-CoM heartline s (:func:`circular_mean_s`); v along the beam x; theta, omega: gondola
-    angle and rate; g_t: grade acceleration -g x_z (along the track, > 0 downhill); v_com: beam CoM
-    velocity (world, from MuJoCo's com-based cvel); x_axis: the beam x axis (world).
-    """
+    """The state the ride reads every step into ``out`` (RIDE_STATE): s (:func:`circular_mean_s`),
+    v along the beam x, gondola angle and rate, grade acceleration g_t = -g x_z (> 0 downhill),
+    the beam CoM velocity (world, from the com-based cvel) and the beam x axis (world)."""
     R = xmat[beam]
     w = cvel[beam]
     r0, r1, r2 = (xipos[beam, 0] - subtree_com[root, 0], xipos[beam, 1] - subtree_com[root, 1],
@@ -65,12 +61,9 @@ def ride_state(fs, length, closed, s_offset, xmat, qpos, qvel, cvel, xipos, subt
 @njit
 def point_velocities(site_xpos, xipos, cvel, subtree_com, xmat, csite, site_pivot, gondola_h, beam, root,
                      pbody, P, vel):
-    """Points the ride's forces act at and their velocities (world).
-
-    P: the wheel contact sites, the gondola's spin-axis point at the gondola CoM height
-    (the drag's point), the beam CoM. v = v_c + w x (p - c) from the body's com-based cvel
-    (MuJoCo's spatial velocity: angular 0-2, linear 3-5, about the root subtree's CoM c).
-    """
+    """Points the ride's forces act at (world): the wheel contacts, the gondola's spin-axis point
+    at its CoM height (its drag), the beam CoM; their velocities v = v_c + w x (p - c) from the
+    com-based cvel (angular 0-2, linear 3-5, about the root subtree's CoM c)."""
     n = len(csite)
     for i in range(n):
         copy_into(P[i], site_xpos[csite[i]])
@@ -89,8 +82,8 @@ def point_velocities(site_xpos, xipos, cvel, subtree_com, xmat, csite, site_pivo
 
 @njit
 def held_work(v_ref, vel, c_rr, c_br, c_g, c_c):
-    """Work of forces f = c v_ref held since the last refresh, over 2h: the trapezoid's
-    sum of c v_ref . (v_ref + v) per family (rolling, wheel bearings, drag)."""
+    """Work over 2h of forces f = c v_ref held since the last refresh (trapezoid): the sum of
+    c v_ref . (v_ref + v) per family (rolling, wheel bearings, drag)."""
     n = len(c_rr)
     w_rr = w_br = w_dg = w_dc = 0.0
     for i in range(n + 2):
@@ -130,14 +123,10 @@ def _add_point_force(AFT, hold, pbody_force, P, xipos, i, f0, f1, f2):
 @njit
 def wheel_forces(Gm, ff, vel, P, xipos, pbody_force, hold, mu1, A, B, inv_vreg, friction, c_g, c_c,
                  N, mu, Frr, Fbr, c_rr, c_br, AFT):
-    """Wheel loads and resistances, and every point force's wrench summed per body.
-
-    N = max(0, G r) from the follower reactions r (eq. J.3-J.5); rolling resistance
-    mu(N) N and bearing resistance A N^0.31 + B N, both against the contact point's velocity
-    and regularised by tanh(|v| / v_reg) at rest; the drag forces c_g v, c_c v at the
-    gondola axis point and the beam CoM. AFT (bodies, 6): force and its moment about the
-    body CoM (``xfrc_applied`` convention), body k = ``hold[point]``.
-    """
+    """Wheel loads and resistances, every point force's wrench summed per body into AFT (force,
+    moment about the CoM of body ``hold[point]``). N = max(0, G r) (eq. J.3-J.5); rolling mu(N) N
+    and bearing A N^0.31 + B N against the contact point's velocity, regularised by
+    tanh(|v| / v_reg) at rest; drag c_g v, c_c v at the gondola axis point and the beam CoM."""
     nw, nr = Gm.shape
     AFT.fill(0.0)
     for w in range(nw + 2):
@@ -208,10 +197,9 @@ def wind_work(w, v_ref, vel, n, c_g, c_c):
 
 @njit
 def beam_row(xmat, cvel, beam, c_c, v_ref, n, w, force, out):
-    """Row columns of the beam into ``out`` (6,), beam frame: the force on the beam
-    outside its joints, R^T c_c (v_ref - w) (the held chassis drag at its CoM, on the air-relative
-    velocity) plus the control force along x; and the beam's angular velocity R^T w_beam (cvel's
-    angular part, world axes)."""
+    """The beam's row columns into ``out`` (6,), beam frame: the force outside its joints, R^T c_c
+    (v_ref - w) (the held chassis drag on the air-relative velocity) plus the control force
+    along x, and its angular velocity R^T w_beam."""
     R = xmat[beam]
     e0, e1, e2 = c_c * (v_ref[n + 1, 0] - w[0]), c_c * (v_ref[n + 1, 1] - w[1]), c_c * (v_ref[n + 1, 2] - w[2])
     out[0] = R[0] * e0 + R[3] * e1 + R[6] * e2 + force
@@ -243,10 +231,9 @@ FRICTION_STATS = np.dtype([(n, "f8") for n in ("mu_run_sum", "mu_run_n", "mu_gui
 
 @njit
 def friction_stats(N, mu, mu1, is_run, is_guide, pair, guide_contact, stats):
-    """Running sums for the mean rolling-friction coefficients of summary.json into the
-    FRICTION_STATS record ``stats``: per wheel in contact (running: N > 0; guide: N >
-    guide_contact) its mu, and mu at the load of its wheel pair (eq. J.3 gives "the running
-    wheels" the bogie's sum)."""
+    """Running sums of the mean rolling-friction coefficients into ``stats``: per wheel in contact
+    (running: N > 0; guide: N > guide_contact) its mu, and mu at its wheel pair's load (eq. J.3
+    gives "the running wheels" the bogie's sum)."""
     for w in range(len(N)):
         if is_run[w] and N[w] > 0.0:
             stats.mu_run_sum += mu[w]
@@ -286,9 +273,8 @@ def _two_prod(x, y):
 
 @njit
 def norm3(a, b, c, n):
-    """math.hypot(a, b[, c]) (n = 2 or 3 arguments) with CPython 3.11's arithmetic (its
-    ``vector_norm``: scaled, compensated sum of squares and one differential correction): correctly rounded in nearly all
-    cases, so the ride's speeds and loads are those of the stored reference rides to the last bit."""
+    """math.hypot(a, b[, c]) (n = 2 or 3) with CPython 3.11's ``vector_norm`` arithmetic (scaled,
+    compensated sum of squares, one differential correction): the stored reference rides' bits."""
     v0, v1, v2 = abs(a), abs(b), abs(c) if n == 3 else 0.0
     mx = max(v0, max(v1, v2))
     if np.isinf(mx):

@@ -34,9 +34,8 @@ PR_SET_PDEATHSIG = 1    # prctl(2) option: the signal a process receives when it
 
 
 def _die_with_parent(parent: int) -> None:
-    """Process-pool initializer: a ride worker ignores SIGINT (the parent stops its workers,
-    :func:`ride_pool`), takes SIGTERM's default, and ends when its parent ends
-    (``PR_SET_PDEATHSIG`` on Linux, else a thread watching the parent's pid)."""
+    """Process-pool initializer: a ride worker ignores SIGINT (:func:`ride_pool` stops it), takes
+    SIGTERM's default and ends with its parent (``PR_SET_PDEATHSIG`` on Linux, else a watcher)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     armed = False
@@ -76,9 +75,8 @@ def _stop_workers(pool: cf.ProcessPoolExecutor) -> None:
 
 @contextlib.contextmanager
 def ride_pool(n_workers: int) -> Iterator[cf.ProcessPoolExecutor]:
-    """A process pool of ride workers (forked where possible: the parent's compiled kernels
-    are inherited) that never outlives the block: on any exception, Ctrl-C and SIGTERM included,
-    its workers are stopped at once (:func:`_stop_workers`)."""
+    """A process pool of ride workers (forked where possible: the compiled kernels are inherited)
+    that never outlives the block: on any exception (Ctrl-C, SIGTERM) its workers stop at once."""
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
     pool = cf.ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_die_with_parent, initargs=(os.getpid(),))
     try:
@@ -102,8 +100,7 @@ def body_pose_units(model, ids) -> dict:
 
 
 def default_start(vehicle, track) -> float:
-    """Start s of the beam's reference point: the whole car inside the station_exit section,
-    its rearmost follower START_MARGIN past the section start."""
+    """Start s of the beam's reference point: the rearmost follower START_MARGIN into station_exit."""
     rear = -min(f.point[0] for f in vehicle.followers())
     for sec in track.sections or []:
         if sec.type == "station_exit":
@@ -172,10 +169,9 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
 
 def step_ride(sim, cbs: list, writers: list, options: RideOptions, params: RideParams, t_end: float | None,
               timing: dict | None) -> float:
-    """Step the ride of the cars ``cbs`` (RideCar, the lead car first) until it is done or
-    t_end (else [ride] t_max); the writers are closed whatever happens. The user callbacks of
-    ``options`` run every step. Returns the wall seconds of the stepping; a ride not done by
-    t_max is a CoasterError."""
+    """Step the ride of the cars ``cbs`` (lead car first) with ``options``' callbacks until it is
+    done or t_end (else [ride] t_max; not done by then: a CoasterError), the writers closed
+    whatever happens. Returns the wall seconds of the stepping."""
     for fn in options.callbacks:
         sim.add_callback(fn)
     if options.compiled_callback is not None:

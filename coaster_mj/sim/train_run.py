@@ -1,10 +1,7 @@
-"""A train's ride (thesis §5): N coupled cars through the full cycle in one MuJoCo model.
-
-Each car has its own friction, drag, gondola and controller (:class:`~coaster_mj.sim.forces.RideCar`);
-the drawbars are distance rows, their forces written as ``coupling_front_F*`` /
-``coupling_rear_F*`` (beam frame). ``out_dir/car_K`` is a single-car ride directory,
-``out_dir/summary.json`` the train's (docs/interfaces.md, "Train ride"). ``E_mech`` / ``E_kin``
-are the train's, ``W_*`` each car's own.
+"""A train's ride (thesis §5): N coupled cars through the full cycle in one MuJoCo model, each
+with its own friction, drag, gondola and controller (RideCar); the drawbars are distance rows,
+their forces ``coupling_{front,rear}_F*`` (beam frame). ``out_dir/car_K`` is a single-car ride
+directory (docs/interfaces.md, "Train ride"); ``E_mech`` / ``E_kin`` are the train's, ``W_*`` each car's.
 """
 
 from __future__ import annotations
@@ -165,9 +162,7 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
                    friction: bool = True, drag: bool = True, timestep: float | None = None,
                    workers: int | None = None) -> TrainRideSummary:
     """Every given train configuration into ``out_dir/car_K/config_N`` (in parallel processes
-    when several, at most one per core or ``workers``; each configuration written atomically,
-    the summaries last). ``out_dir/car_K`` is a complete single-car ride directory
-    (docs/interfaces.md)."""
+    when several, at most one per core or ``workers``), each written atomically, summaries last."""
     claim_output_dir(out_dir, "simulate", [track_path, train_path])
     train = load_train(train_path)
     if train.car.contact.model != "rigid":     # contact_loop rides a single car only
@@ -224,8 +219,8 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
 
 
 def _train_config(job: dict) -> tuple[list[dict], dict]:
-    """One train configuration into ``out_dir/.train_config_N`` (written atomically): every car's
-    files and summary.json; returns (per-car summary dicts, the train's dict). A process-pool task."""
+    """A process-pool task: one train configuration into ``out_dir/.train_config_N`` (atomically),
+    every car's files and summary.json; returns (per-car summary dicts, the train's dict)."""
     c, out_dir = job["config"], Path(job["out_dir"])
     train, track = load_train(job["train_path"]), load_track(job["track_path"])
     params = load_ride_params([Path(train.car_path).parent])
