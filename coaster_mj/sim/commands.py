@@ -1,8 +1,5 @@
-"""CLI wrapper of the ride stage: ``coaster-mj simulate`` (thesis §2.3-§2.6).
-
-A thin typer layer over :func:`coaster_mj.sim.configs.simulate_configs`; bad input raises
-CoasterError (one line, exit status 2 from cli.main).
-"""
+"""``coaster-mj simulate`` (thesis §2.3-§2.6): a typer layer over
+:func:`coaster_mj.sim.configs.simulate_configs`; bad input raises CoasterError (exit status 2)."""
 
 from __future__ import annotations
 

@@ -22,8 +22,8 @@ from coaster_mj.params import Fields
 
 
 class PiecewiseCubic:
-    """A scipy CubicSpline's pieces (knots ``xa``, per interval [c3, c2, c1, c0] ``ca``),
-    evaluated by :func:`cubic_at` (clamped to its range) on scalars and arrays."""
+    """A scipy CubicSpline's pieces (knots ``xa``, per interval [c3, c2, c1, c0] ``ca``) for
+    :func:`cubic_at` (clamped to its range), on scalars and arrays."""
 
     def __init__(self, x, y, bc_type="not-a-knot"):
         spline = CubicSpline(np.asarray(x, float), np.asarray(y, float), bc_type=bc_type)
@@ -145,9 +145,9 @@ MIN_KNOT_STEP = {"v": 0.1, "alpha_deg": 1.0}   # m/s, deg: the finest spacing of
 
 
 def load_drag_model(path: str | Path) -> DragModel:
-    """Read and validate models/drag.toml (eq. 2.6 terms: rho > 0, every C_D and area >= 0, so
-    drag never turns into thrust; tables on strictly increasing v >= 0 and alpha in [0, 90] deg);
-    a bad field is a CoasterError naming the file and the dotted field."""
+    """Read and validate models/drag.toml (eq. 2.6: rho > 0, every C_D and area >= 0, so drag never
+    turns into thrust; tables on increasing v >= 0 and alpha in [0, 90] deg); a bad field is a
+    CoasterError naming the file and the field."""
     f = Fields(path, "drag")
     raw = read_toml(path, "drag parameter file")
     f.only(raw, ("rho", "chassis", "gondola"))

@@ -48,9 +48,8 @@ COMPILED_CALLBACK_SIG = nb_types.void(nb_types.float64, *[nb_types.CPointer(nb_t
 
 
 def guard_error(code: int, sim) -> SimulationError:
-    """The SimulationError of a fault code of mjc.position_fault / mjc.stage_fault, naming t and
-    s of the step: the state is the step's start (rk4_step puts qpos, qvel back on a fault and
-    the time is not advanced), its kinematics are recomputed here for s and v."""
+    """The SimulationError of a guard's fault code, naming t and s of the step's start (rk4_step
+    puts qpos, qvel back on a fault; the kinematics are recomputed here)."""
     m, d = sim.model, sim.data
     mujoco.mj_kinematics(m, d)
     where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
@@ -139,8 +138,7 @@ class StepContext:
         self._sim.mark_applied()
 
     def mark_applied(self) -> None:
-        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly: they are
-        cleared before the next step like those of the methods here."""
+        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly: cleared before the next step."""
         self._sim.mark_applied()
 
     def apply_tangential(self, force: float) -> None:
@@ -151,9 +149,8 @@ class StepContext:
 
 class Simulation:
     """A vehicle on a track in MuJoCo, stepped by an own RK4 driver with exact rail rows
-    (docs/interfaces.md, "Simulation": the arguments). ``built``: one BuiltModel per Simulation,
-    since the rail rows' reference lengths (``model.eq_data``) change at every re-placement.
-    Settings and counters: the record ``engine`` (:data:`coaster_mj.sim.ride_loop.ENGINE`)."""
+    (docs/interfaces.md, "Simulation"). ``built``: one BuiltModel per Simulation (the rows'
+    lengths ``model.eq_data`` change at every re-placement). Settings and counters: ``engine``."""
 
     def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,
                  spin: float = 0.0, spin_rate: float = 0.0, loads_every: int = 1, built=None,
@@ -329,9 +326,9 @@ class Simulation:
                 break
 
     def model_xml(self, s0: float | None = None) -> str:
-        """Stand-alone MJCF text of this vehicle and track (geoms, rails, keyframe ``start`` at
-        s0, default the current s) for ``model.xml``: the simulation's own model has no geoms
-        and anchors 1e5 m away that 6-digit MJCF text cannot carry (vehicle.model_file.model_xml)."""
+        """Stand-alone MJCF text of this vehicle and track (keyframe ``start`` at s0, default the
+        current s) for ``model.xml``: the simulation's own model has no geoms and anchors 1e5 m
+        away that 6-digit MJCF text cannot carry."""
         return model_xml(self.vehicle, self.track, self.config, self.s if s0 is None else s0)
 
     # -- diagnostics -------------------------------------------------------------------------

@@ -12,11 +12,9 @@ SECTION_INDEX = {t: i for i, t in enumerate(SECTION_TYPES)}
 
 
 def gravity_run_energy(table) -> dict:
-    """Energy bookkeeping over the gravity run from a timeseries table (rows of section 2).
-
-    Returns the change of mechanical energy, the work of friction + drag (+ control, zero
-    there) and their relative mismatch |dE - W| / |W|.
-    """
+    """Energy bookkeeping over the gravity run (rows of section 2) of a timeseries table: the
+    change of mechanical energy, the work of friction + drag (+ control, zero there) and their
+    relative mismatch |dE - W| / |W|."""
     sec = table["section"].to_numpy()
     idx = np.nonzero(sec == SECTION_INDEX["gravity"])[0]
     if len(idx) < 2:

@@ -7,13 +7,11 @@ class RideProgress:
     """A rich progress bar per configuration: simulated time and s along the track."""
 
     def __init__(self, configs, length: float):
-        # rich imported here: a --quiet ride (and every pool worker) never draws a bar, and the
-        # import is ~25 ms of CPU at start-up (python -X importtime)
+        # rich imported here: a --quiet ride (and every pool worker) never draws a bar
         from rich.console import Console
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        # stderr: stdout carries the command's result (and --json); rich draws no live bar
-        # where stderr is not a terminal, only the final state
+        # stderr: stdout carries the command's result (and --json)
         self.p = Progress(TextColumn("config {task.fields[config]}"), BarColumn(),
                           TextColumn("t = {task.fields[t]:6.1f} s  s = {task.fields[s]:6.1f} m"),
                           TimeElapsedColumn(), transient=False, console=Console(stderr=True))

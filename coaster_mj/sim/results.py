@@ -39,12 +39,9 @@ def ride_columns(wheel_names, seats, sliders=()) -> dict[str, str]:
     followers (a column per prismatic joint, named as the joint, ``slide_<bogie>_<i>``: its
     travel from its nominal position)."""
     cols = {"t": "s", "s": "m", "v": "m/s", "gondola_angle": "rad", "gondola_rate": "rad/s"}
-    for j in JOINTS:
+    for j in (*JOINTS, *(f"hinge_{h}" for h in HINGES)):
         for c in COMPONENTS:
             cols[f"{j}_{c}"] = "N" if c[0] == "F" else "N*m"
-    for h in HINGES:
-        for c in COMPONENTS:
-            cols[f"hinge_{h}_{c}"] = "N" if c[0] == "F" else "N*m"
     cols.update({"beam_ax": "m/s^2", "beam_ay": "m/s^2", "beam_az": "m/s^2",
                  "beam_alx": "rad/s^2", "beam_aly": "rad/s^2", "beam_alz": "rad/s^2",
                  "theta_rear": "rad",
@@ -76,12 +73,11 @@ class TimeseriesWriter:
         self.path = Path(path)
         self.names = list(units)
         self.index = {n: i for i, n in enumerate(self.names)}
-        # the rows are taken every dt_out: t is written as k * dt_out at flush (the ride's own
-        # time accumulates float error: 140.120000000305), so joins on t across files work
+        # t is written as k * dt_out at flush (the ride's time accumulates float error), so joins
+        # on t across files work
         self.t_col = self.index.get("t")
         self.t_step = float(metadata.get("dt_out") or 0.0)
-        # no dictionary encoding: float columns of a simulation hardly repeat, and it doubled the
-        # write time (10.5 vs 24 ms per 2000 rows of 150 columns, smaller files; measured)
+        # no dictionary encoding: a simulation's float columns hardly repeat, and it slows the writes
         self.stream = ParquetStream(self.path, [(n, pa.float64()) for n in self.names], units, metadata,
                                     compression="zstd", use_dictionary=False)
         self.schema = self.stream.schema

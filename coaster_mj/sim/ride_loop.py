@@ -105,8 +105,8 @@ BEAM_COLUMNS = ("beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz", "beam_wx", "beam_wy
 
 
 class LoopViews(NamedTuple):
-    """MuJoCo's function addresses, the mjData / mjModel views the loop reads and writes (valid
-    for the data's lifetime), the engine's record and the compiled callback's state."""
+    """MuJoCo's function addresses, the mjData / mjModel views the loop reads and writes, the
+    engine's record and the compiled callback's state."""
 
     engine: np.ndarray          # (1,) ENGINE
     cb_state: np.ndarray        # (1,) RIDE_STATE of a bare simulation's compiled callback
@@ -146,10 +146,8 @@ class RailArrays(NamedTuple):
 
 
 class RideArrays(NamedTuple):
-    """One car's ride: its record (:data:`CAR`), the force points and the force laws' arrays.
-
-    The force points are the car's wheel contacts (``nw`` of them), then the gondola's spin-axis
-    point (its drag) and the beam CoM (the chassis drag)."""
+    """One car's ride: its record (:data:`CAR`), the force points (its wheel contacts, then the
+    gondola's spin-axis point and the beam CoM, where the drag acts) and the laws' arrays."""
 
     car: np.ndarray             # (1,) CAR
     state: np.ndarray           # (1,) RIDE_STATE of this step
@@ -402,8 +400,7 @@ def share_section_force(cars):
 @njit
 def commit_loads(r, w, lo):
     """A car's loads of the step just done: the pivot load for its bearing and, if its row was
-    staged, the row's loads (its drawbar forces among them; the row is then complete). True when a
-    writer's buffer is full."""
+    staged, the row's loads (the row is then complete). True when a writer's buffer is full."""
     p = r.car[0]
     for a in range(3):
         p.pivot_load[a] = lo.joint[p.j_pivot, 0, a]
@@ -421,9 +418,9 @@ def commit_loads(r, w, lo):
 
 @njit
 def ride_forces(k, dv, r, t, dt):
-    """A car's step on the start-of-step state after stage 1: its ride state, the work of the
-    last step's control force and of the held forces, the refresh of friction and drag every
-    ``n_force`` steps (held in between), the motion control. Returns 0 or STALL_BASE + code."""
+    """A car's step after stage 1: its ride state, the work of the last step's control force and
+    of the held forces, friction and drag refreshed every ``n_force`` steps, the motion control.
+    Returns 0 or STALL_BASE + code."""
     p, st, cs = r.car[0], r.state[0], r.ctl[0]
     vel, vel_ref = r.vel, r.vel_ref
     in_wind = p.wind != 0 and p.drag != 0
@@ -485,11 +482,10 @@ def apply_ride_forces(k, dv, r, w, t):
 
 @njit
 def refresh_forces(r, dv, ff, v, th, om):
-    """Friction and drag of this step from the previous step's loads: the wheels' bearing
-    coefficients (eq. 2.5, App. F) at speed v, the pivot bearing moment (App. F) from the last
-    pivot load, the drag (eq. 2.6, §2.5) on the air-relative velocity, then the wheel loads and
-    resistances (eq. J.3-J.5, 2.3-2.5) and every point force's wrench (ride_kernels.wheel_forces),
-    with the operating factors (bearing multipliers per wheel and of the pivot)."""
+    """Friction and drag of this step from the previous step's loads, with the operating factors:
+    the wheels' bearing coefficients at speed v and the pivot's moment (eq. 2.5, App. F), the drag
+    on the air-relative velocity (eq. 2.6, §2.5), the wheel loads and resistances (eq. J.3-J.5,
+    2.3-2.5) and every point force's wrench (ride_kernels.wheel_forces)."""
     p = r.car[0]
     A, B, N, vel, dr = r.A, r.B, r.N, r.vel, r.drag
     gond, chas = len(N), len(N) + 1         # the drag points among the force points

@@ -103,10 +103,9 @@ class RideSummary(Summary):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class RideHeader(Summary):
-    """The fields every ride results directory's summaries carry (docs/interfaces.md, "Ride
-    results": ``config``, ``occupied_seats``; the track in coaster-mj's own), read with
-    ``RideHeader.read(dir, part=True)`` by the readers of any ride directory (the EN 13814 check,
-    the ride sheet, the replay), which may come from another tool."""
+    """The fields every ride directory's summaries carry (docs/interfaces.md, "Ride results"),
+    read with ``RideHeader.read(dir, part=True)`` by the readers of any ride directory (the
+    EN 13814 check, the ride sheet, the replay), which may come from another tool."""
 
     config: int | str | None = optional()
     occupied_seats: list[int] | None = optional()
@@ -114,8 +113,7 @@ class RideHeader(Summary):
 
 
 def ride_track(run_dir: str | Path) -> str | None:
-    """The track a ride ran on, as its summary names it: ``run_dir``'s (a configuration or a
-    run), else its parent's (the run of a configuration); None when neither names one."""
+    """The track a ride ran on as ``run_dir``'s summary names it, else its parent's; or None."""
     run_dir = Path(run_dir)
     for d in (run_dir, run_dir.parent):
         if (d / FILE).is_file():

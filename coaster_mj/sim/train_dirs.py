@@ -1,12 +1,7 @@
-"""Reading a train ride's results directory (docs/outputs.md):
-
-    RUN_DIR/summary.json     n_cars, car_dirs ["car_1", ...], configurations {config_N: {pattern, ...}}
-    RUN_DIR/car_K/           a complete single-car ride directory (config_N/timeseries.parquet, ...)
-
-Car 1 is the lead car (front of the train). Every stage after the ride runs on ``RUN_DIR/car_K``
-as it runs on a single car's ride directory; these helpers only find the cars and their
-patterns, so a reader never guesses the layout. A single car's ride directory has no
-``car_dirs``: :func:`is_train_ride` is False for it and nothing of it is read differently.
+"""Reading a train ride's results directory (docs/outputs.md): ``RUN_DIR/summary.json`` (n_cars,
+car_dirs, configurations with their patterns) and ``RUN_DIR/car_K/``, each a single car's ride
+directory, car 1 the lead car. These helpers find the cars and their patterns, so a reader
+never guesses the layout; a single car's directory has no ``car_dirs`` (:func:`is_train_ride`).
 """
 
 from __future__ import annotations
@@ -68,17 +63,15 @@ def train_patterns(run_dir: str | Path) -> dict[str, str]:
     return {k: str(v["pattern"]) for k, v in cfgs.items() if isinstance(v, dict) and "pattern" in v}
 
 
-# the joints whose force a train's engineer compares car by car: the gondola's pivot (thesis
-# §2.8, the joint load the loadcases are built from) and the drawbars (the force of
-# the front / rear drawbar on the car's beam, beam frame, where the ride wrote it)
+# the joints a train's engineer compares car by car: the gondola's pivot (thesis §2.8, the load
+# the loadcases are built from) and the drawbars (on the car's beam, beam frame)
 FORCE_JOINTS = ("pivot", "coupling_front", "coupling_rear")
 
 
 def force_maxima(car_dir: str | Path) -> dict[str, dict[str, Any]]:
-    """Largest resultant force |F| = sqrt(Fx² + Fy² + Fz²) [N] of each joint of
-    :data:`FORCE_JOINTS` over every configuration of one car's ride directory, and where:
-    ``{"pivot": {"max_n": ..., "config": "config_2", "t": ...}, ...}``; a joint without columns
-    (a single car's drawbars, the lead car's front) is left out."""
+    """Largest resultant force |F| [N] of each joint of :data:`FORCE_JOINTS` over every
+    configuration of one car's ride directory, and where: ``{"pivot": {"max_n", "config", "t"}}``;
+    a joint without columns (a single car's drawbars, the lead car's front) is left out."""
     # loaded on use: the CLI imports this module at start-up (coaster-mj accel, replay)
     import numpy as np
     import pyarrow.parquet as pq

@@ -44,14 +44,10 @@ def follower_names(stations_per_bogie: int = 2) -> list[str]:
 
 def assignment_matrix(wheels: WheelSet, followers: list[str], side: dict[str, int],
                       own: bool = False) -> np.ndarray:
-    """G (n_wheels, 2 n_followers): wheel load before the clip, N_w = max(0, (G r)_w).
-
-    ``r`` is the follower reactions flattened as [lat_0, up_0, lat_1, up_1, ...] (rail frame,
-    force of the rail on the car); ``side`` maps a bogie to +1 (left rail) or -1 (right rail).
-    ``own``: compliant wheels (coaster_mj.sim.contact_loop), where every wheel carries its own
-    contact force: a guide wheel takes only its own follower's lateral reaction (the running and
-    up-stop wheel of a set never both touch: their gaps differ by the play >= 0).
-    """
+    """G (n_wheels, 2 n_followers) of N_w = max(0, (G r)_w), r the follower reactions [lat_0, up_0,
+    lat_1, ...] (rail on car, rail frame); ``side``: bogie -> +1 (left rail) or -1 (right).
+    ``own``: compliant wheels (contact_loop), each carrying its own contact force: a guide wheel
+    takes its own follower's lateral reaction only (running and up-stop never both touch)."""
     col = {name: k for k, name in enumerate(followers)}
     G = np.zeros((len(wheels.names), 2 * len(followers)))
     for w, (t, b, i) in enumerate(zip(wheels.types, wheels.bogie, wheels.station, strict=True)):
