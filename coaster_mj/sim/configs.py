@@ -121,8 +121,8 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
             if len(configs) == 1 or n_workers == 1:
                 for c in configs:
                     cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
-                    results[c] = simulate_config(track_path, vehicle_path, c, work / f"config_{c}", dt_out, cb,
-                                                 owned=True, **physics)
+                    results[c] = simulate_config(track_path, vehicle_path, c, work / f"config_{c}", dt_out,
+                                                 cb, owned=True, **physics)
                     if bar:
                         bar.finish(c)
             else:
@@ -130,8 +130,8 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
                 ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
                 with ctx.Manager() as manager, ride_pool(n_workers) as pool:
                     queue = manager.Queue() if bar else None
-                    pending = {pool.submit(_worker, (track_path, vehicle_path, c, work / f"config_{c}", dt_out, queue,
-                                                     physics)) for c in configs}
+                    pending = {pool.submit(_worker, (track_path, vehicle_path, c, work / f"config_{c}",
+                                                     dt_out, queue, physics)) for c in configs}
                     while pending:
                         done, pending = cf.wait(pending, timeout=0.2)
                         while queue is not None and not queue.empty():

@@ -224,7 +224,8 @@ def section_table(sections) -> np.ndarray:
 def control_gains(cfg: ControlSettings, mass, inertia, length, s0) -> np.ndarray:
     """The (1,) GAINS record of the settings, the control mass and spin inertia, the track length and start s."""
     k = np.zeros(1, GAINS)       # GAINS lists the speed, then the spin settings in their order
-    k[0] = (*astuple(cfg.speed), *astuple(cfg.spin), cfg.ride.settle_time, mass, inertia, length, s0, s0 + length)
+    k[0] = (*astuple(cfg.speed), *astuple(cfg.spin), cfg.ride.settle_time, mass, inertia, length, s0,
+            s0 + length)
     return k
 
 

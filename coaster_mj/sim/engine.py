@@ -138,7 +138,8 @@ class StepContext:
         self._sim.mark_applied()
 
     def mark_applied(self) -> None:
-        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly: cleared before the next step."""
+        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly: cleared before
+        the next step."""
         self._sim.mark_applied()
 
     def apply_tangential(self, force: float) -> None:

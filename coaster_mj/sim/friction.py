@@ -413,8 +413,8 @@ class WheelFrictionModel:
     def bearing_coeffs(self, v: float):
         """(A, B) per wheel at car speed v [m/s]: bearing resistance A N^0.31 + B N [N]."""
         A, B = np.zeros(len(self.types)), np.zeros(len(self.types))
-        wheel_bearing_coeffs(float(v), self.brgs, self.type_radius, self.lub[0], float(self.params.bearings_per_wheel),
-                             self._tidx, A, B)
+        nb = float(self.params.bearings_per_wheel)
+        wheel_bearing_coeffs(float(v), self.brgs, self.type_radius, self.lub[0], nb, self._tidx, A, B)
         return A, B
 
     def bearing(self, N, v: float):

@@ -112,7 +112,8 @@ def ride_simulation(vehicle, track, config: int, options: RideOptions, **train) 
     """(the Simulation of a ride, its start s): the car (a train: ``train``, the Simulation's
     ``built``, ``car_vehicles``, ``pitch``) placed at ``options.s0``, else :func:`default_start`."""
     if not track.sections:
-        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the track")
+        raise CoasterError(f"{track.source}: no sections: the ride cycle needs sections.toml beside the "
+                           "track")
     s0 = default_start(vehicle, track) if options.s0 is None else float(options.s0)
     cp = vehicle.constraints
     sim = Simulation(vehicle, track, config, s0=s0, v0=options.v0, spin=options.spin0, loads_every=0,
@@ -134,14 +135,15 @@ def ride_car(sim, params: RideParams, options: RideOptions, car: int, s_start: f
         ctl.hold_angle(float(options.spin0))
     writer = None
     if out_dir is not None:
-        units = {**ride_columns(wheel_set().names, ix.passengers, slider_joints(vehicle)), **(extra_units or {})}
+        units = ride_columns(wheel_set().names, ix.passengers, slider_joints(vehicle)) | (extra_units or {})
         writer = TimeseriesWriter(out_dir / "timeseries.parquet", units, meta)
     cb = RideCar(sim, params, options, ctl, writer, s_start, car=car)
     if out_dir is not None:
         cut = len(ix.prefix)          # a train car's bodies by their own names
         poses = {k[cut:] if k != "t" else k: u for k, u in body_pose_units(sim.model, cb.pose_ids).items()}
         cb.body_writer = TimeseriesWriter(out_dir / "bodies.parquet", poses, meta)
-    elastic = flex_ride.attach(sim, cb, vehicle, options, out_dir, meta if out_dir is not None else {}, couplings)
+    elastic = flex_ride.attach(sim, cb, vehicle, options, out_dir, meta if out_dir is not None else {},
+                               couplings)
     return cb, [w for w in (writer, cb.body_writer, elastic) if w is not None]
 
 
@@ -156,7 +158,8 @@ def run_ride(vehicle, track, config: int, params: RideParams, out_dir: str | Pat
     if vehicle.contact.model == "compliant":       # the rail rows off, the wheels' contact on (contact_loop)
         attach_ride(sim, vehicle, params.friction, options.irregularity, options.contact)
     s_start = float(circular_mean_s(sim.anchors.s, track.length, track.closed, sim.s_offset))
-    meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash, "dt_out": options.dt_out}
+    meta = {"config": config, "vehicle_hash": vehicle.sha256, "track_hash": track_hash,
+            "dt_out": options.dt_out}
     if out_dir is not None:
         out_dir = Path(out_dir)
         # the full model (geoms, rails, light, ground, keyframe `start` at s0) that loads stand-alone

@@ -69,7 +69,8 @@ def run_train_ride(train: Train, track, config: int, params: RideParams, out_dir
     cars = train.cars()
     # the lead car starts as a single car does; the cars behind it stand in station_entry
     built = build_train_model(train, track, config, visual=False)
-    sim, s0 = ride_simulation(cars[0], track, config, options, built=built, car_vehicles=cars, pitch=train.pitch)
+    sim, s0 = ride_simulation(cars[0], track, config, options, built=built, car_vehicles=cars,
+                              pitch=train.pitch)
     starts = _check_start(track, sim, cars)
     # a car standing behind the lap's end of a closed track (in station_entry) starts one lap
     # back: its s runs from just below 0 to its stop, as the lead car's (not from L - 3 m to 2 L)
@@ -184,7 +185,8 @@ def simulate_train(track_path, train_path, configs, out_dir, dt_out: float = 0.0
         per_car = {k: {} for k in range(train.n_cars)}
         tops = {}
         job = dict(track_path=str(track_path), train_path=str(train_path), out_dir=str(work), dt_out=dt_out,
-                   friction=friction, drag=drag, timestep=timestep, thash=thash, inputs=inputs, progress=progress)
+                   friction=friction, drag=drag, timestep=timestep, thash=thash, inputs=inputs,
+                   progress=progress)
         n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1))
         if n_workers > 1:
             run_train_ride(train, track, configs[0], params, None, RideOptions(timestep=timestep), t_end=0.02)
