@@ -248,14 +248,10 @@ def _enter(cs, sec, k, i, t, s, v, theta, omega):
     cs.speed_i = 0.0
     typ = sec[i].type
     free = np.isnan(cs.target)
-    if typ == BRAKE:
+    if typ == BRAKE or (typ == TURN and free):
         spin_set_target(cs, k.rate_max, brake_target(theta, omega, k.decel_max), omega, True)
-    elif typ == TURN and free:
-        spin_set_target(cs, k.rate_max, brake_target(theta, omega, k.decel_max), omega, True)
-    elif typ == ENTRY:
-        spin_set_target(cs, k.rate_max, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, False)
-    elif (typ == EXIT or typ == LIFT) and free:
-        spin_set_target(cs, k.rate_max, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, True)
+    elif typ == ENTRY or ((typ == EXIT or typ == LIFT) and free):   # the nearest full turn
+        spin_set_target(cs, k.rate_max, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, typ != ENTRY)
     a_b = sec[i].decel
     if typ == BRAKE:
         aim = max(sec[i].exit - k.brake_exit_margin, 0.0)
@@ -275,19 +271,16 @@ def _speed(cs, k, m, v, v_ref, a_ff, g_t, f_min, f_max, dt, integrate):
 def _force(cs, sec, k, i, t, dt, s, v, g_t, lap_done):
     m, typ = k.mass, sec[i].type
     tau = t - cs.t_enter
-    if typ == EXIT and not lap_done:
-        target, acc = sec[i].target, sec[i].accel
+    if (typ == EXIT and not lap_done) or typ == LIFT:
+        # a ramp from the entry speed up to the section's (the lift: a bumpless catch by the chain)
+        if typ == LIFT:
+            target, acc, f_max = sec[i].chain, k.chain_catch_accel, m * k.chain_accel_max
+        else:
+            target, acc, f_max = sec[i].target, sec[i].accel, m * k.drive_accel_max
         v_ref = min(target, max(cs.v_enter, 0.0) + acc * tau)
         a_ff = acc if v_ref < target else 0.0
         cs.v_ref = v_ref
-        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, m * k.drive_accel_max, dt, True)
-    if typ == LIFT:
-        chain = sec[i].chain
-        # bumpless catch: a car slower than the chain is brought up to it along a ramp
-        v_ref = min(chain, max(cs.v_enter, 0.0) + k.chain_catch_accel * tau)
-        a_ff = k.chain_catch_accel if v_ref < chain else 0.0
-        cs.v_ref = v_ref
-        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, m * k.chain_accel_max, dt, True)
+        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, f_max, dt, True)
     if typ == BRAKE:
         # distance profile: decelerate at a_b so as to reach the aim speed at s_aim and hold
         # it to the end; a car slower than the profile rolls free (never stalls on the brake)
