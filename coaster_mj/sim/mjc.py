@@ -24,9 +24,8 @@ from numba.extending import intrinsic
 from coaster_mj.errors import CoasterError
 from coaster_mj.jit import copy_into, njit
 
-# [lowest, first unsupported) MuJoCo (major, minor): the releases whose C functions and data
-# layout the compiled step was run and tested with (4.0.1 and 4.1.0, README "Tested versions").
-# pyproject.toml says the same (tests/test_sim_guards.py checks that they agree).
+# [lowest, first unsupported) MuJoCo (major, minor) the compiled step's C calls and data layout are
+# tested with (4.0.1, 4.1.0); pyproject.toml says the same (tests/test_sim_guards.py checks it).
 SUPPORTED_MUJOCO = ((4, 0), (4, 2))
 
 

@@ -73,8 +73,7 @@ class TimeseriesWriter:
         self.path = Path(path)
         self.names = list(units)
         self.index = {n: i for i, n in enumerate(self.names)}
-        # t is written as k * dt_out at flush (the ride's time accumulates float error), so joins
-        # on t across files work
+        # t written as k * dt_out at flush (the ride's time accumulates float error): joins on t work
         self.t_col = self.index.get("t")
         self.t_step = float(metadata.get("dt_out") or 0.0)
         # no dictionary encoding: a simulation's float columns hardly repeat, and it slows the writes

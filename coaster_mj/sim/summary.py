@@ -95,8 +95,7 @@ class RideSummary(Summary):
     drag: bool
     dt_s: float
     wall_s: float
-    # a train's car (the train ride's car_K/summary.json, docs/outputs.md): {"car": K, "n_cars": N,
-    # "pattern": ...} and the coupling points in the vehicle frame {"front": [x, y, z] | None, "rear": ...}
+    # a train's car (car_K/summary.json, docs/outputs.md): {"car", "n_cars", "pattern"}; coupling points, vehicle frame
     train: dict[str, Any] | None = optional()
     coupling_points_m: dict[str, Any] | None = optional()
 
