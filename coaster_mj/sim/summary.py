@@ -95,7 +95,7 @@ class RideSummary(Summary):
     drag: bool
     dt_s: float
     wall_s: float
-    # a train's car (car_K/summary.json, docs/outputs.md): car, n_cars, pattern; coupling points (car frame)
+    # a train's car (car_K/summary.json, docs/outputs.md): car, n_cars, pattern; couplings (vehicle frame)
     train: dict[str, Any] | None = optional()
     coupling_points_m: dict[str, Any] | None = optional()
 
