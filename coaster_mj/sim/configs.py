@@ -52,10 +52,8 @@ def ride_inputs(veh) -> list:
 def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: float = 0.01,
                     progress=None, params_dirs=(), friction: bool = True, drag: bool = True,
                     timestep: float | None = None, owned: bool = False, reduced_beam=None) -> RideConfig:
-    """One configuration into ``out_dir`` (written atomically): parquet, model.xml, summary.json.
-
-    ``owned``: ``out_dir`` lies inside a directory the caller has claimed (simulate_configs);
-    ``reduced_beam``: a flexible vehicle's (RideOptions.reduced_beam)."""
+    """One configuration into ``out_dir`` (atomically): parquet, model.xml, summary.json;
+    ``owned``: inside a directory the caller has claimed; ``reduced_beam``: a flexible vehicle's."""
     veh = load_vehicle(vehicle_path)
     veh.occupied(config)                    # unknown configuration: one clear error
     track = load_track(track_path)
@@ -78,8 +76,7 @@ def simulate_config(track_path, vehicle_path, config: int, out_dir, dt_out: floa
 
 
 def warm_up(vehicle, track, config: int, params: RideParams, reduced_beam=None) -> None:
-    """Compile (or load from the disk cache) the step kernels in this process by a few steps of
-    the ride, so that forked workers inherit them instead of each compiling them."""
+    """A few steps of the ride: the kernels compiled (or loaded) here, inherited by forked workers."""
     run_ride(vehicle, track, config, params, None, RideOptions(reduced_beam=reduced_beam), t_end=0.02)
 
 
@@ -100,9 +97,8 @@ def _worker(args):
 def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float = 0.01,
                      workers: int | None = None, progress: bool = True, friction: bool = True,
                      drag: bool = True, timestep: float | None = None, reduced_beam=None) -> RideSummary:
-    """Run the given configurations (in parallel processes when several) into out_dir/config_N,
-    written atomically as a whole (:func:`coaster_mj.io.outputs.atomic_output_dir`: a failed run
-    leaves the previous result as it was; a rerun replaces it), ``summary.json`` last."""
+    """The given configurations (in parallel processes when several) into out_dir/config_N,
+    atomically as a whole (a failed run leaves the previous result), ``summary.json`` last."""
     claim_output_dir(out_dir, "simulate", [track_path, vehicle_path])   # before any work
     # validate everything once here, so bad input is one clear message before any process starts
     veh = load_vehicle(vehicle_path)
@@ -116,36 +112,26 @@ def simulate_configs(track_path, vehicle_path, configs, out_dir, dt_out: float =
     if veh.beam_model.flexible:                         # its reduced beam, before any process starts
         reduced_beam = reduced_beam_of(veh, reduced_beam)
     with atomic_output_dir(out_dir, "simulate", [track_path, vehicle_path]) as work:
-        return _run_configs(track_path, vehicle_path, configs, work, veh, track, params, dt_out, workers, progress,
-                            friction, drag, timestep, reduced_beam)
-
-
-def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, params, dt_out, workers, progress,
-                 friction, drag, timestep, reduced_beam=None) -> RideSummary:
-    """The configurations' rides into ``out_dir`` (the temporary of simulate_configs), summary.json last."""
-    wall0 = time.perf_counter()
-    n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
-    results = {}
-    physics = {"friction": friction, "drag": drag, "timestep": timestep, "reduced_beam": reduced_beam}
-    bar = RideProgress(configs, track.length) if progress else None
-    try:
-        if len(configs) == 1 or n_workers == 1:
-            for c in configs:
-                cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
-                results[c] = simulate_config(track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, cb,
-                                             owned=True, **physics)
-                if bar:
-                    bar.finish(c)
-        else:
-            warm_up(veh, track, configs[0], params, reduced_beam)
-            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-            with ctx.Manager() as manager:
-                queue = manager.Queue() if bar else None
-                with ride_pool(n_workers) as pool:
-                    futs = [pool.submit(_worker, (track_path, vehicle_path, c, out_dir / f"config_{c}", dt_out, queue,
-                                                  physics))
-                            for c in configs]
-                    pending = set(futs)
+        wall0 = time.perf_counter()
+        n_workers = min(len(configs), workers or len(configs), max(os.cpu_count() or 1, 1) * 2)
+        results = {}
+        physics = {"friction": friction, "drag": drag, "timestep": timestep, "reduced_beam": reduced_beam}
+        bar = RideProgress(configs, track.length) if progress else None
+        try:
+            if len(configs) == 1 or n_workers == 1:
+                for c in configs:
+                    cb = (lambda t, s, c=c: bar.update(c, t, s)) if bar else None
+                    results[c] = simulate_config(track_path, vehicle_path, c, work / f"config_{c}", dt_out,
+                                                 cb, owned=True, **physics)
+                    if bar:
+                        bar.finish(c)
+            else:
+                warm_up(veh, track, configs[0], params, reduced_beam)
+                ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+                with ctx.Manager() as manager, ride_pool(n_workers) as pool:
+                    queue = manager.Queue() if bar else None
+                    pending = {pool.submit(_worker, (track_path, vehicle_path, c, work / f"config_{c}",
+                                                     dt_out, queue, physics)) for c in configs}
                     while pending:
                         done, pending = cf.wait(pending, timeout=0.2)
                         while queue is not None and not queue.empty():
@@ -155,14 +141,14 @@ def _run_configs(track_path, vehicle_path, configs, out_dir: Path, veh, track, p
                             results[c] = summ
                             if bar:
                                 bar.finish(c)
-    finally:
-        if bar:
-            bar.stop()
-    wall = time.perf_counter() - wall0
-    inputs = input_hashes(veh.sha256, tree_hash(track_files(track_path)), params, ride_inputs(veh))
-    top = RideSummary(configurations={config_key(c): results[c] for c in sorted(results)},
-                      completed_all=all(r.completed_cycle for r in results.values()),
-                      track=str(track_path), vehicle=str(vehicle_path), friction=friction, drag=drag,
-                      dt_s=timestep or veh.constraints.timestep, wall_s=wall, input_hashes=inputs)
-    top.write(out_dir)
-    return top
+        finally:
+            if bar:
+                bar.stop()
+        wall = time.perf_counter() - wall0
+        inputs = input_hashes(veh.sha256, tree_hash(track_files(track_path)), params, ride_inputs(veh))
+        top = RideSummary(configurations={config_key(c): results[c] for c in sorted(results)},
+                          completed_all=all(r.completed_cycle for r in results.values()),
+                          track=str(track_path), vehicle=str(vehicle_path), friction=friction, drag=drag,
+                          dt_s=timestep or veh.constraints.timestep, wall_s=wall, input_hashes=inputs)
+        top.write(work)
+        return top

@@ -9,7 +9,7 @@ tuned separately. The per-step laws are compiled and run in place on named recor
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import astuple, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -63,9 +63,8 @@ class ControlSettings:
     ride: RideSettings = RideSettings()
 
 
-# Allowed range of every setting (the unit is in models/control.toml): gains, limits, rates and
-# intervals are positive (a zero or negative one stops or reverses the loop); integral gains
-# may be 0 (plain P control); margins and the stall speed may be 0.
+# Allowed range of every setting: gains, limits, rates and intervals are positive (else the loop
+# stops or reverses); integral gains may be 0 (plain P control), margins and the stall speed too.
 RANGES = {
     "speed": {"gain": {"gt": 0.0}, "integral_gain": {"ge": 0.0}, "drive_accel_max": {"gt": 0.0},
               "chain_accel_max": {"gt": 0.0}, "chain_catch_accel": {"gt": 0.0}, "brake_decel_max": {"gt": 0.0},
@@ -77,9 +76,8 @@ RANGES = {
              "settled_angle": {"gt": 0.0}, "settled_rate": {"gt": 0.0}},
     "ride": {"t_max": {"gt": 0.0}, "settle_time": {"gt": 0.0}, "force_interval": {"gt": 0.0}},
 }
-# Gains that act every time step as a first-order loop x' = -k x: the explicit update is
-# stable only for k dt < 2; beyond 1 it overshoots every step. Refused above 1 (the shipped
-# gains give k dt <= 0.02 at dt = 1 ms).
+# Gains that act every step as a first-order loop x' = -k x: the explicit update is stable for
+# k dt < 2 and overshoots every step beyond 1, so refused above 1 (shipped: k dt <= 0.02 at 1 ms).
 STEP_GAINS = (("speed", "gain"), ("speed", "hold_gain"), ("spin", "rate_gain"))
 
 
@@ -95,8 +93,7 @@ def load_control_settings(path: str | Path) -> ControlSettings:
         f.only(table, [fl.name for fl in fields(cls)], name)
         for k in table:
             f.number(table, k, name, **RANGES[name][k])
-    # every table and setting is given: a missing one is refused, never silently defaulted
-    # (an empty file would otherwise ride on built-in values nobody chose for this ride)
+    # a missing setting is refused, never defaulted (an empty file would ride on values nobody chose)
     parts = {}
     for name, cls in classes:
         table = f.table(raw, name)
@@ -116,9 +113,8 @@ def check_timestep(settings: ControlSettings, dt: float, source: str | Path) -> 
         f.fail("ride.force_interval", f"{settings.ride.force_interval:g} s is longer than ride.t_max")
 
 
-# The per-step laws run in place on named records (in the step loop and from RideController):
-# controller state one CONTROL record, sections a SECTION array, settings one GAINS record.
-# None is NaN.
+# The per-step laws run in place on named records: the controller state (CONTROL), the sections
+# (SECTION array), the settings (GAINS). None is NaN.
 EXIT, LIFT, GRAVITY, BRAKE, TURN, ENTRY = range(6)
 CONTROL = np.dtype([(n, "f8") for n in (
     "cur",                                   # current section (-1: none yet)
@@ -196,11 +192,9 @@ def spin_torque(cs, ag, rg, ig, rmax, dmax, amax, inertia, theta, omega, dt):
 
 @njit
 def brake_target(theta, omega, decel):
-    """Equilibrium orientation (multiple of pi) the spin-down ends at (App. H.4, AngleFunc).
-
-    The next multiple of pi at or beyond the stopping angle theta + omega|omega|/(2 decel),
-    in the direction of the spin, so the gondola is never turned back.
-    """
+    """Equilibrium orientation the spin-down ends at (App. H.4, AngleFunc): the next multiple of
+    pi at or beyond the stopping angle theta + omega|omega|/(2 decel) in the spin's direction,
+    so the gondola is never turned back."""
     if abs(omega) < 1e-3:
         return math.pi * round(theta / math.pi)
     stop = theta + omega * abs(omega) / (2.0 * decel)
@@ -229,13 +223,9 @@ def section_table(sections) -> np.ndarray:
 
 def control_gains(cfg: ControlSettings, mass, inertia, length, s0) -> np.ndarray:
     """The (1,) GAINS record of the settings, the control mass and spin inertia, the track length and start s."""
-    sp, sn = cfg.speed, cfg.spin
-    k = np.zeros(1, GAINS)
-    k[0] = (sp.gain, sp.integral_gain, sp.drive_accel_max, sp.chain_accel_max, sp.chain_catch_accel,
-            sp.brake_decel_max, sp.brake_exit_margin, sp.brake_length_use, sp.station_creep_speed,
-            sp.hold_gain, sp.stop_speed, sp.stall_speed, sn.angle_gain, sn.rate_gain, sn.integral_gain,
-            sn.rate_max, sn.decel_max, sn.accel_max, sn.settled_angle, sn.settled_rate,
-            cfg.ride.settle_time, mass, inertia, length, s0, s0 + length)
+    k = np.zeros(1, GAINS)       # GAINS lists the speed, then the spin settings in their order
+    k[0] = (*astuple(cfg.speed), *astuple(cfg.spin), cfg.ride.settle_time, mass, inertia, length, s0,
+            s0 + length)
     return k
 
 
@@ -249,11 +239,6 @@ def section_at(sec, length, s):
 
 
 @njit
-def _set_spin(cs, k, target, omega, reset):
-    spin_set_target(cs, k.rate_max, target, omega, reset)
-
-
-@njit
 def _enter(cs, sec, k, i, t, s, v, theta, omega):
     prev = int(cs.cur)
     if prev >= 0 and sec[prev].type != GRAVITY:
@@ -263,14 +248,10 @@ def _enter(cs, sec, k, i, t, s, v, theta, omega):
     cs.speed_i = 0.0
     typ = sec[i].type
     free = np.isnan(cs.target)
-    if typ == BRAKE:
-        _set_spin(cs, k, brake_target(theta, omega, k.decel_max), omega, True)
-    elif typ == TURN and free:
-        _set_spin(cs, k, brake_target(theta, omega, k.decel_max), omega, True)
-    elif typ == ENTRY:
-        _set_spin(cs, k, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, False)
-    elif (typ == EXIT or typ == LIFT) and free:
-        _set_spin(cs, k, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, True)
+    if typ == BRAKE or (typ == TURN and free):
+        spin_set_target(cs, k.rate_max, brake_target(theta, omega, k.decel_max), omega, True)
+    elif typ == ENTRY or ((typ == EXIT or typ == LIFT) and free):   # the nearest full turn
+        spin_set_target(cs, k.rate_max, 2.0 * math.pi * round(theta / (2.0 * math.pi)), omega, typ != ENTRY)
     a_b = sec[i].decel
     if typ == BRAKE:
         aim = max(sec[i].exit - k.brake_exit_margin, 0.0)
@@ -290,19 +271,16 @@ def _speed(cs, k, m, v, v_ref, a_ff, g_t, f_min, f_max, dt, integrate):
 def _force(cs, sec, k, i, t, dt, s, v, g_t, lap_done):
     m, typ = k.mass, sec[i].type
     tau = t - cs.t_enter
-    if typ == EXIT and not lap_done:
-        target, acc = sec[i].target, sec[i].accel
+    if (typ == EXIT and not lap_done) or typ == LIFT:
+        # a ramp from the entry speed up to the section's (the lift: a bumpless catch by the chain)
+        if typ == LIFT:
+            target, acc, f_max = sec[i].chain, k.chain_catch_accel, m * k.chain_accel_max
+        else:
+            target, acc, f_max = sec[i].target, sec[i].accel, m * k.drive_accel_max
         v_ref = min(target, max(cs.v_enter, 0.0) + acc * tau)
         a_ff = acc if v_ref < target else 0.0
         cs.v_ref = v_ref
-        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, m * k.drive_accel_max, dt, True)
-    if typ == LIFT:
-        chain = sec[i].chain
-        # bumpless catch: a car slower than the chain is brought up to it along a ramp
-        v_ref = min(chain, max(cs.v_enter, 0.0) + k.chain_catch_accel * tau)
-        a_ff = k.chain_catch_accel if v_ref < chain else 0.0
-        cs.v_ref = v_ref
-        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, m * k.chain_accel_max, dt, True)
+        return _speed(cs, k, m, v, v_ref, a_ff, g_t, 0.0, f_max, dt, True)
     if typ == BRAKE:
         # distance profile: decelerate at a_b so as to reach the aim speed at s_aim and hold
         # it to the end; a car slower than the profile rolls free (never stalls on the brake)
@@ -367,9 +345,8 @@ def _finished(cs, k, t, v, theta, omega):
 
 @njit
 def control_update(cs, sec, k, t, dt, s, v, g_t, theta, omega):
-    """One step of the whole-cycle controller (state cs in place): force, torque, v_ref, done
-    into cs.force, cs.torque, cs.v_ref, cs.done. Returns 0, or a STALL_* code (the caller
-    raises the message: :meth:`RideController.stall_message`)."""
+    """One step of the whole-cycle controller (state cs in place: force, torque, v_ref, done).
+    Returns 0 or a STALL_* code (its message: :meth:`RideController.stall_message`)."""
     i = section_at(sec, k.length, s)
     lap_done = s - k.s0 > 0.5 * k.length
     if i != int(cs.cur):
@@ -397,11 +374,10 @@ def control_update(cs, sec, k, t, dt, s, v, g_t, theta, omega):
 class RideController:
     """The whole cycle: station exit, lift, gravity run, brake, turnaround, station entry.
 
-    ``sections``: list of coaster_mj.track.Section over [0, track_length); ``s`` given to
-    :meth:`update` is the unwrapped heartline arc length of the beam CoM projection (it
-    grows past the track length on the way back into the station). The state lives in
-    ``state`` (a CONTROL record), the sections in ``table``, settings in ``k``: the compiled ride loop
-    steps them with the same :func:`control_update` as :meth:`update`.
+    ``sections``: coaster_mj.track.Section over [0, track_length); ``s`` of :meth:`update` is the
+    beam CoM's heartline s unwrapped (past the track length on the way back into the station).
+    State ``state`` (CONTROL), sections ``table``, settings ``k``: the compiled ride loop steps
+    them with the same :func:`control_update` as :meth:`update`.
     """
 
     def __init__(self, sections, track_length: float, s_start: float, mass: float,
@@ -424,8 +400,7 @@ class RideController:
 
     def hold_angle(self, target: float) -> None:
         """Hold the gondola at ``target`` [rad] (not the nearest full turn) from the start until
-        a section releases it (the gravity run): the release angle of an operating case. The
-        target lives in ``state``, so the compiled ride loop holds it too."""
+        a section releases it (the gravity run): the release angle of an operating case."""
         spin_set_target(self.state[0], self.cfg.spin.rate_max, float(target), 0.0, True)
 
     def section_at(self, s: float):

@@ -1,10 +1,9 @@
 """The ride simulation core: the own RK4 driver over MuJoCo, rail re-anchoring, callbacks.
 
-Own RK4 (thesis §2.3): after MuJoCo's RK4 ``mj_step`` the ``efc_force`` is the last stage's;
-four forward stages with the weights (1, 2, 2, 1)/6 integrate as MuJoCo's RK4 and give the
-step's averaged reactions (docs/physics.md §2). Every step runs in the compiled loop
-:func:`coaster_mj.sim.ride_loop.ride_steps`, driven by :class:`StepLoop`. docs/interfaces.md,
-section Simulation.
+Own RK4 (thesis §2.3): four forward stages with the weights (1, 2, 2, 1)/6 integrate as
+MuJoCo's RK4 and give the step's averaged reactions (MuJoCo's ``mj_step`` leaves the last
+stage's ``efc_force``; docs/physics.md §2). Every step runs in the compiled loop
+:func:`coaster_mj.sim.ride_loop.ride_steps`, driven by :class:`StepLoop` (docs/interfaces.md).
 """
 
 from __future__ import annotations
@@ -49,9 +48,8 @@ COMPILED_CALLBACK_SIG = nb_types.void(nb_types.float64, *[nb_types.CPointer(nb_t
 
 
 def guard_error(code: int, sim) -> SimulationError:
-    """The SimulationError of a fault code of mjc.position_fault / mjc.stage_fault, naming t and
-    s of the step: the state is the step's start (rk4_step puts qpos, qvel back on a fault and
-    the time is not advanced), its kinematics are recomputed here for s and v."""
+    """The SimulationError of a guard's fault code, naming t and s of the step's start (rk4_step
+    puts qpos, qvel back on a fault; the kinematics are recomputed here)."""
     m, d = sim.model, sim.data
     mujoco.mj_kinematics(m, d)
     where = f"simulation unstable at t = {sim.t:.4f} s, s = {sim.s:.3f} m"
@@ -64,9 +62,9 @@ def guard_error(code: int, sim) -> SimulationError:
 
 
 class StepArrays(NamedTuple):
-    """What :func:`~coaster_mj.sim.ride_loop.rk4_step` works on, built once per :class:`Simulation`: MuJoCo's function
-    addresses and model / data pointers, views into mjData (valid for its lifetime) and the
-    step's scratch arrays. A NamedTuple: numba passes it to a kernel as one struct."""
+    """What :func:`~coaster_mj.sim.ride_loop.rk4_step` works on, built once per Simulation:
+    MuJoCo's function addresses, model / data pointers, views into mjData and the step's
+    scratch arrays (a NamedTuple: numba passes it as one struct)."""
 
     forward_skip: int           # mj_forwardSkip
     integrate_pos: int          # mj_integratePos
@@ -103,42 +101,19 @@ class StepContext:
         self.dt = sim.dt
 
     # -- state (start of the step) --------------------------------------------------------
-    @property
-    def t(self) -> float:
-        return self._sim.t
-
-    @property
-    def s(self) -> float:
-        return self._sim.s
-
-    @property
-    def v(self) -> float:
-        return self._sim.v
-
-    @property
-    def gondola_angle(self) -> float:
-        return float(self.data.qpos[self._sim._q_pivot])
-
-    @property
-    def gondola_rate(self) -> float:
-        return float(self.data.qvel[self._sim._d_pivot])
-
-    @property
-    def follower_s(self) -> np.ndarray:
-        return self._sim.anchors.s
-
-    @property
-    def follower_forces(self) -> np.ndarray:
-        return self._sim.follower_forces
+    t = property(lambda self: self._sim.t)
+    s = property(lambda self: self._sim.s)
+    v = property(lambda self: self._sim.v)
+    gondola_angle = property(lambda self: float(self.data.qpos[self._sim._q_pivot]))
+    gondola_rate = property(lambda self: float(self.data.qvel[self._sim._d_pivot]))
+    follower_s = property(lambda self: self._sim.anchors.s)
+    follower_forces = property(lambda self: self._sim.follower_forces)
+    loads = property(lambda self: self._sim.last, doc="StepLoads of the last step with loads, or None.")
 
     @property
     def wheel_normals(self) -> dict:
         return wheel_normals(self._sim.follower_forces, self._sim.index.follower_names,
                              self._sim.index.follower_side)
-
-    @property
-    def loads(self) -> StepLoads | None:
-        return self._sim.last
 
     def body_id(self, name: str) -> int:
         return self._sim.index.body[name]
@@ -163,8 +138,8 @@ class StepContext:
         self._sim.mark_applied()
 
     def mark_applied(self) -> None:
-        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly: they are
-        cleared before the next step like those of the methods here."""
+        """Forces were added to ``data.xfrc_applied`` / ``qfrc_applied`` directly: cleared before
+        the next step."""
         self._sim.mark_applied()
 
     def apply_tangential(self, force: float) -> None:
@@ -175,9 +150,8 @@ class StepContext:
 
 class Simulation:
     """A vehicle on a track in MuJoCo, stepped by an own RK4 driver with exact rail rows
-    (docs/interfaces.md, "Simulation": the arguments). ``built``: one BuiltModel per Simulation,
-    since the rail rows' reference lengths (``model.eq_data``) change at every re-placement.
-    Settings and counters: the record ``engine`` (:data:`coaster_mj.sim.ride_loop.ENGINE`)."""
+    (docs/interfaces.md, "Simulation"). ``built``: one BuiltModel per Simulation (the rows'
+    lengths ``model.eq_data`` change at every re-placement). Settings and counters: ``engine``."""
 
     def __init__(self, vehicle, track, config: int = 1, s0: float = 0.0, v0: float = 0.0,
                  spin: float = 0.0, spin_rate: float = 0.0, loads_every: int = 1, built=None,
@@ -261,9 +235,8 @@ class Simulation:
         if self.contact is not None:     # the placement needs the rows: contact_loop.attach comes after it
             raise CoasterError(f"{self.vehicle.source}: a car on compliant wheels is placed once, before "
                                "contact_loop.attach")
-        # the placement reads efc_J as a dense (nefc, nv) block; a train of 4 cars and more
-        # (nv >= 60, MuJoCo's own rule for mjJAC_AUTO) then steps with sparse rows, faster there
-        # (dense is faster below)
+        # the placement reads efc_J as a dense (nefc, nv) block; a train of 4 cars and more then
+        # steps with sparse rows (nv >= 60, MuJoCo's own rule for mjJAC_AUTO)
         opt = self.model.opt
         opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
         try:
@@ -291,24 +264,16 @@ class Simulation:
         e = self.engine[0]
         e["since"], e["applied"], e["warm"], e["force_loads"] = 1, 0, int(self.anchors._warm), 0
         self._loop = None                             # the loop's views of the rails: anew
-        # Where nefc and efc_force live in this mjData, and the rows (the guards): in place,
-        # since the ride loop holds the array.
         self._rows_placed()
         self._fresh = True
 
-    @property
-    def t(self) -> float:
-        return float(self.data.time)
-
-    @property
-    def steps(self) -> int:
-        return int(self.engine[0]["steps"])
+    t = property(lambda self: float(self.data.time))
+    steps = property(lambda self: int(self.engine[0]["steps"]))
 
     @property
     def s(self) -> float:
-        """Heartline s of the beam CoM: the followers' circular mean s at the last re-anchoring
-        plus the beam CoM's offset (:func:`~coaster_mj.sim.ride_kernels.circular_mean_s`), plus
-        the distance run since."""
+        """Heartline s of the beam CoM: the followers' s at the last re-anchoring
+        (:func:`~coaster_mj.sim.ride_kernels.circular_mean_s`) plus the distance run since."""
         L, closed = self.track.length, self.track.closed
         s = circular_mean_s(self.anchors.s, L, closed, self.s_offset) + self.v * self.dt * (
             int(self.engine[0]["since"]) - 1)
@@ -325,11 +290,9 @@ class Simulation:
         self.callbacks.append(fn)
 
     def add_compiled_callback(self, fn, params=None) -> None:
-        """A compiled per-step callback of the step loop: a numba ``cfunc`` of signature
-        :data:`COMPILED_CALLBACK_SIG`, called every step after the ride's own forces, before the
-        acceleration stage; ``state`` is the lead car's :data:`~coaster_mj.sim.ride_loop.RIDE_STATE`
-        record (docs/interfaces.md, "Simulation"); ``params``: the float64 array given here (kept
-        alive by the simulation). One only."""
+        """A compiled per-step callback (one only): a numba ``cfunc`` of :data:`COMPILED_CALLBACK_SIG`,
+        called every step after the ride's forces, before the acceleration stage, with the lead
+        car's RIDE_STATE record and ``params`` (float64, kept alive here; docs/interfaces.md)."""
         self._cb_params = np.ascontiguousarray(np.zeros(1) if params is None else params, dtype=float)
         self._cb_fn = fn
         self.compiled_callback = (int(fn.address), self._cb_params)
@@ -364,9 +327,9 @@ class Simulation:
                 break
 
     def model_xml(self, s0: float | None = None) -> str:
-        """Stand-alone MJCF text of this vehicle and track (geoms, rails, keyframe ``start`` at
-        s0, default the current s) for ``model.xml``: the simulation's own model has no geoms
-        and anchors 1e5 m away that 6-digit MJCF text cannot carry (vehicle.model_file.model_xml)."""
+        """Stand-alone MJCF text of this vehicle and track (keyframe ``start`` at s0, default the
+        current s) for ``model.xml``: the simulation's own model has no geoms and anchors 1e5 m
+        away that 6-digit MJCF text cannot carry."""
         return model_xml(self.vehicle, self.track, self.config, self.s if s0 is None else s0)
 
     # -- diagnostics -------------------------------------------------------------------------
@@ -396,9 +359,8 @@ def beam_offset(vehicle) -> float:
 
 
 class StepLoop:
-    """Drives the compiled loop (:func:`~coaster_mj.sim.ride_loop.ride_steps`) of ``sim``: its
-    bare steps, or a ride of ``cars`` (:class:`~coaster_mj.sim.forces.RideCar`, lead car first).
-    With Python callbacks it runs one step per call, returning after the forces for them."""
+    """Drives the compiled loop of ``sim``: its bare steps, or a ride of ``cars`` (RideCar, lead
+    car first). With Python callbacks one step per call, returning after the forces for them."""
 
     CHUNK = 500          # steps per call at most (progress messages every 0.5 s of ride)
 
@@ -437,9 +399,7 @@ class StepLoop:
         for c in self.cars:
             c.resume()
         left, split, code = int(n), bool(sim.callbacks), DONE_STEPS
-        # While it steps: MuJoCo's profiler timers off (mjc.timers_off: no clock_gettime in
-        # every stage) and Python's cycle collector paused (gc_paused).
-        with mjc.timers_off(), gc_paused():
+        with mjc.timers_off(), gc_paused():     # no clock reads in every stage, no full collections
             try:
                 while left > 0:
                     s0 = int(e["steps"])
@@ -472,9 +432,7 @@ class StepLoop:
         """The loads of the last step with loads (``sim.last``), the writers' rows (RideCar.sync)."""
         sim = self.sim
         e = sim.engine[0]
-        if e["loads_steps"]:
-            # the last loads (their own copy: the loop goes on in ext.out); follower forces: of
-            # the last step (the same step on the one-step path of Python callbacks)
+        if e["loads_steps"]:     # a copy: the loop goes on in ext.out; the follower forces of the last step
             sim.last = sim.extractor.finish(float(e["loads_t"]), sim.follower_forces)
             e["loads_steps"] = 0
         for c in self.cars:

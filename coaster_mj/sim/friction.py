@@ -24,9 +24,7 @@ from coaster_mj.params import Fields
 WHEEL_TYPES = ("running", "guide", "upstop")
 
 
-# --------------------------------------------------------------------------------------
-# Hertz elliptic contact (App. E)
-# --------------------------------------------------------------------------------------
+# -- Hertz elliptic contact (App. E) -------------------------------------------------------
 
 def effective_modulus(E1: float, nu1: float, E2: float, nu2: float) -> float:
     """E_ef of eq. E.1: 1/E_ef = (1-nu1^2)/(2 E1) + (1-nu2^2)/(2 E2) [Pa]."""
@@ -53,23 +51,18 @@ def semi_axis_factors(Rx: float, Rz: float) -> tuple[float, float]:
 
 
 def hertz_semi_axes(N, Rx: float, Rz: float, E_ef: float):
-    """Semi-axes (a, b) [m] of the contact ellipse, b the longest, eq. E.5-E.7 (thesis).
-
-    a = a* (3 N R_ef / E_ef)^(1/3), b = b* (3 N R_ef / E_ef)^(1/3). N [N] >= 0.
-    """
+    """Semi-axes (a, b) [m] of the contact ellipse, b the longest (eq. E.5-E.7):
+    a = a* (3 N R_ef / E_ef)^(1/3), b = b* (3 N R_ef / E_ef)^(1/3), N [N] >= 0."""
     a_star, b_star = semi_axis_factors(Rx, Rz)
     c = np.cbrt(3.0 * np.asarray(N, dtype=float) * effective_radius(Rx, Rz) / E_ef)
     return a_star * c, b_star * c
 
 
 def hertz_semi_axes_exact(N, Rx: float, Rz: float, E_ef: float):
-    """Semi-axes (a, b) [m], b the longest, of the exact Hertz solution (elliptic integrals).
-
-    Johnson, Contact Mechanics (1985) §4.2: gap h = A x^2 + B y^2 with A = 1/(2 R_max),
-    B = 1/(2 R_min); with e^2 = 1 - (a/b)^2, B/A = ((b/a)^2 E(e) - K(e)) / (K(e) - E(e)) and
-    b^3 = 3 N (K - E) / (2 pi E* A e^2), E* = E_ef/2 (eq. E.1 carries the factor 2).
-    Reference for the approximation of eq. E.5-E.7 used by the ride.
-    """
+    """Semi-axes (a, b) [m], b the longest, of the exact Hertz solution, the reference for eq.
+    E.5-E.7. Johnson, Contact Mechanics (1985) §4.2: gap A x^2 + B y^2, A = 1/(2 R_max),
+    B = 1/(2 R_min); e^2 = 1 - (a/b)^2, B/A = ((b/a)^2 E(e) - K(e)) / (K(e) - E(e)),
+    b^3 = 3 N (K - E) / (2 pi E* A e^2), E* = E_ef/2 (eq. E.1 carries the factor 2)."""
     A, B = 1.0 / (2.0 * max(Rx, Rz)), 1.0 / (2.0 * min(Rx, Rz))
     if math.isclose(A, B):
         a = np.cbrt(3.0 * np.asarray(N, float) * effective_radius(Rx, Rz) / E_ef)
@@ -132,9 +125,7 @@ def rolling_friction(N, Rx: float, tyre: Tyre = Tyre()):
     return rolling_friction_coeff(N, Rx, tyre) * N
 
 
-# --------------------------------------------------------------------------------------
-# SKF bearing friction (App. F)
-# --------------------------------------------------------------------------------------
+# -- SKF bearing friction (App. F) ---------------------------------------------------------
 
 @dataclass(frozen=True)
 class Bearing:
@@ -171,9 +162,8 @@ def wheel_speed_rpm(v, Rx: float):
     return 60.0 * np.abs(np.asarray(v, dtype=float)) / (2.0 * math.pi * Rx)
 
 
-# Each SKF formula once, as a compiled scalar function of floats: the ride's step loop calls
-# them directly, Python calls them on scalars and (through numpy ufuncs of the same functions,
-# jit.ufunc) on arrays. The loop holds a bearing and the lubricant as records (BEARING, LUBRICANT).
+# Each SKF formula once, compiled: called by the step loop and, on arrays, through numpy ufuncs
+# of the same functions (jit.ufunc); a bearing and the lubricant as records.
 BEARING = np.dtype([(n, "f8") for n in ("d", "D", "R1", "R2", "S1", "S2", "Y")])
 LUBRICANT = np.dtype([(n, "f8") for n in ("nu", "K_rs", "K_Z", "mu_bl", "mu_EHL")])
 @njit
@@ -206,12 +196,9 @@ def bearing_moment_of(Fr, Fa, n, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl, 
 
 @njit
 def pivot_moment_of(F_radial, F_axial, omega, n_bearings, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl, mu_EHL):
-    """Frictional moment at the gondola pivot [N*m] (SKF 32922 pair, App. F).
-
-    The radial load is shared equally by the n_bearings bearings; the axial load (along the
-    spin axis) is carried by one of them, as in a face-to-face tapered pair where each
-    bearing takes the thrust of one direction. omega: spin rate [rad/s].
-    """
+    """Frictional moment at the gondola pivot [N*m] (SKF 32922 pair, App. F) at spin rate omega
+    [rad/s]: the radial load shared by the n_bearings bearings, the axial one carried by one of
+    them (a face-to-face tapered pair: each bearing takes the thrust of one direction)."""
     n, Fr = 60.0 * abs(omega) / (2.0 * math.pi), abs(F_radial) / n_bearings
     loaded = bearing_moment_of(Fr, F_axial, n, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl, mu_EHL)
     others = (n_bearings - 1) * bearing_moment_of(Fr, 0.0, n, d, D, R1, R2, S1, S2, Y, nu, K_rs, K_Z, mu_bl,
@@ -268,11 +255,8 @@ def bearing_moment(Fr, Fa, n, brg: Bearing, lub: Lubrication = Lubrication()):
 
 def wheel_bearing_force(N, v, Rx: float, brg: Bearing, lub: Lubrication = Lubrication(),
                         n_bearings: int = 2):
-    """Bearing resistance at the tyre [N]: total moment of the wheel's bearings / R_x.
-
-    The wheel load N is radial to the wheel axle and shared equally by its n_bearings
-    bearings (App. F: two tapered roller bearings per wheel); no axial load.
-    """
+    """Bearing resistance at the tyre [N]: the moment of the wheel's bearings / R_x, the radial
+    load N shared by its n_bearings bearings (App. F: two tapered roller bearings), no axial load."""
     N = np.maximum(np.asarray(N, dtype=float), 0.0)
     M = n_bearings * bearing_moment(N / n_bearings, 0.0, wheel_speed_rpm(v, Rx), brg, lub)
     return M / Rx
@@ -285,9 +269,7 @@ def pivot_bearing_moment(F_radial, F_axial, omega, brg: Bearing, lub: Lubricatio
                                              *lubrication_vector(lub)[0])
 
 
-# --------------------------------------------------------------------------------------
-# Parameters and the per-step evaluator
-# --------------------------------------------------------------------------------------
+# -- parameters and the per-wheel laws -----------------------------------------------------
 
 @dataclass(frozen=True)
 class FrictionParams:
@@ -323,9 +305,8 @@ LUBRICATION_RANGES = {
 
 
 def load_friction_params(path: str | Path) -> FrictionParams:
-    """Read and validate models/friction.toml: every table and key known, every value in the
-    range where its formula holds (thesis App. E, F); a bad one is a CoasterError naming the
-    file and the dotted field."""
+    """Read and validate models/friction.toml: known tables and keys, every value where its
+    formula holds (App. E, F); a bad one is a CoasterError naming the file and the field."""
     f = Fields(path, "friction")
     raw = read_toml(path, "friction parameter file")
     f.only(raw, ("tyre", "wheel", "lubrication", "bearing", "mounting"))
@@ -389,53 +370,6 @@ def _check_contact(f: Fields, field: str, Rx: float, tyre: Tyre) -> None:
                "of the contact ellipse approximation of eq. E.5-E.7")
 
 
-class WheelFrictionModel:
-    """Rolling and bearing resistance of a set of wheels, evaluated every step.
-
-    Same physics as :func:`rolling_friction` and :func:`wheel_bearing_force`, rearranged:
-    with b proportional to N^(1/3) (eq. E.5-E.6), P = k_rr N^(4/3); the SKF moment of the
-    wheel is A(n) N^0.31 + B(n) N (eq. F.7, F.9 with F_a = 0), A and B depending on the
-    speed only. ``wheel_types`` is a sequence of "running" / "guide" / "upstop".
-    """
-
-    def __init__(self, wheel_types, params: FrictionParams):
-        self.params = params
-        self.types = tuple(wheel_types)
-        tyre = params.tyre
-        self.radius = np.array([params.wheel_radius[t] for t in self.types])
-        # mu at N = 1 N, so that mu(N) = mu1 * N^(1/3)
-        self.mu1 = np.array([float(rolling_friction_coeff(1.0, params.wheel_radius[t], tyre))
-                             for t in self.types])
-        self._tidx = np.array([WHEEL_TYPES.index(t) for t in self.types])
-        self._A = np.zeros(len(WHEEL_TYPES))
-        self._B = np.zeros(len(WHEEL_TYPES))
-
-    def rolling(self, N):
-        """(mu, P) per wheel for normal loads N (n_wheels,)."""
-        N = np.maximum(N, 0.0)
-        mu = rolling_coeffs(self.mu1, N)
-        return mu, mu * N
-
-    def bearing_coeffs(self, v: float):
-        """(A, B) per wheel at car speed v [m/s]: bearing resistance A N^0.31 + B N [N]."""
-        p, lub, nb = self.params, self.params.lubrication, float(self.params.bearings_per_wheel)
-        A, B = self._A, self._B
-        for j, t in enumerate(WHEEL_TYPES):
-            b = p.wheel_bearing[t]
-            A[j], B[j] = wheel_bearing_ab(float(v), p.wheel_radius[t], nb, b.d, b.D, b.R1, b.S1, lub.viscosity,
-                                          lub.K_rs, lub.K_Z, lub.mu_bl, lub.mu_EHL)
-        return A[self._tidx], B[self._tidx]
-
-    def bearing(self, N, v: float):
-        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
-        A, B = self.bearing_coeffs(v)
-        return bearing_resistances(A, B, np.maximum(N, 0.0))
-
-
-# The two per-wheel laws as compiled scalar functions (the step loop calls them, ride_kernels.py)
-# and, for arrays from Python (WheelFrictionModel), as numpy ufuncs of the same functions, made
-# on first use (a numba ufunc is built when it is made: the ride, which never calls them, does
-# not pay for it).
 @njit
 def wheel_rolling_coeff(mu1, N):
     """mu = mu1 N^(1/3) (eq. 2.4 with b ~ N^(1/3), eq. E.5-E.6); mu1: mu at N = 1 N; 0 for N <= 0."""
@@ -448,11 +382,42 @@ def wheel_bearing_resistance(A, B, N):
     return A * N**0.31 + B * N if N > 0.0 else 0.0
 
 
-def rolling_coeffs(mu1, N):
-    """:func:`wheel_rolling_coeff` over arrays."""
-    return ufunc(wheel_rolling_coeff)(mu1, N)
+class WheelFrictionModel:
+    """Rolling and bearing resistance of a set of wheels (``wheel_types``: WHEEL_TYPES names).
 
+    :func:`rolling_friction` and :func:`wheel_bearing_force` rearranged: b ~ N^(1/3) (eq.
+    E.5-E.6) gives P = k_rr N^(4/3); the wheel's SKF moment is A(n) N^0.31 + B(n) N (eq. F.7,
+    F.9 with F_a = 0), A and B of the speed only. The step loop's compiled laws, on arrays.
+    """
 
-def bearing_resistances(A, B, N):
-    """:func:`wheel_bearing_resistance` over arrays."""
-    return ufunc(wheel_bearing_resistance)(A, B, N)
+    def __init__(self, wheel_types, params: FrictionParams):
+        self.params = params
+        self.types = tuple(wheel_types)
+        tyre = params.tyre
+        self.radius = np.array([params.wheel_radius[t] for t in self.types])
+        # mu at N = 1 N, so that mu(N) = mu1 * N^(1/3)
+        self.mu1 = np.array([float(rolling_friction_coeff(1.0, params.wheel_radius[t], tyre))
+                             for t in self.types])
+        self._tidx = np.array([WHEEL_TYPES.index(t) for t in self.types], dtype=np.intp)
+        # the bearing and radius of each wheel type (WHEEL_TYPES order), the lubricant: records
+        self.brgs = np.concatenate([bearing_vector(params.wheel_bearing[t]) for t in WHEEL_TYPES])
+        self.type_radius = np.array([params.wheel_radius[t] for t in WHEEL_TYPES])
+        self.lub = lubrication_vector(params.lubrication)
+
+    def rolling(self, N):
+        """(mu, P) per wheel for normal loads N (n_wheels,)."""
+        N = np.maximum(N, 0.0)
+        mu = ufunc(wheel_rolling_coeff)(self.mu1, N)
+        return mu, mu * N
+
+    def bearing_coeffs(self, v: float):
+        """(A, B) per wheel at car speed v [m/s]: bearing resistance A N^0.31 + B N [N]."""
+        A, B = np.zeros(len(self.types)), np.zeros(len(self.types))
+        nb = float(self.params.bearings_per_wheel)
+        wheel_bearing_coeffs(float(v), self.brgs, self.type_radius, self.lub[0], nb, self._tidx, A, B)
+        return A, B
+
+    def bearing(self, N, v: float):
+        """Bearing resistance at the tyre per wheel [N] at car speed v [m/s]."""
+        A, B = self.bearing_coeffs(v)
+        return ufunc(wheel_bearing_resistance)(A, B, np.maximum(N, 0.0))

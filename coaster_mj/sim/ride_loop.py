@@ -1,14 +1,11 @@
 """The ride's step loop, compiled: the one implementation of a simulation step.
 
 :func:`ride_steps` runs up to ``n_max`` steps inside numba: rail re-anchoring (thesis §2.3),
-stage 1 and its guard, the ride's forces of every car (thesis §2.4-2.6), a compiled user
-callback, the RK4 stages 2-4 with the loads (:func:`rk4_step`) and the output rows. Without
-cars it is the bare :class:`~coaster_mj.sim.engine.Simulation` step. A car on compliant wheels
-(contact_loop.py) steps by ``contact_loop.contact_step`` in place of :func:`rk4_step` (the
-contact at every stage, no rail rows). It returns to Python
-when the ride is done, a buffer is full, a guard or a stall stops it, or (``split``) after the
-forces, for the Python callbacks. State and settings are named records (:data:`ENGINE`,
-:data:`CAR`, :data:`COLUMNS`, :data:`RIDE_STATE`).
+stage 1 and its guard, every car's forces (thesis §2.4-2.6), a compiled user callback, RK4
+stages 2-4 with the loads (:func:`rk4_step`; compliant wheels: ``contact_loop.contact_step``)
+and the output rows. Without cars it is the bare Simulation step. It returns to Python when
+the ride is done, a buffer is full, a guard or a stall stops it, or (``split``) after the
+forces, for the Python callbacks. State and settings are named records.
 """
 
 from __future__ import annotations
@@ -108,8 +105,8 @@ BEAM_COLUMNS = ("beam_ext_Fx", "beam_ext_Fy", "beam_ext_Fz", "beam_wx", "beam_wy
 
 
 class LoopViews(NamedTuple):
-    """MuJoCo's function addresses, the mjData / mjModel views the loop reads and writes (valid
-    for the data's lifetime), the engine's record and the compiled callback's state."""
+    """MuJoCo's function addresses, the mjData / mjModel views the loop reads and writes, the
+    engine's record and the compiled callback's state."""
 
     engine: np.ndarray          # (1,) ENGINE
     cb_state: np.ndarray        # (1,) RIDE_STATE of a bare simulation's compiled callback
@@ -149,10 +146,8 @@ class RailArrays(NamedTuple):
 
 
 class RideArrays(NamedTuple):
-    """One car's ride: its record (:data:`CAR`), the force points and the force laws' arrays.
-
-    The force points are the car's wheel contacts (``nw`` of them), then the gondola's spin-axis
-    point (its drag) and the beam CoM (the chassis drag)."""
+    """One car's ride: its record (:data:`CAR`), the force points (its wheel contacts, then the
+    gondola's spin-axis point and the beam CoM, where the drag acts) and the laws' arrays."""
 
     car: np.ndarray             # (1,) CAR
     state: np.ndarray           # (1,) RIDE_STATE of this step
@@ -219,12 +214,11 @@ class RowArrays(NamedTuple):
 
 @njit
 def ride_steps(n_max, resume, split, k, las, los, dv, rails, cars, rows, user_params, contact=None):
-    """Up to n_max steps (module docstring); returns DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT,
-    a guard code or STALL_BASE + 4 car + stall code. ``resume``: go on after the forces of a step
-    that returned SPLIT. ``k``: StepArrays; ``las``, ``los``: per car LoadArrays, LoadOut; ``dv``:
-    LoopViews; ``rails``: RailArrays; ``cars``, ``rows``: per car RideArrays, RowArrays (lead car
-    first) or None; ``user_params``: the compiled callback's; ``contact``: a compliant car's
-    contact_loop.ContactArrays (its RK4 step, contact_loop.contact_step) or None (the rail rows)."""
+    """Up to n_max steps; returns DONE_STEPS, RIDE_DONE, BUFFER_FULL, SPLIT, a guard code or
+    STALL_BASE + 4 car + stall code. ``resume``: go on after the forces of a step that returned
+    SPLIT. ``k``: StepArrays; ``las``, ``los``: per car LoadArrays, LoadOut; ``dv``: LoopViews;
+    ``cars``, ``rows``: per car RideArrays, RowArrays (lead car first) or None; ``contact``: a
+    compliant car's contact_loop.ContactArrays or None (the rail rows)."""
     e = dv.engine[0]
     dt = e.dt
     flex = False
@@ -365,12 +359,11 @@ def rk4_step(k, efc, loads, las, los):
 
 @njit
 def share_control_mass(cars):
-    """A train: the controller of a section (drive tyres, chain, brake fins, station tyres)
-    commands the train's acceleration, and the cars in that section share its force equally:
-    each car's control mass is the train's mass over the number of cars in its section (by the
-    car's s of the last step). Why: each car's loop tuned for its own mass alone would see a
-    plant several times heavier and wind its integral up. The force limits scale with it (a
-    chain dog pulls the whole train)."""
+    """A train: a section's controller (drive tyres, chain, brake fins, station tyres) commands
+    the train's acceleration and the cars in it share its force equally: each car's control
+    mass is the train's mass over the cars in its section (by its s of the last step), else a
+    loop tuned for one car would see a plant several times heavier and wind its integral up.
+    The force limits scale with it (a chain dog pulls the whole train)."""
     nc = len(cars)
     idx = np.empty(nc, np.int64)
     for c in range(nc):
@@ -389,9 +382,8 @@ def share_control_mass(cars):
 
 @njit
 def share_section_force(cars):
-    """A train: the first car in a section (the front one: cars are in train order) runs that
-    section's controller for the train; the other cars in it apply the same force (the
-    section's force shared equally, share_control_mass) and carry its integral, so that the
+    """A train: the first car in a section (cars are in train order) runs its controller; the
+    others in it apply the same force (share_control_mass) and carry its integral, so that the
     next car in line takes over without a jump. Each car's gondola hold stays its own."""
     nc = len(cars)
     for c in range(1, nc):
@@ -408,8 +400,7 @@ def share_section_force(cars):
 @njit
 def commit_loads(r, w, lo):
     """A car's loads of the step just done: the pivot load for its bearing and, if its row was
-    staged, the row's loads (its drawbar forces among them; the row is then complete). True when a
-    writer's buffer is full."""
+    staged, the row's loads (the row is then complete). True when a writer's buffer is full."""
     p = r.car[0]
     for a in range(3):
         p.pivot_load[a] = lo.joint[p.j_pivot, 0, a]
@@ -427,9 +418,9 @@ def commit_loads(r, w, lo):
 
 @njit
 def ride_forces(k, dv, r, t, dt):
-    """A car's step on the start-of-step state after stage 1: its ride state, the work of the
-    last step's control force and of the held forces, the refresh of friction and drag every
-    ``n_force`` steps (held in between), the motion control. Returns 0 or STALL_BASE + code."""
+    """A car's step after stage 1: its ride state, the work of the last step's control force and
+    of the held forces, friction and drag refreshed every ``n_force`` steps, the motion control.
+    Returns 0 or STALL_BASE + code."""
     p, st, cs = r.car[0], r.state[0], r.ctl[0]
     vel, vel_ref = r.vel, r.vel_ref
     in_wind = p.wind != 0 and p.drag != 0
@@ -491,11 +482,10 @@ def apply_ride_forces(k, dv, r, w, t):
 
 @njit
 def refresh_forces(r, dv, ff, v, th, om):
-    """Friction and drag of this step from the previous step's loads: the wheels' bearing
-    coefficients (eq. 2.5, App. F) at speed v, the pivot bearing moment (App. F) from the last
-    pivot load, the drag (eq. 2.6, §2.5) on the air-relative velocity, then the wheel loads and
-    resistances (eq. J.3-J.5, 2.3-2.5) and every point force's wrench (ride_kernels.wheel_forces),
-    with the operating factors (bearing multipliers per wheel and of the pivot)."""
+    """Friction and drag of this step from the previous step's loads, with the operating factors:
+    the wheels' bearing coefficients at speed v and the pivot's moment (eq. 2.5, App. F), the drag
+    on the air-relative velocity (eq. 2.6, §2.5), the wheel loads and resistances (eq. J.3-J.5,
+    2.3-2.5) and every point force's wrench (ride_kernels.wheel_forces)."""
     p = r.car[0]
     A, B, N, vel, dr = r.A, r.B, r.N, r.vel, r.drag
     gond, chas = len(N), len(N) + 1         # the drag points among the force points
@@ -517,14 +507,13 @@ def refresh_forces(r, dv, ff, v, th, om):
     if in_wind:
         air_velocity(dv.xmat, p.beam, r.wind, p.head_wind, r.w_air)
         sg, sc, yaw = relative_flow(vel, len(N), dv.xmat, p.beam, r.w_air)
-        p.drag_gondola, p.drag_chassis = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho,
-                                                     dr.cd_chassis, dr.area_chassis, sg, th - yaw, sc)
-    elif p.drag != 0:
+    else:                                   # still air: th - 0.0 == th
         sg = norm3(vel[gond, 0], vel[gond, 1], vel[gond, 2], 3)
         sc = norm3(vel[chas, 0], vel[chas, 1], vel[chas, 2], 3)
-        p.drag_gondola, p.drag_chassis = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho,
-                                                     dr.cd_chassis, dr.area_chassis, sg, th, sc)
+        yaw = 0.0
     if p.drag != 0:
+        p.drag_gondola, p.drag_chassis = drag_forces(dr.x0, dr.c0, dr.x90, dr.c90, dr.xa, dr.ca, dr.rho,
+                                                     dr.cd_chassis, dr.area_chassis, sg, th - yaw, sc)
         p.c_gondola, p.c_chassis = -p.drag_gondola / max(sg, 1e-12), -p.drag_chassis / max(sc, 1e-12)
     else:
         p.drag_gondola = p.drag_chassis = p.c_gondola = p.c_chassis = 0.0
