@@ -48,6 +48,7 @@ READERS = {
     "tracks/spinner/summary.json": set(),     # the builder's report: no stage reads it
     "models/sweeps/spinner_operating_cases.toml": set(),   # only read with --sweep (SWEEP_READERS)
     "models/sweeps/spinner_train_cases.toml": set(),       # only read with --sweep of it (a train sweep)
+    "models/sweeps/spinner_wheel_wear.toml": set(),        # only read with --sweep of it
     # the thesis's values beside ours: the report reads the installed copy (report.reference), not
     # one beside the vehicle, so editing this copy changes no key; the report declares the installed
     # file (keys.INPUTS "thesis_reference": tests/test_summaries_ride.py checks it)
@@ -82,6 +83,7 @@ SWEEP_READERS = {
     "tracks/spinner/summary.json": set(),
     SWEEP: {"sweep"},
     "models/sweeps/spinner_train_cases.toml": set(),       # another sweep file: not this sweep's input
+    "models/sweeps/spinner_wheel_wear.toml": set(),        # another sweep file: not this sweep's input
     "models/thesis_reference.toml": set(),
     "models/limits/astm_f2291.toml": set(),      # installed copies (see READERS)
     "models/limits/steel_strength.toml": set(),
@@ -113,6 +115,7 @@ TRAIN_READERS = {
     "tracks/spinner/summary.json": set(),
     SWEEP: set(),
     "models/sweeps/spinner_train_cases.toml": set(),       # a sweep file: read only with --sweep
+    "models/sweeps/spinner_wheel_wear.toml": set(),        # a sweep file: read only with --sweep
     "models/thesis_reference.toml": set(),
     "models/limits/astm_f2291.toml": set(),      # installed copies (see READERS)
     "models/limits/steel_strength.toml": set(),
