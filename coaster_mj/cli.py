@@ -222,6 +222,8 @@ def _main(args: list[str]) -> int:
             raise
         typer.echo(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", err=True)
         return 1
+    if rc == 130 and not sigterm_received():    # typer returns Ctrl-C (KeyboardInterrupt) as 130
+        typer.echo("interrupted", err=True)
     return rc if isinstance(rc, int) else 0
 
 

@@ -44,11 +44,18 @@ def _snapshot(path: Path) -> dict[str, bytes]:
     return {str(p.relative_to(path)): (p.read_bytes() if p.is_file() else b"<dir>") for p in sorted(path.rglob("*"))}
 
 
+def _foreground() -> None:
+    """The command as a user starts it in a terminal: SIGINT at its default action. (A
+    background job of a non-interactive shell inherits SIGINT ignored, POSIX 2.11, and Python
+    then keeps it ignored: no Ctrl-C could reach such a process, so the test would not test.)"""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt(cmd: list[str], sig: int, writing: str, where: Path, n_workers: int) -> list[psutil.Process]:
     """Start ``cmd``; once ``n_workers`` forked rides are writing (``where.glob(writing)`` finds
     their files), send ``sig`` to the main process alone. Returns the descendants it had then,
     after checking that the main process and every one of them ended within STOP_S."""
-    proc = subprocess.Popen(cmd, env={**os.environ, "PYTHONPATH": str(ROOT)},
+    proc = subprocess.Popen(cmd, env={**os.environ, "PYTHONPATH": str(ROOT)}, preexec_fn=_foreground,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     main_p = psutil.Process(proc.pid)
     t0 = time.monotonic()
@@ -65,7 +72,9 @@ def _interrupt(cmd: list[str], sig: int, writing: str, where: Path, n_workers: i
         _, alive = psutil.wait_procs(kids, timeout=max(t_sig + STOP_S - time.monotonic(), 0.1))
         assert not alive, f"{len(alive)} of {len(kids)} workers survived {STOP_S} s after the signal: {alive}"
         assert time.monotonic() - t_sig < STOP_S + 1.0, "the main process took too long to stop"
-        assert rc == (143 if sig == signal.SIGTERM else 130), proc.stderr.read()
+        err = proc.stderr.read()
+        assert rc == (143 if sig == signal.SIGTERM else 130), err
+        assert err.strip().splitlines()[-1] == ("terminated" if sig == signal.SIGTERM else "interrupted"), err
     finally:
         for k in main_p.children(recursive=True) if proc.poll() is None else []:
             k.kill()
