@@ -4,11 +4,24 @@ The builders behind them live in tests/support/ (plain modules, no tests): small
 solid models for the dynamics tests, the thesis-table CSV fixtures, tracks built in code.
 """
 
-import pytest
-from support import fem_models, tables, tracks
+import os
 
-from coaster_mj.track import Section, Track, write_nl2_csv, write_sections_file
-from coaster_mj.track.shapes import circle
+# Each test process computes on one thread: the README's `pytest -n 2` puts two worker processes
+# on two cores, and BLAS/OpenMP pools of a thread per core in both only spin against each other
+# (the pipeline's stages run on one thread for the same reason: docs/performance.md, "Threads in
+# a parallel pipeline"). The tests' subprocesses inherit the variables; threadpoolctl sets the
+# pools of libraries already loaded.
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import pytest  # noqa: E402
+from support import fem_models, tables, tracks  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from coaster_mj.track import Section, Track, write_nl2_csv, write_sections_file  # noqa: E402
+from coaster_mj.track.shapes import circle  # noqa: E402
+
+threadpool_limits(limits=1)
 
 
 def _write_circle_cycle(root, radius: float = 10.0):
