@@ -49,6 +49,18 @@ def _variant(tmp_path, old: str, new: str) -> Path:
     return p
 
 
+def _two_car_train(tmp_path) -> Path:
+    """The shipped train file cut to 2 cars of ``tmp_path``/car.toml, with the ride parameter
+    files beside it; returns the train file."""
+    text = (ROOT / "models" / "spinning_train.toml").read_text()
+    train_file = tmp_path / "train.toml"
+    train_file.write_text(text.replace('car = "spinning_car.toml"', 'car = "car.toml"').replace("cars = 4", "cars = 2")
+                          .replace('"1111-1111-1111-1111", "1100-0000-1111-1000"', '"1111-1111", "1100-1000"'))
+    for name in ("friction.toml", "drag.toml", "control.toml"):
+        (tmp_path / name).write_text((ROOT / "models" / name).read_text())
+    return train_file
+
+
 # --------------------------------------------------------------------------- the vehicle file
 def test_vehicle_file_chooses_the_beam():
     rigid = load_vehicle(ROOT / "models" / "spinning_car.toml")
@@ -163,12 +175,7 @@ def test_every_car_of_a_train_carries_its_beam(tmp_path):
     rear coupling pilot, the last car's with its front one), each deflecting."""
     car = _variant(tmp_path, "mesh_size = 0.07", f"mesh_size = {MESH}")
     car.write_text(car.read_text().replace("cutoff_hz = 2000.0", f"cutoff_hz = {CUTOFF}"))
-    text = (ROOT / "models" / "spinning_train.toml").read_text()
-    train_file = tmp_path / "train.toml"
-    train_file.write_text(text.replace('car = "spinning_car.toml"', 'car = "car.toml"').replace("cars = 4", "cars = 2")
-                          .replace('"1111-1111-1111-1111", "1100-0000-1111-1000"', '"1111-1111", "1100-1000"'))
-    for name in ("friction.toml", "drag.toml", "control.toml"):
-        (tmp_path / name).write_text((ROOT / "models" / name).read_text())
+    train_file = _two_car_train(tmp_path)
     train = load_train(train_file)
     beams = {}
 
@@ -257,12 +264,7 @@ def test_the_train_comparison_covers_every_car(tmp_path):
     variant.write_text(variant.read_text().replace("cutoff_hz = 2000.0", f"cutoff_hz = {CUTOFF}"))
     variant = variant.rename(tmp_path / "spinning_car_flexible.toml")
     (tmp_path / "car.toml").write_text((ROOT / "models" / "spinning_car.toml").read_text())    # the rigid car
-    text = (ROOT / "models" / "spinning_train.toml").read_text()
-    train_file = tmp_path / "train.toml"
-    train_file.write_text(text.replace('car = "spinning_car.toml"', 'car = "car.toml"').replace("cars = 4", "cars = 2")
-                          .replace('"1111-1111-1111-1111", "1100-0000-1111-1000"', '"1111-1111", "1100-1000"'))
-    for name in ("friction.toml", "drag.toml", "control.toml"):
-        (tmp_path / name).write_text((ROOT / "models" / name).read_text())
+    train_file = _two_car_train(tmp_path)
     track = Path(__file__).parent / "fixtures" / "pipeline_track"     # a whole cycle in 40 s of ride
     simulate_train(track, train_file, [1], tmp_path / "ride", progress=False)
     s = run_train_comparison(tmp_path / "ride", tmp_path / "flexible", train_file, track, [1], variant=variant)

@@ -381,17 +381,28 @@ CONTACT_KEYS = ("play_vertical", "play_lateral", "hunt_crossley_alpha", "stiffne
 PLAY_MAX_MM = 50.0    # a clearance beyond 5 cm is no wheel set: the up-stop would not hold the car
 
 
+def _model_table(r: _Reader, raw: dict, veh: dict, field: str, table: str, choices, keys, what: str,
+                 needs: str) -> dict | None:
+    """[vehicle] ``field`` (default 'rigid') and the table of its other model: None for 'rigid'
+    (a [``table``] is then refused), else [``table``], required, holding only ``keys``."""
+    model = Fields.string(r, veh, field, "vehicle", "rigid", choices=choices)
+    t = raw.get(table)
+    if model == "rigid":
+        if t is not None:
+            r.fail(table, f"holds {what} parameters but vehicle.{field} = 'rigid'")
+        return None
+    if not isinstance(t, dict):
+        r.fail(table, f"missing table: vehicle.{field} = '{model}' needs {needs}")
+    r.only(t, keys, table, notes=True)
+    return t
+
+
 def _contact(r: _Reader, raw: dict, veh: dict, bogies: dict) -> ContactSpec:
     """[vehicle] contact and, for ``compliant``, the [contact] table (plays in mm)."""
-    model = Fields.string(r, veh, "contact", "vehicle", "rigid", choices=CONTACT_MODELS)
-    c = raw.get("contact")
-    if model == "rigid":
-        if c is not None:
-            r.fail("contact", "holds compliant-contact parameters but vehicle.contact = 'rigid'")
+    c = _model_table(r, raw, veh, "contact", "contact", CONTACT_MODELS, CONTACT_KEYS, "compliant-contact",
+                     "the plays and the damping")
+    if c is None:
         return ContactSpec()
-    if not isinstance(c, dict):
-        r.fail("contact", "missing table: vehicle.contact = 'compliant' needs the plays and the damping")
-    r.only(c, CONTACT_KEYS, "contact", notes=True)
     mm = {"ge": 0.0, "le": PLAY_MAX_MM, "unit": "mm"}
     pv = Fields.number(r, c, "play_vertical", "contact", **mm)
     pl = Fields.number(r, c, "play_lateral", "contact", **mm)
@@ -419,15 +430,10 @@ FLEXIBLE_KEYS = ("cutoff_hz", "damping_ratio", "mesh_size", "reduced_beam")
 
 def _beam_model(r: _Reader, raw: dict, veh: dict, path: Path) -> FlexibleBeamSpec:
     """[vehicle] beam and, for ``flexible``, the [flexible_beam] table (docs/flexible_beam.md)."""
-    model = Fields.string(r, veh, "beam", "vehicle", "rigid", choices=BEAM_MODELS)
-    f = raw.get("flexible_beam")
-    if model == "rigid":
-        if f is not None:
-            r.fail("flexible_beam", "holds flexible-beam parameters but vehicle.beam = 'rigid'")
+    f = _model_table(r, raw, veh, "beam", "flexible_beam", BEAM_MODELS, FLEXIBLE_KEYS, "flexible-beam",
+                     "the cut-off, the damping and the mesh")
+    if f is None:
         return FlexibleBeamSpec()
-    if not isinstance(f, dict):
-        r.fail("flexible_beam", "missing table: vehicle.beam = 'flexible' needs the cut-off, the damping and the mesh")
-    r.only(f, FLEXIBLE_KEYS, "flexible_beam", notes=True)
     cutoff = Fields.number(r, f, "cutoff_hz", "flexible_beam", gt=0.0, unit="Hz")
     zeta = Fields.number(r, f, "damping_ratio", "flexible_beam", gt=0.0, lt=1.0)
     mesh = Fields.number(r, f, "mesh_size", "flexible_beam", gt=0.0, le=0.5, unit="m")
