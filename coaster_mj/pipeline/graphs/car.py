@@ -275,10 +275,11 @@ def run_dynamics(ctx: Context) -> None:
         row["range_factor"] = b / a if a else None
         fatigue[key] = row
     dataclasses.replace(summary, stress=stress, fatigue=fatigue).write(ctx.work)
-def run_flexible(ctx: Context) -> None:
+def run_flexible(ctx: Context, compare: str = "run_comparison") -> None:
     """Rigid ride + one-way FE transient against the coupled flexible ride, every configuration
-    (coaster_mj.fem.flex_compare): opt-in (``--flexible``), a second ride of each."""
-    run_comparison = _require("flexible", "coaster_mj.fem.flex_compare", "run_comparison")
+    (coaster_mj.fem.flex_compare, its function ``compare``: a train's is
+    ``run_train_comparison``): opt-in (``--flexible``), a second ride of each."""
+    run_comparison = _require("flexible", "coaster_mj.fem.flex_compare", compare)
     FlexibleSummary = _require("flexible", "coaster_mj.fem.flex_compare", "FlexibleSummary")  # noqa: N806 (a class)
     if not ctx.settings.flexible:
         FlexibleSummary(written=False, reason="opt-in: --flexible not given").write(ctx.work)

@@ -15,7 +15,7 @@ from pathlib import Path
 from coaster_mj.contract import config_key
 from coaster_mj.errors import CoasterError
 from coaster_mj.pipeline.graph import Context, Stage
-from coaster_mj.pipeline.graphs.car import STAGES, _start_s, _track_inputs
+from coaster_mj.pipeline.graphs.car import STAGES, _start_s, _track_inputs, run_flexible
 from coaster_mj.pipeline.libs import require as _require
 from coaster_mj.pipeline.stage_summaries import ReplaySummary, ReportSummary
 
@@ -150,14 +150,7 @@ def run_modal_train(ctx: Context) -> None:
 def run_flexible_train(ctx: Context) -> None:
     """Rigid train ride + one-way FE transient against the coupled flexible train ride, every
     car of every configuration (coaster_mj.fem.flex_compare): opt-in (``--flexible``)."""
-    run_train_comparison = _require("flexible", "coaster_mj.fem.flex_compare", "run_train_comparison")
-    FlexibleSummary = _require("flexible", "coaster_mj.fem.flex_compare", "FlexibleSummary")  # noqa: N806 (a class)
-    if not ctx.settings.flexible:
-        FlexibleSummary(written=False, reason="opt-in: --flexible not given").write(ctx.work)
-        return
-    run_train_comparison(ctx.stage_dir("ride"), ctx.work, ctx.vehicle, ctx.track, list(ctx.settings.configs),
-                         fatigue_file=ctx.input("fatigue"), variant=ctx.input("flexible_beam"),
-                         progress=ctx.progress)
+    run_flexible(ctx, compare="run_train_comparison")
 
 
 # the train's report reads the track too (the ride sheet of each car's EN 13814 section)
